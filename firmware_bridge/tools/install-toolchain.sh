@@ -1,0 +1,15 @@
+#!/bin/sh
+# Installs the AVR toolchain and simavr from the system's packages when any is missing.
+# Needs root (or sudo); prints what it would do otherwise.
+set -e
+need=""
+command -v avr-gcc >/dev/null 2>&1 || need="$need gcc-avr"
+[ -f /usr/lib/avr/include/avr/io.h ] || need="$need avr-libc"
+command -v simavr >/dev/null 2>&1 || need="$need simavr"
+[ -f /usr/include/simavr/sim_avr.h ] || need="$need libsimavr-dev"
+[ -z "$need" ] && exit 0
+if [ "$(id -u)" = 0 ]; then SUDO=""; elif command -v sudo >/dev/null 2>&1; then SUDO="sudo"; else
+  echo "firmware toolchain missing ($need); install as root: apt-get install$need" >&2; exit 1; fi
+echo "installing firmware toolchain:$need"
+$SUDO apt-get update -qq
+DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq $need >/dev/null

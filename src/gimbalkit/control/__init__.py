@@ -1,0 +1,1 @@
+"""Pan-tilt control: kinematics, targets, slerp trajectory and the fixed-rate loop."""

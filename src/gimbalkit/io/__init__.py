@@ -1,0 +1,1 @@
+"""Device I/O: sample sources (serial, I2C, logs) and servo sinks. Knows nothing of filters."""

@@ -1,0 +1,1 @@
+"""Recording and replay of sensor logs (MCAP, CSV, BROAD .mat)."""
