@@ -1,0 +1,387 @@
+"""The rig config (``rig.toml``): read, validate, and turn into the objects the loop needs.
+
+Degrees appear here and only here (and on the command line): every angle in the file is in
+degrees (keys end in ``_deg``, ``_dps``, ``_dps2``), every angle in :class:`RigConfig` is
+in radians. A validation error names the dotted key, the bad value and what is allowed::
+
+    rig.toml: kinematics.pan.max_deg = 'wide': expected a number (degrees)
+
+The file's layout, with every key and its default, is documented in ``examples/rig.toml``.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from urllib.parse import parse_qsl
+
+SINK_SCHEMES = ("dynamixel", "pca9685", "bridge")
+MODES = ("stabilise", "look-at", "manual")
+HEADINGS = ("lock", "follow")
+MANUAL_FRAMES = ("camera", "world")
+SAFE_STATES = ("hold", "torque-off")
+
+#: Every table and key the file may contain (unknown keys are errors, so typos are caught).
+_KNOWN = {
+    "": {"source", "filter", "servos", "kinematics", "trajectory", "mode", "loop", "log"},
+    "source": {"uri", "stale_timeout_s"},
+    "filter": {"name", "params"},
+    "servos": {"uri", "safe_state", "names"},
+    "kinematics": {"mount", "camera_forward", "singular_deg", "pan", "tilt"},
+    "kinematics.pan": {"min_deg", "max_deg", "zero_offset_deg", "direction"},
+    "kinematics.tilt": {"min_deg", "max_deg", "zero_offset_deg", "direction"},
+    "trajectory": {"max_rate_dps", "max_accel_dps2"},
+    "mode": {"name", "elevation_deg", "azimuth_deg", "heading", "smoothing_s",
+             "azimuth_offset_deg", "direction", "point", "position", "frame"},
+    "loop": {"rate_hz", "status_every_s"},
+    "log": {"path"},
+}
+
+
+class ConfigError(ValueError):
+    """A rig config is invalid; the message names the file, the dotted key and the value."""
+
+
+@dataclass(frozen=True)
+class SinkURI:
+    """A parsed servo-sink URI: ``dynamixel:PORT?ids=1,2``, ``pca9685:BUS@ADDR?channels=0,1``,
+    ``bridge:`` (the firmware's PWM outputs, over the source's serial link)."""
+
+    scheme: str
+    target: str
+    params: dict
+
+    @classmethod
+    def parse(cls, uri: str, where: str = "servos.uri") -> "SinkURI":
+        """Split and check a sink URI; ConfigError names ``where`` and the allowed schemes."""
+        if not isinstance(uri, str) or ":" not in uri:
+            raise ConfigError(f"{where} = {uri!r}: expected SCHEME:TARGET[?key=value] with "
+                              f"SCHEME one of {', '.join(SINK_SCHEMES)}")
+        scheme, rest = uri.split(":", 1)
+        scheme = scheme.lower()
+        target, _, query = rest.partition("?")
+        params = dict(parse_qsl(query, keep_blank_values=True))
+        if scheme not in SINK_SCHEMES:
+            raise ConfigError(f"{where} = {uri!r}: unknown servo sink {scheme!r}; "
+                              f"allowed: {', '.join(SINK_SCHEMES)}")
+        if scheme == "dynamixel":
+            if not target:
+                raise ConfigError(f"{where} = {uri!r}: dynamixel needs a port, e.g. "
+                                  "dynamixel:/dev/ttyUSB0?ids=1,2")
+            _int_list(params.get("ids", "1,2"), f"{where} (ids)", 2, 0, 252)
+            if "baud" in params:
+                _int_param(params["baud"], f"{where} (baud)", 9600, 4_500_000)
+            if params.get("protocol", "2.0") not in ("1.0", "2.0"):
+                raise ConfigError(f"{where} = {uri!r}: protocol {params['protocol']!r}; "
+                                  "allowed: 1.0, 2.0")
+        elif scheme == "pca9685":
+            bus, sep, addr = target.partition("@")
+            try:
+                int(bus)
+                if sep:
+                    int(addr, 0)
+            except ValueError:
+                raise ConfigError(f"{where} = {uri!r}: pca9685 target must be BUS[@ADDR], e.g. "
+                                  "pca9685:1@0x40?channels=0,1") from None
+            _int_list(params.get("channels", "0,1"), f"{where} (channels)", 2, 0, 15)
+        return cls(scheme, target, params)
+
+
+def _int_param(text, where, lo, hi) -> int:
+    try:
+        v = int(str(text), 0)
+    except ValueError:
+        raise ConfigError(f"{where} = {text!r}: expected an integer") from None
+    if not lo <= v <= hi:
+        raise ConfigError(f"{where} = {v}: allowed {lo}..{hi}")
+    return v
+
+
+def _int_list(text, where, n, lo, hi) -> tuple[int, ...]:
+    parts = [p for p in str(text).split(",") if p.strip()]
+    if len(parts) != n:
+        raise ConfigError(f"{where} = {text!r}: expected {n} comma-separated integers (pan, tilt)")
+    return tuple(_int_param(p.strip(), where, lo, hi) for p in parts)
+
+
+@dataclass(frozen=True)
+class AxisConfig:
+    """One joint: limits (rad, rig joint angles), servo zero offset (rad) and direction."""
+
+    lower: float
+    upper: float
+    zero_offset: float = 0.0
+    direction: int = 1
+
+
+@dataclass(frozen=True)
+class RigConfig:
+    """A validated rig config, in SI units (radians).
+
+    See ``examples/rig.toml`` for the meaning and default of every field.
+    """
+
+    source_uri: str
+    stale_timeout: float = 0.1
+    filter_name: str = "robust"
+    filter_params: dict = field(default_factory=dict)
+    sink: SinkURI = field(default_factory=lambda: SinkURI("bridge", "", {}))
+    safe_state: str = "hold"
+    joint_names: tuple = ("pan", "tilt")
+    mount: tuple = (1.0, 0.0, 0.0, 0.0)
+    camera_forward: tuple = (1.0, 0.0, 0.0)
+    singular: float = math.radians(2.0)
+    pan: AxisConfig = AxisConfig(-math.pi, math.pi)
+    tilt: AxisConfig = AxisConfig(-math.pi / 2, math.pi / 2)
+    max_rate: float = math.radians(180.0)
+    max_accel: float = math.radians(720.0)
+    mode: str = "stabilise"
+    mode_params: dict = field(default_factory=dict)
+    rate_hz: float = 200.0
+    status_every: float = 0.5
+    log_path: str | None = None
+
+    def rig_model(self):
+        """The :class:`~gimbalkit.control.kinematics.RigModel` this config describes."""
+        from gimbalkit.control.kinematics import JointRange, RigModel, ServoMap
+        return RigModel(
+            mount=self.mount,
+            pan_range=JointRange(self.pan.lower, self.pan.upper),
+            tilt_range=JointRange(self.tilt.lower, self.tilt.upper),
+            pan_servo=ServoMap(self.pan.direction, self.pan.zero_offset),
+            tilt_servo=ServoMap(self.tilt.direction, self.tilt.zero_offset),
+            camera_forward=self.camera_forward,
+            singular=self.singular,
+        )
+
+    def build_mode(self):
+        """The control :class:`~gimbalkit.control.modes.Mode` this config selects."""
+        from gimbalkit.control import modes
+        p = self.mode_params
+        if self.mode == "stabilise":
+            return modes.Stabilise(elevation=p.get("elevation", 0.0), azimuth=p.get("azimuth"),
+                                   heading=p.get("heading", "lock"),
+                                   smoothing=p.get("smoothing", 2.0),
+                                   azimuth_offset=p.get("azimuth_offset", 0.0))
+        if self.mode == "look-at":
+            return modes.LookAt(direction=p.get("direction"), point=p.get("point"),
+                                position=p.get("position", (0.0, 0.0, 0.0)))
+        return modes.Manual(frame=p.get("frame", "camera"))
+
+    def build_trajectory(self):
+        """The :class:`~gimbalkit.control.trajectory.SlerpTrajectory` of this config."""
+        from gimbalkit.control.trajectory import SlerpTrajectory
+        return SlerpTrajectory(self.max_rate, self.max_accel)
+
+
+class _Reader:
+    """Walks the parsed TOML, converting and checking each key with its dotted name."""
+
+    def __init__(self, data: dict, where: str):
+        self.data = data
+        self.where = where
+
+    def err(self, key: str, value, why: str) -> ConfigError:
+        return ConfigError(f"{self.where}: {key} = {value!r}: {why}")
+
+    def table(self, dotted: str) -> dict:
+        node = self.data
+        for part in [p for p in dotted.split(".") if p]:
+            node = node.get(part, {})
+            if not isinstance(node, dict):
+                raise self.err(dotted, node, "expected a table")
+        allowed = _KNOWN[dotted]
+        for key in node:
+            if key not in allowed and not (dotted == "filter" and key == "params"):
+                full = f"{dotted}.{key}" if dotted else key
+                raise ConfigError(f"{self.where}: unknown key {full!r}; allowed in "
+                                  f"[{dotted or 'top level'}]: {', '.join(sorted(allowed))}")
+        return node
+
+    def number(self, tbl: dict, dotted: str, default=None, lo=-math.inf, hi=math.inf,
+               required=False, strict_lo=False):
+        key = dotted.rsplit(".", 1)[-1]
+        if key not in tbl:
+            if required:
+                raise ConfigError(f"{self.where}: missing required key {dotted!r}")
+            return default
+        v = tbl[key]
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise self.err(dotted, v, "expected a finite number")
+        if v < lo or v > hi or (strict_lo and v <= lo):
+            rng = f"{'>' if strict_lo else '>='} {lo}" if hi == math.inf else f"{lo}..{hi}"
+            raise self.err(dotted, v, f"allowed {rng}")
+        return float(v)
+
+    def choice(self, tbl: dict, dotted: str, allowed, default):
+        key = dotted.rsplit(".", 1)[-1]
+        v = tbl.get(key, default)
+        if v not in allowed:
+            raise self.err(dotted, v, f"allowed: {', '.join(map(str, allowed))}")
+        return v
+
+    def string(self, tbl: dict, dotted: str, default=None, required=False):
+        key = dotted.rsplit(".", 1)[-1]
+        if key not in tbl:
+            if required:
+                raise ConfigError(f"{self.where}: missing required key {dotted!r}")
+            return default
+        v = tbl[key]
+        if not isinstance(v, str) or not v:
+            raise self.err(dotted, v, "expected a non-empty string")
+        return v
+
+    def vector(self, tbl: dict, dotted: str, n: int, default=None, unit=False):
+        key = dotted.rsplit(".", 1)[-1]
+        if key not in tbl:
+            return default
+        v = tbl[key]
+        if (not isinstance(v, list) or len(v) != n
+                or any(isinstance(c, bool) or not isinstance(c, (int, float)) or not math.isfinite(c)
+                       for c in v)):
+            raise self.err(dotted, v, f"expected a list of {n} finite numbers")
+        norm = math.sqrt(sum(c * c for c in v))
+        if unit:
+            if norm == 0:
+                raise self.err(dotted, v, "must not be all zeros")
+            if abs(norm - 1.0) > 1e-3:
+                raise self.err(dotted, v, f"must have unit norm (got {norm:.6f})")
+            return tuple(float(c) / norm for c in v)
+        return tuple(float(c) for c in v)
+
+
+def _axis(r: _Reader, name: str, default_lo: float, default_hi: float) -> AxisConfig:
+    dotted = f"kinematics.{name}"
+    tbl = r.table(dotted)
+    lo = r.number(tbl, f"{dotted}.min_deg", default_lo, -720.0, 720.0)
+    hi = r.number(tbl, f"{dotted}.max_deg", default_hi, -720.0, 720.0)
+    if not lo < hi:
+        raise ConfigError(f"{r.where}: {dotted}.min_deg = {lo} must be below "
+                          f"{dotted}.max_deg = {hi}")
+    off = r.number(tbl, f"{dotted}.zero_offset_deg", 0.0, -360.0, 360.0)
+    direction = tbl.get("direction", 1)
+    if direction not in (1, -1) or isinstance(direction, bool):
+        raise r.err(f"{dotted}.direction", direction, "allowed: 1, -1")
+    return AxisConfig(math.radians(lo), math.radians(hi), math.radians(off), int(direction))
+
+
+def parse_config(data: dict, where: str = "rig.toml") -> RigConfig:
+    """Validate a parsed TOML document and build a :class:`RigConfig` (radians).
+
+    Parameters
+    ----------
+    data : dict
+        What :func:`tomllib.load` returned.
+    where : str
+        File name used in error messages.
+
+    Raises
+    ------
+    ConfigError
+        Naming the dotted key, its value and what is allowed.
+    """
+    r = _Reader(data, where)
+    r.table("")
+    src = r.table("source")
+    source_uri = r.string(src, "source.uri", required=True)
+    if ":" not in source_uri:
+        raise r.err("source.uri", source_uri, "expected SCHEME:TARGET, e.g. serial:/dev/ttyUSB0")
+    stale = r.number(src, "source.stale_timeout_s", 0.1, 0.0, 10.0, strict_lo=True)
+
+    flt = r.table("filter")
+    filter_name = r.string(flt, "filter.name", "robust")
+    try:
+        from gimbalkit import filters
+        known = filters.names()
+    except Exception:  # pragma: no cover - the filters package is part of the library
+        known = []
+    if known and filter_name not in known:
+        raise r.err("filter.name", filter_name, f"allowed: {', '.join(known)}")
+    params = flt.get("params", {})
+    if not isinstance(params, dict):
+        raise r.err("filter.params", params, "expected a table of the filter's parameters")
+
+    srv = r.table("servos")
+    sink = SinkURI.parse(r.string(srv, "servos.uri", required=True), f"{where}: servos.uri")
+    safe = r.choice(srv, "servos.safe_state", SAFE_STATES, "hold")
+    names = srv.get("names", ["pan", "tilt"])
+    if (not isinstance(names, list) or len(names) != 2
+            or not all(isinstance(n, str) and n for n in names)):
+        raise r.err("servos.names", names, "expected two joint names, e.g. [\"pan\", \"tilt\"]")
+
+    kin = r.table("kinematics")
+    mount = r.vector(kin, "kinematics.mount", 4, (1.0, 0.0, 0.0, 0.0), unit=True)
+    fwd = r.vector(kin, "kinematics.camera_forward", 3, (1.0, 0.0, 0.0), unit=True)
+    if abs(fwd[1]) > 1e-6:
+        raise r.err("kinematics.camera_forward", list(fwd),
+                    "must lie in the tilt link's x-z plane (y component 0)")
+    singular = r.number(kin, "kinematics.singular_deg", 2.0, 0.0, 30.0, strict_lo=True)
+    pan = _axis(r, "pan", -180.0, 180.0)
+    tilt = _axis(r, "tilt", -90.0, 90.0)
+
+    trj = r.table("trajectory")
+    max_rate = r.number(trj, "trajectory.max_rate_dps", 180.0, 0.0, 3600.0, strict_lo=True)
+    max_accel = r.number(trj, "trajectory.max_accel_dps2", 720.0, 0.0, 1e5, strict_lo=True)
+
+    md = r.table("mode")
+    mode = r.choice(md, "mode.name", MODES, "stabilise")
+    mp: dict = {}
+    if mode == "stabilise":
+        mp["elevation"] = math.radians(r.number(md, "mode.elevation_deg", 0.0, -90.0, 90.0))
+        az = r.number(md, "mode.azimuth_deg", None, -360.0, 360.0)
+        mp["azimuth"] = None if az is None else math.radians(az)
+        mp["heading"] = r.choice(md, "mode.heading", HEADINGS, "lock")
+        mp["smoothing"] = r.number(md, "mode.smoothing_s", 2.0, 0.0, 600.0, strict_lo=True)
+        mp["azimuth_offset"] = math.radians(r.number(md, "mode.azimuth_offset_deg", 0.0, -360.0, 360.0))
+    elif mode == "look-at":
+        d = r.vector(md, "mode.direction", 3)
+        p = r.vector(md, "mode.point", 3)
+        if (d is None) == (p is None):
+            raise ConfigError(f"{where}: mode.name = 'look-at' needs exactly one of "
+                              "mode.direction or mode.point")
+        if d is not None and not any(d):
+            raise r.err("mode.direction", list(d), "must not be all zeros")
+        mp["direction"], mp["point"] = d, p
+        mp["position"] = r.vector(md, "mode.position", 3, (0.0, 0.0, 0.0))
+    else:
+        mp["frame"] = r.choice(md, "mode.frame", MANUAL_FRAMES, "camera")
+
+    lp = r.table("loop")
+    rate = r.number(lp, "loop.rate_hz", 200.0, 1.0, 2000.0)
+    status = r.number(lp, "loop.status_every_s", 0.5, 0.0, 3600.0, strict_lo=True)
+
+    lg = r.table("log")
+    log_path = r.string(lg, "log.path", None)
+
+    return RigConfig(
+        source_uri=source_uri, stale_timeout=stale, filter_name=filter_name,
+        filter_params=dict(params), sink=sink, safe_state=safe, joint_names=tuple(names),
+        mount=mount, camera_forward=fwd, singular=math.radians(singular), pan=pan, tilt=tilt,
+        max_rate=math.radians(max_rate), max_accel=math.radians(max_accel), mode=mode,
+        mode_params=mp, rate_hz=rate, status_every=status, log_path=log_path,
+    )
+
+
+def load_config(path) -> RigConfig:
+    """Read and validate ``rig.toml``.
+
+    Raises
+    ------
+    ConfigError
+        Missing file, TOML syntax error (with its line), or an invalid key.
+    """
+    path = Path(path)
+    try:
+        with path.open("rb") as fh:
+            data = tomllib.load(fh)
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+    return parse_config(data, str(path))
+
+
+__all__ = ["AxisConfig", "ConfigError", "HEADINGS", "MODES", "RigConfig", "SAFE_STATES",
+           "SINK_SCHEMES", "SinkURI", "load_config", "parse_config"]
