@@ -1,0 +1,495 @@
+"""Accuracy and throughput of every gimbalkit filter and the open peers on BROAD.
+
+Scoring is :func:`gimbalkit.accuracy.score`, i.e. exactly the procedure of the dataset's
+README (Laidig et al., "BROAD — A Benchmark for Robust Inertial Orientation Estimation",
+Data 6(7), 2021, doi:10.3390/data6070072, CC BY 4.0): earth-frame error quaternion,
+RMSE over ``movement == 1`` with NaN reference rows dropped, per-trial RMSEs averaged per
+group; for 6D the constant heading offset minimising the heading RMSE is removed first.
+
+Every filter runs twice per trial: 9D (gyr + acc + mag) and 6D (gyr + acc). The
+"incl" column is the inclination RMSE of the 9D run ("incl 6D" of the 6D run).
+
+Usage (from the repository root)::
+
+    .venv/bin/python benchmarks/broad.py                        # everything available
+    .venv/bin/python benchmarks/broad.py --filters robust,vqf --jobs 2
+    .venv/bin/python benchmarks/broad.py --trials 01,24 --plots out/plots
+
+Filter names: every ``gimbalkit.filters.names()`` entry, plus the peers
+``vqf`` (VQF online), ``vqf-offline`` (offlineVQF), ``vqf-basic`` (BasicVQF),
+``fusion`` (imufusion Ahrs + Bias), ``ahrs-madgwick`` (β 0.1), ``ahrs-mahony``
+(Kp 0.74, Ki 0.0012), each when its package is installed (the ``bench`` extra).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import multiprocessing
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+DEFAULT_DATA = REPO.parent / "shared" / "data" / "broad"
+DEFAULT_JSON = REPO / "benchmarks" / "results" / "broad.json"
+
+from gimbalkit import accuracy, filters  # noqa: E402
+from gimbalkit.logs.broad import read_broad, trial_group  # noqa: E402
+
+#: Figures from the BROAD README's peer table (9D total, 6D total, inclination), degrees.
+#: Our classics are listed against the peer implementation with the same gains.
+PUBLISHED = {
+    "vqf": (2.33, 2.54, 0.72),
+    "vqf-offline": (1.95, 2.48, 0.52),
+    "vqf-basic": (3.32, 7.19, 0.96),
+    "ahrs-madgwick": (4.64, 7.79, 2.72),
+    "ahrs-mahony": (8.38, 8.70, 3.48),
+    "fusion": (10.26, 5.54, 4.07),
+    "madgwick": (4.64, 7.79, 2.72),
+    "mahony": (8.38, 8.70, 3.48),
+}
+
+
+# --------------------------------------------------------------------------- peers
+class Peer:
+    """A peer implementation: ``estimate`` for accuracy, ``batch``/``loop`` for speed."""
+
+    name = ""
+    package = ""
+
+    def available(self) -> bool:
+        try:
+            __import__(self.package)
+        except ImportError:
+            return False
+        return True
+
+    def estimate(self, gyr, acc, mag, rate):  # -> (N, 4) sensor-to-ENU
+        return self.batch(gyr, acc, mag, rate)
+
+    def batch(self, gyr, acc, mag, rate):
+        raise NotImplementedError
+
+    def loop(self, gyr, acc, mag, rate):
+        """Per-sample update loop; None when the peer has no per-sample API."""
+        return None
+
+
+class VQFPeer(Peer):
+    name, package = "vqf", "vqf"
+
+    def _make(self, rate):
+        import vqf
+
+        return vqf.VQF(1.0 / rate)
+
+    def batch(self, gyr, acc, mag, rate):
+        out = self._make(rate).updateBatch(
+            np.ascontiguousarray(gyr), np.ascontiguousarray(acc),
+            None if mag is None else np.ascontiguousarray(mag))
+        return out["quat6D"] if mag is None else out["quat9D"]
+
+    def loop(self, gyr, acc, mag, rate):
+        v = self._make(rate)
+        q = np.empty((gyr.shape[0], 4))
+        g, a = np.ascontiguousarray(gyr), np.ascontiguousarray(acc)
+        if mag is None:
+            for i in range(g.shape[0]):
+                v.update(g[i], a[i])
+                q[i] = v.getQuat6D()
+        else:
+            m = np.ascontiguousarray(mag)
+            for i in range(g.shape[0]):
+                v.update(g[i], a[i], m[i])
+                q[i] = v.getQuat9D()
+        return q
+
+
+class BasicVQFPeer(VQFPeer):
+    name = "vqf-basic"
+
+    def _make(self, rate):
+        import vqf
+
+        return vqf.BasicVQF(1.0 / rate)
+
+
+class OfflineVQFPeer(Peer):
+    name, package = "vqf-offline", "vqf"
+
+    def batch(self, gyr, acc, mag, rate):
+        import vqf
+
+        m = np.zeros_like(gyr) if mag is None else mag
+        out = vqf.offlineVQF(np.ascontiguousarray(gyr), np.ascontiguousarray(acc),
+                             np.ascontiguousarray(m), 1.0 / rate)
+        return out["quat6D"] if mag is None else out["quat9D"]
+
+
+class FusionPeer(Peer):
+    """x-io Fusion (imufusion): gain 0.5 with its gyroscope bias module, otherwise defaults."""
+
+    name, package = "fusion", "imufusion"
+
+    def batch(self, gyr, acc, mag, rate):
+        import imufusion
+
+        settings = imufusion.AhrsSettings()
+        settings.sample_rate = rate
+        settings.gain = 0.5
+        # Known trap: the constructor's convention= argument is ignored; set it here.
+        settings.convention = imufusion.CONVENTION_ENU
+        ahrs = imufusion.Ahrs()
+        ahrs.set_settings(settings)
+        bias_settings = imufusion.BiasSettings()
+        bias_settings.sample_rate = rate
+        bias = imufusion.Bias()
+        bias.set_settings(bias_settings)
+        # imufusion takes deg/s and g (its magnetometer unit is arbitrary).
+        g = np.ascontiguousarray(np.degrees(gyr))
+        a = np.ascontiguousarray(acc / 9.81)
+        q = np.empty((g.shape[0], 4))
+        if mag is None:
+            for i in range(g.shape[0]):
+                ahrs.update_no_magnetometer(bias.update(g[i]), a[i])
+                q[i] = ahrs.get_quaternion()
+        else:
+            m = np.ascontiguousarray(mag)
+            for i in range(g.shape[0]):
+                ahrs.update(bias.update(g[i]), a[i], m[i])
+                q[i] = ahrs.get_quaternion()
+        return q
+
+    def loop(self, gyr, acc, mag, rate):
+        return self.batch(gyr, acc, mag, rate)
+
+
+_NWU_TO_ENU = np.array([math.cos(math.pi / 4), 0.0, 0.0, math.sin(math.pi / 4)])
+
+
+def _premultiply(p, q):
+    w1, x1, y1, z1 = p
+    w2, x2, y2, z2 = q.T
+    return np.stack((w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2), axis=1)
+
+
+class AhrsMadgwickPeer(Peer):
+    name, package = "ahrs-madgwick", "ahrs"
+    gain = 0.1
+
+    def batch(self, gyr, acc, mag, rate):
+        from ahrs.filters import Madgwick
+
+        q = Madgwick(gyr=gyr, acc=acc, mag=mag, frequency=rate, gain=self.gain).Q
+        # Known trap: its MARG update uses the reference field [bx, 0, bz] (x north): NWU.
+        return q if mag is None else _premultiply(_NWU_TO_ENU, q)
+
+    def loop(self, gyr, acc, mag, rate):
+        from ahrs.common.orientation import acc2q
+        from ahrs.filters import Madgwick
+
+        f = Madgwick(frequency=rate, gain=self.gain)
+        q = np.empty((gyr.shape[0], 4))
+        q[0] = acc2q(acc[0])
+        for i in range(1, gyr.shape[0]):
+            q[i] = (f.updateIMU(q[i - 1], gyr[i], acc[i]) if mag is None
+                    else f.updateMARG(q[i - 1], gyr[i], acc[i], mag[i]))
+        return q
+
+
+class AhrsMahonyPeer(Peer):
+    name, package = "ahrs-mahony", "ahrs"
+    k_p, k_i = 0.74, 0.0012  # the BROAD paper's best Mahony gains
+
+    def batch(self, gyr, acc, mag, rate):
+        from ahrs.filters import Mahony
+
+        return Mahony(gyr=gyr, acc=acc, mag=mag, frequency=rate, k_P=self.k_p, k_I=self.k_i).Q
+
+    def loop(self, gyr, acc, mag, rate):
+        from ahrs.common.orientation import acc2q
+        from ahrs.filters import Mahony
+
+        f = Mahony(frequency=rate, k_P=self.k_p, k_I=self.k_i)
+        q = np.empty((gyr.shape[0], 4))
+        q[0] = acc2q(acc[0])
+        for i in range(1, gyr.shape[0]):
+            q[i] = (f.updateIMU(q[i - 1], gyr[i], acc[i]) if mag is None
+                    else f.updateMARG(q[i - 1], gyr[i], acc[i], mag[i]))
+        return q
+
+
+PEERS: dict[str, Peer] = {p.name: p for p in (
+    VQFPeer(), OfflineVQFPeer(), BasicVQFPeer(), FusionPeer(), AhrsMadgwickPeer(), AhrsMahonyPeer())}
+
+
+class OursRunner:
+    """A gimbalkit filter by registry name, with its default parameters."""
+
+    def __init__(self, name):
+        self.name = name
+
+    def estimate(self, gyr, acc, mag, rate):
+        return filters.create(self.name, rate).run(gyr, acc, mag)
+
+    batch = estimate
+
+    def loop(self, gyr, acc, mag, rate):
+        f = filters.create(self.name, rate)
+        q = np.empty((gyr.shape[0], 4))
+        if mag is None:
+            for i in range(gyr.shape[0]):
+                q[i] = f.update(gyr[i], acc[i])
+        else:
+            for i in range(gyr.shape[0]):
+                q[i] = f.update(gyr[i], acc[i], mag[i])
+        return q
+
+
+def runner(name):
+    """The runner for a filter name: ours first, then the peers."""
+    if name in filters.names():
+        return OursRunner(name)
+    if name in PEERS:
+        return PEERS[name]
+    raise SystemExit(f"unknown filter {name!r}; ours: {', '.join(filters.names()) or '(none)'}; "
+                     f"peers: {', '.join(PEERS)}")
+
+
+def available_filters() -> list[str]:
+    return list(filters.names()) + [n for n, p in PEERS.items() if p.available()]
+
+
+# --------------------------------------------------------------------------- one trial
+def run_trial(task):
+    """Score every filter on one trial (runs in a worker process)."""
+    path, names, plot_dir = task
+    rec = read_broad(path)
+    result = {"trial": rec.name, "group": trial_group(rec.name), "samples": len(rec),
+              "scores": {}, "seconds": {}}
+    curves = {}
+    for name in names:
+        r = runner(name)
+        entry = {}
+        t0 = time.perf_counter()
+        for mode, mag in (("9d", rec.mag), ("6d", None)):
+            try:
+                q = np.asarray(r.estimate(rec.gyr, rec.acc, mag, rec.rate), dtype=np.float64)
+                s = accuracy.score(q, rec.ref_quat, rec.movement, remove_heading=(mode == "6d"))
+                entry[mode] = s.as_dict()
+                if plot_dir and mode == "9d":
+                    curves[name] = np.degrees(accuracy.error_angles(
+                        accuracy.error_quaternion(q, rec.ref_quat))[0])
+            except Exception as exc:  # one broken filter must not sink the whole run
+                entry[mode] = {"error": f"{type(exc).__name__}: {exc}"}
+        result["seconds"][name] = time.perf_counter() - t0
+        result["scores"][name] = entry
+    if plot_dir and curves:
+        result["plot"] = plot_trial(rec, curves, Path(plot_dir))
+    return result
+
+
+def plot_trial(rec, curves, plot_dir: Path):
+    """Total 9D error over time per filter, movement phase shaded; returns the file or None."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return None
+    plot_dir.mkdir(parents=True, exist_ok=True)
+    fig, ax = plt.subplots(figsize=(11, 4))
+    if rec.movement is not None:
+        m = rec.movement.astype(np.int8)
+        edges = np.flatnonzero(np.diff(np.concatenate(([0], m, [0]))))
+        for k, (a, b) in enumerate(zip(edges[::2], edges[1::2])):
+            ax.axvspan(rec.t[a], rec.t[b - 1], color="0.9", label="movement" if k == 0 else None)
+    for name, e in curves.items():
+        ax.plot(rec.t, e, lw=0.7, label=name)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("total error, 9D (°)")
+    ax.set_title(f"BROAD {rec.name}")
+    ax.set_ylim(bottom=0)
+    ax.legend(loc="upper left", fontsize=8, ncol=4)
+    fig.tight_layout()
+    out = plot_dir / f"{rec.name}.png"
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return str(out)
+
+
+# --------------------------------------------------------------------------- throughput
+def throughput(names, rec, samples):
+    """samples/s of ``run`` (batch) and of a per-sample ``update`` loop, 9D, per filter."""
+    n = min(samples, len(rec))
+    gyr, acc, mag = rec.gyr[:n], rec.acc[:n], rec.mag[:n]
+    out = {}
+    for name in names:
+        r = runner(name)
+        row = {}
+        for kind in ("batch", "loop"):
+            t0 = time.perf_counter()
+            q = getattr(r, kind)(gyr, acc, mag, rec.rate)
+            dt = time.perf_counter() - t0
+            row[kind] = None if q is None else n / dt
+        out[name] = row
+    return out
+
+
+# --------------------------------------------------------------------------- report
+def group_means(results, names):
+    groups = {"undisturbed": [], "disturbed": [], "all": []}
+    for r in results:
+        groups[r["group"]].append(r)
+        groups["all"].append(r)
+    table = {}
+    for g, rs in groups.items():
+        if not rs:
+            continue
+        table[g] = {}
+        for name in names:
+            vals = {}
+            for key, mode, field in (("total_9d", "9d", "total_rmse_deg"),
+                                     ("total_6d", "6d", "total_rmse_deg"),
+                                     ("incl_9d", "9d", "inclination_rmse_deg"),
+                                     ("incl_6d", "6d", "inclination_rmse_deg"),
+                                     ("heading_9d", "9d", "heading_rmse_deg")):
+                xs = [r["scores"][name][mode].get(field, float("nan")) for r in rs]
+                vals[key] = float(np.mean(xs)) if xs else float("nan")
+            vals["trials"] = len(rs)
+            table[g][name] = vals
+    return table
+
+
+def _f(x, w=7, p=2):
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return " " * (w - 3) + "n/a"
+    return f"{x:{w}.{p}f}"
+
+
+def _rate(x):
+    if x is None:
+        return "      n/a"
+    return f"{x / 1e3:8.1f}k" if x < 1e6 else f"{x / 1e6:8.2f}M"
+
+
+def print_report(table, results, names, speed, out=sys.stdout):
+    w = max([len(n) for n in names] + [6])
+    for g, rows in table.items():
+        n_trials = next(iter(rows.values()))["trials"]
+        print(f"\n== {g} ({n_trials} trials): mean of per-trial RMSE, degrees ==", file=out)
+        print(f"{'filter':<{w}}  9D tot  6D tot    incl incl 6D  9D head   | README 9D/6D/incl", file=out)
+        for name in names:
+            v = rows[name]
+            pub = PUBLISHED.get(name) if g == "all" else None
+            ref = "" if pub is None else f"   | {pub[0]:.2f} / {pub[1]:.2f} / {pub[2]:.2f}"
+            print(f"{name:<{w}} {_f(v['total_9d'])} {_f(v['total_6d'])} {_f(v['incl_9d'])} "
+                  f"{_f(v['incl_6d'])} {_f(v['heading_9d'])}{ref}", file=out)
+    print("\n== per trial: 9D total / 6D total / inclination (9D), degrees ==", file=out)
+    tw = max(len(r["trial"]) for r in results)
+    print(f"{'trial':<{tw}}  " + "  ".join(f"{n:>{max(len(n), 17)}}" for n in names), file=out)
+    for r in results:
+        cells = []
+        for n in names:
+            s = r["scores"][n]
+            c = (f"{s['9d'].get('total_rmse_deg', float('nan')):5.2f}/"
+                 f"{s['6d'].get('total_rmse_deg', float('nan')):5.2f}/"
+                 f"{s['9d'].get('inclination_rmse_deg', float('nan')):5.2f}")
+            cells.append(f"{c:>{max(len(n), 17)}}")
+        print(f"{r['trial']:<{tw}}  " + "  ".join(cells), file=out)
+    errors = [(r["trial"], n, m, r["scores"][n][m]["error"]) for r in results for n in names
+              for m in ("9d", "6d") if "error" in r["scores"][n][m]]
+    for trial, n, m, e in errors:
+        print(f"ERROR {n} {m} on {trial}: {e}", file=out)
+    if speed:
+        print("\n== throughput, 9D, samples/s (one process; machine shared) ==", file=out)
+        print(f"{'filter':<{w}}       run  update loop", file=out)
+        for n in names:
+            s = speed.get(n, {})
+            print(f"{n:<{w}} {_rate(s.get('batch'))} {_rate(s.get('loop'))}", file=out)
+
+
+def select_trials(data: Path, spec: str | None):
+    files = sorted(data.glob("*.mat"))
+    if not files:
+        raise SystemExit(f"no BROAD .mat files in {data}; get the data set from "
+                         "doi:10.3390/data6070072 or pass --data DIR")
+    if not spec:
+        return files
+    wanted = [s.strip() for s in spec.split(",") if s.strip()]
+    chosen = [f for f in files if any(f.stem == w or f.stem.split("_")[0] == w for w in wanted)]
+    missing = [w for w in wanted if not any(f.stem == w or f.stem.split("_")[0] == w for f in files)]
+    if missing:
+        raise SystemExit(f"no trial matching {', '.join(missing)} in {data}")
+    return chosen
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--data", type=Path, default=DEFAULT_DATA,
+                    help=f"folder with the BROAD .mat files (default {DEFAULT_DATA})")
+    ap.add_argument("--filters", help="comma-separated names (default: all available); "
+                    "ours: " + ", ".join(filters.names()) + "; peers: " + ", ".join(PEERS))
+    ap.add_argument("--trials", help="comma-separated trial numbers or names, e.g. 01,24 (default: all)")
+    ap.add_argument("--jobs", type=int, default=1, help="worker processes over trials (default 1)")
+    ap.add_argument("--json", type=Path, default=DEFAULT_JSON, help=f"output JSON (default {DEFAULT_JSON})")
+    ap.add_argument("--plots", type=Path, help="write one error-over-time plot per trial here")
+    ap.add_argument("--throughput-samples", type=int, default=20000,
+                    help="samples of the first trial used for the speed columns; 0 skips (default 20000)")
+    args = ap.parse_args(argv)
+
+    names = ([s.strip() for s in args.filters.split(",") if s.strip()] if args.filters
+             else available_filters())
+    for n in names:
+        r = runner(n)
+        if isinstance(r, Peer) and not r.available():
+            raise SystemExit(f"peer {n!r} needs the {r.package!r} package (pip install '.[bench]')")
+    files = select_trials(args.data, args.trials)
+    tasks = [(str(f), names, str(args.plots) if args.plots else None) for f in files]
+    print(f"BROAD: {len(files)} trials from {args.data}; filters: {', '.join(names)}; "
+          f"jobs {args.jobs}", file=sys.stderr)
+    t0 = time.perf_counter()
+    results = []
+    if args.jobs > 1:
+        with multiprocessing.get_context("spawn").Pool(min(args.jobs, len(tasks))) as pool:
+            for r in pool.imap(run_trial, tasks):
+                print(f"  {r['trial']}  ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
+                results.append(r)
+    else:
+        for task in tasks:
+            r = run_trial(task)
+            print(f"  {r['trial']}  ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
+            results.append(r)
+    table = group_means(results, names)
+    speed = {}
+    if args.throughput_samples > 0:
+        speed = throughput(names, read_broad(files[0]), args.throughput_samples)
+    print_report(table, results, names, speed)
+    args.json.parent.mkdir(parents=True, exist_ok=True)
+    doc = {
+        "dataset": "BROAD (Laidig et al., Data 6(7), 2021, doi:10.3390/data6070072), CC BY 4.0",
+        "data": str(args.data),
+        "filters": names,
+        "groups": table,
+        "trials": results,
+        "throughput_samples_per_s": speed,
+        "throughput_samples": args.throughput_samples,
+        "published": {k: dict(zip(("total_9d", "total_6d", "inclination"), v))
+                      for k, v in PUBLISHED.items() if k in names},
+        "seconds": time.perf_counter() - t0,
+        "cpu_count": os.cpu_count(),
+    }
+    args.json.write_text(json.dumps(doc, indent=1))
+    print(f"\nwrote {args.json}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
