@@ -19,6 +19,7 @@ import sys
 #: ``run(args) -> int``. Add new simulators as new rows (one line each).
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "serial-imu": ("gimbalsim.serial_imu", "firmware bridge board (or WitMotion IMU) on a pty"),
+    "dynamixel": ("gimbalsim.dynamixel_sim", "Dynamixel servo bus (Protocol 2.0 or 1.0) on a pty"),
 }
 
 

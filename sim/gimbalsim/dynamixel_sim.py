@@ -1,0 +1,1172 @@
+"""A simulated Dynamixel servo bus on a pseudo-terminal, driven by the unmodified dynamixel-sdk.
+
+The simulator opens a pty, keeps its slave side open (the SDK closes and reopens the
+port on every ``setBaudRate``; with no slave open the master's ``read()`` would raise
+EIO, hardware.md "SDK behaviour") and answers instruction packets from a background
+thread, exactly as a chain of servos on an RS-485/TTL bus would:
+
+* Protocol 2.0 (X series: XL430-W250, XM430-W350) and Protocol 1.0 (AX-12A), parsed by
+  the length field, CRC-16/BUYPASS or the 1.0 checksum verified;
+* PING, READ, WRITE, SYNC_READ, SYNC_WRITE, BULK_READ (2.0), REBOOT (2.0);
+* the control table of each model, EEPROM lock while torque is on, read-only items,
+  range and position-limit checks, Status Return Level, broadcast rules;
+* byte stuffing of replies (``FF FF FD`` -> ``FF FF FD FD``), the Return Delay Time
+  before each reply, and silence when the line's baud rate differs from the servo's;
+* profile-limited motion (trapezoid from Profile Velocity / Acceleration on X, Moving
+  Speed on AX) with the Moving flag and present position / velocity evolving in time;
+* fault injection per servo: no reply, corrupt checksum, hardware error alert.
+
+Use it in-process::
+
+    from gimbalsim.dynamixel_sim import DynamixelBusSim
+    with DynamixelBusSim(ids=(1, 2), model="xl430") as sim:
+        port = sim.port                      # give this path to dynamixel_sdk.PortHandler
+        ...
+        sim.servo(1).position_rad            # true joint angle, for a rig model
+
+or from the shell: ``python -m gimbalsim dynamixel --ids 1,2`` prints the pty path as
+its first line of stdout and serves until SIGTERM / SIGINT.
+
+Facts come from ``shared/reference/hardware.md`` (packets, test vectors, the control
+table rows it lists); control-table defaults it does not list come from the ROBOTIS
+e-manual pages of each model and are marked "e-manual" below.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import select
+import signal
+import sys
+import termios
+import threading
+import time
+import tty
+from collections import deque
+from dataclasses import dataclass, field
+
+BROADCAST_ID = 0xFE
+MAX_ID = 0xFC  # 252: highest unicast ID (hardware.md: ID 0-252)
+
+# Instructions (hardware.md "Protocol 2.0 packet"; the 1.0 codes are the same numbers).
+PING, READ, WRITE, REBOOT = 0x01, 0x02, 0x03, 0x08
+STATUS = 0x55
+SYNC_READ, SYNC_WRITE, BULK_READ = 0x82, 0x83, 0x92
+
+# Protocol 2.0 status error numbers (hardware.md) and the alert bit.
+ERR2_RESULT_FAIL, ERR2_INSTRUCTION, ERR2_CRC, ERR2_RANGE = 1, 2, 3, 4
+ERR2_LENGTH, ERR2_LIMIT, ERR2_ACCESS = 5, 6, 7
+ERR2_ALERT = 0x80
+# Protocol 1.0 status error bits (hardware.md).
+ERR1_VOLTAGE, ERR1_ANGLE, ERR1_OVERHEAT, ERR1_RANGE = 1, 2, 4, 8
+ERR1_CHECKSUM, ERR1_OVERLOAD, ERR1_INSTRUCTION = 16, 32, 64
+
+# Protocol-neutral rejection reasons, mapped to each protocol's error code below.
+_ACCESS, _RANGE, _LIMIT, _INSTRUCTION, _CHECKSUM, _LENGTH = (
+    "access", "range", "limit", "instruction", "checksum", "length")
+_ERR2 = {_ACCESS: ERR2_ACCESS, _RANGE: ERR2_RANGE, _LIMIT: ERR2_LIMIT,
+         _INSTRUCTION: ERR2_INSTRUCTION, _CHECKSUM: ERR2_CRC, _LENGTH: ERR2_LENGTH}
+# 1.0 has no access or length error: out-of-table or read-only writes are range errors,
+# a goal outside the CW/CCW limits is the angle-limit error (AX-12A e-manual).
+_ERR1 = {_ACCESS: ERR1_RANGE, _RANGE: ERR1_RANGE, _LIMIT: ERR1_ANGLE,
+         _INSTRUCTION: ERR1_INSTRUCTION, _CHECKSUM: ERR1_CHECKSUM, _LENGTH: ERR1_INSTRUCTION}
+
+
+# --------------------------------------------------------------------------- codec ---
+
+def _crc_table() -> tuple[int, ...]:
+    # CRC-16/BUYPASS: poly 0x8005, init 0, no reflection, no final xor (hardware.md).
+    table = []
+    for byte in range(256):
+        crc = byte << 8
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x8005) if crc & 0x8000 else (crc << 1)
+        table.append(crc & 0xFFFF)
+    return tuple(table)
+
+
+_CRC_TABLE = _crc_table()
+
+
+def crc16_buypass(data: bytes, crc: int = 0) -> int:
+    """CRC-16/BUYPASS of ``data`` (Dynamixel Protocol 2.0); ``crc16_buypass(b"123456789")
+    == 0xFEE8``."""
+    for b in data:
+        crc = ((crc << 8) & 0xFFFF) ^ _CRC_TABLE[((crc >> 8) ^ b) & 0xFF]
+    return crc
+
+
+def stuff(region: bytes) -> bytes:
+    """Byte-stuff a 2.0 packet body (instruction + parameters): ``FF FF FD`` -> ``FF FF FD FD``."""
+    out = bytearray()
+    for b in region:
+        out.append(b)
+        if b == 0xFD and len(out) >= 3 and out[-3] == 0xFF and out[-2] == 0xFF:
+            out.append(0xFD)
+    return bytes(out)
+
+
+def unstuff(region: bytes) -> bytes:
+    """Undo :func:`stuff`: drop the ``FD`` that follows each ``FF FF FD``."""
+    out = bytearray()
+    i, n = 0, len(region)
+    while i < n:
+        b = region[i]
+        out.append(b)
+        if b == 0xFD and len(out) >= 3 and out[-3] == 0xFF and out[-2] == 0xFF \
+                and i + 1 < n and region[i + 1] == 0xFD:
+            i += 1
+        i += 1
+    return bytes(out)
+
+
+def encode_packet_v2(servo_id: int, instruction: int, params: bytes = b"") -> bytes:
+    """A Protocol 2.0 packet, stuffed, with its CRC.
+
+    ``FF FF FD 00 | ID | LEN_L LEN_H | INST | params | CRC_L CRC_H``, LEN = stuffed
+    (INST + params) + 2 (hardware.md).
+    """
+    body = stuff(bytes([instruction]) + bytes(params))
+    length = len(body) + 2
+    head = bytes([0xFF, 0xFF, 0xFD, 0x00, servo_id, length & 0xFF, length >> 8])
+    crc = crc16_buypass(head + body)
+    return head + body + bytes([crc & 0xFF, crc >> 8])
+
+
+def encode_status_v2(servo_id: int, error: int, params: bytes = b"") -> bytes:
+    """A Protocol 2.0 status packet: instruction 0x55, then the error byte, then data."""
+    return encode_packet_v2(servo_id, STATUS, bytes([error]) + bytes(params))
+
+
+def checksum_v1(body: bytes) -> int:
+    """Protocol 1.0 checksum of ID, LEN, INST/ERR and parameters: ``~sum & 0xFF``."""
+    return ~sum(body) & 0xFF
+
+
+def encode_packet_v1(servo_id: int, instruction: int, params: bytes = b"") -> bytes:
+    """A Protocol 1.0 packet ``FF FF ID LEN INST params CHK``, LEN = params + 2."""
+    body = bytes([servo_id, len(params) + 2, instruction]) + bytes(params)
+    return b"\xff\xff" + body + bytes([checksum_v1(body)])
+
+
+def encode_status_v1(servo_id: int, error: int, params: bytes = b"") -> bytes:
+    """A Protocol 1.0 status packet: the error byte sits where the instruction was."""
+    return encode_packet_v1(servo_id, error, params)
+
+
+@dataclass(frozen=True)
+class Packet:
+    """One parsed instruction packet.
+
+    Attributes
+    ----------
+    protocol : float
+        1.0 or 2.0.
+    servo_id : int
+        Target ID (0xFE broadcast).
+    instruction : int
+        Instruction byte.
+    params : bytes
+        Parameters, unstuffed (2.0).
+    checksum_ok : bool
+        False when the CRC / checksum did not match (the packet is reported so that the
+        addressed servo can answer with a CRC error, as real ones do).
+    raw : bytes
+        The packet exactly as it arrived on the wire.
+    """
+
+    protocol: float
+    servo_id: int
+    instruction: int
+    params: bytes
+    checksum_ok: bool
+    raw: bytes
+
+
+class PacketReader:
+    """Incremental parser of a byte stream into :class:`Packet` objects.
+
+    Packets are delimited by the length field, never by searching for the next header,
+    so an unstuffed ``FF FF FD`` inside the parameters (the SDK never stuffs what it
+    sends, hardware.md) does not split a packet. Bytes before a header are counted in
+    :attr:`garbage_bytes` and dropped.
+    """
+
+    def __init__(self, protocol: float) -> None:
+        if protocol not in (1.0, 2.0):
+            raise ValueError(f"protocol must be 1.0 or 2.0, got {protocol!r}")
+        self.protocol = float(protocol)
+        self._buf = bytearray()
+        self.garbage_bytes = 0
+        self.bad_checksums = 0
+
+    def feed(self, data: bytes) -> list[Packet]:
+        """Append ``data`` and return every complete packet it finishes, oldest first."""
+        self._buf += data
+        out: list[Packet] = []
+        while True:
+            pkt = self._next_v2() if self.protocol == 2.0 else self._next_v1()
+            if pkt is None:
+                return out
+            if not pkt.checksum_ok:
+                self.bad_checksums += 1
+            out.append(pkt)
+
+    def _skip_to(self, header: bytes) -> bool:
+        idx = self._buf.find(header)
+        if idx < 0:
+            # Keep a possible partial header at the end.
+            keep = len(header) - 1
+            drop = max(0, len(self._buf) - keep)
+            self.garbage_bytes += drop
+            del self._buf[:drop]
+            return False
+        self.garbage_bytes += idx
+        del self._buf[:idx]
+        return True
+
+    def _next_v2(self) -> Packet | None:
+        while True:
+            if not self._skip_to(b"\xff\xff\xfd\x00"):
+                return None
+            if len(self._buf) < 7:
+                return None
+            length = self._buf[5] | (self._buf[6] << 8)
+            if length < 3:  # shorter than INST + CRC: not a header after all
+                self.garbage_bytes += 1
+                del self._buf[:1]
+                continue
+            total = 7 + length
+            if len(self._buf) < total:
+                return None
+            raw = bytes(self._buf[:total])
+            del self._buf[:total]
+            crc = raw[-2] | (raw[-1] << 8)
+            ok = crc16_buypass(raw[:-2]) == crc
+            region = unstuff(raw[7:-2])
+            return Packet(2.0, raw[4], region[0], region[1:], ok, raw)
+
+    def _next_v1(self) -> Packet | None:
+        while True:
+            if not self._skip_to(b"\xff\xff"):
+                return None
+            if len(self._buf) < 4:
+                return None
+            if self._buf[2] == 0xFF:  # FF FF FF: the first FF was noise
+                self.garbage_bytes += 1
+                del self._buf[:1]
+                continue
+            length = self._buf[3]
+            if length < 2:
+                self.garbage_bytes += 1
+                del self._buf[:1]
+                continue
+            total = 4 + length
+            if len(self._buf) < total:
+                return None
+            raw = bytes(self._buf[:total])
+            del self._buf[:total]
+            ok = checksum_v1(raw[2:-1]) == raw[-1]
+            return Packet(1.0, raw[2], raw[4], raw[5:-1], ok, raw)
+
+
+# ------------------------------------------------------------------ control tables ---
+
+@dataclass(frozen=True)
+class Item:
+    """One control-table item: name, address, size in bytes, default, access."""
+
+    name: str
+    address: int
+    size: int
+    default: int = 0
+    writable: bool = True
+    signed: bool = False
+
+
+@dataclass(frozen=True)
+class ServoModel:
+    """Everything the simulator knows about one servo model.
+
+    Attributes
+    ----------
+    key, name : str
+        Short key (``"xl430"``) and product name.
+    number : int
+        Model number at address 0 (hardware.md).
+    protocol : float
+        1.0 or 2.0.
+    firmware : int
+        Firmware version reported to PING.
+    table_size : int
+        Bytes of control table (addresses beyond answer with an access / range error).
+    eeprom_end : int
+        Addresses below this are EEPROM.
+    items : tuple of Item
+    ticks_per_rev : float
+        Position units per revolution (4096 on X; 1024 per 300 deg on AX).
+    position_range : (int, int)
+        Raw goal-position range in position mode.
+    speed_unit_rpm : float
+        rpm per velocity unit (0.229 on X, 0.111 on AX; hardware.md).
+    no_load_rpm : float
+        Speed when the speed setting is 0 / unlimited (e-manual, at nominal voltage).
+    """
+
+    key: str
+    name: str
+    number: int
+    protocol: float
+    firmware: int
+    table_size: int
+    eeprom_end: int
+    items: tuple[Item, ...]
+    ticks_per_rev: float
+    position_range: tuple[int, int]
+    speed_unit_rpm: float
+    no_load_rpm: float
+
+    def item(self, name: str) -> Item:
+        """The item called ``name``; KeyError names the model."""
+        for it in self.items:
+            if it.name == name:
+                return it
+        raise KeyError(f"{self.name} has no control-table item {name!r}")
+
+
+def _x_series(key, name, number, *, temp_limit, max_v, min_v, vel_limit, current, no_load_rpm):
+    # Rows in hardware.md: 0, 7, 8, 9, 10, 11, 48, 52, 64, 65, 70, 108, 112, 116, 122,
+    # 128, 132 (and Firmware 46 from its PING vector). Other rows and defaults: e-manual.
+    items = [
+        Item("model_number", 0, 2, number, writable=False),
+        Item("model_information", 2, 4, 0, writable=False),
+        Item("firmware_version", 6, 1, 46, writable=False),
+        Item("id", 7, 1, 1),
+        Item("baud_rate", 8, 1, 1),           # 1 = 57600 bps (hardware.md)
+        Item("return_delay_time", 9, 1, 250),  # x 2 us (hardware.md)
+        Item("drive_mode", 10, 1, 0),
+        Item("operating_mode", 11, 1, 3),      # 3 = position (hardware.md)
+        Item("secondary_id", 12, 1, 255),
+        Item("protocol_type", 13, 1, 2),
+        Item("homing_offset", 20, 4, 0, signed=True),
+        Item("moving_threshold", 24, 4, 10),
+        Item("temperature_limit", 31, 1, temp_limit),
+        Item("max_voltage_limit", 32, 2, max_v),
+        Item("min_voltage_limit", 34, 2, min_v),
+        Item("pwm_limit", 36, 2, 885),
+        Item("velocity_limit", 44, 4, vel_limit),
+        Item("max_position_limit", 48, 4, 4095),
+        Item("min_position_limit", 52, 4, 0),
+        Item("shutdown", 63, 1, 52),           # overheat | electrical shock | overload
+        Item("torque_enable", 64, 1, 0),
+        Item("led", 65, 1, 0),
+        Item("status_return_level", 68, 1, 2),
+        Item("registered_instruction", 69, 1, 0, writable=False),
+        Item("hardware_error_status", 70, 1, 0, writable=False),
+        Item("velocity_i_gain", 76, 2, 1000),
+        Item("velocity_p_gain", 78, 2, 100),
+        Item("position_d_gain", 80, 2, 4000 if current else 0),
+        Item("position_i_gain", 82, 2, 0),
+        Item("position_p_gain", 84, 2, 800 if current else 640),
+        Item("feedforward_2nd_gain", 88, 2, 0),
+        Item("feedforward_1st_gain", 90, 2, 0),
+        Item("bus_watchdog", 98, 1, 0),
+        Item("goal_pwm", 100, 2, 885, signed=True),
+        Item("goal_velocity", 104, 4, 0, signed=True),
+        Item("profile_acceleration", 108, 4, 0),
+        Item("profile_velocity", 112, 4, 0),
+        Item("goal_position", 116, 4, 2048, signed=True),
+        Item("realtime_tick", 120, 2, 0, writable=False),
+        Item("moving", 122, 1, 0, writable=False),
+        Item("moving_status", 123, 1, 0, writable=False),
+        Item("present_pwm", 124, 2, 0, writable=False, signed=True),
+        Item("present_load", 126, 2, 0, writable=False, signed=True),
+        Item("present_velocity", 128, 4, 0, writable=False, signed=True),
+        Item("present_position", 132, 4, 2048, writable=False, signed=True),
+        Item("velocity_trajectory", 136, 4, 0, writable=False, signed=True),
+        Item("position_trajectory", 140, 4, 0, writable=False, signed=True),
+        Item("present_input_voltage", 144, 2, 120, writable=False),
+        Item("present_temperature", 146, 1, 30, writable=False),
+    ]
+    if current:  # XM430 has current control (Current Limit 38, Goal Current 102)
+        items += [Item("current_limit", 38, 2, 1193), Item("goal_current", 102, 2, 0, signed=True)]
+    return ServoModel(key, name, number, 2.0, 46, 147, 64, tuple(items), 4096.0, (0, 4095),
+                      0.229, no_load_rpm)
+
+
+#: Supported models by key.
+MODELS: dict[str, ServoModel] = {
+    "xl430": _x_series("xl430", "XL430-W250", 1060, temp_limit=72, max_v=140, min_v=60,
+                       vel_limit=265, current=False, no_load_rpm=57.0),
+    "xm430": _x_series("xm430", "XM430-W350", 1020, temp_limit=80, max_v=160, min_v=95,
+                       vel_limit=200, current=True, no_load_rpm=46.0),
+    # AX-12A rows from hardware.md: 3, 4, 6, 8, 24, 25, 30, 32, 36, 38, 46; the rest e-manual.
+    "ax12": ServoModel("ax12", "AX-12A", 12, 1.0, 24, 50, 24, (
+        Item("model_number", 0, 2, 12, writable=False),
+        Item("firmware_version", 2, 1, 24, writable=False),
+        Item("id", 3, 1, 1),
+        Item("baud_rate", 4, 1, 1),            # 2 Mbps / (1 + 1) = 1 Mbps
+        Item("return_delay_time", 5, 1, 250),  # x 2 us
+        Item("cw_angle_limit", 6, 2, 0),
+        Item("ccw_angle_limit", 8, 2, 1023),
+        Item("temperature_limit", 11, 1, 70),
+        Item("min_voltage_limit", 12, 1, 60),
+        Item("max_voltage_limit", 13, 1, 140),
+        Item("max_torque", 14, 2, 1023),
+        Item("status_return_level", 16, 1, 2),
+        Item("alarm_led", 17, 1, 36),
+        Item("shutdown", 18, 1, 36),           # overheat | overload
+        Item("torque_enable", 24, 1, 0),
+        Item("led", 25, 1, 0),
+        Item("cw_compliance_margin", 26, 1, 1),
+        Item("ccw_compliance_margin", 27, 1, 1),
+        Item("cw_compliance_slope", 28, 1, 32),
+        Item("ccw_compliance_slope", 29, 1, 32),
+        Item("goal_position", 30, 2, 512),
+        Item("moving_speed", 32, 2, 0),
+        Item("torque_limit", 34, 2, 1023),
+        Item("present_position", 36, 2, 512, writable=False),
+        Item("present_speed", 38, 2, 0, writable=False),
+        Item("present_load", 40, 2, 0, writable=False),
+        Item("present_voltage", 42, 1, 120, writable=False),
+        Item("present_temperature", 43, 1, 30, writable=False),
+        Item("registered", 44, 1, 0, writable=False),
+        Item("moving", 46, 1, 0, writable=False),
+        Item("lock", 47, 1, 0),
+        Item("punch", 48, 2, 32),
+    ), 1024.0 * 360.0 / 300.0, (0, 1023), 0.111, 59.0),
+}
+
+# X-series Baud Rate codes (hardware.md) and the AX-12A formula 2 Mbps / (value + 1).
+X_BAUD_CODES = {0: 9600, 1: 57600, 2: 115200, 3: 1_000_000, 4: 2_000_000, 5: 3_000_000,
+                6: 4_000_000, 7: 4_500_000}
+X_OPERATING_MODES = (0, 1, 3, 4, 5, 16)
+
+
+def baud_code(model: ServoModel, baud: int) -> int:
+    """Baud Rate register value for ``baud`` bps on ``model``; ValueError if none fits."""
+    if model.protocol == 2.0:
+        for code, rate in X_BAUD_CODES.items():
+            if rate == baud:
+                return code
+        raise ValueError(f"{model.name} has no baud rate {baud}; choose from "
+                         f"{sorted(X_BAUD_CODES.values())}")
+    code = round(2_000_000 / baud) - 1
+    if not 0 <= code <= 254 or abs(2_000_000 / (code + 1) - baud) / baud > 0.03:
+        raise ValueError(f"{model.name} cannot run at {baud} bps (2 Mbps / (n + 1))")
+    return code
+
+
+def baud_of(model: ServoModel, code: int) -> float:
+    """Bits per second that Baud Rate register value ``code`` selects on ``model``."""
+    if model.protocol == 2.0:
+        return float(X_BAUD_CODES.get(code, 0))
+    return 2_000_000 / (code + 1)
+
+
+# -------------------------------------------------------------------------- servos ---
+
+@dataclass
+class ServoFaults:
+    """Faults injected into one servo; counts are "next N replies", -1 means always.
+
+    Attributes
+    ----------
+    no_reply : int
+        Swallow this many replies (the servo hears but stays silent).
+    corrupt : int
+        Flip the checksum of this many replies.
+    hardware_error : int
+        Hardware Error Status bits on 2.0 (bit0 voltage, 2 overheat, 3 encoder,
+        4 shock, 5 overload; hardware.md), or the 1.0 status error bits (1 voltage,
+        4 overheat, 32 overload) on the AX-12A. Nonzero raises the alert bit (2.0) in
+        every status until a REBOOT clears it.
+    """
+
+    no_reply: int = 0
+    corrupt: int = 0
+    hardware_error: int = 0
+
+
+def _take(count: int) -> tuple[bool, int]:
+    """(fault fires now, count left) for a "next N, -1 always" counter."""
+    if count == 0:
+        return False, 0
+    return True, (count - 1 if count > 0 else -1)
+
+
+class SimServo:
+    """One simulated servo: control-table memory, motion and faults.
+
+    Parameters
+    ----------
+    model : ServoModel or str
+    servo_id : int
+        Written to the ID item.
+    position : float, optional
+        Initial present position, raw units (default: the centre, 2048 or 512).
+    clock : callable, optional
+        Monotonic time source in seconds (default :func:`time.monotonic`).
+    """
+
+    #: Integration step of the motion model, s.
+    STEP = 0.001
+
+    def __init__(self, model: ServoModel | str, servo_id: int, *, position: float | None = None,
+                 clock=time.monotonic) -> None:
+        self.model = MODELS[model] if isinstance(model, str) else model
+        if not 0 <= servo_id <= MAX_ID:
+            raise ValueError(f"servo id {servo_id} is outside 0..{MAX_ID}")
+        self._items = {it.name: it for it in self.model.items}
+        self._owner = bytearray(self.model.table_size)  # 1 where a writable item lives
+        for it in self.model.items:
+            if it.writable:
+                for a in range(it.address, it.address + it.size):
+                    self._owner[a] = 1
+        self.mem = bytearray(self.model.table_size)
+        self._clock = clock
+        self.faults = ServoFaults()
+        self._pos = float(self.model.item("present_position").default if position is None
+                          else position)
+        self._vel = 0.0  # raw position units per second
+        self._t = clock()
+        self._t0 = self._t
+        self._load_defaults(eeprom=True)
+        self.set("id", servo_id)
+        self.set("goal_position", round(self._pos))
+        self._publish()
+
+    # -- memory ---------------------------------------------------------------------
+
+    def _load_defaults(self, *, eeprom: bool) -> None:
+        for it in self.model.items:
+            if eeprom or it.address >= self.model.eeprom_end:
+                self._store(it, it.default)
+
+    def _store(self, it: Item, value: int) -> None:
+        self.mem[it.address:it.address + it.size] = int(value).to_bytes(
+            it.size, "little", signed=it.signed and value < 0)
+
+    def get(self, name: str) -> int:
+        """Value of item ``name`` (sign-converted where the item is signed)."""
+        it = self._items[name]
+        return int.from_bytes(self.mem[it.address:it.address + it.size], "little",
+                              signed=it.signed)
+
+    def set(self, name: str, value: int) -> None:
+        """Store ``value`` in item ``name`` directly (no access rules: a test back door)."""
+        self._store(self._items[name], int(value))
+
+    @property
+    def servo_id(self) -> int:
+        """Current ID (it can be rewritten over the bus)."""
+        return self.get("id")
+
+    @property
+    def torque(self) -> bool:
+        """Torque Enable."""
+        return bool(self.get("torque_enable"))
+
+    def read_bytes(self, address: int, length: int) -> tuple[bytes, str | None]:
+        """Bytes at ``address``; (b"", reason) when the range leaves the table."""
+        if length < 1 or address < 0 or address + length > self.model.table_size:
+            return b"", _ACCESS
+        self.advance()
+        return bytes(self.mem[address:address + length]), None
+
+    def write_bytes(self, address: int, data: bytes) -> str | None:
+        """Apply a WRITE as the servo firmware would; returns the rejection reason or None.
+
+        Rules: every byte must belong to a writable item; EEPROM (below ``eeprom_end``)
+        only with torque off on X (hardware.md: else error 7 access); values range-checked;
+        goal position within the position limits in position mode.
+        """
+        n = len(data)
+        if n < 1 or address < 0 or address + n > self.model.table_size:
+            return _ACCESS
+        if not all(self._owner[address:address + n]):
+            return _ACCESS
+        if self.model.protocol == 2.0 and address < self.model.eeprom_end and self.torque:
+            return _ACCESS
+        self.advance()
+        new = bytearray(self.mem)
+        new[address:address + n] = data
+        reason = self._validate(new, address, n)
+        if reason is not None:
+            return reason
+        was_on = self.torque
+        self.mem[:] = new
+        if self.faults.hardware_error and self._shutdown_bits():
+            self.set("torque_enable", 0)  # latched shutdown: torque stays off until reboot
+        if not was_on and self.torque:
+            # Torque on holds where the horn is: the goal becomes the present position.
+            if not self._touched(address, n, "goal_position"):
+                self.set("goal_position", round(self._pos))
+        self._publish()
+        return None
+
+    def _touched(self, address: int, n: int, name: str) -> bool:
+        it = self._items.get(name)
+        return it is not None and address < it.address + it.size and it.address < address + n
+
+    def _validate(self, new: bytearray, address: int, n: int) -> str | None:
+        def val(name):
+            it = self._items[name]
+            return int.from_bytes(new[it.address:it.address + it.size], "little",
+                                  signed=it.signed)
+
+        def hit(name):
+            return self._touched(address, n, name)
+
+        if hit("id") and val("id") > MAX_ID:
+            return _RANGE
+        if hit("torque_enable") and val("torque_enable") > 1:
+            return _RANGE
+        if self.model.protocol == 2.0:
+            if hit("operating_mode") and val("operating_mode") not in X_OPERATING_MODES:
+                return _RANGE
+            if hit("baud_rate") and val("baud_rate") not in X_BAUD_CODES:
+                return _RANGE
+            if (hit("profile_velocity") or hit("profile_acceleration")) and \
+                    (val("profile_velocity") > 32767 or val("profile_acceleration") > 32767):
+                return _RANGE
+            if hit("goal_position") and self.get("operating_mode") == 3:
+                if not val("min_position_limit") <= val("goal_position") <= val("max_position_limit"):
+                    return _LIMIT
+            if hit("goal_position") and self.get("operating_mode") == 4:
+                if abs(val("goal_position")) > 1_048_575:
+                    return _RANGE
+        else:
+            for name in ("goal_position", "cw_angle_limit", "ccw_angle_limit", "moving_speed",
+                         "torque_limit", "max_torque"):
+                if hit(name) and val(name) > 1023:
+                    return _RANGE
+            if hit("goal_position") and not val("cw_angle_limit") <= val("goal_position") \
+                    <= val("ccw_angle_limit"):
+                return _LIMIT
+        return None
+
+    # -- motion ---------------------------------------------------------------------
+
+    def _limits(self) -> tuple[float, float]:
+        """(max speed units/s, max acceleration units/s^2, inf = unlimited)."""
+        m = self.model
+        per_rpm = m.ticks_per_rev / 60.0  # units/s per rpm
+        if m.protocol == 2.0:
+            # Profile Velocity 0.229 rpm/unit, 0 = unlimited (capped by Velocity Limit);
+            # Profile Acceleration 214.577 rev/min^2 per unit, 0 = unlimited (hardware.md).
+            cap = min(self.get("velocity_limit") * m.speed_unit_rpm, m.no_load_rpm)
+            pv = self.get("profile_velocity") * m.speed_unit_rpm
+            vmax = (min(pv, cap) if pv > 0 else cap) * per_rpm
+            pa = self.get("profile_acceleration")
+            amax = pa * 214.577 / 60.0 * per_rpm if pa > 0 else math.inf
+            return vmax, amax
+        ms = self.get("moving_speed") * m.speed_unit_rpm  # AX: 0.111 rpm/unit, 0 = max
+        vmax = (min(ms, m.no_load_rpm) if ms > 0 else m.no_load_rpm) * per_rpm
+        return vmax, math.inf
+
+    def advance(self, now: float | None = None) -> None:
+        """Integrate the motion up to ``now`` (default: the clock) and update registers."""
+        now = self._clock() if now is None else now
+        dt_total = now - self._t
+        if dt_total <= 0:
+            return
+        self._t = now
+        if self.torque and not self._shutdown_bits():
+            mode = self.get("operating_mode") if self.model.protocol == 2.0 else 3
+            vmax, amax = self._limits()
+            if mode in (3, 4, 5):
+                self._move_to(float(self.get("goal_position")), vmax, amax, dt_total)
+            elif mode == 1:
+                goal_v = self.get("goal_velocity") * self.model.speed_unit_rpm \
+                    * self.model.ticks_per_rev / 60.0
+                goal_v = max(-vmax, min(vmax, goal_v))
+                self._spin(goal_v, amax, dt_total)
+            else:  # PWM / current modes are not simulated: the horn coasts to rest
+                self._vel = 0.0
+        else:
+            self._vel = 0.0  # torque off: nothing drives the horn (no external load modelled)
+        self._publish()
+
+    def _spin(self, goal_v: float, amax: float, dt_total: float) -> None:
+        if math.isinf(amax):
+            self._pos += goal_v * dt_total
+            self._vel = goal_v
+            return
+        remaining = dt_total
+        while remaining > 0:
+            dt = min(self.STEP, remaining)
+            remaining -= dt
+            dv = max(-amax * dt, min(amax * dt, goal_v - self._vel))
+            self._vel += dv
+            self._pos += self._vel * dt
+            if self._vel == goal_v and remaining > 0:
+                self._pos += goal_v * remaining
+                return
+
+    def _move_to(self, goal: float, vmax: float, amax: float, dt_total: float) -> None:
+        # Trapezoid: accelerate at amax up to vmax, brake so as to stop on the goal.
+        remaining = dt_total
+        while remaining > 0:
+            d = goal - self._pos
+            if abs(d) < 1e-9 and abs(self._vel) < 1e-9:
+                self._pos, self._vel = goal, 0.0
+                return
+            dt = min(self.STEP, remaining)
+            remaining -= dt
+            if math.isinf(amax):
+                step = math.copysign(min(abs(d), vmax * dt), d)
+                self._pos += step
+                self._vel = step / dt if abs(d) > vmax * dt else 0.0
+                if self._vel == 0.0:
+                    self._pos = goal
+                continue
+            v_des = math.copysign(min(vmax, math.sqrt(2.0 * amax * abs(d))), d)
+            dv = max(-amax * dt, min(amax * dt, v_des - self._vel))
+            v_new = self._vel + dv
+            new_pos = self._pos + 0.5 * (self._vel + v_new) * dt
+            if (goal - new_pos) * d <= 0 or (abs(goal - new_pos) < 0.5 and abs(v_new) < amax * dt):
+                self._pos, self._vel = goal, 0.0  # arrived (within the last step)
+            else:
+                self._pos, self._vel = new_pos, v_new
+
+    def _shutdown_bits(self) -> int:
+        return self.faults.hardware_error & self.get("shutdown")
+
+    def _publish(self) -> None:
+        """Copy the motion state into the read-only registers."""
+        m = self.model
+        moving = int(abs(self._vel) > 0.0 or abs(self.get("goal_position") - self._pos) >= 1.0
+                     and self.torque)
+        units = self._vel * 60.0 / m.ticks_per_rev / m.speed_unit_rpm
+        self.set("present_position", round(self._pos) if m.protocol == 2.0 else
+                 max(0, min(1023, round(self._pos))))
+        self.set("moving", moving)
+        if m.protocol == 2.0:
+            self.set("present_velocity", round(units))
+            self.set("moving_status", moving << 1)
+            self.set("realtime_tick", int((self._t - self._t0) * 1000) % 32768)
+            self.set("hardware_error_status", self.faults.hardware_error)
+        else:
+            # AX Present Speed: 0-1023 counter-clockwise, +1024 (bit 10) clockwise.
+            mag = min(1023, round(abs(units)))
+            self.set("present_speed", mag | (1024 if units < 0 else 0))
+
+    # -- state for rig models and tests -----------------------------------------------
+
+    @property
+    def position(self) -> float:
+        """True horn position, raw units (float, not rounded)."""
+        self.advance()
+        return self._pos
+
+    @position.setter
+    def position(self, value: float) -> None:
+        self.advance()
+        self._pos, self._vel = float(value), 0.0
+        self._publish()
+
+    @property
+    def position_rad(self) -> float:
+        """True horn angle relative to the centre (2048 on X, 512 on AX), rad."""
+        centre = (self.model.position_range[1] + 1) / 2
+        return (self.position - centre) * 2.0 * math.pi / self.model.ticks_per_rev
+
+    @property
+    def velocity(self) -> float:
+        """True horn velocity, raw position units per second."""
+        self.advance()
+        return self._vel
+
+    def reboot(self) -> None:
+        """REBOOT: RAM back to defaults, hardware error cleared, torque off; EEPROM kept."""
+        self.advance()
+        self.faults.hardware_error = 0
+        self._load_defaults(eeprom=False)
+        self.set("goal_position", round(self._pos))
+        self._vel = 0.0
+        self._publish()
+
+    def status_error(self) -> int:
+        """Bits every status packet carries now: alert 0x80 (2.0) or the 1.0 error bits."""
+        if not self.faults.hardware_error:
+            return 0
+        return ERR2_ALERT if self.model.protocol == 2.0 else self.faults.hardware_error & 0x7F
+
+
+# ----------------------------------------------------------------------------- bus ---
+
+def _termios_speeds() -> dict[int, int]:
+    rates = (9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 576000, 921600,
+             1000000, 1152000, 1500000, 2000000, 2500000, 3000000, 3500000, 4000000)
+    return {getattr(termios, f"B{r}"): r for r in rates if hasattr(termios, f"B{r}")}
+
+
+_SPEEDS = _termios_speeds()
+
+
+class DynamixelBusSim:
+    """A chain of simulated servos on a pseudo-terminal.
+
+    Parameters
+    ----------
+    ids : iterable of int
+        Servo IDs on the bus.
+    model : str
+        Model key for every servo (``"xl430"``, ``"xm430"``, ``"ax12"``); ``models``
+        overrides per ID. All servos on one bus speak the same protocol.
+    models : dict, optional
+        ``{id: model key}`` for mixed buses.
+    baud : int
+        Baud Rate every servo is configured for (bps). The SDK must open the port at
+        the same rate or the servos stay silent, as on a real bus.
+    check_baud : bool
+        Compare the pty's line speed with each servo's baud rate (default True).
+    wire_time : bool
+        Also wait the time the reply would take on the wire (10 bits per byte) before
+        writing it, to make latencies comparable with a real bus (default False).
+    clock : callable
+        Monotonic clock in seconds, shared by the servos' motion models.
+
+    Attributes
+    ----------
+    port : str
+        Path of the pty slave, for ``PortHandler(port)``.
+    servos : dict
+        ``{id: SimServo}``.
+    rx_log : collections.deque
+        The last 256 packets received, raw bytes, oldest first.
+    counters : dict
+        ``packets``, ``bad_checksums``, ``garbage_bytes``, ``replies``.
+    """
+
+    def __init__(self, ids=(1,), *, model: str = "xl430", models: dict | None = None,
+                 baud: int = 1_000_000, check_baud: bool = True, wire_time: bool = False,
+                 clock=time.monotonic) -> None:
+        models = dict(models or {})
+        ids = [int(i) for i in ids]
+        if not ids:
+            raise ValueError("a simulated bus needs at least one servo id")
+        if len(set(ids)) != len(ids):
+            raise ValueError(f"duplicate servo ids in {ids}")
+        unknown = {m for m in [model, *models.values()] if m not in MODELS}
+        if unknown:
+            raise ValueError(f"unknown servo model(s) {sorted(unknown)}; known: {sorted(MODELS)}")
+        self.servos: dict[int, SimServo] = {}
+        for i in ids:
+            m = MODELS[models.get(i, model)]
+            servo = SimServo(m, i, clock=clock)
+            servo.set("baud_rate", baud_code(m, baud))
+            self.servos[i] = servo
+        protocols = {s.model.protocol for s in self.servos.values()}
+        if len(protocols) != 1:
+            raise ValueError("all servos on one simulated bus must speak the same protocol")
+        self.protocol = protocols.pop()
+        self.check_baud = check_baud
+        self.wire_time = wire_time
+        self.rx_log: deque[bytes] = deque(maxlen=256)
+        self.counters = {"packets": 0, "bad_checksums": 0, "garbage_bytes": 0, "replies": 0}
+        self._reader = PacketReader(self.protocol)
+        self._lock = threading.RLock()
+        self._thread: threading.Thread | None = None
+        self._master = self._slave = -1
+        self._wake_r = self._wake_w = -1
+        self.port = ""
+
+    # -- lifecycle ------------------------------------------------------------------
+
+    def start(self) -> "DynamixelBusSim":
+        """Open the pty and start serving; returns ``self``."""
+        if self._thread is not None:
+            return self
+        self._master, self._slave = os.openpty()
+        tty.setraw(self._slave)  # no echo, no line discipline: the bus is binary
+        self.port = os.ttyname(self._slave)
+        self._wake_r, self._wake_w = os.pipe()
+        self._stopping = False
+        self._thread = threading.Thread(target=self._serve, name=f"dxl-sim {self.port}",
+                                        daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        """Stop serving and close the pty. Safe to call twice."""
+        if self._thread is None:
+            return
+        self._stopping = True
+        os.write(self._wake_w, b"x")
+        self._thread.join(timeout=2.0)
+        self._thread = None
+        for fd in (self._master, self._slave, self._wake_r, self._wake_w):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+        self._master = self._slave = self._wake_r = self._wake_w = -1
+
+    def __enter__(self) -> "DynamixelBusSim":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+    # -- access for tests and rig models ---------------------------------------------
+
+    def servo(self, servo_id: int) -> SimServo:
+        """The simulated servo that currently answers to ``servo_id``."""
+        with self._lock:
+            for s in self.servos.values():
+                if s.servo_id == servo_id:
+                    return s
+        raise KeyError(f"no simulated servo with id {servo_id} (ids: {self.ids()})")
+
+    def ids(self) -> list[int]:
+        """IDs the servos answer to now (an ID written over the bus changes this)."""
+        with self._lock:
+            return sorted(s.servo_id for s in self.servos.values())
+
+    def inject(self, servo_id: int, *, no_reply: int | bool | None = None,
+               corrupt: int | bool | None = None, hardware_error: int | None = None) -> None:
+        """Inject faults into one servo (see :class:`ServoFaults`; True means always)."""
+        with self._lock:
+            f = self.servo(servo_id).faults
+            if no_reply is not None:
+                f.no_reply = -1 if no_reply is True else int(no_reply)
+            if corrupt is not None:
+                f.corrupt = -1 if corrupt is True else int(corrupt)
+            if hardware_error is not None:
+                s = self.servo(servo_id)
+                s.advance()
+                f.hardware_error = int(hardware_error)
+                if s._shutdown_bits():
+                    s.set("torque_enable", 0)  # shutdown bits latch torque off (e-manual)
+                s._publish()
+
+    def clear_faults(self, servo_id: int | None = None) -> None:
+        """Remove every injected fault from one servo, or from all."""
+        with self._lock:
+            targets = [self.servo(servo_id)] if servo_id is not None else self.servos.values()
+            for s in targets:
+                s.faults = ServoFaults()
+                s._publish()
+
+    # -- serving --------------------------------------------------------------------
+
+    def _serve(self) -> None:
+        while not self._stopping:
+            try:
+                ready, _, _ = select.select([self._master, self._wake_r], [], [], 0.5)
+            except (OSError, ValueError):
+                return
+            if self._wake_r in ready:
+                return
+            if self._master not in ready:
+                continue
+            try:
+                data = os.read(self._master, 4096)
+            except OSError:  # EIO while no slave is open cannot happen (we hold it); be safe
+                time.sleep(0.001)
+                continue
+            replies: list[tuple[float, bytes]] = []
+            with self._lock:
+                for pkt in self._reader.feed(data):
+                    self.counters["packets"] += 1
+                    self.rx_log.append(pkt.raw)
+                    replies += self._handle(pkt)
+                self.counters["bad_checksums"] = self._reader.bad_checksums
+                self.counters["garbage_bytes"] = self._reader.garbage_bytes
+            for delay, reply in replies:
+                if delay > 0:
+                    time.sleep(delay)
+                try:
+                    os.write(self._master, reply)
+                except OSError:
+                    pass
+                self.counters["replies"] += 1
+
+    def _line_baud(self) -> int | None:
+        try:
+            return _SPEEDS.get(termios.tcgetattr(self._master)[5])
+        except (termios.error, OSError):
+            return None
+
+    def _hears(self, servo: SimServo, line: int | None) -> bool:
+        if not self.check_baud or line is None:
+            return True
+        rate = baud_of(servo.model, servo.get("baud_rate"))
+        return rate > 0 and abs(rate - line) / line <= 0.03
+
+    def _reply(self, servo: SimServo, error: int, params: bytes = b"") -> list[tuple[float, bytes]]:
+        """A status from ``servo`` with its delay, after applying reply faults."""
+        error |= servo.status_error()
+        if servo.model.protocol == 2.0:
+            raw = encode_status_v2(servo.servo_id, error, params)
+        else:
+            raw = encode_status_v1(servo.servo_id, error, params)
+        fire, servo.faults.no_reply = _take(servo.faults.no_reply)
+        if fire:
+            return []
+        fire, servo.faults.corrupt = _take(servo.faults.corrupt)
+        if fire:
+            raw = raw[:-1] + bytes([raw[-1] ^ 0xA5])
+        delay = servo.get("return_delay_time") * 2e-6  # Return Delay Time x 2 us
+        if self.wire_time:
+            delay += len(raw) * 10.0 / baud_of(servo.model, servo.get("baud_rate"))
+        return [(delay, raw)]
+
+    def _handle(self, pkt: Packet) -> list[tuple[float, bytes]]:
+        line = self._line_baud()
+        present = [s for s in self.servos.values() if self._hears(s, line)]
+        by_id = {s.servo_id: s for s in present}
+        err = _ERR2 if self.protocol == 2.0 else _ERR1
+        if pkt.servo_id == BROADCAST_ID:
+            targets = present
+        elif pkt.servo_id in by_id:
+            targets = [by_id[pkt.servo_id]]
+        else:
+            return []
+        if not pkt.checksum_ok:
+            # A servo answers a packet addressed to it with a CRC / checksum error.
+            if pkt.servo_id == BROADCAST_ID:
+                return []
+            return self._reply(targets[0], err[_CHECKSUM])
+        broadcast = pkt.servo_id == BROADCAST_ID
+        inst, p = pkt.instruction, pkt.params
+        v2 = self.protocol == 2.0
+
+        def level_allows(s: SimServo, reading: bool) -> bool:
+            # Status Return Level: 0 PING only, 1 PING + reads, 2 everything.
+            lvl = s.get("status_return_level")
+            return lvl >= 2 or (lvl == 1 and reading)
+
+        out: list[tuple[float, bytes]] = []
+        if inst == PING:
+            if broadcast and not v2:
+                return []  # 1.0 has no broadcast ping reply
+            for s in sorted(targets, key=lambda s: s.servo_id):
+                s.advance()
+                params = (bytes([s.model.number & 0xFF, s.model.number >> 8, s.model.firmware])
+                          if v2 else b"")
+                out += self._reply(s, 0, params)
+            return out
+        if inst == READ:
+            if broadcast:
+                return []
+            s = targets[0]
+            if v2:
+                if len(p) != 4:
+                    return self._reply(s, err[_LENGTH]) if level_allows(s, True) else []
+                addr, length = p[0] | (p[1] << 8), p[2] | (p[3] << 8)
+            else:
+                if len(p) != 2:
+                    return self._reply(s, err[_LENGTH]) if level_allows(s, True) else []
+                addr, length = p[0], p[1]
+            data, reason = s.read_bytes(addr, length)
+            if not level_allows(s, True):
+                return []
+            return self._reply(s, err[reason] if reason else 0, data)
+        if inst == WRITE:
+            na = 2 if v2 else 1
+            if len(p) < na + 1:
+                return [] if broadcast else self._reply(targets[0], err[_LENGTH])
+            addr = p[0] | (p[1] << 8) if v2 else p[0]
+            for s in targets:
+                reason = s.write_bytes(addr, p[na:])
+                if not broadcast and level_allows(s, False):
+                    out += self._reply(s, err[reason] if reason else 0)
+            return out
+        if inst == SYNC_WRITE and broadcast:
+            na = 2 if v2 else 1
+            if len(p) < 2 * na:
+                return []
+            addr = p[0] | (p[1] << 8) if v2 else p[0]
+            length = p[2] | (p[3] << 8) if v2 else p[1]
+            body = p[2 * na:]
+            if length < 1 or len(body) % (length + 1):
+                return []  # malformed: every servo ignores it (no reply to a broadcast)
+            for k in range(0, len(body), length + 1):
+                s = by_id.get(body[k])
+                if s is not None:
+                    s.write_bytes(addr, body[k + 1:k + 1 + length])
+            return []
+        if inst == SYNC_READ and broadcast and v2:
+            if len(p) < 5:
+                return []
+            addr, length = p[0] | (p[1] << 8), p[2] | (p[3] << 8)
+            for sid in p[4:]:
+                s = by_id.get(sid)
+                if s is None or not level_allows(s, True):
+                    continue
+                data, reason = s.read_bytes(addr, length)
+                out += self._reply(s, err[reason] if reason else 0, data)
+            return out
+        if inst == BULK_READ and broadcast and v2:
+            if len(p) % 5:
+                return []
+            for k in range(0, len(p), 5):
+                s = by_id.get(p[k])
+                if s is None or not level_allows(s, True):
+                    continue
+                addr, length = p[k + 1] | (p[k + 2] << 8), p[k + 3] | (p[k + 4] << 8)
+                data, reason = s.read_bytes(addr, length)
+                out += self._reply(s, err[reason] if reason else 0, data)
+            return out
+        if inst == REBOOT and v2:
+            for s in targets:
+                if not broadcast and level_allows(s, False):
+                    out += self._reply(s, 0)  # the status goes out before the restart
+                s.reboot()
+            return out
+        if broadcast:
+            return []  # unknown broadcast instruction: nobody answers
+        s = targets[0]
+        return self._reply(s, err[_INSTRUCTION]) if level_allows(s, False) else []
+
+
+# ----------------------------------------------------------------------------- CLI ---
+
+def add_arguments(parser) -> None:
+    """Options of ``python -m gimbalsim dynamixel``."""
+    parser.add_argument("--ids", default="1,2",
+                        help="comma-separated servo IDs on the bus (default 1,2)")
+    parser.add_argument("--protocol", choices=("1.0", "2.0"), default=None,
+                        help="protocol; default follows --model (2.0 for X series)")
+    parser.add_argument("--model", choices=sorted(MODELS), default=None,
+                        help="servo model (default xl430, or ax12 with --protocol 1.0)")
+    parser.add_argument("--baud", type=int, default=1_000_000,
+                        help="baud rate the servos are set to, bps (default 1000000)")
+    parser.add_argument("--return-delay", type=int, default=None, metavar="UNITS",
+                        help="Return Delay Time register, x 2 us (default: model's 250)")
+
+
+def run(args) -> int:
+    """Serve a simulated bus until SIGTERM / SIGINT; prints the pty path first."""
+    try:
+        ids = [int(x, 0) for x in args.ids.split(",") if x.strip()]
+    except ValueError:
+        print(f"--ids: expected comma-separated integers, got {args.ids!r}", file=sys.stderr)
+        return 2
+    model = args.model or ("ax12" if args.protocol == "1.0" else "xl430")
+    if args.protocol is not None and float(args.protocol) != MODELS[model].protocol:
+        print(f"--model {model} speaks Protocol {MODELS[model].protocol}, not {args.protocol}",
+              file=sys.stderr)
+        return 2
+    try:
+        sim = DynamixelBusSim(ids, model=model, baud=args.baud)
+    except ValueError as exc:
+        print(f"dynamixel: {exc}", file=sys.stderr)
+        return 2
+    if args.return_delay is not None:
+        for s in sim.servos.values():
+            s.set("return_delay_time", args.return_delay)
+    stop = threading.Event()
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda *_: stop.set())
+    with sim:
+        print(sim.port, flush=True)
+        print(f"# {len(ids)} x {MODELS[model].name} (Protocol {MODELS[model].protocol}) "
+              f"ids {','.join(map(str, ids))} at {args.baud} bps", file=sys.stderr, flush=True)
+        while not stop.wait(0.2):
+            pass
+    return 0
