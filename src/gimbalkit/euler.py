@@ -1,0 +1,230 @@
+"""Euler angles ⇄ quaternions, all 12 sequences, with gimbal-lock detection.
+
+Re-exported by :mod:`gimbalkit.quat`; import them from there.
+
+Conventions
+-----------
+* Sequences are spelled as in scipy: three letters from ``xyz``, no two consecutive
+  equal. Uppercase is intrinsic (rotations about the moving, body axes), lowercase is
+  extrinsic (about the fixed, world axes). The six Tait–Bryan sequences use three
+  distinct axes (``"ZYX"``: yaw, pitch, roll), the six proper-Euler ones repeat the first
+  axis (``"ZXZ"``).
+* Intrinsic ``"ABC"`` with angles ``(a, b, c)`` is ``q = e_A(a) ⊗ e_B(b) ⊗ e_C(c)``;
+  extrinsic ``"abc"`` is ``q = e_c(c) ⊗ e_b(b) ⊗ e_a(a)`` (``e_A(θ)`` the rotation by θ
+  about axis A). So ``"ZYX"`` with (yaw, pitch, roll) is the usual sensor-to-world
+  aerospace orientation, and equals ``"xyz"`` with (roll, pitch, yaw).
+* Angles are radians unless ``degrees=True``; shapes ``(..., 3)`` ⇄ ``(..., 4)``.
+* :func:`to_euler` returns the first and third angles in [−π, π]; the middle angle in
+  [−π/2, π/2] (Tait–Bryan) or [0, π] (proper Euler).
+
+Gimbal lock
+-----------
+When the middle angle is within :data:`GIMBAL_LOCK_TOLERANCE` rad of its singular value
+(±π/2 Tait–Bryan; 0 or π proper Euler), only the sum or difference of the first and
+third angles is defined. :func:`to_euler` then sets the third angle to 0, puts the whole
+rotation into the first, and warns once per call with :class:`GimbalLockWarning`; the
+returned triple still reproduces the rotation exactly (``from_euler(seq, to_euler(q,
+seq))`` is ``±q``). Outside the tolerance the general formula is used, which stays
+correct (its first and third angles are individually ill-conditioned, but their
+rotation is not).
+
+Algorithm
+---------
+``to_euler`` follows the direct quaternion method of Bernardes & Viollet, "Quaternion to
+Euler angles conversion: a direct, general and computationally efficient method",
+PLoS ONE 17(11): e0276302 (2022), doi:10.1371/journal.pone.0276302, written here for the
+product form above: a Tait–Bryan sequence ``i, j, k`` is turned into the proper sequence
+``i, j, i`` by right-multiplying with a fixed 90° rotation about ``j``, and every angle
+comes from ``atan2`` of quaternion components (no ``asin``), so precision holds up to
+the singularity.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+__all__ = ["GimbalLockWarning", "GIMBAL_LOCK_TOLERANCE", "from_euler", "to_euler"]
+
+#: Distance (rad) of the middle angle from its singular value within which
+#: :func:`to_euler` reports gimbal lock and sets the third angle to 0. At this distance
+#: the first and third angles alone carry ~1e-9 rad rounding error (∝ eps / distance).
+GIMBAL_LOCK_TOLERANCE = 1e-7
+
+
+class GimbalLockWarning(UserWarning):
+    """:func:`to_euler` met a gimbal lock: the third angle was set to 0.
+
+    Filter it like any warning, e.g.
+    ``warnings.simplefilter("ignore", gimbalkit.quat.GimbalLockWarning)``.
+    """
+
+
+_AXES = {"x": 0, "y": 1, "z": 2}
+
+
+def _parse_seq(seq):
+    """(i, j, k) axis indices in product (left-to-right) order, and intrinsic flag."""
+    ok = (
+        isinstance(seq, str)
+        and len(seq) == 3
+        and (seq.isupper() or seq.islower())
+        and all(c in "xyz" for c in seq.lower())
+        and seq[0].lower() != seq[1].lower()
+        and seq[1].lower() != seq[2].lower()
+    )
+    if not ok:
+        raise ValueError(
+            "seq must be three axes from 'xyz', all uppercase (intrinsic, e.g. 'ZYX') or "
+            f"all lowercase (extrinsic, e.g. 'xyz'), no two consecutive equal; got {seq!r}"
+        )
+    intrinsic = seq.isupper()
+    axes = [_AXES[c] for c in seq.lower()]
+    if not intrinsic:
+        axes.reverse()
+    return axes, intrinsic
+
+
+def _right_mul_axis(q, k, c, s):
+    """``q ⊗ (c + s e_k)`` on a list of four component arrays."""
+    w, v = q[0], q[1:]
+    a1, a2 = (k + 1) % 3, (k + 2) % 3
+    nv = [vi * c for vi in v]
+    nv[k] = nv[k] + w * s
+    # v × e_k has component v[a2] on a1 and −v[a1] on a2.
+    nv[a1] = nv[a1] + v[a2] * s
+    nv[a2] = nv[a2] - v[a1] * s
+    return [w * c - v[k] * s] + nv
+
+
+def from_euler(seq, angles, degrees: bool = False) -> np.ndarray:
+    """Unit quaternions from Euler angles.
+
+    Parameters
+    ----------
+    seq : str
+        Three-letter axis sequence, scipy spelling: uppercase intrinsic (``"ZYX"``),
+        lowercase extrinsic (``"xyz"``); all 12 sequences of each kind.
+    angles : array_like, shape (..., 3)
+        Angles in the order of ``seq``, rad (degrees if ``degrees``).
+    degrees : bool, optional
+        Read ``angles`` in degrees.
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., 4)
+        Unit quaternions ``[w, x, y, z]``: intrinsic ``e_A(a) ⊗ e_B(b) ⊗ e_C(c)``,
+        extrinsic ``e_c(c) ⊗ e_b(b) ⊗ e_a(a)``.
+
+    Raises
+    ------
+    ValueError
+        On an unknown ``seq``, a wrong shape, or non-finite angles.
+    """
+    axes, intrinsic = _parse_seq(seq)
+    a = _q._as_array(angles, "angles", 3, f"Euler angles for {seq!r}")
+    if degrees:
+        a = np.deg2rad(a)
+    half = 0.5 * a
+    c = np.cos(half)
+    s = np.sin(half)
+    order = (0, 1, 2) if intrinsic else (2, 1, 0)
+    i, j, k = axes
+    ci, cj, ck = (c[..., n] for n in order)
+    si, sj, sk = (s[..., n] for n in order)
+    zero = np.zeros_like(ci)
+    q = [ci, zero, zero, zero]
+    q[1 + i] = si
+    q = _right_mul_axis(q, j, cj, sj)
+    q = _right_mul_axis(q, k, ck, sk)
+    return _q._stack(a.shape[:-1], *q)
+
+
+def _wrap(x):
+    # Inputs lie in (−2π, 2π]; fold into [−π, π] without a remainder's rounding.
+    x = np.where(x > np.pi, x - 2.0 * np.pi, x)
+    return np.where(x < -np.pi, x + 2.0 * np.pi, x)
+
+
+def to_euler(q, seq, degrees: bool = False) -> np.ndarray:
+    """Euler angles of rotations, any of the 12 sequences, intrinsic or extrinsic.
+
+    Parameters
+    ----------
+    q : array_like, shape (..., 4)
+        Non-zero quaternions (need not be unit; ``q`` and ``−q`` give the same angles).
+    seq : str
+        Axis sequence as in :func:`from_euler`.
+    degrees : bool, optional
+        Return degrees instead of radians.
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., 3)
+        Angles in the order of ``seq``. First and third in [−π, π]; middle in
+        [−π/2, π/2] (Tait–Bryan) or [0, π] (proper Euler). At gimbal lock (middle angle
+        within :data:`GIMBAL_LOCK_TOLERANCE` of its singular value) the third angle is 0.
+
+    Warns
+    -----
+    GimbalLockWarning
+        Once per call when any rotation is at gimbal lock.
+
+    Raises
+    ------
+    ValueError
+        On an unknown ``seq``, a wrong shape, NaN, or a zero-norm quaternion.
+    """
+    axes, intrinsic = _parse_seq(seq)
+    q = _q._as_quat(q, "q")
+    _q._check_nonzero(_q._norm2(q), "q")
+    i, j, k = axes
+    proper = i == k
+    m = 3 - i - j  # the axis that is neither i nor j
+    eps = 1.0 if (j - i) % 3 == 1 else -1.0  # sign of the permutation (i, j, m)
+    w, qi, qj, qm = q[..., 0], q[..., 1 + i], q[..., 1 + j], q[..., 1 + m]
+    if not proper:
+        # q ⊗ e_j(π/2) = e_i(α) ⊗ e_j(β + π/2) ⊗ e_i(−ε γ)  (the 1/√2 scale drops out).
+        w, qi, qj, qm = w - qj, qi - eps * qm, qj + w, qm + eps * qi
+    # Proper form e_i(α) e_j(β) e_i(γ) = (cb cosΣ, cb sinΣ e_i, sb cosΔ e_j, ε sb sinΔ e_m)
+    # with cb, sb = cos, sin of β/2, Σ = (α+γ)/2, Δ = (α−γ)/2.
+    beta = 2.0 * np.arctan2(np.hypot(qj, qm), np.hypot(w, qi))
+    sigma = np.arctan2(qi, w)
+    delta = np.arctan2(eps * qm, qj)
+    lock0 = beta <= GIMBAL_LOCK_TOLERANCE
+    lock_pi = beta >= np.pi - GIMBAL_LOCK_TOLERANCE
+    alpha = sigma + delta
+    gamma = sigma - delta
+    locked = lock0 | lock_pi
+    if locked.any():
+        # Only α+γ (β≈0) or α−γ (β≈π) is defined; zero the user's third angle, which is
+        # γ (rightmost factor) for intrinsic and α (leftmost) for extrinsic sequences.
+        if intrinsic:
+            alpha = np.where(lock0, 2.0 * sigma, np.where(lock_pi, 2.0 * delta, alpha))
+            gamma = np.where(locked, 0.0, gamma)
+        else:
+            gamma = np.where(lock0, 2.0 * sigma, np.where(lock_pi, -2.0 * delta, gamma))
+            alpha = np.where(locked, 0.0, alpha)
+        n = int(np.count_nonzero(locked))
+        warnings.warn(
+            GimbalLockWarning(
+                f"gimbal lock in to_euler(seq={seq!r}) for {n} of {locked.size} "
+                "rotation(s): the third angle was set to 0"
+            ),
+            stacklevel=2,
+        )
+    if not proper:
+        beta = beta - 0.5 * np.pi
+        gamma = -eps * gamma
+    alpha = _wrap(alpha)
+    gamma = _wrap(gamma)
+    first, third = (alpha, gamma) if intrinsic else (gamma, alpha)
+    out = _q._stack(q.shape[:-1], first, beta, third)
+    if degrees:
+        out = np.rad2deg(out)
+    return out
+
+
+# Imported last: gimbalkit.quat re-exports this module's names from its own last line.
+import gimbalkit.quat as _q  # noqa: E402
