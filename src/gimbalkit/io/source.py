@@ -177,3 +177,4 @@ def open_source(uri: str) -> Source:
 
 
 # Built-in schemes; each module implements its opener. (Filled in by the modules' authors.)
+register_scheme("log", "gimbalkit.logs.log_source:open_log")

@@ -70,6 +70,8 @@ class Recording:
 READERS: dict[str, str] = {
     ".mat": "gimbalkit.logs.broad:read_broad",
     ".npz": "gimbalkit.logs.broad:read_broad",  # BROAD excerpts (tests/data)
+    ".mcap": "gimbalkit.logs.mcap_log:read_mcap",
+    ".csv": "gimbalkit.logs.csv_log:read_csv",
 }
 
 

@@ -1,0 +1,190 @@
+"""CSV export and import of IMU logs, for spreadsheets and other tools.
+
+Column layout (one header row naming the columns, comma separated, any order; lines
+starting with ``#`` are comments and may carry ``# key=value`` metadata, e.g.
+``# rate_hz=200``):
+
+=================  =======  ==========================================================
+column             unit     meaning
+=================  =======  ==========================================================
+``t``              s        sample time, strictly increasing (required)
+``gx gy gz``       rad/s    angular rate, sensor frame (required)
+``ax ay az``       m/s²     specific force, sensor frame (required)
+``mx my mz``       µT       magnetic field, sensor frame (optional; empty cell = none)
+``ref_qw..ref_qz`` 1        reference sensor-to-ENU orientation, scalar first (optional;
+                            replay scores against it)
+``est_qw..est_qz`` 1        estimated sensor-to-ENU orientation (optional; written by
+                            ``export``, ignored as a reference)
+=================  =======  ==========================================================
+
+A malformed row is reported with its line number and column; a file cut off mid-row
+(the last line incomplete) keeps every complete row and warns.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+
+from gimbalkit.logs.recording import Recording, RecordingError, check_recording
+
+REQUIRED = ("t", "gx", "gy", "gz", "ax", "ay", "az")
+MAG = ("mx", "my", "mz")
+REF = ("ref_qw", "ref_qx", "ref_qy", "ref_qz")
+EST = ("est_qw", "est_qx", "est_qy", "est_qz")
+
+
+def write_csv(path, t, gyr, acc, mag=None, ref_quat=None, est_quat=None,
+              rate: float | None = None, comment: str = "") -> None:
+    """Write IMU arrays in the documented column layout.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    t : array_like, shape (N,)
+        s.
+    gyr, acc : array_like, shape (N, 3)
+        rad/s, m/s², sensor frame.
+    mag : array_like of shape (N, 3), optional
+        µT.
+    ref_quat, est_quat : array_like of shape (N, 4), optional
+        Reference / estimated sensor-to-ENU orientations, [w, x, y, z].
+    rate : float, optional
+        Nominal rate, Hz, written as ``# rate_hz=...``.
+    comment : str
+        Free text written as a leading comment line.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    cols = [t[:, None], np.asarray(gyr, dtype=np.float64), np.asarray(acc, dtype=np.float64)]
+    names = list(REQUIRED)
+    for arr, hdr in ((mag, MAG), (ref_quat, REF), (est_quat, EST)):
+        if arr is not None:
+            cols.append(np.asarray(arr, dtype=np.float64))
+            names += hdr
+    data = np.hstack(cols)
+    with Path(path).open("w", newline="") as fh:
+        if comment:
+            for line in comment.splitlines():
+                fh.write(f"# {line}\n")
+        if rate:
+            fh.write(f"# rate_hz={rate:g}\n")
+        w = csv.writer(fh)
+        w.writerow(names)
+        for row in data:
+            w.writerow(["" if not math.isfinite(v) else repr(float(v)) for v in row])
+
+
+def export_recording(rec: Recording, path, est_quat=None) -> None:
+    """Write a :class:`Recording` (and optionally estimates, (N, 4)) as CSV."""
+    write_csv(path, rec.t, rec.gyr, rec.acc, rec.mag, rec.ref_quat, est_quat,
+              rate=rec.rate, comment=f"gimbalkit export of {rec.source or rec.name}")
+
+
+def read_csv(path) -> Recording:
+    """Read a CSV log in the documented layout into a :class:`Recording`.
+
+    Raises
+    ------
+    RecordingError
+        Missing required columns, a non-numeric cell (naming line and column), or the
+        checks of :func:`~gimbalkit.logs.recording.check_recording`.
+    """
+    path = Path(path)
+    meta: dict[str, str] = {}
+    header = None
+    rows = []
+    warn = []
+    text = path.read_text()
+    lines = text.splitlines()
+    cut_last = bool(text) and not text.endswith("\n")
+    for lineno, line in enumerate(lines, start=1):
+        if not line.strip():
+            continue
+        if line.startswith("#"):
+            key, eq, value = line[1:].strip().partition("=")
+            if eq:
+                meta[key.strip()] = value.strip()
+            continue
+        cells = next(csv.reader([line]))
+        if header is None:
+            header = [c.strip() for c in cells]
+            missing = [c for c in REQUIRED if c not in header]
+            if missing:
+                raise RecordingError(f"{path}: line {lineno}: header lacks column(s) "
+                                     f"{', '.join(missing)}; required: {', '.join(REQUIRED)}")
+            continue
+        if len(cells) != len(header):
+            if lineno == len(lines) and cut_last:
+                warn.append(f"{path}: last line {lineno} is incomplete (file cut mid-write); "
+                            f"kept the {len(rows)} complete rows")
+                break
+            raise RecordingError(f"{path}: line {lineno}: {len(cells)} cells, header has "
+                                 f"{len(header)}")
+        row = []
+        for col, cell in zip(header, cells):
+            cell = cell.strip()
+            if cell == "":
+                row.append(math.nan)
+                continue
+            try:
+                row.append(float(cell))
+            except ValueError:
+                if lineno == len(lines) and cut_last:
+                    break
+                raise RecordingError(f"{path}: line {lineno}, column {col!r}: {cell!r} is "
+                                     "not a number") from None
+        else:
+            rows.append(row)
+            continue
+        warn.append(f"{path}: last line {lineno} is incomplete (file cut mid-write); kept the "
+                    f"{len(rows)} complete rows")
+    if header is None:
+        raise RecordingError(f"{path}: no header row; expected columns {', '.join(REQUIRED)}")
+    data = np.asarray(rows, dtype=np.float64).reshape(-1, len(header))
+    col = {name: data[:, i] for i, name in enumerate(header)}
+
+    def stack(names):
+        return np.column_stack([col[n] for n in names]) if all(n in col for n in names) else None
+
+    t = col["t"]
+    gyr, acc = stack(REQUIRED[1:4]), stack(REQUIRED[4:7])
+    mag = stack(MAG)
+    if mag is not None and not np.isfinite(mag).any():
+        mag = None
+    ref = stack(REF)
+    if "rate_hz" in meta:
+        try:
+            rate = float(meta["rate_hz"])
+        except ValueError:
+            raise RecordingError(f"{path}: # rate_hz={meta['rate_hz']!r} is not a number") from None
+    else:
+        rate = 1.0 / float(np.median(np.diff(t))) if len(t) > 1 else 1.0
+    rec = Recording(t=t, gyr=gyr, acc=acc, mag=mag, rate=rate, ref_quat=ref, name=path.stem,
+                    source=str(path), info=meta.get("info", ""), warnings=warn)
+    return check_recording(rec)
+
+
+def read_estimates(path) -> np.ndarray | None:
+    """The ``est_q*`` columns of a CSV log, (N, 4), or None when it has none."""
+    rec_rows = []
+    header = None
+    for line in Path(path).read_text().splitlines():
+        if not line.strip() or line.startswith("#"):
+            continue
+        cells = next(csv.reader([line]))
+        if header is None:
+            header = [c.strip() for c in cells]
+            if not all(c in header for c in EST):
+                return None
+            idx = [header.index(c) for c in EST]
+            continue
+        if len(cells) == len(header):
+            rec_rows.append([float(cells[i]) if cells[i].strip() else math.nan for i in idx])
+    return np.asarray(rec_rows, dtype=np.float64).reshape(-1, 4)
+
+
+__all__ = ["EST", "MAG", "REF", "REQUIRED", "export_recording", "read_csv", "read_estimates",
+           "write_csv"]

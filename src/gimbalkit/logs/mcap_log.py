@@ -1,0 +1,428 @@
+"""MCAP logs with ROS 2 message types: the native gimbalkit recording format.
+
+A log opens in Foxglove and plays with ``ros2 bag play`` because every channel carries a
+standard ROS 2 message type, CDR-encoded, with its full ``ros2msg`` schema embedded
+(profile ``ros2``), written through the ``mcap`` and ``mcap-ros2-support`` packages.
+
+Topics
+------
+``/imu``             ``sensor_msgs/msg/Imu``: angular velocity (rad/s), linear acceleration
+                     (m/s²), sensor frame; orientation unknown (covariance[0] = -1, as REP 145
+                     asks for raw IMU data).
+``/imu/mag``         ``sensor_msgs/msg/MagneticField``: tesla (ROS convention; gimbalkit's
+                     µT × 1e-6).
+``/orientation``     ``geometry_msgs/msg/QuaternionStamped``: the filter's sensor-to-ENU
+                     estimate (frame_id ``enu``).
+``/joint_command``   ``sensor_msgs/msg/JointState``: commanded servo positions, rad.
+``/joint_states``    ``sensor_msgs/msg/JointState``: measured servo positions, rad.
+
+Times: message stamps and MCAP log times are nanoseconds; gimbalkit's monotonic sample
+times are shifted by the wall-clock offset taken when the recorder starts (stored in the
+``gimbalkit`` metadata record as ``clock_offset_ns``), so a log shows real dates in Foxglove
+and reads back with the original times.
+
+Recording never slows the loop: :class:`McapRecorder` only appends to a bounded queue; a
+background thread encodes and writes, in small chunks, so a log cut off mid-write (power
+loss, kill -9) loses at most the last chunk. :func:`read_mcap` replays such a log up to the
+cut and says so in ``Recording.warnings``.
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+import threading
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from gimbalkit.logs.recording import Recording, RecordingError
+
+TOPIC_IMU = "/imu"
+TOPIC_MAG = "/imu/mag"
+TOPIC_ORIENTATION = "/orientation"
+TOPIC_JOINT_COMMAND = "/joint_command"
+TOPIC_JOINT_STATES = "/joint_states"
+
+_SEP = "=" * 80 + "\n"
+
+# ROS 2 message definitions (the interfaces of sensor_msgs, geometry_msgs, std_msgs and
+# builtin_interfaces), in the concatenated ros2msg form MCAP's ros2 profile expects:
+# the top-level type, then each dependency after a separator line and "MSG: pkg/Type".
+_TIME = "MSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"
+_HEADER = "MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n"
+_QUAT = "MSG: geometry_msgs/Quaternion\nfloat64 x\nfloat64 y\nfloat64 z\nfloat64 w\n"
+_VEC3 = "MSG: geometry_msgs/Vector3\nfloat64 x\nfloat64 y\nfloat64 z\n"
+
+MSGDEFS = {
+    "sensor_msgs/msg/Imu": (
+        "std_msgs/Header header\n"
+        "geometry_msgs/Quaternion orientation\n"
+        "float64[9] orientation_covariance\n"
+        "geometry_msgs/Vector3 angular_velocity\n"
+        "float64[9] angular_velocity_covariance\n"
+        "geometry_msgs/Vector3 linear_acceleration\n"
+        "float64[9] linear_acceleration_covariance\n"
+        + _SEP + _HEADER + _SEP + _TIME + _SEP + _QUAT + _SEP + _VEC3
+    ),
+    "sensor_msgs/msg/MagneticField": (
+        "std_msgs/Header header\n"
+        "geometry_msgs/Vector3 magnetic_field\n"
+        "float64[9] magnetic_field_covariance\n"
+        + _SEP + _HEADER + _SEP + _TIME + _SEP + _VEC3
+    ),
+    "sensor_msgs/msg/JointState": (
+        "std_msgs/Header header\n"
+        "string[] name\n"
+        "float64[] position\n"
+        "float64[] velocity\n"
+        "float64[] effort\n"
+        + _SEP + _HEADER + _SEP + _TIME
+    ),
+    "geometry_msgs/msg/QuaternionStamped": (
+        "std_msgs/Header header\n"
+        "geometry_msgs/Quaternion quaternion\n"
+        + _SEP + _HEADER + _SEP + _TIME + _SEP + _QUAT
+    ),
+}
+
+_TOPIC_TYPES = {
+    TOPIC_IMU: "sensor_msgs/msg/Imu",
+    TOPIC_MAG: "sensor_msgs/msg/MagneticField",
+    TOPIC_ORIENTATION: "geometry_msgs/msg/QuaternionStamped",
+    TOPIC_JOINT_COMMAND: "sensor_msgs/msg/JointState",
+    TOPIC_JOINT_STATES: "sensor_msgs/msg/JointState",
+}
+
+_ZERO9 = [0.0] * 9
+_UNKNOWN9 = [-1.0] + [0.0] * 8  # REP 145: covariance[0] = -1 means "no estimate"
+
+
+def _stamp(ns: int) -> dict:
+    return {"sec": ns // 1_000_000_000, "nanosec": ns % 1_000_000_000}
+
+
+class McapRecorder:
+    """Record samples, orientations and joint commands to MCAP without blocking the caller.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Output file (created or overwritten).
+    frame_id : str
+        ``frame_id`` of the IMU messages (the sensor frame's name).
+    metadata : dict of str, optional
+        Extra key/values for the ``gimbalkit`` metadata record (source URI, filter, ...).
+    max_queue : int
+        Messages buffered before new ones are dropped (and counted in :attr:`dropped`)
+        rather than blocking the loop.
+    chunk_size : int
+        MCAP chunk size, bytes; small chunks bound what a cut-off log loses.
+
+    Notes
+    -----
+    ``record_*`` methods only append to a deque (thread-safe, O(1)); encoding to CDR and
+    writing happen in a daemon thread. :meth:`close` drains the queue and finishes the file
+    (summary and index); call it on exit (it is idempotent; the context manager does it).
+    """
+
+    def __init__(self, path, frame_id: str = "imu", metadata: dict | None = None,
+                 max_queue: int = 100_000, chunk_size: int = 32 * 1024):
+        from mcap_ros2.writer import Writer
+
+        self.path = Path(path)
+        self.frame_id = frame_id
+        self.max_queue = int(max_queue)
+        self.dropped = 0
+        self.written = 0
+        self.error: BaseException | None = None
+        # Wall-clock offset of the monotonic clock, so stamps are real dates.
+        self.clock_offset_ns = time.time_ns() - time.monotonic_ns()
+        self._fh = self.path.open("wb")
+        self._writer = Writer(self._fh, chunk_size=chunk_size)
+        self._schemas = {name: self._writer.register_msgdef(name, text)
+                         for name, text in MSGDEFS.items()}
+        meta = {"format": "gimbalkit-mcap-1", "clock_offset_ns": str(self.clock_offset_ns),
+                "units": "rad/s, m/s^2, tesla (ROS), rad", "world": "ENU"}
+        meta.update({str(k): str(v) for k, v in (metadata or {}).items()})
+        self._writer.add_metadata("gimbalkit", meta)
+        self._queue: collections.deque = collections.deque()
+        self._wake = threading.Event()
+        self._stop = False
+        self._closed = False
+        self._thread = threading.Thread(target=self._run, name="mcap-writer", daemon=True)
+        self._thread.start()
+
+    # -- producer side (the loop) -------------------------------------------------------
+    def _put(self, item) -> None:
+        if len(self._queue) >= self.max_queue:
+            self.dropped += 1
+            return
+        self._queue.append(item)
+        if len(self._queue) >= 64:
+            self._wake.set()
+
+    def record_sample(self, sample) -> None:
+        """Queue one :class:`~gimbalkit.io.sample.Sample` (``/imu`` and, with a magnetometer,
+        ``/imu/mag``)."""
+        self._put(("s", sample))
+
+    def record_orientation(self, t: float, q) -> None:
+        """Queue a sensor-to-ENU estimate ``q`` ([w, x, y, z]) at time ``t`` (s)."""
+        self._put(("q", float(t), tuple(float(c) for c in q)))
+
+    def record_joints(self, t: float, names, positions, measured: bool = False) -> None:
+        """Queue joint positions (rad) at time ``t`` (s): commands, or ``measured`` states."""
+        self._put(("j", float(t), tuple(names), tuple(float(p) for p in positions), measured))
+
+    # -- consumer side --------------------------------------------------------------------
+    def _ns(self, t: float) -> int:
+        return int(round(t * 1e9)) + self.clock_offset_ns
+
+    def _write(self, item) -> None:
+        kind = item[0]
+        w = self._writer
+        if kind == "s":
+            s = item[1]
+            ns = self._ns(s.t)
+            header = {"stamp": _stamp(ns), "frame_id": self.frame_id}
+            g, a = s.gyr, s.acc
+            w.write_message(TOPIC_IMU, self._schemas["sensor_msgs/msg/Imu"], {
+                "header": header,
+                "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
+                "orientation_covariance": _UNKNOWN9,
+                "angular_velocity": {"x": float(g[0]), "y": float(g[1]), "z": float(g[2])},
+                "angular_velocity_covariance": _ZERO9,
+                "linear_acceleration": {"x": float(a[0]), "y": float(a[1]), "z": float(a[2])},
+                "linear_acceleration_covariance": _ZERO9,
+            }, log_time=ns, publish_time=ns, sequence=int(s.seq or 0) & 0xFFFFFFFF)
+            if s.mag is not None:
+                m = s.mag
+                w.write_message(TOPIC_MAG, self._schemas["sensor_msgs/msg/MagneticField"], {
+                    "header": header,
+                    # ROS MagneticField is in tesla; gimbalkit works in µT.
+                    "magnetic_field": {"x": float(m[0]) * 1e-6, "y": float(m[1]) * 1e-6,
+                                       "z": float(m[2]) * 1e-6},
+                    "magnetic_field_covariance": _ZERO9,
+                }, log_time=ns, publish_time=ns)
+        elif kind == "q":
+            _, t, q = item
+            ns = self._ns(t)
+            w.write_message(TOPIC_ORIENTATION, self._schemas["geometry_msgs/msg/QuaternionStamped"], {
+                "header": {"stamp": _stamp(ns), "frame_id": "enu"},
+                # ROS orders quaternions x, y, z, w.
+                "quaternion": {"x": q[1], "y": q[2], "z": q[3], "w": q[0]},
+            }, log_time=ns, publish_time=ns)
+        else:
+            _, t, names, pos, measured = item
+            ns = self._ns(t)
+            w.write_message(TOPIC_JOINT_STATES if measured else TOPIC_JOINT_COMMAND,
+                            self._schemas["sensor_msgs/msg/JointState"], {
+                                "header": {"stamp": _stamp(ns), "frame_id": ""},
+                                "name": list(names), "position": list(pos),
+                                "velocity": [], "effort": [],
+                            }, log_time=ns, publish_time=ns)
+        self.written += 1
+
+    def _run(self) -> None:
+        q = self._queue
+        while True:
+            self._wake.wait(0.05)
+            self._wake.clear()
+            while q:
+                item = q.popleft()
+                try:
+                    self._write(item)
+                except BaseException as exc:  # keep the loop alive; report on close
+                    self.error = exc
+                    self.dropped += 1
+            if self._stop and not q:
+                return
+
+    def close(self) -> None:
+        """Drain the queue, write the summary and close the file. Idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        self._stop = True
+        self._wake.set()
+        self._thread.join()
+        try:
+            self._writer.finish()
+        finally:
+            self._fh.close()
+        if self.error is not None:
+            warnings.warn(f"{self.path}: {self.dropped} messages could not be written: "
+                          f"{self.error!r}", RuntimeWarning, stacklevel=2)
+
+    def __enter__(self) -> "McapRecorder":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class McapLog:
+    """Everything read back from a gimbalkit MCAP log.
+
+    Attributes
+    ----------
+    recording : Recording
+        The IMU samples (``t`` in the original monotonic seconds).
+    orientation_t, orientation : numpy.ndarray, shapes (K,), (K, 4)
+        The recorded estimates ``[w, x, y, z]``.
+    joint_command_t, joint_command : numpy.ndarray, shapes (J,), (J, n)
+        Commanded joint positions, rad.
+    joint_names : tuple of str
+    metadata : dict
+    truncated : bool
+        True when the file ended mid-record (the cut is reported in ``recording.warnings``).
+    """
+
+    def __init__(self, recording, orientation_t, orientation, joint_command_t, joint_command,
+                 joint_names, metadata, truncated):
+        self.recording = recording
+        self.orientation_t = orientation_t
+        self.orientation = orientation
+        self.joint_command_t = joint_command_t
+        self.joint_command = joint_command
+        self.joint_names = joint_names
+        self.metadata = metadata
+        self.truncated = truncated
+
+
+def load_mcap(path) -> McapLog:
+    """Read a gimbalkit (or any ROS 2 ``sensor_msgs/msg/Imu``) MCAP log, tolerating a cut.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+
+    Returns
+    -------
+    McapLog
+
+    Raises
+    ------
+    RecordingError
+        Not an MCAP file, or no IMU messages before the cut.
+    """
+    from mcap.reader import NonSeekingReader
+    from mcap_ros2.decoder import DecoderFactory
+
+    path = Path(path)
+    t, gyr, acc = [], [], []
+    mag_t, mag = [], []
+    qt, qs = [], []
+    jt, jp, jnames = [], [], ()
+    metadata: dict = {}
+    truncated = False
+    problem = ""
+    with path.open("rb") as fh:
+        reader = NonSeekingReader(fh, decoder_factories=[DecoderFactory()], record_size_limit=None)
+        try:
+            for rec in reader.iter_metadata():
+                if rec.name == "gimbalkit":
+                    metadata = dict(rec.metadata)
+        except Exception:
+            pass
+        fh.seek(0)
+        reader = NonSeekingReader(fh, decoder_factories=[DecoderFactory()], record_size_limit=None)
+        try:
+            for schema, channel, message, msg in reader.iter_decoded_messages(log_time_order=False):
+                # (unordered: an ordered read buffers everything and a cut would lose it all)
+                topic = channel.topic
+                name = schema.name if schema is not None else ""
+                if name == "sensor_msgs/msg/Imu":
+                    st = msg.header.stamp
+                    t.append(st.sec * 1_000_000_000 + st.nanosec)
+                    av, la = msg.angular_velocity, msg.linear_acceleration
+                    gyr.append((av.x, av.y, av.z))
+                    acc.append((la.x, la.y, la.z))
+                elif name == "sensor_msgs/msg/MagneticField":
+                    st = msg.header.stamp
+                    mag_t.append(st.sec * 1_000_000_000 + st.nanosec)
+                    f = msg.magnetic_field
+                    mag.append((f.x * 1e6, f.y * 1e6, f.z * 1e6))
+                elif name == "geometry_msgs/msg/QuaternionStamped" and topic == TOPIC_ORIENTATION:
+                    st = msg.header.stamp
+                    qt.append(st.sec * 1_000_000_000 + st.nanosec)
+                    q = msg.quaternion
+                    qs.append((q.w, q.x, q.y, q.z))
+                elif name == "sensor_msgs/msg/JointState" and topic == TOPIC_JOINT_COMMAND:
+                    st = msg.header.stamp
+                    jt.append(st.sec * 1_000_000_000 + st.nanosec)
+                    jp.append(tuple(msg.position))
+                    jnames = tuple(msg.name)
+        except Exception as exc:  # a cut file ends inside a record or a chunk
+            truncated = True
+            problem = f"{type(exc).__name__}: {exc}"
+    if not t and not truncated and path.stat().st_size < 8:
+        raise RecordingError(f"{path}: not an MCAP file (too short)")
+    if not t:
+        why = f" (stopped at: {problem})" if problem else ""
+        raise RecordingError(f"{path}: no sensor_msgs/msg/Imu messages{why}")
+    offset = int(metadata.get("clock_offset_ns", "0") or 0)
+
+    def secs(ns_list):
+        # Subtract the offset in integer ns first: float seconds of a wall-clock date
+        # would keep only ~0.2 µs of resolution.
+        return (np.asarray(ns_list, dtype=np.int64) - offset) / 1e9
+
+    t_s = secs(t)
+    order = np.argsort(t_s, kind="stable")
+    t_s = t_s[order]
+    gyr_a = np.asarray(gyr, dtype=np.float64)[order]
+    acc_a = np.asarray(acc, dtype=np.float64)[order]
+    mag_a = None
+    warn = []
+    if mag:
+        # Pair each magnetometer message with its IMU message by stamp.
+        mt = secs(mag_t)
+        idx = np.searchsorted(t_s, mt)
+        mag_a = np.full_like(gyr_a, np.nan)
+        ok = (idx < len(t_s)) & (np.abs(t_s[np.minimum(idx, len(t_s) - 1)] - mt) < 1e-6)
+        mag_a[idx[ok]] = np.asarray(mag, dtype=np.float64)[ok]
+        if not np.all(np.isfinite(mag_a)):
+            missing = int((~np.all(np.isfinite(mag_a), axis=1)).sum())
+            warn.append(f"{path}: {missing} IMU samples have no magnetometer message")
+    # Duplicate stamps would break monotonicity; keep the first of each.
+    keep = np.concatenate([[True], np.diff(t_s) > 0])
+    if not keep.all():
+        warn.append(f"{path}: {int((~keep).sum())} IMU messages with repeated stamps dropped")
+        t_s, gyr_a, acc_a = t_s[keep], gyr_a[keep], acc_a[keep]
+        if mag_a is not None:
+            mag_a = mag_a[keep]
+    rate = float(metadata.get("rate_hz", "0") or 0.0)
+    if not rate > 0:
+        rate = 1.0 / float(np.median(np.diff(t_s))) if len(t_s) > 1 else 1.0
+    if truncated:
+        warn.insert(0, f"{path}: log is truncated (cut mid-write: {problem}); replaying the "
+                       f"{len(t_s)} samples up to the cut ({t_s[-1] - t_s[0]:.2f} s)")
+    rec = Recording(t=t_s, gyr=gyr_a, acc=acc_a, mag=mag_a, rate=rate, name=path.stem,
+                    source=str(path), info=metadata.get("source", ""), warnings=warn)
+    q_t = secs(qt) if qt else np.zeros(0)
+    q_a = np.asarray(qs, dtype=np.float64).reshape(-1, 4)
+    j_t = secs(jt) if jt else np.zeros(0)
+    j_a = np.asarray(jp, dtype=np.float64) if jp else np.zeros((0, len(jnames)))
+    return McapLog(rec, q_t, q_a, j_t, j_a, jnames, metadata, truncated)
+
+
+def read_mcap(path) -> Recording:
+    """The :class:`Recording` of an MCAP log (reader for :func:`read_recording`).
+
+    A truncated log yields the samples up to the cut, with a warning in
+    ``Recording.warnings`` (also issued as a :class:`RuntimeWarning`).
+    """
+    from gimbalkit.logs.recording import check_recording
+
+    log = load_mcap(path)
+    if log.truncated:
+        warnings.warn(log.recording.warnings[0], RuntimeWarning, stacklevel=2)
+    return check_recording(log.recording)
+
+
+__all__ = ["MSGDEFS", "McapLog", "McapRecorder", "TOPIC_IMU", "TOPIC_JOINT_COMMAND",
+           "TOPIC_JOINT_STATES", "TOPIC_MAG", "TOPIC_ORIENTATION", "load_mcap", "read_mcap"]
