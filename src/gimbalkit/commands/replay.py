@@ -1,0 +1,251 @@
+"""``gimbalkit replay``: re-run an orientation filter over a recorded log.
+
+The log is read by :func:`gimbalkit.logs.recording.read_recording`, which picks the
+reader by the file's extension (BROAD ``.mat`` today; other formats register there).
+When the log carries a reference orientation the command prints and writes the same
+RMSE figures as ``benchmarks/broad.py`` (see :mod:`gimbalkit.accuracy`); otherwise it
+writes the estimated orientations as CSV.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+DESCRIPTION = """\
+Run a filter over a recorded log (BROAD .mat and any format gimbalkit.logs reads). With a
+reference orientation in the log, print and write accuracy (RMSE over the movement phase,
+degrees; 6D scoring removes the constant heading offset); without one, write the
+estimated orientations to CSV (t, qw, qx, qy, qz; sensor-to-ENU)."""
+
+
+def register(subparsers) -> None:
+    """Add the ``replay`` subcommand to the top-level parser."""
+    p = subparsers.add_parser("replay", help="re-run a filter over a recorded log and score it",
+                              description=DESCRIPTION)
+    p.add_argument("file", metavar="FILE", help="the log (.mat BROAD trial, ...)")
+    p.add_argument("--filter", default=None, metavar="NAME",
+                   help="filter name (default: the flagship); see --list-filters")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a filter parameter (SI units), repeatable")
+    p.add_argument("--6d", dest="six_d", action="store_true",
+                   help="ignore the magnetometer (heading then scored after offset removal)")
+    p.add_argument("--report", type=Path, metavar="OUT.json", help="write the accuracy report as JSON")
+    p.add_argument("--plot", type=Path, metavar="OUT.png", help="plot errors (or the estimate) over time")
+    p.add_argument("--out", type=Path, metavar="EST.csv",
+                   help="write the estimated orientations as CSV (default when the log has "
+                        "no reference: ./<log>.<filter>.csv)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.set_defaults(func=run)
+
+
+def _parse_params(items):
+    params = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ValueError(f"--set expects KEY=VALUE, got {item!r}")
+        try:
+            params[key.strip()] = float(value)
+        except ValueError:
+            if value.lower() in ("true", "false"):
+                params[key.strip()] = value.lower() == "true"
+            else:
+                raise ValueError(f"--set {key}: {value!r} is not a number") from None
+    return params
+
+
+class _Progress:
+    """A one-line progress bar on stderr, drawn only for long inputs on a terminal-ish stream."""
+
+    def __init__(self, total: int, enabled: bool, stream=sys.stderr):
+        self.total, self.enabled, self.stream = total, enabled, stream
+        self.t0 = time.perf_counter()
+        self.last = -1
+
+    def __call__(self, done: int) -> None:
+        if not self.enabled:
+            return
+        pct = int(100 * done / self.total)
+        if pct == self.last:
+            return
+        self.last = pct
+        bar = "#" * (pct // 4)
+        rate = done / max(time.perf_counter() - self.t0, 1e-9)
+        self.stream.write(f"\rreplay [{bar:<25}] {pct:3d}%  {done}/{self.total}  {rate / 1e3:.0f}k samples/s")
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+#: Inputs shorter than this many samples replay without a progress bar.
+PROGRESS_MIN_SAMPLES = 20000
+_CHUNK = 4096
+
+
+def estimate(filt, rec, use_mag: bool = True, progress=None):
+    """Run ``filt`` over a :class:`~gimbalkit.logs.recording.Recording`.
+
+    Parameters
+    ----------
+    filt : OrientationFilter
+        A fresh filter built for ``rec.rate``.
+    rec : Recording
+    use_mag : bool
+        Feed the magnetometer (9D) when the recording has one.
+    progress : callable, optional
+        Called with the number of samples done.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N, 4)
+        Sensor-to-ENU orientation after each sample.
+
+    Notes
+    -----
+    Equidistant samples (every step within 1 % of ``1/rate``) run through the filter's
+    ``run`` in chunks; otherwise each sample is fed to ``update`` with its own ``dt``
+    from the timestamps (the first sample with ``1/rate``).
+    """
+    import numpy as np
+
+    n = len(rec)
+    mag = rec.mag if (use_mag and rec.mag is not None) else None
+    out = np.empty((n, 4))
+    steps = np.diff(rec.t)
+    uniform = steps.size == 0 or np.all(np.abs(steps * rec.rate - 1.0) < 0.01)
+    if uniform:
+        for i in range(0, n, _CHUNK):
+            j = min(n, i + _CHUNK)
+            out[i:j] = filt.run(rec.gyr[i:j], rec.acc[i:j], None if mag is None else mag[i:j])
+            if progress:
+                progress(j)
+    else:
+        dts = np.concatenate(([1.0 / rec.rate], steps))
+        for i in range(n):
+            out[i] = filt.update(rec.gyr[i], rec.acc[i], None if mag is None else mag[i], dt=float(dts[i]))
+            if progress and (i + 1) % _CHUNK == 0:
+                progress(i + 1)
+        if progress:
+            progress(n)
+    return out
+
+
+def write_csv(path: Path, t, q) -> None:
+    """Write ``t, qw, qx, qy, qz`` rows (s; sensor-to-ENU) with a header."""
+    import numpy as np
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    data = np.column_stack((t, q))
+    np.savetxt(path, data, delimiter=",", header="t,qw,qx,qy,qz", comments="",
+               fmt=["%.6f", "%.9f", "%.9f", "%.9f", "%.9f"])
+
+
+def plot(path: Path, rec, q, filter_name: str, mode: str) -> None:
+    """Error angles (with a reference) or quaternion components over time, as an image."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from gimbalkit import accuracy
+
+    fig, ax = plt.subplots(figsize=(11, 4))
+    if rec.movement is not None:
+        m = rec.movement.astype(np.int8)
+        edges = np.flatnonzero(np.diff(np.concatenate(([0], m, [0]))))
+        for k, (a, b) in enumerate(zip(edges[::2], edges[1::2])):
+            ax.axvspan(rec.t[a], rec.t[b - 1], color="0.92", label="movement" if k == 0 else None)
+    if rec.ref_quat is not None:
+        q_eval = q
+        if mode == "6d":
+            off = accuracy.heading_offset(q, rec.ref_quat, rec.movement)
+            q_eval = accuracy.remove_heading_offset(q, off)
+        tot, head, inc = (np.degrees(e) for e in accuracy.error_angles(
+            accuracy.error_quaternion(q_eval, rec.ref_quat)))
+        ax.plot(rec.t, tot, lw=0.7, label="total")
+        ax.plot(rec.t, head, lw=0.7, label="heading")
+        ax.plot(rec.t, inc, lw=0.7, label="inclination")
+        ax.set_ylabel("error (°)")
+        ax.set_ylim(bottom=0)
+    else:
+        for k, lab in enumerate("wxyz"):
+            ax.plot(rec.t, q[:, k], lw=0.7, label=f"q{lab}")
+        ax.set_ylabel("orientation quaternion")
+    ax.set_xlabel("time (s)")
+    ax.set_title(f"{rec.name}: {filter_name} ({mode.upper()})")
+    ax.legend(loc="upper left", fontsize=8, ncol=4)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def run(args) -> int:
+    """Entry point of ``gimbalkit replay``; returns the exit code."""
+    from gimbalkit import accuracy, filters
+    from gimbalkit.logs.recording import RecordingError, read_recording
+
+    name = args.filter or filters.DEFAULT
+    try:
+        params = _parse_params(args.set)
+        rec = read_recording(args.file)
+        filt = filters.create(name, rec.rate, **params)
+    except (RecordingError, ValueError, TypeError) as exc:
+        print(f"gimbalkit replay: error: {exc}", file=sys.stderr)
+        return 2
+    for w in rec.warnings:
+        print(f"gimbalkit replay: warning: {w}", file=sys.stderr)
+    use_mag = not args.six_d and rec.mag is not None
+    mode = "9d" if use_mag else "6d"
+    bar = _Progress(len(rec), enabled=not args.no_progress and len(rec) >= PROGRESS_MIN_SAMPLES)
+    t0 = time.perf_counter()
+    q = estimate(filt, rec, use_mag, bar)
+    seconds = time.perf_counter() - t0
+    bar.close()
+
+    report = None
+    if rec.ref_quat is not None:
+        s = accuracy.score(q, rec.ref_quat, rec.movement, remove_heading=(mode == "6d"))
+        report = {"filter": name, "file": str(args.file), "mode": mode, **s.as_dict(),
+                  "params": params, "rate_hz": rec.rate, "seconds": seconds,
+                  "warnings": rec.warnings}
+        print(f"{rec.name}  filter {name}  {mode.upper()}  {s.samples} scored samples")
+        print(f"  total RMSE        {s.total_rmse_deg:7.3f} °")
+        print(f"  heading RMSE      {s.heading_rmse_deg:7.3f} °"
+              + (f"  (constant offset {s.heading_offset_deg:.2f} ° removed)" if mode == "6d" else ""))
+        print(f"  inclination RMSE  {s.inclination_rmse_deg:7.3f} °")
+    else:
+        print(f"{rec.name}: no reference orientation in the log; nothing to score", file=sys.stderr)
+    out = args.out
+    if out is None and report is None:
+        out = Path(f"{Path(args.file).stem}.{name}.csv")
+    try:
+        if out is not None:
+            write_csv(out, rec.t, q)
+            print(f"wrote {out} ({len(rec)} orientations)", file=sys.stderr)
+        if args.report is not None:
+            doc = report if report is not None else {
+                "filter": name, "file": str(args.file), "mode": mode, "samples": len(rec),
+                "reference": False, "seconds": seconds, "warnings": rec.warnings}
+            args.report.parent.mkdir(parents=True, exist_ok=True)
+            args.report.write_text(json.dumps(doc, indent=1))
+            print(f"wrote {args.report}", file=sys.stderr)
+        if args.plot is not None:
+            try:
+                plot(args.plot, rec, q, name, mode)
+            except ImportError:
+                print("gimbalkit replay: error: --plot needs matplotlib (pip install 'gimbalkit[plot]')",
+                      file=sys.stderr)
+                return 2
+            print(f"wrote {args.plot}", file=sys.stderr)
+    except OSError as exc:
+        print(f"gimbalkit replay: error: {exc}", file=sys.stderr)
+        return 2
+    return 0

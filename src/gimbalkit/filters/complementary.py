@@ -1,0 +1,132 @@
+"""A quaternion complementary filter with separate tilt and heading corrections.
+
+Gyro integration is trusted at high frequency, the accelerometer and magnetometer at
+low frequency, blended with first-order time constants (the classic complementary
+structure; the world-frame delta-quaternion form follows R. G. Valenti, I. Dryanovski,
+J. Xiao, "Keeping a Good Attitude: A Quaternion-Based Orientation Filter for IMUs and
+MARGs", Sensors 15(8), 2015, doi:10.3390/s150819302). Per sample:
+
+1. Prediction: ``q ← q ⊗ exp(½ ω dt)``.
+2. Tilt: the measured specific force brought into the earth frame, ``g = q a q*``
+   (normalised), should be up. The rotation that takes ``g`` to ``+z`` has the
+   horizontal axis ``g × z`` and angle ``acos(g_z)``; a fraction
+   ``k_a = 1 − exp(−dt/τ_acc)`` of it is applied in the earth frame, ``q ← Δ_a ⊗ q``.
+   Because the axis is horizontal this step changes inclination only.
+3. Heading (9D): the field brought into the earth frame, ``h = q m q*``, should point
+   to magnetic north (+y in ENU) in its horizontal part. Its angle from north towards
+   east is ``φ = atan2(h_x, h_y)``; a rotation of ``k_m·φ`` about the vertical, with
+   ``k_m = 1 − exp(−dt/τ_mag)``, is applied, ``q ← Δ_m ⊗ q``. It turns about the
+   vertical only, so the magnetometer cannot tilt the estimate.
+
+For small errors each step is a first-order low-pass of the error with time constant
+τ, i.e. the complementary split between gyro and reference sensors sits at
+``1/(2πτ)`` Hz. There is no gyro bias estimation: a constant bias ``b`` leaves a steady
+error of about ``b·τ``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from gimbalkit.filters._classic import ScalarFilter, make_params
+
+
+@dataclass
+class ComplementaryParams:
+    """Parameters of :class:`ComplementaryFilter`.
+
+    Attributes
+    ----------
+    tau_acc : float
+        Time constant of the tilt correction from the accelerometer, s. Longer rides
+        through linear acceleration better, shorter removes gyro drift faster.
+        Default 1.0 s (about 0.5 ° of steady tilt error per °/s of gyro bias).
+    tau_mag : float
+        Time constant of the heading correction from the magnetometer, s. Default
+        3.0 s, slower than tilt because the field is noisier and more often disturbed.
+    """
+
+    tau_acc: float = 1.0
+    tau_mag: float = 3.0
+
+    def __post_init__(self):
+        for name in ("tau_acc", "tau_mag"):
+            v = getattr(self, name)
+            if not (v > 0 and math.isfinite(v)):
+                raise ValueError(f"{name} must be a positive time constant in s, got {v!r}")
+
+
+class ComplementaryFilter(ScalarFilter):
+    """Complementary filter: gyro prediction, then fractional tilt and heading corrections.
+
+    Parameters
+    ----------
+    rate : float
+        Nominal sample rate, Hz.
+    **params
+        Fields of :class:`ComplementaryParams` (``tau_acc``, ``tau_mag``).
+    """
+
+    name = "complementary"
+
+    def __init__(self, rate: float, **params):
+        self.params = make_params(ComplementaryParams, params)
+        super().__init__(rate)
+        self._gain_dt = None
+        self._gains(self.dt)
+
+    def _gains(self, dt):
+        if self._gain_dt != dt:
+            self._gain_dt = dt
+            self._ka = 1.0 - math.exp(-dt / self.params.tau_acc)
+            self._km = 1.0 - math.exp(-dt / self.params.tau_mag)
+        return self._ka, self._km
+
+    def _step(self, q, gx, gy, gz, ax, ay, az, mx, my, mz, dt):
+        ka, km = self._gains(dt)
+        w, x, y, z = q
+        # 1. prediction q ⊗ exp(½ ω dt)
+        rx, ry, rz = gx * dt, gy * dt, gz * dt
+        theta = math.sqrt(rx * rx + ry * ry + rz * rz)
+        k = math.sin(0.5 * theta) / theta if theta > 0.0 else 0.5
+        c = math.cos(0.5 * theta)
+        sx, sy, sz = rx * k, ry * k, rz * k
+        w, x, y, z = (w * c - x * sx - y * sy - z * sz,
+                      w * sx + x * c + y * sz - z * sy,
+                      w * sy - x * sz + y * c + z * sx,
+                      w * sz + x * sy - y * sx + z * c)
+        na = math.sqrt(ax * ax + ay * ay + az * az)
+        if na > 0.0:
+            # 2. tilt: g = q a q* (earth frame), rotate a fraction of the way to +z
+            tx = 2.0 * (y * az - z * ay)
+            ty = 2.0 * (z * ax - x * az)
+            tz = 2.0 * (x * ay - y * ax)
+            g0 = (ax + w * tx + (y * tz - z * ty)) / na
+            g1 = (ay + w * ty + (z * tx - x * tz)) / na
+            g2 = (az + w * tz + (x * ty - y * tx)) / na
+            sn = math.sqrt(g0 * g0 + g1 * g1)  # |g × z| = sin(angle)
+            if sn > 0.0:
+                half = 0.5 * ka * math.atan2(sn, g2)
+                s = math.sin(half) / sn
+                dw, dx, dy = math.cos(half), g1 * s, -g0 * s  # axis g × z = (g1, −g0, 0)
+                w, x, y, z = (dw * w - dx * x - dy * y,
+                              dw * x + dx * w + dy * z,
+                              dw * y - dx * z + dy * w,
+                              dw * z + dx * y - dy * x)
+            if mx is not None:
+                # 3. heading: h = q m q*, turn about the vertical by k_m·atan2(h_x, h_y)
+                tx = 2.0 * (y * mz - z * my)
+                ty = 2.0 * (z * mx - x * mz)
+                tz = 2.0 * (x * my - y * mx)
+                hx = mx + w * tx + (y * tz - z * ty)
+                hy = my + w * ty + (z * tx - x * tz)
+                if hx != 0.0 or hy != 0.0:
+                    half = 0.5 * km * math.atan2(hx, hy)
+                    dw, dz = math.cos(half), math.sin(half)
+                    w, x, y, z = (dw * w - dz * z, dw * x - dz * y, dw * y + dz * x, dw * z + dz * w)
+        n = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
+        return (w * n, x * n, y * n, z * n)
+
+
+__all__ = ["ComplementaryFilter", "ComplementaryParams"]

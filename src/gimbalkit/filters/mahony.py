@@ -1,0 +1,153 @@
+"""Mahony's explicit complementary filter on SO(3), with gyro bias (integral) estimation.
+
+R. Mahony, T. Hamel, J.-M. Pflimlin, "Nonlinear Complementary Filters on the Special
+Orthogonal Group", IEEE Trans. Automatic Control 53(5), 2008,
+doi:10.1109/TAC.2008.923738, the "explicit complementary filter with bias correction"
+(Sec. V, eq. 32), in quaternion form:
+
+* Innovation from ``n`` vector measurements ``vᵢ`` (sensor frame, normalised) against
+  their predictions ``v̂ᵢ = R̂ᵀ v₀ᵢ`` from known earth directions ``v₀ᵢ``::
+
+      ω_mes = Σ kᵢ · vᵢ × v̂ᵢ
+
+* Orientation and bias::
+
+      q̇ = ½ q ⊗ (0, ω_y − b̂ + k_P·ω_mes)
+      ḃ = −k_I · ω_mes
+
+Here ``v₀`` is up, ``(0, 0, 1)``, for the accelerometer; for the magnetometer it is the
+measured field brought into the earth frame and turned to magnetic north with its dip
+kept, ``(0, √(hx²+hy²), hz)`` normalised (ENU: north is +y), the usual way of using the
+filter when the local field is not known beforehand. Both weights kᵢ are 1. The
+orientation is integrated with the exact exponential map over ``dt``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from gimbalkit.filters._classic import ScalarFilter, make_params
+
+
+@dataclass
+class MahonyParams:
+    """Parameters of :class:`MahonyFilter`.
+
+    Attributes
+    ----------
+    k_p : float
+        Proportional gain, 1/s (rad/s of correction per unit of the cross-product
+        innovation). Default 0.74, the best single value over the BROAD dataset
+        reported by its authors (Laidig et al., Data 6(7), 2021).
+    k_i : float
+        Integral gain of the gyro bias estimate, 1/s². Default 0.0012 (same source).
+    bias_clip : float
+        Largest magnitude of each bias component, rad/s, so a long disturbance cannot
+        wind the integrator up without bound. Default 0.1 rad/s (≈ 5.7 °/s, beyond
+        the zero-rate offset of typical MEMS gyros).
+    """
+
+    k_p: float = 0.74
+    k_i: float = 0.0012
+    bias_clip: float = 0.1
+
+    def __post_init__(self):
+        for name in ("k_p", "k_i", "bias_clip"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be a non-negative finite number, got {v!r}")
+
+
+class MahonyFilter(ScalarFilter):
+    """Mahony's explicit complementary filter with integral (bias) term.
+
+    Parameters
+    ----------
+    rate : float
+        Nominal sample rate, Hz.
+    **params
+        Fields of :class:`MahonyParams` (``k_p``, ``k_i``, ``bias_clip``).
+
+    Attributes
+    ----------
+    gyro_bias : numpy.ndarray, shape (3,)
+        Current gyro bias estimate b̂, rad/s, sensor frame.
+    """
+
+    name = "mahony"
+
+    def __init__(self, rate: float, **params):
+        self.params = make_params(MahonyParams, params)
+        super().__init__(rate)
+
+    def _reset_state(self) -> None:
+        self._b = (0.0, 0.0, 0.0)
+
+    @property
+    def gyro_bias(self) -> np.ndarray:
+        """Gyro bias estimate, rad/s, sensor frame, shape (3,)."""
+        return np.array(self._b)
+
+    def _step(self, q, gx, gy, gz, ax, ay, az, mx, my, mz, dt):
+        w, x, y, z = q
+        bx, by, bz = self._b
+        ex = ey = ez = 0.0
+        na = math.sqrt(ax * ax + ay * ay + az * az)
+        if na > 0.0:
+            ax, ay, az = ax / na, ay / na, az / na
+            # v̂ = R̂ᵀ (0,0,1): third row of R(q)
+            vx = 2.0 * (x * z - w * y)
+            vy = 2.0 * (y * z + w * x)
+            vz = 1.0 - 2.0 * (x * x + y * y)
+            ex, ey, ez = ay * vz - az * vy, az * vx - ax * vz, ax * vy - ay * vx
+            if mx is not None:
+                nm = math.sqrt(mx * mx + my * my + mz * mz)
+                if nm > 0.0:
+                    mx, my, mz = mx / nm, my / nm, mz / nm
+                    # h = R m (earth frame); reference (0, |h_xy|, h_z); v̂ = Rᵀ reference.
+                    tx = 2.0 * (y * mz - z * my)
+                    ty = 2.0 * (z * mx - x * mz)
+                    tz = 2.0 * (x * my - y * mx)
+                    hx = mx + w * tx + (y * tz - z * ty)
+                    hy = my + w * ty + (z * tx - x * tz)
+                    hz = mz + w * tz + (x * ty - y * tx)
+                    ry = math.sqrt(hx * hx + hy * hy)
+                    rz = hz
+                    # Rᵀ (0, ry, rz) = ry·R[1] + rz·R[2]
+                    ux = ry * 2.0 * (x * y + w * z) + rz * vx
+                    uy = ry * (1.0 - 2.0 * (x * x + z * z)) + rz * vy
+                    uz = ry * 2.0 * (y * z - w * x) + rz * vz
+                    ex += my * uz - mz * uy
+                    ey += mz * ux - mx * uz
+                    ez += mx * uy - my * ux
+            p = self.params
+            if p.k_i > 0.0:
+                c = p.bias_clip
+                bx = min(c, max(-c, bx - p.k_i * ex * dt))
+                by = min(c, max(-c, by - p.k_i * ey * dt))
+                bz = min(c, max(-c, bz - p.k_i * ez * dt))
+                self._b = (bx, by, bz)
+            gx += p.k_p * ex
+            gy += p.k_p * ey
+            gz += p.k_p * ez
+        gx -= bx
+        gy -= by
+        gz -= bz
+        # q ⊗ exp(½ ω dt), exact for a rate constant over the step.
+        rx, ry_, rz_ = gx * dt, gy * dt, gz * dt
+        theta = math.sqrt(rx * rx + ry_ * ry_ + rz_ * rz_)
+        k = math.sin(0.5 * theta) / theta if theta > 0.0 else 0.5
+        c = math.cos(0.5 * theta)
+        sx, sy, sz = rx * k, ry_ * k, rz_ * k
+        nw = w * c - x * sx - y * sy - z * sz
+        nx = w * sx + x * c + y * sz - z * sy
+        ny = w * sy - x * sz + y * c + z * sx
+        nz = w * sz + x * sy - y * sx + z * c
+        n = 1.0 / math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
+        return (nw * n, nx * n, ny * n, nz * n)
+
+
+__all__ = ["MahonyFilter", "MahonyParams"]
