@@ -19,14 +19,17 @@ Conventions
 
 Gimbal lock
 -----------
-When the middle angle is within :data:`GIMBAL_LOCK_TOLERANCE` rad of its singular value
-(±π/2 Tait–Bryan; 0 or π proper Euler), only the sum or difference of the first and
-third angles is defined. :func:`to_euler` then sets the third angle to 0, puts the whole
-rotation into the first, and warns once per call with :class:`GimbalLockWarning`; the
-returned triple still reproduces the rotation exactly (``from_euler(seq, to_euler(q,
-seq))`` is ``±q``). Outside the tolerance the general formula is used, which stays
-correct (its first and third angles are individually ill-conditioned, but their
-rotation is not).
+When the middle angle is within ``tolerance`` (default :data:`GIMBAL_LOCK_TOLERANCE`,
+1e-7 rad) of its singular value (±π/2 Tait–Bryan; 0 or π proper Euler), only the sum or
+difference of the first and third angles is defined. :func:`to_euler` then sets the third
+angle to 0, puts the whole rotation about the locked axis into the first, keeps the
+middle angle as measured, and warns once per call with :class:`GimbalLockWarning`. The
+triple is valid and ``from_euler(seq, to_euler(q, seq))`` gives the same rotation: to
+rounding at the lock itself, and within twice the distance from the lock (so at most
+``2·tolerance`` rad) inside the band, because a triple with a zero third angle cannot
+hold the tiny out-of-lock part. Outside the band the general formula is used; it
+reproduces the rotation to rounding, though its first and third angles are individually
+ill-conditioned there (error ≈ 1e-16 / distance rad), as any Euler decomposition is.
 
 Algorithm
 ---------
@@ -47,9 +50,10 @@ import numpy as np
 
 __all__ = ["GimbalLockWarning", "GIMBAL_LOCK_TOLERANCE", "from_euler", "to_euler"]
 
-#: Distance (rad) of the middle angle from its singular value within which
-#: :func:`to_euler` reports gimbal lock and sets the third angle to 0. At this distance
-#: the first and third angles alone carry ~1e-9 rad rounding error (∝ eps / distance).
+#: Default distance (rad) of the middle angle from its singular value within which
+#: :func:`to_euler` reports gimbal lock and sets the third angle to 0 (as scipy does).
+#: Just outside it the first and third angles alone carry ~1e-9 rad rounding error
+#: (∝ 1e-16 / distance); inside it the round trip is off by at most twice the distance.
 GIMBAL_LOCK_TOLERANCE = 1e-7
 
 
@@ -147,7 +151,7 @@ def _wrap(x):
     return np.where(x < -np.pi, x + 2.0 * np.pi, x)
 
 
-def to_euler(q, seq, degrees: bool = False) -> np.ndarray:
+def to_euler(q, seq, degrees: bool = False, *, tolerance: float = GIMBAL_LOCK_TOLERANCE) -> np.ndarray:
     """Euler angles of rotations, any of the 12 sequences, intrinsic or extrinsic.
 
     Parameters
@@ -158,13 +162,16 @@ def to_euler(q, seq, degrees: bool = False) -> np.ndarray:
         Axis sequence as in :func:`from_euler`.
     degrees : bool, optional
         Return degrees instead of radians.
+    tolerance : float, optional
+        Gimbal-lock band half-width, rad (always radians, even with ``degrees``); 0
+        reports only exact locks.
 
     Returns
     -------
     numpy.ndarray, shape (..., 3)
         Angles in the order of ``seq``. First and third in [−π, π]; middle in
         [−π/2, π/2] (Tait–Bryan) or [0, π] (proper Euler). At gimbal lock (middle angle
-        within :data:`GIMBAL_LOCK_TOLERANCE` of its singular value) the third angle is 0.
+        within ``tolerance`` of its singular value) the third angle is 0.
 
     Warns
     -----
@@ -177,6 +184,9 @@ def to_euler(q, seq, degrees: bool = False) -> np.ndarray:
         On an unknown ``seq``, a wrong shape, NaN, or a zero-norm quaternion.
     """
     axes, intrinsic = _parse_seq(seq)
+    tol = float(tolerance)
+    if not (0.0 <= tol < 0.5):
+        raise ValueError(f"tolerance must be a small angle in rad, 0 <= tolerance < 0.5; got {tolerance!r}")
     q = _q._as_quat(q, "q")
     _q._check_nonzero(_q._norm2(q), "q")
     i, j, k = axes
@@ -192,8 +202,8 @@ def to_euler(q, seq, degrees: bool = False) -> np.ndarray:
     beta = 2.0 * np.arctan2(np.hypot(qj, qm), np.hypot(w, qi))
     sigma = np.arctan2(qi, w)
     delta = np.arctan2(eps * qm, qj)
-    lock0 = beta <= GIMBAL_LOCK_TOLERANCE
-    lock_pi = beta >= np.pi - GIMBAL_LOCK_TOLERANCE
+    lock0 = beta <= tol
+    lock_pi = beta >= np.pi - tol
     alpha = sigma + delta
     gamma = sigma - delta
     locked = lock0 | lock_pi

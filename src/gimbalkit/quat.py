@@ -402,7 +402,7 @@ def to_axis_angle(q):
     angle = 2.0 * np.arctan2(vn, np.abs(w))
     # Flip the axis with the sign of w so that the angle stays in [0, π].
     sign = np.where(w < 0, -1.0, 1.0)
-    with np.errstate(invalid="ignore", divide="ignore"):
+    with np.errstate(all="ignore"):
         axis = v * (sign / vn)[..., None]
     ident = vn == 0
     if ident.any():
@@ -514,9 +514,9 @@ def from_matrix(m) -> np.ndarray:
         out[sel, 1] = m02[sel] + m20[sel]
         out[sel, 2] = m12[sel] + m21[sel]
         out[sel, 3] = 1.0 + 2.0 * m22[sel] - tr[sel]
+    # The four pivots 1+tr, 1+2m_ii−tr sum to 4, so the chosen one is ≥ 1 and the norm
+    # below is never small, whatever the input.
     n2 = _norm2(out)
-    if (n2 < _ZERO_NORM2).any():
-        raise ValueError("m must be rotation matrices; got a matrix with no rotation in it")
     scale = np.where(out[:, 0] < 0, -1.0, 1.0) / np.sqrt(n2)
     out *= scale[:, None]
     return out.reshape(lead + (4,))
@@ -604,7 +604,7 @@ def slerp(q0, q1, t) -> np.ndarray:
     theta = 2.0 * np.arctan2(np.sqrt(_norm2(d)), np.sqrt(_norm2(s)))
     small = theta < SLERP_NLERP_THRESHOLD
     sin_theta = np.sin(theta)
-    with np.errstate(invalid="ignore", divide="ignore"):
+    with np.errstate(all="ignore"):
         w0 = np.sin((1.0 - t) * theta) / sin_theta
         w1 = np.sin(t * theta) / sin_theta
     # nlerp weights where the inputs nearly coincide.
@@ -699,7 +699,7 @@ def log(q) -> np.ndarray:
     v = q[..., 1:]
     vn = np.sqrt(np.einsum("...i,...i->...", v, v))
     phi = np.arctan2(vn, w)
-    with np.errstate(invalid="ignore", divide="ignore"):
+    with np.errstate(all="ignore"):
         # φ/|v| → 1/w as |v| → 0 with w > 0.
         k = np.where(vn > 0, phi / vn, 1.0 / w)
     out = np.empty(q.shape, dtype=np.float64)
@@ -752,7 +752,7 @@ def to_rotvec(q) -> np.ndarray:
     vn = np.sqrt(np.einsum("...i,...i->...", v, v))
     aw = np.abs(w)
     angle = 2.0 * np.arctan2(vn, aw)
-    with np.errstate(invalid="ignore", divide="ignore"):
+    with np.errstate(all="ignore"):
         # θ/|v| → 2/|w| as |v| → 0.
         k = np.where(vn > 0, angle / vn, 2.0 / aw)
     k = np.where(w < 0, -k, k)
