@@ -213,6 +213,19 @@ class PacketReader:
                 self.bad_checksums += 1
             out.append(pkt)
 
+    @property
+    def pending(self) -> int:
+        """Bytes buffered towards an incomplete packet."""
+        return len(self._buf)
+
+    def flush(self) -> int:
+        """Drop a partial packet (servo firmware does so after a silent gap on the
+        line); returns the bytes dropped, also counted in :attr:`garbage_bytes`."""
+        n = len(self._buf)
+        self.garbage_bytes += n
+        self._buf.clear()
+        return n
+
     def _skip_to(self, header: bytes) -> bool:
         idx = self._buf.find(header)
         if idx < 0:
@@ -953,15 +966,24 @@ class DynamixelBusSim:
 
     # -- serving --------------------------------------------------------------------
 
+    #: Silence after which a partial packet is dropped, s (a corrupted length field
+    #: must not swallow the packets that follow it for ever).
+    IDLE_RESET = 0.02
+
     def _serve(self) -> None:
         while not self._stopping:
+            timeout = self.IDLE_RESET if self._reader.pending else 0.5
             try:
-                ready, _, _ = select.select([self._master, self._wake_r], [], [], 0.5)
+                ready, _, _ = select.select([self._master, self._wake_r], [], [], timeout)
             except (OSError, ValueError):
                 return
             if self._wake_r in ready:
                 return
             if self._master not in ready:
+                if self._reader.pending:
+                    with self._lock:
+                        self._reader.flush()
+                        self.counters["garbage_bytes"] = self._reader.garbage_bytes
                 continue
             try:
                 data = os.read(self._master, 4096)

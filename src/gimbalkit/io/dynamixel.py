@@ -380,8 +380,8 @@ class _ErrorKeepingRead:
         for dxl_id in self.data_dict:
             length = self._length_of(dxl_id)
             data, result, error = self.ph.readRx(self.port, dxl_id, length)
-            if result == COMM_SUCCESS and len(data) < length:
-                result = COMM_RX_CORRUPT  # an error status without the data requested
+            if result == COMM_SUCCESS and len(data) < length and not error:
+                result = COMM_RX_CORRUPT  # a status shorter than the data requested
             self.results[dxl_id] = (result, error)
             if result == COMM_SUCCESS:
                 self._store(dxl_id, data)
@@ -686,9 +686,16 @@ class DynamixelBus:
         return to_signed(raw, reg.size) if reg.signed else raw
 
     def _read_raw(self, servo_id: int, reg: Register):
-        fn = {1: self._ph.read1ByteTxRx, 2: self._ph.read2ByteTxRx,
-              4: self._ph.read4ByteTxRx}[reg.size]
-        return fn(self._port, servo_id, reg.address)
+        # readTxRx, not readNByteTxRx: those index the data list and raise IndexError
+        # when a servo answers with an error status that carries no data.
+        # An error status carries no data; the SDK then returns the status CRC as data.
+        data, result, error = self._ph.readTxRx(self._port, servo_id, reg.address, reg.size)
+        if result == COMM_SUCCESS and (self._data_invalid(error) or len(data) < reg.size):
+            if not error:
+                result = COMM_RX_CORRUPT
+            return 0, result, error
+        return (int.from_bytes(bytes(data[:reg.size]), "little") if result == COMM_SUCCESS
+                else 0), result, error
 
     def write(self, servo_id: int, item: str, value: int) -> None:
         """Write ``value`` (signed allowed where the item is signed) to ``item``, waiting
@@ -707,6 +714,13 @@ class DynamixelBus:
             if exc is not None:
                 raise exc
             self._ok(servo_id)
+
+    def _data_invalid(self, error: int) -> bool:
+        """True when a status error means the packet holds no data (any 2.0 error
+        number; any 1.0 bit other than the voltage / overheat / overload state bits)."""
+        if self.protocol == 2.0:
+            return bool(error & ~ALERT_BIT)
+        return bool(error & ~AX_HARDWARE_MASK)
 
     def _hardware_status_unlocked(self, servo_id: int) -> int:
         if self.protocol != 2.0:

@@ -1,0 +1,52 @@
+"""Fixtures of the Dynamixel tests: simulated buses on ptys and the real SDK opened on them."""
+
+from __future__ import annotations
+
+import pytest
+
+dynamixel_sdk = pytest.importorskip("dynamixel_sdk")
+
+from gimbalsim.dynamixel_sim import DynamixelBusSim  # noqa: E402
+
+BAUD = 1_000_000  # on a pty the rate does not change the speed; it must only match
+
+
+@pytest.fixture
+def sim_x():
+    """Two XL430-W250 (ids 1, 2) on Protocol 2.0 at 1 Mbps."""
+    with DynamixelBusSim(ids=(1, 2), model="xl430", baud=BAUD) as sim:
+        yield sim
+
+
+@pytest.fixture
+def sim_ax():
+    """Two AX-12A (ids 1, 2) on Protocol 1.0 at 1 Mbps."""
+    with DynamixelBusSim(ids=(1, 2), model="ax12", baud=BAUD) as sim:
+        yield sim
+
+
+class SDK:
+    """The unmodified SDK's port and packet handler, opened on a simulated bus."""
+
+    def __init__(self, port: str, protocol: float):
+        self.port = dynamixel_sdk.PortHandler(port)
+        self.ph = dynamixel_sdk.PacketHandler(protocol)
+        assert self.port.openPort()
+        assert self.port.setBaudRate(BAUD)
+
+    def close(self):
+        self.port.closePort()
+
+
+@pytest.fixture
+def sdk_x(sim_x):
+    s = SDK(sim_x.port, 2.0)
+    yield s
+    s.close()
+
+
+@pytest.fixture
+def sdk_ax(sim_ax):
+    s = SDK(sim_ax.port, 1.0)
+    yield s
+    s.close()
