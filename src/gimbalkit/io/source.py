@@ -178,3 +178,4 @@ def open_source(uri: str) -> Source:
 
 # Built-in schemes; each module implements its opener. (Filled in by the modules' authors.)
 register_scheme("log", "gimbalkit.logs.log_source:open_log")
+register_scheme("i2c", "gimbalkit.io.i2c.source:open_uri")

@@ -1,0 +1,293 @@
+"""``I2CSource``: any I2C IMU driver as a polled :class:`~gimbalkit.io.source.Source`.
+
+URIs (scheme ``i2c``)::
+
+    i2c:1/mpu6050@0x68?rate=200&gyro_range_dps=1000
+    i2c:1/mpu9250                 i2c:1/icm20948@0x69
+    i2c:1/bno055?mode=amg         i2c:/dev/i2c-3/lsm6dsox+lis3mdl@0x1e
+
+``BUS`` is the Linux bus number (``/dev/i2c-BUS``) or a device path; each chip may carry
+``@ADDRESS`` (hex or decimal). ``rate`` is the polling rate in Hz (default: the chip's
+configured output rate); every other parameter is passed to the driver (listed in the
+error message when unknown). ``retries`` sets the attempts per read.
+
+smbus2 imports ``fcntl``, so it is imported only when a real bus is opened: this module
+imports anywhere, and tests inject :class:`gimbalsim.smbus.FakeSMBus` with ``bus=``.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Callable
+
+from gimbalkit.io.i2c.bno055 import BNO055
+from gimbalkit.io.i2c.device import I2CBusError, I2CImu, RetryPolicy
+from gimbalkit.io.i2c.icm20948 import ICM20948
+from gimbalkit.io.i2c.lis3mdl import LIS3MDL
+from gimbalkit.io.i2c.lsm6dsox import LSM6DSOX
+from gimbalkit.io.i2c.mpu6050 import MPU6050
+from gimbalkit.io.i2c.mpu9250 import MPU9250
+from gimbalkit.io.i2c.registers import RegisterAccessor
+from gimbalkit.io.sample import Sample
+from gimbalkit.io.source import Source, SourceURI
+
+#: URI chip names -> driver classes.
+DRIVERS: dict[str, type[I2CImu]] = {
+    "mpu6050": MPU6050, "mpu9250": MPU9250, "mpu9255": MPU9250, "icm20948": ICM20948,
+    "bno055": BNO055, "lsm6dsox": LSM6DSOX,
+}
+#: Parameters of the LIS3MDL half of ``lsm6dsox+lis3mdl``: URI name -> (LIS3MDL keyword, type).
+LIS3MDL_PARAMS = {"mag_range_gauss": ("range_gauss", int), "mag_rate_hz": ("rate_hz", float)}
+
+
+def open_smbus(bus_id):
+    """Open a real Linux I2C bus with smbus2 (imported here: it needs ``fcntl``).
+
+    Parameters
+    ----------
+    bus_id : int or str
+        Bus number (``/dev/i2c-N``) or device path.
+    """
+    try:
+        from smbus2 import SMBus
+    except ImportError as exc:       # fcntl is missing off Linux
+        raise RuntimeError(f"cannot open I2C bus {bus_id!r}: smbus2 needs Linux ({exc}); "
+                           "off Linux use gimbalsim.smbus.FakeSMBus") from exc
+    return SMBus(bus_id)
+
+
+def _rebind(driver, bus) -> None:
+    """Point every register accessor of a driver (and its companions) at ``bus``."""
+    for obj in (driver, *vars(driver).values()):
+        regs = getattr(obj, "regs", None)
+        if isinstance(regs, RegisterAccessor):
+            regs.bus = bus
+
+
+class I2CSource(Source):
+    """Polls an I2C IMU driver at a fixed rate.
+
+    Parameters
+    ----------
+    driver : I2CImu or callable
+        A driver over an already opened bus, or ``make(bus) -> I2CImu`` when the source
+        opens the bus itself (``open_bus``).
+    rate_hz : float or None
+        Polling rate; the driver's output rate when None.
+    open_bus : callable or None
+        ``open_bus() -> bus``; set when the source owns the bus, so it can reopen it after
+        ``reopen_after`` reads in a row failed (counted in ``counters.reconnects``).
+    clock : callable
+        ``clock() -> seconds`` (monotonic); stamps samples and paces polling.
+    sleep : callable
+        ``sleep(seconds)``; also given to the driver.
+    reopen_after : int
+        Failed reads in a row before the bus is reopened and the device re-initialised.
+
+    Notes
+    -----
+    A read whose retries are exhausted is counted in ``counters.dropped`` and returns no
+    sample; the stream goes on. ``counters.bus_errors`` mirrors the driver's count of
+    every OSError seen. For a BNO055 in a fusion mode :attr:`device_orientation` holds
+    the device's own latest quaternion [w, x, y, z].
+    """
+
+    def __init__(self, driver, *, rate_hz: float | None = None, open_bus: Callable | None = None,
+                 clock: Callable[[], float] = time.monotonic, sleep: Callable[[float], None] = time.sleep,
+                 reopen_after: int = 3) -> None:
+        super().__init__()
+        self._factory = None if isinstance(driver, I2CImu) else driver
+        self.driver: I2CImu | None = driver if isinstance(driver, I2CImu) else None
+        self._open_bus = open_bus
+        self._bus = None
+        self._rate = rate_hz
+        self.clock = clock
+        self.sleep = sleep
+        self.reopen_after = reopen_after
+        self._next = 0.0
+        self._failed_in_a_row = 0
+        self._open = False
+        self.device_orientation = None
+        self._reopen_errors = 0
+
+    # ---- Source interface -------------------------------------------------------------------
+    def open(self) -> "I2CSource":
+        if self._open:
+            return self
+        if self.driver is None:
+            if self._open_bus is None:
+                raise ValueError("I2CSource needs a driver, or a driver factory with open_bus")
+            self._bus = self._open_bus()
+            self.driver = self._factory(self._bus)
+        self.driver.sleep = self.sleep
+        try:
+            self.driver.begin()
+        except BaseException:
+            self._close_bus()
+            raise
+        rate = self._rate if self._rate is not None else self.driver.rate_hz
+        if not rate > 0:
+            raise ValueError(f"I2C source polling rate must be > 0 Hz, got {rate}")
+        self._period = 1.0 / rate
+        self.info.chip = self.driver.chip
+        self.info.rate_hz = rate
+        self.info.ranges = dict(self.driver.ranges)
+        self.info.extra.update(address=f"0x{self.driver.address:02X}",
+                               bus=self.driver.bus_label, device_rate_hz=self.driver.rate_hz)
+        self._next = self.clock()
+        self._open = True
+        self._sync_counters()
+        return self
+
+    def close(self) -> None:
+        self._open = False
+        self._close_bus()
+
+    def read(self, timeout: float | None = None) -> list[Sample]:
+        if not self._open:
+            raise RuntimeError("I2CSource.read() before open()")
+        now = self.clock()
+        wait = self._next - now
+        if wait > 0:
+            if timeout is not None and wait > timeout:
+                self.sleep(timeout)
+                return []
+            self.sleep(wait)
+        t = self.clock()
+        self._next = max(self._next + self._period, t - self._period)
+        try:
+            sample = self.driver.read_sample(t)
+        except I2CBusError:
+            self.counters.dropped += 1
+            self._failed_in_a_row += 1
+            if self._failed_in_a_row >= self.reopen_after:
+                self._reopen()
+            self._sync_counters()
+            return []
+        self._failed_in_a_row = 0
+        self.counters.frames += 1
+        self._sync_counters()
+        q = getattr(self.driver, "last_quaternion", None)
+        if q is not None:
+            self.device_orientation = q
+        return [sample]
+
+    # ---- internals ---------------------------------------------------------------------------
+    def _sync_counters(self) -> None:
+        self.counters.bus_errors = self.driver.bus_errors + self._reopen_errors
+        self.info.extra["reinits"] = self.driver.reinits
+
+    def _reopen(self) -> None:
+        self._failed_in_a_row = 0
+        if self._open_bus is None:
+            return
+        self._close_bus()
+        try:
+            self._bus = self._open_bus()
+            _rebind(self.driver, self._bus)
+            self.driver.begin()
+        except OSError:
+            self._reopen_errors += 1
+            return
+        self.counters.reconnects += 1
+
+    def _close_bus(self) -> None:
+        if self._bus is not None and self._open_bus is not None:
+            try:
+                self._bus.close()
+            except OSError:
+                pass
+            self._bus = None
+
+
+def _parse_address(text: str, where: str) -> int:
+    try:
+        return int(text, 0)
+    except ValueError:
+        raise ValueError(f"{where}: address {text!r} is not a number like 0x68") from None
+
+
+def _convert(params: dict, allowed: dict, where: str) -> dict:
+    out = {}
+    for key, value in params.items():
+        try:
+            out[key] = allowed[key](value)
+        except KeyError:
+            raise ValueError(f"{where}: unknown parameter {key!r}; known: "
+                             f"{', '.join(sorted(allowed)) or 'none'}") from None
+        except ValueError:
+            raise ValueError(f"{where}: parameter {key}={value!r} is not valid") from None
+    return out
+
+
+def driver_factory(uri: SourceURI | str) -> tuple[object, Callable, float | None, int]:
+    """Parse an ``i2c:`` URI into ``(bus_id, make_driver(bus, **kw), poll_rate, attempts)``."""
+    parsed = SourceURI.parse(uri) if isinstance(uri, str) else uri
+    where = f"I2C source URI 'i2c:{parsed.target}'"
+    bus_part, sep, chips = parsed.target.rpartition("/")
+    if not sep or not bus_part or not chips:
+        raise ValueError(f"{where}: expected i2c:BUS/CHIP[@ADDR], e.g. i2c:1/mpu6050@0x68")
+    bus_id = int(bus_part) if bus_part.isdigit() else bus_part
+    parts = []
+    for piece in chips.lower().split("+"):
+        name, _, addr = piece.partition("@")
+        parts.append((name, _parse_address(addr, where) if addr else None))
+    names = [n for n, _ in parts]
+    params = dict(parsed.params)
+    rate = float(params.pop("rate")) if "rate" in params else None
+    attempts = int(params.pop("retries")) if "retries" in params else RetryPolicy().attempts
+    if names == ["lsm6dsox", "lis3mdl"]:
+        mag_params = {k: params.pop(k) for k in list(params) if k in LIS3MDL_PARAMS}
+        lsm_kw = _convert(params, LSM6DSOX.uri_params, where)
+        mag_kw = {LIS3MDL_PARAMS[k][0]: v for k, v in _convert(
+            mag_params, {k: conv for k, (_, conv) in LIS3MDL_PARAMS.items()}, where).items()}
+        (_, lsm_addr), (_, mag_addr) = parts
+
+        def make(bus, **kw):
+            mag = LIS3MDL(bus, mag_addr, **mag_kw)
+            return LSM6DSOX(bus, lsm_addr, magnetometer=mag, **lsm_kw, **kw)
+    elif len(parts) == 1 and names[0] in DRIVERS:
+        cls = DRIVERS[names[0]]
+        kw_uri = _convert(params, cls.uri_params, where)
+        addr = parts[0][1]
+
+        def make(bus, **kw):
+            return cls(bus, addr, **kw_uri, **kw)
+    else:
+        raise ValueError(f"{where}: unknown chip {chips!r}; known: "
+                         f"{', '.join(sorted(DRIVERS))}, lsm6dsox+lis3mdl")
+    if rate is not None and "rate_hz" not in params and names[0] not in ("bno055",):
+        inner = make
+
+        def make(bus, **kw):   # noqa: F811 - the poll rate also sets the chip's rate
+            return inner(bus, rate_hz=rate, **kw)
+    return bus_id, make, rate, attempts
+
+
+def open_uri(uri: SourceURI | str, *, bus=None, clock: Callable[[], float] = time.monotonic,
+             sleep: Callable[[float], None] = time.sleep) -> I2CSource:
+    """Build the (unopened) :class:`I2CSource` an ``i2c:`` URI names.
+
+    Parameters
+    ----------
+    uri : str or SourceURI
+        e.g. ``i2c:1/mpu6050@0x68?rate=200``.
+    bus : smbus2.SMBus-like or None
+        Use this bus (e.g. a ``FakeSMBus``) instead of opening ``/dev/i2c-BUS``.
+    clock, sleep
+        Time source and sleep function (a virtual clock's in tests).
+    """
+    bus_id, make, rate, attempts = driver_factory(uri)
+    label = str(bus_id)
+    retry = RetryPolicy(attempts=attempts)
+
+    def build(b):
+        return make(b, sleep=sleep, retry=retry, bus_label=label)
+
+    if bus is not None:
+        return I2CSource(build(bus), rate_hz=rate, clock=clock, sleep=sleep)
+    return I2CSource(build, rate_hz=rate, open_bus=lambda: open_smbus(bus_id),
+                     clock=clock, sleep=sleep)
+
+
+__all__ = ["I2CSource", "open_uri", "open_smbus", "DRIVERS", "driver_factory"]
