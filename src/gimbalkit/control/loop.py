@@ -1,0 +1,475 @@
+"""The fixed-rate control loop: source → filter → controller → servos → recorder.
+
+Each cycle (default 200 Hz) the loop
+
+1. takes every sample that has arrived from the source without waiting
+   (``read(timeout=0)``) and feeds each to the filter with its own time step;
+2. if no sample arrived for ``stale_timeout`` seconds, *holds*: no new servo command is
+   sent (the servos keep the last one) until samples flow again;
+3. otherwise asks the controller for the joint command and hands it to the servo sink;
+4. queues samples, the estimate and the command to the recorder (which writes in its own
+   thread, so recording never slows the loop);
+5. sleeps until the next slot of its fixed schedule.
+
+It measures each cycle's compute time and counts *deadline misses*: cycles that finish
+after the start of the next slot (the schedule then skips the missed slots rather than
+bursting to catch up). The clock is injected (:class:`MonotonicClock` for real runs,
+:class:`SimulatedClock` for deterministic tests), so the loop never reads time itself.
+
+A slow servo bus never stalls the loop: with ``threaded_sink=True`` the sink is written by
+a worker thread through a one-slot mailbox (a command the worker has not sent yet is
+replaced by the newer one and counted in ``servo_overwritten``). Servo and bus errors are
+counted and the loop keeps going; only ``max_servo_errors`` *consecutive* failures stop it.
+On every exit — end of duration, end of a log, Ctrl-C, an error — the sink is put in its
+configured safe state (torque off, or hold) before :meth:`ControlLoop.run` returns.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+#: Why a run ended.
+END_DURATION = "duration"
+END_SOURCE = "source ended"
+END_INTERRUPT = "interrupted"
+END_SERVO = "servo failure"
+END_STOP = "stopped"
+
+
+class MonotonicClock:
+    """The host's monotonic clock; :meth:`sleep_until` sleeps (no busy-waiting)."""
+
+    def now(self) -> float:
+        """Seconds on :func:`time.monotonic`."""
+        return time.monotonic()
+
+    def sleep_until(self, t: float) -> None:
+        """Sleep until monotonic time ``t`` (returns at once if it has passed)."""
+        dt = t - time.monotonic()
+        if dt > 0:
+            time.sleep(dt)
+
+
+class SimulatedClock:
+    """A clock that only moves when told to, for deterministic loop runs.
+
+    Parameters
+    ----------
+    t0 : float
+        Start time, s.
+
+    Notes
+    -----
+    Simulators register with :meth:`on_advance` and step their state whenever the loop
+    sleeps, so a whole run is reproducible bit for bit.
+    """
+
+    def __init__(self, t0: float = 0.0):
+        self.t = float(t0)
+        self._listeners = []
+
+    def now(self) -> float:
+        """Current simulated time, s."""
+        return self.t
+
+    def advance(self, dt: float) -> None:
+        """Move time forward by ``dt`` s (e.g. to model compute time or a stall)."""
+        self.sleep_until(self.t + dt)
+
+    def sleep_until(self, t: float) -> None:
+        """Jump to ``t`` (never backwards) and notify listeners (simulators stepping along)."""
+        if t > self.t:
+            self.t = float(t)
+            for fn in self._listeners:
+                fn(self.t)
+
+    def on_advance(self, fn) -> None:
+        """Call ``fn(t)`` every time the clock moves."""
+        self._listeners.append(fn)
+
+
+@dataclass
+class LoopSettings:
+    """Loop parameters.
+
+    Attributes
+    ----------
+    rate_hz : float
+        Cycle rate, Hz.
+    stale_timeout : float
+        s without a sample after which the loop holds (stops commanding motion).
+    status_every : float
+        s between status lines (when a status callback is given).
+    max_servo_errors : int
+        Consecutive servo write failures that end the run (servo failure); single
+        errors are counted and ridden through.
+    threaded_sink : bool
+        Write the servos from a worker thread (real runs) or inline (deterministic tests).
+    read_every : float
+        s between read-backs of the present joint positions (0 = never); done by the
+        worker thread when ``threaded_sink``, inline otherwise.
+    """
+
+    rate_hz: float = 200.0
+    stale_timeout: float = 0.1
+    status_every: float = 0.5
+    max_servo_errors: int = 100
+    threaded_sink: bool = True
+    read_every: float = 0.1
+
+    def __post_init__(self):
+        if not (math.isfinite(self.rate_hz) and self.rate_hz > 0):
+            raise ValueError(f"loop rate must be > 0 Hz, got {self.rate_hz!r}")
+        if not (self.stale_timeout > 0):
+            raise ValueError(f"stale_timeout must be > 0 s, got {self.stale_timeout!r}")
+
+
+@dataclass
+class LoopStats:
+    """What the loop counted and measured over a run (all times in s)."""
+
+    cycles: int = 0
+    deadline_misses: int = 0
+    samples: int = 0
+    commands: int = 0
+    servo_errors: int = 0
+    servo_overwritten: int = 0
+    consecutive_servo_errors: int = 0
+    last_servo_error: str = ""
+    source_errors: int = 0
+    last_source_error: str = ""
+    stale_cycles: int = 0
+    stale_events: int = 0
+    clamped: int = 0
+    t_start: float = 0.0
+    t_end: float = 0.0
+    end_reason: str = ""
+    safe_state_ok: bool = False
+    compute: list = field(default_factory=list)
+
+    def compute_summary(self) -> dict:
+        """Median, p99 and max per-cycle compute time, µs."""
+        if not self.compute:
+            return {"compute_median_us": None, "compute_p99_us": None, "compute_max_us": None}
+        a = np.asarray(self.compute) * 1e6
+        return {"compute_median_us": float(np.median(a)),
+                "compute_p99_us": float(np.percentile(a, 99)),
+                "compute_max_us": float(a.max())}
+
+    def rate_hz(self) -> float:
+        """Achieved cycle rate, Hz."""
+        span = self.t_end - self.t_start
+        return self.cycles / span if span > 0 else 0.0
+
+
+class _SinkWorker:
+    """Writes servo commands from its own thread through a one-slot mailbox."""
+
+    def __init__(self, sink, stats: LoopStats, read_every: float, on_read=None):
+        self.sink = sink
+        self.stats = stats
+        self.read_every = read_every
+        self.on_read = on_read
+        self._cond = threading.Condition()
+        self._slot = None
+        self._stop = False
+        self._last_read = -math.inf
+        self._thread = threading.Thread(target=self._run, name="servo-writer", daemon=True)
+        self._thread.start()
+
+    def post(self, positions) -> None:
+        with self._cond:
+            if self._slot is not None:
+                self.stats.servo_overwritten += 1
+            self._slot = positions
+            self._cond.notify()
+
+    def _run(self) -> None:
+        while True:
+            with self._cond:
+                while self._slot is None and not self._stop:
+                    self._cond.wait()
+                if self._stop and self._slot is None:
+                    return
+                positions, self._slot = self._slot, None
+            _write(self.sink, positions, self.stats)
+            if self.read_every > 0:
+                now = time.monotonic()
+                if now - self._last_read >= self.read_every:
+                    self._last_read = now
+                    _read_back(self.sink, self.stats, self.on_read, now)
+
+    def stop(self) -> None:
+        with self._cond:
+            self._stop = True
+            self._cond.notify()
+        self._thread.join(timeout=2.0)
+
+
+def _write(sink, positions, stats: LoopStats) -> None:
+    try:
+        sink.write(positions)
+    except Exception as exc:  # bus/servo errors are counted, the loop keeps going
+        stats.servo_errors += 1
+        stats.consecutive_servo_errors += 1
+        stats.last_servo_error = f"{type(exc).__name__}: {exc}"
+    else:
+        stats.commands += 1
+        stats.consecutive_servo_errors = 0
+
+
+def _read_back(sink, stats: LoopStats, on_read, t) -> None:
+    try:
+        pos = sink.read()
+    except Exception as exc:
+        stats.servo_errors += 1
+        stats.last_servo_error = f"{type(exc).__name__}: {exc}"
+        return
+    if on_read is not None:
+        on_read(t, pos)
+
+
+class ControlLoop:
+    """Run source → filter → controller → sink → recorder at a fixed rate.
+
+    Parameters
+    ----------
+    source : gimbalkit.io.source.Source
+        Opened sample source.
+    filt : gimbalkit.filters.OrientationFilter
+    controller : gimbalkit.control.modes.PointingController
+    sink : gimbalkit.io.joints.JointSink
+        Opened servo sink (commanded in servo radians).
+    clock : MonotonicClock or SimulatedClock
+    settings : LoopSettings
+    recorder : object with record_sample / record_orientation / record_joints, optional
+    status : callable(str), optional
+        Receives a status line every ``settings.status_every`` s.
+    observers : list of callable(loop, t, output), optional
+        Called at the end of each commanding cycle (``output`` is the
+        :class:`~gimbalkit.control.modes.ControlOutput`, or None while holding); the demo
+        uses this to measure pointing error against the simulator's truth.
+    """
+
+    def __init__(self, source, filt, controller, sink, clock, settings: LoopSettings | None = None,
+                 recorder=None, status=None, observers=None):
+        self.source = source
+        self.filter = filt
+        self.controller = controller
+        self.sink = sink
+        self.clock = clock
+        self.settings = settings or LoopSettings()
+        self.recorder = recorder
+        self.status = status
+        self.observers = list(observers or [])
+        self.stats = LoopStats()
+        #: Extra fields observers may add to the status line (name -> text).
+        self.status_fields: dict[str, str] = {}
+        self.q = None
+        self.last_output = None
+        self.holding = True
+        self._stop = threading.Event()
+        self._last_sample_t = None
+        self._last_rx = None
+        self._joint_names = tuple(getattr(sink, "names", ()) or ("pan", "tilt"))
+
+    def stop(self) -> None:
+        """Ask a running loop to finish after the current cycle (thread-safe)."""
+        self._stop.set()
+
+    # -- one cycle --------------------------------------------------------------------
+    def _ingest(self, now: float) -> None:
+        try:
+            batch = self.source.read(timeout=0)
+        except EOFError:
+            raise
+        except Exception as exc:  # a flaky transport: count it, try again next cycle
+            self.stats.source_errors += 1
+            self.stats.last_source_error = f"{type(exc).__name__}: {exc}"
+            return
+        if not batch:
+            return
+        f = self.filter
+        rec = self.recorder
+        for s in batch:
+            dt = None
+            if self._last_sample_t is not None:
+                step = s.t - self._last_sample_t
+                # Guard against clock steps and gaps: the filter's nominal dt is used then.
+                if 0.0 < step < 0.25:
+                    dt = step
+            self._last_sample_t = s.t
+            self.q = f.update(s.gyr, s.acc, s.mag, dt)
+            if rec is not None:
+                rec.record_sample(s)
+        self.stats.samples += len(batch)
+        self._last_rx = now
+
+    def _command(self, now: float, dt: float, post) -> None:
+        stale = self._last_rx is None or now - self._last_rx > self.settings.stale_timeout
+        if stale:
+            if not self.holding:
+                self.stats.stale_events += 1
+            self.holding = True
+            self.stats.stale_cycles += 1
+            self.last_output = None
+            return
+        self.holding = False
+        out = self.controller.step(now, dt, self.q)
+        if out.ik.clamped:
+            self.stats.clamped += 1
+        self.last_output = out
+        post(out.servo)
+        if self.recorder is not None:
+            self.recorder.record_orientation(now, self.q)
+            self.recorder.record_joints(now, self._joint_names, out.servo)
+
+    def _status_line(self, now: float) -> str:
+        st = self.stats
+        span = now - st.t_start
+        rate = st.cycles / span if span > 0 else 0.0
+        parts = [f"t={span:6.1f}s", f"rate={rate:6.1f}Hz", f"miss={st.deadline_misses}"]
+        f = self.filter
+        rest = getattr(f, "at_rest", None)
+        bias = getattr(f, "gyro_bias", None)
+        if rest is not None:
+            parts.append("rest" if rest else "moving")
+        if bias is not None:
+            parts.append(f"bias={math.degrees(float(np.linalg.norm(bias))):.2f}°/s")
+        if getattr(f, "mag_disturbed", False):
+            parts.append("mag-disturbed")
+        parts += [f"{k}={v}" for k, v in self.status_fields.items()]
+        c = self.source.counters
+        parts += [f"servo_err={st.servo_errors}", f"imu_drop={c.dropped}",
+                  f"crc={c.crc_errors}"]
+        if self.holding:
+            parts.append("HOLD(stale imu)")
+        return " ".join(parts)
+
+    # -- the run ----------------------------------------------------------------------
+    def run(self, duration: float | None = None) -> LoopStats:
+        """Run until ``duration`` s have passed, the source ends, :meth:`stop`, or Ctrl-C.
+
+        Returns
+        -------
+        LoopStats
+            With ``end_reason`` and ``safe_state_ok`` set. The sink is in its safe state.
+        """
+        s = self.settings
+        st = self.stats
+        period = 1.0 / s.rate_hz
+        clock = self.clock
+        worker = None
+        on_read = None
+        if self.recorder is not None:
+            rec = self.recorder
+            names = self._joint_names
+
+            def on_read(t, pos):
+                rec.record_joints(t, names, pos, measured=True)
+
+        if s.threaded_sink:
+            worker = _SinkWorker(self.sink, st, s.read_every, on_read)
+            post = worker.post
+        else:
+            last_read = [-math.inf]
+
+            def post(pos):
+                _write(self.sink, pos, st)
+                if s.read_every > 0 and clock.now() - last_read[0] >= s.read_every:
+                    last_read[0] = clock.now()
+                    _read_back(self.sink, st, on_read, clock.now())
+
+        t0 = clock.now()
+        st.t_start = t0
+        k = 0
+        next_status = t0 + s.status_every
+        t_prev = t0
+        try:
+            while True:
+                now = clock.now()
+                if duration is not None and now - t0 >= duration - 1e-9:
+                    st.end_reason = END_DURATION
+                    break
+                if self._stop.is_set():
+                    st.end_reason = END_STOP
+                    break
+                try:
+                    self._ingest(now)
+                except EOFError:
+                    st.end_reason = END_SOURCE
+                    break
+                self._command(now, now - t_prev, post)
+                t_prev = now
+                for fn in self.observers:
+                    fn(self, now, self.last_output)
+                if st.consecutive_servo_errors >= s.max_servo_errors:
+                    st.end_reason = END_SERVO
+                    break
+                st.cycles += 1
+                end = clock.now()
+                st.compute.append(end - now)
+                if self.status is not None and end >= next_status:
+                    next_status = end + s.status_every
+                    self.status(self._status_line(end))
+                k += 1
+                deadline = t0 + k * period
+                if end > deadline:
+                    st.deadline_misses += 1
+                    # Skip the slots already missed; never burst to catch up.
+                    k = int(math.floor((end - t0) / period)) + 1
+                    deadline = t0 + k * period
+                clock.sleep_until(deadline)
+        except KeyboardInterrupt:
+            st.end_reason = END_INTERRUPT
+        finally:
+            st.t_end = clock.now()
+            if worker is not None:
+                worker.stop()
+            try:
+                self.sink.safe_state()
+                st.safe_state_ok = True
+            except Exception as exc:
+                st.safe_state_ok = False
+                st.last_servo_error = f"safe state failed: {type(exc).__name__}: {exc}"
+        return st
+
+    def report(self) -> dict:
+        """The run's figures as a JSON-ready dict."""
+        st = self.stats
+        c = self.source.counters
+        out = {
+            "cycles": st.cycles,
+            "rate_hz": round(st.rate_hz(), 3),
+            "loop_rate_setting_hz": self.settings.rate_hz,
+            "duration_s": round(st.t_end - st.t_start, 3),
+            "deadline_misses": st.deadline_misses,
+            "samples": st.samples,
+            "servo_commands": st.commands,
+            "servo_errors": st.servo_errors,
+            "servo_overwritten": st.servo_overwritten,
+            "last_servo_error": st.last_servo_error,
+            "imu_frames": c.frames,
+            "imu_dropped": c.dropped,
+            "imu_crc_errors": c.crc_errors,
+            "imu_bus_errors": c.bus_errors,
+            "imu_reconnects": c.reconnects,
+            "source_errors": st.source_errors,
+            "last_source_error": st.last_source_error,
+            "stale_cycles": st.stale_cycles,
+            "stale_events": st.stale_events,
+            "ik_clamped_cycles": st.clamped,
+            "end_reason": st.end_reason,
+            "safe_state_ok": st.safe_state_ok,
+        }
+        out.update({k: (None if v is None else round(v, 1)) for k, v in st.compute_summary().items()})
+        return out
+
+
+__all__ = ["ControlLoop", "END_DURATION", "END_INTERRUPT", "END_SERVO", "END_SOURCE",
+           "END_STOP", "LoopSettings", "LoopStats", "MonotonicClock", "SimulatedClock"]
