@@ -23,7 +23,7 @@ from __future__ import annotations
 import struct
 from dataclasses import dataclass, field
 from enum import IntEnum
-from typing import ClassVar, NamedTuple
+from typing import Callable, ClassVar, NamedTuple
 
 from gimbalkit.io.cobs import COBSDecodeError, cobs_decode, cobs_encode
 from gimbalkit.io.crc import crc16_ccitt_false
@@ -73,11 +73,17 @@ class FrameError(ValueError):
     ----------
     kind : str
         One of :data:`ERROR_KINDS`.
+    frame_type, seq : int or None
+        The header's type and seq when the CRC checked out (``magic`` and ``length``
+        errors), so a device can acknowledge a bad command; None otherwise.
     """
 
-    def __init__(self, kind: str, message: str) -> None:
+    def __init__(self, kind: str, message: str, frame_type: int | None = None,
+                 seq: int | None = None) -> None:
         super().__init__(f"{kind}: {message}")
         self.kind = kind
+        self.frame_type = frame_type
+        self.seq = seq
 
 
 # --------------------------------------------------------------------------- frames
@@ -457,17 +463,20 @@ def parse_body(body: bytes) -> Frame:
                                 f"over {n - 2} bytes")
     magic, frame_type, seq, t_us = HEADER.unpack_from(body)
     if magic != MAGIC:
-        raise FrameError("magic", f"magic byte 0x{magic:02x}, expected 0x{MAGIC:02x}")
+        raise FrameError("magic", f"magic byte 0x{magic:02x}, expected 0x{MAGIC:02x}",
+                         frame_type, seq)
     payload = body[HEADER_SIZE:-2]
     cls = FRAME_CLASSES.get(frame_type)
     if cls is None:
         if len(payload) > MAX_PAYLOAD:
             raise FrameError("length", f"unknown type 0x{frame_type:02x} with a "
-                                       f"{len(payload)}-byte payload (max {MAX_PAYLOAD})")
+                                       f"{len(payload)}-byte payload (max {MAX_PAYLOAD})",
+                             frame_type, seq)
         return UnknownFrame(seq=seq, t_us=t_us, frame_type=frame_type, data=bytes(payload))
     if len(payload) != cls.payload_size():
         raise FrameError("length", f"type 0x{frame_type:02x} ({cls.__name__}) needs a "
-                                   f"{cls.payload_size()}-byte payload, got {len(payload)}")
+                                   f"{cls.payload_size()}-byte payload, got {len(payload)}",
+                         frame_type, seq)
     return cls.from_payload(seq, t_us, payload)
 
 
@@ -606,6 +615,9 @@ class FrameDecoder:
         True when the stream starts at a frame boundary (a file, a test vector). False
         discards everything up to the first 0x00 silently (counted in ``skipped_bytes``),
         as after opening a port mid-stream.
+    on_error : callable or None
+        Called with each :class:`FrameError` as it is counted (a device uses it to
+        acknowledge a command of the wrong length).
 
     Notes
     -----
@@ -615,8 +627,10 @@ class FrameDecoder:
     idle fill, not errors.
     """
 
-    def __init__(self, synced: bool = True) -> None:
+    def __init__(self, synced: bool = True,
+                 on_error: Callable[[FrameError], None] | None = None) -> None:
         self.counters = DecoderCounters()
+        self.on_error = on_error
         self.last_error: FrameError | None = None
         self._buf = bytearray()
         self._synced = synced
@@ -691,6 +705,8 @@ class FrameDecoder:
     def _reject(self, exc: FrameError) -> None:
         self.last_error = exc
         setattr(self.counters, exc.kind, getattr(self.counters, exc.kind) + 1)
+        if self.on_error is not None:
+            self.on_error(exc)
 
     def _track(self, frame: Frame) -> Received:
         c = self.counters

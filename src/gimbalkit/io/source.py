@@ -178,4 +178,6 @@ def open_source(uri: str) -> Source:
 
 # Built-in schemes; each module implements its opener. (Filled in by the modules' authors.)
 register_scheme("log", "gimbalkit.logs.log_source:open_log")
+register_scheme("serial", "gimbalkit.io.serial_source:open_uri")
+register_scheme("wit", "gimbalkit.io.witmotion:open_uri")
 register_scheme("i2c", "gimbalkit.io.i2c.source:open_uri")

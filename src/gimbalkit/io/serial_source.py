@@ -1,0 +1,587 @@
+"""Sample source for the gimbalkit firmware bridge board over a serial port (pyserial).
+
+URI: ``serial:PORT[?baud=1000000&rate=HZ&info_timeout=S&reconnect=1]``, e.g.
+``serial:/dev/ttyUSB0?baud=1000000``.
+
+What :class:`BridgeSource` does on top of the frame codec
+(:mod:`gimbalkit.io.bridge_protocol`):
+
+* **open**: opening the port toggles DTR, which resets Uno-class boards; the source flushes
+  what arrived before, resynchronises at the next frame delimiter, and waits for the
+  board's INFO frame (sent at boot), asking for it with REQUEST_INFO when a board that did
+  not reset stays silent. No INFO within ``info_timeout`` is a :class:`BridgeTimeoutError`
+  that says what, if anything, was received.
+* **samples**: raw counts are scaled to SI with the scales INFO reports; sample times are
+  the device's data-ready timestamps (unwrapped) mapped to host time by
+  :class:`~gimbalkit.io.device_clock.DeviceClockMapper`.
+* **faults**: rejected frames go to ``counters.crc_errors`` (every kind: CRC, COBS, short,
+  magic, length, long), ``seq`` gaps and the device's own dropped-sample count to
+  ``counters.dropped``, serial exceptions to ``counters.bus_errors``. A device reset
+  (boot INFO, clock restarting) restarts the clock mapping.
+* **reconnect**: when the port vanishes (USB unplug) :meth:`read` keeps returning empty
+  lists while it retries the port every ``reconnect_interval`` seconds, and carries on
+  (``counters.reconnects`` + 1) when the port reappears.
+* **commands**: :meth:`set_rate`, :meth:`request_info`, :meth:`request_status`,
+  :meth:`set_servos` send a command and wait for the ACK carrying its ``seq``; samples
+  that arrive meanwhile are kept for the next :meth:`read`.
+
+The source is not thread-safe: call its methods from one thread.
+"""
+
+from __future__ import annotations
+
+import math
+import select
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from gimbalkit.io.bridge_protocol import (
+    Ack, AckResult, FrameDecoder, FrameType, Info, INFO_HAS_MAG, INFO_HAS_SERVOS,
+    INFO_SENSOR_FAULT, Received, RequestInfo, RequestStatus, Sample6, Sample9, SetRate,
+    SetServos, Status, encode_frame,
+)
+from gimbalkit.io.device_clock import ClockUnwrapper, DeviceClockMapper
+from gimbalkit.io.sample import Sample
+from gimbalkit.io.source import Source, SourceURI
+
+#: Standard gravity, m/s² (CGPM 1901), for the accelerometer's LSB-per-g scale.
+STANDARD_GRAVITY = 9.80665
+DEG = math.pi / 180.0
+
+#: WHO_AM_I values (register 0x75) of the InvenSense parts a bridge board may carry.
+CHIP_NAMES = {0x68: "MPU-6050", 0x70: "MPU-6500", 0x71: "MPU-9250", 0x73: "MPU-9255"}
+
+
+class BridgeError(RuntimeError):
+    """The bridge board or its port misbehaved (message names the port)."""
+
+
+class BridgeTimeoutError(BridgeError, TimeoutError):
+    """No INFO, ACK or reply within the allowed time."""
+
+
+class BridgeCommandError(BridgeError):
+    """The device refused a command (ACK result 2, 3 or 4).
+
+    Attributes
+    ----------
+    ack : Ack
+        The device's acknowledgement.
+    """
+
+    def __init__(self, message: str, ack: Ack) -> None:
+        super().__init__(message)
+        self.ack = ack
+
+
+@dataclass(frozen=True)
+class Scales:
+    """SI value of one count, from an INFO frame.
+
+    Attributes
+    ----------
+    acc : float
+        m/s² per accelerometer count.
+    gyr : float
+        rad/s per gyroscope count.
+    mag : float or None
+        µT per magnetometer count; None without a magnetometer.
+    """
+
+    acc: float
+    gyr: float
+    mag: float | None
+
+
+def scales_from_info(info: Info) -> Scales:
+    """SI scale factors from an INFO frame.
+
+    Parameters
+    ----------
+    info : Info
+        Device INFO frame.
+
+    Returns
+    -------
+    Scales
+
+    Raises
+    ------
+    ValueError
+        When the accelerometer or gyroscope scale is 0 (no usable sensor).
+    """
+    if info.acc_lsb_per_g == 0 or info.gyr_lsb_per_dps_x10 == 0:
+        raise ValueError(f"INFO reports acc_lsb_per_g={info.acc_lsb_per_g}, "
+                         f"gyr_lsb_per_dps_x10={info.gyr_lsb_per_dps_x10}: 0 means no "
+                         f"usable sensor (chip_id 0x{info.chip_id:02x}, flags "
+                         f"0x{info.flags:02x})")
+    mag = None
+    if info.flags & INFO_HAS_MAG and info.mag_lsb_per_ut_x100:
+        mag = 100.0 / info.mag_lsb_per_ut_x100
+    return Scales(acc=STANDARD_GRAVITY / info.acc_lsb_per_g,
+                  gyr=10.0 * DEG / info.gyr_lsb_per_dps_x10, mag=mag)
+
+
+def sample_from_frame(frame: Sample6 | Sample9, scales: Scales, t: float,
+                      seq: int | None = None) -> Sample:
+    """Scale a raw sample frame to a :class:`Sample` in SI units (sensor frame).
+
+    Parameters
+    ----------
+    frame : Sample6 or Sample9
+        Raw counts.
+    scales : Scales
+        From the device's INFO.
+    t : float
+        Sample time, host seconds.
+    seq : int or None
+        Unwrapped sequence number to record.
+
+    Returns
+    -------
+    Sample
+        gyr rad/s, acc m/s², mag µT (Sample9 with a magnetometer scale), temp °C
+        (MPU-6050 register map §4.18: raw / 340 + 36.53).
+    """
+    a, g = scales.acc, scales.gyr
+    acc = np.array((frame.acc[0] * a, frame.acc[1] * a, frame.acc[2] * a))
+    gyr = np.array((frame.gyr[0] * g, frame.gyr[1] * g, frame.gyr[2] * g))
+    mag = None
+    if isinstance(frame, Sample9) and scales.mag is not None:
+        m = scales.mag
+        mag = np.array((frame.mag[0] * m, frame.mag[1] * m, frame.mag[2] * m))
+    return Sample(t=t, gyr=gyr, acc=acc, mag=mag, temp=frame.temp / 340.0 + 36.53,
+                  seq=seq)
+
+
+def source_info_from(info: Info, port: str) -> dict:
+    """SourceInfo fields (chip, rate_hz, ranges, extra) described by an INFO frame."""
+    chip = CHIP_NAMES.get(info.chip_id, f"unknown (WHO_AM_I 0x{info.chip_id:02x})")
+    ranges = {}
+    if info.gyr_lsb_per_dps_x10:
+        ranges["gyr"] = 32768 * 10.0 / info.gyr_lsb_per_dps_x10 * DEG
+    if info.acc_lsb_per_g:
+        ranges["acc"] = 32768 / info.acc_lsb_per_g * STANDARD_GRAVITY
+    if info.flags & INFO_HAS_MAG and info.mag_lsb_per_ut_x100:
+        ranges["mag"] = 32768 * 100.0 / info.mag_lsb_per_ut_x100
+    extra = {
+        "port": port,
+        "firmware": f"{info.fw_major}.{info.fw_minor}.{info.fw_patch}",
+        "chip_id": info.chip_id,
+        "reset_cause": info.reset_cause,
+        "baud": info.baud_div100 * 100,
+        "has_mag": bool(info.flags & INFO_HAS_MAG),
+        "has_servos": bool(info.flags & INFO_HAS_SERVOS),
+        "sensor_fault": bool(info.flags & INFO_SENSOR_FAULT),
+    }
+    return {"chip": chip, "rate_hz": float(info.rate_hz), "ranges": ranges, "extra": extra}
+
+
+def _default_serial_factory(port: str, baud: int):
+    import serial  # pyserial; imported here so the codec works without it
+
+    return serial.Serial(port, baud, timeout=0, write_timeout=1.0)
+
+
+class BridgeSource(Source):
+    """The firmware bridge board as a :class:`~gimbalkit.io.source.Source`.
+
+    Parameters
+    ----------
+    port : str
+        Serial device path (``/dev/ttyUSB0``, ``/dev/serial/by-id/...``, a pty).
+    baud : int
+        UART baud rate (the firmware's default is 1 000 000).
+    rate_hz : int or None
+        Sample rate to set after opening (SET_RATE); None keeps the device's.
+    info_timeout : float
+        Seconds to wait for INFO when opening.
+    reconnect : bool
+        Retry a vanished port (True) or raise :class:`BridgeError` (False).
+    reconnect_interval : float
+        Seconds between attempts to reopen a vanished port.
+    command_timeout : float
+        Default seconds to wait for a command's ACK (and its INFO/STATUS).
+    serial_factory : callable or None
+        ``factory(port, baud)`` returning an open pyserial-like object with ``timeout=0``
+        (``read``, ``write``, ``in_waiting``, ``reset_input_buffer``, ``fileno``,
+        ``close``); default :class:`serial.Serial`.
+    clock : callable
+        Host clock in seconds (default :func:`time.monotonic`); sample times use it.
+    """
+
+    #: After this long without INFO on open, ask for it (the board may not have reset).
+    INFO_REQUEST_AFTER_S = 0.5
+
+    def __init__(self, port: str, baud: int = 1_000_000, *, rate_hz: int | None = None,
+                 info_timeout: float = 3.0, reconnect: bool = True,
+                 reconnect_interval: float = 0.2, command_timeout: float = 1.0,
+                 serial_factory: Callable | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        super().__init__()
+        self.port = port
+        self.baud = int(baud)
+        self.rate_hz = rate_hz
+        self.info_timeout = info_timeout
+        self.reconnect = reconnect
+        self.reconnect_interval = reconnect_interval
+        self.command_timeout = command_timeout
+        self._factory = serial_factory or _default_serial_factory
+        self._clock = clock
+        self._ser = None
+        self._opened = False
+        self.decoder = FrameDecoder(synced=False)
+        self._unwrap_t = ClockUnwrapper(32)
+        self._unwrap_seq = ClockUnwrapper(16)
+        self.clock_map = DeviceClockMapper()
+        self._pending: list[Sample] = []
+        self._host_seq = 0
+        self._scales: Scales | None = None
+        #: The last INFO and STATUS frames the device sent (None until then).
+        self.device_info: Info | None = None
+        self.device_status: Status | None = None
+        self._info_count = 0
+        self._status_count = 0
+        self._acks: dict[tuple[int, int], Ack] = {}
+        self._status_dropped_base: int | None = None
+        self._next_reconnect = 0.0
+        #: Samples that arrived before the first INFO (unscalable), discarded.
+        self.discarded_before_info = 0
+        #: Device resets seen (boot INFO or the device clock restarting).
+        self.device_resets = 0
+
+    # ------------------------------------------------------------------ lifecycle
+
+    def open(self) -> "BridgeSource":
+        """Open the port, resynchronise, wait for INFO, and set the rate if asked.
+
+        Raises
+        ------
+        BridgeError
+            The port cannot be opened.
+        BridgeTimeoutError
+            No INFO frame within ``info_timeout``.
+        """
+        if self._opened:
+            return self
+        try:
+            self._connect()
+        except Exception as exc:
+            raise BridgeError(f"cannot open serial port {self.port!r} at {self.baud} baud: "
+                              f"{exc}") from exc
+        self._opened = True
+        try:
+            self._await_info(self.info_timeout)
+            if self.rate_hz is not None:
+                self.set_rate(self.rate_hz)
+        except BaseException:
+            self.close()
+            raise
+        return self
+
+    def close(self) -> None:
+        """Close the port. Safe to call twice."""
+        self._opened = False
+        self._drop_port()
+
+    def _connect(self) -> None:
+        ser = self._factory(self.port, self.baud)
+        try:
+            # Whatever arrived before (or during) the board's DTR reset is stale.
+            ser.reset_input_buffer()
+        except Exception:
+            ser.close()
+            raise
+        self._ser = ser
+        self.decoder.resync()
+        self.decoder.forget_sender()
+        self._restart_clock()
+
+    def _drop_port(self) -> None:
+        ser, self._ser = self._ser, None
+        if ser is not None:
+            try:
+                ser.close()
+            except Exception:
+                pass
+
+    def _restart_clock(self) -> None:
+        self._unwrap_t.reset()
+        self._unwrap_seq.reset()
+        self.clock_map.reset()
+        self._status_dropped_base = None
+
+    def _await_info(self, timeout: float) -> Info:
+        start = self._clock()
+        deadline = start + timeout
+        count0 = self._info_count
+        next_request = start + self.INFO_REQUEST_AFTER_S
+        while self._info_count == count0:
+            now = self._clock()
+            if now >= deadline:
+                c = self.decoder.counters
+                raise BridgeTimeoutError(
+                    f"{self.port}: no INFO frame from the bridge board within {timeout:g} s "
+                    f"({c.bytes} bytes received, {c.frames} valid frames, {c.rejected} "
+                    f"rejected; last error: {self.decoder.last_error}). Is it a gimbalkit "
+                    f"bridge running at {self.baud} baud?")
+            if now >= next_request and self._ser is not None:
+                self._send(RequestInfo(seq=self._next_seq()))
+                next_request = now + self.INFO_REQUEST_AFTER_S
+            self._pump(min(deadline, next_request) - now)
+        return self.device_info
+
+    # ------------------------------------------------------------------ reading
+
+    def read(self, timeout: float | None = None) -> list[Sample]:
+        """Samples received so far, oldest first (see :meth:`Source.read`).
+
+        Parameters
+        ----------
+        timeout : float or None
+            Seconds to wait for at least one sample; 0 polls; None waits indefinitely
+            (also through a vanished port, until it comes back).
+
+        Returns
+        -------
+        list of Sample
+            Possibly empty on timeout.
+        """
+        if not self._opened:
+            raise BridgeError(f"{self.port}: read() on a source that is not open")
+        deadline = None if timeout is None else self._clock() + timeout
+        while True:
+            if self._pending:
+                out, self._pending = self._pending, []
+                return out
+            now = self._clock()
+            if deadline is not None and now >= deadline:
+                if timeout == 0:
+                    self._pump(0.0)
+                    out, self._pending = self._pending, []
+                    return out
+                return []
+            self._pump(1.0 if deadline is None else deadline - now)
+
+    def _pump(self, wait: float) -> None:
+        """Wait up to ``wait`` s for bytes, then decode and process everything available."""
+        wait = max(0.0, wait)
+        if self._ser is None:
+            self._try_reconnect(wait)
+            return
+        ser = self._ser
+        try:
+            if not ser.in_waiting and wait > 0:
+                select.select([ser.fileno()], [], [], wait)
+            n = ser.in_waiting
+            data = ser.read(n if n else 1)
+        except Exception as exc:  # pyserial raises SerialException (an OSError) or OSError
+            self._lost_port(exc)
+            return
+        if data:
+            self._process(self.decoder.feed_detailed(data), self._clock())
+
+    def _lost_port(self, exc: Exception) -> None:
+        self.counters.bus_errors += 1
+        self._drop_port()
+        if not self.reconnect:
+            raise BridgeError(f"{self.port}: serial port lost: {exc}") from exc
+        self._next_reconnect = self._clock()
+
+    def _try_reconnect(self, wait: float) -> None:
+        now = self._clock()
+        if now < self._next_reconnect:
+            time.sleep(min(wait, self._next_reconnect - now))
+            return
+        self._next_reconnect = now + self.reconnect_interval
+        try:
+            self._connect()
+        except Exception:
+            time.sleep(min(wait, self.reconnect_interval))
+            return
+        self.counters.reconnects += 1
+        # A board that did not reset with the reconnect still reports itself.
+        self._send(RequestInfo(seq=self._next_seq()))
+
+    def _process(self, received: list[Received], host_t: float) -> None:
+        c = self.counters
+        dc = self.decoder.counters
+        c.crc_errors = dc.rejected
+        for frame, lost, reset in received:
+            if reset:
+                self.device_resets += 1
+                self._restart_clock()
+            c.dropped += lost
+            c.frames += 1
+            seq = self._unwrap_seq.unwrap(frame.seq)
+            if isinstance(frame, (Sample6, Sample9)):
+                if self._scales is None:
+                    self.discarded_before_info += 1
+                    continue
+                t_dev = self._unwrap_t.unwrap(frame.t_us) * 1e-6
+                t = self.clock_map.map(t_dev, host_t)
+                self._pending.append(sample_from_frame(frame, self._scales, t, seq))
+            elif isinstance(frame, Info):
+                self._on_info(frame)
+            elif isinstance(frame, Status):
+                self._on_status(frame)
+            elif isinstance(frame, Ack):
+                self._acks[(frame.cmd_type, frame.cmd_seq)] = frame
+                if len(self._acks) > 64:  # stale ACKs nobody waited for
+                    self._acks.pop(next(iter(self._acks)))
+
+    def _on_info(self, info: Info) -> None:
+        try:
+            self._scales = scales_from_info(info)
+        except ValueError as exc:
+            raise BridgeError(f"{self.port}: {exc}") from None
+        self.device_info = info
+        self._info_count += 1
+        for k, v in source_info_from(info, self.port).items():
+            setattr(self.info, k, v)
+
+    def _on_status(self, status: Status) -> None:
+        # Device-side drops are data-ready events that never became a frame, so they
+        # leave no seq gap: add their increase to `dropped`.
+        if self._status_dropped_base is not None:
+            self.counters.dropped += max(0, status.dropped_samples - self._status_dropped_base)
+        self._status_dropped_base = status.dropped_samples
+        self.device_status = status
+        self._status_count += 1
+        self.info.extra["status"] = status
+
+    # ------------------------------------------------------------------ commands
+
+    def _next_seq(self) -> int:
+        seq = self._host_seq
+        self._host_seq = (seq + 1) & 0xFFFF
+        return seq
+
+    def _send(self, frame) -> None:
+        if self._ser is None:
+            raise BridgeError(f"{self.port}: cannot send {type(frame).__name__}: the port "
+                              f"is not connected")
+        try:
+            self._ser.write(encode_frame(frame))
+        except Exception as exc:
+            self._lost_port(exc)
+            raise BridgeError(f"{self.port}: sending {type(frame).__name__} failed: "
+                              f"{exc}") from exc
+
+    def _command(self, frame, timeout: float | None, then: str | None = None) -> Ack:
+        timeout = self.command_timeout if timeout is None else timeout
+        name = FrameType(frame.TYPE).name
+        self._send(frame)
+        deadline = self._clock() + timeout
+        key = (frame.TYPE, frame.seq)
+        info0, status0 = self._info_count, self._status_count
+        while key not in self._acks:
+            now = self._clock()
+            if now >= deadline:
+                raise BridgeTimeoutError(f"{self.port}: no ACK to {name} (seq {frame.seq}) "
+                                         f"within {timeout:g} s")
+            self._pump(deadline - now)
+        ack = self._acks.pop(key)
+        if ack.result not in (AckResult.ACCEPTED, AckResult.CLAMPED):
+            try:
+                why = AckResult(ack.result).name.lower().replace("_", " ")
+            except ValueError:
+                why = "unknown result"
+            raise BridgeCommandError(f"{self.port}: device rejected {name} (seq {frame.seq}):"
+                                     f" {why} (ACK result {ack.result})", ack)
+        if then is not None:
+            counter = "_info_count" if then == "INFO" else "_status_count"
+            before = info0 if then == "INFO" else status0
+            while getattr(self, counter) == before:
+                now = self._clock()
+                if now >= deadline:
+                    raise BridgeTimeoutError(f"{self.port}: {name} acknowledged but no "
+                                             f"{then} followed within {timeout:g} s")
+                self._pump(deadline - now)
+        return ack
+
+    def set_rate(self, rate_hz: int, timeout: float | None = None) -> Info:
+        """Ask for a sample rate; returns the INFO that reports the rate actually set.
+
+        Parameters
+        ----------
+        rate_hz : int
+            Requested rate, Hz (the device rounds it to its sensor's divider and clamps it
+            to the link budget; see ``Info.rate_hz``).
+        timeout : float or None
+            Seconds to wait for the ACK and INFO (default ``command_timeout``).
+
+        Raises
+        ------
+        BridgeCommandError
+            The device refused the value.
+        BridgeTimeoutError
+            No answer in time.
+        """
+        if not 1 <= int(rate_hz) <= 0xFFFF:
+            raise ValueError(f"rate_hz={rate_hz!r} must be 1 … 65535 Hz")
+        self._command(SetRate(seq=self._next_seq(), rate_hz=int(rate_hz)), timeout, "INFO")
+        return self.device_info
+
+    def request_info(self, timeout: float | None = None) -> Info:
+        """Ask for INFO and return it (also updates :attr:`info`)."""
+        self._command(RequestInfo(seq=self._next_seq()), timeout, "INFO")
+        return self.device_info
+
+    def request_status(self, timeout: float | None = None) -> Status:
+        """Ask for STATUS and return it (the device's error and drop counters)."""
+        self._command(RequestStatus(seq=self._next_seq()), timeout, "STATUS")
+        return self.device_status
+
+    def set_servos(self, pulse0_us: int, pulse1_us: int,
+                   timeout: float | None = None) -> Ack:
+        """Set both servo outputs' pulse widths, µs (0 turns an output off).
+
+        Returns
+        -------
+        Ack
+            ``result`` 1 (CLAMPED) when the device limited a pulse to its configured range.
+        """
+        for i, p in enumerate((pulse0_us, pulse1_us)):
+            if not 0 <= int(p) <= 0xFFFF:
+                raise ValueError(f"pulse{i}_us={p!r} must be 0 … 65535 µs")
+        return self._command(SetServos(seq=self._next_seq(),
+                                       pulse_us=(int(pulse0_us), int(pulse1_us))), timeout)
+
+
+def _flag(params: dict, key: str, default: bool) -> bool:
+    v = params.get(key)
+    if v is None:
+        return default
+    if v.lower() in ("1", "true", "yes", "on"):
+        return True
+    if v.lower() in ("0", "false", "no", "off"):
+        return False
+    raise ValueError(f"{key}={v!r}: expected 1/0, true/false, yes/no or on/off")
+
+
+def open_uri(uri: SourceURI) -> BridgeSource:
+    """Build an (unopened) :class:`BridgeSource` from ``serial:PORT?key=value...``.
+
+    Keys: ``baud`` (default 1000000), ``rate`` (Hz, set after open), ``info_timeout`` (s),
+    ``reconnect`` (1/0).
+    """
+    if not uri.target:
+        raise ValueError("serial: URI needs a port, e.g. serial:/dev/ttyUSB0?baud=1000000")
+    p = dict(uri.params)
+    known = {"baud", "rate", "info_timeout", "reconnect"}
+    unknown = sorted(set(p) - known)
+    if unknown:
+        raise ValueError(f"serial:{uri.target}: unknown option(s) {', '.join(unknown)}; "
+                         f"known: {', '.join(sorted(known))}")
+    try:
+        baud = int(p.get("baud", 1_000_000))
+        rate = int(p["rate"]) if "rate" in p else None
+        info_timeout = float(p.get("info_timeout", 3.0))
+    except ValueError as exc:
+        raise ValueError(f"serial:{uri.target}: bad option value: {exc}") from None
+    return BridgeSource(uri.target, baud, rate_hz=rate, info_timeout=info_timeout,
+                        reconnect=_flag(p, "reconnect", True))
