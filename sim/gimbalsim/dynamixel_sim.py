@@ -787,6 +787,12 @@ class SimServo:
         return (self.position - centre) * 2.0 * math.pi / self.model.ticks_per_rev
 
     @property
+    def moving(self) -> bool:
+        """The Moving flag, brought up to date."""
+        self.advance()
+        return bool(self.get("moving"))
+
+    @property
     def velocity(self) -> float:
         """True horn velocity, raw position units per second."""
         self.advance()

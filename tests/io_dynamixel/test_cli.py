@@ -1,0 +1,54 @@
+"""``python -m gimbalsim dynamixel``: first stdout line is the pty; the SDK drives it."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+
+import dynamixel_sdk as sdk
+
+
+def start(*args):
+    proc = subprocess.Popen([sys.executable, "-m", "gimbalsim", "dynamixel", *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    port = proc.stdout.readline().strip()
+    return proc, port
+
+
+def stop(proc):
+    proc.send_signal(signal.SIGTERM)
+    try:
+        return proc.wait(timeout=5)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
+def test_cli_protocol_2_bus():
+    proc, port = start("--ids", "1,2", "--model", "xm430", "--baud", "1000000")
+    try:
+        assert port.startswith("/dev/"), proc.stderr.read()
+        ph, pk = sdk.PortHandler(port), sdk.PacketHandler(2.0)
+        assert ph.openPort() and ph.setBaudRate(1_000_000)
+        assert pk.ping(ph, 1)[:2] == (1020, 0) and pk.ping(ph, 2)[:2] == (1020, 0)
+        ph.closePort()
+    finally:
+        assert stop(proc) == 0
+
+
+def test_cli_protocol_1_bus():
+    proc, port = start("--ids", "5", "--protocol", "1.0")
+    try:
+        ph, pk = sdk.PortHandler(port), sdk.PacketHandler(1.0)
+        assert ph.openPort() and ph.setBaudRate(1_000_000)
+        assert pk.ping(ph, 5)[:2] == (12, 0)
+        ph.closePort()
+    finally:
+        assert stop(proc) == 0
+
+
+def test_cli_rejects_inconsistent_options():
+    out = subprocess.run([sys.executable, "-m", "gimbalsim", "dynamixel", "--model", "ax12",
+                          "--protocol", "2.0"], capture_output=True, text=True, timeout=30)
+    assert out.returncode == 2 and "Protocol 1.0" in out.stderr

@@ -1,0 +1,215 @@
+"""DynamixelJoints: rad <-> ticks, limits before sending, open sequence, error tolerance."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings, strategies as st
+
+from gimbalkit.io.dynamixel import (
+    MODELS, DynamixelBus, DynamixelCommError, DynamixelHardwareError, DynamixelJoints,
+    JointSpec, from_uri, open_uri, profile_units)
+from gimbalkit.io.joints import JointLimitError, JointLimits, JointSink
+
+from .conftest import BAUD
+
+X, AX = MODELS["xl430"], MODELS["ax12"]
+
+models = st.sampled_from([X, AX])
+directions = st.sampled_from([1, -1])
+offsets = st.floats(-200, 200, allow_nan=False)
+
+
+def test_scale_facts():
+    # hardware.md: 4096 per revolution, 2048 centre (X); 1024 per 300 deg, 512 centre (AX).
+    j = JointSpec("pan", 1)
+    assert j.ticks_exact(math.pi / 2, X) == 2048 + 1024
+    assert j.ticks_exact(math.radians(150), AX) == pytest.approx(512 + 512)
+    assert j.to_rad(2048, X) == 0 and j.to_rad(512, AX) == 0
+    assert X.rad_per_tick == pytest.approx(math.radians(0.088), rel=0.01)
+    assert AX.rad_per_tick == pytest.approx(math.radians(0.29), rel=0.02)
+
+
+@given(models, directions, offsets, st.integers(0, 4095))
+def test_ticks_to_rad_to_ticks_is_exact(model, direction, offset, ticks):
+    ticks = min(ticks, model.position_range[1])
+    j = JointSpec("j", 1, direction, offset)
+    assert round(j.ticks_exact(j.to_rad(ticks, model), model)) == ticks
+
+
+@given(models, directions, offsets, st.floats(-2.5, 2.5))
+def test_rad_to_ticks_to_rad_within_half_a_tick(model, direction, offset, rad):
+    j = JointSpec("j", 1, direction, offset)
+    t = round(j.ticks_exact(rad, model))
+    assert abs(j.to_rad(t, model) - rad) <= 0.5 * model.rad_per_tick + 1e-12
+
+
+@settings(max_examples=300)
+@given(models, directions, st.floats(-100, 100), st.floats(-2.4, 0), st.floats(0.01, 2.4),
+       st.floats(-4, 4))
+def test_limits_never_exceeded_after_quantisation(model, direction, offset, lo, width, cmd):
+    hi = min(lo + width, 2.4)
+    assume(hi - lo > 2 * model.rad_per_tick)
+    limits = JointLimits(lo, hi)
+    j = JointSpec("j", 1, direction, offset, limits)
+    try:
+        window = j.tick_window(model)
+    except ValueError:
+        return  # limits outside the servo's range are refused at construction
+    ticks = j.to_ticks(cmd, model)
+    assert window[0] <= ticks <= window[1]
+    assert model.position_range[0] <= ticks <= model.position_range[1]
+    back = j.to_rad(ticks, model)
+    assert lo - 1e-9 <= back <= hi + 1e-9  # the sent goal is inside the limits
+    if lo <= cmd <= hi:
+        assert abs(back - cmd) <= model.rad_per_tick + 1e-9
+
+
+def test_limits_outside_the_servo_range_are_refused():
+    bus = DynamixelBus("/dev/null", baud=BAUD)
+    with pytest.raises(ValueError, match="joint 'tilt'.*outside XL430-W250's position range"):
+        DynamixelJoints(bus, [JointSpec("tilt", 2, limits=JointLimits(-4.0, 1.0))], model="xl430")
+    with pytest.raises(ValueError, match="duplicate servo ids"):
+        DynamixelJoints(bus, [JointSpec("a", 1), JointSpec("b", 1)])
+    with pytest.raises(ValueError, match="Protocol 1.0"):
+        DynamixelJoints(bus, [JointSpec("a", 1)], model="ax12")
+
+
+def test_profile_units_from_si():
+    # 0.229 rpm per unit: 1 rev/s = 60 rpm -> 262 units; 214.577 rev/min^2 per unit.
+    vel, acc = profile_units(X, 2 * math.pi, 2 * math.pi)
+    assert vel == round(60 / 0.229) and acc == round(3600 / 214.577)
+    assert profile_units(X, 0.0, 0.0) == (0, 0)  # 0 = unlimited
+    assert profile_units(X, 1e-6, None) == (1, None)  # slow never becomes unlimited
+    assert profile_units(AX, 2 * math.pi, 5.0) == (round(60 / 0.111), None)
+
+
+@pytest.fixture
+def joints(sim_x):
+    j = DynamixelJoints(
+        DynamixelBus(sim_x.port, baud=BAUD),
+        [JointSpec("pan", 1, limits=JointLimits(-2.0, 2.0)),
+         JointSpec("tilt", 2, direction=-1, zero_offset_ticks=100, limits=JointLimits(-0.8, 1.2))],
+        model="xl430", profile_velocity=math.radians(180), profile_acceleration=math.radians(1000),
+        max_consecutive_errors=2)
+    with j:
+        yield j
+
+
+def test_open_configures_servos(joints, sim_x):
+    assert isinstance(joints, JointSink)
+    s1, s2 = sim_x.servo(1), sim_x.servo(2)
+    assert s1.torque and s2.torque and s1.get("operating_mode") == 3
+    assert s1.get("profile_velocity") == profile_units(X, math.radians(180))[0]
+    assert s1.get("profile_acceleration") == profile_units(X, None, math.radians(1000))[1]
+    # Joint limits are mirrored in the servos' own position limits (EEPROM, torque off).
+    lo, hi = joints.joints[1].tick_window(X)
+    assert (s2.get("min_position_limit"), s2.get("max_position_limit")) == (lo, hi)
+    # tilt: raw 2048, direction -1, zero 100 ticks above the centre -> +100 ticks of angle.
+    assert np.allclose(joints.read(), [0.0, 100 * X.rad_per_tick])
+
+
+def test_write_reaches_the_true_angles(joints, sim_x):
+    joints.write([0.4, -0.3])
+    time.sleep(0.01)  # the sync write has no reply: let the sim thread take it
+    deadline = time.monotonic() + 3
+    while sim_x.servo(1).moving or sim_x.servo(2).moving:
+        assert time.monotonic() < deadline
+        time.sleep(0.02)
+    assert np.allclose(joints.read(), [0.4, -0.3], atol=X.rad_per_tick)
+    assert sim_x.servo(1).position_rad == pytest.approx(0.4, abs=X.rad_per_tick)
+    # tilt has direction -1 and a +100-tick zero offset: the horn turns the other way.
+    assert sim_x.servo(2).position_rad == pytest.approx(0.3 + 100 * X.rad_per_tick,
+                                                        abs=X.rad_per_tick)
+
+
+def test_out_of_limit_command_sends_nothing(joints, sim_x):
+    time.sleep(0.005)
+    n0 = sim_x.counters["packets"]
+    goal0 = sim_x.servo(2).get("goal_position")
+    with pytest.raises(JointLimitError, match="'tilt'"):
+        joints.write([0.0, 1.3])
+    with pytest.raises(ValueError, match="not finite"):
+        joints.write([float("nan"), 0.0])
+    with pytest.raises(ValueError, match="shape"):
+        joints.write([0.0])
+    time.sleep(0.005)
+    assert sim_x.counters["packets"] == n0 and sim_x.servo(2).get("goal_position") == goal0
+
+
+def test_single_errors_are_absorbed_then_raised(joints, sim_x):
+    good = joints.read()
+    sim_x.inject(2, no_reply=True)
+    for _ in range(2):  # max_consecutive_errors=2: reuse the last good position
+        assert np.array_equal(joints.read(), good)
+    assert joints.errors["tilt"].timeouts == 2 and joints.errors["pan"].total == 0
+    with pytest.raises(DynamixelCommError, match="servo 2"):
+        joints.read()
+    sim_x.clear_faults()
+    joints.read()
+    assert joints.errors["tilt"].consecutive == 0
+
+
+def test_hardware_alert_raises_from_read(joints, sim_x):
+    sim_x.inject(1, hardware_error=0x04)
+    with pytest.raises(DynamixelHardwareError, match="servo 1.*overheating"):
+        joints.read()
+    assert not sim_x.servo(1).torque  # overheating is a Shutdown bit: torque dropped
+
+
+def test_safe_state_torque_off_on_close(sim_x):
+    j = from_uri(f"dynamixel:{sim_x.port}?ids=1,2&baud={BAUD}")
+    with j:
+        assert sim_x.servo(1).torque
+    assert not sim_x.servo(1).torque and not sim_x.servo(2).torque
+    j.close()  # twice is fine
+
+
+def test_safe_state_hold_keeps_torque_and_position(sim_x):
+    with from_uri(f"dynamixel:{sim_x.port}?ids=1,2&safe=hold&profile_velocity_dps=30") as j:
+        j.write([1.0, 1.0])
+        time.sleep(0.1)  # mid-move
+        j.safe_state()
+        time.sleep(0.005)
+        held = sim_x.servo(1).get("goal_position")
+        assert abs(held - sim_x.servo(1).get("present_position")) < 60
+        time.sleep(0.1)
+        assert sim_x.servo(1).get("goal_position") == held
+    assert sim_x.servo(1).torque
+
+
+def test_from_uri_keys_and_errors(sim_x):
+    j = open_uri(f"dynamixel:{sim_x.port}?ids=1,2&model=xl430&names=yaw,pitch"
+                 "&directions=1,-1&offsets_deg=0,90&limits_deg=-170:170,-45:45&read=bulk")
+    assert j.names == ("yaw", "pitch") and j.joints[1].direction == -1
+    assert j.joints[1].zero_offset_ticks == pytest.approx(1024)
+    assert j.limits[1].upper == pytest.approx(math.radians(45))
+    assert j.bus.read_method == "bulk"
+    assert from_uri("dynamixel:/dev/x?ids=3,4,5").names == ("servo3", "servo4", "servo5")
+    assert from_uri("dynamixel:/dev/x?ids=1&model=ax12").bus.protocol == 1.0
+    for bad, match in [
+        ("dynamixel:/dev/x?ids=1,2&speed=3", "unknown key.*speed"),
+        ("dynamixel:/dev/x", "'ids' is required"),
+        ("dynamixel:/dev/x?ids=1,2&directions=1", "'directions' needs 2"),
+        ("dynamixel:/dev/x?ids=1&limits_deg=10", "'limits_deg'.*LOW:HIGH"),
+        ("dynamixel:/dev/x?ids=1&baud=12345", "baud 12345"),
+        ("dynamixel:/dev/x?ids=1&model=mx28", "'model'.*mx28"),
+        ("dynamixel:/dev/x?ids=1&safe=park", "safe state"),
+        ("serial:/dev/x?ids=1", "expected dynamixel:"),
+    ]:
+        with pytest.raises(ValueError, match=match):
+            from_uri(bad)
+
+
+def test_ax12_joints(sim_ax):
+    with from_uri(f"dynamixel:{sim_ax.port}?ids=1,2&protocol=1.0&limits_deg=-100:100,-100:100"
+                  "&profile_velocity_dps=600") as j:
+        s1 = sim_ax.servo(1)
+        lo, hi = j.joints[0].tick_window(AX)
+        assert (s1.get("cw_angle_limit"), s1.get("ccw_angle_limit")) == (lo, hi)
+        j.write([math.radians(90), math.radians(-45)])
+        time.sleep(0.5)
+        assert np.allclose(np.degrees(j.read()), [90, -45], atol=0.3)
