@@ -6,8 +6,9 @@ Data 6(7), 2021, doi:10.3390/data6070072, CC BY 4.0): earth-frame error quaterni
 RMSE over ``movement == 1`` with NaN reference rows dropped, per-trial RMSEs averaged per
 group; for 6D the constant heading offset minimising the heading RMSE is removed first.
 
-Every filter runs twice per trial: 9D (gyr + acc + mag) and 6D (gyr + acc). The
-"incl" column is the inclination RMSE of the 9D run ("incl 6D" of the 6D run).
+Every filter runs twice per trial: 9D (gyr + acc + mag) and 6D (gyr + acc). "incl 6D"
+is the inclination RMSE of the 6D run, the README's "inclination" column (this harness
+reproduces that column for every peer; "incl 9D" is the 9D run's, shown beside it).
 
 Usage (from the repository root)::
 
@@ -385,14 +386,14 @@ def print_report(table, results, names, speed, out=sys.stdout):
     for g, rows in table.items():
         n_trials = next(iter(rows.values()))["trials"]
         print(f"\n== {g} ({n_trials} trials): mean of per-trial RMSE, degrees ==", file=out)
-        print(f"{'filter':<{w}}  9D tot  6D tot    incl incl 6D  9D head   | README 9D/6D/incl", file=out)
+        print(f"{'filter':<{w}}  9D tot  6D tot incl 6D incl 9D  9D head   | README 9D/6D/incl", file=out)
         for name in names:
             v = rows[name]
             pub = PUBLISHED.get(name) if g == "all" else None
             ref = "" if pub is None else f"   | {pub[0]:.2f} / {pub[1]:.2f} / {pub[2]:.2f}"
-            print(f"{name:<{w}} {_f(v['total_9d'])} {_f(v['total_6d'])} {_f(v['incl_9d'])} "
-                  f"{_f(v['incl_6d'])} {_f(v['heading_9d'])}{ref}", file=out)
-    print("\n== per trial: 9D total / 6D total / inclination (9D), degrees ==", file=out)
+            print(f"{name:<{w}} {_f(v['total_9d'])} {_f(v['total_6d'])} {_f(v['incl_6d'])} "
+                  f"{_f(v['incl_9d'])} {_f(v['heading_9d'])}{ref}", file=out)
+    print("\n== per trial: 9D total / 6D total / inclination (6D), degrees ==", file=out)
     tw = max(len(r["trial"]) for r in results)
     print(f"{'trial':<{tw}}  " + "  ".join(f"{n:>{max(len(n), 17)}}" for n in names), file=out)
     for r in results:
@@ -401,7 +402,7 @@ def print_report(table, results, names, speed, out=sys.stdout):
             s = r["scores"][n]
             c = (f"{s['9d'].get('total_rmse_deg', float('nan')):5.2f}/"
                  f"{s['6d'].get('total_rmse_deg', float('nan')):5.2f}/"
-                 f"{s['9d'].get('inclination_rmse_deg', float('nan')):5.2f}")
+                 f"{s['6d'].get('inclination_rmse_deg', float('nan')):5.2f}")
             cells.append(f"{c:>{max(len(n), 17)}}")
         print(f"{r['trial']:<{tw}}  " + "  ".join(cells), file=out)
     errors = [(r["trial"], n, m, r["scores"][n][m]["error"]) for r in results for n in names

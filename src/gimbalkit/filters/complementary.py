@@ -11,7 +11,9 @@ MARGs", Sensors 15(8), 2015, doi:10.3390/s150819302). Per sample:
    (normalised), should be up. The rotation that takes ``g`` to ``+z`` has the
    horizontal axis ``g × z`` and angle ``acos(g_z)``; a fraction
    ``k_a = 1 − exp(−dt/τ_acc)`` of it is applied in the earth frame, ``q ← Δ_a ⊗ q``.
-   Because the axis is horizontal this step changes inclination only.
+   Because the axis is horizontal this step changes inclination only. ``k_a`` is
+   scaled down when ``|a|`` departs from g (Valenti's adaptive gain), where the
+   accelerometer is dominated by linear acceleration.
 3. Heading (9D): the field brought into the earth frame, ``h = q m q*``, should point
    to magnetic north (+y in ENU) in its horizontal part. Its angle from north towards
    east is ``φ = atan2(h_x, h_y)``; a rotation of ``k_m·φ`` about the vertical, with
@@ -41,20 +43,38 @@ class ComplementaryParams:
     tau_acc : float
         Time constant of the tilt correction from the accelerometer, s. Longer rides
         through linear acceleration better, shorter removes gyro drift faster.
-        Default 1.0 s (about 0.5 ° of steady tilt error per °/s of gyro bias).
+        Default 3.0 s (about 3 ° of steady tilt error per °/s of gyro bias, i.e.
+        well under 1 ° for a typical turned-on bias of 0.1–0.3 °/s).
     tau_mag : float
         Time constant of the heading correction from the magnetometer, s. Default
-        3.0 s, slower than tilt because the field is noisier and more often disturbed.
+        10.0 s, slower than tilt because the field is noisier and more often disturbed.
+    gravity : float
+        Magnitude of gravity, m/s², against which the accelerometer norm is judged.
+        Default 9.81.
+    acc_gate_low, acc_gate_high : float
+        Adaptive tilt gain (Valenti et al. 2015, Sec. 5.1): with the relative
+        magnitude error ``e = ||a| − g| / g``, the tilt gain is used in full for
+        ``e ≤ acc_gate_low``, falls linearly to zero at ``e = acc_gate_high`` and is
+        zero beyond, so strong linear acceleration does not tilt the estimate.
+        Defaults 0.1 and 0.2 (the paper's values).
     """
 
-    tau_acc: float = 1.0
-    tau_mag: float = 3.0
+    tau_acc: float = 3.0
+    tau_mag: float = 10.0
+    gravity: float = 9.81
+    acc_gate_low: float = 0.1
+    acc_gate_high: float = 0.2
 
     def __post_init__(self):
-        for name in ("tau_acc", "tau_mag"):
+        for name in ("tau_acc", "tau_mag", "gravity"):
             v = getattr(self, name)
             if not (v > 0 and math.isfinite(v)):
-                raise ValueError(f"{name} must be a positive time constant in s, got {v!r}")
+                raise ValueError(f"{name} must be positive and finite, got {v!r}")
+        if not (0 <= self.acc_gate_low < self.acc_gate_high):
+            raise ValueError(
+                f"need 0 <= acc_gate_low < acc_gate_high, got {self.acc_gate_low!r}, "
+                f"{self.acc_gate_high!r}"
+            )
 
 
 class ComplementaryFilter(ScalarFilter):
@@ -97,6 +117,14 @@ class ComplementaryFilter(ScalarFilter):
                       w * sy - x * sz + y * c + z * sx,
                       w * sz + x * sy - y * sx + z * c)
         na = math.sqrt(ax * ax + ay * ay + az * az)
+        p = self.params
+        err = abs(na - p.gravity) / p.gravity
+        if err <= p.acc_gate_low:
+            ka_eff = ka
+        elif err < p.acc_gate_high:
+            ka_eff = ka * (p.acc_gate_high - err) / (p.acc_gate_high - p.acc_gate_low)
+        else:
+            ka_eff = 0.0
         if na > 0.0:
             # 2. tilt: g = q a q* (earth frame), rotate a fraction of the way to +z
             tx = 2.0 * (y * az - z * ay)
@@ -106,8 +134,8 @@ class ComplementaryFilter(ScalarFilter):
             g1 = (ay + w * ty + (z * tx - x * tz)) / na
             g2 = (az + w * tz + (x * ty - y * tx)) / na
             sn = math.sqrt(g0 * g0 + g1 * g1)  # |g × z| = sin(angle)
-            if sn > 0.0:
-                half = 0.5 * ka * math.atan2(sn, g2)
+            if sn > 0.0 and ka_eff > 0.0:
+                half = 0.5 * ka_eff * math.atan2(sn, g2)
                 s = math.sin(half) / sn
                 dw, dx, dy = math.cos(half), g1 * s, -g0 * s  # axis g × z = (g1, −g0, 0)
                 w, x, y, z = (dw * w - dx * x - dy * y,
