@@ -1,0 +1,691 @@
+"""The flagship orientation filter: robust gyro/accelerometer/magnetometer fusion.
+
+Strapdown gyro integration, accelerometer tilt correction in an almost-inertial frame,
+gyro bias estimation (rest and motion), and a heading-only magnetometer correction with
+magnetic disturbance rejection. The design follows the structure of VQF (D. Laidig and
+T. Seel, "VQF: Highly accurate IMU orientation estimation with bias estimation and
+magnetic disturbance rejection", Information Fusion 91, 2023,
+doi:10.1016/j.inffus.2022.10.014); the derivation of each step is given below.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+
+import numpy as np
+
+from gimbalkit.filters.base import OrientationFilter
+
+_DEG = math.pi / 180.0
+
+
+#: Parameters for which 0 is meaningful (it switches the effect off).
+_MAY_BE_ZERO = frozenset({"bias_rate_noise", "bias_vertical_forgetting", "bias_sigma_rest"})
+
+
+@dataclass
+class RobustParams:
+    """Parameters of :class:`RobustFilter`; every default works on typical MEMS IMUs.
+
+    Attributes
+    ----------
+    tau_acc : float
+        Time constant of the accelerometer low-pass filter in the almost-inertial frame,
+        s. Larger values reject linear acceleration better and correct gyro drift
+        more slowly. Default 3.0.
+    tau_mag : float
+        Time constant of the heading correction from the magnetometer, s. Default 9.0.
+    bias_sigma_init : float
+        Standard deviation of the gyro bias before any estimate, rad/s; also the cap on
+        the bias uncertainty. Default 0.5 °/s.
+    bias_forgetting_time : float
+        Time for the bias variance to grow from 0 to ``bias_sigma_init**2`` without
+        measurements (random-walk model of the bias), s. Default 100.0.
+    bias_sigma_motion : float
+        Measurement noise of the bias observation made from the tilt correction while
+        moving (one observation per ``bias_window``), rad/s. Default 0.4 °/s.
+    bias_window : float
+        Averaging window of the motion bias observation, s. Default 2.0.
+    bias_rate_noise : float
+        Extra observation noise of the motion bias observation per unit RMS angular
+        rate in the window (gyro scale-factor and misalignment errors drift like a bias
+        proportional to the rate), 1. Default 0.005.
+    bias_vertical_forgetting : float
+        Factor on the bias random-walk variance along the earth-vertical direction,
+        which the accelerometer cannot observe, 1. Default 1.0.
+    bias_sigma_rest : float
+        Measurement noise of the bias observation made from the low-passed gyro at
+        rest, rad/s. Default 0.03 °/s.
+    bias_clip : float
+        Largest bias estimate magnitude per axis, rad/s. Default 2.0 °/s.
+    rest_tau : float
+        Time constant of the low-pass filters used by rest detection, s. Default 0.5.
+    rest_th_gyr : float
+        Largest deviation of the gyro from its low-passed value at rest, rad/s.
+        Default 2.0 °/s.
+    rest_th_gyr_abs : float
+        Largest magnitude of the low-passed gyro at rest (guards against a slow,
+        steady rotation being taken for bias), rad/s. Default 4.0 °/s.
+    rest_th_acc : float
+        Largest deviation of the accelerometer from its low-passed value at rest,
+        m/s². Default 0.5.
+    rest_min_time : float
+        Time the rest conditions must hold before rest is declared, s. Default 1.5.
+    mag_current_tau : float
+        Time constant of the low-pass filter on field norm and dip used for disturbance
+        detection, s. Default 0.05.
+    mag_ref_tau : float
+        Time constant with which the reference norm and dip follow the field while
+        undisturbed, s. Default 20.0.
+    mag_norm_th : float
+        Relative deviation of the field norm from the reference that counts as a
+        disturbance, 1. Default 0.1.
+    mag_dip_th : float
+        Deviation of the dip angle from the reference that counts as a disturbance, rad.
+        Default 10°.
+    mag_new_time : float
+        Time a new, self-consistent field must persist while moving before it is adopted
+        as the reference, s. Default 20.0.
+    mag_new_first_time : float
+        Same as ``mag_new_time`` for the very first reference, s. Default 5.0.
+    mag_new_min_gyr : float
+        Smallest angular rate counted as "moving" while a new field is being confirmed,
+        rad/s. Default 20 °/s.
+    mag_max_rejection_time : float
+        Longest time the magnetometer is ignored during a disturbance before it is used
+        again (at reduced gain), s. Default 60.0.
+    mag_rejection_factor : float
+        Factor by which the heading gain is reduced after ``mag_max_rejection_time``,
+        and by which undisturbed time pays back rejection time, 1. Default 2.0.
+    """
+
+    tau_acc: float = 3.0
+    tau_mag: float = 9.0
+    bias_sigma_init: float = 0.5 * _DEG
+    bias_forgetting_time: float = 100.0
+    bias_sigma_motion: float = 0.4 * _DEG
+    bias_window: float = 2.0
+    bias_rate_noise: float = 0.005
+    bias_vertical_forgetting: float = 1.0
+    bias_sigma_rest: float = 0.03 * _DEG
+    bias_clip: float = 2.0 * _DEG
+    rest_tau: float = 0.5
+    rest_th_gyr: float = 2.0 * _DEG
+    rest_th_gyr_abs: float = 4.0 * _DEG
+    rest_th_acc: float = 0.5
+    rest_min_time: float = 1.5
+    mag_current_tau: float = 0.05
+    mag_ref_tau: float = 20.0
+    mag_norm_th: float = 0.1
+    mag_dip_th: float = 10.0 * _DEG
+    mag_new_time: float = 20.0
+    mag_new_first_time: float = 5.0
+    mag_new_min_gyr: float = 20.0 * _DEG
+    mag_max_rejection_time: float = 60.0
+    mag_rejection_factor: float = 2.0
+
+    def __post_init__(self):
+        for f in fields(self):
+            v = float(getattr(self, f.name))
+            if not math.isfinite(v) or v < 0.0 or (v == 0.0 and f.name not in _MAY_BE_ZERO):
+                kind = "non-negative" if f.name in _MAY_BE_ZERO else "positive"
+                raise ValueError(f"RobustParams.{f.name} must be a {kind} finite number, got {v!r}")
+            setattr(self, f.name, v)
+
+
+def _butter2(tau: float, dt: float) -> tuple[float, float, float, float, float]:
+    """Coefficients (b0, b1, b2, a1, a2) of a 2nd-order Butterworth low-pass.
+
+    The cutoff is ``f_c = sqrt(2) / (2 pi tau)``: the analogue poles are then
+    ``(-1 ± j) / tau``, so the response decays with the envelope ``exp(-t / tau)`` of a
+    first-order filter with time constant ``tau``. Discretised with the bilinear
+    transform, frequency pre-warped at ``f_c``.
+    """
+    fc = math.sqrt(2.0) / (2.0 * math.pi * tau)
+    k = math.tan(math.pi * fc * dt)
+    norm = 1.0 / (1.0 + math.sqrt(2.0) * k + k * k)
+    b0 = k * k * norm
+    return b0, 2.0 * b0, b0, 2.0 * (k * k - 1.0) * norm, (1.0 - math.sqrt(2.0) * k + k * k) * norm
+
+
+class _LowPass:
+    """2nd-order Butterworth low-pass on a fixed number of float channels (DF-II transposed)."""
+
+    __slots__ = ("b0", "b1", "b2", "a1", "a2", "s1", "s2", "y", "ready")
+
+    def __init__(self, tau: float, dt: float, n: int):
+        self.b0, self.b1, self.b2, self.a1, self.a2 = _butter2(tau, dt)
+        self.s1 = [0.0] * n
+        self.s2 = [0.0] * n
+        self.y = [0.0] * n
+        self.ready = False
+
+    def reset(self) -> None:
+        self.ready = False
+
+    def step(self, x: list[float]) -> list[float]:
+        """Filter one sample of every channel; the first sample sets a steady state."""
+        s1, s2, y = self.s1, self.s2, self.y
+        b0, b1, b2, a1, a2 = self.b0, self.b1, self.b2, self.a1, self.a2
+        if not self.ready:
+            # Steady state for a constant input equal to the first sample: no start-up
+            # transient, the output equals the input.
+            for i, xi in enumerate(x):
+                s1[i] = xi * (1.0 - b0)
+                s2[i] = xi * (b2 - a2)
+                y[i] = xi
+            self.ready = True
+            return y
+        for i, xi in enumerate(x):
+            yi = b0 * xi + s1[i]
+            s1[i] = b1 * xi - a1 * yi + s2[i]
+            s2[i] = b2 * xi - a2 * yi
+            y[i] = yi
+        return y
+
+
+def _qmul(aw, ax, ay, az, bw, bx, by, bz):
+    """Hamilton product of two quaternions given as floats."""
+    return (
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    )
+
+
+def _qrot(w, x, y, z, vx, vy, vz):
+    """Rotate vector v by unit quaternion q: q ⊗ v ⊗ q*, via v + 2w(u×v) + 2u×(u×v)."""
+    tx = 2.0 * (y * vz - z * vy)
+    ty = 2.0 * (z * vx - x * vz)
+    tz = 2.0 * (x * vy - y * vx)
+    return (
+        vx + w * tx + (y * tz - z * ty),
+        vy + w * ty + (z * tx - x * tz),
+        vz + w * tz + (x * ty - y * tx),
+    )
+
+
+def _wrap(a: float) -> float:
+    """Wrap an angle to [-pi, pi)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+class RobustFilter(OrientationFilter):
+    """The flagship filter (see the module docstring for the derivation).
+
+    Parameters
+    ----------
+    rate : float
+        Nominal sample rate, Hz. Filter coefficients are derived for ``1/rate``.
+    **params
+        Fields of :class:`RobustParams`, in its units.
+    """
+
+    name = "robust"
+
+    def __init__(self, rate: float, **params):
+        super().__init__(rate)
+        known = {f.name for f in fields(RobustParams)}
+        unknown = sorted(set(params) - known)
+        if unknown:
+            raise TypeError(f"unknown RobustFilter parameter(s) {unknown}; known: {sorted(known)}")
+        self.params = RobustParams(**params)
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    def reset(self) -> None:
+        p, dt = self.params, self.dt
+        self._init = False
+        # Strapdown orientation of the sensor in the almost-inertial frame I.
+        self._qg = (1.0, 0.0, 0.0, 0.0)
+        # Tilt correction: rotation from I to the gravity-aligned frame E'.
+        self._qa = (1.0, 0.0, 0.0, 0.0)
+        self._acc_lp = _LowPass(p.tau_acc, dt, 3)
+        # Heading correction about the vertical, rad, and its update count.
+        self._delta = 0.0
+        self._mag_n = 0
+        # Gyro bias (sensor frame, rad/s) and its covariance (rad/s)², row-major 3x3.
+        self._b = [0.0, 0.0, 0.0]
+        s2 = p.bias_sigma_init ** 2
+        self._P = [s2, 0.0, 0.0, 0.0, s2, 0.0, 0.0, 0.0, s2]
+        # Motion bias observation: low-passed first two rows of R(q6) and of R(q6) b.
+        self._rb_lp = _LowPass(p.tau_acc, dt, 8)
+        self._win = [0.0] * 8
+        self._win_t = 0.0
+        self._win_w2 = 0.0
+        # Rest detection.
+        self._rest_gyr_lp = _LowPass(p.rest_tau, dt, 3)
+        self._rest_acc_lp = _LowPass(p.rest_tau, dt, 3)
+        self._rest_time = 0.0
+        self._at_rest = False
+        # Magnetic disturbance detection.
+        self._magcur_lp = _LowPass(p.mag_current_tau, dt, 2)
+        self._mag_ref_norm = 0.0
+        self._mag_ref_dip = 0.0
+        self._mag_ref_valid = False
+        self._mag_cand_norm = -1.0
+        self._mag_cand_dip = 0.0
+        self._mag_cand_time = 0.0
+        self._mag_undisturbed = False
+        self._mag_reject_time = 0.0
+        self._q6 = (1.0, 0.0, 0.0, 0.0)
+        self._q9 = (1.0, 0.0, 0.0, 0.0)
+        self._has_mag = False
+
+    # ------------------------------------------------------------- properties
+    @property
+    def quaternion(self) -> np.ndarray:
+        """Current sensor-to-ENU orientation, shape (4,); 9D once a magnetometer sample was seen."""
+        return np.array(self._q9 if self._has_mag else self._q6)
+
+    @property
+    def quaternion_6d(self) -> np.ndarray:
+        """Gyro + accelerometer estimate, shape (4,): exact inclination, drifting heading."""
+        return np.array(self._q6)
+
+    @property
+    def gyro_bias(self) -> np.ndarray:
+        """Current gyro bias estimate, sensor frame, rad/s, shape (3,)."""
+        return np.array(self._b)
+
+    @property
+    def gyro_bias_sigma(self) -> np.ndarray:
+        """Standard deviation of the bias estimate per sensor axis, rad/s, shape (3,)."""
+        P = self._P
+        return np.sqrt(np.array([P[0], P[4], P[8]]))
+
+    @property
+    def at_rest(self) -> bool:
+        """True while the sensor is detected at rest."""
+        return self._at_rest
+
+    @property
+    def mag_disturbed(self) -> bool:
+        """True while the magnetic field departs from the learned reference (9D only)."""
+        return self._has_mag and not self._mag_undisturbed
+
+    # ---------------------------------------------------------------- update
+    def update(self, gyr, acc, mag=None, dt: float | None = None) -> np.ndarray:
+        gx, gy, gz = (float(v) for v in gyr)
+        ax, ay, az = (float(v) for v in acc)
+        if mag is None:
+            self._step(gx, gy, gz, ax, ay, az, None, self.dt if dt is None else float(dt))
+        else:
+            mx, my, mz = (float(v) for v in mag)
+            self._step(gx, gy, gz, ax, ay, az, (mx, my, mz), self.dt if dt is None else float(dt))
+        return self.quaternion
+
+    def run(self, gyr, acc, mag=None) -> np.ndarray:
+        gyr = np.asarray(gyr, dtype=np.float64)
+        acc = np.asarray(acc, dtype=np.float64)
+        if gyr.ndim != 2 or gyr.shape[1] != 3:
+            raise ValueError(f"gyr must have shape (N, 3), got {gyr.shape}")
+        if acc.shape != gyr.shape:
+            raise ValueError(f"acc must have the shape of gyr {gyr.shape}, got {acc.shape}")
+        if mag is not None:
+            mag = np.asarray(mag, dtype=np.float64)
+            if mag.shape != gyr.shape:
+                raise ValueError(f"mag must have the shape of gyr {gyr.shape}, got {mag.shape}")
+        n = gyr.shape[0]
+        out = [None] * n
+        step, dt = self._step, self.dt
+        if mag is None:
+            for i, (g, a) in enumerate(zip(gyr.tolist(), acc.tolist())):
+                step(g[0], g[1], g[2], a[0], a[1], a[2], None, dt)
+                out[i] = self._q6
+        else:
+            for i, (g, a, m) in enumerate(zip(gyr.tolist(), acc.tolist(), mag.tolist())):
+                step(g[0], g[1], g[2], a[0], a[1], a[2], m, dt)
+                out[i] = self._q9 if self._has_mag else self._q6
+        return np.array(out, dtype=np.float64).reshape(n, 4)
+
+    def run_both(self, gyr, acc, mag):
+        """Run over whole arrays with a magnetometer; return the (9D, 6D) estimates, (N, 4) each.
+
+        The 6D estimate is the gyro + accelerometer part of the same run (the
+        magnetometer only ever rotates the estimate about the vertical).
+        """
+        gyr = np.asarray(gyr, dtype=np.float64)
+        acc = np.asarray(acc, dtype=np.float64)
+        mag = np.asarray(mag, dtype=np.float64)
+        n = gyr.shape[0]
+        o9 = [None] * n
+        o6 = [None] * n
+        step, dt = self._step, self.dt
+        for i, (g, a, m) in enumerate(zip(gyr.tolist(), acc.tolist(), mag.tolist())):
+            step(g[0], g[1], g[2], a[0], a[1], a[2], m, dt)
+            o9[i] = self._q9 if self._has_mag else self._q6
+            o6[i] = self._q6
+        return np.array(o9).reshape(n, 4), np.array(o6).reshape(n, 4)
+
+    # ------------------------------------------------------------ the filter
+    def _step(self, gx, gy, gz, ax, ay, az, mag, dt):
+        # A NaN anywhere in gyr/acc (x != x) skips the sample: state kept.
+        if gx != gx or gy != gy or gz != gz or ax != ax or ay != ay or az != az:
+            return
+        if not (dt > 0.0):
+            return
+        p = self.params
+        if mag is not None:
+            mx, my, mz = mag
+            if mx != mx or my != my or mz != mz:
+                mag = None
+
+        # ---- rest detection and bias measurement at rest
+        glp = self._rest_gyr_lp.step([gx, gy, gz])
+        alp = self._rest_acc_lp.step([ax, ay, az])
+        dgx, dgy, dgz = gx - glp[0], gy - glp[1], gz - glp[2]
+        dax, day, daz = ax - alp[0], ay - alp[1], az - alp[2]
+        if (
+            dgx * dgx + dgy * dgy + dgz * dgz < p.rest_th_gyr ** 2
+            and dax * dax + day * day + daz * daz < p.rest_th_acc ** 2
+            and glp[0] * glp[0] + glp[1] * glp[1] + glp[2] * glp[2] < p.rest_th_gyr_abs ** 2
+        ):
+            self._rest_time += dt
+        else:
+            self._rest_time = 0.0
+        self._at_rest = self._rest_time >= p.rest_min_time
+
+        if not self._init:
+            self._initialise(ax, ay, az, mag)
+            return
+
+        # ---- strapdown integration: q_g <- q_g ⊗ exp((ω - b) dt / 2)
+        b = self._b
+        wx, wy, wz = gx - b[0], gy - b[1], gz - b[2]
+        wn = math.sqrt(wx * wx + wy * wy + wz * wz)
+        qw, qx, qy, qz = self._qg
+        if wn > 1e-12:
+            half = 0.5 * wn * dt
+            s = math.sin(half) / wn
+            qw, qx, qy, qz = _qmul(qw, qx, qy, qz, math.cos(half), s * wx, s * wy, s * wz)
+            nrm = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+            qw, qx, qy, qz = qw * nrm, qx * nrm, qy * nrm, qz * nrm
+            self._qg = (qw, qx, qy, qz)
+
+        # ---- accelerometer: low-pass in the almost-inertial frame I, tilt correction
+        aix, aiy, aiz = _qrot(qw, qx, qy, qz, ax, ay, az)
+        af = self._acc_lp.step([aix, aiy, aiz])
+        aw, axq, ayq, azq = self._qa
+        ex, ey, ez = _qrot(aw, axq, ayq, azq, af[0], af[1], af[2])
+        en = math.sqrt(ex * ex + ey * ey + ez * ez)
+        cx = cy = 0.0
+        if en > 1e-9:
+            ex, ey, ez = ex / en, ey / en, ez / en
+            # Smallest rotation taking (ex, ey, ez) onto the vertical (0, 0, 1).
+            cw = math.sqrt(0.5 * (1.0 + ez)) if ez > -1.0 else 0.0
+            if cw > 1e-6:
+                cxq, cyq = 0.5 * ey / cw, -0.5 * ex / cw
+            else:  # exactly upside down: any horizontal axis will do
+                cxq, cyq = 1.0, 0.0
+            aw, axq, ayq, azq = _qmul(cw, cxq, cyq, 0.0, aw, axq, ayq, azq)
+            nrm = 1.0 / math.sqrt(aw * aw + axq * axq + ayq * ayq + azq * azq)
+            aw, axq, ayq, azq = aw * nrm, axq * nrm, ayq * nrm, azq * nrm
+            self._qa = (aw, axq, ayq, azq)
+            # Rotation vector of the correction, rad (small: 2 * vector part).
+            cx, cy = 2.0 * cxq, 2.0 * cyq
+        q6 = _qmul(aw, axq, ayq, azq, qw, qx, qy, qz)
+        self._q6 = q6
+
+        # ---- gyro bias Kalman filter
+        w6, x6, y6, z6 = q6
+        # First two rows of R(q6) (sensor -> E').
+        r00 = 1.0 - 2.0 * (y6 * y6 + z6 * z6)
+        r01 = 2.0 * (x6 * y6 - w6 * z6)
+        r02 = 2.0 * (x6 * z6 + w6 * y6)
+        r10 = 2.0 * (x6 * y6 + w6 * z6)
+        r11 = 1.0 - 2.0 * (x6 * x6 + z6 * z6)
+        r12 = 2.0 * (y6 * z6 - w6 * x6)
+        rb0 = r00 * b[0] + r01 * b[1] + r02 * b[2]
+        rb1 = r10 * b[0] + r11 * b[1] + r12 * b[2]
+        lp = self._rb_lp.step([r00, r01, r02, r10, r11, r12, rb0, rb1])
+        # Random-walk prediction P += Q. Q is isotropic in the horizontal plane of the
+        # earth frame and scaled by bias_vertical_forgetting along the vertical v (the
+        # third row of R(q6), in sensor coordinates): the accelerometer never observes
+        # the vertical component, so its confidence from rest must not leak away.
+        P = self._P
+        q = p.bias_sigma_init ** 2 * dt / p.bias_forgetting_time
+        v0 = 2.0 * (x6 * z6 - w6 * y6)
+        v1 = 2.0 * (y6 * z6 + w6 * x6)
+        v2 = 1.0 - 2.0 * (x6 * x6 + y6 * y6)
+        qv = q * (1.0 - p.bias_vertical_forgetting)
+        P[0] += q - qv * v0 * v0
+        P[4] += q - qv * v1 * v1
+        P[8] += q - qv * v2 * v2
+        P[1] -= qv * v0 * v1
+        P[2] -= qv * v0 * v2
+        P[5] -= qv * v1 * v2
+        P[3], P[6], P[7] = P[1], P[2], P[5]
+        if self._at_rest:
+            # Observation y = low-passed gyro = b + v, v ~ N(0, sigma_rest²).
+            self._kf_update3(glp[0], glp[1], glp[2], p.bias_sigma_rest ** 2)
+            self._win_t = 0.0
+            self._win_w2 = 0.0
+            self._win = [0.0] * 8
+        else:
+            # The tilt correction rate c = cx/dt, cy/dt cancels the drift of the strapdown
+            # integration, -R(b - b̂) (horizontal rows), seen through the accelerometer
+            # low-pass. Hence y = LP(R b̂) - c = LP(R) b. Per sample, c is dominated by
+            # the derivative of the low-passed accelerometer noise; its window mean is a
+            # telescoping difference that shrinks as 1/T, so the filter is updated once
+            # per window of bias_window seconds with the window means of y and LP(R).
+            win = self._win
+            win[0] += lp[0] * dt
+            win[1] += lp[1] * dt
+            win[2] += lp[2] * dt
+            win[3] += lp[3] * dt
+            win[4] += lp[4] * dt
+            win[5] += lp[5] * dt
+            win[6] += lp[6] * dt - cx
+            win[7] += lp[7] * dt - cy
+            # Rate-proportional errors (scale factor, misalignment) drift like a bias.
+            self._win_w2 += (gx * gx + gy * gy + gz * gz) * dt
+            self._win_t += dt
+            if self._win_t >= p.bias_window:
+                it = 1.0 / self._win_t
+                r = p.bias_sigma_motion ** 2 + p.bias_rate_noise ** 2 * self._win_w2 * it
+                self._kf_update2(win[0] * it, win[1] * it, win[2] * it, win[3] * it, win[4] * it, win[5] * it,
+                                 win[6] * it, win[7] * it, r)
+                self._win_t = 0.0
+                self._win_w2 = 0.0
+                self._win = [0.0] * 8
+        self._clip_bias()
+
+        # ---- magnetometer: heading correction about the vertical
+        if mag is not None:
+            self._mag_step(mx, my, mz, gx, gy, gz, dt)
+        dw, dz = math.cos(0.5 * self._delta), math.sin(0.5 * self._delta)
+        self._q9 = _qmul(dw, 0.0, 0.0, dz, w6, x6, y6, z6)
+
+    def _initialise(self, ax, ay, az, mag):
+        """Tilt from the first accelerometer sample, heading from the first magnetometer one."""
+        an = math.sqrt(ax * ax + ay * ay + az * az)
+        if an < 1e-9:
+            return
+        self._acc_lp.step([ax, ay, az])
+        ex, ey, ez = ax / an, ay / an, az / an
+        cw = math.sqrt(0.5 * (1.0 + ez)) if ez > -1.0 else 0.0
+        if cw > 1e-6:
+            self._qa = (cw, 0.5 * ey / cw, -0.5 * ex / cw, 0.0)
+        else:
+            self._qa = (0.0, 1.0, 0.0, 0.0)
+        self._qg = (1.0, 0.0, 0.0, 0.0)
+        self._q6 = self._qa
+        w6, x6, y6, z6 = self._q6
+        r = [1.0 - 2.0 * (y6 * y6 + z6 * z6), 2.0 * (x6 * y6 - w6 * z6), 2.0 * (x6 * z6 + w6 * y6),
+             2.0 * (x6 * y6 + w6 * z6), 1.0 - 2.0 * (x6 * x6 + z6 * z6), 2.0 * (y6 * z6 - w6 * x6), 0.0, 0.0]
+        self._rb_lp.step(r)
+        self._init = True
+        if mag is not None:
+            self._mag_step(mag[0], mag[1], mag[2], 0.0, 0.0, 0.0, self.dt)
+        dw, dz = math.cos(0.5 * self._delta), math.sin(0.5 * self._delta)
+        self._q9 = _qmul(dw, 0.0, 0.0, dz, w6, x6, y6, z6)
+
+    def _mag_step(self, mx, my, mz, gx, gy, gz, dt):
+        p = self.params
+        w6, x6, y6, z6 = self._q6
+        ex, ey, ez = _qrot(w6, x6, y6, z6, mx, my, mz)
+        norm = math.sqrt(ex * ex + ey * ey + ez * ez)
+        if norm < 1e-9:
+            return
+        self._has_mag = True
+        dip = math.asin(max(-1.0, min(1.0, ez / norm)))
+        cur = self._magcur_lp.step([norm, dip])
+        cn, cd = cur[0], cur[1]
+
+        # ---- disturbance detection against the learned reference
+        if self._mag_ref_valid:
+            undisturbed = (
+                abs(cn - self._mag_ref_norm) < p.mag_norm_th * self._mag_ref_norm
+                and abs(cd - self._mag_ref_dip) < p.mag_dip_th
+            )
+        else:
+            undisturbed = False
+        if undisturbed:
+            k = 1.0 - math.exp(-dt / p.mag_ref_tau)
+            self._mag_ref_norm += k * (cn - self._mag_ref_norm)
+            self._mag_ref_dip += k * (cd - self._mag_ref_dip)
+            self._mag_reject_time = max(0.0, self._mag_reject_time - p.mag_rejection_factor * dt)
+        else:
+            self._mag_reject_time += dt
+        # ---- candidate for a new reference: a self-consistent field held while moving
+        if not undisturbed:
+            if (
+                self._mag_cand_norm > 0.0
+                and abs(cn - self._mag_cand_norm) < p.mag_norm_th * self._mag_cand_norm
+                and abs(cd - self._mag_cand_dip) < p.mag_dip_th
+            ):
+                k = 1.0 - math.exp(-dt / p.mag_ref_tau)
+                self._mag_cand_norm += k * (cn - self._mag_cand_norm)
+                self._mag_cand_dip += k * (cd - self._mag_cand_dip)
+                # The first reference needs no motion; a replacement does, so that a
+                # field carried along with the sensor (an attached magnet seen while
+                # still) is not adopted.
+                if not self._mag_ref_valid or gx * gx + gy * gy + gz * gz >= p.mag_new_min_gyr ** 2:
+                    self._mag_cand_time += dt
+                need = p.mag_new_time if self._mag_ref_valid else p.mag_new_first_time
+                if self._mag_cand_time >= need:
+                    self._mag_ref_norm = self._mag_cand_norm
+                    self._mag_ref_dip = self._mag_cand_dip
+                    self._mag_ref_valid = True
+                    self._mag_reject_time = 0.0
+                    self._mag_cand_norm = -1.0
+                    undisturbed = True
+            else:
+                self._mag_cand_norm, self._mag_cand_dip, self._mag_cand_time = cn, cd, 0.0
+        else:
+            self._mag_cand_norm = -1.0
+        self._mag_undisturbed = undisturbed
+
+        # ---- heading correction, delta* = atan2(m_E,x, m_E,y) puts the field's
+        # horizontal part on North (+y in ENU).
+        target = math.atan2(ex, ey)
+        if self._mag_n == 0:
+            self._delta = target
+            self._mag_n = 1
+            return
+        if undisturbed or not self._mag_ref_valid:
+            k = 1.0 - math.exp(-dt / p.tau_mag)
+        elif self._mag_reject_time > p.mag_max_rejection_time:
+            k = (1.0 - math.exp(-dt / p.tau_mag)) / p.mag_rejection_factor
+        else:
+            return
+        # Running mean at start-up: converges as 1/n until the low-pass gain takes over.
+        self._mag_n += 1
+        k = max(k, 1.0 / self._mag_n)
+        self._delta = _wrap(self._delta + k * _wrap(target - self._delta))
+
+    def _kf_update3(self, y0, y1, y2, r):
+        """Kalman update with a direct observation of all three bias components."""
+        P, b = self._P, self._b
+        # S = P + r I; K = P S^-1; b += K (y - b); P = (I - K) P
+        s = [P[0] + r, P[1], P[2], P[3], P[4] + r, P[5], P[6], P[7], P[8] + r]
+        si = _inv3(s)
+        k = _mat3(P, si)
+        e0, e1, e2 = y0 - b[0], y1 - b[1], y2 - b[2]
+        b[0] += k[0] * e0 + k[1] * e1 + k[2] * e2
+        b[1] += k[3] * e0 + k[4] * e1 + k[5] * e2
+        b[2] += k[6] * e0 + k[7] * e1 + k[8] * e2
+        ikp = _mat3(k, P)
+        for i in range(9):
+            P[i] -= ikp[i]
+        _symmetrise(P)
+
+    def _kf_update2(self, h00, h01, h02, h10, h11, h12, y0, y1, r):
+        """Kalman update with y = H b + v, H 2x3, v ~ N(0, r I)."""
+        P, b = self._P, self._b
+        # PHt (3x2)
+        a0 = P[0] * h00 + P[1] * h01 + P[2] * h02
+        a1 = P[3] * h00 + P[4] * h01 + P[5] * h02
+        a2 = P[6] * h00 + P[7] * h01 + P[8] * h02
+        c0 = P[0] * h10 + P[1] * h11 + P[2] * h12
+        c1 = P[3] * h10 + P[4] * h11 + P[5] * h12
+        c2 = P[6] * h10 + P[7] * h11 + P[8] * h12
+        # S = H P H^T + r I (2x2)
+        s00 = h00 * a0 + h01 * a1 + h02 * a2 + r
+        s01 = h00 * c0 + h01 * c1 + h02 * c2
+        s11 = h10 * c0 + h11 * c1 + h12 * c2 + r
+        det = s00 * s11 - s01 * s01
+        if det <= 0.0:
+            return
+        i00, i01, i11 = s11 / det, -s01 / det, s00 / det
+        # K = PHt S^-1 (3x2)
+        k00, k01 = a0 * i00 + c0 * i01, a0 * i01 + c0 * i11
+        k10, k11 = a1 * i00 + c1 * i01, a1 * i01 + c1 * i11
+        k20, k21 = a2 * i00 + c2 * i01, a2 * i01 + c2 * i11
+        e0 = y0 - (h00 * b[0] + h01 * b[1] + h02 * b[2])
+        e1 = y1 - (h10 * b[0] + h11 * b[1] + h12 * b[2])
+        b[0] += k00 * e0 + k01 * e1
+        b[1] += k10 * e0 + k11 * e1
+        b[2] += k20 * e0 + k21 * e1
+        # P -= K (H P) = K PHt^T
+        P[0] -= k00 * a0 + k01 * c0
+        P[1] -= k00 * a1 + k01 * c1
+        P[2] -= k00 * a2 + k01 * c2
+        P[4] -= k10 * a1 + k11 * c1
+        P[5] -= k10 * a2 + k11 * c2
+        P[8] -= k20 * a2 + k21 * c2
+        P[3], P[6], P[7] = P[1], P[2], P[5]
+
+    def _clip_bias(self):
+        """Bound the bias estimate and cap its variance at ``bias_sigma_init**2``."""
+        p = self.params
+        b, P = self._b, self._P
+        c = p.bias_clip
+        for i in range(3):
+            if b[i] > c:
+                b[i] = c
+            elif b[i] < -c:
+                b[i] = -c
+        cap = p.bias_sigma_init ** 2
+        if P[0] > cap or P[4] > cap or P[8] > cap:
+            # Congruence D P D with a diagonal D keeps P symmetric positive definite.
+            d = [min(1.0, math.sqrt(cap / P[0])), min(1.0, math.sqrt(cap / P[4])), min(1.0, math.sqrt(cap / P[8]))]
+            for i in range(3):
+                for j in range(3):
+                    P[3 * i + j] *= d[i] * d[j]
+
+
+def _inv3(m):
+    a, b, c, d, e, f, g, h, i = m
+    A, B, C = e * i - f * h, -(d * i - f * g), d * h - e * g
+    det = a * A + b * B + c * C
+    inv = 1.0 / det
+    return [A * inv, -(b * i - c * h) * inv, (b * f - c * e) * inv,
+            B * inv, (a * i - c * g) * inv, -(a * f - c * d) * inv,
+            C * inv, -(a * h - b * g) * inv, (a * e - b * d) * inv]
+
+
+def _mat3(m, n):
+    return [sum(m[3 * i + k] * n[3 * k + j] for k in range(3)) for i in range(3) for j in range(3)]
+
+
+def _symmetrise(P):
+    for i, j in ((0, 1), (0, 2), (1, 2)):
+        v = 0.5 * (P[3 * i + j] + P[3 * j + i])
+        P[3 * i + j] = P[3 * j + i] = v
+
+
+__all__ = ["RobustFilter", "RobustParams"]
