@@ -17,6 +17,7 @@ from gimbalkit.filters.base import OrientationFilter
 
 #: name -> "module:Class". Modules are imported on first use so import stays cheap.
 _REGISTRY: dict[str, str] = {
+    "robust": "gimbalkit.filters.robust:RobustFilter",
 }
 
 #: The flagship filter's name.
