@@ -18,10 +18,12 @@ from gimbalsim.smbus.model import RegisterModel, RegWrite
 from gimbalsim.smbus.invensense import (AK8963Model, AK09916Model, ICM20948Model,
                                         MPU6050Model, MPU9250Model)
 from gimbalsim.smbus.bno055 import BNO055Model
+from gimbalsim.smbus.pca9685 import PCA9685Model
 from gimbalsim.smbus.st import LIS3MDLModel, LSM6DSOXModel
 from gimbalsim.smbus.truth import TruthSample, spinning, still
 
 __all__ = ["FakeSMBus", "Fault", "Transfer", "i2c_msg", "VirtualClock", "WallClock",
            "RegisterModel", "RegWrite", "AK8963Model", "AK09916Model", "ICM20948Model",
            "MPU6050Model", "MPU9250Model", "BNO055Model", "LIS3MDLModel", "LSM6DSOXModel",
+           "PCA9685Model",
            "TruthSample", "spinning", "still"]

@@ -122,8 +122,6 @@ class AKMagnetometerModel(RegisterModel):
 
     def __init__(self, address=None, truth=None, *, gate=None) -> None:
         self.gate = gate
-        self._mode = 0
-        self._mode_since = 0.0
         self._next_meas: float | None = None
         self._locked = False
         super().__init__(address, truth)
@@ -133,6 +131,8 @@ class AKMagnetometerModel(RegisterModel):
         for reg, value in self.WIA_REGS.items():
             self.mem[reg] = value
         self._mode = 0
+        # Power-down since power-on (or since this soft reset).
+        self._mode_since = self.now() if self.bus is not None else float("-inf")
         self._next_meas = None
         self._locked = False
 

@@ -145,6 +145,8 @@ class ICM20948(I2CImu):
             self.int_pin_cfg = 0x02           # BYPASS_EN: AK09916 appears at 0x0C
             self.configure_mag()
         self.regs.select_bank(BANK0)          # leave the chip in the data bank
+        # Gyro start-up (35 ms, datasheet table 1) and two samples at the new settings.
+        self.sleep(max(0.035, 2.0 / self.rate_hz))
 
     def configure_mag(self) -> None:
         """Soft-reset the AK09916, check WIA2, start continuous mode."""

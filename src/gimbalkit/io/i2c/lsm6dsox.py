@@ -109,6 +109,8 @@ class LSM6DSOX(I2CImu):
         self.ctrl2_g = (odr << 4) | (self._gyr_code << 2) | (self._fs125 << 1)
         if self.magnetometer is not None:
             self.magnetometer.configure(self.sleep)
+        # Gyro turn-on takes tens of ms (70 ms waited, a margin) before trusted samples.
+        self.sleep(max(0.070, 2.0 / self.rate_hz))
 
     def read_raw(self, t: float) -> Sample:
         temp, gx, gy, gz, ax, ay, az = self.motion

@@ -70,6 +70,7 @@ class MPU6050(I2CImu):
     PWR_RESET = 0x80       # DEVICE_RESET
     PWR_CLOCK_PLL_X = 0x01  # CLKSEL = 1, SLEEP = 0
     RESET_WAIT_S = 0.100    # register map §4.28: wait 100 ms after DEVICE_RESET
+    STARTUP_S = 0.030       # product spec: gyro start-up time 30 ms
 
     def __init__(self, bus, address=None, *, accel_range_g: int = 4, gyro_range_dps: int = 500,
                  rate_hz: float = 200.0, dlpf: int = 3, **kw) -> None:
@@ -104,6 +105,12 @@ class MPU6050(I2CImu):
     def configure(self) -> None:
         self.reset_and_wake()
         self.configure_motion()
+        self.settle()
+
+    def settle(self) -> None:
+        """Wait out the gyro start-up (~30 ms) and two samples, so that no sample converted
+        under the previous settings is read as one under the new ranges."""
+        self.sleep(max(self.STARTUP_S, 2.0 / self.rate_hz))
 
     def reset_and_wake(self) -> None:
         """DEVICE_RESET, wait 100 ms, then wake on the gyro PLL clock."""

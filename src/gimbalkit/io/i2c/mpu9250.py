@@ -106,6 +106,7 @@ class MPU9250(MPU6050):
             self.user_ctrl = 0x00                # I2C master off, so the bypass can be used
             self.int_pin_cfg = 0x02              # BYPASS_EN: AK8963 appears at 0x0C
             self.configure_mag()
+        self.settle()
 
     def configure_mag(self) -> None:
         """WIA check, fuse-ROM ASA read, then 16-bit continuous 100 Hz mode."""
