@@ -27,6 +27,10 @@ Use it in-process::
 or from the shell: ``python -m gimbalsim dynamixel --ids 1,2`` prints the pty path as
 its first line of stdout and serves until SIGTERM / SIGINT.
 
+In-process, the SDK's busy polling loop (the port is opened with ``timeout=0``) shares
+the GIL with the simulator thread; on a loaded machine ``sys.setswitchinterval(0.0005)``
+keeps replies prompt, or run the simulator in its own process as above.
+
 Facts come from ``shared/reference/hardware.md`` (packets, test vectors, the control
 table rows it lists); control-table defaults it does not list come from the ROBOTIS
 e-manual pages of each model and are marked "e-manual" below.
@@ -1166,6 +1170,8 @@ def add_arguments(parser) -> None:
                         help="baud rate the servos are set to, bps (default 1000000)")
     parser.add_argument("--return-delay", type=int, default=None, metavar="UNITS",
                         help="Return Delay Time register, x 2 us (default: model's 250)")
+    parser.add_argument("--wire-time", action="store_true",
+                        help="also wait each reply's time on the wire at the servo's baud")
 
 
 def run(args) -> int:
@@ -1181,7 +1187,8 @@ def run(args) -> int:
               file=sys.stderr)
         return 2
     try:
-        sim = DynamixelBusSim(ids, model=model, baud=args.baud)
+        sim = DynamixelBusSim(ids, model=model, baud=args.baud,
+                              wire_time=getattr(args, "wire_time", False))
     except ValueError as exc:
         print(f"dynamixel: {exc}", file=sys.stderr)
         return 2

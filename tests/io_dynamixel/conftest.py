@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+
 import pytest
 
 dynamixel_sdk = pytest.importorskip("dynamixel_sdk")
@@ -9,6 +11,18 @@ dynamixel_sdk = pytest.importorskip("dynamixel_sdk")
 from gimbalsim.dynamixel_sim import DynamixelBusSim  # noqa: E402
 
 BAUD = 1_000_000  # on a pty the rate does not change the speed; it must only match
+
+
+@pytest.fixture(autouse=True)
+def prompt_gil_handoff():
+    """The SDK polls the port in a busy loop (timeout=0) that holds the GIL between
+    syscalls; the in-process simulator thread waits up to the switch interval (5 ms by
+    default) at every hand-off. Shorter hand-offs keep replies far inside the SDK's
+    ~34 ms packet timeout on a loaded machine."""
+    old = sys.getswitchinterval()
+    sys.setswitchinterval(0.0005)
+    yield
+    sys.setswitchinterval(old)
 
 
 @pytest.fixture
