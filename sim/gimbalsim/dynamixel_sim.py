@@ -48,7 +48,7 @@ import threading
 import time
 import tty
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 BROADCAST_ID = 0xFE
 MAX_ID = 0xFC  # 252: highest unicast ID (hardware.md: ID 0-252)

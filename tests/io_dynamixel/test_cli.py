@@ -52,3 +52,13 @@ def test_cli_rejects_inconsistent_options():
     out = subprocess.run([sys.executable, "-m", "gimbalsim", "dynamixel", "--model", "ax12",
                           "--protocol", "2.0"], capture_output=True, text=True, timeout=30)
     assert out.returncode == 2 and "Protocol 1.0" in out.stderr
+
+
+def test_readme_example_runs(capsys):
+    from pathlib import Path
+
+    readme = Path(__file__).resolve().parents[2] / "README.md"
+    text = readme.read_text()
+    section = text.split("### Test your code against a simulated Dynamixel bus", 1)[1]
+    code = section.split("```python", 1)[1].split("```", 1)[0]
+    exec(compile(code, "README.md (Dynamixel example)", "exec"), {})

@@ -11,6 +11,7 @@ from hypothesis import assume, given, settings, strategies as st
 
 from gimbalkit.io.dynamixel import (
     MODELS, DynamixelBus, DynamixelCommError, DynamixelHardwareError, DynamixelJoints,
+    DynamixelModelError,
     JointSpec, from_uri, open_uri, profile_units)
 from gimbalkit.io.joints import JointLimitError, JointLimits, JointSink
 
@@ -213,3 +214,13 @@ def test_ax12_joints(sim_ax):
         j.write([math.radians(90), math.radians(-45)])
         time.sleep(0.5)
         assert np.allclose(np.degrees(j.read()), [90, -45], atol=0.3)
+
+
+def test_failed_open_names_the_servo_and_releases_the_port(sim_x):
+    j = from_uri(f"dynamixel:{sim_x.port}?ids=1,3")
+    with pytest.raises(DynamixelCommError, match="servo 3: ping"):
+        j.open()
+    assert not j.bus.is_open
+    j2 = from_uri(f"dynamixel:{sim_x.port}?ids=1,2&model=xm430")
+    with pytest.raises(DynamixelModelError, match="servo 1.*found model 1060"):
+        j2.open()

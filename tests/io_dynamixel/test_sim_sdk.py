@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import time
 
-import pytest
 import serial
 
 import dynamixel_sdk as sdk

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 import threading
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Iterable, Mapping, Sequence
 from urllib.parse import parse_qsl
 
@@ -365,11 +365,7 @@ class _ErrorKeepingRead:
     carries on, so one bad servo costs only its own reading.
     """
 
-    def _length_of(self, dxl_id):  # pragma: no cover - overridden
-        raise NotImplementedError
-
-    def _store(self, dxl_id, data):  # pragma: no cover - overridden
-        raise NotImplementedError
+    # Subclasses provide _length_of(dxl_id) and _store(dxl_id, data) for their layout.
 
     def rxPacket(self):
         self.results: dict[int, tuple[int, int]] = {}
@@ -1074,8 +1070,19 @@ class DynamixelJoints(JointSink):
         Order matters: torque off first (Operating Mode and the position limits are
         EEPROM, writable only with torque off, hardware.md), then mode, limits and
         profile, then the first read, then torque on (the servo holds where it is).
+        On any failure the bus is closed again (when owned) and the error raised.
         """
         self.bus.open()
+        try:
+            self._configure()
+        except BaseException:
+            if self.own_bus:
+                self.bus.close()
+            raise
+        self._opened = True
+        return self
+
+    def _configure(self) -> None:
         for j in self.joints:
             self.bus.check_model(j.servo_id, self.expected_model)
         self.bus.set_torque(self.ids, False)
@@ -1096,8 +1103,6 @@ class DynamixelJoints(JointSink):
             raise next(iter(failures.values()))
         self._last = np.array([j.to_rad(positions[j.servo_id], self.model) for j in self.joints])
         self.bus.set_torque(self.ids, True)
-        self._opened = True
-        return self
 
     def write(self, positions_rad) -> None:
         """Command every joint, rad: limits checked first (JointLimitError, nothing sent),
