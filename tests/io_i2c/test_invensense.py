@@ -130,6 +130,17 @@ def test_repeated_errors_recheck_who_am_i_and_rerun_init(bus, drive, next_sample
     assert np.allclose(s.acc, [0, 0, G], atol=1e-3)  # awake again, real data
 
 
+def test_a_half_finished_recovery_is_finished_before_data_is_trusted(bus, drive, next_sample):
+    model = MPU6050Model()
+    mpu = drive(bus, model, MPU6050, retry=RetryPolicy(attempts=6, reinit_after=2))
+    bus.inject(110, count=2)                 # two failed reads: recovery is due
+    bus.inject(110, count=1, skip=2)         # recovery: WHO_AM_I ok, reset ok, wake fails
+    s = next_sample(bus, mpu)
+    assert mpu.bus_errors == 3 and mpu.reinits == 1
+    assert not model.asleep
+    assert np.allclose(s.acc, [0, 0, G], atol=1e-3)    # not the zeros of a chip left asleep
+
+
 def test_recovery_that_finds_another_chip_raises(bus, drive, next_sample):
     mpu = drive(bus, MPU6050Model(), MPU6050, retry=RetryPolicy(attempts=6, reinit_after=2))
     bus.detach(0x68)

@@ -158,53 +158,49 @@ class RetryingDevice:
         self.bus_errors = 0
         self.reinits = 0
         self._failures_in_a_row = 0
+        self._needs_init = False
 
     def _bring_up(self) -> None:    # pragma: no cover - abstract
         raise NotImplementedError
 
-    def _where(self) -> str:
-        return f"0x{self.address:02X}" + (f" on bus {self.bus_label}" if self.bus_label else "")
+    def _where(self, address: int | None = None) -> str:
+        addr = self.address if address is None else address
+        return f"0x{addr:02X}" + (f" on bus {self.bus_label}" if self.bus_label else "")
 
     def _retrying(self, op, what: str, recover: bool):
-        """Run ``op()``; retry retryable OSErrors with doubling back-off, re-init when
-        :attr:`RetryPolicy.reinit_after` failures came in a row (if ``recover``)."""
+        """Run ``op()``; retry retryable OSErrors with doubling back-off. With ``recover``,
+        after :attr:`RetryPolicy.reinit_after` failures in a row the device is marked for
+        re-initialisation, and every later attempt first re-checks its identity and re-runs
+        init; the mark is cleared only by an init that completed, so a half-finished
+        recovery (chip reset but not yet configured) is never mistaken for a working one."""
         last: OSError | None = None
         wait = self.retry.backoff_s
         for attempt in range(self.retry.attempts):
             try:
+                if recover and self._needs_init:
+                    self._bring_up()
+                    self._needs_init = False
+                    self.reinits += 1
                 result = op()
             except OSError as exc:
-                if exc.errno not in RETRY_ERRNOS:
-                    raise
+                if exc.errno not in RETRY_ERRNOS or isinstance(exc, I2CBusError):
+                    raise                      # not transient, or a nested give-up already
                 last = exc
                 self.bus_errors += 1
                 self._failures_in_a_row += 1
                 self.regs.forget_bank()
+                if recover and self._failures_in_a_row >= self.retry.reinit_after:
+                    self._needs_init = True
                 if attempt + 1 == self.retry.attempts:
                     break
                 self.sleep(wait)
                 wait = min(2 * wait, self.retry.max_backoff_s)
-                if recover and self._failures_in_a_row >= self.retry.reinit_after:
-                    self._recover()
                 continue
             self._failures_in_a_row = 0
             return result
-        raise I2CBusError(last.errno, f"{self.chip} at {self._where()}: {what} failed "
+        raise I2CBusError(last.errno, f"{self.chip} at {self._where(getattr(last, 'i2c_address', None))}: {what} failed "
                           f"{self.retry.attempts} times; last error errno {last.errno} "
                           f"({RETRY_ERRNOS[last.errno]})")
-
-    def _recover(self) -> None:
-        """Re-check identity and re-run init; a bus error here is counted, not raised."""
-        try:
-            self._bring_up()
-        except OSError as exc:
-            if exc.errno not in RETRY_ERRNOS:
-                raise
-            self.bus_errors += 1
-            self.regs.forget_bank()
-            return
-        self.reinits += 1
-        self._failures_in_a_row = 0
 
 
 class I2CImu(RetryingDevice, ABC):

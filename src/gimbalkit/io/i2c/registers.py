@@ -57,6 +57,16 @@ class RegisterAccessor:
         self.auto_increment_flag = auto_increment_flag
         self._bank: int | None = None   # unknown until first selected
 
+    def _io(self, fn, *args):
+        """Call a bus method; an OSError leaves with the address it happened at
+        (``exc.i2c_address``), so a driver of two chips can say which one failed."""
+        try:
+            return fn(*args)
+        except OSError as exc:
+            if getattr(exc, "i2c_address", None) is None:
+                exc.i2c_address = self.address
+            raise
+
     def forget_bank(self) -> None:
         """Forget the cached bank (after a reset or a bus error the chip may be elsewhere)."""
         self._bank = None
@@ -66,13 +76,14 @@ class RegisterAccessor:
         if bank is None or self.bank_register is None or bank == self._bank:
             return
         self._bank = None   # if the write fails, the bank is unknown
-        self.bus.write_byte_data(self.address, self.bank_register, (bank << self.bank_shift) & 0xFF)
+        self._io(self.bus.write_byte_data, self.address, self.bank_register,
+                 (bank << self.bank_shift) & 0xFF)
         self._bank = bank
 
     def read_u8(self, reg: int, bank: int | None = None) -> int:
         """Read one register byte."""
         self.select_bank(bank)
-        return self.bus.read_byte_data(self.address, reg) & 0xFF
+        return self._io(self.bus.read_byte_data, self.address, reg) & 0xFF
 
     def write_u8(self, reg: int, value: int, bank: int | None = None) -> None:
         """Write one register byte (0-255)."""
@@ -80,7 +91,7 @@ class RegisterAccessor:
             raise ValueError(f"register 0x{reg:02X} of device 0x{self.address:02X}: "
                              f"value {value} does not fit a byte")
         self.select_bank(bank)
-        self.bus.write_byte_data(self.address, reg, value)
+        self._io(self.bus.write_byte_data, self.address, reg, value)
         if reg == self.bank_register:
             self._bank = (value >> self.bank_shift) & 0x0F
 
@@ -88,12 +99,12 @@ class RegisterAccessor:
         """Read ``n`` consecutive bytes from ``reg`` in chunks of at most 32."""
         self.select_bank(bank)
         if n == 1:
-            return bytes([self.bus.read_byte_data(self.address, reg) & 0xFF])
+            return bytes([self._io(self.bus.read_byte_data, self.address, reg) & 0xFF])
         out = bytearray()
         while len(out) < n:
             k = min(SMBUS_BLOCK_MAX, n - len(out))
             sub = (reg + len(out)) | self.auto_increment_flag
-            out += bytes(self.bus.read_i2c_block_data(self.address, sub, k))
+            out += bytes(self._io(self.bus.read_i2c_block_data, self.address, sub, k))
         return bytes(out)
 
     def write(self, reg: int, data: bytes, bank: int | None = None) -> None:
@@ -101,11 +112,12 @@ class RegisterAccessor:
         self.select_bank(bank)
         data = bytes(data)
         if len(data) == 1:
-            self.bus.write_byte_data(self.address, reg, data[0])
+            self._io(self.bus.write_byte_data, self.address, reg, data[0])
             return
         for i in range(0, len(data), SMBUS_BLOCK_MAX):
             sub = (reg + i) | self.auto_increment_flag
-            self.bus.write_i2c_block_data(self.address, sub, list(data[i:i + SMBUS_BLOCK_MAX]))
+            self._io(self.bus.write_i2c_block_data, self.address, sub,
+                     list(data[i:i + SMBUS_BLOCK_MAX]))
 
 
 class _Register:

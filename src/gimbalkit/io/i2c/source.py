@@ -229,9 +229,9 @@ def driver_factory(uri: SourceURI | str) -> tuple[object, Callable, float | None
         raise ValueError(f"{where}: expected i2c:BUS/CHIP[@ADDR], e.g. i2c:1/mpu6050@0x68")
     bus_id = int(bus_part) if bus_part.isdigit() else bus_part
     parts = []
-    for piece in chips.lower().split("+"):
+    for piece in chips.split("+"):
         name, _, addr = piece.partition("@")
-        parts.append((name, _parse_address(addr, where) if addr else None))
+        parts.append((name.lower(), _parse_address(addr, where) if addr else None))
     names = [n for n, _ in parts]
     params = dict(parsed.params)
     rate = float(params.pop("rate")) if "rate" in params else None
