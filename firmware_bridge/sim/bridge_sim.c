@@ -1,0 +1,525 @@
+/* simavr harness for the bridge firmware.
+ *
+ * Runs the real firmware ELF on simavr's ATmega328P at 16 MHz with
+ *   - a simulated MPU-6050 on the TWI bus (mpu6050_sim.c) whose readings follow
+ *     a motion file (--motion) or a live feed on stdin;
+ *   - USART0 on a pseudo-terminal (path printed as "pty PATH"), raw, 8N1;
+ *   - the servo pins PB1/PB2 observed: every pulse printed as
+ *     "pwm CH RISE_US WIDTH_US" (widths from cycle stamps, 1/16 µs resolution);
+ *   - fault injection (--fault, or stdin commands);
+ *   - cycle accounting: worst-case and mean cycles of every interrupt handler
+ *     (vector entry to RETI, plus the 4-cycle hardware response, datasheet
+ *     §6.7) and of the main loop's work per sample (from the INT0 handler's
+ *     RETI to the next SLEEP, handler cycles excluded), printed as "stats"
+ *     lines at exit.
+ *
+ * Simulated time is paced to --speed times real time (default 1; 0 = as fast
+ * as the host can), so a host on the pty sees a real-time device; when the
+ * host machine cannot keep up, simulated time simply runs slower.
+ *
+ * stdin commands (one per line; EOF ends the run):
+ *   motion GX GY GZ AX AY AZ   truth from now on (rad/s, m/s², sensor frame)
+ *   fault nack MS              the sensor NACKs every address for MS ms
+ *   fault stuck CLOCKS         the sensor holds SDA low until CLOCKS SCL clocks
+ *   quit
+ * stdout events: pty, ready, time, pwm, event, reset, stats (see README). */
+#define _GNU_SOURCE
+#include <errno.h>
+#include <fcntl.h>
+#include <getopt.h>
+#include <pty.h>
+#include <signal.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <termios.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "avr_ioport.h"
+#include "avr_uart.h"
+#include "mpu6050_sim.h"
+#include "motion.h"
+#include "sim_avr.h"
+#include "sim_cycle_timers.h"
+#include "sim_elf.h"
+#include "sim_time.h"
+
+#define F_CPU 16000000u
+#define N_VECTORS 26                 /* ATmega328P vector table, 4 bytes each */
+#define VEC_INT0 1
+#define OP_RETI 0x9518
+#define OP_SLEEP 0x9588
+#define ISR_RESPONSE_CYCLES 4        /* datasheet §6.7 */
+#define POLL_US 250
+#define TWCR_ADDR 0xBC                /* ATmega328P TWCR in data space */
+
+static const char *vector_names[N_VECTORS] = {
+    "RESET", "INT0", "INT1", "PCINT0", "PCINT1", "PCINT2", "WDT", "TIMER2_COMPA",
+    "TIMER2_COMPB", "TIMER2_OVF", "TIMER1_CAPT", "TIMER1_COMPA", "TIMER1_COMPB",
+    "TIMER1_OVF", "TIMER0_COMPA", "TIMER0_COMPB", "TIMER0_OVF", "SPI_STC", "USART_RX",
+    "USART_UDRE", "USART_TX", "ADC", "EE_READY", "ANALOG_COMP", "TWI", "SPM_READY"};
+
+typedef struct {
+    uint64_t at_us;
+    int kind;                        /* 0 nack, 1 stuck */
+    uint32_t arg;
+} scheduled_fault_t;
+
+static struct {
+    avr_t *avr;
+    motion_t motion;
+    mpu6050_sim_t mpu;
+    int pty_master, pty_slave;
+    char pty_name[128];
+    avr_irq_t *uart_in;
+    int xoff;
+    uint8_t out[1 << 16];
+    size_t out_len;
+    uint64_t out_dropped;
+    uint8_t in[4096];
+    size_t in_len, in_pos;
+    char ctl[4096];
+    size_t ctl_len;
+    int stdin_open;
+    double speed;
+    double duration_s;
+    struct timespec wall0;
+    uint64_t next_time_report_us;
+    volatile sig_atomic_t quit;
+    /* PWM */
+    int level[2];
+    uint64_t rise[2];
+    /* cycle accounting */
+    int in_isr, isr_vec;
+    uint64_t isr_start, isr_cycles_total;
+    uint64_t isr_max[N_VECTORS], isr_sum[N_VECTORS], isr_n[N_VECTORS];
+    int after_int0;
+    uint64_t span_start, span_isr_base;
+    uint64_t loop_max, loop_sum, loop_n;
+    uint64_t resets;
+    scheduled_fault_t faults[16];
+    int n_faults;
+} H;
+
+static void say(const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    vfprintf(stdout, fmt, ap);
+    va_end(ap);
+    fputc('\n', stdout);
+    fflush(stdout);
+}
+
+static uint64_t now_us(void)
+{
+    return H.avr->cycle / (F_CPU / 1000000u);
+}
+
+static void mpu_event(const char *what, void *ctx)
+{
+    (void)ctx;
+    say("event %s %llu", what, (unsigned long long)now_us());
+}
+
+/* --- UART <-> pty ------------------------------------------------------- */
+
+static void uart_out(avr_irq_t *irq, uint32_t value, void *param)
+{
+    (void)irq;
+    (void)param;
+    if (H.out_len < sizeof H.out)
+        H.out[H.out_len++] = (uint8_t)value;
+    else
+        H.out_dropped++;             /* nobody reads the pty: like an unread USB CDC */
+}
+
+static void feed_uart(void)
+{
+    while (!H.xoff && H.in_pos < H.in_len)
+        avr_raise_irq(H.uart_in, H.in[H.in_pos++]);
+}
+
+static void uart_xon(avr_irq_t *irq, uint32_t value, void *param)
+{
+    (void)irq;
+    (void)value;
+    (void)param;
+    H.xoff = 0;
+    feed_uart();
+}
+
+static void uart_xoff(avr_irq_t *irq, uint32_t value, void *param)
+{
+    (void)irq;
+    (void)value;
+    (void)param;
+    H.xoff = 1;
+}
+
+static void pump_pty(void)
+{
+    if (H.out_len) {
+        ssize_t w = write(H.pty_master, H.out, H.out_len);
+        if (w > 0) {
+            memmove(H.out, H.out + w, H.out_len - (size_t)w);
+            H.out_len -= (size_t)w;
+        }
+    }
+    if (H.in_pos >= H.in_len) {
+        H.in_pos = H.in_len = 0;
+        ssize_t r = read(H.pty_master, H.in, sizeof H.in);
+        if (r > 0)
+            H.in_len = (size_t)r;
+    }
+    feed_uart();
+}
+
+/* --- PWM observation ---------------------------------------------------- */
+
+static void servo_pin(avr_irq_t *irq, uint32_t value, void *param)
+{
+    (void)irq;
+    int ch = (int)(intptr_t)param;
+    int level = value != 0;
+    if (level == H.level[ch])
+        return;
+    H.level[ch] = level;
+    if (level) {
+        H.rise[ch] = H.avr->cycle;
+    } else if (H.rise[ch]) {
+        double width_us = (double)(H.avr->cycle - H.rise[ch]) / (F_CPU / 1e6);
+        say("pwm %d %llu %.4f", ch, (unsigned long long)(H.rise[ch] / (F_CPU / 1000000u)),
+            width_us);
+    }
+}
+
+/* --- control channel and faults ----------------------------------------- */
+
+static void inject(int kind, uint32_t arg)
+{
+    if (kind == 0) {
+        mpu6050_sim_fault_nack(&H.mpu, arg * 1000u);
+        say("event fault-nack %llu %u", (unsigned long long)now_us(), arg);
+    } else {
+        mpu6050_sim_fault_stuck(&H.mpu, (uint16_t)arg);
+        say("event fault-stuck %llu %u", (unsigned long long)now_us(), arg);
+    }
+}
+
+static void control_line(char *line)
+{
+    double v[6];
+    unsigned arg;
+    if (sscanf(line, "motion %lf %lf %lf %lf %lf %lf", &v[0], &v[1], &v[2], &v[3], &v[4],
+               &v[5]) == 6) {
+        motion_set_live(&H.motion, v, v + 3);
+    } else if (sscanf(line, "fault nack %u", &arg) == 1) {
+        inject(0, arg);
+    } else if (sscanf(line, "fault stuck %u", &arg) == 1) {
+        inject(1, arg);
+    } else if (strncmp(line, "quit", 4) == 0) {
+        H.quit = 1;
+    } else if (line[0]) {
+        say("error unknown control command: %s", line);
+    }
+}
+
+static void poll_control(void)
+{
+    if (!H.stdin_open)
+        return;
+    ssize_t r = read(STDIN_FILENO, H.ctl + H.ctl_len, sizeof H.ctl - 1 - H.ctl_len);
+    if (r == 0) {
+        H.stdin_open = 0;            /* the controlling process went away */
+        H.quit = 1;
+        return;
+    }
+    if (r < 0)
+        return;
+    H.ctl_len += (size_t)r;
+    H.ctl[H.ctl_len] = 0;
+    char *nl;
+    while ((nl = strchr(H.ctl, '\n'))) {
+        *nl = 0;
+        control_line(H.ctl);
+        size_t used = (size_t)(nl + 1 - H.ctl);
+        memmove(H.ctl, nl + 1, H.ctl_len - used + 1);
+        H.ctl_len -= used;
+    }
+    if (H.ctl_len == sizeof H.ctl - 1)
+        H.ctl_len = 0;               /* an over-long line: drop it */
+}
+
+/* --- the periodic poll: I/O, pacing, scheduled faults -------------------- */
+
+static double wall_s(void)
+{
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (double)(t.tv_sec - H.wall0.tv_sec) + 1e-9 * (double)(t.tv_nsec - H.wall0.tv_nsec);
+}
+
+static avr_cycle_count_t poll_tick(avr_t *avr, avr_cycle_count_t when, void *param)
+{
+    (void)param;
+    pump_pty();
+    poll_control();
+    uint64_t t_us = now_us();
+    for (int i = 0; i < H.n_faults; i++) {
+        if (H.faults[i].at_us && t_us >= H.faults[i].at_us) {
+            inject(H.faults[i].kind, H.faults[i].arg);
+            H.faults[i].at_us = 0;
+        }
+    }
+    if (t_us >= H.next_time_report_us) {
+        say("time %llu %.3f", (unsigned long long)t_us, wall_s());
+        H.next_time_report_us += 100000u;
+    }
+    if (H.duration_s > 0 && (double)t_us * 1e-6 >= H.duration_s)
+        H.quit = 1;
+    if (H.speed > 0) {
+        double ahead = (double)t_us * 1e-6 / H.speed - wall_s();
+        if (ahead > 0.001) {
+            struct timespec d = {0, (long)(ahead * 1e9)};
+            nanosleep(&d, NULL);
+        }
+    }
+    return when + avr_usec_to_cycles(avr, POLL_US);
+}
+
+static void no_sleep(avr_t *avr, avr_cycle_count_t howlong)
+{
+    /* simavr's default usleep()s through every SLEEP; poll_tick paces instead. */
+    (void)avr;
+    (void)howlong;
+}
+
+static void on_signal(int sig)
+{
+    (void)sig;
+    H.quit = 1;
+}
+
+/* --- cycle accounting per executed instruction --------------------------- */
+
+static void account(uint32_t pc_before, uint16_t op)
+{
+    avr_t *avr = H.avr;
+    if (H.in_isr && op == OP_RETI) {
+        uint64_t c = avr->cycle - H.isr_start + ISR_RESPONSE_CYCLES;
+        H.in_isr = 0;
+        H.isr_cycles_total += c;
+        if (c > H.isr_max[H.isr_vec])
+            H.isr_max[H.isr_vec] = c;
+        H.isr_sum[H.isr_vec] += c;
+        H.isr_n[H.isr_vec]++;
+        if (H.isr_vec == VEC_INT0 && !H.after_int0) {
+            H.after_int0 = 1;
+            H.span_start = avr->cycle;
+            H.span_isr_base = H.isr_cycles_total;
+        }
+        return;
+    }
+    if (!H.in_isr && avr->pc > 0 && avr->pc < N_VECTORS * 4 && (avr->pc & 3) == 0 &&
+        pc_before >= N_VECTORS * 4) {
+        H.in_isr = 1;
+        H.isr_vec = (int)(avr->pc / 4);
+        H.isr_start = avr->cycle;
+        return;
+    }
+    if (!H.in_isr && H.after_int0 && op == OP_SLEEP) {
+        uint64_t c = avr->cycle - H.span_start - (H.isr_cycles_total - H.span_isr_base);
+        H.after_int0 = 0;
+        if (c > H.loop_max)
+            H.loop_max = c;
+        H.loop_sum += c;
+        H.loop_n++;
+    }
+}
+
+static void print_stats(void)
+{
+    for (int v = 1; v < N_VECTORS; v++)
+        if (H.isr_n[v])
+            say("stats isr %s max %llu mean %.1f count %llu", vector_names[v],
+                (unsigned long long)H.isr_max[v], (double)H.isr_sum[v] / (double)H.isr_n[v],
+                (unsigned long long)H.isr_n[v]);
+    if (H.loop_n)
+        say("stats loop max %llu mean %.1f count %llu", (unsigned long long)H.loop_max,
+            (double)H.loop_sum / (double)H.loop_n, (unsigned long long)H.loop_n);
+    say("stats sensor samples %u reads %u nacked %u resets %u", H.mpu.samples, H.mpu.reads,
+        H.mpu.nacked, H.mpu.resets);
+    say("stats sim seconds %.3f wall %.3f resets %llu pty_dropped %llu", (double)now_us() * 1e-6,
+        wall_s(), (unsigned long long)H.resets, (unsigned long long)H.out_dropped);
+}
+
+static void usage(const char *argv0)
+{
+    fprintf(stderr,
+            "usage: %s [options] FIRMWARE.elf\n"
+            "  --motion FILE        truth: lines 't gx gy gz ax ay az' (s, rad/s, m/s²)\n"
+            "  --speed X            simulated/real time ratio (default 1, 0 = unpaced)\n"
+            "  --duration S         stop after S simulated seconds\n"
+            "  --fault nack:T_MS:DUR_MS | stuck:T_MS:CLOCKS   inject at simulated time T\n"
+            "  --noise GYR_RAD_S:ACC_M_S2   white noise on the readings (1 sigma)\n"
+            "  --link PATH          also make PATH a symlink to the pty\n",
+            argv0);
+}
+
+int main(int argc, char **argv)
+{
+    static const struct option opts[] = {
+        {"motion", required_argument, 0, 'm'}, {"speed", required_argument, 0, 's'},
+        {"duration", required_argument, 0, 'd'}, {"fault", required_argument, 0, 'f'},
+        {"noise", required_argument, 0, 'n'}, {"link", required_argument, 0, 'l'},
+        {"help", no_argument, 0, 'h'}, {0, 0, 0, 0}};
+    const char *motion_path = NULL, *link_path = NULL;
+    double gyr_noise = 0, acc_noise = 0;
+    H.speed = 1.0;
+    motion_init(&H.motion);
+    int c;
+    while ((c = getopt_long(argc, argv, "", opts, NULL)) != -1) {
+        switch (c) {
+        case 'm': motion_path = optarg; break;
+        case 's': H.speed = atof(optarg); break;
+        case 'd': H.duration_s = atof(optarg); break;
+        case 'l': link_path = optarg; break;
+        case 'n':
+            if (sscanf(optarg, "%lf:%lf", &gyr_noise, &acc_noise) != 2) {
+                fprintf(stderr, "--noise %s: want GYR_RAD_S:ACC_M_S2\n", optarg);
+                return 2;
+            }
+            break;
+        case 'f': {
+            unsigned t, a;
+            char kind[16];
+            if (H.n_faults >= 16 || sscanf(optarg, "%15[a-z]:%u:%u", kind, &t, &a) != 3 ||
+                (strcmp(kind, "nack") && strcmp(kind, "stuck"))) {
+                fprintf(stderr, "--fault %s: want nack:T_MS:DUR_MS or stuck:T_MS:CLOCKS\n",
+                        optarg);
+                return 2;
+            }
+            H.faults[H.n_faults++] = (scheduled_fault_t){
+                .at_us = (uint64_t)t * 1000u + 1, .kind = strcmp(kind, "nack") ? 1 : 0, .arg = a};
+            break;
+        }
+        default: usage(argv[0]); return c == 'h' ? 0 : 2;
+        }
+    }
+    if (optind != argc - 1) {
+        usage(argv[0]);
+        return 2;
+    }
+    if (motion_path && motion_load(&H.motion, motion_path) != 0)
+        return 2;
+
+    elf_firmware_t fw;
+    memset(&fw, 0, sizeof fw);
+    if (elf_read_firmware(argv[optind], &fw) != 0) {
+        fprintf(stderr, "%s: cannot read the firmware ELF\n", argv[optind]);
+        return 2;
+    }
+    H.avr = avr_make_mcu_by_name("atmega328p");
+    if (!H.avr) {
+        fprintf(stderr, "simavr has no atmega328p core\n");
+        return 2;
+    }
+    avr_init(H.avr);
+    H.avr->log = LOG_ERROR;
+    H.avr->frequency = F_CPU;
+    avr_load_firmware(H.avr, &fw);
+    H.avr->frequency = F_CPU;        /* the ELF carries no .mmcu section */
+    H.avr->sleep = no_sleep;
+
+    /* UART: no stdio echo, no poll-sleeping; bytes go to the pty. */
+    uint32_t flags = 0;
+    avr_ioctl(H.avr, AVR_IOCTL_UART_GET_FLAGS('0'), &flags);
+    flags &= ~(uint32_t)(AVR_UART_FLAG_STDIO | AVR_UART_FLAG_POLL_SLEEP);
+    avr_ioctl(H.avr, AVR_IOCTL_UART_SET_FLAGS('0'), &flags);
+    H.uart_in = avr_io_getirq(H.avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT);
+    avr_irq_register_notify(avr_io_getirq(H.avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUTPUT),
+                            uart_out, NULL);
+    avr_irq_register_notify(avr_io_getirq(H.avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XON),
+                            uart_xon, NULL);
+    avr_irq_register_notify(avr_io_getirq(H.avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XOFF),
+                            uart_xoff, NULL);
+
+    if (openpty(&H.pty_master, &H.pty_slave, H.pty_name, NULL, NULL) != 0) {
+        perror("openpty");
+        return 2;
+    }
+    struct termios tio;
+    tcgetattr(H.pty_slave, &tio);
+    cfmakeraw(&tio);
+    tcsetattr(H.pty_slave, TCSANOW, &tio);
+    /* The slave stays open here, so a host closing and reopening the port
+     * never makes the master side see a hang-up. */
+    fcntl(H.pty_master, F_SETFL, fcntl(H.pty_master, F_GETFL) | O_NONBLOCK);
+    if (link_path) {
+        unlink(link_path);
+        if (symlink(H.pty_name, link_path) != 0) {
+            perror(link_path);
+            return 2;
+        }
+    }
+
+    mpu6050_sim_attach(&H.mpu, H.avr, &H.motion, 0x68);
+    H.mpu.event = mpu_event;
+    H.mpu.gyr_noise_rad_s = gyr_noise;
+    H.mpu.acc_noise_m_s2 = acc_noise;
+    avr_irq_register_notify(avr_io_getirq(H.avr, AVR_IOCTL_IOPORT_GETIRQ('B'), 1), servo_pin,
+                            (void *)(intptr_t)0);
+    avr_irq_register_notify(avr_io_getirq(H.avr, AVR_IOCTL_IOPORT_GETIRQ('B'), 2), servo_pin,
+                            (void *)(intptr_t)1);
+
+    fcntl(STDIN_FILENO, F_SETFL, fcntl(STDIN_FILENO, F_GETFL) | O_NONBLOCK);
+    H.stdin_open = 1;
+    signal(SIGTERM, on_signal);
+    signal(SIGINT, on_signal);
+    signal(SIGPIPE, SIG_IGN);
+    clock_gettime(CLOCK_MONOTONIC, &H.wall0);
+    avr_cycle_timer_register_usec(H.avr, POLL_US, poll_tick, NULL);
+    say("pty %s", H.pty_name);
+    say("ready");
+
+    int state = cpu_Running;
+    while (!H.quit) {
+        uint32_t pc = H.avr->pc;
+        uint16_t op = (uint16_t)(H.avr->flash[pc] | (H.avr->flash[pc + 1] << 8));
+        /* simavr 1.6 leaves TWINT set when the firmware writes a one to it,
+         * which on the chip clears it (datasheet §22.9.2; fixed in later
+         * simavr). Spot "sts TWCR, rN" with bit 7 set and clear the flag
+         * after the instruction, unless the TWI module raised a new status
+         * within the same step. */
+        int twint_write = 0;
+        if ((op & 0xFE0F) == 0x9200) {
+            uint16_t k = (uint16_t)(H.avr->flash[pc + 2] | (H.avr->flash[pc + 3] << 8));
+            twint_write = k == TWCR_ADDR && (H.avr->data[(op >> 4) & 0x1F] & 0x80);
+        }
+        uint32_t status_seq = H.mpu.status_seq;
+        state = avr_run(H.avr);
+        if (twint_write && H.mpu.status_seq == status_seq)
+            H.avr->data[TWCR_ADDR] &= 0x7F;
+        if (state == cpu_Done || state == cpu_Crashed)
+            break;
+        if (H.avr->pc == 0 && pc != 0) {
+            H.resets++;
+            H.in_isr = 0;
+            H.after_int0 = 0;
+            say("reset %llu", (unsigned long long)now_us());
+        }
+        account(pc, op);
+    }
+    pump_pty();
+    print_stats();
+    if (state == cpu_Crashed)
+        say("error firmware crashed at pc 0x%04x", H.avr->pc);
+    if (link_path)
+        unlink(link_path);
+    avr_terminate(H.avr);
+    motion_free(&H.motion);
+    return state == cpu_Crashed ? 1 : 0;
+}

@@ -1,0 +1,56 @@
+/* A simulated MPU-6050 on simavr's TWI bus: the register file the firmware
+ * uses, data-ready pulses on INT at the programmed rate, readings from a
+ * motion_t truth converted to counts at the programmed full scale, and
+ * injectable bus faults. */
+#ifndef SIM_MPU6050_SIM_H
+#define SIM_MPU6050_SIM_H
+
+#include <stdint.h>
+
+#include "motion.h"
+#include "sim_avr.h"
+#include "sim_irq.h"
+
+typedef struct {
+    avr_t *avr;
+    motion_t *motion;
+    uint8_t addr;                 /* 7-bit */
+    uint8_t regs[128];
+    uint8_t pending[14];          /* a sample that arrived during a read */
+    uint8_t have_pending;
+    uint8_t ptr;                  /* register pointer, auto-incrementing */
+    uint8_t selected;             /* addressed since the last START/STOP */
+    uint8_t reading;              /* addressed for read */
+    uint8_t expect_reg;           /* next written byte is the register pointer */
+    uint8_t int_level;
+    uint32_t status_seq;          /* TWI status changes seen (harness TWINT fix) */
+    uint8_t sla_w_phase;          /* an SLA+W is on the bus (simavr 1.6 status fix) */
+    /* faults */
+    uint64_t nack_until;          /* cycle; address NACKed before it */
+    uint8_t sda_stuck;            /* holding SDA low until enough SCL clocks */
+    uint16_t stuck_clocks_needed, stuck_clocks_seen;
+    uint8_t scl_level;
+    /* noise, counts (1 sigma), deterministic */
+    double gyr_noise_rad_s, acc_noise_m_s2;
+    uint64_t rng;
+    /* statistics */
+    uint32_t samples, reads, nacked, resets;
+    /* wiring */
+    avr_irq_t *twi_in;            /* slave -> TWI module */
+    avr_irq_t *int_pin;           /* PD2 */
+    avr_irq_t *sda_pin;           /* PC4 */
+    void (*event)(const char *what, void *ctx);  /* fault start/end reporting */
+    void *event_ctx;
+} mpu6050_sim_t;
+
+/* Attach to avr's TWI module, PD2 (INT) and PC4/PC5 (SDA/SCL). */
+void mpu6050_sim_attach(mpu6050_sim_t *s, avr_t *avr, motion_t *motion, uint8_t addr);
+
+/* NACK every address for duration_us from now (sensor keeps sampling). */
+void mpu6050_sim_fault_nack(mpu6050_sim_t *s, uint32_t duration_us);
+
+/* Hold SDA low (as a slave stuck mid-byte does) and NACK until the master
+ * has clocked SCL clocks times with the TWI module off (bus clear). */
+void mpu6050_sim_fault_stuck(mpu6050_sim_t *s, uint16_t clocks);
+
+#endif
