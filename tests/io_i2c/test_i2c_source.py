@@ -154,3 +154,23 @@ def test_modules_import_without_fcntl_and_say_so_when_a_real_bus_is_opened():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     assert "ERR cannot open I2C bus 1: smbus2 needs Linux" in out.stdout
+
+
+def test_models_driven_by_a_motion_trajectory():
+    from gimbalsim.motion import Rest, Turn, scripted_motion
+    from gimbalsim.smbus import from_trajectory
+
+    traj = scripted_motion([Rest(0.2), Turn(axis=(1, 0, 0), angle=1.0, duration=1.0), Rest(0.3)],
+                           rate=400.0)
+    truth = from_trajectory(traj)
+    for uri, models in (("i2c:1/mpu9250?rate=100", [MPU9250Model]), ("i2c:1/bno055", [BNO055Model])):
+        bus, _, src = _source(uri, models, truth)
+        with src:
+            samples = [s for _ in range(140) for s in src.read()]
+        for s in samples[5:]:
+            true = truth(s.t)
+            assert np.allclose(s.gyr, true.gyr, atol=0.01)     # within a 2.5 ms truth step
+            assert np.allclose(s.acc, true.acc, atol=0.05)
+        if uri.endswith("bno055"):
+            q, q_true = src.device_orientation, truth(samples[-1].t).q
+            assert abs(np.dot(q, q_true)) == pytest.approx(1.0, abs=1e-6)

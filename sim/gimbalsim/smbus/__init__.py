@@ -9,7 +9,8 @@
 :class:`FakeSMBus` has smbus2's method signatures and limits (32-byte blocks, OSError
 errno 121 for absent addresses, injectable 121/5/110/16 errors); each model keeps the
 chip's register semantics and records the writes it received and the datasheet rules a
-client broke. Sensor values come from a truth callable (:mod:`gimbalsim.smbus.truth`).
+client broke. Sensor values come from a truth callable (:mod:`gimbalsim.smbus.truth`),
+e.g. a :mod:`gimbalsim.motion` trajectory through :func:`from_trajectory`.
 """
 
 from gimbalsim.smbus.bus import FakeSMBus, Fault, Transfer, i2c_msg
@@ -20,10 +21,10 @@ from gimbalsim.smbus.invensense import (AK8963Model, AK09916Model, ICM20948Model
 from gimbalsim.smbus.bno055 import BNO055Model
 from gimbalsim.smbus.pca9685 import PCA9685Model
 from gimbalsim.smbus.st import LIS3MDLModel, LSM6DSOXModel
-from gimbalsim.smbus.truth import TruthSample, spinning, still
+from gimbalsim.smbus.truth import TruthSample, from_trajectory, spinning, still
 
 __all__ = ["FakeSMBus", "Fault", "Transfer", "i2c_msg", "VirtualClock", "WallClock",
            "RegisterModel", "RegWrite", "AK8963Model", "AK09916Model", "ICM20948Model",
            "MPU6050Model", "MPU9250Model", "BNO055Model", "LIS3MDLModel", "LSM6DSOXModel",
            "PCA9685Model",
-           "TruthSample", "spinning", "still"]
+           "TruthSample", "from_trajectory", "spinning", "still"]

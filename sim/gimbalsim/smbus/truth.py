@@ -88,6 +88,39 @@ def spinning(rate_rad_s: float = 1.0, field=EARTH_FIELD_ENU) -> Truth:
     return truth
 
 
+def from_trajectory(traj, imu=None) -> Truth:
+    """Drive the register models from a :class:`gimbalsim.motion.Trajectory`.
+
+    Parameters
+    ----------
+    traj : gimbalsim.motion.Trajectory
+        True motion on a sample grid (``t``, ``quat``, ``gyr``, ``acc``, ``mag``).
+    imu : gimbalsim.imu_model.ImuModel or None
+        Sensor errors (noise, bias, scale...) to apply first; ideal sensors when None.
+
+    Returns
+    -------
+    callable
+        ``truth(t)``: the sample at or before ``t`` (sample-and-hold; the first sample
+        before ``traj.t[0]``, the last after the end), with the true orientation as ``q``.
+    """
+    t_grid = np.asarray(traj.t, float)
+    if imu is not None:
+        meas = imu.measure(traj)
+        gyr, acc, mag = meas.gyr, meas.acc, meas.mag
+    else:
+        gyr, acc, mag = traj.gyr, traj.acc, traj.mag
+    quat = np.asarray(traj.quat, float)
+    last = len(t_grid) - 1
+
+    def truth(t: float) -> TruthSample:
+        k = int(np.searchsorted(t_grid, t, side="right")) - 1
+        k = min(max(k, 0), last)
+        return TruthSample(gyr[k], acc[k], mag[k], quat[k])
+
+    return truth
+
+
 def orientation_from_vectors(acc, mag) -> np.ndarray:
     """Sensor-to-ENU quaternion [w, x, y, z] of a sensor at rest (TRIAD on gravity, field).
 
