@@ -227,6 +227,11 @@ class Tally:
     commands: int = 0
     rx_errors: int = 0
 
+    def since(self, earlier: "Tally") -> "Tally":
+        """Counts accumulated after the snapshot ``earlier``."""
+        return Tally(**{f.name: getattr(self, f.name) - getattr(earlier, f.name)
+                        for f in dataclasses.fields(self)})
+
 
 def corrupt_wire(wire: bytes, rng: np.random.Generator) -> bytes:
     """Change one data byte of a COBS frame (not a code byte, not the delimiter).
@@ -322,6 +327,9 @@ class SerialIMUSimulator:
     link : str or None
         Path of a symlink kept pointing at the current pty (created if the port is to
         vanish and none is given); :attr:`port` is then the link.
+    record_truth : bool
+        Keep :attr:`truth`, the host-clock data-ready time of every sample sent since the
+        last boot, by ``seq`` (for checking a receiver's clock mapping).
     clock : callable
         Host clock, seconds.
     """
@@ -332,6 +340,7 @@ class SerialIMUSimulator:
                  seed: int = 0, baud: int = 1_000_000, reset_on_open: bool | None = None,
                  boot_delay_s: float = 0.05, drift_ppm: float = 0.0,
                  clock_start_us: int = 0, link: str | None = None,
+                 record_truth: bool = False,
                  clock: Callable[[], float] = time.monotonic) -> None:
         if protocol not in ("bridge", "wit"):
             raise ValueError(f"protocol {protocol!r}: expected 'bridge' or 'wit'")
@@ -367,10 +376,14 @@ class SerialIMUSimulator:
         self._slave_path: str | None = None
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
+        self._paused = threading.Event()
         #: servo pulse widths now on the outputs, µs
         self.servo_us = [0, 0]
         self.parked = False
         self._replies: list = []
+        self.record_truth = record_truth
+        #: seq → host time (s) at which that sample was taken, since the last boot.
+        self.truth: dict[int, float] = {}
 
     # ------------------------------------------------------------------ lifecycle
 
@@ -416,6 +429,18 @@ class SerialIMUSimulator:
             except OSError:
                 pass
 
+    def pause(self) -> None:
+        """Stop taking samples (the board keeps answering commands and sending what it
+        has queued), so a receiver can drain the link and compare against :attr:`tally`."""
+        self._paused.set()
+
+    def resume(self) -> None:
+        """Take samples again after :meth:`pause` (the sample schedule restarts now)."""
+        now = self._clock()
+        self._k = 0
+        self._streaming_at = self._next_sample = max(now, self._streaming_at)
+        self._paused.clear()
+
     def __enter__(self) -> "SerialIMUSimulator":
         return self.start()
 
@@ -448,6 +473,10 @@ class SerialIMUSimulator:
 
     def _boot(self, now: float, cause: int) -> None:
         self.tally.resets += 1
+        #: Tally snapshot at the last boot: ``tally.since(boot_tally)`` is what the
+        #: current connection has been sent.
+        self.boot_tally = dataclasses.replace(self.tally)
+        self.truth = {}
         self._t_boot = now
         self._seq = 0
         self._out = bytearray(b"\x00")  # ends any partial frame at the receiver
@@ -661,7 +690,7 @@ class SerialIMUSimulator:
             self._handle_host_bytes(data, now)
 
     def _generate(self, now: float) -> None:
-        if now < self._streaming_at:
+        if now < self._streaming_at or self._paused.is_set():
             return
         if self._need_info:
             self._need_info = False
@@ -684,6 +713,8 @@ class SerialIMUSimulator:
     def _emit_sample(self, t_s: float) -> None:
         self.tally.samples += 1
         if self.protocol == "bridge":
+            if self.record_truth:
+                self.truth[self._seq] = t_s
             self._emit(self._sample_frame(t_s, self.device_us(t_s)))
         else:
             for wire in self._wit_packets(t_s):

@@ -123,7 +123,7 @@ class DeviceClockMapper:
     """
 
     def __init__(self, block_s: float = 0.5, window_s: float = 30.0,
-                 min_span_s: float = 2.0, max_drift: float = 0.01,
+                 min_span_s: float = 1.0, max_drift: float = 0.01,
                  max_slew: float = 1e-3) -> None:
         self.block_s = block_s
         self.window_s = window_s
@@ -179,7 +179,16 @@ class DeviceClockMapper:
                 intercept = min(y - slope * x for x, y in pts)
         self._slope, self._intercept = slope, intercept
 
-    def map(self, device_s: float, host_s: float) -> float:
+    def observe(self, device_s: float, host_s: float) -> None:
+        """Update the estimate with one (device, host receive) pair, without mapping.
+
+        Call it for the newest sample of a batch that arrived at once before mapping the
+        batch: the newest one had the shortest delay, and the older ones are then mapped
+        with it already known.
+        """
+        self.map(device_s, host_s, _observe_only=True)
+
+    def map(self, device_s: float, host_s: float, _observe_only: bool = False) -> float:
         """Observe one (device, host receive) time pair and return the mapped host time.
 
         Parameters
@@ -217,6 +226,8 @@ class DeviceClockMapper:
                 # Keep the output continuous; the step is paid off by the slew below.
                 self._correction += old - self._line(device_s)
             self._have_line = True
+        if _observe_only:
+            return self.to_host(device_s)
         if self._last_device is not None:
             allowed = self.max_slew * max(0.0, device_s - self._last_device)
             c = self._correction

@@ -410,8 +410,23 @@ class BridgeSource(Source):
         c = self.counters
         dc = self.decoder.counters
         c.crc_errors = dc.rejected
+        run: list = []  # samples of this read since the last reset: (t_dev, frame, seq)
+
+        def map_run() -> None:
+            if not run:
+                return
+            # All arrived at host_t; the newest had the shortest delay, so let the mapping
+            # see it before it maps the older ones.
+            cm = self.clock_map
+            cm.observe(run[-1][0], host_t)
+            for t_dev, frm, sq in run:
+                self._pending.append(sample_from_frame(frm, self._scales,
+                                                       cm.map(t_dev, host_t), sq))
+            run.clear()
+
         for frame, lost, reset in received:
             if reset:
+                map_run()
                 self.device_resets += 1
                 self._restart_clock()
             c.dropped += lost
@@ -421,9 +436,7 @@ class BridgeSource(Source):
                 if self._scales is None:
                     self.discarded_before_info += 1
                     continue
-                t_dev = self._unwrap_t.unwrap(frame.t_us) * 1e-6
-                t = self.clock_map.map(t_dev, host_t)
-                self._pending.append(sample_from_frame(frame, self._scales, t, seq))
+                run.append((self._unwrap_t.unwrap(frame.t_us) * 1e-6, frame, seq))
             elif isinstance(frame, Info):
                 self._on_info(frame)
             elif isinstance(frame, Status):
@@ -432,6 +445,7 @@ class BridgeSource(Source):
                 self._acks[(frame.cmd_type, frame.cmd_seq)] = frame
                 if len(self._acks) > 64:  # stale ACKs nobody waited for
                     self._acks.pop(next(iter(self._acks)))
+        map_run()
 
     def _on_info(self, info: Info) -> None:
         try:

@@ -1,0 +1,260 @@
+"""The real pyserial against the simulated bridge board on a pseudo-terminal."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import serial
+
+from gimbalkit.io.bridge_protocol import (
+    Ack, AckResult, FrameDecoder, SetRate, encode_frame, encode_raw,
+)
+from gimbalkit.io.serial_source import (
+    BridgeCommandError, BridgeError, BridgeSource, BridgeTimeoutError,
+)
+from gimbalkit.io.source import open_source
+from gimbalsim.serial_imu import Faults
+
+
+def check_lossless(sim, src, samples, seconds):
+    seqs = np.array([s.seq for s in samples])
+    t = np.array([s.t for s in samples])
+    # Sample seqs only skip where INFO/STATUS frames went (STATUS once per second).
+    gaps = np.diff(seqs)
+    assert set(gaps.tolist()) <= {1, 2}
+    assert (gaps == 2).sum() <= seconds + 1
+    assert src.counters.dropped == 0 and src.counters.crc_errors == 0
+    assert src.decoder.counters.rejected == 0
+    assert np.all(np.diff(t) > 0)
+    return len(samples)
+
+
+def drain(src, quiet_s=0.3):
+    """Read until nothing has come for ``quiet_s`` seconds."""
+    out = []
+    while batch := src.read(quiet_s):
+        out += batch
+    return out
+
+
+def run_lossless(make_sim, read_for, seconds):
+    sim = make_sim(rate_hz=1000)
+    with BridgeSource(sim.port) as src:
+        assert src.info.chip == "MPU-6050" and src.info.rate_hz == 1000
+        samples = read_for(src, seconds)
+        sim.pause()
+        samples += drain(src)
+        sent = sim.tally.since(sim.boot_tally).samples
+    n = check_lossless(sim, src, samples, seconds + 1)
+    assert n == sent  # every sample the board took arrived, none twice
+    assert n >= 0.9 * 1000 * seconds
+    return n
+
+
+def test_1khz_for_2s_without_loss(make_sim, read_for):
+    run_lossless(make_sim, read_for, 2.0)
+
+
+@pytest.mark.slow
+def test_1khz_for_10s_without_loss(make_sim, read_for):
+    run_lossless(make_sim, read_for, 10.0)
+
+
+def test_samples_are_scaled_to_si(make_sim, read_for):
+    sim = make_sim(rate_hz=500, motion="still", noise=False)
+    with BridgeSource(sim.port) as src:
+        s = read_for(src, 0.3)[-1]
+    # +1 g on z = 4096 counts at ±8 g → 9.80665 m/s²; 25 °C = (25 − 36.53)·340 counts.
+    np.testing.assert_allclose(s.acc, [0, 0, 9.80665])
+    np.testing.assert_allclose(s.gyr, [0, 0, 0])
+    assert s.temp == pytest.approx(25.0, abs=1 / 340)
+    assert s.mag is None
+    assert src.info.ranges["gyr"] == pytest.approx(np.deg2rad(32768 / 16.4))
+
+
+def test_magnetometer_frames(make_sim, read_for):
+    sim = make_sim(rate_hz=200, motion="still", noise=False, with_mag=True)
+    with BridgeSource(sim.port) as src:
+        s = read_for(src, 0.3)[-1]
+        assert src.info.extra["has_mag"]
+    np.testing.assert_allclose(s.mag, [0.0, 20.0, -44.0], atol=0.15)
+
+
+def test_faults_are_all_counted_and_resync_is_immediate(make_sim, read_for,
+                                                        stop_faults_and_settle):
+    sim = make_sim(rate_hz=1000, seed=7, faults=Faults(corrupt_rate=0.02, drop_rate=0.02))
+    with BridgeSource(sim.port) as src:
+        got = read_for(src, 2.0)
+        injected, more = stop_faults_and_settle(sim, src)
+    assert injected.corrupted > 10 and injected.dropped > 10
+    c = src.counters
+    assert c.crc_errors == injected.corrupted == src.decoder.counters.crc
+    # A corrupted frame is a lost frame too; a frame lost to slow resync would show here.
+    assert c.dropped == injected.dropped + injected.corrupted
+    assert len(got) + len(more) > 1500
+
+
+def test_bursts_are_smoothed_by_the_clock_mapping(make_sim, read_for):
+    sim = make_sim(rate_hz=1000, faults=Faults(burst_ms=16), drift_ppm=400, record_truth=True)
+    with BridgeSource(sim.port) as src:
+        samples = read_for(src, 3.5)
+        truth = dict(sim.truth)
+    assert src.counters.dropped == 0 and sim.tally.since(sim.boot_tally).bursts > 150
+    late = [s for s in samples if s.t > samples[0].t + 2.0]  # the estimate has settled
+    t = np.array([s.t for s in late])
+    true_t = np.array([truth[s.seq] for s in late])
+    dt = np.diff(t)
+    # The input arrives 16 samples at a time; the mapped times are evenly spaced...
+    assert dt.std() < 2e-5 and abs(np.median(dt) - 0.001) < 2e-6
+    # ...and follow the simulator's true data-ready times to within its transfer delay.
+    err = t - true_t
+    assert np.all(err >= -1e-4) and err.max() < 0.003
+    assert src.clock_map.drift == pytest.approx(-400e-6, abs=200e-6)
+
+
+def test_reset_mid_stream(make_sim, read_for):
+    sim = make_sim(rate_hz=500, faults=Faults(reset_at=[0.7]), record_truth=True)
+    with BridgeSource(sim.port) as src:
+        samples = read_for(src, 1.5)
+        truth = dict(sim.truth)
+    assert sim.tally.resets == 3  # power-on, the open's DTR reset, the one mid-stream
+    assert src.device_resets == 1
+    assert src.counters.crc_errors <= 1  # the frame the reset cut short
+    assert src.counters.dropped == 0
+    assert src.info.extra["reset_cause"] == 0x02
+    t = np.array([s.t for s in samples])
+    assert np.all(np.diff(t) > 0)
+    cut = int(np.argmax(np.diff(t)))
+    assert 0.05 <= np.diff(t)[cut] < 0.1  # silent for the boot delay, then samples again
+    after = samples[cut + 1:]
+    assert len(after) > 300
+    err = np.array([s.t - truth[s.seq] for s in after[100:]])
+    assert np.all(err > -1e-4) and err.max() < 0.003  # the clock mapping restarted
+
+
+def test_reconnect_after_the_port_vanishes(make_sim, read_for):
+    sim = make_sim(rate_hz=500, faults=Faults(vanish_at=[0.6], vanish_for=0.5))
+    with BridgeSource(sim.port, reconnect_interval=0.05) as src:
+        samples = read_for(src, 2.0)
+    assert sim.tally.vanishes == 1
+    assert src.counters.reconnects == 1
+    assert src.counters.bus_errors >= 1
+    t = np.array([s.t for s in samples])
+    gap = np.diff(t).max()
+    assert 0.4 < gap < 1.2  # the half second away, then samples again
+    assert (t > t[np.argmax(np.diff(t))] + 0.1).sum() > 100
+
+
+def test_board_that_does_not_reset_is_asked_for_info(make_sim):
+    sim = make_sim(rate_hz=200, reset_on_open=False)
+    time.sleep(0.2)  # its boot INFO went out before anybody listened
+    t0 = time.monotonic()
+    with BridgeSource(sim.port) as src:
+        assert src.device_info is not None and src.device_info.rate_hz == 200
+    assert time.monotonic() - t0 >= BridgeSource.INFO_REQUEST_AFTER_S
+
+
+def test_silent_port_times_out_with_a_clear_error():
+    master, slave = os.openpty()
+    try:
+        path = os.ttyname(slave)
+        with pytest.raises(BridgeTimeoutError, match=rf"{path}: no INFO frame .*0\.6 s"):
+            BridgeSource(path, info_timeout=0.6).open()
+    finally:
+        os.close(slave)
+        os.close(master)
+
+
+def test_missing_port_names_it():
+    with pytest.raises(BridgeError, match="cannot open serial port '/dev/nonexistent-imu'"):
+        BridgeSource("/dev/nonexistent-imu").open()
+
+
+def test_commands_and_their_replies(make_sim, read_for):
+    sim = make_sim(rate_hz=1000)
+    with open_source(f"serial:{sim.port}?baud=1000000") as src:
+        assert src.set_rate(300).rate_hz == 333  # 1 kHz / (1 + 2): the divider's rate
+        info = src.set_rate(5000)  # over the link budget: clamped
+        assert info.rate_hz == 1000
+        assert src.set_rate(200).rate_hz == 200
+        read_for(src, 0.2)
+        t = np.array([s.t for s in read_for(src, 0.5)])
+        assert np.median(np.diff(t)) == pytest.approx(0.005, rel=0.01)
+        assert src.set_servos(1500, 1600).result == AckResult.ACCEPTED
+        assert src.set_servos(1500, 3000).result == AckResult.CLAMPED
+        st = src.request_status()
+        assert st.servo_us == (1500, 2500) and not st.flags & 1
+        assert src.request_info().chip_id == 0x68
+        read_for(src, 0.7)  # host silence > 500 ms parks the servos
+        st = src.request_status()
+        assert st.flags & 1 and st.servo_us == (1500, 1500)
+
+
+def test_device_refuses_bad_commands(make_sim):
+    """The simulated firmware's ACK results for bad commands (what the C firmware must do)."""
+    sim = make_sim(rate_hz=100)
+    with serial.Serial(sim.port, 1_000_000, timeout=0.05) as port:
+        time.sleep(0.1)
+        port.write(encode_frame(SetRate(seq=40, rate_hz=0)))
+        port.write(encode_raw(0x21, 41, 0, b"\x55"))       # REQUEST_INFO with a payload
+        port.write(encode_raw(0x7E, 42, 0, b""))           # unknown type
+        dec = FrameDecoder(synced=False)
+        acks = {}
+        end = time.monotonic() + 1.0
+        while len(acks) < 3 and time.monotonic() < end:
+            for f in dec.feed(port.read(4096)):
+                if isinstance(f, Ack):
+                    acks[f.cmd_seq] = (f.cmd_type, f.result)
+    assert acks == {40: (0x20, AckResult.BAD_VALUE), 41: (0x21, AckResult.BAD_LENGTH),
+                    42: (0x7E, AckResult.UNKNOWN_TYPE)}
+
+
+def test_rejected_command_raises(make_sim):
+    sim = make_sim(rate_hz=100)
+    with BridgeSource(sim.port) as src:
+        frame = SetRate(seq=src._next_seq(), rate_hz=0)
+        with pytest.raises(BridgeCommandError, match="SET_RATE.*bad value"):
+            src._command(frame, 1.0)
+
+
+def test_clock_wrap_end_to_end(make_sim, read_for):
+    sim = make_sim(rate_hz=1000, clock_start_us=2**32 - 300_000)  # wraps 0.3 s after boot
+    with BridgeSource(sim.port) as src:
+        samples = read_for(src, 0.8)
+    t = np.array([s.t for s in samples])
+    assert src.device_resets == 0
+    assert np.all(np.diff(t) > 0) and np.diff(t).max() < 0.005
+
+
+def test_uri_options_are_checked():
+    with pytest.raises(ValueError, match="unknown option.*bogus"):
+        open_source("serial:/dev/ttyUSB0?bogus=1")
+    with pytest.raises(ValueError, match="needs a port"):
+        open_source("serial:")
+    src = open_source("serial:/dev/ttyUSB0?baud=115200&rate=200&reconnect=0")
+    assert (src.port, src.baud, src.rate_hz, src.reconnect) == ("/dev/ttyUSB0", 115200, 200,
+                                                                False)
+
+
+def test_cli_prints_the_port_first_and_exits_cleanly_on_sigterm():
+    proc = subprocess.Popen([sys.executable, "-m", "gimbalsim", "serial-imu", "--rate", "250"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        port = proc.stdout.readline().strip()
+        assert port.startswith("/dev/pts/")
+        with BridgeSource(port) as src:
+            assert src.info.rate_hz == 250
+            assert len(src.read(1.0)) > 0
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=5) == 0
+        assert "frames" in proc.stderr.read()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
