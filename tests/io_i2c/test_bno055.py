@@ -153,3 +153,16 @@ def test_every_transfer_respects_the_32_byte_limit(bus, drive, next_sample):
         next_sample(bus, bno)
     bno.save_offsets()
     assert max(len(x.data) for x in bus.log) <= 32
+
+
+def test_recovery_reinitialises_without_resetting_the_learnt_calibration(bus, drive, next_sample):
+    from gimbalkit.io.i2c.device import RetryPolicy
+    model = BNO055Model(calibrate_after_s=0.5)
+    bno = drive(bus, model, BNO055, retry=RetryPolicy(attempts=6, reinit_after=2))
+    bus.clock.sleep(0.6)
+    learnt = bytes(bno.save_offsets().to_bytes())
+    bus.inject(5, count=2)
+    s = next_sample(bus, bno)
+    assert bno.reinits == 1 and model.resets == 1            # only the first init reset it
+    assert bytes(model.offsets) == learnt and model.mode == 0x0C
+    assert s.mag is not None and model.violations == []

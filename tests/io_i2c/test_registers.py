@@ -219,3 +219,12 @@ def test_injected_errors_by_probability_are_reproducible(fake):
     assert 80 < first < 160 and failures() == first
     with pytest.raises(ValueError, match="count=N or probability"):
         bus.inject(5)
+
+
+def test_fake_accepts_smbus2s_own_i2c_msg_objects(fake):
+    smbus2 = pytest.importorskip("smbus2")          # Linux only (imports fcntl)
+    bus, model, _ = fake
+    model.mem[0x10:0x30] = bytes(range(100, 132))
+    wr, rd = smbus2.i2c_msg.write(0x50, [0x10]), smbus2.i2c_msg.read(0x50, 32)
+    bus.i2c_rdwr(wr, rd)
+    assert list(rd) == list(range(100, 132))

@@ -134,7 +134,10 @@ class BNO055(I2CImu):
     external_crystal : bool
         Clock the chip from the board's 32.768 kHz crystal (SYS_TRIGGER bit 7).
     reset : bool
-        Reset the chip during init (SYS_TRIGGER RST_SYS), for a known state.
+        Reset the chip during the first init (SYS_TRIGGER RST_SYS), for a known state.
+        A re-init after bus errors does not reset: that would throw away the
+        calibration the chip has learnt since (a chip that really lost power comes back
+        reset anyway; ``offsets`` are restored either way).
     """
 
     chip = "BNO055"
@@ -182,6 +185,7 @@ class BNO055(I2CImu):
         self.do_reset = reset
         self.last_quaternion: np.ndarray | None = None
         self._current_mode: int | None = None
+        self._initialised = False
 
     @property
     def rate_hz(self) -> float:
@@ -234,7 +238,7 @@ class BNO055(I2CImu):
 
     def configure(self) -> None:
         self.set_mode(MODES["config"])
-        if self.do_reset:
+        if self.do_reset and not self._initialised:
             self.sys_trigger = 0x20                  # RST_SYS
             self.sleep(self.RESET_MIN_S)
             self.wait_for_boot()
@@ -247,6 +251,7 @@ class BNO055(I2CImu):
         if self.offsets is not None:
             self.offsets_block = self.offsets.to_bytes()
         self.set_mode(self._mode_code)
+        self._initialised = True
 
     # ---- calibration -----------------------------------------------------------------------
     def calibration_status(self) -> CalibrationStatus:
