@@ -14,6 +14,18 @@ BAUD = 1_000_000  # on a pty the rate does not change the speed; it must only ma
 
 
 @pytest.fixture(autouse=True)
+def tolerant_status_timeout(monkeypatch):
+    """Allow 40 ms of adapter latency instead of 16 (status timeout ~82 ms, not ~34 ms).
+
+    LATENCY_TIMER is the SDK's own knob for slow USB adapters. Here it absorbs the
+    scheduling stalls of a loaded 2-core test machine (seen: ~100 ms, a few per
+    thousand exchanges), which would otherwise surface as spurious timeouts; the tests
+    that expect a timeout just wait a little longer.
+    """
+    monkeypatch.setattr(dynamixel_sdk.port_handler, "LATENCY_TIMER", 40)
+
+
+@pytest.fixture(autouse=True)
 def prompt_gil_handoff():
     """The SDK polls the port in a busy loop (timeout=0) that holds the GIL between
     syscalls; the in-process simulator thread waits up to the switch interval (5 ms by

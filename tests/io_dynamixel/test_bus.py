@@ -165,3 +165,41 @@ def test_bad_configuration_is_refused_before_any_io():
         DynamixelBus("/nonexistent/tty").open()
     with pytest.raises(DynamixelError, match="not open"):
         DynamixelBus("/nonexistent/tty").ping(1)
+
+
+def test_vanished_port_is_a_named_comm_error():
+    sim = DynamixelBusSim(ids=(1,)).start()
+    bus = DynamixelBus(sim.port, baud=BAUD).open()
+    try:
+        assert bus.ping(1) == 1060
+        sim.stop()  # the "USB adapter" is unplugged
+        with pytest.raises(DynamixelCommError, match="servo 1: ping: port I/O error"):
+            bus.ping(1)
+        assert bus.errors[1].comm == 1
+        with pytest.raises(DynamixelCommError, match="servo 1"):
+            bus.read_positions([1])
+        assert not bus._port.is_using  # no stale busy mark
+    finally:
+        bus.close()
+
+
+def test_port_busy_is_reported_by_name(bus):
+    bus._port.is_using = True  # e.g. another user of the same PortHandler mid-exchange
+    with pytest.raises(DynamixelCommError, match="COMM_PORT_BUSY"):
+        bus.read(1, "present_position")
+    assert bus.errors[1].comm == 1
+    bus._port.is_using = False
+    assert bus.read(1, "present_position") == 2048
+
+
+def test_latency_ms_sets_the_status_timeout(sim_x):
+    # SDK formula: bytes' time + 2 x latency + 2 ms (hardware.md: ~34 ms with 16 ms).
+    with DynamixelBus(sim_x.port, baud=BAUD, latency_ms=1) as bus:
+        bus._port.setPacketTimeout(11)
+        assert bus._port.packet_timeout == pytest.approx(11 * 0.01 + 2 * 1 + 2)
+        with pytest.raises(DynamixelCommError) as info:
+            bus.ping(5)
+        assert info.value.is_timeout
+        assert bus.ping(1) == 1060
+    with pytest.raises(ValueError, match="latency_ms"):
+        DynamixelBus(sim_x.port, latency_ms=-1)

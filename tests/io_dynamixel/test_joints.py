@@ -224,3 +224,36 @@ def test_failed_open_names_the_servo_and_releases_the_port(sim_x):
     j2 = from_uri(f"dynamixel:{sim_x.port}?ids=1,2&model=xm430")
     with pytest.raises(DynamixelModelError, match="servo 1.*found model 1060"):
         j2.open()
+
+
+@pytest.fixture(scope="module")
+def shared_sim():
+    from gimbalsim.dynamixel_sim import DynamixelBusSim
+
+    with DynamixelBusSim(ids=(1, 2), model="xl430", baud=BAUD) as sim:
+        yield sim
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.tuples(st.floats(-3.5, 3.5), st.floats(-3.5, 3.5)), min_size=1, max_size=5))
+def test_limits_never_exceeded_on_the_bus(shared_sim, commands):
+    limits = (JointLimits(-1.5, 1.0), JointLimits(-0.5, 0.7))
+    j = DynamixelJoints(DynamixelBus(shared_sim.port, baud=BAUD),
+                        [JointSpec("pan", 1, -1, 37.5, limits[0]),
+                         JointSpec("tilt", 2, 1, -80, limits[1])], write_servo_limits=False)
+    windows = [spec.tick_window(X) for spec in j.joints]
+    with j:
+        for cmd in commands:
+            before = [shared_sim.servo(i).get("goal_position") for i in (1, 2)]
+            inside = all(lim.lower <= c <= lim.upper for lim, c in zip(limits, cmd))
+            if inside:
+                j.write(cmd)
+            else:
+                with pytest.raises(JointLimitError):
+                    j.write(cmd)
+            time.sleep(0.002)
+            for k, sid in enumerate((1, 2)):
+                goal = shared_sim.servo(sid).get("goal_position")
+                assert windows[k][0] <= goal <= windows[k][1] or goal == before[k]
+                if not inside:
+                    assert goal == before[k]  # a refused command sent nothing

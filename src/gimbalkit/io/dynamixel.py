@@ -26,7 +26,9 @@ on Protocol 2.0, AX-12A (12) on Protocol 1.0.
 from __future__ import annotations
 
 import math
+import termios
 import threading
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Iterable, Mapping, Sequence
 from urllib.parse import parse_qsl
@@ -56,6 +58,10 @@ RESULT_NAMES = {
     COMM_TX_ERROR: "COMM_TX_ERROR", COMM_RX_TIMEOUT: "COMM_RX_TIMEOUT",
     COMM_RX_CORRUPT: "COMM_RX_CORRUPT", COMM_NOT_AVAILABLE: "COMM_NOT_AVAILABLE",
 }
+
+#: What a vanished or broken port raises from inside the SDK (pyserial's SerialException
+#: is an OSError; termios.error comes from tcflush on a port whose device is gone).
+_PORT_ERRORS = (OSError, termios.error)
 
 #: Baud rates the SDK's PortHandler.setBaudRate accepts (anything else returns False).
 SDK_BAUDS = (9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 576000, 921600,
@@ -413,6 +419,22 @@ def _bulk_read_class():
     return ErrorKeepingBulkRead
 
 
+def _port_handler_class():
+    class LatencyPortHandler(_sdk.PortHandler):
+        """PortHandler whose status timeout allows ``latency_ms`` of adapter latency
+        instead of the SDK's module-wide LATENCY_TIMER (same formula otherwise)."""
+
+        def __init__(self, port_name, latency_ms):
+            super().__init__(port_name)
+            self.latency_ms = float(latency_ms)
+
+        def setPacketTimeout(self, packet_length):
+            self.packet_start_time = self.getCurrentTime()
+            self.packet_timeout = self.tx_time_per_byte * packet_length + 2.0 * self.latency_ms + 2.0
+
+    return LatencyPortHandler
+
+
 # ------------------------------------------------------------------------- bus ---
 
 class DynamixelBus:
@@ -431,6 +453,11 @@ class DynamixelBus:
         2.0 only, the default there), ``"bulk"`` (one GroupBulkRead; the AX-12A does not
         support BULK_READ, ROBOTIS e-manual) or ``"each"`` (one READ per servo; the
         default on 1.0).
+    latency_ms : float or None
+        USB adapter latency the status timeout allows for. The SDK waits
+        ``2 x LATENCY_TIMER + 2`` ms plus the bytes' time (LATENCY_TIMER = 16, so a
+        missing servo costs ~34 ms, hardware.md); with the FTDI latency timer set to 1,
+        ``latency_ms=1`` finds a missing servo in ~4 ms. None keeps the SDK's value.
     port_handler : dynamixel_sdk.PortHandler, optional
         An already built (e.g. subclassed) port handler; its port name wins.
 
@@ -448,7 +475,8 @@ class DynamixelBus:
     """
 
     def __init__(self, port: str, *, baud: int = 1_000_000, protocol: float = 2.0,
-                 read_method: str | None = None, port_handler=None) -> None:
+                 read_method: str | None = None, latency_ms: float | None = None,
+                 port_handler=None) -> None:
         if _sdk is None:  # pragma: no cover
             raise ImportError("gimbalkit's Dynamixel support needs the dynamixel-sdk "
                               "package (pip install dynamixel-sdk)") from _SDK_IMPORT_ERROR
@@ -467,7 +495,13 @@ class DynamixelBus:
         self.baud = int(baud)
         self.protocol = protocol
         self.read_method = read_method
-        self._port = port_handler if port_handler is not None else _sdk.PortHandler(port)
+        if latency_ms is not None and not (math.isfinite(latency_ms) and latency_ms >= 0):
+            raise ValueError(f"latency_ms must be finite and >= 0, got {latency_ms}")
+        self.latency_ms = latency_ms
+        if port_handler is None:
+            port_handler = (_sdk.PortHandler(port) if latency_ms is None
+                            else _port_handler_class()(port, latency_ms))
+        self._port = port_handler
         self._ph = _sdk.PacketHandler(protocol)
         self._lock = threading.RLock()
         self._is_open = False
@@ -516,6 +550,34 @@ class DynamixelBus:
         self.close()
 
     # -- error accounting ------------------------------------------------------------
+
+    @contextmanager
+    def _exchange(self, servo_ids: list[int], operation: str):
+        """Hold the bus for one exchange; turn port I/O failures into DynamixelCommError.
+
+        The SDK marks the port busy between a packet and its status (hardware.md): an
+        exchange cut short (port vanished, Ctrl-C) would leave every later call failing
+        with PORT_BUSY, so the mark is cleared on the way out of a failed exchange.
+        """
+        with self._lock:
+            try:
+                yield
+            except _PORT_ERRORS as exc:
+                self._port.is_using = False
+                first = None
+                for sid in servo_ids:
+                    err = DynamixelCommError(sid, operation, f"port I/O error on "
+                                             f"{self.port_name}: {exc}", result=COMM_TX_FAIL)
+                    c = self._counts(sid)
+                    c.comm += 1
+                    c.consecutive += 1
+                    c.last = str(err)
+                    first = first or err
+                raise (first or DynamixelCommError(None, operation, str(exc),
+                                                   result=COMM_TX_FAIL)) from exc
+            except BaseException:
+                self._port.is_using = False
+                raise
 
     def _counts(self, servo_id: int) -> ServoErrors:
         c = self.errors.get(servo_id)
@@ -612,7 +674,7 @@ class DynamixelBus:
             No (valid) reply; ``is_timeout`` when the servo is silent.
         """
         self._require_open("ping")
-        with self._lock:
+        with self._exchange([servo_id], "ping"):
             number, result, error = self._ph.ping(self._port, servo_id)
             if result != COMM_SUCCESS:
                 raise self._comm_error(servo_id, "ping", result)
@@ -671,7 +733,7 @@ class DynamixelBus:
         self._require_open(f"read {item}")
         reg = self._model_of(servo_id).register(item)
         op = f"read {item}"
-        with self._lock:
+        with self._exchange([servo_id], op):
             raw, result, error = self._read_raw(servo_id, reg)
             if result != COMM_SUCCESS:
                 raise self._comm_error(servo_id, op, result)
@@ -702,7 +764,7 @@ class DynamixelBus:
         raw = to_unsigned(int(value), reg.size)
         fn = {1: self._ph.write1ByteTxRx, 2: self._ph.write2ByteTxRx,
               4: self._ph.write4ByteTxRx}[reg.size]
-        with self._lock:
+        with self._exchange([servo_id], op):
             result, error = fn(self._port, servo_id, reg.address, raw)
             if result != COMM_SUCCESS:
                 raise self._comm_error(servo_id, op, result)
@@ -729,7 +791,7 @@ class DynamixelBus:
         """Hardware Error Status (address 70, 2.0 only; bit0 voltage, 2 overheat,
         3 encoder, 4 shock, 5 overload per hardware.md); 0 on Protocol 1.0."""
         self._require_open("read hardware_error_status")
-        with self._lock:
+        with self._exchange([servo_id], "read hardware_error_status"):
             return self._hardware_status_unlocked(servo_id)
 
     def set_torque(self, servo_ids: Iterable[int], on: bool) -> None:
@@ -777,7 +839,7 @@ class DynamixelBus:
         if self.protocol != 2.0:
             raise DynamixelError(servo_id, "reboot", "REBOOT is a Protocol 2.0 instruction")
         self._require_open("reboot")
-        with self._lock:
+        with self._exchange([servo_id], "reboot"):
             result, error = self._ph.reboot(self._port, servo_id)
             if result != COMM_SUCCESS:
                 raise self._comm_error(servo_id, "reboot", result)
@@ -799,7 +861,7 @@ class DynamixelBus:
             return
         reg = self._model_of(next(iter(goals))).register("goal_position")
         op = "sync write goal_position"
-        with self._lock:
+        with self._exchange(list(goals), op):
             key = (reg.address, reg.size)
             group = self._sync_write.get(key)
             if group is None:
@@ -829,6 +891,11 @@ class DynamixelBus:
             A servo whose status carried the hardware alert is in both: its position is
             valid, and its failure is a :class:`DynamixelHardwareError` naming the bits.
 
+        Raises
+        ------
+        DynamixelCommError
+            When the port itself fails (device gone): that is no single-servo error.
+
         Notes
         -----
         The SDK's GroupSyncRead returns 0 for every ID when one fails (hardware.md);
@@ -844,7 +911,7 @@ class DynamixelBus:
         op = "read present_position"
         positions: dict[int, int] = {}
         failures: dict[int, DynamixelError] = {}
-        with self._lock:
+        with self._exchange(ids, op):
             if self.read_method == "each":
                 for sid in ids:
                     raw, result, error = self._read_raw(sid, reg)
@@ -1181,7 +1248,7 @@ class DynamixelJoints(JointSink):
 
 _URI_KEYS = ("ids", "baud", "protocol", "model", "names", "directions", "offsets",
              "offsets_deg", "limits_deg", "safe", "profile_velocity_dps",
-             "profile_acceleration_dps2", "read", "max_errors")
+             "profile_acceleration_dps2", "read", "max_errors", "latency_ms")
 
 
 def _split(params: dict, key: str, n: int, conv, uri: str) -> list | None:
@@ -1226,6 +1293,7 @@ def from_uri(uri: str) -> DynamixelJoints:
     ``profile_acceleration_dps2`` joint acceleration limit, deg/s^2
     ``read``                   ``sync``, ``bulk`` or ``each``
     ``max_errors``             consecutive read failures absorbed per servo (default 5)
+    ``latency_ms``             USB adapter latency for the status timeout (SDK: 16)
     ========================== ==========================================================
 
     Degrees appear only here, at the config edge; everything inside is rad.
@@ -1273,7 +1341,8 @@ def from_uri(uri: str) -> DynamixelJoints:
         raise ValueError(f"{uri!r}: give 'offsets' (raw) or 'offsets_deg', not both")
     limits = _split(params, "limits_deg", n, _limits_deg, uri) or [None] * n
     try:
-        bus = DynamixelBus(port, baud=baud, protocol=protocol, read_method=params.get("read"))
+        bus = DynamixelBus(port, baud=baud, protocol=protocol, read_method=params.get("read"),
+                           latency_ms=scalar("latency_ms", float, None))
     except ValueError as exc:
         raise ValueError(f"{uri!r}: {exc}") from None
     conv_model = MODELS[model] if model else next(
