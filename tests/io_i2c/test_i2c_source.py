@@ -174,3 +174,14 @@ def test_models_driven_by_a_motion_trajectory():
         if uri.endswith("bno055"):
             q, q_true = src.device_orientation, truth(samples[-1].t).q
             assert abs(np.dot(q, q_true)) == pytest.approx(1.0, abs=1e-6)
+
+
+def test_a_late_poll_skips_missed_samples_instead_of_bursting():
+    bus, _, src = _source("i2c:1/mpu6050?rate=100", [MPU6050Model])
+    with src:
+        src.read()
+        bus.clock.sleep(0.5)                       # the host stalled for 50 periods
+        t0 = bus.clock.now()
+        src.read()
+        src.read()
+        assert bus.clock.now() - t0 == pytest.approx(0.01, abs=1e-9)   # next one a period on

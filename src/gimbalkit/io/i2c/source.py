@@ -80,7 +80,7 @@ class I2CSource(Source):
     clock : callable
         ``clock() -> seconds`` (monotonic); stamps samples and paces polling.
     sleep : callable
-        ``sleep(seconds)``; also given to the driver.
+        ``sleep(seconds)`` used to pace polling (the driver keeps its own).
     reopen_after : int
         Failed reads in a row before the bus is reopened and the device re-initialised.
 
@@ -119,7 +119,6 @@ class I2CSource(Source):
                 raise ValueError("I2CSource needs a driver, or a driver factory with open_bus")
             self._bus = self._open_bus()
             self.driver = self._factory(self._bus)
-        self.driver.sleep = self.sleep
         try:
             self.driver.begin()
         except BaseException:
@@ -154,7 +153,10 @@ class I2CSource(Source):
                 return []
             self.sleep(wait)
         t = self.clock()
-        self._next = max(self._next + self._period, t - self._period)
+        nxt = self._next + self._period
+        # More than a period late (a slow bus, a stalled host): skip the missed polls
+        # instead of reading a burst of back-to-back samples.
+        self._next = nxt if nxt > t else t + self._period
         try:
             sample = self.driver.read_sample(t)
         except I2CBusError:
