@@ -381,7 +381,8 @@ def _rate(x):
     return f"{x / 1e3:8.1f}k" if x < 1e6 else f"{x / 1e6:8.2f}M"
 
 
-def print_report(table, results, names, speed, out=sys.stdout):
+def print_report(table, results, names, speed, out=None):
+    out = sys.stdout if out is None else out
     w = max([len(n) for n in names] + [6])
     for g, rows in table.items():
         n_trials = next(iter(rows.values()))["trials"]

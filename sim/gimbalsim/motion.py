@@ -194,9 +194,10 @@ def integrate_rate(omega_fn, t, q0, internal_rate: float = INTERNAL_RATE) -> np.
 
 
 def _smoothstep(x):
-    """C¹ raised-cosine ramp from 0 (x ≤ 0) to 1 (x ≥ 1)."""
+    """C² ramp from 0 (x ≤ 0) to 1 (x ≥ 1): 6x⁵ − 15x⁴ + 10x³ (zero slope and curvature
+    at both ends, so rates and accelerations built on it have no jumps)."""
     x = np.clip(x, 0.0, 1.0)
-    return 0.5 - 0.5 * np.cos(np.pi * x)
+    return x * x * x * (x * (6.0 * x - 15.0) + 10.0)
 
 
 def _finish(t, quat, gyr, pos, acc_world, field_model, gravity, rate):
@@ -243,7 +244,7 @@ def random_motion(duration: float, rate: float, seed: int = 0, *, rms_rate: floa
         After ``first_rest``, motion phases of ``rest_every`` s alternate with rests of
         ``rest_duration`` s; ``rest_duration = 0`` means no further rests.
     ramp : float
-        Raised-cosine transition between rest and motion, s. Default 0.5.
+        Smooth (C², quintic) transition between rest and motion, s. Default 0.5.
     translation : float
         Amplitude of a smooth random translation, m (0: rotation only). The linear
         acceleration is analytic and shares the rest envelope.
@@ -300,8 +301,8 @@ def random_motion(duration: float, rate: float, seed: int = 0, *, rms_rate: floa
     if translation > 0:
         tf = rng.uniform(f_lo, max_frequency, size=(3, 3))
         tp = rng.uniform(0.0, 2.0 * np.pi, size=(3, 3))
-        # p = env · Σ A sin(2πft+φ); p'' by the product rule, env given analytically via
-        # a finely differenced envelope (its own smoothness is C¹ by construction).
+        # p = env · Σ A sin(2πft+φ); p'' by the product rule, with the envelope's
+        # derivatives by central differences (it is a C² quintic, so they are smooth).
         A = translation / 3.0
         s = np.sin(2 * np.pi * tf[None] * t[:, None, None] + tp[None])
         c = np.cos(2 * np.pi * tf[None] * t[:, None, None] + tp[None])
@@ -432,7 +433,7 @@ class MagneticDisturbance:
         apparent north and dip); ``"sensor"`` — a magnet attached to the sensor (hard
         iron), fixed in the sensor frame.
     ramp : float
-        Raised-cosine fade in and out, s. Default 0.5.
+        Smooth fade in and out, s. Default 0.5.
     """
 
     start: float

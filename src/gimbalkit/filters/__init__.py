@@ -18,6 +18,9 @@ from gimbalkit.filters.base import OrientationFilter
 #: name -> "module:Class". Modules are imported on first use so import stays cheap.
 _REGISTRY: dict[str, str] = {
     "robust": "gimbalkit.filters.robust:RobustFilter",
+    "madgwick": "gimbalkit.filters.madgwick:MadgwickFilter",
+    "mahony": "gimbalkit.filters.mahony:MahonyFilter",
+    "complementary": "gimbalkit.filters.complementary:ComplementaryFilter",
 }
 
 #: The flagship filter's name.
