@@ -38,6 +38,7 @@
 #include <unistd.h>
 
 #include "avr_ioport.h"
+#include "avr_timer.h"
 #include "avr_uart.h"
 #include "mpu6050_sim.h"
 #include "motion.h"
@@ -54,6 +55,8 @@
 #define ISR_RESPONSE_CYCLES 4        /* datasheet §6.7 */
 #define POLL_US 250
 #define TWCR_ADDR 0xBC                /* ATmega328P TWCR in data space */
+#define TCCR1A_ADDR 0x80
+#define OCR1AL_ADDR 0x88              /* OCR1AL, OCR1AH, OCR1BL, OCR1BH */
 
 static const char *vector_names[N_VECTORS] = {
     "RESET", "INT0", "INT1", "PCINT0", "PCINT1", "PCINT2", "WDT", "TIMER2_COMPA",
@@ -101,6 +104,7 @@ static struct {
     uint64_t resets;
     scheduled_fault_t faults[16];
     int n_faults;
+    avr_timer_t *timer1;
 } H;
 
 static void say(const char *fmt, ...)
@@ -303,6 +307,44 @@ static void on_signal(int sig)
     H.quit = 1;
 }
 
+/* --- Timer1 output compare ------------------------------------------------ */
+
+/* simavr 1.6 recomputes a compare unit's match time only when the timer is
+ * reconfigured (mode or clock writes), not when OCR1x is written in fast PWM
+ * mode, so a running PWM would never change width. On the chip OCR1x is
+ * double-buffered and takes effect at BOTTOM, with the output high for
+ * OCR1x + 1 timer ticks (datasheet §15.9.3). The harness applies the new
+ * value to the compare unit, which simavr schedules from the next overflow:
+ * the same "next period" semantics. */
+static void timer1_find(void)
+{
+    for (avr_io_t *io = H.avr->io_port; io; io = io->next)
+        if (io->kind && strcmp(io->kind, "timer") == 0 && ((avr_timer_t *)io)->name == '1')
+            H.timer1 = (avr_timer_t *)io;
+}
+
+static void timer1_written(uint16_t addr)
+{
+    if (!H.timer1)
+        return;
+    if (addr >= OCR1AL_ADDR && addr <= OCR1AL_ADDR + 3) {
+        int ch = (addr - OCR1AL_ADDR) / 2;
+        uint16_t ocr = (uint16_t)(H.avr->data[OCR1AL_ADDR + 2 * ch] |
+                                  (H.avr->data[OCR1AL_ADDR + 2 * ch + 1] << 8));
+        uint16_t top = (uint16_t)(H.avr->data[0x86] | (H.avr->data[0x87] << 8)); /* ICR1 */
+        H.timer1->comp[ch].comp_cycles =
+            (ocr && ocr <= top) ? (uint64_t)H.timer1->cs_div_value * (ocr + 1u) : 0;
+    } else if (addr == TCCR1A_ADDR) {
+        /* COM1x1:0 = 0 hands the pin back to PORTB, which the firmware keeps low. */
+        uint8_t tccr = H.avr->data[TCCR1A_ADDR];
+        avr_irq_t *pb = avr_io_getirq(H.avr, AVR_IOCTL_IOPORT_GETIRQ('B'), 0);
+        if (!(tccr & 0xC0) && H.level[0])
+            avr_raise_irq(pb + 1, 0);
+        if (!(tccr & 0x30) && H.level[1])
+            avr_raise_irq(pb + 2, 0);
+    }
+}
+
 /* --- cycle accounting per executed instruction --------------------------- */
 
 static void account(uint32_t pc_before, uint16_t op)
@@ -466,6 +508,9 @@ int main(int argc, char **argv)
         }
     }
 
+    timer1_find();
+    if (!H.timer1)
+        fprintf(stderr, "warning: simavr timer 1 not found; servo pulse widths will not follow OCR1x\n");
     mpu6050_sim_attach(&H.mpu, H.avr, &H.motion, 0x68);
     H.mpu.event = mpu_event;
     H.mpu.gyr_noise_rad_s = gyr_noise;
@@ -483,7 +528,8 @@ int main(int argc, char **argv)
     clock_gettime(CLOCK_MONOTONIC, &H.wall0);
     avr_cycle_timer_register_usec(H.avr, POLL_US, poll_tick, NULL);
     say("pty %s", H.pty_name);
-    say("ready");
+    /* CLOCK_MONOTONIC at simulated time 0: Python's time.monotonic() on Linux. */
+    say("ready %.6f", (double)H.wall0.tv_sec + 1e-9 * (double)H.wall0.tv_nsec);
 
     int state = cpu_Running;
     while (!H.quit) {
@@ -495,14 +541,17 @@ int main(int argc, char **argv)
          * after the instruction, unless the TWI module raised a new status
          * within the same step. */
         int twint_write = 0;
+        uint16_t sts_addr = 0;
         if ((op & 0xFE0F) == 0x9200) {
-            uint16_t k = (uint16_t)(H.avr->flash[pc + 2] | (H.avr->flash[pc + 3] << 8));
-            twint_write = k == TWCR_ADDR && (H.avr->data[(op >> 4) & 0x1F] & 0x80);
+            sts_addr = (uint16_t)(H.avr->flash[pc + 2] | (H.avr->flash[pc + 3] << 8));
+            twint_write = sts_addr == TWCR_ADDR && (H.avr->data[(op >> 4) & 0x1F] & 0x80);
         }
         uint32_t status_seq = H.mpu.status_seq;
         state = avr_run(H.avr);
         if (twint_write && H.mpu.status_seq == status_seq)
             H.avr->data[TWCR_ADDR] &= 0x7F;
+        if (sts_addr == TCCR1A_ADDR || (sts_addr >= OCR1AL_ADDR && sts_addr <= OCR1AL_ADDR + 3))
+            timer1_written(sts_addr);
         if (state == cpu_Done || state == cpu_Crashed)
             break;
         if (H.avr->pc == 0 && pc != 0) {
