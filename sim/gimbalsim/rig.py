@@ -23,10 +23,12 @@ down, pointing North).
 from __future__ import annotations
 
 import math
+import struct
 
 import numpy as np
 
 from gimbalkit import quat
+from gimbalkit.control.kinematics import _angle3, _qaxis, _qconj, _qmul, _qrot
 from gimbalkit.io.joints import JointLimits, JointSink
 from gimbalkit.io.sample import Sample
 from gimbalkit.io.source import Source
@@ -91,55 +93,74 @@ class HandheldMotion:
         self._bob = [(s * bob, f_step, ph[11]), (s * 0.3 * bob, 2 * f_step, ph[12])]
         self._sideways = [(s * 0.4 * bob, f_step / 2.0, ph[13])]
 
-    def _env(self, t: float) -> float:
-        return _smoothstep((t - self.rest) / self.ramp) if self.ramp > 0 else float(t >= self.rest)
+    def _env(self, t: float) -> tuple[float, float]:
+        """Fade-in envelope and its time derivative."""
+        if self.ramp <= 0:
+            return float(t >= self.rest), 0.0
+        x = (t - self.rest) / self.ramp
+        if x <= 0.0 or x >= 1.0:
+            return (0.0 if x <= 0.0 else 1.0), 0.0
+        return _smoothstep(x), 30.0 * x * x * (x - 1.0) * (x - 1.0) / self.ramp
 
     @staticmethod
-    def _sum(comps, t: float) -> float:
-        # Each component starts at zero phase offset so it is zero at the end of the rest.
-        return sum(a * (math.sin(2 * math.pi * f * t + p) - math.sin(p)) for a, f, p in comps)
+    def _sum(comps, t: float) -> tuple[float, float]:
+        """Sum of components and its derivative; each starts at 0 when the rest ends."""
+        v = dv = 0.0
+        for a, f, p in comps:
+            w = 2.0 * math.pi * f
+            v += a * (math.sin(w * t + p) - math.sin(p))
+            dv += a * w * math.cos(w * t + p)
+        return v, dv
 
-    def angles(self, t: float) -> tuple[float, float, float]:
-        """(yaw, pitch, roll) of the base at time t, rad (only used to build the motion)."""
-        e = self._env(t)
+    def angles(self, t: float) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """ZYX angles (yaw, pitch, roll) of the base at t, rad, and their rates, rad/s.
+
+        Only used to build the motion (the truth is the quaternion and body rate)."""
+        e, de = self._env(t)
         tt = max(0.0, t - self.rest)
-        return (self.heading + e * self._sum(self._yaw, tt), e * self._sum(self._pitch, tt),
-                e * self._sum(self._roll, tt))
+        out, rates = [], []
+        for comps in (self._yaw, self._pitch, self._roll):
+            v, dv = self._sum(comps, tt)
+            out.append(e * v)
+            rates.append(de * v + e * dv)
+        out[0] += self.heading
+        return tuple(out), tuple(rates)
 
-    def orientation(self, t: float) -> np.ndarray:
-        """True base-to-ENU orientation ``q_WB`` at time t (s), shape (4,)."""
-        yaw, pitch, roll = self.angles(t)
-        return quat.from_euler("ZYX", [yaw, pitch, roll])
+    def state(self, t: float):
+        """(q_WB, body rate rad/s, world linear acceleration m/s²) at t, as float tuples.
 
-    def angular_velocity(self, t: float, h: float = 1e-4) -> np.ndarray:
-        """True angular rate in the base frame, rad/s, shape (3,) (central difference)."""
-        q0, q1 = self.orientation(t - h), self.orientation(t + h)
-        dq = quat.multiply(quat.conjugate(q0), q1)
-        return quat.to_rotvec(dq) / (2 * h)
+        ``q_WB = Rz(yaw) Ry(pitch) Rx(roll)`` (intrinsic ZYX); the body rate follows from
+        the Euler-rate kinematics of that sequence,
+        ``ω_b = (φ' - ψ' sinθ, θ' cosφ + ψ' cosθ sinφ, -θ' sinφ + ψ' cosθ cosφ)``.
+        """
+        (yaw, pitch, roll), (dyaw, dpitch, droll) = self.angles(t)
+        q = _qmul(_qmul(_qaxis((0.0, 0.0, 1.0), yaw), _qaxis((0.0, 1.0, 0.0), pitch)),
+                  _qaxis((1.0, 0.0, 0.0), roll))
+        sp, cp = math.sin(pitch), math.cos(pitch)
+        sr, cr = math.sin(roll), math.cos(roll)
+        w = (droll - dyaw * sp, dpitch * cr + dyaw * cp * sr, -dpitch * sr + dyaw * cp * cr)
+        return q, w, self._linear(t)
 
-    def acceleration(self, t: float) -> np.ndarray:
-        """True linear acceleration of the IMU's position, world frame, m/s², shape (3,)."""
-        e = self._env(t)
+    def _linear(self, t: float) -> tuple:
+        e, _ = self._env(t)
         tt = max(0.0, t - self.rest)
         # Zero-mean oscillations (no offset term): a constant acceleration would be a real,
         # ever-faster translation, which no filter can tell from a tilt.
         side = sum(a * math.sin(2 * math.pi * f * tt + p) for a, f, p in self._sideways)
         bob = sum(a * math.sin(2 * math.pi * f * tt + p) for a, f, p in self._bob)
-        return np.array([0.0, e * side, e * bob])
+        return (0.0, e * side, e * bob)
 
+    def orientation(self, t: float) -> np.ndarray:
+        """True base-to-ENU orientation ``q_WB`` at time t (s), shape (4,)."""
+        return np.array(self.state(t)[0])
 
-class ZenithWrapMotion(HandheldMotion):
-    """The handheld motion with a larger, faster yaw sweep (base turning on the spot).
+    def angular_velocity(self, t: float) -> np.ndarray:
+        """True angular rate in the base frame, rad/s, shape (3,)."""
+        return np.array(self.state(t)[1])
 
-    Used by the zenith/wrap scenario, where the *target* goes over the top and the base's
-    turning forces pan across its ±180° wrap-around.
-    """
-
-    def __init__(self, seed: int = 1, **kw):
-        kw.setdefault("yaw_amplitude", math.radians(120.0))
-        kw.setdefault("yaw_period", 16.0)
-        kw.setdefault("sway", math.radians(3.0))
-        super().__init__(seed=seed, **kw)
+    def acceleration(self, t: float) -> np.ndarray:
+        """True linear acceleration of the IMU's position, world frame, m/s², shape (3,)."""
+        return np.array(self._linear(t))
 
 
 class RigTruth:
@@ -164,35 +185,33 @@ class RigTruth:
         self.servo_angles = servo_angles
         self.t0 = float(t0)
 
-    def base(self, t: float) -> np.ndarray:
-        """``q_WB`` at clock time t."""
-        return self.motion.orientation(t - self.t0)
+    def base(self, t: float) -> tuple:
+        """``q_WB`` at clock time t, 4-tuple."""
+        return self.motion.state(t - self.t0)[0]
 
     def joints(self) -> tuple[float, float]:
         """True rig joints (pan, tilt), rad, from the servos' true horn angles."""
         sp, stl = self.servo_angles()
         return self.rig.to_joints(sp, stl)
 
-    def camera_forward(self, t: float) -> np.ndarray:
-        """True camera forward axis in ENU at clock time t, shape (3,)."""
+    def camera_forward(self, t: float) -> tuple:
+        """True camera forward axis in ENU at clock time t, 3-tuple."""
         pan, tilt = self.joints()
-        return quat.rotate(self.base(t), np.array(self.rig.forward_in_base(pan, tilt)))
+        return _qrot(self.base(t), self.rig.forward_in_base(pan, tilt))
 
     def imu(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Ideal (gyr rad/s, acc m/s², mag µT) of the base-mounted IMU, sensor frame."""
-        tm = t - self.t0
-        q_wb = self.motion.orientation(tm)
-        q_bs = np.array(self.rig.mount)
-        q_ws = quat.multiply(q_wb, q_bs)
-        gyr = quat.rotate(quat.conjugate(q_bs), self.motion.angular_velocity(tm))
-        f_world = self.motion.acceleration(tm) + np.array([0.0, 0.0, GRAVITY])
-        acc = quat.rotate(quat.conjugate(q_ws), f_world)
-        mag = quat.rotate(quat.conjugate(q_ws), np.array(EARTH_FIELD))
-        return gyr, acc, mag
+        q_wb, w_b, a_w = self.motion.state(t - self.t0)
+        q_bs = self.rig.mount
+        q_sw = _qconj(_qmul(q_wb, q_bs))
+        gyr = _qrot(_qconj(q_bs), w_b)
+        acc = _qrot(q_sw, (a_w[0], a_w[1], a_w[2] + GRAVITY))
+        mag = _qrot(q_sw, EARTH_FIELD)
+        return np.array(gyr), np.array(acc), np.array(mag)
 
     def sensor_orientation(self, t: float) -> np.ndarray:
-        """True ``q_WS`` of the IMU at clock time t."""
-        return quat.multiply(self.base(t), np.array(self.rig.mount))
+        """True ``q_WS`` of the IMU at clock time t, shape (4,)."""
+        return np.array(_qmul(self.base(t), self.rig.mount))
 
 
 class PointingErrorMeter:
@@ -224,25 +243,23 @@ class PointingErrorMeter:
         self.all_errors: list[float] = []
         self.last = math.nan
 
-    def _yaw_align(self, q_est_ws) -> np.ndarray:
-        q_true = self.truth.sensor_orientation(self._t)
-        d = quat.multiply(q_true, quat.conjugate(np.asarray(q_est_ws, dtype=np.float64)))
-        f = quat.rotate(d, np.array([1.0, 0.0, 0.0]))
+    def _yaw_align(self, t: float, q_est_ws) -> tuple:
+        q_true = _qmul(self.truth.base(t), self.truth.rig.mount)
+        d = _qmul(q_true, _qconj(tuple(float(c) for c in q_est_ws)))
+        f = _qrot(d, (1.0, 0.0, 0.0))
         self.align_yaw = math.atan2(f[1], f[0])
-        return quat.from_axis_angle([0.0, 0.0, 1.0], self.align_yaw)
+        return _qaxis((0.0, 0.0, 1.0), self.align_yaw)
 
     def __call__(self, loop, t: float, out) -> None:
         """Loop observer: measure the error at cycle time t."""
         if out is None or loop.q is None:
             return
-        self._t = t
         if self.align is None and t - self.t_start >= self.warmup:
-            self.align = self._yaw_align(loop.q)
-        align = self.align if self.align is not None else self._yaw_align(loop.q)
-        cmd = quat.rotate(align, np.asarray(out.commanded, dtype=np.float64))
+            self.align = self._yaw_align(t, loop.q)
+        align = self.align if self.align is not None else self._yaw_align(t, loop.q)
+        cmd = _qrot(align, tuple(out.commanded))
         cam = self.truth.camera_forward(t)
-        c = np.cross(cam, cmd)
-        err = math.degrees(math.atan2(float(np.linalg.norm(c)), float(np.dot(cam, cmd))))
+        err = math.degrees(_angle3(cam, cmd))
         self.last = err
         self.all_times.append(t - self.t_start)
         self.all_errors.append(err)
@@ -388,11 +405,403 @@ class SimServoJoints(JointSink):
         self.safe_state()
 
 
+class ZenithSweep:
+    """Scripted target for the zenith/wrap scenario (a :class:`~gimbalkit.control.modes.Mode`).
+
+    Phase 1 (``hold`` s): point *behind* the base (world azimuth = the base's first heading
+    + 180°), low above the horizon; the handheld yaw sweep then carries pan back and forth
+    across ±180°, the wrap-around of the pan angle. Phase 2 (``rise`` s): the target climbs
+    along a great circle over the zenith and down the other side to ``over`` (a
+    great-circle angle above the starting horizon: 150° = 30° elevation on the far side),
+    pauses, and comes back the same way; then repeats.
+
+    Parameters
+    ----------
+    t_start : float
+        Clock time the script starts.
+    hold, rise, pause : float
+        Phase durations, s.
+    elevation0, over : float
+        Start and turning great-circle angles, rad.
+    """
+
+    name = "zenith-sweep"
+
+    def __init__(self, t_start: float = 0.0, hold: float = 6.0, rise: float = 6.0,
+                 pause: float = 1.0, elevation0: float = math.radians(10.0),
+                 over: float = math.radians(150.0)):
+        self.t_start, self.hold, self.rise, self.pause = t_start, hold, rise, pause
+        self.elevation0, self.over = elevation0, over
+        self.az0 = None
+
+    def reset(self) -> None:
+        self.az0 = None
+
+    def angle(self, t: float) -> float:
+        """Great-circle angle above the starting horizon at clock time t, rad."""
+        tt = (t - self.t_start)
+        if tt < self.hold:
+            return self.elevation0
+        cycle = 2 * self.rise + 2 * self.pause
+        u = (tt - self.hold) % cycle
+        span = self.over - self.elevation0
+        if u < self.rise:
+            f = 0.5 - 0.5 * math.cos(math.pi * u / self.rise)
+        elif u < self.rise + self.pause:
+            f = 1.0
+        elif u < 2 * self.rise + self.pause:
+            f = 0.5 + 0.5 * math.cos(math.pi * (u - self.rise - self.pause) / self.rise)
+        else:
+            f = 0.0
+        return self.elevation0 + f * span
+
+    def target(self, t: float, q_world_base) -> tuple:
+        from gimbalkit.control.targets import heading_of
+
+        if self.az0 is None:
+            self.az0 = heading_of(q_world_base) + math.pi
+        b = self.angle(t)
+        c = math.cos(b)
+        return (c * math.cos(self.az0), c * math.sin(self.az0), math.sin(b))
+
+
+class EulerBaselineController:
+    """The naive baseline: servo angles straight from Euler angles of the base orientation.
+
+    ``pan = target azimuth - base yaw`` and ``tilt = target elevation - base nose-up
+    pitch`` (ZYX Euler of ``q_WB``), wrapped and clamped into the joint limits; the base's
+    roll is ignored and there is no slerp. This is what many hobby gimbal scripts do; it is
+    exact only when the base is level, and it couples roll into the pointing as soon as
+    the camera is panned away from the base's forward axis. Same interface as
+    :class:`~gimbalkit.control.modes.PointingController`.
+
+    Parameters
+    ----------
+    rig : RigModel
+    mode : a Mode (its target direction is used)
+    """
+
+    def __init__(self, rig, mode):
+        self.rig = rig
+        self.mode = mode
+        self.joints = (0.0, 0.0)
+
+    def reset(self, joints=(0.0, 0.0)) -> None:
+        self.mode.reset()
+        self.joints = tuple(joints)
+
+    def step(self, t: float, dt: float, q_world_sensor):
+        import warnings
+
+        from gimbalkit.control.kinematics import IKResult
+        from gimbalkit.control.modes import ControlOutput
+
+        q_wb = np.asarray(self.rig.base_in_world(tuple(q_world_sensor)))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # gimbal-lock warnings: the baseline's problem
+            yaw, pitch, _roll = quat.to_euler(q_wb, "ZYX")
+        d = self.mode.target(t, q_wb)
+        az = math.atan2(d[1], d[0])
+        el = math.atan2(d[2], math.hypot(d[0], d[1]))
+        # ZYX pitch is about +y: positive pitch tips the nose *down*, so nose-up = -pitch.
+        pan = math.remainder(az - yaw, 2 * math.pi)
+        tilt = el + pitch
+        pan_c = self.rig.pan_range.clamp(pan)
+        tilt_c = self.rig.tilt_range.clamp(tilt)
+        self.joints = (pan_c, tilt_c)
+        ik = IKResult(pan_c, tilt_c, clamped=(pan_c != pan or tilt_c != tilt))
+        return ControlOutput(pan_c, tilt_c, self.rig.to_servo(pan_c, tilt_c), d, d, ik)
+
+
+class Scenario:
+    """A demo scenario: the rig's true geometry, the base's motion and the target script.
+
+    Attributes
+    ----------
+    name : str
+    rig : RigModel
+    motion : HandheldMotion
+    description : str
+    """
+
+    def __init__(self, name, rig, motion, make_mode, description):
+        self.name, self.rig, self.motion = name, rig, motion
+        self._make_mode = make_mode
+        self.description = description
+
+    def mode(self, t_start: float):
+        """The control mode (target script) for a run starting at clock time t_start."""
+        return self._make_mode(t_start)
+
+
+def build_scenario(name: str = "handheld", seed: int = 1) -> Scenario:
+    """The named demo scenario (see :data:`SCENARIOS`).
+
+    ``handheld``: stabilise, heading-lock, level, straight ahead of the base's first
+    heading; pan ±170°, tilt ±80°.
+    ``zenith-wrap``: :class:`ZenithSweep` with the pan servo mounted so that its centre
+    points backwards (pan joint range 5°..355°, zero offset -180°, so the target behind
+    the base sits mid-travel and the pan angle crosses ±180° there), tilt -30°..170° so
+    the camera can go over the top.
+    """
+    from gimbalkit.control.kinematics import JointRange, RigModel, ServoMap
+    from gimbalkit.control.modes import Stabilise
+
+    d = math.radians
+    # The IMU is mounted turned 90° about the base's up axis (its x axis points to the
+    # base's left), so the mounting quaternion is exercised in every demo.
+    mount = quat.from_axis_angle([0.0, 0.0, 1.0], d(90.0))
+    if name == "handheld":
+        rig = RigModel(mount=mount, pan_range=JointRange(d(-170), d(170)),
+                       tilt_range=JointRange(d(-80), d(80)))
+        return Scenario(name, rig, HandheldMotion(seed=seed),
+                        lambda t0: Stabilise(elevation=0.0, heading="lock"),
+                        "handheld base (yaw sweeps, sway, walking jitter); hold a level "
+                        "world direction, heading-lock")
+    if name == "zenith-wrap":
+        rig = RigModel(mount=mount, pan_range=JointRange(d(5), d(355)),
+                       tilt_range=JointRange(d(-30), d(170)),
+                       pan_servo=ServoMap(1, -math.pi))
+        return Scenario(name, rig, HandheldMotion(seed=seed),
+                        lambda t0: ZenithSweep(t_start=t0),
+                        "target behind the base (pan crosses ±180°), then over the zenith "
+                        "and down the far side, and back")
+    raise ValueError(f"unknown scenario {name!r}; known: {', '.join(SCENARIOS)}")
+
+
+def _serve_serial_imu(scenario: str, seed: int, rate_hz: int, noise: bool) -> int:
+    """Child body of :class:`SerialImuProcess`: prints ``PORT T_START RATE``, streams until
+    stdin closes (or SIGTERM)."""
+    import signal
+    import sys
+
+    from gimbalsim.serial_imu import SerialIMUSimulator, TrueState
+
+    scen = build_scenario(scenario, seed=seed)
+    truth = RigTruth(scen.rig, scen.motion, lambda: (0.0, 0.0))
+
+    def state(t_rel: float) -> TrueState:
+        gyr, acc, mag = truth.imu(t_rel)  # truth.t0 = 0: motion time = simulator time
+        return TrueState(gyr, acc, mag, truth.sensor_orientation(t_rel))
+
+    sim = SerialIMUSimulator(rate_hz=rate_hz, motion=state, with_mag=False, noise=noise,
+                             seed=seed)
+    signal.signal(signal.SIGTERM, lambda *_: sys.stdin.close())
+    sim.start()
+    try:
+        # SerialIMUSimulator has no public accessor for the time its motion starts from;
+        # the value start() stored is read here so the parent's rig truth shares it.
+        print(sim.port, repr(sim._t_start), sim.rate_hz, flush=True)
+        _wait_for_eof()
+    finally:
+        sim.stop()
+    return 0
+
+
+def _wait_for_eof() -> None:
+    import sys
+
+    try:
+        sys.stdin.read()  # EOF (the parent closed the pipe, or died) means stop
+    except (OSError, ValueError):
+        pass
+
+
+#: Shared-memory layout of published servo angles: u64 sequence, then one f64 per servo.
+_SEQ = struct.Struct("<Q")
+
+
+def _serve_dynamixel(ids: str, model: str, baud: int, shm_name: str, period: float) -> int:
+    """Child body of :class:`DynamixelSimProcess`: prints ``PORT``, serves the bus and
+    publishes every servo's true horn angle (rad) to shared memory every ``period`` s."""
+    import signal
+    import sys
+    import threading
+    from multiprocessing import resource_tracker, shared_memory
+
+    from gimbalsim.dynamixel_sim import DynamixelBusSim
+
+    id_list = [int(i) for i in ids.split(",")]
+    shm = shared_memory.SharedMemory(name=shm_name)
+    # The parent owns the segment; keep this process's tracker from unlinking it.
+    resource_tracker.unregister(shm._name, "shared_memory")
+    bus = DynamixelBusSim(ids=id_list, model=model, baud=baud).start()
+    stop = threading.Event()
+    fmt = struct.Struct(f"<{len(id_list)}d")
+
+    def publish():
+        seq = 0
+        while not stop.is_set():
+            angles = [bus.servo(i).position_rad for i in id_list]
+            # Seqlock: odd while writing, so a reader never takes a half-written set.
+            _SEQ.pack_into(shm.buf, 0, seq + 1)
+            fmt.pack_into(shm.buf, _SEQ.size, *angles)
+            seq += 2
+            _SEQ.pack_into(shm.buf, 0, seq)
+            stop.wait(period)
+
+    th = threading.Thread(target=publish, name="servo-truth", daemon=True)
+    th.start()
+    signal.signal(signal.SIGTERM, lambda *_: sys.stdin.close())
+    try:
+        print(bus.port, flush=True)
+        _wait_for_eof()
+    finally:
+        stop.set()
+        th.join(timeout=2.0)
+        bus.stop()
+        shm.close()
+    return 0
+
+
+class _ChildSim:
+    """A simulator in a child process (``python -m gimbalsim.rig KIND ...``) that prints one
+    line when ready and stops when its stdin closes."""
+
+    def __init__(self, argv):
+        self._argv = argv
+        self._proc = None
+
+    def _start(self, timeout: float) -> str:
+        import select
+        import subprocess
+        import sys
+
+        self._proc = subprocess.Popen([sys.executable, "-m", "gimbalsim.rig", *self._argv],
+                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+        ready, _, _ = select.select([self._proc.stdout], [], [], timeout)
+        line = self._proc.stdout.readline() if ready else ""
+        if not line.strip():
+            self.stop()
+            raise RuntimeError(f"simulator process {' '.join(self._argv)!r} did not start")
+        return line
+
+    def stop(self) -> None:
+        """Stop the child and wait for it. Safe to call twice."""
+        p, self._proc = self._proc, None
+        if p is None:
+            return
+        try:
+            p.stdin.close()
+        except OSError:
+            pass
+        try:
+            p.wait(timeout=5.0)
+        except Exception:
+            p.terminate()
+            p.wait(timeout=5.0)
+        p.stdout.close()
+
+    def __enter__(self):
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+
+class SerialImuProcess(_ChildSim):
+    """The serial IMU simulator in a child process, streaming the rig base's motion.
+
+    The simulator (:class:`gimbalsim.serial_imu.SerialIMUSimulator`) is given the
+    scenario's base motion as its motion function, so the frames on its pty are the true
+    IMU signals of the rig base (plus the simulator's MPU-6050 noise). In its own process
+    its frame generation does not compete with the control loop for the interpreter lock.
+    Both processes read the system's monotonic clock, and the child reports its motion
+    start time, so :class:`RigTruth` in the parent shares the time line
+    (``truth.t0 = proc.t_start``).
+
+    Parameters
+    ----------
+    scenario : str
+    seed : int
+    rate_hz : int
+    noise : bool
+    """
+
+    def __init__(self, scenario: str = "handheld", seed: int = 1, rate_hz: int = 500,
+                 noise: bool = True):
+        super().__init__(["imu", scenario, str(int(seed)), str(int(rate_hz)),
+                          "1" if noise else "0"])
+        self.port = ""
+        self.t_start = math.nan
+        self.rate_hz = rate_hz
+
+    def start(self, timeout: float = 30.0) -> "SerialImuProcess":
+        """Start the child and wait for its port; returns self."""
+        line = self._start(timeout)
+        port, t_start, rate_hz = line.split()
+        self.port, self.t_start, self.rate_hz = port, float(t_start), int(rate_hz)
+        return self
+
+
+class DynamixelSimProcess(_ChildSim):
+    """The Dynamixel bus simulator in a child process, with its servos' truth shared.
+
+    :class:`gimbalsim.dynamixel_sim.DynamixelBusSim` serves the pty in the child; a
+    thread there publishes every servo's true horn angle (``SimServo.position_rad``) to a
+    shared-memory block every ``period`` s, which :meth:`positions` reads (a seqlock keeps
+    the pair consistent). In its own process the bus simulator does not compete with the
+    control loop for the interpreter lock.
+
+    Parameters
+    ----------
+    ids : sequence of int
+    model : str
+    baud : int
+    period : float
+        Truth publishing period, s (the horn moves at most ~0.3° in 1 ms at full speed).
+    """
+
+    def __init__(self, ids=(1, 2), model: str = "xl430", baud: int = 1_000_000,
+                 period: float = 0.0005):
+        from multiprocessing import shared_memory
+
+        self.ids = tuple(int(i) for i in ids)
+        self._fmt = struct.Struct(f"<{len(self.ids)}d")
+        self._shm = shared_memory.SharedMemory(create=True, size=_SEQ.size + self._fmt.size)
+        _SEQ.pack_into(self._shm.buf, 0, 0)
+        self._fmt.pack_into(self._shm.buf, _SEQ.size, *([0.0] * len(self.ids)))
+        super().__init__(["dynamixel", ",".join(map(str, self.ids)), model, str(int(baud)),
+                          self._shm.name, repr(float(period))])
+        self.port = ""
+
+    def start(self, timeout: float = 30.0) -> "DynamixelSimProcess":
+        """Start the child and wait for its port; returns self."""
+        self.port = self._start(timeout).strip()
+        return self
+
+    def positions(self) -> tuple:
+        """The servos' latest true horn angles, rad, in ``ids`` order."""
+        buf = self._shm.buf
+        for _ in range(100):
+            s0 = _SEQ.unpack_from(buf, 0)[0]
+            vals = self._fmt.unpack_from(buf, _SEQ.size)
+            if not s0 & 1 and _SEQ.unpack_from(buf, 0)[0] == s0:
+                return vals
+        return vals
+
+    def stop(self) -> None:
+        super().stop()
+        if self._shm is not None:
+            self._shm.close()
+            self._shm.unlink()
+            self._shm = None
+
+
 def joint_limits(rig) -> tuple[JointLimits, JointLimits]:
     """Servo-side JointLimits (rad) of a rig model's joint ranges."""
     return (JointLimits(*rig.pan_servo.servo_range(rig.pan_range)),
             JointLimits(*rig.tilt_servo.servo_range(rig.tilt_range)))
 
 
-__all__ = ["EARTH_FIELD", "GRAVITY", "HandheldMotion", "MotionImuSource", "PointingErrorMeter",
-           "RigTruth", "SCENARIOS", "SimServoJoints", "ZenithWrapMotion", "joint_limits"]
+__all__ = ["EARTH_FIELD", "EulerBaselineController", "GRAVITY", "HandheldMotion", "MotionImuSource", "PointingErrorMeter",
+           "RigTruth", "SCENARIOS", "DynamixelSimProcess", "Scenario", "SerialImuProcess", "SimServoJoints", "ZenithSweep", "build_scenario", "joint_limits"]
+
+
+if __name__ == "__main__":  # the children of SerialImuProcess and DynamixelSimProcess
+    import sys
+
+    _kind, *_a = sys.argv[1:]
+    if _kind == "imu":
+        sys.exit(_serve_serial_imu(_a[0], int(_a[1]), int(_a[2]), _a[3] == "1"))
+    sys.exit(_serve_dynamixel(_a[0], _a[1], int(_a[2]), _a[3], float(_a[4])))

@@ -17,6 +17,7 @@ from gimbalkit import __version__
 # One line per subcommand module; the order is the order in ``--help``.
 COMMAND_MODULES: tuple[str, ...] = (
     "gimbalkit.commands.replay",
+    "gimbalkit.commands.demo",
 )
 
 

@@ -27,6 +27,7 @@ configured safe state (torque off, or hold) before :meth:`ControlLoop.run` retur
 from __future__ import annotations
 
 import math
+import os
 import threading
 import time
 from dataclasses import dataclass, field
@@ -93,6 +94,42 @@ class SimulatedClock:
         self._listeners.append(fn)
 
 
+def request_realtime(priority: int = 20) -> str:
+    """Ask the OS to run the calling thread at real-time priority (Linux SCHED_FIFO).
+
+    A control loop that sleeps most of each period needs little CPU but must wake on time;
+    on a busy machine the normal scheduler can delay a wake-up by several milliseconds.
+    Needs root or CAP_SYS_NICE (or an rtprio limit); without it nothing changes.
+
+    Parameters
+    ----------
+    priority : int
+        SCHED_FIFO priority, 1-99 (20 leaves room above for kernel threads and IRQs).
+
+    Returns
+    -------
+    str
+        ``"SCHED_FIFO <priority>"`` on success, else why not (the scheduling is unchanged).
+    """
+    if not hasattr(os, "sched_setscheduler"):
+        return "normal (this OS has no sched_setscheduler)"
+    try:
+        # pid 0 = the calling thread on Linux; the simulator and writer threads stay normal.
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (PermissionError, OSError) as exc:
+        return f"normal (SCHED_FIFO refused: {exc.strerror or exc})"
+    return f"SCHED_FIFO {priority}"
+
+
+def release_realtime() -> None:
+    """Return the calling thread to the normal scheduler (undoes :func:`request_realtime`)."""
+    if hasattr(os, "sched_setscheduler"):
+        try:
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+        except OSError:
+            pass
+
+
 @dataclass
 class LoopSettings:
     """Loop parameters.
@@ -113,6 +150,10 @@ class LoopSettings:
     read_every : float
         s between read-backs of the present joint positions (0 = never); done by the
         worker thread when ``threaded_sink``, inline otherwise.
+    realtime : bool
+        Run the loop thread at SCHED_FIFO priority while it cycles (see
+        :func:`request_realtime`); it returns to normal scheduling before the safe state
+        is applied (drivers that busy-wait for replies must not starve other threads).
     """
 
     rate_hz: float = 200.0
@@ -121,6 +162,7 @@ class LoopSettings:
     max_servo_errors: int = 100
     threaded_sink: bool = True
     read_every: float = 0.1
+    realtime: bool = False
 
     def __post_init__(self):
         if not (math.isfinite(self.rate_hz) and self.rate_hz > 0):
@@ -268,6 +310,8 @@ class ControlLoop:
         self.status = status
         self.observers = list(observers or [])
         self.stats = LoopStats()
+        #: How the loop thread was scheduled ("normal", or "SCHED_FIFO 20").
+        self.scheduling = "normal"
         #: Extra fields observers may add to the status line (name -> text).
         self.status_fields: dict[str, str] = {}
         self.q = None
@@ -385,6 +429,8 @@ class ControlLoop:
                     last_read[0] = clock.now()
                     _read_back(self.sink, st, on_read, clock.now())
 
+        if s.realtime:
+            self.scheduling = request_realtime()
         t0 = clock.now()
         st.t_start = t0
         k = 0
@@ -429,6 +475,8 @@ class ControlLoop:
             st.end_reason = END_INTERRUPT
         finally:
             st.t_end = clock.now()
+            if self.scheduling.startswith("SCHED_FIFO"):
+                release_realtime()
             if worker is not None:
                 worker.stop()
             try:
@@ -466,10 +514,11 @@ class ControlLoop:
             "ik_clamped_cycles": st.clamped,
             "end_reason": st.end_reason,
             "safe_state_ok": st.safe_state_ok,
+            "scheduling": self.scheduling,
         }
         out.update({k: (None if v is None else round(v, 1)) for k, v in st.compute_summary().items()})
         return out
 
 
-__all__ = ["ControlLoop", "END_DURATION", "END_INTERRUPT", "END_SERVO", "END_SOURCE",
+__all__ = ["release_realtime", "request_realtime", "ControlLoop", "END_DURATION", "END_INTERRUPT", "END_SERVO", "END_SOURCE",
            "END_STOP", "LoopSettings", "LoopStats", "MonotonicClock", "SimulatedClock"]

@@ -152,11 +152,16 @@ class McapRecorder:
         self._wake = threading.Event()
         self._stop = False
         self._closed = False
-        self._thread = threading.Thread(target=self._run, name="mcap-writer", daemon=True)
-        self._thread.start()
+        # The writer thread starts with the first message, so it is created by (and shares
+        # the scheduling of) the thread that records: a real-time loop's writer then cannot
+        # hold the interpreter lock while the normal scheduler has it preempted.
+        self._thread: threading.Thread | None = None
 
     # -- producer side (the loop) -------------------------------------------------------
     def _put(self, item) -> None:
+        if self._thread is None:
+            self._thread = threading.Thread(target=self._run, name="mcap-writer", daemon=True)
+            self._thread.start()
         if len(self._queue) >= self.max_queue:
             self.dropped += 1
             return
@@ -248,7 +253,8 @@ class McapRecorder:
         self._closed = True
         self._stop = True
         self._wake.set()
-        self._thread.join()
+        if self._thread is not None:
+            self._thread.join()
         try:
             self._writer.finish()
         finally:

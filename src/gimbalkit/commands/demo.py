@@ -1,0 +1,265 @@
+"""``gimbalkit demo``: the whole rig against its simulated twins, no hardware, no arguments.
+
+What runs (the twins in child processes, on pseudo-terminals):
+
+- the simulated serial IMU (``gimbalsim.serial_imu``, or with ``--imu bridge-sim`` the real
+  firmware in simavr) streaming the firmware's frames, whose motion *is* the rig base's
+  scripted handheld motion; the real ``pyserial`` reads it through
+  :class:`~gimbalkit.io.serial_source.BridgeSource`;
+- the simulated Dynamixel bus (``gimbalsim.dynamixel_sim``, two XL430s), driven by the real
+  ``dynamixel-sdk`` through :class:`~gimbalkit.io.dynamixel.DynamixelJoints`;
+- the rig model (``gimbalsim.rig``): the camera moves with the servos' *true* horn angles
+  while the base follows the script, which gives the true pointing error;
+- the real control loop (:mod:`gimbalkit.control.loop`) at 200 Hz.
+
+The report (printed, and written with ``--report``) carries the loop's figures and the
+pointing error after the first 2 s.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time
+
+#: Default run length, s.
+DEFAULT_DURATION = 20.0
+WARMUP = 2.0
+
+
+def register(sub) -> None:
+    """Add the ``demo`` subcommand."""
+    p = sub.add_parser(
+        "demo", help="run the simulated rig end to end (no hardware needed)",
+        description="Run the control loop against the simulated serial IMU and Dynamixel "
+                    "bus on pseudo-terminals, with a rig model whose camera moves with the "
+                    "simulated servos while the base follows a scripted handheld motion.")
+    p.add_argument("--duration", type=float, default=DEFAULT_DURATION, metavar="S",
+                   help=f"run length in seconds (default {DEFAULT_DURATION:g})")
+    p.add_argument("--no-live", action="store_true",
+                   help="print status lines one per line instead of updating one in place")
+    p.add_argument("--report", metavar="FILE.json", help="write the report as JSON")
+    p.add_argument("--log", metavar="FILE.mcap", help="record the run (MCAP, ROS 2 types)")
+    p.add_argument("--plot", metavar="FILE.png", help="plot pointing error and joints")
+    p.add_argument("--imu", choices=("python-sim", "bridge-sim"), default="python-sim",
+                   help="IMU twin: the Python serial simulator (default) or the firmware "
+                        "running in simavr")
+    p.add_argument("--baseline", choices=("euler",), default=None,
+                   help="drive the servos with the naive Euler-angle baseline instead")
+    p.add_argument("--scenario", choices=("handheld", "zenith-wrap"), default="handheld",
+                   help="handheld (default) or zenith-wrap: target behind the base across "
+                        "pan's ±180°, then over the zenith")
+    p.add_argument("--rate", type=float, default=200.0, metavar="HZ",
+                   help="loop rate (default 200)")
+    p.add_argument("--imu-rate", type=int, default=500, metavar="HZ",
+                   help="IMU sample rate (default 500)")
+    p.add_argument("--no-realtime", action="store_true",
+                   help="do not ask for SCHED_FIFO priority for the loop thread (it is "
+                        "asked for by default and silently unavailable without privileges)")
+    p.add_argument("--seed", type=int, default=1, help="motion and noise seed (default 1)")
+    p.set_defaults(func=run)
+
+
+def _machine_load() -> dict:
+    try:
+        la = os.getloadavg()
+    except OSError:
+        la = (math.nan,) * 3
+    return {"cpus": os.cpu_count(), "loadavg_1_5_15": [round(x, 2) for x in la]}
+
+
+def _start_imu(args, scen):
+    """Start the IMU twin streaming the scenario's base motion; returns (twin, port, t0).
+
+    ``t0`` is the clock time at which the twin's motion time 0 falls."""
+    if args.imu == "bridge-sim":
+        try:
+            from gimbalsim.bridge_sim import BridgeSimulator
+        except ImportError as exc:
+            raise SystemExit(f"demo --imu bridge-sim: the firmware simulator is not "
+                             f"available here ({exc})") from None
+        sim = BridgeSimulator(motion=scen.motion, mount=scen.rig.mount, rate_hz=args.imu_rate)
+        sim.start()
+        return sim, sim.port, sim.t_start
+    from gimbalsim.rig import SerialImuProcess
+
+    sim = SerialImuProcess(scen.name, seed=args.seed, rate_hz=args.imu_rate).start()
+    return sim, sim.port, sim.t_start
+
+
+def _open_with_retry(sink, attempts: int = 3):
+    """Open a servo sink, retrying: a simulator child on a loaded machine can miss the
+    SDK's ~34 ms ping timeout once (a real bus has the same failure after power-up)."""
+    for k in range(attempts):
+        try:
+            return sink.open()
+        except Exception as exc:
+            if k == attempts - 1:
+                raise
+            print(f"demo: opening the servo bus failed ({exc}); retrying", file=sys.stderr)
+            time.sleep(0.2)
+    return sink
+
+
+def run_demo(args, out=sys.stdout) -> dict:
+    """Run the demo with parsed arguments; returns the report dict."""
+    from gimbalkit.config import AxisConfig, RigConfig, SinkURI
+    from gimbalkit.control.loop import LoopSettings, MonotonicClock
+    from gimbalkit.control.modes import PointingController
+    from gimbalkit.control.session import StatusPrinter, build_sink, make_loop
+    from gimbalkit.io.serial_source import BridgeSource
+    from gimbalsim.rig import (
+        DynamixelSimProcess, EulerBaselineController, PointingErrorMeter, RigTruth, build_scenario,
+    )
+
+    if not (args.duration > 0):
+        raise SystemExit(f"demo: --duration must be > 0 s, got {args.duration}")
+    scen = build_scenario(args.scenario, seed=args.seed)
+    rig = scen.rig
+    # Shorter switch interval: the servo writer and log threads share the interpreter with
+    # the loop, and the default 5 ms slice would be a whole 200 Hz period of latency.
+    sys.setswitchinterval(0.0005)
+    # Both twins run in child processes, so their work never holds this process's
+    # interpreter lock while the loop wants it; the servo truth comes back through
+    # shared memory.
+    imu_sim, imu_port, t_imu = _start_imu(args, scen)
+    bus = None
+    source = sink = recorder = None
+    printer = StatusPrinter(live=not args.no_live)
+    try:
+        bus = DynamixelSimProcess(ids=(1, 2), model="xl430", baud=1_000_000).start()
+        truth = RigTruth(rig, scen.motion, bus.positions, t0=t_imu)
+        cfg = RigConfig(
+            source_uri=f"serial:{imu_port}",
+            sink=SinkURI("dynamixel", bus.port, {"ids": "1,2", "baud": "1000000",
+                                                 "model": "xl430"}),
+            safe_state="torque-off", mount=rig.mount,
+            pan=AxisConfig(rig.pan_range.lower, rig.pan_range.upper,
+                           rig.pan_servo.zero_offset, rig.pan_servo.direction),
+            tilt=AxisConfig(rig.tilt_range.lower, rig.tilt_range.upper,
+                            rig.tilt_servo.zero_offset, rig.tilt_servo.direction),
+            rate_hz=args.rate, stale_timeout=0.1)
+        source = BridgeSource(imu_port, 1_000_000).open()
+        sink = _open_with_retry(build_sink(cfg))
+        clock = MonotonicClock()
+        t_loop = clock.now()
+        mode = scen.mode(t_loop)
+        model = cfg.rig_model()
+        if args.baseline == "euler":
+            controller = EulerBaselineController(model, mode)
+        else:
+            controller = PointingController(model, mode, cfg.build_trajectory())
+        meter = PointingErrorMeter(truth, warmup=WARMUP, t_start=t_loop)
+        if args.log:
+            from gimbalkit.logs.mcap_log import McapRecorder
+            recorder = McapRecorder(args.log, metadata={
+                "source": cfg.source_uri, "filter": cfg.filter_name, "rate_hz": args.imu_rate,
+                "scenario": scen.name, "controller": args.baseline or "quaternion"})
+        settings = LoopSettings(rate_hz=args.rate, stale_timeout=cfg.stale_timeout,
+                                status_every=0.5 if not args.no_live else 2.0,
+                                realtime=not args.no_realtime)
+        loop = make_loop(cfg, source, sink, clock=clock, recorder=recorder, status=printer,
+                         observers=[meter], controller=controller, settings=settings)
+        joints_log = []
+
+        def log_joints(lp, t, o):
+            if o is not None:
+                joints_log.append((t - t_loop, o.pan, o.tilt, *truth.joints()))
+
+        loop.observers.append(log_joints)
+        loop.run(duration=args.duration)
+        printer.finish()
+        report = {"command": "gimbalkit demo", "scenario": scen.name,
+                  "scenario_description": scen.description,
+                  "controller": "euler-baseline" if args.baseline else "quaternion",
+                  "imu": args.imu, "imu_rate_hz": source.info.rate_hz or args.imu_rate,
+                  "filter": cfg.filter_name if not args.baseline else f"{cfg.filter_name}",
+                  "warmup_s": WARMUP}
+        report.update(loop.report())
+        report.update(meter.summary())
+        report["servo_bus_errors"] = {n: int(getattr(e, "total", 0))
+                                      for n, e in getattr(sink, "errors", {}).items()}
+        report["machine"] = _machine_load()
+        if args.plot:
+            _plot(args.plot, meter, joints_log, report)
+            report["plot"] = args.plot
+        if args.log:
+            report["log"] = args.log
+        return report
+    finally:
+        printer.finish()
+        if recorder is not None:
+            recorder.close()
+        if sink is not None:
+            try:
+                sink.close()
+            except Exception as exc:
+                print(f"demo: servo close: {exc}", file=sys.stderr)
+        if source is not None:
+            source.close()
+        imu_sim.stop()
+        if bus is not None:
+            bus.stop()
+
+
+def _plot(path, meter, joints_log, report) -> None:
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        raise SystemExit("demo --plot needs matplotlib (pip install 'gimbalkit[plot]')") from None
+    import numpy as np
+
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+    a1.plot(meter.all_times, meter.all_errors, lw=0.8)
+    a1.axvline(WARMUP, color="grey", ls="--", lw=0.8)
+    a1.set_ylabel("pointing error (°)")
+    a1.set_title(f"gimbalkit demo ({report['scenario']}, {report['controller']}): RMS "
+                 f"{report['pointing_error_rms_deg']:.2f}°, max {report['pointing_error_max_deg']:.2f}°")
+    if joints_log:
+        j = np.asarray(joints_log)
+        a2.plot(j[:, 0], np.degrees(j[:, 1]), label="pan command")
+        a2.plot(j[:, 0], np.degrees(j[:, 2]), label="tilt command")
+        a2.plot(j[:, 0], np.degrees(j[:, 3]), ":", label="pan true")
+        a2.plot(j[:, 0], np.degrees(j[:, 4]), ":", label="tilt true")
+        a2.legend(loc="upper right", fontsize=8)
+    a2.set_ylabel("joint (°)")
+    a2.set_xlabel("time (s)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+_SHOWN = ("scenario", "controller", "imu", "cycles", "rate_hz", "deadline_misses",
+          "pointing_error_rms_deg", "pointing_error_max_deg", "pointing_error_p95_deg",
+          "servo_errors", "imu_dropped", "imu_crc_errors", "stale_cycles", "ik_clamped_cycles",
+          "compute_median_us", "compute_p99_us", "compute_max_us", "scheduling", "end_reason",
+          "safe_state_ok")
+
+
+def print_report(report: dict, out=sys.stdout) -> None:
+    """Print the report's main figures, one per line."""
+    out.write("gimbalkit demo report\n")
+    for key in _SHOWN:
+        if key in report:
+            v = report[key]
+            if isinstance(v, float):
+                v = f"{v:.3f}"
+            out.write(f"  {key:24s} {v}\n")
+    out.write(f"  {'machine':24s} {report['machine']}\n")
+
+
+def run(args) -> int:
+    """Entry point of ``gimbalkit demo``."""
+    report = run_demo(args)
+    print_report(report)
+    if args.report:
+        with open(args.report, "w") as fh:
+            json.dump(report, fh, indent=2)
+        print(f"report written to {args.report}")
+    if report.get("end_reason") == "interrupted":
+        return 130
+    return 0 if report.get("safe_state_ok") else 1
