@@ -318,3 +318,8 @@ def test_icm20948_recovers_bank_after_a_chip_reset(bus, drive, next_sample):
     bus.inject(121, count=3, address=0x69)
     s = next_sample(bus, icm)
     assert icm.reinits == 1 and np.allclose(s.acc, [0, 0, G], atol=1e-3)
+
+
+def test_blank_fuse_rom_is_refused(bus, drive):
+    with pytest.raises(Exception, match=r"AK8963 at 0x0C: fuse ROM reads \(255, 255, 255\)"):
+        drive(bus, MPU9250Model(asa=(255, 255, 255)), MPU9250)

@@ -19,7 +19,7 @@ from __future__ import annotations
 import errno as _errno
 import os
 import random
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from gimbalsim.smbus.clock import VirtualClock
 

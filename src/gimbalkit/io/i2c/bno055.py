@@ -184,7 +184,6 @@ class BNO055(I2CImu):
         self.external_crystal = external_crystal
         self.do_reset = reset
         self.last_quaternion: np.ndarray | None = None
-        self._current_mode: int | None = None
         self._initialised = False
 
     @property
@@ -234,15 +233,13 @@ class BNO055(I2CImu):
         """Write OPR_MODE and wait the datasheet's switching time."""
         self.opr_mode = code
         self.sleep(self.INTO_CONFIG_S if code == 0 else self.OUT_OF_CONFIG_S)
-        self._current_mode = code
 
     def configure(self) -> None:
         self.set_mode(MODES["config"])
         if self.do_reset and not self._initialised:
             self.sys_trigger = 0x20                  # RST_SYS
             self.sleep(self.RESET_MIN_S)
-            self.wait_for_boot()
-            self._current_mode = MODES["config"]     # a reset comes back in CONFIG
+            self.wait_for_boot()                     # a reset comes back in CONFIG mode
         self.pwr_mode = 0x00                         # normal power
         self.page_id = 0x00
         self.sys_trigger = 0x80 if self.external_crystal else 0x00

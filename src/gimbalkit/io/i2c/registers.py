@@ -20,7 +20,7 @@ auto-increment, which is the case for every multi-byte register this package dec
 from __future__ import annotations
 
 import struct
-from typing import Any, Callable
+from typing import Any
 
 #: Linux i2c-dev / smbus2 block transfer limit, bytes.
 SMBUS_BLOCK_MAX = 32
@@ -268,5 +268,3 @@ def code_for(table: dict, value, what: str) -> Any:
         allowed = ", ".join(str(k) for k in table)
         raise ValueError(f"{what}: {value!r} is not supported; choose one of {allowed}") from None
 
-
-Sleep = Callable[[float], None]
