@@ -80,8 +80,14 @@ def _start_imu(args, scen):
         except ImportError as exc:
             raise SystemExit(f"demo --imu bridge-sim: the firmware simulator is not "
                              f"available here ({exc})") from None
-        sim = BridgeSimulator(motion=scen.motion, mount=scen.rig.mount, rate_hz=args.imu_rate)
-        sim.start()
+        # The firmware samples the base's motion (a file sampled from it) in simulated
+        # time; its t_start is the host time of simulated time 0.
+        sim = BridgeSimulator(motion=scen.motion, mount=scen.rig.mount, rate_hz=args.imu_rate,
+                              motion_duration=args.duration + 30.0)
+        try:
+            sim.start()
+        except Exception as exc:
+            raise SystemExit(f"demo --imu bridge-sim: {exc}") from None
         return sim, sim.port, sim.t_start
     from gimbalsim.rig import SerialImuProcess
 
@@ -181,6 +187,9 @@ def run_demo(args, out=sys.stdout) -> dict:
         report.update(meter.summary())
         report["servo_bus_errors"] = {n: int(getattr(e, "total", 0))
                                       for n, e in getattr(sink, "errors", {}).items()}
+        if args.imu == "bridge-sim":
+            # Simulated time behind wall time skews the truth's time line by that much.
+            report["bridge_sim_lag_s"] = round(float(imu_sim.lag), 4)
         report["machine"] = _machine_load()
         if args.plot:
             _plot(args.plot, meter, joints_log, report)
