@@ -18,6 +18,9 @@ from gimbalkit import __version__
 COMMAND_MODULES: tuple[str, ...] = (
     "gimbalkit.commands.replay",
     "gimbalkit.commands.demo",
+    "gimbalkit.commands.run",
+    "gimbalkit.commands.record",
+    "gimbalkit.commands.config_cmd",
 )
 
 
