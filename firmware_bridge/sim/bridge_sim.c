@@ -552,6 +552,11 @@ int main(int argc, char **argv)
             H.avr->data[TWCR_ADDR] &= 0x7F;
         if (sts_addr == TCCR1A_ADDR || (sts_addr >= OCR1AL_ADDR && sts_addr <= OCR1AL_ADDR + 3))
             timer1_written(sts_addr);
+        if (sts_addr == TCCR1A_ADDR + 1 && (H.avr->data[TCCR1A_ADDR + 1] & 7)) {
+            /* Timer1 clocked: the firmware's microsecond clock reads 0 here, which
+             * maps device timestamps onto simulated time exactly. */
+            say("event clock-start %.4f", (double)H.avr->cycle / (F_CPU / 1e6));
+        }
         if (state == cpu_Done || state == cpu_Crashed)
             break;
         if (H.avr->pc == 0 && pc != 0) {

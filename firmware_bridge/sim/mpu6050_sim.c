@@ -165,8 +165,9 @@ static void twi_output(avr_irq_t *irq, uint32_t value, void *param)
     avr_twi_msg_irq_t m;
     m.u.v = value;
     uint8_t msg = m.u.twi.msg;
-    if (getenv("MPU_SIM_TRACE"))
-        fprintf(stderr, "twi %llu msg %02x addr %02x data %02x twcr %02x pc %04x\n", (unsigned long long)s->avr->cycle, msg, m.u.twi.addr, m.u.twi.data, s->avr->data[0xBC], s->avr->pc);
+    if (s->trace)                            /* MPU_SIM_TRACE=1: every bus message */
+        fprintf(stderr, "twi %llu msg %02x addr %02x data %02x\n",
+                (unsigned long long)s->avr->cycle, msg, m.u.twi.addr, m.u.twi.data);
 
     if (msg & TWI_COND_STOP) {
         s->selected = 0;
@@ -210,6 +211,8 @@ static void twi_output(avr_irq_t *irq, uint32_t value, void *param)
     }
 }
 
+static void drive_bus(mpu6050_sim_t *s);
+
 /* SCL level from the port: the TWI module is off during a bus clear, and
  * the firmware drives the line open-drain style (DDR 1 + PORT 0 = low). */
 static void port_c_changed(avr_irq_t *irq, uint32_t value, void *param)
@@ -224,14 +227,21 @@ static void port_c_changed(avr_irq_t *irq, uint32_t value, void *param)
     if (s->scl_level && !scl && s->sda_stuck) {
         if (++s->stuck_clocks_seen >= s->stuck_clocks_needed) {
             s->sda_stuck = 0;
+            drive_bus(s);
             emit(s, "sda-released");
         }
     }
     s->scl_level = scl;
-    /* The stuck slave keeps SDA low whatever the port does; released, the
-     * line follows the master (low only when it drives it low). */
-    uint8_t sda = s->sda_stuck ? 0 : !(((st.ddr >> 4) & 1) && !((st.port >> 4) & 1));
-    avr_raise_irq(s->sda_pin, sda);
+}
+
+/* The bus wires as the port sees them when its pins are inputs: SCL pulled up by
+ * the breakout's resistor, SDA pulled up unless the stuck slave holds it low. */
+static void drive_bus(mpu6050_sim_t *s)
+{
+    avr_ioport_external_t ext = {.name = 'C', .mask = 0x30,
+                                 .value = (unsigned long)(s->sda_stuck ? 0x20 : 0x30)};
+    avr_ioctl(s->avr, AVR_IOCTL_IOPORT_SET_EXTERNAL('C'), &ext);
+    avr_raise_irq(s->sda_pin, s->sda_stuck ? 0 : 1);
 }
 
 #define TWSR_ADDR 0xB9                       /* ATmega328P TWSR in data space */
@@ -252,8 +262,6 @@ static void twi_status(avr_irq_t *irq, uint32_t value, void *param)
     if (value != 0xF8)
         s->sla_w_phase = 0;
     s->status_seq++;
-    if (getenv("MPU_SIM_TRACE"))
-        fprintf(stderr, "twsr %llu %02x twcr %02x pc %04x\n", (unsigned long long)s->avr->cycle, value, s->avr->data[0xBC], s->avr->pc);
 }
 
 void mpu6050_sim_attach(mpu6050_sim_t *s, avr_t *avr, motion_t *motion, uint8_t addr)
@@ -264,6 +272,7 @@ void mpu6050_sim_attach(mpu6050_sim_t *s, avr_t *avr, motion_t *motion, uint8_t 
     s->addr = addr;
     s->scl_level = 1;
     s->rng = 0x9E3779B97F4A7C15ull;
+    s->trace = getenv("MPU_SIM_TRACE") != NULL;
     power_on_reset(s);
     s->twi_in = avr_io_getirq(avr, AVR_IOCTL_TWI_GETIRQ(0), TWI_IRQ_INPUT);
     avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_TWI_GETIRQ(0), TWI_IRQ_OUTPUT),
@@ -278,7 +287,7 @@ void mpu6050_sim_attach(mpu6050_sim_t *s, avr_t *avr, motion_t *motion, uint8_t 
         avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('C'), IOPORT_IRQ_DIRECTION_ALL),
         port_c_changed, s);
     avr_raise_irq(s->int_pin, 0);
-    avr_raise_irq(s->sda_pin, 1);            /* bus idle: pulled up */
+    drive_bus(s);                            /* bus idle: pulled up */
     avr_cycle_timer_register(avr, avr->frequency / 1000u, sample_tick, s);
 }
 
@@ -292,5 +301,5 @@ void mpu6050_sim_fault_stuck(mpu6050_sim_t *s, uint16_t clocks)
     s->sda_stuck = 1;
     s->stuck_clocks_needed = clocks ? clocks : 1;
     s->stuck_clocks_seen = 0;
-    avr_raise_irq(s->sda_pin, 0);
+    drive_bus(s);
 }

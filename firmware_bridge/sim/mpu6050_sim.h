@@ -35,6 +35,7 @@ typedef struct {
     uint64_t rng;
     /* statistics */
     uint32_t samples, reads, nacked, resets;
+    int trace;                    /* print bus messages on stderr */
     /* wiring */
     avr_irq_t *twi_in;            /* slave -> TWI module */
     avr_irq_t *int_pin;           /* PD2 */

@@ -366,7 +366,7 @@ class BridgeSimulator:
             elif kind == "time" and len(w) == 3:
                 self._sim_s, self._wall_s = int(w[1]) * 1e-6, float(w[2])
             elif kind == "event" and len(w) >= 3:
-                self._events.append((w[1], int(w[2]) * 1e-6, tuple(w[3:])))
+                self._events.append((w[1], float(w[2]) * 1e-6, tuple(w[3:])))
             elif kind == "reset" and len(w) == 2:
                 self._resets.append(int(w[1]) * 1e-6)
             elif kind == "stats":
@@ -491,10 +491,19 @@ class BridgeSimulator:
 
     @property
     def events(self) -> list[tuple[str, float, tuple]]:
-        """Harness events ``(name, sim_s, args)``: ``fault-nack``, ``fault-stuck``,
-        ``sda-released``, ``sensor-reset``."""
+        """Harness events ``(name, sim_s, args)``: ``clock-start``, ``fault-nack``,
+        ``fault-stuck``, ``sda-released``, ``sensor-reset``."""
         with self._lock:
             return list(self._events)
+
+    @property
+    def device_clock_origin(self) -> float:
+        """Simulated time, s, at which the firmware's microsecond clock read 0 (its
+        Timer1 started) since the last reset: ``sim_s = t_us * 1e-6 + origin``. NaN
+        before the firmware got there."""
+        with self._lock:
+            starts = [t for name, t, _ in self._events if name == "clock-start"]
+        return starts[-1] if starts else float("nan")
 
     @property
     def resets(self) -> list[float]:

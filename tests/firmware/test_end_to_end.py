@@ -1,0 +1,248 @@
+"""The real firmware in simavr, read by the real gimbalkit BridgeSource through pyserial.
+
+Each test starts the simavr harness (firmware ELF + simulated MPU-6050 + pty + PWM pin
+observer) through :class:`gimbalsim.bridge_sim.BridgeSimulator`, opens
+:class:`gimbalkit.io.serial_source.BridgeSource` on its pty, and checks one behaviour of
+issue 6 on what the host receives and what appears on the servo pins. A tap on the
+serial port decodes the same bytes with a second FrameDecoder so the tests can see the
+device's headers (seq, t_us) as sent.
+
+Bounds (stated here, measured figures in the README's firmware section):
+
+* timestamps: device data-ready stamps 5000 ± 6 µs apart at 200 Hz, mean 5000 µs (the
+  µs clock has 0.5 µs resolution, and INT0 waits for a running handler: ≤ 82 cycles);
+* orientation: Madgwick on the firmware's stream within 1.5° of the script's truth at
+  every sample (noise-free readings, so the error is quantisation, the filter's gravity
+  correction lag and the 1 kHz truth file's interpolation);
+* PWM: each measured high time within 0.25 µs (half the 0.5 µs timer tick) of the
+  commanded width, from the period after the command on;
+* safe park: the first safe-width pulse starts 0.50 … 0.53 s after the last host frame
+  (500 ms timeout, 1 ms clock, up to one 20 ms PWM period to take effect).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+import serial
+
+from gimbalkit import filters, quat
+from gimbalkit.io.bridge_protocol import AckResult, Sample6, Status, encode_raw
+from gimbalsim.motion import Rest, Turn, scripted_motion
+
+DEG = math.pi / 180.0
+G = 9.81
+
+
+def device_samples(tap) -> list[Sample6]:
+    return [f for f in tap.frames if isinstance(f, Sample6)]
+
+
+def statuses(tap) -> list[Status]:
+    return [f for f in tap.frames if isinstance(f, Status)]
+
+
+# --------------------------------------------------------------------------- stream
+
+def test_stream_decodes_cleanly_at_the_rate_and_orientation_follows_the_truth(
+        simulator, tapped_source, read_for):
+    # Still long enough for the host to open the port and get INFO, then three turns
+    # about different axes (peak rate 2.4 rad/s), then still again.
+    segments = [Rest(1.5), Turn((0, 0, 1), 1.2, 1.0), Turn((1, 0, 0), 0.6, 0.8),
+                Turn((0, 1, 0), -0.5, 0.8), Rest(0.4)]
+    truth = scripted_motion(segments, rate=1000.0)
+    sim = simulator(motion=truth, speed=2.0)
+    src, tap = tapped_source(sim.port, info_timeout=30.0)
+    assert src.info.chip == "MPU-6050" and src.info.rate_hz == 200.0
+    samples = read_for(src, 1.0)
+    deadline = time.monotonic() + 60.0
+    while sim.sim_time < 4.6 and time.monotonic() < deadline:
+        samples.extend(src.read(timeout=0.5))
+    assert sim.sim_time >= 4.6
+    assert sim.errors == []
+
+    # Frames decode with no CRC (or any framing) error and nothing lost.
+    assert src.counters.crc_errors == 0 and src.decoder.counters.rejected == 0
+    assert src.counters.dropped == 0
+    frames = device_samples(tap)
+    by_seq = {f.seq: f for f in frames}
+    assert all(s.seq in by_seq for s in samples)
+
+    # Data-ready timestamps: 200 Hz on the simulated clock. A stamp is late by the INT0
+    # latency, i.e. by whatever handler or cli section was running when the pulse came:
+    # at most the longest one (TIMER1_OVF, 82 cycles = 5.1 µs), plus the 0.5 µs tick.
+    t_us = np.array([f.t_us for f in frames], dtype=np.int64)
+    d = np.diff(t_us)
+    assert np.all(np.abs(d - 5000) <= 6), (d.min(), d.max())
+    assert abs(d.mean() - 5000.0) < 0.05
+    assert np.mean(d == 5000) > 0.9
+    # One seq counter over every frame the device sent: no gap at all.
+    seqs = np.array([fr.seq for fr in tap.frames])
+    assert set(np.diff(seqs).tolist()) == {1}
+
+    # Orientation: the firmware's raw counts, scaled by BridgeSource, through a filter.
+    f = filters.create("madgwick", rate=src.info.rate_hz)
+    origin = sim.device_clock_origin
+    assert 0 < origin < 0.01
+    errs, prev = [], None
+    for s in samples:
+        t_dev = by_seq[s.seq].t_us * 1e-6
+        q = f.update(s.gyr, s.acc, dt=None if prev is None else t_dev - prev)
+        prev = t_dev
+        t_sim = t_dev + origin
+        k = int(np.clip(np.searchsorted(truth.t, t_sim) - 1, 0, len(truth.t) - 2))
+        a = (t_sim - truth.t[k]) / (truth.t[k + 1] - truth.t[k])
+        q_true = quat.slerp(truth.quat[k], truth.quat[k + 1], float(np.clip(a, 0, 1)))
+        errs.append(float(quat.angle_between(q, q_true)))
+    errs = np.degrees(errs)
+    moving = [i for i, s in enumerate(samples)
+              if 1.5 <= by_seq[s.seq].t_us * 1e-6 + origin <= 4.1]
+    assert len(moving) > 400  # the turns were streamed, not just the rests
+    assert errs.max() < 1.5, f"max orientation error {errs.max():.3f} deg"
+    # The turns really happened: the final attitude is far from the start.
+    assert float(quat.angle_between(q, quat.identity())) > 60 * DEG
+
+
+def test_set_rate_changes_the_data_ready_interval_and_clamps_to_the_budget(
+        simulator, tapped_source, read_for):
+    sim = simulator()
+    src, tap = tapped_source(sim.port, info_timeout=30.0)
+    info = src.set_rate(500)
+    assert info.rate_hz == 500 and src.info.rate_hz == 500.0
+    tap.frames.clear()
+    read_for(src, 0.6)
+    t_us = np.array([f.t_us for f in device_samples(tap)], dtype=np.int64)
+    d = np.diff(t_us)[2:]  # the first interval may straddle the divider change
+    assert len(d) > 100 and np.all(np.abs(d - 2000) <= 6), (d.min(), d.max())
+    assert abs(d.mean() - 2000.0) < 0.05
+    # 2000 Hz is above what the sensor gives with its DLPF on (1 kHz): clamped.
+    assert src.set_rate(2000).rate_hz == 1000
+    assert src.counters.crc_errors == 0
+
+
+def test_corrupt_host_frames_are_counted_and_do_not_disturb_the_device(
+        simulator, tapped_source, read_for):
+    sim = simulator()
+    src, tap = tapped_source(sim.port, info_timeout=30.0)
+    with serial.Serial(sim.port, 1_000_000, timeout=0) as side:
+        good = bytearray(encode_raw(0x21, 77, 0))      # a REQUEST_INFO ...
+        bad_crc = bytes(good[:-3]) + bytes([good[-3] ^ 0x10]) + bytes(good[-2:])
+        side.write(bad_crc + b"\x05\x05\x05\x00" + b"\x01\x00")  # crc, cobs, short
+        side.flush()
+    read_for(src, 0.3)
+    st = src.request_status()
+    assert st.rx_errors == 3
+    assert src.set_servos(1500, 1500).result == AckResult.ACCEPTED
+
+
+# --------------------------------------------------------------------------- servos
+
+def widths_after(sim, ch: int, t: float, until: float = math.inf) -> list[float]:
+    """Widths of the pulses on ``ch`` rising after simulated time t (s)."""
+    return [w for rise, w in sim.pulses(ch) if t < rise < until]
+
+
+def test_servo_commands_appear_on_the_pwm_pins_and_silence_parks_them(
+        simulator, tapped_source, read_for):
+    sim = simulator()
+    src, tap = tapped_source(sim.port, info_timeout=30.0)
+    origin = sim.device_clock_origin
+    assert widths_after(sim, 0, 0.0) == [] and widths_after(sim, 1, 0.0) == []  # off at boot
+
+    def command(p0, p1, result=AckResult.ACCEPTED):
+        ack = src.set_servos(p0, p1)
+        assert ack.result == result
+        t = ack.t_us * 1e-6 + origin               # when the device handled it
+        read_for(src, 0.12)                          # > 5 PWM periods, well < the timeout
+        sim.wait_sim_time(t + 0.1)
+        # From the period after the command on (the old width may finish its period).
+        return widths_after(sim, 0, t + 0.021, t + 0.1), widths_after(sim, 1, t + 0.021, t + 0.1)
+
+    for p0, p1 in ((1200, 1800), (1000, 2000), (1500, 1501)):
+        w0, w1 = command(p0, p1)
+        assert len(w0) >= 3 and len(w1) >= 3
+        assert np.all(np.abs(np.array(w0) - p0) <= 0.25), (p0, w0)
+        assert np.all(np.abs(np.array(w1) - p1) <= 0.25), (p1, w1)
+    # Outside the configured 1000 ... 2000 µs: clamped, and said so in the ACK.
+    w0, w1 = command(400, 2600, AckResult.CLAMPED)
+    assert np.all(np.abs(np.array(w0) - 1000) <= 0.25) and np.all(np.abs(np.array(w1) - 2000) <= 0.25)
+    # 0 turns an output off.
+    w0, w1 = command(0, 1300)
+    assert w0 == [] and np.all(np.abs(np.array(w1) - 1300) <= 0.25)
+
+    # Host silence: only reading, nothing sent. Both outputs park at 1500 µs.
+    ack = src.set_servos(1250, 1750)
+    t_last = ack.t_us * 1e-6 + origin
+    read_for(src, 0.8)
+    sim.wait_sim_time(t_last + 0.7)
+    before = widths_after(sim, 0, t_last + 0.021, t_last + 0.49)
+    assert before and np.all(np.abs(np.array(before) - 1250) <= 0.25)
+    parked = [(rise, w) for rise, w in sim.pulses(0) if rise > t_last and abs(w - 1500) <= 0.25]
+    assert parked, "servo 0 never parked"
+    latency = parked[0][0] - t_last
+    assert 0.50 <= latency <= 0.53, latency
+    w1 = widths_after(sim, 1, parked[0][0] + 0.021)
+    assert w1 and np.all(np.abs(np.array(w1) - 1500) <= 0.25), w1
+    st = src.request_status()
+    assert st.flags & 0x01 and st.servo_us == (1500, 1500)
+    # A new SET_SERVOS unparks.
+    src.set_servos(1600, 1400)
+    assert not (src.request_status().flags & 0x01)
+
+
+# --------------------------------------------------------------------------- TWI faults
+
+def _fault_run(simulator, tapped_source, read_for, inject):
+    sim = simulator()
+    src, tap = tapped_source(sim.port, info_timeout=30.0)
+    origin = sim.device_clock_origin
+    read_for(src, 0.4)
+    n_before = len(device_samples(tap))
+    inject(sim)
+    read_for(src, 1.6)
+    st = src.request_status()
+    frames = device_samples(tap)
+    return sim, src, tap, st, frames, n_before, origin
+
+
+def test_twi_nack_fault_is_counted_and_recovered_without_reset(
+        simulator, tapped_source, read_for):
+    sim, src, tap, st, frames, n_before, origin = _fault_run(
+        simulator, tapped_source, read_for, lambda s: s.inject_nack(0.3))
+    fault = [t for name, t, _ in sim.events if name == "fault-nack"]
+    assert len(fault) == 1
+    t_fault = fault[0]
+    # Counted: failed transactions, and at least one bus recovery.
+    assert st.twi_errors >= 3 and st.twi_recoveries >= 1
+    assert st.dropped_samples >= 3 and not (st.flags & 0x04)
+    assert any(s.flags & 0x02 for s in statuses(tap) + [st]), "no STATUS reported the recovery"
+    # The sensor was re-initialised (a second DEVICE_RESET) after the fault ended ...
+    resets = [t for name, t, _ in sim.events if name == "sensor-reset"]
+    assert len(resets) >= 2 and resets[-1] >= t_fault + 0.3
+    # ... and samples came back at 200 Hz, with no MCU reset (no watchdog, no reboot INFO).
+    after = [f.t_us * 1e-6 + origin for f in frames if f.t_us * 1e-6 + origin > resets[-1]]
+    assert len(after) > 100
+    assert np.all(np.abs(np.diff(np.array(after)) - 0.005) <= 6e-6)
+    gap = [f.t_us * 1e-6 + origin for f in frames]
+    assert max(np.diff(gap)) >= 0.3  # nothing was faked during the fault
+    assert sim.resets == [] and src.device_resets == 0
+    assert src.counters.crc_errors == 0
+    assert src.counters.dropped >= 3  # the device's dropped samples reach the host
+
+
+def test_stuck_sda_is_cleared_by_clocking_scl_and_the_sensor_comes_back(
+        simulator, tapped_source, read_for):
+    sim, src, tap, st, frames, n_before, origin = _fault_run(
+        simulator, tapped_source, read_for, lambda s: s.inject_stuck_sda(5))
+    names = [name for name, _, _ in sim.events]
+    assert "fault-stuck" in names and "sda-released" in names, names
+    t_released = next(t for name, t, _ in sim.events if name == "sda-released")
+    t_stuck = next(t for name, t, _ in sim.events if name == "fault-stuck")
+    assert 0 < t_released - t_stuck < 0.1  # three failed reads, then the bus clear
+    assert st.twi_errors >= 3 and st.twi_recoveries >= 1
+    after = [f for f in frames if f.t_us * 1e-6 + origin > t_released + 0.1]
+    assert len(after) > 100
+    assert sim.resets == [] and src.device_resets == 0
