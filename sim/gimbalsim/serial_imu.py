@@ -72,6 +72,9 @@ HOST_TIMEOUT_S = 0.5       # PROTOCOL.md: host-silence timeout default 500 ms
 SERVO_LIMITS_US = (500, 2500)
 SERVO_SAFE_US = 1500
 TX_BUFFER_LIMIT = 64 * 1024  # bytes the simulated link may hold before frames overrun
+#: Samples the board can fall behind before it loses the oldest (the MPU-6050's 1024-byte
+#: FIFO holds 85 accelerometer + gyroscope samples of 12 bytes; register map §4.17).
+FIFO_SAMPLES = 85
 
 # MPU-6000/6050 product specification rev. 3.4, Tables 6.1/6.2: gyro rate noise spectral
 # density 0.005 °/s/√Hz, accelerometer 400 µg/√Hz.
@@ -142,20 +145,79 @@ def motion_spin(t: float) -> TrueState:
     return _yaw_state(rate * t, rate)
 
 
-#: Built-in motions (``--motion NAME``).
+class TrajectoryMotion:
+    """Endless motion from a finite :class:`gimbalsim.motion.Trajectory`, as ``f(t)``.
+
+    The trajectory is played forwards then backwards (time reversal keeps it a valid
+    motion: the orientation retraces its path, the body rate changes sign, the specific
+    force and the field are unchanged), so it loops with no jump. With an ``imu`` model
+    (:class:`gimbalsim.imu_model.ImuModel`) the readings carry its errors (noise, bias and
+    its random walk, scale, quantisation, saturation) and :attr:`measured` is True.
+
+    Parameters
+    ----------
+    traj : gimbalsim.motion.Trajectory
+    imu : gimbalsim.imu_model.ImuModel or None
+    """
+
+    def __init__(self, traj, imu=None) -> None:
+        from gimbalsim.motion import Trajectory
+
+        def both(x, sign=1.0):
+            return np.concatenate([x, sign * x[::-1]])
+
+        n = len(traj)
+        looped = Trajectory(t=np.arange(2 * n) / traj.rate, quat=both(traj.quat),
+                            gyr=both(traj.gyr, -1.0), acc=both(traj.acc), mag=both(traj.mag),
+                            pos=both(traj.pos), at_rest=both(traj.at_rest),
+                            mag_disturbed=both(traj.mag_disturbed), rate=traj.rate,
+                            earth_field=traj.earth_field, gravity=traj.gravity)
+        self.rate = traj.rate
+        self.quat = looped.quat
+        self.measured = imu is not None
+        if imu is not None:
+            m = imu.measure(looped)
+            self.gyr, self.acc, self.mag = m.gyr, m.acc, m.mag
+        else:
+            self.gyr, self.acc, self.mag = looped.gyr, looped.acc, looped.mag
+
+    def __call__(self, t: float) -> TrueState:
+        k = int(round(t * self.rate)) % len(self.quat)
+        return TrueState(self.gyr[k], self.acc[k], self.mag[k], self.quat[k])
+
+
+def _random(rate: float, seed: int, errors: bool):
+    from gimbalsim.imu_model import ImuModel
+    from gimbalsim.motion import random_motion
+
+    traj = random_motion(60.0, min(max(rate, 100.0), 1000.0), seed=seed)
+    return TrajectoryMotion(traj, ImuModel.typical_mems(seed) if errors else None)
+
+
+#: Built-in motions (``--motion NAME``): ``f(t) -> TrueState``. ``random`` and
+#: ``random-mems`` come from :mod:`gimbalsim.motion` (60 s of smooth random rotation with
+#: rests, looped), the latter with :meth:`gimbalsim.imu_model.ImuModel.typical_mems`
+#: sensor errors instead of plain white noise.
 MOTIONS: dict[str, Callable[[float], TrueState]] = {
     "still": motion_still,
     "yaw-sine": motion_yaw_sine,
     "spin": motion_spin,
 }
+GENERATED_MOTIONS = {
+    "random": lambda rate, seed: _random(rate, seed, errors=False),
+    "random-mems": lambda rate, seed: _random(rate, seed, errors=True),
+}
 
 
-def resolve_motion(name: str) -> Callable[[float], TrueState]:
+def resolve_motion(name: str, rate: float = 1000.0,
+                   seed: int = 0) -> Callable[[float], TrueState]:
     """Motion function by name; ValueError lists the known names."""
-    try:
+    if name in MOTIONS:
         return MOTIONS[name]
-    except KeyError:
-        raise ValueError(f"unknown motion {name!r}; known: {', '.join(MOTIONS)}") from None
+    if name in GENERATED_MOTIONS:
+        return GENERATED_MOTIONS[name](rate, seed)
+    raise ValueError(f"unknown motion {name!r}; known: "
+                     f"{', '.join([*MOTIONS, *GENERATED_MOTIONS])}")
 
 
 # --------------------------------------------------------------------------- faults
@@ -204,6 +266,9 @@ class Tally:
         Frames corrupted / dropped by fault injection.
     overruns : int
         Frames lost because nobody read the port and the link buffer was full.
+    late : int
+        Samples the board lost because its loop fell more than :data:`FIFO_SAMPLES`
+        behind (reported in STATUS ``dropped_samples``, like the firmware's late reads).
     bursts : int
         Burst deliveries.
     resets : int
@@ -221,6 +286,7 @@ class Tally:
     corrupted: int = 0
     dropped: int = 0
     overruns: int = 0
+    late: int = 0
     bursts: int = 0
     resets: int = 0
     vanishes: int = 0
@@ -345,7 +411,8 @@ class SerialIMUSimulator:
         if protocol not in ("bridge", "wit"):
             raise ValueError(f"protocol {protocol!r}: expected 'bridge' or 'wit'")
         self.protocol = protocol
-        self.motion = resolve_motion(motion) if isinstance(motion, str) else motion
+        self.motion = (resolve_motion(motion, rate_hz or 1000.0, seed)
+                       if isinstance(motion, str) else motion)
         self.faults = faults or Faults()
         if protocol == "wit" and self.faults.reset_at:
             raise ValueError("reset_at applies to the bridge protocol only (a WitMotion "
@@ -540,7 +607,7 @@ class SerialIMUSimulator:
         st = self.motion(t_sample - self._t_start)
         gyr_dps = np.asarray(st.gyr) / DEG
         acc_g = np.asarray(st.acc) / G0
-        if self.noise:
+        if self.noise and not getattr(self.motion, "measured", False):
             bw = 0.5 * self.rate_hz
             gyr_dps = gyr_dps + self._rng.normal(0.0, GYRO_NOISE_DPS_RTHZ * math.sqrt(bw), 3)
             acc_g = acc_g + self._rng.normal(0.0, ACC_NOISE_G_RTHZ * math.sqrt(bw), 3)
@@ -696,6 +763,14 @@ class SerialIMUSimulator:
             self._need_info = False
             self._emit(self._info(self._streaming_at))
         period = 1.0 / self.rate_hz
+        due = int((now - self._next_sample) / period) + 1 if self._next_sample <= now else 0
+        if due > FIFO_SAMPLES:
+            # The loop stalled: the oldest samples are gone before they could be sent.
+            lost = due - FIFO_SAMPLES
+            self._dropped_samples += lost
+            self.tally.late += lost
+            self._k += lost
+            self._next_sample = self._streaming_at + self._k * period
         while self._next_sample <= now:
             t_s = self._next_sample
             self._emit_sample(t_s)
@@ -735,7 +810,7 @@ class SerialIMUSimulator:
         st = self.motion(t_s - self._t_start)
         gyr = np.asarray(st.gyr) / DEG
         acc = np.asarray(st.acc) / G0
-        if self.noise:
+        if self.noise and not getattr(self.motion, "measured", False):
             bw = 0.5 * self.rate_hz
             gyr = gyr + self._rng.normal(0.0, GYRO_NOISE_DPS_RTHZ * math.sqrt(bw), 3)
             acc = acc + self._rng.normal(0.0, ACC_NOISE_G_RTHZ * math.sqrt(bw), 3)
@@ -803,8 +878,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rate", type=float, default=None,
                    help="sample rate, Hz (bridge default 1000, rounded to the MPU-6050 "
                         "divider; wit default 100)")
-    p.add_argument("--motion", default="yaw-sine", choices=sorted(MOTIONS),
-                   help="true motion the IMU measures (default yaw-sine)")
+    p.add_argument("--motion", default="yaw-sine",
+                   choices=sorted([*MOTIONS, *GENERATED_MOTIONS]),
+                   help="true motion the IMU measures (default yaw-sine; random and "
+                        "random-mems from gimbalsim.motion / imu_model)")
     p.add_argument("--protocol", choices=("bridge", "wit"), default="bridge",
                    help="firmware bridge frames (default) or WitMotion 0x55 packets")
     p.add_argument("--mag", action="store_true", help="bridge: send SAMPLE9 with a magnetometer")
@@ -834,7 +911,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the simulator until SIGTERM/SIGINT; the port path is stdout's first line."""
+    """Run the simulator until SIGTERM/SIGINT; the port path is stdout's first line.
+
+    SIGUSR1 pauses (and resumes) sampling, so a receiver can drain the link; at exit the
+    fault tally goes to stderr.
+    """
     for name in ("corrupt_rate", "drop_rate"):
         v = getattr(args, name)
         if not 0.0 <= v <= 1.0:
@@ -859,7 +940,14 @@ def run(args: argparse.Namespace) -> int:
     def _terminate(signum, _frame):
         done.set()
 
+    def _toggle_pause(signum, _frame):
+        if sim._paused.is_set():
+            sim.resume()
+        else:
+            sim.pause()
+
     old = {s: signal.signal(s, _terminate) for s in (signal.SIGTERM, signal.SIGINT)}
+    old[signal.SIGUSR1] = signal.signal(signal.SIGUSR1, _toggle_pause)
     sim.start()
     try:
         print(sim.port, flush=True)
@@ -873,8 +961,9 @@ def run(args: argparse.Namespace) -> int:
     if sim.error is not None:
         print(f"serial-imu: simulator failed: {sim.error!r}", file=sys.stderr)
         return 1
-    t = sim.tally
-    print(f"serial-imu: {t.frames} frames ({t.samples} samples), corrupted {t.corrupted}, "
-          f"dropped {t.dropped}, overruns {t.overruns}, resets {t.resets}, vanishes "
-          f"{t.vanishes}, commands {t.commands}", file=sys.stderr)
+    for label, t in (("total", sim.tally), ("since last boot", sim.tally.since(sim.boot_tally))):
+        print(f"serial-imu {label}: {t.frames} frames ({t.samples} samples), corrupted "
+              f"{t.corrupted}, dropped {t.dropped}, overruns {t.overruns}, late {t.late}, "
+              f"resets {t.resets}, "
+              f"vanishes {t.vanishes}, commands {t.commands}", file=sys.stderr)
     return 0

@@ -218,9 +218,32 @@ def test_device_refuses_bad_commands(make_sim):
 def test_rejected_command_raises(make_sim):
     sim = make_sim(rate_hz=100)
     with BridgeSource(sim.port) as src:
-        frame = SetRate(seq=src._next_seq(), rate_hz=0)
         with pytest.raises(BridgeCommandError, match="SET_RATE.*bad value"):
-            src._command(frame, 1.0)
+            src._command(lambda seq: SetRate(seq=seq, rate_hz=0), 1.0)
+
+
+def test_commands_survive_a_lossy_line(make_sim, read_for):
+    sim = make_sim(rate_hz=500, seed=11, faults=Faults(drop_rate=0.3, corrupt_rate=0.1))
+    with BridgeSource(sim.port, info_timeout=5.0, command_timeout=3.0) as src:
+        for rate in (200, 250, 500):
+            assert src.set_rate(rate).rate_hz == rate
+            assert src.set_servos(1000 + rate, 2000).result == AckResult.ACCEPTED
+            assert src.request_status().servo_us == (1000 + rate, 2000)
+        assert src.counters.dropped > 0
+
+
+def test_command_timeout_names_the_command():
+    master, slave = os.openpty()
+    try:
+        src = BridgeSource(os.ttyname(slave))
+        src._ser = serial.Serial(os.ttyname(slave), 1_000_000, timeout=0)
+        src._opened = True
+        with pytest.raises(BridgeTimeoutError, match=r"no ACK to SET_SERVOS \(sent \d+ times"):
+            src.set_servos(1500, 1500, timeout=0.3)
+        src.close()
+    finally:
+        os.close(slave)
+        os.close(master)
 
 
 def test_clock_wrap_end_to_end(make_sim, read_for):
@@ -258,3 +281,52 @@ def test_cli_prints_the_port_first_and_exits_cleanly_on_sigterm():
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+
+
+def test_board_losing_samples_in_a_stall_reports_them(make_sim, read_for):
+    """A board loop that falls behind by more than its FIFO loses the oldest samples;
+    the next STATUS reports them and the source adds them to `dropped`."""
+    from gimbalsim.serial_imu import FIFO_SAMPLES, motion_still
+
+    stalled = []
+
+    def motion(t):
+        if t > 0.4 and not stalled:
+            stalled.append(t)
+            time.sleep(0.3)  # 300 samples come due at 1 kHz
+        return motion_still(t)
+
+    sim = make_sim(rate_hz=1000, motion=motion)
+    with BridgeSource(sim.port) as src:
+        read_for(src, 1.8)  # a STATUS follows the stall
+        late = sim.tally.late
+    assert stalled and late > 300 - FIFO_SAMPLES - 50
+    assert src.counters.dropped == late
+    assert src.device_status.dropped_samples == late
+
+
+def test_motion_from_the_motion_model_loops_without_a_jump():
+    from gimbalsim.motion import Rest, Turn, scripted_motion
+    from gimbalsim.serial_imu import TrajectoryMotion
+
+    traj = scripted_motion([Rest(0.2), Turn(axis=(0, 0, 1), angle=1.0, duration=1.0)],
+                           rate=100.0)
+    m = TrajectoryMotion(traj)
+    period = 2 * len(traj) / 100.0
+    # Orientation from integrating the played-back rate matches the played-back quaternion
+    # across the turn-around and the loop point.
+    yaw = np.array([2 * np.arctan2(m(k / 100).q[3], m(k / 100).q[0]) for k in range(500)])
+    rate_z = np.array([m(k / 100).gyr[2] for k in range(500)])
+    integrated = yaw[0] + np.concatenate([[0], np.cumsum((rate_z[1:] + rate_z[:-1]) / 2)
+                                          / 100])
+    assert np.abs(integrated - yaw).max() < 0.02
+    np.testing.assert_allclose(m(0.0).q, m(period).q)
+
+
+def test_random_mems_motion_streams(make_sim, read_for):
+    sim = make_sim(rate_hz=200, motion="random-mems", seed=2)
+    with BridgeSource(sim.port) as src:
+        samples = read_for(src, 0.5)
+    acc = np.array([s.acc for s in samples])
+    assert len(samples) > 50
+    assert np.linalg.norm(acc, axis=1).mean() == pytest.approx(9.81, abs=0.5)

@@ -215,6 +215,8 @@ class BridgeSource(Source):
 
     #: After this long without INFO on open, ask for it (the board may not have reset).
     INFO_REQUEST_AFTER_S = 0.5
+    #: A command whose ACK has not come after this long is sent again.
+    RETRY_INTERVAL_S = 0.25
 
     def __init__(self, port: str, baud: int = 1_000_000, *, rate_hz: int | None = None,
                  info_timeout: float = 3.0, reconnect: bool = True,
@@ -454,6 +456,9 @@ class BridgeSource(Source):
             raise BridgeError(f"{self.port}: {exc}") from None
         self.device_info = info
         self._info_count += 1
+        if info.seq == 0:
+            # The boot INFO: the device's counters start from 0 here.
+            self._status_dropped_base = 0
         for k, v in source_info_from(info, self.port).items():
             setattr(self.info, k, v)
 
@@ -485,36 +490,63 @@ class BridgeSource(Source):
             raise BridgeError(f"{self.port}: sending {type(frame).__name__} failed: "
                               f"{exc}") from exc
 
-    def _command(self, frame, timeout: float | None, then: str | None = None) -> Ack:
+    def _command(self, make: Callable[[int], object], timeout: float | None,
+                 then: str | None = None) -> Ack:
+        """Send the frame ``make(seq)`` builds and wait for its ACK (and INFO/STATUS).
+
+        Every command is idempotent, so a command whose ACK does not come within the
+        retry interval (a frame lost on the line) is sent again under a new ``seq``; an
+        ACK to any of the copies counts. A lost INFO/STATUS after the ACK is asked for
+        again with REQUEST_INFO / REQUEST_STATUS.
+        """
         timeout = self.command_timeout if timeout is None else timeout
-        name = FrameType(frame.TYPE).name
-        self._send(frame)
-        deadline = self._clock() + timeout
-        key = (frame.TYPE, frame.seq)
+        start = self._clock()
+        deadline = start + timeout
+        interval = max(0.05, min(self.RETRY_INTERVAL_S, timeout / 3))
         info0, status0 = self._info_count, self._status_count
-        while key not in self._acks:
+        sent: list = []
+        ack = None
+        next_send = start
+        while ack is None:
             now = self._clock()
             if now >= deadline:
-                raise BridgeTimeoutError(f"{self.port}: no ACK to {name} (seq {frame.seq}) "
-                                         f"within {timeout:g} s")
-            self._pump(deadline - now)
-        ack = self._acks.pop(key)
+                f = sent[0]
+                raise BridgeTimeoutError(
+                    f"{self.port}: no ACK to {FrameType(f.TYPE).name} (sent {len(sent)} "
+                    f"times, seq {', '.join(str(x.seq) for x in sent)}) within {timeout:g} s")
+            if now >= next_send:
+                frame = make(self._next_seq())
+                self._send(frame)
+                sent.append(frame)
+                next_send = now + interval
+            for f in sent:
+                ack = self._acks.pop((f.TYPE, f.seq), None)
+                if ack is not None:
+                    break
+            else:
+                self._pump(min(deadline, next_send) - now)
+        name = FrameType(ack.cmd_type).name
         if ack.result not in (AckResult.ACCEPTED, AckResult.CLAMPED):
             try:
                 why = AckResult(ack.result).name.lower().replace("_", " ")
             except ValueError:
                 why = "unknown result"
-            raise BridgeCommandError(f"{self.port}: device rejected {name} (seq {frame.seq}):"
-                                     f" {why} (ACK result {ack.result})", ack)
+            raise BridgeCommandError(f"{self.port}: device rejected {name} (seq "
+                                     f"{ack.cmd_seq}): {why} (ACK result {ack.result})", ack)
         if then is not None:
             counter = "_info_count" if then == "INFO" else "_status_count"
             before = info0 if then == "INFO" else status0
+            again = RequestInfo if then == "INFO" else RequestStatus
+            next_send = self._clock() + interval
             while getattr(self, counter) == before:
                 now = self._clock()
                 if now >= deadline:
                     raise BridgeTimeoutError(f"{self.port}: {name} acknowledged but no "
                                              f"{then} followed within {timeout:g} s")
-                self._pump(deadline - now)
+                if now >= next_send:
+                    self._send(again(seq=self._next_seq()))
+                    next_send = now + interval
+                self._pump(min(deadline, next_send) - now)
         return ack
 
     def set_rate(self, rate_hz: int, timeout: float | None = None) -> Info:
@@ -537,17 +569,18 @@ class BridgeSource(Source):
         """
         if not 1 <= int(rate_hz) <= 0xFFFF:
             raise ValueError(f"rate_hz={rate_hz!r} must be 1 … 65535 Hz")
-        self._command(SetRate(seq=self._next_seq(), rate_hz=int(rate_hz)), timeout, "INFO")
+        rate = int(rate_hz)
+        self._command(lambda seq: SetRate(seq=seq, rate_hz=rate), timeout, "INFO")
         return self.device_info
 
     def request_info(self, timeout: float | None = None) -> Info:
         """Ask for INFO and return it (also updates :attr:`info`)."""
-        self._command(RequestInfo(seq=self._next_seq()), timeout, "INFO")
+        self._command(lambda seq: RequestInfo(seq=seq), timeout, "INFO")
         return self.device_info
 
     def request_status(self, timeout: float | None = None) -> Status:
         """Ask for STATUS and return it (the device's error and drop counters)."""
-        self._command(RequestStatus(seq=self._next_seq()), timeout, "STATUS")
+        self._command(lambda seq: RequestStatus(seq=seq), timeout, "STATUS")
         return self.device_status
 
     def set_servos(self, pulse0_us: int, pulse1_us: int,
@@ -562,8 +595,8 @@ class BridgeSource(Source):
         for i, p in enumerate((pulse0_us, pulse1_us)):
             if not 0 <= int(p) <= 0xFFFF:
                 raise ValueError(f"pulse{i}_us={p!r} must be 0 … 65535 µs")
-        return self._command(SetServos(seq=self._next_seq(),
-                                       pulse_us=(int(pulse0_us), int(pulse1_us))), timeout)
+        pulses = (int(pulse0_us), int(pulse1_us))
+        return self._command(lambda seq: SetServos(seq=seq, pulse_us=pulses), timeout)
 
 
 def _flag(params: dict, key: str, default: bool) -> bool:
