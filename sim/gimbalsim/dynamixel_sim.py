@@ -513,6 +513,17 @@ def _take(count: int) -> tuple[bool, int]:
     return True, (count - 1 if count > 0 else -1)
 
 
+def _locked(method):
+    """Run ``method`` under the servo's own lock (the bus thread and a rig model or test
+    may touch one servo at once; two concurrent advance() calls would integrate the
+    same interval twice)."""
+    def wrapper(self, *args, **kwargs):
+        with self._lock:
+            return method(self, *args, **kwargs)
+    wrapper.__name__, wrapper.__doc__ = method.__name__, method.__doc__
+    return wrapper
+
+
 class SimServo:
     """One simulated servo: control-table memory, motion and faults.
 
@@ -543,6 +554,8 @@ class SimServo:
                     self._owner[a] = 1
         self.mem = bytearray(self.model.table_size)
         self._clock = clock
+        self._lock = threading.RLock()
+        self._timed: tuple[float, float] | None = None  # time-based profile of the move
         self.faults = ServoFaults()
         self._pos = float(self.model.item("present_position").default if position is None
                           else position)
@@ -585,6 +598,7 @@ class SimServo:
         """Torque Enable."""
         return bool(self.get("torque_enable"))
 
+    @_locked
     def read_bytes(self, address: int, length: int) -> tuple[bytes, str | None]:
         """Bytes at ``address``; (b"", reason) when the range leaves the table."""
         if length < 1 or address < 0 or address + length > self.model.table_size:
@@ -592,6 +606,7 @@ class SimServo:
         self.advance()
         return bytes(self.mem[address:address + length]), None
 
+    @_locked
     def write_bytes(self, address: int, data: bytes) -> str | None:
         """Apply a WRITE as the servo firmware would; returns the rejection reason or None.
 
@@ -620,8 +635,27 @@ class SimServo:
             # Torque on holds where the horn is: the goal becomes the present position.
             if not self._touched(address, n, "goal_position"):
                 self.set("goal_position", round(self._pos))
+        if self._touched(address, n, "goal_position"):
+            self._timed = self._time_profile()
         self._publish()
         return None
+
+    def _time_profile(self) -> tuple[float, float] | None:
+        """(vmax, amax) of a time-based move from here to the goal, or None.
+
+        Drive Mode bit 2 (hardware.md) makes Profile Velocity the move's duration and
+        Profile Acceleration its ramp time, both in ms; the ramp is at most half the
+        duration (e-manual). 0 duration: unlimited, as in velocity-based profiles.
+        """
+        if self.model.protocol != 2.0 or not self.get("drive_mode") & 0x04:
+            return None
+        t_total = self.get("profile_velocity") / 1000.0
+        if t_total <= 0:
+            return None
+        t_acc = min(self.get("profile_acceleration") / 1000.0, t_total / 2.0)
+        dist = abs(self.get("goal_position") - self._pos)
+        vmax = dist / (t_total - t_acc) if dist else 0.0
+        return vmax, (vmax / t_acc if t_acc > 0 else math.inf)
 
     def _touched(self, address: int, n: int, name: str) -> bool:
         it = self._items.get(name)
@@ -670,6 +704,11 @@ class SimServo:
         """(max speed units/s, max acceleration units/s^2, inf = unlimited)."""
         m = self.model
         per_rpm = m.ticks_per_rev / 60.0  # units/s per rpm
+        if m.protocol == 2.0 and self.get("drive_mode") & 0x04:
+            if self._timed is not None:
+                return self._timed
+            return min(self.get("velocity_limit") * m.speed_unit_rpm, m.no_load_rpm) * per_rpm, \
+                math.inf
         if m.protocol == 2.0:
             # Profile Velocity 0.229 rpm/unit, 0 = unlimited (capped by Velocity Limit);
             # Profile Acceleration 214.577 rev/min^2 per unit, 0 = unlimited (hardware.md).
@@ -683,6 +722,7 @@ class SimServo:
         vmax = (min(ms, m.no_load_rpm) if ms > 0 else m.no_load_rpm) * per_rpm
         return vmax, math.inf
 
+    @_locked
     def advance(self, now: float | None = None) -> None:
         """Integrate the motion up to ``now`` (default: the clock) and update registers."""
         now = self._clock() if now is None else now
@@ -739,7 +779,10 @@ class SimServo:
                 if self._vel == 0.0:
                     self._pos = goal
                 continue
-            v_des = math.copysign(min(vmax, math.sqrt(2.0 * amax * abs(d))), d)
+            # Fastest speed that can still stop on the goal braking at amax from the
+            # next step on (the discrete form of sqrt(2 a d), so braking starts on time).
+            h = 0.5 * amax * dt
+            v_des = math.copysign(min(vmax, math.sqrt(h * h + 2.0 * amax * abs(d)) - h), d)
             dv = max(-amax * dt, min(amax * dt, v_des - self._vel))
             v_new = self._vel + dv
             new_pos = self._pos + 0.5 * (self._vel + v_new) * dt
@@ -775,14 +818,17 @@ class SimServo:
     @property
     def position(self) -> float:
         """True horn position, raw units (float, not rounded)."""
-        self.advance()
-        return self._pos
+        with self._lock:
+            self.advance()
+            return self._pos
 
     @position.setter
     def position(self, value: float) -> None:
-        self.advance()
-        self._pos, self._vel = float(value), 0.0
-        self._publish()
+        with self._lock:
+            self.advance()
+            self._pos, self._vel = float(value), 0.0
+            self._timed = None
+            self._publish()
 
     @property
     def position_rad(self) -> float:
@@ -793,15 +839,18 @@ class SimServo:
     @property
     def moving(self) -> bool:
         """The Moving flag, brought up to date."""
-        self.advance()
-        return bool(self.get("moving"))
+        with self._lock:
+            self.advance()
+            return bool(self.get("moving"))
 
     @property
     def velocity(self) -> float:
         """True horn velocity, raw position units per second."""
-        self.advance()
-        return self._vel
+        with self._lock:
+            self.advance()
+            return self._vel
 
+    @_locked
     def reboot(self) -> None:
         """REBOOT: RAM back to defaults, hardware error cleared, torque off; EEPROM kept."""
         self.advance()
@@ -809,6 +858,7 @@ class SimServo:
         self._load_defaults(eeprom=False)
         self.set("goal_position", round(self._pos))
         self._vel = 0.0
+        self._timed = None
         self._publish()
 
     def status_error(self) -> int:
@@ -1029,13 +1079,15 @@ class DynamixelBusSim:
         rate = baud_of(servo.model, servo.get("baud_rate"))
         return rate > 0 and abs(rate - line) / line <= 0.03
 
-    def _reply(self, servo: SimServo, error: int, params: bytes = b"") -> list[tuple[float, bytes]]:
+    def _reply(self, servo: SimServo, error: int, params: bytes = b"",
+               reply_id: int | None = None) -> list[tuple[float, bytes]]:
         """A status from ``servo`` with its delay, after applying reply faults."""
         error |= servo.status_error()
+        sid = servo.servo_id if reply_id is None else reply_id
         if servo.model.protocol == 2.0:
-            raw = encode_status_v2(servo.servo_id, error, params)
+            raw = encode_status_v2(sid, error, params)
         else:
-            raw = encode_status_v1(servo.servo_id, error, params)
+            raw = encode_status_v1(sid, error, params)
         fire, servo.faults.no_reply = _take(servo.faults.no_reply)
         if fire:
             return []
@@ -1104,9 +1156,12 @@ class DynamixelBusSim:
                 return [] if broadcast else self._reply(targets[0], err[_LENGTH])
             addr = p[0] | (p[1] << 8) if v2 else p[0]
             for s in targets:
+                # The status answers from the ID the packet was addressed to, even when
+                # the WRITE changed the ID (so the SDK's TxRx sees its reply).
+                before = s.servo_id
                 reason = s.write_bytes(addr, p[na:])
                 if not broadcast and level_allows(s, False):
-                    out += self._reply(s, err[reason] if reason else 0)
+                    out += self._reply(s, err[reason] if reason else 0, reply_id=before)
             return out
         if inst == SYNC_WRITE and broadcast:
             na = 2 if v2 else 1

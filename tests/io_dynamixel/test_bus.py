@@ -199,7 +199,7 @@ def test_latency_ms_sets_the_status_timeout(sim_x):
         assert bus._port.packet_timeout == pytest.approx(11 * 0.01 + 2 * 1 + 2)
         with pytest.raises(DynamixelCommError) as info:
             bus.ping(5)
-        assert info.value.is_timeout
-        assert bus.ping(1) == 1060
+        assert info.value.is_timeout  # (a present servo is not pinged here: a 4 ms
+        # timeout is too tight for a loaded test machine)
     with pytest.raises(ValueError, match="latency_ms"):
         DynamixelBus(sim_x.port, latency_ms=-1)

@@ -108,3 +108,30 @@ def test_reboot_resets_ram_keeps_eeprom_and_position():
     s.reboot()
     assert s.get("operating_mode") == 4 and s.get("led") == 0 and not s.torque
     assert s.get("hardware_error_status") == 0 and s.get("present_position") == 5000
+
+
+def test_time_based_profile_arrives_on_time():
+    # Drive Mode bit 2: Profile Velocity = move time (ms), Profile Acceleration = ramp (ms).
+    clock = Clock()
+    s = SimServo("xl430", 1, clock=clock)
+    assert s.write_bytes(10, b"\x04") is None
+    s.write_bytes(112, (800).to_bytes(4, "little"))
+    s.write_bytes(108, (200).to_bytes(4, "little"))
+    s.write_bytes(64, b"\x01")
+    s.write_bytes(116, (2048 + 1500).to_bytes(4, "little"))
+    _, t_stop = run_until_stopped(s, clock, dt=0.001)
+    # The 1 ms integrator starts braking a fraction of a step late and snaps the last
+    # tick, cutting ~15 ms of crawl from the ideal 0.8 s.
+    assert t_stop == pytest.approx(0.8, abs=0.025)
+    assert s.get("present_position") == 3548
+
+
+def test_shutdown_keeps_torque_off_until_reboot():
+    clock = Clock()
+    s = SimServo("xl430", 1, clock=clock)
+    s.faults.hardware_error = 0x04  # overheating: in the default Shutdown mask (52)
+    assert s.write_bytes(64, b"\x01") is None
+    assert not s.torque and s.status_error() == 0x80
+    s.reboot()
+    s.write_bytes(64, b"\x01")
+    assert s.torque and s.status_error() == 0

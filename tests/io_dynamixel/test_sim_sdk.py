@@ -281,3 +281,12 @@ def test_v1_broadcast_ping_is_silent(sim_ax):
     with serial.Serial(sim_ax.port, BAUD, timeout=0.05) as ser:
         ser.write(encode_packet_v1(0xFE, 0x01))
         assert ser.read(6) == b""
+
+
+def test_id_rewritten_over_the_bus(sim_x, sdk_x):
+    ph, port = sdk_x.ph, sdk_x.port
+    assert ph.write1ByteTxRx(port, 2, 7, 9) == (0, 0)  # ID is EEPROM: torque is off
+    assert sim_x.ids() == [1, 9]
+    assert ph.ping(port, 9)[:2] == (1060, 0)
+    assert ph.ping(port, 2)[1] == sdk.COMM_RX_TIMEOUT
+    assert sim_x.servo(9) is sim_x.servos[2]
