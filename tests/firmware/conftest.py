@@ -23,8 +23,9 @@ def pytest_collection_modifyitems(config, items):
     skip = pytest.mark.skip(reason=f"firmware toolchain missing ({' '.join(missing)}): "
                                    f"sudo apt-get install gcc-avr avr-libc simavr libsimavr-dev")
     here = Path(__file__).parent
+    needs = {"simulator", "firmware_build", "make_firmware"}
     for item in items:
-        if Path(str(item.fspath)).parent == here:
+        if Path(str(item.fspath)).parent == here and needs & set(item.fixturenames):
             item.add_marker(skip)
 
 
@@ -115,6 +116,26 @@ def _read_for(src, seconds: float) -> list:
     while time.monotonic() < end:
         out.extend(src.read(timeout=min(0.1, max(0.0, end - time.monotonic()))))
     return out
+
+
+def _read_until(src, sim, t_sim: float, timeout: float = 60.0) -> list:
+    out = []
+    end = time.monotonic() + timeout
+    while sim.sim_time < t_sim:
+        if time.monotonic() > end:
+            raise TimeoutError(f"simulated time stuck at {sim.sim_time:.2f} s, wanted "
+                               f"{t_sim:.2f} s")
+        out.extend(src.read(timeout=0.05))
+    return out
+
+
+@pytest.fixture
+def read_until():
+    """``read_until(src, sim, t)``: read samples until the simulation reaches t (sim s).
+
+    The harness reports simulated time every 0.1 s, so the simulation is at least at t
+    (and at most 0.1 s beyond) when this returns, however fast the machine runs it."""
+    return _read_until
 
 
 @pytest.fixture

@@ -107,13 +107,13 @@ def test_stream_decodes_cleanly_at_the_rate_and_orientation_follows_the_truth(
 
 
 def test_set_rate_changes_the_data_ready_interval_and_clamps_to_the_budget(
-        simulator, tapped_source, read_for):
+        simulator, tapped_source, read_until):
     sim = simulator()
     src, tap = tapped_source(sim.port, info_timeout=30.0)
     info = src.set_rate(500)
     assert info.rate_hz == 500 and src.info.rate_hz == 500.0
     tap.frames.clear()
-    read_for(src, 0.6)
+    read_until(src, sim, sim.sim_time + 0.6)
     t_us = np.array([f.t_us for f in device_samples(tap)], dtype=np.int64)
     d = np.diff(t_us)[2:]  # the first interval may straddle the divider change
     assert len(d) > 100 and np.all(np.abs(d - 2000) <= 6), (d.min(), d.max())
@@ -124,7 +124,7 @@ def test_set_rate_changes_the_data_ready_interval_and_clamps_to_the_budget(
 
 
 def test_corrupt_host_frames_are_counted_and_do_not_disturb_the_device(
-        simulator, tapped_source, read_for):
+        simulator, tapped_source, read_until):
     sim = simulator()
     src, tap = tapped_source(sim.port, info_timeout=30.0)
     with serial.Serial(sim.port, 1_000_000, timeout=0) as side:
@@ -132,7 +132,7 @@ def test_corrupt_host_frames_are_counted_and_do_not_disturb_the_device(
         bad_crc = bytes(good[:-3]) + bytes([good[-3] ^ 0x10]) + bytes(good[-2:])
         side.write(bad_crc + b"\x05\x05\x05\x00" + b"\x01\x00")  # crc, cobs, short
         side.flush()
-    read_for(src, 0.3)
+    read_until(src, sim, sim.sim_time + 0.3)
     st = src.request_status()
     assert st.rx_errors == 3
     assert src.set_servos(1500, 1500).result == AckResult.ACCEPTED
@@ -195,23 +195,23 @@ def test_servo_commands_appear_on_the_pwm_pins_and_silence_parks_them(
 
 # --------------------------------------------------------------------------- TWI faults
 
-def _fault_run(simulator, tapped_source, read_for, inject):
+def _fault_run(simulator, tapped_source, read_until, inject):
     sim = simulator()
     src, tap = tapped_source(sim.port, info_timeout=30.0)
     origin = sim.device_clock_origin
-    read_for(src, 0.4)
+    read_until(src, sim, sim.sim_time + 0.4)
     n_before = len(device_samples(tap))
     inject(sim)
-    read_for(src, 1.6)
+    read_until(src, sim, sim.sim_time + 1.6)
     st = src.request_status()
     frames = device_samples(tap)
     return sim, src, tap, st, frames, n_before, origin
 
 
 def test_twi_nack_fault_is_counted_and_recovered_without_reset(
-        simulator, tapped_source, read_for):
+        simulator, tapped_source, read_until):
     sim, src, tap, st, frames, n_before, origin = _fault_run(
-        simulator, tapped_source, read_for, lambda s: s.inject_nack(0.3))
+        simulator, tapped_source, read_until, lambda s: s.inject_nack(0.3))
     fault = [t for name, t, _ in sim.events if name == "fault-nack"]
     assert len(fault) == 1
     t_fault = fault[0]
@@ -234,9 +234,9 @@ def test_twi_nack_fault_is_counted_and_recovered_without_reset(
 
 
 def test_stuck_sda_is_cleared_by_clocking_scl_and_the_sensor_comes_back(
-        simulator, tapped_source, read_for):
+        simulator, tapped_source, read_until):
     sim, src, tap, st, frames, n_before, origin = _fault_run(
-        simulator, tapped_source, read_for, lambda s: s.inject_stuck_sda(5))
+        simulator, tapped_source, read_until, lambda s: s.inject_stuck_sda(5))
     names = [name for name, _, _ in sim.events]
     assert "fault-stuck" in names and "sda-released" in names, names
     t_released = next(t for name, t, _ in sim.events if name == "sda-released")

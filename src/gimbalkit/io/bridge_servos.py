@@ -1,0 +1,322 @@
+"""Hobby servos on the firmware bridge board's two PWM outputs, as a JointSink.
+
+The bridge firmware (``firmware_bridge/``) drives two 50 Hz servo outputs (OC1A = D9 and
+OC1B = D10 on a Nano) with 0.5 µs resolution, set by the wire protocol's ``SET_SERVOS``
+command (``u16 pulse_us[2]``, 0 = output off; PROTOCOL.md). This sink turns joint angles
+into pulse widths and sends them through the same serial link the IMU samples arrive on,
+via :meth:`gimbalkit.io.serial_source.BridgeSource.set_servos`.
+
+URIs:
+
+* ``bridge:`` — the servo outputs of the bridge board that is already open as the IMU
+  source (pass that source to :func:`from_uri`);
+* ``bridge:PORT`` — open the board on ``PORT`` for the servos only (its samples are
+  drained and discarded).
+
+Query keys (one value for both outputs, or one per output, comma-separated):
+``names`` (joint names), ``min_us`` / ``max_us`` (pulse range, µs; default 1000 / 2000,
+the firmware's own clamp), ``range_deg`` (travel over that range, centred on 0; default
+180), ``park_us`` (pulse held in the safe state; default 1500, the firmware's own safe
+pulse), ``safe`` (``park`` or ``off``: hold the park pulse, or switch the outputs off so
+the servos go limp), ``baud`` (for ``bridge:PORT``), ``timeout`` (s to wait for each ACK).
+
+The firmware parks both outputs at its safe pulse on its own when the host falls silent
+for 500 ms after a ``SET_SERVOS``: a crashed host never leaves the servos running away.
+Hobby servos cannot report their position: :meth:`BridgeServos.read` returns the last
+command.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+from urllib.parse import parse_qsl
+
+import numpy as np
+
+from gimbalkit.io.joints import JointLimits, JointSink
+
+#: The firmware's defaults (firmware_bridge/avr/board.h): pulses outside 1000-2000 µs are
+#: clamped by the board, and 1500 µs is its safe (parked) pulse.
+FIRMWARE_MIN_US = 1000.0
+FIRMWARE_MAX_US = 2000.0
+FIRMWARE_SAFE_US = 1500.0
+#: Largest pulse the protocol's u16 field carries, µs.
+PROTOCOL_MAX_US = 0xFFFF
+
+
+class BridgeServoError(RuntimeError):
+    """A servo command the bridge board did not accept (message names the joint/port)."""
+
+
+@dataclass(frozen=True)
+class BridgeServo:
+    """One hobby servo on a bridge output: its pulse range and the angles at its ends.
+
+    Attributes
+    ----------
+    output : int
+        0 (OC1A, D9) or 1 (OC1B, D10).
+    min_pulse_us, max_pulse_us : float
+        Pulse widths at the ends of the travel, µs.
+    angle_at_min_rad, angle_at_max_rad : float
+        Joint angles at those pulses, rad; swap them for a servo mounted reversed.
+    park_pulse_us : float or None
+        Pulse held in the safe state; None switches the output off instead.
+    """
+
+    output: int
+    min_pulse_us: float = FIRMWARE_MIN_US
+    max_pulse_us: float = FIRMWARE_MAX_US
+    angle_at_min_rad: float = -math.pi / 2
+    angle_at_max_rad: float = math.pi / 2
+    park_pulse_us: float | None = FIRMWARE_SAFE_US
+
+    def __post_init__(self):
+        if self.output not in (0, 1):
+            raise ValueError(f"bridge servo output {self.output!r}: the board has outputs 0 and 1")
+        if not 0 < self.min_pulse_us < self.max_pulse_us <= PROTOCOL_MAX_US:
+            raise ValueError(f"bridge servo {self.output}: need 0 < min_us < max_us <= "
+                             f"{PROTOCOL_MAX_US}, got {self.min_pulse_us}, {self.max_pulse_us}")
+        if not (math.isfinite(self.angle_at_min_rad) and math.isfinite(self.angle_at_max_rad)) \
+                or self.angle_at_min_rad == self.angle_at_max_rad:
+            raise ValueError(f"bridge servo {self.output}: the angles at min and max pulse "
+                             "must be finite and differ")
+        if self.park_pulse_us is not None and not (
+                self.min_pulse_us <= self.park_pulse_us <= self.max_pulse_us):
+            raise ValueError(f"bridge servo {self.output}: park pulse {self.park_pulse_us} µs "
+                             f"is outside {self.min_pulse_us}-{self.max_pulse_us} µs")
+
+    @property
+    def angle_range(self) -> tuple[float, float]:
+        """(lowest, highest) reachable joint angle, rad."""
+        return (min(self.angle_at_min_rad, self.angle_at_max_rad),
+                max(self.angle_at_min_rad, self.angle_at_max_rad))
+
+    def pulse_for(self, angle_rad: float) -> float:
+        """Pulse width, µs, for a joint angle, rad (linear between the calibrated ends)."""
+        f = (angle_rad - self.angle_at_min_rad) / (self.angle_at_max_rad - self.angle_at_min_rad)
+        return self.min_pulse_us + f * (self.max_pulse_us - self.min_pulse_us)
+
+    def angle_for(self, pulse_us: float) -> float:
+        """Joint angle, rad, that a pulse width commands (inverse of :meth:`pulse_for`)."""
+        f = (pulse_us - self.min_pulse_us) / (self.max_pulse_us - self.min_pulse_us)
+        return self.angle_at_min_rad + f * (self.angle_at_max_rad - self.angle_at_min_rad)
+
+
+class BridgeServos(JointSink):
+    """The bridge board's two servo outputs as position-controlled joints.
+
+    Parameters
+    ----------
+    source : BridgeSource
+        The board's serial source (open, or opened by :meth:`open` when ``own_source``).
+    servos : sequence of BridgeServo
+        One per joint, in command order; outputs 0 and 1 at most once each.
+    names : sequence of str, optional
+        Joint names (default ``pan``, ``tilt``).
+    limits : sequence of JointLimits, optional
+        Commanded-position limits, rad; default each servo's full angle range; must lie
+        inside it.
+    safe : str
+        ``"park"`` (hold each servo's park pulse) or ``"off"`` (outputs off).
+    timeout : float
+        Seconds to wait for each command's ACK.
+    own_source : bool
+        The sink opened the source (``bridge:PORT``): it opens, drains and closes it.
+
+    Notes
+    -----
+    A joint the servos do not cover gets pulse 0 (its output stays off).
+    """
+
+    def __init__(self, source, servos: Sequence[BridgeServo], *,
+                 names: Sequence[str] | None = None,
+                 limits: Sequence[JointLimits] | None = None, safe: str = "park",
+                 timeout: float = 0.25, own_source: bool = False) -> None:
+        self.source = source
+        self.servos = tuple(servos)
+        if not 1 <= len(self.servos) <= 2:
+            raise ValueError(f"the bridge board has two servo outputs; got {len(self.servos)} "
+                             f"servos")
+        outputs = [s.output for s in self.servos]
+        if len(set(outputs)) != len(outputs):
+            raise ValueError(f"bridge servos: outputs {outputs} repeat")
+        self.names = tuple(names) if names is not None else ("pan", "tilt")[:len(self.servos)]
+        if len(self.names) != len(self.servos):
+            raise ValueError(f"{len(self.names)} joint names for {len(self.servos)} servos")
+        if limits is None:
+            limits = [JointLimits(*s.angle_range) for s in self.servos]
+        self.limits = tuple(limits)
+        if len(self.limits) != len(self.servos):
+            raise ValueError(f"{len(self.limits)} limits for {len(self.servos)} servos")
+        for name, servo, lim in zip(self.names, self.servos, self.limits):
+            lo, hi = servo.angle_range
+            if lim.lower < lo - 1e-12 or lim.upper > hi + 1e-12:
+                raise ValueError(f"joint {name!r}: limits [{lim.lower:.4f}, {lim.upper:.4f}] rad "
+                                 f"exceed the servo's range [{lo:.4f}, {hi:.4f}] rad")
+        if safe not in ("park", "off"):
+            raise ValueError(f"bridge servos: safe={safe!r}; allowed: park, off")
+        self.safe = safe
+        self.timeout = float(timeout)
+        self.own_source = own_source
+        self._last = np.full(len(self.servos), np.nan)
+        #: Pulses last accepted by the board, µs, per output (0 = off).
+        self.pulses_us = [0, 0]
+        #: Commands the board clamped (a pulse beyond its own limits).
+        self.clamped = 0
+        self._open = False
+
+    def open(self) -> "BridgeServos":
+        """Open the source when the sink owns it; the outputs stay as they are."""
+        if not self._open:
+            if self.own_source:
+                self.source.open()
+            self._open = True
+        return self
+
+    def pulses_for(self, positions_rad) -> list[int]:
+        """Whole-µs pulse per output for a command (after the limit check; nothing sent).
+
+        Returns
+        -------
+        list of int, length 2
+            ``[output 0, output 1]``, 0 for an output no joint uses.
+        """
+        pos = self.check_limits(positions_rad)
+        out = [0, 0]
+        for servo, p in zip(self.servos, pos):
+            # The wire field is whole µs (the board's 0.5 µs resolution is unused by v1).
+            out[servo.output] = int(round(servo.pulse_for(float(p))))
+        return out
+
+    def _send(self, pulses: list[int]) -> None:
+        from gimbalkit.io.bridge_protocol import AckResult
+        from gimbalkit.io.serial_source import BridgeError
+
+        try:
+            ack = self.source.set_servos(pulses[0], pulses[1], timeout=self.timeout)
+        except BridgeError as exc:
+            raise BridgeServoError(f"bridge servos {self.names}: {exc}") from exc
+        if ack.result == AckResult.CLAMPED:
+            self.clamped += 1
+        self.pulses_us = list(pulses)
+        if self.own_source:
+            self.source.read(timeout=0)  # samples nobody uses: keep the queue short
+
+    def write(self, positions_rad) -> None:
+        """Command every joint, rad: limits checked, then one SET_SERVOS, ACK awaited.
+
+        Raises
+        ------
+        JointLimitError
+            A position outside its limits (nothing is sent).
+        BridgeServoError
+            No ACK within ``timeout``, or the board refused the command.
+        """
+        pulses = self.pulses_for(positions_rad)
+        self._send(pulses)
+        self._last = np.asarray(positions_rad, dtype=np.float64).copy()
+
+    def read(self) -> np.ndarray:
+        """The last commanded positions, rad (NaN before the first command)."""
+        return self._last.copy()
+
+    def safe_state(self) -> None:
+        """Park each servo at its park pulse (``safe="park"``), or switch the outputs off."""
+        pulses = [0, 0]
+        if self.safe == "park":
+            for s in self.servos:
+                pulses[s.output] = int(round(s.park_pulse_us)) if s.park_pulse_us else 0
+        self._send(pulses)
+
+    def close(self) -> None:
+        """Safe state, then release the source if the sink opened it. Safe to call twice."""
+        if not self._open:
+            return
+        self._open = False
+        try:
+            self.safe_state()
+        finally:
+            if self.own_source:
+                self.source.close()
+
+
+_URI_KEYS = ("names", "min_us", "max_us", "range_deg", "park_us", "safe", "baud", "timeout")
+
+
+def _per_output(params: dict, key: str, default: str, n: int, where: str) -> list[float]:
+    text = params.get(key, default)
+    try:
+        vals = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise ValueError(f"{where}: {key}={text!r} must be numbers") from None
+    if len(vals) == 1:
+        vals = vals * n
+    if len(vals) != n or not all(math.isfinite(v) for v in vals):
+        raise ValueError(f"{where}: {key}={text!r} needs 1 or {n} finite values")
+    return vals
+
+
+def from_uri(uri: str, source=None, limits: Sequence[JointLimits] | None = None,
+             names: Sequence[str] | None = None) -> BridgeServos:
+    """Build an (unopened) :class:`BridgeServos` from ``bridge:[PORT][?key=value...]``.
+
+    Parameters
+    ----------
+    uri : str
+        See the module docstring for the keys.
+    source : BridgeSource, optional
+        The open IMU source of the same board; required for ``bridge:`` without a port.
+    limits : sequence of JointLimits, optional
+        Joint limits, rad (default: each servo's full range).
+    names : sequence of str, optional
+        Joint names when the URI has no ``names``.
+    """
+    where = f"bridge servo URI {uri!r}"
+    scheme, sep, rest = uri.partition(":")
+    if scheme.lower() != "bridge" or not sep:
+        raise ValueError(f"{where}: expected bridge: or bridge:PORT")
+    port, _, query = rest.partition("?")
+    params = dict(parse_qsl(query, keep_blank_values=True))
+    unknown = sorted(set(params) - set(_URI_KEYS))
+    if unknown:
+        raise ValueError(f"{where}: unknown parameter(s) {', '.join(unknown)}; known: "
+                         f"{', '.join(_URI_KEYS)}")
+    if "names" in params:
+        names = [n for n in params["names"].split(",") if n]
+    n = len(names) if names is not None else 2
+    if not 1 <= n <= 2:
+        raise ValueError(f"{where}: {n} joints named; the board has two outputs")
+    min_us = _per_output(params, "min_us", str(FIRMWARE_MIN_US), n, where)
+    max_us = _per_output(params, "max_us", str(FIRMWARE_MAX_US), n, where)
+    span = _per_output(params, "range_deg", "180", n, where)
+    park = _per_output(params, "park_us", str(FIRMWARE_SAFE_US), n, where)
+    safe = params.get("safe", "park")
+    try:
+        timeout = float(params.get("timeout", "0.25"))
+    except ValueError:
+        raise ValueError(f"{where}: timeout must be a number of seconds") from None
+    servos = [BridgeServo(i, lo, hi, -math.radians(s) / 2, math.radians(s) / 2, p)
+              for i, (lo, hi, s, p) in enumerate(zip(min_us, max_us, span, park))]
+    own = bool(port)
+    if own:
+        from gimbalkit.io.serial_source import BridgeSource
+
+        try:
+            baud = int(params.get("baud", "1000000"))
+        except ValueError:
+            raise ValueError(f"{where}: baud must be an integer") from None
+        source = BridgeSource(port, baud)
+    elif source is None or not hasattr(source, "set_servos"):
+        raise ValueError(f"{where}: 'bridge:' without a port needs the bridge board's open "
+                         f"BridgeSource (source.uri = serial:PORT)")
+    try:
+        return BridgeServos(source, servos, names=names, limits=limits, safe=safe,
+                            timeout=timeout, own_source=own)
+    except ValueError as exc:
+        raise ValueError(f"{where}: {exc}") from None
+
+
+__all__ = ["BridgeServo", "BridgeServoError", "BridgeServos", "from_uri"]
