@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import signal
 import statistics
@@ -35,7 +36,7 @@ import time
 from contextlib import contextmanager
 from pathlib import Path
 
-from gimbalkit.io.dynamixel import DynamixelBus
+from gimbalkit.io.dynamixel import DynamixelBus, DynamixelCommError
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_JSON = REPO / "benchmarks" / "results" / "dynamixel_cycle.json"
@@ -59,8 +60,10 @@ def simulator(n: int, model: str, delay: int, wire: bool):
             proc.kill()
 
 
-def cycle_times(method: str, n: int, delay: int, cycles: int, wire: bool) -> list[float]:
-    """Seconds per cycle for ``cycles`` cycles of ``method`` on ``n`` simulated servos."""
+def cycle_times(method: str, n: int, delay: int, cycles: int, wire: bool) -> tuple[list[float], int]:
+    """Seconds per good cycle of ``method`` on ``n`` simulated servos, and the number of
+    cycles that failed (a status timeout: the host or simulator was descheduled longer
+    than the SDK's ~34 ms packet timeout)."""
     model = "ax12" if method == "ax12" else "xl430"
     ids = list(range(1, n + 1))
     with simulator(n, model, delay, wire) as port:
@@ -71,23 +74,27 @@ def cycle_times(method: str, n: int, delay: int, cycles: int, wire: bool) -> lis
                 bus.check_model(sid)
             bus.set_torque(ids, True)
             centre = 512 if method == "ax12" else 2048
-            out = []
+            out, failed = [], 0
             for k in range(cycles + 10):
                 goals = {sid: centre + (k % 20) for sid in ids}
                 t0 = time.perf_counter()
-                if method == "each":
-                    for sid, g in goals.items():
-                        bus.write(sid, "goal_position", g)
-                    for sid in ids:
-                        bus.read(sid, "present_position")
-                else:
-                    bus.write_positions(goals)
-                    positions, failures = bus.read_positions(ids)
-                    if failures:
-                        raise next(iter(failures.values()))
+                try:
+                    if method == "each":
+                        for sid, g in goals.items():
+                            bus.write(sid, "goal_position", g)
+                        for sid in ids:
+                            bus.read(sid, "present_position")
+                    else:
+                        bus.write_positions(goals)
+                        _, failures = bus.read_positions(ids)
+                        if failures:
+                            raise next(iter(failures.values()))
+                except DynamixelCommError:
+                    failed += k >= 10
+                    continue
                 if k >= 10:  # warm-up cycles excluded
                     out.append(time.perf_counter() - t0)
-            return out
+            return out, failed
 
 
 def main(argv=None) -> int:
@@ -104,28 +111,34 @@ def main(argv=None) -> int:
         for delay in (250, 0):
             results = {}
             for method in ("sync", "bulk", "each", "ax12"):
-                t = cycle_times(method, n, delay, args.cycles, args.wire)
+                t, failed = cycle_times(method, n, delay, args.cycles, args.wire)
                 results[method] = {
                     "median_ms": 1e3 * statistics.median(t),
                     "p95_ms": 1e3 * sorted(t)[int(0.95 * (len(t) - 1))],
                     "max_ms": 1e3 * max(t),
+                    "failed_cycles": failed,
                 }
             each = results["each"]["median_ms"]
             for method, r in results.items():
                 rows.append({"servos": n, "return_delay_us": 2 * delay, "method": method,
                              **r, "each_over_this": each / r["median_ms"]})
-    head = f"{'N':>2} {'delay':>6} {'method':>6} {'median ms':>10} {'p95 ms':>8} {'max ms':>8} {'each/this':>10}"
+    head = (f"{'N':>2} {'delay':>6} {'method':>6} {'median ms':>10} {'p95 ms':>8} {'max ms':>8} "
+            f"{'each/this':>10} {'failed':>6}")
     print(f"Dynamixel cycle (write all + read all), real dynamixel-sdk on the pty simulator, "
           f"{args.cycles} cycles{', 1 Mbps wire time' if args.wire else ''}")
     print(head)
     print("-" * len(head))
     for r in rows:
         print(f"{r['servos']:>2} {r['return_delay_us']:>4}us {r['method']:>6} {r['median_ms']:>10.3f} "
-              f"{r['p95_ms']:>8.3f} {r['max_ms']:>8.3f} {r['each_over_this']:>9.2f}x")
+              f"{r['p95_ms']:>8.3f} {r['max_ms']:>8.3f} {r['each_over_this']:>9.2f}x "
+              f"{r['failed_cycles']:>6}")
+    load = os.getloadavg()
+    print(f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} CPUs")
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps({
         "benchmark": "dynamixel_cycle", "cycles": args.cycles, "wire_time": args.wire,
         "baud": BAUD, "python": platform.python_version(), "machine": platform.machine(),
+        "cpus": os.cpu_count(), "loadavg": list(os.getloadavg()),
         "rows": rows}, indent=2))
     print(f"wrote {args.json}")
     return 0
