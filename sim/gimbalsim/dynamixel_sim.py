@@ -16,6 +16,12 @@ thread, exactly as a chain of servos on an RS-485/TTL bus would:
   Speed on AX) with the Moving flag and present position / velocity evolving in time;
 * fault injection per servo: no reply, corrupt checksum, hardware error alert.
 
+Not simulated (answered like an unknown instruction: instruction error, or silence
+when broadcast): REG_WRITE / ACTION, FACTORY_RESET, CLEAR, BULK_WRITE, FAST_SYNC_READ,
+FAST_BULK_READ, Protocol 1.0 BULK_READ (MX series only; the AX-12A lacks it). Current
+and PWM control modes hold the horn still; external loads and the Drive Mode reverse
+bit are not modelled; Indirect Address items are absent from the table.
+
 Use it in-process::
 
     from gimbalsim.dynamixel_sim import DynamixelBusSim
