@@ -43,6 +43,11 @@ $(BUILD)/firmware_bridge.elf: $(CORE_SRC) $(AVR_SRC) $(HDRS) | $(BUILD)
 	$(AVR_CC) $(AVR_CFLAGS) $(AVR_LDFLAGS) -o $@ $(CORE_SRC) $(AVR_SRC)
 	avr-objdump -d -S $@ > $(BUILD)/firmware_bridge.lst
 
+# Test build: the same firmware plus a host command that hangs the main loop, for the
+# watchdog test in simavr. Never flash it.
+$(BUILD)/firmware_bridge_hooks.elf: $(CORE_SRC) $(AVR_SRC) $(HDRS) | $(BUILD)
+	$(AVR_CC) $(AVR_CFLAGS) -DBRIDGE_TEST_HOOKS $(AVR_LDFLAGS) -o $@ $(CORE_SRC) $(AVR_SRC)
+
 $(BUILD)/firmware_bridge.hex: $(BUILD)/firmware_bridge.elf
 	avr-objcopy -O ihex -R .eeprom $< $@
 

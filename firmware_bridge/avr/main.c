@@ -98,10 +98,22 @@ static void apply_servos(void)
 
 static uint32_t host_last_ms;
 
+#ifdef BRIDGE_TEST_HOOKS
+/* Test builds only (build/firmware_bridge_hooks.elf, never the flashed image): host
+ * frame type 0x7E hangs the main loop with interrupts on, so the simavr tests can
+ * watch the watchdog reset it. Not part of protocol v1. */
+#define FRAME_TEST_HANG 0x7Eu
+#endif
+
 static void handle_host_frame(frame_status_t st, const bridge_frame_t *f, uint32_t now_ms)
 {
     if (st == FRAME_PENDING || st == FRAME_EMPTY)
         return;
+#ifdef BRIDGE_TEST_HOOKS
+    if (st == FRAME_OK && f->type == FRAME_TEST_HANG)
+        for (;;) {
+        }
+#endif
     if (st != FRAME_OK) {
         counters.rx_errors++;
         if (st != FRAME_ERR_LENGTH)

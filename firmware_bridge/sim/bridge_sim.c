@@ -301,6 +301,22 @@ static void no_sleep(avr_t *avr, avr_cycle_count_t howlong)
     (void)howlong;
 }
 
+static void uart_quiet(void)
+{
+    uint32_t flags = 0;
+    avr_ioctl(H.avr, AVR_IOCTL_UART_GET_FLAGS('0'), &flags);
+    flags &= ~(uint32_t)(AVR_UART_FLAG_STDIO | AVR_UART_FLAG_POLL_SLEEP);
+    avr_ioctl(H.avr, AVR_IOCTL_UART_SET_FLAGS('0'), &flags);
+}
+
+static void after_reset(void)
+{
+    uart_quiet();
+    H.xoff = 0;
+    avr_cycle_timer_register_usec(H.avr, POLL_US, poll_tick, NULL);
+    mpu6050_sim_mcu_reset(&H.mpu);
+}
+
 static void on_signal(int sig)
 {
     (void)sig;
@@ -477,10 +493,7 @@ int main(int argc, char **argv)
     H.avr->sleep = no_sleep;
 
     /* UART: no stdio echo, no poll-sleeping; bytes go to the pty. */
-    uint32_t flags = 0;
-    avr_ioctl(H.avr, AVR_IOCTL_UART_GET_FLAGS('0'), &flags);
-    flags &= ~(uint32_t)(AVR_UART_FLAG_STDIO | AVR_UART_FLAG_POLL_SLEEP);
-    avr_ioctl(H.avr, AVR_IOCTL_UART_SET_FLAGS('0'), &flags);
+    uart_quiet();
     H.uart_in = avr_io_getirq(H.avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT);
     avr_irq_register_notify(avr_io_getirq(H.avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUTPUT),
                             uart_out, NULL);
@@ -560,10 +573,13 @@ int main(int argc, char **argv)
         if (state == cpu_Done || state == cpu_Crashed)
             break;
         if (H.avr->pc == 0 && pc != 0) {
+            /* A watchdog reset: simavr's avr_reset() drops every cycle timer and
+             * resets the peripherals, so the harness re-attaches its own. */
             H.resets++;
             H.in_isr = 0;
             H.after_int0 = 0;
             say("reset %llu", (unsigned long long)now_us());
+            after_reset();
         }
         account(pc, op);
     }

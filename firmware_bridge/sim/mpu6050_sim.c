@@ -291,6 +291,17 @@ void mpu6050_sim_attach(mpu6050_sim_t *s, avr_t *avr, motion_t *motion, uint8_t 
     avr_cycle_timer_register(avr, avr->frequency / 1000u, sample_tick, s);
 }
 
+void mpu6050_sim_mcu_reset(mpu6050_sim_t *s)
+{
+    /* The sensor keeps its power and registers through an MCU reset (it is a
+     * separate chip); only the wiring state and its sample clock are restored. */
+    s->selected = 0;
+    s->reading = 0;
+    drive_bus(s);
+    avr_raise_irq(s->int_pin, 0);
+    avr_cycle_timer_register(s->avr, s->avr->frequency / 1000u, sample_tick, s);
+}
+
 void mpu6050_sim_fault_nack(mpu6050_sim_t *s, uint32_t duration_us)
 {
     s->nack_until = s->avr->cycle + avr_usec_to_cycles(s->avr, duration_us);

@@ -47,6 +47,9 @@ typedef struct {
 /* Attach to avr's TWI module, PD2 (INT) and PC4/PC5 (SDA/SCL). */
 void mpu6050_sim_attach(mpu6050_sim_t *s, avr_t *avr, motion_t *motion, uint8_t addr);
 
+/* Re-attach after simavr reset the MCU (a watchdog reset drops cycle timers). */
+void mpu6050_sim_mcu_reset(mpu6050_sim_t *s);
+
 /* NACK every address for duration_us from now (sensor keeps sampling). */
 void mpu6050_sim_fault_nack(mpu6050_sim_t *s, uint32_t duration_us);
 

@@ -74,8 +74,16 @@ def toolchain_missing() -> list[str]:
     return missing
 
 
-def build(firmware_dir: Path = FIRMWARE_DIR) -> tuple[Path, Path]:
+def build(firmware_dir: Path = FIRMWARE_DIR, test_hooks: bool = False) -> tuple[Path, Path]:
     """Build the firmware ELF and the simavr harness if they are out of date.
+
+    Parameters
+    ----------
+    firmware_dir : Path
+        The ``firmware_bridge`` folder.
+    test_hooks : bool
+        Build and return the test variant (``firmware_bridge_hooks.elf``: host frame 0x7E
+        hangs the main loop, for watchdog tests; never flashed).
 
     Returns
     -------
@@ -96,12 +104,13 @@ def build(firmware_dir: Path = FIRMWARE_DIR) -> tuple[Path, Path]:
     if not (firmware_dir / "Makefile").exists():
         raise BridgeSimUnavailable(f"no firmware project at {firmware_dir} (set "
                                    f"GIMBALKIT_FIRMWARE_DIR to the firmware_bridge folder)")
-    r = subprocess.run(["make", "-s", "-C", str(firmware_dir), "build/firmware_bridge.elf",
-                        "build/bridge_sim"], capture_output=True, text=True)
+    elf = "build/firmware_bridge_hooks.elf" if test_hooks else "build/firmware_bridge.elf"
+    r = subprocess.run(["make", "-s", "-C", str(firmware_dir), elf, "build/bridge_sim"],
+                       capture_output=True, text=True)
     if r.returncode != 0:
         raise BridgeSimUnavailable(f"building the firmware simulator in {firmware_dir} "
                                    f"failed:\n{r.stdout}{r.stderr}")
-    return firmware_dir / "build" / "firmware_bridge.elf", firmware_dir / "build" / "bridge_sim"
+    return firmware_dir / elf, firmware_dir / "build" / "bridge_sim"
 
 
 # --------------------------------------------------------------------------- motion files
@@ -231,6 +240,9 @@ class BridgeSimulator:
         Stop by itself after this many simulated seconds.
     firmware_dir : Path
         The ``firmware_bridge`` folder.
+    test_hooks : bool
+        Run the test build of the firmware (host frame 0x7E hangs its main loop), for
+        watchdog tests.
 
     Attributes
     ----------
@@ -245,7 +257,8 @@ class BridgeSimulator:
     def __init__(self, motion=None, *, mount=None, rate_hz: int | None = None,
                  speed: float = 1.0, noise: tuple[float, float] | None = None,
                  faults=(), motion_rate: float = 500.0, motion_duration: float = 120.0,
-                 duration: float | None = None, firmware_dir: Path = FIRMWARE_DIR):
+                 duration: float | None = None, firmware_dir: Path = FIRMWARE_DIR,
+                 test_hooks: bool = False):
         if not (speed >= 0):
             raise ValueError(f"speed must be >= 0 (0 = unpaced), got {speed!r}")
         self.motion = motion
@@ -258,6 +271,7 @@ class BridgeSimulator:
         self.motion_duration = float(motion_duration)
         self.duration = duration
         self.firmware_dir = Path(firmware_dir)
+        self.test_hooks = bool(test_hooks)
         self.port = ""
         self.t_start = float("nan")
         self.stats: HarnessStats | None = None
@@ -310,7 +324,7 @@ class BridgeSimulator:
         """
         if self._proc is not None:
             return self
-        elf, harness = build(self.firmware_dir)
+        elf, harness = build(self.firmware_dir, self.test_hooks)
         cmd = [str(harness), "--speed", repr(self.speed)]
         motion = self._motion_file()
         if motion:

@@ -30,7 +30,7 @@ import pytest
 import serial
 
 from gimbalkit import filters, quat
-from gimbalkit.io.bridge_protocol import AckResult, Sample6, Status, encode_raw
+from gimbalkit.io.bridge_protocol import AckResult, Info, Sample6, Status, encode_raw
 from gimbalsim.motion import Rest, Turn, scripted_motion
 
 DEG = math.pi / 180.0
@@ -246,3 +246,33 @@ def test_stuck_sda_is_cleared_by_clocking_scl_and_the_sensor_comes_back(
     after = [f for f in frames if f.t_us * 1e-6 + origin > t_released + 0.1]
     assert len(after) > 100
     assert sim.resets == [] and src.device_resets == 0
+
+
+# --------------------------------------------------------------------------- watchdog
+
+def test_watchdog_resets_a_hung_main_loop_and_the_host_carries_on(
+        simulator, tapped_source, read_until):
+    # The test build hangs its main loop (interrupts still on) on host frame 0x7E.
+    sim = simulator(test_hooks=True)
+    src, tap = tapped_source(sim.port, info_timeout=30.0)
+    assert src.device_info.reset_cause & 0x01          # power-on at the start
+    read_until(src, sim, sim.sim_time + 0.3)
+    with serial.Serial(sim.port, 1_000_000, timeout=0) as side:
+        side.write(encode_raw(0x7E, 1, 0))
+        side.flush()
+    t_hang = sim.sim_time
+    read_until(src, sim, t_hang + 1.2)
+    assert len(sim.resets) == 1
+    # WDTO_250MS: the nominal period on a 5 V part is 0.25 s (datasheet Table 10-3).
+    assert 0.2 < sim.resets[0] - t_hang < 0.45
+    assert src.device_resets == 1
+    assert src.device_info.reset_cause & 0x08, src.device_info  # WDRF: watchdog reset
+    # After the reset: boot INFO, sensor brought up again, samples at 200 Hz again.
+    assert sim.device_clock_origin > sim.resets[0]
+    boot = next(i for i, f in enumerate(tap.frames)
+                if isinstance(f, Info) and f.reset_cause & 0x08)
+    assert tap.frames[boot].seq == 0                     # a fresh seq counter
+    after = [f.t_us for f in tap.frames[boot:] if isinstance(f, Sample6)]
+    assert len(after) > 50
+    assert np.all(np.abs(np.diff(after) - 5000) <= 6)
+    assert src.counters.crc_errors == 0
