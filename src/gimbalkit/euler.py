@@ -44,6 +44,7 @@ the singularity.
 
 from __future__ import annotations
 
+import math
 import warnings
 
 import numpy as np
@@ -91,7 +92,7 @@ def _parse_seq(seq):
 
 
 def _right_mul_axis(q, k, c, s):
-    """``q ⊗ (c + s e_k)`` on a list of four component arrays."""
+    """``q ⊗ (c + s e_k)`` on a list of four components (arrays or floats alike)."""
     w, v = q[0], q[1:]
     a1, a2 = (k + 1) % 3, (k + 2) % 3
     nv = [vi * c for vi in v]
@@ -100,6 +101,16 @@ def _right_mul_axis(q, k, c, s):
     nv[a1] = nv[a1] + v[a2] * s
     nv[a2] = nv[a2] - v[a1] * s
     return [w * c - v[k] * s] + nv
+
+
+def _compose(axes, c, s):
+    """e_i ⊗ e_j ⊗ e_k from half-angle cosines and sines in product order."""
+    i, j, k = axes
+    zero = c[0] * 0.0
+    q = [c[0], zero, zero, zero]
+    q[1 + i] = s[0]
+    q = _right_mul_axis(q, j, c[1], s[1])
+    return _right_mul_axis(q, k, c[2], s[2])
 
 
 def from_euler(seq, angles, degrees: bool = False) -> np.ndarray:
@@ -128,27 +139,35 @@ def from_euler(seq, angles, degrees: bool = False) -> np.ndarray:
     """
     axes, intrinsic = _parse_seq(seq)
     a = _q._as_array(angles, "angles", 3, f"Euler angles for {seq!r}")
-    if degrees:
-        a = np.deg2rad(a)
-    half = 0.5 * a
-    c = np.cos(half)
-    s = np.sin(half)
     order = (0, 1, 2) if intrinsic else (2, 1, 0)
-    i, j, k = axes
-    ci, cj, ck = (c[..., n] for n in order)
-    si, sj, sk = (s[..., n] for n in order)
-    zero = np.zeros_like(ci)
-    q = [ci, zero, zero, zero]
-    q[1 + i] = si
-    q = _right_mul_axis(q, j, cj, sj)
-    q = _right_mul_axis(q, k, ck, sk)
-    return _q._stack(a.shape[:-1], *q)
+    scale = 0.5 * (math.pi / 180.0 if degrees else 1.0)
+    if a.ndim == 1:  # one rotation: plain floats
+        h = [a.item(n) * scale for n in order]
+        return np.array(_compose(axes, [math.cos(x) for x in h], [math.sin(x) for x in h]))
+
+    def kernel(out, a):
+        half = a * scale
+        c = np.cos(half)
+        s = np.sin(half)
+        q = _compose(axes, [c[..., n] for n in order], [s[..., n] for n in order])
+        for n in range(4):
+            out[..., n] = q[n]
+
+    return _q._blockwise(kernel, a.shape[:-1], 4, a)
 
 
 def _wrap(x):
     # Inputs lie in (−2π, 2π]; fold into [−π, π] without a remainder's rounding.
     x = np.where(x > np.pi, x - 2.0 * np.pi, x)
     return np.where(x < -np.pi, x + 2.0 * np.pi, x)
+
+
+def _wrap_f(x):
+    if x > math.pi:
+        return x - 2.0 * math.pi
+    if x < -math.pi:
+        return x + 2.0 * math.pi
+    return x
 
 
 def to_euler(q, seq, degrees: bool = False, *, tolerance: float = GIMBAL_LOCK_TOLERANCE) -> np.ndarray:
@@ -188,52 +207,113 @@ def to_euler(q, seq, degrees: bool = False, *, tolerance: float = GIMBAL_LOCK_TO
     if not (0.0 <= tol < 0.5):
         raise ValueError(f"tolerance must be a small angle in rad, 0 <= tolerance < 0.5; got {tolerance!r}")
     q = _q._as_quat(q, "q")
-    _q._check_nonzero(_q._norm2(q), "q")
     i, j, k = axes
     proper = i == k
     m = 3 - i - j  # the axis that is neither i nor j
     eps = 1.0 if (j - i) % 3 == 1 else -1.0  # sign of the permutation (i, j, m)
-    w, qi, qj, qm = q[..., 0], q[..., 1 + i], q[..., 1 + j], q[..., 1 + m]
+    unit = 180.0 / math.pi if degrees else 1.0
+    if q.ndim == 1:  # one rotation: plain floats
+        c = q.tolist()
+        if c[0] * c[0] + c[1] * c[1] + c[2] * c[2] + c[3] * c[3] < _q._ZERO_NORM2:
+            raise ValueError("q must be non-zero quaternions; found a zero-norm quaternion")
+        first, beta, third, locked = _to_euler_f(
+            c[0], c[1 + i], c[1 + j], c[1 + m], proper, eps, intrinsic, tol
+        )
+        if locked:
+            _warn_lock(seq, 1, 1)
+        return np.array((first * unit, beta * unit, third * unit))
+
+    n_locked = [0]
+
+    def kernel(out, q):
+        w, qi, qj, qm = q[..., 0], q[..., 1 + i], q[..., 1 + j], q[..., 1 + m]
+        n2 = w * w + qi * qi + qj * qj + qm * qm
+        if (n2 < _q._ZERO_NORM2).any():
+            raise _q._ZeroNorm
+        if not proper:
+            # q ⊗ e_j(π/2) = e_i(α) ⊗ e_j(β + π/2) ⊗ e_i(−ε γ) (the 1/√2 scale drops out).
+            w, qi, qj, qm = w - qj, qi - eps * qm, qj + w, qm + eps * qi
+        # Proper form e_i(α) e_j(β) e_i(γ) = (cb cosΣ, cb sinΣ e_i, sb cosΔ e_j, ε sb sinΔ e_m)
+        # with cb, sb = cos, sin of β/2, Σ = (α+γ)/2, Δ = (α−γ)/2.
+        # sqrt of a sum of squares, not hypot: no overflow risk for quaternions, and ~2x
+        # cheaper.
+        beta = 2.0 * np.arctan2(np.sqrt(qj * qj + qm * qm), np.sqrt(w * w + qi * qi))
+        sigma = np.arctan2(qi, w)
+        delta = np.arctan2(eps * qm, qj)
+        alpha = sigma + delta
+        gamma = sigma - delta
+        lock0 = beta <= tol
+        lock_pi = beta >= math.pi - tol
+        locked = lock0 | lock_pi
+        if locked.any():
+            # Only α+γ (β≈0) or α−γ (β≈π) is defined; zero the user's third angle: γ
+            # (rightmost factor) for intrinsic, α (leftmost) for extrinsic sequences.
+            if intrinsic:
+                alpha = np.where(lock0, 2.0 * sigma, np.where(lock_pi, 2.0 * delta, alpha))
+                gamma = np.where(locked, 0.0, gamma)
+            else:
+                gamma = np.where(lock0, 2.0 * sigma, np.where(lock_pi, -2.0 * delta, gamma))
+                alpha = np.where(locked, 0.0, alpha)
+            n_locked[0] += int(np.count_nonzero(locked))
+        if not proper:
+            beta = beta - 0.5 * math.pi
+            gamma = -eps * gamma
+        alpha = _wrap(alpha)
+        gamma = _wrap(gamma)
+        first, third = (alpha, gamma) if intrinsic else (gamma, alpha)
+        out[..., 0] = first
+        out[..., 1] = beta
+        out[..., 2] = third
+        if degrees:
+            out *= unit
+
+    try:
+        out = _q._blockwise(kernel, q.shape[:-1], 3, q)
+    except _q._ZeroNorm:
+        _q._check_nonzero(_q._norm2(q), "q")
+        raise
+    if n_locked[0]:
+        _warn_lock(seq, n_locked[0], math.prod(q.shape[:-1]))
+    return out
+
+
+def _to_euler_f(w, qi, qj, qm, proper, eps, intrinsic, tol):
+    """Float version of the kernel in :func:`to_euler`: (first, middle, third, locked)."""
     if not proper:
-        # q ⊗ e_j(π/2) = e_i(α) ⊗ e_j(β + π/2) ⊗ e_i(−ε γ)  (the 1/√2 scale drops out).
         w, qi, qj, qm = w - qj, qi - eps * qm, qj + w, qm + eps * qi
-    # Proper form e_i(α) e_j(β) e_i(γ) = (cb cosΣ, cb sinΣ e_i, sb cosΔ e_j, ε sb sinΔ e_m)
-    # with cb, sb = cos, sin of β/2, Σ = (α+γ)/2, Δ = (α−γ)/2.
-    beta = 2.0 * np.arctan2(np.hypot(qj, qm), np.hypot(w, qi))
-    sigma = np.arctan2(qi, w)
-    delta = np.arctan2(eps * qm, qj)
-    lock0 = beta <= tol
-    lock_pi = beta >= np.pi - tol
+    beta = 2.0 * math.atan2(math.hypot(qj, qm), math.hypot(w, qi))
+    sigma = math.atan2(qi, w)
+    delta = math.atan2(eps * qm, qj)
     alpha = sigma + delta
     gamma = sigma - delta
-    locked = lock0 | lock_pi
-    if locked.any():
-        # Only α+γ (β≈0) or α−γ (β≈π) is defined; zero the user's third angle, which is
-        # γ (rightmost factor) for intrinsic and α (leftmost) for extrinsic sequences.
+    lock0 = beta <= tol
+    lock_pi = beta >= math.pi - tol
+    if lock0 or lock_pi:
         if intrinsic:
-            alpha = np.where(lock0, 2.0 * sigma, np.where(lock_pi, 2.0 * delta, alpha))
-            gamma = np.where(locked, 0.0, gamma)
+            alpha = 2.0 * sigma if lock0 else 2.0 * delta
+            gamma = 0.0
         else:
-            gamma = np.where(lock0, 2.0 * sigma, np.where(lock_pi, -2.0 * delta, gamma))
-            alpha = np.where(locked, 0.0, alpha)
-        n = int(np.count_nonzero(locked))
-        warnings.warn(
-            GimbalLockWarning(
-                f"gimbal lock in to_euler(seq={seq!r}) for {n} of {locked.size} "
-                "rotation(s): the third angle was set to 0"
-            ),
-            stacklevel=2,
-        )
+            gamma = 2.0 * sigma if lock0 else -2.0 * delta
+            alpha = 0.0
     if not proper:
-        beta = beta - 0.5 * np.pi
+        beta -= 0.5 * math.pi
         gamma = -eps * gamma
-    alpha = _wrap(alpha)
-    gamma = _wrap(gamma)
-    first, third = (alpha, gamma) if intrinsic else (gamma, alpha)
-    out = _q._stack(q.shape[:-1], first, beta, third)
-    if degrees:
-        out = np.rad2deg(out)
-    return out
+    alpha = _wrap_f(alpha)
+    gamma = _wrap_f(gamma)
+    if intrinsic:
+        return alpha, beta, gamma, lock0 or lock_pi
+    return gamma, beta, alpha, lock0 or lock_pi
+
+
+def _warn_lock(seq, n, total):
+    # stacklevel 3: the caller of to_euler.
+    warnings.warn(
+        GimbalLockWarning(
+            f"gimbal lock in to_euler(seq={seq!r}) for {n} of {total} "
+            "rotation(s): the third angle was set to 0"
+        ),
+        stacklevel=3,
+    )
 
 
 # Imported last: gimbalkit.quat re-exports this module's names from its own last line.

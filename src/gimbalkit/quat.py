@@ -45,6 +45,7 @@ rounding (tested in ``tests/quat/test_scalar.py``).
 ``rotate_s(q, v)``                     ``q v q*`` (sensor → world for an orientation)
 ``rotate_inv_s(q, v)``                 ``q* v q`` (world → sensor)
 ``to_matrix_s(q)``                     3×3 matrix as a tuple of three row tuples
+``from_matrix_s(m)``                   3×3 rows → unit quaternion, ``w ≥ 0``
 ``from_rotvec_s(r)``                   rotation vector (rad) → quaternion
 ``to_rotvec_s(q)``                     quaternion → rotation vector, angle in [0, π]
 ``integrate_s(q, wx, wy, wz, dt)``     ``q ⊗ exp(ω dt / 2)``, renormalised
@@ -117,6 +118,7 @@ __all__ = [
     "rotate_s",
     "rotate_inv_s",
     "to_matrix_s",
+    "from_matrix_s",
     "from_rotvec_s",
     "to_rotvec_s",
     "integrate_s",
@@ -128,9 +130,10 @@ __all__ = [
 #: cannot be read from them.
 _ZERO_NORM2 = np.finfo(np.float64).tiny
 
-#: Below this rotation angle between the two inputs (rad) :func:`slerp` interpolates
-#: linearly and renormalises: the slerp weights ``sin(tθ)/sin θ`` lose precision as
-#: θ → 0 while nlerp's deviation from slerp is O(θ³) (< 1e-18 rad here).
+#: Below this angle θ between the two unit inputs on S³ (rad; half their relative
+#: rotation angle) :func:`slerp` interpolates linearly and renormalises: the weights
+#: ``sin(tθ)/sin θ`` lose precision as θ → 0, while nlerp's deviation from slerp is
+#: O(θ³) (< 1e-18 rad here).
 SLERP_NLERP_THRESHOLD = 1e-6
 
 
@@ -163,15 +166,18 @@ def _as_values(x, name: str, what: str) -> np.ndarray:
 
 
 def _check_finite(a: np.ndarray, name: str) -> None:
-    # One reduction is ~3x cheaper than isfinite().all() on large arrays and a NaN or
-    # infinity always survives it; only on a hit do we pay for locating the culprit.
-    if a.size and not math.isfinite(float(np.add.reduce(a, axis=None))):
+    if a.size <= 64:
+        # Small inputs: a Python sum of the floats costs ~0.2 µs against ~1 µs for a
+        # numpy reduction; NaN and infinity survive either.
+        ok = math.isfinite(sum(a.ravel().tolist()))
+    else:
+        # One reduction is ~3x cheaper than isfinite().all() on large arrays.
+        ok = math.isfinite(float(np.add.reduce(a, axis=None)))
+    if not ok:
         bad = ~np.isfinite(a)
-        if bad.any():
+        if bad.any():  # else a finite sum overflowed: values near 1e308, accepted
             where = tuple(int(i) for i in np.argwhere(bad)[0])
-            raise ValueError(
-                f"{name} must be finite; found {a[where]} at index {where}"
-            )
+            raise ValueError(f"{name} must be finite; found {a[where]} at index {where}")
 
 
 def _as_quat(q, name: str = "q") -> np.ndarray:
@@ -191,6 +197,22 @@ def _check_nonzero(n2: np.ndarray, name: str) -> None:
         raise ValueError(f"{name} must be non-zero quaternions; found a zero-norm quaternion{at}")
 
 
+class _ZeroNorm(Exception):
+    """Raised inside a block kernel; the caller re-checks the whole input for the message."""
+
+
+def _unit_list(q: np.ndarray, name: str) -> list:
+    """One quaternion (shape (4,)) as a list of floats, normalised, or ValueError."""
+    w, x, y, z = q.tolist()
+    n2 = w * w + x * x + y * y + z * z
+    if n2 < _ZERO_NORM2:
+        raise ValueError(f"{name} must be non-zero quaternions; found a zero-norm quaternion")
+    if n2 == 1.0:
+        return [w, x, y, z]
+    k = 1.0 / math.sqrt(n2)
+    return [w * k, x * k, y * k, z * k]
+
+
 def _norm2(q: np.ndarray) -> np.ndarray:
     # einsum reads the rows once without the (..., 4) temporary that q*q would allocate.
     return np.einsum("...i,...i->...", q, q)
@@ -206,6 +228,34 @@ def _stack(shape, *comps) -> np.ndarray:
     for i, c in enumerate(comps):
         out[..., i] = c
     return out
+
+
+#: Rows per block in :func:`_blockwise`. 8192 rows keep every temporary of a kernel
+#: (64 KiB each) in L2 cache, which halves the time of a 1e6-row product against
+#: whole-array expressions that stream each temporary through main memory.
+_BLOCK = 8192
+
+
+def _blockwise(kernel, lead, width, *ins):
+    """Evaluate ``kernel(out, *ins)`` into a new ``lead + (width,)`` array.
+
+    ``kernel`` reads components as ``a[..., i]`` and writes ``out[..., j]``. Small
+    inputs run in one call with numpy broadcasting; large ones are broadcast, flattened
+    to rows and run in blocks of :data:`_BLOCK` rows, so the kernel's temporaries stay
+    in cache.
+    """
+    lead = tuple(lead)
+    n = math.prod(lead)
+    if n <= 2 * _BLOCK:
+        out = np.empty(lead + (width,), dtype=np.float64)
+        kernel(out, *ins)
+        return out
+    flat = [np.broadcast_to(a, lead + a.shape[-1:]).reshape(n, a.shape[-1]) for a in ins]
+    out = np.empty((n, width), dtype=np.float64)
+    for start in range(0, n, _BLOCK):
+        stop = start + _BLOCK
+        kernel(out[start:stop], *(f[start:stop] for f in flat))
+    return out.reshape(lead + (width,))
 
 
 # --------------------------------------------------------------------------- algebra
@@ -250,16 +300,18 @@ def multiply(p, q) -> np.ndarray:
     """
     p = _as_quat(p, "p")
     q = _as_quat(q, "q")
+    if p.ndim == 1 and q.ndim == 1:  # one product: float arithmetic beats numpy dispatch
+        return np.array(mul_s(p.tolist(), q.tolist()))
+    return _blockwise(_mul_kernel, np.broadcast_shapes(p.shape[:-1], q.shape[:-1]), 4, p, q)
+
+
+def _mul_kernel(out, p, q):
     pw, px, py, pz = _split(p)
     qw, qx, qy, qz = _split(q)
-    shape = np.broadcast_shapes(p.shape[:-1], q.shape[:-1])
-    return _stack(
-        shape,
-        pw * qw - px * qx - py * qy - pz * qz,
-        pw * qx + px * qw + py * qz - pz * qy,
-        pw * qy - px * qz + py * qw + pz * qx,
-        pw * qz + px * qy - py * qx + pz * qw,
-    )
+    out[..., 0] = pw * qw - px * qx - py * qy - pz * qz
+    out[..., 1] = pw * qx + px * qw + py * qz - pz * qy
+    out[..., 2] = pw * qy - px * qz + py * qw + pz * qx
+    out[..., 3] = pw * qz + px * qy - py * qx + pz * qw
 
 
 def conjugate(q) -> np.ndarray:
@@ -335,6 +387,8 @@ def normalize(q) -> np.ndarray:
         If any quaternion has zero norm.
     """
     q = _as_quat(q, "q")
+    if q.ndim == 1:
+        return np.array(_unit_list(q, "q"))
     n2 = _norm2(q)
     _check_nonzero(n2, "q")
     return q / np.sqrt(n2)[..., None]
@@ -435,25 +489,35 @@ def to_matrix(q) -> np.ndarray:
         Proper orthogonal matrices; for an orientation, sensor-to-world.
     """
     q = _as_quat(q, "q")
+    if q.ndim == 1:
+        return np.array(to_matrix_s(_unit_list(q, "q")))
+    try:
+        out = _blockwise(_matrix_kernel, q.shape[:-1], 9, q)
+    except _ZeroNorm:
+        _check_nonzero(_norm2(q), "q")
+        raise
+    return out.reshape(q.shape[:-1] + (3, 3))
+
+
+def _matrix_kernel(out, q):
     w, x, y, z = _split(q)
-    n2 = _norm2(q)
-    _check_nonzero(n2, "q")
+    n2 = w * w + x * x + y * y + z * z
+    if (n2 < _ZERO_NORM2).any():
+        raise _ZeroNorm
     s = 2.0 / n2
     xs, ys, zs = x * s, y * s, z * s
     wx, wy, wz = w * xs, w * ys, w * zs
     xx, xy, xz = x * xs, x * ys, x * zs
     yy, yz, zz = y * ys, y * zs, z * zs
-    out = np.empty(q.shape[:-1] + (3, 3), dtype=np.float64)
-    out[..., 0, 0] = 1.0 - (yy + zz)
-    out[..., 0, 1] = xy - wz
-    out[..., 0, 2] = xz + wy
-    out[..., 1, 0] = xy + wz
-    out[..., 1, 1] = 1.0 - (xx + zz)
-    out[..., 1, 2] = yz - wx
-    out[..., 2, 0] = xz - wy
-    out[..., 2, 1] = yz + wx
-    out[..., 2, 2] = 1.0 - (xx + yy)
-    return out
+    out[..., 0] = 1.0 - (yy + zz)
+    out[..., 1] = xy - wz
+    out[..., 2] = xz + wy
+    out[..., 3] = xy + wz
+    out[..., 4] = 1.0 - (xx + zz)
+    out[..., 5] = yz - wx
+    out[..., 6] = xz - wy
+    out[..., 7] = yz + wx
+    out[..., 8] = 1.0 - (xx + yy)
 
 
 def from_matrix(m) -> np.ndarray:
@@ -482,45 +546,42 @@ def from_matrix(m) -> np.ndarray:
     if m.ndim < 2 or m.shape[-2:] != (3, 3):
         raise ValueError(f"m must have shape (..., 3, 3) (rotation matrices); got shape {m.shape}")
     _check_finite(m, "m")
+    if m.ndim == 2:
+        return np.array(from_matrix_s(m.tolist()))
     lead = m.shape[:-2]
-    f = m.reshape(-1, 9)
-    m00, m01, m02, m10, m11, m12, m20, m21, m22 = (f[:, i] for i in range(9))
-    tr = m00 + m11 + m22
-    pivots = np.stack((tr, m00, m11, m22), axis=-1)
-    branch = np.argmax(pivots, axis=-1)
-    out = np.empty((f.shape[0], 4), dtype=np.float64)
-    # Each branch writes the unnormalised quaternion 4·c·q, c the pivot component.
-    sel = branch == 0
-    if sel.any():
-        out[sel, 0] = 1.0 + tr[sel]
-        out[sel, 1] = m21[sel] - m12[sel]
-        out[sel, 2] = m02[sel] - m20[sel]
-        out[sel, 3] = m10[sel] - m01[sel]
-    sel = branch == 1
-    if sel.any():
-        out[sel, 0] = m21[sel] - m12[sel]
-        out[sel, 1] = 1.0 + 2.0 * m00[sel] - tr[sel]
-        out[sel, 2] = m01[sel] + m10[sel]
-        out[sel, 3] = m02[sel] + m20[sel]
-    sel = branch == 2
-    if sel.any():
-        out[sel, 0] = m02[sel] - m20[sel]
-        out[sel, 1] = m01[sel] + m10[sel]
-        out[sel, 2] = 1.0 + 2.0 * m11[sel] - tr[sel]
-        out[sel, 3] = m12[sel] + m21[sel]
-    sel = branch == 3
-    if sel.any():
-        out[sel, 0] = m10[sel] - m01[sel]
-        out[sel, 1] = m02[sel] + m20[sel]
-        out[sel, 2] = m12[sel] + m21[sel]
-        out[sel, 3] = 1.0 + 2.0 * m22[sel] - tr[sel]
-    # The four pivots 1+tr, 1+2m_ii−tr sum to 4, so the chosen one is ≥ 1 and the norm
-    # below is never small, whatever the input.
-    n2 = _norm2(out)
-    scale = np.where(out[:, 0] < 0, -1.0, 1.0) / np.sqrt(n2)
-    out *= scale[:, None]
-    return out.reshape(lead + (4,))
+    return _blockwise(_from_matrix_kernel, lead, 4, m.reshape(lead + (9,)))
 
+
+def _from_matrix_kernel(out, f):
+    f = f.reshape(-1, 9)
+    o = out.reshape(-1, 4)
+    m00, m01, m02, m10, m11, m12, m20, m21, m22 = _split(f)
+    tr = m00 + m11 + m22
+    # Pivot on the largest of trace and diagonal (equivalently of 4w², 4x², 4y², 4z²).
+    branch = np.argmax(np.stack((tr, m00, m11, m22), axis=-1), axis=-1)
+    # Branch 0 for every row first, then overwrite the rows of the other branches: each
+    # formula gives 4·c·q, c the pivot component, normalised below.
+    o[:, 0] = 1.0 + tr
+    o[:, 1] = m21 - m12
+    o[:, 2] = m02 - m20
+    o[:, 3] = m10 - m01
+    for b, diag in ((1, m00), (2, m11), (3, m22)):
+        sel = np.flatnonzero(branch == b)
+        if sel.size == 0:
+            continue
+        r = f[sel]
+        s01, s02, s12 = r[:, 1] + r[:, 3], r[:, 2] + r[:, 6], r[:, 5] + r[:, 7]
+        piv = 1.0 + 2.0 * diag[sel] - tr[sel]
+        if b == 1:
+            o[sel] = np.stack((r[:, 7] - r[:, 5], piv, s01, s02), axis=-1)
+        elif b == 2:
+            o[sel] = np.stack((r[:, 2] - r[:, 6], s01, piv, s12), axis=-1)
+        else:
+            o[sel] = np.stack((r[:, 3] - r[:, 1], s02, s12, piv), axis=-1)
+    # The four pivots 1+tr, 1+2m_ii−tr sum to 4, so the chosen one is ≥ 1 and the norm
+    # below is never small, whatever the input. Sign: w ≥ 0.
+    scale = np.where(o[:, 0] < 0.0, -1.0, 1.0) / np.sqrt(np.einsum("ij,ij->i", o, o))
+    o *= scale[:, None]
 
 # --------------------------------------------------------------------------- rotation
 
@@ -545,21 +606,29 @@ def rotate(q, v) -> np.ndarray:
     """
     q = _as_quat(q, "q")
     v = _as_vec(v, "v")
+    if q.ndim == 1 and v.ndim == 1:
+        return np.array(rotate_s(_unit_list(q, "q"), v.tolist()))
+    lead = np.broadcast_shapes(q.shape[:-1], v.shape[:-1])
+    try:
+        return _blockwise(_rotate_kernel, lead, 3, q, v)
+    except _ZeroNorm:
+        _check_nonzero(_norm2(q), "q")
+        raise
+
+
+def _rotate_kernel(out, q, v):
     w, x, y, z = _split(q)
     vx, vy, vz = _split(v)
-    n2 = _norm2(q)
-    _check_nonzero(n2, "q")
+    n2 = w * w + x * x + y * y + z * z
+    if (n2 < _ZERO_NORM2).any():
+        raise _ZeroNorm
     s = 2.0 / n2
     tx = s * (y * vz - z * vy)
     ty = s * (z * vx - x * vz)
     tz = s * (x * vy - y * vx)
-    shape = np.broadcast_shapes(q.shape[:-1], v.shape[:-1])
-    return _stack(
-        shape,
-        vx + w * tx + (y * tz - z * ty),
-        vy + w * ty + (z * tx - x * tz),
-        vz + w * tz + (x * ty - y * tx),
-    )
+    out[..., 0] = vx + w * tx + (y * tz - z * ty)
+    out[..., 1] = vy + w * ty + (z * tx - x * tz)
+    out[..., 2] = vz + w * tz + (x * ty - y * tx)
 
 
 def slerp(q0, q1, t) -> np.ndarray:
@@ -567,10 +636,11 @@ def slerp(q0, q1, t) -> np.ndarray:
 
     ``slerp(q0, q1, t) = q0 ⊗ (q0⁻¹ ⊗ q1)^t``: constant angular velocity, ``t = 0`` gives
     ``q0`` and ``t = 1`` gives ``q1`` (as ``−q1`` when that is the shorter way: the same
-    rotation). The half-angle θ between the inputs is ``2·atan2(|q1 − q0|, |q1 + q0|)``,
-    which never leaves its domain (no clamped ``acos`` needed) and stays accurate near 0.
-    Below :data:`SLERP_NLERP_THRESHOLD` rad apart the inputs are lerped and renormalised,
-    so quaternions 1e-9 rad apart give no NaN. ``t`` outside [0, 1] extrapolates.
+    rotation). The angle θ between the inputs on the unit sphere (half their relative
+    rotation angle) comes from the chord, ``2·asin(|q1 − q0| / 2)``, with the argument
+    clamped to 1: exact as θ → 0, where ``acos(q0·q1)`` loses half its digits. When θ is
+    below :data:`SLERP_NLERP_THRESHOLD` rad the inputs are lerped and renormalised, so
+    quaternions 1e-9 rad apart give no NaN. ``t`` outside [0, 1] extrapolates.
 
     Parameters
     ----------
@@ -587,34 +657,50 @@ def slerp(q0, q1, t) -> np.ndarray:
     """
     q0 = _as_quat(q0, "q0")
     q1 = _as_quat(q1, "q1")
-    n2 = _norm2(q0)
-    _check_nonzero(n2, "q0")
-    q0 = q0 / np.sqrt(n2)[..., None]
-    n2 = _norm2(q1)
-    _check_nonzero(n2, "q1")
-    q1 = q1 / np.sqrt(n2)[..., None]
     t = _as_values(t, "t", "interpolation parameters")
-    dot = np.einsum("...i,...i->...", q0, q1)
-    # Shortest arc: q1 and -q1 are the same rotation; take the one on q0's hemisphere.
-    q1 = np.where((dot < 0)[..., None], -q1, q1)
+    if q0.ndim == 1 and q1.ndim == 1 and t.ndim == 0:
+        return np.array(slerp_s(_unit_list(q0, "q0"), _unit_list(q1, "q1"), float(t)))
+    lead = np.broadcast_shapes(q0.shape[:-1], q1.shape[:-1], t.shape)
+    try:
+        return _blockwise(_slerp_kernel, lead, 4, q0, q1, t[..., None])
+    except _ZeroNorm:
+        _check_nonzero(_norm2(q0), "q0")
+        _check_nonzero(_norm2(q1), "q1")
+        raise
+
+
+def _slerp_kernel(out, q0, q1, t):
+    t = t[..., 0]
+    n0 = _norm2(q0)
+    n1 = _norm2(q1)
+    if (n0 < _ZERO_NORM2).any() or (n1 < _ZERO_NORM2).any():
+        raise _ZeroNorm
+    q0 = q0 / np.sqrt(n0)[..., None]
+    # Shortest arc: q1 and −q1 are the same rotation; take the one on q0's hemisphere
+    # (folded into q1's scale, saving a pass).
+    k1 = 1.0 / np.sqrt(n1)
+    k1 = np.where(np.einsum("...i,...i->...", q0, q1) < 0.0, -k1, k1)
+    q1 = q1 * k1[..., None]
+    # θ, the angle between q0 and q1 on S³ (half the rotation angle between them), from
+    # the chord |q1 − q0| = 2 sin(θ/2): on the shortest arc θ ≤ π/2, so the asin argument
+    # stays ≤ 1/√2 where asin is well-conditioned, and it is exact as θ → 0, unlike
+    # acos(q0·q1), which also needs its argument clamped.
     d = q1 - q0
-    s = q1 + q0
-    # |q1 − q0| = 2 sin(θ/2), |q1 + q0| = 2 cos(θ/2), θ the angle between them on S³
-    # (half the rotation angle between them).
-    theta = 2.0 * np.arctan2(np.sqrt(_norm2(d)), np.sqrt(_norm2(s)))
+    theta = 2.0 * np.arcsin(np.minimum(0.5 * np.sqrt(_norm2(d)), 1.0))
     small = theta < SLERP_NLERP_THRESHOLD
-    sin_theta = np.sin(theta)
     with np.errstate(all="ignore"):
-        w0 = np.sin((1.0 - t) * theta) / sin_theta
-        w1 = np.sin(t * theta) / sin_theta
-    # nlerp weights where the inputs nearly coincide.
-    w0 = np.where(small, 1.0 - t, w0)
-    w1 = np.where(small, t, w1)
-    out = w0[..., None] * q0 + w1[..., None] * q1
-    if small.any():
-        n2 = _norm2(out)
-        out = np.where(small[..., None], out / np.sqrt(n2)[..., None], out)
-    return out
+        # Divide (not multiply by 1/sin θ): sin(θ)/sin(θ) is exactly 1, so the
+        # endpoints come out exact.
+        st = np.sin(theta)
+        w0 = np.sin((1.0 - t) * theta) / st
+        w1 = np.sin(t * theta) / st
+    if small.any():  # nlerp where the inputs nearly coincide
+        w0 = np.where(small, 1.0 - t, w0)
+        w1 = np.where(small, t, w1)
+        r = w0[..., None] * q0 + w1[..., None] * q1
+        out[...] = np.where(small[..., None], r / np.sqrt(_norm2(r))[..., None], r)
+    else:
+        out[...] = w0[..., None] * q0 + w1[..., None] * q1
 
 
 def angle_between(p, q) -> np.ndarray:
@@ -634,8 +720,17 @@ def angle_between(p, q) -> np.ndarray:
     """
     p = _as_quat(p, "p")
     q = _as_quat(q, "q")
+    if p.ndim == 1 and q.ndim == 1:
+        _unit_list(p, "p")
+        _unit_list(q, "q")
+        return np.float64(angle_between_s(p.tolist(), q.tolist()))
     _check_nonzero(_norm2(p), "p")
     _check_nonzero(_norm2(q), "q")
+    lead = np.broadcast_shapes(p.shape[:-1], q.shape[:-1])
+    return _blockwise(_angle_kernel, lead, 1, p, q)[..., 0]
+
+
+def _angle_kernel(out, p, q):
     pw, px, py, pz = _split(p)
     qw, qx, qy, qz = _split(q)
     # p̄ ⊗ q
@@ -643,8 +738,7 @@ def angle_between(p, q) -> np.ndarray:
     rx = pw * qx - px * qw - py * qz + pz * qy
     ry = pw * qy + px * qz - py * qw - pz * qx
     rz = pw * qz - px * qy + py * qx - pz * qw
-    return 2.0 * np.arctan2(np.sqrt(rx * rx + ry * ry + rz * rz), np.abs(rw))
-
+    out[..., 0] = 2.0 * np.arctan2(np.sqrt(rx * rx + ry * ry + rz * rz), np.abs(rw))
 
 # --------------------------------------------------------------------------- exp / log
 
@@ -783,6 +877,12 @@ def integrate(q, omega, dt) -> np.ndarray:
     q = _as_quat(q, "q")
     omega = _as_vec(omega, "omega")
     dt = _as_values(dt, "dt", "time steps in s")
+    if q.ndim == 1 and omega.ndim == 1 and dt.ndim == 0:
+        c = q.tolist()
+        if c[0] * c[0] + c[1] * c[1] + c[2] * c[2] + c[3] * c[3] < _ZERO_NORM2:
+            raise ValueError("q must be non-zero quaternions; found a zero-norm quaternion")
+        wx, wy, wz = omega.tolist()
+        return np.array(integrate_s(c, wx, wy, wz, float(dt)))
     dq = from_rotvec(omega * dt[..., None])
     out = multiply(q, dq)
     n2 = _norm2(out)
@@ -1000,6 +1100,27 @@ def to_matrix_s(q):
     )
 
 
+def from_matrix_s(m):
+    """Unit 4-tuple (``w ≥ 0``) of a 3×3 rotation matrix given as three row sequences.
+
+    Shepperd/Markley pivot as in :func:`from_matrix`; tolerant of slight non-orthogonality.
+    """
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = m
+    tr = m00 + m11 + m22
+    if tr >= m00 and tr >= m11 and tr >= m22:
+        w, x, y, z = 1.0 + tr, m21 - m12, m02 - m20, m10 - m01
+    elif m00 >= m11 and m00 >= m22:
+        w, x, y, z = m21 - m12, 1.0 + 2.0 * m00 - tr, m01 + m10, m02 + m20
+    elif m11 >= m22:
+        w, x, y, z = m02 - m20, m01 + m10, 1.0 + 2.0 * m11 - tr, m12 + m21
+    else:
+        w, x, y, z = m10 - m01, m02 + m20, m12 + m21, 1.0 + 2.0 * m22 - tr
+    k = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
+    if w < 0.0:
+        k = -k
+    return (w * k, x * k, y * k, z * k)
+
+
 def from_rotvec_s(r):
     """Unit 4-tuple of a rotation-vector 3-tuple ``θ n`` (rad)."""
     rx, ry, rz = r
@@ -1043,11 +1164,7 @@ def slerp_s(a, b, t):
     if aw * bw + ax * bx + ay * by + az * bz < 0.0:
         bw, bx, by, bz = -bw, -bx, -by, -bz
     dw, dx, dy, dz = bw - aw, bx - ax, by - ay, bz - az
-    sw, sx, sy, sz = bw + aw, bx + ax, by + ay, bz + az
-    theta = 2.0 * math.atan2(
-        math.sqrt(dw * dw + dx * dx + dy * dy + dz * dz),
-        math.sqrt(sw * sw + sx * sx + sy * sy + sz * sz),
-    )
+    theta = 2.0 * math.asin(min(0.5 * math.sqrt(dw * dw + dx * dx + dy * dy + dz * dz), 1.0))
     if theta < SLERP_NLERP_THRESHOLD:
         w0, w1 = 1.0 - t, t
         w = w0 * aw + w1 * bw

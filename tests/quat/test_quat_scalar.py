@@ -22,6 +22,13 @@ rates = st.tuples(*(st.floats(-20.0, 20.0, allow_nan=False),) * 3)
 PROPS = settings(max_examples=80, deadline=None)
 
 
+def batch(fn, *args):
+    """``fn`` on a batch of one: the vectorised kernel, not the single-quaternion path
+    (which is built on the scalar functions under test)."""
+    out = fn(*(np.asarray(a, dtype=float)[None] for a in args))
+    return out[0]
+
+
 def close(a, b, atol=1e-14):
     np.testing.assert_allclose(np.asarray(a, dtype=float), np.asarray(b), atol=atol, rtol=0)
 
@@ -35,9 +42,9 @@ def is_float_tuple(x, n):
 def test_mul_conj_norm(a, b):
     r = quat.mul_s(a, b)
     assert is_float_tuple(r, 4)
-    close(r, quat.multiply(a, b))
-    close(quat.conj_s(a), quat.conjugate(a))
-    assert math.isclose(quat.norm_s(r), float(quat.norm(r)), rel_tol=1e-15)
+    close(r, batch(quat.multiply, a, b))
+    close(quat.conj_s(a), batch(quat.conjugate, a))
+    assert math.isclose(quat.norm_s(r), float(batch(quat.norm, r)), rel_tol=1e-15)
 
 
 @PROPS
@@ -45,7 +52,7 @@ def test_mul_conj_norm(a, b):
 def test_normalize(q):
     if sum(c * c for c in q) < 1e-300:
         return
-    close(quat.normalize_s(q), quat.normalize(q), atol=1e-15)
+    close(quat.normalize_s(q), batch(quat.normalize, q), atol=1e-15)
 
 
 @PROPS
@@ -53,8 +60,8 @@ def test_normalize(q):
 def test_rotate_both_ways(q, v):
     r = quat.rotate_s(q, v)
     assert is_float_tuple(r, 3)
-    close(r, quat.rotate(q, v), atol=1e-13)
-    close(quat.rotate_inv_s(q, v), quat.rotate(quat.conjugate(q), v), atol=1e-13)
+    close(r, batch(quat.rotate, q, v), atol=1e-13)
+    close(quat.rotate_inv_s(q, v), batch(quat.rotate, quat.conj_s(q), v), atol=1e-13)
     close(quat.rotate_inv_s(q, r), v, atol=1e-12)
 
 
@@ -63,14 +70,17 @@ def test_rotate_both_ways(q, v):
 def test_matrix(q):
     m = quat.to_matrix_s(q)
     assert len(m) == 3 and all(is_float_tuple(row, 3) for row in m)
-    close(m, quat.to_matrix(q), atol=4e-15)
+    close(m, batch(quat.to_matrix, q), atol=4e-15)
+    close(quat.from_matrix_s(m), batch(quat.from_matrix, m), atol=1e-15)
+    back = np.array(quat.from_matrix_s(m))
+    assert min(np.abs(back - q).max(), np.abs(back + q).max()) < 1e-14  # ±: w = 0 is a tie
 
 
 @PROPS
 @given(vecs, units)
 def test_rotvec_both_ways(r, q):
-    close(quat.from_rotvec_s(r), quat.from_rotvec(r), atol=1e-15)
-    close(quat.to_rotvec_s(q), quat.to_rotvec(q), atol=1e-14)
+    close(quat.from_rotvec_s(r), batch(quat.from_rotvec, r), atol=1e-15)
+    close(quat.to_rotvec_s(q), batch(quat.to_rotvec, q), atol=1e-14)
     close(quat.from_rotvec_s((0.0, 0.0, 0.0)), quat.identity(), atol=0)
     close(quat.to_rotvec_s((1.0, 0.0, 0.0, 0.0)), [0.0, 0.0, 0.0], atol=0)
 
@@ -80,7 +90,7 @@ def test_rotvec_both_ways(r, q):
 def test_integrate(q, w, dt):
     r = quat.integrate_s(q, *w, dt)
     assert is_float_tuple(r, 4)
-    close(r, quat.integrate(q, w, dt), atol=1e-15)
+    close(r, batch(quat.integrate, q, w, dt), atol=1e-15)
 
 
 @PROPS
@@ -88,7 +98,7 @@ def test_integrate(q, w, dt):
 def test_slerp(a, b, t):
     r = quat.slerp_s(a, b, t)
     assert is_float_tuple(r, 4)
-    close(r, quat.slerp(a, b, t), atol=1e-14)
+    close(r, batch(quat.slerp, a, b, t), atol=1e-14)
 
 
 def test_slerp_nearly_coincident_and_endpoints():
@@ -97,7 +107,7 @@ def test_slerp_nearly_coincident_and_endpoints():
     for t in (0.0, 0.3, 1.0):
         r = quat.slerp_s(a, b, t)
         assert all(math.isfinite(c) for c in r)
-        close(r, quat.slerp(a, b, t), atol=1e-15)
+        close(r, batch(quat.slerp, a, b, t), atol=1e-15)
     far = quat.from_rotvec_s((0.0, 2.0, 1.0))
     assert quat.slerp_s(a, far, 0.0) == a
     close(quat.slerp_s(a, far, 1.0), far if np.dot(a, far) >= 0 else [-c for c in far], atol=1e-16)
@@ -108,4 +118,4 @@ def test_slerp_nearly_coincident_and_endpoints():
 def test_angle_between(p, q):
     a = quat.angle_between_s(p, q)
     assert type(a) is float
-    assert math.isclose(a, float(quat.angle_between(p, q)), abs_tol=1e-15)
+    assert math.isclose(a, float(batch(quat.angle_between, p, q)), abs_tol=1e-15)
