@@ -290,3 +290,12 @@ def test_id_rewritten_over_the_bus(sim_x, sdk_x):
     assert ph.ping(port, 9)[:2] == (1060, 0)
     assert ph.ping(port, 2)[1] == sdk.COMM_RX_TIMEOUT
     assert sim_x.servo(9) is sim_x.servos[2]
+
+
+def test_line_noise_then_the_bus_recovers(sim_x, sdk_x):
+    # A corrupted length field can hold the parser; after a silent gap it is dropped.
+    with serial.Serial(sim_x.port, BAUD, timeout=0.05) as ser:
+        ser.write(H("FF FF FD 00 01 FF 7F 02 11 22") + bytes(range(0, 256, 7)))
+        time.sleep(3 * DynamixelBusSim.IDLE_RESET)
+    assert sim_x.counters["garbage_bytes"] > 0
+    assert sdk_x.ph.ping(sdk_x.port, 1)[:2] == (1060, 0)
