@@ -539,7 +539,8 @@ def build_scenario(name: str = "handheld", seed: int = 1) -> Scenario:
 
     ``handheld``: stabilise, heading-lock, level, straight ahead of the base's first
     heading; pan ±170°, tilt ±80°.
-    ``zenith-wrap``: :class:`ZenithSweep` with the pan servo mounted so that its centre
+    ``zenith-wrap``: :class:`ZenithSweep` (base nearly level, turning on the spot) with the
+    pan servo mounted so that its centre
     points backwards (pan joint range 5°..355°, zero offset -180°, so the target behind
     the base sits mid-travel and the pan angle crosses ±180° there), tilt -30°..170° so
     the camera can go over the top.
@@ -562,7 +563,12 @@ def build_scenario(name: str = "handheld", seed: int = 1) -> Scenario:
         rig = RigModel(mount=mount, pan_range=JointRange(d(5), d(355)),
                        tilt_range=JointRange(d(-30), d(170)),
                        pan_servo=ServoMap(1, -math.pi))
-        return Scenario(name, rig, HandheldMotion(seed=seed),
+        # The operator turns on the spot (yaw sweeps carry pan across ±180°) but holds the
+        # rig nearly level: a target passing over the world zenith then passes within ~1.5°
+        # of the pan axis, inside the hold cone. (With ±6° sway it would pass up to 6° from
+        # it: the keyhole every two-axis gimbal has, where pan must swing 180° quickly.)
+        return Scenario(name, rig, HandheldMotion(seed=seed, sway=math.radians(0.8),
+                                                  jitter=math.radians(0.3), bob=0.5),
                         lambda t0: ZenithSweep(t_start=t0),
                         "target behind the base (pan crosses ±180°), then over the zenith "
                         "and down the far side, and back")
@@ -633,11 +639,14 @@ def _serve_dynamixel(ids: str, model: str, baud: int, shm_name: str, period: flo
         seq = 0
         while not stop.is_set():
             angles = [bus.servo(i).position_rad for i in id_list]
-            # Seqlock: odd while writing, so a reader never takes a half-written set.
-            _SEQ.pack_into(shm.buf, 0, seq + 1)
-            fmt.pack_into(shm.buf, _SEQ.size, *angles)
+            # Seqlock: odd while writing, so a reader never takes a half-written set. The
+            # values are packed first and copied in one slice assignment (struct.pack_into
+            # zero-fills its target before packing, which a reader could catch).
+            data = fmt.pack(*angles)
+            shm.buf[0:_SEQ.size] = _SEQ.pack(seq + 1)
+            shm.buf[_SEQ.size:_SEQ.size + len(data)] = data
             seq += 2
-            _SEQ.pack_into(shm.buf, 0, seq)
+            shm.buf[0:_SEQ.size] = _SEQ.pack(seq)
             stop.wait(period)
 
     th = threading.Thread(target=publish, name="servo-truth", daemon=True)
@@ -759,6 +768,7 @@ class DynamixelSimProcess(_ChildSim):
         self.ids = tuple(int(i) for i in ids)
         self._fmt = struct.Struct(f"<{len(self.ids)}d")
         self._shm = shared_memory.SharedMemory(create=True, size=_SEQ.size + self._fmt.size)
+        self._last = (0.0,) * len(self.ids)
         _SEQ.pack_into(self._shm.buf, 0, 0)
         self._fmt.pack_into(self._shm.buf, _SEQ.size, *([0.0] * len(self.ids)))
         super().__init__(["dynamixel", ",".join(map(str, self.ids)), model, str(int(baud)),
@@ -771,14 +781,18 @@ class DynamixelSimProcess(_ChildSim):
         return self
 
     def positions(self) -> tuple:
-        """The servos' latest true horn angles, rad, in ``ids`` order."""
+        """The servos' latest true horn angles, rad, in ``ids`` order.
+
+        If the child is preempted in the middle of publishing, the last consistent set is
+        returned (at most one publishing period older)."""
         buf = self._shm.buf
-        for _ in range(100):
+        for _ in range(200):
             s0 = _SEQ.unpack_from(buf, 0)[0]
             vals = self._fmt.unpack_from(buf, _SEQ.size)
             if not s0 & 1 and _SEQ.unpack_from(buf, 0)[0] == s0:
+                self._last = vals
                 return vals
-        return vals
+        return self._last
 
     def stop(self) -> None:
         super().stop()

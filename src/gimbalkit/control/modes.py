@@ -1,8 +1,8 @@
 """Control modes: what the camera should point at, as a world direction, each cycle.
 
 Every mode answers ``target(t, q_world_base) -> direction`` (unit 3-tuple, ENU). The
-controller (:class:`PointingController`) turns that into a level target orientation,
-slerps the commanded orientation toward it (:mod:`gimbalkit.control.trajectory`), brings
+controller (:class:`PointingController`) turns that into a target orientation (the
+commanded one swung by the shortest arc onto the direction), slerps the commanded orientation toward it (:mod:`gimbalkit.control.trajectory`), brings
 the commanded pointing into the base frame with the filter's estimate, and only then
 decomposes it into pan and tilt (:mod:`gimbalkit.control.kinematics`).
 
@@ -24,7 +24,7 @@ from gimbalkit.control.kinematics import (
     IKResult, RigModel, _qmul, _qnormalize, _qrot, _unit3,
 )
 from gimbalkit.control.targets import (
-    direction_from_az_el, forward_of, heading_of, level_orientation,
+    direction_from_az_el, forward_of, heading_of, level_orientation, swing_to,
 )
 from gimbalkit.control.trajectory import SlerpTrajectory
 
@@ -247,7 +247,13 @@ class PointingController:
         """
         q_wb = self.rig.base_in_world(tuple(q_world_sensor))
         target_dir = self.mode.target(t, q_wb)
-        q_target = level_orientation(target_dir, hint=self.trajectory.q)
+        if self.trajectory.q is None:
+            q_target = level_orientation(target_dir)
+        else:
+            # Swing the commanded orientation's forward axis onto the target: the roll about
+            # it is irrelevant to a pan-tilt, and a level target frame would flip by 180°
+            # at the zenith and drag the slerp around the long way.
+            q_target = swing_to(self.trajectory.q, target_dir)
         q_cmd = self.trajectory.step(q_target, dt)
         commanded = forward_of(q_cmd)
         ik = self.rig.point_in_world(q_wb, commanded, self.joints)

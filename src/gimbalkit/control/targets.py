@@ -88,10 +88,43 @@ def level_orientation(direction, hint=None) -> tuple:
     return _qmul(qy, qp)
 
 
+def swing_to(q_from, direction) -> tuple:
+    """``q_from`` turned by the shortest arc that brings its x axis onto ``direction``.
+
+    The pointing target for a pan-tilt: only the forward axis matters, so the target keeps
+    the current orientation's roll about it, and the slerp toward it moves the forward
+    axis along the great circle, through the zenith with no flip (a *level* target frame
+    flips its heading by 180° there).
+
+    Parameters
+    ----------
+    q_from : sequence of 4 floats
+        Current orientation (unit quaternion).
+    direction : sequence of 3 floats
+        Target forward direction, same frame (any non-zero length).
+    """
+    d = _unit3(tuple(float(c) for c in direction))
+    f = _qrot(tuple(q_from), (1.0, 0.0, 0.0))
+    c = f[0] * d[0] + f[1] * d[1] + f[2] * d[2]
+    ax = (f[1] * d[2] - f[2] * d[1], f[2] * d[0] - f[0] * d[2], f[0] * d[1] - f[1] * d[0])
+    if c < -1.0 + 1e-12:
+        # Opposite: any axis perpendicular to f; turn over the top (through world up).
+        up = (0.0, 0.0, 1.0) if abs(f[2]) < 0.9 else (1.0, 0.0, 0.0)
+        ax = _unit3((f[1] * up[2] - f[2] * up[1], f[2] * up[0] - f[0] * up[2],
+                     f[0] * up[1] - f[1] * up[0]))
+        dq = (0.0, ax[0], ax[1], ax[2])
+    else:
+        # Half-way quaternion: (1 + cos θ, sin θ · axis), normalised, is the rotation by θ.
+        w = 1.0 + c
+        n = math.sqrt(w * w + ax[0] * ax[0] + ax[1] * ax[1] + ax[2] * ax[2])
+        dq = (w / n, ax[0] / n, ax[1] / n, ax[2] / n)
+    return _qmul(dq, tuple(q_from))
+
+
 def forward_of(q_world_pointing) -> tuple:
     """The x axis (forward direction) of an orientation, world frame."""
     return _qrot(tuple(q_world_pointing), (1.0, 0.0, 0.0))
 
 
 __all__ = ["az_el_from_direction", "direction_from_az_el", "forward_of", "heading_of",
-           "level_orientation"]
+           "level_orientation", "swing_to"]
