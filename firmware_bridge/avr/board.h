@@ -31,11 +31,11 @@
 #define BOARD_GYR_FS_SEL 1u
 #define BOARD_ACC_FS_SEL 1u
 
-/* Sample-rate ceiling from the link: one SAMPLE6 wire frame is 26 bytes of 10
- * bits; keep 10 % of the link for INFO/STATUS/ACK and jitter (README,
- * "Link budget"). The sensor itself tops out at 1 kHz with its DLPF on. */
-#define BOARD_LINK_FRAMES_PER_S (BRIDGE_BAUD / 260UL)
-#define BOARD_LINK_RATE_HZ      ((BOARD_LINK_FRAMES_PER_S * 9UL) / 10UL)
+/* Sample-rate ceiling from the link (PROTOCOL.md, "Link budget"): 80 % of the
+ * UART's capacity for SAMPLE6 frames of 26 wire bytes, 10 bits each (8N1), the
+ * rest left for INFO/STATUS/ACK; the sensor itself tops out at 1 kHz with its
+ * DLPF on. min(1000, floor(0.8 baud / 260)): 1000 Hz at 1 Mbaud, 354 at 115200. */
+#define BOARD_LINK_RATE_HZ      ((BRIDGE_BAUD * 8UL) / (10UL * 260UL))
 #define BOARD_RATE_MAX_HZ \
     (BOARD_LINK_RATE_HZ < 1000UL ? (uint16_t)BOARD_LINK_RATE_HZ : (uint16_t)1000u)
 

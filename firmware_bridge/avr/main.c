@@ -173,6 +173,10 @@ int main(void)
     set_sleep_mode(SLEEP_MODE_IDLE);           /* timers, UART and TWI keep running */
     sei();
 
+    /* One lone delimiter first: it ends whatever partial frame the host had
+     * when this board reset (PROTOCOL.md, header section). */
+    static const uint8_t delimiter = 0x00;
+    uart_send(&delimiter, 1);
     uint32_t now_ms = clock_millis();
     sensor_begin(&sensor, &counters, now_ms);
     send_info();

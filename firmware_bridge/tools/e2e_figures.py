@@ -48,7 +48,7 @@ def link_budget() -> list[dict]:
         ubrr = round(F_CPU / (8 * baud)) - 1          # double speed (U2X0 = 1)
         actual = F_CPU / (8 * (ubrr + 1))
         frames = baud / (10 * SAMPLE6_WIRE_BYTES)      # 8N1: 10 bits a byte
-        ceiling = min(1000, int(frames * 0.9))         # firmware: 90 % of the link
+        ceiling = min(1000, int(frames * 0.8))         # PROTOCOL.md: 80 % of the link
         rows.append({"baud": baud, "ubrr_u2x": ubrr, "actual_baud": round(actual, 1),
                      "error_pct": round(100 * (actual - baud) / baud, 2),
                      "bytes_per_frame": SAMPLE6_WIRE_BYTES,
