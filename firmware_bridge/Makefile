@@ -26,7 +26,7 @@ HOST_CFLAGS := -std=c99 -O1 -g -Wall -Wextra -Werror -fsanitize=address,undefine
 SIM_CFLAGS := -std=gnu99 -O2 -g -Wall -Wextra -Werror -I/usr/include/simavr
 SIM_LIBS := -lsimavr -lutil -lm
 
-PYTHON ?= $(firstword $(wildcard ../.venv/bin/python) python3)
+PYTHON ?= $(firstword $(abspath $(wildcard ../.venv/bin/python)) python3)
 
 .PHONY: all test unit sim-tests size toolchain flash clean
 

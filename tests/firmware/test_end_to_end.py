@@ -233,6 +233,7 @@ def test_twi_nack_fault_is_counted_and_recovered_without_reset(
     assert src.counters.dropped >= 3  # the device's dropped samples reach the host
 
 
+@pytest.mark.slow
 def test_stuck_sda_is_cleared_by_clocking_scl_and_the_sensor_comes_back(
         simulator, tapped_source, read_until):
     sim, src, tap, st, frames, n_before, origin = _fault_run(
@@ -250,6 +251,7 @@ def test_stuck_sda_is_cleared_by_clocking_scl_and_the_sensor_comes_back(
 
 # --------------------------------------------------------------------------- watchdog
 
+@pytest.mark.slow
 def test_watchdog_resets_a_hung_main_loop_and_the_host_carries_on(
         simulator, tapped_source, read_until):
     # The test build hangs its main loop (interrupts still on) on host frame 0x7E.
