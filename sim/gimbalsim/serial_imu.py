@@ -848,8 +848,11 @@ class SerialIMUSimulator:
         del self._out[:n]
 
     def _sleep(self, now: float, connected: bool) -> None:
-        wake = min(self._next_sample if now >= self._streaming_at else self._streaming_at,
-                   now + 0.01)
+        if self._paused.is_set():
+            wake = now + 0.01
+        else:
+            wake = min(self._next_sample if now >= self._streaming_at else self._streaming_at,
+                       now + 0.01)
         if self.faults.burst_ms and self._out:
             wake = min(wake, self._next_burst)
         timeout = max(0.0, wake - self._clock())

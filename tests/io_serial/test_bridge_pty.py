@@ -29,8 +29,12 @@ def check_lossless(sim, src, samples, seconds):
     gaps = np.diff(seqs)
     assert set(gaps.tolist()) <= {1, 2}
     assert (gaps == 2).sum() <= seconds + 1
-    assert src.counters.dropped == 0 and src.counters.crc_errors == 0
-    assert src.decoder.counters.rejected == 0
+    # Nothing lost on the link. The simulated board itself loses samples only if its
+    # thread is starved for longer than its FIFO (85 ms) on a crowded machine; those are
+    # reported by its STATUS and must be what the source counts.
+    late = sim.tally.since(sim.boot_tally).late
+    assert src.counters.dropped == late and late < 0.05 * len(samples)
+    assert src.counters.crc_errors == 0 and src.decoder.counters.rejected == 0
     assert np.all(np.diff(t) > 0)
     return len(samples)
 
@@ -50,6 +54,7 @@ def run_lossless(make_sim, read_for, seconds):
         samples = read_for(src, seconds)
         sim.pause()
         samples += drain(src)
+        src.request_status()  # the board's own drop count, up to date
         sent = sim.tally.since(sim.boot_tally).samples
     n = check_lossless(sim, src, samples, seconds + 1)
     assert n == sent  # every sample the board took arrived, none twice
@@ -92,11 +97,13 @@ def test_faults_are_all_counted_and_resync_is_immediate(make_sim, read_for,
     with BridgeSource(sim.port) as src:
         got = read_for(src, 2.0)
         injected, more = stop_faults_and_settle(sim, src)
+        src.request_status()
+        late = sim.tally.since(sim.boot_tally).late  # board starved on a crowded machine
     assert injected.corrupted > 10 and injected.dropped > 10
     c = src.counters
     assert c.crc_errors == injected.corrupted == src.decoder.counters.crc
     # A corrupted frame is a lost frame too; a frame lost to slow resync would show here.
-    assert c.dropped == injected.dropped + injected.corrupted
+    assert c.dropped == injected.dropped + injected.corrupted + late
     assert len(got) + len(more) > 1500
 
 
@@ -105,11 +112,13 @@ def test_bursts_are_smoothed_by_the_clock_mapping(make_sim, read_for):
     with BridgeSource(sim.port) as src:
         samples = read_for(src, 3.5)
         truth = dict(sim.truth)
-    assert src.counters.dropped == 0 and sim.tally.since(sim.boot_tally).bursts > 150
+        src.request_status()
+    since = sim.tally.since(sim.boot_tally)
+    assert src.counters.dropped == since.late and since.bursts > 150
     late = [s for s in samples if s.t > samples[0].t + 2.0]  # the estimate has settled
     t = np.array([s.t for s in late])
     true_t = np.array([truth[s.seq] for s in late])
-    dt = np.diff(t)
+    dt = np.diff(t)[np.diff([s.seq for s in late]) == 1]
     # The input arrives 16 samples at a time; the mapped times are evenly spaced...
     assert dt.std() < 2e-5 and abs(np.median(dt) - 0.001) < 2e-6
     # ...and follow the simulator's true data-ready times to within its transfer delay.
@@ -123,10 +132,11 @@ def test_reset_mid_stream(make_sim, read_for):
     with BridgeSource(sim.port) as src:
         samples = read_for(src, 1.5)
         truth = dict(sim.truth)
+        src.request_status()
     assert sim.tally.resets == 3  # power-on, the open's DTR reset, the one mid-stream
     assert src.device_resets == 1
     assert src.counters.crc_errors <= 1  # the frame the reset cut short
-    assert src.counters.dropped == 0
+    assert src.counters.dropped == sim.tally.since(sim.boot_tally).late
     assert src.info.extra["reset_cause"] == 0x02
     t = np.array([s.t for s in samples])
     assert np.all(np.diff(t) > 0)

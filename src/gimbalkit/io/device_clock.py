@@ -179,16 +179,7 @@ class DeviceClockMapper:
                 intercept = min(y - slope * x for x, y in pts)
         self._slope, self._intercept = slope, intercept
 
-    def observe(self, device_s: float, host_s: float) -> None:
-        """Update the estimate with one (device, host receive) pair, without mapping.
-
-        Call it for the newest sample of a batch that arrived at once before mapping the
-        batch: the newest one had the shortest delay, and the older ones are then mapped
-        with it already known.
-        """
-        self.map(device_s, host_s, _observe_only=True)
-
-    def map(self, device_s: float, host_s: float, _observe_only: bool = False) -> float:
+    def map(self, device_s: float, host_s: float) -> float:
         """Observe one (device, host receive) time pair and return the mapped host time.
 
         Parameters
@@ -197,6 +188,8 @@ class DeviceClockMapper:
             Unwrapped device timestamp, seconds.
         host_s : float
             Host time at which the frame was received, seconds (same clock as the output).
+            For a frame that arrived in a burst, pass the burst's arrival time minus the
+            device time between this frame and the burst's newest one.
 
         Returns
         -------
@@ -226,8 +219,6 @@ class DeviceClockMapper:
                 # Keep the output continuous; the step is paid off by the slew below.
                 self._correction += old - self._line(device_s)
             self._have_line = True
-        if _observe_only:
-            return self.to_host(device_s)
         if self._last_device is not None:
             allowed = self.max_slew * max(0.0, device_s - self._last_device)
             c = self._correction

@@ -417,13 +417,14 @@ class BridgeSource(Source):
         def map_run() -> None:
             if not run:
                 return
-            # All arrived at host_t; the newest had the shortest delay, so let the mapping
-            # see it before it maps the older ones.
+            # All arrived by host_t, and the newest was taken last: an older one was taken
+            # at least (t_last - t_dev) before host_t. That bound is its effective arrival
+            # time, so a burst carries the newest sample's (shortest) delay throughout.
             cm = self.clock_map
-            cm.observe(run[-1][0], host_t)
+            t_last = run[-1][0]
             for t_dev, frm, sq in run:
-                self._pending.append(sample_from_frame(frm, self._scales,
-                                                       cm.map(t_dev, host_t), sq))
+                t = cm.map(t_dev, host_t - (t_last - t_dev))
+                self._pending.append(sample_from_frame(frm, self._scales, t, sq))
             run.clear()
 
         for frame, lost, reset in received:
