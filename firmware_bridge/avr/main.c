@@ -155,8 +155,10 @@ static void handle_sample(uint32_t now_ms)
     uint8_t p[SAMPLE6_LEN];
     mpu6050_decode(raw, &s);
     mpu6050_sample6_payload(&s, p);
-    if (!send(FRAME_SAMPLE6, p, SAMPLE6_LEN, t_us))
-        counters.dropped_samples++;
+    /* A sample the TX ring cannot take is counted in tx_overruns and shows on
+     * the host as a seq gap; dropped_samples counts only data-ready events that
+     * never became a frame (PROTOCOL.md), so nothing is counted twice. */
+    send(FRAME_SAMPLE6, p, SAMPLE6_LEN, t_us);
 }
 
 int main(void)

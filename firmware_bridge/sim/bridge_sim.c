@@ -21,6 +21,7 @@
  *   motion GX GY GZ AX AY AZ   truth from now on (rad/s, m/s², sensor frame)
  *   fault nack MS              the sensor NACKs every address for MS ms
  *   fault stuck CLOCKS         the sensor holds SDA low until CLOCKS SCL clocks
+ *   fault hang MS              the sensor holds SCL low (endless clock stretch) MS ms
  *   quit
  * stdout events: pty, ready, time, pwm, event, reset, stats (see README). */
 #define _GNU_SOURCE
@@ -66,7 +67,7 @@ static const char *vector_names[N_VECTORS] = {
 
 typedef struct {
     uint64_t at_us;
-    int kind;                        /* 0 nack, 1 stuck */
+    int kind;                        /* 0 nack, 1 stuck, 2 hang */
     uint32_t arg;
 } scheduled_fault_t;
 
@@ -207,6 +208,9 @@ static void inject(int kind, uint32_t arg)
     if (kind == 0) {
         mpu6050_sim_fault_nack(&H.mpu, arg * 1000u);
         say("event fault-nack %llu %u", (unsigned long long)now_us(), arg);
+    } else if (kind == 2) {
+        mpu6050_sim_fault_hang(&H.mpu, arg * 1000u);
+        say("event fault-hang %llu %u", (unsigned long long)now_us(), arg);
     } else {
         mpu6050_sim_fault_stuck(&H.mpu, (uint16_t)arg);
         say("event fault-stuck %llu %u", (unsigned long long)now_us(), arg);
@@ -224,6 +228,8 @@ static void control_line(char *line)
         inject(0, arg);
     } else if (sscanf(line, "fault stuck %u", &arg) == 1) {
         inject(1, arg);
+    } else if (sscanf(line, "fault hang %u", &arg) == 1) {
+        inject(2, arg);
     } else if (strncmp(line, "quit", 4) == 0) {
         H.quit = 1;
     } else if (line[0]) {
@@ -421,7 +427,8 @@ static void usage(const char *argv0)
             "  --motion FILE        truth: lines 't gx gy gz ax ay az' (s, rad/s, m/s²)\n"
             "  --speed X            simulated/real time ratio (default 1, 0 = unpaced)\n"
             "  --duration S         stop after S simulated seconds\n"
-            "  --fault nack:T_MS:DUR_MS | stuck:T_MS:CLOCKS   inject at simulated time T\n"
+            "  --fault nack:T_MS:DUR_MS | stuck:T_MS:CLOCKS | hang:T_MS:DUR_MS\n"
+            "                       inject a bus fault at simulated time T\n"
             "  --noise GYR_RAD_S:ACC_M_S2   white noise on the readings (1 sigma)\n"
             "  --link PATH          also make PATH a symlink to the pty\n",
             argv0);
@@ -454,14 +461,17 @@ int main(int argc, char **argv)
         case 'f': {
             unsigned t, a;
             char kind[16];
-            if (H.n_faults >= 16 || sscanf(optarg, "%15[a-z]:%u:%u", kind, &t, &a) != 3 ||
-                (strcmp(kind, "nack") && strcmp(kind, "stuck"))) {
-                fprintf(stderr, "--fault %s: want nack:T_MS:DUR_MS or stuck:T_MS:CLOCKS\n",
-                        optarg);
+            int k = -1;
+            if (H.n_faults < 16 && sscanf(optarg, "%15[a-z]:%u:%u", kind, &t, &a) == 3)
+                k = !strcmp(kind, "nack") ? 0 : !strcmp(kind, "stuck") ? 1
+                    : !strcmp(kind, "hang") ? 2 : -1;
+            if (k < 0) {
+                fprintf(stderr, "--fault %s: want nack:T_MS:DUR_MS, stuck:T_MS:CLOCKS or "
+                        "hang:T_MS:DUR_MS\n", optarg);
                 return 2;
             }
             H.faults[H.n_faults++] = (scheduled_fault_t){
-                .at_us = (uint64_t)t * 1000u + 1, .kind = strcmp(kind, "nack") ? 1 : 0, .arg = a};
+                .at_us = (uint64_t)t * 1000u + 1, .kind = k, .arg = a};
             break;
         }
         default: usage(argv[0]); return c == 'h' ? 0 : 2;
@@ -561,8 +571,8 @@ int main(int argc, char **argv)
         }
         uint32_t status_seq = H.mpu.status_seq;
         state = avr_run(H.avr);
-        if (twint_write && H.mpu.status_seq == status_seq)
-            H.avr->data[TWCR_ADDR] &= 0x7F;
+        if ((twint_write && H.mpu.status_seq == status_seq) || mpu6050_sim_scl_held(&H.mpu))
+            H.avr->data[TWCR_ADDR] &= 0x7F;    /* a hang fault: no bus step completes */
         if (sts_addr == TCCR1A_ADDR || (sts_addr >= OCR1AL_ADDR && sts_addr <= OCR1AL_ADDR + 3))
             timer1_written(sts_addr);
         if (sts_addr == TCCR1A_ADDR + 1 && (H.avr->data[TCCR1A_ADDR + 1] & 7)) {

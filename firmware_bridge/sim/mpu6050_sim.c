@@ -182,7 +182,7 @@ static void twi_output(avr_irq_t *irq, uint32_t value, void *param)
         s->sla_w_phase = !(m.u.twi.addr & 1);
         if ((m.u.twi.addr >> 1) != s->addr)
             return;
-        if (s->sda_stuck || s->avr->cycle < s->nack_until) {
+        if (s->sda_stuck || s->avr->cycle < s->nack_until || mpu6050_sim_scl_held(s)) {
             s->nacked++;                     /* no ACK: the master sees SLA NACK */
             return;
         }
@@ -238,8 +238,8 @@ static void port_c_changed(avr_irq_t *irq, uint32_t value, void *param)
  * the breakout's resistor, SDA pulled up unless the stuck slave holds it low. */
 static void drive_bus(mpu6050_sim_t *s)
 {
-    avr_ioport_external_t ext = {.name = 'C', .mask = 0x30,
-                                 .value = (unsigned long)(s->sda_stuck ? 0x20 : 0x30)};
+    unsigned long level = (s->sda_stuck ? 0u : 0x10u) | (mpu6050_sim_scl_held(s) ? 0u : 0x20u);
+    avr_ioport_external_t ext = {.name = 'C', .mask = 0x30, .value = level};
     avr_ioctl(s->avr, AVR_IOCTL_IOPORT_SET_EXTERNAL('C'), &ext);
     avr_raise_irq(s->sda_pin, s->sda_stuck ? 0 : 1);
 }
@@ -289,6 +289,28 @@ void mpu6050_sim_attach(mpu6050_sim_t *s, avr_t *avr, motion_t *motion, uint8_t 
     avr_raise_irq(s->int_pin, 0);
     drive_bus(s);                            /* bus idle: pulled up */
     avr_cycle_timer_register(avr, avr->frequency / 1000u, sample_tick, s);
+}
+
+int mpu6050_sim_scl_held(mpu6050_sim_t *s)
+{
+    return s->avr->cycle < s->scl_hold_until;
+}
+
+static avr_cycle_count_t hang_end(avr_t *avr, avr_cycle_count_t when, void *param)
+{
+    (void)avr;
+    (void)when;
+    mpu6050_sim_t *s = param;
+    drive_bus(s);
+    emit(s, "scl-released");
+    return 0;
+}
+
+void mpu6050_sim_fault_hang(mpu6050_sim_t *s, uint32_t duration_us)
+{
+    s->scl_hold_until = s->avr->cycle + avr_usec_to_cycles(s->avr, duration_us);
+    drive_bus(s);
+    avr_cycle_timer_register_usec(s->avr, duration_us, hang_end, s);
 }
 
 void mpu6050_sim_mcu_reset(mpu6050_sim_t *s)

@@ -30,6 +30,7 @@ typedef struct {
     uint8_t sda_stuck;            /* holding SDA low until enough SCL clocks */
     uint16_t stuck_clocks_needed, stuck_clocks_seen;
     uint8_t scl_level;
+    uint64_t scl_hold_until;      /* cycle; the slave stretches SCL (holds it low) before */
     /* noise, counts (1 sigma), deterministic */
     double gyr_noise_rad_s, acc_noise_m_s2;
     uint64_t rng;
@@ -46,6 +47,13 @@ typedef struct {
 
 /* Attach to avr's TWI module, PD2 (INT) and PC4/PC5 (SDA/SCL). */
 void mpu6050_sim_attach(mpu6050_sim_t *s, avr_t *avr, motion_t *motion, uint8_t addr);
+
+/* Hold SCL low (a slave clock-stretching forever) for duration_us: the TWI
+ * module never completes a step, so the master's timeouts must fire. */
+void mpu6050_sim_fault_hang(mpu6050_sim_t *s, uint32_t duration_us);
+
+/* 1 while SCL is held low by a hang fault (the harness then keeps TWINT clear). */
+int mpu6050_sim_scl_held(mpu6050_sim_t *s);
 
 /* Re-attach after simavr reset the MCU (a watchdog reset drops cycle timers). */
 void mpu6050_sim_mcu_reset(mpu6050_sim_t *s);

@@ -231,8 +231,8 @@ class BridgeSimulator:
     noise : tuple (gyr rad/s, acc m/s²), optional
         White noise (1 σ) on each reading; default none (quantisation only).
     faults : sequence of str, optional
-        Scheduled faults in the harness's syntax, ``"nack:T_MS:DUR_MS"`` or
-        ``"stuck:T_MS:CLOCKS"`` (simulated ms).
+        Scheduled faults in the harness's syntax, ``"nack:T_MS:DUR_MS"``,
+        ``"stuck:T_MS:CLOCKS"`` or ``"hang:T_MS:DUR_MS"`` (simulated ms).
     motion_rate, motion_duration : float
         Sampling of a rigid-body ``motion`` into the motion file, Hz and s (after the end
         the last reading holds).
@@ -461,6 +461,11 @@ class BridgeSimulator:
         """The sensor stops acknowledging its address for ``duration_s`` simulated s."""
         self._send(f"fault nack {max(1, int(round(duration_s * 1000)))}")
 
+    def inject_hang(self, duration_s: float) -> None:
+        """The sensor holds SCL low (an endless clock stretch) for ``duration_s``
+        simulated s: no TWI step completes, so the firmware's bus timeouts fire."""
+        self._send(f"fault hang {max(1, int(round(duration_s * 1000)))}")
+
     def inject_stuck_sda(self, clocks: int = 5) -> None:
         """The sensor holds SDA low (stuck mid-byte) until SCL is clocked ``clocks`` times."""
         self._send(f"fault stuck {int(clocks)}")
@@ -506,7 +511,8 @@ class BridgeSimulator:
     @property
     def events(self) -> list[tuple[str, float, tuple]]:
         """Harness events ``(name, sim_s, args)``: ``clock-start``, ``fault-nack``,
-        ``fault-stuck``, ``sda-released``, ``sensor-reset``."""
+        ``fault-stuck``, ``fault-hang``, ``sda-released``, ``scl-released``,
+        ``sensor-reset``."""
         with self._lock:
             return list(self._events)
 
