@@ -430,7 +430,8 @@ static void usage(const char *argv0)
             "  --fault nack:T_MS:DUR_MS | stuck:T_MS:CLOCKS | hang:T_MS:DUR_MS\n"
             "                       inject a bus fault at simulated time T\n"
             "  --noise GYR_RAD_S:ACC_M_S2   white noise on the readings (1 sigma)\n"
-            "  --link PATH          also make PATH a symlink to the pty\n",
+            "  --link PATH          also make PATH a symlink to the pty\n"
+            "  --no-sensor          no MPU-6050 answers on the bus\n",
             argv0);
 }
 
@@ -440,9 +441,10 @@ int main(int argc, char **argv)
         {"motion", required_argument, 0, 'm'}, {"speed", required_argument, 0, 's'},
         {"duration", required_argument, 0, 'd'}, {"fault", required_argument, 0, 'f'},
         {"noise", required_argument, 0, 'n'}, {"link", required_argument, 0, 'l'},
-        {"help", no_argument, 0, 'h'}, {0, 0, 0, 0}};
+        {"no-sensor", no_argument, 0, 'x'}, {"help", no_argument, 0, 'h'}, {0, 0, 0, 0}};
     const char *motion_path = NULL, *link_path = NULL;
     double gyr_noise = 0, acc_noise = 0;
+    int no_sensor = 0;
     H.speed = 1.0;
     motion_init(&H.motion);
     int c;
@@ -452,6 +454,7 @@ int main(int argc, char **argv)
         case 's': H.speed = atof(optarg); break;
         case 'd': H.duration_s = atof(optarg); break;
         case 'l': link_path = optarg; break;
+        case 'x': no_sensor = 1; break;
         case 'n':
             if (sscanf(optarg, "%lf:%lf", &gyr_noise, &acc_noise) != 2) {
                 fprintf(stderr, "--noise %s: want GYR_RAD_S:ACC_M_S2\n", optarg);
@@ -538,6 +541,8 @@ int main(int argc, char **argv)
     H.mpu.event = mpu_event;
     H.mpu.gyr_noise_rad_s = gyr_noise;
     H.mpu.acc_noise_m_s2 = acc_noise;
+    if (no_sensor)
+        H.mpu.nack_until = UINT64_MAX;   /* nothing answers at 0x68: an unplugged sensor */
     avr_irq_register_notify(avr_io_getirq(H.avr, AVR_IOCTL_IOPORT_GETIRQ('B'), 1), servo_pin,
                             (void *)(intptr_t)0);
     avr_irq_register_notify(avr_io_getirq(H.avr, AVR_IOCTL_IOPORT_GETIRQ('B'), 2), servo_pin,

@@ -243,6 +243,8 @@ class BridgeSimulator:
     test_hooks : bool
         Run the test build of the firmware (host frame 0x7E hangs its main loop), for
         watchdog tests.
+    sensor : bool
+        False: nothing answers on the TWI bus (an unplugged sensor).
 
     Attributes
     ----------
@@ -258,7 +260,7 @@ class BridgeSimulator:
                  speed: float = 1.0, noise: tuple[float, float] | None = None,
                  faults=(), motion_rate: float = 500.0, motion_duration: float = 120.0,
                  duration: float | None = None, firmware_dir: Path = FIRMWARE_DIR,
-                 test_hooks: bool = False):
+                 test_hooks: bool = False, sensor: bool = True):
         if not (speed >= 0):
             raise ValueError(f"speed must be >= 0 (0 = unpaced), got {speed!r}")
         self.motion = motion
@@ -272,6 +274,7 @@ class BridgeSimulator:
         self.duration = duration
         self.firmware_dir = Path(firmware_dir)
         self.test_hooks = bool(test_hooks)
+        self.sensor = bool(sensor)
         self.port = ""
         self.t_start = float("nan")
         self.stats: HarnessStats | None = None
@@ -335,6 +338,8 @@ class BridgeSimulator:
             cmd += ["--fault", str(f)]
         if self.duration:
             cmd += ["--duration", repr(float(self.duration))]
+        if not self.sensor:
+            cmd.append("--no-sensor")
         cmd.append(str(elf))
         self._proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                       stderr=subprocess.PIPE, text=True, bufsize=1)

@@ -255,6 +255,20 @@ def test_hung_bus_times_out_is_counted_and_recovers_while_the_host_is_served(
     assert sim.resets == [] and src.device_resets == 0
 
 
+def test_without_a_sensor_the_board_reports_the_fault_and_still_drives_servos(
+        simulator, tapped_source, read_until):
+    sim = simulator(sensor=False)
+    src, tap = tapped_source(sim.port, info_timeout=30.0)
+    info = src.device_info
+    assert info.chip_id == 0 and info.flags & 0x04 and src.info.extra["sensor_fault"]
+    read_until(src, sim, sim.sim_time + 0.8)
+    st = src.request_status()
+    assert st.flags & 0x04 and st.twi_errors >= 2 and st.twi_recoveries >= 2  # retried
+    assert device_samples(tap) == []
+    assert src.set_servos(1400, 1600).result == AckResult.ACCEPTED
+    assert src.request_status().servo_us == (1400, 1600)
+
+
 @pytest.mark.slow
 def test_stuck_sda_is_cleared_by_clocking_scl_and_the_sensor_comes_back(
         simulator, tapped_source, read_until):
