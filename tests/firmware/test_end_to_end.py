@@ -120,7 +120,15 @@ def test_set_rate_changes_the_data_ready_interval_and_clamps_to_the_budget(
     assert abs(d.mean() - 2000.0) < 0.05
     # 2000 Hz is above what the sensor gives with its DLPF on (1 kHz): clamped.
     assert src.set_rate(2000).rate_hz == 1000
-    assert src.counters.crc_errors == 0
+    # 1 kHz is inside the 1 Mbaud link budget: streamed without loss.
+    tap.frames.clear()
+    status0 = src.request_status()
+    read_until(src, sim, sim.sim_time + 0.5)
+    t_us = np.array([f.t_us for f in device_samples(tap)], dtype=np.int64)
+    d = np.diff(t_us)
+    assert len(d) > 400 and np.all(np.abs(d - 1000) <= 6), (d.min(), d.max())
+    assert src.request_status().dropped_samples == status0.dropped_samples
+    assert src.counters.crc_errors == 0 and src.counters.dropped == 0
 
 
 def test_corrupt_host_frames_are_counted_and_do_not_disturb_the_device(
