@@ -138,6 +138,8 @@ def from_euler(seq, angles, degrees: bool = False) -> np.ndarray:
         On an unknown ``seq``, a wrong shape, or non-finite angles.
     """
     axes, intrinsic = _parse_seq(seq)
+    if _q._backend.quat and (out := _q._backend.quat.from_euler(axes, intrinsic, angles, degrees)) is not None:
+        return out  # compiled core (gimbalkit.backend); None: not handled, the code below validates
     a = _q._as_array(angles, "angles", 3, f"Euler angles for {seq!r}")
     order = (0, 1, 2) if intrinsic else (2, 1, 0)
     scale = 0.5 * (math.pi / 180.0 if degrees else 1.0)
@@ -206,6 +208,11 @@ def to_euler(q, seq, degrees: bool = False, *, tolerance: float = GIMBAL_LOCK_TO
     tol = float(tolerance)
     if not (0.0 <= tol < 0.5):
         raise ValueError(f"tolerance must be a small angle in rad, 0 <= tolerance < 0.5; got {tolerance!r}")
+    # compiled core (gimbalkit.backend); None: not handled, the code below validates
+    if _q._backend.quat and (res := _q._backend.quat.to_euler(axes, intrinsic, q, degrees, tol)) is not None:
+        if res[1]:
+            _warn_lock(seq, res[1], math.prod(res[0].shape[:-1]))
+        return res[0]
     q = _q._as_quat(q, "q")
     i, j, k = axes
     proper = i == k

@@ -69,6 +69,8 @@ import math
 
 import numpy as np
 
+from gimbalkit import backend as _backend
+
 __all__ = [
     # array API
     "identity",
@@ -298,6 +300,8 @@ def multiply(p, q) -> np.ndarray:
     numpy.ndarray, shape broadcast(p, q)
         The product, float64. Norms multiply: ``|p ⊗ q| = |p| |q|``.
     """
+    if _backend.quat and (out := _backend.quat.multiply(p, q)) is not None:
+        return out  # compiled core (gimbalkit.backend); None: not handled, the code below validates
     p = _as_quat(p, "p")
     q = _as_quat(q, "q")
     if p.ndim == 1 and q.ndim == 1:  # one product: float arithmetic beats numpy dispatch
@@ -488,6 +492,8 @@ def to_matrix(q) -> np.ndarray:
     numpy.ndarray, shape (..., 3, 3)
         Proper orthogonal matrices; for an orientation, sensor-to-world.
     """
+    if _backend.quat and (out := _backend.quat.to_matrix(q)) is not None:
+        return out  # compiled core (gimbalkit.backend); None: not handled, the code below validates
     q = _as_quat(q, "q")
     if q.ndim == 1:
         return np.array(to_matrix_s(_unit_list(q, "q")))
@@ -539,6 +545,8 @@ def from_matrix(m) -> np.ndarray:
     numpy.ndarray, shape (..., 4)
         Unit quaternions with non-negative scalar part.
     """
+    if _backend.quat and (out := _backend.quat.from_matrix(m)) is not None:
+        return out  # compiled core (gimbalkit.backend); None: not handled, the code below validates
     try:
         m = np.asarray(m, dtype=np.float64)
     except (TypeError, ValueError) as exc:
@@ -604,6 +612,8 @@ def rotate(q, v) -> np.ndarray:
     numpy.ndarray, shape broadcast(q[..., 0], v[..., 0]) + (3,)
         Rotated vectors, same unit as ``v``.
     """
+    if _backend.quat and (out := _backend.quat.rotate(q, v)) is not None:
+        return out  # compiled core (gimbalkit.backend); None: not handled, the code below validates
     q = _as_quat(q, "q")
     v = _as_vec(v, "v")
     if q.ndim == 1 and v.ndim == 1:
@@ -655,6 +665,8 @@ def slerp(q0, q1, t) -> np.ndarray:
     numpy.ndarray, shape broadcast(q0[..., 0], q1[..., 0], t) + (4,)
         Unit quaternions.
     """
+    if _backend.quat and (out := _backend.quat.slerp(q0, q1, t, SLERP_NLERP_THRESHOLD)) is not None:
+        return out  # compiled core (gimbalkit.backend); None: not handled, the code below validates
     q0 = _as_quat(q0, "q0")
     q1 = _as_quat(q1, "q1")
     t = _as_values(t, "t", "interpolation parameters")

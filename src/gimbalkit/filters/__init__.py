@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import importlib
 
+from gimbalkit import backend as _backend
 from gimbalkit.filters.base import OrientationFilter
 
 #: name -> "module:Class". Modules are imported on first use so import stays cheap.
@@ -39,7 +40,12 @@ def filter_class(name: str) -> type[OrientationFilter]:
     except KeyError:
         raise ValueError(f"unknown filter {name!r}; known filters: {', '.join(names())}") from None
     module, cls = target.split(":")
-    return getattr(importlib.import_module(module), cls)
+    cls = getattr(importlib.import_module(module), cls)
+    if _backend.name() == "c":  # the compiled twin of the reference (gimbalkit.backend)
+        from gimbalkit.compiled_filters import twin
+
+        cls = twin(cls)
+    return cls
 
 
 def create(name: str, rate: float, **params) -> OrientationFilter:

@@ -1,0 +1,24 @@
+/* What the classic filters (Madgwick, Mahony, complementary) share: the start from
+ * one accelerometer (and magnetometer) sample, and the sample gate that skips
+ * non-finite samples and initialises on the first usable one.
+ * Reference: gimbalkit/filters/_classic.py (initial_orientation, ScalarFilter._sample). */
+#ifndef GK_CLASSIC_H
+#define GK_CLASSIC_H
+
+#include <stdbool.h>
+
+#include "gk_quat.h"
+
+/* Sensor-to-ENU orientation from a specific force `acc` (points up at rest) and an
+ * optional field `mag` (NULL in 6D; its horizontal part points north). Returns false,
+ * leaving *q alone, when acc is zero. Without a usable field the heading is that of
+ * the shortest rotation taking the measured up direction to +z. */
+bool gk_initial_orientation(const double acc[3], const double *mag, GkQuaternion *q);
+
+/* The sample gate: false for a sample with NaN or infinity anywhere (skipped, state
+ * kept) and for the sample that initialises *q (or fails to: zero acc); true when the
+ * filter should run its step on the sample. */
+bool gk_classic_accept(GkQuaternion *q, bool *initialised, const double gyr[3],
+                       const double acc[3], const double *mag);
+
+#endif /* GK_CLASSIC_H */

@@ -1,0 +1,266 @@
+/* Batch quaternion kernels; see gk_quat_array.h. Each loop body is the float
+ * expression of the matching numpy kernel in gimbalkit/quat.py and gimbalkit/euler.py,
+ * in the same order of operations. */
+#include "gk_quat_array.h"
+
+#include <float.h>
+#include <math.h>
+
+/* gcc on x86-64 also emits an AVX2 clone of the hot loops and picks one at load time;
+ * elsewhere the portable build is the only one. (AVX2 here means wider SIMD, not FMA:
+ * contraction stays off, so both clones give identical results.) */
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#define GK_MULTIVERSION __attribute__((target_clones("avx2", "default")))
+#else
+#define GK_MULTIVERSION
+#endif
+
+#define GK_PI 3.141592653589793
+
+/* A sum of finite values is finite (short of overflow, which only costs a detour
+ * through the caller's own check); any NaN or infinity makes it non-finite. */
+static inline unsigned not_finite(double sum)
+{
+    return !(fabs(sum) <= DBL_MAX);
+}
+
+GK_MULTIVERSION
+GkStatus gk_multiply_array(const double *p, size_t p_step, const double *q, size_t q_step,
+                           double *out, size_t n)
+{
+    unsigned bad = 0;
+    for (size_t i = 0; i < n; i++, p += p_step, q += q_step, out += 4) {
+        const double pw = p[0], px = p[1], py = p[2], pz = p[3];
+        const double qw = q[0], qx = q[1], qy = q[2], qz = q[3];
+        bad |= not_finite(pw + px + py + pz + qw + qx + qy + qz);
+        out[0] = pw * qw - px * qx - py * qy - pz * qz;
+        out[1] = pw * qx + px * qw + py * qz - pz * qy;
+        out[2] = pw * qy - px * qz + py * qw + pz * qx;
+        out[3] = pw * qz + px * qy - py * qx + pz * qw;
+    }
+    return bad ? GK_NOT_FINITE : GK_OK;
+}
+
+GK_MULTIVERSION
+GkStatus gk_rotate_array(const double *q, size_t q_step, const double *v, size_t v_step,
+                         double *out, size_t n)
+{
+    unsigned bad = 0, zero = 0;
+    for (size_t i = 0; i < n; i++, q += q_step, v += v_step, out += 3) {
+        const double w = q[0], x = q[1], y = q[2], z = q[3];
+        const double vx = v[0], vy = v[1], vz = v[2];
+        bad |= not_finite(w + x + y + z + vx + vy + vz);
+        const double n2 = w * w + x * x + y * y + z * z;
+        zero |= n2 < DBL_MIN;
+        /* 2/|q|^2 reads any non-zero q as the rotation it represents. */
+        const double s = 2.0 / n2;
+        const double tx = s * (y * vz - z * vy);
+        const double ty = s * (z * vx - x * vz);
+        const double tz = s * (x * vy - y * vx);
+        out[0] = vx + w * tx + (y * tz - z * ty);
+        out[1] = vy + w * ty + (z * tx - x * tz);
+        out[2] = vz + w * tz + (x * ty - y * tx);
+    }
+    return bad ? GK_NOT_FINITE : zero ? GK_ZERO_NORM : GK_OK;
+}
+
+GK_MULTIVERSION
+GkStatus gk_slerp_array(const double *q0, size_t q0_step, const double *q1, size_t q1_step,
+                        const double *t, size_t t_step, double nlerp_threshold,
+                        double *out, size_t n)
+{
+    unsigned bad = 0, zero = 0;
+    for (size_t i = 0; i < n; i++, q0 += q0_step, q1 += q1_step, t += t_step, out += 4) {
+        double aw = q0[0], ax = q0[1], ay = q0[2], az = q0[3];
+        double bw = q1[0], bx = q1[1], by = q1[2], bz = q1[3];
+        const double ti = *t;
+        bad |= not_finite(aw + ax + ay + az + bw + bx + by + bz + ti);
+        const double n0 = aw * aw + ax * ax + ay * ay + az * az;
+        const double n1 = bw * bw + bx * bx + by * by + bz * bz;
+        zero |= (n0 < DBL_MIN) | (n1 < DBL_MIN);
+        const double r0 = sqrt(n0);
+        aw /= r0, ax /= r0, ay /= r0, az /= r0;
+        /* Shortest arc: q1 and -q1 are the same rotation; take the one on q0's side. */
+        double k1 = 1.0 / sqrt(n1);
+        if (aw * bw + ax * bx + ay * by + az * bz < 0.0)
+            k1 = -k1;
+        bw *= k1, bx *= k1, by *= k1, bz *= k1;
+        /* |q1 - q0| = 2 sin(theta/2), |q1 + q0| = 2 cos(theta/2): atan2 never leaves
+         * its domain and stays accurate near 0. */
+        const double dw = bw - aw, dx = bx - ax, dy = by - ay, dz = bz - az;
+        const double sw = bw + aw, sx = bx + ax, sy = by + ay, sz = bz + az;
+        const double theta = 2.0 * atan2(sqrt(dw * dw + dx * dx + dy * dy + dz * dz),
+                                         sqrt(sw * sw + sx * sx + sy * sy + sz * sz));
+        if (theta < nlerp_threshold) {
+            const double w0 = 1.0 - ti, w1 = ti;
+            double rw = w0 * aw + w1 * bw, rx = w0 * ax + w1 * bx;
+            double ry = w0 * ay + w1 * by, rz = w0 * az + w1 * bz;
+            const double rn = sqrt(rw * rw + rx * rx + ry * ry + rz * rz);
+            out[0] = rw / rn, out[1] = rx / rn, out[2] = ry / rn, out[3] = rz / rn;
+        } else {
+            /* Divide rather than multiply by 1/sin(theta): the endpoints come out exact. */
+            const double st = sin(theta);
+            const double w0 = sin((1.0 - ti) * theta) / st;
+            const double w1 = sin(ti * theta) / st;
+            out[0] = w0 * aw + w1 * bw;
+            out[1] = w0 * ax + w1 * bx;
+            out[2] = w0 * ay + w1 * by;
+            out[3] = w0 * az + w1 * bz;
+        }
+    }
+    return bad ? GK_NOT_FINITE : zero ? GK_ZERO_NORM : GK_OK;
+}
+
+GK_MULTIVERSION
+GkStatus gk_to_matrix_array(const double *q, double *out, size_t n)
+{
+    unsigned bad = 0, zero = 0;
+    for (size_t i = 0; i < n; i++, q += 4, out += 9) {
+        const double w = q[0], x = q[1], y = q[2], z = q[3];
+        bad |= not_finite(w + x + y + z);
+        const double n2 = w * w + x * x + y * y + z * z;
+        zero |= n2 < DBL_MIN;
+        const double s = 2.0 / n2;
+        const double xs = x * s, ys = y * s, zs = z * s;
+        const double wx = w * xs, wy = w * ys, wz = w * zs;
+        const double xx = x * xs, xy = x * ys, xz = x * zs;
+        const double yy = y * ys, yz = y * zs, zz = z * zs;
+        out[0] = 1.0 - (yy + zz);
+        out[1] = xy - wz;
+        out[2] = xz + wy;
+        out[3] = xy + wz;
+        out[4] = 1.0 - (xx + zz);
+        out[5] = yz - wx;
+        out[6] = xz - wy;
+        out[7] = yz + wx;
+        out[8] = 1.0 - (xx + yy);
+    }
+    return bad ? GK_NOT_FINITE : zero ? GK_ZERO_NORM : GK_OK;
+}
+
+GK_MULTIVERSION
+GkStatus gk_from_matrix_array(const double *m, double *out, size_t n)
+{
+    unsigned bad = 0;
+    for (size_t i = 0; i < n; i++, m += 9, out += 4) {
+        const double m00 = m[0], m01 = m[1], m02 = m[2];
+        const double m10 = m[3], m11 = m[4], m12 = m[5];
+        const double m20 = m[6], m21 = m[7], m22 = m[8];
+        bad |= not_finite(m00 + m01 + m02 + m10 + m11 + m12 + m20 + m21 + m22);
+        const double tr = m00 + m11 + m22;
+        double w, x, y, z;
+        /* Pivot on the largest of trace and diagonal (first on ties, as np.argmax);
+         * each formula gives 4 c q for the pivot component c, normalised below. The four
+         * pivots sum to 4, so the chosen one is >= 1 and the norm is never small. */
+        if (tr >= m00 && tr >= m11 && tr >= m22) {
+            w = 1.0 + tr, x = m21 - m12, y = m02 - m20, z = m10 - m01;
+        } else if (m00 >= m11 && m00 >= m22) {
+            w = m21 - m12, x = 1.0 + 2.0 * m00 - tr, y = m01 + m10, z = m02 + m20;
+        } else if (m11 >= m22) {
+            w = m02 - m20, x = m01 + m10, y = 1.0 + 2.0 * m11 - tr, z = m12 + m21;
+        } else {
+            w = m10 - m01, x = m02 + m20, y = m12 + m21, z = 1.0 + 2.0 * m22 - tr;
+        }
+        const double scale = (w < 0.0 ? -1.0 : 1.0) / sqrt(w * w + x * x + y * y + z * z);
+        out[0] = w * scale, out[1] = x * scale, out[2] = y * scale, out[3] = z * scale;
+    }
+    return bad ? GK_NOT_FINITE : GK_OK;
+}
+
+/* q * (c + s e_k) on four components, as euler._right_mul_axis. */
+static inline void right_mul_axis(double q[4], int k, double c, double s)
+{
+    const int a1 = (k + 1) % 3, a2 = (k + 2) % 3;
+    const double w = q[0], v[3] = {q[1], q[2], q[3]};
+    double nv[3] = {v[0] * c, v[1] * c, v[2] * c};
+    nv[k] = nv[k] + w * s;
+    nv[a1] = nv[a1] + v[a2] * s;
+    nv[a2] = nv[a2] - v[a1] * s;
+    q[0] = w * c - v[k] * s;
+    q[1] = nv[0], q[2] = nv[1], q[3] = nv[2];
+}
+
+GkStatus gk_from_euler_array(GkEulerSequence seq, const double *angles, double scale,
+                             double *out, size_t n)
+{
+    const int i0 = seq.axes[0], j = seq.axes[1], k = seq.axes[2];
+    /* Angles are given in the sequence's order; extrinsic products run in reverse. */
+    const int o0 = seq.intrinsic ? 0 : 2, o2 = seq.intrinsic ? 2 : 0;
+    unsigned bad = 0;
+    for (size_t r = 0; r < n; r++, angles += 3, out += 4) {
+        const double h0 = angles[o0] * scale, h1 = angles[1] * scale, h2 = angles[o2] * scale;
+        bad |= not_finite(h0 + h1 + h2);
+        const double c0 = cos(h0);
+        const double zero = c0 * 0.0;
+        double q[4] = {c0, zero, zero, zero};
+        q[1 + i0] = sin(h0);
+        right_mul_axis(q, j, cos(h1), sin(h1));
+        right_mul_axis(q, k, cos(h2), sin(h2));
+        out[0] = q[0], out[1] = q[1], out[2] = q[2], out[3] = q[3];
+    }
+    return bad ? GK_NOT_FINITE : GK_OK;
+}
+
+static inline double wrap_pi(double x)
+{
+    /* Inputs lie in (-2 pi, 2 pi]; fold into [-pi, pi] without a remainder's rounding. */
+    if (x > GK_PI)
+        x = x - 2.0 * GK_PI;
+    if (x < -GK_PI)
+        x = x + 2.0 * GK_PI;
+    return x;
+}
+
+GkStatus gk_to_euler_array(GkEulerSequence seq, const double *q, double tolerance, double unit,
+                           double *out, size_t n, size_t *n_locked)
+{
+    const int i = seq.axes[0], j = seq.axes[1];
+    const int proper = seq.axes[0] == seq.axes[2];
+    const int m = 3 - i - j;                              /* the axis that is neither i nor j */
+    const double eps = (j - i + 3) % 3 == 1 ? 1.0 : -1.0; /* sign of the permutation (i, j, m) */
+    unsigned bad = 0, zero = 0;
+    size_t locked_rows = 0;
+    for (size_t r = 0; r < n; r++, q += 4, out += 3) {
+        double w = q[0], qi = q[1 + i], qj = q[1 + j], qm = q[1 + m];
+        bad |= not_finite(w + qi + qj + qm);
+        zero |= w * w + qi * qi + qj * qj + qm * qm < DBL_MIN;
+        if (!proper) {
+            /* q * e_j(pi/2) = e_i(alpha) e_j(beta + pi/2) e_i(-eps gamma) (Bernardes &
+             * Viollet 2022); the 1/sqrt(2) scale drops out of every atan2. */
+            const double w2 = w - qj, qi2 = qi - eps * qm, qj2 = qj + w, qm2 = qm + eps * qi;
+            w = w2, qi = qi2, qj = qj2, qm = qm2;
+        }
+        double beta = 2.0 * atan2(hypot(qj, qm), hypot(w, qi));
+        const double sigma = atan2(qi, w);
+        const double delta = atan2(eps * qm, qj);
+        double alpha = sigma + delta;
+        double gamma = sigma - delta;
+        const int lock0 = beta <= tolerance;
+        const int lock_pi = beta >= GK_PI - tolerance;
+        if (lock0 || lock_pi) {
+            /* Only alpha + gamma (beta ~ 0) or alpha - gamma (beta ~ pi) is defined: the
+             * user's third angle is zeroed (gamma intrinsic, alpha extrinsic). */
+            if (seq.intrinsic) {
+                alpha = lock0 ? 2.0 * sigma : 2.0 * delta;
+                gamma = 0.0;
+            } else {
+                gamma = lock0 ? 2.0 * sigma : -2.0 * delta;
+                alpha = 0.0;
+            }
+            locked_rows++;
+        }
+        if (!proper) {
+            beta = beta - 0.5 * GK_PI;
+            gamma = -eps * gamma;
+        }
+        alpha = wrap_pi(alpha);
+        gamma = wrap_pi(gamma);
+        const double first = seq.intrinsic ? alpha : gamma;
+        const double third = seq.intrinsic ? gamma : alpha;
+        out[0] = first * unit;
+        out[1] = beta * unit;
+        out[2] = third * unit;
+    }
+    *n_locked = locked_rows;
+    return bad ? GK_NOT_FINITE : zero ? GK_ZERO_NORM : GK_OK;
+}

@@ -1,0 +1,517 @@
+#include "gk_robust.h"
+
+#include <math.h>
+#include <string.h>
+
+#define GK_PI 3.141592653589793
+
+void gk_robust_settings_from_array(GkRobustSettings *s, const double *v)
+{
+    /* The struct is GK_ROBUST_SETTINGS_COUNT doubles in field order. */
+    memcpy(s, v, sizeof(*s));
+}
+
+/* ---------------------------------------------------------------- low-pass */
+
+/* Butterworth 2nd order with cutoff sqrt(2) / (2 pi tau): analogue poles (-1 +- j)/tau,
+ * an exp(-t/tau) envelope; bilinear transform pre-warped at the cutoff. */
+static void lowpass_init(GkLowPass *lp, double tau, double dt)
+{
+    const double fc = sqrt(2.0) / (2.0 * GK_PI * tau);
+    const double k = tan(GK_PI * fc * dt);
+    const double norm = 1.0 / (1.0 + sqrt(2.0) * k + k * k);
+    lp->b0 = k * k * norm;
+    lp->b1 = 2.0 * lp->b0;
+    lp->b2 = lp->b0;
+    lp->a1 = 2.0 * (k * k - 1.0) * norm;
+    lp->a2 = (1.0 - sqrt(2.0) * k + k * k) * norm;
+    memset(lp->s1, 0, sizeof lp->s1);
+    memset(lp->s2, 0, sizeof lp->s2);
+    memset(lp->y, 0, sizeof lp->y);
+    lp->ready = false;
+}
+
+/* Filter one sample of n channels; the first sample sets the steady state for a
+ * constant input equal to it (no start-up transient). Returns the outputs. */
+static const double *lowpass_step(GkLowPass *lp, const double *x, int n)
+{
+    if (!lp->ready) {
+        for (int i = 0; i < n; i++) {
+            lp->s1[i] = x[i] * (1.0 - lp->b0);
+            lp->s2[i] = x[i] * (lp->b2 - lp->a2);
+            lp->y[i] = x[i];
+        }
+        lp->ready = true;
+        return lp->y;
+    }
+    for (int i = 0; i < n; i++) {
+        const double yi = lp->b0 * x[i] + lp->s1[i];
+        lp->s1[i] = lp->b1 * x[i] - lp->a1 * yi + lp->s2[i];
+        lp->s2[i] = lp->b2 * x[i] - lp->a2 * yi;
+        lp->y[i] = yi;
+    }
+    return lp->y;
+}
+
+/* ---------------------------------------------------------------- small helpers */
+
+static inline GkQuaternion qmul(double aw, double ax, double ay, double az, double bw, double bx,
+                                double by, double bz)
+{
+    return gk_quat_multiply((GkQuaternion){aw, ax, ay, az}, (GkQuaternion){bw, bx, by, bz});
+}
+
+/* Python's float `a % m` for m > 0: the result takes the sign of m. */
+static inline double py_mod(double a, double m)
+{
+    double r = fmod(a, m);
+    if (r != 0.0) {
+        if ((m < 0.0) != (r < 0.0))
+            r += m;
+    } else {
+        r = copysign(0.0, m);
+    }
+    return r;
+}
+
+/* Angle wrapped to [-pi, pi). */
+static inline double wrap(double a)
+{
+    return py_mod(a + GK_PI, 2.0 * GK_PI) - GK_PI;
+}
+
+static inline double py_max(double a, double b) /* Python max(a, b) */
+{
+    return b > a ? b : a;
+}
+
+static inline double py_min(double a, double b) /* Python min(a, b) */
+{
+    return b < a ? b : a;
+}
+
+static void inv3(const double m[9], double out[9])
+{
+    const double a = m[0], b = m[1], c = m[2], d = m[3], e = m[4], f = m[5], g = m[6], h = m[7], i = m[8];
+    const double A = e * i - f * h, B = -(d * i - f * g), C = d * h - e * g;
+    const double det = a * A + b * B + c * C;
+    const double inv = 1.0 / det;
+    out[0] = A * inv, out[1] = -(b * i - c * h) * inv, out[2] = (b * f - c * e) * inv;
+    out[3] = B * inv, out[4] = (a * i - c * g) * inv, out[5] = -(a * f - c * d) * inv;
+    out[6] = C * inv, out[7] = -(a * h - b * g) * inv, out[8] = (a * e - b * d) * inv;
+}
+
+static void mat3(const double m[9], const double n[9], double out[9])
+{
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++) /* sum() in the reference starts from 0 */
+            out[3 * i + j] = 0.0 + m[3 * i] * n[j] + m[3 * i + 1] * n[3 + j] + m[3 * i + 2] * n[6 + j];
+}
+
+static void symmetrise(double P[9])
+{
+    static const int pairs[3][2] = {{0, 1}, {0, 2}, {1, 2}};
+    for (int k = 0; k < 3; k++) {
+        const int i = pairs[k][0], j = pairs[k][1];
+        const double v = 0.5 * (P[3 * i + j] + P[3 * j + i]);
+        P[3 * i + j] = P[3 * j + i] = v;
+    }
+}
+
+/* ---------------------------------------------------------------- state */
+
+void gk_robust_init(GkRobust *f, const GkRobustSettings *settings, double dt)
+{
+    memset(f, 0, sizeof(*f));
+    f->settings = *settings;
+    f->dt = dt;
+    const GkRobustSettings *p = &f->settings;
+    f->rest_th_gyr2 = pow(p->rest_th_gyr, 2.0);
+    f->rest_th_acc2 = pow(p->rest_th_acc, 2.0);
+    f->rest_th_gyr_abs2 = pow(p->rest_th_gyr_abs, 2.0);
+    f->bias_sigma_init2 = pow(p->bias_sigma_init, 2.0);
+    f->bias_sigma_rest2 = pow(p->bias_sigma_rest, 2.0);
+    f->bias_sigma_motion2 = pow(p->bias_sigma_motion, 2.0);
+    f->bias_rate_noise2 = pow(p->bias_rate_noise, 2.0);
+    f->mag_new_min_gyr2 = pow(p->mag_new_min_gyr, 2.0);
+    gk_robust_reset(f);
+}
+
+void gk_robust_reset(GkRobust *f)
+{
+    const GkRobustSettings *p = &f->settings;
+    const double dt = f->dt;
+    f->initialised = false;
+    f->qg = GK_QUAT_IDENTITY;
+    f->qa = GK_QUAT_IDENTITY;
+    lowpass_init(&f->acc_lp, p->tau_acc, dt);
+    f->delta = 0.0;
+    f->mag_n = 0;
+    const double s2 = f->bias_sigma_init2;
+    const double P[9] = {s2, 0.0, 0.0, 0.0, s2, 0.0, 0.0, 0.0, s2};
+    memset(f->bias, 0, sizeof f->bias);
+    memcpy(f->bias_cov, P, sizeof P);
+    lowpass_init(&f->rb_lp, p->tau_acc, dt);
+    memset(f->win, 0, sizeof f->win);
+    f->win_t = 0.0;
+    f->win_w2 = 0.0;
+    lowpass_init(&f->rest_gyr_lp, p->rest_tau, dt);
+    lowpass_init(&f->rest_acc_lp, p->rest_tau, dt);
+    f->rest_time = 0.0;
+    f->at_rest = false;
+    lowpass_init(&f->magcur_lp, p->mag_current_tau, dt);
+    f->mag_ref_norm = 0.0;
+    f->mag_ref_dip = 0.0;
+    f->mag_ref_valid = false;
+    f->mag_cand_norm = -1.0;
+    f->mag_cand_dip = 0.0;
+    f->mag_cand_time = 0.0;
+    f->mag_undisturbed = false;
+    f->mag_reject_time = 0.0;
+    f->mag_match_time = 0.0;
+    f->mag_was_disturbed = false;
+    f->q6 = GK_QUAT_IDENTITY;
+    f->q9 = GK_QUAT_IDENTITY;
+    f->has_mag = false;
+}
+
+GkQuaternion gk_robust_quaternion(const GkRobust *f)
+{
+    return f->has_mag ? f->q9 : f->q6;
+}
+
+bool gk_robust_mag_disturbed(const GkRobust *f)
+{
+    return f->has_mag && !f->mag_undisturbed;
+}
+
+/* ---------------------------------------------------------------- bias Kalman filter */
+
+/* Direct observation y of all three bias components, noise variance r. */
+static void kf_update3(GkRobust *f, double y0, double y1, double y2, double r)
+{
+    double *P = f->bias_cov, *b = f->bias;
+    const double s[9] = {P[0] + r, P[1], P[2], P[3], P[4] + r, P[5], P[6], P[7], P[8] + r};
+    double si[9], k[9], ikp[9];
+    inv3(s, si);
+    mat3(P, si, k);
+    const double e0 = y0 - b[0], e1 = y1 - b[1], e2 = y2 - b[2];
+    b[0] += k[0] * e0 + k[1] * e1 + k[2] * e2;
+    b[1] += k[3] * e0 + k[4] * e1 + k[5] * e2;
+    b[2] += k[6] * e0 + k[7] * e1 + k[8] * e2;
+    mat3(k, P, ikp);
+    for (int i = 0; i < 9; i++)
+        P[i] -= ikp[i];
+    symmetrise(P);
+}
+
+/* Observation y = H b + v, H 2x3, v ~ N(0, r I). */
+static void kf_update2(GkRobust *f, double h00, double h01, double h02, double h10, double h11,
+                       double h12, double y0, double y1, double r)
+{
+    double *P = f->bias_cov, *b = f->bias;
+    const double a0 = P[0] * h00 + P[1] * h01 + P[2] * h02;
+    const double a1 = P[3] * h00 + P[4] * h01 + P[5] * h02;
+    const double a2 = P[6] * h00 + P[7] * h01 + P[8] * h02;
+    const double c0 = P[0] * h10 + P[1] * h11 + P[2] * h12;
+    const double c1 = P[3] * h10 + P[4] * h11 + P[5] * h12;
+    const double c2 = P[6] * h10 + P[7] * h11 + P[8] * h12;
+    const double s00 = h00 * a0 + h01 * a1 + h02 * a2 + r;
+    const double s01 = h00 * c0 + h01 * c1 + h02 * c2;
+    const double s11 = h10 * c0 + h11 * c1 + h12 * c2 + r;
+    const double det = s00 * s11 - s01 * s01;
+    if (det <= 0.0)
+        return;
+    const double i00 = s11 / det, i01 = -s01 / det, i11 = s00 / det;
+    const double k00 = a0 * i00 + c0 * i01, k01 = a0 * i01 + c0 * i11;
+    const double k10 = a1 * i00 + c1 * i01, k11 = a1 * i01 + c1 * i11;
+    const double k20 = a2 * i00 + c2 * i01, k21 = a2 * i01 + c2 * i11;
+    const double e0 = y0 - (h00 * b[0] + h01 * b[1] + h02 * b[2]);
+    const double e1 = y1 - (h10 * b[0] + h11 * b[1] + h12 * b[2]);
+    b[0] += k00 * e0 + k01 * e1;
+    b[1] += k10 * e0 + k11 * e1;
+    b[2] += k20 * e0 + k21 * e1;
+    P[0] -= k00 * a0 + k01 * c0;
+    P[1] -= k00 * a1 + k01 * c1;
+    P[2] -= k00 * a2 + k01 * c2;
+    P[4] -= k10 * a1 + k11 * c1;
+    P[5] -= k10 * a2 + k11 * c2;
+    P[8] -= k20 * a2 + k21 * c2;
+    P[3] = P[1], P[6] = P[2], P[7] = P[5];
+}
+
+/* Bound the bias estimate and cap its variance at bias_sigma_init^2. */
+static void clip_bias(GkRobust *f)
+{
+    double *b = f->bias, *P = f->bias_cov;
+    const double c = f->settings.bias_clip;
+    for (int i = 0; i < 3; i++) {
+        if (b[i] > c)
+            b[i] = c;
+        else if (b[i] < -c)
+            b[i] = -c;
+    }
+    const double cap = f->bias_sigma_init2;
+    if (P[0] > cap || P[4] > cap || P[8] > cap) {
+        /* Congruence D P D with a diagonal D keeps P symmetric positive definite. */
+        const double d[3] = {py_min(1.0, sqrt(cap / P[0])), py_min(1.0, sqrt(cap / P[4])),
+                             py_min(1.0, sqrt(cap / P[8]))};
+        for (int i = 0; i < 3; i++)
+            for (int j = 0; j < 3; j++)
+                P[3 * i + j] *= d[i] * d[j];
+    }
+}
+
+/* ---------------------------------------------------------------- magnetometer */
+
+static void mag_step(GkRobust *f, double mx, double my, double mz, double gx, double gy, double gz,
+                     double dt)
+{
+    const GkRobustSettings *p = &f->settings;
+    const GkVector e = gk_quat_rotate(f->q6, (GkVector){mx, my, mz});
+    const double norm = sqrt(e.x * e.x + e.y * e.y + e.z * e.z);
+    if (norm < 1e-9)
+        return;
+    f->has_mag = true;
+    const double dip = asin(py_max(-1.0, py_min(1.0, e.z / norm)));
+    const double x[2] = {norm, dip};
+    const double *cur = lowpass_step(&f->magcur_lp, x, 2);
+    const double cn = cur[0], cd = cur[1];
+
+    /* Disturbance detection against the learned reference. */
+    bool undisturbed = false;
+    if (f->mag_ref_valid)
+        undisturbed = fabs(cn - f->mag_ref_norm) < p->mag_norm_th * f->mag_ref_norm
+                      && fabs(cd - f->mag_ref_dip) < p->mag_dip_th;
+    /* Hysteresis: after a disturbance the field must match for mag_min_match_time. */
+    if (undisturbed) {
+        f->mag_match_time += dt;
+        undisturbed = f->mag_match_time >= p->mag_min_match_time || !f->mag_was_disturbed;
+    } else {
+        f->mag_match_time = 0.0;
+    }
+    if (undisturbed)
+        f->mag_was_disturbed = false;
+    else if (f->mag_ref_valid)
+        f->mag_was_disturbed = true;
+    if (undisturbed) {
+        const double k = 1.0 - exp(-dt / p->mag_ref_tau);
+        f->mag_ref_norm += k * (cn - f->mag_ref_norm);
+        f->mag_ref_dip += k * (cd - f->mag_ref_dip);
+        f->mag_reject_time = py_max(0.0, f->mag_reject_time - p->mag_rejection_factor * dt);
+    } else {
+        f->mag_reject_time += dt;
+    }
+    /* Candidate for a new reference: a self-consistent field held while moving. */
+    if (!undisturbed) {
+        if (f->mag_cand_norm > 0.0 && fabs(cn - f->mag_cand_norm) < p->mag_norm_th * f->mag_cand_norm
+            && fabs(cd - f->mag_cand_dip) < p->mag_dip_th) {
+            const double k = 1.0 - exp(-dt / p->mag_ref_tau);
+            f->mag_cand_norm += k * (cn - f->mag_cand_norm);
+            f->mag_cand_dip += k * (cd - f->mag_cand_dip);
+            if (!f->mag_ref_valid || gx * gx + gy * gy + gz * gz >= f->mag_new_min_gyr2)
+                f->mag_cand_time += dt;
+            const double need = f->mag_ref_valid ? p->mag_new_time : p->mag_new_first_time;
+            if (f->mag_cand_time >= need) {
+                f->mag_ref_norm = f->mag_cand_norm;
+                f->mag_ref_dip = f->mag_cand_dip;
+                f->mag_ref_valid = true;
+                f->mag_reject_time = 0.0;
+                f->mag_cand_norm = -1.0;
+                undisturbed = true;
+            }
+        } else {
+            f->mag_cand_norm = cn, f->mag_cand_dip = cd, f->mag_cand_time = 0.0;
+        }
+    } else {
+        f->mag_cand_norm = -1.0;
+    }
+    f->mag_undisturbed = undisturbed;
+
+    /* Heading correction: delta* = atan2(m_E,x, m_E,y) puts the field on North (+y). */
+    const double target = atan2(e.x, e.y);
+    if (f->mag_n == 0) {
+        f->delta = target;
+        f->mag_n = 1;
+        return;
+    }
+    double k;
+    if (undisturbed || !f->mag_ref_valid)
+        k = 1.0 - exp(-dt / p->tau_mag);
+    else if (f->mag_reject_time > p->mag_max_rejection_time)
+        k = (1.0 - exp(-dt / p->tau_mag)) / p->mag_rejection_factor;
+    else
+        return;
+    /* Running mean at start-up: converges as 1/n until the low-pass gain takes over. */
+    f->mag_n += 1;
+    k = py_max(k, 1.0 / (double)f->mag_n);
+    f->delta = wrap(f->delta + k * wrap(target - f->delta));
+}
+
+/* ---------------------------------------------------------------- the filter */
+
+static void set_q9(GkRobust *f)
+{
+    const double dw = cos(0.5 * f->delta), dz = sin(0.5 * f->delta);
+    f->q9 = qmul(dw, 0.0, 0.0, dz, f->q6.w, f->q6.x, f->q6.y, f->q6.z);
+}
+
+/* Tilt from the first accelerometer sample, heading from the first field sample. */
+static void initialise(GkRobust *f, double ax, double ay, double az, const double *mag)
+{
+    const double an = sqrt(ax * ax + ay * ay + az * az);
+    if (an < 1e-9)
+        return;
+    const double a[3] = {ax, ay, az};
+    lowpass_step(&f->acc_lp, a, 3);
+    const double ex = ax / an, ey = ay / an, ez = az / an;
+    const double cw = ez > -1.0 ? sqrt(0.5 * (1.0 + ez)) : 0.0;
+    if (cw > 1e-6)
+        f->qa = (GkQuaternion){cw, 0.5 * ey / cw, -0.5 * ex / cw, 0.0};
+    else
+        f->qa = (GkQuaternion){0.0, 1.0, 0.0, 0.0};
+    f->qg = GK_QUAT_IDENTITY;
+    f->q6 = f->qa;
+    const double w6 = f->q6.w, x6 = f->q6.x, y6 = f->q6.y, z6 = f->q6.z;
+    const double r[8] = {1.0 - 2.0 * (y6 * y6 + z6 * z6), 2.0 * (x6 * y6 - w6 * z6),
+                         2.0 * (x6 * z6 + w6 * y6),       2.0 * (x6 * y6 + w6 * z6),
+                         1.0 - 2.0 * (x6 * x6 + z6 * z6), 2.0 * (y6 * z6 - w6 * x6),
+                         0.0,                             0.0};
+    lowpass_step(&f->rb_lp, r, 8);
+    f->initialised = true;
+    if (mag)
+        mag_step(f, mag[0], mag[1], mag[2], 0.0, 0.0, 0.0, f->dt);
+    set_q9(f);
+}
+
+void gk_robust_update(GkRobust *f, const double gyr[3], const double acc[3], const double *mag,
+                      double dt)
+{
+    const double gx = gyr[0], gy = gyr[1], gz = gyr[2];
+    const double ax = acc[0], ay = acc[1], az = acc[2];
+    /* A NaN anywhere in gyr/acc skips the sample: state kept. */
+    if (isnan(gx) || isnan(gy) || isnan(gz) || isnan(ax) || isnan(ay) || isnan(az))
+        return;
+    if (!(dt > 0.0))
+        return;
+    const GkRobustSettings *p = &f->settings;
+    if (mag && (isnan(mag[0]) || isnan(mag[1]) || isnan(mag[2])))
+        mag = NULL;
+
+    /* Rest detection and the bias measurement at rest. */
+    const double *glp = lowpass_step(&f->rest_gyr_lp, gyr, 3);
+    const double *alp = lowpass_step(&f->rest_acc_lp, acc, 3);
+    const double dgx = gx - glp[0], dgy = gy - glp[1], dgz = gz - glp[2];
+    const double dax = ax - alp[0], day = ay - alp[1], daz = az - alp[2];
+    if (dgx * dgx + dgy * dgy + dgz * dgz < f->rest_th_gyr2
+        && dax * dax + day * day + daz * daz < f->rest_th_acc2
+        && glp[0] * glp[0] + glp[1] * glp[1] + glp[2] * glp[2] < f->rest_th_gyr_abs2)
+        f->rest_time += dt;
+    else
+        f->rest_time = 0.0;
+    f->at_rest = f->rest_time >= p->rest_min_time;
+
+    if (!f->initialised) {
+        initialise(f, ax, ay, az, mag);
+        return;
+    }
+
+    /* Strapdown integration: q_g <- q_g * exp((omega - b) dt / 2). */
+    double *b = f->bias;
+    const double wx = gx - b[0], wy = gy - b[1], wz = gz - b[2];
+    const double wn = sqrt(wx * wx + wy * wy + wz * wz);
+    GkQuaternion qg = f->qg;
+    if (wn > 1e-12) {
+        const double half = 0.5 * wn * dt;
+        const double s = sin(half) / wn;
+        qg = gk_quat_normalise(qmul(qg.w, qg.x, qg.y, qg.z, cos(half), s * wx, s * wy, s * wz));
+        f->qg = qg;
+    }
+
+    /* Accelerometer: low-pass in the almost-inertial frame, then tilt correction. */
+    const GkVector ai = gk_quat_rotate(qg, (GkVector){ax, ay, az});
+    const double aiv[3] = {ai.x, ai.y, ai.z};
+    const double *af = lowpass_step(&f->acc_lp, aiv, 3);
+    GkQuaternion qa = f->qa;
+    GkVector e = gk_quat_rotate(qa, (GkVector){af[0], af[1], af[2]});
+    const double en = sqrt(e.x * e.x + e.y * e.y + e.z * e.z);
+    double cx = 0.0, cy = 0.0;
+    if (en > 1e-9) {
+        e.x = e.x / en, e.y = e.y / en, e.z = e.z / en;
+        /* Smallest rotation taking e onto the vertical (0, 0, 1). */
+        const double cw = e.z > -1.0 ? sqrt(0.5 * (1.0 + e.z)) : 0.0;
+        double cxq, cyq;
+        if (cw > 1e-6) {
+            cxq = 0.5 * e.y / cw;
+            cyq = -0.5 * e.x / cw;
+        } else { /* exactly upside down: any horizontal axis will do */
+            cxq = 1.0;
+            cyq = 0.0;
+        }
+        qa = gk_quat_normalise(qmul(cw, cxq, cyq, 0.0, qa.w, qa.x, qa.y, qa.z));
+        f->qa = qa;
+        /* Rotation vector of the correction, rad. */
+        cx = 2.0 * cxq;
+        cy = 2.0 * cyq;
+    }
+    const GkQuaternion q6 = gk_quat_multiply(qa, qg);
+    f->q6 = q6;
+
+    /* Gyro bias Kalman filter. */
+    const double w6 = q6.w, x6 = q6.x, y6 = q6.y, z6 = q6.z;
+    const double r00 = 1.0 - 2.0 * (y6 * y6 + z6 * z6);
+    const double r01 = 2.0 * (x6 * y6 - w6 * z6);
+    const double r02 = 2.0 * (x6 * z6 + w6 * y6);
+    const double r10 = 2.0 * (x6 * y6 + w6 * z6);
+    const double r11 = 1.0 - 2.0 * (x6 * x6 + z6 * z6);
+    const double r12 = 2.0 * (y6 * z6 - w6 * x6);
+    const double rb0 = r00 * b[0] + r01 * b[1] + r02 * b[2];
+    const double rb1 = r10 * b[0] + r11 * b[1] + r12 * b[2];
+    const double rb[8] = {r00, r01, r02, r10, r11, r12, rb0, rb1};
+    const double *lp = lowpass_step(&f->rb_lp, rb, 8);
+    /* Random-walk prediction P += Q, isotropic horizontally, scaled along the vertical. */
+    double *P = f->bias_cov;
+    const double q = f->bias_sigma_init2 * dt / p->bias_forgetting_time;
+    const double v0 = 2.0 * (x6 * z6 - w6 * y6);
+    const double v1 = 2.0 * (y6 * z6 + w6 * x6);
+    const double v2 = 1.0 - 2.0 * (x6 * x6 + y6 * y6);
+    const double qv = q * (1.0 - p->bias_vertical_forgetting);
+    P[0] += q - qv * v0 * v0;
+    P[4] += q - qv * v1 * v1;
+    P[8] += q - qv * v2 * v2;
+    P[1] -= qv * v0 * v1;
+    P[2] -= qv * v0 * v2;
+    P[5] -= qv * v1 * v2;
+    P[3] = P[1], P[6] = P[2], P[7] = P[5];
+    if (f->at_rest) {
+        /* Observation: the low-passed gyro = b + noise. */
+        kf_update3(f, glp[0], glp[1], glp[2], f->bias_sigma_rest2);
+        f->win_t = 0.0;
+        f->win_w2 = 0.0;
+        memset(f->win, 0, sizeof f->win);
+    } else {
+        /* Window means of y = LP(R b) - c and of LP(R), one update per bias_window. */
+        double *win = f->win;
+        for (int i = 0; i < 6; i++)
+            win[i] += lp[i] * dt;
+        win[6] += lp[6] * dt - cx;
+        win[7] += lp[7] * dt - cy;
+        f->win_w2 += (gx * gx + gy * gy + gz * gz) * dt;
+        f->win_t += dt;
+        if (f->win_t >= p->bias_window) {
+            const double it = 1.0 / f->win_t;
+            const double r = f->bias_sigma_motion2 + f->bias_rate_noise2 * f->win_w2 * it;
+            kf_update2(f, win[0] * it, win[1] * it, win[2] * it, win[3] * it, win[4] * it,
+                       win[5] * it, win[6] * it, win[7] * it, r);
+            f->win_t = 0.0;
+            f->win_w2 = 0.0;
+            memset(f->win, 0, sizeof f->win);
+        }
+    }
+    clip_bias(f);
+
+    /* Magnetometer: heading correction about the vertical. */
+    if (mag)
+        mag_step(f, mag[0], mag[1], mag[2], gx, gy, gz, dt);
+    set_q9(f);
+}

@@ -1,0 +1,99 @@
+/* The flagship filter: strapdown gyro integration, accelerometer tilt correction in an
+ * almost-inertial frame, gyro bias estimation (at rest and in motion) and a heading-only
+ * magnetometer correction with magnetic disturbance rejection.
+ *
+ * This is a port of the Python reference gimbalkit/filters/robust.py, where each step
+ * is derived; it follows the reference statement by statement (same order of
+ * operations) so that the two agree to rounding over whole recordings. */
+#ifndef GK_ROBUST_H
+#define GK_ROBUST_H
+
+#include <stdbool.h>
+
+#include "gk_quat.h"
+
+/* Settings, in the order of the fields of RobustParams (units as documented there). */
+typedef struct {
+    double tau_acc;                  /* s */
+    double tau_mag;                  /* s */
+    double bias_sigma_init;          /* rad/s */
+    double bias_forgetting_time;     /* s */
+    double bias_sigma_motion;        /* rad/s */
+    double bias_window;              /* s */
+    double bias_rate_noise;          /* 1 */
+    double bias_vertical_forgetting; /* 1 */
+    double bias_sigma_rest;          /* rad/s */
+    double bias_clip;                /* rad/s */
+    double rest_tau;                 /* s */
+    double rest_th_gyr;              /* rad/s */
+    double rest_th_gyr_abs;          /* rad/s */
+    double rest_th_acc;              /* m/s^2 */
+    double rest_min_time;            /* s */
+    double mag_current_tau;          /* s */
+    double mag_ref_tau;              /* s */
+    double mag_norm_th;              /* 1 (relative) */
+    double mag_dip_th;               /* rad */
+    double mag_min_match_time;       /* s */
+    double mag_new_time;             /* s */
+    double mag_new_first_time;       /* s */
+    double mag_new_min_gyr;          /* rad/s */
+    double mag_max_rejection_time;   /* s */
+    double mag_rejection_factor;     /* 1 */
+} GkRobustSettings;
+
+#define GK_ROBUST_SETTINGS_COUNT 25
+
+/* Fill settings from GK_ROBUST_SETTINGS_COUNT values in field order. */
+void gk_robust_settings_from_array(GkRobustSettings *s, const double *v);
+
+/* 2nd-order Butterworth low-pass on up to 8 channels (direct form II transposed). */
+typedef struct {
+    double b0, b1, b2, a1, a2;
+    double s1[8], s2[8], y[8];
+    bool ready;
+} GkLowPass;
+
+typedef struct {
+    GkRobustSettings settings;
+    double dt; /* nominal step the coefficients were derived for, s */
+    /* squares of thresholds, computed once as the reference's `x ** 2` */
+    double rest_th_gyr2, rest_th_acc2, rest_th_gyr_abs2, bias_sigma_init2, bias_sigma_rest2,
+        bias_sigma_motion2, bias_rate_noise2, mag_new_min_gyr2;
+
+    bool initialised;
+    GkQuaternion qg;  /* strapdown orientation in the almost-inertial frame */
+    GkQuaternion qa;  /* tilt correction, almost-inertial frame -> gravity-aligned */
+    GkQuaternion q6;  /* gyro + accelerometer estimate */
+    GkQuaternion q9;  /* with the heading correction */
+    GkLowPass acc_lp; /* accelerometer in the almost-inertial frame */
+    double delta;     /* heading correction about the vertical, rad */
+    long mag_n;       /* heading updates so far */
+    double bias[3];   /* gyro bias, sensor frame, rad/s */
+    double bias_cov[9]; /* its covariance, (rad/s)^2, row-major */
+    GkLowPass rb_lp;  /* first two rows of R(q6) and of R(q6) b */
+    double win[8];
+    double win_t, win_w2;
+    GkLowPass rest_gyr_lp, rest_acc_lp;
+    double rest_time;
+    bool at_rest;
+    GkLowPass magcur_lp; /* field norm and dip */
+    double mag_ref_norm, mag_ref_dip;
+    bool mag_ref_valid;
+    double mag_cand_norm, mag_cand_dip, mag_cand_time;
+    bool mag_undisturbed;
+    double mag_reject_time, mag_match_time;
+    bool mag_was_disturbed;
+    bool has_mag;
+} GkRobust;
+
+void gk_robust_init(GkRobust *f, const GkRobustSettings *settings, double dt);
+void gk_robust_reset(GkRobust *f);
+/* One sample: gyr rad/s, acc m/s^2, mag uT or NULL (6D), dt s. A sample with NaN in
+ * gyr or acc, or dt <= 0, is skipped; a NaN field is treated as absent. */
+void gk_robust_update(GkRobust *f, const double gyr[3], const double acc[3], const double *mag,
+                      double dt);
+/* 9D estimate once a field sample was used, else the 6D one. */
+GkQuaternion gk_robust_quaternion(const GkRobust *f);
+bool gk_robust_mag_disturbed(const GkRobust *f);
+
+#endif /* GK_ROBUST_H */

@@ -1,0 +1,749 @@
+/* gimbalkit._ccore: the CPython binding of the C core (csrc/).
+ *
+ * Two parts:
+ *  - array kernels of gimbalkit.quat over C-contiguous float64 numpy arrays; they
+ *    return a status code and leave validation messages to the Python layer
+ *    (gimbalkit/compiled_quat.py);
+ *  - `Filter`, a base type holding the state of one C filter. The Python classes in
+ *    gimbalkit/compiled_filters.py derive from it and from the Python reference filter,
+ *    so `update` (METH_FASTCALL, no per-call allocation but the returned array),
+ *    `reset` and the state properties come from here, everything else from the
+ *    reference.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+
+#define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
+#include <numpy/arrayobject.h>
+
+#include <math.h>
+#include <string.h>
+
+#include "gk_complementary.h"
+#include "gk_madgwick.h"
+#include "gk_mahony.h"
+#include "gk_quat_array.h"
+#include "gk_robust.h"
+
+/* ------------------------------------------------------------------ array helpers */
+
+/* Rows of `width` doubles of a C-contiguous float64 array; -1 with TypeError else. */
+static Py_ssize_t array_rows(PyObject *obj, int width, double **data, const char *name)
+{
+    if (!PyArray_Check(obj)) {
+        PyErr_Format(PyExc_TypeError, "%s must be a numpy array", name);
+        return -1;
+    }
+    PyArrayObject *a = (PyArrayObject *)obj;
+    if (PyArray_TYPE(a) != NPY_DOUBLE || !PyArray_IS_C_CONTIGUOUS(a) || !PyArray_ISALIGNED(a)) {
+        PyErr_Format(PyExc_TypeError, "%s must be a C-contiguous, aligned float64 array", name);
+        return -1;
+    }
+    npy_intp size = PyArray_SIZE(a);
+    if (size % width) {
+        PyErr_Format(PyExc_ValueError, "%s must hold rows of %d values", name, width);
+        return -1;
+    }
+    *data = (double *)PyArray_DATA(a);
+    return (Py_ssize_t)(size / width);
+}
+
+/* Row step of an input of `rows` rows against an output of n rows: broadcast one row. */
+static int row_step(Py_ssize_t rows, Py_ssize_t n, int width, size_t *step, const char *name)
+{
+    if (rows == n) {
+        *step = (size_t)width;
+        return 0;
+    }
+    if (rows == 1) {
+        *step = 0;
+        return 0;
+    }
+    PyErr_Format(PyExc_ValueError, "%s has %zd rows, expected %zd or 1", name, rows, n);
+    return -1;
+}
+
+static PyObject *status_result(GkStatus s)
+{
+    return PyLong_FromLong((long)s);
+}
+
+/* binary kernel: f(a, a_step, b, b_step, out, n) */
+typedef GkStatus (*BinaryKernel)(const double *, size_t, const double *, size_t, double *, size_t);
+
+static PyObject *run_binary(PyObject *const *args, Py_ssize_t nargs, BinaryKernel kernel, int wa,
+                            int wb, int wo, const char *fname)
+{
+    if (nargs != 3) {
+        PyErr_Format(PyExc_TypeError, "%s(a, b, out) takes 3 arguments", fname);
+        return NULL;
+    }
+    double *a, *b, *out;
+    Py_ssize_t na = array_rows(args[0], wa, &a, "a");
+    if (na < 0)
+        return NULL;
+    Py_ssize_t nb = array_rows(args[1], wb, &b, "b");
+    if (nb < 0)
+        return NULL;
+    Py_ssize_t n = array_rows(args[2], wo, &out, "out");
+    if (n < 0)
+        return NULL;
+    size_t sa, sb;
+    if (row_step(na, n, wa, &sa, "a") || row_step(nb, n, wb, &sb, "b"))
+        return NULL;
+    GkStatus s;
+    Py_BEGIN_ALLOW_THREADS
+    s = kernel(a, sa, b, sb, out, (size_t)n);
+    Py_END_ALLOW_THREADS
+    return status_result(s);
+}
+
+static PyObject *py_multiply(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    return run_binary(args, nargs, gk_multiply_array, 4, 4, 4, "multiply");
+}
+
+static PyObject *py_rotate(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    return run_binary(args, nargs, gk_rotate_array, 4, 3, 3, "rotate");
+}
+
+static PyObject *py_slerp(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    if (nargs != 5) {
+        PyErr_SetString(PyExc_TypeError, "slerp(q0, q1, t, threshold, out) takes 5 arguments");
+        return NULL;
+    }
+    double *q0, *q1, *t, *out;
+    Py_ssize_t n0 = array_rows(args[0], 4, &q0, "q0");
+    if (n0 < 0)
+        return NULL;
+    Py_ssize_t n1 = array_rows(args[1], 4, &q1, "q1");
+    if (n1 < 0)
+        return NULL;
+    Py_ssize_t nt = array_rows(args[2], 1, &t, "t");
+    if (nt < 0)
+        return NULL;
+    double threshold = PyFloat_AsDouble(args[3]);
+    if (threshold == -1.0 && PyErr_Occurred())
+        return NULL;
+    Py_ssize_t n = array_rows(args[4], 4, &out, "out");
+    if (n < 0)
+        return NULL;
+    size_t s0, s1, st;
+    if (row_step(n0, n, 4, &s0, "q0") || row_step(n1, n, 4, &s1, "q1") || row_step(nt, n, 1, &st, "t"))
+        return NULL;
+    GkStatus s;
+    Py_BEGIN_ALLOW_THREADS
+    s = gk_slerp_array(q0, s0, q1, s1, t, st, threshold, out, (size_t)n);
+    Py_END_ALLOW_THREADS
+    return status_result(s);
+}
+
+typedef GkStatus (*UnaryKernel)(const double *, double *, size_t);
+
+static PyObject *run_unary(PyObject *const *args, Py_ssize_t nargs, UnaryKernel kernel, int wi,
+                           int wo, const char *fname)
+{
+    if (nargs != 2) {
+        PyErr_Format(PyExc_TypeError, "%s(a, out) takes 2 arguments", fname);
+        return NULL;
+    }
+    double *a, *out;
+    Py_ssize_t na = array_rows(args[0], wi, &a, "a");
+    if (na < 0)
+        return NULL;
+    Py_ssize_t n = array_rows(args[1], wo, &out, "out");
+    if (n < 0)
+        return NULL;
+    if (na != n) {
+        PyErr_Format(PyExc_ValueError, "%s: input has %zd rows, out %zd", fname, na, n);
+        return NULL;
+    }
+    GkStatus s;
+    Py_BEGIN_ALLOW_THREADS
+    s = kernel(a, out, (size_t)n);
+    Py_END_ALLOW_THREADS
+    return status_result(s);
+}
+
+static PyObject *py_to_matrix(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    return run_unary(args, nargs, gk_to_matrix_array, 4, 9, "to_matrix");
+}
+
+static PyObject *py_from_matrix(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    return run_unary(args, nargs, gk_from_matrix_array, 9, 4, "from_matrix");
+}
+
+static int parse_sequence(PyObject *axes, PyObject *intrinsic, GkEulerSequence *seq)
+{
+    if (!PyTuple_Check(axes) || PyTuple_GET_SIZE(axes) != 3) {
+        PyErr_SetString(PyExc_TypeError, "axes must be a tuple of 3 axis indices");
+        return -1;
+    }
+    for (int k = 0; k < 3; k++) {
+        long v = PyLong_AsLong(PyTuple_GET_ITEM(axes, k));
+        if (v < 0 || v > 2) {
+            if (!PyErr_Occurred())
+                PyErr_SetString(PyExc_ValueError, "axis indices must be 0, 1 or 2");
+            return -1;
+        }
+        seq->axes[k] = (int)v;
+    }
+    if (seq->axes[0] == seq->axes[1] || seq->axes[1] == seq->axes[2]) {
+        PyErr_SetString(PyExc_ValueError, "consecutive Euler axes must differ");
+        return -1;
+    }
+    int t = PyObject_IsTrue(intrinsic);
+    if (t < 0)
+        return -1;
+    seq->intrinsic = t;
+    return 0;
+}
+
+/* from_euler(axes, intrinsic, angles, scale, out) */
+static PyObject *py_from_euler(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    if (nargs != 5) {
+        PyErr_SetString(PyExc_TypeError, "from_euler(axes, intrinsic, angles, scale, out) takes 5 arguments");
+        return NULL;
+    }
+    GkEulerSequence seq;
+    if (parse_sequence(args[0], args[1], &seq))
+        return NULL;
+    double *a, *out;
+    Py_ssize_t na = array_rows(args[2], 3, &a, "angles");
+    if (na < 0)
+        return NULL;
+    double scale = PyFloat_AsDouble(args[3]);
+    if (scale == -1.0 && PyErr_Occurred())
+        return NULL;
+    Py_ssize_t n = array_rows(args[4], 4, &out, "out");
+    if (n < 0)
+        return NULL;
+    if (na != n) {
+        PyErr_SetString(PyExc_ValueError, "from_euler: angles and out differ in rows");
+        return NULL;
+    }
+    GkStatus s;
+    Py_BEGIN_ALLOW_THREADS
+    s = gk_from_euler_array(seq, a, scale, out, (size_t)n);
+    Py_END_ALLOW_THREADS
+    return status_result(s);
+}
+
+/* to_euler(axes, intrinsic, q, tolerance, unit, out) -> (status, n_locked) */
+static PyObject *py_to_euler(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    if (nargs != 6) {
+        PyErr_SetString(PyExc_TypeError, "to_euler(axes, intrinsic, q, tolerance, unit, out) takes 6 arguments");
+        return NULL;
+    }
+    GkEulerSequence seq;
+    if (parse_sequence(args[0], args[1], &seq))
+        return NULL;
+    double *q, *out;
+    Py_ssize_t nq = array_rows(args[2], 4, &q, "q");
+    if (nq < 0)
+        return NULL;
+    double tol = PyFloat_AsDouble(args[3]);
+    if (tol == -1.0 && PyErr_Occurred())
+        return NULL;
+    double unit = PyFloat_AsDouble(args[4]);
+    if (unit == -1.0 && PyErr_Occurred())
+        return NULL;
+    Py_ssize_t n = array_rows(args[5], 3, &out, "out");
+    if (n < 0)
+        return NULL;
+    if (nq != n) {
+        PyErr_SetString(PyExc_ValueError, "to_euler: q and out differ in rows");
+        return NULL;
+    }
+    GkStatus s;
+    size_t locked = 0;
+    Py_BEGIN_ALLOW_THREADS
+    s = gk_to_euler_array(seq, q, tol, unit, out, (size_t)n, &locked);
+    Py_END_ALLOW_THREADS
+    return Py_BuildValue("(in)", (int)s, (Py_ssize_t)locked);
+}
+
+/* ------------------------------------------------------------------ filters */
+
+typedef enum {
+    KIND_NONE = 0,
+    KIND_MADGWICK,
+    KIND_MAHONY,
+    KIND_COMPLEMENTARY,
+    KIND_ROBUST
+} FilterKind;
+
+typedef struct {
+    PyObject_HEAD
+    FilterKind kind;
+    double dt; /* default step, s (1 / rate) */
+    union {
+        GkMadgwick madgwick;
+        GkMahony mahony;
+        GkComplementary complementary;
+        GkRobust robust;
+    } u;
+} FilterObject;
+
+static PyObject *filter_new(PyTypeObject *type, PyObject *args, PyObject *kwds)
+{
+    (void)args;
+    (void)kwds;
+    FilterObject *self = (FilterObject *)type->tp_alloc(type, 0);
+    if (self)
+        self->kind = KIND_NONE;
+    return (PyObject *)self;
+}
+
+static void filter_step(FilterObject *f, const double g[3], const double a[3], const double *m, double dt)
+{
+    switch (f->kind) {
+    case KIND_MADGWICK:
+        gk_madgwick_update(&f->u.madgwick, g, a, m, dt);
+        break;
+    case KIND_MAHONY:
+        gk_mahony_update(&f->u.mahony, g, a, m, dt);
+        break;
+    case KIND_COMPLEMENTARY:
+        gk_complementary_update(&f->u.complementary, g, a, m, dt);
+        break;
+    case KIND_ROBUST:
+        gk_robust_update(&f->u.robust, g, a, m, dt);
+        break;
+    default:
+        break;
+    }
+}
+
+static GkQuaternion filter_quaternion(const FilterObject *f)
+{
+    switch (f->kind) {
+    case KIND_MADGWICK:
+        return f->u.madgwick.q;
+    case KIND_MAHONY:
+        return f->u.mahony.q;
+    case KIND_COMPLEMENTARY:
+        return f->u.complementary.q;
+    case KIND_ROBUST:
+        return gk_robust_quaternion(&f->u.robust);
+    default:
+        return GK_QUAT_IDENTITY;
+    }
+}
+
+static PyObject *new_vector(const double *v, npy_intp n)
+{
+    PyObject *out = PyArray_SimpleNew(1, &n, NPY_DOUBLE);
+    if (out)
+        memcpy(PyArray_DATA((PyArrayObject *)out), v, (size_t)n * sizeof(double));
+    return out;
+}
+
+static PyObject *new_quaternion(GkQuaternion q)
+{
+    const double v[4] = {q.w, q.x, q.y, q.z};
+    return new_vector(v, 4);
+}
+
+/* Read a 3-vector from a float64 ndarray, a tuple/list, or any sequence of numbers. */
+static int read3(PyObject *o, double v[3], const char *name)
+{
+    if (PyArray_CheckExact(o)) {
+        PyArrayObject *a = (PyArrayObject *)o;
+        if (PyArray_TYPE(a) == NPY_DOUBLE && PyArray_NDIM(a) == 1 && PyArray_DIM(a, 0) == 3) {
+            const char *p = PyArray_BYTES(a);
+            const npy_intp s = PyArray_STRIDE(a, 0);
+            memcpy(&v[0], p, sizeof(double));
+            memcpy(&v[1], p + s, sizeof(double));
+            memcpy(&v[2], p + 2 * s, sizeof(double));
+            return 0;
+        }
+    }
+    PyObject *seq = PySequence_Fast(o, "");
+    if (!seq) {
+        PyErr_Format(PyExc_ValueError, "gyr, acc (and mag) must each be 3 numbers; got %s=%R", name, o);
+        return -1;
+    }
+    if (PySequence_Fast_GET_SIZE(seq) != 3) {
+        PyErr_Format(PyExc_ValueError, "gyr, acc (and mag) must each be 3 numbers; got %s=%R", name, o);
+        Py_DECREF(seq);
+        return -1;
+    }
+    PyObject **items = PySequence_Fast_ITEMS(seq);
+    for (int k = 0; k < 3; k++) {
+        PyObject *it = items[k];
+        v[k] = PyFloat_CheckExact(it) ? PyFloat_AS_DOUBLE(it) : PyFloat_AsDouble(it);
+        if (v[k] == -1.0 && PyErr_Occurred()) {
+            PyErr_Clear();
+            PyErr_Format(PyExc_ValueError, "gyr, acc (and mag) must each be 3 numbers; got %s=%R", name, o);
+            Py_DECREF(seq);
+            return -1;
+        }
+    }
+    Py_DECREF(seq);
+    return 0;
+}
+
+static int check_configured(FilterObject *f)
+{
+    if (f->kind == KIND_NONE) {
+        PyErr_SetString(PyExc_RuntimeError, "compiled filter used before _configure()");
+        return -1;
+    }
+    return 0;
+}
+
+/* update(gyr, acc, mag=None, dt=None) -> ndarray (4,) */
+static PyObject *filter_update(FilterObject *f, PyObject *const *args, Py_ssize_t nargs, PyObject *kwnames)
+{
+    PyObject *gyr = NULL, *acc = NULL, *mag = Py_None, *dto = Py_None;
+    if (nargs > 4) {
+        PyErr_SetString(PyExc_TypeError, "update() takes at most 4 arguments (gyr, acc, mag, dt)");
+        return NULL;
+    }
+    if (nargs > 0)
+        gyr = args[0];
+    if (nargs > 1)
+        acc = args[1];
+    if (nargs > 2)
+        mag = args[2];
+    if (nargs > 3)
+        dto = args[3];
+    if (kwnames) {
+        Py_ssize_t nk = PyTuple_GET_SIZE(kwnames);
+        for (Py_ssize_t k = 0; k < nk; k++) {
+            PyObject *key = PyTuple_GET_ITEM(kwnames, k);
+            PyObject *val = args[nargs + k];
+            PyObject **slot = NULL;
+            if (PyUnicode_CompareWithASCIIString(key, "gyr") == 0)
+                slot = &gyr;
+            else if (PyUnicode_CompareWithASCIIString(key, "acc") == 0)
+                slot = &acc;
+            else if (PyUnicode_CompareWithASCIIString(key, "mag") == 0)
+                slot = &mag;
+            else if (PyUnicode_CompareWithASCIIString(key, "dt") == 0)
+                slot = &dto;
+            if (!slot) {
+                PyErr_Format(PyExc_TypeError, "update() got an unexpected keyword argument '%U'", key);
+                return NULL;
+            }
+            *slot = val;
+        }
+    }
+    if (!gyr || !acc) {
+        PyErr_SetString(PyExc_TypeError, "update() needs gyr and acc");
+        return NULL;
+    }
+    if (check_configured(f))
+        return NULL;
+    double g[3], a[3], m[3];
+    if (read3(gyr, g, "gyr") || read3(acc, a, "acc"))
+        return NULL;
+    const double *mp = NULL;
+    if (mag != Py_None) {
+        if (read3(mag, m, "mag"))
+            return NULL;
+        mp = m;
+    }
+    double dt = f->dt;
+    if (dto != Py_None) {
+        dt = PyFloat_AsDouble(dto);
+        if (dt == -1.0 && PyErr_Occurred())
+            return NULL;
+        /* The classics refuse a bad dt (ScalarFilter.update); the flagship skips the
+         * sample instead (RobustFilter._step). */
+        if (f->kind != KIND_ROBUST && !(dt > 0.0 && isfinite(dt))) {
+            PyObject *r = PyObject_Repr(dto);
+            if (r) {
+                PyErr_Format(PyExc_ValueError, "dt must be a positive time step in s, got %U", r);
+                Py_DECREF(r);
+            }
+            return NULL;
+        }
+    }
+    filter_step(f, g, a, mp, dt);
+    return new_quaternion(filter_quaternion(f));
+}
+
+/* _run(gyr, acc, mag_or_None, out[, out6]): the update loop over C-contiguous (N, 3)
+ * float64 arrays at the default dt, writing (N, 4) orientations (and, for the
+ * flagship, the 6D estimate of the same run into out6). */
+static PyObject *filter_run(FilterObject *f, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 4 && nargs != 5) {
+        PyErr_SetString(PyExc_TypeError, "_run(gyr, acc, mag, out[, out6]) takes 4 or 5 arguments");
+        return NULL;
+    }
+    if (check_configured(f))
+        return NULL;
+    double *g, *a, *m = NULL, *out, *out6 = NULL;
+    Py_ssize_t n = array_rows(args[0], 3, &g, "gyr");
+    if (n < 0)
+        return NULL;
+    if (array_rows(args[1], 3, &a, "acc") != n)
+        goto shape;
+    if (args[2] != Py_None && array_rows(args[2], 3, &m, "mag") != n)
+        goto shape;
+    if (array_rows(args[3], 4, &out, "out") != n)
+        goto shape;
+    if (nargs == 5 && args[4] != Py_None && array_rows(args[4], 4, &out6, "out6") != n)
+        goto shape;
+    if (out6 && f->kind != KIND_ROBUST) {
+        PyErr_SetString(PyExc_TypeError, "out6 is only for the flagship filter");
+        return NULL;
+    }
+    const double dt = f->dt;
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t i = 0; i < n; i++) {
+        filter_step(f, g + 3 * i, a + 3 * i, m ? m + 3 * i : NULL, dt);
+        /* A 6D run of the flagship reports its 6D estimate even after a 9D run. */
+        const GkQuaternion q = (f->kind == KIND_ROBUST && !m) ? f->u.robust.q6 : filter_quaternion(f);
+        double *o = out + 4 * i;
+        o[0] = q.w, o[1] = q.x, o[2] = q.y, o[3] = q.z;
+        if (out6) {
+            const GkQuaternion q6 = f->u.robust.q6;
+            double *o6 = out6 + 4 * i;
+            o6[0] = q6.w, o6[1] = q6.x, o6[2] = q6.y, o6[3] = q6.z;
+        }
+    }
+    Py_END_ALLOW_THREADS
+    Py_RETURN_NONE;
+shape:
+    if (!PyErr_Occurred())
+        PyErr_SetString(PyExc_ValueError, "_run: gyr, acc, mag and out must have the same number of rows");
+    return NULL;
+}
+
+static PyObject *filter_reset(FilterObject *f, PyObject *unused)
+{
+    (void)unused;
+    switch (f->kind) {
+    case KIND_MADGWICK:
+        gk_madgwick_reset(&f->u.madgwick);
+        break;
+    case KIND_MAHONY:
+        gk_mahony_reset(&f->u.mahony);
+        break;
+    case KIND_COMPLEMENTARY:
+        gk_complementary_reset(&f->u.complementary);
+        break;
+    case KIND_ROBUST:
+        gk_robust_reset(&f->u.robust);
+        break;
+    default: /* not configured yet: the reference __init__ resets before _configure */
+        break;
+    }
+    Py_RETURN_NONE;
+}
+
+static int read_settings(PyObject *tuple, double *v, Py_ssize_t n)
+{
+    if (!PyTuple_Check(tuple) || PyTuple_GET_SIZE(tuple) != n) {
+        PyErr_Format(PyExc_ValueError, "settings must be a tuple of %zd floats", n);
+        return -1;
+    }
+    for (Py_ssize_t k = 0; k < n; k++) {
+        v[k] = PyFloat_AsDouble(PyTuple_GET_ITEM(tuple, k));
+        if (v[k] == -1.0 && PyErr_Occurred())
+            return -1;
+    }
+    return 0;
+}
+
+/* _configure(kind, settings, dt): set the algorithm and its settings, and reset. */
+static PyObject *filter_configure(FilterObject *f, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 3) {
+        PyErr_SetString(PyExc_TypeError, "_configure(kind, settings, dt) takes 3 arguments");
+        return NULL;
+    }
+    const char *kind = PyUnicode_AsUTF8(args[0]);
+    if (!kind)
+        return NULL;
+    double dt = PyFloat_AsDouble(args[2]);
+    if (dt == -1.0 && PyErr_Occurred())
+        return NULL;
+    double v[GK_ROBUST_SETTINGS_COUNT];
+    if (strcmp(kind, "madgwick") == 0) {
+        if (read_settings(args[1], v, 1))
+            return NULL;
+        GkMadgwickSettings s = {v[0]};
+        gk_madgwick_init(&f->u.madgwick, &s);
+        f->kind = KIND_MADGWICK;
+    } else if (strcmp(kind, "mahony") == 0) {
+        if (read_settings(args[1], v, 3))
+            return NULL;
+        GkMahonySettings s = {v[0], v[1], v[2]};
+        gk_mahony_init(&f->u.mahony, &s);
+        f->kind = KIND_MAHONY;
+    } else if (strcmp(kind, "complementary") == 0) {
+        if (read_settings(args[1], v, 5))
+            return NULL;
+        GkComplementarySettings s = {v[0], v[1], v[2], v[3], v[4]};
+        gk_complementary_init(&f->u.complementary, &s);
+        f->kind = KIND_COMPLEMENTARY;
+    } else if (strcmp(kind, "robust") == 0) {
+        if (read_settings(args[1], v, GK_ROBUST_SETTINGS_COUNT))
+            return NULL;
+        GkRobustSettings s;
+        gk_robust_settings_from_array(&s, v);
+        gk_robust_init(&f->u.robust, &s, dt);
+        f->kind = KIND_ROBUST;
+    } else {
+        PyErr_Format(PyExc_ValueError, "unknown compiled filter kind %R", args[0]);
+        return NULL;
+    }
+    f->dt = dt;
+    Py_RETURN_NONE;
+}
+
+static PyObject *filter_get_quaternion(FilterObject *f, void *closure)
+{
+    (void)closure;
+    return new_quaternion(filter_quaternion(f));
+}
+
+static PyObject *filter_get_quaternion_6d(FilterObject *f, void *closure)
+{
+    (void)closure;
+    if (f->kind != KIND_ROBUST) {
+        PyErr_SetString(PyExc_AttributeError, "quaternion_6d");
+        return NULL;
+    }
+    return new_quaternion(f->u.robust.q6);
+}
+
+static PyObject *filter_get_gyro_bias(FilterObject *f, void *closure)
+{
+    (void)closure;
+    if (f->kind == KIND_MAHONY) {
+        const GkVector b = f->u.mahony.bias;
+        const double v[3] = {b.x, b.y, b.z};
+        return new_vector(v, 3);
+    }
+    if (f->kind == KIND_ROBUST)
+        return new_vector(f->u.robust.bias, 3);
+    PyErr_SetString(PyExc_AttributeError, "gyro_bias");
+    return NULL;
+}
+
+static PyObject *filter_get_gyro_bias_sigma(FilterObject *f, void *closure)
+{
+    (void)closure;
+    if (f->kind != KIND_ROBUST) {
+        PyErr_SetString(PyExc_AttributeError, "gyro_bias_sigma");
+        return NULL;
+    }
+    const double *P = f->u.robust.bias_cov;
+    const double v[3] = {sqrt(P[0]), sqrt(P[4]), sqrt(P[8])};
+    return new_vector(v, 3);
+}
+
+static PyObject *filter_get_at_rest(FilterObject *f, void *closure)
+{
+    (void)closure;
+    if (f->kind != KIND_ROBUST) {
+        PyErr_SetString(PyExc_AttributeError, "at_rest");
+        return NULL;
+    }
+    return PyBool_FromLong(f->u.robust.at_rest);
+}
+
+static PyObject *filter_get_mag_disturbed(FilterObject *f, void *closure)
+{
+    (void)closure;
+    if (f->kind != KIND_ROBUST) {
+        PyErr_SetString(PyExc_AttributeError, "mag_disturbed");
+        return NULL;
+    }
+    return PyBool_FromLong(gk_robust_mag_disturbed(&f->u.robust));
+}
+
+static PyMethodDef filter_methods[] = {
+    {"update", (PyCFunction)(void (*)(void))filter_update, METH_FASTCALL | METH_KEYWORDS,
+     "update(gyr, acc, mag=None, dt=None) -> ndarray (4,): one sample (rad/s, m/s^2, uT, s)."},
+    {"reset", (PyCFunction)filter_reset, METH_NOARGS, "Forget all state."},
+    {"_run", (PyCFunction)(void (*)(void))filter_run, METH_FASTCALL,
+     "_run(gyr, acc, mag, out[, out6]): the update loop over C-contiguous float64 arrays."},
+    {"_configure", (PyCFunction)(void (*)(void))filter_configure, METH_FASTCALL,
+     "_configure(kind, settings, dt): choose the algorithm and settings, and reset."},
+    {NULL, NULL, 0, NULL},
+};
+
+static PyGetSetDef filter_getset[] = {
+    {"quaternion", (getter)filter_get_quaternion, NULL, "Sensor-to-ENU orientation, (4,).", NULL},
+    {"quaternion_6d", (getter)filter_get_quaternion_6d, NULL, "Gyro + accelerometer estimate, (4,).", NULL},
+    {"gyro_bias", (getter)filter_get_gyro_bias, NULL, "Gyro bias estimate, rad/s, (3,).", NULL},
+    {"gyro_bias_sigma", (getter)filter_get_gyro_bias_sigma, NULL, "Bias standard deviation, rad/s, (3,).", NULL},
+    {"at_rest", (getter)filter_get_at_rest, NULL, "True while at rest.", NULL},
+    {"mag_disturbed", (getter)filter_get_mag_disturbed, NULL, "True while the field is disturbed.", NULL},
+    {NULL, NULL, NULL, NULL, NULL},
+};
+
+static PyTypeObject FilterType = {
+    PyVarObject_HEAD_INIT(NULL, 0)
+    .tp_name = "gimbalkit._ccore.Filter",
+    .tp_basicsize = sizeof(FilterObject),
+    .tp_flags = Py_TPFLAGS_DEFAULT | Py_TPFLAGS_BASETYPE,
+    .tp_doc = "State of one compiled filter; base of gimbalkit.compiled_filters' classes.",
+    .tp_new = filter_new,
+    .tp_methods = filter_methods,
+    .tp_getset = filter_getset,
+};
+
+/* ------------------------------------------------------------------ module */
+
+static PyMethodDef module_methods[] = {
+    {"multiply", (PyCFunction)(void (*)(void))py_multiply, METH_FASTCALL, "multiply(p, q, out) -> status"},
+    {"rotate", (PyCFunction)(void (*)(void))py_rotate, METH_FASTCALL, "rotate(q, v, out) -> status"},
+    {"slerp", (PyCFunction)(void (*)(void))py_slerp, METH_FASTCALL, "slerp(q0, q1, t, threshold, out) -> status"},
+    {"to_matrix", (PyCFunction)(void (*)(void))py_to_matrix, METH_FASTCALL, "to_matrix(q, out) -> status"},
+    {"from_matrix", (PyCFunction)(void (*)(void))py_from_matrix, METH_FASTCALL, "from_matrix(m, out) -> status"},
+    {"from_euler", (PyCFunction)(void (*)(void))py_from_euler, METH_FASTCALL,
+     "from_euler(axes, intrinsic, angles, scale, out) -> status"},
+    {"to_euler", (PyCFunction)(void (*)(void))py_to_euler, METH_FASTCALL,
+     "to_euler(axes, intrinsic, q, tolerance, unit, out) -> (status, n_locked)"},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef ccore_module = {
+    PyModuleDef_HEAD_INIT,
+    .m_name = "gimbalkit._ccore",
+    .m_doc = "Compiled core of gimbalkit: batch quaternion kernels and the filters (see csrc/).",
+    .m_size = -1,
+    .m_methods = module_methods,
+};
+
+PyMODINIT_FUNC PyInit__ccore(void)
+{
+    import_array();
+    if (PyType_Ready(&FilterType) < 0)
+        return NULL;
+    PyObject *m = PyModule_Create(&ccore_module);
+    if (!m)
+        return NULL;
+    Py_INCREF(&FilterType);
+    if (PyModule_AddObject(m, "Filter", (PyObject *)&FilterType) < 0) {
+        Py_DECREF(&FilterType);
+        Py_DECREF(m);
+        return NULL;
+    }
+    PyModule_AddIntConstant(m, "OK", GK_OK);
+    PyModule_AddIntConstant(m, "NOT_FINITE", GK_NOT_FINITE);
+    PyModule_AddIntConstant(m, "ZERO_NORM", GK_ZERO_NORM);
+    PyModule_AddIntConstant(m, "ROBUST_SETTINGS_COUNT", GK_ROBUST_SETTINGS_COUNT);
+    return m;
+}
