@@ -59,6 +59,9 @@ size: $(BUILD)/firmware_bridge.elf
 $(BUILD)/test_core: tests/test_core.c $(CORE_SRC) $(HDRS) | $(BUILD)
 	$(HOST_CC) $(HOST_CFLAGS) -o $@ tests/test_core.c $(CORE_SRC)
 
+$(BUILD)/frame_tool: tests/frame_tool.c $(CORE_SRC) $(HDRS) | $(BUILD)
+	$(HOST_CC) $(HOST_CFLAGS) -o $@ tests/frame_tool.c $(CORE_SRC)
+
 $(BUILD)/bridge_sim: sim/bridge_sim.c sim/mpu6050_sim.c sim/mpu6050_sim.h sim/motion.c sim/motion.h | $(BUILD)
 	$(HOST_CC) $(SIM_CFLAGS) -o $@ sim/bridge_sim.c sim/mpu6050_sim.c sim/motion.c $(SIM_LIBS)
 

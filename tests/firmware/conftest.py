@@ -23,7 +23,7 @@ def pytest_collection_modifyitems(config, items):
     skip = pytest.mark.skip(reason=f"firmware toolchain missing ({' '.join(missing)}): "
                                    f"sudo apt-get install gcc-avr avr-libc simavr libsimavr-dev")
     here = Path(__file__).parent
-    needs = {"simulator", "firmware_build", "make_firmware"}
+    needs = {"simulator", "firmware_build", "make_firmware", "make_firmware_module"}
     for item in items:
         if Path(str(item.fspath)).parent == here and needs & set(item.fixturenames):
             item.add_marker(skip)
@@ -46,6 +46,12 @@ def _run_make(*targets: str) -> subprocess.CompletedProcess:
 @pytest.fixture
 def make_firmware():
     """``make_firmware(*targets)`` runs make in firmware_bridge (output captured)."""
+    return _run_make
+
+
+@pytest.fixture(scope="module")
+def make_firmware_module():
+    """:func:`make_firmware` for module-scoped fixtures."""
     return _run_make
 
 
