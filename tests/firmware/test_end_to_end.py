@@ -247,18 +247,18 @@ def test_hung_bus_times_out_is_counted_and_recovers_while_the_host_is_served(
     src, tap = tapped_source(sim.port, info_timeout=30.0)
     origin = sim.device_clock_origin
     read_until(src, sim, sim.sim_time + 0.3)
-    sim.inject_hang(0.4)          # SCL held low: TWINT never comes, the step timeouts fire
+    sim.inject_hang(0.6)          # SCL held low: TWINT never comes, the step timeouts fire
     read_until(src, sim, sim.sim_time + 0.2)
     # The main loop is not stuck in the bus: commands are answered during the hang.
     during = src.request_status()
     assert during.twi_errors >= 3 and during.flags & 0x04      # sensor fault reported
     t_hang = next(t for name, t, _ in sim.events if name == "fault-hang")
     t_ack = during.t_us * 1e-6 + origin
-    assert t_hang < t_ack < t_hang + 0.4
-    read_until(src, sim, t_hang + 1.3)
+    assert t_hang < t_ack < t_hang + 0.6
+    read_until(src, sim, t_hang + 1.6)
     st = src.request_status()
     assert st.twi_recoveries >= 1 and not (st.flags & 0x04)
-    after = [f for f in device_samples(tap) if f.t_us * 1e-6 + origin > t_hang + 0.8]
+    after = [f for f in device_samples(tap) if f.t_us * 1e-6 + origin > t_hang + 1.0]
     assert len(after) > 50
     assert sim.resets == [] and src.device_resets == 0
 
