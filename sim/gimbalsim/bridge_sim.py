@@ -279,6 +279,7 @@ class BridgeSimulator:
         self.t_start = float("nan")
         self.stats: HarnessStats | None = None
         self._proc: subprocess.Popen | None = None
+        self._stderr = None
         self._reader: threading.Thread | None = None
         self._tmp: tempfile.TemporaryDirectory | None = None
         self._lock = threading.Condition()
@@ -341,8 +342,10 @@ class BridgeSimulator:
         if not self.sensor:
             cmd.append("--no-sensor")
         cmd.append(str(elf))
+        # stderr goes to a file: a pipe nobody drains could fill and stall the harness.
+        self._stderr = tempfile.TemporaryFile(mode="w+")
         self._proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                      stderr=subprocess.PIPE, text=True, bufsize=1)
+                                      stderr=self._stderr, text=True, bufsize=1)
         self._reader = threading.Thread(target=self._read_stdout, name="bridge-sim-stdout",
                                         daemon=True)
         self._reader.start()
@@ -416,11 +419,15 @@ class BridgeSimulator:
             p.wait(timeout=5.0)
         if self._reader is not None:
             self._reader.join(timeout=5.0)
-        err = p.stderr.read() if p.stderr else ""
-        for f in (p.stdout, p.stderr):
-            if f:
-                f.close()
-        return (err or "").strip() + (f" (exit code {p.returncode})" if p.returncode else "")
+        if p.stdout:
+            p.stdout.close()
+        err = ""
+        if self._stderr is not None:
+            self._stderr.seek(0)
+            err = self._stderr.read()[-4000:]
+            self._stderr.close()
+            self._stderr = None
+        return err.strip() + (f" (exit code {p.returncode})" if p.returncode else "")
 
     def stop(self) -> HarnessStats:
         """Stop the harness (it prints its statistics) and return them. Safe to call twice."""
