@@ -211,7 +211,10 @@ class _Reader:
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
             raise self.err(dotted, v, "expected a finite number")
         if v < lo or v > hi or (strict_lo and v <= lo):
-            rng = f"{'>' if strict_lo else '>='} {lo}" if hi == math.inf else f"{lo}..{hi}"
+            if strict_lo:
+                rng = f"> {lo}" + ("" if hi == math.inf else f" and <= {hi}")
+            else:
+                rng = f">= {lo}" if hi == math.inf else f"{lo}..{hi}"
             raise self.err(dotted, v, f"allowed {rng}")
         return float(v)
 

@@ -37,8 +37,13 @@ def _slerp_toward(q, target, step_angle: float, theta: float):
 
 def rotation_angle(p, q) -> float:
     """Angle, rad in [0, π], of the rotation taking p to q (unit 4-tuples)."""
-    dot = abs(p[0] * q[0] + p[1] * q[1] + p[2] * q[2] + p[3] * q[3])
-    return 2.0 * math.acos(min(1.0, dot))
+    # Angle of p* ⊗ q from atan2(|vector part|, |scalar part|): accurate for small angles,
+    # where 2·acos(dot) loses half the digits.
+    w = p[0] * q[0] + p[1] * q[1] + p[2] * q[2] + p[3] * q[3]
+    x = p[0] * q[1] - p[1] * q[0] - p[2] * q[3] + p[3] * q[2]
+    y = p[0] * q[2] + p[1] * q[3] - p[2] * q[0] - p[3] * q[1]
+    z = p[0] * q[3] - p[1] * q[2] + p[2] * q[1] - p[3] * q[0]
+    return 2.0 * math.atan2(math.sqrt(x * x + y * y + z * z), abs(w))
 
 
 class SlerpTrajectory:
