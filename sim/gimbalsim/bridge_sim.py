@@ -35,7 +35,6 @@ without them :meth:`BridgeSimulator.start` raises :class:`BridgeSimUnavailable`.
 from __future__ import annotations
 
 import os
-import select
 import shutil
 import subprocess
 import tempfile

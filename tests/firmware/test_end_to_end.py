@@ -220,6 +220,7 @@ def test_twi_nack_fault_is_counted_and_recovered_without_reset(
         simulator, tapped_source, read_until):
     sim, src, tap, st, frames, n_before, origin = _fault_run(
         simulator, tapped_source, read_until, lambda s: s.inject_nack(0.3))
+    assert n_before >= 40                    # streaming before the fault
     fault = [t for name, t, _ in sim.events if name == "fault-nack"]
     assert len(fault) == 1
     t_fault = fault[0]
@@ -282,6 +283,7 @@ def test_stuck_sda_is_cleared_by_clocking_scl_and_the_sensor_comes_back(
         simulator, tapped_source, read_until):
     sim, src, tap, st, frames, n_before, origin = _fault_run(
         simulator, tapped_source, read_until, lambda s: s.inject_stuck_sda(5))
+    assert n_before >= 40
     names = [name for name, _, _ in sim.events]
     assert "fault-stuck" in names and "sda-released" in names, names
     t_released = next(t for name, t, _ in sim.events if name == "sda-released")
