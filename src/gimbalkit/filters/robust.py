@@ -84,6 +84,9 @@ class RobustParams:
     mag_dip_th : float
         Deviation of the dip angle from the reference that counts as a disturbance, rad.
         Default 10°.
+    mag_min_match_time : float
+        After a disturbance, time the field must match the reference before the
+        magnetometer is trusted again, s. Default 1.0.
     mag_new_time : float
         Time a new, self-consistent field must persist while moving before it is adopted
         as the reference, s. Default 20.0.
@@ -92,6 +95,18 @@ class RobustParams:
     mag_new_min_gyr : float
         Smallest angular rate counted as "moving" while a new field is being confirmed,
         rad/s. Default 20 °/s.
+    mag_hard_iron_tau : float
+        Time constant of the estimate of a sensor-fixed field offset (a magnet attached
+        to the sensor) during a disturbance, s. Default 10.0.
+    mag_hard_iron_spread_tau : float
+        Time constant of the mean square spread of the offset measurements about the
+        estimate, s. Default 2.0.
+    mag_hard_iron_th : float
+        Largest RMS spread of the offset measurements about the estimate, relative to
+        the reference norm, for the offset model to be trusted, 1. Default 0.1.
+    mag_hard_iron_min_time : float
+        Time the offset must be tracked before the compensated field is used, s.
+        Default 10.0.
     mag_max_rejection_time : float
         Longest time the magnetometer is ignored during a disturbance before it is used
         again (at reduced gain), s. Default 60.0.
@@ -119,9 +134,14 @@ class RobustParams:
     mag_ref_tau: float = 20.0
     mag_norm_th: float = 0.1
     mag_dip_th: float = 10.0 * _DEG
+    mag_min_match_time: float = 1.0
     mag_new_time: float = 20.0
     mag_new_first_time: float = 5.0
     mag_new_min_gyr: float = 20.0 * _DEG
+    mag_hard_iron_tau: float = 10.0
+    mag_hard_iron_spread_tau: float = 2.0
+    mag_hard_iron_th: float = 0.1
+    mag_hard_iron_min_time: float = 10.0
     mag_max_rejection_time: float = 60.0
     mag_rejection_factor: float = 2.0
 
@@ -270,6 +290,12 @@ class RobustFilter(OrientationFilter):
         self._mag_cand_time = 0.0
         self._mag_undisturbed = False
         self._mag_reject_time = 0.0
+        self._mag_match_time = 0.0
+        self._mag_was_disturbed = False
+        self._hi_active = False
+        self._hi = [0.0, 0.0, 0.0]
+        self._hi_var = 0.0
+        self._hi_time = 0.0
         self._q6 = (1.0, 0.0, 0.0, 0.0)
         self._q9 = (1.0, 0.0, 0.0, 0.0)
         self._has_mag = False
@@ -543,6 +569,19 @@ class RobustFilter(OrientationFilter):
             )
         else:
             undisturbed = False
+        # Hysteresis: after a disturbance the field must match the reference for
+        # mag_min_match_time before it is trusted again. A magnet moving with the sensor
+        # sweeps norm and dip through the reference values now and then; a single
+        # matching instant is no evidence that the disturbance is over.
+        if undisturbed:
+            self._mag_match_time += dt
+            undisturbed = self._mag_match_time >= p.mag_min_match_time or not self._mag_was_disturbed
+        else:
+            self._mag_match_time = 0.0
+        if undisturbed:
+            self._mag_was_disturbed = False
+        elif self._mag_ref_valid:
+            self._mag_was_disturbed = True
         if undisturbed:
             k = 1.0 - math.exp(-dt / p.mag_ref_tau)
             self._mag_ref_norm += k * (cn - self._mag_ref_norm)
@@ -579,6 +618,15 @@ class RobustFilter(OrientationFilter):
             self._mag_cand_norm = -1.0
         self._mag_undisturbed = undisturbed
 
+        # ---- hard-iron compensation while disturbed
+        compensated = False
+        if undisturbed or not self._mag_ref_valid:
+            self._hi_active = False
+        else:
+            compensated, ex, ey, ez = self._hard_iron_step(mx, my, mz, ex, ey, ez, dt)
+            if compensated:
+                self._mag_reject_time = max(0.0, self._mag_reject_time - p.mag_rejection_factor * dt)
+
         # ---- heading correction, delta* = atan2(m_E,x, m_E,y) puts the field's
         # horizontal part on North (+y in ENU).
         target = math.atan2(ex, ey)
@@ -586,7 +634,7 @@ class RobustFilter(OrientationFilter):
             self._delta = target
             self._mag_n = 1
             return
-        if undisturbed or not self._mag_ref_valid:
+        if undisturbed or compensated or not self._mag_ref_valid:
             k = 1.0 - math.exp(-dt / p.tau_mag)
         elif self._mag_reject_time > p.mag_max_rejection_time:
             k = (1.0 - math.exp(-dt / p.tau_mag)) / p.mag_rejection_factor
@@ -596,6 +644,58 @@ class RobustFilter(OrientationFilter):
         self._mag_n += 1
         k = max(k, 1.0 / self._mag_n)
         self._delta = _wrap(self._delta + k * _wrap(target - self._delta))
+
+    def _hard_iron_step(self, mx, my, mz, ex, ey, ez, dt):
+        """Track a sensor-fixed field offset h while disturbed; return the compensated field.
+
+        With the reference field ``m_ref = n (0, cos dip, sin dip)`` in ENU and the
+        current estimate q9, the sensor should read ``R(q9)ᵀ m_ref``; the difference
+        ``h_meas = m - R(q9)ᵀ m_ref`` is low-passed into ``h``. A magnet attached to the
+        sensor makes ``h_meas`` constant while the sensor turns, so its spread about
+        ``h`` stays small; a field fixed in the world (a magnet near the path) makes
+        ``h_meas`` turn with the sensor, the spread grows and nothing is compensated.
+        While still, ``h`` also absorbs any heading error, so the compensated field
+        agrees with the gyro-propagated heading: no correction, never a wrong one.
+
+        Returns (usable, ex, ey, ez): whether the compensated field passes the norm and
+        dip tests against the reference, and that field in the frame E'.
+        """
+        p = self.params
+        n, dip = self._mag_ref_norm, self._mag_ref_dip
+        rx, ry, rz = 0.0, n * math.cos(dip), n * math.sin(dip)
+        w, x, y, z = self._q9
+        sx, sy, sz = _qrot(w, -x, -y, -z, rx, ry, rz)
+        hx, hy, hz = mx - sx, my - sy, mz - sz
+        if not self._hi_active:
+            self._hi_active = True
+            self._hi = [hx, hy, hz]
+            self._hi_var = (p.mag_hard_iron_th * n) ** 2 * 4.0
+            self._hi_time = 0.0
+            return False, ex, ey, ez
+        h = self._hi
+        k = 1.0 - math.exp(-dt / p.mag_hard_iron_tau)
+        h[0] += k * (hx - h[0])
+        h[1] += k * (hy - h[1])
+        h[2] += k * (hz - h[2])
+        dx, dy, dz = hx - h[0], hy - h[1], hz - h[2]
+        kv = 1.0 - math.exp(-dt / p.mag_hard_iron_spread_tau)
+        self._hi_var += kv * (dx * dx + dy * dy + dz * dz - self._hi_var)
+        self._hi_time += dt
+        if self._hi_time < p.mag_hard_iron_min_time or self._hi_var > (p.mag_hard_iron_th * n) ** 2:
+            return False, ex, ey, ez
+        w6, x6, y6, z6 = self._q6
+        cx, cy, cz = _qrot(w6, x6, y6, z6, mx - h[0], my - h[1], mz - h[2])
+        cn = math.sqrt(cx * cx + cy * cy + cz * cz)
+        if cn < 1e-9:
+            return False, ex, ey, ez
+        cd = math.asin(max(-1.0, min(1.0, cz / cn)))
+        ok = abs(cn - n) < p.mag_norm_th * n and abs(cd - dip) < p.mag_dip_th
+        return ok, cx, cy, cz
+
+    @property
+    def hard_iron(self) -> np.ndarray:
+        """Sensor-fixed field offset being compensated during a disturbance, µT, (3,); zeros when none."""
+        return np.array(self._hi if self._hi_active else [0.0, 0.0, 0.0])
 
     def _kf_update3(self, y0, y1, y2, r):
         """Kalman update with a direct observation of all three bias components."""
