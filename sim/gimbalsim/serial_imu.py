@@ -69,7 +69,8 @@ FW_VERSION = (1, 0, 0)
 RESET_POWER_ON, RESET_EXTERNAL = 0x01, 0x02
 SENSOR_BASE_HZ = 1000      # MPU-6050 output rate with the DLPF on (register map §4.2)
 HOST_TIMEOUT_S = 0.5       # PROTOCOL.md: host-silence timeout default 500 ms
-SERVO_LIMITS_US = (500, 2500)
+# Servo limits and safe pulse: firmware_bridge/avr/board.h defaults.
+SERVO_LIMITS_US = (1000, 2000)
 SERVO_SAFE_US = 1500
 TX_BUFFER_LIMIT = 64 * 1024  # bytes the simulated link may hold before frames overrun
 #: Samples the board can fall behind before it loses the oldest (the MPU-6050's 1024-byte
@@ -332,22 +333,27 @@ def corrupt_wire(wire: bytes, rng: np.random.Generator) -> bytes:
 def sensor_rate_for(requested_hz: int, budget_hz: int) -> tuple[int, int]:
     """Rate the MPU-6050 divider gives for a request, and the ACK result.
 
-    ``rate = 1 kHz / (1 + SMPLRT_DIV)`` (register map §4.2), divider 0…255; requests
-    above the link budget are clamped to it (PROTOCOL.md, Link budget).
+    ``rate = 1 kHz / (1 + SMPLRT_DIV)`` (register map §4.2), divider 0…255, chosen as
+    the firmware does (``firmware_bridge/core/mpu6050.c``): the nearest divider in integer
+    arithmetic, stepped down until under the link budget; the reported rate is the
+    integer part. A request above the budget or under the slowest rate (3.9 Hz) is
+    clamped (PROTOCOL.md, Link budget).
 
     Returns
     -------
     (rate_hz, result) : tuple of int
-        Rate reported in INFO, rounded to the nearest integer; :class:`AckResult` code.
+        Rate reported in INFO; :class:`AckResult` code.
     """
-    result = AckResult.ACCEPTED
-    target = requested_hz
-    if target > budget_hz:
-        target, result = budget_hz, AckResult.CLAMPED
-    div = min(255, max(0, round(SENSOR_BASE_HZ / target) - 1))
-    if SENSOR_BASE_HZ / (1 + div) > budget_hz:
-        div += 1
-    return round(SENSOR_BASE_HZ / (1 + div)), int(result)
+    base = SENSOR_BASE_HZ
+    want = min(requested_hz, max(1, budget_hz))
+    if want < 4:
+        div = 255
+    else:
+        div = (base + want // 2) // want - 1
+        while div < 255 and base // (1 + div) > budget_hz:
+            div += 1
+    clamped = requested_hz > budget_hz or requested_hz < base // 256
+    return base // (1 + div), int(AckResult.CLAMPED if clamped else AckResult.ACCEPTED)
 
 
 def link_budget_hz(baud: int, sample_wire_bytes: int) -> int:
@@ -447,6 +453,7 @@ class SerialIMUSimulator:
         #: servo pulse widths now on the outputs, µs
         self.servo_us = [0, 0]
         self.parked = False
+        self._armed = False  # a SET_SERVOS has come since boot
         self._replies: list = []
         self.record_truth = record_truth
         #: seq → host time (s) at which that sample was taken, since the last boot.
@@ -495,6 +502,11 @@ class SerialIMUSimulator:
                 os.rmdir(self._own_link_dir)
             except OSError:
                 pass
+
+    @property
+    def pending_bytes(self) -> int:
+        """Bytes queued in the simulated board's link not yet written into the pty."""
+        return len(self._out)
 
     def pause(self) -> None:
         """Stop taking samples (the board keeps answering commands and sending what it
@@ -557,6 +569,7 @@ class SerialIMUSimulator:
         self._last_host_rx: float | None = None
         self.servo_us = [0, 0]
         self.parked = False
+        self._armed = False
         self._twi_errors = self._tx_overruns = self._dropped_samples = 0
         self._rx = FrameDecoder(synced=True, on_error=self._on_rx_error)
         self._rx_errors_acked = 0
@@ -625,8 +638,12 @@ class SerialIMUSimulator:
     def _on_rx_error(self, exc: FrameError) -> None:
         self.tally.rx_errors += 1
         if exc.kind == "length" and exc.frame_type is not None:
-            self._reply(Ack(cmd_type=exc.frame_type, result=AckResult.BAD_LENGTH,
-                            cmd_seq=exc.seq))
+            # As firmware_bridge/core/command.c: a type that is not a command is
+            # "unknown type" whatever its length.
+            known = exc.frame_type in (FrameType.SET_RATE, FrameType.REQUEST_INFO,
+                                       FrameType.SET_SERVOS, FrameType.REQUEST_STATUS)
+            self._reply(Ack(cmd_type=exc.frame_type, cmd_seq=exc.seq,
+                            result=AckResult.BAD_LENGTH if known else AckResult.UNKNOWN_TYPE))
 
     def _reply(self, frame) -> None:
         self._replies.append(frame)
@@ -666,6 +683,7 @@ class SerialIMUSimulator:
                     pulses.append(q)
                 self.servo_us = pulses
                 self.parked = False
+                self._armed = True
                 self._reply(Ack(cmd_type=frame.TYPE, result=result, cmd_seq=frame.seq))
             elif isinstance(frame, UnknownFrame) or frame.TYPE not in (
                     FrameType.SET_RATE, FrameType.REQUEST_INFO, FrameType.SET_SERVOS,
@@ -780,7 +798,7 @@ class SerialIMUSimulator:
             if now >= self._next_status:
                 self._emit(self._status(now))
                 self._next_status += 1.0
-            if (self._last_host_rx is not None and any(self.servo_us) and not self.parked
+            if (self._armed and not self.parked
                     and now - self._last_host_rx > HOST_TIMEOUT_S):
                 self.servo_us = [SERVO_SAFE_US, SERVO_SAFE_US]
                 self.parked = True

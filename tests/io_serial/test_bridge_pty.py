@@ -27,8 +27,8 @@ def check_lossless(sim, src, samples, seconds):
     t = np.array([s.t for s in samples])
     # Sample seqs only skip where INFO/STATUS frames went (STATUS once per second).
     gaps = np.diff(seqs)
-    assert set(gaps.tolist()) <= {1, 2}
-    assert (gaps == 2).sum() <= seconds + 1
+    assert set(gaps.tolist()) <= {1, 2}, f"seq gaps {sorted(set(gaps.tolist()))}"
+    assert (gaps == 2).sum() <= seconds + 1, f"{(gaps == 2).sum()} frames between samples"
     # Nothing lost on the link. The simulated board itself loses samples only if its
     # thread is starved for longer than its FIFO (85 ms) on a crowded machine; those are
     # reported by its STATUS and must be what the source counts.
@@ -39,10 +39,10 @@ def check_lossless(sim, src, samples, seconds):
     return len(samples)
 
 
-def drain(src, quiet_s=0.3):
-    """Read until nothing has come for ``quiet_s`` seconds."""
+def drain(src, sim, quiet_s=0.3):
+    """Read until the paused board has nothing queued and nothing came for ``quiet_s``."""
     out = []
-    while batch := src.read(quiet_s):
+    while (batch := src.read(quiet_s)) or sim.pending_bytes:
         out += batch
     return out
 
@@ -53,11 +53,12 @@ def run_lossless(make_sim, read_for, seconds):
         assert src.info.chip == "MPU-6050" and src.info.rate_hz == 1000
         samples = read_for(src, seconds)
         sim.pause()
-        samples += drain(src)
+        samples += drain(src, sim)
         src.request_status()  # the board's own drop count, up to date
         sent = sim.tally.since(sim.boot_tally).samples
     n = check_lossless(sim, src, samples, seconds + 1)
-    assert n == sent  # every sample the board took arrived, none twice
+    # Every sample the board sent arrived, none twice.
+    assert n == sent, (n, sent, src.counters, src.decoder.counters, sim.tally)
     assert n >= 0.9 * 1000 * seconds
     return n
 
@@ -190,6 +191,7 @@ def test_commands_and_their_replies(make_sim, read_for):
     sim = make_sim(rate_hz=1000)
     with open_source(f"serial:{sim.port}?baud=1000000") as src:
         assert src.set_rate(300).rate_hz == 333  # 1 kHz / (1 + 2): the divider's rate
+        assert src.set_rate(150).rate_hz == 142  # divider 6 (nearest), integer part
         info = src.set_rate(5000)  # over the link budget: clamped
         assert info.rate_hz == 1000
         assert src.set_rate(200).rate_hz == 200
@@ -199,7 +201,7 @@ def test_commands_and_their_replies(make_sim, read_for):
         assert src.set_servos(1500, 1600).result == AckResult.ACCEPTED
         assert src.set_servos(1500, 3000).result == AckResult.CLAMPED
         st = src.request_status()
-        assert st.servo_us == (1500, 2500) and not st.flags & 1
+        assert st.servo_us == (1500, 2000) and not st.flags & 1  # limits 1000…2000 µs
         assert src.request_info().chip_id == 0x68
         read_for(src, 0.7)  # host silence > 500 ms parks the servos
         st = src.request_status()
