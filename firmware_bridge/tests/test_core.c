@@ -117,6 +117,11 @@ static void test_receiver_resync(void)
     for (int i = 0; i < 70; i++)
         CHECK(frame_rx_push(&rx, 0x55, &f) == FRAME_PENDING, "pending");
     CHECK(frame_rx_push(&rx, 0x00, &f) == FRAME_ERR_LONG, "over 64 bytes is long");
+    /* Exactly 64 bytes is not "long": it is decoded (and fails on its content). */
+    for (int i = 0; i < 64; i++)
+        frame_rx_push(&rx, 0x40, &f);
+    frame_status_t at64 = frame_rx_push(&rx, 0x00, &f);
+    CHECK(at64 != FRAME_ERR_LONG && at64 != FRAME_OK, "64 bytes gave %s", frame_status_name(at64));
     CHECK(frame_rx_push(&rx, 0x00, &f) == FRAME_EMPTY, "bare delimiter is empty");
     uint8_t p[2] = {200, 0};
     size_t n = frame_encode(FRAME_SET_RATE, 7, 0, p, 2, wire);
