@@ -9,7 +9,8 @@ cannot tell it from hardware:
   answers SET_RATE / REQUEST_INFO / SET_SERVOS / REQUEST_STATUS with ACK (+ INFO / STATUS),
   parks the servos after 500 ms of host silence, and resets when the port is opened (the
   DTR line of an Uno-class board), which is detected as the pty's slave side going from
-  closed to open.
+  closed to open (a close and reopen within one simulator loop, about a millisecond, is
+  not seen: the board then behaves as one with its DTR reset disabled).
 * **wit**: WitMotion 11-byte 0x55 packets (0x51 acceleration, 0x52 angular rate,
   0x53 angle, 0x54 magnetometer, 0x59 quaternion) at the rate; no commands, no reset.
 

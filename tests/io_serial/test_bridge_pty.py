@@ -342,3 +342,22 @@ def test_random_mems_motion_streams(make_sim, read_for):
     acc = np.array([s.acc for s in samples])
     assert len(samples) > 50
     assert np.linalg.norm(acc, axis=1).mean() == pytest.approx(9.81, abs=0.5)
+
+
+def test_reopening_the_port_resets_the_board_again(make_sim, read_for):
+    sim = make_sim(rate_hz=500)
+    for _ in range(2):
+        with BridgeSource(sim.port) as src:
+            assert src.device_info.seq == 0 and src.device_info.reset_cause == 0x02
+            assert len(read_for(src, 0.3)) > 100
+            assert src.counters.crc_errors == 0 and src.counters.dropped == 0
+        time.sleep(0.05)  # the board sees the port closed (a faster reopen goes unseen)
+    assert sim.tally.resets == 3  # power-on, then one per open (DTR)
+
+
+def test_vanished_port_without_reconnect_raises(make_sim, read_for):
+    sim = make_sim(rate_hz=200, faults=Faults(vanish_at=[0.4], vanish_for=5.0))
+    with BridgeSource(sim.port, reconnect=False) as src:
+        with pytest.raises(BridgeError, match="serial port lost"):
+            read_for(src, 2.0)
+        assert src.counters.bus_errors == 1

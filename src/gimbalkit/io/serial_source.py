@@ -331,6 +331,9 @@ class BridgeSource(Source):
                     f"rejected; last error: {self.decoder.last_error}). Is it a gimbalkit "
                     f"bridge running at {self.baud} baud?")
             if now >= next_request and self._ser is not None:
+                # A board that did not reset on open (or whose boot INFO was lost) answers
+                # this. One still in its bootloader takes the bytes as a bad sync and
+                # starts the application (Optiboot resets by watchdog on a bad frame).
                 self._send(RequestInfo(seq=self._next_seq()))
                 next_request = now + self.INFO_REQUEST_AFTER_S
             self._pump(min(deadline, next_request) - now)
@@ -406,7 +409,10 @@ class BridgeSource(Source):
             return
         self.counters.reconnects += 1
         # A board that did not reset with the reconnect still reports itself.
-        self._send(RequestInfo(seq=self._next_seq()))
+        try:
+            self._send(RequestInfo(seq=self._next_seq()))
+        except BridgeError:
+            pass  # gone again: counted, and the next read retries
 
     def _process(self, received: list[Received], host_t: float) -> None:
         c = self.counters
