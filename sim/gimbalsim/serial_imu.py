@@ -378,7 +378,8 @@ class SerialIMUSimulator:
     protocol : {"bridge", "wit"}
         Wire protocol.
     motion : str or callable
-        Built-in motion name (:data:`MOTIONS`) or ``f(t) -> TrueState``.
+        Motion name (:data:`MOTIONS`, :data:`GENERATED_MOTIONS`) or ``f(t) -> TrueState``
+        with ``t`` in seconds since :meth:`start` (see :attr:`t_start`).
     faults : Faults or None
         Fault injection.
     with_mag : bool
@@ -470,6 +471,12 @@ class SerialIMUSimulator:
         if self._slave_path is None:
             raise RuntimeError("simulator not started")
         return self._slave_path
+
+    @property
+    def t_start(self) -> float:
+        """Host time (the ``clock``, s) of :meth:`start`: ``motion(t)`` is evaluated at
+        ``t = host time − t_start``, so a caller can share the motion's time line."""
+        return self._t_start
 
     @property
     def running(self) -> bool:
