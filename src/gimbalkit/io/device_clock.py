@@ -118,8 +118,9 @@ class DeviceClockMapper:
 
     Notes
     -----
-    Mapped times never lie after the host's receive time of the same sample (a sample
-    cannot arrive before it was taken) and never decrease.
+    Mapped times never decrease, and never lie after the host time given with the same
+    sample (a sample cannot arrive before it was taken) unless keeping them in order
+    requires it.
     """
 
     def __init__(self, block_s: float = 0.5, window_s: float = 30.0,
