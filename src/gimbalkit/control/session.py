@@ -25,7 +25,7 @@ def servo_limits(rig) -> tuple[tuple[float, float], tuple[float, float]]:
     return (rig.pan_servo.servo_range(rig.pan_range), rig.tilt_servo.servo_range(rig.tilt_range))
 
 
-def build_sink(cfg: RigConfig, source=None):
+def build_sink(cfg: RigConfig, source=None, bus=None):
     """The (unopened) servo sink the config names.
 
     Parameters
@@ -34,6 +34,9 @@ def build_sink(cfg: RigConfig, source=None):
     source : Source, optional
         The opened IMU source; the ``bridge:`` sink sends its pulse commands over the same
         serial link.
+    bus : SMBus-like, optional
+        The I2C bus for a ``pca9685:`` sink (default: ``/dev/i2c-BUS`` opened by the driver);
+        tests inject a fake one.
 
     Raises
     ------
@@ -71,7 +74,7 @@ def build_sink(cfg: RigConfig, source=None):
 
         names = "" if "names" in uri.params else f"&names={','.join(cfg.joint_names)}"
         try:
-            sink = open_uri(f"pca9685:{uri.target}?{query}{names}")
+            sink = open_uri(f"pca9685:{uri.target}?{query}{names}", bus=bus)
         except ValueError as exc:
             raise ConfigError(f"servos.uri: {exc}") from None
         for name, (lo, hi), s in zip(cfg.joint_names, ((plo, phi), (tlo, thi)), sink.servos):
@@ -89,11 +92,16 @@ def build_sink(cfg: RigConfig, source=None):
     except ImportError:
         raise ConfigError("servos.uri = 'bridge:': this installation has no bridge servo "
                           "sink (gimbalkit.io.bridge_servos)") from None
-    if source is None or not hasattr(source, "set_servos"):
+    if not uri.target and (source is None or not hasattr(source, "set_servos")):
         raise ConfigError("servos.uri = 'bridge:' needs source.uri to be the bridge board "
-                          "(serial:PORT), whose link carries the servo commands")
-    return bridge_servos.from_uri(f"bridge:{uri.target}?{query}", source=source, limits=limits,
-                                  names=cfg.joint_names)
+                          "(serial:PORT), whose link carries the servo commands; or name the "
+                          "board's port, bridge:PORT")
+    try:
+        return bridge_servos.from_uri(f"bridge:{uri.target}?{query}",
+                                      source=None if uri.target else source, limits=limits,
+                                      names=cfg.joint_names)
+    except ValueError as exc:
+        raise ConfigError(f"servos.uri: {exc}") from None
 
 
 class StatusPrinter:
