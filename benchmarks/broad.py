@@ -418,6 +418,42 @@ def print_report(table, results, names, speed, out=None):
             print(f"{n:<{w}} {_rate(s.get('batch'))} {_rate(s.get('loop'))}", file=out)
 
 
+#: Short descriptions of the peers for the markdown table.
+PEER_LABELS = {
+    "vqf": "VQF online (`vqf`)",
+    "vqf-offline": "VQF offline smoother (`vqf`, `offlineVQF`)",
+    "vqf-basic": "BasicVQF (`vqf`)",
+    "fusion": "Fusion (`imufusion`, gain 0.5, bias module)",
+    "ahrs-madgwick": "Madgwick (`ahrs`, β 0.1)",
+    "ahrs-mahony": "Mahony (`ahrs`, Kp 0.74, Ki 0.0012)",
+}
+
+
+def markdown(table, speed, names) -> str:
+    """The all-trials table (and throughput) as markdown, for the README."""
+    rows = table["all"]
+    lines = ["| filter | 9D total | 6D total | inclination | undisturbed 9D / 6D | disturbed 9D / 6D "
+             "| published 9D / 6D / incl (same package or gains) |", "|---|---|---|---|---|---|---|"]
+    for n in names:
+        v = rows[n]
+        label = PEER_LABELS.get(n, f"gimbalkit `{n}`" + (" (flagship)" if n == filters.DEFAULT else ""))
+        if n == filters.DEFAULT:
+            label = f"**{label}**"
+        u, d = table.get("undisturbed", {}).get(n), table.get("disturbed", {}).get(n)
+        ud = "–" if u is None else f"{u['total_9d']:.2f} / {u['total_6d']:.2f}"
+        dd = "–" if d is None else f"{d['total_9d']:.2f} / {d['total_6d']:.2f}"
+        pub = PUBLISHED.get(n)
+        ps = "–" if pub is None else f"{pub[0]:.2f} / {pub[1]:.2f} / {pub[2]:.2f}"
+        lines.append(f"| {label} | {v['total_9d']:.2f} | {v['total_6d']:.2f} | {v['incl_6d']:.2f} "
+                     f"| {ud} | {dd} | {ps} |")
+    if speed:
+        lines += ["", "| filter | `run` samples/s | `update` loop samples/s |", "|---|---|---|"]
+        for n in names:
+            sp = speed.get(n, {})
+            lines.append(f"| {n} | {_rate(sp.get('batch')).strip()} | {_rate(sp.get('loop')).strip()} |")
+    return "\n".join(lines)
+
+
 def select_trials(data: Path, spec: str | None):
     files = sorted(data.glob("*.mat"))
     if not files:
@@ -443,10 +479,20 @@ def main(argv=None) -> int:
     ap.add_argument("--jobs", type=int, default=1, help="worker processes over trials (default 1)")
     ap.add_argument("--json", type=Path, default=DEFAULT_JSON, help=f"output JSON (default {DEFAULT_JSON})")
     ap.add_argument("--plots", type=Path, help="write one error-over-time plot per trial here")
+    ap.add_argument("--markdown", action="store_true",
+                    help="also print the all-trials and throughput tables as markdown")
+    ap.add_argument("--from-json", type=Path, metavar="JSON",
+                    help="print the report of an earlier run from its JSON instead of running")
     ap.add_argument("--throughput-samples", type=int, default=20000,
                     help="samples of the first trial used for the speed columns; 0 skips (default 20000)")
     args = ap.parse_args(argv)
 
+    if args.from_json:
+        doc = json.loads(args.from_json.read_text())
+        print_report(doc["groups"], doc["trials"], doc["filters"], doc["throughput_samples_per_s"])
+        if args.markdown:
+            print("\n" + markdown(doc["groups"], doc["throughput_samples_per_s"], doc["filters"]))
+        return 0
     names = ([s.strip() for s in args.filters.split(",") if s.strip()] if args.filters
              else available_filters())
     for n in names:
@@ -474,6 +520,8 @@ def main(argv=None) -> int:
     if args.throughput_samples > 0:
         speed = throughput(names, read_broad(files[0]), args.throughput_samples)
     print_report(table, results, names, speed)
+    if args.markdown:
+        print("\n" + markdown(table, speed, names))
     args.json.parent.mkdir(parents=True, exist_ok=True)
     doc = {
         "dataset": "BROAD (Laidig et al., Data 6(7), 2021, doi:10.3390/data6070072), CC BY 4.0",

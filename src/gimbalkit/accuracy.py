@@ -56,6 +56,8 @@ def error_quaternion(q_est, q_ref) -> np.ndarray:
     """
     a = _as_quats(q_est, "q_est")
     b = _as_quats(q_ref, "q_ref")
+    # Written out rather than gimbalkit.quat.multiply: references carry NaN rows
+    # (occluded markers) that must flow through and drop out later, and quat rejects NaN.
     w1, x1, y1, z1 = np.moveaxis(a, -1, 0)
     # conj(q_ref) = [w, -x, -y, -z]; Hamilton product written out for speed on (N, 4).
     w2, x2, y2, z2 = np.moveaxis(b, -1, 0)

@@ -168,6 +168,10 @@ def test_bad_parameters_are_named(name):
         filters.create(name, -1.0)
     with pytest.raises(ValueError, match="dt"):
         filters.create(name, 100.0).update([0, 0, 0], [0, 0, G], dt=-0.01)
+    with pytest.raises(ValueError, match="3 numbers"):
+        filters.create(name, 100.0).update([0, 0], [0, 0, G])
+    with pytest.raises(ValueError, match="mag must have the shape"):
+        filters.create(name, 100.0).run(np.zeros((4, 3)), np.zeros((4, 3)), np.zeros((3, 3)))
 
 
 def test_parameter_validation_messages():

@@ -174,12 +174,18 @@ class ScalarFilter(OrientationFilter):
             Sensor-to-ENU ``[w, x, y, z]``. The first sample initialises the estimate
             from gravity (and the field); a sample containing NaN is skipped.
         """
-        gx, gy, gz = (float(v) for v in gyr)
-        ax, ay, az = (float(v) for v in acc)
-        if mag is None:
-            mx = my = mz = None
-        else:
-            mx, my, mz = (float(v) for v in mag)
+        try:
+            gx, gy, gz = (float(v) for v in gyr)
+            ax, ay, az = (float(v) for v in acc)
+            if mag is None:
+                mx = my = mz = None
+            else:
+                mx, my, mz = (float(v) for v in mag)
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"gyr, acc (and mag) must each be 3 numbers; got gyr={gyr!r}, acc={acc!r}, "
+                f"mag={mag!r}"
+            ) from None
         if dt is None:
             dt = self.dt
         elif not (dt > 0.0 and _isfinite(dt)):
