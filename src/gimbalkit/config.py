@@ -133,8 +133,8 @@ class RigConfig:
     mount: tuple = (1.0, 0.0, 0.0, 0.0)
     camera_forward: tuple = (1.0, 0.0, 0.0)
     singular: float = math.radians(2.0)
-    pan: AxisConfig = AxisConfig(-math.pi, math.pi)
-    tilt: AxisConfig = AxisConfig(-math.pi / 2, math.pi / 2)
+    pan: AxisConfig = AxisConfig(math.radians(-170.0), math.radians(170.0))
+    tilt: AxisConfig = AxisConfig(math.radians(-80.0), math.radians(80.0))
     max_rate: float = math.radians(180.0)
     max_accel: float = math.radians(720.0)
     mode: str = "stabilise"
@@ -321,8 +321,10 @@ def parse_config(data: dict, where: str = "rig.toml") -> RigConfig:
         raise r.err("kinematics.camera_forward", list(fwd),
                     "must lie in the tilt link's x-z plane (y component 0)")
     singular = r.number(kin, "kinematics.singular_deg", 2.0, 0.0, 30.0, strict_lo=True)
-    pan = _axis(r, "pan", -180.0, 180.0)
-    tilt = _axis(r, "tilt", -90.0, 90.0)
+    # Defaults inside one turn of a position-mode servo (a one-turn Dynamixel cannot reach
+    # both ±180°: that is 4096 ticks on a 0..4095 scale).
+    pan = _axis(r, "pan", -170.0, 170.0)
+    tilt = _axis(r, "tilt", -80.0, 80.0)
 
     trj = r.table("trajectory")
     max_rate = r.number(trj, "trajectory.max_rate_dps", 180.0, 0.0, 3600.0, strict_lo=True)

@@ -1,0 +1,86 @@
+"""``gimbalkit run`` on the twins: the simulators as separate processes, as real devices are."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+
+def _start(*argv):
+    p = subprocess.Popen([sys.executable, "-m", "gimbalsim", *argv], stdout=subprocess.PIPE,
+                         text=True)
+    port = p.stdout.readline().strip()
+    assert port.startswith("/"), port
+    return p, port
+
+
+@pytest.fixture
+def twins():
+    imu, imu_port = _start("serial-imu", "--rate", "200")
+    dxl, dxl_port = _start("dynamixel", "--ids", "1,2")
+    yield imu_port, dxl_port
+    for p in (imu, dxl):
+        p.terminate()
+        p.wait(timeout=10)
+        p.stdout.close()
+
+
+def _config(tmp_path, imu_port, dxl_port, safe="torque-off"):
+    cfg = tmp_path / "rig.toml"
+    cfg.write_text(f'''
+[source]
+uri = "serial:{imu_port}"
+[servos]
+uri = "dynamixel:{dxl_port}?ids=1,2&baud=1000000"
+safe_state = "{safe}"
+[mode]
+name = "look-at"
+direction = [1.0, 1.0, 0.2]
+''')
+    return cfg
+
+
+def test_run_for_a_duration(tmp_path, twins):
+    cfg = _config(tmp_path, *twins)
+    rep = tmp_path / "rep.json"
+    log = tmp_path / "run.mcap"
+    r = subprocess.run([sys.executable, "-m", "gimbalkit", "run", "--config", str(cfg),
+                        "--duration", "1.5", "--no-live", "--report", str(rep), "--log", str(log)],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    report = json.loads(rep.read_text())
+    assert report["end_reason"] == "duration" and report["safe_state_ok"]
+    assert report["servo_commands"] > 100 and report["servo_errors"] == 0
+    assert log.stat().st_size > 1000
+
+
+def test_ctrl_c_leaves_the_rig_safe(tmp_path, twins):
+    cfg = _config(tmp_path, *twins, safe="hold")
+    rep = tmp_path / "rep.json"
+    p = subprocess.Popen([sys.executable, "-m", "gimbalkit", "run", "--config", str(cfg),
+                          "--no-live", "--report", str(rep)],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 30
+    # Wait until the loop is cycling (its first status line), then press Ctrl-C.
+    while time.monotonic() < deadline:
+        line = p.stderr.readline()
+        if "rate=" in line:
+            break
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=30)
+    assert p.returncode == 130, err
+    report = json.loads(rep.read_text())
+    assert report["end_reason"] == "interrupted" and report["safe_state_ok"] is True
+
+
+def test_bad_config_names_the_key(tmp_path):
+    cfg = tmp_path / "rig.toml"
+    cfg.write_text('[source]\nuri = "serial:/dev/null"\n[servos]\nuri = "servo:x"\n')
+    r = subprocess.run([sys.executable, "-m", "gimbalkit", "run", "--config", str(cfg)],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "servos.uri" in r.stderr and "dynamixel" in r.stderr
