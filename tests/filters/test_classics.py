@@ -210,6 +210,22 @@ def test_tracks_simulated_motion_within_bounds(name, sim_run):
 
 
 @pytest.mark.parametrize("name", CLASSICS)
+def test_converges_from_a_corrupted_first_sample(name, sim_run):
+    # The first sample is taken during a bump: its acc is 25° off and its mag 60° off,
+    # so the filter starts far from the truth and must converge.
+    truth, meas = sim_run
+    acc, mag = meas.acc.copy(), meas.mag.copy()
+    bump = quat.from_axis_angle(np.array([1.0, 0.3, 0]), math.radians(25.0))
+    acc[0] = quat.rotate(bump, acc[0])
+    mag[0] = quat.rotate(quat.from_axis_angle(np.array([0.0, 0, 1]), math.radians(60.0)), mag[0])
+    q = filters.create(name, meas.rate).run(meas.gyr, acc, mag)
+    err = np.degrees(accuracy.error_angles(accuracy.error_quaternion(q, truth.quat))[0])
+    assert err[0] > 20.0
+    late = truth.t >= 30.0
+    assert accuracy.score(q, truth.quat, late).total_rmse_deg < TRACK_BOUNDS[name][0]
+
+
+@pytest.mark.parametrize("name", CLASSICS)
 def test_ideal_sensor_gives_near_exact_tracking(name, ideal_run):
     # With perfect sensors the only error is each filter's own dynamics: small.
     t = ideal_run

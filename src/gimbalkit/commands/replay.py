@@ -58,10 +58,14 @@ def _parse_params(items):
 
 
 class _Progress:
-    """A one-line progress bar on stderr, drawn only for long inputs on a terminal-ish stream."""
+    """A one-line progress bar on stderr, drawn only when enabled and stderr is a terminal
+    (a redirected stderr gets no carriage-return clutter)."""
 
-    def __init__(self, total: int, enabled: bool, stream=sys.stderr):
-        self.total, self.enabled, self.stream = total, enabled, stream
+    def __init__(self, total: int, enabled: bool, stream=None):
+        stream = sys.stderr if stream is None else stream
+        isatty = getattr(stream, "isatty", None)
+        self.total, self.stream = total, stream
+        self.enabled = bool(enabled and total > 0 and isatty is not None and isatty())
         self.t0 = time.perf_counter()
         self.last = -1
 
