@@ -34,7 +34,12 @@ def test_demo_runs_end_to_end_and_reports(tmp_path):
     # sign or frame anywhere gives tens of degrees).
     assert rep["pointing_error_rms_deg"] < 3.0
     rec = load_mcap(log)
-    assert len(rec.recording) == rep["samples"] and rec.joint_command.shape[1] == 2
+    n = len(rec.recording)
+    # Samples whose mapped host time repeats one already logged are dropped on reading
+    # (a Recording's times increase strictly), and said so.
+    assert n == rep["samples"] or (rep["samples"] - n <= 3 and "repeated stamps" in
+                                   " ".join(rec.recording.warnings))
+    assert rec.joint_command.shape[1] == 2
 
 
 @pytest.mark.slow
