@@ -39,7 +39,7 @@ REPO = Path(__file__).resolve().parents[1]
 DEFAULT_DATA = REPO.parent / "shared" / "data" / "broad"
 DEFAULT_JSON = REPO / "benchmarks" / "results" / "broad.json"
 
-from gimbalkit import accuracy, filters  # noqa: E402
+from gimbalkit import accuracy, backend, filters  # noqa: E402
 from gimbalkit.logs.broad import read_broad, trial_group  # noqa: E402
 
 #: Figures from the BROAD README's peer table (9D total, 6D total, inclination), degrees.
@@ -328,19 +328,37 @@ def plot_trial(rec, curves, plot_dir: Path):
 
 # --------------------------------------------------------------------------- throughput
 def throughput(names, rec, samples):
-    """samples/s of ``run`` (batch) and of a per-sample ``update`` loop, 9D, per filter."""
+    """samples/s of ``run`` (batch) and of a per-sample ``update`` loop, 9D, per filter.
+
+    Our filters are timed on every available backend (``name [c]``, ``name [python]``;
+    see :mod:`gimbalkit.backend`), the peers once.
+    """
     n = min(samples, len(rec))
     gyr, acc, mag = rec.gyr[:n], rec.acc[:n], rec.mag[:n]
     out = {}
-    for name in names:
-        r = runner(name)
+
+    def measure(r):
         row = {}
         for kind in ("batch", "loop"):
             t0 = time.perf_counter()
             q = getattr(r, kind)(gyr, acc, mag, rec.rate)
             dt = time.perf_counter() - t0
             row[kind] = None if q is None else n / dt
-        out[name] = row
+        return row
+
+    backends = ("c", "python") if backend.available() else ("python",)
+    for name in names:
+        r = runner(name)
+        if isinstance(r, OursRunner):
+            with backend.using("python"):
+                reference = filters.filter_class(name)
+            for b in backends:
+                with backend.using(b):
+                    if b == "c" and filters.filter_class(name) is reference:
+                        continue  # no current compiled port: it would time the reference again
+                    out[f"{name} [{b}]"] = measure(r)
+        else:
+            out[name] = measure(r)
     return out
 
 
@@ -412,10 +430,10 @@ def print_report(table, results, names, speed, out=None):
         print(f"ERROR {n} {m} on {trial}: {e}", file=out)
     if speed:
         print("\n== throughput, 9D, samples/s (one process; machine shared) ==", file=out)
-        print(f"{'filter':<{w}}       run  update loop", file=out)
-        for n in names:
-            s = speed.get(n, {})
-            print(f"{n:<{w}} {_rate(s.get('batch'))} {_rate(s.get('loop'))}", file=out)
+        ws = max([len(k) for k in speed] + [w])
+        print(f"{'filter':<{ws}}       run  update loop", file=out)
+        for n, s in speed.items():
+            print(f"{n:<{ws}} {_rate(s.get('batch'))} {_rate(s.get('loop'))}", file=out)
 
 
 #: Short descriptions of the peers for the markdown table.
@@ -448,8 +466,7 @@ def markdown(table, speed, names) -> str:
                      f"| {ud} | {dd} | {ps} |")
     if speed:
         lines += ["", "| filter | `run` samples/s | `update` loop samples/s |", "|---|---|---|"]
-        for n in names:
-            sp = speed.get(n, {})
+        for n, sp in speed.items():
             lines.append(f"| {n} | {_rate(sp.get('batch')).strip()} | {_rate(sp.get('loop')).strip()} |")
     return "\n".join(lines)
 
@@ -479,6 +496,8 @@ def main(argv=None) -> int:
     ap.add_argument("--jobs", type=int, default=1, help="worker processes over trials (default 1)")
     ap.add_argument("--json", type=Path, default=DEFAULT_JSON, help=f"output JSON (default {DEFAULT_JSON})")
     ap.add_argument("--plots", type=Path, help="write one error-over-time plot per trial here")
+    ap.add_argument("--backend", choices=backend.BACKENDS,
+                    help="run our filters on this backend (default: $GIMBALKIT_BACKEND or auto)")
     ap.add_argument("--markdown", action="store_true",
                     help="also print the all-trials and throughput tables as markdown")
     ap.add_argument("--from-json", type=Path, metavar="JSON",
@@ -493,6 +512,9 @@ def main(argv=None) -> int:
         if args.markdown:
             print("\n" + markdown(doc["groups"], doc["throughput_samples_per_s"], doc["filters"]))
         return 0
+    if args.backend:
+        backend.use(args.backend)
+        os.environ[backend.ENV] = args.backend  # the spawned workers read it at import
     names = ([s.strip() for s in args.filters.split(",") if s.strip()] if args.filters
              else available_filters())
     for n in names:
@@ -502,7 +524,7 @@ def main(argv=None) -> int:
     files = select_trials(args.data, args.trials)
     tasks = [(str(f), names, str(args.plots) if args.plots else None) for f in files]
     print(f"BROAD: {len(files)} trials from {args.data}; filters: {', '.join(names)}; "
-          f"jobs {args.jobs}", file=sys.stderr)
+          f"jobs {args.jobs}; our filters on the {backend.name()} backend", file=sys.stderr)
     t0 = time.perf_counter()
     results = []
     if args.jobs > 1:
@@ -531,6 +553,7 @@ def main(argv=None) -> int:
         "trials": results,
         "throughput_samples_per_s": speed,
         "throughput_samples": args.throughput_samples,
+        "backend": backend.name(),
         "published": {k: dict(zip(("total_9d", "total_6d", "inclination"), v))
                       for k, v in PUBLISHED.items() if k in names},
         "seconds": time.perf_counter() - t0,

@@ -38,7 +38,8 @@ def test_harness_on_the_excerpt(bench, excerpt, tmp_path, capsys):
     s6 = accuracy.score(q6, rec.ref_quat, rec.movement, remove_heading=True)
     assert trial["scores"]["madgwick"]["6d"]["total_rmse_deg"] == pytest.approx(s6.total_rmse_deg)
     assert doc["groups"]["all"]["madgwick"]["incl_6d"] == pytest.approx(s6.inclination_rmse_deg)
-    assert doc["throughput_samples_per_s"]["madgwick"]["loop"] > 0
+    assert doc["throughput_samples_per_s"]["madgwick [python]"]["loop"] > 0
+    assert doc["backend"] in ("c", "python")
     text = capsys.readouterr().out
     assert "== all (1 trials)" in text and "throughput" in text
 

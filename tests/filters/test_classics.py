@@ -66,9 +66,10 @@ def test_initial_orientation_recovers_any_orientation(v):
     _, acc, mag = still(q)
     q0 = np.array(initial_orientation(*acc[0], *mag[0]))
     assert accuracy.error_angles(accuracy.error_quaternion(q0, q))[0] < 1e-6
-    # 6D: only the tilt is recovered (1e-6 rad: acos near 1 costs ~1e-7 of precision)
+    # 6D: only the tilt is recovered. 1e-5 rad: within 1e-12 of upside down (a tilt of
+    # ~1.4e-6 rad from it) the shortest arc is replaced by a plain half turn about x.
     q6 = np.array(initial_orientation(*acc[0]))
-    assert accuracy.error_angles(accuracy.error_quaternion(q6, q))[2] < 1e-6
+    assert accuracy.error_angles(accuracy.error_quaternion(q6, q))[2] < 1e-5
 
 
 def test_initial_orientation_upside_down_and_zero():
