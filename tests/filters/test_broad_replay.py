@@ -201,5 +201,9 @@ def test_trial_group():
 def test_every_full_trial_reads_cleanly(broad_dir):
     files = sorted(broad_dir.glob("*.mat"))
     assert len(files) == 20
-    rec = read_recording(files[0])
-    assert len(rec) > 40000 and rec.mag is not None and rec.ref_quat is not None
+    for f in files:
+        rec = read_recording(f)
+        assert len(rec) > 40000 and rec.mag is not None and rec.ref_quat is not None
+        assert rec.rate == pytest.approx(285.714, abs=1e-3)
+        # the only findings on the real data: occluded reference samples
+        assert all("reference missing" in w for w in rec.warnings), rec.warnings
