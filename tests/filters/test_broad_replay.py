@@ -102,6 +102,11 @@ def test_replay_bad_input_gives_a_clear_message(excerpt, tmp_path, capsys):
     assert "no such file" in capsys.readouterr().err
     assert main(["replay", str(excerpt), "--filter", "nosuchfilter"]) == 2
     assert "unknown filter" in capsys.readouterr().err
+    assert main(["replay"]) == 2
+    assert "FILE is required" in capsys.readouterr().err
+    assert main(["replay", "--list-filters"]) == 0
+    listed = capsys.readouterr().out.split("\n")
+    assert "madgwick" in listed and any(line.endswith("(default)") for line in listed)
     txt = tmp_path / "log.xyz"
     txt.write_text("1,2,3\n")
     assert main(["replay", str(txt)]) == 2

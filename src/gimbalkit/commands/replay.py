@@ -25,7 +25,9 @@ def register(subparsers) -> None:
     """Add the ``replay`` subcommand to the top-level parser."""
     p = subparsers.add_parser("replay", help="re-run a filter over a recorded log and score it",
                               description=DESCRIPTION)
-    p.add_argument("file", metavar="FILE", help="the log (.mat BROAD trial, ...)")
+    p.add_argument("file", metavar="FILE", nargs="?",
+                   help="the log (.mat BROAD trial, .mcap, .csv)")
+    p.add_argument("--list-filters", action="store_true", help="print the filter names and exit")
     p.add_argument("--filter", default=None, metavar="NAME",
                    help="filter name (default: the flagship); see --list-filters")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -196,6 +198,13 @@ def run(args) -> int:
     from gimbalkit import accuracy, filters
     from gimbalkit.logs.recording import RecordingError, read_recording
 
+    if args.list_filters:
+        for n in filters.names():
+            print(n + ("  (default)" if n == filters.DEFAULT else ""))
+        return 0
+    if args.file is None:
+        print("gimbalkit replay: error: FILE is required", file=sys.stderr)
+        return 2
     name = args.filter or filters.DEFAULT
     try:
         params = _parse_params(args.set)
