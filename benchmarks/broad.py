@@ -15,6 +15,11 @@ Usage (from the repository root)::
     .venv/bin/python benchmarks/broad.py                        # everything available
     .venv/bin/python benchmarks/broad.py --filters robust,vqf --jobs 2
     .venv/bin/python benchmarks/broad.py --trials 01,24 --plots out/plots
+    .venv/bin/python benchmarks/broad.py --from-json benchmarks/results/broad.json --markdown
+
+Our filters run on the active backend (``--backend`` or ``$GIMBALKIT_BACKEND``; the
+compiled twins equal the Python reference), and are timed on both when the compiled
+core is built.
 
 Filter names: every ``gimbalkit.filters.names()`` entry, plus the peers
 ``vqf`` (VQF online), ``vqf-offline`` (offlineVQF), ``vqf-basic`` (BasicVQF),
