@@ -60,10 +60,11 @@ RESULTS = Path(__file__).resolve().parent / "results" / "quat.json"
 
 def _time(fn, repeat: int, budget: float = 0.2) -> float:
     """Best seconds per call: loops sized to ~budget s, best of ``repeat``."""
-    fn()  # warm-up (and first-call caches)
     t0 = time.perf_counter()
-    fn()
+    fn()  # warm-up (first-call caches), and a first estimate
     once = time.perf_counter() - t0
+    if once > budget:  # slow: single calls, the warm-up counting as one of the repeats
+        return min([once] + timeit.repeat(fn, number=1, repeat=max(1, repeat - 1)))
     number = max(1, int(budget / max(once, 1e-7)))
     return min(timeit.repeat(fn, number=number, repeat=repeat)) / number
 
@@ -155,8 +156,10 @@ def _jobs(n: int, rng):
             close("rotate"),
         )
         jobs["to_matrix"]["numpy-quaternion"] = (lambda: npq.as_rotation_matrix(np_q), close("to_matrix"))
+        # nonorthogonal=False: its Shepperd-style direct method, the job ours does; the
+        # default (True) fits each matrix by an eigen-decomposition, ~40 µs apiece.
         jobs["from_matrix"]["numpy-quaternion"] = (
-            lambda: npq.from_rotation_matrix(m),
+            lambda: npq.from_rotation_matrix(m, nonorthogonal=False),
             lambda r: rot("from_matrix")(f(r)),
         )
         # numpy-quaternion's Euler angles are intrinsic ZYZ only.

@@ -27,15 +27,24 @@ was expected.
 Euler angles (:func:`from_euler`, :func:`to_euler`, :class:`GimbalLockWarning`) live in
 :mod:`gimbalkit.euler` and are re-exported here.
 
+Performance
+-----------
+Array functions called on a single quaternion (shape ``(4,)``, or ``(3,)`` / ``(3, 3)``
+for the vector and matrix arguments) validate their input and then run the scalar code
+below, costing ~2–5 µs instead of the ~25 µs of numpy dispatch over components. Batches
+above ``2 * _BLOCK`` rows are evaluated in blocks of ``_BLOCK`` rows so that temporaries
+stay in cache. ``benchmarks/quat.py`` times both against scipy and numpy-quaternion.
+
 Scalar fast path
 ----------------
 The filters run once per sample at up to 1 kHz, where a numpy call on one 4-vector
 costs ~10 µs of dispatch and the same arithmetic on Python floats ~0.5–1 µs. These
-functions take and return plain tuples of floats — quaternions as 4-tuples
-``(w, x, y, z)``, vectors as 3-tuples — do no validation, no broadcasting, and assume
-unit quaternions where the array version would accept any non-zero one (only
-:func:`normalize_s` checks for a zero norm). Each equals its array counterpart to
-rounding (tested in ``tests/quat/test_scalar.py``).
+functions take any sequences of floats and return plain tuples — quaternions as
+4-tuples ``(w, x, y, z)``, vectors as 3-tuples — and do no validation, no broadcasting.
+Where the array version accepts any non-zero quaternion, ``rotate_s``,
+``rotate_inv_s``, ``to_matrix_s`` and ``slerp_s`` assume unit ones (only
+:func:`normalize_s` checks for a zero norm). Each equals the batch kernels of its array
+counterpart to rounding (``tests/quat/test_quat_scalar.py``).
 
 =====================================  ===========================================
 ``mul_s(a, b)``                        Hamilton product ``a ⊗ b``

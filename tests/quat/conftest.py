@@ -2,15 +2,8 @@
 
 from __future__ import annotations
 
-import itertools
-
 import numpy as np
 import pytest
-
-#: The 12 axis sequences, lowercase; uppercase gives the intrinsic version.
-SEQUENCES = [
-    "".join(p) for p in itertools.product("xyz", repeat=3) if p[0] != p[1] and p[1] != p[2]
-]
 
 
 @pytest.fixture

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import warnings
 
 import numpy as np
@@ -9,9 +10,16 @@ import pytest
 
 from gimbalkit import quat
 
-from .conftest import SEQUENCES
+#: The 12 axis sequences, lowercase (extrinsic); .upper() gives the intrinsic ones.
+SEQUENCES = ["".join(p) for p in itertools.product("xyz", repeat=3) if p[0] != p[1] != p[2]]
+
 
 ALL = SEQUENCES + [s.upper() for s in SEQUENCES]
+
+
+def test_there_are_twelve_sequences_of_each_kind():
+    assert len(set(SEQUENCES)) == 12
+    assert sorted(s for s in SEQUENCES if s[0] == s[2]) == ["xyx", "xzx", "yxy", "yzy", "zxz", "zyz"]
 
 
 def test_zyx_is_yaw_pitch_roll_about_moving_axes():

@@ -79,7 +79,7 @@ def test_matrix(q):
 @PROPS
 @given(vecs, units)
 def test_rotvec_both_ways(r, q):
-    close(quat.from_rotvec_s(r), batch(quat.from_rotvec, r), atol=1e-15)
+    close(quat.from_rotvec_s(r), batch(quat.from_rotvec, r), atol=1e-14)  # |r| up to 17 rad
     close(quat.to_rotvec_s(q), batch(quat.to_rotvec, q), atol=1e-14)
     close(quat.from_rotvec_s((0.0, 0.0, 0.0)), quat.identity(), atol=0)
     close(quat.to_rotvec_s((1.0, 0.0, 0.0, 0.0)), [0.0, 0.0, 0.0], atol=0)

@@ -6,6 +6,7 @@ test does not depend on the ``scalar_first`` keyword (scipy >= 1.14 only).
 
 from __future__ import annotations
 
+import itertools
 import warnings
 
 import numpy as np
@@ -13,10 +14,12 @@ import pytest
 
 from gimbalkit import quat
 
+#: The 12 axis sequences, lowercase (extrinsic); .upper() gives the intrinsic ones.
+SEQUENCES = ["".join(p) for p in itertools.product("xyz", repeat=3) if p[0] != p[1] != p[2]]
+
 Rotation = pytest.importorskip("scipy.spatial.transform").Rotation
 Slerp = pytest.importorskip("scipy.spatial.transform").Slerp
 
-from .conftest import SEQUENCES  # noqa: E402
 
 
 def to_scipy(q):
