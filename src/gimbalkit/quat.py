@@ -904,11 +904,35 @@ def integrate(q, omega, dt) -> np.ndarray:
             raise ValueError("q must be non-zero quaternions; found a zero-norm quaternion")
         wx, wy, wz = omega.tolist()
         return np.array(integrate_s(c, wx, wy, wz, float(dt)))
-    dq = from_rotvec(omega * dt[..., None])
-    out = multiply(q, dq)
-    n2 = _norm2(out)
-    _check_nonzero(n2, "q")
-    return out / np.sqrt(n2)[..., None]
+    lead = np.broadcast_shapes(q.shape[:-1], omega.shape[:-1], dt.shape)
+    try:
+        return _blockwise(_integrate_kernel, lead, 4, q, omega, dt[..., None])
+    except _ZeroNorm:
+        _check_nonzero(_norm2(q), "q")
+        raise
+
+
+def _integrate_kernel(out, q, omega, dt):
+    r = omega * dt
+    theta = np.sqrt(np.einsum("...i,...i->...", r, r))
+    # exp((0, r/2)) = (cos(θ/2), sin(θ/2)/θ · r); sin(θ/2)/θ = sinc(θ/2π)/2 with numpy's
+    # normalised sinc, exact at θ = 0.
+    c = np.cos(0.5 * theta)
+    k = 0.5 * np.sinc(theta / (2.0 * np.pi))
+    bx, by, bz = r[..., 0] * k, r[..., 1] * k, r[..., 2] * k
+    aw, ax, ay, az = _split(q)
+    w = aw * c - ax * bx - ay * by - az * bz
+    x = aw * bx + ax * c + ay * bz - az * by
+    y = aw * by - ax * bz + ay * c + az * bx
+    z = aw * bz + ax * by - ay * bx + az * c
+    n2 = w * w + x * x + y * y + z * z
+    if (n2 < _ZERO_NORM2).any():
+        raise _ZeroNorm
+    inv = 1.0 / np.sqrt(n2)
+    out[..., 0] = w * inv
+    out[..., 1] = x * inv
+    out[..., 2] = y * inv
+    out[..., 3] = z * inv
 
 
 # --------------------------------------------------------------------------- world frames
