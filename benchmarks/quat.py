@@ -1,12 +1,15 @@
 """Speed of gimbalkit.quat against scipy's Rotation and numpy-quaternion, in one run.
 
-For each operation and batch size N (default 1 and 1,000,000) every library runs the
+"ours" is the Python reference (``GIMBALKIT_BACKEND=python``); when the compiled core
+(``gimbalkit._ccore``) is built its times appear in their own column, "C core", through
+the same public functions. For each operation and batch size N (default 1 and
+1,000,000) every library runs the
 same job on the same data, already in its own native form (our ``(N, 4)`` float arrays,
 a prebuilt ``scipy.spatial.transform.Rotation``, a numpy-quaternion array), so only the
 operation is timed, not conversions. Each result is first checked against ours, so
 the table cannot compare different jobs. Times are the best of several repeats
 (wall clock, ``time.perf_counter``); the ratio columns are the peer's time over ours
-(> 1: ours is faster).
+(> 1: the Python reference is faster); "py/C" is the compiled core's speed-up.
 
 Jobs
 ----
@@ -43,7 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gimbalkit import quat
+from gimbalkit import backend, quat
 
 try:
     from scipy.spatial.transform import Rotation
@@ -231,36 +234,41 @@ def main(argv=None) -> int:
     sizes = [int(s) for s in args.sizes.split(",")]
     warnings.simplefilter("ignore")  # scipy/numpy-quaternion chatter must not hide the table
     rng = np.random.default_rng(0)
-    libs = ["ours", "scipy", "numpy-quaternion"]
+    libs = ["ours", "ours_c", "scipy", "numpy-quaternion"]
+    has_c = backend.available()
     results = []
     for n in sizes:
-        for job, impls in _jobs(n, rng).items():
+        with backend.using("python"):
+            jobs = _jobs(n, rng)  # references computed by the Python reference
+        for job, impls in jobs.items():
             row = {"op": job, "n": n}
             for lib in libs:
-                if lib not in impls:
+                # Both of ours go through the same public functions; the backend decides.
+                key = "ours" if lib == "ours_c" else lib
+                if key not in impls or (lib == "ours_c" and not has_c):
                     row[lib] = None
                     continue
-                fn, check = impls[lib]
-                if not check(fn()):
-                    # Not the same job: leave it out of the table rather than mislead.
-                    print(f"  {lib} {job} N={n}: result disagrees with ours, not timed", file=sys.stderr)
-                    row[lib] = None
-                    row.setdefault("disagrees", []).append(lib)
-                    continue
-                row[lib] = _time(fn, args.repeat, 0.3 if n > 1 else 0.1)
+                fn, check = impls[key]
+                with backend.using("c" if lib == "ours_c" else "python"):
+                    row[lib] = _timed_row(fn, check, lib, job, n, args.repeat, row)
             results.append(row)
             print(f"  timed {job:15s} N={n}", file=sys.stderr)
-    scalar = _scalar_rows(args.repeat)
+    with backend.using("python"):
+        scalar = _scalar_rows(args.repeat)
 
-    head = f"{'op':16s}{'N':>9s} {'ours':>12s} {'scipy':>12s} {'np-quat':>12s} {'scipy/ours':>11s} {'npq/ours':>9s}"
+    head = (
+        f"{'op':16s}{'N':>9s} {'ours (py)':>12s} {'C core':>12s} {'scipy':>12s} {'np-quat':>12s}"
+        f" {'scipy/py':>9s} {'npq/py':>8s} {'py/C':>7s}"
+    )
     print(head)
     print("-" * len(head))
     for r in results:
         cells = [(_fmt(r[lib]) if r[lib] is not None else f"{'—':>11s}") for lib in libs]
-        ratios = [
-            (f"{r[lib] / r['ours']:.2f}x" if r[lib] is not None else "—") for lib in ("scipy", "numpy-quaternion")
-        ]
-        print(f"{r['op']:16s}{r['n']:>9d} {cells[0]:>12s} {cells[1]:>12s} {cells[2]:>12s} {ratios[0]:>11s} {ratios[1]:>9s}")
+        ratio = lambda a, b: f"{r[a] / r[b]:.2f}x" if r[a] is not None and r[b] is not None else "—"  # noqa: E731
+        print(
+            f"{r['op']:16s}{r['n']:>9d} {cells[0]:>12s} {cells[1]:>12s} {cells[2]:>12s} {cells[3]:>12s}"
+            f" {ratio('scipy', 'ours'):>9s} {ratio('numpy-quaternion', 'ours'):>8s} {ratio('ours', 'ours_c'):>7s}"
+        )
     print()
     head = f"{'scalar path':16s} {'*_s floats':>12s} {'array (4,)':>12s} {'array (1,4)':>12s} {'(1,4)/_s':>9s}"
     print(head)
@@ -276,15 +284,26 @@ def main(argv=None) -> int:
         "numpy": np.__version__,
         "scipy": scipy.__version__ if Rotation is not None else None,
         "numpy-quaternion": getattr(npq, "__version__", None) if npq is not None else None,
+        "compiled_core": has_c,
         "machine": platform.machine(),
         "processor": platform.processor(),
-        "unit": "seconds per call (best of repeats)",
+        "unit": "seconds per call (best of repeats); ours = Python reference, ours_c = compiled core",
         "time_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps({"meta": meta, "batch": results, "scalar": scalar}, indent=2) + "\n")
     print(f"\nwrote {args.out}")
     return 0
+
+
+def _timed_row(fn, check, lib, job, n, repeat, row):
+    """Seconds per call of ``fn``, or None (and a note) when its result is not ours."""
+    if not check(fn()):
+        # Not the same job: leave it out of the table rather than mislead.
+        print(f"  {lib} {job} N={n}: result disagrees with ours, not timed", file=sys.stderr)
+        row.setdefault("disagrees", []).append(lib)
+        return None
+    return _time(fn, repeat, 0.3 if n > 1 else 0.1)
 
 
 if __name__ == "__main__":

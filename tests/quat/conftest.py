@@ -5,6 +5,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from gimbalkit import backend
+
+
+@pytest.fixture(autouse=True)
+def quat_backend():
+    """Run on the Python reference: these tests define it, and ``tests/ccore`` holds the
+    compiled core (when built) equal to it. Modules that also check the core override
+    this fixture with a parametrised one."""
+    with backend.using("python") as name:
+        yield name
+
 
 @pytest.fixture
 def rng() -> np.random.Generator:

@@ -20,6 +20,17 @@ SEQUENCES = ["".join(p) for p in itertools.product("xyz", repeat=3) if p[0] != p
 Rotation = pytest.importorskip("scipy.spatial.transform").Rotation
 Slerp = pytest.importorskip("scipy.spatial.transform").Slerp
 
+from gimbalkit import backend  # noqa: E402
+
+
+@pytest.fixture(autouse=True, params=["python", "c"])
+def quat_backend(request):
+    """The oracle checks both the Python reference and, when built, the compiled core."""
+    if request.param == "c" and not backend.available():
+        pytest.skip("compiled core gimbalkit._ccore not built")
+    with backend.using(request.param) as name:
+        yield name
+
 
 
 def to_scipy(q):
