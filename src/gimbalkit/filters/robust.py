@@ -1,11 +1,114 @@
 """The flagship orientation filter: robust gyro/accelerometer/magnetometer fusion.
 
-Strapdown gyro integration, accelerometer tilt correction in an almost-inertial frame,
-gyro bias estimation (rest and motion), and a heading-only magnetometer correction with
-magnetic disturbance rejection. The design follows the structure of VQF (D. Laidig and
-T. Seel, "VQF: Highly accurate IMU orientation estimation with bias estimation and
-magnetic disturbance rejection", Information Fusion 91, 2023,
-doi:10.1016/j.inffus.2022.10.014); the derivation of each step is given below.
+:class:`RobustFilter` (registry name ``"robust"``, :data:`gimbalkit.filters.DEFAULT`)
+estimates the sensor-to-ENU orientation from gyroscope (rad/s), accelerometer (m/s²) and
+optionally magnetometer (µT) samples. Its structure follows VQF (D. Laidig and T. Seel,
+"VQF: Highly accurate IMU orientation estimation with bias estimation and magnetic
+disturbance rejection", Information Fusion 91, 2023, doi:10.1016/j.inffus.2022.10.014):
+the orientation is a product of three factors that are each estimated by a simple,
+well-conditioned filter, ::
+
+    q9 = q_δ ⊗ q_a ⊗ q_g,        q6 = q_a ⊗ q_g
+
+with ``q_g`` the strapdown integration (sensor → almost-inertial frame I), ``q_a`` the
+tilt correction (I → gravity-aligned frame E', heading arbitrary) and ``q_δ`` a rotation
+by δ about the vertical (E' → ENU) from the magnetometer. Quaternions are Hamilton,
+``[w, x, y, z]``, ``R(p ⊗ q) = R(p) R(q)``; ``v_world = R(q) v_sensor``.
+
+1. Strapdown integration
+------------------------
+With the bias-corrected rate ``ω = ω_meas − b̂`` held constant over the step ``dt``, the
+exact solution of ``q̇ = ½ q ⊗ [0, ω]`` is the exponential map ::
+
+    q_g ← q_g ⊗ [cos(|ω| dt / 2), sin(|ω| dt / 2) ω / |ω|]
+
+(renormalised against round-off). No small-angle approximation: at 1450 °/s and 286 Hz
+a step turns 5°.
+
+2. Accelerometer correction in the almost-inertial frame
+--------------------------------------------------------
+``q_g`` drifts only as fast as the gyro errors, so the frame I it defines is almost
+inertial. There the specific force ``a_I = R(q_g) a`` is gravity plus the linear
+acceleration; the linear acceleration of any motion that returns (hand-held, gimbal)
+averages to zero, while gravity is constant. ``a_I`` is therefore low-passed by a
+2nd-order Butterworth filter with time constant ``tau_acc`` (cut-off
+``f_c = √2 / (2π tau_acc)``, poles ``(−1 ± j)/tau_acc``, envelope ``exp(−t/tau_acc)``;
+bilinear transform, pre-warped). Low-passing in the sensor frame would smear gravity
+over the rotation; in I it does not. The tilt correction then rotates the filtered
+vector ``â = R(q_a) LP(a_I) / |·|`` exactly onto Up with the smallest rotation ::
+
+    q_c = [√((1 + â_z)/2), â_y / √(2(1 + â_z)), −â_x / √(2(1 + â_z)), 0],
+    q_a ← q_c ⊗ q_a
+
+The gain of this correction is entirely in the low-pass; a short burst of linear
+acceleration tilts the estimate by its low-passed share only.
+
+3. Rest detection and gyro bias estimation
+------------------------------------------
+Rest: gyro and accelerometer each within ``rest_th_gyr`` / ``rest_th_acc`` of their own
+2nd-order low-pass (``rest_tau``), the low-passed gyro below ``rest_th_gyr_abs``, for
+``rest_min_time``. The bias ``b`` (sensor frame) is the state of a 3-state Kalman
+filter with a random-walk model: ``P ← P + Q``, ``Q = σ₀² dt / T_f`` (``σ₀ =
+bias_sigma_init``, ``T_f = bias_forgetting_time``) in the earth horizontal, scaled by
+``bias_vertical_forgetting`` along the earth vertical ``v`` (third row of ``R(q6)``,
+which the accelerometer never observes); variances are capped at ``σ₀²`` by a diagonal
+congruence ``D P D`` (keeps P positive definite) and ``b`` is clipped to ``bias_clip``.
+
+* At rest: the low-passed gyro observes the bias directly, ``y = LP(ω_meas) = b + v``,
+  ``v ~ N(0, bias_sigma_rest²)``.
+* Moving: an uncompensated bias error makes the strapdown estimate turn, relative to
+  the truth, at the earth-frame rate ``R(q6)(b − b̂)``; the tilt correction cancels its
+  horizontal part. The correction's rotation vector per step ``c dt`` (x, y in E') is
+  this drift seen through the accelerometer low-pass (which commutes with d/dt), so
+  for a slowly varying bias ``c = LP(−R_xy (b − b̂)) = −LP(R_xy) b + LP(R_xy b̂)``, i.e.
+  ::
+
+      y = LP(R_xy b̂) − c = LP(R_xy) b + v,      R_xy = first two rows of R(q6)
+
+  with the same Butterworth as step 2 on ``R_xy`` and ``R_xy b̂``. Per sample ``c`` is
+  dominated by the derivative of the filtered accelerometer noise; its mean over a
+  window is a telescoping difference that shrinks as 1/T, so ``y`` and ``LP(R_xy)`` are
+  averaged over ``bias_window`` and one update is made per window, with noise variance
+  ``bias_sigma_motion² + bias_rate_noise² · mean|ω|²`` (gyro scale-factor and
+  misalignment errors drift like a bias proportional to the rate). As the sensor turns,
+  every sensor axis passes through the horizontal and the whole bias vector is observed.
+
+4. Magnetometer: heading only
+-----------------------------
+The field in E' is ``m_E = R(q6) m``. The heading that puts its horizontal part on
+North (+y) is ``δ* = atan2(m_E,x, m_E,y)``; δ follows it by a first-order low-pass,
+``δ ← δ + k wrap(δ* − δ)``, ``k = 1 − exp(−dt / tau_mag)`` (a running mean,
+``k = 1/n``, while that is larger, so the start converges fast). Because ``q_δ`` is a
+rotation about the vertical, the magnetometer can never change the inclination.
+
+5. Magnetic disturbance detection and rejection
+-----------------------------------------------
+Norm ``|m|`` and dip ``asin(m_E,z / |m|)`` are low-passed (``mag_current_tau``) and
+compared with a learned reference: undisturbed when within ``mag_norm_th`` (relative)
+and ``mag_dip_th``. While undisturbed the reference follows slowly (``mag_ref_tau``).
+The first reference is any field steady for ``mag_new_first_time``; a disturbance that
+is itself steady while the sensor turns (faster than ``mag_new_min_gyr``) for
+``mag_new_time`` becomes the new reference (the environment changed). After a
+disturbance, the field must match for ``mag_min_match_time`` before it is trusted again
+(a moving magnet sweeps norm and dip through the reference values now and then).
+While disturbed, the heading is propagated by the gyro alone (δ frozen), except:
+
+* Hard-iron re-acquisition: the sensor should read ``R(q9)ᵀ m_ref`` (``m_ref`` from the
+  reference norm and dip, on North). The difference ``h = m − R(q9)ᵀ m_ref`` is
+  low-passed (``mag_hard_iron_tau``) and its mean square spread about the estimate is
+  tracked (``mag_hard_iron_spread_tau``). A magnet attached to the sensor keeps ``h``
+  constant while the sensor turns, so the spread stays small, and after
+  ``mag_hard_iron_min_time`` the compensated field ``m − ĥ`` — if it passes the norm
+  and dip tests — corrects the heading at the normal gain. A field fixed in the world
+  turns with respect to the sensor, the spread grows and nothing is compensated. While
+  still, ``ĥ`` absorbs any heading error, so the compensated field only confirms the
+  gyro heading: it can lose information, never inject a wrong one.
+* Timeout: after ``mag_max_rejection_time`` of rejection, the raw field is used again at
+  the gain divided by ``mag_rejection_factor``; undisturbed time pays the rejection time
+  back at that factor.
+
+NaN samples are skipped (state kept). Everything is strictly causal; per-sample work
+is plain float arithmetic (no numpy on the hot path), portable to C.
 """
 
 from __future__ import annotations
@@ -35,7 +138,7 @@ class RobustParams:
         s. Larger values reject linear acceleration better and correct gyro drift
         more slowly. Default 3.0.
     tau_mag : float
-        Time constant of the heading correction from the magnetometer, s. Default 9.0.
+        Time constant of the heading correction from the magnetometer, s. Default 15.0.
     bias_sigma_init : float
         Standard deviation of the gyro bias before any estimate, rad/s; also the cap on
         the bias uncertainty. Default 0.5 °/s.
@@ -116,7 +219,7 @@ class RobustParams:
     """
 
     tau_acc: float = 3.0
-    tau_mag: float = 9.0
+    tau_mag: float = 15.0
     bias_sigma_init: float = 0.5 * _DEG
     bias_forgetting_time: float = 100.0
     bias_sigma_motion: float = 0.4 * _DEG
