@@ -593,6 +593,7 @@ def _serve_serial_imu(scenario: str, seed: int, rate_hz: int, noise: bool) -> in
     sim = SerialIMUSimulator(rate_hz=rate_hz, motion=state, with_mag=False, noise=noise,
                              seed=seed)
     signal.signal(signal.SIGTERM, lambda *_: sys.stdin.close())
+    _device_priority()
     sim.start()
     try:
         # SerialIMUSimulator has no public accessor for the time its motion starts from;
@@ -602,6 +603,19 @@ def _serve_serial_imu(scenario: str, seed: int, rate_hz: int, noise: bool) -> in
     finally:
         sim.stop()
     return 0
+
+
+def _device_priority() -> None:
+    """Give a twin's threads real-time priority when the OS allows it.
+
+    A real IMU streams and a real servo answers on their own clocks, whatever load the
+    host carries; a twin starved by the host's scheduler would not (a Dynamixel reply
+    delayed by 30 ms, say). Threads started after this call inherit SCHED_FIFO.
+    """
+    from gimbalkit.control.loop import request_realtime
+
+    # Below the control loop's 20: the twins' own work must not delay the loop they serve.
+    request_realtime(10)
 
 
 def _wait_for_eof() -> None:
@@ -631,6 +645,7 @@ def _serve_dynamixel(ids: str, model: str, baud: int, shm_name: str, period: flo
     shm = shared_memory.SharedMemory(name=shm_name)
     # The parent owns the segment; keep this process's tracker from unlinking it.
     resource_tracker.unregister(shm._name, "shared_memory")
+    _device_priority()
     bus = DynamixelBusSim(ids=id_list, model=model, baud=baud).start()
     stop = threading.Event()
     fmt = struct.Struct(f"<{len(id_list)}d")
@@ -758,11 +773,12 @@ class DynamixelSimProcess(_ChildSim):
     model : str
     baud : int
     period : float
-        Truth publishing period, s (the horn moves at most ~0.3° in 1 ms at full speed).
+        Truth publishing period, s (the horn moves at most ~0.3° in 1 ms at full speed,
+        ~0.03° at the demo's typical rates).
     """
 
     def __init__(self, ids=(1, 2), model: str = "xl430", baud: int = 1_000_000,
-                 period: float = 0.0005):
+                 period: float = 0.001):
         from multiprocessing import shared_memory
 
         self.ids = tuple(int(i) for i in ids)

@@ -95,7 +95,7 @@ def _start_imu(args, scen):
     return sim, sim.port, sim.t_start
 
 
-def _open_with_retry(sink, attempts: int = 3):
+def _open_with_retry(sink, attempts: int = 5):
     """Open a servo sink, retrying: a simulator child on a loaded machine can miss the
     SDK's ~34 ms ping timeout once (a real bus has the same failure after power-up)."""
     for k in range(attempts):
@@ -105,7 +105,7 @@ def _open_with_retry(sink, attempts: int = 3):
             if k == attempts - 1:
                 raise
             print(f"demo: opening the servo bus failed ({exc}); retrying", file=sys.stderr)
-            time.sleep(0.2)
+            time.sleep(0.3)
     return sink
 
 

@@ -26,6 +26,7 @@ configured safe state (torque off, or hold) before :meth:`ControlLoop.run` retur
 
 from __future__ import annotations
 
+import gc
 import math
 import os
 import threading
@@ -150,6 +151,9 @@ class LoopSettings:
     read_every : float
         s between read-backs of the present joint positions (0 = never); done by the
         worker thread when ``threaded_sink``, inline otherwise.
+    freeze_gc : bool
+        ``gc.freeze()`` everything alive when the run starts, so the garbage collector's
+        full passes stay short (undone at the end).
     realtime : bool
         Run the loop thread at SCHED_FIFO priority while it cycles (see
         :func:`request_realtime`); it returns to normal scheduling before the safe state
@@ -163,6 +167,7 @@ class LoopSettings:
     threaded_sink: bool = True
     read_every: float = 0.1
     realtime: bool = False
+    freeze_gc: bool = True
 
     def __post_init__(self):
         if not (math.isfinite(self.rate_hz) and self.rate_hz > 0):
@@ -431,6 +436,12 @@ class ControlLoop:
 
         if s.realtime:
             self.scheduling = request_realtime()
+        if s.freeze_gc:
+            # A full (generation 2) collection walks every live object — tens of ms with
+            # numpy, pyserial and the SDK loaded — and would land inside some cycle. Freeze
+            # what exists now so the collector only ever scans what the run allocates.
+            gc.collect()
+            gc.freeze()
         t0 = clock.now()
         st.t_start = t0
         k = 0
@@ -475,6 +486,8 @@ class ControlLoop:
             st.end_reason = END_INTERRUPT
         finally:
             st.t_end = clock.now()
+            if s.freeze_gc:
+                gc.unfreeze()
             if self.scheduling.startswith("SCHED_FIFO"):
                 release_realtime()
             if worker is not None:
