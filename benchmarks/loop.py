@@ -129,6 +129,11 @@ def sustainable_rate(rates, seconds: float, imu_rate: int, realtime: bool = True
         old, sys.stderr = sys.stderr, devnull
         try:
             rep = demo.run_demo(args)
+        except Exception as exc:  # a twin that failed to come up: say so, go on
+            sys.stderr = old
+            print(f"  {rate:7.0f} Hz: did not run ({exc})", flush=True)
+            rows.append({"rate_setting_hz": rate, "error": str(exc), "sustained": False})
+            continue
         finally:
             sys.stderr = old
             devnull.close()
