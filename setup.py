@@ -29,7 +29,7 @@ class BuildCore(build_ext):
     def build_extensions(self):
         import numpy
 
-        unix_flags = ["-O2", "-ffp-contract=off", "-fno-fast-math", "-fno-math-errno"]
+        unix_flags = ["-O3", "-ffp-contract=off", "-fno-fast-math", "-fno-math-errno", "-fno-trapping-math"]
         for ext in self.extensions:
             ext.include_dirs.append(numpy.get_include())
             if self.compiler.compiler_type == "msvc":

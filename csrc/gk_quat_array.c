@@ -6,11 +6,13 @@
 #include <float.h>
 #include <math.h>
 
+#include "gk_vecmath.h"
+
 /* gcc on x86-64 also emits an AVX2 clone of the hot loops and picks one at load time;
  * elsewhere the portable build is the only one. (AVX2 here means wider SIMD, not FMA:
  * contraction stays off, so both clones give identical results.) */
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
-#define GK_MULTIVERSION __attribute__((target_clones("avx2", "default")))
+#define GK_MULTIVERSION __attribute__((target_clones("avx512f", "avx2", "default")))
 #else
 #define GK_MULTIVERSION
 #endif
@@ -78,35 +80,34 @@ GkStatus gk_slerp_array(const double *q0, size_t q0_step, const double *q1, size
         const double n0 = aw * aw + ax * ax + ay * ay + az * az;
         const double n1 = bw * bw + bx * bx + by * by + bz * bz;
         zero |= (n0 < DBL_MIN) | (n1 < DBL_MIN);
-        const double r0 = sqrt(n0);
-        aw /= r0, ax /= r0, ay /= r0, az /= r0;
+        const double k0 = 1.0 / sqrt(n0);
+        aw *= k0, ax *= k0, ay *= k0, az *= k0;
         /* Shortest arc: q1 and -q1 are the same rotation; take the one on q0's side. */
-        double k1 = 1.0 / sqrt(n1);
-        if (aw * bw + ax * bx + ay * by + az * bz < 0.0)
-            k1 = -k1;
+        const double k1p = 1.0 / sqrt(n1);
+        const double k1 = aw * bw + ax * bx + ay * by + az * bz < 0.0 ? -k1p : k1p;
         bw *= k1, bx *= k1, by *= k1, bz *= k1;
         /* |q1 - q0| = 2 sin(theta/2), |q1 + q0| = 2 cos(theta/2): atan2 never leaves
          * its domain and stays accurate near 0. */
         const double dw = bw - aw, dx = bx - ax, dy = by - ay, dz = bz - az;
         const double sw = bw + aw, sx = bx + ax, sy = by + ay, sz = bz + az;
-        const double theta = 2.0 * atan2(sqrt(dw * dw + dx * dx + dy * dy + dz * dz),
-                                         sqrt(sw * sw + sx * sx + sy * sy + sz * sz));
-        if (theta < nlerp_threshold) {
-            const double w0 = 1.0 - ti, w1 = ti;
-            double rw = w0 * aw + w1 * bw, rx = w0 * ax + w1 * bx;
-            double ry = w0 * ay + w1 * by, rz = w0 * az + w1 * bz;
-            const double rn = sqrt(rw * rw + rx * rx + ry * ry + rz * rz);
-            out[0] = rw / rn, out[1] = rx / rn, out[2] = ry / rn, out[3] = rz / rn;
-        } else {
-            /* Divide rather than multiply by 1/sin(theta): the endpoints come out exact. */
-            const double st = sin(theta);
-            const double w0 = sin((1.0 - ti) * theta) / st;
-            const double w1 = sin(ti * theta) / st;
-            out[0] = w0 * aw + w1 * bw;
-            out[1] = w0 * ax + w1 * bx;
-            out[2] = w0 * ay + w1 * by;
-            out[3] = w0 * az + w1 * bz;
-        }
+        const double theta = 2.0 * gk_atan2(sqrt(dw * dw + dx * dx + dy * dy + dz * dz),
+                                            sqrt(sw * sw + sx * sx + sy * sy + sz * sz));
+        /* theta <= pi/2 after the shortest-arc choice; t beyond the reduction's range is
+         * left to the reference. */
+        bad |= !(fabs(ti) <= GK_TRIG_MAX);
+        const int small = theta < nlerp_threshold;
+        /* Divide rather than multiply by 1/sin(theta): the endpoints come out exact.
+         * Below the threshold: normalised lerp (weights 1 - t, t). */
+        const double st = gk_sin(theta);
+        const double sw0 = gk_sin((1.0 - ti) * theta) / st;
+        const double sw1 = gk_sin(ti * theta) / st;
+        const double w0 = small ? 1.0 - ti : sw0;
+        const double w1 = small ? ti : sw1;
+        const double rw = w0 * aw + w1 * bw, rx = w0 * ax + w1 * bx;
+        const double ry = w0 * ay + w1 * by, rz = w0 * az + w1 * bz;
+        const double knl = 1.0 / sqrt(rw * rw + rx * rx + ry * ry + rz * rz);
+        const double kn = small ? knl : 1.0;
+        out[0] = rw * kn, out[1] = rx * kn, out[2] = ry * kn, out[3] = rz * kn;
     }
     return bad ? GK_NOT_FINITE : zero ? GK_ZERO_NORM : GK_OK;
 }
@@ -180,6 +181,7 @@ static inline void right_mul_axis(double q[4], int k, double c, double s)
     q[1] = nv[0], q[2] = nv[1], q[3] = nv[2];
 }
 
+GK_MULTIVERSION
 GkStatus gk_from_euler_array(GkEulerSequence seq, const double *angles, double scale,
                              double *out, size_t n)
 {
@@ -190,12 +192,16 @@ GkStatus gk_from_euler_array(GkEulerSequence seq, const double *angles, double s
     for (size_t r = 0; r < n; r++, angles += 3, out += 4) {
         const double h0 = angles[o0] * scale, h1 = angles[1] * scale, h2 = angles[o2] * scale;
         bad |= not_finite(h0 + h1 + h2);
-        const double c0 = cos(h0);
+        bad |= !(fabs(h0) <= GK_TRIG_MAX && fabs(h1) <= GK_TRIG_MAX && fabs(h2) <= GK_TRIG_MAX);
+        double s0, c0, s1, c1, s2, c2;
+        gk_sincos(h0, &s0, &c0);
+        gk_sincos(h1, &s1, &c1);
+        gk_sincos(h2, &s2, &c2);
         const double zero = c0 * 0.0;
         double q[4] = {c0, zero, zero, zero};
-        q[1 + i0] = sin(h0);
-        right_mul_axis(q, j, cos(h1), sin(h1));
-        right_mul_axis(q, k, cos(h2), sin(h2));
+        q[1 + i0] = s0;
+        right_mul_axis(q, j, c1, s1);
+        right_mul_axis(q, k, c2, s2);
         out[0] = q[0], out[1] = q[1], out[2] = q[2], out[3] = q[3];
     }
     return bad ? GK_NOT_FINITE : GK_OK;
@@ -211,6 +217,7 @@ static inline double wrap_pi(double x)
     return x;
 }
 
+GK_MULTIVERSION
 GkStatus gk_to_euler_array(GkEulerSequence seq, const double *q, double tolerance, double unit,
                            double *out, size_t n, size_t *n_locked)
 {
@@ -223,32 +230,33 @@ GkStatus gk_to_euler_array(GkEulerSequence seq, const double *q, double toleranc
     for (size_t r = 0; r < n; r++, q += 4, out += 3) {
         double w = q[0], qi = q[1 + i], qj = q[1 + j], qm = q[1 + m];
         bad |= not_finite(w + qi + qj + qm);
-        zero |= w * w + qi * qi + qj * qj + qm * qm < DBL_MIN;
+        const double n2 = w * w + qi * qi + qj * qj + qm * qm;
+        zero |= n2 < DBL_MIN;
+        /* hypot() below is sqrt(a^2 + b^2): rows whose squares could under- or overflow
+         * are left to the reference. */
+        bad |= !(n2 >= 1e-280 && n2 <= 1e280);
         if (!proper) {
             /* q * e_j(pi/2) = e_i(alpha) e_j(beta + pi/2) e_i(-eps gamma) (Bernardes &
              * Viollet 2022); the 1/sqrt(2) scale drops out of every atan2. */
             const double w2 = w - qj, qi2 = qi - eps * qm, qj2 = qj + w, qm2 = qm + eps * qi;
             w = w2, qi = qi2, qj = qj2, qm = qm2;
         }
-        double beta = 2.0 * atan2(hypot(qj, qm), hypot(w, qi));
-        const double sigma = atan2(qi, w);
-        const double delta = atan2(eps * qm, qj);
+        double beta = 2.0 * gk_atan2(sqrt(qj * qj + qm * qm), sqrt(w * w + qi * qi));
+        const double sigma = gk_atan2(qi, w);
+        const double delta = gk_atan2(eps * qm, qj);
         double alpha = sigma + delta;
         double gamma = sigma - delta;
         const int lock0 = beta <= tolerance;
         const int lock_pi = beta >= GK_PI - tolerance;
-        if (lock0 || lock_pi) {
-            /* Only alpha + gamma (beta ~ 0) or alpha - gamma (beta ~ pi) is defined: the
-             * user's third angle is zeroed (gamma intrinsic, alpha extrinsic). */
-            if (seq.intrinsic) {
-                alpha = lock0 ? 2.0 * sigma : 2.0 * delta;
-                gamma = 0.0;
-            } else {
-                gamma = lock0 ? 2.0 * sigma : -2.0 * delta;
-                alpha = 0.0;
-            }
-            locked_rows++;
-        }
+        /* At lock only alpha + gamma (beta ~ 0) or alpha - gamma (beta ~ pi) is defined:
+         * the user's third angle is zeroed (gamma intrinsic, alpha extrinsic). Selects,
+         * not branches, so the loop vectorises. */
+        const int locked = lock0 | lock_pi;
+        const double alpha_l = seq.intrinsic ? (lock0 ? 2.0 * sigma : 2.0 * delta) : 0.0;
+        const double gamma_l = seq.intrinsic ? 0.0 : (lock0 ? 2.0 * sigma : -2.0 * delta);
+        alpha = locked ? alpha_l : alpha;
+        gamma = locked ? gamma_l : gamma;
+        locked_rows += (size_t)locked;
         if (!proper) {
             beta = beta - 0.5 * GK_PI;
             gamma = -eps * gamma;

@@ -1,0 +1,166 @@
+"""The compiled quaternion kernels equal the Python reference of gimbalkit.quat to a few
+ulps, on every shape the reference accepts, and refuse bad input with its messages."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
+
+from gimbalkit import backend, quat
+
+EPS = np.finfo(float).eps
+#: "A few ulps": components of unit quaternions and matrices are at most 1.
+ULPS = 8
+SEQS = [s for s in ("xyz", "xzy", "yxz", "yzx", "zxy", "zyx", "xyx", "xzx", "yxy", "yzy", "zxz", "zyz")]
+ALL_SEQS = SEQS + [s.upper() for s in SEQS]
+
+
+@pytest.fixture(autouse=True)
+def _need_core(core):
+    return core
+
+
+def on(name, fn, *args, **kw):
+    with backend.using(name):
+        return fn(*args, **kw)
+
+
+def assert_close(fn, *args, scale=1.0, ulps=ULPS, **kw):
+    ref = on("python", fn, *args, **kw)
+    got = on("c", fn, *args, **kw)
+    assert got.shape == ref.shape and got.dtype == np.float64
+    np.testing.assert_allclose(got, ref, rtol=ulps * EPS, atol=ulps * EPS * scale)
+    return got
+
+
+def rand_quat(rng, *shape, scale=1.0):
+    return rng.standard_normal(shape + (4,)) * scale
+
+
+shapes = hnp.array_shapes(min_dims=1, max_dims=3, min_side=1, max_side=5)
+elements = st.floats(-4.0, 4.0, allow_nan=False, width=64)
+
+
+@settings(max_examples=60, deadline=None)
+@given(p=hnp.arrays(np.float64, st.tuples(st.integers(1, 30), st.just(4)), elements=elements),
+       seed=st.integers(0, 2**31))
+def test_multiply_and_rotate(p, seed):
+    rng = np.random.default_rng(seed)
+    q = rng.standard_normal(p.shape)
+    v = rng.standard_normal(p.shape[:-1] + (3,)) * 10
+    assert_close(quat.multiply, p, q, scale=16.0)
+    if np.all(np.einsum("...i,...i", p, p) > 1e-6):
+        assert_close(quat.rotate, p, v, scale=40.0)
+        assert_close(quat.to_matrix, p)
+
+
+@pytest.mark.parametrize("n", [1, 7, 20000])  # 20000 > 2 * _BLOCK: the reference's block path
+def test_kernels_equal_at_sizes(n):
+    rng = np.random.default_rng(n)
+    p, q = rand_quat(rng, n), rand_quat(rng, n)
+    v = rng.standard_normal((n, 3))
+    u = quat.normalize(p)
+    assert_close(quat.multiply, p, q, scale=8.0)
+    assert_close(quat.rotate, p, v, scale=8.0)
+    assert_close(quat.to_matrix, p)
+    assert_close(quat.from_matrix, on("python", quat.to_matrix, u))
+    t = rng.uniform(-0.5, 1.5, n)
+    assert_close(quat.slerp, p, q, t, ulps=64)
+    assert_close(quat.slerp, u, q, 0.3, ulps=64)
+
+
+def test_broadcasting_and_layouts():
+    rng = np.random.default_rng(3)
+    a = rand_quat(rng, 6, 1)
+    b = rand_quat(rng, 1, 5)
+    assert assert_close(quat.multiply, a, b, scale=8).shape == (6, 5, 4)
+    one = rand_quat(rng)
+    many = rand_quat(rng, 9)
+    assert_close(quat.multiply, one, many, scale=8)
+    assert_close(quat.multiply, many, one, scale=8)
+    assert_close(quat.rotate, one, rng.standard_normal((9, 3)), scale=8)
+    assert_close(quat.rotate, many, [1.0, 2.0, 3.0], scale=8)
+    strided = rand_quat(rng, 10, 3)[:, 1]          # non-contiguous rows
+    assert_close(quat.multiply, strided, strided, scale=8)
+    assert_close(quat.multiply, [1.0, 2.0, 3.0, 4.0], [[0.5, 0, 0, 1]] * 3, scale=8)  # lists
+    empty = np.zeros((0, 4))
+    assert assert_close(quat.multiply, empty, empty).shape == (0, 4)
+    assert assert_close(quat.to_matrix, empty).shape == (0, 3, 3)
+    assert_close(quat.slerp, one, many, np.linspace(0, 1, 9), ulps=64)
+    assert_close(quat.slerp, many[:, None], many[None, :], 0.25, ulps=64)
+
+
+def test_from_matrix_every_branch_and_non_orthogonal():
+    rng = np.random.default_rng(5)
+    q = quat.normalize(rand_quat(rng, 400))
+    # Rotations near the identity and half turns about each axis hit all four pivots.
+    q[:4] = [[1, 1e-3, 0, 0], [1e-3, 1, 0, 0], [0, 1e-3, 1, 0], [0, 0, 1e-3, 1]]
+    m = on("python", quat.to_matrix, q) + 1e-6 * rng.standard_normal((400, 3, 3))
+    assert_close(quat.from_matrix, m)
+    assert_close(quat.from_matrix, m[0])  # one matrix
+
+
+@pytest.mark.parametrize("seq", ALL_SEQS)
+@pytest.mark.parametrize("degrees", [False, True])
+def test_euler_both_ways_every_sequence(seq, degrees):
+    rng = np.random.default_rng(len(seq) + ord(seq[0]))
+    q = rand_quat(rng, 300)
+    ang = on("python", quat.to_euler, q, seq, degrees=degrees)
+    unit = 180.0 / np.pi if degrees else 1.0
+    assert_close(quat.to_euler, q, seq, degrees=degrees, scale=4 * unit, ulps=16)
+    assert_close(quat.from_euler, seq, ang, degrees=degrees, ulps=16)
+    assert_close(quat.from_euler, seq, ang[0], degrees=degrees, ulps=16)
+
+
+@pytest.mark.parametrize("seq", ["ZYX", "xyz", "ZXZ", "yxy"])
+def test_gimbal_lock_reported_alike(seq):
+    mid = np.pi / 2 if seq[0].lower() != seq[2].lower() else 0.0
+    ang = np.array([[0.3, mid, 0.2], [0.1, mid + 1e-9, -0.4], [0.2, 0.4, 0.1]])
+    q = on("python", quat.from_euler, seq, ang)
+    results = []
+    for name in ("python", "c"):
+        with warnings.catch_warnings(record=True) as w:
+            warnings.simplefilter("always")
+            results.append(on(name, quat.to_euler, q, seq))
+        locks = [x for x in w if issubclass(x.category, quat.GimbalLockWarning)]
+        assert len(locks) == 1 and "for 2 of 3" in str(locks[0].message), name
+    np.testing.assert_allclose(results[1], results[0], rtol=0, atol=16 * EPS * 4)
+
+
+@pytest.mark.parametrize("call", [
+    lambda: quat.multiply([[1, 0, 0, np.nan]], [[1, 0, 0, 0]]),
+    lambda: quat.multiply(np.ones((3, 4)), np.ones((2, 4))),
+    lambda: quat.multiply(np.ones((3, 3)), np.ones((3, 4))),
+    lambda: quat.rotate(np.zeros((3, 4)), np.ones((3, 3))),
+    lambda: quat.rotate(np.ones((3, 4)), [[np.inf, 0, 0]] * 3),
+    lambda: quat.to_matrix([[0, 0, 0, 0], [1, 0, 0, 0]]),
+    lambda: quat.from_matrix(np.full((2, 3, 3), np.nan)),
+    lambda: quat.from_matrix(np.ones((2, 3, 2))),
+    lambda: quat.slerp(np.zeros((2, 4)), np.ones((2, 4)), 0.5),
+    lambda: quat.slerp(np.ones((2, 4)), np.ones((2, 4)), [np.nan, 0.5]),
+    lambda: quat.to_euler([[0, 0, 0, 0], [1, 0, 0, 0]], "ZYX"),
+    lambda: quat.to_euler(np.ones((2, 4)), "ZZY"),
+    lambda: quat.from_euler("ZYX", [[0, np.nan, 0]]),
+    lambda: quat.from_euler("ZYX", [[0, 1]]),
+])
+def test_bad_input_gives_the_reference_error(call):
+    msgs = []
+    for name in ("python", "c"):
+        with backend.using(name), pytest.raises(ValueError) as exc:
+            call()
+        msgs.append(str(exc.value))
+    assert msgs[0] == msgs[1]
+
+
+def test_overflow_is_left_to_the_reference():
+    """Finite inputs whose product overflows: the core declines, the reference computes."""
+    p = np.full((3, 4), 1e300)
+    with np.errstate(over="ignore", invalid="ignore"):
+        ref = on("python", quat.multiply, p, p)
+        got = on("c", quat.multiply, p, p)
+    np.testing.assert_array_equal(got, ref)
