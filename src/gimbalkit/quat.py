@@ -151,15 +151,24 @@ SLERP_NLERP_THRESHOLD = 1e-6
 # --------------------------------------------------------------------------- validation
 
 
+def _real_array(x, name: str, expected: str) -> np.ndarray:
+    """``x`` as a float64 array, refusing what only converts by losing information."""
+    if type(x) is np.ndarray and x.dtype == np.float64:
+        return x  # the common case, without a second look
+    try:
+        a = np.asarray(x)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be {expected}; got {type(x).__name__}: {exc}") from None
+    # Complex numbers would drop their imaginary parts, strings and objects parse or fail
+    # at random: only booleans, integers and floats are numbers here.
+    if a.dtype.kind not in "biuf":
+        raise ValueError(f"{name} must be {expected}; got an array of dtype {a.dtype}")
+    return a.astype(np.float64, copy=False)
+
+
 def _as_array(x, name: str, last: int, what: str) -> np.ndarray:
     """``x`` as a float64 array of shape ``(..., last)``, finite, or ValueError."""
-    try:
-        a = np.asarray(x, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(
-            f"{name} must be array_like of shape (..., {last}) ({what}); "
-            f"got {type(x).__name__}: {exc}"
-        ) from None
+    a = _real_array(x, name, f"array_like of real numbers, shape (..., {last}) ({what})")
     if a.ndim == 0 or a.shape[-1] != last:
         raise ValueError(f"{name} must have shape (..., {last}) ({what}); got shape {a.shape}")
     _check_finite(a, name)
@@ -168,10 +177,7 @@ def _as_array(x, name: str, last: int, what: str) -> np.ndarray:
 
 def _as_values(x, name: str, what: str) -> np.ndarray:
     """``x`` as a finite float64 array of any shape (angles, times), or ValueError."""
-    try:
-        a = np.asarray(x, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be a real number or array ({what}); got {x!r}: {exc}") from None
+    a = _real_array(x, name, f"a real number or array of them ({what})")
     _check_finite(a, name)
     return a
 
@@ -556,10 +562,7 @@ def from_matrix(m) -> np.ndarray:
     """
     if _backend.quat and (out := _backend.quat.from_matrix(m)) is not None:
         return out  # compiled core (gimbalkit.backend); None: not handled, the code below validates
-    try:
-        m = np.asarray(m, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"m must be array_like of shape (..., 3, 3) (rotation matrices): {exc}") from None
+    m = _real_array(m, "m", "array_like of real numbers, shape (..., 3, 3) (rotation matrices)")
     if m.ndim < 2 or m.shape[-2:] != (3, 3):
         raise ValueError(f"m must have shape (..., 3, 3) (rotation matrices); got shape {m.shape}")
     _check_finite(m, "m")

@@ -16,7 +16,12 @@ Q = quat.from_euler("ZYX", [0.1, 0.2, 0.3])
         (lambda: quat.multiply([1, 0, 0], Q), r"p must have shape \(\.\.\., 4\)"),
         (lambda: quat.multiply(Q, np.ones((2, 5))), r"q must have shape \(\.\.\., 4\).*\(2, 5\)"),
         (lambda: quat.multiply(Q, 1.0), r"q must have shape"),
-        (lambda: quat.multiply(Q, "abcd"), r"q must be array_like"),
+        (lambda: quat.multiply(Q, "abcd"), r"q must be array_like of real numbers.*dtype <U4"),
+        (lambda: quat.multiply(Q, [1, 2, 3, "x"]), r"q must be array_like of real numbers"),
+        (lambda: quat.multiply(Q, np.ones(4) * 1j), r"q must be array_like of real numbers.*complex"),
+        (lambda: quat.multiply(Q, [[1, 0, 0, 0], [1, 0]]), r"q must be array_like of real numbers"),
+        (lambda: quat.slerp(Q, Q, "0.5"), r"t must be a real number"),
+        (lambda: quat.from_matrix([["a"] * 3] * 3), r"m must be array_like of real numbers"),
         (lambda: quat.multiply(np.ones((3, 4)), np.ones((2, 4))), r"broadcast|shape"),
         (lambda: quat.rotate(Q, [1, 2]), r"v must have shape \(\.\.\., 3\)"),
         (lambda: quat.to_matrix(np.ones(3)), r"q must have shape"),
@@ -74,3 +79,28 @@ def test_zero_axis_and_zero_scalar_norm():
         quat.normalize_s((0.0, 0.0, 0.0, 0.0))
     with pytest.raises(ValueError, match="non-zero, finite"):
         quat.normalize_s((float("nan"), 0.0, 0.0, 0.0))
+
+
+def test_integer_and_boolean_input_is_accepted_as_float():
+    np.testing.assert_array_equal(quat.multiply([1, 0, 0, 0], np.array([0, 1, 0, 0])), [0.0, 1.0, 0.0, 0.0])
+    assert quat.rotate([1, 0, 0, 0], [True, False, False]).dtype == np.float64
+
+
+@pytest.mark.parametrize(
+    "fn",
+    [
+        lambda e: quat.multiply(e, e),
+        lambda e: quat.rotate(e, np.zeros((0, 3))),
+        quat.to_matrix,
+        lambda e: quat.from_matrix(np.zeros((0, 3, 3))),
+        lambda e: quat.to_euler(e, "ZYX"),
+        lambda e: quat.from_euler("zyx", np.zeros((0, 3))),
+        lambda e: quat.slerp(e, e, 0.5),
+        lambda e: quat.angle_between(e, e),
+        quat.normalize,
+        lambda e: quat.integrate(e, np.zeros((0, 3)), 0.1),
+    ],
+)
+def test_empty_batches_give_empty_results(fn):
+    out = fn(np.zeros((0, 4)))
+    assert out.shape[0] == 0
