@@ -695,22 +695,26 @@ def slerp(q0, q1, t) -> np.ndarray:
 
 def _slerp_kernel(out, q0, q1, t):
     t = t[..., 0]
-    n0 = _norm2(q0)
-    n1 = _norm2(q1)
+    a0, a1, a2, a3 = _split(q0)
+    b0, b1, b2, b3 = _split(q1)
+    n0 = a0 * a0 + a1 * a1 + a2 * a2 + a3 * a3
+    n1 = b0 * b0 + b1 * b1 + b2 * b2 + b3 * b3
     if (n0 < _ZERO_NORM2).any() or (n1 < _ZERO_NORM2).any():
         raise _ZeroNorm
-    q0 = q0 / np.sqrt(n0)[..., None]
-    # Shortest arc: q1 and −q1 are the same rotation; take the one on q0's hemisphere
-    # (folded into q1's scale, saving a pass).
+    # Normalisation is folded into per-row scales k0, k1 (no normalised copies); the
+    # shortest arc (q1 and −q1 are the same rotation) into the sign of k1.
+    k0 = 1.0 / np.sqrt(n0)
     k1 = 1.0 / np.sqrt(n1)
-    k1 = np.where(np.einsum("...i,...i->...", q0, q1) < 0.0, -k1, k1)
-    q1 = q1 * k1[..., None]
-    # θ, the angle between q0 and q1 on S³ (half the rotation angle between them), from
-    # the chord |q1 − q0| = 2 sin(θ/2): on the shortest arc θ ≤ π/2, so the asin argument
-    # stays ≤ 1/√2 where asin is well-conditioned, and it is exact as θ → 0, unlike
-    # acos(q0·q1), which also needs its argument clamped.
-    d = q1 - q0
-    theta = 2.0 * np.arcsin(np.minimum(0.5 * np.sqrt(_norm2(d)), 1.0))
+    k1 = np.where(a0 * b0 + a1 * b1 + a2 * b2 + a3 * b3 < 0.0, -k1, k1)
+    # θ, the angle between the unit inputs on S³ (half their relative rotation angle),
+    # from the chord |q1 − q0| = 2 sin(θ/2): on the shortest arc θ ≤ π/2, so the asin
+    # argument stays ≤ 1/√2 where asin is well-conditioned, and it is exact as θ → 0,
+    # unlike acos(q0·q1), which also needs its argument clamped.
+    d0 = b0 * k1 - a0 * k0
+    d1 = b1 * k1 - a1 * k0
+    d2 = b2 * k1 - a2 * k0
+    d3 = b3 * k1 - a3 * k0
+    theta = 2.0 * np.arcsin(np.minimum(0.5 * np.sqrt(d0 * d0 + d1 * d1 + d2 * d2 + d3 * d3), 1.0))
     small = theta < SLERP_NLERP_THRESHOLD
     with np.errstate(all="ignore"):
         # Divide (not multiply by 1/sin θ): sin(θ)/sin(θ) is exactly 1, so the
@@ -718,13 +722,23 @@ def _slerp_kernel(out, q0, q1, t):
         st = np.sin(theta)
         w0 = np.sin((1.0 - t) * theta) / st
         w1 = np.sin(t * theta) / st
-    if small.any():  # nlerp where the inputs nearly coincide
+    any_small = small.any()
+    if any_small:  # nlerp weights where the inputs nearly coincide
         w0 = np.where(small, 1.0 - t, w0)
         w1 = np.where(small, t, w1)
-        r = w0[..., None] * q0 + w1[..., None] * q1
-        out[...] = np.where(small[..., None], r / np.sqrt(_norm2(r))[..., None], r)
-    else:
-        out[...] = w0[..., None] * q0 + w1[..., None] * q1
+    w0 = w0 * k0
+    w1 = w1 * k1
+    r0 = w0 * a0 + w1 * b0
+    r1 = w0 * a1 + w1 * b1
+    r2 = w0 * a2 + w1 * b2
+    r3 = w0 * a3 + w1 * b3
+    if any_small:  # ... and renormalise those rows
+        k = np.where(small, 1.0 / np.sqrt(r0 * r0 + r1 * r1 + r2 * r2 + r3 * r3), 1.0)
+        r0, r1, r2, r3 = r0 * k, r1 * k, r2 * k, r3 * k
+    out[..., 0] = r0
+    out[..., 1] = r1
+    out[..., 2] = r2
+    out[..., 3] = r3
 
 
 def angle_between(p, q) -> np.ndarray:

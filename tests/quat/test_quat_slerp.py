@@ -88,3 +88,14 @@ def test_bad_input_names_the_argument(pair):
         quat.slerp(a, b[:3], 0.5)
     with pytest.raises(ValueError, match="t must be finite"):
         quat.slerp(a, b, np.nan)
+
+
+def test_exact_endpoints_in_batches():
+    # Rows whose norm is exactly 1 in floating point come back bit for bit.
+    a = np.array([[0.6, 0.8, 0.0, 0.0], [0.5, 0.5, 0.5, 0.5], [0.0, 0.0, 0.28, 0.96]])
+    b = np.array([[0.0, 0.0, 0.6, -0.8], [-0.5, 0.5, -0.5, 0.5], [0.8, 0.0, 0.6, 0.0]])
+    np.testing.assert_array_equal(quat.slerp(a, b, 0.0), a)
+    end = quat.slerp(a, b, 1.0)
+    sign = np.where(np.einsum("ij,ij->i", a, b) < 0, -1.0, 1.0)[:, None]
+    np.testing.assert_array_equal(end, sign * b)
+    np.testing.assert_array_equal(quat.slerp(a, b, np.array([[0.0], [1.0]]))[1], end)
