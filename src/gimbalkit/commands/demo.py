@@ -109,7 +109,7 @@ def _open_with_retry(sink, attempts: int = 5):
     return sink
 
 
-def run_demo(args, out=sys.stdout) -> dict:
+def run_demo(args) -> dict:
     """Run the demo with parsed arguments; returns the report dict."""
     from gimbalkit.config import AxisConfig, RigConfig, SinkURI
     from gimbalkit.control.loop import LoopSettings, MonotonicClock
@@ -181,7 +181,7 @@ def run_demo(args, out=sys.stdout) -> dict:
                   "scenario_description": scen.description,
                   "controller": "euler-baseline" if args.baseline else "quaternion",
                   "imu": args.imu, "imu_rate_hz": source.info.rate_hz or args.imu_rate,
-                  "filter": cfg.filter_name if not args.baseline else f"{cfg.filter_name}",
+                  "filter": cfg.filter_name,
                   "warmup_s": WARMUP}
         report.update(loop.report())
         report.update(meter.summary())

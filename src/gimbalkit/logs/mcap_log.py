@@ -30,7 +30,6 @@ cut and says so in ``Recording.warnings``.
 from __future__ import annotations
 
 import collections
-import math
 import threading
 import time
 import warnings
