@@ -170,6 +170,10 @@ void gk_robust_reset(GkRobust *f)
     f->mag_reject_time = 0.0;
     f->mag_match_time = 0.0;
     f->mag_was_disturbed = false;
+    f->hi_active = false;
+    memset(f->hi, 0, sizeof f->hi);
+    f->hi_var = 0.0;
+    f->hi_time = 0.0;
     f->q6 = GK_QUAT_IDENTITY;
     f->q9 = GK_QUAT_IDENTITY;
     f->has_mag = false;
@@ -264,11 +268,51 @@ static void clip_bias(GkRobust *f)
 
 /* ---------------------------------------------------------------- magnetometer */
 
+/* Track a sensor-fixed field offset h while disturbed (robust.py _hard_iron_step): the
+ * sensor should read R(q9)^T m_ref; h is the low-passed difference, trusted once its
+ * spread stayed small for mag_hard_iron_min_time. Returns whether the compensated field
+ * passes the norm and dip tests, and that field in E' in *e (unchanged otherwise). */
+static bool hard_iron_step(GkRobust *f, double mx, double my, double mz, GkVector *e, double dt)
+{
+    const GkRobustSettings *p = &f->settings;
+    const double n = f->mag_ref_norm, dip = f->mag_ref_dip;
+    const double rx = 0.0, ry = n * cos(dip), rz = n * sin(dip);
+    const GkQuaternion q9 = f->q9;
+    const GkVector sv = gk_quat_rotate((GkQuaternion){q9.w, -q9.x, -q9.y, -q9.z}, (GkVector){rx, ry, rz});
+    const double hx = mx - sv.x, hy = my - sv.y, hz = mz - sv.z;
+    if (!f->hi_active) {
+        f->hi_active = true;
+        f->hi[0] = hx, f->hi[1] = hy, f->hi[2] = hz;
+        f->hi_var = pow(p->mag_hard_iron_th * n, 2.0) * 4.0;
+        f->hi_time = 0.0;
+        return false;
+    }
+    double *h = f->hi;
+    const double k = 1.0 - exp(-dt / p->mag_hard_iron_tau);
+    h[0] += k * (hx - h[0]);
+    h[1] += k * (hy - h[1]);
+    h[2] += k * (hz - h[2]);
+    const double dx = hx - h[0], dy = hy - h[1], dz = hz - h[2];
+    const double kv = 1.0 - exp(-dt / p->mag_hard_iron_spread_tau);
+    f->hi_var += kv * (dx * dx + dy * dy + dz * dz - f->hi_var);
+    f->hi_time += dt;
+    if (f->hi_time < p->mag_hard_iron_min_time || f->hi_var > pow(p->mag_hard_iron_th * n, 2.0))
+        return false;
+    const GkVector c = gk_quat_rotate(f->q6, (GkVector){mx - h[0], my - h[1], mz - h[2]});
+    const double cn = sqrt(c.x * c.x + c.y * c.y + c.z * c.z);
+    if (cn < 1e-9)
+        return false;
+    const double cd = asin(py_max(-1.0, py_min(1.0, c.z / cn)));
+    const bool ok = fabs(cn - n) < p->mag_norm_th * n && fabs(cd - dip) < p->mag_dip_th;
+    *e = c;
+    return ok;
+}
+
 static void mag_step(GkRobust *f, double mx, double my, double mz, double gx, double gy, double gz,
                      double dt)
 {
     const GkRobustSettings *p = &f->settings;
-    const GkVector e = gk_quat_rotate(f->q6, (GkVector){mx, my, mz});
+    GkVector e = gk_quat_rotate(f->q6, (GkVector){mx, my, mz});
     const double norm = sqrt(e.x * e.x + e.y * e.y + e.z * e.z);
     if (norm < 1e-9)
         return;
@@ -328,6 +372,16 @@ static void mag_step(GkRobust *f, double mx, double my, double mz, double gx, do
     }
     f->mag_undisturbed = undisturbed;
 
+    /* Hard-iron compensation while disturbed. */
+    bool compensated = false;
+    if (undisturbed || !f->mag_ref_valid) {
+        f->hi_active = false;
+    } else {
+        compensated = hard_iron_step(f, mx, my, mz, &e, dt);
+        if (compensated)
+            f->mag_reject_time = py_max(0.0, f->mag_reject_time - p->mag_rejection_factor * dt);
+    }
+
     /* Heading correction: delta* = atan2(m_E,x, m_E,y) puts the field on North (+y). */
     const double target = atan2(e.x, e.y);
     if (f->mag_n == 0) {
@@ -336,7 +390,7 @@ static void mag_step(GkRobust *f, double mx, double my, double mz, double gx, do
         return;
     }
     double k;
-    if (undisturbed || !f->mag_ref_valid)
+    if (undisturbed || compensated || !f->mag_ref_valid)
         k = 1.0 - exp(-dt / p->tau_mag);
     else if (f->mag_reject_time > p->mag_max_rejection_time)
         k = (1.0 - exp(-dt / p->tau_mag)) / p->mag_rejection_factor;

@@ -37,11 +37,15 @@ typedef struct {
     double mag_new_time;             /* s */
     double mag_new_first_time;       /* s */
     double mag_new_min_gyr;          /* rad/s */
+    double mag_hard_iron_tau;        /* s */
+    double mag_hard_iron_spread_tau; /* s */
+    double mag_hard_iron_th;         /* 1 (relative to the reference norm) */
+    double mag_hard_iron_min_time;   /* s */
     double mag_max_rejection_time;   /* s */
     double mag_rejection_factor;     /* 1 */
 } GkRobustSettings;
 
-#define GK_ROBUST_SETTINGS_COUNT 25
+#define GK_ROBUST_SETTINGS_COUNT 29
 
 /* Fill settings from GK_ROBUST_SETTINGS_COUNT values in field order. */
 void gk_robust_settings_from_array(GkRobustSettings *s, const double *v);
@@ -83,6 +87,10 @@ typedef struct {
     bool mag_undisturbed;
     double mag_reject_time, mag_match_time;
     bool mag_was_disturbed;
+    bool hi_active;   /* a sensor-fixed field offset is being tracked */
+    double hi[3];     /* that offset, uT, sensor frame */
+    double hi_var;    /* mean square spread of its measurements, uT^2 */
+    double hi_time;   /* time tracked, s */
     bool has_mag;
 } GkRobust;
 

@@ -672,6 +672,18 @@ static PyObject *filter_get_mag_disturbed(FilterObject *f, void *closure)
     return PyBool_FromLong(gk_robust_mag_disturbed(&f->u.robust));
 }
 
+static PyObject *filter_get_hard_iron(FilterObject *f, void *closure)
+{
+    (void)closure;
+    if (f->kind != KIND_ROBUST) {
+        PyErr_SetString(PyExc_AttributeError, "hard_iron");
+        return NULL;
+    }
+    const GkRobust *r = &f->u.robust;
+    const double zero[3] = {0.0, 0.0, 0.0};
+    return new_vector(r->hi_active ? r->hi : zero, 3);
+}
+
 static PyMethodDef filter_methods[] = {
     {"update", (PyCFunction)(void (*)(void))filter_update, METH_FASTCALL | METH_KEYWORDS,
      "update(gyr, acc, mag=None, dt=None) -> ndarray (4,): one sample (rad/s, m/s^2, uT, s)."},
@@ -690,6 +702,7 @@ static PyGetSetDef filter_getset[] = {
     {"gyro_bias_sigma", (getter)filter_get_gyro_bias_sigma, NULL, "Bias standard deviation, rad/s, (3,).", NULL},
     {"at_rest", (getter)filter_get_at_rest, NULL, "True while at rest.", NULL},
     {"mag_disturbed", (getter)filter_get_mag_disturbed, NULL, "True while the field is disturbed.", NULL},
+    {"hard_iron", (getter)filter_get_hard_iron, NULL, "Sensor-fixed field offset being compensated, uT, (3,).", NULL},
     {NULL, NULL, NULL, NULL, NULL},
 };
 

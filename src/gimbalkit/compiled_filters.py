@@ -43,6 +43,7 @@ SETTINGS = {
         "bias_clip", "rest_tau", "rest_th_gyr", "rest_th_gyr_abs", "rest_th_acc",
         "rest_min_time", "mag_current_tau", "mag_ref_tau", "mag_norm_th", "mag_dip_th",
         "mag_min_match_time", "mag_new_time", "mag_new_first_time", "mag_new_min_gyr",
+        "mag_hard_iron_tau", "mag_hard_iron_spread_tau", "mag_hard_iron_th", "mag_hard_iron_min_time",
         "mag_max_rejection_time", "mag_rejection_factor",
     ),
 }
@@ -60,7 +61,7 @@ PORTED = {
     "madgwick": "7cb942cab4dacad8",
     "mahony": "ba72d2176dedd1cd",
     "complementary": "be519a6deeb4b259",
-    "robust": "",
+    "robust": "ccd907fd83aeecd3",
 }
 
 #: Functions left out of the fingerprint: argument parsing and plumbing that the twin

@@ -43,7 +43,7 @@ def test_run_equals_reference_on_the_committed_excerpt(name, mode, excerpt_rec, 
 
 def simulated(seed=7, disturb=True):
     """60 s at 200 Hz of smooth motion with rests through a typical MEMS IMU, with a
-    magnet held near the sensor for 10 s when ``disturb``."""
+    magnet fixed to the sensor for 35 s when ``disturb``."""
     from gimbalsim.imu_model import ImuModel
     from gimbalsim.motion import random_motion
 
@@ -51,7 +51,7 @@ def simulated(seed=7, disturb=True):
     meas = ImuModel.typical_mems(seed=seed + 1).measure(truth)
     mag = np.array(meas.mag, dtype=float)
     if disturb:
-        mag[4000:6000] += np.array([30.0, -20.0, 15.0])
+        mag[3000:10000] += np.array([30.0, -20.0, 15.0])  # long enough for the hard-iron path
     return meas.rate, np.asarray(meas.gyr, float), np.asarray(meas.acc, float), mag
 
 
@@ -81,12 +81,14 @@ def test_update_loop_equals_reference(name, sim, reference_class, twin_class):
     """Per-sample update with jittered dt, every input form, NaN and zero samples, and
     the state properties after each sample."""
     rate, gyr, acc, mag = sim
-    n = 3000
+    n = 9000  # into the magnet's stretch, so the flagship's hard-iron path runs too
     rng = np.random.default_rng(1)
     dts = (1.0 / rate) * (1.0 + 0.2 * rng.standard_normal(n)).clip(0.5, 1.5)
     ref, c = both(name, reference_class, twin_class, rate)
-    props = [p for p in ("gyro_bias", "at_rest", "mag_disturbed") if hasattr(ref, p)]
-    assert props == [p for p in ("gyro_bias", "at_rest", "mag_disturbed") if hasattr(c, p)]
+    names = ("gyro_bias", "gyro_bias_sigma", "at_rest", "mag_disturbed", "hard_iron", "quaternion_6d")
+    props = [p for p in names if hasattr(ref, p)]
+    assert props == [p for p in names if hasattr(c, p)]
+    hard_iron_seen = False
     for i in range(n):
         g, a, m = gyr[i], acc[i], mag[i]
         if i % 97 == 5:
@@ -106,6 +108,8 @@ def test_update_loop_equals_reference(name, sim, reference_class, twin_class):
             assert np.all(np.asarray(getattr(ref, p)) == np.asarray(getattr(c, p))) or \
                 np.max(np.abs(np.asarray(getattr(ref, p), float) - np.asarray(getattr(c, p), float))) <= TOL, \
                 f"{name}: {p} differs at sample {i}"
+        hard_iron_seen |= name == "robust" and bool(np.any(c.hard_iron != 0))
+    assert hard_iron_seen == (name == "robust")
     np.testing.assert_allclose(c.quaternion, ref.quaternion, rtol=0, atol=TOL)
 
 
