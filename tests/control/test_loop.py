@@ -154,3 +154,23 @@ def test_settings_are_validated():
     with pytest.raises(ValueError, match="stale"):
         LoopSettings(stale_timeout=0)
     assert math.isfinite(LoopSettings().rate_hz)
+
+
+def test_a_slow_servo_bus_never_stalls_the_loop(sim_rig):
+    import time as _time
+
+    r = sim_rig()
+    write = r.sink.write
+
+    def slow_write(pos):
+        _time.sleep(0.05)  # a bus ten cycles slow (real seconds; the loop's clock is simulated)
+        write(pos)
+
+    r.sink.write = slow_write
+    r.loop.settings = LoopSettings(threaded_sink=True, read_every=0.0)
+    st = r.loop.run(duration=1.0)
+    assert st.cycles == 200 and st.end_reason == END_DURATION
+    # The loop kept cycling; the worker sent what it could, newer commands replaced older.
+    assert st.commands < st.cycles / 4
+    assert st.servo_overwritten > st.cycles / 2
+    assert st.safe_state_ok
