@@ -144,10 +144,10 @@ class RobustParams:
         the bias uncertainty. Default 0.5 °/s.
     bias_forgetting_time : float
         Time for the bias variance to grow from 0 to ``bias_sigma_init**2`` without
-        measurements (random-walk model of the bias), s. Default 100.0.
+        measurements (random-walk model of the bias), s. Default 300.0.
     bias_sigma_motion : float
         Measurement noise of the bias observation made from the tilt correction while
-        moving (one observation per ``bias_window``), rad/s. Default 0.4 °/s.
+        moving (one observation per ``bias_window``), rad/s. Default 0.2 °/s.
     bias_window : float
         Averaging window of the motion bias observation, s. Default 2.0.
     bias_rate_noise : float
@@ -221,8 +221,8 @@ class RobustParams:
     tau_acc: float = 3.0
     tau_mag: float = 15.0
     bias_sigma_init: float = 0.5 * _DEG
-    bias_forgetting_time: float = 100.0
-    bias_sigma_motion: float = 0.4 * _DEG
+    bias_forgetting_time: float = 300.0
+    bias_sigma_motion: float = 0.2 * _DEG
     bias_window: float = 2.0
     bias_rate_noise: float = 0.005
     bias_vertical_forgetting: float = 1.0
@@ -637,7 +637,9 @@ class RobustFilter(OrientationFilter):
         ex, ey, ez = ax / an, ay / an, az / an
         cw = math.sqrt(0.5 * (1.0 + ez)) if ez > -1.0 else 0.0
         if cw > 1e-6:
-            self._qa = (cw, 0.5 * ey / cw, -0.5 * ex / cw, 0.0)
+            qa = (cw, 0.5 * ey / cw, -0.5 * ex / cw, 0.0)
+            nrm = 1.0 / math.sqrt(qa[0] * qa[0] + qa[1] * qa[1] + qa[2] * qa[2])
+            self._qa = (qa[0] * nrm, qa[1] * nrm, qa[2] * nrm, 0.0)
         else:
             self._qa = (0.0, 1.0, 0.0, 0.0)
         self._qg = (1.0, 0.0, 0.0, 0.0)
