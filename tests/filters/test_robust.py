@@ -225,6 +225,27 @@ def test_lasting_field_change_is_adopted_after_the_timeout():
     assert not flags[t > 100].any()
 
 
+def test_rejection_times_out_and_the_field_is_used_again_at_reduced_gain():
+    # A disturbance that turns apparent north by about 24°, changes the norm by 15 % and
+    # outlasts the rejection timeout, with adoption of a new reference switched off: the
+    # gyro holds the heading during the first mag_max_rejection_time seconds, then the
+    # filter gives in and follows the (only available) field.
+    from gimbalsim.motion import MagneticDisturbance, apply_magnetic_disturbances, random_motion
+
+    truth = random_motion(110.0, rate=50.0, seed=9, rms_rate=0.5, max_frequency=0.4, rest_duration=0.0)
+    h = FIELD[1]
+    dist = apply_magnetic_disturbances(truth, [MagneticDisturbance(15.0, 1e9, (0.45 * h, 0.0, 10.0))])
+    f = RobustFilter(truth.rate, mag_new_time=1e9, mag_max_rejection_time=30.0)
+    q = np.empty((len(truth), 4))
+    for i in range(len(truth)):
+        q[i] = f.update(dist.gyr[i], dist.acc[i], dist.mag[i])
+    _, head, _ = _errors(q, truth.quat)
+    t = truth.t
+    assert head[(t > 16) & (t < 44)].max() < 2.0  # rejected: gyro-only heading
+    assert head[t > 100].min() > 15.0  # timed out: following the field (atan 0.45 = 24°)
+    assert f.mag_disturbed
+
+
 # ------------------------------------------------------------------- interface
 def test_nan_sample_is_skipped_and_state_kept():
     gyr, acc, mag = _still([1, 0, 0, 0], 50, bias=(0.01, 0.0, 0.0))
