@@ -225,6 +225,34 @@ def test_lasting_field_change_is_adopted_after_the_timeout():
     assert not flags[t > 100].any()
 
 
+def test_magnet_attached_to_the_sensor_is_compensated():
+    # A hard-iron offset of 30 µT appears at 20 s and stays (a magnet on the board): the
+    # filter flags it, learns the offset while the sensor turns and keeps the heading.
+    from gimbalsim.imu_model import ImuModel
+    from gimbalsim.motion import MagneticDisturbance, apply_magnetic_disturbances, random_motion
+
+    truth = random_motion(100.0, rate=50.0, seed=21, rms_rate=1.0, max_frequency=0.5, rest_duration=0.0)
+    offset = np.array([-3.0, 4.0, 30.0])
+    dist = apply_magnetic_disturbances(truth, [MagneticDisturbance(20.0, 1e9, tuple(offset), frame="sensor")])
+    imu = ImuModel.typical_mems(seed=3).measure(dist)
+    f = RobustFilter(truth.rate)
+    q = np.empty((len(truth), 4))
+    flags = np.zeros(len(truth), bool)
+    for i in range(len(truth)):
+        q[i] = f.update(imu.gyr[i], imu.acc[i], imu.mag[i])
+        flags[i] = f.mag_disturbed
+    _, head, _ = _errors(q, truth.quat)
+    t = truth.t
+    assert flags[t > 21].mean() > 0.95
+    assert np.linalg.norm(f.hard_iron - offset) < 2.0
+    assert np.sqrt(np.mean(head[t > 20] ** 2)) < 3.0
+    # Clearly better than holding the heading on the gyro alone (compensation off).
+    g = RobustFilter(truth.rate, mag_max_rejection_time=1e9, mag_hard_iron_min_time=1e9)
+    q_g = g.run(imu.gyr, imu.acc, imu.mag)
+    _, head_g, _ = _errors(q_g, truth.quat)
+    assert np.sqrt(np.mean(head[t > 60] ** 2)) < 0.6 * np.sqrt(np.mean(head_g[t > 60] ** 2))
+
+
 def test_rejection_times_out_and_the_field_is_used_again_at_reduced_gain():
     # A disturbance that turns apparent north by about 24°, changes the norm by 15 % and
     # outlasts the rejection timeout, with adoption of a new reference switched off: the
