@@ -23,6 +23,7 @@ down, pointing North).
 from __future__ import annotations
 
 import math
+import os
 import struct
 
 import numpy as np
@@ -616,6 +617,13 @@ def _device_priority() -> None:
 
     # Below the control loop's 20: the twins' own work must not delay the loop they serve.
     request_realtime(10)
+    # And off the last CPU, where the demo pins its loop (gimbalkit.commands.demo).
+    n = os.cpu_count() or 1
+    if n > 1 and hasattr(os, "sched_setaffinity"):
+        try:
+            os.sched_setaffinity(0, set(range(n - 1)))
+        except OSError:
+            pass
 
 
 def _wait_for_eof() -> None:

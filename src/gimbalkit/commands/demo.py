@@ -58,8 +58,20 @@ def register(sub) -> None:
     p.add_argument("--no-realtime", action="store_true",
                    help="do not ask for SCHED_FIFO priority for the loop thread (it is "
                         "asked for by default and silently unavailable without privileges)")
+    p.add_argument("--cpu", type=int, default=None, metavar="N",
+                   help="pin the loop thread to CPU N (default: the last CPU when running "
+                        "real-time; -1: do not pin)")
     p.add_argument("--seed", type=int, default=1, help="motion and noise seed (default 1)")
     p.set_defaults(func=run)
+
+
+def _loop_cpu(args):
+    """The CPU the loop is pinned to: the last one (Linux sends most interrupts to CPU 0;
+    the twins keep off it), unless asked otherwise or there is only one."""
+    if args.cpu is not None:
+        return None if args.cpu < 0 else args.cpu
+    n = os.cpu_count() or 1
+    return n - 1 if n > 1 and not args.no_realtime else None
 
 
 def _machine_load() -> dict:
@@ -165,7 +177,7 @@ def run_demo(args) -> dict:
                 "scenario": scen.name, "controller": args.baseline or "quaternion"})
         settings = LoopSettings(rate_hz=args.rate, stale_timeout=cfg.stale_timeout,
                                 status_every=0.5 if not args.no_live else 2.0,
-                                realtime=not args.no_realtime)
+                                realtime=not args.no_realtime, cpu=_loop_cpu(args))
         loop = make_loop(cfg, source, sink, clock=clock, recorder=recorder, status=printer,
                          observers=[meter], controller=controller, settings=settings)
         joints_log = []
@@ -245,7 +257,8 @@ def _plot(path, meter, joints_log, report) -> None:
 _SHOWN = ("scenario", "controller", "imu", "cycles", "rate_hz", "deadline_misses",
           "pointing_error_rms_deg", "pointing_error_max_deg", "pointing_error_p95_deg",
           "servo_errors", "imu_dropped", "imu_crc_errors", "stale_cycles", "ik_clamped_cycles",
-          "compute_median_us", "compute_p99_us", "compute_max_us", "scheduling", "end_reason",
+          "compute_median_us", "compute_p99_us", "compute_max_us", "scheduling", "loop_cpu",
+          "end_reason",
           "safe_state_ok")
 
 

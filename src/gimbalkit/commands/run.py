@@ -20,6 +20,8 @@ def register(sub) -> None:
     p.add_argument("--no-live", action="store_true", help="one status line per line")
     p.add_argument("--realtime", action="store_true",
                    help="run the loop thread at SCHED_FIFO priority (needs privileges)")
+    p.add_argument("--cpu", type=int, default=None, metavar="N",
+                   help="pin the loop thread to CPU N")
     p.set_defaults(func=run)
 
 
@@ -60,7 +62,8 @@ def run(args) -> int:
                 "source": cfg.source_uri, "filter": cfg.filter_name,
                 "rate_hz": source.info.rate_hz, "config": args.config})
         settings = LoopSettings(rate_hz=cfg.rate_hz, stale_timeout=cfg.stale_timeout,
-                                status_every=cfg.status_every, realtime=args.realtime)
+                                status_every=cfg.status_every, realtime=args.realtime,
+                                cpu=args.cpu)
         loop = make_loop(cfg, source, sink, recorder=recorder, status=printer,
                          settings=settings)
         loop.run(duration=args.duration)

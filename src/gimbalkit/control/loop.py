@@ -151,6 +151,10 @@ class LoopSettings:
     read_every : float
         s between read-backs of the present joint positions (0 = never); done by the
         worker thread when ``threaded_sink``, inline otherwise.
+    cpu : int or None
+        Pin the loop thread (and the threads it starts) to this CPU while it runs; with
+        ``realtime``, a CPU that takes few interrupts (Linux routes most to CPU 0) cuts
+        the worst wake-up latency.
     freeze_gc : bool
         ``gc.freeze()`` everything alive when the run starts, so the garbage collector's
         full passes stay short (undone at the end).
@@ -168,6 +172,7 @@ class LoopSettings:
     read_every: float = 0.1
     realtime: bool = False
     freeze_gc: bool = True
+    cpu: int | None = None
 
     def __post_init__(self):
         if not (math.isfinite(self.rate_hz) and self.rate_hz > 0):
@@ -315,8 +320,9 @@ class ControlLoop:
         self.status = status
         self.observers = list(observers or [])
         self.stats = LoopStats()
-        #: How the loop thread was scheduled ("normal", or "SCHED_FIFO 20").
+        #: How the loop thread was scheduled ("normal", or "SCHED_FIFO 20"), and its CPU.
         self.scheduling = "normal"
+        self.scheduling_cpu = None
         #: Extra fields observers may add to the status line (name -> text).
         self.status_fields: dict[str, str] = {}
         self.q = None
@@ -434,6 +440,14 @@ class ControlLoop:
                     last_read[0] = clock.now()
                     _read_back(self.sink, st, on_read, clock.now())
 
+        affinity = None
+        if s.cpu is not None and hasattr(os, "sched_setaffinity"):
+            try:
+                affinity = os.sched_getaffinity(0)
+                os.sched_setaffinity(0, {int(s.cpu)})
+                self.scheduling_cpu = int(s.cpu)
+            except OSError:
+                affinity = None
         if s.realtime:
             self.scheduling = request_realtime()
         if s.freeze_gc:
@@ -490,6 +504,8 @@ class ControlLoop:
                 gc.unfreeze()
             if self.scheduling.startswith("SCHED_FIFO"):
                 release_realtime()
+            if affinity is not None:
+                os.sched_setaffinity(0, affinity)
             if worker is not None:
                 worker.stop()
             try:
@@ -528,6 +544,7 @@ class ControlLoop:
             "end_reason": st.end_reason,
             "safe_state_ok": st.safe_state_ok,
             "scheduling": self.scheduling,
+            "loop_cpu": self.scheduling_cpu,
         }
         out.update({k: (None if v is None else round(v, 1)) for k, v in st.compute_summary().items()})
         return out
