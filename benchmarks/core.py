@@ -37,7 +37,12 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
+# One thread for any BLAS that a peer or scipy's loadmat pulls in: idle BLAS threads spin
+# and steal one of the machine's two cores from the loop being timed.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 DATA = REPO.parent / "shared" / "data" / "broad"

@@ -74,10 +74,24 @@ static inline double py_mod(double a, double m)
     return r;
 }
 
-/* Angle wrapped to [-pi, pi). */
+/* Angle wrapped to [-pi, pi). Inside the range the remainder is its argument, so the
+ * fmod() call is only made outside it (same result either way). */
 static inline double wrap(double a)
 {
-    return py_mod(a + GK_PI, 2.0 * GK_PI) - GK_PI;
+    const double x = a + GK_PI;
+    if (x >= 0.0 && x < 2.0 * GK_PI)
+        return x - GK_PI;
+    return py_mod(x, 2.0 * GK_PI) - GK_PI;
+}
+
+/* 1 - exp(-dt / tau), from the cache when dt is the one it holds. */
+static inline double gain(GkGain *g, double dt, double tau)
+{
+    if (g->dt != dt) {
+        g->dt = dt;
+        g->value = 1.0 - exp(-dt / tau);
+    }
+    return g->value;
 }
 
 static inline double py_max(double a, double b) /* Python max(a, b) */
@@ -177,6 +191,9 @@ void gk_robust_reset(GkRobust *f)
     f->q6 = GK_QUAT_IDENTITY;
     f->q9 = GK_QUAT_IDENTITY;
     f->has_mag = false;
+    const GkGain none = {-1.0, 0.0}; /* dt is never negative: forces the first computation */
+    f->k_mag_ref = f->k_tau_mag = f->k_hard_iron = f->k_hard_iron_spread = none;
+    f->q9_delta = 0.0, f->q9_cos = 1.0, f->q9_sin = 0.0; /* cos, sin of 0 */
 }
 
 GkQuaternion gk_robust_quaternion(const GkRobust *f)
@@ -288,12 +305,12 @@ static bool hard_iron_step(GkRobust *f, double mx, double my, double mz, GkVecto
         return false;
     }
     double *h = f->hi;
-    const double k = 1.0 - exp(-dt / p->mag_hard_iron_tau);
+    const double k = gain(&f->k_hard_iron, dt, p->mag_hard_iron_tau);
     h[0] += k * (hx - h[0]);
     h[1] += k * (hy - h[1]);
     h[2] += k * (hz - h[2]);
     const double dx = hx - h[0], dy = hy - h[1], dz = hz - h[2];
-    const double kv = 1.0 - exp(-dt / p->mag_hard_iron_spread_tau);
+    const double kv = gain(&f->k_hard_iron_spread, dt, p->mag_hard_iron_spread_tau);
     f->hi_var += kv * (dx * dx + dy * dy + dz * dz - f->hi_var);
     f->hi_time += dt;
     if (f->hi_time < p->mag_hard_iron_min_time || f->hi_var > pow(p->mag_hard_iron_th * n, 2.0))
@@ -339,7 +356,7 @@ static void mag_step(GkRobust *f, double mx, double my, double mz, double gx, do
     else if (f->mag_ref_valid)
         f->mag_was_disturbed = true;
     if (undisturbed) {
-        const double k = 1.0 - exp(-dt / p->mag_ref_tau);
+        const double k = gain(&f->k_mag_ref, dt, p->mag_ref_tau);
         f->mag_ref_norm += k * (cn - f->mag_ref_norm);
         f->mag_ref_dip += k * (cd - f->mag_ref_dip);
         f->mag_reject_time = py_max(0.0, f->mag_reject_time - p->mag_rejection_factor * dt);
@@ -350,7 +367,7 @@ static void mag_step(GkRobust *f, double mx, double my, double mz, double gx, do
     if (!undisturbed) {
         if (f->mag_cand_norm > 0.0 && fabs(cn - f->mag_cand_norm) < p->mag_norm_th * f->mag_cand_norm
             && fabs(cd - f->mag_cand_dip) < p->mag_dip_th) {
-            const double k = 1.0 - exp(-dt / p->mag_ref_tau);
+            const double k = gain(&f->k_mag_ref, dt, p->mag_ref_tau);
             f->mag_cand_norm += k * (cn - f->mag_cand_norm);
             f->mag_cand_dip += k * (cd - f->mag_cand_dip);
             if (!f->mag_ref_valid || gx * gx + gy * gy + gz * gz >= f->mag_new_min_gyr2)
@@ -391,9 +408,9 @@ static void mag_step(GkRobust *f, double mx, double my, double mz, double gx, do
     }
     double k;
     if (undisturbed || compensated || !f->mag_ref_valid)
-        k = 1.0 - exp(-dt / p->tau_mag);
+        k = gain(&f->k_tau_mag, dt, p->tau_mag);
     else if (f->mag_reject_time > p->mag_max_rejection_time)
-        k = (1.0 - exp(-dt / p->tau_mag)) / p->mag_rejection_factor;
+        k = gain(&f->k_tau_mag, dt, p->tau_mag) / p->mag_rejection_factor;
     else
         return;
     /* Running mean at start-up: converges as 1/n until the low-pass gain takes over. */
@@ -406,7 +423,12 @@ static void mag_step(GkRobust *f, double mx, double my, double mz, double gx, do
 
 static void set_q9(GkRobust *f)
 {
-    const double dw = cos(0.5 * f->delta), dz = sin(0.5 * f->delta);
+    if (f->q9_delta != f->delta) { /* delta is frozen while the field is disturbed */
+        f->q9_delta = f->delta;
+        f->q9_cos = cos(0.5 * f->delta);
+        f->q9_sin = sin(0.5 * f->delta);
+    }
+    const double dw = f->q9_cos, dz = f->q9_sin;
     f->q9 = qmul(dw, 0.0, 0.0, dz, f->q6.w, f->q6.x, f->q6.y, f->q6.z);
 }
 
@@ -420,9 +442,11 @@ static void initialise(GkRobust *f, double ax, double ay, double az, const doubl
     lowpass_step(&f->acc_lp, a, 3);
     const double ex = ax / an, ey = ay / an, ez = az / an;
     const double cw = ez > -1.0 ? sqrt(0.5 * (1.0 + ez)) : 0.0;
-    if (cw > 1e-6)
-        f->qa = (GkQuaternion){cw, 0.5 * ey / cw, -0.5 * ex / cw, 0.0};
-    else
+    if (cw > 1e-6) {
+        const double qw = cw, qx = 0.5 * ey / cw, qy = -0.5 * ex / cw;
+        const double nrm = 1.0 / sqrt(qw * qw + qx * qx + qy * qy);
+        f->qa = (GkQuaternion){qw * nrm, qx * nrm, qy * nrm, 0.0};
+    } else
         f->qa = (GkQuaternion){0.0, 1.0, 0.0, 0.0};
     f->qg = GK_QUAT_IDENTITY;
     f->q6 = f->qa;

@@ -50,6 +50,12 @@ typedef struct {
 /* Fill settings from GK_ROBUST_SETTINGS_COUNT values in field order. */
 void gk_robust_settings_from_array(GkRobustSettings *s, const double *v);
 
+/* A first-order gain 1 - exp(-dt / tau), kept for the last dt it was computed for:
+ * at a fixed rate every sample reuses it (the same value, without the exp call). */
+typedef struct {
+    double dt, value;
+} GkGain;
+
 /* 2nd-order Butterworth low-pass on up to 8 channels (direct form II transposed). */
 typedef struct {
     double b0, b1, b2, a1, a2;
@@ -92,6 +98,9 @@ typedef struct {
     double hi_var;    /* mean square spread of its measurements, uT^2 */
     double hi_time;   /* time tracked, s */
     bool has_mag;
+    /* caches of values that change rarely (same values as computing them anew) */
+    GkGain k_mag_ref, k_tau_mag, k_hard_iron, k_hard_iron_spread;
+    double q9_delta, q9_cos, q9_sin; /* cos, sin of delta / 2 for that delta */
 } GkRobust;
 
 void gk_robust_init(GkRobust *f, const GkRobustSettings *settings, double dt);

@@ -478,9 +478,41 @@ static PyObject *filter_update(FilterObject *f, PyObject *const *args, Py_ssize_
     return new_quaternion(filter_quaternion(f));
 }
 
-/* _run(gyr, acc, mag_or_None, out[, out6]): the update loop over C-contiguous (N, 3)
- * float64 arrays at the default dt, writing (N, 4) orientations (and, for the
- * flagship, the 6D estimate of the same run into out6). */
+/* An (N, 3) float64 array of any strides, read row by row without a copy. */
+typedef struct {
+    const char *base;
+    npy_intp row, col; /* byte strides */
+} Rows3;
+
+static Py_ssize_t rows3(PyObject *obj, Rows3 *r, const char *name)
+{
+    if (!PyArray_Check(obj)) {
+        PyErr_Format(PyExc_TypeError, "%s must be a numpy array", name);
+        return -1;
+    }
+    PyArrayObject *a = (PyArrayObject *)obj;
+    if (PyArray_TYPE(a) != NPY_DOUBLE || !PyArray_ISALIGNED(a) || PyArray_NDIM(a) != 2
+        || PyArray_DIM(a, 1) != 3) {
+        PyErr_Format(PyExc_TypeError, "%s must be an aligned float64 array of shape (N, 3)", name);
+        return -1;
+    }
+    r->base = PyArray_BYTES(a);
+    r->row = PyArray_STRIDE(a, 0);
+    r->col = PyArray_STRIDE(a, 1);
+    return (Py_ssize_t)PyArray_DIM(a, 0);
+}
+
+static inline void row3(const Rows3 *r, Py_ssize_t i, double v[3])
+{
+    const char *p = r->base + i * r->row;
+    v[0] = *(const double *)p;
+    v[1] = *(const double *)(p + r->col);
+    v[2] = *(const double *)(p + 2 * r->col);
+}
+
+/* _run(gyr, acc, mag_or_None, out[, out6]): the update loop over (N, 3) float64 arrays
+ * (any strides) at the default dt, writing C-contiguous (N, 4) orientations (and, for
+ * the flagship, the 6D estimate of the same run into out6). */
 static PyObject *filter_run(FilterObject *f, PyObject *const *args, Py_ssize_t nargs)
 {
     if (nargs != 4 && nargs != 5) {
@@ -489,13 +521,15 @@ static PyObject *filter_run(FilterObject *f, PyObject *const *args, Py_ssize_t n
     }
     if (check_configured(f))
         return NULL;
-    double *g, *a, *m = NULL, *out, *out6 = NULL;
-    Py_ssize_t n = array_rows(args[0], 3, &g, "gyr");
+    Rows3 g, a, m;
+    double *out, *out6 = NULL;
+    const int has_mag = args[2] != Py_None;
+    Py_ssize_t n = rows3(args[0], &g, "gyr");
     if (n < 0)
         return NULL;
-    if (array_rows(args[1], 3, &a, "acc") != n)
+    if (rows3(args[1], &a, "acc") != n)
         goto shape;
-    if (args[2] != Py_None && array_rows(args[2], 3, &m, "mag") != n)
+    if (has_mag && rows3(args[2], &m, "mag") != n)
         goto shape;
     if (array_rows(args[3], 4, &out, "out") != n)
         goto shape;
@@ -508,9 +542,14 @@ static PyObject *filter_run(FilterObject *f, PyObject *const *args, Py_ssize_t n
     const double dt = f->dt;
     Py_BEGIN_ALLOW_THREADS
     for (Py_ssize_t i = 0; i < n; i++) {
-        filter_step(f, g + 3 * i, a + 3 * i, m ? m + 3 * i : NULL, dt);
+        double gv[3], av[3], mv[3];
+        row3(&g, i, gv);
+        row3(&a, i, av);
+        if (has_mag)
+            row3(&m, i, mv);
+        filter_step(f, gv, av, has_mag ? mv : NULL, dt);
         /* A 6D run of the flagship reports its 6D estimate even after a 9D run. */
-        const GkQuaternion q = (f->kind == KIND_ROBUST && !m) ? f->u.robust.q6 : filter_quaternion(f);
+        const GkQuaternion q = (f->kind == KIND_ROBUST && !has_mag) ? f->u.robust.q6 : filter_quaternion(f);
         double *o = out + 4 * i;
         o[0] = q.w, o[1] = q.x, o[2] = q.y, o[3] = q.z;
         if (out6) {

@@ -61,7 +61,7 @@ PORTED = {
     "madgwick": "7cb942cab4dacad8",
     "mahony": "ba72d2176dedd1cd",
     "complementary": "be519a6deeb4b259",
-    "robust": "ccd907fd83aeecd3",
+    "robust": "6905cafd2aeda317",
 }
 
 #: Functions left out of the fingerprint: argument parsing and plumbing that the twin
@@ -162,15 +162,16 @@ def compiled_class(cls: type) -> type:
 
 
 def _arrays(gyr, acc, mag):
-    """Validated C-contiguous float64 copies (or views) of the run inputs."""
-    gyr = np.ascontiguousarray(gyr, dtype=np.float64)
-    acc = np.ascontiguousarray(acc, dtype=np.float64)
+    """The run inputs as aligned float64 arrays (views when they already are: the core
+    reads any strides, so a transposed or sliced recording is not copied)."""
+    gyr = np.require(gyr, dtype=np.float64, requirements="A")
+    acc = np.require(acc, dtype=np.float64, requirements="A")
     if gyr.ndim != 2 or gyr.shape[1] != 3:
         raise ValueError(f"gyr must have shape (N, 3), got {gyr.shape}")
     if acc.shape != gyr.shape:
         raise ValueError(f"acc must have the shape of gyr {gyr.shape}, got {acc.shape}")
     if mag is not None:
-        mag = np.ascontiguousarray(mag, dtype=np.float64)
+        mag = np.require(mag, dtype=np.float64, requirements="A")
         if mag.shape != gyr.shape:
             raise ValueError(f"mag must have the shape of gyr {gyr.shape}, got {mag.shape}")
     return gyr, acc, mag

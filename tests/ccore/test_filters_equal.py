@@ -77,6 +77,22 @@ def test_run_equals_reference_on_simulated_motion(name, sim, reference_class, tw
 
 
 @pytest.mark.parametrize("name", NAMES)
+def test_run_reads_any_layout(name, sim, reference_class, twin_class):
+    """Transposed, strided and float32 inputs give the result of contiguous float64 ones."""
+    rate, gyr, acc, mag = sim
+    gyr, acc, mag = gyr[:2000], acc[:2000], mag[:2000]
+    want = reference_class(name)(rate).run(gyr, acc, mag)
+    wide = np.zeros((2000, 7))
+    wide[:, 2:5] = acc
+    layouts = [(np.asfortranarray(gyr), wide[:, 2:5], np.ascontiguousarray(mag[:, ::-1])[:, ::-1]),
+               (gyr, acc, mag.tolist())]
+    for g, a, m in layouts:
+        assert_equal_runs(want, twin_class(name)(rate).run(g, a, m), f"{name} layout")
+    got32 = twin_class(name)(rate).run(gyr.astype(np.float32), acc, mag)
+    assert_equal_runs(reference_class(name)(rate).run(gyr.astype(np.float32), acc, mag), got32, f"{name} float32")
+
+
+@pytest.mark.parametrize("name", NAMES)
 def test_update_loop_equals_reference(name, sim, reference_class, twin_class):
     """Per-sample update with jittered dt, every input form, NaN and zero samples, and
     the state properties after each sample."""
