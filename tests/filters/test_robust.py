@@ -314,6 +314,9 @@ def test_6d_and_9d(sim_run):
     _, _, inc6 = _errors(q6, truth.quat[:n])
     np.testing.assert_allclose(inc9, inc6, atol=1e-9)
     np.testing.assert_allclose(f9.quaternion_6d, q6[-1], atol=1e-12)
+    both9, both6 = RobustFilter(imu.rate).run_both(imu.gyr[:n], imu.acc[:n], imu.mag[:n])
+    np.testing.assert_array_equal(both9, q9)
+    np.testing.assert_allclose(both6, q6, atol=1e-12)
     # ...and in 9D an absolute heading, in 6D a heading relative to the start (the truth
     # starts at a random heading).
     _, head9, _ = _errors(q9, truth.quat[:n])

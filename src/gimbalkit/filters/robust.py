@@ -437,6 +437,26 @@ class RobustFilter(OrientationFilter):
 
     # ---------------------------------------------------------------- update
     def update(self, gyr, acc, mag=None, dt: float | None = None) -> np.ndarray:
+        """Process one sample; see :meth:`OrientationFilter.update`.
+
+        Parameters
+        ----------
+        gyr : array_like, shape (3,)
+            Angular rate, rad/s, sensor frame.
+        acc : array_like, shape (3,)
+            Specific force, m/s², sensor frame.
+        mag : array_like of shape (3,), optional
+            Magnetic field, µT, sensor frame. A sample with NaN in ``mag`` only is
+            processed as 6D.
+        dt : float, optional
+            Time since the previous sample, s; defaults to ``1/rate``.
+
+        Returns
+        -------
+        numpy.ndarray, shape (4,)
+            Sensor-to-ENU orientation ``[w, x, y, z]``; 9D once a magnetometer sample
+            has been seen. A NaN in ``gyr`` or ``acc`` skips the sample.
+        """
         gx, gy, gz = (float(v) for v in gyr)
         ax, ay, az = (float(v) for v in acc)
         if mag is None:
@@ -447,16 +467,21 @@ class RobustFilter(OrientationFilter):
         return self.quaternion
 
     def run(self, gyr, acc, mag=None) -> np.ndarray:
-        gyr = np.asarray(gyr, dtype=np.float64)
-        acc = np.asarray(acc, dtype=np.float64)
-        if gyr.ndim != 2 or gyr.shape[1] != 3:
-            raise ValueError(f"gyr must have shape (N, 3), got {gyr.shape}")
-        if acc.shape != gyr.shape:
-            raise ValueError(f"acc must have the shape of gyr {gyr.shape}, got {acc.shape}")
-        if mag is not None:
-            mag = np.asarray(mag, dtype=np.float64)
-            if mag.shape != gyr.shape:
-                raise ValueError(f"mag must have the shape of gyr {gyr.shape}, got {mag.shape}")
+        """Run over whole arrays (same result as an :meth:`update` loop, faster).
+
+        Parameters
+        ----------
+        gyr, acc : array_like, shape (N, 3)
+            rad/s and m/s², sensor frame, sampled at ``rate``.
+        mag : array_like of shape (N, 3), optional
+            µT, sensor frame.
+
+        Returns
+        -------
+        numpy.ndarray, shape (N, 4)
+            The sensor-to-ENU orientation after each sample.
+        """
+        gyr, acc, mag = _check_arrays(gyr, acc, mag)
         n = gyr.shape[0]
         out = [None] * n
         step, dt = self._step, self.dt
@@ -471,14 +496,25 @@ class RobustFilter(OrientationFilter):
         return np.array(out, dtype=np.float64).reshape(n, 4)
 
     def run_both(self, gyr, acc, mag):
-        """Run over whole arrays with a magnetometer; return the (9D, 6D) estimates, (N, 4) each.
+        """Run over whole arrays with a magnetometer; return both estimates.
 
-        The 6D estimate is the gyro + accelerometer part of the same run (the
-        magnetometer only ever rotates the estimate about the vertical).
+        The 6D estimate is the gyro + accelerometer part of the same run; it equals a
+        run without ``mag``, as the magnetometer only ever rotates the 9D estimate about
+        the vertical.
+
+        Parameters
+        ----------
+        gyr, acc, mag : array_like, shape (N, 3)
+            rad/s, m/s², µT, sensor frame.
+
+        Returns
+        -------
+        q9, q6 : numpy.ndarray, shape (N, 4) each
+            Sensor-to-ENU orientations after each sample, 9D and 6D.
         """
-        gyr = np.asarray(gyr, dtype=np.float64)
-        acc = np.asarray(acc, dtype=np.float64)
-        mag = np.asarray(mag, dtype=np.float64)
+        if mag is None:
+            raise ValueError("run_both needs mag, shape (N, 3), µT")
+        gyr, acc, mag = _check_arrays(gyr, acc, mag)
         n = gyr.shape[0]
         o9 = [None] * n
         o6 = [None] * n
@@ -871,6 +907,21 @@ class RobustFilter(OrientationFilter):
             for i in range(3):
                 for j in range(3):
                     P[3 * i + j] *= d[i] * d[j]
+
+
+def _check_arrays(gyr, acc, mag):
+    """The input arrays as float64, shape (N, 3) each; ValueError names the bad one."""
+    gyr = np.asarray(gyr, dtype=np.float64)
+    acc = np.asarray(acc, dtype=np.float64)
+    if gyr.ndim != 2 or gyr.shape[1] != 3:
+        raise ValueError(f"gyr must have shape (N, 3), got {gyr.shape}")
+    if acc.shape != gyr.shape:
+        raise ValueError(f"acc must have the shape of gyr {gyr.shape}, got {acc.shape}")
+    if mag is not None:
+        mag = np.asarray(mag, dtype=np.float64)
+        if mag.shape != gyr.shape:
+            raise ValueError(f"mag must have the shape of gyr {gyr.shape}, got {mag.shape}")
+    return gyr, acc, mag
 
 
 def _inv3(m):
