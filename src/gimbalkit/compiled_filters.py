@@ -66,7 +66,8 @@ PORTED = {
 
 #: Functions left out of the fingerprint: argument parsing and plumbing that the twin
 #: replaces, not the algorithm.
-_PLUMBING = frozenset({"update", "run", "run_both", "__init__", "__post_init__", "make_params"})
+_PLUMBING = frozenset({"update", "run", "run_both", "__init__", "__post_init__", "make_params",
+                       "_check_arrays"})
 
 _twins: dict[type, type] = {}
 _fingerprints: dict[str, str] = {}
@@ -148,6 +149,8 @@ def compiled_class(cls: type) -> type:
                  "__doc__": f"{cls.__name__} on the compiled core (gimbalkit._ccore).\n\n{cls.__doc__ or ''}"}
     if hasattr(cls, "run_both"):
         def run_both(self, gyr, acc, mag):
+            if mag is None:
+                raise ValueError("run_both needs mag, shape (N, 3), µT")
             gyr, acc, mag = _arrays(gyr, acc, mag)
             o9 = np.empty((gyr.shape[0], 4))
             o6 = np.empty((gyr.shape[0], 4))
