@@ -578,7 +578,12 @@ def build_scenario(name: str = "handheld", seed: int = 1) -> Scenario:
 
 def _serve_serial_imu(scenario: str, seed: int, rate_hz: int, noise: bool) -> int:
     """Child body of :class:`SerialImuProcess`: prints ``PORT T_START RATE``, streams until
-    stdin closes (or SIGTERM)."""
+    stdin closes (or SIGTERM).
+
+    The base holds its rest pose (motion time 0) until a line ``start T`` arrives on stdin:
+    motion time 0 is then the monotonic time T (shared by both processes), so the parent
+    starts the script when its loop starts, whatever the start-up took.
+    """
     import signal
     import sys
 
@@ -586,10 +591,12 @@ def _serve_serial_imu(scenario: str, seed: int, rate_hz: int, noise: bool) -> in
 
     scen = build_scenario(scenario, seed=seed)
     truth = RigTruth(scen.rig, scen.motion, lambda: (0.0, 0.0))
+    origin = [math.inf]  # motion time 0, in the simulator's time since its start
 
     def state(t_rel: float) -> TrueState:
-        gyr, acc, mag = truth.imu(t_rel)  # truth.t0 = 0: motion time = simulator time
-        return TrueState(gyr, acc, mag, truth.sensor_orientation(t_rel))
+        tm = max(0.0, t_rel - origin[0])
+        gyr, acc, mag = truth.imu(tm)  # truth.t0 = 0: tm is motion time
+        return TrueState(gyr, acc, mag, truth.sensor_orientation(tm))
 
     sim = SerialIMUSimulator(rate_hz=rate_hz, motion=state, with_mag=False, noise=noise,
                              seed=seed)
@@ -599,8 +606,14 @@ def _serve_serial_imu(scenario: str, seed: int, rate_hz: int, noise: bool) -> in
     try:
         # SerialIMUSimulator has no public accessor for the time its motion starts from;
         # the value start() stored is read here so the parent's rig truth shares it.
-        print(sim.port, repr(sim._t_start), sim.rate_hz, flush=True)
-        _wait_for_eof()
+        t_start = sim._t_start
+        print(sim.port, repr(t_start), sim.rate_hz, flush=True)
+        for line in sys.stdin:
+            word, _, value = line.partition(" ")
+            if word == "start":
+                origin[0] = float(value) - t_start
+    except (OSError, ValueError):
+        pass
     finally:
         sim.stop()
     return 0
@@ -738,9 +751,9 @@ class SerialImuProcess(_ChildSim):
     scenario's base motion as its motion function, so the frames on its pty are the true
     IMU signals of the rig base (plus the simulator's MPU-6050 noise). In its own process
     its frame generation does not compete with the control loop for the interpreter lock.
-    Both processes read the system's monotonic clock, and the child reports its motion
-    start time, so :class:`RigTruth` in the parent shares the time line
-    (``truth.t0 = proc.t_start``).
+    The base rests until :meth:`start_motion` names the monotonic time (both processes read
+    the system's monotonic clock) at which the script starts; :class:`RigTruth` in the
+    parent uses the same time line (``truth.t0 = proc.t_start``).
 
     Parameters
     ----------
@@ -759,11 +772,18 @@ class SerialImuProcess(_ChildSim):
         self.rate_hz = rate_hz
 
     def start(self, timeout: float = 30.0) -> "SerialImuProcess":
-        """Start the child and wait for its port; returns self."""
+        """Start the child and wait for its port; returns self. The base rests until
+        :meth:`start_motion`."""
         line = self._start(timeout)
         port, t_start, rate_hz = line.split()
         self.port, self.t_start, self.rate_hz = port, float(t_start), int(rate_hz)
         return self
+
+    def start_motion(self, t: float) -> None:
+        """Start the scripted motion with motion time 0 at monotonic time ``t`` (s)."""
+        self._proc.stdin.write(f"start {t!r}\n")
+        self._proc.stdin.flush()
+        self.t_start = float(t)
 
 
 class DynamixelSimProcess(_ChildSim):

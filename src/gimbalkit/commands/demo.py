@@ -163,6 +163,11 @@ def run_demo(args) -> dict:
         sink = _open_with_retry(build_sink(cfg))
         clock = MonotonicClock()
         t_loop = clock.now()
+        if hasattr(imu_sim, "start_motion"):
+            # The script (rest, then handheld motion) starts with the loop, so the filter
+            # settles during the same 2 s rest whatever the start-up took.
+            imu_sim.start_motion(t_loop)
+            truth.t0 = t_loop
         mode = scen.mode(t_loop)
         model = cfg.rig_model()
         if args.baseline == "euler":
