@@ -114,7 +114,7 @@ is plain float arithmetic (no numpy on the hot path), portable to C.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -359,6 +359,7 @@ class RobustFilter(OrientationFilter):
 
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
+        """Forget all state (orientation, bias, field reference); the next sample initialises."""
         p, dt = self.params, self.dt
         self._init = False
         # Strapdown orientation of the sensor in the almost-inertial frame I.
@@ -411,7 +412,7 @@ class RobustFilter(OrientationFilter):
 
     @property
     def quaternion_6d(self) -> np.ndarray:
-        """Gyro + accelerometer estimate, shape (4,): exact inclination, drifting heading."""
+        """Gyro + accelerometer estimate, shape (4,): the 9D inclination, a drifting heading."""
         return np.array(self._q6)
 
     @property
@@ -432,8 +433,11 @@ class RobustFilter(OrientationFilter):
 
     @property
     def mag_disturbed(self) -> bool:
-        """True while the magnetic field departs from the learned reference (9D only)."""
-        return self._has_mag and not self._mag_undisturbed
+        """True while the magnetic field departs from the learned reference (9D only).
+
+        False until a first reference has been learned (``mag_new_first_time``).
+        """
+        return self._has_mag and self._mag_ref_valid and not self._mag_undisturbed
 
     # ---------------------------------------------------------------- update
     def update(self, gyr, acc, mag=None, dt: float | None = None) -> np.ndarray:
