@@ -561,8 +561,11 @@ def build_scenario(name: str = "handheld", seed: int = 1) -> Scenario:
                         "handheld base (yaw sweeps, sway, walking jitter); hold a level "
                         "world direction, heading-lock")
     if name == "zenith-wrap":
+        # Hold cone 6°: the target passes up to ~2° from the pan axis (sway + filter tilt
+        # error); inside the cone pan is held, so the camera goes over the top instead of
+        # swinging pan 180° in a fraction of a second (the keyhole).
         rig = RigModel(mount=mount, pan_range=JointRange(d(5), d(355)),
-                       tilt_range=JointRange(d(-30), d(170)),
+                       tilt_range=JointRange(d(-30), d(170)), singular=d(6.0),
                        pan_servo=ServoMap(1, -math.pi))
         # The operator turns on the spot (yaw sweeps carry pan across ±180°) but holds the
         # rig nearly level: a target passing over the world zenith then passes within ~1.5°
