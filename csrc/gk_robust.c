@@ -203,7 +203,7 @@ GkQuaternion gk_robust_quaternion(const GkRobust *f)
 
 bool gk_robust_mag_disturbed(const GkRobust *f)
 {
-    return f->has_mag && !f->mag_undisturbed;
+    return f->has_mag && f->mag_ref_valid && !f->mag_undisturbed;
 }
 
 /* ---------------------------------------------------------------- bias Kalman filter */

@@ -111,6 +111,7 @@ void gk_robust_update(GkRobust *f, const double gyr[3], const double acc[3], con
                       double dt);
 /* 9D estimate once a field sample was used, else the 6D one. */
 GkQuaternion gk_robust_quaternion(const GkRobust *f);
+/* True while the field departs from the learned reference (false until one exists). */
 bool gk_robust_mag_disturbed(const GkRobust *f);
 
 #endif /* GK_ROBUST_H */

@@ -61,7 +61,7 @@ PORTED = {
     "madgwick": "7cb942cab4dacad8",
     "mahony": "ba72d2176dedd1cd",
     "complementary": "be519a6deeb4b259",
-    "robust": "6905cafd2aeda317",
+    "robust": "a01bd5ca54f385d2",
 }
 
 #: Functions left out of the fingerprint: argument parsing and plumbing that the twin
