@@ -8,10 +8,11 @@ disturbance rejection", Information Fusion 91, 2023, doi:10.1016/j.inffus.2022.1
 the orientation is a product of three factors that are each estimated by a simple,
 well-conditioned filter, ::
 
-    q9 = q_δ ⊗ q_a ⊗ q_g,        q6 = q_a ⊗ q_g
+    q9 = q_δ ⊗ q6,        q6 = q_ℓ ⊗ q_a ⊗ q_g
 
 with ``q_g`` the strapdown integration (sensor → almost-inertial frame I), ``q_a`` the
-tilt correction (I → gravity-aligned frame E', heading arbitrary) and ``q_δ`` a rotation
+tilt correction (I → gravity-aligned frame E', heading arbitrary), ``q_ℓ`` a small
+output-only lag compensation of the tilt, and ``q_δ`` a rotation
 by δ about the vertical (E' → ENU) from the magnetometer. Quaternions are Hamilton,
 ``[w, x, y, z]``, ``R(p ⊗ q) = R(p) R(q)``; ``v_world = R(q) v_sensor``.
 
@@ -42,6 +43,16 @@ vector ``â = R(q_a) LP(a_I) / |·|`` exactly onto Up with the smallest rotation
 
 The gain of this correction is entirely in the low-pass; a short burst of linear
 acceleration tilts the estimate by its low-passed share only.
+
+Lag compensation (output only). The Butterworth's phase at low frequency is
+``−√2 ω / ω_c``, a group delay of ``√2 / ω_c = tau_acc``. While the strapdown estimate
+drifts at a steady rate (gyro scale-factor and misalignment errors in fast motion do
+this), the filtered gravity direction, and with it ``q_a ⊗ q_g``, lags the truth by
+``tau_acc`` times that rate; the correction rate ``c`` (rotation vector of ``q_c`` per
+second) measures the rate. Its average ``c̄`` over ``tau_lead`` extrapolates the
+output: ``q6 = exp(tau_acc c̄ / 2) ⊗ q_a ⊗ q_g``. The lead is not fed back into the filter
+state (the bias filter uses ``q_a ⊗ q_g``), so it cannot destabilise it; at rest ``c̄``
+decays to zero.
 
 3. Rest detection and gyro bias estimation
 ------------------------------------------
@@ -139,6 +150,9 @@ class RobustParams:
         more slowly. Default 3.0.
     tau_mag : float
         Time constant of the heading correction from the magnetometer, s. Default 15.0.
+    tau_lead : float
+        Time constant of the average of the tilt-correction rate used to compensate
+        the accelerometer low-pass's lag in the output, s. Default 20.0.
     bias_sigma_init : float
         Standard deviation of the gyro bias before any estimate, rad/s; also the cap on
         the bias uncertainty. Default 0.5 °/s.
@@ -220,6 +234,7 @@ class RobustParams:
 
     tau_acc: float = 3.0
     tau_mag: float = 15.0
+    tau_lead: float = 20.0
     bias_sigma_init: float = 0.5 * _DEG
     bias_forgetting_time: float = 300.0
     bias_sigma_motion: float = 0.2 * _DEG
@@ -402,6 +417,9 @@ class RobustFilter(OrientationFilter):
         self._hi_time = 0.0
         self._q6 = (1.0, 0.0, 0.0, 0.0)
         self._q9 = (1.0, 0.0, 0.0, 0.0)
+        # Averaged tilt-correction rate for lag compensation, rad/s (x, y of E').
+        self._lead_x = 0.0
+        self._lead_y = 0.0
         self._has_mag = False
 
     # ------------------------------------------------------------- properties
@@ -595,11 +613,26 @@ class RobustFilter(OrientationFilter):
             self._qa = (aw, axq, ayq, azq)
             # Rotation vector of the correction, rad (small: 2 * vector part).
             cx, cy = 2.0 * cxq, 2.0 * cyq
-        q6 = _qmul(aw, axq, ayq, azq, qw, qx, qy, qz)
+        # Lag compensation: the Butterworth's DC group delay is tau_acc, so in steady
+        # drift the filtered gravity direction (and with it q_a ⊗ q_g) lags the truth by
+        # tau_acc times the drift rate, which is what the correction rate c measures.
+        # Its average over tau_lead, times tau_acc, is applied to the output only (no
+        # feedback into the filter state, so stability is unaffected).
+        q6f = _qmul(aw, axq, ayq, azq, qw, qx, qy, qz)
+        kl = 1.0 - math.exp(-dt / p.tau_lead)
+        self._lead_x += kl * (cx / dt - self._lead_x)
+        self._lead_y += kl * (cy / dt - self._lead_y)
+        lx, ly = self._lead_x * p.tau_acc, self._lead_y * p.tau_acc
+        ln = math.sqrt(lx * lx + ly * ly)
+        if ln > 1e-15:
+            s = math.sin(0.5 * ln) / ln
+            q6 = _qmul(math.cos(0.5 * ln), s * lx, s * ly, 0.0, *q6f)
+        else:
+            q6 = q6f
         self._q6 = q6
 
-        # ---- gyro bias Kalman filter
-        w6, x6, y6, z6 = q6
+        # ---- gyro bias Kalman filter (on the filter state, without the output lead)
+        w6, x6, y6, z6 = q6f
         # First two rows of R(q6) (sensor -> E').
         r00 = 1.0 - 2.0 * (y6 * y6 + z6 * z6)
         r01 = 2.0 * (x6 * y6 - w6 * z6)
@@ -666,7 +699,7 @@ class RobustFilter(OrientationFilter):
         if mag is not None:
             self._mag_step(mx, my, mz, gx, gy, gz, dt)
         dw, dz = math.cos(0.5 * self._delta), math.sin(0.5 * self._delta)
-        self._q9 = _qmul(dw, 0.0, 0.0, dz, w6, x6, y6, z6)
+        self._q9 = _qmul(dw, 0.0, 0.0, dz, *q6)
 
     def _initialise(self, ax, ay, az, mag):
         """Tilt from the first accelerometer sample, heading from the first magnetometer one."""
