@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from gimbalkit import quat
@@ -60,6 +60,9 @@ def test_slerp_cruises_at_constant_speed_along_one_arc():
 
 @settings(max_examples=200, deadline=None)
 @given(q=quats, d=dirs)
+# Nearly opposite forward axes (1.2e-7 rad from antiparallel): the half-way formula's
+# 1 + cos θ cancels there, hypothesis found this one.
+@example(q=(0.0, 1.0, 1.192092896e-07, 0.0), d=(-1.0, 0.0, 0.0))
 def test_swing_to_points_the_x_axis_by_the_shortest_arc(q, d):
     s = swing_to(q, d)
     u = tuple(np.array(d) / np.linalg.norm(d))

@@ -108,11 +108,15 @@ def swing_to(q_from, direction) -> tuple:
     c = f[0] * d[0] + f[1] * d[1] + f[2] * d[2]
     ax = (f[1] * d[2] - f[2] * d[1], f[2] * d[0] - f[0] * d[2], f[0] * d[1] - f[1] * d[0])
     if c < -1.0 + 1e-12:
-        # Opposite: any axis perpendicular to f; turn over the top (through world up).
+        # (Nearly) opposite: the half-way formula loses its axis to cancellation in 1 + c.
+        # Turn by exactly 180° about an axis perpendicular to f, over the top (through
+        # world up), which brings f onto -f; the remaining swing from -f to d is then
+        # small and well conditioned.
         up = (0.0, 0.0, 1.0) if abs(f[2]) < 0.9 else (1.0, 0.0, 0.0)
         ax = _unit3((f[1] * up[2] - f[2] * up[1], f[2] * up[0] - f[0] * up[2],
                      f[0] * up[1] - f[1] * up[0]))
-        dq = (0.0, ax[0], ax[1], ax[2])
+        flipped = _qmul((0.0, ax[0], ax[1], ax[2]), tuple(q_from))
+        return swing_to(flipped, d)
     else:
         # Half-way quaternion: (1 + cos θ, sin θ · axis), normalised, is the rotation by θ.
         w = 1.0 + c
