@@ -159,6 +159,8 @@ void gk_robust_reset(GkRobust *f)
     f->qg = GK_QUAT_IDENTITY;
     f->qa = GK_QUAT_IDENTITY;
     lowpass_init(&f->acc_lp, p->tau_acc, dt);
+    f->lead_x = 0.0;
+    f->lead_y = 0.0;
     f->delta = 0.0;
     f->mag_n = 0;
     const double s2 = f->bias_sigma_init2;
@@ -192,7 +194,7 @@ void gk_robust_reset(GkRobust *f)
     f->q9 = GK_QUAT_IDENTITY;
     f->has_mag = false;
     const GkGain none = {-1.0, 0.0}; /* dt is never negative: forces the first computation */
-    f->k_mag_ref = f->k_tau_mag = f->k_hard_iron = f->k_hard_iron_spread = none;
+    f->k_mag_ref = f->k_tau_mag = f->k_hard_iron = f->k_hard_iron_spread = f->k_lead = none;
     f->q9_delta = 0.0, f->q9_cos = 1.0, f->q9_sin = 0.0; /* cos, sin of 0 */
 }
 
@@ -532,11 +534,24 @@ void gk_robust_update(GkRobust *f, const double gyr[3], const double acc[3], con
         cx = 2.0 * cxq;
         cy = 2.0 * cyq;
     }
-    const GkQuaternion q6 = gk_quat_multiply(qa, qg);
+    /* Lag compensation, output only: the Butterworth's DC group delay is tau_acc, so in
+     * steady drift q_a q_g lags by tau_acc times the correction rate c; its average over
+     * tau_lead, times tau_acc, leads the output (not fed back into the filter state). */
+    const GkQuaternion q6f = gk_quat_multiply(qa, qg);
+    const double kl = gain(&f->k_lead, dt, p->tau_lead);
+    f->lead_x += kl * (cx / dt - f->lead_x);
+    f->lead_y += kl * (cy / dt - f->lead_y);
+    const double lx = f->lead_x * p->tau_acc, ly = f->lead_y * p->tau_acc;
+    const double ln = sqrt(lx * lx + ly * ly);
+    GkQuaternion q6 = q6f;
+    if (ln > 1e-15) {
+        const double s = sin(0.5 * ln) / ln;
+        q6 = qmul(cos(0.5 * ln), s * lx, s * ly, 0.0, q6f.w, q6f.x, q6f.y, q6f.z);
+    }
     f->q6 = q6;
 
-    /* Gyro bias Kalman filter. */
-    const double w6 = q6.w, x6 = q6.x, y6 = q6.y, z6 = q6.z;
+    /* Gyro bias Kalman filter, on the filter state (without the output lead). */
+    const double w6 = q6f.w, x6 = q6f.x, y6 = q6f.y, z6 = q6f.z;
     const double r00 = 1.0 - 2.0 * (y6 * y6 + z6 * z6);
     const double r01 = 2.0 * (x6 * y6 - w6 * z6);
     const double r02 = 2.0 * (x6 * z6 + w6 * y6);

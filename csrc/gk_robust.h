@@ -16,6 +16,7 @@
 typedef struct {
     double tau_acc;                  /* s */
     double tau_mag;                  /* s */
+    double tau_lead;                 /* s */
     double bias_sigma_init;          /* rad/s */
     double bias_forgetting_time;     /* s */
     double bias_sigma_motion;        /* rad/s */
@@ -45,7 +46,7 @@ typedef struct {
     double mag_rejection_factor;     /* 1 */
 } GkRobustSettings;
 
-#define GK_ROBUST_SETTINGS_COUNT 29
+#define GK_ROBUST_SETTINGS_COUNT 30
 
 /* Fill settings from GK_ROBUST_SETTINGS_COUNT values in field order. */
 void gk_robust_settings_from_array(GkRobustSettings *s, const double *v);
@@ -73,9 +74,10 @@ typedef struct {
     bool initialised;
     GkQuaternion qg;  /* strapdown orientation in the almost-inertial frame */
     GkQuaternion qa;  /* tilt correction, almost-inertial frame -> gravity-aligned */
-    GkQuaternion q6;  /* gyro + accelerometer estimate */
+    GkQuaternion q6;  /* gyro + accelerometer estimate (with the output lag compensation) */
     GkQuaternion q9;  /* with the heading correction */
     GkLowPass acc_lp; /* accelerometer in the almost-inertial frame */
+    double lead_x, lead_y; /* averaged tilt-correction rate for the lag compensation, rad/s */
     double delta;     /* heading correction about the vertical, rad */
     long mag_n;       /* heading updates so far */
     double bias[3];   /* gyro bias, sensor frame, rad/s */
@@ -99,7 +101,7 @@ typedef struct {
     double hi_time;   /* time tracked, s */
     bool has_mag;
     /* caches of values that change rarely (same values as computing them anew) */
-    GkGain k_mag_ref, k_tau_mag, k_hard_iron, k_hard_iron_spread;
+    GkGain k_mag_ref, k_tau_mag, k_hard_iron, k_hard_iron_spread, k_lead;
     double q9_delta, q9_cos, q9_sin; /* cos, sin of delta / 2 for that delta */
 } GkRobust;
 

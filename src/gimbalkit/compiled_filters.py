@@ -38,7 +38,7 @@ SETTINGS = {
     "mahony": ("k_p", "k_i", "bias_clip"),
     "complementary": ("tau_acc", "tau_mag", "gravity", "acc_gate_low", "acc_gate_high"),
     "robust": (
-        "tau_acc", "tau_mag", "bias_sigma_init", "bias_forgetting_time", "bias_sigma_motion",
+        "tau_acc", "tau_mag", "tau_lead", "bias_sigma_init", "bias_forgetting_time", "bias_sigma_motion",
         "bias_window", "bias_rate_noise", "bias_vertical_forgetting", "bias_sigma_rest",
         "bias_clip", "rest_tau", "rest_th_gyr", "rest_th_gyr_abs", "rest_th_acc",
         "rest_min_time", "mag_current_tau", "mag_ref_tau", "mag_norm_th", "mag_dip_th",
@@ -61,7 +61,7 @@ PORTED = {
     "madgwick": "7cb942cab4dacad8",
     "mahony": "ba72d2176dedd1cd",
     "complementary": "be519a6deeb4b259",
-    "robust": "a01bd5ca54f385d2",
+    "robust": "f0aeea35faabaafb",
 }
 
 #: Functions left out of the fingerprint: argument parsing and plumbing that the twin
