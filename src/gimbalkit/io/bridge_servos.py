@@ -36,6 +36,7 @@ from urllib.parse import parse_qsl
 import numpy as np
 
 from gimbalkit.io.joints import JointLimits, JointSink
+from gimbalkit.io.servo_pulse import PulseCalibration
 
 #: The firmware's defaults (firmware_bridge/avr/board.h): pulses outside 1000-2000 µs are
 #: clamped by the board, and 1500 µs is its safe (parked) pulse.
@@ -51,7 +52,7 @@ class BridgeServoError(RuntimeError):
 
 
 @dataclass(frozen=True)
-class BridgeServo:
+class BridgeServo(PulseCalibration):
     """One hobby servo on a bridge output: its pulse range and the angles at its ends.
 
     Attributes
@@ -76,33 +77,7 @@ class BridgeServo:
     def __post_init__(self):
         if self.output not in (0, 1):
             raise ValueError(f"bridge servo output {self.output!r}: the board has outputs 0 and 1")
-        if not 0 < self.min_pulse_us < self.max_pulse_us <= PROTOCOL_MAX_US:
-            raise ValueError(f"bridge servo {self.output}: need 0 < min_us < max_us <= "
-                             f"{PROTOCOL_MAX_US}, got {self.min_pulse_us}, {self.max_pulse_us}")
-        if not (math.isfinite(self.angle_at_min_rad) and math.isfinite(self.angle_at_max_rad)) \
-                or self.angle_at_min_rad == self.angle_at_max_rad:
-            raise ValueError(f"bridge servo {self.output}: the angles at min and max pulse "
-                             "must be finite and differ")
-        if self.park_pulse_us is not None and not (
-                self.min_pulse_us <= self.park_pulse_us <= self.max_pulse_us):
-            raise ValueError(f"bridge servo {self.output}: park pulse {self.park_pulse_us} µs "
-                             f"is outside {self.min_pulse_us}-{self.max_pulse_us} µs")
-
-    @property
-    def angle_range(self) -> tuple[float, float]:
-        """(lowest, highest) reachable joint angle, rad."""
-        return (min(self.angle_at_min_rad, self.angle_at_max_rad),
-                max(self.angle_at_min_rad, self.angle_at_max_rad))
-
-    def pulse_for(self, angle_rad: float) -> float:
-        """Pulse width, µs, for a joint angle, rad (linear between the calibrated ends)."""
-        f = (angle_rad - self.angle_at_min_rad) / (self.angle_at_max_rad - self.angle_at_min_rad)
-        return self.min_pulse_us + f * (self.max_pulse_us - self.min_pulse_us)
-
-    def angle_for(self, pulse_us: float) -> float:
-        """Joint angle, rad, that a pulse width commands (inverse of :meth:`pulse_for`)."""
-        f = (pulse_us - self.min_pulse_us) / (self.max_pulse_us - self.min_pulse_us)
-        return self.angle_at_min_rad + f * (self.angle_at_max_rad - self.angle_at_min_rad)
+        self._check_calibration(f"bridge servo {self.output}", PROTOCOL_MAX_US)
 
 
 class BridgeServos(JointSink):

@@ -26,6 +26,7 @@ import numpy as np
 from gimbalkit.io.i2c.device import RetryingDevice, RetryPolicy
 from gimbalkit.io.i2c.registers import RegisterAccessor, UInt8
 from gimbalkit.io.joints import JointLimits, JointSink
+from gimbalkit.io.servo_pulse import PulseCalibration
 
 MODE1_RESTART, MODE1_AI, MODE1_SLEEP = 0x80, 0x20, 0x10
 MODE2_OUTDRV = 0x04
@@ -170,7 +171,7 @@ class PCA9685(RetryingDevice):
 
 
 @dataclass(frozen=True)
-class ServoChannel:
+class ServoChannel(PulseCalibration):
     """One hobby servo on a PCA9685 channel: its pulse range and the angles at its ends.
 
     Attributes
@@ -196,33 +197,7 @@ class ServoChannel:
     def __post_init__(self):
         if not 0 <= self.channel < 16:
             raise ValueError(f"servo channel {self.channel} is not 0-15")
-        if not 0 < self.min_pulse_us < self.max_pulse_us:
-            raise ValueError(f"servo on channel {self.channel}: need 0 < min_pulse_us < "
-                             f"max_pulse_us, got {self.min_pulse_us}, {self.max_pulse_us}")
-        if self.angle_at_min_rad == self.angle_at_max_rad or not (
-                math.isfinite(self.angle_at_min_rad) and math.isfinite(self.angle_at_max_rad)):
-            raise ValueError(f"servo on channel {self.channel}: the angles at min and max "
-                             "pulse must be finite and differ")
-        if self.park_pulse_us is not None and not (
-                self.min_pulse_us <= self.park_pulse_us <= self.max_pulse_us):
-            raise ValueError(f"servo on channel {self.channel}: park pulse {self.park_pulse_us} "
-                             f"µs is outside {self.min_pulse_us}-{self.max_pulse_us} µs")
-
-    @property
-    def angle_range(self) -> tuple[float, float]:
-        """(lowest, highest) reachable angle, rad."""
-        return (min(self.angle_at_min_rad, self.angle_at_max_rad),
-                max(self.angle_at_min_rad, self.angle_at_max_rad))
-
-    def pulse_for(self, angle_rad: float) -> float:
-        """Pulse width, µs, for a joint angle (linear between the calibrated ends)."""
-        f = (angle_rad - self.angle_at_min_rad) / (self.angle_at_max_rad - self.angle_at_min_rad)
-        return self.min_pulse_us + f * (self.max_pulse_us - self.min_pulse_us)
-
-    def angle_for(self, pulse_us: float) -> float:
-        """Joint angle, rad, a pulse width commands (inverse of :meth:`pulse_for`)."""
-        f = (pulse_us - self.min_pulse_us) / (self.max_pulse_us - self.min_pulse_us)
-        return self.angle_at_min_rad + f * (self.angle_at_max_rad - self.angle_at_min_rad)
+        self._check_calibration(f"servo on channel {self.channel}")
 
 
 class PCA9685Joints(JointSink):
