@@ -123,6 +123,9 @@ def test_csv_errors_and_cut(tmp_path):
     p.write_text("t,gx,gy,gz,ax,ay,az\n0,0,0,0,0,0,9.8\n0.01,0,0,0,0,0,9.8\n0.02,0,0,0")
     rec = read_csv(p)
     assert len(rec) == 2 and "cut mid-write" in rec.warnings[0]
+    p.write_text("t,gx,gy,gz,ax,ay,az,movement\n0,0,0,0,0,0,9.8,1\n0.01,0,0,0,0,0,9.8,0.5\n")
+    with pytest.raises(RecordingError, match=r"'movement' must be 0 or 1; data row 2"):
+        read_csv(p)
 
 
 def test_log_source_replays_at_rate_and_as_fast_as_possible(tmp_path):

@@ -212,3 +212,21 @@ def test_every_full_trial_reads_cleanly(broad_dir):
         assert rec.rate == pytest.approx(285.714, abs=1e-3)
         # the only findings on the real data: occluded reference samples
         assert all("reference missing" in w for w in rec.warnings), rec.warnings
+
+
+def test_csv_export_of_a_trial_replays_with_the_same_figures(excerpt, tmp_path):
+    # The CSV layout carries the movement phase, so a trial exported to CSV is scored
+    # over the same samples as the .mat it came from.
+    from gimbalkit.logs.csv_log import export_recording
+
+    csv_path = tmp_path / "trial.csv"
+    export_recording(read_broad(excerpt), csv_path)
+    docs = []
+    for path in (excerpt, csv_path):
+        report = tmp_path / f"{path.suffix[1:]}.json"
+        assert main(["replay", str(path), "--filter", "madgwick", "--report", str(report),
+                     "--no-progress"]) == 0
+        docs.append(json.loads(report.read_text()))
+    mat_doc, csv_doc = docs
+    assert csv_doc["samples"] == mat_doc["samples"] < 6000
+    assert csv_doc["total_rmse_deg"] == pytest.approx(mat_doc["total_rmse_deg"], rel=1e-9)

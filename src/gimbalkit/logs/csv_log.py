@@ -15,6 +15,8 @@ column             unit     meaning
                             replay scores against it)
 ``est_qw..est_qz`` 1        estimated sensor-to-ENU orientation (optional; written by
                             ``export``, ignored as a reference)
+``movement``       0/1      1 where the sample belongs to the scored movement phase
+                            (optional; without it every sample is scored)
 =================  =======  ==========================================================
 
 A malformed row is reported with its line number and column; a file cut off mid-row
@@ -35,10 +37,11 @@ REQUIRED = ("t", "gx", "gy", "gz", "ax", "ay", "az")
 MAG = ("mx", "my", "mz")
 REF = ("ref_qw", "ref_qx", "ref_qy", "ref_qz")
 EST = ("est_qw", "est_qx", "est_qy", "est_qz")
+MOVEMENT = ("movement",)
 
 
 def write_csv(path, t, gyr, acc, mag=None, ref_quat=None, est_quat=None,
-              rate: float | None = None, comment: str = "") -> None:
+              rate: float | None = None, comment: str = "", movement=None) -> None:
     """Write IMU arrays in the documented column layout.
 
     Parameters
@@ -56,11 +59,15 @@ def write_csv(path, t, gyr, acc, mag=None, ref_quat=None, est_quat=None,
         Nominal rate, Hz, written as ``# rate_hz=...``.
     comment : str
         Free text written as a leading comment line.
+    movement : array_like of bool, shape (N,), optional
+        The scored movement phase (written as a 0/1 ``movement`` column).
     """
     t = np.asarray(t, dtype=np.float64)
     cols = [t[:, None], np.asarray(gyr, dtype=np.float64), np.asarray(acc, dtype=np.float64)]
     names = list(REQUIRED)
-    for arr, hdr in ((mag, MAG), (ref_quat, REF), (est_quat, EST)):
+    if movement is not None:
+        movement = np.asarray(movement, dtype=np.float64).reshape(-1, 1)
+    for arr, hdr in ((mag, MAG), (ref_quat, REF), (est_quat, EST), (movement, MOVEMENT)):
         if arr is not None:
             cols.append(np.asarray(arr, dtype=np.float64))
             names += hdr
@@ -70,7 +77,7 @@ def write_csv(path, t, gyr, acc, mag=None, ref_quat=None, est_quat=None,
             for line in comment.splitlines():
                 fh.write(f"# {line}\n")
         if rate:
-            fh.write(f"# rate_hz={rate:g}\n")
+            fh.write(f"# rate_hz={rate:.17g}\n")  # round-trips the exact float
         w = csv.writer(fh)
         w.writerow(names)
         for row in data:
@@ -80,7 +87,8 @@ def write_csv(path, t, gyr, acc, mag=None, ref_quat=None, est_quat=None,
 def export_recording(rec: Recording, path, est_quat=None) -> None:
     """Write a :class:`Recording` (and optionally estimates, (N, 4)) as CSV."""
     write_csv(path, rec.t, rec.gyr, rec.acc, rec.mag, rec.ref_quat, est_quat,
-              rate=rec.rate, comment=f"gimbalkit export of {rec.source or rec.name}")
+              rate=rec.rate, comment=f"gimbalkit export of {rec.source or rec.name}",
+              movement=rec.movement)
 
 
 def read_csv(path) -> Recording:
@@ -155,6 +163,14 @@ def read_csv(path) -> Recording:
     if mag is not None and not np.isfinite(mag).any():
         mag = None
     ref = stack(REF)
+    movement = None
+    if "movement" in col:
+        m = col["movement"]
+        bad = np.flatnonzero(~np.isin(m, (0.0, 1.0)))
+        if bad.size:
+            raise RecordingError(f"{path}: column 'movement' must be 0 or 1; data row "
+                                 f"{bad[0] + 1} holds {m[bad[0]]!r}")
+        movement = m == 1.0
     if "rate_hz" in meta:
         try:
             rate = float(meta["rate_hz"])
@@ -162,7 +178,8 @@ def read_csv(path) -> Recording:
             raise RecordingError(f"{path}: # rate_hz={meta['rate_hz']!r} is not a number") from None
     else:
         rate = 1.0 / float(np.median(np.diff(t))) if len(t) > 1 else 1.0
-    rec = Recording(t=t, gyr=gyr, acc=acc, mag=mag, rate=rate, ref_quat=ref, name=path.stem,
+    rec = Recording(t=t, gyr=gyr, acc=acc, mag=mag, rate=rate, ref_quat=ref,
+                    movement=movement, name=path.stem,
                     source=str(path), info=meta.get("info", ""), warnings=warn)
     return check_recording(rec)
 
@@ -186,5 +203,5 @@ def read_estimates(path) -> np.ndarray | None:
     return np.asarray(rec_rows, dtype=np.float64).reshape(-1, 4)
 
 
-__all__ = ["EST", "MAG", "REF", "REQUIRED", "export_recording", "read_csv", "read_estimates",
+__all__ = ["EST", "MAG", "MOVEMENT", "REF", "REQUIRED", "export_recording", "read_csv", "read_estimates",
            "write_csv"]
