@@ -31,7 +31,6 @@ The source is not thread-safe: call its methods from one thread.
 from __future__ import annotations
 
 import math
-import select
 import time
 from dataclasses import dataclass
 from typing import Callable
@@ -45,7 +44,8 @@ from gimbalkit.io.bridge_protocol import (
 )
 from gimbalkit.io.device_clock import ClockUnwrapper, DeviceClockMapper
 from gimbalkit.io.sample import Sample
-from gimbalkit.io.source import Source, SourceURI
+from gimbalkit.io.serial_stream import SerialStreamSource, port_uri_params
+from gimbalkit.io.source import SourceURI
 
 #: Standard gravity, m/s² (CGPM 1901), for the accelerometer's LSB-per-g scale.
 STANDARD_GRAVITY = 9.80665
@@ -180,14 +180,12 @@ def source_info_from(info: Info, port: str) -> dict:
     return {"chip": chip, "rate_hz": float(info.rate_hz), "ranges": ranges, "extra": extra}
 
 
-def _default_serial_factory(port: str, baud: int):
-    import serial  # pyserial; imported here so the codec works without it
-
-    return serial.Serial(port, baud, timeout=0, write_timeout=1.0)
-
-
-class BridgeSource(Source):
+class BridgeSource(SerialStreamSource):
     """The firmware bridge board as a :class:`~gimbalkit.io.source.Source`.
+
+    The serial stream, reconnect and read machinery is
+    :class:`~gimbalkit.io.serial_stream.SerialStreamSource`'s; this class decodes the
+    bridge's frames, waits for INFO on open and after a reconnect asks for it again.
 
     Parameters
     ----------
@@ -208,10 +206,14 @@ class BridgeSource(Source):
     serial_factory : callable or None
         ``factory(port, baud)`` returning an open pyserial-like object with ``timeout=0``
         (``read``, ``write``, ``in_waiting``, ``reset_input_buffer``, ``fileno``,
-        ``close``); default :class:`serial.Serial`.
+        ``close``); default :class:`serial.Serial` (``write_timeout`` 1 s).
     clock : callable
         Host clock in seconds (default :func:`time.monotonic`); sample times use it.
     """
+
+    ERROR = BridgeError
+    #: A write blocked this long (a wedged USB adapter) raises instead of hanging the loop.
+    WRITE_TIMEOUT_S = 1.0
 
     #: After this long without INFO on open, ask for it (the board may not have reset).
     INFO_REQUEST_AFTER_S = 0.5
@@ -223,23 +225,16 @@ class BridgeSource(Source):
                  reconnect_interval: float = 0.2, command_timeout: float = 1.0,
                  serial_factory: Callable | None = None,
                  clock: Callable[[], float] = time.monotonic) -> None:
-        super().__init__()
-        self.port = port
-        self.baud = int(baud)
+        super().__init__(port, baud, reconnect=reconnect,
+                         reconnect_interval=reconnect_interval,
+                         serial_factory=serial_factory, clock=clock)
         self.rate_hz = rate_hz
         self.info_timeout = info_timeout
-        self.reconnect = reconnect
-        self.reconnect_interval = reconnect_interval
         self.command_timeout = command_timeout
-        self._factory = serial_factory or _default_serial_factory
-        self._clock = clock
-        self._ser = None
-        self._opened = False
         self.decoder = FrameDecoder(synced=False)
         self._unwrap_t = ClockUnwrapper(32)
         self._unwrap_seq = ClockUnwrapper(16)
         self.clock_map = DeviceClockMapper()
-        self._pending: list[Sample] = []
         self._host_seq = 0
         self._scales: Scales | None = None
         #: The last INFO and STATUS frames the device sent (None until then).
@@ -249,7 +244,6 @@ class BridgeSource(Source):
         self._status_count = 0
         self._acks: dict[tuple[int, int], Ack] = {}
         self._status_dropped_base: int | None = None
-        self._next_reconnect = 0.0
         #: Samples that arrived before the first INFO (unscalable), discarded.
         self.discarded_before_info = 0
         #: Device resets seen (boot INFO or the device clock restarting).
@@ -267,27 +261,12 @@ class BridgeSource(Source):
         BridgeTimeoutError
             No INFO frame within ``info_timeout``.
         """
-        if self._opened:
-            return self
-        try:
-            self._connect()
-        except Exception as exc:
-            raise BridgeError(f"cannot open serial port {self.port!r} at {self.baud} baud: "
-                              f"{exc}") from exc
-        self._opened = True
-        try:
-            self._await_info(self.info_timeout)
-            if self.rate_hz is not None:
-                self.set_rate(self.rate_hz)
-        except BaseException:
-            self.close()
-            raise
-        return self
+        return super().open()
 
-    def close(self) -> None:
-        """Close the port. Safe to call twice."""
-        self._opened = False
-        self._drop_port()
+    def _on_open(self) -> None:
+        self._await_info(self.info_timeout)
+        if self.rate_hz is not None:
+            self.set_rate(self.rate_hz)
 
     def _connect(self) -> None:
         ser = self._factory(self.port, self.baud)
@@ -301,14 +280,6 @@ class BridgeSource(Source):
         self.decoder.resync()
         self.decoder.forget_sender()
         self._restart_clock()
-
-    def _drop_port(self) -> None:
-        ser, self._ser = self._ser, None
-        if ser is not None:
-            try:
-                ser.close()
-            except Exception:
-                pass
 
     def _restart_clock(self) -> None:
         self._unwrap_t.reset()
@@ -341,73 +312,10 @@ class BridgeSource(Source):
 
     # ------------------------------------------------------------------ reading
 
-    def read(self, timeout: float | None = None) -> list[Sample]:
-        """Samples received so far, oldest first (see :meth:`Source.read`).
+    def _on_bytes(self, data: bytes, host_t: float) -> None:
+        self._process(self.decoder.feed_detailed(data), host_t)
 
-        Parameters
-        ----------
-        timeout : float or None
-            Seconds to wait for at least one sample; 0 polls; None waits indefinitely
-            (also through a vanished port, until it comes back).
-
-        Returns
-        -------
-        list of Sample
-            Possibly empty on timeout.
-        """
-        if not self._opened:
-            raise BridgeError(f"{self.port}: read() on a source that is not open")
-        deadline = None if timeout is None else self._clock() + timeout
-        while True:
-            if self._pending:
-                out, self._pending = self._pending, []
-                return out
-            now = self._clock()
-            if deadline is not None and now >= deadline:
-                if timeout == 0:
-                    self._pump(0.0)
-                    out, self._pending = self._pending, []
-                    return out
-                return []
-            self._pump(1.0 if deadline is None else deadline - now)
-
-    def _pump(self, wait: float) -> None:
-        """Wait up to ``wait`` s for bytes, then decode and process everything available."""
-        wait = max(0.0, wait)
-        if self._ser is None:
-            self._try_reconnect(wait)
-            return
-        ser = self._ser
-        try:
-            if not ser.in_waiting and wait > 0:
-                select.select([ser.fileno()], [], [], wait)
-            n = ser.in_waiting
-            data = ser.read(n if n else 1)
-        except Exception as exc:  # pyserial raises SerialException (an OSError) or OSError
-            self._lost_port(exc)
-            return
-        if data:
-            self._process(self.decoder.feed_detailed(data), self._clock())
-
-    def _lost_port(self, exc: Exception) -> None:
-        self.counters.bus_errors += 1
-        self._drop_port()
-        if not self.reconnect:
-            raise BridgeError(f"{self.port}: serial port lost: {exc}") from exc
-        self._next_reconnect = self._clock()
-
-    def _try_reconnect(self, wait: float) -> None:
-        now = self._clock()
-        if now < self._next_reconnect:
-            time.sleep(min(wait, self._next_reconnect - now))
-            return
-        self._next_reconnect = now + self.reconnect_interval
-        try:
-            self._connect()
-        except Exception:
-            time.sleep(min(wait, self.reconnect_interval))
-            return
-        self.counters.reconnects += 1
+    def _on_reconnect(self) -> None:
         # A board that did not reset with the reconnect still reports itself.
         try:
             self._send(RequestInfo(seq=self._next_seq()))
@@ -623,14 +531,8 @@ def open_uri(uri: SourceURI) -> BridgeSource:
     Keys: ``baud`` (default 1000000), ``rate`` (Hz, set after open), ``info_timeout`` (s),
     ``reconnect`` (1/0).
     """
-    if not uri.target:
-        raise ValueError("serial: URI needs a port, e.g. serial:/dev/ttyUSB0?baud=1000000")
-    p = dict(uri.params)
-    known = {"baud", "rate", "info_timeout", "reconnect"}
-    unknown = sorted(set(p) - known)
-    if unknown:
-        raise ValueError(f"serial:{uri.target}: unknown option(s) {', '.join(unknown)}; "
-                         f"known: {', '.join(sorted(known))}")
+    p = port_uri_params(uri, "serial", {"baud", "rate", "info_timeout", "reconnect"},
+                        "baud=1000000")
     try:
         baud = int(p.get("baud", 1_000_000))
         rate = int(p["rate"]) if "rate" in p else None

@@ -23,7 +23,6 @@ completed (``receive`` times, jitter included).
 from __future__ import annotations
 
 import math
-import select
 import struct
 import time
 from dataclasses import dataclass
@@ -32,7 +31,8 @@ from typing import Callable
 import numpy as np
 
 from gimbalkit.io.sample import Sample
-from gimbalkit.io.source import Source, SourceURI
+from gimbalkit.io.serial_stream import SerialStreamSource, port_uri_params
+from gimbalkit.io.source import SourceURI
 
 HEADER = 0x55
 PACKET_SIZE = 11
@@ -234,14 +234,12 @@ class WitAssembler:
                       temp=g[ACC][3] / 100.0)
 
 
-def _default_serial_factory(port: str, baud: int):
-    import serial  # pyserial
-
-    return serial.Serial(port, baud, timeout=0)
-
-
-class WitSource(Source):
+class WitSource(SerialStreamSource):
     """A WitMotion IMU on a serial port as a :class:`~gimbalkit.io.source.Source`.
+
+    The serial stream, reconnect and read machinery is
+    :class:`~gimbalkit.io.serial_stream.SerialStreamSource`'s; this class decodes and
+    groups the packets.
 
     Parameters
     ----------
@@ -269,49 +267,25 @@ class WitSource(Source):
     ``reconnects`` reopened ports.
     """
 
+    ERROR = OSError
+    DEVICE = "WitMotion"
+    #: A port lost again soon after a reopen is retried ``reconnect_interval`` after
+    #: that reopen, not at once.
+    RECONNECT_AT_ONCE = False
+
     def __init__(self, port: str, baud: int = 115200, *, mag_ut_per_lsb: float | None = None,
                  rate_hz: float = 0.0, reconnect: bool = True,
                  reconnect_interval: float = 0.2, serial_factory: Callable | None = None,
                  clock: Callable[[], float] = time.monotonic) -> None:
-        super().__init__()
-        self.port = port
-        self.baud = int(baud)
-        self.reconnect = reconnect
-        self.reconnect_interval = reconnect_interval
-        self._factory = serial_factory or _default_serial_factory
-        self._clock = clock
-        self._ser = None
-        self._opened = False
+        super().__init__(port, baud, reconnect=reconnect,
+                         reconnect_interval=reconnect_interval,
+                         serial_factory=serial_factory, clock=clock)
         self.decoder = WitDecoder()
         self.assembler = WitAssembler(mag_ut_per_lsb)
-        self._pending: list[Sample] = []
-        self._next_reconnect = 0.0
         self.info.chip = "WitMotion"
         self.info.rate_hz = float(rate_hz)
         self.info.ranges = {"gyr": 2000.0 * DEG, "acc": 16.0 * STANDARD_GRAVITY}
         self.info.extra = {"port": port, "baud": self.baud}
-
-    def open(self) -> "WitSource":
-        """Open the port (OSError names the port when it cannot be opened)."""
-        if self._opened:
-            return self
-        try:
-            self._connect()
-        except Exception as exc:
-            raise OSError(f"cannot open WitMotion serial port {self.port!r} at {self.baud} "
-                          f"baud: {exc}") from exc
-        self._opened = True
-        return self
-
-    def close(self) -> None:
-        """Close the port. Safe to call twice."""
-        self._opened = False
-        ser, self._ser = self._ser, None
-        if ser is not None:
-            try:
-                ser.close()
-            except Exception:
-                pass
 
     def _connect(self) -> None:
         ser = self._factory(self.port, self.baud)
@@ -319,60 +293,9 @@ class WitSource(Source):
         self._ser = ser
         self.decoder.reset()
 
-    def read(self, timeout: float | None = None) -> list[Sample]:
-        """Samples completed so far, oldest first (see :meth:`Source.read`)."""
-        if not self._opened:
-            raise OSError(f"{self.port}: read() on a WitMotion source that is not open")
-        deadline = None if timeout is None else self._clock() + timeout
-        while True:
-            if self._pending:
-                out, self._pending = self._pending, []
-                return out
-            now = self._clock()
-            if deadline is not None and now >= deadline:
-                if timeout == 0:
-                    self._pump(0.0)
-                    out, self._pending = self._pending, []
-                    return out
-                return []
-            self._pump(1.0 if deadline is None else deadline - now)
-
-    def _pump(self, wait: float) -> None:
-        wait = max(0.0, wait)
-        if self._ser is None:
-            now = self._clock()
-            if now < self._next_reconnect:
-                time.sleep(min(wait, self._next_reconnect - now))
-                return
-            self._next_reconnect = now + self.reconnect_interval
-            try:
-                self._connect()
-            except Exception:
-                time.sleep(min(wait, self.reconnect_interval))
-                return
-            self.counters.reconnects += 1
-            return
-        ser = self._ser
-        try:
-            if not ser.in_waiting and wait > 0:
-                select.select([ser.fileno()], [], [], wait)
-            n = ser.in_waiting
-            data = ser.read(n if n else 1)
-        except Exception as exc:
-            self.counters.bus_errors += 1
-            try:
-                ser.close()
-            except Exception:
-                pass
-            self._ser = None
-            if not self.reconnect:
-                raise OSError(f"{self.port}: WitMotion serial port lost: {exc}") from exc
-            return
-        if not data:
-            return
-        t = self._clock()
+    def _on_bytes(self, data: bytes, host_t: float) -> None:
         for packet in self.decoder.feed(data):
-            sample = self.assembler.add(packet, t)
+            sample = self.assembler.add(packet, host_t)
             if sample is not None:
                 self._pending.append(sample)
         self.counters.frames = self.decoder.counters.packets
@@ -386,14 +309,8 @@ def open_uri(uri: SourceURI) -> WitSource:
     Keys: ``baud`` (default 115200), ``mag_scale`` (µT per magnetometer count),
     ``rate`` (Hz, informational), ``reconnect`` (1/0).
     """
-    if not uri.target:
-        raise ValueError("wit: URI needs a port, e.g. wit:/dev/ttyUSB0?baud=115200")
-    p = dict(uri.params)
-    known = {"baud", "mag_scale", "rate", "reconnect"}
-    unknown = sorted(set(p) - known)
-    if unknown:
-        raise ValueError(f"wit:{uri.target}: unknown option(s) {', '.join(unknown)}; "
-                         f"known: {', '.join(sorted(known))}")
+    p = port_uri_params(uri, "wit", {"baud", "mag_scale", "rate", "reconnect"},
+                        "baud=115200")
     try:
         baud = int(p.get("baud", 115200))
         mag = float(p["mag_scale"]) if "mag_scale" in p else None
