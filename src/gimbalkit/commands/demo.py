@@ -24,6 +24,8 @@ import os
 import sys
 import time
 
+from gimbalkit.commands.run import close_rig
+
 #: Default run length, s.
 DEFAULT_DURATION = 20.0
 WARMUP = 2.0
@@ -216,16 +218,7 @@ def run_demo(args) -> dict:
             report["log"] = args.log
         return report
     finally:
-        printer.finish()
-        if recorder is not None:
-            recorder.close()
-        if sink is not None:
-            try:
-                sink.close()
-            except Exception as exc:
-                print(f"demo: servo close: {exc}", file=sys.stderr)
-        if source is not None:
-            source.close()
+        close_rig(printer, recorder, sink, source, "demo: servo close")
         imu_sim.stop()
         if bus is not None:
             bus.stop()

@@ -80,13 +80,33 @@ def run(args) -> int:
             return 130
         return 0 if report["safe_state_ok"] and report["end_reason"] != "servo failure" else 1
     finally:
-        printer.finish()
-        if recorder is not None:
-            recorder.close()
-        if sink is not None:
-            try:
-                sink.close()
-            except Exception as exc:
-                print(f"gimbalkit run: closing the servos: {exc}", file=sys.stderr)
-        if source is not None:
-            source.close()
+        close_rig(printer, recorder, sink, source, "gimbalkit run: closing the servos")
+
+
+def close_rig(printer, recorder, sink, source, sink_error: str) -> None:
+    """Shut a rig session down: status line, then recorder, servos, IMU source.
+
+    The recorder is closed first so the log keeps everything up to the end; a servo sink
+    that fails to close (its safe state not confirmed) is reported on stderr rather than
+    raised, so the IMU source is still released.
+
+    Parameters
+    ----------
+    printer : StatusPrinter
+        Live status line to end.
+    recorder, sink, source : object or None
+        What was opened so far (None: not opened).
+    sink_error : str
+        Prefix of the stderr line naming a sink close failure, e.g.
+        ``"gimbalkit run: closing the servos"``.
+    """
+    printer.finish()
+    if recorder is not None:
+        recorder.close()
+    if sink is not None:
+        try:
+            sink.close()
+        except Exception as exc:
+            print(f"{sink_error}: {exc}", file=sys.stderr)
+    if source is not None:
+        source.close()
