@@ -31,6 +31,7 @@ from dataclasses import fields
 import numpy as np
 
 from gimbalkit import _ccore
+from gimbalkit.filters.base import check_batch_inputs
 
 #: Settings handed to the C core, in the order of its settings structs (csrc/gk_*.h).
 SETTINGS = {
@@ -66,8 +67,7 @@ PORTED = {
 
 #: Functions left out of the fingerprint: argument parsing and plumbing that the twin
 #: replaces, not the algorithm.
-_PLUMBING = frozenset({"update", "run", "run_both", "__init__", "__post_init__", "make_params",
-                       "_check_arrays"})
+_PLUMBING = frozenset({"update", "run", "run_both", "__init__", "__post_init__", "make_params"})
 
 _twins: dict[type, type] = {}
 _fingerprints: dict[str, str] = {}
@@ -167,17 +167,9 @@ def compiled_class(cls: type) -> type:
 def _arrays(gyr, acc, mag):
     """The run inputs as aligned float64 arrays (views when they already are: the core
     reads any strides, so a transposed or sliced recording is not copied)."""
-    gyr = np.require(gyr, dtype=np.float64, requirements="A")
-    acc = np.require(acc, dtype=np.float64, requirements="A")
-    if gyr.ndim != 2 or gyr.shape[1] != 3:
-        raise ValueError(f"gyr must have shape (N, 3), got {gyr.shape}")
-    if acc.shape != gyr.shape:
-        raise ValueError(f"acc must have the shape of gyr {gyr.shape}, got {acc.shape}")
-    if mag is not None:
-        mag = np.require(mag, dtype=np.float64, requirements="A")
-        if mag.shape != gyr.shape:
-            raise ValueError(f"mag must have the shape of gyr {gyr.shape}, got {mag.shape}")
-    return gyr, acc, mag
+    gyr, acc, mag = check_batch_inputs(gyr, acc, mag)
+    gyr, acc = np.require(gyr, requirements="A"), np.require(acc, requirements="A")
+    return gyr, acc, None if mag is None else np.require(mag, requirements="A")
 
 
 __all__ = ["PORTED", "SETTINGS", "compiled_class", "fingerprint", "is_current", "twin"]

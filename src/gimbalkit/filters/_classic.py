@@ -16,7 +16,7 @@ from dataclasses import fields
 
 import numpy as np
 
-from gimbalkit.filters.base import OrientationFilter
+from gimbalkit.filters.base import OrientationFilter, check_batch_inputs
 
 _isfinite = math.isfinite
 
@@ -207,12 +207,7 @@ class ScalarFilter(OrientationFilter):
         -------
         numpy.ndarray, shape (N, 4)
         """
-        gyr = np.asarray(gyr, dtype=np.float64)
-        acc = np.asarray(acc, dtype=np.float64)
-        if gyr.ndim != 2 or gyr.shape[1] != 3:
-            raise ValueError(f"gyr must have shape (N, 3), got {gyr.shape}")
-        if acc.shape != gyr.shape:
-            raise ValueError(f"acc must have the shape of gyr {gyr.shape}, got {acc.shape}")
+        gyr, acc, mag = check_batch_inputs(gyr, acc, mag)
         dt = self.dt
         out = []
         append = out.append
@@ -222,9 +217,6 @@ class ScalarFilter(OrientationFilter):
                 sample(gx, gy, gz, ax, ay, az, None, None, None, dt)
                 append(self._q)
         else:
-            mag = np.asarray(mag, dtype=np.float64)
-            if mag.shape != gyr.shape:
-                raise ValueError(f"mag must have the shape of gyr {gyr.shape}, got {mag.shape}")
             for (gx, gy, gz), (ax, ay, az), (mx, my, mz) in zip(
                 gyr.tolist(), acc.tolist(), mag.tolist()
             ):

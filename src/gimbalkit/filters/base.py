@@ -12,6 +12,39 @@ from abc import ABC, abstractmethod
 import numpy as np
 
 
+def check_batch_inputs(gyr, acc, mag=None):
+    """Validate the whole-array inputs of :meth:`OrientationFilter.run`.
+
+    Parameters
+    ----------
+    gyr, acc : array_like, shape (N, 3)
+        rad/s and m/s², sensor frame.
+    mag : array_like of shape (N, 3), optional
+        µT, sensor frame.
+
+    Returns
+    -------
+    gyr, acc, mag : numpy.ndarray
+        float64 arrays (``mag`` stays None when not given).
+
+    Raises
+    ------
+    ValueError
+        Naming the array whose shape is wrong and the shape expected.
+    """
+    gyr = np.asarray(gyr, dtype=np.float64)
+    acc = np.asarray(acc, dtype=np.float64)
+    if gyr.ndim != 2 or gyr.shape[1] != 3:
+        raise ValueError(f"gyr must have shape (N, 3), got {gyr.shape}")
+    if acc.shape != gyr.shape:
+        raise ValueError(f"acc must have the shape of gyr {gyr.shape}, got {acc.shape}")
+    if mag is not None:
+        mag = np.asarray(mag, dtype=np.float64)
+        if mag.shape != gyr.shape:
+            raise ValueError(f"mag must have the shape of gyr {gyr.shape}, got {mag.shape}")
+    return gyr, acc, mag
+
+
 class OrientationFilter(ABC):
     """Base class of every orientation estimator.
 
@@ -85,16 +118,7 @@ class OrientationFilter(ABC):
         numpy.ndarray, shape (N, 4)
             The orientation after each sample.
         """
-        gyr = np.asarray(gyr, dtype=np.float64)
-        acc = np.asarray(acc, dtype=np.float64)
-        if gyr.ndim != 2 or gyr.shape[1] != 3:
-            raise ValueError(f"gyr must have shape (N, 3), got {gyr.shape}")
-        if acc.shape != gyr.shape:
-            raise ValueError(f"acc must have the shape of gyr {gyr.shape}, got {acc.shape}")
-        if mag is not None:
-            mag = np.asarray(mag, dtype=np.float64)
-            if mag.shape != gyr.shape:
-                raise ValueError(f"mag must have the shape of gyr {gyr.shape}, got {mag.shape}")
+        gyr, acc, mag = check_batch_inputs(gyr, acc, mag)
         out = np.empty((gyr.shape[0], 4))
         for i in range(gyr.shape[0]):
             out[i] = self.update(gyr[i], acc[i], None if mag is None else mag[i])

@@ -129,7 +129,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from gimbalkit.filters.base import OrientationFilter
+from gimbalkit.filters.base import OrientationFilter, check_batch_inputs
 
 _DEG = math.pi / 180.0
 
@@ -503,7 +503,7 @@ class RobustFilter(OrientationFilter):
         numpy.ndarray, shape (N, 4)
             The sensor-to-ENU orientation after each sample.
         """
-        gyr, acc, mag = _check_arrays(gyr, acc, mag)
+        gyr, acc, mag = check_batch_inputs(gyr, acc, mag)
         n = gyr.shape[0]
         out = [None] * n
         step, dt = self._step, self.dt
@@ -536,7 +536,7 @@ class RobustFilter(OrientationFilter):
         """
         if mag is None:
             raise ValueError("run_both needs mag, shape (N, 3), µT")
-        gyr, acc, mag = _check_arrays(gyr, acc, mag)
+        gyr, acc, mag = check_batch_inputs(gyr, acc, mag)
         n = gyr.shape[0]
         o9 = [None] * n
         o6 = [None] * n
@@ -944,21 +944,6 @@ class RobustFilter(OrientationFilter):
             for i in range(3):
                 for j in range(3):
                     P[3 * i + j] *= d[i] * d[j]
-
-
-def _check_arrays(gyr, acc, mag):
-    """The input arrays as float64, shape (N, 3) each; ValueError names the bad one."""
-    gyr = np.asarray(gyr, dtype=np.float64)
-    acc = np.asarray(acc, dtype=np.float64)
-    if gyr.ndim != 2 or gyr.shape[1] != 3:
-        raise ValueError(f"gyr must have shape (N, 3), got {gyr.shape}")
-    if acc.shape != gyr.shape:
-        raise ValueError(f"acc must have the shape of gyr {gyr.shape}, got {acc.shape}")
-    if mag is not None:
-        mag = np.asarray(mag, dtype=np.float64)
-        if mag.shape != gyr.shape:
-            raise ValueError(f"mag must have the shape of gyr {gyr.shape}, got {mag.shape}")
-    return gyr, acc, mag
 
 
 def _inv3(m):
