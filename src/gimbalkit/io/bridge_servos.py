@@ -36,7 +36,7 @@ from urllib.parse import parse_qsl
 import numpy as np
 
 from gimbalkit.io.joints import JointLimits, JointSink
-from gimbalkit.io.servo_pulse import PulseCalibration
+from gimbalkit.io.servo_pulse import PulseCalibration, joint_limits_within
 
 #: The firmware's defaults (firmware_bridge/avr/board.h): pulses outside 1000-2000 µs are
 #: clamped by the board, and 1500 µs is its safe (parked) pulse.
@@ -121,16 +121,7 @@ class BridgeServos(JointSink):
         self.names = tuple(names) if names is not None else ("pan", "tilt")[:len(self.servos)]
         if len(self.names) != len(self.servos):
             raise ValueError(f"{len(self.names)} joint names for {len(self.servos)} servos")
-        if limits is None:
-            limits = [JointLimits(*s.angle_range) for s in self.servos]
-        self.limits = tuple(limits)
-        if len(self.limits) != len(self.servos):
-            raise ValueError(f"{len(self.limits)} limits for {len(self.servos)} servos")
-        for name, servo, lim in zip(self.names, self.servos, self.limits):
-            lo, hi = servo.angle_range
-            if lim.lower < lo - 1e-12 or lim.upper > hi + 1e-12:
-                raise ValueError(f"joint {name!r}: limits [{lim.lower:.4f}, {lim.upper:.4f}] rad "
-                                 f"exceed the servo's range [{lo:.4f}, {hi:.4f}] rad")
+        self.limits = joint_limits_within(self.names, self.servos, limits)
         if safe not in ("park", "off"):
             raise ValueError(f"bridge servos: safe={safe!r}; allowed: park, off")
         self.safe = safe

@@ -26,7 +26,7 @@ import numpy as np
 from gimbalkit.io.i2c.device import RetryingDevice, RetryPolicy
 from gimbalkit.io.i2c.registers import RegisterAccessor, UInt8
 from gimbalkit.io.joints import JointLimits, JointSink
-from gimbalkit.io.servo_pulse import PulseCalibration
+from gimbalkit.io.servo_pulse import PulseCalibration, joint_limits_within
 
 MODE1_RESTART, MODE1_AI, MODE1_SLEEP = 0x80, 0x20, 0x10
 MODE2_OUTDRV = 0x04
@@ -239,16 +239,7 @@ class PCA9685Joints(JointSink):
             f"joint{i}" for i in range(len(self.servos)))
         if len(self.names) != len(self.servos):
             raise ValueError(f"{len(self.names)} names for {len(self.servos)} servos")
-        if limits is None:
-            limits = [JointLimits(*s.angle_range) for s in self.servos]
-        self.limits = tuple(limits)
-        if len(self.limits) != len(self.servos):
-            raise ValueError(f"{len(self.limits)} limits for {len(self.servos)} servos")
-        for name, servo, lim in zip(self.names, self.servos, self.limits):
-            lo, hi = servo.angle_range
-            if lim.lower < lo - 1e-12 or lim.upper > hi + 1e-12:
-                raise ValueError(f"joint {name!r}: limits [{lim.lower:.4f}, {lim.upper:.4f}] rad "
-                                 f"exceed the servo's calibrated range [{lo:.4f}, {hi:.4f}] rad")
+        self.limits = joint_limits_within(self.names, self.servos, limits)
         self.frequency_hz = frequency_hz
         self._close_bus = close_bus
         self._last = np.full(len(self.servos), np.nan)

@@ -9,6 +9,9 @@ there (swap the angles for a servo mounted reversed).
 from __future__ import annotations
 
 import math
+from typing import Sequence
+
+from gimbalkit.io.joints import JointLimits
 
 
 class PulseCalibration:
@@ -51,3 +54,38 @@ class PulseCalibration:
         """Joint angle, rad, that a pulse width commands (inverse of :meth:`pulse_for`)."""
         f = (pulse_us - self.min_pulse_us) / (self.max_pulse_us - self.min_pulse_us)
         return self.angle_at_min_rad + f * (self.angle_at_max_rad - self.angle_at_min_rad)
+
+
+def joint_limits_within(names: Sequence[str], servos: Sequence[PulseCalibration],
+                        limits: Sequence[JointLimits] | None) -> tuple[JointLimits, ...]:
+    """Commanded-position limits for hobby servos, checked against their calibration.
+
+    Parameters
+    ----------
+    names : sequence of str
+        Joint names, one per servo (for the messages).
+    servos : sequence of PulseCalibration
+        The servos' calibrations.
+    limits : sequence of JointLimits or None
+        Limits, rad; None gives each servo its full calibrated angle range.
+
+    Returns
+    -------
+    tuple of JointLimits
+
+    Raises
+    ------
+    ValueError
+        A count that does not match the servos, or limits outside a servo's range.
+    """
+    if limits is None:
+        limits = [JointLimits(*s.angle_range) for s in servos]
+    limits = tuple(limits)
+    if len(limits) != len(servos):
+        raise ValueError(f"{len(limits)} limits for {len(servos)} servos")
+    for name, servo, lim in zip(names, servos, limits):
+        lo, hi = servo.angle_range
+        if lim.lower < lo - 1e-12 or lim.upper > hi + 1e-12:
+            raise ValueError(f"joint {name!r}: limits [{lim.lower:.4f}, {lim.upper:.4f}] rad "
+                             f"exceed the servo's calibrated range [{lo:.4f}, {hi:.4f}] rad")
+    return limits
