@@ -68,11 +68,8 @@ void gk_complementary_update(GkComplementary *f, const double gyr[3], const doub
             /* 3. heading: h = q m q*, turn about the vertical by km atan2(h_x, h_y). */
             const double mx = mag[0], my = mag[1], mz = mag[2];
             const double w2 = q.w, x2 = q.x, y2 = q.y, z2 = q.z;
-            const double ux = 2.0 * (y2 * mz - z2 * my);
-            const double uy = 2.0 * (z2 * mx - x2 * mz);
-            const double uz = 2.0 * (x2 * my - y2 * mx);
-            const double hx = mx + w2 * ux + (y2 * uz - z2 * uy);
-            const double hy = my + w2 * uy + (z2 * ux - x2 * uz);
+            const GkVector h = gk_quat_rotate(q, (GkVector){mx, my, mz});
+            const double hx = h.x, hy = h.y;
             if (hx != 0.0 || hy != 0.0) {
                 const double half = 0.5 * km * atan2(hx, hy);
                 const double dw = cos(half), dz = sin(half);

@@ -31,12 +31,8 @@ static GkQuaternion gradient(GkQuaternion q, double ax, double ay, double az, bo
     double gz = 2.0 * x * f0 + 2.0 * y * f1;
     if (with_mag) {
         /* Field in the earth frame h = q m q*, ENU reference b = (0, |h_xy|, h_z). */
-        const double tx = 2.0 * (y * mz - z * my);
-        const double ty = 2.0 * (z * mx - x * mz);
-        const double tz = 2.0 * (x * my - y * mx);
-        const double hx = mx + w * tx + (y * tz - z * ty);
-        const double hy = my + w * ty + (z * tx - x * tz);
-        const double hz = mz + w * tz + (x * ty - y * tx);
+        const GkVector h = gk_quat_rotate((GkQuaternion){w, x, y, z}, (GkVector){mx, my, mz});
+        const double hx = h.x, hy = h.y, hz = h.z;
         const double by = sqrt(hx * hx + hy * hy);
         const double bz = hz;
         const double f3 = 2.0 * by * (x * y + w * z) + 2.0 * bz * (x * z - w * y) - mx;

@@ -49,12 +49,8 @@ void gk_mahony_update(GkMahony *f, const double gyr[3], const double acc[3], con
             if (nm > 0.0) {
                 mx = mx / nm, my = my / nm, mz = mz / nm;
                 /* h = R m; reference (0, |h_xy|, h_z); predicted field R^T reference. */
-                const double tx = 2.0 * (y * mz - z * my);
-                const double ty = 2.0 * (z * mx - x * mz);
-                const double tz = 2.0 * (x * my - y * mx);
-                const double hx = mx + w * tx + (y * tz - z * ty);
-                const double hy = my + w * ty + (z * tx - x * tz);
-                const double hz = mz + w * tz + (x * ty - y * tx);
+                const GkVector h = gk_quat_rotate((GkQuaternion){w, x, y, z}, (GkVector){mx, my, mz});
+                const double hx = h.x, hy = h.y, hz = h.z;
                 const double ry = sqrt(hx * hx + hy * hy);
                 const double rz = hz;
                 const double ux = ry * 2.0 * (x * y + w * z) + rz * vx;

@@ -59,9 +59,9 @@ SOURCES = {
 
 #: Fingerprint (see :func:`fingerprint`) of the reference each port was proven equal to.
 PORTED = {
-    "madgwick": "7cb942cab4dacad8",
-    "mahony": "ba72d2176dedd1cd",
-    "complementary": "be519a6deeb4b259",
+    "madgwick": "eba228f7ab34b37a",
+    "mahony": "436a86c7a65154d5",
+    "complementary": "ac7e0e650b64bf16",
     "robust": "f0aeea35faabaafb",
 }
 

@@ -32,6 +32,7 @@ import math
 from dataclasses import dataclass
 
 from gimbalkit.filters._classic import ScalarFilter, make_params
+from gimbalkit.quat import rotate_s
 
 
 @dataclass
@@ -144,11 +145,7 @@ class ComplementaryFilter(ScalarFilter):
                               dw * z + dx * y - dy * x)
             if mx is not None:
                 # 3. heading: h = q m q*, turn about the vertical by k_m·atan2(h_x, h_y)
-                tx = 2.0 * (y * mz - z * my)
-                ty = 2.0 * (z * mx - x * mz)
-                tz = 2.0 * (x * my - y * mx)
-                hx = mx + w * tx + (y * tz - z * ty)
-                hy = my + w * ty + (z * tx - x * tz)
+                hx, hy, _ = rotate_s((w, x, y, z), (mx, my, mz))
                 if hx != 0.0 or hy != 0.0:
                     half = 0.5 * km * math.atan2(hx, hy)
                     dw, dz = math.cos(half), math.sin(half)

@@ -32,6 +32,7 @@ import math
 from dataclasses import dataclass
 
 from gimbalkit.filters._classic import ScalarFilter, make_params
+from gimbalkit.quat import rotate_s
 
 
 @dataclass
@@ -82,12 +83,7 @@ def gradient(q, ax, ay, az, mx=None, my=None, mz=None):
     if mx is None:
         return gw, gx, gy, gz
     # Field in the earth frame, h = q m q*, and the ENU reference b = (0, |h_xy|, h_z).
-    tx = 2.0 * (y * mz - z * my)
-    ty = 2.0 * (z * mx - x * mz)
-    tz = 2.0 * (x * my - y * mx)
-    hx = mx + w * tx + (y * tz - z * ty)
-    hy = my + w * ty + (z * tx - x * tz)
-    hz = mz + w * tz + (x * ty - y * tx)
+    hx, hy, hz = rotate_s((w, x, y, z), (mx, my, mz))
     by = math.sqrt(hx * hx + hy * hy)
     bz = hz
     # Magnetic rows: q* (0, 0, by, bz) q − m = by·R[1] + bz·R[2] − m.

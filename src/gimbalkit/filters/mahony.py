@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gimbalkit.filters._classic import ScalarFilter, make_params
+from gimbalkit.quat import rotate_s
 
 
 @dataclass
@@ -108,12 +109,7 @@ class MahonyFilter(ScalarFilter):
                 if nm > 0.0:
                     mx, my, mz = mx / nm, my / nm, mz / nm
                     # h = R m (earth frame); reference (0, |h_xy|, h_z); v̂ = Rᵀ reference.
-                    tx = 2.0 * (y * mz - z * my)
-                    ty = 2.0 * (z * mx - x * mz)
-                    tz = 2.0 * (x * my - y * mx)
-                    hx = mx + w * tx + (y * tz - z * ty)
-                    hy = my + w * ty + (z * tx - x * tz)
-                    hz = mz + w * tz + (x * ty - y * tx)
+                    hx, hy, hz = rotate_s((w, x, y, z), (mx, my, mz))
                     ry = math.sqrt(hx * hx + hy * hy)
                     rz = hz
                     # Rᵀ (0, ry, rz) = ry·R[1] + rz·R[2]
