@@ -1,5 +1,7 @@
 #include "gk_robust.h"
 
+#include "gk_vecmath.h"
+
 #include <math.h>
 #include <string.h>
 
@@ -32,8 +34,10 @@ static void lowpass_init(GkLowPass *lp, double tau, double dt)
 }
 
 /* Filter one sample of n channels; the first sample sets the steady state for a
- * constant input equal to it (no start-up transient). Returns the outputs. */
-static const double *lowpass_step(GkLowPass *lp, const double *x, int n)
+ * constant input equal to it (no start-up transient). Returns the outputs. Inlined at
+ * each call with its constant n, so the channel loop unrolls into SIMD code. */
+static inline __attribute__((always_inline)) const double *lowpass_step(GkLowPass *restrict lp,
+                                                                        const double *restrict x, int n)
 {
     if (!lp->ready) {
         for (int i = 0; i < n; i++) {
@@ -44,10 +48,13 @@ static const double *lowpass_step(GkLowPass *lp, const double *x, int n)
         lp->ready = true;
         return lp->y;
     }
+    const double b0 = lp->b0, a1 = lp->a1, a2 = lp->a2;
     for (int i = 0; i < n; i++) {
-        const double yi = lp->b0 * x[i] + lp->s1[i];
-        lp->s1[i] = lp->b1 * x[i] - lp->a1 * yi + lp->s2[i];
-        lp->s2[i] = lp->b2 * x[i] - lp->a2 * yi;
+        /* b1 = 2 b0 and b2 = b0 exactly (lowpass_init), so b0 x serves all three terms */
+        const double bx = b0 * x[i];
+        const double yi = bx + lp->s1[i];
+        lp->s1[i] = 2.0 * bx - a1 * yi + lp->s2[i];
+        lp->s2[i] = bx - a2 * yi;
         lp->y[i] = yi;
     }
     return lp->y;
@@ -59,6 +66,29 @@ static inline GkQuaternion qmul(double aw, double ax, double ay, double az, doub
                                 double by, double bz)
 {
     return gk_quat_multiply((GkQuaternion){aw, ax, ay, az}, (GkQuaternion){bw, bx, by, bz});
+}
+
+/* (aw, ax, ay, 0) * b: a rotation about a horizontal axis, without the zero terms (a
+ * literal 0.0 * x is still computed under IEEE rules, so it is left out by hand). */
+static inline GkQuaternion qmul_horizontal(double aw, double ax, double ay, GkQuaternion b)
+{
+    GkQuaternion r;
+    r.w = aw * b.w - ax * b.x - ay * b.y;
+    r.x = aw * b.x + ax * b.w + ay * b.z;
+    r.y = aw * b.y - ax * b.z + ay * b.w;
+    r.z = aw * b.z + ax * b.y - ay * b.x;
+    return r;
+}
+
+/* (aw, 0, 0, az) * b: a rotation about the vertical. */
+static inline GkQuaternion qmul_vertical(double aw, double az, GkQuaternion b)
+{
+    GkQuaternion r;
+    r.w = aw * b.w - az * b.z;
+    r.x = aw * b.x - az * b.y;
+    r.y = aw * b.y + az * b.x;
+    r.z = aw * b.z + az * b.w;
+    return r;
 }
 
 /* Python's float `a % m` for m > 0: the result takes the sign of m. */
@@ -171,8 +201,7 @@ void gk_robust_reset(GkRobust *f)
     memset(f->win, 0, sizeof f->win);
     f->win_t = 0.0;
     f->win_w2 = 0.0;
-    lowpass_init(&f->rest_gyr_lp, p->rest_tau, dt);
-    lowpass_init(&f->rest_acc_lp, p->rest_tau, dt);
+    lowpass_init(&f->rest_lp, p->rest_tau, dt);
     f->rest_time = 0.0;
     f->at_rest = false;
     lowpass_init(&f->magcur_lp, p->mag_current_tau, dt);
@@ -321,7 +350,7 @@ static bool hard_iron_step(GkRobust *f, double mx, double my, double mz, GkVecto
     const double cn = sqrt(c.x * c.x + c.y * c.y + c.z * c.z);
     if (cn < 1e-9)
         return false;
-    const double cd = asin(py_max(-1.0, py_min(1.0, c.z / cn)));
+    const double cd = gk_atan2(c.z, sqrt(c.x * c.x + c.y * c.y)); /* asin(c_z / |c|) */
     const bool ok = fabs(cn - n) < p->mag_norm_th * n && fabs(cd - dip) < p->mag_dip_th;
     *e = c;
     return ok;
@@ -336,7 +365,8 @@ static void mag_step(GkRobust *f, double mx, double my, double mz, double gx, do
     if (norm < 1e-9)
         return;
     f->has_mag = true;
-    const double dip = asin(py_max(-1.0, py_min(1.0, e.z / norm)));
+    /* asin(e_z / |e|) of the reference, as the equal atan2(e_z, |e_xy|) (no clamp needed) */
+    const double dip = gk_atan2(e.z, sqrt(e.x * e.x + e.y * e.y));
     const double x[2] = {norm, dip};
     const double *cur = lowpass_step(&f->magcur_lp, x, 2);
     const double cn = cur[0], cd = cur[1];
@@ -402,7 +432,7 @@ static void mag_step(GkRobust *f, double mx, double my, double mz, double gx, do
     }
 
     /* Heading correction: delta* = atan2(m_E,x, m_E,y) puts the field on North (+y). */
-    const double target = atan2(e.x, e.y);
+    const double target = gk_atan2(e.x, e.y);
     if (f->mag_n == 0) {
         f->delta = target;
         f->mag_n = 1;
@@ -427,11 +457,10 @@ static void set_q9(GkRobust *f)
 {
     if (f->q9_delta != f->delta) { /* delta is frozen while the field is disturbed */
         f->q9_delta = f->delta;
-        f->q9_cos = cos(0.5 * f->delta);
-        f->q9_sin = sin(0.5 * f->delta);
+        gk_sincos(0.5 * f->delta, &f->q9_sin, &f->q9_cos);
     }
     const double dw = f->q9_cos, dz = f->q9_sin;
-    f->q9 = qmul(dw, 0.0, 0.0, dz, f->q6.w, f->q6.x, f->q6.y, f->q6.z);
+    f->q9 = qmul_vertical(dw, dz, f->q6);
 }
 
 /* Tilt from the first accelerometer sample, heading from the first field sample. */
@@ -464,6 +493,7 @@ static void initialise(GkRobust *f, double ax, double ay, double az, const doubl
     set_q9(f);
 }
 
+GK_CLONES_VEX
 void gk_robust_update(GkRobust *f, const double gyr[3], const double acc[3], const double *mag,
                       double dt)
 {
@@ -479,8 +509,8 @@ void gk_robust_update(GkRobust *f, const double gyr[3], const double acc[3], con
         mag = NULL;
 
     /* Rest detection and the bias measurement at rest. */
-    const double *glp = lowpass_step(&f->rest_gyr_lp, gyr, 3);
-    const double *alp = lowpass_step(&f->rest_acc_lp, acc, 3);
+    const double ga[6] = {gx, gy, gz, ax, ay, az};
+    const double *glp = lowpass_step(&f->rest_lp, ga, 6), *alp = glp + 3;
     const double dgx = gx - glp[0], dgy = gy - glp[1], dgz = gz - glp[2];
     const double dax = ax - alp[0], day = ay - alp[1], daz = az - alp[2];
     if (dgx * dgx + dgy * dgy + dgz * dgz < f->rest_th_gyr2
@@ -499,12 +529,13 @@ void gk_robust_update(GkRobust *f, const double gyr[3], const double acc[3], con
     /* Strapdown integration: q_g <- q_g * exp((omega - b) dt / 2). */
     double *b = f->bias;
     const double wx = gx - b[0], wy = gy - b[1], wz = gz - b[2];
-    const double wn = sqrt(wx * wx + wy * wy + wz * wz);
+    const double wn2 = wx * wx + wy * wy + wz * wz;
     GkQuaternion qg = f->qg;
-    if (wn > 1e-12) {
-        const double half = 0.5 * wn * dt;
-        const double s = sin(half) / wn;
-        qg = gk_quat_normalise(qmul(qg.w, qg.x, qg.y, qg.z, cos(half), s * wx, s * wy, s * wz));
+    if (wn2 > 1e-24) { /* |omega - b| > 1e-12 rad/s */
+        double sinc, c;
+        gk_sinc_cos_sq(0.25 * dt * dt * wn2, &sinc, &c); /* of half = |omega - b| dt / 2 */
+        const double s = 0.5 * dt * sinc;                 /* sin(half) / |omega - b| */
+        qg = gk_quat_renormalise(qmul(qg.w, qg.x, qg.y, qg.z, c, s * wx, s * wy, s * wz));
         f->qg = qg;
     }
 
@@ -517,18 +548,23 @@ void gk_robust_update(GkRobust *f, const double gyr[3], const double acc[3], con
     const double en = sqrt(e.x * e.x + e.y * e.y + e.z * e.z);
     double cx = 0.0, cy = 0.0;
     if (en > 1e-9) {
-        e.x = e.x / en, e.y = e.y / en, e.z = e.z / en;
-        /* Smallest rotation taking e onto the vertical (0, 0, 1). */
-        const double cw = e.z > -1.0 ? sqrt(0.5 * (1.0 + e.z)) : 0.0;
+        /* Smallest rotation taking e onto the vertical (0, 0, 1): with u = e / |e|, the
+         * reference's cos(half) = sqrt((1 + u_z) / 2) and sin(half) axis = (u_y, -u_x) / (2
+         * cos(half)); multiplied through by |e| these are (|e| + e_z, e_y, -e_x) / D with
+         * D = sqrt(2 |e| (|e| + e_z)): one square root and one division on the serial
+         * chain instead of two and four. The result is unit to rounding. */
+        const double ez1 = en + e.z; /* |e| (1 + u_z) >= 0 */
+        const double inv = ez1 > 0.0 ? 1.0 / sqrt(2.0 * en * ez1) : 0.0;
+        const double cw = ez1 * inv;
         double cxq, cyq;
         if (cw > 1e-6) {
-            cxq = 0.5 * e.y / cw;
-            cyq = -0.5 * e.x / cw;
+            cxq = e.y * inv;
+            cyq = -e.x * inv;
         } else { /* exactly upside down: any horizontal axis will do */
             cxq = 1.0;
             cyq = 0.0;
         }
-        qa = gk_quat_normalise(qmul(cw, cxq, cyq, 0.0, qa.w, qa.x, qa.y, qa.z));
+        qa = gk_quat_renormalise(qmul_horizontal(cw, cxq, cyq, qa));
         f->qa = qa;
         /* Rotation vector of the correction, rad. */
         cx = 2.0 * cxq;
@@ -542,11 +578,13 @@ void gk_robust_update(GkRobust *f, const double gyr[3], const double acc[3], con
     f->lead_x += kl * (cx / dt - f->lead_x);
     f->lead_y += kl * (cy / dt - f->lead_y);
     const double lx = f->lead_x * p->tau_acc, ly = f->lead_y * p->tau_acc;
-    const double ln = sqrt(lx * lx + ly * ly);
+    const double ln2 = lx * lx + ly * ly;
     GkQuaternion q6 = q6f;
-    if (ln > 1e-15) {
-        const double s = sin(0.5 * ln) / ln;
-        q6 = qmul(cos(0.5 * ln), s * lx, s * ly, 0.0, q6f.w, q6f.x, q6f.y, q6f.z);
+    if (ln2 > 1e-30) { /* lead angle |l| > 1e-15 rad */
+        double sinc, c;
+        gk_sinc_cos_sq(0.25 * ln2, &sinc, &c); /* of |l| / 2 */
+        const double s = 0.5 * sinc;           /* sin(|l| / 2) / |l| */
+        q6 = qmul_horizontal(c, s * lx, s * ly, q6f);
     }
     f->q6 = q6;
 

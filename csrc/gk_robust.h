@@ -3,8 +3,12 @@
  * magnetometer correction with magnetic disturbance rejection.
  *
  * This is a port of the Python reference gimbalkit/filters/robust.py, where each step
- * is derived; it follows the reference statement by statement (same order of
- * operations) so that the two agree to rounding over whole recordings. */
+ * is derived. It follows the reference statement by statement, except where an
+ * algebraically equal form saves work on the serial chain of a sample (a short series
+ * for sin/cos of small angles, a Newton renormalisation, the tilt correction with one
+ * square root and one division, asin as atan2, merged low-pass channels); each such
+ * place says so. Over all 20 BROAD trials the two agree to 1.1e-12 per quaternion
+ * component (the bar is 1e-9; tests/ccore). */
 #ifndef GK_ROBUST_H
 #define GK_ROBUST_H
 
@@ -85,7 +89,7 @@ typedef struct {
     GkLowPass rb_lp;  /* first two rows of R(q6) and of R(q6) b */
     double win[8];
     double win_t, win_w2;
-    GkLowPass rest_gyr_lp, rest_acc_lp;
+    GkLowPass rest_lp; /* gyro and accelerometer (channels 0-2, 3-5) for rest detection */
     double rest_time;
     bool at_rest;
     GkLowPass magcur_lp; /* field norm and dip */
