@@ -17,6 +17,7 @@ void gk_complementary_reset(GkComplementary *f)
     f->initialised = false;
 }
 
+GK_CLONES_VEX
 void gk_complementary_update(GkComplementary *f, const double gyr[3], const double acc[3],
                              const double *mag, double dt)
 {

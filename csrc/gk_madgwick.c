@@ -47,6 +47,7 @@ static GkQuaternion gradient(GkQuaternion q, double ax, double ay, double az, bo
     return (GkQuaternion){gw, gx, gy, gz};
 }
 
+GK_CLONES_VEX
 void gk_madgwick_update(GkMadgwick *f, const double gyr[3], const double acc[3],
                         const double *mag, double dt)
 {

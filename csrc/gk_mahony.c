@@ -24,6 +24,7 @@ static inline double clip(double v, double c)
     return lo < c ? lo : c;
 }
 
+GK_CLONES_VEX
 void gk_mahony_update(GkMahony *f, const double gyr[3], const double acc[3], const double *mag,
                       double dt)
 {
