@@ -356,6 +356,21 @@ static bool hard_iron_step(GkRobust *f, double mx, double my, double mz, GkVecto
     return ok;
 }
 
+/* wrap(atan2(e_x, e_y) - delta), the reference's heading innovation, as the angle of e
+ * turned by -delta about the vertical, atan2(e'_x, e'_y) (equal to rounding; cos and sin
+ * of delta from the cached half-angle ones, set_q9). Once the heading has converged
+ * the angle is small: then the arctangent series of e'_x / e'_y (|u| <= tan(pi/32), as
+ * inside gk_atan2) replaces gk_atan2's general folding. */
+static inline double heading_error(const GkRobust *f, double ex, double ey)
+{
+    const double c = f->q9_cos, s = f->q9_sin;
+    const double cd = (c - s) * (c + s), sd = 2.0 * c * s;
+    const double x = ex * cd - ey * sd, y = ey * cd + ex * sd;
+    if (y > 0.0 && fabs(x) <= 0.0984914033571642 * y) /* tan(pi/32) */
+        return gk_atan_kernel(x / y);
+    return gk_atan2(x, y);
+}
+
 static void mag_step(GkRobust *f, double mx, double my, double mz, double gx, double gy, double gz,
                      double dt)
 {
@@ -432,9 +447,8 @@ static void mag_step(GkRobust *f, double mx, double my, double mz, double gx, do
     }
 
     /* Heading correction: delta* = atan2(m_E,x, m_E,y) puts the field on North (+y). */
-    const double target = gk_atan2(e.x, e.y);
     if (f->mag_n == 0) {
-        f->delta = target;
+        f->delta = gk_atan2(e.x, e.y);
         f->mag_n = 1;
         return;
     }
@@ -448,7 +462,7 @@ static void mag_step(GkRobust *f, double mx, double my, double mz, double gx, do
     /* Running mean at start-up: converges as 1/n until the low-pass gain takes over. */
     f->mag_n += 1;
     k = py_max(k, 1.0 / (double)f->mag_n);
-    f->delta = wrap(f->delta + k * wrap(target - f->delta));
+    f->delta = wrap(f->delta + k * heading_error(f, e.x, e.y));
 }
 
 /* ---------------------------------------------------------------- the filter */
@@ -457,7 +471,12 @@ static void set_q9(GkRobust *f)
 {
     if (f->q9_delta != f->delta) { /* delta is frozen while the field is disturbed */
         f->q9_delta = f->delta;
-        gk_sincos(0.5 * f->delta, &f->q9_sin, &f->q9_cos);
+        /* delta lies in [-pi, pi], so u = delta / 4 is within the kernels' |u| <= pi/4:
+         * sin and cos of 2u by the double-angle formulas, no argument reduction. */
+        const double u = 0.25 * f->delta;
+        const double su = gk_sin_kernel(u), cu = gk_cos_kernel(u);
+        f->q9_sin = 2.0 * su * cu;
+        f->q9_cos = (cu - su) * (cu + su);
     }
     const double dw = f->q9_cos, dz = f->q9_sin;
     f->q9 = qmul_vertical(dw, dz, f->q6);
