@@ -31,6 +31,14 @@
 #define GK_CLONES_VEX
 #endif
 
+/* A small helper the compiler must inline, so that loops over a constant channel count
+ * unroll at each call (plain `inline` elsewhere). */
+#if defined(__GNUC__)
+#define GK_ALWAYS_INLINE inline __attribute__((always_inline))
+#else
+#define GK_ALWAYS_INLINE inline
+#endif
+
 typedef struct {
     double w, x, y, z;
 } GkQuaternion;

@@ -36,8 +36,7 @@ static void lowpass_init(GkLowPass *lp, double tau, double dt)
 /* Filter one sample of n channels; the first sample sets the steady state for a
  * constant input equal to it (no start-up transient). Returns the outputs. Inlined at
  * each call with its constant n, so the channel loop unrolls into SIMD code. */
-static inline __attribute__((always_inline)) const double *lowpass_step(GkLowPass *restrict lp,
-                                                                        const double *restrict x, int n)
+static GK_ALWAYS_INLINE const double *lowpass_step(GkLowPass *restrict lp, const double *restrict x, int n)
 {
     if (!lp->ready) {
         for (int i = 0; i < n; i++) {
