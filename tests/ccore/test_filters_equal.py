@@ -11,7 +11,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 NAMES = ("madgwick", "mahony", "complementary", "robust")
-#: Equality bar per quaternion component (the ports agree to rounding, in practice exactly).
+#: Equality bar per quaternion component (issue 7). Madgwick and the complementary filter
+#: agree bit for bit; Mahony (small-angle series) to ~5e-15 and the flagship (equal forms
+#: that shorten its serial chain, csrc/gk_robust.h) to ~1e-12 over all 20 BROAD trials.
 TOL = 1e-9
 #: The trial run whole in the default suite: disturbed, so the flagship's magnetic
 #: rejection and recovery paths run too.
