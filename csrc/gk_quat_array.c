@@ -66,20 +66,159 @@ GkStatus gk_rotate_array(const double *q, size_t q_step, const double *v, size_t
     return bad ? GK_NOT_FINITE : zero ? GK_ZERO_NORM : GK_OK;
 }
 
-GK_MULTIVERSION
-GkStatus gk_slerp_array(const double *q0, size_t q0_step, const double *q1, size_t q1_step,
-                        const double *t, size_t t_step, double nlerp_threshold,
-                        double *out, size_t n)
+/* ---------------------------------------------------------------------------- slerp
+ *
+ * Two passes per block of SLERP_BLOCK rows (a block's inputs and output stay in L1/L2
+ * between them):
+ *
+ * 1. slerp_fast: every row by the cheap formulation below, flagging in irr[] the rows it
+ *    does not serve: t exactly 0 or 1 (the reference's endpoints are bit-exact), theta
+ *    below the nlerp threshold, norms outside [1e-50, 1e50] (where the products below
+ *    could leave the double range).
+ * 2. slerp_exact, only in blocks with a flagged row: the flagged rows again by the
+ *    reference's own sequence (normalise, chord, divide by sin theta, nlerp).
+ *
+ * A row's result depends only on the row (never on the block, its neighbours, or which
+ * specialisation ran it), so any slicing of a batch gives identical bits.
+ *
+ * The fast formulation (per row, a = q0, b = q1, s0 = |a|, s1 = |b|, g = +-1 the
+ * shortest-arc sign of a.b):
+ *  - No normalisation: scaling both inputs by s0 s1, d = g s0 b - s1 a and
+ *    s = g s0 b + s1 a are s0 s1 (B - A) and s0 s1 (B + A) for the unit A, B, so
+ *    tan(theta/2) = |d| / |s| without any division, with the same rounding per
+ *    component as the reference's b k1 - a k0; |s|^2 = 2 (n0 n1 + s0 s1 |a.b|) from
+ *    the norms (positive terms), only |d|^2 needs its components;
+ *  - theta/2 = atan2(sqrt(dd ss), ss) (dd = |d|^2, ss = |s|^2): the same angle as
+ *    atan2(sqrt(dd), sqrt(ss)) with one square root instead of two; the arguments are
+ *    >= 0 with ratio <= 1 (+ rounding), so gk_atan2's folding and signs drop out;
+ *  - sin theta = 2 tan(theta/2) / (1 + tan^2(theta/2)) = 2 sqrt(dd ss) / (dd + ss) (the
+ *    double-angle identity), no third sine polynomial;
+ *  - one division per row: R = 1 / (D 2 sqrt(dd ss) s0 s1), with D the atan reduction's
+ *    denominator; its numerator, 1/(s0 sin theta) and 1/(s1 sin theta) are products
+ *    with R;
+ *  - unit inputs (|n - 1| < 2^-20, the usual case): s = sqrt(n) by 1 + e/2 - e^2/8,
+ *    e = n - 1 (truncation e^3/16 < 2^-64). A row uses the series exactly when it is
+ *    unit; the specialisation that omits the square roots runs only on blocks whose rows
+ *    are all unit (guessed from the previous block, redone when the guess was wrong);
+ *  - t in [0, 1]: tθ and (1 - t)θ lie in [0, pi/2], the sine needs no range reduction;
+ *    rows with other t reduce by k pi, the specialisation without reduction runs on
+ *    blocks whose t are all in [0, 1].
+ */
+#define SLERP_BLOCK 256
+#define SLERP_UNIT_TOL 9.5367431640625e-07 /* 2^-20 */
+#define SLERP_NORM_MIN 1e-50
+#define SLERP_NORM_MAX 1e50
+
+#if defined(__GNUC__)
+#define GK_INLINE static inline __attribute__((always_inline))
+#else
+#define GK_INLINE static inline
+#endif
+
+typedef struct {
+    unsigned bad, zero, irregular, nonunit;
+} SlerpFlags;
+
+/* sin(x) for a row: reduced by k pi only when `reduce` (else |x| <= pi/2 + rounding,
+ * k = 0 and the result is bit-identical to the reduced one's). */
+GK_INLINE double slerp_sin(double x, unsigned reduce)
 {
-    unsigned bad = 0, zero = 0;
-    for (size_t i = 0; i < n; i++, q0 += q0_step, q1 += q1_step, t += t_step, out += 4) {
-        double aw = q0[0], ax = q0[1], ay = q0[2], az = q0[3];
-        double bw = q1[0], bx = q1[1], by = q1[2], bz = q1[3];
-        const double ti = *t;
-        bad |= not_finite(aw + ax + ay + az + bw + bx + by + bz + ti);
+    const double shifter = 6755399441055744.0;
+    const double k = reduce ? (x * (0.5 * GK_2_OVER_PI) + shifter) - shifter : 0.0;
+    const double r = (x - k * (2.0 * GK_PIO2_HI)) - k * (2.0 * GK_PIO2_LO);
+    const double v = gk_sin_pio2_short(r);
+    return ((int)k & 1) ? -v : v;
+}
+
+/* Pass 1 over rows [0, n): q0, q1 rows `s0`, `s1` doubles apart (4 or 0), t `st` apart
+ * (1 or 0); constants at the call make the row loads contiguous or broadcast. */
+GK_INLINE SlerpFlags slerp_fast(const double *restrict q0, size_t s0, const double *restrict q1,
+                                size_t s1, const double *restrict t, size_t st, double threshold,
+                                double *restrict out, double *restrict irr, size_t n,
+                                int all_unit, int reduce)
+{
+    /* 32-bit flags: gcc then vectorises by 16 rows, two vectors of doubles side by side,
+     * whose independent chains (square root, division, polynomials: ~250 cycles of
+     * latency per vector) overlap; with 64-bit flags it runs one vector at a time and is
+     * ~25 % slower. */
+    unsigned bad = 0, zero = 0, irregular = 0, nonunit = 0;
+    for (size_t i = 0; i < n; i++) {
+        const double aw = q0[i * s0], ax = q0[i * s0 + 1], ay = q0[i * s0 + 2], az = q0[i * s0 + 3];
+        const double bw = q1[i * s1], bx = q1[i * s1 + 1], by = q1[i * s1 + 2], bz = q1[i * s1 + 3];
+        const double ti = t[i * st];
         const double n0 = aw * aw + ax * ax + ay * ay + az * az;
         const double n1 = bw * bw + bx * bx + by * by + bz * bz;
+        /* NaN or infinity in a component makes its norm non-finite (so does a finite
+         * component above 1e154: the reference then decides). */
+        bad |= !(n0 + n1 <= DBL_MAX) | !(fabs(ti) <= GK_TRIG_MAX);
         zero |= (n0 < DBL_MIN) | (n1 < DBL_MIN);
+        const double e0 = n0 - 1.0, e1 = n1 - 1.0;
+        const unsigned u0 = fabs(e0) < SLERP_UNIT_TOL, u1 = fabs(e1) < SLERP_UNIT_TOL;
+        nonunit |= !(u0 & u1);
+        const double ser0 = 1.0 + e0 * (0.5 - 0.125 * e0);
+        const double ser1 = 1.0 + e1 * (0.5 - 0.125 * e1);
+        const double r0 = all_unit ? ser0 : u0 ? ser0 : sqrt(n0);
+        const double r1 = all_unit ? ser1 : u1 ? ser1 : sqrt(n1);
+        const double r01 = r0 * r1;
+        const double dot = aw * bw + ax * bx + ay * by + az * bz;
+        const double g0 = dot < 0.0 ? -r0 : r0;
+        const double dw = g0 * bw - r1 * aw, dx = g0 * bx - r1 * ax;
+        const double dy = g0 * by - r1 * ay, dz = g0 * bz - r1 * az;
+        const double dd = dw * dw + dx * dx + dy * dy + dz * dz;
+        /* |g0 b + r1 a|^2 = 2 (n0 n1 + s0 s1 |a.b|): a sum of positive terms, no
+         * cancellation (unlike |d|^2, which needs its components). */
+        const double ss = 2.0 * (n0 * n1 + r01 * fabs(dot));
+        const double m = sqrt(dd * ss);
+        /* atan(m / ss) = atan(c_k) + atan((m - c_k ss) / (ss + c_k m)), c_k = tan(k pi/16)
+         * nearest (the nodes of gk_atan2). */
+        const double num = m, den = ss;
+        double c = 0.0, ac = 0.0;
+        c = num > 0.09849140335716425 * den ? 0.198912367379658 : c;
+        ac = num > 0.09849140335716425 * den ? 0.19634954084936207 : ac;
+        c = num > 0.3033466836073424 * den ? 0.41421356237309503 : c;
+        ac = num > 0.3033466836073424 * den ? 0.39269908169872414 : ac;
+        c = num > 0.5345111359507916 * den ? 0.6681786379192989 : c;
+        ac = num > 0.5345111359507916 * den ? 0.5890486225480862 : ac;
+        c = num > 0.8206787908286602 * den ? 1.0 : c;
+        ac = num > 0.8206787908286602 * den ? 0.7853981633974483 : ac;
+        const double D = den + c * num;
+        const double Q = (m + m) * r01;
+        const double R = 1.0 / (D * Q);
+        const double u = ((num - c * den) * Q) * R;
+        const double theta = 2.0 * (ac + gk_atan_kernel(u));
+        const double hs = ((dd + ss) * D) * R; /* 1 / (s0 s1 sin theta) */
+        const unsigned flag = (ti == 0.0) | (ti == 1.0) | !(theta >= threshold)
+                              | !(n0 >= SLERP_NORM_MIN && n0 <= SLERP_NORM_MAX)
+                              | !(n1 >= SLERP_NORM_MIN && n1 <= SLERP_NORM_MAX);
+        irregular |= flag;
+        irr[i] = flag ? 1.0 : 0.0;
+        const unsigned red = reduce && !(ti >= 0.0 && ti <= 1.0);
+        const double w0 = slerp_sin((1.0 - ti) * theta, red) * (hs * r1);
+        const double w1 = slerp_sin(ti * theta, red) * (hs * g0);
+        out[4 * i] = w0 * aw + w1 * bw;
+        out[4 * i + 1] = w0 * ax + w1 * bx;
+        out[4 * i + 2] = w0 * ay + w1 * by;
+        out[4 * i + 3] = w0 * az + w1 * bz;
+    }
+    SlerpFlags f = {bad, zero, irregular, nonunit};
+    return f;
+}
+
+/* Pass 2: the flagged rows by the reference's sequence (gimbalkit.quat._slerp_kernel):
+ * normalise, chord angle, sin(t theta) / sin(theta) divided out (sin theta / sin theta is
+ * exactly 1: exact endpoints), normalised lerp below the threshold. */
+GK_INLINE void slerp_exact(const double *q0, size_t s0, const double *q1, size_t s1,
+                           const double *t, size_t st, double threshold, double *out,
+                           const double *irr, size_t n)
+{
+    for (size_t i = 0; i < n; i++) {
+        if (irr[i] == 0.0)
+            continue;
+        double aw = q0[i * s0], ax = q0[i * s0 + 1], ay = q0[i * s0 + 2], az = q0[i * s0 + 3];
+        double bw = q1[i * s1], bx = q1[i * s1 + 1], by = q1[i * s1 + 2], bz = q1[i * s1 + 3];
+        const double ti = t[i * st];
+        const double n0 = aw * aw + ax * ax + ay * ay + az * az;
+        const double n1 = bw * bw + bx * bx + by * by + bz * bz;
         const double k0 = 1.0 / sqrt(n0);
         aw *= k0, ax *= k0, ay *= k0, az *= k0;
         /* Shortest arc: q1 and -q1 are the same rotation; take the one on q0's side. */
@@ -92,24 +231,63 @@ GkStatus gk_slerp_array(const double *q0, size_t q0_step, const double *q1, size
         const double sw = bw + aw, sx = bx + ax, sy = by + ay, sz = bz + az;
         const double theta = 2.0 * gk_atan2(sqrt(dw * dw + dx * dx + dy * dy + dz * dz),
                                             sqrt(sw * sw + sx * sx + sy * sy + sz * sz));
-        /* theta <= pi/2 after the shortest-arc choice; t beyond the reduction's range is
-         * left to the reference. */
-        bad |= !(fabs(ti) <= GK_TRIG_MAX);
-        const int small = theta < nlerp_threshold;
-        /* Divide rather than multiply by 1/sin(theta): the endpoints come out exact.
-         * Below the threshold: normalised lerp (weights 1 - t, t). */
-        const double st = gk_sin(theta);
-        const double sw0 = gk_sin((1.0 - ti) * theta) / st;
-        const double sw1 = gk_sin(ti * theta) / st;
-        const double w0 = small ? 1.0 - ti : sw0;
-        const double w1 = small ? ti : sw1;
+        const int small = theta < threshold;
+        const double sn = gk_sin(theta);
+        const double w0 = small ? 1.0 - ti : gk_sin((1.0 - ti) * theta) / sn;
+        const double w1 = small ? ti : gk_sin(ti * theta) / sn;
         const double rw = w0 * aw + w1 * bw, rx = w0 * ax + w1 * bx;
         const double ry = w0 * ay + w1 * by, rz = w0 * az + w1 * bz;
-        const double knl = 1.0 / sqrt(rw * rw + rx * rx + ry * ry + rz * rz);
-        const double kn = small ? knl : 1.0;
-        out[0] = rw * kn, out[1] = rx * kn, out[2] = ry * kn, out[3] = rz * kn;
+        const double kn = small ? 1.0 / sqrt(rw * rw + rx * rx + ry * ry + rz * rz) : 1.0;
+        out[4 * i] = rw * kn, out[4 * i + 1] = rx * kn, out[4 * i + 2] = ry * kn;
+        out[4 * i + 3] = rz * kn;
     }
-    return bad ? GK_NOT_FINITE : zero ? GK_ZERO_NORM : GK_OK;
+}
+
+GK_MULTIVERSION
+GkStatus gk_slerp_array(const double *q0, size_t q0_step, const double *q1, size_t q1_step,
+                        const double *t, size_t t_step, double nlerp_threshold,
+                        double *out, size_t n)
+{
+    const double thr = nlerp_threshold;
+    const int contiguous = q0_step == 4 && q1_step == 4 && (t_step == 1 || t_step == 0);
+    unsigned zero = 0;
+    int guess_unit = 1;
+    double irr[SLERP_BLOCK];
+    for (size_t start = 0; start < n; start += SLERP_BLOCK) {
+        const size_t m = n - start < SLERP_BLOCK ? n - start : SLERP_BLOCK;
+        const double *a = q0 + start * q0_step, *b = q1 + start * q1_step, *tt = t + start * t_step;
+        double *o = out + 4 * start;
+        SlerpFlags f;
+        if (contiguous) {
+            unsigned outside = 0;
+            for (size_t i = 0; i < (t_step ? m : 1); i++)
+                outside |= !(tt[i] >= 0.0 && tt[i] <= 1.0);
+#define SLERP_RUN(UNIT)                                                                        \
+    (t_step ? (outside ? slerp_fast(a, 4, b, 4, tt, 1, thr, o, irr, m, UNIT, 1)                 \
+                       : slerp_fast(a, 4, b, 4, tt, 1, thr, o, irr, m, UNIT, 0))                \
+            : (outside ? slerp_fast(a, 4, b, 4, tt, 0, thr, o, irr, m, UNIT, 1)                 \
+                       : slerp_fast(a, 4, b, 4, tt, 0, thr, o, irr, m, UNIT, 0)))
+            if (guess_unit) {
+                f = SLERP_RUN(1);
+                if (f.nonunit) {
+                    guess_unit = 0;
+                    f = SLERP_RUN(0);
+                }
+            } else {
+                f = SLERP_RUN(0);
+                guess_unit = !f.nonunit;
+            }
+#undef SLERP_RUN
+        } else {
+            f = slerp_fast(a, q0_step, b, q1_step, tt, t_step, thr, o, irr, m, 0, 1);
+        }
+        if (f.bad)
+            return GK_NOT_FINITE;
+        zero |= f.zero;
+        if (f.irregular && !f.zero)
+            slerp_exact(a, q0_step, b, q1_step, tt, t_step, thr, o, irr, m);
+    }
+    return zero ? GK_ZERO_NORM : GK_OK;
 }
 
 GK_MULTIVERSION

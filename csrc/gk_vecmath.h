@@ -11,6 +11,8 @@
  *    first part has 33 significant bits so k pi/2_hi is exact for |k| < 2^20), then the
  *    Taylor series on |r| <= pi/4 to r^17 / r^18 (truncation < 1e-19 relative);
  *  - sin alone: reduction by k pi, one odd Taylor polynomial to r^23 on |r| <= pi/2;
+ *    gk_sin_pio2_short is a fitted degree-17 polynomial on the same range, as accurate
+ *    (< 2 ulp) with three terms fewer, for the slerp kernel's two sines per row;
  *  - atan2: fold to r = min/max in [0, 1], pick the nearest c = tan(k pi/16), k = 0..4,
  *    atan(r) = atan(c) + atan(u) with u = (num - c den)/(den + c num) (one division),
  *    |u| <= tan(pi/32), Taylor to u^15 (truncation < 1e-17 relative), then unfold.
@@ -80,14 +82,10 @@ static inline void gk_sincos(double x, double *s, double *c)
     *c = ((q + 1) & 2) ? -c0 : c0;
 }
 
-/* sin(x), |x| <= GK_TRIG_MAX: reduction by k pi (not k pi/2) to |r| <= pi/2, where one
- * odd Taylor polynomial to r^23 (truncation < 1e-20) serves, instead of a sin and a cos
- * kernel and a select: about half the work of gk_sincos when only sin is wanted. */
-static inline double gk_sin(double x)
+/* sin(r) for |r| <= pi/2 (+ rounding): one odd Taylor polynomial to r^23 (truncation
+ * < 1e-20). */
+static inline double gk_sin_pio2(double r)
 {
-    const double shifter = 6755399441055744.0;
-    const double k = (x * (0.5 * GK_2_OVER_PI) + shifter) - shifter;
-    const double r = (x - k * (2.0 * GK_PIO2_HI)) - k * (2.0 * GK_PIO2_LO);
     const double z = r * r;
     double p = -3.868170170630684e-23;           /* -1/23! */
     p = p * z + 1.9572941063391263e-20;          /* 1/21! */
@@ -100,7 +98,36 @@ static inline double gk_sin(double x)
     p = p * z - 0.0001984126984126984;           /* -1/7! */
     p = p * z + 0.008333333333333333;            /* 1/5! */
     p = p * z - 0.16666666666666666;             /* -1/3! */
-    const double v = r + r * z * p;
+    return r + r * z * p;
+}
+
+/* sin(r) for |r| <= pi/2 (+ 0.1 %): r + r^3 P(r^2), P of degree 7 fitted for least
+ * maximum relative error (Lawson-weighted least squares on Chebyshev nodes, in long
+ * double): 1.75 ulp worst case measured in double evaluation, as gk_sin_pio2's Taylor
+ * polynomial to r^23 (1.92 ulp), with three fewer terms. */
+static inline double gk_sin_pio2_short(double r)
+{
+    const double z = r * r;
+    double p = 2.7211046001069285e-15;
+    p = p * z - 7.6429853103234209e-13;
+    p = p * z + 1.6058939485061806e-10;
+    p = p * z - 2.5052106868662839e-08;
+    p = p * z + 2.7557319211093572e-06;
+    p = p * z - 0.00019841269841208961;
+    p = p * z + 0.0083333333333331927;
+    p = p * z - 0.16666666666666666;
+    return r + r * z * p;
+}
+
+/* sin(x), |x| <= GK_TRIG_MAX: reduction by k pi (not k pi/2) to |r| <= pi/2, where
+ * gk_sin_pio2 serves, instead of a sin and a cos kernel and a select: about half the
+ * work of gk_sincos when only sin is wanted. */
+static inline double gk_sin(double x)
+{
+    const double shifter = 6755399441055744.0;
+    const double k = (x * (0.5 * GK_2_OVER_PI) + shifter) - shifter;
+    const double r = (x - k * (2.0 * GK_PIO2_HI)) - k * (2.0 * GK_PIO2_LO);
+    const double v = gk_sin_pio2(r);
     return ((int)k & 1) ? -v : v;
 }
 
