@@ -164,3 +164,117 @@ def test_overflow_is_left_to_the_reference():
         ref = on("python", quat.multiply, p, p)
         got = on("c", quat.multiply, p, p)
     np.testing.assert_array_equal(got, ref)
+
+
+# --------------------------------------------------------------------------- slerp paths
+# The C slerp runs blocks of rows through specialisations (contiguous or broadcast rows,
+# unit-norm series or square roots, sine with or without range reduction) and re-does
+# flagged rows (t exactly 0 or 1, nlerp rows, extreme norms) by the reference sequence.
+# Every path must give each row the same bits, and all stay within the tolerance above.
+
+SLERP_ULPS = 64
+
+
+def _slerp_rows_alone(q0, q1, t, size=7):
+    """slerp over small slices (other blocks, other specialisations), concatenated."""
+    parts = [quat.slerp(q0[s:s + size], q1[s:s + size], t[s:s + size]) for s in range(0, len(t), size)]
+    return np.concatenate(parts)
+
+
+def _mixed_batch(rng, n=3000):
+    """Blocks of unit rows, non-unit rows, t inside and outside [0, 1], interleaved."""
+    q0 = quat.normalize(rand_quat(rng, n))
+    q1 = quat.normalize(rand_quat(rng, n))
+    t = rng.uniform(0.0, 1.0, n)
+    scale = np.ones(n)
+    scale[300:700] = rng.uniform(0.1, 10.0, 400)          # non-unit block(s)
+    scale[1500:1501] = 3.0                                 # one non-unit row in a unit block
+    t[900:1300] = rng.uniform(-3.0, 4.0, 400)              # extrapolation block(s)
+    t[2000] = -0.25                                        # one row outside [0, 1]
+    return q0 * scale[:, None], q1 * scale[::-1, None], t
+
+
+def test_slerp_specialisations_give_each_row_the_same_bits():
+    rng = np.random.default_rng(11)
+    q0, q1, t = _mixed_batch(rng)
+    with backend.using("c"):
+        whole = quat.slerp(q0, q1, t)
+        np.testing.assert_array_equal(whole, _slerp_rows_alone(q0, q1, t))
+        rev = quat.slerp(q0[::-1].copy(), q1[::-1].copy(), t[::-1].copy())[::-1]
+        np.testing.assert_array_equal(whole, rev)
+    assert_close(quat.slerp, q0, q1, t, ulps=SLERP_ULPS)
+
+
+def test_slerp_broadcast_rows_equal_contiguous_rows():
+    rng = np.random.default_rng(12)
+    n = 1000
+    one = rand_quat(rng)
+    many = quat.normalize(rand_quat(rng, n))
+    t = rng.uniform(-0.5, 1.5, n)
+    tiled = np.ascontiguousarray(np.broadcast_to(one, (n, 4)))
+    with backend.using("c"):
+        np.testing.assert_array_equal(quat.slerp(one, many, t), quat.slerp(tiled, many, t))
+        np.testing.assert_array_equal(quat.slerp(many, one, t), quat.slerp(many, tiled, t))
+        np.testing.assert_array_equal(quat.slerp(many, many[::-1], 0.3),
+                                      quat.slerp(many, many[::-1], np.full(n, 0.3)))
+    assert_close(quat.slerp, one, many, t, ulps=SLERP_ULPS)
+    assert_close(quat.slerp, many, one, 0.7, ulps=SLERP_ULPS)
+
+
+@pytest.mark.parametrize("t", [0.0, 1.0])
+def test_slerp_endpoints_are_the_references_bits(t):
+    """t exactly 0 or 1 gives the normalised q0 or (shortest-arc) q1, bit for bit, also
+    for non-unit rows and among rows with other t."""
+    rng = np.random.default_rng(13)
+    q0, q1 = rand_quat(rng, 600), rand_quat(rng, 600)
+    ts = rng.uniform(0.0, 1.0, 600)
+    ts[::3] = t
+    for args in ((q0, q1, t), (q0, q1, ts), (quat.normalize(q0), q1, ts)):
+        np.testing.assert_array_equal(on("c", quat.slerp, *args)[::3], on("python", quat.slerp, *args)[::3])
+
+
+@pytest.mark.parametrize("gap", [0.0, 1e-12, 1e-7, 9.9e-7, 1e-6, 1.01e-6, 1e-5, 1e-3])
+def test_slerp_nearly_equal_inputs(gap):
+    """Around the nlerp threshold (theta = gap / 2 on the sphere) rows switch paths."""
+    rng = np.random.default_rng(14)
+    a = quat.normalize(rand_quat(rng, 300))
+    axis = quat.normalize(np.column_stack([np.zeros(300), rng.standard_normal((300, 3))]))[:, 1:]
+    b = quat.multiply(a, quat.from_rotvec(axis * gap * rng.uniform(0.5, 2.0, (300, 1))))
+    t = rng.uniform(-0.5, 1.5, 300)
+    assert_close(quat.slerp, a, b, t, ulps=SLERP_ULPS)
+    assert_close(quat.slerp, 2.5 * a, b, 0.3, ulps=SLERP_ULPS)
+
+
+def test_slerp_nearly_opposite_inputs():
+    """q0 . q1 near 0: theta near pi/2, the shortest-arc sign flips between rows."""
+    rng = np.random.default_rng(15)
+    a = quat.normalize(rand_quat(rng, 400))
+    perp = rand_quat(rng, 400)
+    perp -= np.einsum("ij,ij->i", perp, a)[:, None] * a
+    b = quat.normalize(perp) + rng.choice([-1, 1], (400, 1)) * rng.uniform(0, 1e-9, (400, 1)) * a
+    b[:50] = quat.normalize(perp[:50])  # exactly (to rounding) orthogonal
+    t = rng.uniform(-0.5, 1.5, 400)
+    assert_close(quat.slerp, a, b, t, ulps=SLERP_ULPS)
+    assert_close(quat.slerp, a, -b, t, ulps=SLERP_ULPS)
+
+
+@pytest.mark.parametrize("scale0, scale1", [(1e-20, 1e20), (1e20, 1e20), (1e-24, 1e-24),
+                                            (1e-30, 1.0), (1e30, 1e-3), (1 + 1e-7, 1 - 1e-7)])
+def test_slerp_non_unit_inputs(scale0, scale1):
+    """Norms inside the fast path's range, beyond it (re-done by the reference sequence)
+    and just outside the unit series' tolerance."""
+    rng = np.random.default_rng(16)
+    a, b = quat.normalize(rand_quat(rng, 300)), quat.normalize(rand_quat(rng, 300))
+    t = rng.uniform(-0.5, 1.5, 300)
+    assert_close(quat.slerp, scale0 * a, scale1 * b, t, ulps=SLERP_ULPS)
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**31), n=st.integers(1, 700),
+       log_scale=st.floats(-8.0, 8.0), t_lo=st.floats(-2.0, 1.0), t_span=st.floats(0.0, 3.0))
+def test_slerp_random_batches(seed, n, log_scale, t_lo, t_span):
+    rng = np.random.default_rng(seed)
+    a = rand_quat(rng, n) * 10.0 ** log_scale
+    b = rand_quat(rng, n)
+    t = t_lo + t_span * rng.random(n)
+    assert_close(quat.slerp, a, b, t, ulps=SLERP_ULPS)
