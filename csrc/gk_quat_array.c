@@ -149,9 +149,13 @@ GK_INLINE SlerpFlags slerp_fast(const double *restrict q0, size_t s0, const doub
         const double n0 = aw * aw + ax * ax + ay * ay + az * az;
         const double n1 = bw * bw + bx * bx + by * by + bz * bz;
         /* NaN or infinity in a component makes its norm non-finite (so does a finite
-         * component above 1e154: the reference then decides). */
-        bad |= !(n0 + n1 <= DBL_MAX) | !(fabs(ti) <= GK_TRIG_MAX);
-        zero |= (n0 < DBL_MIN) | (n1 < DBL_MIN);
+         * component above 1e154: the reference then decides). All-unit blocks skip the
+         * norm checks: a row failing one is not unit, and the block is redone. */
+        bad |= !(fabs(ti) <= GK_TRIG_MAX);
+        if (!all_unit) {
+            bad |= !(n0 + n1 <= DBL_MAX);
+            zero |= (n0 < DBL_MIN) | (n1 < DBL_MIN);
+        }
         const double e0 = n0 - 1.0, e1 = n1 - 1.0;
         const unsigned u0 = fabs(e0) < SLERP_UNIT_TOL, u1 = fabs(e1) < SLERP_UNIT_TOL;
         nonunit |= !(u0 & u1);
@@ -187,9 +191,10 @@ GK_INLINE SlerpFlags slerp_fast(const double *restrict q0, size_t s0, const doub
         const double u = ((num - c * den) * Q) * R;
         const double theta = 2.0 * (ac + gk_atan_kernel(u));
         const double hs = ((dd + ss) * D) * R; /* 1 / (s0 s1 sin theta) */
-        const unsigned flag = (ti == 0.0) | (ti == 1.0) | !(theta >= threshold)
-                              | !(n0 >= SLERP_NORM_MIN && n0 <= SLERP_NORM_MAX)
-                              | !(n1 >= SLERP_NORM_MIN && n1 <= SLERP_NORM_MAX);
+        const unsigned extreme = all_unit ? 0
+                                 : !(n0 >= SLERP_NORM_MIN && n0 <= SLERP_NORM_MAX)
+                                   | !(n1 >= SLERP_NORM_MIN && n1 <= SLERP_NORM_MAX);
+        const unsigned flag = (ti == 0.0) | (ti == 1.0) | !(theta >= threshold) | extreme;
         irregular |= flag;
         irr[i] = flag ? 1.0 : 0.0;
         const unsigned red = reduce && !(ti >= 0.0 && ti <= 1.0);
@@ -206,13 +211,16 @@ GK_INLINE SlerpFlags slerp_fast(const double *restrict q0, size_t s0, const doub
 
 /* Pass 2: the flagged rows by the reference's sequence (gimbalkit.quat._slerp_kernel):
  * normalise, chord angle, sin(t theta) / sin(theta) divided out (sin theta / sin theta is
- * exactly 1: exact endpoints), normalised lerp below the threshold. */
-GK_INLINE void slerp_exact(const double *q0, size_t s0, const double *q1, size_t s1,
-                           const double *t, size_t st, double threshold, double *out,
-                           const double *irr, size_t n)
+ * exactly 1: exact endpoints), normalised lerp below the threshold. `dense` (many flagged
+ * rows, e.g. t = 0 for all, or q0 = q1): every row, into `out` = scratch rows as vectors,
+ * the caller keeps the flagged ones; else row by row straight into the output for the
+ * flagged ones only. Same bits either way. */
+GK_INLINE void slerp_exact(const double *restrict q0, size_t s0, const double *restrict q1,
+                           size_t s1, const double *restrict t, size_t st, double threshold,
+                           double *restrict out, const double *restrict irr, size_t n, int dense)
 {
     for (size_t i = 0; i < n; i++) {
-        if (irr[i] == 0.0)
+        if (!dense && irr[i] == 0.0)
             continue;
         double aw = q0[i * s0], ax = q0[i * s0 + 1], ay = q0[i * s0 + 2], az = q0[i * s0 + 3];
         double bw = q1[i * s1], bx = q1[i * s1 + 1], by = q1[i * s1 + 2], bz = q1[i * s1 + 3];
@@ -252,7 +260,7 @@ GkStatus gk_slerp_array(const double *q0, size_t q0_step, const double *q1, size
     const int contiguous = q0_step == 4 && q1_step == 4 && (t_step == 1 || t_step == 0);
     unsigned zero = 0;
     int guess_unit = 1;
-    double irr[SLERP_BLOCK];
+    double irr[SLERP_BLOCK], ex[5 * SLERP_BLOCK];
     for (size_t start = 0; start < n; start += SLERP_BLOCK) {
         const size_t m = n - start < SLERP_BLOCK ? n - start : SLERP_BLOCK;
         const double *a = q0 + start * q0_step, *b = q1 + start * q1_step, *tt = t + start * t_step;
@@ -284,8 +292,28 @@ GkStatus gk_slerp_array(const double *q0, size_t q0_step, const double *q1, size
         if (f.bad)
             return GK_NOT_FINITE;
         zero |= f.zero;
-        if (f.irregular && !f.zero)
-            slerp_exact(a, q0_step, b, q1_step, tt, t_step, thr, o, irr, m);
+        if (f.irregular && !f.zero) {
+            size_t flagged = 0;
+            for (size_t i = 0; i < m; i++)
+                flagged += irr[i] != 0.0;
+            if (8 * flagged < m) {
+                slerp_exact(a, q0_step, b, q1_step, tt, t_step, thr, o, irr, m, 0);
+            } else {
+                /* Dense: all rows as vectors into scratch rows, then keep the flagged ones.
+                 * Contiguous inputs with t as a row of its own (constant steps: vector
+                 * loads; a broadcast t as a loop invariant defeats gcc's vectoriser). */
+                double *rows = ex + SLERP_BLOCK;
+                if (contiguous) {
+                    for (size_t i = 0; i < m; i++)
+                        ex[i] = tt[i * t_step];
+                    slerp_exact(a, 4, b, 4, ex, 1, thr, rows, irr, m, 1);
+                } else {
+                    slerp_exact(a, q0_step, b, q1_step, tt, t_step, thr, rows, irr, m, 1);
+                }
+                for (size_t j = 0; j < 4 * m; j++)
+                    o[j] = irr[j / 4] != 0.0 ? rows[j] : o[j];
+            }
+        }
     }
     return zero ? GK_ZERO_NORM : GK_OK;
 }

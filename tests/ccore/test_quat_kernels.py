@@ -278,3 +278,24 @@ def test_slerp_random_batches(seed, n, log_scale, t_lo, t_span):
     b = rand_quat(rng, n)
     t = t_lo + t_span * rng.random(n)
     assert_close(quat.slerp, a, b, t, ulps=SLERP_ULPS)
+
+
+def test_slerp_flagged_rows_alike_when_few_or_many():
+    """Flagged rows are re-done one by one when few, as vectors when many: same bits."""
+    rng = np.random.default_rng(17)
+    n = 1000
+    q0, q1 = rand_quat(rng, n), rand_quat(rng, n)
+    q1[::50] = 1.7 * q0[::50] * (1 + 1e-9)      # nlerp rows (theta ~ 0), sparse
+    sparse = rng.uniform(0.0, 1.0, n)
+    sparse[::97] = 0.0
+    sparse[5::89] = 1.0
+    with backend.using("c"):
+        few = quat.slerp(q0, q1, sparse)
+        many_t0 = quat.slerp(q0, q1, 0.0)
+        many_t1 = quat.slerp(q0, q1, np.ones(n))
+        dense_nlerp = quat.slerp(q0[::50], q1[::50], sparse[::50])  # all rows nlerp
+    np.testing.assert_array_equal(few[::97], many_t0[::97])
+    np.testing.assert_array_equal(few[5::89], many_t1[5::89])
+    np.testing.assert_array_equal(few[::50], dense_nlerp)
+    for t in (sparse, 0.0, 1.0):
+        assert_close(quat.slerp, q0, q1, t, ulps=SLERP_ULPS)
