@@ -173,23 +173,22 @@ GK_INLINE SlerpFlags slerp_fast(const double *restrict q0, size_t s0, const doub
          * cancellation (unlike |d|^2, which needs its components). */
         const double ss = 2.0 * (n0 * n1 + r01 * fabs(dot));
         const double m = sqrt(dd * ss);
-        /* atan(m / ss) = atan(c_k) + atan((m - c_k ss) / (ss + c_k m)), c_k = tan(k pi/16)
-         * nearest (the nodes of gk_atan2). */
+        /* atan(m / ss) = atan(c_k) + atan((m - c_k ss) / (ss + c_k m)) with the nearest
+         * c_k = tan(k pi/8), k = 0, 1, 2 (m / ss <= 1 on the shortest arc): |u| <=
+         * tan(pi/16), where gk_atan_pio16 serves. Comparisons as m > b ss, no division;
+         * rounding near a boundary only picks the neighbour node, equally accurate. */
         const double num = m, den = ss;
         double c = 0.0, ac = 0.0;
-        c = num > 0.09849140335716425 * den ? 0.198912367379658 : c;
-        ac = num > 0.09849140335716425 * den ? 0.19634954084936207 : ac;
-        c = num > 0.3033466836073424 * den ? 0.41421356237309503 : c;
-        ac = num > 0.3033466836073424 * den ? 0.39269908169872414 : ac;
-        c = num > 0.5345111359507916 * den ? 0.6681786379192989 : c;
-        ac = num > 0.5345111359507916 * den ? 0.5890486225480862 : ac;
-        c = num > 0.8206787908286602 * den ? 1.0 : c;
-        ac = num > 0.8206787908286602 * den ? 0.7853981633974483 : ac;
+        /* boundaries tan(pi/16), tan(3 pi/16); nodes tan(pi/8), 1; atan: pi/8, pi/4 */
+        c = num > 0.198912367379658 * den ? 0.41421356237309503 : c;
+        ac = num > 0.198912367379658 * den ? 0.39269908169872414 : ac;
+        c = num > 0.6681786379192989 * den ? 1.0 : c;
+        ac = num > 0.6681786379192989 * den ? 0.7853981633974483 : ac;
         const double D = den + c * num;
         const double Q = (m + m) * r01;
         const double R = 1.0 / (D * Q);
         const double u = ((num - c * den) * Q) * R;
-        const double theta = 2.0 * (ac + gk_atan_kernel(u));
+        const double theta = 2.0 * (ac + gk_atan_pio16(u));
         const double hs = ((dd + ss) * D) * R; /* 1 / (s0 s1 sin theta) */
         const unsigned extreme = all_unit ? 0
                                  : !(n0 >= SLERP_NORM_MIN && n0 <= SLERP_NORM_MAX)

@@ -145,6 +145,23 @@ static inline double gk_atan_kernel(double u)
     return u + u * z * p;
 }
 
+/* atan(u) for |u| <= tan(pi/16) ~ 0.199 (+ 1 %): u + u^3 P(u^2), P of degree 6 fitted for
+ * least maximum relative error (as gk_sin_pio2_short). Twice gk_atan_kernel's range with
+ * as many terms: a reduction needs 3 nodes tan(k pi/8) instead of 5; atan(c_k) + this is
+ * within 1.72 ulp of atan over [0, 1] (gk_atan_kernel with 5 nodes: 2.07). */
+static inline double gk_atan_pio16(double u)
+{
+    const double z = u * u;
+    double p = -0.058017512769052315;
+    p = p * z + 0.076378905291847016;
+    p = p * z - 0.090891096763990958;
+    p = p * z + 0.11111078233694452;
+    p = p * z - 0.14285713963654145;
+    p = p * z + 0.1999999999850248;
+    p = p * z - 0.33333333333330978;
+    return u + u * z * p;
+}
+
 /* atan2(y, x) for finite y, x (C99 Annex F values at zeros and signed zeros). */
 static inline double gk_atan2(double y, double x)
 {

@@ -177,7 +177,8 @@ SLERP_ULPS = 64
 
 def _slerp_rows_alone(q0, q1, t, size=7):
     """slerp over small slices (other blocks, other specialisations), concatenated."""
-    parts = [quat.slerp(q0[s:s + size], q1[s:s + size], t[s:s + size]) for s in range(0, len(t), size)]
+    parts = [quat.slerp(q0[s:s + size], q1[s:s + size], t[s:s + size])
+             for s in range(0, len(t), size)]
     return np.concatenate(parts)
 
 
@@ -230,7 +231,8 @@ def test_slerp_endpoints_are_the_references_bits(t):
     ts = rng.uniform(0.0, 1.0, 600)
     ts[::3] = t
     for args in ((q0, q1, t), (q0, q1, ts), (quat.normalize(q0), q1, ts)):
-        np.testing.assert_array_equal(on("c", quat.slerp, *args)[::3], on("python", quat.slerp, *args)[::3])
+        got, ref = on("c", quat.slerp, *args), on("python", quat.slerp, *args)
+        np.testing.assert_array_equal(got[::3], ref[::3])
 
 
 @pytest.mark.parametrize("gap", [0.0, 1e-12, 1e-7, 9.9e-7, 1e-6, 1.01e-6, 1e-5, 1e-3])
