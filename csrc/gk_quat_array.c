@@ -96,16 +96,17 @@ GkStatus gk_rotate_array(const double *q, size_t q_step, const double *v, size_t
  *  - one division per row: R = 1 / (D 2 sqrt(dd ss) s0 s1), with D the atan reduction's
  *    denominator; its numerator, 1/(s0 sin theta) and 1/(s1 sin theta) are products
  *    with R;
- *  - unit inputs (|n - 1| < 2^-20, the usual case): s = sqrt(n) by 1 + e/2 - e^2/8,
- *    e = n - 1 (truncation e^3/16 < 2^-64). A row uses the series exactly when it is
- *    unit; the specialisation that omits the square roots runs only on blocks whose rows
- *    are all unit (guessed from the previous block, redone when the guess was wrong);
+ *  - unit inputs (|n - 1| < 2^-27, the usual case: rows normalised in double are within
+ *    a few 2^-53): s = sqrt(n) by 1 + e/2, e = n - 1 (truncation e^2/8 < 2^-57). A row
+ *    uses the series exactly when it is unit; the specialisation that omits the square
+ *    roots runs only on blocks whose rows are all unit (guessed from the previous block,
+ *    redone when the guess was wrong);
  *  - t in [0, 1]: tθ and (1 - t)θ lie in [0, pi/2], the sine needs no range reduction;
  *    rows with other t reduce by k pi, the specialisation without reduction runs on
  *    blocks whose t are all in [0, 1].
  */
 #define SLERP_BLOCK 256
-#define SLERP_UNIT_TOL 9.5367431640625e-07 /* 2^-20 */
+#define SLERP_UNIT_TOL 7.450580596923828e-09 /* 2^-27 */
 #define SLERP_NORM_MIN 1e-50
 #define SLERP_NORM_MAX 1e50
 
@@ -159,8 +160,7 @@ GK_INLINE SlerpFlags slerp_fast(const double *restrict q0, size_t s0, const doub
         const double e0 = n0 - 1.0, e1 = n1 - 1.0;
         const unsigned u0 = fabs(e0) < SLERP_UNIT_TOL, u1 = fabs(e1) < SLERP_UNIT_TOL;
         nonunit |= !(u0 & u1);
-        const double ser0 = 1.0 + e0 * (0.5 - 0.125 * e0);
-        const double ser1 = 1.0 + e1 * (0.5 - 0.125 * e1);
+        const double ser0 = 1.0 + 0.5 * e0, ser1 = 1.0 + 0.5 * e1;
         const double r0 = all_unit ? ser0 : u0 ? ser0 : sqrt(n0);
         const double r1 = all_unit ? ser1 : u1 ? ser1 : sqrt(n1);
         const double r01 = r0 * r1;

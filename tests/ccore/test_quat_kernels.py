@@ -261,10 +261,11 @@ def test_slerp_nearly_opposite_inputs():
 
 
 @pytest.mark.parametrize("scale0, scale1", [(1e-20, 1e20), (1e20, 1e20), (1e-24, 1e-24),
-                                            (1e-30, 1.0), (1e30, 1e-3), (1 + 1e-7, 1 - 1e-7)])
+                                            (1e-30, 1.0), (1e30, 1e-3), (1 + 1e-7, 1 - 1e-7),
+                                            (1 + 1.8e-9, 1 - 1.8e-9)])
 def test_slerp_non_unit_inputs(scale0, scale1):
     """Norms inside the fast path's range, beyond it (re-done by the reference sequence)
-    and just outside the unit series' tolerance."""
+    and just outside and inside the unit series' tolerance (|n - 1| < 2^-27)."""
     rng = np.random.default_rng(16)
     a, b = quat.normalize(rand_quat(rng, 300)), quat.normalize(rand_quat(rng, 300))
     t = rng.uniform(-0.5, 1.5, 300)
