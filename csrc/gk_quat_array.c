@@ -76,7 +76,9 @@ GkStatus gk_rotate_array(const double *q, size_t q_step, const double *v, size_t
  *    below the nlerp threshold, norms outside [1e-50, 1e50] (where the products below
  *    could leave the double range).
  * 2. slerp_exact, only in blocks with a flagged row: the flagged rows again by the
- *    reference's own sequence (normalise, chord, divide by sin theta, nlerp).
+ *    reference's own sequence (normalise, chord, divide by sin theta, nlerp), one by one
+ *    when few, as vectors over the block when many (then ~1.6x the old single-pass
+ *    kernel's cost for such blocks: t = 0 or 1 everywhere, coincident inputs).
  *
  * A row's result depends only on the row (never on the block, its neighbours, or which
  * specialisation ran it), so any slicing of a batch gives identical bits.
@@ -90,7 +92,8 @@ GkStatus gk_rotate_array(const double *q, size_t q_step, const double *v, size_t
  *    the norms (positive terms), only |d|^2 needs its components;
  *  - theta/2 = atan2(sqrt(dd ss), ss) (dd = |d|^2, ss = |s|^2): the same angle as
  *    atan2(sqrt(dd), sqrt(ss)) with one square root instead of two; the arguments are
- *    >= 0 with ratio <= 1 (+ rounding), so gk_atan2's folding and signs drop out;
+ *    >= 0 with ratio <= 1 (+ rounding), so gk_atan2's folding and signs drop out, and 3
+ *    reduction nodes tan(k pi/8) with gk_atan_pio16 replace its 5;
  *  - sin theta = 2 tan(theta/2) / (1 + tan^2(theta/2)) = 2 sqrt(dd ss) / (dd + ss) (the
  *    double-angle identity), no third sine polynomial;
  *  - one division per row: R = 1 / (D 2 sqrt(dd ss) s0 s1), with D the atan reduction's
@@ -101,9 +104,14 @@ GkStatus gk_rotate_array(const double *q, size_t q_step, const double *v, size_t
  *    uses the series exactly when it is unit; the specialisation that omits the square
  *    roots runs only on blocks whose rows are all unit (guessed from the previous block,
  *    redone when the guess was wrong);
- *  - t in [0, 1]: tθ and (1 - t)θ lie in [0, pi/2], the sine needs no range reduction;
- *    rows with other t reduce by k pi, the specialisation without reduction runs on
- *    blocks whose t are all in [0, 1].
+ *  - t in [0, 1]: t theta and (1 - t) theta lie in [0, pi/2], the sine (the fitted
+ *    gk_sin_pio2_short) needs no range reduction; rows with other t reduce by k pi, the
+ *    specialisation without reduction runs on blocks whose t are all in [0, 1].
+ *
+ * Cost (Zen 4, AVX-512 clone, unit rows, data in cache): ~6 ns = ~22 cycles per row
+ * (the previous single-pass loop: ~12.6 ns), ~30 instructions per row. It is compute
+ * bound, not memory bound: 83 vector multiplies and 24 shuffles per 8 rows keep the two
+ * multiply pipes busy ~13 cycles per row, dependency latency the rest.
  */
 #define SLERP_BLOCK 256
 #define SLERP_UNIT_TOL 7.450580596923828e-09 /* 2^-27 */

@@ -15,7 +15,12 @@
  *    (< 2 ulp) with three terms fewer, for the slerp kernel's two sines per row;
  *  - atan2: fold to r = min/max in [0, 1], pick the nearest c = tan(k pi/16), k = 0..4,
  *    atan(r) = atan(c) + atan(u) with u = (num - c den)/(den + c num) (one division),
- *    |u| <= tan(pi/32), Taylor to u^15 (truncation < 1e-17 relative), then unfold.
+ *    |u| <= tan(pi/32), Taylor to u^15 (truncation < 1e-17 relative), then unfold;
+ *    gk_atan_pio16 is a fitted degree-15 polynomial on twice that range, |u| <=
+ *    tan(pi/16), for reductions on 3 nodes tan(k pi/8) (slerp's half angle).
+ * The fitted polynomials minimise the maximum relative error (Lawson-weighted least
+ * squares on Chebyshev nodes in long double); their worst cases were measured on dense
+ * grids against long double sin / atan, in double evaluation with these coefficients.
  */
 #ifndef GK_VECMATH_H
 #define GK_VECMATH_H
