@@ -224,6 +224,8 @@ void gk_robust_reset(GkRobust *f)
     const GkGain none = {-1.0, 0.0}; /* dt is never negative: forces the first computation */
     f->k_mag_ref = f->k_tau_mag = f->k_hard_iron = f->k_hard_iron_spread = f->k_lead = none;
     f->q9_delta = 0.0, f->q9_cos = 1.0, f->q9_sin = 0.0; /* cos, sin of 0 */
+    /* no dip anchor yet: (0, 0) never passes dip_angle's test */
+    f->dip_anchor = 0.0, f->dip_anchor_cos = 0.0, f->dip_anchor_sin = 0.0;
 }
 
 GkQuaternion gk_robust_quaternion(const GkRobust *f)
@@ -370,6 +372,24 @@ static inline double heading_error(const GkRobust *f, double ex, double ey)
     return gk_atan2(x, y);
 }
 
+/* asin(e_z / |e|) of the reference, the field's dip, from its vertical and horizontal
+ * parts z and h >= 0: equal to atan2(z, h) (no clamp needed), and that to the anchor
+ * angle alpha plus the angle of (h, z) turned by -alpha. The dip of a field changes
+ * slowly, so the turned angle is small (the arctangent series alone, as in
+ * heading_error) until the field moves more than pi/32 from the anchor; then gk_atan2
+ * gives the dip and becomes the new anchor. Equal to rounding. */
+static inline double dip_angle(GkRobust *f, double z, double h)
+{
+    const double c = f->dip_anchor_cos, s = f->dip_anchor_sin;
+    const double x = h * c + z * s, y = z * c - h * s;
+    if (x > 0.0 && fabs(y) <= 0.0984914033571642 * x) /* tan(pi/32) */
+        return f->dip_anchor + gk_atan_kernel(y / x);
+    const double d = gk_atan2(z, h);
+    f->dip_anchor = d;
+    gk_sincos(d, &f->dip_anchor_sin, &f->dip_anchor_cos);
+    return d;
+}
+
 static void mag_step(GkRobust *f, double mx, double my, double mz, double gx, double gy, double gz,
                      double dt)
 {
@@ -379,8 +399,7 @@ static void mag_step(GkRobust *f, double mx, double my, double mz, double gx, do
     if (norm < 1e-9)
         return;
     f->has_mag = true;
-    /* asin(e_z / |e|) of the reference, as the equal atan2(e_z, |e_xy|) (no clamp needed) */
-    const double dip = gk_atan2(e.z, sqrt(e.x * e.x + e.y * e.y));
+    const double dip = dip_angle(f, e.z, sqrt(e.x * e.x + e.y * e.y));
     const double x[2] = {norm, dip};
     const double *cur = lowpass_step(&f->magcur_lp, x, 2);
     const double cn = cur[0], cd = cur[1];

@@ -107,6 +107,7 @@ typedef struct {
     /* caches of values that change rarely (same values as computing them anew) */
     GkGain k_mag_ref, k_tau_mag, k_hard_iron, k_hard_iron_spread, k_lead;
     double q9_delta, q9_cos, q9_sin; /* cos, sin of delta / 2 for that delta */
+    double dip_anchor, dip_anchor_cos, dip_anchor_sin; /* rad; see dip_angle */
 } GkRobust;
 
 void gk_robust_init(GkRobust *f, const GkRobustSettings *settings, double dt);
