@@ -8,7 +8,8 @@ quat      batch kernels for N rows (default 1e6): ours on C and on the Python re
           the memory-bandwidth floor: ``np.add`` over two arrays holding the same input
           bytes (it writes half of that; for product and slerp exactly the output bytes).
 filters   ``run`` over one BROAD trial (default 08, the longest undisturbed one), samples/s:
-          every gimbalkit filter on C and on Python, 9D and 6D, beside vqf's ``updateBatch``.
+          every gimbalkit filter on C and on Python, 9D and 6D, beside vqf's ``updateBatch``
+          timed right after each of ours (the ratio compares the adjacent pair).
 update    per-sample ``update`` called from Python with numpy rows, µs per call, ours (C)
           beside imufusion's ``Ahrs.update`` (its per-call peer) and vqf's ``VQF.update``.
 import    ``import gimbalkit, gimbalkit.quat, gimbalkit.filters`` in a fresh interpreter,
@@ -184,41 +185,51 @@ def load_trial(name):
 def bench_filters(trial, repeat, python_samples):
     rec = load_trial(trial)
     n = len(rec)
-    rows = []
-    names = filters.names()
-    for name in names:
+    try:
+        import vqf
+    except ImportError:
+        vqf = None
+    contiguous = {k: np.ascontiguousarray(getattr(rec, k)) for k in ("gyr", "acc", "mag")}
+
+    def time_vqf(mag):
+        g, a = contiguous["gyr"], contiguous["acc"]
+        mm = None if mag is None else contiguous["mag"]
+        return best(lambda: vqf.VQF(1.0 / rec.rate).updateBatch(g, a, mm), repeat, budget=0.5)
+
+    rows, vqf_times = [], {"9D": [], "6D": []}
+    for name in filters.names():
         for mode, mag in (("9D", rec.mag), ("6D", None)):
             with backend.using("c"):
                 cls_c = filters.filter_class(name)
             with backend.using("python"):
                 cls_py = filters.filter_class(name)
             tc = best(lambda: cls_c(rec.rate).run(rec.gyr, rec.acc, mag), repeat, budget=0.5)
+            # The peer is timed right after, on the same trial, so that the ratio compares
+            # two measurements under the same load (a shared machine drifts over a run).
+            tv = time_vqf(mag) if vqf else None
+            if tv:
+                vqf_times[mode].append(tv)
             k = min(n, python_samples)  # the reference is slow: time a prefix
             tp = best(lambda: cls_py(rec.rate).run(rec.gyr[:k], rec.acc[:k], None if mag is None else mag[:k]),
                       1, budget=0.0)
             rows.append({"filter": name, "mode": mode, "samples": n, "c_per_s": n / tc,
-                         "python_per_s": k / tp, "compiled": cls_c is not cls_py})
-    peer = None
-    try:
-        import vqf
-
-        for mode, mag in (("9D", rec.mag), ("6D", None)):
-            g, a = np.ascontiguousarray(rec.gyr), np.ascontiguousarray(rec.acc)
-            mm = None if mag is None else np.ascontiguousarray(mag)
-            tv = best(lambda: vqf.VQF(1.0 / rec.rate).updateBatch(g, a, mm), repeat, budget=0.5)
-            rows.append({"filter": "vqf updateBatch", "mode": mode, "samples": n, "c_per_s": n / tv,
-                         "python_per_s": None, "compiled": True})
-        peer = {r["mode"]: r["c_per_s"] for r in rows if r["filter"] == "vqf updateBatch"}
-    except ImportError:
-        pass
+                         "python_per_s": k / tp, "compiled": cls_c is not cls_py,
+                         "vqf_paired_per_s": n / tv if tv else None})
+    for mode in ("9D", "6D"):
+        if vqf_times[mode]:
+            rows.append({"filter": "vqf updateBatch", "mode": mode, "samples": n,
+                         "c_per_s": n / min(vqf_times[mode]), "python_per_s": None, "compiled": True,
+                         "vqf_paired_per_s": n / min(vqf_times[mode])})
     print(f"\nfilters: run() over BROAD trial {rec.name} ({n:,} samples at {rec.rate:.1f} Hz), "
-          "M samples/s (Python reference timed on a prefix)")
-    print(f"{'filter':16} {'mode':4} {'C':>9} {'Python':>9} {'C/Py':>7} {'C/vqf':>7}")
+          "M samples/s (Python reference timed on a prefix; vqf timed right after each row, "
+          "C/vqf from that pair; the vqf row: its best)")
+    print(f"{'filter':16} {'mode':4} {'C':>9} {'Python':>9} {'C/Py':>7} {'vqf':>7} {'C/vqf':>7}")
     for r in rows:
-        vq = peer.get(r["mode"]) if peer else None
         py = "—" if r["python_per_s"] is None else f"{r['python_per_s'] / 1e6:.3f}"
+        vq = r["vqf_paired_per_s"]
         print(f"{r['filter']:16} {r['mode']:4} {r['c_per_s'] / 1e6:9.2f} {py:>9} "
-              f"{fmt_r(ratio(r['c_per_s'], r['python_per_s'])):>7} {fmt_r(ratio(r['c_per_s'], vq)):>7}"
+              f"{fmt_r(ratio(r['c_per_s'], r['python_per_s'])):>7} "
+              f"{'—' if vq is None else f'{vq / 1e6:.2f}':>7} {fmt_r(ratio(r['c_per_s'], vq)):>7}"
               + ("" if r["compiled"] else "   (C port stale: reference ran)"))
     return rows
 
