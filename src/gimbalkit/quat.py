@@ -471,7 +471,12 @@ def to_axis_angle(q):
     _check_nonzero(_norm2(q), "q")
     w = q[..., 0]
     v = q[..., 1:]
-    vn = np.sqrt(np.einsum("...i,...i->...", v, v))
+    # |v| with the components scaled by the largest first: the squares of components
+    # below ~1e-154 underflow into subnormals, and v / |v| would no longer be unit.
+    m = np.max(np.abs(v), axis=-1)
+    with np.errstate(all="ignore"):
+        u = v / np.where(m > 0, m, 1.0)[..., None]
+    vn = m * np.sqrt(np.einsum("...i,...i->...", u, u))
     angle = 2.0 * np.arctan2(vn, np.abs(w))
     # Flip the axis with the sign of w so that the angle stays in [0, π].
     sign = np.where(w < 0, -1.0, 1.0)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from gimbalkit import quat
@@ -98,6 +98,7 @@ def test_matrix_round_trip(q):
 
 
 @PROPS
+@example(np.array([1.0, 2.95298871e-161, 0.0, 0.0]))  # squares of |v| underflow (hypothesis found it)
 @given(units)
 def test_axis_angle_round_trip(q):
     axis, angle = quat.to_axis_angle(q)
