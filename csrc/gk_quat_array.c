@@ -6,16 +6,8 @@
 #include <float.h>
 #include <math.h>
 
+#include "gk_quat.h" /* GK_CLONES_SIMD (AVX-512 and AVX2 clones of the batch loops), GK_ALWAYS_INLINE */
 #include "gk_vecmath.h"
-
-/* gcc on x86-64 also emits an AVX2 clone of the hot loops and picks one at load time;
- * elsewhere the portable build is the only one. (AVX2 here means wider SIMD, not FMA:
- * contraction stays off, so both clones give identical results.) */
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
-#define GK_MULTIVERSION __attribute__((target_clones("avx512f", "avx2", "default")))
-#else
-#define GK_MULTIVERSION
-#endif
 
 #define GK_PI 3.141592653589793
 
@@ -26,7 +18,7 @@ static inline unsigned not_finite(double sum)
     return !(fabs(sum) <= DBL_MAX);
 }
 
-GK_MULTIVERSION
+GK_CLONES_SIMD
 GkStatus gk_multiply_array(const double *p, size_t p_step, const double *q, size_t q_step,
                            double *out, size_t n)
 {
@@ -43,7 +35,7 @@ GkStatus gk_multiply_array(const double *p, size_t p_step, const double *q, size
     return bad ? GK_NOT_FINITE : GK_OK;
 }
 
-GK_MULTIVERSION
+GK_CLONES_SIMD
 GkStatus gk_rotate_array(const double *q, size_t q_step, const double *v, size_t v_step,
                          double *out, size_t n)
 {
@@ -118,11 +110,6 @@ GkStatus gk_rotate_array(const double *q, size_t q_step, const double *v, size_t
 #define SLERP_NORM_MIN 1e-50
 #define SLERP_NORM_MAX 1e50
 
-#if defined(__GNUC__)
-#define GK_INLINE static inline __attribute__((always_inline))
-#else
-#define GK_INLINE static inline
-#endif
 
 typedef struct {
     unsigned bad, zero, irregular, nonunit;
@@ -130,7 +117,7 @@ typedef struct {
 
 /* sin(x) for a row: reduced by k pi only when `reduce` (else |x| <= pi/2 + rounding,
  * k = 0 and the result is bit-identical to the reduced one's). */
-GK_INLINE double slerp_sin(double x, unsigned reduce)
+static GK_ALWAYS_INLINE double slerp_sin(double x, unsigned reduce)
 {
     const double shifter = 6755399441055744.0;
     const double k = reduce ? (x * (0.5 * GK_2_OVER_PI) + shifter) - shifter : 0.0;
@@ -141,7 +128,7 @@ GK_INLINE double slerp_sin(double x, unsigned reduce)
 
 /* Pass 1 over rows [0, n): q0, q1 rows `s0`, `s1` doubles apart (4 or 0), t `st` apart
  * (1 or 0); constants at the call make the row loads contiguous or broadcast. */
-GK_INLINE SlerpFlags slerp_fast(const double *restrict q0, size_t s0, const double *restrict q1,
+static GK_ALWAYS_INLINE SlerpFlags slerp_fast(const double *restrict q0, size_t s0, const double *restrict q1,
                                 size_t s1, const double *restrict t, size_t st, double threshold,
                                 double *restrict out, double *restrict irr, size_t n,
                                 int all_unit, int reduce)
@@ -222,7 +209,7 @@ GK_INLINE SlerpFlags slerp_fast(const double *restrict q0, size_t s0, const doub
  * rows, e.g. t = 0 for all, or q0 = q1): every row, into `out` = scratch rows as vectors,
  * the caller keeps the flagged ones; else row by row straight into the output for the
  * flagged ones only. Same bits either way. */
-GK_INLINE void slerp_exact(const double *restrict q0, size_t s0, const double *restrict q1,
+static GK_ALWAYS_INLINE void slerp_exact(const double *restrict q0, size_t s0, const double *restrict q1,
                            size_t s1, const double *restrict t, size_t st, double threshold,
                            double *restrict out, const double *restrict irr, size_t n, int dense)
 {
@@ -258,7 +245,7 @@ GK_INLINE void slerp_exact(const double *restrict q0, size_t s0, const double *r
     }
 }
 
-GK_MULTIVERSION
+GK_CLONES_SIMD
 GkStatus gk_slerp_array(const double *q0, size_t q0_step, const double *q1, size_t q1_step,
                         const double *t, size_t t_step, double nlerp_threshold,
                         double *out, size_t n)
@@ -325,7 +312,7 @@ GkStatus gk_slerp_array(const double *q0, size_t q0_step, const double *q1, size
     return zero ? GK_ZERO_NORM : GK_OK;
 }
 
-GK_MULTIVERSION
+GK_CLONES_SIMD
 GkStatus gk_to_matrix_array(const double *q, double *out, size_t n)
 {
     unsigned bad = 0, zero = 0;
@@ -352,7 +339,7 @@ GkStatus gk_to_matrix_array(const double *q, double *out, size_t n)
     return bad ? GK_NOT_FINITE : zero ? GK_ZERO_NORM : GK_OK;
 }
 
-GK_MULTIVERSION
+GK_CLONES_SIMD
 GkStatus gk_from_matrix_array(const double *m, double *out, size_t n)
 {
     unsigned bad = 0;
@@ -394,7 +381,7 @@ static inline void right_mul_axis(double q[4], int k, double c, double s)
     q[1] = nv[0], q[2] = nv[1], q[3] = nv[2];
 }
 
-GK_MULTIVERSION
+GK_CLONES_SIMD
 GkStatus gk_from_euler_array(GkEulerSequence seq, const double *angles, double scale,
                              double *out, size_t n)
 {
@@ -430,7 +417,7 @@ static inline double wrap_pi(double x)
     return x;
 }
 
-GK_MULTIVERSION
+GK_CLONES_SIMD
 GkStatus gk_to_euler_array(GkEulerSequence seq, const double *q, double tolerance, double unit,
                            double *out, size_t n, size_t *n_locked)
 {
