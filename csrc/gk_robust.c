@@ -360,16 +360,14 @@ static bool hard_iron_step(GkRobust *f, double mx, double my, double mz, GkVecto
 /* wrap(atan2(e_x, e_y) - delta), the reference's heading innovation, as the angle of e
  * turned by -delta about the vertical, atan2(e'_x, e'_y) (equal to rounding; cos and sin
  * of delta from the cached half-angle ones, set_q9). Once the heading has converged
- * the angle is small: then the arctangent series of e'_x / e'_y (|u| <= tan(pi/32), as
- * inside gk_atan2) replaces gk_atan2's general folding. */
+ * the angle is small: then the arctangent series alone serves (gk_atan2_near_zero). */
 static inline double heading_error(const GkRobust *f, double ex, double ey)
 {
     const double c = f->q9_cos, s = f->q9_sin;
     const double cd = (c - s) * (c + s), sd = 2.0 * c * s;
     const double x = ex * cd - ey * sd, y = ey * cd + ex * sd;
-    if (y > 0.0 && fabs(x) <= 0.0984914033571642 * y) /* tan(pi/32) */
-        return gk_atan_kernel(x / y);
-    return gk_atan2(x, y);
+    double a;
+    return gk_atan2_near_zero(x, y, &a) ? a : gk_atan2(x, y);
 }
 
 /* asin(e_z / |e|) of the reference, the field's dip, from its vertical and horizontal
@@ -382,8 +380,9 @@ static inline double dip_angle(GkRobust *f, double z, double h)
 {
     const double c = f->dip_anchor_cos, s = f->dip_anchor_sin;
     const double x = h * c + z * s, y = z * c - h * s;
-    if (x > 0.0 && fabs(y) <= 0.0984914033571642 * x) /* tan(pi/32) */
-        return f->dip_anchor + gk_atan_kernel(y / x);
+    double a;
+    if (gk_atan2_near_zero(y, x, &a))
+        return f->dip_anchor + a;
     const double d = gk_atan2(z, h);
     f->dip_anchor = d;
     gk_sincos(d, &f->dip_anchor_sin, &f->dip_anchor_cos);

@@ -136,6 +136,8 @@ static inline double gk_sin(double x)
     return ((int)k & 1) ? -v : v;
 }
 
+#define GK_TAN_PI_32 0.09849140335716425 /* tan(pi/32): gk_atan_kernel's range */
+
 /* atan(u) for |u| <= tan(pi/32) ~ 0.0985 (Taylor to u^15). */
 static inline double gk_atan_kernel(double u)
 {
@@ -148,6 +150,18 @@ static inline double gk_atan_kernel(double u)
     p = p * z + 1.0 / 5.0;
     p = p * z - 1.0 / 3.0;
     return u + u * z * p;
+}
+
+/* atan2(y, x) for an angle within pi/32 of 0 (x > 0, |y| <= tan(pi/32) x): the series
+ * alone, one division and no folding; stores it in *a and returns 1. Otherwise returns
+ * 0 and the caller takes gk_atan2. For angles that are small most of the time, such as
+ * a converged filter's innovation. */
+static inline int gk_atan2_near_zero(double y, double x, double *a)
+{
+    if (!(x > 0.0 && fabs(y) <= GK_TAN_PI_32 * x))
+        return 0;
+    *a = gk_atan_kernel(y / x);
+    return 1;
 }
 
 /* atan(u) for |u| <= tan(pi/16) ~ 0.199 (+ 1 %): u + u^3 P(u^2), P of degree 6 fitted for
@@ -177,8 +191,8 @@ static inline double gk_atan2(double y, double x)
     /* Node by r = num/den against the midpoints, compared as num > m den (no division;
      * rounding near a midpoint only picks the neighbour node, equally accurate). */
     double c = 0.0, ac = 0.0;
-    c = num > 0.09849140335716425 * den ? 0.198912367379658 : c;    /* tan(pi/16) */
-    ac = num > 0.09849140335716425 * den ? 0.19634954084936207 : ac; /* atan of it */
+    c = num > GK_TAN_PI_32 * den ? 0.198912367379658 : c;    /* tan(pi/16) */
+    ac = num > GK_TAN_PI_32 * den ? 0.19634954084936207 : ac; /* atan of it */
     c = num > 0.3033466836073424 * den ? 0.41421356237309503 : c;   /* tan(2 pi/16) */
     ac = num > 0.3033466836073424 * den ? 0.39269908169872414 : ac;
     c = num > 0.5345111359507916 * den ? 0.6681786379192989 : c;    /* tan(3 pi/16) */
