@@ -15,6 +15,7 @@ from setuptools.command.build_ext import build_ext
 
 CORE = [
     "csrc/gk_quat_array.c",
+    "csrc/gk_slerp_avx512.c",
     "csrc/gk_classic.c",
     "csrc/gk_madgwick.c",
     "csrc/gk_mahony.c",

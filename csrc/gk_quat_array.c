@@ -7,6 +7,7 @@
 #include <math.h>
 
 #include "gk_quat.h" /* GK_CLONES_SIMD (AVX-512 and AVX2 clones of the batch loops), GK_ALWAYS_INLINE */
+#include "gk_slerp_avx512.h"
 #include "gk_vecmath.h"
 
 #define GK_PI 3.141592653589793
@@ -105,15 +106,13 @@ GkStatus gk_rotate_array(const double *q, size_t q_step, const double *v, size_t
  * bound, not memory bound: 83 vector multiplies and 24 shuffles per 8 rows keep the two
  * multiply pipes busy ~13 cycles per row, dependency latency the rest.
  */
-#define SLERP_BLOCK 256
+#define SLERP_BLOCK GK_SLERP_BLOCK
 #define SLERP_UNIT_TOL 7.450580596923828e-09 /* 2^-27 */
 #define SLERP_NORM_MIN 1e-50
 #define SLERP_NORM_MAX 1e50
 
 
-typedef struct {
-    unsigned bad, zero, irregular, nonunit;
-} SlerpFlags;
+typedef GkSlerpFlags SlerpFlags;
 
 /* sin(x) for a row: reduced by k pi only when `reduce` (else |x| <= pi/2 + rounding,
  * k = 0 and the result is bit-identical to the reduced one's). */
@@ -252,6 +251,12 @@ GkStatus gk_slerp_array(const double *q0, size_t q0_step, const double *q1, size
 {
     const double thr = nlerp_threshold;
     const int contiguous = q0_step == 4 && q1_step == 4 && (t_step == 1 || t_step == 0);
+#if GK_HAVE_SLERP_AVX512
+    const int avx512 = (q0_step == 4 || q0_step == 0) && (q1_step == 4 || q1_step == 0)
+                       && (t_step == 1 || t_step == 0) && gk_slerp_avx512_active();
+#else
+    const int avx512 = 0;
+#endif
     unsigned zero = 0;
     int guess_unit = 1;
     double irr[SLERP_BLOCK], ex[5 * SLERP_BLOCK];
@@ -260,7 +265,9 @@ GkStatus gk_slerp_array(const double *q0, size_t q0_step, const double *q1, size
         const double *a = q0 + start * q0_step, *b = q1 + start * q1_step, *tt = t + start * t_step;
         double *o = out + 4 * start;
         SlerpFlags f;
-        if (contiguous) {
+        if (avx512) {
+            f = gk_slerp_fast_avx512(a, q0_step, b, q1_step, tt, t_step, thr, o, irr, m);
+        } else if (contiguous) {
             unsigned outside = 0;
             for (size_t i = 0; i < (t_step ? m : 1); i++)
                 outside |= !(tt[i] >= 0.0 && tt[i] <= 1.0);

@@ -110,17 +110,18 @@ static inline double gk_sin_pio2(double r)
  * maximum relative error (Lawson-weighted least squares on Chebyshev nodes, in long
  * double): 1.75 ulp worst case measured in double evaluation, as gk_sin_pio2's Taylor
  * polynomial to r^23 (1.92 ulp), with three fewer terms. */
+/* Coefficients of P, highest degree first (shared with the AVX-512 slerp pass). */
+static const double gk_sin_pio2_short_p[8] = {
+    2.7211046001069285e-15, -7.6429853103234209e-13, 1.6058939485061806e-10,
+    -2.5052106868662839e-08, 2.7557319211093572e-06, -0.00019841269841208961,
+    0.0083333333333331927, -0.16666666666666666};
+
 static inline double gk_sin_pio2_short(double r)
 {
     const double z = r * r;
-    double p = 2.7211046001069285e-15;
-    p = p * z - 7.6429853103234209e-13;
-    p = p * z + 1.6058939485061806e-10;
-    p = p * z - 2.5052106868662839e-08;
-    p = p * z + 2.7557319211093572e-06;
-    p = p * z - 0.00019841269841208961;
-    p = p * z + 0.0083333333333331927;
-    p = p * z - 0.16666666666666666;
+    double p = gk_sin_pio2_short_p[0];
+    for (int k = 1; k < 8; k++)
+        p = p * z + gk_sin_pio2_short_p[k];
     return r + r * z * p;
 }
 
@@ -168,16 +169,17 @@ static inline int gk_atan2_near_zero(double y, double x, double *a)
  * least maximum relative error (as gk_sin_pio2_short). Twice gk_atan_kernel's range with
  * as many terms: a reduction needs 3 nodes tan(k pi/8) instead of 5; atan(c_k) + this is
  * within 1.72 ulp of atan over [0, 1] (gk_atan_kernel with 5 nodes: 2.07). */
+/* Coefficients of P, highest degree first (shared with the AVX-512 slerp pass). */
+static const double gk_atan_pio16_p[7] = {
+    -0.058017512769052315, 0.076378905291847016, -0.090891096763990958, 0.11111078233694452,
+    -0.14285713963654145, 0.1999999999850248, -0.33333333333330978};
+
 static inline double gk_atan_pio16(double u)
 {
     const double z = u * u;
-    double p = -0.058017512769052315;
-    p = p * z + 0.076378905291847016;
-    p = p * z - 0.090891096763990958;
-    p = p * z + 0.11111078233694452;
-    p = p * z - 0.14285713963654145;
-    p = p * z + 0.1999999999850248;
-    p = p * z - 0.33333333333330978;
+    double p = gk_atan_pio16_p[0];
+    for (int k = 1; k < 7; k++)
+        p = p * z + gk_atan_pio16_p[k];
     return u + u * z * p;
 }
 

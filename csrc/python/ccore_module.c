@@ -24,6 +24,7 @@
 #include "gk_mahony.h"
 #include "gk_quat_array.h"
 #include "gk_robust.h"
+#include "gk_slerp_avx512.h"
 
 /* ------------------------------------------------------------------ array helpers */
 
@@ -141,6 +142,31 @@ static PyObject *py_slerp(PyObject *self, PyObject *const *args, Py_ssize_t narg
     s = gk_slerp_array(q0, s0, q1, s1, t, st, threshold, out, (size_t)n);
     Py_END_ALLOW_THREADS
     return status_result(s);
+}
+
+/* slerp_avx512([on]) -> bool: whether batch slerp's first pass runs the AVX-512 build;
+ * with an argument, switch it off (False) or back on where the CPU has it. For tests and
+ * benchmarks that compare the two passes. */
+static PyObject *py_slerp_avx512(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    if (nargs > 1) {
+        PyErr_SetString(PyExc_TypeError, "slerp_avx512([on]) takes at most 1 argument");
+        return NULL;
+    }
+#if GK_HAVE_SLERP_AVX512
+    if (nargs == 1) {
+        const int on = PyObject_IsTrue(args[0]);
+        if (on < 0)
+            return NULL;
+        gk_slerp_avx512_select(on);
+    }
+    return PyBool_FromLong(gk_slerp_avx512_active());
+#else
+    if (nargs == 1 && PyObject_IsTrue(args[0]) < 0)
+        return NULL;
+    Py_RETURN_FALSE;
+#endif
 }
 
 typedef GkStatus (*UnaryKernel)(const double *, double *, size_t);
@@ -762,6 +788,8 @@ static PyMethodDef module_methods[] = {
     {"multiply", (PyCFunction)(void (*)(void))py_multiply, METH_FASTCALL, "multiply(p, q, out) -> status"},
     {"rotate", (PyCFunction)(void (*)(void))py_rotate, METH_FASTCALL, "rotate(q, v, out) -> status"},
     {"slerp", (PyCFunction)(void (*)(void))py_slerp, METH_FASTCALL, "slerp(q0, q1, t, threshold, out) -> status"},
+    {"slerp_avx512", (PyCFunction)(void (*)(void))py_slerp_avx512, METH_FASTCALL,
+     "slerp_avx512([on]) -> bool: the AVX-512 build of slerp's first pass is in use (switch it)."},
     {"to_matrix", (PyCFunction)(void (*)(void))py_to_matrix, METH_FASTCALL, "to_matrix(q, out) -> status"},
     {"from_matrix", (PyCFunction)(void (*)(void))py_from_matrix, METH_FASTCALL, "from_matrix(m, out) -> status"},
     {"from_euler", (PyCFunction)(void (*)(void))py_from_euler, METH_FASTCALL,

@@ -175,6 +175,17 @@ def test_overflow_is_left_to_the_reference():
 SLERP_ULPS = 64
 
 
+@pytest.fixture(params=["avx512", "portable"])
+def slerp_pass(request, core):
+    """Runs a slerp test on each build of the first pass: the AVX-512 one (only where the
+    CPU has AVX-512F) and the portable loop every other machine runs."""
+    if request.param == "avx512" and not core.slerp_avx512(True):
+        pytest.skip("this CPU has no AVX-512F: only the portable pass runs here")
+    core.slerp_avx512(request.param == "avx512")
+    yield request.param
+    core.slerp_avx512(True)
+
+
 def _slerp_rows_alone(q0, q1, t, size=7):
     """slerp over small slices (other blocks, other specialisations), concatenated."""
     parts = [quat.slerp(q0[s:s + size], q1[s:s + size], t[s:s + size])
@@ -195,6 +206,7 @@ def _mixed_batch(rng, n=3000):
     return q0 * scale[:, None], q1 * scale[::-1, None], t
 
 
+@pytest.mark.usefixtures("slerp_pass")
 def test_slerp_specialisations_give_each_row_the_same_bits():
     rng = np.random.default_rng(11)
     q0, q1, t = _mixed_batch(rng)
@@ -206,6 +218,7 @@ def test_slerp_specialisations_give_each_row_the_same_bits():
     assert_close(quat.slerp, q0, q1, t, ulps=SLERP_ULPS)
 
 
+@pytest.mark.usefixtures("slerp_pass")
 def test_slerp_broadcast_rows_equal_contiguous_rows():
     rng = np.random.default_rng(12)
     n = 1000
@@ -222,6 +235,7 @@ def test_slerp_broadcast_rows_equal_contiguous_rows():
     assert_close(quat.slerp, many, one, 0.7, ulps=SLERP_ULPS)
 
 
+@pytest.mark.usefixtures("slerp_pass")
 @pytest.mark.parametrize("t", [0.0, 1.0])
 def test_slerp_endpoints_are_the_references_bits(t):
     """t exactly 0 or 1 gives the normalised q0 or (shortest-arc) q1, bit for bit, also
@@ -235,6 +249,7 @@ def test_slerp_endpoints_are_the_references_bits(t):
         np.testing.assert_array_equal(got[::3], ref[::3])
 
 
+@pytest.mark.usefixtures("slerp_pass")
 @pytest.mark.parametrize("gap", [0.0, 1e-12, 1e-7, 9.9e-7, 1e-6, 1.01e-6, 1e-5, 1e-3])
 def test_slerp_nearly_equal_inputs(gap):
     """Around the nlerp threshold (theta = gap / 2 on the sphere) rows switch paths."""
@@ -247,6 +262,7 @@ def test_slerp_nearly_equal_inputs(gap):
     assert_close(quat.slerp, 2.5 * a, b, 0.3, ulps=SLERP_ULPS)
 
 
+@pytest.mark.usefixtures("slerp_pass")
 def test_slerp_nearly_opposite_inputs():
     """q0 . q1 near 0: theta near pi/2, the shortest-arc sign flips between rows."""
     rng = np.random.default_rng(15)
@@ -260,6 +276,7 @@ def test_slerp_nearly_opposite_inputs():
     assert_close(quat.slerp, a, -b, t, ulps=SLERP_ULPS)
 
 
+@pytest.mark.usefixtures("slerp_pass")
 @pytest.mark.parametrize("scale0, scale1", [(1e-20, 1e20), (1e20, 1e20), (1e-24, 1e-24),
                                             (1e-30, 1.0), (1e30, 1e-3), (1 + 1e-7, 1 - 1e-7),
                                             (1 + 1.8e-9, 1 - 1.8e-9)])
@@ -272,6 +289,7 @@ def test_slerp_non_unit_inputs(scale0, scale1):
     assert_close(quat.slerp, scale0 * a, scale1 * b, t, ulps=SLERP_ULPS)
 
 
+@pytest.mark.usefixtures("slerp_pass")
 @settings(max_examples=60, deadline=None)
 @given(seed=st.integers(0, 2**31), n=st.integers(1, 700),
        log_scale=st.floats(-8.0, 8.0), t_lo=st.floats(-2.0, 1.0), t_span=st.floats(0.0, 3.0))
@@ -283,6 +301,7 @@ def test_slerp_random_batches(seed, n, log_scale, t_lo, t_span):
     assert_close(quat.slerp, a, b, t, ulps=SLERP_ULPS)
 
 
+@pytest.mark.usefixtures("slerp_pass")
 def test_slerp_flagged_rows_alike_when_few_or_many():
     """Flagged rows are re-done one by one when few, as vectors when many: same bits."""
     rng = np.random.default_rng(17)
@@ -302,3 +321,21 @@ def test_slerp_flagged_rows_alike_when_few_or_many():
     np.testing.assert_array_equal(few[::50], dense_nlerp)
     for t in (sparse, 0.0, 1.0):
         assert_close(quat.slerp, q0, q1, t, ulps=SLERP_ULPS)
+
+
+def test_slerp_passes_agree_to_a_few_ulps(core):
+    """The AVX-512 and portable first passes differ only in rounding (fused multiply-adds,
+    norms from |q1 +- q0|^2): a few ulps apart on every kind of row, same flagged rows."""
+    if not core.slerp_avx512(True):
+        pytest.skip("this CPU has no AVX-512F: only the portable pass runs here")
+    rng = np.random.default_rng(18)
+    q0, q1, t = _mixed_batch(rng)
+    with backend.using("c"):
+        fast = quat.slerp(q0, q1, t)
+        core.slerp_avx512(False)
+        try:
+            portable = quat.slerp(q0, q1, t)
+        finally:
+            core.slerp_avx512(True)
+    scale = np.maximum(np.abs(portable), 1.0)
+    assert np.max(np.abs(fast - portable) / scale) <= 8 * EPS
