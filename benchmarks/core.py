@@ -68,6 +68,25 @@ def best(fn, repeat=5, budget=0.15):
     return min(times)
 
 
+def best_pair(fn, other, repeat=5, budget=0.15):
+    """Best seconds per call of ``fn`` and of ``other``, their loops alternated, so that
+    both see the same moments of a shared machine (a kernel beside its floor)."""
+    loops = []
+    for f in (fn, other):
+        f()
+        t0 = time.perf_counter()
+        f()
+        loops.append((f, max(1, int(budget / max(time.perf_counter() - t0, 1e-7)))))
+    times = ([], [])
+    for _ in range(repeat):
+        for k, (f, number) in enumerate(loops):
+            t0 = time.perf_counter()
+            for _ in range(number):
+                f()
+            times[k].append((time.perf_counter() - t0) / number)
+    return min(times[0]), min(times[1])
+
+
 def on(name, fn):
     def run():
         with backend.using(name):
@@ -107,22 +126,40 @@ def bench_quat(n, repeat):
     zyx = np.column_stack((rng.uniform(-3, 3, n), rng.uniform(-1.5, 1.5, n), rng.uniform(-3, 3, n)))
     t = 0.3
 
-    def floor(in_bytes, repeat):
+    def floor_of(in_bytes):
         half = in_bytes // 16
         a = np.ones(half)
         b = np.ones(half)
-        return best(lambda: np.add(a, b), repeat)
+        return lambda: np.add(a, b)
+
+    # The AVX-512 build of slerp's first pass, where the CPU has it; the row below it is
+    # the portable pass every other machine runs (gcc's vectorised loop).
+    try:
+        from gimbalkit import _ccore as ccore
+    except ImportError:
+        ccore = None
+    avx512 = bool(ccore and ccore.slerp_avx512())
+
+    def portable_pass(fn):
+        ccore.slerp_avx512(False)
+        try:
+            return fn()
+        finally:
+            ccore.slerp_avx512(True)
 
     ours = {
         "multiply": lambda: quat.multiply(p, q),
         "rotate": lambda: quat.rotate(q, v),
         "slerp": lambda: quat.slerp(p, q, t),
+        "slerp, portable": lambda: portable_pass(lambda: quat.slerp(p, q, t)),
         "to_matrix": lambda: quat.to_matrix(q),
         "from_matrix": lambda: quat.from_matrix(m),
         "from_euler ZYX": lambda: quat.from_euler("ZYX", zyx),
         "to_euler ZYX": lambda: quat.to_euler(q, "ZYX"),
     }
-    in_bytes = {"multiply": 64 * n, "rotate": 56 * n, "slerp": 64 * n}
+    if not avx512:
+        del ours["slerp, portable"]  # "slerp" is already the portable pass here
+    in_bytes = {"multiply": 64 * n, "rotate": 56 * n, "slerp": 64 * n, "slerp, portable": 64 * n}
     peers_npq, peers_sp = {}, {}
     if npq is not None:
         P, Q, V = npq.as_quat_array(p), npq.as_quat_array(q), npq.from_vector_part(v)
@@ -130,6 +167,7 @@ def bench_quat(n, repeat):
             "multiply": lambda: P * Q,
             "rotate": lambda: npq.as_vector_part(Q * V * Q.conjugate()),
             "slerp": lambda: np.slerp_vectorized(P, Q, t),
+            "slerp, portable": lambda: np.slerp_vectorized(P, Q, t),
             "to_matrix": lambda: npq.as_rotation_matrix(Q),
             "from_matrix": lambda: npq.from_rotation_matrix(m),
         }
@@ -154,11 +192,19 @@ def bench_quat(n, repeat):
             assert np.allclose(f(), c_res[k], atol=1e-12), k
     rows = []
     for job, fn in ours.items():
-        row = {"job": job, "n": n,  # the kernels are memory-bound: twice the repeats against noise
-               "c": best(on("c", fn), 2 * repeat), "python": best(on("python", fn), repeat),
+        # The kernels are memory-bound: twice the repeats against noise, and the floor's
+        # loops alternate with ours (best_pair), so the ratio compares the same moments.
+        if job in in_bytes:
+            c, fl = best_pair(on("c", fn), floor_of(in_bytes[job]), 2 * repeat)
+        else:
+            c, fl = best(on("c", fn), 2 * repeat), None
+        row = {"job": job, "n": n, "c": c,
+               "python": best(on("python", fn), repeat) if job != "slerp, portable" else None,
                "numpy-quaternion": best(peers_npq[job], repeat) if job in peers_npq else None,
-               "scipy": best(peers_sp[job], repeat) if job in peers_sp else None,
-               "floor": floor(in_bytes[job], 2 * repeat) if job in in_bytes else None}
+               "scipy": best(peers_sp[job], repeat) if job in peers_sp and job != "slerp, portable" else None,
+               "floor": fl}
+        if job.startswith("slerp"):
+            row["slerp_pass"] = "avx512" if avx512 and job == "slerp" else "portable"
         rows.append(row)
     print(f"\nquat: batch kernels, N = {n:,} (time per call; ratio = other / ours-C, > 1: C faster; "
           "floor ratio = C / floor, target ≤ 1.5)")

@@ -104,7 +104,9 @@ GkStatus gk_rotate_array(const double *q, size_t q_step, const double *v, size_t
  * Cost (Zen 4, AVX-512 clone, unit rows, data in cache): ~6 ns = ~22 cycles per row
  * (the previous single-pass loop: ~12.6 ns), ~30 instructions per row. It is compute
  * bound, not memory bound: 83 vector multiplies and 24 shuffles per 8 rows keep the two
- * multiply pipes busy ~13 cycles per row, dependency latency the rest.
+ * multiply pipes busy ~13 cycles per row, dependency latency the rest. On CPUs with
+ * AVX-512F, gk_slerp_avx512.c's intrinsics pass replaces pass 1 (~16 cycles per row);
+ * pass 2 is shared.
  */
 #define SLERP_BLOCK GK_SLERP_BLOCK
 #define SLERP_UNIT_TOL 7.450580596923828e-09 /* 2^-27 */

@@ -4,9 +4,12 @@
  *
  * Why intrinsics: gcc vectorises the portable loop 16 rows at a time, and each vector's
  * chain (square root, division, three polynomials: ~250 cycles of latency) leaves the
- * multiply pipes idle about half the time. Here four independent groups of 8 rows go
- * through each step side by side, with fused multiply-adds, and the row transposes are
- * explicit shuffles: ~15 cycles per row in cache on Zen 4 instead of ~22.
+ * multiply pipes idle about half the time. Here two independent groups of 8 rows go
+ * through each step side by side, with fused multiply-adds, the row transposes are
+ * explicit shuffles, and all row loads of an iteration come first, so that their cache
+ * misses overlap (loading each group just before its arithmetic cost ~1 ns per row at
+ * N = 1e6). Zen 4, unit rows: ~16 cycles per row in cache instead of ~22, and 5.0 ms
+ * instead of 7.1 ms for N = 1e6 (floor, np.add over the same bytes: 2.5 to 3.6 ms).
  *
  * Per group of 8 rows, a = q0, b = q1 (raw, not normalised), lanes hold the rows in the
  * order 0 2 1 3 4 6 5 7 (what two levels of unpack and 128-bit shuffles give):
