@@ -144,18 +144,21 @@ typedef struct {
     __mmask8 bad, zero, irregular;
 } GroupFlags;
 
+/* The row of a group that each lane holds (load_rows' order; its own inverse). */
+static const int row_of_lane[8] = {0, 2, 1, 3, 4, 6, 5, 7};
+
 /* `groups` groups of 8 rows from row 0 of the pointers (constant `groups`, s0, s1, st at
  * each call: the compiler specialises). */
 static inline __attribute__((always_inline)) T512 GroupFlags
 slerp_groups(const double *restrict q0, size_t s0, const double *restrict q1, size_t s1,
              const double *restrict t, size_t st, double threshold, double *restrict out,
-             double *restrict irr, const int groups)
+             __mmask8 *restrict marks, const int groups)
 {
 #define EACH for (int g = 0; g < groups; g++)
     const V one = SET1(1.0), half = SET1(0.5), sign = SET1(-0.0);
     const __m512i order = _mm512_set_epi64(7, 5, 6, 4, 3, 1, 2, 0); /* lane -> row */
     GroupFlags f = {0, 0, 0};
-    V tt[GROUPS], X[GROUPS], Y[GROUPS], i0[GROUPS], i1[GROUPS];
+    V tt[GROUPS], X[GROUPS], Y[GROUPS], i0[GROUPS], i1[GROUPS]; /* i0, i1: 1 / (2 s0), 1 / (2 s1) */
     __mmask8 neg[GROUPS], unit[GROUPS], flagged[GROUPS], outside = 0;
     EACH {
         const V tv = st ? _mm512_permutexvar_pd(order, _mm512_loadu_pd(t + 8 * g)) : SET1(t[0]);
@@ -175,16 +178,24 @@ slerp_groups(const double *restrict q0, size_t s0, const double *restrict q1, si
         const V q = FMA(dz, dz, FMA(dy, dy, FMA(dx, dx, MUL(dw, dw))));
         const V r = FMA(sz, dz, FMA(sy, dy, FMA(sx, dx, MUL(sw, dw))));
         const V h = MUL(half, r);
-        const V sigma = FMS(SET1(0.25), ADD(p, q), one);
-        /* The shortest-arc sign from the reference's own a.b, unfused, in its order (the
-         * sign of p - q = 4 a.b may differ within rounding of a quarter turn, and there
-         * the two arcs part). */
-        const V dot = ADD(ADD(ADD(MUL(aw[g], bw[g]), MUL(ax[g], bx[g])), MUL(ay[g], by[g])), MUL(az[g], bz[g]));
-        neg[g] = CMP(dot, _mm512_setzero_pd(), _CMP_LT_OQ);
+        const V pq = ADD(p, q);
+        const V sigma = FMS(SET1(0.25), pq, one);
+        /* The shortest-arc sign: that of p - q = 4 a.b, unless |p - q| is within 2^-45
+         * (p + q) of 0, where rounding could give it another sign than the reference's
+         * a.b (whose error is below 2^-51 (p + q)); there, in its rare groups, the
+         * reference's own a.b, unfused and in its order, decides. */
+        neg[g] = CMP(p, q, _CMP_LT_OQ);
+        const __mmask8 near = CMP(_mm512_abs_pd(SUB(p, q)), MUL(SET1(0x1p-45), pq), _CMP_LE_OQ);
+        if (near) {
+            const V dot = ADD(ADD(ADD(MUL(aw[g], bw[g]), MUL(ax[g], bx[g])), MUL(ay[g], by[g])), MUL(az[g], bz[g]));
+            neg[g] = (neg[g] & ~near) | (near & CMP(dot, _mm512_setzero_pd(), _CMP_LT_OQ));
+        }
         X[g] = FNMA(h, h, _mm512_mask_mov_pd(q, neg[g], p));
         Y[g] = FNMA(h, h, _mm512_mask_mov_pd(p, neg[g], q));
-        i0[g] = FNMA(half, SUB(sigma, h), one);
-        i1[g] = FNMA(half, ADD(sigma, h), one);
+        /* 1 / (2 s0) = (1 - e0 / 2) / 2, e0 = sigma - h, and 1 / (2 s1) likewise */
+        const V c0 = FNMA(SET1(0.25), sigma, half);
+        i0[g] = FMA(SET1(0.25), h, c0);
+        i1[g] = FNMA(SET1(0.25), h, c0);
         unit[g] = CMP(ADD(_mm512_abs_pd(sigma), _mm512_abs_pd(h)), SET1(SLERP_UNIT_TOL), _CMP_LT_OQ);
     }
     __mmask8 all_unit = 0xFF;
@@ -214,8 +225,8 @@ slerp_groups(const double *restrict q0, size_t s0, const double *restrict q1, si
             const V ss = MUL(SET1(2.0), FMA(MUL(r0, r1), _mm512_abs_pd(dot), MUL(n0, n1)));
             X[g] = _mm512_mask_mov_pd(X[g], m, dd);
             Y[g] = _mm512_mask_mov_pd(Y[g], m, ss);
-            i0[g] = _mm512_mask_div_pd(i0[g], m, one, r0);
-            i1[g] = _mm512_mask_div_pd(i1[g], m, one, r1);
+            i0[g] = _mm512_mask_div_pd(i0[g], m, half, r0);
+            i1[g] = _mm512_mask_div_pd(i1[g], m, half, r1);
         }
     }
     V phi[GROUPS], k[GROUPS];
@@ -232,7 +243,7 @@ slerp_groups(const double *restrict q0, size_t s0, const double *restrict q1, si
         const V R = _mm512_div_pd(one, MUL(D, m));
         const V u = MUL(MUL(FNMA(c, Y[g], m), m), R);
         phi[g] = ADD(ac, atan_pio16(u));
-        k[g] = MUL(MUL(ADD(X[g], Y[g]), D), MUL(half, R)); /* 1 / sin theta */
+        k[g] = MUL(MUL(ADD(X[g], Y[g]), D), R); /* 2 / sin theta (i0, i1 hold the halves) */
         flagged[g] |= CMP(phi[g], SET1(0.5 * threshold), _CMP_NGE_UQ);
     }
     V w0[GROUPS], w1[GROUPS];
@@ -264,7 +275,7 @@ slerp_groups(const double *restrict q0, size_t s0, const double *restrict q1, si
     }
     EACH {
         f.irregular |= flagged[g];
-        _mm512_storeu_pd(irr + 8 * g, _mm512_permutexvar_pd(order, _mm512_maskz_mov_pd(flagged[g], one)));
+        marks[g] = flagged[g];
     }
     return f;
 #undef EACH
@@ -281,11 +292,14 @@ T512 GkSlerpFlags gk_slerp_fast_avx512(const double *q0, size_t s0, const double
                                        double *irr, size_t n)
 {
     __mmask8 bad = 0, zero = 0, irregular = 0;
+    /* Flagged lanes per group, spread into irr only for a block that has any. */
+    __mmask8 marks[GK_SLERP_BLOCK / 8 + 1];
     size_t i = 0;
     for (int width = GROUPS; width >= 1; width = width == GROUPS ? 1 : 0) {
         for (; i + 8 * (size_t)width <= n; i += 8 * (size_t)width) {
             const double *a = q0 + i * s0, *b = q1 + i * s1, *tp = t + i * st;
-            double *o = out + 4 * i, *ir = irr + i;
+            double *o = out + 4 * i;
+            __mmask8 *ir = marks + i / 8;
             const GroupFlags f = width == GROUPS ? SLERP_GROUPS(GROUPS) : SLERP_GROUPS(1);
             bad |= f.bad, zero |= f.zero, irregular |= f.irregular;
         }
@@ -294,7 +308,7 @@ T512 GkSlerpFlags gk_slerp_fast_avx512(const double *q0, size_t s0, const double
         /* The last rows, padded to a group by a regular unit pair: the same lane
          * arithmetic, so the same bits as in a full group; the padding's flags dropped. */
         const size_t m = n - i;
-        double a[32], b[32], tp[8], o[32], ir[8];
+        double a[32], b[32], tp[8], o[32];
         for (size_t j = 0; j < 8; j++) {
             const double *qa = j < m ? q0 + (i + j) * s0 : NULL, *qb = j < m ? q1 + (i + j) * s1 : NULL;
             for (int c = 0; c < 4; c++) {
@@ -303,14 +317,20 @@ T512 GkSlerpFlags gk_slerp_fast_avx512(const double *q0, size_t s0, const double
             }
             tp[j] = j < m ? t[(i + j) * st] : 0.5;
         }
-        const GroupFlags f = slerp_groups(a, 4, b, 4, tp, 1, threshold, o, ir, 1);
-        static const int row_of_lane[8] = {0, 2, 1, 3, 4, 6, 5, 7};
+        const GroupFlags f = slerp_groups(a, 4, b, 4, tp, 1, threshold, o, marks + i / 8, 1);
         __mmask8 valid = 0;
         for (int j = 0; j < 8; j++)
             valid |= (__mmask8)(((size_t)row_of_lane[j] < m) << j);
         bad |= f.bad & valid, zero |= f.zero & valid, irregular |= f.irregular & valid;
+        marks[i / 8] &= valid;
         memcpy(out + 4 * i, o, 4 * m * sizeof *o);
-        memcpy(irr + i, ir, m * sizeof *ir);
+    }
+    if (irregular) {
+        memset(irr, 0, n * sizeof *irr);
+        for (size_t g = 0; g < (n + 7) / 8; g++)
+            for (int j = 0; j < 8; j++)
+                if (marks[g] >> j & 1)
+                    irr[8 * g + row_of_lane[j]] = 1.0;
     }
     GkSlerpFlags r = {bad != 0, zero != 0, irregular != 0, 0};
     return r;
