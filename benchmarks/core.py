@@ -6,7 +6,9 @@ quat      batch kernels for N rows (default 1e6): ours on C and on the Python re
           numpy-quaternion, scipy's Rotation (prebuilt objects, so only the operation is
           timed; ``assume_valid`` where scipy offers it) and, for product, rotate and slerp,
           the memory-bandwidth floor: ``np.add`` over two arrays holding the same input
-          bytes (it writes half of that; for product and slerp exactly the output bytes).
+          bytes (it writes half of that; for product and slerp exactly the output bytes),
+          its loops alternated with ours. Where the CPU has AVX-512F, "slerp, portable"
+          also times the slerp pass that every other machine runs.
 filters   ``run`` over one BROAD trial (default 08, the longest undisturbed one), samples/s:
           every gimbalkit filter on C and on Python, 9D and 6D, beside vqf's ``updateBatch``
           timed right after each of ours (the ratio compares the adjacent pair).
