@@ -295,12 +295,14 @@ T512 GkSlerpFlags gk_slerp_fast_avx512(const double *q0, size_t s0, const double
     /* Flagged lanes per group, spread into irr only for a block that has any. */
     __mmask8 marks[GK_SLERP_BLOCK / 8 + 1];
     size_t i = 0;
-    for (int width = GROUPS; width >= 1; width = width == GROUPS ? 1 : 0) {
-        for (; i + 8 * (size_t)width <= n; i += 8 * (size_t)width) {
+    /* GROUPS groups at a time, then single groups, then the padded last rows. */
+    for (int pass = 0; pass < 2; pass++) {
+        const size_t width = pass == 0 ? GROUPS : 1;
+        for (; i + 8 * width <= n; i += 8 * width) {
             const double *a = q0 + i * s0, *b = q1 + i * s1, *tp = t + i * st;
             double *o = out + 4 * i;
             __mmask8 *ir = marks + i / 8;
-            const GroupFlags f = width == GROUPS ? SLERP_GROUPS(GROUPS) : SLERP_GROUPS(1);
+            const GroupFlags f = pass == 0 ? SLERP_GROUPS(GROUPS) : SLERP_GROUPS(1);
             bad |= f.bad, zero |= f.zero, irregular |= f.irregular;
         }
     }
