@@ -106,19 +106,20 @@ static inline T512 V row_pair(const double *p, size_t s, int j)
     return s ? _mm512_loadu_pd(p + 8 * j) : _mm512_broadcast_f64x4(_mm256_loadu_pd(p));
 }
 
-static inline T512 V poly(V z, const double *c, int n)
+/* gk_odd_series(x, c, n), with fused multiply-adds. */
+static inline T512 V odd_series(V x, const double *c, int n)
 {
+    const V z = MUL(x, x);
     V p = SET1(c[0]);
     for (int k = 1; k < n; k++)
         p = FMA(p, z, SET1(c[k]));
-    return p;
+    return FMA(MUL(x, z), p, x);
 }
 
 /* gk_sin_pio2_short(r), |r| <= pi/2. */
 static inline T512 V sin_pio2(V r)
 {
-    const V z = MUL(r, r);
-    return FMA(MUL(r, z), poly(z, gk_sin_pio2_short_p, 8), r);
+    return odd_series(r, gk_sin_pio2_short_p, 8);
 }
 
 /* gk_sin(x) for |x| <= GK_TRIG_MAX: reduced by the nearest k pi, the sign of odd k. */
@@ -136,16 +137,16 @@ static inline T512 V sin_reduced(V x)
 /* gk_atan_pio16(u), |u| <= tan(pi/16). */
 static inline T512 V atan_pio16(V u)
 {
-    const V z = MUL(u, u);
-    return FMA(MUL(u, z), poly(z, gk_atan_pio16_p, 7), u);
+    return odd_series(u, gk_atan_pio16_p, 7);
 }
 
 typedef struct {
     __mmask8 bad, zero, irregular;
 } GroupFlags;
 
-/* The row of a group that each lane holds (load_rows' order; its own inverse). */
-static const int row_of_lane[8] = {0, 2, 1, 3, 4, 6, 5, 7};
+/* The row of a group that each lane holds (load_rows' order; its own inverse, so as a
+ * permutation index it also takes row order to lane order). */
+static const long long row_of_lane[8] = {0, 2, 1, 3, 4, 6, 5, 7};
 
 /* `groups` groups of 8 rows from row 0 of the pointers (constant `groups`, s0, s1, st at
  * each call: the compiler specialises). */
@@ -156,7 +157,7 @@ slerp_groups(const double *restrict q0, size_t s0, const double *restrict q1, si
 {
 #define EACH for (int g = 0; g < groups; g++)
     const V one = SET1(1.0), half = SET1(0.5), sign = SET1(-0.0);
-    const __m512i order = _mm512_set_epi64(7, 5, 6, 4, 3, 1, 2, 0); /* lane -> row */
+    const __m512i order = _mm512_loadu_si512(row_of_lane); /* t in row order -> lanes */
     GroupFlags f = {0, 0, 0};
     V tt[GROUPS], X[GROUPS], Y[GROUPS], i0[GROUPS], i1[GROUPS]; /* i0, i1: 1 / (2 s0), 1 / (2 s1) */
     __mmask8 neg[GROUPS], unit[GROUPS], flagged[GROUPS], outside = 0;

@@ -38,19 +38,33 @@
 /* Largest |x| the sin/cos reduction handles (k pi/2_hi stays exact). */
 #define GK_TRIG_MAX 1.0e5
 
+/* x + x^3 P(x^2), P's n coefficients c[] highest degree first (Horner): the form of every
+ * odd series below. Inlined with a constant n, the loop unrolls into the same code as
+ * the series written out. */
+static inline double gk_odd_series(double x, const double *c, int n)
+{
+    const double z = x * x;
+    double p = c[0];
+    for (int k = 1; k < n; k++)
+        p = p * z + c[k];
+    return x + x * z * p;
+}
+
+/* Taylor coefficients of sin after r: -1/3!, 1/5!, ... to 1/17!, highest first. */
+static const double gk_sin_kernel_p[8] = {
+    2.8114572543455206e-15,  /* 1/17! */
+    -7.647163731819816e-13,  /* -1/15! */
+    1.6059043836821613e-10,  /* 1/13! */
+    -2.505210838544172e-08,  /* -1/11! */
+    2.7557319223985893e-06,  /* 1/9! */
+    -0.0001984126984126984,  /* -1/7! */
+    0.008333333333333333,    /* 1/5! */
+    -0.16666666666666666};   /* -1/3! */
+
 /* sin(r), cos(r) for |r| <= pi/4 (Taylor; coefficients 1/n!). */
 static inline double gk_sin_kernel(double r)
 {
-    const double z = r * r;
-    double p = 2.8114572543455206e-15;           /* 1/17! */
-    p = p * z - 7.647163731819816e-13;           /* -1/15! */
-    p = p * z + 1.6059043836821613e-10;          /* 1/13! */
-    p = p * z - 2.505210838544172e-08;           /* -1/11! */
-    p = p * z + 2.7557319223985893e-06;          /* 1/9! */
-    p = p * z - 0.0001984126984126984;           /* -1/7! */
-    p = p * z + 0.008333333333333333;            /* 1/5! */
-    p = p * z - 0.16666666666666666;             /* -1/3! */
-    return r + r * z * p;
+    return gk_odd_series(r, gk_sin_kernel_p, 8);
 }
 
 static inline double gk_cos_kernel(double r)
@@ -89,21 +103,22 @@ static inline void gk_sincos(double x, double *s, double *c)
 
 /* sin(r) for |r| <= pi/2 (+ rounding): one odd Taylor polynomial to r^23 (truncation
  * < 1e-20). */
+static const double gk_sin_pio2_p[11] = {
+    -3.868170170630684e-23,  /* -1/23! */
+    1.9572941063391263e-20,  /* 1/21! */
+    -8.22063524662433e-18,   /* -1/19! */
+    2.8114572543455206e-15,  /* 1/17! */
+    -7.647163731819816e-13,  /* -1/15! */
+    1.6059043836821613e-10,  /* 1/13! */
+    -2.505210838544172e-08,  /* -1/11! */
+    2.7557319223985893e-06,  /* 1/9! */
+    -0.0001984126984126984,  /* -1/7! */
+    0.008333333333333333,    /* 1/5! */
+    -0.16666666666666666};   /* -1/3! */
+
 static inline double gk_sin_pio2(double r)
 {
-    const double z = r * r;
-    double p = -3.868170170630684e-23;           /* -1/23! */
-    p = p * z + 1.9572941063391263e-20;          /* 1/21! */
-    p = p * z - 8.22063524662433e-18;            /* -1/19! */
-    p = p * z + 2.8114572543455206e-15;          /* 1/17! */
-    p = p * z - 7.647163731819816e-13;           /* -1/15! */
-    p = p * z + 1.6059043836821613e-10;          /* 1/13! */
-    p = p * z - 2.505210838544172e-08;           /* -1/11! */
-    p = p * z + 2.7557319223985893e-06;          /* 1/9! */
-    p = p * z - 0.0001984126984126984;           /* -1/7! */
-    p = p * z + 0.008333333333333333;            /* 1/5! */
-    p = p * z - 0.16666666666666666;             /* -1/3! */
-    return r + r * z * p;
+    return gk_odd_series(r, gk_sin_pio2_p, 11);
 }
 
 /* sin(r) for |r| <= pi/2 (+ 0.1 %): r + r^3 P(r^2), P of degree 7 fitted for least
@@ -118,11 +133,7 @@ static const double gk_sin_pio2_short_p[8] = {
 
 static inline double gk_sin_pio2_short(double r)
 {
-    const double z = r * r;
-    double p = gk_sin_pio2_short_p[0];
-    for (int k = 1; k < 8; k++)
-        p = p * z + gk_sin_pio2_short_p[k];
-    return r + r * z * p;
+    return gk_odd_series(r, gk_sin_pio2_short_p, 8);
 }
 
 /* sin(x), |x| <= GK_TRIG_MAX: reduction by k pi (not k pi/2) to |r| <= pi/2, where
@@ -140,17 +151,12 @@ static inline double gk_sin(double x)
 #define GK_TAN_PI_32 0.09849140335716425 /* tan(pi/32): gk_atan_kernel's range */
 
 /* atan(u) for |u| <= tan(pi/32) ~ 0.0985 (Taylor to u^15). */
+static const double gk_atan_kernel_p[7] = {-1.0 / 15.0, 1.0 / 13.0, -1.0 / 11.0, 1.0 / 9.0,
+                                           -1.0 / 7.0, 1.0 / 5.0, -1.0 / 3.0};
+
 static inline double gk_atan_kernel(double u)
 {
-    const double z = u * u;
-    double p = -1.0 / 15.0;
-    p = p * z + 1.0 / 13.0;
-    p = p * z - 1.0 / 11.0;
-    p = p * z + 1.0 / 9.0;
-    p = p * z - 1.0 / 7.0;
-    p = p * z + 1.0 / 5.0;
-    p = p * z - 1.0 / 3.0;
-    return u + u * z * p;
+    return gk_odd_series(u, gk_atan_kernel_p, 7);
 }
 
 /* atan2(y, x) for an angle within pi/32 of 0 (x > 0, |y| <= tan(pi/32) x): the series
@@ -176,11 +182,7 @@ static const double gk_atan_pio16_p[7] = {
 
 static inline double gk_atan_pio16(double u)
 {
-    const double z = u * u;
-    double p = gk_atan_pio16_p[0];
-    for (int k = 1; k < 7; k++)
-        p = p * z + gk_atan_pio16_p[k];
-    return u + u * z * p;
+    return gk_odd_series(u, gk_atan_pio16_p, 7);
 }
 
 /* atan2(y, x) for finite y, x (C99 Annex F values at zeros and signed zeros). */
