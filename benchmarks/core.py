@@ -54,39 +54,34 @@ RESULTS = REPO / "benchmarks" / "results" / "core.json"
 from gimbalkit import backend, filters, quat  # noqa: E402
 
 
-def best(fn, repeat=5, budget=0.15):
-    """Best seconds per call of ``fn`` (loops sized to ~budget s, best of ``repeat``)."""
+def _loop_size(fn, budget):
+    """Calls of ``fn`` in a loop of ~budget s (after one warm-up call)."""
     fn()
     t0 = time.perf_counter()
     fn()
-    once = max(time.perf_counter() - t0, 1e-7)
-    number = max(1, int(budget / once))
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        for _ in range(number):
-            fn()
-        times.append((time.perf_counter() - t0) / number)
-    return min(times)
+    return max(1, int(budget / max(time.perf_counter() - t0, 1e-7)))
+
+
+def _per_call(fn, number):
+    """Seconds per call of ``fn`` over one loop of ``number`` calls."""
+    t0 = time.perf_counter()
+    for _ in range(number):
+        fn()
+    return (time.perf_counter() - t0) / number
+
+
+def best(fn, repeat=5, budget=0.15):
+    """Best seconds per call of ``fn`` (loops sized to ~budget s, best of ``repeat``)."""
+    number = _loop_size(fn, budget)
+    return min(_per_call(fn, number) for _ in range(repeat))
 
 
 def best_pair(fn, other, repeat=5, budget=0.15):
     """Best seconds per call of ``fn`` and of ``other``, their loops alternated, so that
     both see the same moments of a shared machine (a kernel beside its floor)."""
-    loops = []
-    for f in (fn, other):
-        f()
-        t0 = time.perf_counter()
-        f()
-        loops.append((f, max(1, int(budget / max(time.perf_counter() - t0, 1e-7)))))
-    times = ([], [])
-    for _ in range(repeat):
-        for k, (f, number) in enumerate(loops):
-            t0 = time.perf_counter()
-            for _ in range(number):
-                f()
-            times[k].append((time.perf_counter() - t0) / number)
-    return min(times[0]), min(times[1])
+    loops = [(f, _loop_size(f, budget)) for f in (fn, other)]
+    times = [[_per_call(f, number) for f, number in loops] for _ in range(repeat)]
+    return min(t[0] for t in times), min(t[1] for t in times)
 
 
 def on(name, fn):
@@ -201,9 +196,10 @@ def bench_quat(n, repeat):
         else:
             c, fl = best(on("c", fn), 2 * repeat), None
         row = {"job": job, "n": n, "c": c,
+               # the reference has no passes: its slerp row stands for both
                "python": best(on("python", fn), repeat) if job != "slerp, portable" else None,
                "numpy-quaternion": best(peers_npq[job], repeat) if job in peers_npq else None,
-               "scipy": best(peers_sp[job], repeat) if job in peers_sp and job != "slerp, portable" else None,
+               "scipy": best(peers_sp[job], repeat) if job in peers_sp else None,
                "floor": fl}
         if job.startswith("slerp"):
             row["slerp_pass"] = "avx512" if avx512 and job == "slerp" else "portable"
