@@ -119,7 +119,10 @@ def test_bursts_are_smoothed_by_the_clock_mapping(make_sim, read_for):
     late = [s for s in samples if s.t > samples[0].t + 2.0]  # the estimate has settled
     t = np.array([s.t for s in late])
     true_t = np.array([truth[s.seq] for s in late])
-    dt = np.diff(t)[np.diff([s.seq for s in late]) == 1]
+    # Pairs of samples taken one period apart. Not "seq differs by 1": seq counts frames,
+    # so it skips at each STATUS frame and does not skip where the simulator's loop
+    # stalled past its FIFO and samples were lost (counted as late, checked above).
+    dt = np.diff(t)[np.abs(np.diff(true_t) - 0.001) < 1e-6]
     # The input arrives 16 samples at a time; the mapped times are evenly spaced...
     assert dt.std() < 2e-5 and abs(np.median(dt) - 0.001) < 2e-6
     # ...and follow the simulator's true data-ready times to within its transfer delay.
