@@ -321,7 +321,8 @@ static void clip_bias(GkRobust *f)
  * sensor should read R(q9)^T m_ref; h is the low-passed difference, trusted once its
  * spread stayed small for mag_hard_iron_min_time. Returns whether the compensated field
  * passes the norm and dip tests, and that field in E' in *e (unchanged otherwise). */
-static bool hard_iron_step(GkRobust *f, double mx, double my, double mz, GkVector *e, double dt)
+static bool hard_iron_step(GkRobust *f, GkQuaternion q6, double mx, double my, double mz, GkVector *e,
+                           double dt)
 {
     const GkRobustSettings *p = &f->settings;
     const double n = f->mag_ref_norm, dip = f->mag_ref_dip;
@@ -347,7 +348,7 @@ static bool hard_iron_step(GkRobust *f, double mx, double my, double mz, GkVecto
     f->hi_time += dt;
     if (f->hi_time < p->mag_hard_iron_min_time || f->hi_var > pow(p->mag_hard_iron_th * n, 2.0))
         return false;
-    const GkVector c = gk_quat_rotate(f->q6, (GkVector){mx - h[0], my - h[1], mz - h[2]});
+    const GkVector c = gk_quat_rotate(q6, (GkVector){mx - h[0], my - h[1], mz - h[2]});
     const double cn = sqrt(c.x * c.x + c.y * c.y + c.z * c.z);
     if (cn < 1e-9)
         return false;
@@ -389,11 +390,11 @@ static inline double dip_angle(GkRobust *f, double z, double h)
     return d;
 }
 
-static void mag_step(GkRobust *f, double mx, double my, double mz, double gx, double gy, double gz,
-                     double dt)
+static void mag_step(GkRobust *f, GkQuaternion q6, double mx, double my, double mz, double gx, double gy,
+                     double gz, double dt)
 {
     const GkRobustSettings *p = &f->settings;
-    GkVector e = gk_quat_rotate(f->q6, (GkVector){mx, my, mz});
+    GkVector e = gk_quat_rotate(q6, (GkVector){mx, my, mz});
     const double norm = sqrt(e.x * e.x + e.y * e.y + e.z * e.z);
     if (norm < 1e-9)
         return;
@@ -458,7 +459,7 @@ static void mag_step(GkRobust *f, double mx, double my, double mz, double gx, do
     if (undisturbed || !f->mag_ref_valid) {
         f->hi_active = false;
     } else {
-        compensated = hard_iron_step(f, mx, my, mz, &e, dt);
+        compensated = hard_iron_step(f, q6, mx, my, mz, &e, dt);
         if (compensated)
             f->mag_reject_time = py_max(0.0, f->mag_reject_time - p->mag_rejection_factor * dt);
     }
@@ -484,7 +485,7 @@ static void mag_step(GkRobust *f, double mx, double my, double mz, double gx, do
 
 /* ---------------------------------------------------------------- the filter */
 
-static void set_q9(GkRobust *f)
+static void set_q9(GkRobust *f, GkQuaternion q6)
 {
     if (f->q9_delta != f->delta) { /* delta is frozen while the field is disturbed */
         f->q9_delta = f->delta;
@@ -496,7 +497,7 @@ static void set_q9(GkRobust *f)
         f->q9_cos = (cu - su) * (cu + su);
     }
     const double dw = f->q9_cos, dz = f->q9_sin;
-    f->q9 = qmul_vertical(dw, dz, f->q6);
+    f->q9 = qmul_vertical(dw, dz, q6);
 }
 
 /* Tilt from the first accelerometer sample, heading from the first field sample. */
@@ -525,24 +526,26 @@ static void initialise(GkRobust *f, double ax, double ay, double az, const doubl
     lowpass_step(&f->rb_lp, r, 8);
     f->initialised = true;
     if (mag)
-        mag_step(f, mag[0], mag[1], mag[2], 0.0, 0.0, 0.0, f->dt);
-    set_q9(f);
+        mag_step(f, f->q6, mag[0], mag[1], mag[2], 0.0, 0.0, 0.0, f->dt);
+    set_q9(f, f->q6);
 }
 
-GK_CLONES_VEX
-void gk_robust_update(GkRobust *f, const double gyr[3], const double acc[3], const double *mag,
-                      double dt)
+/* A sample up to its 6D estimate f->q6. Returns whether the rest (finish: the
+ * magnetometer step, with *mag, and q9) follows; *mag becomes NULL for a NaN field. */
+static GK_ALWAYS_INLINE bool update6(GkRobust *f, const double gyr[3], const double acc[3],
+                                     const double **magp, double dt)
 {
+    const double *mag = *magp;
     const double gx = gyr[0], gy = gyr[1], gz = gyr[2];
     const double ax = acc[0], ay = acc[1], az = acc[2];
     /* A NaN anywhere in gyr/acc skips the sample: state kept. */
     if (isnan(gx) || isnan(gy) || isnan(gz) || isnan(ax) || isnan(ay) || isnan(az))
-        return;
+        return false;
     if (!(dt > 0.0))
-        return;
+        return false;
     const GkRobustSettings *p = &f->settings;
     if (mag && (isnan(mag[0]) || isnan(mag[1]) || isnan(mag[2])))
-        mag = NULL;
+        *magp = mag = NULL;
 
     /* Rest detection and the bias measurement at rest. */
     const double ga[6] = {gx, gy, gz, ax, ay, az};
@@ -559,7 +562,7 @@ void gk_robust_update(GkRobust *f, const double gyr[3], const double acc[3], con
 
     if (!f->initialised) {
         initialise(f, ax, ay, az, mag);
-        return;
+        return false;
     }
 
     /* Strapdown integration: q_g <- q_g * exp((omega - b) dt / 2). */
@@ -676,9 +679,57 @@ void gk_robust_update(GkRobust *f, const double gyr[3], const double acc[3], con
         }
     }
     clip_bias(f);
+    return true;
+}
 
-    /* Magnetometer: heading correction about the vertical. */
+/* The rest of a sample whose 6D estimate was q6: heading correction about the vertical
+ * from the field (if any), then q9. Reads and writes only the magnetometer's state and
+ * q9, none of which update6 touches, and q6 only as given: so it may run after the next
+ * sample's update6 with the same results (gk_robust_update_deferred). */
+static GK_ALWAYS_INLINE void finish(GkRobust *f, GkQuaternion q6, const double *mag, const double gyr[3],
+                                    double dt)
+{
     if (mag)
-        mag_step(f, mag[0], mag[1], mag[2], gx, gy, gz, dt);
-    set_q9(f);
+        mag_step(f, q6, mag[0], mag[1], mag[2], gyr[0], gyr[1], gyr[2], dt);
+    set_q9(f, q6);
+}
+
+GK_CLONES_VEX
+void gk_robust_update(GkRobust *f, const double gyr[3], const double acc[3], const double *mag,
+                      double dt)
+{
+    if (update6(f, gyr, acc, &mag, dt))
+        finish(f, f->q6, mag, gyr, dt);
+}
+
+GK_CLONES_VEX
+bool gk_robust_update_deferred(GkRobust *f, GkRobustDeferred *d, const double gyr[3], const double acc[3],
+                               const double *mag, double dt, GkQuaternion *q, GkQuaternion *q6)
+{
+    const bool more = update6(f, gyr, acc, &mag, dt);
+    const bool done = d->pending;
+    if (done) {
+        finish(f, d->q6, d->has_mag ? d->mag : NULL, d->gyr, d->dt);
+        *q = f->has_mag ? f->q9 : d->q6;
+        *q6 = d->q6;
+    }
+    d->pending = more;
+    if (more) {
+        d->q6 = f->q6;
+        d->has_mag = mag != NULL;
+        for (int k = 0; k < 3; k++) {
+            d->gyr[k] = gyr[k];
+            d->mag[k] = mag ? mag[k] : 0.0;
+        }
+        d->dt = dt;
+    }
+    return done;
+}
+
+void gk_robust_flush(GkRobust *f, GkRobustDeferred *d, GkQuaternion *q, GkQuaternion *q6)
+{
+    finish(f, d->q6, d->has_mag ? d->mag : NULL, d->gyr, d->dt);
+    *q = f->has_mag ? f->q9 : d->q6;
+    *q6 = d->q6;
+    d->pending = false;
 }

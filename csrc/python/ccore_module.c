@@ -536,6 +536,40 @@ static inline void row3(const Rows3 *r, Py_ssize_t i, double v[3])
     v[2] = *(const double *)(p + 2 * r->col);
 }
 
+static void put_rows(double *out, double *out6, Py_ssize_t i, GkQuaternion q, GkQuaternion q6)
+{
+    double *o = out + 4 * i;
+    o[0] = q.w, o[1] = q.x, o[2] = q.y, o[3] = q.z;
+    if (out6) {
+        double *o6 = out6 + 4 * i;
+        o6[0] = q6.w, o6[1] = q6.x, o6[2] = q6.y, o6[3] = q6.z;
+    }
+}
+
+/* The flagship's 9D run: each sample's magnetometer step deferred past the next sample's
+ * 6D part (gk_robust_update_deferred), for the same results as sample by sample. */
+static void robust_run_deferred(GkRobust *r, const Rows3 *g, const Rows3 *a, const Rows3 *m, Py_ssize_t n,
+                                double dt, double *out, double *out6)
+{
+    GkRobustDeferred d = {0};
+    for (Py_ssize_t i = 0; i < n; i++) {
+        double gv[3], av[3], mv[3];
+        row3(g, i, gv);
+        row3(a, i, av);
+        row3(m, i, mv);
+        GkQuaternion q, q6;
+        if (gk_robust_update_deferred(r, &d, gv, av, mv, dt, &q, &q6))
+            put_rows(out, out6, i - 1, q, q6);
+        if (!d.pending)
+            put_rows(out, out6, i, gk_robust_quaternion(r), r->q6);
+    }
+    if (d.pending) {
+        GkQuaternion q, q6;
+        gk_robust_flush(r, &d, &q, &q6);
+        put_rows(out, out6, n - 1, q, q6);
+    }
+}
+
 /* _run(gyr, acc, mag_or_None, out[, out6]): the update loop over (N, 3) float64 arrays
  * (any strides) at the default dt, writing C-contiguous (N, 4) orientations (and, for
  * the flagship, the 6D estimate of the same run into out6). */
@@ -567,23 +601,26 @@ static PyObject *filter_run(FilterObject *f, PyObject *const *args, Py_ssize_t n
     }
     const double dt = f->dt;
     Py_BEGIN_ALLOW_THREADS
-    for (Py_ssize_t i = 0; i < n; i++) {
-        double gv[3], av[3], mv[3];
-        row3(&g, i, gv);
-        row3(&a, i, av);
-        if (has_mag)
-            row3(&m, i, mv);
-        filter_step(f, gv, av, has_mag ? mv : NULL, dt);
-        /* A 6D run of the flagship reports its 6D estimate even after a 9D run. */
-        const GkQuaternion q = (f->kind == KIND_ROBUST && !has_mag) ? f->u.robust.q6 : filter_quaternion(f);
-        double *o = out + 4 * i;
-        o[0] = q.w, o[1] = q.x, o[2] = q.y, o[3] = q.z;
-        if (out6) {
-            const GkQuaternion q6 = f->u.robust.q6;
-            double *o6 = out6 + 4 * i;
-            o6[0] = q6.w, o6[1] = q6.x, o6[2] = q6.y, o6[3] = q6.z;
+    if (f->kind == KIND_ROBUST && has_mag)
+        robust_run_deferred(&f->u.robust, &g, &a, &m, n, dt, out, out6);
+    else
+        for (Py_ssize_t i = 0; i < n; i++) {
+            double gv[3], av[3], mv[3];
+            row3(&g, i, gv);
+            row3(&a, i, av);
+            if (has_mag)
+                row3(&m, i, mv);
+            filter_step(f, gv, av, has_mag ? mv : NULL, dt);
+            /* A 6D run of the flagship reports its 6D estimate even after a 9D run. */
+            const GkQuaternion q = (f->kind == KIND_ROBUST && !has_mag) ? f->u.robust.q6 : filter_quaternion(f);
+            double *o = out + 4 * i;
+            o[0] = q.w, o[1] = q.x, o[2] = q.y, o[3] = q.z;
+            if (out6) {
+                const GkQuaternion q6 = f->u.robust.q6;
+                double *o6 = out6 + 4 * i;
+                o6[0] = q6.w, o6[1] = q6.x, o6[2] = q6.y, o6[3] = q6.z;
+            }
         }
-    }
     Py_END_ALLOW_THREADS
     Py_RETURN_NONE;
 shape:

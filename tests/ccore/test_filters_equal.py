@@ -131,6 +131,38 @@ def test_update_loop_equals_reference(name, sim, reference_class, twin_class):
     np.testing.assert_allclose(c.quaternion, ref.quaternion, rtol=0, atol=TOL)
 
 
+def test_flagship_run_gives_its_update_loops_bits(sim, twin_class):
+    """The compiled 9D run defers each sample's magnetometer step until after the next
+    sample's 6D part (gk_robust_update_deferred): the bits must still be the per-sample
+    update's, through skipped samples (also the first and the last), NaN fields, samples
+    without gravity, and a run that continues a filter's state."""
+    rate, gyr, acc, mag = sim
+    n = 9000  # into the magnet's stretch: rejection and the hard-iron path run too
+    gyr, acc, mag = gyr[:n].copy(), acc[:n].copy(), mag[:n].copy()
+    gyr[5::97, 1] = np.nan
+    gyr[[0, n - 1], 0] = np.nan
+    mag[7::211] = np.nan
+    mag[2] = np.nan          # the first usable sample has no field
+    acc[11::389] = 0.0
+    loop = twin_class("robust")(rate)
+    q9 = np.empty((n, 4))
+    q6 = np.empty((n, 4))
+    for i in range(n):
+        q9[i] = loop.update(gyr[i], acc[i], mag[i])
+        q6[i] = loop.quaternion_6d
+    run = twin_class("robust")(rate)
+    cut = 4000
+    a9, a6 = run.run_both(gyr[:cut], acc[:cut], mag[:cut])
+    b9 = run.run(gyr[cut:], acc[cut:], mag[cut:])
+    np.testing.assert_array_equal(np.vstack([a9, b9]), q9)
+    np.testing.assert_array_equal(a6, q6[:cut])
+    for p in ("quaternion", "quaternion_6d", "gyro_bias", "gyro_bias_sigma", "hard_iron",
+              "mag_disturbed", "at_rest"):
+        np.testing.assert_array_equal(np.asarray(getattr(run, p)), np.asarray(getattr(loop, p)), err_msg=p)
+    one = twin_class("robust")(rate)
+    np.testing.assert_array_equal(one.run(gyr[1:2], acc[1:2], mag[1:2]), q9[1:2])
+
+
 @pytest.mark.parametrize("name", NAMES)
 def test_reset_and_first_samples(name, reference_class, twin_class):
     ref, c = both(name, reference_class, twin_class, 100.0)
