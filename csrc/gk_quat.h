@@ -22,10 +22,13 @@
  *  - GK_CLONES_SIMD, for batch loops: AVX-512 and AVX2 clones (wider SIMD).
  *  - GK_CLONES_VEX, for a filter's per-sample step, mostly scalar code: an AVX2 clone,
  *    whose three-operand VEX encoding spares register copies (measured ~13 % fewer ns
- *    per sample on the flagship filter); flatten inlines its helpers into each clone. */
+ *    per sample on the flagship filter), and an AVX-512 one, whose 32 vector registers
+ *    spare spills of the flagship's many live values (~3 % more samples per second,
+ *    9D and 6D; the other filters within noise); flatten inlines its helpers into each
+ *    clone. */
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
 #define GK_CLONES_SIMD __attribute__((target_clones("avx512f", "avx2", "default")))
-#define GK_CLONES_VEX __attribute__((target_clones("avx2", "default"), flatten))
+#define GK_CLONES_VEX __attribute__((target_clones("avx512f", "avx2", "default"), flatten))
 #else
 #define GK_CLONES_SIMD
 #define GK_CLONES_VEX
