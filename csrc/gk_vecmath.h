@@ -50,8 +50,12 @@ static inline double gk_odd_series(double x, const double *c, int n)
     return x + x * z * p;
 }
 
-/* Taylor coefficients of sin after r: -1/3!, 1/5!, ... to 1/17!, highest first. */
-static const double gk_sin_kernel_p[8] = {
+/* Taylor coefficients of sin after r, highest first: 1/23! down to -1/3!. The pi/4
+ * kernel takes the last 8 of them (to 1/17!), the pi/2 one all 11. */
+static const double gk_sin_taylor_p[11] = {
+    -3.868170170630684e-23,  /* -1/23! */
+    1.9572941063391263e-20,  /* 1/21! */
+    -8.22063524662433e-18,   /* -1/19! */
     2.8114572543455206e-15,  /* 1/17! */
     -7.647163731819816e-13,  /* -1/15! */
     1.6059043836821613e-10,  /* 1/13! */
@@ -64,7 +68,7 @@ static const double gk_sin_kernel_p[8] = {
 /* sin(r), cos(r) for |r| <= pi/4 (Taylor; coefficients 1/n!). */
 static inline double gk_sin_kernel(double r)
 {
-    return gk_odd_series(r, gk_sin_kernel_p, 8);
+    return gk_odd_series(r, gk_sin_taylor_p + 3, 8);
 }
 
 static inline double gk_cos_kernel(double r)
@@ -103,22 +107,9 @@ static inline void gk_sincos(double x, double *s, double *c)
 
 /* sin(r) for |r| <= pi/2 (+ rounding): one odd Taylor polynomial to r^23 (truncation
  * < 1e-20). */
-static const double gk_sin_pio2_p[11] = {
-    -3.868170170630684e-23,  /* -1/23! */
-    1.9572941063391263e-20,  /* 1/21! */
-    -8.22063524662433e-18,   /* -1/19! */
-    2.8114572543455206e-15,  /* 1/17! */
-    -7.647163731819816e-13,  /* -1/15! */
-    1.6059043836821613e-10,  /* 1/13! */
-    -2.505210838544172e-08,  /* -1/11! */
-    2.7557319223985893e-06,  /* 1/9! */
-    -0.0001984126984126984,  /* -1/7! */
-    0.008333333333333333,    /* 1/5! */
-    -0.16666666666666666};   /* -1/3! */
-
 static inline double gk_sin_pio2(double r)
 {
-    return gk_odd_series(r, gk_sin_pio2_p, 11);
+    return gk_odd_series(r, gk_sin_taylor_p, 11);
 }
 
 /* sin(r) for |r| <= pi/2 (+ 0.1 %): r + r^3 P(r^2), P of degree 7 fitted for least
