@@ -702,17 +702,24 @@ void gk_robust_update(GkRobust *f, const double gyr[3], const double acc[3], con
         finish(f, f->q6, mag, gyr, dt);
 }
 
+/* Completes the deferred sample d: its orientation in *q, its 6D estimate in *q6. */
+static GK_ALWAYS_INLINE void finish_deferred(GkRobust *f, GkRobustDeferred *d, GkQuaternion *q,
+                                             GkQuaternion *q6)
+{
+    finish(f, d->q6, d->has_mag ? d->mag : NULL, d->gyr, d->dt);
+    *q = f->has_mag ? f->q9 : d->q6;
+    *q6 = d->q6;
+    d->pending = false;
+}
+
 GK_CLONES_VEX
 bool gk_robust_update_deferred(GkRobust *f, GkRobustDeferred *d, const double gyr[3], const double acc[3],
                                const double *mag, double dt, GkQuaternion *q, GkQuaternion *q6)
 {
     const bool more = update6(f, gyr, acc, &mag, dt);
     const bool done = d->pending;
-    if (done) {
-        finish(f, d->q6, d->has_mag ? d->mag : NULL, d->gyr, d->dt);
-        *q = f->has_mag ? f->q9 : d->q6;
-        *q6 = d->q6;
-    }
+    if (done)
+        finish_deferred(f, d, q, q6);
     d->pending = more;
     if (more) {
         d->q6 = f->q6;
@@ -728,8 +735,5 @@ bool gk_robust_update_deferred(GkRobust *f, GkRobustDeferred *d, const double gy
 
 void gk_robust_flush(GkRobust *f, GkRobustDeferred *d, GkQuaternion *q, GkQuaternion *q6)
 {
-    finish(f, d->q6, d->has_mag ? d->mag : NULL, d->gyr, d->dt);
-    *q = f->has_mag ? f->q9 : d->q6;
-    *q6 = d->q6;
-    d->pending = false;
+    finish_deferred(f, d, q, q6);
 }

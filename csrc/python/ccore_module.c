@@ -536,6 +536,7 @@ static inline void row3(const Rows3 *r, Py_ssize_t i, double v[3])
     v[2] = *(const double *)(p + 2 * r->col);
 }
 
+/* Row i of a run's outputs: the orientation q, and q6 into out6 when there is one. */
 static void put_rows(double *out, double *out6, Py_ssize_t i, GkQuaternion q, GkQuaternion q6)
 {
     double *o = out + 4 * i;
@@ -613,13 +614,7 @@ static PyObject *filter_run(FilterObject *f, PyObject *const *args, Py_ssize_t n
             filter_step(f, gv, av, has_mag ? mv : NULL, dt);
             /* A 6D run of the flagship reports its 6D estimate even after a 9D run. */
             const GkQuaternion q = (f->kind == KIND_ROBUST && !has_mag) ? f->u.robust.q6 : filter_quaternion(f);
-            double *o = out + 4 * i;
-            o[0] = q.w, o[1] = q.x, o[2] = q.y, o[3] = q.z;
-            if (out6) {
-                const GkQuaternion q6 = f->u.robust.q6;
-                double *o6 = out6 + 4 * i;
-                o6[0] = q6.w, o6[1] = q6.x, o6[2] = q6.y, o6[3] = q6.z;
-            }
+            put_rows(out, out6, i, q, out6 ? f->u.robust.q6 : q); /* out6: the flagship only */
         }
     Py_END_ALLOW_THREADS
     Py_RETURN_NONE;
