@@ -16,6 +16,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from urllib.parse import parse_qsl
+from gimbalkit.errors import ConfigError
 
 SINK_SCHEMES = ("dynamixel", "pca9685", "bridge")
 MODES = ("stabilise", "look-at", "manual")
@@ -38,10 +39,6 @@ _KNOWN = {
     "loop": {"rate_hz", "status_every_s"},
     "log": {"path"},
 }
-
-
-class ConfigError(ValueError):
-    """A rig config is invalid; the message names the file, the dotted key and the value."""
 
 
 @dataclass(frozen=True)

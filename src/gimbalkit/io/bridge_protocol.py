@@ -27,6 +27,7 @@ from typing import Callable, ClassVar, NamedTuple
 
 from gimbalkit.io.cobs import COBSDecodeError, cobs_decode, cobs_encode
 from gimbalkit.io.crc import crc16_ccitt_false
+from gimbalkit.errors import ProtocolError
 
 #: Header byte 0: high nibble 0xA = this protocol, low nibble = version 1.
 MAGIC = 0xA1
@@ -66,7 +67,7 @@ class AckResult(IntEnum):
     UNKNOWN_TYPE = 4
 
 
-class FrameError(ValueError):
+class FrameError(ProtocolError):
     """A frame rejected by the decoder.
 
     Attributes

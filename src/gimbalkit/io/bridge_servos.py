@@ -37,6 +37,7 @@ import numpy as np
 
 from gimbalkit.io.joints import JointLimits, JointSink
 from gimbalkit.io.servo_pulse import PulseCalibration, joint_limits_within
+from gimbalkit.errors import DeviceError
 
 #: The firmware's defaults (firmware_bridge/avr/board.h): pulses outside 1000-2000 µs are
 #: clamped by the board, and 1500 µs is its safe (parked) pulse.
@@ -47,7 +48,7 @@ FIRMWARE_SAFE_US = 1500.0
 PROTOCOL_MAX_US = 0xFFFF
 
 
-class BridgeServoError(RuntimeError):
+class BridgeServoError(DeviceError, RuntimeError):
     """A servo command the bridge board did not accept (message names the joint/port)."""
 
 

@@ -11,9 +11,10 @@ caller (see :mod:`gimbalkit.io.bridge_protocol`).
 """
 
 from __future__ import annotations
+from gimbalkit.errors import ProtocolError
 
 
-class COBSDecodeError(ValueError):
+class COBSDecodeError(ProtocolError):
     """Bytes that are not a valid COBS encoding (a zero byte, or a code past the end)."""
 
 

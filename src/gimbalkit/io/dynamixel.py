@@ -36,6 +36,7 @@ from urllib.parse import parse_qsl
 import numpy as np
 
 from gimbalkit.io.joints import JointLimits, JointSink
+from gimbalkit.errors import DeviceError
 
 try:  # the SDK is a hard dependency; import it lazily-failing with a clear message
     import dynamixel_sdk as _sdk
@@ -79,7 +80,7 @@ AX_STATUS_BITS = {1: "angle limit", 3: "range", 4: "checksum", 6: "instruction"}
 
 # ---------------------------------------------------------------------- errors ---
 
-class DynamixelError(RuntimeError):
+class DynamixelError(DeviceError, RuntimeError):
     """A Dynamixel operation failed.
 
     Attributes

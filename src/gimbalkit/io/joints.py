@@ -6,9 +6,10 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
 import numpy as np
+from gimbalkit.errors import GimbalkitError
 
 
-class JointLimitError(ValueError):
+class JointLimitError(GimbalkitError, ValueError):
     """A commanded joint position lies outside its configured limits."""
 
 

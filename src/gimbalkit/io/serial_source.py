@@ -46,6 +46,7 @@ from gimbalkit.io.device_clock import ClockUnwrapper, DeviceClockMapper
 from gimbalkit.io.sample import Sample
 from gimbalkit.io.serial_stream import SerialStreamSource, port_uri_params
 from gimbalkit.io.source import SourceURI
+from gimbalkit.errors import DeviceError
 
 #: Standard gravity, m/s² (CGPM 1901), for the accelerometer's LSB-per-g scale.
 STANDARD_GRAVITY = 9.80665
@@ -55,7 +56,7 @@ DEG = math.pi / 180.0
 CHIP_NAMES = {0x68: "MPU-6050", 0x70: "MPU-6500", 0x71: "MPU-9250", 0x73: "MPU-9255"}
 
 
-class BridgeError(RuntimeError):
+class BridgeError(DeviceError, RuntimeError):
     """The bridge board or its port misbehaved (message names the port)."""
 
 

@@ -13,9 +13,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from gimbalkit.errors import LogError
 
 
-class RecordingError(ValueError):
+class RecordingError(LogError):
     """A recording is unusable; the message names the file and what is wrong."""
 
 

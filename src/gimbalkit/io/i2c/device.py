@@ -21,6 +21,7 @@ import numpy as np
 
 from gimbalkit.io.i2c.registers import RegisterAccessor
 from gimbalkit.io.sample import Sample
+from gimbalkit.errors import DeviceError
 
 #: Standard gravity, m/s² per g (the unit accelerometer datasheets quote LSB/g in).
 STANDARD_GRAVITY = 9.80665
@@ -40,7 +41,7 @@ KNOWN_IDS = {0x68: "MPU-6050", 0x70: "MPU-6500", 0x71: "MPU-9250", 0x73: "MPU-92
              0x6A: "LSM6DSL", 0x3D: "LIS3MDL", 0x48: "AK8963", 0x09: "AK09916"}
 
 
-class I2CDeviceError(RuntimeError):
+class I2CDeviceError(DeviceError, RuntimeError):
     """A device answered, but not as the driver expects."""
 
 
@@ -59,7 +60,7 @@ class WhoAmIError(I2CDeviceError):
             chip, address, reg, found, expected)
 
 
-class I2CBusError(OSError):
+class I2CBusError(DeviceError, OSError):
     """A transfer still failed after the bounded retries (carries the last errno)."""
 
 
