@@ -37,7 +37,7 @@ def max_difference(name, rec, mag):
     with backend.using("c"):
         twin = filters.filter_class(name)
     if twin is reference:
-        raise SystemExit(f"no current compiled port of {name!r} (see gimbalkit.compiled_filters)")
+        raise SystemExit(f"no current compiled port of {name!r} (see gimbalkit.filters.compiled)")
     a = reference(rec.rate).run(rec.gyr, rec.acc, mag)
     b = twin(rec.rate).run(rec.gyr, rec.acc, mag)
     return float(np.max(np.abs(a - b)))

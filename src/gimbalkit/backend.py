@@ -10,8 +10,9 @@ reference and the fallback.
 Selection, by the environment variable ``GIMBALKIT_BACKEND`` read at import:
 
 ``auto`` (default)
-    the C core when it can be imported, else the Python reference with a one-line
-    notice on stderr;
+    the C core when it can be imported, else the Python reference, with a warning
+    logged once on the ``gimbalkit.backend`` logger (the library writes nothing to
+    stderr itself; with no logging configured, Python shows warnings on stderr);
 ``c``
     the C core, or ImportError naming the cause;
 ``python``
@@ -25,10 +26,13 @@ Selection, by the environment variable ``GIMBALKIT_BACKEND`` read at import:
 from __future__ import annotations
 
 import contextlib
+import logging
 import os
-import sys
+from types import ModuleType
 
-__all__ = ["BACKENDS", "ENV", "available", "name", "use", "using"]
+__all__ = ["BACKENDS", "ENV", "available", "core", "name", "use", "using"]
+
+_log = logging.getLogger(__name__)
 
 #: The environment variable read at import.
 ENV = "GIMBALKIT_BACKEND"
@@ -42,6 +46,7 @@ quat = None
 _core = None          # the gimbalkit._ccore module once imported
 _import_error = None  # why it could not be imported
 _active = "python"
+_warned = False       # the fallback warning is logged once per process
 
 
 def _load_core():
@@ -61,6 +66,16 @@ def available() -> bool:
     return _load_core() is not None
 
 
+def core() -> ModuleType:
+    """The compiled core module (``gimbalkit._ccore``); ImportError naming the cause when
+    it is not built. The one place that loads it: other modules reach it through here."""
+    module = _load_core()
+    if module is None:
+        raise ImportError(f"the compiled core gimbalkit._ccore is not built ({_import_error}); "
+                          "reinstall with a C compiler present (pip install -e .)")
+    return module
+
+
 def name() -> str:
     """The active backend: ``"c"`` or ``"python"``."""
     return _active
@@ -73,9 +88,9 @@ def use(backend: str) -> str:
     ----------
     backend : {"auto", "c", "python"}
         As for :data:`ENV`. ``"c"`` raises ImportError when the core is absent;
-        ``"auto"`` falls back to Python with a one-line notice on stderr.
+        ``"auto"`` falls back to Python with a logged warning.
     """
-    global quat, _active
+    global quat, _active, _warned
     choice = str(backend).strip().lower()
     if choice not in BACKENDS:
         raise ValueError(f"{ENV} must be one of {', '.join(BACKENDS)}; got {backend!r}")
@@ -88,8 +103,9 @@ def use(backend: str) -> str:
                 f"{ENV}=c but the compiled core gimbalkit._ccore is not built ({_import_error}); "
                 "reinstall with a C compiler present (pip install -e .)"
             )
-        sys.stderr.write("gimbalkit: compiled core not available, using the Python reference "
-                         f"({_import_error})\n")
+        if not _warned:
+            _warned = True
+            _log.warning("compiled core not available, using the Python reference (%s)", _import_error)
         quat, _active = None, "python"
         return _active
     from gimbalkit import compiled_quat

@@ -51,7 +51,7 @@ def reference_class():
 
 @pytest.fixture(scope="session")
 def twin_class(core):
-    """``twin_class(name)``: the compiled twin of a filter, regardless of its fingerprint."""
-    from gimbalkit import compiled_filters
+    """``twin_class(name)``: the compiled twin of a filter, whatever backend is active."""
+    from gimbalkit.filters.compiled import compiled_class
 
-    return lambda name: compiled_filters.compiled_class(_reference_class(name))
+    return lambda name: compiled_class(_reference_class(name))

@@ -58,6 +58,21 @@ def test_auto_without_core_falls_back_with_one_line_notice():
     assert len(lines) == 1 and "compiled core not available" in lines[0]
 
 
+def test_fallback_notice_is_a_logged_warning_once():
+    """The library logs (``gimbalkit.backend`` logger) instead of writing to stderr, once."""
+    r = run_python("import logging, sys\n"
+                   "records = []\n"
+                   "class Keep(logging.Handler):\n"
+                   "    def emit(self, rec): records.append((rec.name, rec.levelname, rec.getMessage()))\n"
+                   "logging.getLogger('gimbalkit').addHandler(Keep())\n"
+                   "from gimbalkit import backend\n"
+                   "backend.use('auto'); backend.use('auto')\n"
+                   "print(len(records), records[0][0], records[0][1])", block_core=True)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split() == ["1", "gimbalkit.backend", "WARNING"]
+    assert r.stderr == ""  # a handler is configured, so nothing reaches lastResort
+
+
 def test_c_without_core_raises():
     r = run_python("import gimbalkit.quat", backend="c", block_core=True)
     assert r.returncode != 0

@@ -252,24 +252,31 @@ def test_equal_over_every_broad_trial(name, broad_dir, reference_class, twin_cla
         whole_trial(path, name, reference_class, twin_class)
 
 
-def test_ports_are_current(core):
-    """Each port was proven equal to the reference as it is now (see compiled_filters)."""
-    from gimbalkit import compiled_filters
+def test_filters_create_uses_the_twin_whenever_the_c_backend_is_active(core):
+    """The choice is the backend's alone: every ported filter is its twin under C, the
+    reference under Python (equality is what the tests above prove)."""
+    from gimbalkit import backend, filters
 
-    stale = {n: compiled_filters.fingerprint(n) for n in NAMES if not compiled_filters.is_current(n)}
-    assert not stale, (
-        f"the Python reference changed since the C port of {sorted(stale)}: re-sync csrc/gk_*.c, "
-        f"run tests/ccore, then set compiled_filters.PORTED to {stale}"
-    )
-
-
-def test_filters_create_uses_the_twin_only_when_current(core):
-    from gimbalkit import backend, compiled_filters, filters
-
+    with backend.using("python"):
+        references = {n: filters.filter_class(n) for n in NAMES}
+    assert all(c.__module__.startswith("gimbalkit.filters") for c in references.values())
     with backend.using("c"):
         for n in NAMES:
             cls = filters.filter_class(n)
-            assert (cls.__mro__[1].__name__ == "Filter") == compiled_filters.is_current(n)
-    with backend.using("python"):
-        assert all(filters.filter_class(n).__module__.startswith("gimbalkit.filters") for n in NAMES)
-    assert math.isfinite(1.0)
+            assert cls.__mro__[1] is backend.core().Filter and issubclass(cls, references[n])
+
+
+def test_twin_choice_does_not_read_source_code(core):
+    """Installed from bytecode only, the twin is still chosen: nothing inspects sources."""
+    import subprocess
+    import sys
+
+    code = ("import inspect\n"
+            "def refuse(*a, **k): raise OSError('could not get source code')\n"
+            "inspect.getsource = inspect.getsourcelines = inspect.findsource = refuse\n"
+            "from gimbalkit import backend, filters\n"
+            "backend.use('c')\n"
+            "print(*(filters.filter_class(n).__mro__[1].__name__ for n in filters.names()))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split() == ["Filter"] * len(NAMES)

@@ -42,7 +42,7 @@ def filter_class(name: str) -> type[OrientationFilter]:
     module, cls = target.split(":")
     cls = getattr(importlib.import_module(module), cls)
     if _backend.name() == "c":  # the compiled twin of the reference (gimbalkit.backend)
-        from gimbalkit.compiled_filters import twin
+        from gimbalkit.filters.compiled import twin
 
         cls = twin(cls)
     return cls
