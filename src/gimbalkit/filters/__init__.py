@@ -39,8 +39,8 @@ def filter_class(name: str) -> type[OrientationFilter]:
         target = _REGISTRY[name]
     except KeyError:
         raise ValueError(f"unknown filter {name!r}; known filters: {', '.join(names())}") from None
-    module, cls = target.split(":")
-    cls = getattr(importlib.import_module(module), cls)
+    module, class_name = target.split(":")
+    cls: type[OrientationFilter] = getattr(importlib.import_module(module), class_name)
     if _backend.name() == "c":  # the compiled twin of the reference (gimbalkit.backend)
         from gimbalkit.filters.compiled import twin
 

@@ -21,11 +21,12 @@ filter.
 from __future__ import annotations
 
 from dataclasses import fields
+from typing import Any
 
 import numpy as np
 
 from gimbalkit import backend
-from gimbalkit.filters.base import check_batch_inputs
+from gimbalkit.filters.base import OrientationFilter, check_batch_inputs
 
 #: Settings handed to the C core, in the order of its settings structs (csrc/gk_*.h).
 SETTINGS = {
@@ -43,10 +44,10 @@ SETTINGS = {
     ),
 }
 
-_twins: dict[type, type] = {}
+_twins: dict[type[OrientationFilter], type[OrientationFilter]] = {}
 
 
-def twin(cls: type) -> type:
+def twin(cls: type[OrientationFilter]) -> type[OrientationFilter]:
     """The compiled twin of reference filter class ``cls``, or ``cls`` itself when the core
     has no port of it (a filter without an entry in :data:`SETTINGS`)."""
     if getattr(cls, "name", "") not in SETTINGS:
@@ -54,7 +55,7 @@ def twin(cls: type) -> type:
     return compiled_class(cls)
 
 
-def compiled_class(cls: type) -> type:
+def compiled_class(cls: type[OrientationFilter]) -> type[OrientationFilter]:
     """Build (once) the twin of ``cls``, whatever backend is active (tests compare the two)."""
     if cls in _twins:
         return _twins[cls]
@@ -90,7 +91,8 @@ def compiled_class(cls: type) -> type:
 
         run_both.__doc__ = cls.run_both.__doc__
         namespace["run_both"] = run_both
-    twin_cls = type(cls)(f"{cls.__name__}C", (backend.core().Filter, cls), namespace)
+    metaclass: Any = type(cls)  # the reference's (ABCMeta): the twin is built like a class statement
+    twin_cls: type[OrientationFilter] = metaclass(f"{cls.__name__}C", (backend.core().Filter, cls), namespace)
     _twins[cls] = twin_cls
     return twin_cls
 

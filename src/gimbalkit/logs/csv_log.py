@@ -103,8 +103,8 @@ def read_csv(path) -> Recording:
     path = Path(path)
     meta: dict[str, str] = {}
     header = None
-    rows = []
-    warn = []
+    rows: list[list[float]] = []
+    warn: list[str] = []
     text = path.read_text()
     lines = text.splitlines()
     cut_last = bool(text) and not text.endswith("\n")
@@ -152,20 +152,20 @@ def read_csv(path) -> Recording:
     if header is None:
         raise RecordingError(f"{path}: no header row; expected columns {', '.join(REQUIRED)}")
     data = np.asarray(rows, dtype=np.float64).reshape(-1, len(header))
-    col = {name: data[:, i] for i, name in enumerate(header)}
+    columns = {name: data[:, i] for i, name in enumerate(header)}
 
     def stack(names):
-        return np.column_stack([col[n] for n in names]) if all(n in col for n in names) else None
+        return np.column_stack([columns[n] for n in names]) if all(n in columns for n in names) else None
 
-    t = col["t"]
+    t = columns["t"]
     gyr, acc = stack(REQUIRED[1:4]), stack(REQUIRED[4:7])
     mag = stack(MAG)
     if mag is not None and not np.isfinite(mag).any():
         mag = None
     ref = stack(REF)
-    movement = None
-    if "movement" in col:
-        m = col["movement"]
+    movement: np.ndarray | None = None
+    if "movement" in columns:
+        m = columns["movement"]
         bad = np.flatnonzero(~np.isin(m, (0.0, 1.0)))
         if bad.size:
             raise RecordingError(f"{path}: column 'movement' must be 0 or 1; data row "

@@ -328,9 +328,9 @@ def load_mcap(path) -> McapLog:
     with path.open("rb") as fh:
         reader = NonSeekingReader(fh, decoder_factories=[DecoderFactory()], record_size_limit=None)
         try:
-            for rec in reader.iter_metadata():
-                if rec.name == "gimbalkit":
-                    metadata = dict(rec.metadata)
+            for record in reader.iter_metadata():
+                if record.name == "gimbalkit":
+                    metadata = dict(record.metadata)
         except Exception:
             pass
         fh.seek(0)
