@@ -16,6 +16,16 @@ Usage (from the repository root)::
     .venv/bin/python benchmarks/broad.py --filters robust,vqf --jobs 2
     .venv/bin/python benchmarks/broad.py --trials 01,24 --plots out/plots
     .venv/bin/python benchmarks/broad.py --from-json benchmarks/results/broad.json --markdown
+    .venv/bin/python benchmarks/broad.py --distort-mag 1                    # a fresh raw board per trial
+    .venv/bin/python benchmarks/broad.py --distort-mag 1 --calibrate-from 02   # one board, one dance
+
+``--distort-mag SEED`` applies the hard and soft iron of an uncalibrated board
+(:func:`gimbalsim.board_iron.random_board`: 25 µT hard iron, 12 % anisotropic soft iron) to
+every trial's magnetometer: a fresh board per trial (seed ``SEED + trial number``), or,
+with ``--calibrate-from TRIAL``, one board (seed ``SEED``) for all trials, calibrated once
+by :func:`gimbalkit.calibration.fit_magnetometer` on that trial's distorted magnetometer
+alone and the fit applied to every trial before any filter sees it (the real workflow: one
+calibration dance, then every run).
 
 Our filters run on the active backend (``--backend`` or ``$GIMBALKIT_BACKEND``; the
 compiled twins equal the Python reference), and are timed on both when the compiled
@@ -273,10 +283,23 @@ def available_filters() -> list[str]:
 
 
 # --------------------------------------------------------------------------- one trial
+def board_for(trial_name: str, seed: int, one_board: bool):
+    """The simulated board iron of a trial (see the module docstring)."""
+    from gimbalsim.board_iron import random_board
+
+    return random_board(seed if one_board else seed + int(trial_name[:2]))
+
+
 def run_trial(task):
     """Score every filter on one trial (runs in a worker process)."""
-    path, names, plot_dir = task
+    path, names, plot_dir, distort = task
     rec = read_broad(path)
+    if distort is not None:
+        seed, cal = distort
+        rec.mag = board_for(rec.name, seed, cal is not None).distort(rec.mag)
+        if cal is not None:
+            hard, soft = cal
+            rec.mag = (rec.mag - np.asarray(hard)) @ np.asarray(soft).T
     result = {"trial": rec.name, "group": trial_group(rec.name), "samples": len(rec),
               "scores": {}, "seconds": {}}
     curves = {}
@@ -499,7 +522,8 @@ def main(argv=None) -> int:
                     "ours: " + ", ".join(filters.names()) + "; peers: " + ", ".join(PEERS))
     ap.add_argument("--trials", help="comma-separated trial numbers or names, e.g. 01,24 (default: all)")
     ap.add_argument("--jobs", type=int, default=1, help="worker processes over trials (default 1)")
-    ap.add_argument("--json", type=Path, default=DEFAULT_JSON, help=f"output JSON (default {DEFAULT_JSON})")
+    ap.add_argument("--json", type=Path, help=f"output JSON (default {DEFAULT_JSON}, or broad-distorted.json "
+                    "/ broad-calibrated.json beside it with --distort-mag / --calibrate-from)")
     ap.add_argument("--plots", type=Path, help="write one error-over-time plot per trial here")
     ap.add_argument("--backend", choices=backend.BACKENDS,
                     help="run our filters on this backend (default: $GIMBALKIT_BACKEND or auto)")
@@ -507,9 +531,17 @@ def main(argv=None) -> int:
                     help="also print the all-trials and throughput tables as markdown")
     ap.add_argument("--from-json", type=Path, metavar="JSON",
                     help="print the report of an earlier run from its JSON instead of running")
+    ap.add_argument("--distort-mag", type=int, metavar="SEED",
+                    help="distort every magnetometer with a simulated board's hard/soft iron")
+    ap.add_argument("--calibrate-from", metavar="TRIAL",
+                    help="with --distort-mag: one board for all trials, calibrated on this trial alone")
     ap.add_argument("--throughput-samples", type=int, default=20000,
                     help="samples of the first trial used for the speed columns; 0 skips (default 20000)")
     args = ap.parse_args(argv)
+    if args.json is None:
+        stem = ("broad-calibrated" if args.calibrate_from else "broad-distorted"
+                if args.distort_mag is not None else "broad")
+        args.json = DEFAULT_JSON.with_name(stem + ".json")
 
     if args.from_json:
         doc = json.loads(args.from_json.read_text())
@@ -527,7 +559,28 @@ def main(argv=None) -> int:
         if isinstance(r, Peer) and not r.available():
             raise SystemExit(f"peer {n!r} needs the {r.package!r} package (pip install '.[bench]')")
     files = select_trials(args.data, args.trials)
-    tasks = [(str(f), names, str(args.plots) if args.plots else None) for f in files]
+    distort = None
+    calibration_report = None
+    if args.calibrate_from and args.distort_mag is None:
+        raise SystemExit("--calibrate-from needs --distort-mag SEED")
+    if args.distort_mag is not None:
+        cal = None
+        if args.calibrate_from:
+            from gimbalkit.calibration import fit_magnetometer
+
+            (src,) = select_trials(args.data, args.calibrate_from)
+            rec = read_broad(src)
+            raw = board_for(rec.name, args.distort_mag, True).distort(rec.mag)
+            fit = fit_magnetometer(raw, gyr=rec.gyr, acc=rec.acc, rate=rec.rate)
+            cal = (fit.hard_iron.tolist(), fit.soft_iron.tolist())
+            calibration_report = {"trial": rec.name, "coverage": fit.coverage,
+                                  "residual_pct": fit.residual_pct, "outliers": fit.outliers,
+                                  "field_uT": fit.field_uT, "hard_iron_uT": fit.hard_iron.tolist(),
+                                  "soft_iron": fit.soft_iron.tolist()}
+            print(f"calibrated once on {rec.name}: coverage {fit.coverage:.2f}, residual "
+                  f"{fit.residual_pct:.2f} %, {fit.outliers} outliers", file=sys.stderr)
+        distort = (args.distort_mag, cal)
+    tasks = [(str(f), names, str(args.plots) if args.plots else None, distort) for f in files]
     print(f"BROAD: {len(files)} trials from {args.data}; filters: {', '.join(names)}; "
           f"jobs {args.jobs}; our filters on the {backend.name()} backend", file=sys.stderr)
     t0 = time.perf_counter()
@@ -563,6 +616,8 @@ def main(argv=None) -> int:
                       for k, v in PUBLISHED.items() if k in names},
         "seconds": time.perf_counter() - t0,
         "cpu_count": os.cpu_count(),
+        "distort_mag": args.distort_mag,
+        "calibrate_from": calibration_report,
     }
     args.json.write_text(json.dumps(doc, indent=1))
     print(f"\nwrote {args.json}", file=sys.stderr)

@@ -164,3 +164,45 @@ def test_misaligned_gyro_is_named():
     m, a = tumble_field(rng, 400)
     with pytest.raises(ValueError, match="acc has 10 rows but mag has 400"):
         fit_magnetometer(m, acc=a[:10])
+
+
+def smooth_tumble(rate=100.0, n=9000):
+    """Orientation, body rates and specific force of a slow tumble about a wandering axis."""
+    from gimbalkit import quat
+
+    t = np.arange(n) / rate
+    w = np.column_stack([0.9 * np.sin(0.31 * t), 0.7 * np.cos(0.17 * t), 0.5 + 0.3 * np.sin(0.05 * t)])
+    q = np.empty((n, 4))
+    q[0] = [1.0, 0.0, 0.0, 0.0]
+    for k in range(1, n):
+        q[k] = quat.integrate(q[k - 1], w[k - 1], 1.0 / rate)
+    acc = quat.rotate(quat.conjugate(q), np.broadcast_to([0.0, 0.0, 9.80665], (n, 3)))
+    return q, w, acc
+
+
+def test_inertial_refinement_ignores_a_field_whose_strength_varies():
+    """A room whose field strength changes as the sensor moves (here with its attitude)
+    bends a norm-only fit; the direction fit with gyro and accelerometer does not."""
+    from gimbalkit import quat
+
+    rate = 100.0
+    q, w, acc = smooth_tumble(rate)
+    h = np.array([0.0, 25.0, -43.3])
+    m_world = np.broadcast_to(h, (len(q), 3))
+    m = quat.rotate(quat.conjugate(q), m_world)
+    m *= 1.0 + 0.03 * (m[:, :1] / 50.0) ** 2  # up to 3 % stronger when the field lies along ±x
+    rng = np.random.default_rng(12)
+    s, b = distortion(rng)
+    raw = m @ s.T + b + rng.normal(scale=0.1, size=m.shape)
+    plain = fit_magnetometer(raw)
+    aided = fit_magnetometer(raw, gyr=w, acc=acc, rate=rate)
+    assert plain.method == "ellipsoid" and aided.method == "ellipsoid+inertial"
+    w_true = np.linalg.inv(s)
+
+    def shape_err(cal):
+        a = cal.soft_iron / np.cbrt(np.linalg.det(cal.soft_iron))
+        return np.linalg.norm(a - w_true / np.cbrt(np.linalg.det(w_true)))
+
+    assert shape_err(aided) < 0.5 * shape_err(plain)
+    assert np.linalg.norm(aided.hard_iron - b) < 0.2  # µT; both fits find the offset
+    assert aided.dip_deg == pytest.approx(60.0, abs=1.0)

@@ -14,6 +14,12 @@ or through its symmetric square root ``W = sqrtm(A)`` as ``‖W (x − c)‖ = 1
 * :func:`geometric_refine` — maximum likelihood under isotropic noise on the sphere
   residual ``‖W (x − c)‖ − 1`` with ``W`` symmetric (9 unknowns), by Levenberg–Marquardt
   (Vasconcelos et al. 2011, doi:10.1109/TAES.2011.5751259).
+* :func:`direction_refine` — with the sensor's orientation known from the gyro and
+  accelerometer, the *direction* of the corrected field turned into the world frame must
+  be constant: residual ``R_k û_k − ĥ`` with ``û = W (x − c) / ‖W (x − c)‖`` (the idea of
+  Kok & Schön 2016, doi:10.1109/JSEN.2016.2569160, in a direction-only form). It ignores
+  the field's magnitude, so a field whose strength changes from place to place (a lab, a
+  desk) does not bend the fit the way it bends the norm fits.
 
 The algebraic fits work on data centred and scaled to unit RMS radius first: ``DᵀD``
 holds fourth powers, and raw sensor units would make it hopelessly ill-conditioned.
@@ -193,3 +199,83 @@ def geometric_refine(
     c = mu + scale * res.x[:3]
     w = sym_from_params(res.x[3:]) / scale
     return c, w, res.converged
+
+
+def _basis() -> list[np.ndarray]:
+    out = []
+    for i, j in _PAIRS:
+        e = np.zeros((3, 3))
+        e[i, j] = e[j, i] = 1.0
+        out.append(e)
+    return out
+
+
+def direction_refine(
+    points: np.ndarray, rotations: np.ndarray, centre: np.ndarray, w: np.ndarray, max_iter: int = 50
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+    """Refine centre and symmetric shape so that the world-frame field direction is constant.
+
+    Parameters
+    ----------
+    points : numpy.ndarray, shape (N, 3)
+        Raw field samples.
+    rotations : numpy.ndarray, shape (N, 3, 3)
+        Sensor-to-world rotation of each sample (heading may be arbitrary but must not
+        drift much over the recording: a 6D estimate of a few minutes).
+    centre : numpy.ndarray, shape (3,)
+        Starting centre.
+    w : numpy.ndarray, shape (3, 3)
+        Starting symmetric ``W``.
+    max_iter : int
+        Most Levenberg–Marquardt steps.
+
+    Returns
+    -------
+    (centre, W, h, converged)
+        Centre (3,), symmetric ``W`` (3, 3) with ``det W`` as started (the scale is not
+        observable from directions), the unit world-frame field direction ``h`` (3,), and
+        whether the solver converged.
+    """
+    _, mu, scale = _normalise(points)
+    x = (points - mu) / scale
+    w0 = w * scale
+    det0 = float(np.linalg.det(w0)) ** (1.0 / 3.0)
+    w0 = w0 / det0
+    u0 = (x - (centre - mu) / scale) @ w0
+    u0 /= np.linalg.norm(u0, axis=1, keepdims=True)
+    h0 = np.einsum("nij,nj->i", rotations, u0)
+    h0 /= np.linalg.norm(h0)
+    theta0 = np.concatenate(
+        [(centre - mu) / scale, sym_params(w0), [np.arctan2(h0[1], h0[0]), np.arcsin(h0[2])]]
+    )
+    basis = _basis()
+    n = len(x)
+    eye = np.eye(3)
+    weight = np.sqrt(n)  # the scale of W is free: hold its trace near 3 with a weighted row
+
+    def fun(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        c, wm, az, el = theta[:3], sym_from_params(theta[3:9]), theta[9], theta[10]
+        h = np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+        d = x - c
+        v = d @ wm
+        norm = np.linalg.norm(v, axis=1)
+        u = v / norm[:, None]
+        r = np.einsum("nij,nj->ni", rotations, u) - h
+        proj = (eye - u[:, :, None] * u[:, None, :]) / norm[:, None, None]
+        rp = rotations @ proj
+        jac = np.zeros((3 * n + 1, 11))
+        jac[: 3 * n, :3] = (-(rp @ wm)).reshape(3 * n, 3)
+        for k, e in enumerate(basis):
+            jac[: 3 * n, 3 + k] = np.einsum("nij,nj->ni", rp, d @ e).ravel()
+        dh_daz = np.array([-np.cos(el) * np.sin(az), np.cos(el) * np.cos(az), 0.0])
+        dh_del = np.array([-np.sin(el) * np.cos(az), -np.sin(el) * np.sin(az), np.cos(el)])
+        jac[: 3 * n, 9] = -np.tile(dh_daz, n)
+        jac[: 3 * n, 10] = -np.tile(dh_del, n)
+        jac[3 * n, 3:6] = weight / 3.0
+        return np.append(r.ravel(), weight * (np.trace(wm) / 3.0 - 1.0)), jac
+
+    res = levenberg_marquardt(fun, theta0, max_iter=max_iter)
+    az, el = res.x[9], res.x[10]
+    h = np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+    w_out = sym_from_params(res.x[3:9]) * det0 / scale
+    return mu + scale * res.x[:3], w_out, h, res.converged

@@ -24,7 +24,15 @@ The fit (:func:`fit_magnetometer`):
 4. Outliers (a disturbance during the dance) — residuals beyond :data:`OUTLIER_SIGMAS`
    robust standard deviations (1.4826 × median absolute deviation) — are removed and the
    fit repeated, at most three times.
-5. The covered share of the sphere of calibrated field directions is checked against
+5. With ``gyr``, ``acc`` and ``rate`` all given, the flagship filter's 6D orientation
+   (gyro and accelerometer only) turns each corrected sample into the world frame, and
+   hard iron and shape are refined so that the field's *direction* there stays constant
+   (:func:`~gimbalkit.calibration.ellipsoid.direction_refine`). A real room's field
+   changes strength from place to place; the norm fits absorb that into a wrong shape,
+   the direction fit does not (on BROAD's lab-calibrated trial 02, the norm fit alone
+   moves the flagship's 9D mean over all 20 trials from 1.58° to 2.12°, the refined fit
+   to 1.88°).
+6. The covered share of the sphere of calibrated field directions is checked against
    :data:`MIN_COVERAGE`.
 """
 
@@ -36,7 +44,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gimbalkit.calibration.coverage import InsufficientCoverage, coverage, missing_axes, region_counts
-from gimbalkit.calibration.ellipsoid import algebraic_fit, ellipsoid_specific_fit, geometric_refine, spd_sqrt
+from gimbalkit.calibration.ellipsoid import (
+    algebraic_fit,
+    direction_refine,
+    ellipsoid_specific_fit,
+    geometric_refine,
+    spd_sqrt,
+)
 from gimbalkit.calibration.inputs import vectors
 
 __all__ = [
@@ -63,6 +77,8 @@ _DIP_ACC_TOL = 0.5
 #: ... and ‖gyr‖ below this (rad/s) when the gyro is given.
 _DIP_GYR_MAX = 0.35
 _G = 9.80665
+#: At most this many samples (evenly spaced) enter the direction refinement.
+_DIRECTION_SAMPLES = 4000
 
 
 @dataclass
@@ -97,6 +113,9 @@ class MagCalibration:
         the field's magnitude).
     region_counts : numpy.ndarray, shape (100,)
         Samples per equal-area region (for coverage displays).
+    method : str
+        ``"ellipsoid"`` (norm fit only) or ``"ellipsoid+inertial"`` (refined on the
+        field's world-frame direction with the gyro and accelerometer).
     """
 
     hard_iron: np.ndarray
@@ -110,6 +129,7 @@ class MagCalibration:
     dip_deg: float | None = None
     gyro_consistency_uT_s: float | None = None
     region_counts: np.ndarray = field(default_factory=lambda: np.zeros(100, dtype=np.int64))
+    method: str = "ellipsoid"
 
     def apply(self, mag) -> np.ndarray:
         """Calibrated field, µT, for raw readings ``mag`` of shape ``(..., 3)`` (µT)."""
@@ -183,10 +203,8 @@ def fit_magnetometer(
     """
     m_all = vectors(mag, "mag")
     n_all = len(m_all)
-    extra = {
-        "gyr": None if gyr is None else vectors(gyr, "gyr", rows=n_all),
-        "acc": None if acc is None else vectors(acc, "acc", rows=n_all),
-    }
+    gyr_a = None if gyr is None else vectors(gyr, "gyr", rows=n_all)
+    acc_a = None if acc is None else vectors(acc, "acc", rows=n_all)
     if rate is not None and not (np.isfinite(rate) and rate > 0):
         raise ValueError(f"rate must be a positive number of Hz, got {rate!r}")
     if field_uT is not None and not (np.isfinite(field_uT) and field_uT > 0):
@@ -227,6 +245,14 @@ def fit_magnetometer(
                 f"mag: only {np.count_nonzero(keep)} of {len(m)} samples agree on one "
                 "ellipsoid; the field was disturbed during the dance"
             )
+    method, h_world = "ellipsoid", None
+    if gyr_a is not None and acc_a is not None and rate is not None:
+        rot, ok = _orientations(gyr_a, acc_a, float(rate), idx)
+        if np.count_nonzero(keep & ok) >= MIN_SAMPLES:
+            sel = np.flatnonzero(keep & ok)[:: max(1, int(np.count_nonzero(keep & ok)) // _DIRECTION_SAMPLES)]
+            centre, w, h_world, _ = direction_refine(m[sel], rot[sel], centre, w)
+            w = spd_sqrt(w @ w)
+            method = "ellipsoid+inertial"
     scale = float(np.linalg.det(w)) ** (-1.0 / 3.0) if field_uT is None else float(field_uT)
     soft = scale * w
     cal = (m - centre) @ soft.T
@@ -249,17 +275,32 @@ def fit_magnetometer(
         dropped_nan=dropped,
         outliers=int(len(m) - np.count_nonzero(keep)),
         region_counts=region_counts(cal[keep]),
+        method=method,
     )
     rows = idx[keep]
-    if extra["acc"] is not None:
+    if h_world is not None:
+        result.dip_deg = float(np.degrees(-np.arcsin(np.clip(h_world[2], -1.0, 1.0))))
+    elif acc_a is not None:
         result.dip_deg = _dip(
             result.apply(m_all[rows]),
-            extra["acc"][rows],
-            None if extra["gyr"] is None else extra["gyr"][rows],
+            acc_a[rows],
+            None if gyr_a is None else gyr_a[rows],
         )
-    if extra["gyr"] is not None and rate is not None:
-        result.gyro_consistency_uT_s = _gyro_consistency(result.apply(m_all), extra["gyr"], float(rate), rows)
+    if gyr_a is not None and rate is not None:
+        result.gyro_consistency_uT_s = _gyro_consistency(result.apply(m_all), gyr_a, float(rate), rows)
     return result
+
+
+def _orientations(
+    gyr: np.ndarray, acc: np.ndarray, rate: float, rows: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Sensor-to-world rotation matrices (the flagship's 6D estimate) at ``rows``, and which
+    of them are usable (finite inputs)."""
+    from gimbalkit import filters, quat
+
+    q = filters.create(filters.DEFAULT, rate).run(gyr, acc, None)
+    ok = np.all(np.isfinite(gyr[rows]), axis=1) & np.all(np.isfinite(acc[rows]), axis=1)
+    return quat.to_matrix(q[rows]), ok
 
 
 def _dip(m_cal: np.ndarray, acc: np.ndarray, gyr: np.ndarray | None) -> float | None:
