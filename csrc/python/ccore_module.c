@@ -28,16 +28,26 @@
 
 /* ------------------------------------------------------------------ array helpers */
 
-/* Rows of `width` doubles of a C-contiguous float64 array; -1 with TypeError else. */
-static Py_ssize_t array_rows(PyObject *obj, int width, double **data, const char *name)
+/* Rows of `width` doubles of a C-contiguous, aligned, native-byte-order float64 array; -1
+ * with TypeError else. An output (`writeable`) must also be writeable: the kernels write
+ * through the pointer, so a read-only view (np.frombuffer over bytes, a broadcast) would
+ * otherwise be mutated behind numpy's back. A float64 of the other byte order ('>f8' on
+ * x86/ARM) has NPY_DOUBLE as its type number but its bytes would be read as garbage. */
+static Py_ssize_t array_rows(PyObject *obj, int width, double **data, const char *name, int writeable)
 {
     if (!PyArray_Check(obj)) {
         PyErr_Format(PyExc_TypeError, "%s must be a numpy array", name);
         return -1;
     }
     PyArrayObject *a = (PyArrayObject *)obj;
-    if (PyArray_TYPE(a) != NPY_DOUBLE || !PyArray_IS_C_CONTIGUOUS(a) || !PyArray_ISALIGNED(a)) {
-        PyErr_Format(PyExc_TypeError, "%s must be a C-contiguous, aligned float64 array", name);
+    if (PyArray_TYPE(a) != NPY_DOUBLE || !PyArray_ISNOTSWAPPED(a) || !PyArray_IS_C_CONTIGUOUS(a)
+        || !PyArray_ISALIGNED(a)) {
+        PyErr_Format(PyExc_TypeError, "%s must be a C-contiguous, aligned, native-byte-order float64 array",
+                     name);
+        return -1;
+    }
+    if (writeable && !PyArray_ISWRITEABLE(a)) {
+        PyErr_Format(PyExc_ValueError, "%s is read-only; pass a writeable output array", name);
         return -1;
     }
     npy_intp size = PyArray_SIZE(a);
@@ -80,13 +90,13 @@ static PyObject *run_binary(PyObject *const *args, Py_ssize_t nargs, BinaryKerne
         return NULL;
     }
     double *a, *b, *out;
-    Py_ssize_t na = array_rows(args[0], wa, &a, "a");
+    Py_ssize_t na = array_rows(args[0], wa, &a, "a", 0);
     if (na < 0)
         return NULL;
-    Py_ssize_t nb = array_rows(args[1], wb, &b, "b");
+    Py_ssize_t nb = array_rows(args[1], wb, &b, "b", 0);
     if (nb < 0)
         return NULL;
-    Py_ssize_t n = array_rows(args[2], wo, &out, "out");
+    Py_ssize_t n = array_rows(args[2], wo, &out, "out", 1);
     if (n < 0)
         return NULL;
     size_t sa, sb;
@@ -119,19 +129,19 @@ static PyObject *py_slerp(PyObject *self, PyObject *const *args, Py_ssize_t narg
         return NULL;
     }
     double *q0, *q1, *t, *out;
-    Py_ssize_t n0 = array_rows(args[0], 4, &q0, "q0");
+    Py_ssize_t n0 = array_rows(args[0], 4, &q0, "q0", 0);
     if (n0 < 0)
         return NULL;
-    Py_ssize_t n1 = array_rows(args[1], 4, &q1, "q1");
+    Py_ssize_t n1 = array_rows(args[1], 4, &q1, "q1", 0);
     if (n1 < 0)
         return NULL;
-    Py_ssize_t nt = array_rows(args[2], 1, &t, "t");
+    Py_ssize_t nt = array_rows(args[2], 1, &t, "t", 0);
     if (nt < 0)
         return NULL;
     double threshold = PyFloat_AsDouble(args[3]);
     if (threshold == -1.0 && PyErr_Occurred())
         return NULL;
-    Py_ssize_t n = array_rows(args[4], 4, &out, "out");
+    Py_ssize_t n = array_rows(args[4], 4, &out, "out", 1);
     if (n < 0)
         return NULL;
     size_t s0, s1, st;
@@ -179,10 +189,10 @@ static PyObject *run_unary(PyObject *const *args, Py_ssize_t nargs, UnaryKernel 
         return NULL;
     }
     double *a, *out;
-    Py_ssize_t na = array_rows(args[0], wi, &a, "a");
+    Py_ssize_t na = array_rows(args[0], wi, &a, "a", 0);
     if (na < 0)
         return NULL;
-    Py_ssize_t n = array_rows(args[1], wo, &out, "out");
+    Py_ssize_t n = array_rows(args[1], wo, &out, "out", 1);
     if (n < 0)
         return NULL;
     if (na != n) {
@@ -246,13 +256,13 @@ static PyObject *py_from_euler(PyObject *self, PyObject *const *args, Py_ssize_t
     if (parse_sequence(args[0], args[1], &seq))
         return NULL;
     double *a, *out;
-    Py_ssize_t na = array_rows(args[2], 3, &a, "angles");
+    Py_ssize_t na = array_rows(args[2], 3, &a, "angles", 0);
     if (na < 0)
         return NULL;
     double scale = PyFloat_AsDouble(args[3]);
     if (scale == -1.0 && PyErr_Occurred())
         return NULL;
-    Py_ssize_t n = array_rows(args[4], 4, &out, "out");
+    Py_ssize_t n = array_rows(args[4], 4, &out, "out", 1);
     if (n < 0)
         return NULL;
     if (na != n) {
@@ -278,7 +288,7 @@ static PyObject *py_to_euler(PyObject *self, PyObject *const *args, Py_ssize_t n
     if (parse_sequence(args[0], args[1], &seq))
         return NULL;
     double *q, *out;
-    Py_ssize_t nq = array_rows(args[2], 4, &q, "q");
+    Py_ssize_t nq = array_rows(args[2], 4, &q, "q", 0);
     if (nq < 0)
         return NULL;
     double tol = PyFloat_AsDouble(args[3]);
@@ -287,7 +297,7 @@ static PyObject *py_to_euler(PyObject *self, PyObject *const *args, Py_ssize_t n
     double unit = PyFloat_AsDouble(args[4]);
     if (unit == -1.0 && PyErr_Occurred())
         return NULL;
-    Py_ssize_t n = array_rows(args[5], 3, &out, "out");
+    Py_ssize_t n = array_rows(args[5], 3, &out, "out", 1);
     if (n < 0)
         return NULL;
     if (nq != n) {
@@ -389,7 +399,10 @@ static int read3(PyObject *o, double v[3], const char *name)
 {
     if (PyArray_CheckExact(o)) {
         PyArrayObject *a = (PyArrayObject *)o;
-        if (PyArray_TYPE(a) == NPY_DOUBLE && PyArray_NDIM(a) == 1 && PyArray_DIM(a, 0) == 3) {
+        /* Native float64 only: any other byte order goes the sequence way, whose item
+         * conversion respects it. */
+        if (PyArray_TYPE(a) == NPY_DOUBLE && PyArray_ISNOTSWAPPED(a) && PyArray_NDIM(a) == 1
+            && PyArray_DIM(a, 0) == 3) {
             const char *p = PyArray_BYTES(a);
             const npy_intp s = PyArray_STRIDE(a, 0);
             memcpy(&v[0], p, sizeof(double));
@@ -504,7 +517,7 @@ static PyObject *filter_update(FilterObject *f, PyObject *const *args, Py_ssize_
     return new_quaternion(filter_quaternion(f));
 }
 
-/* An (N, 3) float64 array of any strides, read row by row without a copy. */
+/* An (N, 3) native-byte-order float64 array of any strides, read row by row without a copy. */
 typedef struct {
     const char *base;
     npy_intp row, col; /* byte strides */
@@ -517,9 +530,10 @@ static Py_ssize_t rows3(PyObject *obj, Rows3 *r, const char *name)
         return -1;
     }
     PyArrayObject *a = (PyArrayObject *)obj;
-    if (PyArray_TYPE(a) != NPY_DOUBLE || !PyArray_ISALIGNED(a) || PyArray_NDIM(a) != 2
-        || PyArray_DIM(a, 1) != 3) {
-        PyErr_Format(PyExc_TypeError, "%s must be an aligned float64 array of shape (N, 3)", name);
+    if (PyArray_TYPE(a) != NPY_DOUBLE || !PyArray_ISNOTSWAPPED(a) || !PyArray_ISALIGNED(a)
+        || PyArray_NDIM(a) != 2 || PyArray_DIM(a, 1) != 3) {
+        PyErr_Format(PyExc_TypeError, "%s must be an aligned, native-byte-order float64 array of shape (N, 3)",
+                     name);
         return -1;
     }
     r->base = PyArray_BYTES(a);
@@ -592,9 +606,9 @@ static PyObject *filter_run(FilterObject *f, PyObject *const *args, Py_ssize_t n
         goto shape;
     if (has_mag && rows3(args[2], &m, "mag") != n)
         goto shape;
-    if (array_rows(args[3], 4, &out, "out") != n)
+    if (array_rows(args[3], 4, &out, "out", 1) != n)
         goto shape;
-    if (nargs == 5 && args[4] != Py_None && array_rows(args[4], 4, &out6, "out6") != n)
+    if (nargs == 5 && args[4] != Py_None && array_rows(args[4], 4, &out6, "out6", 1) != n)
         goto shape;
     if (out6 && f->kind != KIND_ROBUST) {
         PyErr_SetString(PyExc_TypeError, "out6 is only for the flagship filter");
