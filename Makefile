@@ -5,7 +5,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-fast bench toolchain clean
+.PHONY: demo test test-fast test-asan bench toolchain clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -20,9 +20,16 @@ toolchain:
 demo: $(STAMP)
 	$(VENV)/bin/gimbalkit demo
 
-# Whole suite: the fast default set plus the tests marked slow.
+# Whole suite: the fast default set plus the tests marked slow, then the compiled core's
+# tests again on an AddressSanitizer + UndefinedBehaviorSanitizer build.
 test: $(STAMP) toolchain
 	$(PY) -m pytest -m 'not hardware' -q
+	$(MAKE) test-asan
+
+# tests/ccore on a sanitizer build of the C core (build/asan/); skipped, with a notice,
+# where the compiler has no sanitizer runtime.
+test-asan: $(STAMP)
+	sh csrc/sanitize.sh $(PY)
 
 # The fast default set only, for the edit-test loop.
 test-fast: $(STAMP)
