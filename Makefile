@@ -5,7 +5,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-fast test-asan bench toolchain clean
+.PHONY: demo test test-fast test-asan fuzz bench toolchain clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -34,6 +34,15 @@ test-asan: $(STAMP)
 # The fast default set only, for the edit-test loop.
 test-fast: $(STAMP)
 	$(PY) -m pytest -q
+
+# Long coverage-guided fuzz runs of every reader (tests/fuzz/README.md).
+FUZZ_RUNS ?= 20000
+fuzz: $(STAMP)
+	$(PY) -m pip install -q atheris
+	for h in tests/fuzz/fuzz_*.py; do \
+		case $$h in */fuzz_target.py) continue;; esac; \
+		echo "== $$h"; $(PY) $$h -runs=$(FUZZ_RUNS) tests/data || exit 1; \
+	done
 
 bench: $(STAMP)
 	$(PY) -m pip install -q -e '.[test,bench]'

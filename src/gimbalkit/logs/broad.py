@@ -13,10 +13,13 @@ project's test data), via :func:`read_broad_arrays`.
 
 from __future__ import annotations
 
+import zipfile
+import zlib
 from pathlib import Path
 
 import numpy as np
 
+from gimbalkit.logs.matfile import read_matfile
 from gimbalkit.logs.recording import Recording, RecordingError, check_recording
 
 #: Keys a BROAD trial must carry (``opt_quat`` and ``movement`` are needed for scoring).
@@ -126,22 +129,16 @@ def read_broad(path) -> Recording:
         Unreadable file, missing keys, mismatched lengths, bad shapes.
     """
     path = Path(path)
-    try:
-        if path.suffix.lower() == ".npz":
+    if path.suffix.lower() == ".npz":
+        try:
             with np.load(path, allow_pickle=False) as z:
                 data = {k: z[k] for k in z.files}
-        else:
-            # scipy is needed only to read MATLAB files; imported here so that the
-            # library imports without it.
-            from scipy.io import loadmat
-
-            data = loadmat(str(path))
-    except RecordingError:
-        raise
-    except (OSError, ValueError, NotImplementedError, TypeError) as exc:
-        raise RecordingError(f"{path}: not a readable BROAD file ({exc})") from exc
-    except ImportError as exc:  # pragma: no cover - scipy is a test/bench dependency
-        raise RecordingError(f"{path}: reading .mat files needs scipy ({exc})") from exc
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
+            raise RecordingError(f"{path}: not a readable .npz excerpt ({type(exc).__name__}: {exc})") from None
+    else:
+        # Our own strict reader, not scipy's loadmat: a damaged file must give an error,
+        # never a crash (gimbalkit.logs.matfile).
+        data = read_matfile(path).variables
     return read_broad_arrays(data, where=str(path), name=path.stem)
 
 

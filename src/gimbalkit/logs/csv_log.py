@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gimbalkit.logs.recording import Recording, RecordingError, check_recording
+from gimbalkit.logs.recording import Recording, RecordingError, check_recording, rate_from_times, read_text
 
 REQUIRED = ("t", "gx", "gy", "gz", "ax", "ay", "az")
 MAG = ("mx", "my", "mz")
@@ -105,7 +105,7 @@ def read_csv(path) -> Recording:
     header = None
     rows: list[list[float]] = []
     warn: list[str] = []
-    text = path.read_text()
+    text = read_text(path)
     lines = text.splitlines()
     cut_last = bool(text) and not text.endswith("\n")
     for lineno, line in enumerate(lines, start=1):
@@ -177,7 +177,7 @@ def read_csv(path) -> Recording:
         except ValueError:
             raise RecordingError(f"{path}: # rate_hz={meta['rate_hz']!r} is not a number") from None
     else:
-        rate = 1.0 / float(np.median(np.diff(t))) if len(t) > 1 else 1.0
+        rate = rate_from_times(t, str(path))
     rec = Recording(t=t, gyr=gyr, acc=acc, mag=mag, rate=rate, ref_quat=ref,
                     movement=movement, name=path.stem,
                     source=str(path), info=meta.get("info", ""), warnings=warn)
@@ -188,7 +188,7 @@ def read_estimates(path) -> np.ndarray | None:
     """The ``est_q*`` columns of a CSV log, (N, 4), or None when it has none."""
     rec_rows = []
     header = None
-    for line in Path(path).read_text().splitlines():
+    for line in read_text(Path(path)).splitlines():
         if not line.strip() or line.startswith("#"):
             continue
         cells = next(csv.reader([line]))

@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gimbalkit.logs.recording import Recording, RecordingError
+from gimbalkit.logs.recording import Recording, RecordingError, rate_from_times
 
 TOPIC_IMU = "/imu"
 TOPIC_MAG = "/imu/mag"
@@ -369,7 +369,11 @@ def load_mcap(path) -> McapLog:
     if not t:
         why = f" (stopped at: {problem})" if problem else ""
         raise RecordingError(f"{path}: no sensor_msgs/msg/Imu messages{why}")
-    offset = int(metadata.get("clock_offset_ns", "0") or 0)
+    try:
+        offset = int(metadata.get("clock_offset_ns", "0") or 0)
+    except ValueError:
+        raise RecordingError(f"{path}: damaged metadata: clock_offset_ns = "
+                             f"{metadata.get('clock_offset_ns')!r} is not an integer") from None
 
     def secs(ns_list):
         # Subtract the offset in integer ns first: float seconds of a wall-clock date
@@ -400,9 +404,12 @@ def load_mcap(path) -> McapLog:
         t_s, gyr_a, acc_a = t_s[keep], gyr_a[keep], acc_a[keep]
         if mag_a is not None:
             mag_a = mag_a[keep]
-    rate = float(metadata.get("rate_hz", "0") or 0.0)
+    try:
+        rate = float(metadata.get("rate_hz", "0") or 0.0)
+    except ValueError:
+        rate = 0.0  # a damaged metadata record: fall back on the stamps
     if not rate > 0:
-        rate = 1.0 / float(np.median(np.diff(t_s))) if len(t_s) > 1 else 1.0
+        rate = rate_from_times(t_s, str(path))
     if truncated:
         warn.insert(0, f"{path}: log is truncated (cut mid-write: {problem}); replaying the "
                        f"{len(t_s)} samples up to the cut ({t_s[-1] - t_s[0]:.2f} s)")

@@ -109,6 +109,35 @@ def read_recording(path) -> Recording:
     return getattr(importlib.import_module(module), func)(path)
 
 
+def read_text(path: Path) -> str:
+    """A log's text (UTF-8); RecordingError naming the file when it is missing or undecodable."""
+    try:
+        return path.read_bytes().decode("utf-8")
+    except FileNotFoundError:
+        raise RecordingError(f"{path}: file not found") from None
+    except OSError as exc:
+        raise RecordingError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise RecordingError(f"{path}: not UTF-8 text (byte {exc.start} is 0x{exc.object[exc.start]:02x}); "
+                             "save the file as UTF-8") from None
+
+
+def rate_from_times(t: np.ndarray, where: str) -> float:
+    """Nominal sample rate, Hz, of timestamps ``t`` (s): the median interval's inverse, or
+    the mean rate when most intervals are repeats; RecordingError when neither is positive."""
+    if len(t) < 2:
+        return 1.0
+    d = np.diff(t)
+    med = float(np.median(d))
+    if med > 0 and np.isfinite(med):
+        return 1.0 / med
+    span = float(t[-1] - t[0])
+    if span > 0 and np.isfinite(span):
+        return (len(t) - 1) / span
+    raise RecordingError(f"{where}: cannot tell the sample rate: the timestamps do not advance; "
+                         "add a '# rate_hz=...' line")
+
+
 def _first(mask: np.ndarray) -> int:
     return int(np.flatnonzero(mask)[0])
 

@@ -1,0 +1,11 @@
+"""atheris harness: the MCAP log reader (gimbalkit.logs.mcap_log through read_recording)."""
+
+import atheris
+
+with atheris.instrument_imports():
+    from fuzz_target import file_target, main
+
+    from gimbalkit.logs.recording import read_recording
+
+if __name__ == "__main__":
+    main(file_target(".mcap", read_recording))
