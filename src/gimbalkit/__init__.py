@@ -9,6 +9,22 @@ Conventions (one set, everywhere):
 * Units are SI: rad, rad/s, m/s², µT, seconds. Degrees only at user-facing edges.
 """
 
-__version__ = "0.1.0"
-
 __all__ = ["__version__"]
+
+
+def __getattr__(name: str) -> str:
+    """``__version__``: the installed distribution's version, read on first use.
+
+    Its one source is ``pyproject.toml``. It is looked up lazily because
+    ``importlib.metadata`` costs ~50 ms to import, more than the rest of ``import gimbalkit``.
+    """
+    if name != "__version__":
+        raise AttributeError(f"module 'gimbalkit' has no attribute {name!r}")
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        value = version("gimbalkit")
+    except PackageNotFoundError:  # a source tree that was never installed
+        value = "0+unknown"
+    globals()["__version__"] = value
+    return value
