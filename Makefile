@@ -5,7 +5,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-fast bench toolchain clean
+.PHONY: demo test test-fast bench docs toolchain clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -20,8 +20,9 @@ toolchain:
 demo: $(STAMP)
 	$(VENV)/bin/gimbalkit demo
 
-# Whole suite: the fast default set plus the tests marked slow.
-test: $(STAMP) toolchain
+# Whole suite: the docs build (warnings are errors), then the fast default set plus the
+# tests marked slow.
+test: $(STAMP) toolchain docs
 	$(PY) -m pytest -m 'not hardware' -q
 
 # The fast default set only, for the edit-test loop.
@@ -33,5 +34,17 @@ bench: $(STAMP)
 	$(PY) benchmarks/quat.py
 	$(PY) benchmarks/broad.py
 
+# The documentation site (guides + API reference from the docstrings) into site/;
+# --strict turns every warning (a broken link, a bad docstring) into an error.
+DOCS_STAMP := $(VENV)/.docs-installed
+# Only the extra's packages: the package itself is already installed (editable) by $(STAMP).
+$(DOCS_STAMP): $(STAMP) pyproject.toml
+	$(PY) -c "import tomllib; print('\n'.join(tomllib.load(open('pyproject.toml', 'rb'))['project']['optional-dependencies']['docs']))" > $(VENV)/docs-requirements.txt
+	$(PY) -m pip install -q -r $(VENV)/docs-requirements.txt
+	touch $@
+
+docs: $(DOCS_STAMP)
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --site-dir site
+
 clean:
-	rm -rf $(VENV) build firmware_bridge/build src/*.egg-info
+	rm -rf $(VENV) build firmware_bridge/build src/*.egg-info site
