@@ -1,6 +1,5 @@
 site_name: gimbalkit
 site_description: Quaternion orientation pipeline for real IMU and pan-tilt servo hardware, with a simulated twin of every device
-repo_name: gimbalkit
 docs_dir: docs
 site_dir: site
 strict: true
