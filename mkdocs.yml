@@ -92,6 +92,7 @@ nav:
       - gimbalkit.backend: api/backend.md
       - gimbalkit.control: api/control.md
       - gimbalkit.logs: api/logs.md
+      - gimbalkit.calibration: api/calibration.md
       - gimbalkit.accuracy: api/accuracy.md
       - Devices: api/devices.md
       - gimbalsim: api/gimbalsim.md
