@@ -5,7 +5,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-fast test-asan fuzz bench docs toolchain clean
+.PHONY: demo test test-fast test-asan lint fuzz bench docs toolchain clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -35,6 +35,18 @@ test-asan: $(STAMP)
 # The fast default set only, for the edit-test loop.
 test-fast: $(STAMP)
 	$(PY) -m pytest -q
+
+# Lint, format check and type check of the library and the simulators (config in pyproject.toml).
+LINT_STAMP := $(VENV)/.lint-installed
+$(LINT_STAMP): $(STAMP) pyproject.toml
+	$(PY) -c "import tomllib; print('\n'.join(tomllib.load(open('pyproject.toml', 'rb'))['project']['optional-dependencies']['lint']))" > $(VENV)/lint-requirements.txt
+	$(PY) -m pip install -q -r $(VENV)/lint-requirements.txt
+	touch $@
+
+lint: $(LINT_STAMP)
+	$(VENV)/bin/ruff check src sim tests benchmarks
+	$(VENV)/bin/ruff format --check src sim tests benchmarks
+	$(VENV)/bin/mypy
 
 # Long coverage-guided fuzz runs of every reader (tests/fuzz/README.md).
 FUZZ_RUNS ?= 20000
