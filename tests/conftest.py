@@ -2,9 +2,19 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+# CI (CI=true) runs every property test on the same derandomised examples, so a run
+# passes or fails on the code alone, never on which random inputs a run happened to draw;
+# a developer's run keeps exploring new inputs (and the examples it finds failing are
+# replayed from hypothesis's local database).
+settings.register_profile("ci", derandomize=True, database=None, print_blob=True)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
 
 REPO = Path(__file__).resolve().parents[1]
 #: The project's shared folder (BROAD data, references) sits beside the checkout; a
