@@ -36,7 +36,7 @@ import time
 from contextlib import contextmanager
 from pathlib import Path
 
-from gimbalkit.io.dynamixel import DynamixelBus, DynamixelCommError
+from gimbalkit.devices.dynamixel import DynamixelBus, DynamixelCommError
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_JSON = REPO / "benchmarks" / "results" / "dynamixel_cycle.json"

@@ -47,8 +47,8 @@ def compute_per_cycle(cycles: int, loop_rate: float, imu_rate: float,
     from gimbalkit.control.modes import PointingController, Stabilise
     from gimbalkit.control.session import servo_limits
     from gimbalkit.control.trajectory import SlerpTrajectory
-    from gimbalkit.io.dynamixel import DynamixelBus, DynamixelJoints, JointSpec
-    from gimbalkit.io.joints import JointLimits
+    from gimbalkit.devices.dynamixel import DynamixelBus, DynamixelJoints, JointSpec
+    from gimbalkit.devices.sink import JointLimits
     from gimbalsim.rig import DynamixelSimProcess, EulerBaselineController, RigTruth, build_scenario
 
     scen = build_scenario("handheld")

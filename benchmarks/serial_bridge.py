@@ -33,9 +33,9 @@ from pathlib import Path
 
 import numpy as np
 
-from gimbalkit.io.bridge_protocol import FrameDecoder, Info, Sample6, encode_frame
-from gimbalkit.io.device_clock import ClockUnwrapper, DeviceClockMapper
-from gimbalkit.io.serial_source import BridgeSource, sample_from_frame, scales_from_info
+from gimbalkit.devices.bridge.protocol import FrameDecoder, Info, Sample6, encode_frame
+from gimbalkit.devices.bridge.clock import ClockUnwrapper, DeviceClockMapper
+from gimbalkit.devices.bridge.source import BridgeSource, sample_from_frame, scales_from_info
 
 REPO = Path(__file__).resolve().parents[1]
 OUT = REPO / "benchmarks" / "results" / "serial_bridge.json"

@@ -76,7 +76,7 @@ class Tap:
     def __init__(self, port, baud):
         import serial
 
-        from gimbalkit.io.bridge_protocol import FrameDecoder
+        from gimbalkit.devices.bridge.protocol import FrameDecoder
 
         self.ser = serial.Serial(port, baud, timeout=0, write_timeout=1.0)
         self.dec = FrameDecoder(synced=False)
@@ -96,7 +96,7 @@ class Tap:
 
 
 def open_tapped(port):
-    from gimbalkit.io.serial_source import BridgeSource
+    from gimbalkit.devices.bridge.source import BridgeSource
 
     taps = []
 
@@ -117,7 +117,7 @@ def read_until(src, sim, t_sim):
 
 def stream_run() -> dict:
     from gimbalkit import filters, quat
-    from gimbalkit.io.bridge_protocol import Sample6
+    from gimbalkit.devices.bridge.protocol import Sample6
     from gimbalsim.bridge_sim import BridgeSimulator
     from gimbalsim.motion import Rest, Turn, scripted_motion
 
@@ -180,7 +180,7 @@ def stream_run() -> dict:
 
 
 def fault_run(kind: str) -> dict:
-    from gimbalkit.io.bridge_protocol import Sample6
+    from gimbalkit.devices.bridge.protocol import Sample6
     from gimbalsim.bridge_sim import BridgeSimulator
 
     with BridgeSimulator(speed=1.0) as sim:

@@ -17,12 +17,12 @@ import argparse
 import sys
 from pathlib import Path
 
-from gimbalkit.io.bridge_protocol import (
+from gimbalkit.devices.bridge.protocol import (
     MAGIC, Ack, Frame, Info, RequestInfo, RequestStatus, Sample6, Sample9, SetRate,
     SetServos, Status, encode_body, encode_frame,
 )
-from gimbalkit.io.cobs import cobs_encode
-from gimbalkit.io.crc import crc16_ccitt_false
+from gimbalkit.devices.bridge.cobs import cobs_encode
+from gimbalkit.devices.bridge.crc import crc16_ccitt_false
 
 HERE = Path(__file__).resolve().parent
 OUT = HERE / "frames.txt"

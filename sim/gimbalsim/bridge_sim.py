@@ -3,12 +3,12 @@
 :class:`BridgeSimulator` builds (when needed) and starts ``firmware_bridge``'s simavr
 harness (``firmware_bridge/build/bridge_sim``): the real firmware ELF on an instruction-
 level ATmega328P at 16 MHz, with a simulated MPU-6050 on its TWI bus, its UART on a
-pseudo-terminal and its servo pins observed. Point :class:`gimbalkit.io.serial_source.
+pseudo-terminal and its servo pins observed. Point :class:`gimbalkit.devices.bridge.source.
 BridgeSource` (or anything else that speaks the wire protocol) at :attr:`~BridgeSimulator.
 port`:
 
 >>> from gimbalsim.bridge_sim import BridgeSimulator
->>> from gimbalkit.io.serial_source import BridgeSource
+>>> from gimbalkit.devices.bridge.source import BridgeSource
 >>> with BridgeSimulator() as sim, BridgeSource(sim.port) as src:   # doctest: +SKIP
 ...     samples = src.read(timeout=1.0)
 ...     src.set_servos(1200, 1800)
@@ -223,7 +223,7 @@ class BridgeSimulator:
         Sensor-to-base quaternion, for a rigid-body ``motion``.
     rate_hz : int, optional
         Sample rate to set (by SET_RATE over the pty, through
-        :class:`gimbalkit.io.serial_source.BridgeSource`) before :meth:`start` returns;
+        :class:`gimbalkit.devices.bridge.source.BridgeSource`) before :meth:`start` returns;
         None keeps the firmware's default (200 Hz).
     speed : float
         Simulated / real time (1 = real time; 0 = as fast as the machine can).
@@ -359,7 +359,7 @@ class BridgeSimulator:
         return self
 
     def _set_rate(self, rate_hz: int) -> None:
-        from gimbalkit.io.serial_source import BridgeSource  # gimbalsim may use gimbalkit
+        from gimbalkit.devices.bridge.source import BridgeSource  # gimbalsim may use gimbalkit
 
         try:
             with BridgeSource(self.port, rate_hz=rate_hz, info_timeout=30.0,

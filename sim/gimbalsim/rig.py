@@ -30,9 +30,9 @@ import numpy as np
 
 from gimbalkit import quat
 from gimbalkit.control.kinematics import _angle3, _qaxis, _qconj, _qmul, _qrot
-from gimbalkit.io.joints import JointLimits, JointSink
-from gimbalkit.io.sample import Sample
-from gimbalkit.io.source import Source
+from gimbalkit.devices.sink import JointLimits, JointSink
+from gimbalkit.devices.sample import Sample
+from gimbalkit.devices.source import Source
 
 GRAVITY = 9.81
 #: Earth field in ENU, µT: 49 µT total, 64° dip below the horizon, toward North.

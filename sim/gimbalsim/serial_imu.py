@@ -49,12 +49,12 @@ from typing import Callable
 
 import numpy as np
 
-from gimbalkit.io.bridge_protocol import (
+from gimbalkit.devices.bridge.protocol import (
     Ack, AckResult, FrameDecoder, FrameError, FrameType, Info, INFO_HAS_MAG, INFO_HAS_SERVOS,
     RequestInfo, RequestStatus, Sample6, Sample9, SetRate, SetServos, Status,
     STATUS_SERVOS_PARKED, UnknownFrame, encode_frame,
 )
-from gimbalkit.io.witmotion import encode_packet
+from gimbalkit.devices.witmotion import encode_packet
 
 G0 = 9.80665
 DEG = math.pi / 180.0

@@ -8,8 +8,8 @@ import warnings
 import numpy as np
 import pytest
 
-from gimbalkit.io.sample import Sample
-from gimbalkit.io.source import open_source
+from gimbalkit.devices.sample import Sample
+from gimbalkit.devices.source import open_source
 from gimbalkit.logs.csv_log import read_csv, read_estimates, write_csv
 from gimbalkit.logs.mcap_log import MSGDEFS, McapRecorder, load_mcap
 from gimbalkit.logs.recording import RecordingError, read_recording

@@ -35,7 +35,7 @@ def test_pca9685_sink_from_config_on_a_fake_bus():
 
 
 def test_bridge_sink_sends_pulses_over_the_imu_link():
-    from gimbalkit.io.serial_source import BridgeSource
+    from gimbalkit.devices.bridge.source import BridgeSource
     from gimbalsim.serial_imu import SerialIMUSimulator
 
     with SerialIMUSimulator(rate_hz=200) as sim, BridgeSource(sim.port) as src:

@@ -62,7 +62,7 @@ class SerialTap:
     def __init__(self, port: str, baud: int):
         import serial
 
-        from gimbalkit.io.bridge_protocol import FrameDecoder
+        from gimbalkit.devices.bridge.protocol import FrameDecoder
 
         self._ser = serial.Serial(port, baud, timeout=0, write_timeout=1.0)
         self.decoder = FrameDecoder(synced=False)
@@ -95,7 +95,7 @@ class SerialTap:
 @pytest.fixture
 def tapped_source():
     """Factory: ``open(port, **kw) -> (BridgeSource, SerialTap)``; closes them afterwards."""
-    from gimbalkit.io.serial_source import BridgeSource
+    from gimbalkit.devices.bridge.source import BridgeSource
 
     opened = []
 

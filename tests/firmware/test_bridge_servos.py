@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from gimbalkit.io.bridge_servos import BridgeServo, BridgeServos, from_uri
-from gimbalkit.io.joints import JointLimitError, JointLimits
+from gimbalkit.devices.bridge.servos import BridgeServo, BridgeServos, from_uri
+from gimbalkit.devices.sink import JointLimitError, JointLimits
 
 
 def test_angles_map_linearly_onto_the_pulse_range_and_limits_come_first():

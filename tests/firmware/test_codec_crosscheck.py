@@ -13,7 +13,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from gimbalkit.io.bridge_protocol import FRAME_CLASSES, FrameError, UnknownFrame, decode_frame, \
+from gimbalkit.devices.bridge.protocol import FRAME_CLASSES, FrameError, UnknownFrame, decode_frame, \
     encode_raw
 
 KNOWN = {t: cls.payload_size() for t, cls in FRAME_CLASSES.items()}

@@ -2,7 +2,7 @@
 
 Each test starts the simavr harness (firmware ELF + simulated MPU-6050 + pty + PWM pin
 observer) through :class:`gimbalsim.bridge_sim.BridgeSimulator`, opens
-:class:`gimbalkit.io.serial_source.BridgeSource` on its pty, and checks one behaviour of
+:class:`gimbalkit.devices.bridge.source.BridgeSource` on its pty, and checks one behaviour of
 issue 6 on what the host receives and what appears on the servo pins. A tap on the
 serial port decodes the same bytes with a second FrameDecoder so the tests can see the
 device's headers (seq, t_us) as sent.
@@ -30,7 +30,7 @@ import pytest
 import serial
 
 from gimbalkit import filters, quat
-from gimbalkit.io.bridge_protocol import AckResult, Info, Sample6, Status, encode_raw
+from gimbalkit.devices.bridge.protocol import AckResult, Info, Sample6, Status, encode_raw
 from gimbalsim.motion import Rest, Turn, scripted_motion
 
 DEG = math.pi / 180.0

@@ -21,7 +21,7 @@ pytestmark = [pytest.mark.hardware,
 
 
 def test_real_board_streams_at_its_rate_and_reads_gravity_at_rest():
-    from gimbalkit.io.serial_source import BridgeSource
+    from gimbalkit.devices.bridge.source import BridgeSource
 
     with BridgeSource(PORT) as src:
         assert src.info.chip == "MPU-6050", src.info

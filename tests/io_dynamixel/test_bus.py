@@ -6,7 +6,7 @@ import time
 
 import pytest
 
-from gimbalkit.io.dynamixel import (
+from gimbalkit.devices.dynamixel import (
     COMM_RX_CORRUPT, COMM_RX_TIMEOUT, DynamixelBus, DynamixelCommError, DynamixelError,
     DynamixelHardwareError, DynamixelModelError, DynamixelStatusError, hardware_fault_names,
     to_signed, to_unsigned)

@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 from hypothesis import assume, given, settings, strategies as st
 
-from gimbalkit.io.dynamixel import (
+from gimbalkit.devices.dynamixel import (
     MODELS, DynamixelBus, DynamixelCommError, DynamixelHardwareError, DynamixelJoints,
     DynamixelModelError,
     JointSpec, from_uri, open_uri, profile_units)
-from gimbalkit.io.joints import JointLimitError, JointLimits, JointSink
+from gimbalkit.devices.sink import JointLimitError, JointLimits, JointSink
 
 from .conftest import BAUD
 

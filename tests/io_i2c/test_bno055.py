@@ -12,8 +12,8 @@ import math
 import numpy as np
 import pytest
 
-from gimbalkit.io.i2c.bno055 import BNO055, BNO055Offsets, CalibrationStatus
-from gimbalkit.io.i2c.device import I2CBusError, WhoAmIError
+from gimbalkit.devices.i2c.bno055 import BNO055, BNO055Offsets, CalibrationStatus
+from gimbalkit.devices.i2c.device import I2CBusError, WhoAmIError
 from gimbalsim.smbus import BNO055Model, MPU6050Model, still
 
 Q = np.array([math.cos(0.3), math.sin(0.3) * 0.6, 0.0, math.sin(0.3) * 0.8])
@@ -156,7 +156,7 @@ def test_every_transfer_respects_the_32_byte_limit(bus, drive, next_sample):
 
 
 def test_recovery_reinitialises_without_resetting_the_learnt_calibration(bus, drive, next_sample):
-    from gimbalkit.io.i2c.device import RetryPolicy
+    from gimbalkit.devices.i2c.device import RetryPolicy
     model = BNO055Model(calibrate_after_s=0.5)
     bno = drive(bus, model, BNO055, retry=RetryPolicy(attempts=6, reinit_after=2))
     bus.clock.sleep(0.6)

@@ -16,7 +16,7 @@ pytestmark = pytest.mark.hardware
 
 @pytest.mark.skipif(not os.environ.get("GIMBALKIT_I2C_URI"), reason="set GIMBALKIT_I2C_URI")
 def test_real_imu_at_rest():
-    from gimbalkit.io.source import open_source
+    from gimbalkit.devices.source import open_source
 
     with open_source(os.environ["GIMBALKIT_I2C_URI"]) as src:
         samples = []
@@ -33,7 +33,7 @@ def test_real_imu_at_rest():
 def test_real_pca9685_sweep():
     import time
 
-    from gimbalkit.io.pca9685 import open_uri
+    from gimbalkit.devices.i2c.pca9685 import open_uri
 
     with open_uri(os.environ["GIMBALKIT_PCA9685_URI"]) as joints:
         n = len(joints.names)

@@ -8,13 +8,13 @@ import sys
 import numpy as np
 import pytest
 
-from gimbalkit.io.i2c.bno055 import BNO055
-from gimbalkit.io.i2c.icm20948 import ICM20948
-from gimbalkit.io.i2c.lsm6dsox import LSM6DSOX
-from gimbalkit.io.i2c.mpu6050 import MPU6050
-from gimbalkit.io.i2c.mpu9250 import MPU9250
-from gimbalkit.io.i2c.source import I2CSource, open_uri
-from gimbalkit.io.source import open_source
+from gimbalkit.devices.i2c.bno055 import BNO055
+from gimbalkit.devices.i2c.icm20948 import ICM20948
+from gimbalkit.devices.i2c.lsm6dsox import LSM6DSOX
+from gimbalkit.devices.i2c.mpu6050 import MPU6050
+from gimbalkit.devices.i2c.mpu9250 import MPU9250
+from gimbalkit.devices.i2c.source import I2CSource, open_uri
+from gimbalkit.devices.source import open_source
 from gimbalsim.smbus import (BNO055Model, FakeSMBus, ICM20948Model, LIS3MDLModel,
                              LSM6DSOXModel, MPU6050Model, MPU9250Model, spinning)
 
@@ -148,7 +148,7 @@ def test_open_source_knows_the_i2c_scheme_without_touching_a_bus():
 def test_modules_import_without_fcntl_and_say_so_when_a_real_bus_is_opened():
     code = (
         "import sys; sys.modules['fcntl'] = None\n"
-        "import gimbalkit.io.i2c.source as s, gimbalkit.io.pca9685\n"
+        "import gimbalkit.devices.i2c.source as s, gimbalkit.devices.i2c.pca9685\n"
         "try:\n    s.open_smbus(1)\nexcept RuntimeError as e:\n    print('ERR', e)\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)

@@ -12,10 +12,10 @@ import math
 import numpy as np
 import pytest
 
-from gimbalkit.io.i2c.device import I2CBusError, RetryPolicy, WhoAmIError
-from gimbalkit.io.i2c.icm20948 import ICM20948
-from gimbalkit.io.i2c.mpu6050 import MPU6050
-from gimbalkit.io.i2c.mpu9250 import MPU9250
+from gimbalkit.devices.i2c.device import I2CBusError, RetryPolicy, WhoAmIError
+from gimbalkit.devices.i2c.icm20948 import ICM20948
+from gimbalkit.devices.i2c.mpu6050 import MPU6050
+from gimbalkit.devices.i2c.mpu9250 import MPU9250
 from gimbalsim.smbus import (AK8963Model, ICM20948Model, MPU6050Model, MPU9250Model,
                              spinning, still)
 

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from gimbalkit.io.i2c.device import RetryPolicy
-from gimbalkit.io.joints import JointLimitError, JointLimits
-from gimbalkit.io.pca9685 import (PCA9685, PCA9685Joints, ServoChannel, open_uri, prescale_for,
+from gimbalkit.devices.i2c.device import RetryPolicy
+from gimbalkit.devices.sink import JointLimitError, JointLimits
+from gimbalkit.devices.i2c.pca9685 import (PCA9685, PCA9685Joints, ServoChannel, open_uri, prescale_for,
                                   pulse_counts)
 from gimbalsim.smbus import FakeSMBus, PCA9685Model
 

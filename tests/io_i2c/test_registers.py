@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from hypothesis import given, strategies as st
 
-from gimbalkit.io.i2c.device import AxisMap
-from gimbalkit.io.i2c.registers import Bit, Bits, Block, RegisterAccessor, Struct, UInt8
+from gimbalkit.devices.i2c.device import AxisMap
+from gimbalkit.devices.i2c.registers import Bit, Bits, Block, RegisterAccessor, Struct, UInt8
 from gimbalsim.smbus import FakeSMBus, RegisterModel, i2c_msg
 
 

@@ -12,9 +12,9 @@ import math
 import numpy as np
 import pytest
 
-from gimbalkit.io.i2c.device import AxisMap, I2CBusError, WhoAmIError
-from gimbalkit.io.i2c.lis3mdl import LIS3MDL
-from gimbalkit.io.i2c.lsm6dsox import LSM6DSOX
+from gimbalkit.devices.i2c.device import AxisMap, I2CBusError, WhoAmIError
+from gimbalkit.devices.i2c.lis3mdl import LIS3MDL
+from gimbalkit.devices.i2c.lsm6dsox import LSM6DSOX
 from gimbalsim.smbus import LIS3MDLModel, LSM6DSOXModel, still
 
 G = 9.80665

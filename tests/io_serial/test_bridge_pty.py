@@ -12,13 +12,13 @@ import numpy as np
 import pytest
 import serial
 
-from gimbalkit.io.bridge_protocol import (
+from gimbalkit.devices.bridge.protocol import (
     Ack, AckResult, FrameDecoder, SetRate, encode_frame, encode_raw,
 )
-from gimbalkit.io.serial_source import (
+from gimbalkit.devices.bridge.source import (
     BridgeCommandError, BridgeError, BridgeSource, BridgeTimeoutError,
 )
-from gimbalkit.io.source import open_source
+from gimbalkit.devices.source import open_source
 from gimbalsim.serial_imu import Faults
 
 

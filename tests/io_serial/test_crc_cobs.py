@@ -7,8 +7,8 @@ import binascii
 import pytest
 from hypothesis import given, strategies as st
 
-from gimbalkit.io.cobs import COBSDecodeError, cobs_decode, cobs_encode
-from gimbalkit.io.crc import crc16_ccitt_false, crc16_ccitt_false_bitwise
+from gimbalkit.devices.bridge.cobs import COBSDecodeError, cobs_decode, cobs_encode
+from gimbalkit.devices.bridge.crc import crc16_ccitt_false, crc16_ccitt_false_bitwise
 
 
 def test_crc_check_value():

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from hypothesis import given, settings, strategies as st
 
-from gimbalkit.io.bridge_protocol import (
+from gimbalkit.devices.bridge.protocol import (
     MAX_WIRE_BEFORE_DELIMITER, FrameDecoder, Info, Sample6, Status, encode_frame,
 )
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import given, strategies as st
 
-from gimbalkit.io.device_clock import ClockUnwrapper, DeviceClockMapper, lower_envelope_line
+from gimbalkit.devices.bridge.clock import ClockUnwrapper, DeviceClockMapper, lower_envelope_line
 
 
 def test_unwrap_across_the_32_bit_wrap():

@@ -12,8 +12,8 @@ import time
 import numpy as np
 import pytest
 
-from gimbalkit.io.serial_source import BridgeSource
-from gimbalkit.io.witmotion import WitSource
+from gimbalkit.devices.bridge.source import BridgeSource
+from gimbalkit.devices.witmotion import WitSource
 
 pytestmark = pytest.mark.hardware
 

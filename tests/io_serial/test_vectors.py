@@ -10,14 +10,14 @@ from pathlib import Path
 
 import pytest
 
-from gimbalkit.io.bridge_protocol import (
+from gimbalkit.devices.bridge.protocol import (
     ERROR_KINDS, FRAME_CLASSES, FrameDecoder, FrameError, FrameType, decode_frame,
     encode_frame, encode_raw,
 )
 
 
 def reference_cobs_decode(enc: bytes) -> bytes:
-    """Textbook COBS decode, written separately from gimbalkit.io.cobs (no error checks)."""
+    """Textbook COBS decode, written separately from gimbalkit.devices.bridge.cobs (no error checks)."""
     out = bytearray()
     i = 0
     while i < len(enc):

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from gimbalkit.io.source import open_source
-from gimbalkit.io.witmotion import (
+from gimbalkit.devices.source import open_source
+from gimbalkit.devices.witmotion import (
     ACC, ANGLE, GYR, MAG, QUAT, WitAssembler, WitDecoder, WitPacket, acc_from_words,
     angle_from_words, checksum, encode_packet, gyr_from_words, quat_from_words,
 )

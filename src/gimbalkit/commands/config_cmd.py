@@ -37,7 +37,7 @@ def _summary(cfg) -> list[str]:
 def check(args) -> int:
     """Validate each file; exit 0 if all are valid, 1 otherwise."""
     from gimbalkit.config import ConfigError, load_config
-    from gimbalkit.io.source import SourceURI, schemes
+    from gimbalkit.devices.source import SourceURI, schemes
 
     bad = 0
     for path in args.files:

@@ -5,9 +5,9 @@ What runs (the twins in child processes, on pseudo-terminals):
 - the simulated serial IMU (``gimbalsim.serial_imu``, or with ``--imu bridge-sim`` the real
   firmware in simavr) streaming the firmware's frames, whose motion *is* the rig base's
   scripted handheld motion; the real ``pyserial`` reads it through
-  :class:`~gimbalkit.io.serial_source.BridgeSource`;
+  :class:`~gimbalkit.devices.bridge.source.BridgeSource`;
 - the simulated Dynamixel bus (``gimbalsim.dynamixel_sim``, two XL430s), driven by the real
-  ``dynamixel-sdk`` through :class:`~gimbalkit.io.dynamixel.DynamixelJoints`;
+  ``dynamixel-sdk`` through :class:`~gimbalkit.devices.dynamixel.DynamixelJoints`;
 - the rig model (``gimbalsim.rig``): the camera moves with the servos' *true* horn angles
   while the base follows the script, which gives the true pointing error;
 - the real control loop (:mod:`gimbalkit.control.loop`) at 200 Hz.
@@ -129,7 +129,7 @@ def run_demo(args) -> dict:
     from gimbalkit.control.loop import LoopSettings, MonotonicClock
     from gimbalkit.control.modes import PointingController
     from gimbalkit.control.session import StatusPrinter, build_sink, make_loop
-    from gimbalkit.io.serial_source import BridgeSource
+    from gimbalkit.devices.bridge.source import BridgeSource
     from gimbalsim.rig import (
         DynamixelSimProcess, EulerBaselineController, PointingErrorMeter, RigTruth, build_scenario,
     )

@@ -30,7 +30,7 @@ def run(args) -> int:
     from gimbalkit.config import ConfigError, load_config
     from gimbalkit.control.loop import LoopSettings
     from gimbalkit.control.session import StatusPrinter, build_sink, make_loop
-    from gimbalkit.io.source import open_source
+    from gimbalkit.devices.source import open_source
 
     try:
         cfg = load_config(args.config)

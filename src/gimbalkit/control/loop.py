@@ -291,11 +291,11 @@ class ControlLoop:
 
     Parameters
     ----------
-    source : gimbalkit.io.source.Source
+    source : gimbalkit.devices.source.Source
         Opened sample source.
     filt : gimbalkit.filters.OrientationFilter
     controller : gimbalkit.control.modes.PointingController
-    sink : gimbalkit.io.joints.JointSink
+    sink : gimbalkit.devices.sink.JointSink
         Opened servo sink (commanded in servo radians).
     clock : MonotonicClock or SimulatedClock
     settings : LoopSettings

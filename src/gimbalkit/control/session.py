@@ -1,7 +1,7 @@
 """Assemble a rig from its config and run it: what ``gimbalkit run`` and ``demo`` share.
 
 :func:`build_sink` opens nothing; it turns the config's servo URI into the right
-:class:`~gimbalkit.io.joints.JointSink` with servo-side limits derived from the rig's joint
+:class:`~gimbalkit.devices.sink.JointSink` with servo-side limits derived from the rig's joint
 limits (the rig model applies directions and zero offsets, so the drivers get identity
 mappings). :func:`run_rig` wires source, filter, controller, sink, recorder and status line
 into a :class:`~gimbalkit.control.loop.ControlLoop` and returns its report.
@@ -44,7 +44,7 @@ def build_sink(cfg: RigConfig, source=None, bus=None):
         The URI carries joint mappings that belong in ``[kinematics]``, or the driver
         rejects it (its message is kept).
     """
-    from gimbalkit.io.joints import JointLimits
+    from gimbalkit.devices.sink import JointLimits
 
     uri = cfg.sink
     rig = cfg.rig_model()
@@ -57,7 +57,7 @@ def build_sink(cfg: RigConfig, source=None, bus=None):
                           "[kinematics.tilt] (the rig model applies them)")
     query = "&".join(f"{k}={v}" for k, v in uri.params.items())
     if uri.scheme == "dynamixel":
-        from gimbalkit.io.dynamixel import from_uri
+        from gimbalkit.devices.dynamixel import from_uri
 
         extra = (f"limits_deg={math.degrees(plo)}:{math.degrees(phi)},"
                  f"{math.degrees(tlo)}:{math.degrees(thi)}")
@@ -70,7 +70,7 @@ def build_sink(cfg: RigConfig, source=None, bus=None):
         except ValueError as exc:
             raise ConfigError(f"servos.uri: {exc}") from None
     if uri.scheme == "pca9685":
-        from gimbalkit.io.pca9685 import open_uri
+        from gimbalkit.devices.i2c.pca9685 import open_uri
 
         names = "" if "names" in uri.params else f"&names={','.join(cfg.joint_names)}"
         try:
@@ -88,10 +88,10 @@ def build_sink(cfg: RigConfig, source=None, bus=None):
         return sink
     # bridge: the firmware's PWM outputs, over the IMU's serial link.
     try:
-        from gimbalkit.io import bridge_servos
+        from gimbalkit.devices.bridge import servos as bridge_servos
     except ImportError:
         raise ConfigError("servos.uri = 'bridge:': this installation has no bridge servo "
-                          "sink (gimbalkit.io.bridge_servos)") from None
+                          "sink (gimbalkit.devices.bridge.servos)") from None
     if not uri.target and (source is None or not hasattr(source, "set_servos")):
         raise ConfigError("servos.uri = 'bridge:' needs source.uri to be the bridge board "
                           "(serial:PORT), whose link carries the servo commands; or name the "

@@ -15,8 +15,8 @@ import warnings
 
 import numpy as np
 
-from gimbalkit.io.sample import Sample
-from gimbalkit.io.source import Source, SourceURI
+from gimbalkit.devices.sample import Sample
+from gimbalkit.devices.source import Source, SourceURI
 
 
 class LogSource(Source):
@@ -116,7 +116,7 @@ class LogSource(Source):
 
 
 def open_log(uri: SourceURI) -> LogSource:
-    """Opener of ``log:PATH[?speed=S|max][&loop=1]`` URIs (registered in gimbalkit.io.source)."""
+    """Opener of ``log:PATH[?speed=S|max][&loop=1]`` URIs (registered in gimbalkit.devices.source)."""
     if not uri.target:
         raise ValueError("log source needs a file: log:PATH[?speed=1|max]")
     speed_text = uri.params.get("speed", "1")

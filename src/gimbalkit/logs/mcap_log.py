@@ -169,7 +169,7 @@ class McapRecorder:
             self._wake.set()
 
     def record_sample(self, sample) -> None:
-        """Queue one :class:`~gimbalkit.io.sample.Sample` (``/imu`` and, with a magnetometer,
+        """Queue one :class:`~gimbalkit.devices.sample.Sample` (``/imu`` and, with a magnetometer,
         ``/imu/mag``)."""
         self._put(("s", sample))
 

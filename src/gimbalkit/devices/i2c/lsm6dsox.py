@@ -18,10 +18,10 @@ the field is brought into the same frame by the LIS3MDL's own axis map.
 
 from __future__ import annotations
 
-from gimbalkit.io.i2c.device import DEG, IDENTITY_AXES, STANDARD_GRAVITY, I2CImu
-from gimbalkit.io.i2c.lis3mdl import LIS3MDL
-from gimbalkit.io.i2c.registers import Struct, UInt8, code_for
-from gimbalkit.io.sample import Sample
+from gimbalkit.devices.i2c.device import DEG, IDENTITY_AXES, STANDARD_GRAVITY, I2CImu
+from gimbalkit.devices.i2c.lis3mdl import LIS3MDL
+from gimbalkit.devices.i2c.registers import Struct, UInt8, code_for
+from gimbalkit.devices.sample import Sample
 
 WHO_AM_I = 0x6C
 #: full scale (g) -> (FS_XL code, mg per LSB); note the code order 0, 2, 3, 1.
@@ -40,7 +40,7 @@ class LSM6DSOX(I2CImu):
     Parameters
     ----------
     bus, address, sleep, retry, bus_label
-        See :class:`~gimbalkit.io.i2c.device.I2CImu`; default address 0x6A.
+        See :class:`~gimbalkit.devices.i2c.device.I2CImu`; default address 0x6A.
     accel_range_g : int
         ±2, 4, 8 or 16 g.
     gyro_range_dps : int

@@ -23,10 +23,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from gimbalkit.io.i2c.device import AxisMap, I2CDeviceError
-from gimbalkit.io.i2c.mpu6050 import MPU6050
-from gimbalkit.io.i2c.registers import RegisterAccessor, Struct, UInt8
-from gimbalkit.io.sample import Sample
+from gimbalkit.devices.i2c.device import AxisMap, I2CDeviceError
+from gimbalkit.devices.i2c.mpu6050 import MPU6050
+from gimbalkit.devices.i2c.registers import RegisterAccessor, Struct, UInt8
+from gimbalkit.devices.sample import Sample
 
 AK8963_ADDRESS = 0x0C
 AK8963_WIA = 0x48
@@ -58,7 +58,7 @@ class MPU9250(MPU6050):
     Parameters
     ----------
     bus, address, sleep, retry, bus_label, accel_range_g, gyro_range_dps, rate_hz, dlpf
-        As :class:`~gimbalkit.io.i2c.mpu6050.MPU6050`.
+        As :class:`~gimbalkit.devices.i2c.mpu6050.MPU6050`.
     mag : bool
         Bring up and read the magnetometer (default True).
 

@@ -1,6 +1,6 @@
 """What every I2C IMU driver shares: identity check, bounded retry with re-init, axis maps.
 
-A driver subclass declares its register map (see :mod:`gimbalkit.io.i2c.registers`) and
+A driver subclass declares its register map (see :mod:`gimbalkit.devices.i2c.registers`) and
 implements three steps: :meth:`I2CImu.identify` (WHO_AM_I), :meth:`I2CImu.configure`
 (the init sequence) and :meth:`I2CImu.read_raw` (one sample in SI units, sensor frame).
 The base class wraps them in the error policy the hardware notes ask for: transient bus
@@ -19,8 +19,8 @@ from typing import Callable, Iterable
 
 import numpy as np
 
-from gimbalkit.io.i2c.registers import RegisterAccessor
-from gimbalkit.io.sample import Sample
+from gimbalkit.devices.i2c.registers import RegisterAccessor
+from gimbalkit.devices.sample import Sample
 from gimbalkit.errors import DeviceError
 
 #: Standard gravity, m/s² per g (the unit accelerometer datasheets quote LSB/g in).

@@ -4,7 +4,7 @@ The bridge firmware (``firmware_bridge/``) drives two 50 Hz servo outputs (OC1A 
 OC1B = D10 on a Nano) with 0.5 µs resolution, set by the wire protocol's ``SET_SERVOS``
 command (``u16 pulse_us[2]``, 0 = output off; PROTOCOL.md). This sink turns joint angles
 into pulse widths and sends them through the same serial link the IMU samples arrive on,
-via :meth:`gimbalkit.io.serial_source.BridgeSource.set_servos`.
+via :meth:`gimbalkit.devices.bridge.source.BridgeSource.set_servos`.
 
 URIs:
 
@@ -35,8 +35,8 @@ from urllib.parse import parse_qsl
 
 import numpy as np
 
-from gimbalkit.io.joints import JointLimits, JointSink
-from gimbalkit.io.servo_pulse import PulseCalibration, joint_limits_within
+from gimbalkit.devices.sink import JointLimits, JointSink
+from gimbalkit.devices.servo_pulse import PulseCalibration, joint_limits_within
 from gimbalkit.errors import DeviceError
 
 #: The firmware's defaults (firmware_bridge/avr/board.h): pulses outside 1000-2000 µs are
@@ -159,8 +159,8 @@ class BridgeServos(JointSink):
         return out
 
     def _send(self, pulses: list[int]) -> None:
-        from gimbalkit.io.bridge_protocol import AckResult
-        from gimbalkit.io.serial_source import BridgeError
+        from gimbalkit.devices.bridge.protocol import AckResult
+        from gimbalkit.devices.bridge.source import BridgeError
 
         try:
             ack = self.source.set_servos(pulses[0], pulses[1], timeout=self.timeout)
@@ -269,7 +269,7 @@ def from_uri(uri: str, source=None, limits: Sequence[JointLimits] | None = None,
               for i, (lo, hi, s, p) in enumerate(zip(min_us, max_us, span, park))]
     own = bool(port)
     if own:
-        from gimbalkit.io.serial_source import BridgeSource
+        from gimbalkit.devices.bridge.source import BridgeSource
 
         try:
             baud = int(params.get("baud", "1000000"))

@@ -25,8 +25,8 @@ from dataclasses import dataclass, field
 from enum import IntEnum
 from typing import Callable, ClassVar, NamedTuple
 
-from gimbalkit.io.cobs import COBSDecodeError, cobs_decode, cobs_encode
-from gimbalkit.io.crc import crc16_ccitt_false
+from gimbalkit.devices.bridge.cobs import COBSDecodeError, cobs_decode, cobs_encode
+from gimbalkit.devices.bridge.crc import crc16_ccitt_false
 from gimbalkit.errors import ProtocolError
 
 #: Header byte 0: high nibble 0xA = this protocol, low nibble = version 1.

@@ -4,7 +4,7 @@ URI: ``serial:PORT[?baud=1000000&rate=HZ&info_timeout=S&reconnect=1]``, e.g.
 ``serial:/dev/ttyUSB0?baud=1000000``.
 
 What :class:`BridgeSource` does on top of the frame codec
-(:mod:`gimbalkit.io.bridge_protocol`):
+(:mod:`gimbalkit.devices.bridge.protocol`):
 
 * **open**: opening the port toggles DTR, which resets Uno-class boards; the source flushes
   what arrived before, resynchronises at the next frame delimiter, and waits for the
@@ -13,7 +13,7 @@ What :class:`BridgeSource` does on top of the frame codec
   that says what, if anything, was received.
 * **samples**: raw counts are scaled to SI with the scales INFO reports; sample times are
   the device's data-ready timestamps (unwrapped) mapped to host time by
-  :class:`~gimbalkit.io.device_clock.DeviceClockMapper`.
+  :class:`~gimbalkit.devices.bridge.clock.DeviceClockMapper`.
 * **faults**: rejected frames go to ``counters.crc_errors`` (every kind: CRC, COBS, short,
   magic, length, long), ``seq`` gaps and the device's own dropped-sample count to
   ``counters.dropped``, serial exceptions to ``counters.bus_errors``. A device reset
@@ -37,15 +37,15 @@ from typing import Callable
 
 import numpy as np
 
-from gimbalkit.io.bridge_protocol import (
+from gimbalkit.devices.bridge.protocol import (
     Ack, AckResult, FrameDecoder, FrameType, Info, INFO_HAS_MAG, INFO_HAS_SERVOS,
     INFO_SENSOR_FAULT, Received, RequestInfo, RequestStatus, Sample6, Sample9, SetRate,
     SetServos, Status, encode_frame,
 )
-from gimbalkit.io.device_clock import ClockUnwrapper, DeviceClockMapper
-from gimbalkit.io.sample import Sample
-from gimbalkit.io.serial_stream import SerialStreamSource, port_uri_params
-from gimbalkit.io.source import SourceURI
+from gimbalkit.devices.bridge.clock import ClockUnwrapper, DeviceClockMapper
+from gimbalkit.devices.sample import Sample
+from gimbalkit.devices.serial_port import SerialStreamSource, port_uri_params
+from gimbalkit.devices.source import SourceURI
 from gimbalkit.errors import DeviceError
 
 #: Standard gravity, m/s² (CGPM 1901), for the accelerometer's LSB-per-g scale.
@@ -182,10 +182,10 @@ def source_info_from(info: Info, port: str) -> dict:
 
 
 class BridgeSource(SerialStreamSource):
-    """The firmware bridge board as a :class:`~gimbalkit.io.source.Source`.
+    """The firmware bridge board as a :class:`~gimbalkit.devices.source.Source`.
 
     The serial stream, reconnect and read machinery is
-    :class:`~gimbalkit.io.serial_stream.SerialStreamSource`'s; this class decodes the
+    :class:`~gimbalkit.devices.serial_port.SerialStreamSource`'s; this class decodes the
     bridge's frames, waits for INFO on open and after a reconnect asks for it again.
 
     Parameters

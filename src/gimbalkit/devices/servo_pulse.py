@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from typing import Sequence
 
-from gimbalkit.io.joints import JointLimits
+from gimbalkit.devices.sink import JointLimits
 
 
 class PulseCalibration:

@@ -30,9 +30,9 @@ from typing import Callable
 
 import numpy as np
 
-from gimbalkit.io.sample import Sample
-from gimbalkit.io.serial_stream import SerialStreamSource, port_uri_params
-from gimbalkit.io.source import SourceURI
+from gimbalkit.devices.sample import Sample
+from gimbalkit.devices.serial_port import SerialStreamSource, port_uri_params
+from gimbalkit.devices.source import SourceURI
 
 HEADER = 0x55
 PACKET_SIZE = 11
@@ -235,10 +235,10 @@ class WitAssembler:
 
 
 class WitSource(SerialStreamSource):
-    """A WitMotion IMU on a serial port as a :class:`~gimbalkit.io.source.Source`.
+    """A WitMotion IMU on a serial port as a :class:`~gimbalkit.devices.source.Source`.
 
     The serial stream, reconnect and read machinery is
-    :class:`~gimbalkit.io.serial_stream.SerialStreamSource`'s; this class decodes and
+    :class:`~gimbalkit.devices.serial_port.SerialStreamSource`'s; this class decodes and
     groups the packets.
 
     Parameters

@@ -7,7 +7,7 @@ delimit frames. Overhead is one byte per started 254-byte block (one byte for th
 protocol's bodies, which are at most 32 bytes).
 
 These functions work on one frame body; the 0x00 delimiter is added and stripped by the
-caller (see :mod:`gimbalkit.io.bridge_protocol`).
+caller (see :mod:`gimbalkit.devices.bridge.protocol`).
 """
 
 from __future__ import annotations

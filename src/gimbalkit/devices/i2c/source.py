@@ -1,4 +1,4 @@
-"""``I2CSource``: any I2C IMU driver as a polled :class:`~gimbalkit.io.source.Source`.
+"""``I2CSource``: any I2C IMU driver as a polled :class:`~gimbalkit.devices.source.Source`.
 
 URIs (scheme ``i2c``)::
 
@@ -20,16 +20,16 @@ from __future__ import annotations
 import time
 from typing import Callable
 
-from gimbalkit.io.i2c.bno055 import BNO055
-from gimbalkit.io.i2c.device import I2CBusError, I2CImu, RetryPolicy
-from gimbalkit.io.i2c.icm20948 import ICM20948
-from gimbalkit.io.i2c.lis3mdl import LIS3MDL
-from gimbalkit.io.i2c.lsm6dsox import LSM6DSOX
-from gimbalkit.io.i2c.mpu6050 import MPU6050
-from gimbalkit.io.i2c.mpu9250 import MPU9250
-from gimbalkit.io.i2c.registers import RegisterAccessor
-from gimbalkit.io.sample import Sample
-from gimbalkit.io.source import Source, SourceURI
+from gimbalkit.devices.i2c.bno055 import BNO055
+from gimbalkit.devices.i2c.device import I2CBusError, I2CImu, RetryPolicy
+from gimbalkit.devices.i2c.icm20948 import ICM20948
+from gimbalkit.devices.i2c.lis3mdl import LIS3MDL
+from gimbalkit.devices.i2c.lsm6dsox import LSM6DSOX
+from gimbalkit.devices.i2c.mpu6050 import MPU6050
+from gimbalkit.devices.i2c.mpu9250 import MPU9250
+from gimbalkit.devices.i2c.registers import RegisterAccessor
+from gimbalkit.devices.sample import Sample
+from gimbalkit.devices.source import Source, SourceURI
 
 #: URI chip names -> driver classes.
 DRIVERS: dict[str, type[I2CImu]] = {

@@ -1,9 +1,9 @@
 """The one interface every sample source implements, and sources named by URI.
 
-A source yields :class:`~gimbalkit.io.sample.Sample` objects in SI units in the sensor
+A source yields :class:`~gimbalkit.devices.sample.Sample` objects in SI units in the sensor
 frame. Serial, I2C and log sources all look the same to the control loop and the CLI:
 
->>> from gimbalkit.io.source import open_source
+>>> from gimbalkit.devices.source import open_source
 >>> with open_source("serial:/dev/ttyUSB0?baud=1000000") as src:   # doctest: +SKIP
 ...     for sample in src:
 ...         print(sample.t, sample.gyr)
@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from typing import Iterator
 from urllib.parse import parse_qsl
 
-from gimbalkit.io.sample import Sample
+from gimbalkit.devices.sample import Sample
 
 
 @dataclass
@@ -178,6 +178,6 @@ def open_source(uri: str) -> Source:
 
 # Built-in schemes; each module implements its opener. (Filled in by the modules' authors.)
 register_scheme("log", "gimbalkit.logs.log_source:open_log")
-register_scheme("serial", "gimbalkit.io.serial_source:open_uri")
-register_scheme("wit", "gimbalkit.io.witmotion:open_uri")
-register_scheme("i2c", "gimbalkit.io.i2c.source:open_uri")
+register_scheme("serial", "gimbalkit.devices.bridge.source:open_uri")
+register_scheme("wit", "gimbalkit.devices.witmotion:open_uri")
+register_scheme("i2c", "gimbalkit.devices.i2c.source:open_uri")

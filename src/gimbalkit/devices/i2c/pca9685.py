@@ -23,10 +23,10 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from gimbalkit.io.i2c.device import RetryingDevice, RetryPolicy
-from gimbalkit.io.i2c.registers import RegisterAccessor, UInt8
-from gimbalkit.io.joints import JointLimits, JointSink
-from gimbalkit.io.servo_pulse import PulseCalibration, joint_limits_within
+from gimbalkit.devices.i2c.device import RetryingDevice, RetryPolicy
+from gimbalkit.devices.i2c.registers import RegisterAccessor, UInt8
+from gimbalkit.devices.sink import JointLimits, JointSink
+from gimbalkit.devices.servo_pulse import PulseCalibration, joint_limits_within
 
 MODE1_RESTART, MODE1_AI, MODE1_SLEEP = 0x80, 0x20, 0x10
 MODE2_OUTDRV = 0x04
@@ -367,7 +367,7 @@ def open_uri(uri: str, *, bus=None, sleep: Callable[[float], None] = time.sleep)
     own_bus = bus is None
     bus_label = bus_part or "1"
     if own_bus:
-        from gimbalkit.io.i2c.source import open_smbus
+        from gimbalkit.devices.i2c.source import open_smbus
         bus = open_smbus(int(bus_label) if bus_label.isdigit() else bus_label)
     pca = PCA9685(bus, address, oscillator_hz=osc, sleep=sleep, bus_label=bus_label)
     return PCA9685Joints(pca, servos, names=names, frequency_hz=freq, close_bus=own_bus)

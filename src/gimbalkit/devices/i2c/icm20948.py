@@ -24,10 +24,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from gimbalkit.io.i2c.device import DEG, STANDARD_GRAVITY, AxisMap, I2CImu, IDENTITY_AXES
-from gimbalkit.io.i2c.mpu6050 import ACCEL_RANGES, GYRO_RANGES
-from gimbalkit.io.i2c.registers import RegisterAccessor, Struct, UInt8, code_for
-from gimbalkit.io.sample import Sample
+from gimbalkit.devices.i2c.device import DEG, STANDARD_GRAVITY, AxisMap, I2CImu, IDENTITY_AXES
+from gimbalkit.devices.i2c.mpu6050 import ACCEL_RANGES, GYRO_RANGES
+from gimbalkit.devices.i2c.registers import RegisterAccessor, Struct, UInt8, code_for
+from gimbalkit.devices.sample import Sample
 
 AK09916_ADDRESS = 0x0C
 AK09916_UT_PER_LSB = 0.15
@@ -57,7 +57,7 @@ class ICM20948(I2CImu):
     Parameters
     ----------
     bus, address, sleep, retry, bus_label
-        See :class:`~gimbalkit.io.i2c.device.I2CImu`; default address 0x69.
+        See :class:`~gimbalkit.devices.i2c.device.I2CImu`; default address 0x69.
     accel_range_g : int
         ±2, 4, 8 or 16 g.
     gyro_range_dps : int

@@ -34,9 +34,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gimbalkit.io.i2c.device import RETRY_ERRNOS, I2CBusError, IDENTITY_AXES, I2CImu, WhoAmIError
-from gimbalkit.io.i2c.registers import Block, Struct, UInt8
-from gimbalkit.io.sample import Sample
+from gimbalkit.devices.i2c.device import RETRY_ERRNOS, I2CBusError, IDENTITY_AXES, I2CImu, WhoAmIError
+from gimbalkit.devices.i2c.registers import Block, Struct, UInt8
+from gimbalkit.devices.sample import Sample
 
 CHIP_ID = 0xA0
 #: Operating modes by name (OPR_MODE codes, datasheet table 3-5).
@@ -126,7 +126,7 @@ class BNO055(I2CImu):
     Parameters
     ----------
     bus, address, sleep, retry, bus_label
-        See :class:`~gimbalkit.io.i2c.device.I2CImu`; default address 0x28.
+        See :class:`~gimbalkit.devices.i2c.device.I2CImu`; default address 0x28.
     mode : str
         ``"ndof"`` (default), ``"ndof_fmc_off"``, ``"imu"``, ``"m4g"`` or ``"amg"`` (raw).
     offsets : BNO055Offsets, bytes or hex str, or None

@@ -17,9 +17,9 @@ map is the identity.
 
 from __future__ import annotations
 
-from gimbalkit.io.i2c.device import DEG, IDENTITY_AXES, STANDARD_GRAVITY, AxisMap, I2CImu
-from gimbalkit.io.i2c.registers import Bit, Bits, Struct, UInt8, code_for
-from gimbalkit.io.sample import Sample
+from gimbalkit.devices.i2c.device import DEG, IDENTITY_AXES, STANDARD_GRAVITY, AxisMap, I2CImu
+from gimbalkit.devices.i2c.registers import Bit, Bits, Struct, UInt8, code_for
+from gimbalkit.devices.sample import Sample
 
 #: full scale (g) -> (ACCEL_FS_SEL code, LSB per g)
 ACCEL_RANGES = {2: (0, 16384.0), 4: (1, 8192.0), 8: (2, 4096.0), 16: (3, 2048.0)}
@@ -35,7 +35,7 @@ class MPU6050(I2CImu):
     Parameters
     ----------
     bus, address, sleep, retry, bus_label
-        See :class:`~gimbalkit.io.i2c.device.I2CImu`; default address 0x68.
+        See :class:`~gimbalkit.devices.i2c.device.I2CImu`; default address 0x68.
     accel_range_g : int
         ±2, 4, 8 or 16 g.
     gyro_range_dps : int

@@ -25,8 +25,8 @@ import time
 from abc import abstractmethod
 from typing import Callable
 
-from gimbalkit.io.sample import Sample
-from gimbalkit.io.source import Source, SourceURI
+from gimbalkit.devices.sample import Sample
+from gimbalkit.devices.source import Source, SourceURI
 
 
 def open_serial_port(port: str, baud: int, write_timeout: float | None = None):

@@ -19,8 +19,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from gimbalkit.io.i2c.device import IDENTITY_AXES, AxisMap, WhoAmIError
-from gimbalkit.io.i2c.registers import RegisterAccessor, Struct, UInt8, code_for
+from gimbalkit.devices.i2c.device import IDENTITY_AXES, AxisMap, WhoAmIError
+from gimbalkit.devices.i2c.registers import RegisterAccessor, Struct, UInt8, code_for
 
 WHO_AM_I = 0x3D
 #: full scale (gauss) -> (FS code, LSB per gauss)
