@@ -45,7 +45,7 @@ def compute_per_cycle(cycles: int, loop_rate: float, imu_rate: float,
     """Time filter + controller + servo packet per cycle for every filter and controller."""
     from gimbalkit import filters
     from gimbalkit.control.modes import PointingController, Stabilise
-    from gimbalkit.control.session import servo_limits
+    from gimbalkit.control.rig import servo_limits
     from gimbalkit.control.trajectory import SlerpTrajectory
     from gimbalkit.devices.dynamixel import DynamixelBus, DynamixelJoints, JointSpec
     from gimbalkit.devices.sink import JointLimits

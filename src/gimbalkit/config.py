@@ -1,5 +1,9 @@
 """The rig config (``rig.toml``): read, validate, and turn into the objects the loop needs.
 
+The device URIs are parsed once, by the device registry the CLI uses
+(:func:`gimbalkit.devices.resolve`), into typed specs (:class:`SourceSpec`,
+:class:`SinkSpec`: scheme + factory keywords); nothing is turned back into URI text.
+
 Degrees appear here and only here (and on the command line): every angle in the file is in
 degrees (keys end in ``_deg``, ``_dps``, ``_dps2``), every angle in :class:`RigConfig` is
 in radians. A validation error names the dotted key, the bad value and what is allowed::
@@ -15,14 +19,14 @@ import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from urllib.parse import parse_qsl
+from gimbalkit.devices.registry import DeviceSpec, resolve
+from gimbalkit.devices.sink import SafeState
 from gimbalkit.errors import ConfigError
 
-SINK_SCHEMES = ("dynamixel", "pca9685", "bridge")
 MODES = ("stabilise", "look-at", "manual")
 HEADINGS = ("lock", "follow")
 MANUAL_FRAMES = ("camera", "world")
-SAFE_STATES = ("hold", "torque-off")
+SAFE_STATES = tuple(state.value for state in SafeState)
 
 #: Every table and key the file may contain (unknown keys are errors, so typos are caught).
 _KNOWN = {
@@ -41,66 +45,54 @@ _KNOWN = {
 }
 
 
-@dataclass(frozen=True)
-class SinkURI:
-    """A parsed servo-sink URI: ``dynamixel:PORT?ids=1,2``, ``pca9685:BUS@ADDR?channels=0,1``,
-    ``bridge:`` (the firmware's PWM outputs, over the source's serial link)."""
-
-    scheme: str
-    target: str
-    params: dict
-
-    @classmethod
-    def parse(cls, uri: str, where: str = "servos.uri") -> "SinkURI":
-        """Split and check a sink URI; ConfigError names ``where`` and the allowed schemes."""
-        if not isinstance(uri, str) or ":" not in uri:
-            raise ConfigError(f"{where} = {uri!r}: expected SCHEME:TARGET[?key=value] with "
-                              f"SCHEME one of {', '.join(SINK_SCHEMES)}")
-        scheme, rest = uri.split(":", 1)
-        scheme = scheme.lower()
-        target, _, query = rest.partition("?")
-        params = dict(parse_qsl(query, keep_blank_values=True))
-        if scheme not in SINK_SCHEMES:
-            raise ConfigError(f"{where} = {uri!r}: unknown servo sink {scheme!r}; "
-                              f"allowed: {', '.join(SINK_SCHEMES)}")
-        if scheme == "dynamixel":
-            if not target:
-                raise ConfigError(f"{where} = {uri!r}: dynamixel needs a port, e.g. "
-                                  "dynamixel:/dev/ttyUSB0?ids=1,2")
-            _int_list(params.get("ids", "1,2"), f"{where} (ids)", 2, 0, 252)
-            if "baud" in params:
-                _int_param(params["baud"], f"{where} (baud)", 9600, 4_500_000)
-            if params.get("protocol", "2.0") not in ("1.0", "2.0"):
-                raise ConfigError(f"{where} = {uri!r}: protocol {params['protocol']!r}; "
-                                  "allowed: 1.0, 2.0")
-        elif scheme == "pca9685":
-            bus, sep, addr = target.partition("@")
-            try:
-                int(bus)
-                if sep:
-                    int(addr, 0)
-            except ValueError:
-                raise ConfigError(f"{where} = {uri!r}: pca9685 target must be BUS[@ADDR], e.g. "
-                                  "pca9685:1@0x40?channels=0,1") from None
-            _int_list(params.get("channels", "0,1"), f"{where} (channels)", 2, 0, 15)
-        return cls(scheme, target, params)
+class SourceSpec(DeviceSpec):
+    """The IMU source of a rig: scheme + typed factory keywords (``source.uri``, parsed)."""
 
 
-def _int_param(text, where, lo, hi) -> int:
+class SinkSpec(DeviceSpec):
+    """The servo sink of a rig: scheme + typed factory keywords (``servos.uri``, parsed)."""
+
+
+#: Sink factory keywords that map joints, which belong to ``[kinematics]``; the URI key
+#: each comes from.
+_MAPPING_KWARGS = {"directions": "directions", "zero_offsets_ticks": "offsets",
+                   "zero_offsets": "offsets_deg", "limits": "limits_deg"}
+#: Sink factory keyword holding one entry per joint, per scheme (the rig has two joints).
+_JOINT_LISTS = {"dynamixel": "ids", "pca9685": "channels"}
+
+
+def source_spec(uri: str, where: str = "source.uri") -> SourceSpec:
+    """Parse a source URI once, by the device registry; ConfigError names ``where``."""
     try:
-        v = int(str(text), 0)
-    except ValueError:
-        raise ConfigError(f"{where} = {text!r}: expected an integer") from None
-    if not lo <= v <= hi:
-        raise ConfigError(f"{where} = {v}: allowed {lo}..{hi}")
-    return v
+        spec = resolve(uri, "source")
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+    return SourceSpec(spec.scheme, spec.kwargs, spec.uri)
 
 
-def _int_list(text, where, n, lo, hi) -> tuple[int, ...]:
-    parts = [p for p in str(text).split(",") if p.strip()]
-    if len(parts) != n:
-        raise ConfigError(f"{where} = {text!r}: expected {n} comma-separated integers (pan, tilt)")
-    return tuple(_int_param(p.strip(), where, lo, hi) for p in parts)
+def sink_spec(uri: str, where: str = "servos.uri") -> SinkSpec:
+    """Parse a rig's servo URI once, by the device registry, and check it fits the rig.
+
+    Raises
+    ------
+    ConfigError
+        Naming ``where``: what the registry rejects, joint mappings that belong in
+        ``[kinematics]``, or a joint list that is not two long (pan, tilt).
+    """
+    try:
+        spec = resolve(uri, "sink")
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+    clash = [key for kw, key in _MAPPING_KWARGS.items() if kw in spec.kwargs]
+    if clash:
+        raise ConfigError(f"{where}: {', '.join(clash)} must not be set in the URI; give "
+                          "directions, zero offsets and limits in [kinematics.pan] and "
+                          "[kinematics.tilt] (the rig model applies them)")
+    key = _JOINT_LISTS.get(spec.scheme)
+    if key is not None and key in spec.kwargs and len(spec.kwargs[key]) != 2:
+        raise ConfigError(f"{where} ({key}) = {uri!r}: expected 2 comma-separated integers "
+                          "(pan, tilt)")
+    return SinkSpec(spec.scheme, spec.kwargs, spec.uri)
 
 
 @dataclass(frozen=True)
@@ -120,12 +112,12 @@ class RigConfig:
     See ``examples/rig.toml`` for the meaning and default of every field.
     """
 
-    source_uri: str
+    source: SourceSpec
     stale_timeout: float = 0.1
     filter_name: str = "robust"
     filter_params: dict = field(default_factory=dict)
-    sink: SinkURI = field(default_factory=lambda: SinkURI("bridge", "", {}))
-    safe_state: str = "hold"
+    sink: SinkSpec = field(default_factory=lambda: SinkSpec("bridge", {"port": None}))
+    safe_state: SafeState = SafeState.HOLD
     joint_names: tuple = ("pan", "tilt")
     mount: tuple = (1.0, 0.0, 0.0, 0.0)
     camera_forward: tuple = (1.0, 0.0, 0.0)
@@ -139,6 +131,11 @@ class RigConfig:
     rate_hz: float = 200.0
     status_every: float = 0.5
     log_path: str | None = None
+
+    @property
+    def source_uri(self) -> str:
+        """The source as written (``scheme:{keywords}`` when built from values)."""
+        return self.source.describe()
 
     def rig_model(self):
         """The :class:`~gimbalkit.control.kinematics.RigModel` this config describes."""
@@ -285,9 +282,7 @@ def parse_config(data: dict, where: str = "rig.toml") -> RigConfig:
     r = _Reader(data, where)
     r.table("")
     src = r.table("source")
-    source_uri = r.string(src, "source.uri", required=True)
-    if ":" not in source_uri:
-        raise r.err("source.uri", source_uri, "expected SCHEME:TARGET, e.g. serial:/dev/ttyUSB0")
+    source = source_spec(r.string(src, "source.uri", required=True), f"{where}: source.uri")
     stale = r.number(src, "source.stale_timeout_s", 0.1, 0.0, 10.0, strict_lo=True)
 
     flt = r.table("filter")
@@ -304,8 +299,8 @@ def parse_config(data: dict, where: str = "rig.toml") -> RigConfig:
         raise r.err("filter.params", params, "expected a table of the filter's parameters")
 
     srv = r.table("servos")
-    sink = SinkURI.parse(r.string(srv, "servos.uri", required=True), f"{where}: servos.uri")
-    safe = r.choice(srv, "servos.safe_state", SAFE_STATES, "hold")
+    sink = sink_spec(r.string(srv, "servos.uri", required=True), f"{where}: servos.uri")
+    safe = SafeState(r.choice(srv, "servos.safe_state", SAFE_STATES, "hold"))
     names = srv.get("names", ["pan", "tilt"])
     if (not isinstance(names, list) or len(names) != 2
             or not all(isinstance(n, str) and n for n in names)):
@@ -358,7 +353,7 @@ def parse_config(data: dict, where: str = "rig.toml") -> RigConfig:
     log_path = r.string(lg, "log.path", None)
 
     return RigConfig(
-        source_uri=source_uri, stale_timeout=stale, filter_name=filter_name,
+        source=source, stale_timeout=stale, filter_name=filter_name,
         filter_params=dict(params), sink=sink, safe_state=safe, joint_names=tuple(names),
         mount=mount, camera_forward=fwd, singular=math.radians(singular), pan=pan, tilt=tilt,
         max_rate=math.radians(max_rate), max_accel=math.radians(max_accel), mode=mode,
@@ -386,4 +381,5 @@ def load_config(path) -> RigConfig:
 
 
 __all__ = ["AxisConfig", "ConfigError", "HEADINGS", "MODES", "RigConfig", "SAFE_STATES",
-           "SINK_SCHEMES", "SinkURI", "load_config", "parse_config"]
+           "SafeState", "SinkSpec", "SourceSpec", "load_config", "parse_config", "sink_spec",
+           "source_spec"]

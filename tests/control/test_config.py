@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from gimbalkit.config import ConfigError, SinkURI, load_config, parse_config
+from gimbalkit.config import ConfigError, SafeState, load_config, parse_config, sink_spec
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "rig.toml"
 BASE = {"source": {"uri": "serial:/dev/ttyUSB0"},
@@ -82,21 +82,28 @@ def test_file_errors(tmp_path):
 
 
 def test_sink_uri_parse():
-    u = SinkURI.parse("dynamixel:/dev/ttyUSB0?ids=3,4&baud=57600")
-    assert (u.scheme, u.target, u.params["ids"]) == ("dynamixel", "/dev/ttyUSB0", "3,4")
-    assert SinkURI.parse("bridge:").scheme == "bridge"
+    u = sink_spec("dynamixel:/dev/ttyUSB0?ids=3,4&baud=57600")
+    assert (u.scheme, u.kwargs) == ("dynamixel", {"port": "/dev/ttyUSB0", "ids": (3, 4),
+                                                  "baud": 57600})
+    assert sink_spec("bridge:").scheme == "bridge"
+
+
+def test_config_holds_typed_specs_not_uri_text():
+    cfg = parse_config(with_("servos.safe_state", "torque-off"))
+    assert cfg.safe_state is SafeState.TORQUE_OFF
+    assert (cfg.source.scheme, cfg.source.kwargs) == ("serial", {"port": "/dev/ttyUSB0"})
+    assert cfg.sink.kwargs["ids"] == (1, 2)
+    with pytest.raises(ConfigError, match=r"source.uri: .*parameter baud='fast'"):
+        parse_config(with_("source.uri", "serial:/dev/ttyUSB0?baud=fast"))
 
 
 def test_mapping_keys_in_the_servo_uri_are_rejected():
-    from gimbalkit.control.session import build_sink
-
-    cfg = parse_config(with_("servos.uri", "dynamixel:/dev/x?ids=1,2&directions=1,-1"))
-    with pytest.raises(ConfigError, match=r"\[kinematics.pan\]"):
-        build_sink(cfg)
+    with pytest.raises(ConfigError, match=r"directions must not be set.*\[kinematics.pan\]"):
+        parse_config(with_("servos.uri", "dynamixel:/dev/x?ids=1,2&directions=1,-1"))
 
 
 def test_dynamixel_sink_gets_the_rig_limits():
-    from gimbalkit.control.session import build_sink
+    from gimbalkit.control.rig import build_sink
 
     cfg = parse_config(with_("kinematics.pan", {"min_deg": -90, "max_deg": 120,
                                                 "zero_offset_deg": 10, "direction": -1}))

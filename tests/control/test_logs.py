@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from gimbalkit.devices.sample import Sample
-from gimbalkit.devices.source import open_source
+from gimbalkit.devices import open_source
 from gimbalkit.logs.csv_log import read_csv, read_estimates, write_csv
 from gimbalkit.logs.mcap_log import MSGDEFS, McapRecorder, load_mcap
 from gimbalkit.logs.recording import RecordingError, read_recording

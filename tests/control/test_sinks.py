@@ -7,7 +7,7 @@ import math
 import pytest
 
 from gimbalkit.config import ConfigError, parse_config
-from gimbalkit.control.session import build_sink
+from gimbalkit.control.rig import build_sink
 
 
 def _cfg(servo_uri, source_uri="serial:/dev/null", **pan):

@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from gimbalkit.devices.bridge.servos import BridgeServo, BridgeServos, from_uri
+from gimbalkit.devices import open_sink
+from gimbalkit.devices.bridge.servos import BridgeServo, BridgeServos
 from gimbalkit.devices.sink import JointLimitError, JointLimits
 
 
@@ -37,11 +38,11 @@ def test_angles_map_linearly_onto_the_pulse_range_and_limits_come_first():
     ("bridge:?safe=limp", "safe"),
     ("bridge:?names=a,b,c", "two outputs"),
     ("bridge:", "needs the bridge board"),
-    ("dynamixel:/dev/ttyUSB0", "expected bridge"),
+    ("bridge:?timeout=soon", "timeout='soon' is not valid: expected a number"),
 ])
 def test_bad_uris_name_what_is_wrong(uri, match):
     with pytest.raises(ValueError, match=match):
-        from_uri(uri)
+        open_sink(uri)
 
 
 def _last_widths(sim, ch, n=4):
@@ -51,7 +52,7 @@ def _last_widths(sim, ch, n=4):
 def test_sink_drives_the_firmware_pwm_over_the_imu_link(simulator, tapped_source, read_until):
     sim = simulator()
     src, _ = tapped_source(sim.port, info_timeout=30.0)
-    sink = from_uri("bridge:?range_deg=180", source=src, names=("pan", "tilt")).open()
+    sink = open_sink("bridge:?range_deg=180", source=src, names=("pan", "tilt")).open()
     sink.write([0.0, 0.3])
     expected = [1500, round(1500 + 0.3 / math.pi * 1000)]        # 1595 µs
     assert sink.pulses_us == expected
@@ -71,7 +72,7 @@ def test_sink_drives_the_firmware_pwm_over_the_imu_link(simulator, tapped_source
 
 def test_bridge_port_uri_opens_its_own_link(simulator):
     sim = simulator()
-    sink = from_uri(f"bridge:{sim.port}?safe=off&timeout=5", names=("pan", "tilt"))
+    sink = open_sink(f"bridge:{sim.port}?safe=off&timeout=5", names=("pan", "tilt"))
     with sink:
         sink.write([-0.5, 0.5])
         assert sink.pulses_us == [round(1500 - 0.5 / math.pi * 1000),

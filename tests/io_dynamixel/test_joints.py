@@ -12,7 +12,8 @@ from hypothesis import assume, given, settings, strategies as st
 from gimbalkit.devices.dynamixel import (
     MODELS, DynamixelBus, DynamixelCommError, DynamixelHardwareError, DynamixelJoints,
     DynamixelModelError,
-    JointSpec, from_uri, open_uri, profile_units)
+    JointSpec, profile_units)
+from gimbalkit.devices import open_sink, open_source
 from gimbalkit.devices.sink import JointLimitError, JointLimits, JointSink
 
 from .conftest import BAUD
@@ -162,7 +163,7 @@ def test_hardware_alert_raises_from_read(joints, sim_x):
 
 
 def test_safe_state_torque_off_on_close(sim_x):
-    j = from_uri(f"dynamixel:{sim_x.port}?ids=1,2&baud={BAUD}")
+    j = open_sink(f"dynamixel:{sim_x.port}?ids=1,2&baud={BAUD}")
     with j:
         assert sim_x.servo(1).torque
     assert not sim_x.servo(1).torque and not sim_x.servo(2).torque
@@ -170,7 +171,7 @@ def test_safe_state_torque_off_on_close(sim_x):
 
 
 def test_safe_state_hold_keeps_torque_and_position(sim_x):
-    with from_uri(f"dynamixel:{sim_x.port}?ids=1,2&safe=hold&profile_velocity_dps=30") as j:
+    with open_sink(f"dynamixel:{sim_x.port}?ids=1,2&safe=hold&profile_velocity_dps=30") as j:
         j.write([1.0, 1.0])
         time.sleep(0.1)  # mid-move
         j.safe_state()
@@ -183,30 +184,32 @@ def test_safe_state_hold_keeps_torque_and_position(sim_x):
 
 
 def test_from_uri_keys_and_errors(sim_x):
-    j = open_uri(f"dynamixel:{sim_x.port}?ids=1,2&model=xl430&names=yaw,pitch"
+    j = open_sink(f"dynamixel:{sim_x.port}?ids=1,2&model=xl430&names=yaw,pitch"
                  "&directions=1,-1&offsets_deg=0,90&limits_deg=-170:170,-45:45&read=bulk")
     assert j.names == ("yaw", "pitch") and j.joints[1].direction == -1
     assert j.joints[1].zero_offset_ticks == pytest.approx(1024)
     assert j.limits[1].upper == pytest.approx(math.radians(45))
     assert j.bus.read_method == "bulk"
-    assert from_uri("dynamixel:/dev/x?ids=3,4,5").names == ("servo3", "servo4", "servo5")
-    assert from_uri("dynamixel:/dev/x?ids=1&model=ax12").bus.protocol == 1.0
+    assert open_sink("dynamixel:/dev/x?ids=3,4,5").names == ("servo3", "servo4", "servo5")
+    assert open_sink("dynamixel:/dev/x?ids=1&model=ax12").bus.protocol == 1.0
     for bad, match in [
-        ("dynamixel:/dev/x?ids=1,2&speed=3", "unknown key.*speed"),
+        ("dynamixel:/dev/x?ids=1,2&speed=3", "unknown parameter 'speed'"),
         ("dynamixel:/dev/x", "'ids' is required"),
         ("dynamixel:/dev/x?ids=1,2&directions=1", "'directions' needs 2"),
-        ("dynamixel:/dev/x?ids=1&limits_deg=10", "'limits_deg'.*LOW:HIGH"),
+        ("dynamixel:/dev/x?ids=1&limits_deg=10", "limits_deg='10'.*LOW:HIGH"),
         ("dynamixel:/dev/x?ids=1&baud=12345", "baud 12345"),
         ("dynamixel:/dev/x?ids=1&model=mx28", "'model'.*mx28"),
         ("dynamixel:/dev/x?ids=1&safe=park", "safe state"),
-        ("serial:/dev/x?ids=1", "expected dynamixel:"),
+        ("serial:/dev/x?ids=1", "names a sample source, not a servo sink"),
     ]:
         with pytest.raises(ValueError, match=match):
-            from_uri(bad)
+            open_sink(bad)
+    with pytest.raises(ValueError, match="names a servo sink, not a source"):
+        open_source("dynamixel:/dev/x?ids=1")
 
 
 def test_ax12_joints(sim_ax):
-    with from_uri(f"dynamixel:{sim_ax.port}?ids=1,2&protocol=1.0&limits_deg=-100:100,-100:100"
+    with open_sink(f"dynamixel:{sim_ax.port}?ids=1,2&protocol=1.0&limits_deg=-100:100,-100:100"
                   "&profile_velocity_dps=600") as j:
         s1 = sim_ax.servo(1)
         lo, hi = j.joints[0].tick_window(AX)
@@ -217,11 +220,11 @@ def test_ax12_joints(sim_ax):
 
 
 def test_failed_open_names_the_servo_and_releases_the_port(sim_x):
-    j = from_uri(f"dynamixel:{sim_x.port}?ids=1,3")
+    j = open_sink(f"dynamixel:{sim_x.port}?ids=1,3")
     with pytest.raises(DynamixelCommError, match="servo 3: ping"):
         j.open()
     assert not j.bus.is_open
-    j2 = from_uri(f"dynamixel:{sim_x.port}?ids=1,2&model=xm430")
+    j2 = open_sink(f"dynamixel:{sim_x.port}?ids=1,2&model=xm430")
     with pytest.raises(DynamixelModelError, match="servo 1.*found model 1060"):
         j2.open()
 

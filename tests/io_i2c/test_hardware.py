@@ -16,7 +16,7 @@ pytestmark = pytest.mark.hardware
 
 @pytest.mark.skipif(not os.environ.get("GIMBALKIT_I2C_URI"), reason="set GIMBALKIT_I2C_URI")
 def test_real_imu_at_rest():
-    from gimbalkit.devices.source import open_source
+    from gimbalkit.devices import open_source
 
     with open_source(os.environ["GIMBALKIT_I2C_URI"]) as src:
         samples = []
@@ -33,9 +33,9 @@ def test_real_imu_at_rest():
 def test_real_pca9685_sweep():
     import time
 
-    from gimbalkit.devices.i2c.pca9685 import open_uri
+    from gimbalkit.devices import open_sink
 
-    with open_uri(os.environ["GIMBALKIT_PCA9685_URI"]) as joints:
+    with open_sink(os.environ["GIMBALKIT_PCA9685_URI"]) as joints:
         n = len(joints.names)
         for angle in np.radians([-10, 0, 10, 0]):
             joints.write(np.full(n, angle))

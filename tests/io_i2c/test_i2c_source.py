@@ -13,8 +13,8 @@ from gimbalkit.devices.i2c.icm20948 import ICM20948
 from gimbalkit.devices.i2c.lsm6dsox import LSM6DSOX
 from gimbalkit.devices.i2c.mpu6050 import MPU6050
 from gimbalkit.devices.i2c.mpu9250 import MPU9250
-from gimbalkit.devices.i2c.source import I2CSource, open_uri
-from gimbalkit.devices.source import open_source
+from gimbalkit.devices import open_source
+from gimbalkit.devices.i2c.source import I2CSource
 from gimbalsim.smbus import (BNO055Model, FakeSMBus, ICM20948Model, LIS3MDLModel,
                              LSM6DSOXModel, MPU6050Model, MPU9250Model, spinning)
 
@@ -30,7 +30,7 @@ CASES = [
 def _source(uri, models, truth=None):
     bus = FakeSMBus()
     ms = [bus.attach(M(truth=truth)) for M in models]
-    return bus, ms, open_uri(uri, bus=bus, clock=bus.clock.now, sleep=bus.clock.sleep)
+    return bus, ms, open_source(uri, bus=bus, clock=bus.clock.now, sleep=bus.clock.sleep)
 
 
 @pytest.mark.parametrize("uri,models,cls,address,has_mag", CASES)
@@ -137,7 +137,7 @@ def test_a_vanished_bus_is_reopened_and_the_device_reinitialised():
 ])
 def test_bad_uris_say_what_is_wrong(uri, message):
     with pytest.raises(ValueError, match=message.replace("(", r"\(")):
-        open_uri(uri, bus=FakeSMBus())
+        open_source(uri, bus=FakeSMBus())
 
 
 def test_open_source_knows_the_i2c_scheme_without_touching_a_bus():

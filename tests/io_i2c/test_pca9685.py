@@ -13,9 +13,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
+from gimbalkit.devices import open_sink
 from gimbalkit.devices.i2c.device import RetryPolicy
 from gimbalkit.devices.sink import JointLimitError, JointLimits
-from gimbalkit.devices.i2c.pca9685 import (PCA9685, PCA9685Joints, ServoChannel, open_uri, prescale_for,
+from gimbalkit.devices.i2c.pca9685 import (PCA9685, PCA9685Joints, ServoChannel, prescale_for,
                                   pulse_counts)
 from gimbalsim.smbus import FakeSMBus, PCA9685Model
 
@@ -212,7 +213,7 @@ def test_commands_in_limits_land_in_range_and_others_send_nothing(pan, tilt):
 
 def test_open_uri(bus):
     model = bus.attach(PCA9685Model(address=0x41))
-    j = open_uri("pca9685:1@0x41?channels=4,5&names=pan,tilt&min_us=1000,600&max_us=2000,2400"
+    j = open_sink("pca9685:1@0x41?channels=4,5&names=pan,tilt&min_us=1000,600&max_us=2000,2400"
                  "&range_deg=180,270&park_us=1500&freq=60", bus=bus, sleep=bus.clock.sleep)
     assert j.names == ("pan", "tilt") and [s.channel for s in j.servos] == [4, 5]
     assert j.servos[1].angle_at_max_rad == pytest.approx(math.radians(135))
@@ -229,8 +230,8 @@ def test_open_uri(bus):
     ("pca9685:1@0x40?channels=0&speed=3", "unknown parameter"),
     ("pca9685:1@zz?channels=0", "address 'zz'"),
     ("pca9685:1?channels=0,1&min_us=1000,900,800", "min_us has 3 values for 2 channels"),
-    ("servo:1?channels=0", "expected pca9685:BUS"),
+    ("servo:1?channels=0", "unknown servo sink scheme 'servo'; allowed: dynamixel, pca9685"),
 ])
 def test_open_uri_errors(bus, uri, message):
     with pytest.raises(ValueError, match=message):
-        open_uri(uri, bus=bus)
+        open_sink(uri, bus=bus)

@@ -18,7 +18,7 @@ from gimbalkit.devices.bridge.protocol import (
 from gimbalkit.devices.bridge.source import (
     BridgeCommandError, BridgeError, BridgeSource, BridgeTimeoutError,
 )
-from gimbalkit.devices.source import open_source
+from gimbalkit.devices import open_source
 from gimbalsim.serial_imu import Faults
 
 
@@ -271,7 +271,7 @@ def test_clock_wrap_end_to_end(make_sim, read_for):
 
 
 def test_uri_options_are_checked():
-    with pytest.raises(ValueError, match="unknown option.*bogus"):
+    with pytest.raises(ValueError, match="unknown parameter 'bogus'"):
         open_source("serial:/dev/ttyUSB0?bogus=1")
     with pytest.raises(ValueError, match="needs a port"):
         open_source("serial:")

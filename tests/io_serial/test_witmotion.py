@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from gimbalkit.devices.source import open_source
+from gimbalkit.devices import open_source
 from gimbalkit.devices.witmotion import (
     ACC, ANGLE, GYR, MAG, QUAT, WitAssembler, WitDecoder, WitPacket, acc_from_words,
     angle_from_words, checksum, encode_packet, gyr_from_words, quat_from_words,
@@ -106,7 +106,7 @@ def test_wit_source_over_a_pty(make_sim, read_for, stop_faults_and_settle):
 
 
 def test_wit_uri_options():
-    with pytest.raises(ValueError, match="unknown option.*speed"):
+    with pytest.raises(ValueError, match="unknown parameter 'speed'"):
         open_source("wit:/dev/ttyUSB0?speed=9600")
     src = open_source("wit:/dev/ttyUSB0?baud=9600&mag_scale=0.15")
     assert (src.baud, src.assembler.mag_ut_per_lsb) == (9600, 0.15)

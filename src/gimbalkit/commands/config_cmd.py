@@ -23,8 +23,7 @@ def _summary(cfg) -> list[str]:
     return [
         f"source   {cfg.source_uri} (stale after {cfg.stale_timeout * 1e3:g} ms)",
         f"filter   {cfg.filter_name} {cfg.filter_params or ''}".rstrip(),
-        f"servos   {cfg.sink.scheme}:{cfg.sink.target} {cfg.sink.params or ''} safe state "
-        f"{cfg.safe_state}",
+        f"servos   {cfg.sink.describe()} safe state {cfg.safe_state.value}",
         f"pan      {d(cfg.pan.lower):g}..{d(cfg.pan.upper):g}° offset {d(cfg.pan.zero_offset):g}° "
         f"direction {cfg.pan.direction:+d}",
         f"tilt     {d(cfg.tilt.lower):g}..{d(cfg.tilt.upper):g}° offset "
@@ -37,20 +36,15 @@ def _summary(cfg) -> list[str]:
 def check(args) -> int:
     """Validate each file; exit 0 if all are valid, 1 otherwise."""
     from gimbalkit.config import ConfigError, load_config
-    from gimbalkit.devices.source import SourceURI, schemes
 
     bad = 0
     for path in args.files:
         try:
-            cfg = load_config(path)
-            scheme = SourceURI.parse(cfg.source_uri).scheme
-            if scheme not in schemes():
-                raise ConfigError(f"{path}: source.uri = {cfg.source_uri!r}: unknown scheme "
-                                  f"{scheme!r}; allowed: {', '.join(schemes())}")
+            cfg = load_config(path)   # parses both URIs by the device registry
             cfg.rig_model()
             if cfg.sink.scheme == "dynamixel":
-                # Builds the driver objects (no port is opened) so its own URI checks run.
-                from gimbalkit.control.session import build_sink
+                # Builds the driver objects (no port is opened) so its own checks run.
+                from gimbalkit.control.rig import build_sink
                 build_sink(cfg)
         except (ConfigError, ValueError) as exc:
             bad += 1

@@ -22,9 +22,6 @@ import json
 import math
 import os
 import sys
-import time
-
-from gimbalkit.commands.run import close_rig
 
 #: Default run length, s.
 DEFAULT_DURATION = 20.0
@@ -109,30 +106,13 @@ def _start_imu(args, scen):
     return sim, sim.port, sim.t_start
 
 
-def _open_with_retry(sink, attempts: int = 5):
-    """Open a servo sink, retrying: a simulator child on a loaded machine can miss the
-    SDK's ~34 ms ping timeout once (a real bus has the same failure after power-up)."""
-    for k in range(attempts):
-        try:
-            return sink.open()
-        except Exception as exc:
-            if k == attempts - 1:
-                raise
-            print(f"demo: opening the servo bus failed ({exc}); retrying", file=sys.stderr)
-            time.sleep(0.3)
-    return sink
-
-
 def run_demo(args) -> dict:
     """Run the demo with parsed arguments; returns the report dict."""
-    from gimbalkit.config import AxisConfig, RigConfig, SinkURI
-    from gimbalkit.control.loop import LoopSettings, MonotonicClock
-    from gimbalkit.control.modes import PointingController
-    from gimbalkit.control.session import StatusPrinter, build_sink, make_loop
-    from gimbalkit.devices.bridge.source import BridgeSource
-    from gimbalsim.rig import (
-        DynamixelSimProcess, EulerBaselineController, PointingErrorMeter, RigTruth, build_scenario,
-    )
+    from gimbalkit.config import AxisConfig, RigConfig, SinkSpec, SourceSpec
+    from gimbalkit.control.rig import Rig
+    from gimbalkit.control.status import StatusPrinter
+    from gimbalkit.devices import SafeState
+    from gimbalsim.rig import DynamixelSimProcess, RigTruth, build_scenario
 
     if not (args.duration > 0):
         raise SystemExit(f"demo: --duration must be > 0 s, got {args.duration}")
@@ -145,83 +125,93 @@ def run_demo(args) -> dict:
     # interpreter lock while the loop wants it; the servo truth comes back through
     # shared memory.
     imu_sim, imu_port, t_imu = _start_imu(args, scen)
-    bus = None
-    source = sink = recorder = None
+    bus = rig_devices = None
     printer = StatusPrinter(live=not args.no_live)
     try:
         bus = DynamixelSimProcess(ids=(1, 2), model="xl430", baud=1_000_000).start()
         truth = RigTruth(rig, scen.motion, bus.positions, t0=t_imu)
         cfg = RigConfig(
-            source_uri=f"serial:{imu_port}",
-            sink=SinkURI("dynamixel", bus.port, {"ids": "1,2", "baud": "1000000",
-                                                 "model": "xl430"}),
-            safe_state="torque-off", mount=rig.mount, singular=rig.singular,
+            source=SourceSpec("serial", {"port": imu_port, "baud": 1_000_000}),
+            sink=SinkSpec("dynamixel", {"port": bus.port, "ids": (1, 2), "baud": 1_000_000,
+                                        "model": "xl430"}),
+            safe_state=SafeState.TORQUE_OFF, mount=rig.mount, singular=rig.singular,
             camera_forward=rig.camera_forward,
             pan=AxisConfig(rig.pan_range.lower, rig.pan_range.upper,
                            rig.pan_servo.zero_offset, rig.pan_servo.direction),
             tilt=AxisConfig(rig.tilt_range.lower, rig.tilt_range.upper,
                             rig.tilt_servo.zero_offset, rig.tilt_servo.direction),
-            rate_hz=args.rate, stale_timeout=0.1)
-        source = BridgeSource(imu_port, 1_000_000).open()
-        sink = _open_with_retry(build_sink(cfg))
-        clock = MonotonicClock()
-        t_loop = clock.now()
-        if hasattr(imu_sim, "start_motion"):
-            # The script (rest, then handheld motion) starts with the loop, so the filter
-            # settles during the same 2 s rest whatever the start-up took.
-            imu_sim.start_motion(t_loop)
-            truth.t0 = t_loop
-        mode = scen.mode(t_loop)
-        model = cfg.rig_model()
-        if args.baseline == "euler":
-            controller = EulerBaselineController(model, mode)
-        else:
-            controller = PointingController(model, mode, cfg.build_trajectory())
-        meter = PointingErrorMeter(truth, warmup=WARMUP, t_start=t_loop)
-        if args.log:
-            from gimbalkit.logs.mcap_log import McapRecorder
-            recorder = McapRecorder(args.log, metadata={
-                "source": cfg.source_uri, "filter": cfg.filter_name, "rate_hz": args.imu_rate,
-                "scenario": scen.name, "controller": args.baseline or "quaternion"})
-        settings = LoopSettings(rate_hz=args.rate, stale_timeout=cfg.stale_timeout,
-                                status_every=0.5 if not args.no_live else 2.0,
-                                realtime=not args.no_realtime, cpu=_loop_cpu(args))
-        loop = make_loop(cfg, source, sink, clock=clock, recorder=recorder, status=printer,
-                         observers=[meter], controller=controller, settings=settings)
-        joints_log = []
-
-        def log_joints(lp, t, o):
-            if o is not None:
-                joints_log.append((t - t_loop, o.pan, o.tilt, *truth.joints()))
-
-        loop.observers.append(log_joints)
-        loop.run(duration=args.duration)
-        printer.finish()
-        report = {"command": "gimbalkit demo", "scenario": scen.name,
-                  "scenario_description": scen.description,
-                  "controller": "euler-baseline" if args.baseline else "quaternion",
-                  "imu": args.imu, "imu_rate_hz": source.info.rate_hz or args.imu_rate,
-                  "filter": cfg.filter_name,
-                  "warmup_s": WARMUP}
-        report.update(loop.report())
-        report.update(meter.summary())
-        report["servo_bus_errors"] = {n: int(getattr(e, "total", 0))
-                                      for n, e in getattr(sink, "errors", {}).items()}
-        if args.imu == "bridge-sim":
-            # Simulated time behind wall time skews the truth's time line by that much.
-            report["bridge_sim_lag_s"] = round(float(imu_sim.lag), 4)
-        report["machine"] = _machine_load()
-        if args.plot:
-            _plot(args.plot, meter, joints_log, report)
-            report["plot"] = args.plot
-        if args.log:
-            report["log"] = args.log
-        return report
+            rate_hz=args.rate, stale_timeout=0.1, log_path=args.log)
+        # A simulator child on a loaded machine can miss the SDK's ~34 ms ping timeout
+        # once (a real bus has the same failure after power-up): five attempts.
+        rig_devices = Rig.from_config(cfg, sink_open_attempts=5, metadata={
+            "rate_hz": args.imu_rate, "scenario": scen.name,
+            "controller": args.baseline or "quaternion"})
+        with rig_devices:
+            return _run_loop(args, scen, cfg, rig_devices, imu_sim, truth, printer)
     finally:
-        close_rig(printer, recorder, sink, source, "demo: servo close")
+        printer.finish()
+        for problem in rig_devices.close_errors if rig_devices is not None else ():
+            print(f"demo: closing the {problem}", file=sys.stderr)
         imu_sim.stop()
         if bus is not None:
             bus.stop()
+
+
+def _run_loop(args, scen, cfg, rig_devices, imu_sim, truth, printer) -> dict:
+    """The demo's loop over the opened rig; returns the report."""
+    from gimbalkit.control.loop import LoopSettings, MonotonicClock
+    from gimbalkit.control.modes import PointingController
+    from gimbalsim.rig import EulerBaselineController, PointingErrorMeter
+
+    source, sink = rig_devices.source, rig_devices.sink
+    clock = MonotonicClock()
+    t_loop = clock.now()
+    if hasattr(imu_sim, "start_motion"):
+        # The script (rest, then handheld motion) starts with the loop, so the filter
+        # settles during the same 2 s rest whatever the start-up took.
+        imu_sim.start_motion(t_loop)
+        truth.t0 = t_loop
+    mode = scen.mode(t_loop)
+    model = cfg.rig_model()
+    if args.baseline == "euler":
+        controller = EulerBaselineController(model, mode)
+    else:
+        controller = PointingController(model, mode, cfg.build_trajectory())
+    meter = PointingErrorMeter(truth, warmup=WARMUP, t_start=t_loop)
+    settings = LoopSettings(rate_hz=args.rate, stale_timeout=cfg.stale_timeout,
+                            status_every=0.5 if not args.no_live else 2.0,
+                            realtime=not args.no_realtime, cpu=_loop_cpu(args))
+    loop = rig_devices.loop(clock=clock, status=printer, observers=[meter],
+                            controller=controller, settings=settings)
+    joints_log = []
+
+    def log_joints(lp, t, o):
+        if o is not None:
+            joints_log.append((t - t_loop, o.pan, o.tilt, *truth.joints()))
+
+    loop.observers.append(log_joints)
+    loop.run(duration=args.duration)
+    printer.finish()
+    report = {"command": "gimbalkit demo", "scenario": scen.name,
+              "scenario_description": scen.description,
+              "controller": "euler-baseline" if args.baseline else "quaternion",
+              "imu": args.imu, "imu_rate_hz": source.info.rate_hz or args.imu_rate,
+              "filter": cfg.filter_name,
+              "warmup_s": WARMUP}
+    report.update(loop.report())
+    report.update(meter.summary())
+    report["servo_bus_errors"] = {n: int(getattr(e, "total", 0))
+                                  for n, e in getattr(sink, "errors", {}).items()}
+    if args.imu == "bridge-sim":
+        # Simulated time behind wall time skews the truth's time line by that much.
+        report["bridge_sim_lag_s"] = round(float(imu_sim.lag), 4)
+    report["machine"] = _machine_load()
+    if args.plot:
+        _plot(args.plot, meter, joints_log, report)
+        report["plot"] = args.plot
+    if args.log:
+        report["log"] = args.log
+    return report
 
 
 def _plot(path, meter, joints_log, report) -> None:

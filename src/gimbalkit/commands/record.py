@@ -29,7 +29,7 @@ def run(args) -> int:
     from pathlib import Path
 
     from gimbalkit import filters
-    from gimbalkit.devices.source import open_source
+    from gimbalkit.devices import open_source
 
     out = Path(args.out)
     if out.suffix.lower() not in (".mcap", ".csv"):

@@ -26,7 +26,7 @@ from abc import abstractmethod
 from typing import Callable
 
 from gimbalkit.devices.sample import Sample
-from gimbalkit.devices.source import Source, SourceURI
+from gimbalkit.devices.source import Source
 
 
 def open_serial_port(port: str, baud: int, write_timeout: float | None = None):
@@ -51,39 +51,21 @@ def open_serial_port(port: str, baud: int, write_timeout: float | None = None):
     return serial.Serial(port, baud, timeout=0, write_timeout=write_timeout)
 
 
-def port_uri_params(uri: SourceURI, scheme: str, known: set[str],
-                    example: str) -> dict[str, str]:
-    """The options of a ``SCHEME:PORT?key=value...`` URI, checked against ``known``.
+def port_target(scheme: str, example: str) -> Callable[[str], dict]:
+    """The TARGET reader of a ``SCHEME:PORT`` URI: ``{"port": PORT}``.
 
     Parameters
     ----------
-    uri : SourceURI
-        Parsed URI; its target is the serial port.
     scheme : str
-        Scheme named in error messages, e.g. ``"serial"``.
-    known : set of str
-        Option keys the source accepts.
+        Scheme named in the error message, e.g. ``"serial"``.
     example : str
         Query of the example URI shown when the port is missing, e.g. ``"baud=115200"``.
-
-    Returns
-    -------
-    dict
-        key -> value, as strings.
-
-    Raises
-    ------
-    ValueError
-        No port, or an unknown key (the message lists the known ones).
     """
-    if not uri.target:
-        raise ValueError(f"{scheme}: URI needs a port, e.g. {scheme}:/dev/ttyUSB0?{example}")
-    p = dict(uri.params)
-    unknown = sorted(set(p) - known)
-    if unknown:
-        raise ValueError(f"{scheme}:{uri.target}: unknown option(s) {', '.join(unknown)}; "
-                         f"known: {', '.join(sorted(known))}")
-    return p
+    def read_port(target: str) -> dict:
+        if not target:
+            raise ValueError(f"URI needs a port, e.g. {scheme}:/dev/ttyUSB0?{example}")
+        return {"port": target}
+    return read_port
 
 
 class SerialStreamSource(Source):

@@ -4,9 +4,27 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from enum import Enum
 
 import numpy as np
 from gimbalkit.errors import GimbalkitError
+
+
+class SafeState(str, Enum):
+    """What servos do when a run ends or fails: keep holding their position, or go limp."""
+
+    HOLD = "hold"
+    TORQUE_OFF = "torque-off"
+
+    @classmethod
+    def parse(cls, text: "str | SafeState") -> "SafeState":
+        """``hold``, ``torque-off`` (or ``torque_off``) -> SafeState; ValueError otherwise."""
+        if isinstance(text, cls):
+            return text
+        try:
+            return cls(str(text).replace("_", "-"))
+        except ValueError:
+            raise ValueError(f"safe state must be 'hold' or 'torque-off', got {text!r}") from None
 
 
 class JointLimitError(GimbalkitError, ValueError):

@@ -1,24 +1,15 @@
-"""The one interface every sample source implements, and sources named by URI.
+"""The one interface every sample source implements.
 
 A source yields :class:`~gimbalkit.devices.sample.Sample` objects in SI units in the sensor
-frame. Serial, I2C and log sources all look the same to the control loop and the CLI:
-
->>> from gimbalkit.devices.source import open_source
->>> with open_source("serial:/dev/ttyUSB0?baud=1000000") as src:   # doctest: +SKIP
-...     for sample in src:
-...         print(sample.t, sample.gyr)
-
-URIs are ``SCHEME:TARGET[?key=value&...]``; each scheme is registered with
-:func:`register_scheme` by the module that implements it.
+frame. Serial, I2C and log sources all look the same to the control loop and the CLI;
+:func:`gimbalkit.devices.open_source` builds one from its URI.
 """
 
 from __future__ import annotations
 
-import importlib
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from typing import Iterator
-from urllib.parse import parse_qsl
 
 from gimbalkit.devices.sample import Sample
 
@@ -123,61 +114,4 @@ class Source(ABC):
             yield from batch
 
 
-@dataclass(frozen=True)
-class SourceURI:
-    """A parsed source URI: ``scheme:target?key=value&...``."""
-
-    scheme: str
-    target: str
-    params: dict
-
-    @classmethod
-    def parse(cls, uri: str) -> "SourceURI":
-        """Split ``uri``; ValueError names the URI and what is missing."""
-        if not isinstance(uri, str) or ":" not in uri:
-            raise ValueError(f"source URI {uri!r} must look like SCHEME:TARGET[?key=value], "
-                             f"with SCHEME one of {', '.join(schemes())}")
-        scheme, rest = uri.split(":", 1)
-        target, _, query = rest.partition("?")
-        params = dict(parse_qsl(query, keep_blank_values=True, strict_parsing=False))
-        return cls(scheme.lower(), target, params)
-
-
-#: scheme -> "module:callable"; the callable takes a SourceURI and returns an unopened Source.
-_SCHEMES: dict[str, str] = {}
-
-
-def register_scheme(scheme: str, factory: str) -> None:
-    """Register ``factory`` (``"module:callable"``) as the opener of ``scheme:`` URIs."""
-    _SCHEMES[scheme.lower()] = factory
-
-
-def schemes() -> list[str]:
-    """The URI schemes that :func:`open_source` knows, sorted."""
-    return sorted(_SCHEMES)
-
-
-def open_source(uri: str) -> Source:
-    """Build the (unopened) source a URI names; use it as a context manager.
-
-    Parameters
-    ----------
-    uri : str
-        e.g. ``serial:/dev/ttyUSB0?baud=1000000``, ``i2c:1/mpu6050@0x68``,
-        ``wit:/dev/ttyUSB0``, ``log:run.mcap``.
-    """
-    parsed = SourceURI.parse(uri)
-    try:
-        target = _SCHEMES[parsed.scheme]
-    except KeyError:
-        raise ValueError(f"source URI {uri!r}: unknown scheme {parsed.scheme!r}; "
-                         f"known: {', '.join(schemes())}") from None
-    module, func = target.split(":")
-    return getattr(importlib.import_module(module), func)(parsed)
-
-
-# Built-in schemes; each module implements its opener. (Filled in by the modules' authors.)
-register_scheme("log", "gimbalkit.logs.log_source:open_log")
-register_scheme("serial", "gimbalkit.devices.bridge.source:open_uri")
-register_scheme("wit", "gimbalkit.devices.witmotion:open_uri")
-register_scheme("i2c", "gimbalkit.devices.i2c.source:open_uri")
+__all__ = ["Source", "SourceCounters", "SourceInfo"]

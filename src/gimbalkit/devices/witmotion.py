@@ -31,8 +31,9 @@ from typing import Callable
 import numpy as np
 
 from gimbalkit.devices.sample import Sample
-from gimbalkit.devices.serial_port import SerialStreamSource, port_uri_params
-from gimbalkit.devices.source import SourceURI
+from gimbalkit.devices.registry import Scheme, register_scheme
+from gimbalkit.devices.serial_port import SerialStreamSource, port_target
+from gimbalkit.devices.uri import Param, flag, integer, number
 
 HEADER = 0x55
 PACKET_SIZE = 11
@@ -303,19 +304,8 @@ class WitSource(SerialStreamSource):
         self.counters.dropped = self.assembler.incomplete
 
 
-def open_uri(uri: SourceURI) -> WitSource:
-    """Build an (unopened) :class:`WitSource` from ``wit:PORT?baud=115200&mag_scale=...``.
-
-    Keys: ``baud`` (default 115200), ``mag_scale`` (µT per magnetometer count),
-    ``rate`` (Hz, informational), ``reconnect`` (1/0).
-    """
-    p = port_uri_params(uri, "wit", {"baud", "mag_scale", "rate", "reconnect"},
-                        "baud=115200")
-    try:
-        baud = int(p.get("baud", 115200))
-        mag = float(p["mag_scale"]) if "mag_scale" in p else None
-        rate = float(p.get("rate", 0.0))
-    except ValueError as exc:
-        raise ValueError(f"wit:{uri.target}: bad option value: {exc}") from None
-    reconnect = p.get("reconnect", "1").lower() not in ("0", "false", "no", "off")
-    return WitSource(uri.target, baud, mag_ut_per_lsb=mag, rate_hz=rate, reconnect=reconnect)
+register_scheme(Scheme(
+    "wit", "source", WitSource, port_target("wit", "baud=115200"),
+    {"baud": Param(integer), "mag_scale": Param(number, "mag_ut_per_lsb"),
+     "rate": Param(number, "rate_hz"), "reconnect": Param(flag)},
+    inject=("serial_factory", "clock")))

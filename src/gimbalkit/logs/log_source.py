@@ -16,7 +16,9 @@ import warnings
 import numpy as np
 
 from gimbalkit.devices.sample import Sample
-from gimbalkit.devices.source import Source, SourceURI
+from gimbalkit.devices.registry import Scheme, register_scheme
+from gimbalkit.devices.source import Source
+from gimbalkit.devices.uri import Param, flag, number
 
 
 class LogSource(Source):
@@ -115,21 +117,23 @@ class LogSource(Source):
         return out
 
 
-def open_log(uri: SourceURI) -> LogSource:
-    """Opener of ``log:PATH[?speed=S|max][&loop=1]`` URIs (registered in gimbalkit.devices.source)."""
-    if not uri.target:
+def _log_target(target: str) -> dict:
+    if not target:
         raise ValueError("log source needs a file: log:PATH[?speed=1|max]")
-    speed_text = uri.params.get("speed", "1")
-    if speed_text == "max":
-        speed = math.inf
-    else:
-        try:
-            speed = float(speed_text)
-        except ValueError:
-            raise ValueError(f"log source {uri.target!r}: speed={speed_text!r}; allowed: a "
-                             "positive number or 'max'") from None
-    loop = uri.params.get("loop", "0") not in ("0", "", "false", "no")
-    return LogSource(uri.target, speed=speed, loop=loop)
+    return {"path": target}
 
 
-__all__ = ["LogSource", "open_log"]
+def _speed(text: str) -> float:
+    """A replay speed: a positive number, or ``max`` (as fast as read)."""
+    if text == "max":
+        return math.inf
+    speed = number(text)
+    if not speed > 0:
+        raise ValueError("expected a positive number or 'max'")
+    return speed
+
+
+register_scheme(Scheme("log", "source", LogSource, _log_target,
+                       {"speed": Param(_speed), "loop": Param(flag)}, inject=("clock",)))
+
+__all__ = ["LogSource"]

@@ -9,7 +9,7 @@ via :meth:`gimbalkit.devices.bridge.source.BridgeSource.set_servos`.
 URIs:
 
 * ``bridge:`` — the servo outputs of the bridge board that is already open as the IMU
-  source (pass that source to :func:`from_uri`);
+  source (pass that source as ``source=``);
 * ``bridge:PORT`` — open the board on ``PORT`` for the servos only (its samples are
   drained and discarded).
 
@@ -31,13 +31,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from typing import Sequence
-from urllib.parse import parse_qsl
 
 import numpy as np
 
+from gimbalkit.devices.registry import Scheme, register_scheme
 from gimbalkit.devices.sink import JointLimits, JointSink
 from gimbalkit.devices.servo_pulse import PulseCalibration, joint_limits_within
-from gimbalkit.errors import DeviceError
+from gimbalkit.devices.uri import Param, degrees, integer, listed, number, per_item, word
+from gimbalkit.errors import ConfigError, DeviceError
 
 #: The firmware's defaults (firmware_bridge/avr/board.h): pulses outside 1000-2000 µs are
 #: clamped by the board, and 1500 µs is its safe (parked) pulse.
@@ -210,80 +211,69 @@ class BridgeServos(JointSink):
                 self.source.close()
 
 
-_URI_KEYS = ("names", "min_us", "max_us", "range_deg", "park_us", "safe", "baud", "timeout")
+def bridge_servos(port: str | None = None, *, source=None, names: Sequence[str] | None = None,
+                  limits: Sequence[JointLimits] | None = None, min_us=FIRMWARE_MIN_US,
+                  max_us=FIRMWARE_MAX_US, travel=math.pi, park_us=FIRMWARE_SAFE_US,
+                  safe: str = "park", baud: int = 1_000_000,
+                  timeout: float = 0.25) -> BridgeServos:
+    """Build (unopened) :class:`BridgeServos` on the bridge board's PWM outputs.
 
-
-def _per_output(params: dict, key: str, default: str, n: int, where: str) -> list[float]:
-    text = params.get(key, default)
-    try:
-        vals = [float(v) for v in text.split(",")]
-    except ValueError:
-        raise ValueError(f"{where}: {key}={text!r} must be numbers") from None
-    if len(vals) == 1:
-        vals = vals * n
-    if len(vals) != n or not all(math.isfinite(v) for v in vals):
-        raise ValueError(f"{where}: {key}={text!r} needs 1 or {n} finite values")
-    return vals
-
-
-def from_uri(uri: str, source=None, limits: Sequence[JointLimits] | None = None,
-             names: Sequence[str] | None = None) -> BridgeServos:
-    """Build an (unopened) :class:`BridgeServos` from ``bridge:[PORT][?key=value...]``.
+    Per-output parameters take one value for both outputs or one per output.
 
     Parameters
     ----------
-    uri : str
-        See the module docstring for the keys.
+    port : str or None
+        Open the board on this serial port for the servos only; None: use ``source``.
     source : BridgeSource, optional
-        The open IMU source of the same board; required for ``bridge:`` without a port.
+        The open IMU source of the same board; required without ``port``.
+    names : sequence of str, optional
+        Joint names, one per output used (default ``pan``, ``tilt``).
     limits : sequence of JointLimits, optional
         Joint limits, rad (default: each servo's full range).
-    names : sequence of str, optional
-        Joint names when the URI has no ``names``.
+    min_us, max_us : float or sequence of float
+        Pulse range, µs (default the firmware's own clamp, 1000 / 2000).
+    travel : float or sequence of float
+        Travel over that range, rad, centred on 0 (default π).
+    park_us : float or sequence of float
+        Pulse held in the safe state, µs (default the firmware's safe pulse, 1500).
+    safe : str
+        ``park`` (hold the park pulse) or ``off`` (outputs off, servos limp).
+    baud : int
+        UART baud rate with ``port``.
+    timeout : float
+        Seconds to wait for each ACK.
+
+    Raises
+    ------
+    ConfigError
+        Neither a port nor the board's source, or more joints than outputs.
     """
-    where = f"bridge servo URI {uri!r}"
-    scheme, sep, rest = uri.partition(":")
-    if scheme.lower() != "bridge" or not sep:
-        raise ValueError(f"{where}: expected bridge: or bridge:PORT")
-    port, _, query = rest.partition("?")
-    params = dict(parse_qsl(query, keep_blank_values=True))
-    unknown = sorted(set(params) - set(_URI_KEYS))
-    if unknown:
-        raise ValueError(f"{where}: unknown parameter(s) {', '.join(unknown)}; known: "
-                         f"{', '.join(_URI_KEYS)}")
-    if "names" in params:
-        names = [n for n in params["names"].split(",") if n]
+    names = None if names is None else [n for n in names if n]
     n = len(names) if names is not None else 2
     if not 1 <= n <= 2:
-        raise ValueError(f"{where}: {n} joints named; the board has two outputs")
-    min_us = _per_output(params, "min_us", str(FIRMWARE_MIN_US), n, where)
-    max_us = _per_output(params, "max_us", str(FIRMWARE_MAX_US), n, where)
-    span = _per_output(params, "range_deg", "180", n, where)
-    park = _per_output(params, "park_us", str(FIRMWARE_SAFE_US), n, where)
-    safe = params.get("safe", "park")
-    try:
-        timeout = float(params.get("timeout", "0.25"))
-    except ValueError:
-        raise ValueError(f"{where}: timeout must be a number of seconds") from None
-    servos = [BridgeServo(i, lo, hi, -math.radians(s) / 2, math.radians(s) / 2, p)
-              for i, (lo, hi, s, p) in enumerate(zip(min_us, max_us, span, park))]
+        raise ConfigError(f"{n} joints named; the board has two outputs")
+    servos = [BridgeServo(i, float(lo), float(hi), -t / 2, t / 2, p) for i, (lo, hi, t, p)
+              in enumerate(zip(per_item(min_us, n, "min_us"), per_item(max_us, n, "max_us"),
+                               per_item(travel, n, "range_deg"),
+                               per_item(park_us, n, "park_us")))]
     own = bool(port)
     if own:
         from gimbalkit.devices.bridge.source import BridgeSource
 
-        try:
-            baud = int(params.get("baud", "1000000"))
-        except ValueError:
-            raise ValueError(f"{where}: baud must be an integer") from None
         source = BridgeSource(port, baud)
     elif source is None or not hasattr(source, "set_servos"):
-        raise ValueError(f"{where}: 'bridge:' without a port needs the bridge board's open "
-                         f"BridgeSource (source.uri = serial:PORT)")
-    try:
-        return BridgeServos(source, servos, names=names, limits=limits, safe=safe,
-                            timeout=timeout, own_source=own)
-    except ValueError as exc:
-        raise ValueError(f"{where}: {exc}") from None
+        raise ConfigError("'bridge:' without a port needs the bridge board's open "
+                          "BridgeSource (source.uri = serial:PORT)")
+    return BridgeServos(source, servos, names=names, limits=limits, safe=safe,
+                        timeout=timeout, own_source=own)
 
 
-__all__ = ["BridgeServo", "BridgeServoError", "BridgeServos", "from_uri"]
+register_scheme(Scheme(
+    "bridge", "sink", bridge_servos, lambda target: {"port": target or None},
+    {"names": Param(listed(word)), "min_us": Param(listed(number)),
+     "max_us": Param(listed(number)), "range_deg": Param(listed(degrees), "travel"),
+     "park_us": Param(listed(number)), "safe": Param(word), "baud": Param(integer),
+     "timeout": Param(number)},
+    inject=("source", "limits", "names")))
+
+__all__ = ["BridgeServo", "BridgeServoError", "BridgeServos", "bridge_servos"]

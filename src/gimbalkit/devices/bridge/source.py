@@ -44,8 +44,9 @@ from gimbalkit.devices.bridge.protocol import (
 )
 from gimbalkit.devices.bridge.clock import ClockUnwrapper, DeviceClockMapper
 from gimbalkit.devices.sample import Sample
-from gimbalkit.devices.serial_port import SerialStreamSource, port_uri_params
-from gimbalkit.devices.source import SourceURI
+from gimbalkit.devices.registry import Scheme, register_scheme
+from gimbalkit.devices.serial_port import SerialStreamSource, port_target
+from gimbalkit.devices.uri import Param, flag, integer, number
 from gimbalkit.errors import DeviceError
 
 #: Standard gravity, m/s² (CGPM 1901), for the accelerometer's LSB-per-g scale.
@@ -515,30 +516,8 @@ class BridgeSource(SerialStreamSource):
         return self._command(lambda seq: SetServos(seq=seq, pulse_us=pulses), timeout)
 
 
-def _flag(params: dict, key: str, default: bool) -> bool:
-    v = params.get(key)
-    if v is None:
-        return default
-    if v.lower() in ("1", "true", "yes", "on"):
-        return True
-    if v.lower() in ("0", "false", "no", "off"):
-        return False
-    raise ValueError(f"{key}={v!r}: expected 1/0, true/false, yes/no or on/off")
-
-
-def open_uri(uri: SourceURI) -> BridgeSource:
-    """Build an (unopened) :class:`BridgeSource` from ``serial:PORT?key=value...``.
-
-    Keys: ``baud`` (default 1000000), ``rate`` (Hz, set after open), ``info_timeout`` (s),
-    ``reconnect`` (1/0).
-    """
-    p = port_uri_params(uri, "serial", {"baud", "rate", "info_timeout", "reconnect"},
-                        "baud=1000000")
-    try:
-        baud = int(p.get("baud", 1_000_000))
-        rate = int(p["rate"]) if "rate" in p else None
-        info_timeout = float(p.get("info_timeout", 3.0))
-    except ValueError as exc:
-        raise ValueError(f"serial:{uri.target}: bad option value: {exc}") from None
-    return BridgeSource(uri.target, baud, rate_hz=rate, info_timeout=info_timeout,
-                        reconnect=_flag(p, "reconnect", True))
+register_scheme(Scheme(
+    "serial", "source", BridgeSource, port_target("serial", "baud=1000000"),
+    {"baud": Param(integer), "rate": Param(integer, "rate_hz"),
+     "info_timeout": Param(number), "reconnect": Param(flag)},
+    inject=("serial_factory", "clock")))

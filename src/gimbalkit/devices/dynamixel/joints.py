@@ -5,8 +5,8 @@ limits enforced before anything is sent, rad <-> ticks, a configurable safe stat
 tolerance of single bus errors (counted, the last good reading reused) so the control loop
 keeps running.
 
->>> from gimbalkit.devices.dynamixel import from_uri
->>> with from_uri("dynamixel:/dev/ttyUSB0?ids=1,2&baud=1000000") as joints:  # doctest: +SKIP
+>>> from gimbalkit.devices import open_sink
+>>> with open_sink("dynamixel:/dev/ttyUSB0?ids=1,2&baud=1000000") as joints:  # doctest: +SKIP
 ...     joints.write([0.1, -0.2])          # pan, tilt in rad
 ...     print(joints.read(), joints.errors)
 """
@@ -16,14 +16,16 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from typing import Sequence
-from urllib.parse import parse_qsl
 
 import numpy as np
 
 from gimbalkit.devices.dynamixel.bus import DynamixelBus, ServoErrors
 from gimbalkit.devices.dynamixel.control_table import MODELS, ServoModel, profile_units
 from gimbalkit.devices.dynamixel.errors import DynamixelError, DynamixelHardwareError
-from gimbalkit.devices.sink import JointLimits, JointSink
+from gimbalkit.devices.registry import Scheme, register_scheme
+from gimbalkit.devices.sink import JointLimits, JointSink, SafeState
+from gimbalkit.devices.uri import Param, degree_range, degrees, integer, listed, number, word
+from gimbalkit.errors import ConfigError
 
 
 @dataclass(frozen=True)
@@ -305,125 +307,125 @@ class DynamixelJoints(JointSink):
                 self.bus.close()
 
 
-# ------------------------------------------------------------------------- URI ---
+# -------------------------------------------------------------- building joints ---
 
-_URI_KEYS = ("ids", "baud", "protocol", "model", "names", "directions", "offsets",
-             "offsets_deg", "limits_deg", "safe", "profile_velocity_dps",
-             "profile_acceleration_dps2", "read", "max_errors", "latency_ms")
-
-
-def _split(params: dict, key: str, n: int, conv, uri: str) -> list | None:
-    if key not in params:
+def _per_joint(values, n: int, key: str) -> list | None:
+    if values is None:
         return None
-    parts = [p.strip() for p in params[key].split(",")]
-    if len(parts) != n:
-        raise ValueError(f"{uri!r}: key {key!r} needs {n} comma-separated values (one per id), "
-                         f"got {len(parts)}")
-    try:
-        return [conv(p) for p in parts]
-    except ValueError as exc:
-        raise ValueError(f"{uri!r}: key {key!r}: {exc}") from None
+    values = list(values)
+    if len(values) != n:
+        raise ConfigError(f"{key!r} needs {n} values (one per id), got {len(values)}")
+    return values
 
 
-def _limits_deg(text: str) -> JointLimits:
-    lo, sep, hi = text.partition(":")
-    if not sep:
-        raise ValueError(f"limits look like LOW:HIGH in degrees, got {text!r}")
-    return JointLimits(math.radians(float(lo)), math.radians(float(hi)))
+def dynamixel_joints(port: str, *, ids: Sequence[int] | None = None, baud: int = 1_000_000,
+                     protocol: float | None = None, model: str | None = None,
+                     names: Sequence[str] | None = None, directions: Sequence[int] | None = None,
+                     zero_offsets: Sequence[float] | None = None,
+                     zero_offsets_ticks: Sequence[float] | None = None,
+                     limits: Sequence[JointLimits | tuple[float, float]] | None = None,
+                     safe: SafeState | str = SafeState.TORQUE_OFF,
+                     profile_velocity: float | None = None,
+                     profile_acceleration: float | None = None, read_method: str | None = None,
+                     max_consecutive_errors: int = 5,
+                     latency_ms: float | None = None) -> DynamixelJoints:
+    """Build (unopened) :class:`DynamixelJoints`, one servo per joint, from values.
 
+    Parameters
+    ----------
+    port : str
+        Serial device of the bus.
+    ids : sequence of int
+        Servo IDs in joint order (required).
+    baud : int
+        Bits per second (one of :data:`~gimbalkit.devices.dynamixel.bus.SDK_BAUDS`).
+    protocol : float or None
+        2.0 or 1.0; default the model's, else 2.0.
+    model : str or None
+        Expected model key (``xl430``, ``xm430``, ``ax12``); None accepts any supported.
+    names : sequence of str, optional
+        Joint names; default ``pan, tilt`` for two ids, else ``servo<ID>``.
+    directions : sequence of int, optional
+        +1 / -1 per joint.
+    zero_offsets : sequence of float, optional
+        Zero offsets, rad of horn rotation from the centre (or ``zero_offsets_ticks`` in
+        raw units; not both).
+    limits : sequence of JointLimits or (lower, upper), optional
+        Joint limits, rad (default each servo's whole range).
+    safe : SafeState or str
+        Safe state at close: torque off (default) or hold.
+    profile_velocity, profile_acceleration : float or None
+        Joint speed (rad/s) and acceleration (rad/s²) limits.
+    read_method : str or None
+        ``sync``, ``bulk`` or ``each``.
+    max_consecutive_errors : int
+        Consecutive read failures absorbed per servo.
+    latency_ms : float or None
+        USB adapter latency the status timeout allows for (SDK: 16).
 
-def from_uri(uri: str) -> DynamixelJoints:
-    """Build (unopened) :class:`DynamixelJoints` from a rig-config URI.
-
-    ``dynamixel:PORT?ids=1,2&baud=1000000&protocol=2.0`` plus optional keys, one value
-    per id where a list is given:
-
-    ========================== ==========================================================
-    ``ids``                    servo IDs, in joint order (required)
-    ``baud``                   bps, default 1000000
-    ``protocol``               ``2.0`` (default) or ``1.0``
-    ``model``                  expected model: ``xl430``, ``xm430``, ``ax12``
-    ``names``                  joint names; default ``pan,tilt`` for two ids, else
-                               ``servo<ID>``
-    ``directions``             ``1`` / ``-1`` per joint
-    ``offsets``                zero offsets in raw units from the centre
-    ``offsets_deg``            zero offsets in degrees of horn rotation
-    ``limits_deg``             ``LOW:HIGH`` per joint, degrees
-    ``safe``                   ``torque_off`` (default) or ``hold``
-    ``profile_velocity_dps``   joint speed limit, deg/s
-    ``profile_acceleration_dps2`` joint acceleration limit, deg/s^2
-    ``read``                   ``sync``, ``bulk`` or ``each``
-    ``max_errors``             consecutive read failures absorbed per servo (default 5)
-    ``latency_ms``             USB adapter latency for the status timeout (SDK: 16)
-    ========================== ==========================================================
-
-    Degrees appear only here, at the config edge; everything inside is rad.
-    Raises ValueError naming the URI and the offending key.
+    Raises
+    ------
+    ConfigError
+        A missing id list, or a per-joint list of another length than ``ids``.
+    ValueError
+        Values the bus or the joints reject (baud, model, safe state, limits).
     """
-    scheme, sep, rest = uri.partition(":")
-    if not sep or scheme.lower() != "dynamixel":
-        raise ValueError(f"{uri!r}: expected dynamixel:PORT?ids=1,2[&baud=...&protocol=...]")
-    port, _, query = rest.partition("?")
-    if not port:
-        raise ValueError(f"{uri!r}: no serial port before '?'")
-    params = dict(parse_qsl(query, keep_blank_values=True))
-    unknown = sorted(set(params) - set(_URI_KEYS))
-    if unknown:
-        raise ValueError(f"{uri!r}: unknown key(s) {', '.join(unknown)}; known: {', '.join(_URI_KEYS)}")
-    if not params.get("ids"):
-        raise ValueError(f"{uri!r}: key 'ids' is required, e.g. ids=1,2")
-    try:
-        ids = [int(x, 0) for x in params["ids"].split(",")]
-    except ValueError:
-        raise ValueError(f"{uri!r}: key 'ids' must be comma-separated integers") from None
+    if not ids:
+        raise ConfigError("'ids' is required, e.g. ids=1,2")
+    ids = [int(i) for i in ids]
     n = len(ids)
-
-    def scalar(key, conv, default):
-        if key not in params:
-            return default
-        try:
-            return conv(params[key])
-        except ValueError:
-            raise ValueError(f"{uri!r}: key {key!r}: bad value {params[key]!r}") from None
-
-    protocol = scalar("protocol", float, 2.0)
-    baud = scalar("baud", int, 1_000_000)
-    model = params.get("model") or None
     if model is not None and model not in MODELS:
-        raise ValueError(f"{uri!r}: key 'model': unknown {model!r}; known: {sorted(MODELS)}")
-    if model is not None and "protocol" not in params:
-        protocol = MODELS[model].protocol
-    names = _split(params, "names", n, str, uri) or (
+        raise ConfigError(f"'model': unknown {model!r}; known: {sorted(MODELS)}")
+    if protocol is None:
+        protocol = MODELS[model].protocol if model is not None else 2.0
+    names = _per_joint(names, n, "names") or (
         ["pan", "tilt"] if n == 2 else [f"servo{i}" for i in ids])
-    directions = _split(params, "directions", n, int, uri) or [1] * n
-    offsets = _split(params, "offsets", n, float, uri)
-    offsets_deg = _split(params, "offsets_deg", n, float, uri)
-    if offsets is not None and offsets_deg is not None:
-        raise ValueError(f"{uri!r}: give 'offsets' (raw) or 'offsets_deg', not both")
-    limits = _split(params, "limits_deg", n, _limits_deg, uri) or [None] * n
-    try:
-        bus = DynamixelBus(port, baud=baud, protocol=protocol, read_method=params.get("read"),
-                           latency_ms=scalar("latency_ms", float, None))
-    except ValueError as exc:
-        raise ValueError(f"{uri!r}: {exc}") from None
+    directions = _per_joint(directions, n, "directions") or [1] * n
+    rad_offsets = _per_joint(zero_offsets, n, "zero_offsets")
+    ticks = _per_joint(zero_offsets_ticks, n, "zero_offsets_ticks")
+    if rad_offsets is not None and ticks is not None:
+        raise ConfigError("give zero offsets in rad or in raw units ('offsets'), not both")
+    lims = [lim if lim is None or isinstance(lim, JointLimits) else JointLimits(*lim)
+            for lim in (_per_joint(limits, n, "limits") or [None] * n)]
+    bus = DynamixelBus(port, baud=baud, protocol=protocol, read_method=read_method,
+                       latency_ms=latency_ms)
     conv_model = MODELS[model] if model else next(
         m for m in MODELS.values() if m.protocol == bus.protocol)
-    if offsets_deg is not None:
-        offsets = [math.radians(d) / conv_model.rad_per_tick for d in offsets_deg]
-    offsets = offsets or [0.0] * n
+    if rad_offsets is not None:
+        ticks = [r / conv_model.rad_per_tick for r in rad_offsets]
+    specs = [JointSpec(nm, i, d, o, lim)
+             for nm, i, d, o, lim in zip(names, ids, directions, ticks or [0.0] * n, lims)]
+    safe = SafeState.parse(safe)
+    return DynamixelJoints(
+        bus, specs, model=model, safe="hold" if safe is SafeState.HOLD else "torque_off",
+        profile_velocity=profile_velocity, profile_acceleration=profile_acceleration,
+        max_consecutive_errors=max_consecutive_errors)
+
+
+def _port(target: str) -> dict:
+    if not target:
+        raise ValueError("no serial port, e.g. dynamixel:/dev/ttyUSB0?ids=1,2")
+    return {"port": target}
+
+
+def _safe(text: str) -> SafeState:
     try:
-        specs = [JointSpec(nm, i, d, o, lim)
-                 for nm, i, d, o, lim in zip(names, ids, directions, offsets, limits)]
-        vel = scalar("profile_velocity_dps", float, None)
-        acc = scalar("profile_acceleration_dps2", float, None)
-        return DynamixelJoints(
-            bus, specs, model=model, safe=params.get("safe", "torque_off"),
-            profile_velocity=math.radians(vel) if vel is not None else None,
-            profile_acceleration=math.radians(acc) if acc is not None else None,
-            max_consecutive_errors=scalar("max_errors", int, 5))
-    except ValueError as exc:
-        raise ValueError(f"{uri!r}: {exc}") from None
+        return SafeState.parse(text)
+    except ValueError:
+        raise ValueError("expected a safe state: torque_off (torque-off) or hold") from None
 
 
-#: Alias: the rig config calls openers ``open_uri``.
-open_uri = from_uri
+register_scheme(Scheme(
+    "dynamixel", "sink", dynamixel_joints, _port,
+    {"ids": Param(listed(integer)), "baud": Param(integer), "protocol": Param(number),
+     "model": Param(word), "names": Param(listed(word)), "directions": Param(listed(integer)),
+     "offsets": Param(listed(number), "zero_offsets_ticks"),
+     "offsets_deg": Param(listed(degrees), "zero_offsets"),
+     "limits_deg": Param(listed(degree_range), "limits"), "safe": Param(_safe),
+     "profile_velocity_dps": Param(degrees, "profile_velocity"),
+     "profile_acceleration_dps2": Param(degrees, "profile_acceleration"),
+     "read": Param(word, "read_method"), "max_errors": Param(integer, "max_consecutive_errors"),
+     "latency_ms": Param(number)},
+    inject=("limits", "names", "safe")))
+
+__all__ = ["DynamixelJoints", "JointSpec", "dynamixel_joints"]

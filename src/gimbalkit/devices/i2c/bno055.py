@@ -37,6 +37,7 @@ import numpy as np
 from gimbalkit.devices.i2c.device import RETRY_ERRNOS, I2CBusError, IDENTITY_AXES, I2CImu, WhoAmIError
 from gimbalkit.devices.i2c.registers import Block, Struct, UInt8
 from gimbalkit.devices.sample import Sample
+from gimbalkit.devices.uri import flag, word
 
 CHIP_ID = 0xA0
 #: Operating modes by name (OPR_MODE codes, datasheet table 3-5).
@@ -143,9 +144,7 @@ class BNO055(I2CImu):
     chip = "BNO055"
     default_address = 0x28
     axes = IDENTITY_AXES
-    uri_params = {"mode": str, "offsets": str,
-                  "external_crystal": lambda s: s.lower() in ("1", "true", "yes"),
-                  "reset": lambda s: s.lower() not in ("0", "false", "no")}
+    uri_params = {"mode": word, "offsets": word, "external_crystal": flag, "reset": flag}
 
     chip_id = UInt8(0x00, readonly=True)
     page_id = UInt8(0x07)

@@ -232,7 +232,8 @@ class I2CImu(RetryingDevice, ABC):
     chip: str = "unknown"
     #: Address used when none is given.
     default_address: int = 0
-    #: Extra keyword arguments of ``__init__`` that ``open_uri`` may pass from a URI.
+    #: Extra ``__init__`` keywords an ``i2c:`` URI may set: name -> converter of the text
+    #: (:mod:`gimbalkit.devices.uri`), declared to the scheme registry by the I2C source.
     uri_params: dict[str, Callable[[str], object]] = {}
 
     def __init__(self, bus, address: int | None = None, *, sleep: Callable[[float], None] = time.sleep,

@@ -28,6 +28,7 @@ from gimbalkit.devices.i2c.device import DEG, STANDARD_GRAVITY, AxisMap, I2CImu,
 from gimbalkit.devices.i2c.mpu6050 import ACCEL_RANGES, GYRO_RANGES
 from gimbalkit.devices.i2c.registers import RegisterAccessor, Struct, UInt8, code_for
 from gimbalkit.devices.sample import Sample
+from gimbalkit.devices.uri import flag, integer, number
 
 AK09916_ADDRESS = 0x0C
 AK09916_UT_PER_LSB = 0.15
@@ -74,8 +75,8 @@ class ICM20948(I2CImu):
     default_address = 0x69
     axes = IDENTITY_AXES
     mag_axes = AxisMap("+x -y -z")
-    uri_params = {"accel_range_g": int, "gyro_range_dps": int, "rate_hz": float,
-                  "mag": lambda s: s.lower() not in ("0", "false", "no"), "mag_rate_hz": int}
+    uri_params = {"accel_range_g": integer, "gyro_range_dps": integer, "rate_hz": number,
+                  "mag": flag, "mag_rate_hz": integer}
 
     # ---- bank 0 ---------------------------------------------------------------------------
     who_am_i = UInt8(0x00, bank=BANK0, readonly=True)

@@ -22,6 +22,7 @@ from gimbalkit.devices.i2c.device import DEG, IDENTITY_AXES, STANDARD_GRAVITY, I
 from gimbalkit.devices.i2c.lis3mdl import LIS3MDL
 from gimbalkit.devices.i2c.registers import Struct, UInt8, code_for
 from gimbalkit.devices.sample import Sample
+from gimbalkit.devices.uri import integer, number
 
 WHO_AM_I = 0x6C
 #: full scale (g) -> (FS_XL code, mg per LSB); note the code order 0, 2, 3, 1.
@@ -54,7 +55,7 @@ class LSM6DSOX(I2CImu):
     chip = "LSM6DSOX"
     default_address = 0x6A
     axes = IDENTITY_AXES
-    uri_params = {"accel_range_g": int, "gyro_range_dps": int, "rate_hz": float}
+    uri_params = {"accel_range_g": integer, "gyro_range_dps": integer, "rate_hz": number}
 
     who_am_i = UInt8(0x0F, readonly=True)
     ctrl1_xl = UInt8(0x10)

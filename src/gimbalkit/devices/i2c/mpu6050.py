@@ -20,6 +20,7 @@ from __future__ import annotations
 from gimbalkit.devices.i2c.device import DEG, IDENTITY_AXES, STANDARD_GRAVITY, AxisMap, I2CImu
 from gimbalkit.devices.i2c.registers import Bit, Bits, Struct, UInt8, code_for
 from gimbalkit.devices.sample import Sample
+from gimbalkit.devices.uri import integer, number
 
 #: full scale (g) -> (ACCEL_FS_SEL code, LSB per g)
 ACCEL_RANGES = {2: (0, 16384.0), 4: (1, 8192.0), 8: (2, 4096.0), 16: (3, 2048.0)}
@@ -51,7 +52,8 @@ class MPU6050(I2CImu):
     default_address = 0x68
     expected_ids: tuple[int, ...] = (0x68,)
     axes: AxisMap = IDENTITY_AXES
-    uri_params = {"accel_range_g": int, "gyro_range_dps": int, "rate_hz": float, "dlpf": int}
+    uri_params = {"accel_range_g": integer, "gyro_range_dps": integer, "rate_hz": number,
+                  "dlpf": integer}
 
     # ---- register map -----------------------------------------------------------------
     smplrt_div = UInt8(0x19)

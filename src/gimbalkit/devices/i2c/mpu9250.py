@@ -27,6 +27,7 @@ from gimbalkit.devices.i2c.device import AxisMap, I2CDeviceError
 from gimbalkit.devices.i2c.mpu6050 import MPU6050
 from gimbalkit.devices.i2c.registers import RegisterAccessor, Struct, UInt8
 from gimbalkit.devices.sample import Sample
+from gimbalkit.devices.uri import flag
 
 AK8963_ADDRESS = 0x0C
 AK8963_WIA = 0x48
@@ -73,7 +74,7 @@ class MPU9250(MPU6050):
     chip = "MPU-9250"
     expected_ids = (0x71, 0x73)
     mag_axes = AxisMap("+y +x -z")
-    uri_params = {**MPU6050.uri_params, "mag": lambda s: s.lower() not in ("0", "false", "no")}
+    uri_params = {**MPU6050.uri_params, "mag": flag}
 
     accel_config2 = UInt8(0x1D)
     MAG_STEP_WAIT_S = 0.100

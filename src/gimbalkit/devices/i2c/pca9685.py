@@ -26,7 +26,10 @@ import numpy as np
 from gimbalkit.devices.i2c.device import RetryingDevice, RetryPolicy
 from gimbalkit.devices.i2c.registers import RegisterAccessor, UInt8
 from gimbalkit.devices.sink import JointLimits, JointSink
+from gimbalkit.devices.registry import Scheme, register_scheme
 from gimbalkit.devices.servo_pulse import PulseCalibration, joint_limits_within
+from gimbalkit.devices.uri import Param, degrees, integer, listed, number, per_item, word
+from gimbalkit.errors import ConfigError
 
 MODE1_RESTART, MODE1_AI, MODE1_SLEEP = 0x80, 0x20, 0x10
 MODE2_OUTDRV = 0x04
@@ -298,79 +301,86 @@ class PCA9685Joints(JointSink):
                     self.pca.regs.bus.close()
 
 
-def _list(value: str, n: int, conv, key: str, where: str) -> list:
-    items = [v for v in value.split(",") if v != ""]
-    try:
-        out = [conv(v) for v in items]
-    except ValueError:
-        raise ValueError(f"{where}: {key}={value!r} is not a list of numbers") from None
-    if len(out) == 1:
-        out = out * n
-    if len(out) != n:
-        raise ValueError(f"{where}: {key} has {len(out)} values for {n} channels")
-    return out
+def pca9685_joints(bus_id: int | str = 1, address: int = 0x40, *,
+                   channels: Sequence[int] | None = None, names: Sequence[str] | None = None,
+                   limits: Sequence[JointLimits] | None = None, frequency_hz: float = 50.0,
+                   oscillator_hz: float = NOMINAL_OSC_HZ, min_us=1000.0, max_us=2000.0,
+                   travel=math.pi, park_us=None, bus=None,
+                   sleep: Callable[[float], None] = time.sleep) -> PCA9685Joints:
+    """Build (unopened) hobby-servo joints on PCA9685 channels.
 
+    Per-channel parameters take one value for every channel or one per channel.
 
-_URI_KEYS = ("channels", "names", "freq", "osc", "min_us", "max_us", "range_deg", "park_us")
+    Parameters
+    ----------
+    bus_id : int or str
+        Linux I2C bus number or device path (opened with smbus2 unless ``bus`` is given).
+    address : int
+        PCA9685 address, default 0x40.
+    channels : sequence of int
+        PCA9685 outputs, one per joint in command order (required).
+    names : sequence of str, optional
+        Joint names (default ``joint0``, ``joint1``, ...).
+    limits : sequence of JointLimits, optional
+        Commanded-position limits, rad (default each servo's full travel).
+    frequency_hz : float
+        PWM frequency, Hz.
+    oscillator_hz : float
+        The chip's calibrated oscillator, Hz.
+    min_us, max_us : float or sequence of float
+        Pulse range, µs.
+    travel : float or sequence of float
+        Total travel over that pulse range, rad, centred on 0.
+    park_us : float, sequence of float or None
+        Safe-state pulse, µs (None: output off).
+    bus : smbus2.SMBus-like, optional
+        An open bus to use (e.g. a ``FakeSMBus``); it is not closed with the joints.
+    sleep : callable
+        Sleep function (a virtual clock's in tests).
 
-
-def open_uri(uri: str, *, bus=None, sleep: Callable[[float], None] = time.sleep) -> PCA9685Joints:
-    """Build (unopened) servo joints from ``pca9685:BUS[@ADDR]?channels=0,1&...``.
-
-    Parameters (query keys; per-channel keys take one value or one per channel)
-    ----------------------------------------------------------------------------
-    channels : PCA9685 outputs, e.g. ``0,1`` (required).
-    names : joint names, e.g. ``pan,tilt``.
-    freq : PWM frequency, Hz (50).  osc : calibrated oscillator, Hz (25000000).
-    min_us, max_us : pulse range, µs (1000, 2000).
-    range_deg : total travel over that pulse range, degrees, centred on 0 (180).
-    park_us : safe-state pulse, µs (default: output off).
-
-    ``bus`` injects a bus (e.g. a ``FakeSMBus``); otherwise ``/dev/i2c-BUS`` is opened
-    with smbus2 when this is called.
+    Raises
+    ------
+    ConfigError
+        No channels, or a per-channel list of the wrong length.
     """
-    from urllib.parse import parse_qsl
-
-    where = f"PCA9685 URI {uri!r}"
-    scheme, _, rest = uri.partition(":")
-    if scheme.lower() != "pca9685" or not rest:
-        raise ValueError(f"{where}: expected pca9685:BUS[@ADDR]?channels=0,1")
-    target, _, query = rest.partition("?")
-    bus_part, _, addr_part = target.partition("@")
-    try:
-        address = int(addr_part, 0) if addr_part else 0x40
-    except ValueError:
-        raise ValueError(f"{where}: address {addr_part!r} is not a number like 0x40") from None
-    params = dict(parse_qsl(query, keep_blank_values=True))
-    unknown = sorted(set(params) - set(_URI_KEYS))
-    if unknown:
-        raise ValueError(f"{where}: unknown parameter(s) {', '.join(unknown)}; "
-                         f"known: {', '.join(_URI_KEYS)}")
-    if "channels" not in params:
-        raise ValueError(f"{where}: channels=... is required, e.g. channels=0,1")
-    channels = _list(params["channels"], len(params["channels"].split(",")), int, "channels", where)
+    if not channels:
+        raise ConfigError("channels=... is required, e.g. channels=0,1")
+    channels = [int(c) for c in channels]
     n = len(channels)
-    names = params["names"].split(",") if "names" in params else None
     if names is not None and len(names) != n:
-        raise ValueError(f"{where}: names has {len(names)} entries for {n} channels")
-    min_us = _list(params.get("min_us", "1000"), n, float, "min_us", where)
-    max_us = _list(params.get("max_us", "2000"), n, float, "max_us", where)
-    span = _list(params.get("range_deg", "180"), n, float, "range_deg", where)
-    park = _list(params["park_us"], n, float, "park_us", where) if "park_us" in params else [None] * n
-    try:
-        freq = float(params.get("freq", "50"))
-        osc = float(params.get("osc", str(NOMINAL_OSC_HZ)))
-    except ValueError:
-        raise ValueError(f"{where}: freq and osc must be numbers") from None
-    servos = [ServoChannel(ch, lo, hi, -math.radians(s) / 2, math.radians(s) / 2, p)
-              for ch, lo, hi, s, p in zip(channels, min_us, max_us, span, park)]
+        raise ConfigError(f"names has {len(names)} entries for {n} channels")
+    servos = [ServoChannel(ch, lo, hi, -t / 2, t / 2, p) for ch, lo, hi, t, p in zip(
+        channels, per_item(min_us, n, "min_us"), per_item(max_us, n, "max_us"),
+        per_item(travel, n, "range_deg"), per_item(park_us, n, "park_us"))]
     own_bus = bus is None
-    bus_label = bus_part or "1"
     if own_bus:
         from gimbalkit.devices.i2c.source import open_smbus
-        bus = open_smbus(int(bus_label) if bus_label.isdigit() else bus_label)
-    pca = PCA9685(bus, address, oscillator_hz=osc, sleep=sleep, bus_label=bus_label)
-    return PCA9685Joints(pca, servos, names=names, frequency_hz=freq, close_bus=own_bus)
+        bus = open_smbus(bus_id)
+    pca = PCA9685(bus, address, oscillator_hz=oscillator_hz, sleep=sleep, bus_label=str(bus_id))
+    return PCA9685Joints(pca, servos, names=names, limits=limits, frequency_hz=frequency_hz,
+                         close_bus=own_bus)
 
 
-__all__ = ["PCA9685", "PCA9685Joints", "ServoChannel", "prescale_for", "pulse_counts", "open_uri"]
+def _target(target: str) -> dict:
+    """``BUS[@ADDR]`` -> bus_id and address."""
+    bus_part, sep, addr_part = target.partition("@")
+    bus_part = bus_part or "1"
+    if not (bus_part.isdigit() or bus_part.startswith("/")):
+        raise ValueError("pca9685 target must be BUS[@ADDR], e.g. pca9685:1@0x40?channels=0,1")
+    try:
+        address = int(addr_part, 0) if sep else 0x40
+    except ValueError:
+        raise ValueError(f"address {addr_part!r} is not a number like 0x40") from None
+    return {"bus_id": int(bus_part) if bus_part.isdigit() else bus_part, "address": address}
+
+
+register_scheme(Scheme(
+    "pca9685", "sink", pca9685_joints, _target,
+    {"channels": Param(listed(integer)), "names": Param(listed(word)),
+     "freq": Param(number, "frequency_hz"), "osc": Param(number, "oscillator_hz"),
+     "min_us": Param(listed(number)), "max_us": Param(listed(number)),
+     "range_deg": Param(listed(degrees), "travel"), "park_us": Param(listed(number))},
+    inject=("bus", "sleep", "limits", "names")))
+
+__all__ = ["PCA9685", "PCA9685Joints", "ServoChannel", "pca9685_joints", "prescale_for",
+           "pulse_counts"]

@@ -9,7 +9,8 @@ URIs (scheme ``i2c``)::
 ``BUS`` is the Linux bus number (``/dev/i2c-BUS``) or a device path; each chip may carry
 ``@ADDRESS`` (hex or decimal). ``rate`` is the polling rate in Hz (default: the chip's
 configured output rate); every other parameter is passed to the driver (listed in the
-error message when unknown). ``retries`` sets the attempts per read.
+error message when unknown). ``retries`` sets the attempts per read. The URI is read by
+:func:`gimbalkit.devices.open_source`; :func:`i2c_source` takes the same as values.
 
 smbus2 imports ``fcntl``, so it is imported only when a real bus is opened: this module
 imports anywhere, and tests inject :class:`gimbalsim.smbus.FakeSMBus` with ``bus=``.
@@ -29,7 +30,10 @@ from gimbalkit.devices.i2c.mpu6050 import MPU6050
 from gimbalkit.devices.i2c.mpu9250 import MPU9250
 from gimbalkit.devices.i2c.registers import RegisterAccessor
 from gimbalkit.devices.sample import Sample
-from gimbalkit.devices.source import Source, SourceURI
+from gimbalkit.devices.registry import Scheme, register_scheme
+from gimbalkit.devices.source import Source
+from gimbalkit.devices.uri import Param, integer, number
+from gimbalkit.errors import ConfigError
 
 #: URI chip names -> driver classes.
 DRIVERS: dict[str, type[I2CImu]] = {
@@ -37,7 +41,7 @@ DRIVERS: dict[str, type[I2CImu]] = {
     "bno055": BNO055, "lsm6dsox": LSM6DSOX,
 }
 #: Parameters of the LIS3MDL half of ``lsm6dsox+lis3mdl``: URI name -> (LIS3MDL keyword, type).
-LIS3MDL_PARAMS = {"mag_range_gauss": ("range_gauss", int), "mag_rate_hz": ("rate_hz", float)}
+LIS3MDL_PARAMS = {"mag_range_gauss": ("range_gauss", integer), "mag_rate_hz": ("rate_hz", number)}
 
 
 def open_smbus(bus_id):
@@ -202,86 +206,103 @@ class I2CSource(Source):
             self._bus = None
 
 
-def _parse_address(text: str, where: str) -> int:
+def _address(text: str) -> int:
     try:
         return int(text, 0)
     except ValueError:
-        raise ValueError(f"{where}: address {text!r} is not a number like 0x68") from None
+        raise ValueError(f"address {text!r} is not a number like 0x68") from None
 
 
-def _convert(params: dict, allowed: dict, where: str) -> dict:
-    out = {}
-    for key, value in params.items():
-        try:
-            out[key] = allowed[key](value)
-        except KeyError:
-            raise ValueError(f"{where}: unknown parameter {key!r}; known: "
-                             f"{', '.join(sorted(allowed)) or 'none'}") from None
-        except ValueError:
-            raise ValueError(f"{where}: parameter {key}={value!r} is not valid") from None
-    return out
+def read_target(target: str) -> dict:
+    """The keywords of an ``i2c:`` TARGET, ``BUS/CHIP[@ADDR][+CHIP[@ADDR]]``.
 
-
-def driver_factory(uri: SourceURI | str) -> tuple[object, Callable, float | None, int]:
-    """Parse an ``i2c:`` URI into ``(bus_id, make_driver(bus, **kw), poll_rate, attempts)``."""
-    parsed = SourceURI.parse(uri) if isinstance(uri, str) else uri
-    where = f"I2C source URI 'i2c:{parsed.target}'"
-    bus_part, sep, chips = parsed.target.rpartition("/")
+    Returns
+    -------
+    dict
+        ``bus_id`` (int, or a device path) and ``chips``: ((name, address or None), ...).
+    """
+    bus_part, sep, chips = target.rpartition("/")
     if not sep or not bus_part or not chips:
-        raise ValueError(f"{where}: expected i2c:BUS/CHIP[@ADDR], e.g. i2c:1/mpu6050@0x68")
-    bus_id = int(bus_part) if bus_part.isdigit() else bus_part
+        raise ValueError("expected i2c:BUS/CHIP[@ADDR], e.g. i2c:1/mpu6050@0x68")
     parts = []
     for piece in chips.split("+"):
         name, _, addr = piece.partition("@")
-        parts.append((name.lower(), _parse_address(addr, where) if addr else None))
+        parts.append((name.lower(), _address(addr) if addr else None))
     names = [n for n, _ in parts]
-    params = dict(parsed.params)
-    rate = float(params.pop("rate")) if "rate" in params else None
-    attempts = int(params.pop("retries")) if "retries" in params else RetryPolicy().attempts
+    if names != ["lsm6dsox", "lis3mdl"] and not (len(parts) == 1 and names[0] in DRIVERS):
+        raise ValueError(f"unknown chip {chips!r}; known: {', '.join(sorted(DRIVERS))}, "
+                         "lsm6dsox+lis3mdl")
+    return {"bus_id": int(bus_part) if bus_part.isdigit() else bus_part, "chips": tuple(parts)}
+
+
+def _chip_params(chips) -> dict:
+    """Driver keyword -> converter of the chip(s) named (the LIS3MDL's under its URI names)."""
+    names = [n for n, _ in chips]
     if names == ["lsm6dsox", "lis3mdl"]:
-        mag_params = {k: params.pop(k) for k in list(params) if k in LIS3MDL_PARAMS}
-        lsm_kw = _convert(params, LSM6DSOX.uri_params, where)
-        mag_kw = {LIS3MDL_PARAMS[k][0]: v for k, v in _convert(
-            mag_params, {k: conv for k, (_, conv) in LIS3MDL_PARAMS.items()}, where).items()}
-        (_, lsm_addr), (_, mag_addr) = parts
-
-        def make(bus, **kw):
-            mag = LIS3MDL(bus, mag_addr, **mag_kw)
-            return LSM6DSOX(bus, lsm_addr, magnetometer=mag, **lsm_kw, **kw)
-    elif len(parts) == 1 and names[0] in DRIVERS:
-        cls = DRIVERS[names[0]]
-        kw_uri = _convert(params, cls.uri_params, where)
-        addr = parts[0][1]
-
-        def make(bus, **kw):
-            return cls(bus, addr, **kw_uri, **kw)
-    else:
-        raise ValueError(f"{where}: unknown chip {chips!r}; known: "
-                         f"{', '.join(sorted(DRIVERS))}, lsm6dsox+lis3mdl")
-    if rate is not None and "rate_hz" not in params and names[0] not in ("bno055",):
-        inner = make
-
-        def make(bus, **kw):   # noqa: F811 - the poll rate also sets the chip's rate
-            return inner(bus, rate_hz=rate, **kw)
-    return bus_id, make, rate, attempts
+        return {**LSM6DSOX.uri_params, **{k: conv for k, (_, conv) in LIS3MDL_PARAMS.items()}}
+    return dict(DRIVERS[names[0]].uri_params)
 
 
-def open_uri(uri: SourceURI | str, *, bus=None, clock: Callable[[], float] = time.monotonic,
-             sleep: Callable[[float], None] = time.sleep) -> I2CSource:
-    """Build the (unopened) :class:`I2CSource` an ``i2c:`` URI names.
+def _params(target_kwargs: dict) -> dict[str, Param]:
+    return {"rate": Param(number), "retries": Param(integer),
+            **{k: Param(conv) for k, conv in _chip_params(target_kwargs["chips"]).items()}}
+
+
+def i2c_source(bus_id: int | str = 1, chips=(("mpu6050", None),), *,
+               rate: float | None = None, retries: int | None = None, bus=None,
+               clock: Callable[[], float] = time.monotonic,
+               sleep: Callable[[float], None] = time.sleep, **options) -> I2CSource:
+    """Build the (unopened) :class:`I2CSource` for a chip on an I2C bus.
 
     Parameters
     ----------
-    uri : str or SourceURI
-        e.g. ``i2c:1/mpu6050@0x68?rate=200``.
+    bus_id : int or str
+        Linux bus number (``/dev/i2c-N``) or device path.
+    chips : sequence of (str, int or None)
+        ``((name, address), ...)``: one of :data:`DRIVERS`, or ``lsm6dsox`` then
+        ``lis3mdl``; address None for the chip's default.
+    rate : float or None
+        Polling rate, Hz (also the chip's output rate unless ``rate_hz`` is given; the
+        BNO055 keeps its own); default the chip's configured rate.
+    retries : int or None
+        Attempts per read (default :class:`RetryPolicy`'s).
     bus : smbus2.SMBus-like or None
-        Use this bus (e.g. a ``FakeSMBus``) instead of opening ``/dev/i2c-BUS``.
+        Use this bus (e.g. a ``FakeSMBus``) instead of opening ``/dev/i2c-BUS`` on open.
     clock, sleep
         Time source and sleep function (a virtual clock's in tests).
+    **options
+        The driver's keywords (``accel_range_g``, ``mode``, ...; for the LIS3MDL of
+        ``lsm6dsox+lis3mdl``: ``mag_range_gauss``, ``mag_rate_hz``).
+
+    Raises
+    ------
+    ConfigError
+        An option the chip does not take.
     """
-    bus_id, make, rate, attempts = driver_factory(uri)
+    names = [n for n, _ in chips]
+    allowed = _chip_params(chips)
+    unknown = sorted(set(options) - set(allowed))
+    if unknown:
+        raise ConfigError(f"i2c chip {'+'.join(names)}: unknown parameter {unknown[0]!r}; "
+                          f"known: {', '.join(sorted(allowed))}")
+    if rate is not None and "rate_hz" not in options and names[0] != "bno055":
+        options = {**options, "rate_hz": rate}    # the poll rate also sets the chip's rate
+    if names == ["lsm6dsox", "lis3mdl"]:
+        mag_kw = {LIS3MDL_PARAMS[k][0]: options.pop(k) for k in list(options)
+                  if k in LIS3MDL_PARAMS}
+        (_, lsm_addr), (_, mag_addr) = chips
+
+        def make(b, **kw):
+            return LSM6DSOX(b, lsm_addr, magnetometer=LIS3MDL(b, mag_addr, **mag_kw),
+                            **options, **kw)
+    else:
+        cls, addr = DRIVERS[names[0]], chips[0][1]
+
+        def make(b, **kw):
+            return cls(b, addr, **options, **kw)
+
     label = str(bus_id)
-    retry = RetryPolicy(attempts=attempts)
+    retry = RetryPolicy(attempts=RetryPolicy().attempts if retries is None else retries)
 
     def build(b):
         return make(b, sleep=sleep, retry=retry, bus_label=label)
@@ -292,4 +313,8 @@ def open_uri(uri: SourceURI | str, *, bus=None, clock: Callable[[], float] = tim
                      clock=clock, sleep=sleep)
 
 
-__all__ = ["I2CSource", "open_uri", "open_smbus", "DRIVERS", "driver_factory"]
+register_scheme(Scheme("i2c", "source", i2c_source, read_target, _params,
+                       inject=("bus", "clock", "sleep")))
+
+__all__ = ["DRIVERS", "I2CSource", "LIS3MDL_PARAMS", "i2c_source", "open_smbus",
+           "read_target"]

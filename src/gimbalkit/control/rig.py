@@ -1,0 +1,221 @@
+"""A rig from its config: source, filter, servo sink and recorder, opened and closed as one.
+
+>>> from gimbalkit.config import load_config
+>>> from gimbalkit.control.rig import Rig
+>>> with Rig.from_config(load_config("rig.toml")) as rig:   # doctest: +SKIP
+...     report = rig.run(duration=10.0)
+
+:class:`Rig` opens, in order, the IMU source, the filter (at the source's rate), the servo
+sink and the recorder, and closes them in reverse order. On every exit (the end of a run,
+an exception, Ctrl-C) the servos are left in their configured safe state: closing a sink
+puts it there before its bus is released, and a sink that fails to close is recorded in
+:attr:`Rig.close_errors` and logged rather than raised, so the source is still released.
+
+:func:`build_sink` builds the config's servo sink with servo-side limits derived from the
+rig's joint limits (the rig model applies directions and zero offsets, so the drivers get
+identity mappings).
+"""
+
+from __future__ import annotations
+
+import logging
+
+from gimbalkit.config import RigConfig
+from gimbalkit.control.loop import ControlLoop, LoopSettings, MonotonicClock
+from gimbalkit.control.modes import PointingController
+from gimbalkit.devices import JointLimits, build
+from gimbalkit.errors import ConfigError, GimbalkitError
+
+log = logging.getLogger(__name__)
+
+#: What a device raises when it fails to open or close: the library's own errors, and the
+#: OSError of a transport (pyserial's SerialException is one).
+DEVICE_FAILURES = (GimbalkitError, OSError)
+
+
+def servo_limits(rig) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Servo-side (lower, upper) limits, rad, of the rig's pan and tilt joint ranges."""
+    return (rig.pan_servo.servo_range(rig.pan_range), rig.tilt_servo.servo_range(rig.tilt_range))
+
+
+def build_sink(cfg: RigConfig, source=None, bus=None):
+    """The (unopened) servo sink the config names, limited to the rig's joint ranges.
+
+    Parameters
+    ----------
+    cfg : RigConfig
+    source : Source, optional
+        The opened IMU source; the ``bridge:`` sink sends its pulse commands over the same
+        serial link.
+    bus : SMBus-like, optional
+        The I2C bus for a ``pca9685:`` sink (default: ``/dev/i2c-BUS`` opened by the driver);
+        tests inject a fake one.
+
+    Raises
+    ------
+    ConfigError
+        The driver rejects the values (its message is kept, after ``servos.uri``).
+    """
+    limits = tuple(JointLimits(lo, hi) for lo, hi in servo_limits(cfg.rig_model()))
+    try:
+        return build(cfg.sink, "sink", source=source, bus=bus, limits=limits,
+                     names=cfg.joint_names, safe=cfg.safe_state)
+    except ConfigError as exc:
+        raise ConfigError(f"servos.uri: {exc}") from None
+
+
+class Rig:
+    """A rig's devices as one context manager: source, filter, sink, recorder.
+
+    Parameters
+    ----------
+    cfg : RigConfig
+    bus : SMBus-like, optional
+        An I2C bus for ``i2c:`` sources and ``pca9685:`` sinks (tests inject a fake one).
+    log_path : str, optional
+        Record the run to this MCAP file (default ``cfg.log_path``).
+    metadata : dict, optional
+        Extra recorder metadata (over the source, filter and rate the rig fills in).
+    sink_open_attempts : int
+        Attempts to open the servo sink (a bus can miss its first ping after power-up).
+
+    Attributes
+    ----------
+    source, filter, sink, recorder
+        The opened devices (None until :meth:`open`, and a recorder only with a log).
+    close_errors : list of str
+        Devices that failed to close, with why (the servos' safe state not confirmed).
+    """
+
+    def __init__(self, cfg: RigConfig, *, bus=None, log_path: str | None = None,
+                 metadata: dict | None = None, sink_open_attempts: int = 1) -> None:
+        self.cfg = cfg
+        self.bus = bus
+        self.log_path = log_path if log_path is not None else cfg.log_path
+        self.metadata = dict(metadata or {})
+        self.sink_open_attempts = max(1, int(sink_open_attempts))
+        self.source = self.filter = self.sink = self.recorder = None
+        self.close_errors: list[str] = []
+
+    @classmethod
+    def from_config(cls, cfg: RigConfig, **kwargs) -> "Rig":
+        """A rig for ``cfg``; keywords as for :class:`Rig` (e.g. ``bus=`` a fake SMBus)."""
+        return cls(cfg, **kwargs)
+
+    # ------------------------------------------------------------------ lifecycle
+
+    def open(self) -> "Rig":
+        """Open source, filter, sink and recorder in that order; returns ``self``.
+
+        On a failure what was opened is closed again (the servos left safe) before the
+        error propagates.
+        """
+        try:
+            self.source = build(self.cfg.source, "source", bus=self.bus)
+            self.source.open()
+            self.filter = self._make_filter()
+            self.sink = self._open_sink(build_sink(self.cfg, self.source, self.bus))
+            if self.log_path:
+                from gimbalkit.logs.mcap_log import McapRecorder
+
+                self.recorder = McapRecorder(self.log_path, metadata={
+                    "source": self.cfg.source_uri, "filter": self.cfg.filter_name,
+                    "rate_hz": self.source.info.rate_hz, **self.metadata})
+        except BaseException:
+            self.close()
+            raise
+        return self
+
+    def _make_filter(self):
+        from gimbalkit import filters
+
+        rate = self.source.info.rate_hz or self.cfg.rate_hz
+        try:
+            return filters.create(self.cfg.filter_name, rate, **self.cfg.filter_params)
+        except TypeError as exc:
+            raise ConfigError(f"filter.params: {exc}") from None
+
+    def _open_sink(self, sink):
+        for attempt in range(self.sink_open_attempts):
+            try:
+                return sink.open()
+            except DEVICE_FAILURES as exc:
+                if attempt == self.sink_open_attempts - 1:
+                    raise
+                log.warning("opening the servo sink failed (%s); retrying", exc)
+        return sink
+
+    def close(self) -> None:
+        """Close recorder, sink (safe state first) and source, in that order.
+
+        Safe to call twice. A sink or source that fails to close is logged and listed in
+        :attr:`close_errors`; the rest is still closed.
+        """
+        recorder, sink, source = self.recorder, self.sink, self.source
+        self.recorder = self.sink = self.source = None
+        try:
+            if recorder is not None:
+                recorder.close()
+        finally:
+            try:
+                if sink is not None:
+                    self._close_quietly(sink, "servo sink")
+            finally:
+                if source is not None:
+                    self._close_quietly(source, "source")
+
+    def _close_quietly(self, device, what: str) -> None:
+        try:
+            device.close()
+        except DEVICE_FAILURES as exc:
+            self.close_errors.append(f"{what}: {exc}")
+            log.error("closing the %s failed: %s", what, exc)
+
+    def __enter__(self) -> "Rig":
+        return self.open()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # ------------------------------------------------------------------ running
+
+    def loop(self, *, controller=None, clock=None, status=None, observers=None,
+             settings: LoopSettings | None = None) -> ControlLoop:
+        """A :class:`ControlLoop` over the opened devices.
+
+        Parameters
+        ----------
+        controller : optional
+            Default a :class:`PointingController` from the config.
+        clock : optional
+            Default :class:`MonotonicClock`.
+        status : callable, optional
+            Receives the status lines.
+        observers : list of callable, optional
+            Called every cycle (see :class:`ControlLoop`).
+        settings : LoopSettings, optional
+            Default from the config's rate, stale timeout and status interval.
+        """
+        if self.source is None:
+            raise RuntimeError("Rig.loop() before open()")
+        cfg = self.cfg
+        if controller is None:
+            controller = PointingController(cfg.rig_model(), cfg.build_mode(),
+                                            cfg.build_trajectory())
+        settings = settings or LoopSettings(rate_hz=cfg.rate_hz, stale_timeout=cfg.stale_timeout,
+                                            status_every=cfg.status_every)
+        return ControlLoop(self.source, self.filter, controller, self.sink,
+                           clock or MonotonicClock(), settings, recorder=self.recorder,
+                           status=status, observers=observers)
+
+    def run(self, duration: float | None = None, **loop_kwargs) -> dict:
+        """Run the control loop (until ``duration`` s, the source's end or Ctrl-C).
+
+        Keywords are those of :meth:`loop`. Returns the loop's report.
+        """
+        loop = self.loop(**loop_kwargs)
+        loop.run(duration=duration)
+        return loop.report()
+
+
+__all__ = ["DEVICE_FAILURES", "Rig", "build_sink", "servo_limits"]
