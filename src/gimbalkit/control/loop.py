@@ -35,6 +35,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from gimbalkit.devices.sink import JointLimitError
+from gimbalkit.errors import DeviceError, ProtocolError
+
+#: What a sink's write or read may raise that the loop counts and rides through: a device
+#: or bus failure (transports raise OSError), or a command its limits refused (nothing sent).
+SINK_ERRORS = (DeviceError, OSError, JointLimitError)
+#: What a source's read may raise that the loop counts and rides through: a device,
+#: transport or framing failure.
+SOURCE_ERRORS = (DeviceError, ProtocolError, OSError)
+
 #: Why a run ended.
 END_DURATION = "duration"
 END_SOURCE = "source ended"
@@ -266,7 +276,7 @@ class _SinkWorker:
 def _write(sink, positions, stats: LoopStats) -> None:
     try:
         sink.write(positions)
-    except Exception as exc:  # bus/servo errors are counted, the loop keeps going
+    except SINK_ERRORS as exc:  # bus/servo errors are counted, the loop keeps going
         stats.servo_errors += 1
         stats.consecutive_servo_errors += 1
         stats.last_servo_error = f"{type(exc).__name__}: {exc}"
@@ -278,7 +288,7 @@ def _write(sink, positions, stats: LoopStats) -> None:
 def _read_back(sink, stats: LoopStats, on_read, t) -> None:
     try:
         pos = sink.read()
-    except Exception as exc:
+    except SINK_ERRORS as exc:
         stats.servo_errors += 1
         stats.last_servo_error = f"{type(exc).__name__}: {exc}"
         return
@@ -343,7 +353,7 @@ class ControlLoop:
             batch = self.source.read(timeout=0)
         except EOFError:
             raise
-        except Exception as exc:  # a flaky transport: count it, try again next cycle
+        except SOURCE_ERRORS as exc:  # a flaky transport: count it, try again next cycle
             self.stats.source_errors += 1
             self.stats.last_source_error = f"{type(exc).__name__}: {exc}"
             return
@@ -511,7 +521,7 @@ class ControlLoop:
             try:
                 self.sink.safe_state()
                 st.safe_state_ok = True
-            except Exception as exc:
+            except SINK_ERRORS as exc:
                 st.safe_state_ok = False
                 st.last_servo_error = f"safe state failed: {type(exc).__name__}: {exc}"
         return st
