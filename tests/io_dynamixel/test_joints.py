@@ -183,7 +183,7 @@ def test_safe_state_hold_keeps_torque_and_position(sim_x):
     assert sim_x.servo(1).torque
 
 
-def test_from_uri_keys_and_errors(sim_x):
+def test_open_sink_keys_and_errors(sim_x):
     j = open_sink(f"dynamixel:{sim_x.port}?ids=1,2&model=xl430&names=yaw,pitch"
                  "&directions=1,-1&offsets_deg=0,90&limits_deg=-170:170,-45:45&read=bulk")
     assert j.names == ("yaw", "pitch") and j.joints[1].direction == -1

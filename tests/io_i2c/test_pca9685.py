@@ -211,7 +211,7 @@ def test_commands_in_limits_land_in_range_and_others_send_nothing(pan, tilt):
             assert len(bus.log) == n
 
 
-def test_open_uri(bus):
+def test_open_sink(bus):
     model = bus.attach(PCA9685Model(address=0x41))
     j = open_sink("pca9685:1@0x41?channels=4,5&names=pan,tilt&min_us=1000,600&max_us=2000,2400"
                  "&range_deg=180,270&park_us=1500&freq=60", bus=bus, sleep=bus.clock.sleep)
@@ -232,6 +232,6 @@ def test_open_uri(bus):
     ("pca9685:1?channels=0,1&min_us=1000,900,800", "min_us has 3 values for 2 channels"),
     ("servo:1?channels=0", "unknown servo sink scheme 'servo'; allowed: dynamixel, pca9685"),
 ])
-def test_open_uri_errors(bus, uri, message):
+def test_open_sink_errors(bus, uri, message):
     with pytest.raises(ValueError, match=message):
         open_sink(uri, bus=bus)

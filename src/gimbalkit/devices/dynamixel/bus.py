@@ -172,7 +172,7 @@ class DynamixelBus:
     latency_ms : float or None
         USB adapter latency the status timeout allows for. The SDK waits
         ``2 x LATENCY_TIMER + 2`` ms plus the bytes' time (LATENCY_TIMER = 16, so a
-        missing servo costs ~34 ms, hardware.md); with the FTDI latency timer set to 1,
+        missing servo costs ~34 ms, dynamixel-sdk ``port_handler.py``); with the FTDI latency timer set to 1,
         ``latency_ms=1`` finds a missing servo in ~4 ms. None keeps the SDK's value.
     port_handler : dynamixel_sdk.PortHandler, optional
         An already built (e.g. subclassed) port handler; its port name wins.
@@ -187,7 +187,7 @@ class DynamixelBus:
     Notes
     -----
     Not thread-safe across processes; within one process every exchange holds a lock
-    (the SDK marks the port busy between a packet and its reply, hardware.md).
+    (the SDK marks the port busy between a packet and its reply, ``is_using``).
     """
 
     def __init__(self, port: str, *, baud: int = 1_000_000, protocol: float = 2.0,
@@ -268,7 +268,7 @@ class DynamixelBus:
     def _exchange(self, servo_ids: list[int], operation: str):
         """Hold the bus for one exchange; turn port I/O failures into DynamixelCommError.
 
-        The SDK marks the port busy between a packet and its status (hardware.md): an
+        The SDK marks the port busy between a packet and its status (``is_using``): an
         exchange cut short (port vanished, Ctrl-C) would leave every later call failing
         with PORT_BUSY, so the mark is cleared on the way out of a failed exchange.
         """
@@ -321,7 +321,7 @@ class DynamixelBus:
         """Turn a status error byte into an exception (counted), or None when clean.
 
         A hardware alert (2.0 bit 0x80) triggers a read of Hardware Error Status
-        (address 70, hardware.md) so that the exception names the fault.
+        (address 70, ROBOTIS e-manual) so that the exception names the fault.
         """
         if not error:
             return None
@@ -502,7 +502,7 @@ class DynamixelBus:
 
     def hardware_error_status(self, servo_id: int) -> int:
         """Hardware Error Status (address 70, 2.0 only; bit0 voltage, 2 overheat,
-        3 encoder, 4 shock, 5 overload per hardware.md); 0 on Protocol 1.0."""
+        3 encoder, 4 shock, 5 overload, ROBOTIS e-manual); 0 on Protocol 1.0."""
         self._require_open("read hardware_error_status")
         with self._exchange([servo_id], "read hardware_error_status"):
             return self._hardware_status_unlocked(servo_id)
@@ -611,7 +611,7 @@ class DynamixelBus:
 
         Notes
         -----
-        The SDK's GroupSyncRead returns 0 for every ID when one fails (hardware.md);
+        The SDK's GroupSyncRead returns 0 for every ID when one fails (dynamixel-sdk ``group_sync_read.py``);
         here each servo's result code is kept and ``isAvailable()`` is checked per ID.
         A silent servo costs one packet timeout; on a real bus the servos listed after
         it may then be missed too (their replies are consumed while waiting).

@@ -31,11 +31,11 @@ class ServoModel:
     key, name : str
         ``"xl430"`` and ``"XL430-W250"``.
     number : int
-        Model Number read at address 0 / returned by PING (hardware.md).
+        Model Number read at address 0 / returned by PING (ROBOTIS e-manual).
     protocol : float
         1.0 or 2.0.
     ticks_per_rev : float
-        Position units per revolution: 4096 on X; 1024 per 300 deg on AX (hardware.md).
+        Position units per revolution: 4096 on X; 1024 per 300 deg on AX (ROBOTIS e-manual).
     centre : int
         Raw position of the horn's centre: 2048 on X, 512 on AX.
     position_range : (int, int)
@@ -70,7 +70,7 @@ class ServoModel:
                            f"known: {', '.join(sorted(self.registers))}") from None
 
 
-# X series control table, Protocol 2.0 (hardware.md "Control tables").
+# X series control table, Protocol 2.0 (ROBOTIS e-manual, XL430-W250 / XM430-W350).
 _X_REGISTERS = {
     "model_number": Register(0, 2),
     "id": Register(7, 1),
@@ -90,7 +90,7 @@ _X_REGISTERS = {
     "present_velocity": Register(128, 4, signed=True),
     "present_position": Register(132, 4, signed=True),
 }
-# AX-12A control table, Protocol 1.0 (hardware.md "Control tables").
+# AX-12A control table, Protocol 1.0 (ROBOTIS e-manual, AX-12A).
 _AX_REGISTERS = {
     "model_number": Register(0, 2),
     "id": Register(3, 1),
@@ -118,7 +118,7 @@ MODELS: dict[str, ServoModel] = {
 }
 _BY_NUMBER = {m.number: m for m in MODELS.values()}
 
-#: X-series Operating Mode values (hardware.md): velocity, position, extended position, PWM.
+#: X-series Operating Mode values (ROBOTIS e-manual, address 11): velocity, position, extended position, PWM.
 OPERATING_MODES = {"velocity": 1, "position": 3, "extended_position": 4, "pwm": 16}
 
 
@@ -135,7 +135,7 @@ def describe_model(number: int) -> str:
 
 def to_signed(value: int, size: int) -> int:
     """Two's-complement reading of an unsigned ``size``-byte value (the SDK returns
-    every register unsigned; hardware.md "Values come back unsigned")."""
+    every register unsigned: ``read4ByteTxRx`` and the group reads)."""
     bits = 8 * size
     value &= (1 << bits) - 1
     return value - (1 << bits) if value >= 1 << (bits - 1) else value
@@ -165,7 +165,7 @@ def profile_units(model: ServoModel, velocity_rad_s: float | None,
     -------
     (int or None, int or None)
         Register values: X Profile Velocity in 0.229 rpm and Profile Acceleration in
-        214.577 rev/min^2 (hardware.md); AX Moving Speed in 0.111 rpm (acceleration
+        214.577 rev/min^2 (ROBOTIS e-manual); AX Moving Speed in 0.111 rpm (acceleration
         None: the AX-12A has no acceleration profile). Nonzero requests round up to at
         least 1 unit so that "slow" never becomes "unlimited".
     """

@@ -198,7 +198,7 @@ class DynamixelJoints(JointSink):
         """Open the bus, check every servo's model, configure and enable torque.
 
         Order matters: torque off first (Operating Mode and the position limits are
-        EEPROM, writable only with torque off, hardware.md), then mode, limits and
+        EEPROM, writable only with torque off, ROBOTIS e-manual), then mode, limits and
         profile, then the first read, then torque on (the servo holds where it is).
         On any failure the bus is closed again (when owned) and the error raised.
         """
