@@ -73,7 +73,7 @@ def test_ctrl_c_leaves_the_rig_safe(tmp_path, twins):
             break
     p.send_signal(signal.SIGINT)
     out, err = p.communicate(timeout=30)
-    assert p.returncode == 130, err
+    assert p.returncode == 130, out + err
     report = json.loads(rep.read_text())
     assert report["end_reason"] == "interrupted" and report["safe_state_ok"] is True
 
