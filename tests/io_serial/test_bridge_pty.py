@@ -12,13 +12,13 @@ import numpy as np
 import pytest
 import serial
 
-from gimbalkit.io.bridge_protocol import (
+from gimbalkit.devices.bridge.protocol import (
     Ack, AckResult, FrameDecoder, SetRate, encode_frame, encode_raw,
 )
-from gimbalkit.io.serial_source import (
+from gimbalkit.devices.bridge.source import (
     BridgeCommandError, BridgeError, BridgeSource, BridgeTimeoutError,
 )
-from gimbalkit.io.source import open_source
+from gimbalkit.devices import open_source
 from gimbalsim.serial_imu import Faults
 
 
@@ -271,7 +271,7 @@ def test_clock_wrap_end_to_end(make_sim, read_for):
 
 
 def test_uri_options_are_checked():
-    with pytest.raises(ValueError, match="unknown option.*bogus"):
+    with pytest.raises(ValueError, match="unknown parameter 'bogus'"):
         open_source("serial:/dev/ttyUSB0?bogus=1")
     with pytest.raises(ValueError, match="needs a port"):
         open_source("serial:")

@@ -1,6 +1,6 @@
 """What every I2C IMU driver shares: identity check, bounded retry with re-init, axis maps.
 
-A driver subclass declares its register map (see :mod:`gimbalkit.io.i2c.registers`) and
+A driver subclass declares its register map (see :mod:`gimbalkit.devices.i2c.registers`) and
 implements three steps: :meth:`I2CImu.identify` (WHO_AM_I), :meth:`I2CImu.configure`
 (the init sequence) and :meth:`I2CImu.read_raw` (one sample in SI units, sensor frame).
 The base class wraps them in the error policy the hardware notes ask for: transient bus
@@ -19,8 +19,8 @@ from typing import Callable, Iterable
 
 import numpy as np
 
-from gimbalkit.io.i2c.registers import RegisterAccessor
-from gimbalkit.io.sample import Sample
+from gimbalkit.devices.i2c.registers import RegisterAccessor
+from gimbalkit.devices.sample import Sample
 from gimbalkit.errors import DeviceError
 
 #: Standard gravity, m/s² per g (the unit accelerometer datasheets quote LSB/g in).
@@ -232,7 +232,8 @@ class I2CImu(RetryingDevice, ABC):
     chip: str = "unknown"
     #: Address used when none is given.
     default_address: int = 0
-    #: Extra keyword arguments of ``__init__`` that ``open_uri`` may pass from a URI.
+    #: Extra ``__init__`` keywords an ``i2c:`` URI may set: name -> converter of the text
+    #: (:mod:`gimbalkit.devices.uri`), declared to the scheme registry by the I2C source.
     uri_params: dict[str, Callable[[str], object]] = {}
 
     def __init__(self, bus, address: int | None = None, *, sleep: Callable[[float], None] = time.sleep,

@@ -23,10 +23,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from gimbalkit.io.i2c.device import AxisMap, I2CDeviceError
-from gimbalkit.io.i2c.mpu6050 import MPU6050
-from gimbalkit.io.i2c.registers import RegisterAccessor, Struct, UInt8
-from gimbalkit.io.sample import Sample
+from gimbalkit.devices.i2c.device import AxisMap, I2CDeviceError
+from gimbalkit.devices.i2c.mpu6050 import MPU6050
+from gimbalkit.devices.i2c.registers import RegisterAccessor, Struct, UInt8
+from gimbalkit.devices.sample import Sample
+from gimbalkit.devices.uri import flag
 
 AK8963_ADDRESS = 0x0C
 AK8963_WIA = 0x48
@@ -58,7 +59,7 @@ class MPU9250(MPU6050):
     Parameters
     ----------
     bus, address, sleep, retry, bus_label, accel_range_g, gyro_range_dps, rate_hz, dlpf
-        As :class:`~gimbalkit.io.i2c.mpu6050.MPU6050`.
+        As :class:`~gimbalkit.devices.i2c.mpu6050.MPU6050`.
     mag : bool
         Bring up and read the magnetometer (default True).
 
@@ -73,7 +74,7 @@ class MPU9250(MPU6050):
     chip = "MPU-9250"
     expected_ids = (0x71, 0x73)
     mag_axes = AxisMap("+y +x -z")
-    uri_params = {**MPU6050.uri_params, "mag": lambda s: s.lower() not in ("0", "false", "no")}
+    uri_params = {**MPU6050.uri_params, "mag": flag}
 
     accel_config2 = UInt8(0x1D)
     MAG_STEP_WAIT_S = 0.100
