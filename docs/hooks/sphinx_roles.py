@@ -1,6 +1,6 @@
 """MkDocs hook: render the Sphinx roles left in docstrings as plain code.
 
-Docstrings say ``:func:`normalize``` or ``:class:`~gimbalkit.io.joints.JointSink```
+Docstrings say ``:func:`normalize``` or ``:class:`~gimbalkit.devices.sink.JointSink```
 (numpydoc style). mkdocstrings renders the backquoted part as code and leaves the role in
 front of it as text; this drops the role, and for a ``~`` target keeps only the last name,
 as Sphinx does.

@@ -134,7 +134,7 @@ def test_non_utf8_csv_names_the_file(tmp_path):
 
 
 def test_mcap_fuzz(tmp_path):
-    from gimbalkit.io.sample import Sample
+    from gimbalkit.devices import Sample
     from gimbalkit.logs.mcap_log import McapRecorder
 
     src = tmp_path / "src.mcap"
