@@ -5,7 +5,7 @@
  * matrices, R(p * q) = R(p) R(q); an orientation is sensor-to-world (ENU).
  *
  * Every expression is written in the same order of operations as the Python
- * reference (gimbalkit/quat.py and the filter modules), so that, compiled without
+ * reference (gimbalkit/quat/ and the filter modules), so that, compiled without
  * floating-point contraction or reassociation (-ffp-contract=off, no -ffast-math),
  * the C core reproduces the reference to rounding: to the last bit where it calls the
  * same libm, within an ulp or two where it sums a short series instead (gk_sinc_cos_sq).

@@ -1,6 +1,6 @@
 /* Batch quaternion kernels; see gk_quat_array.h. Each loop body is the float
- * expression of the matching numpy kernel in gimbalkit/quat.py and gimbalkit/euler.py,
- * in the same order of operations. */
+ * expression of the matching numpy kernel in gimbalkit/quat/_array.py and
+ * gimbalkit/quat/_euler.py, in the same order of operations. */
 #include "gk_quat_array.h"
 
 #include <float.h>
@@ -204,7 +204,7 @@ static GK_ALWAYS_INLINE SlerpFlags slerp_fast(const double *restrict q0, size_t 
     return f;
 }
 
-/* Pass 2: the flagged rows by the reference's sequence (gimbalkit.quat._slerp_kernel):
+/* Pass 2: the flagged rows by the reference's sequence (gimbalkit/quat/_array.py, slerp):
  * normalise, chord angle, sin(t theta) / sin(theta) divided out (sin theta / sin theta is
  * exactly 1: exact endpoints), normalised lerp below the threshold. `dense` (many flagged
  * rows, e.g. t = 0 for all, or q0 = q1): every row, into `out` = scratch rows as vectors,

@@ -42,7 +42,7 @@ GkStatus gk_to_matrix_array(const double *q, double *out, size_t n);
 GkStatus gk_from_matrix_array(const double *m, double *out, size_t n);
 
 /* Euler sequence in product order: axes[0..2] in {0, 1, 2} (x, y, z), intrinsic 1 or 0
- * (see gimbalkit/euler.py: intrinsic "ABC" is e_A(a) e_B(b) e_C(c), extrinsic "abc"
+ * (see gimbalkit/quat/_euler.py: intrinsic "ABC" is e_A(a) e_B(b) e_C(c), extrinsic "abc"
  * is e_c(c) e_b(b) e_a(a), and axes are then listed in product order). */
 typedef struct {
     int axes[3];

@@ -3,7 +3,7 @@
  * Two parts:
  *  - array kernels of gimbalkit.quat over C-contiguous float64 numpy arrays; they
  *    return a status code and leave validation messages to the Python layer
- *    (gimbalkit/compiled_quat.py);
+ *    (gimbalkit/quat/_compiled.py);
  *  - `Filter`, a base type holding the state of one C filter. The Python classes in
  *    gimbalkit/compiled_filters.py derive from it and from the Python reference filter,
  *    so `update` (METH_FASTCALL, no per-call allocation but the returned array),

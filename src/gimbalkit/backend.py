@@ -92,7 +92,7 @@ def use(backend: str) -> str:
                          f"({_import_error})\n")
         quat, _active = None, "python"
         return _active
-    from gimbalkit import compiled_quat
+    from gimbalkit.quat import _compiled as compiled_quat
 
     quat, _active = compiled_quat, "c"
     return _active

@@ -1,4 +1,4 @@
-"""Fixtures for the quaternion-core tests (gimbalkit.quat, gimbalkit.euler)."""
+"""Fixtures for the quaternion-core tests (gimbalkit.quat)."""
 
 from __future__ import annotations
 

@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 from gimbalkit import quat
+from gimbalkit.quat._blocks import BLOCK  # white-box: the size that switches to blocks
 
-N = 2 * quat._BLOCK + 4321  # above the blocking threshold, with a ragged last block
+N = 2 * BLOCK + 4321  # above the blocking threshold, with a ragged last block
 
 
 @pytest.fixture(scope="module")

@@ -1,6 +1,6 @@
 """Euler angles ⇄ quaternions, all 12 sequences, with gimbal-lock detection.
 
-Re-exported by :mod:`gimbalkit.quat`; import them from there.
+Part of :mod:`gimbalkit.quat`; import the names from there.
 
 Conventions
 -----------
@@ -48,6 +48,10 @@ import math
 import warnings
 
 import numpy as np
+
+from gimbalkit import backend as _backend
+from gimbalkit.quat._blocks import blockwise, norm2
+from gimbalkit.quat._checks import ZERO_NORM2, ZeroNorm, as_array, as_quat, check_nonzero
 
 __all__ = ["GimbalLockWarning", "GIMBAL_LOCK_TOLERANCE", "from_euler", "to_euler"]
 
@@ -138,9 +142,9 @@ def from_euler(seq, angles, degrees: bool = False) -> np.ndarray:
         On an unknown ``seq``, a wrong shape, or non-finite angles.
     """
     axes, intrinsic = _parse_seq(seq)
-    if _q._backend.quat and (out := _q._backend.quat.from_euler(axes, intrinsic, angles, degrees)) is not None:
+    if _backend.quat and (out := _backend.quat.from_euler(axes, intrinsic, angles, degrees)) is not None:
         return out  # compiled core (gimbalkit.backend); None: not handled, the code below validates
-    a = _q._as_array(angles, "angles", 3, f"Euler angles for {seq!r}")
+    a = as_array(angles, "angles", 3, f"Euler angles for {seq!r}")
     order = (0, 1, 2) if intrinsic else (2, 1, 0)
     scale = 0.5 * (math.pi / 180.0 if degrees else 1.0)
     if a.ndim == 1:  # one rotation: plain floats
@@ -155,7 +159,7 @@ def from_euler(seq, angles, degrees: bool = False) -> np.ndarray:
         for n in range(4):
             out[..., n] = q[n]
 
-    return _q._blockwise(kernel, a.shape[:-1], 4, a)
+    return blockwise(kernel, a.shape[:-1], 4, a)
 
 
 def _wrap(x):
@@ -209,11 +213,11 @@ def to_euler(q, seq, degrees: bool = False, *, tolerance: float = GIMBAL_LOCK_TO
     if not (0.0 <= tol < 0.5):
         raise ValueError(f"tolerance must be a small angle in rad, 0 <= tolerance < 0.5; got {tolerance!r}")
     # compiled core (gimbalkit.backend); None: not handled, the code below validates
-    if _q._backend.quat and (res := _q._backend.quat.to_euler(axes, intrinsic, q, degrees, tol)) is not None:
+    if _backend.quat and (res := _backend.quat.to_euler(axes, intrinsic, q, degrees, tol)) is not None:
         if res[1]:
             _warn_lock(seq, res[1], math.prod(res[0].shape[:-1]))
         return res[0]
-    q = _q._as_quat(q, "q")
+    q = as_quat(q, "q")
     i, j, k = axes
     proper = i == k
     m = 3 - i - j  # the axis that is neither i nor j
@@ -221,7 +225,7 @@ def to_euler(q, seq, degrees: bool = False, *, tolerance: float = GIMBAL_LOCK_TO
     unit = 180.0 / math.pi if degrees else 1.0
     if q.ndim == 1:  # one rotation: plain floats
         c = q.tolist()
-        if c[0] * c[0] + c[1] * c[1] + c[2] * c[2] + c[3] * c[3] < _q._ZERO_NORM2:
+        if c[0] * c[0] + c[1] * c[1] + c[2] * c[2] + c[3] * c[3] < ZERO_NORM2:
             raise ValueError("q must be non-zero quaternions; found a zero-norm quaternion")
         first, beta, third, locked = _to_euler_f(
             c[0], c[1 + i], c[1 + j], c[1 + m], proper, eps, intrinsic, tol
@@ -235,8 +239,8 @@ def to_euler(q, seq, degrees: bool = False, *, tolerance: float = GIMBAL_LOCK_TO
     def kernel(out, q):
         w, qi, qj, qm = q[..., 0], q[..., 1 + i], q[..., 1 + j], q[..., 1 + m]
         n2 = w * w + qi * qi + qj * qj + qm * qm
-        if (n2 < _q._ZERO_NORM2).any():
-            raise _q._ZeroNorm
+        if (n2 < ZERO_NORM2).any():
+            raise ZeroNorm
         if not proper:
             # q ⊗ e_j(π/2) = e_i(α) ⊗ e_j(β + π/2) ⊗ e_i(−ε γ) (the 1/√2 scale drops out).
             w, qi, qj, qm = w - qj, qi - eps * qm, qj + w, qm + eps * qi
@@ -275,9 +279,9 @@ def to_euler(q, seq, degrees: bool = False, *, tolerance: float = GIMBAL_LOCK_TO
             out *= unit
 
     try:
-        out = _q._blockwise(kernel, q.shape[:-1], 3, q)
-    except _q._ZeroNorm:
-        _q._check_nonzero(_q._norm2(q), "q")
+        out = blockwise(kernel, q.shape[:-1], 3, q)
+    except ZeroNorm:
+        check_nonzero(norm2(q), "q")
         raise
     if n_locked[0]:
         _warn_lock(seq, n_locked[0], math.prod(q.shape[:-1]))
@@ -321,7 +325,3 @@ def _warn_lock(seq, n, total):
         ),
         stacklevel=3,
     )
-
-
-# Imported last: gimbalkit.quat re-exports this module's names from its own last line.
-import gimbalkit.quat as _q  # noqa: E402

@@ -128,7 +128,7 @@ def from_matrix(m):
 
 def from_euler(axes, intrinsic, angles, degrees):
     """Quaternions from Euler angles for a parsed sequence (``axes`` in product order,
-    as ``gimbalkit.euler._parse_seq`` gives them); None if not handled."""
+    as the Euler module's sequence parser gives them); None if not handled."""
     a = _as(angles, 3)
     if a is None:
         return None
