@@ -130,6 +130,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from gimbalkit.filters.base import OrientationFilter, check_batch_inputs
+from gimbalkit.quat import mul_unpacked_s, normalize_s, rotate_inv_s, rotate_s, to_matrix_s
 
 _DEG = math.pi / 180.0
 
@@ -321,28 +322,6 @@ class _LowPass:
             s2[i] = b2 * xi - a2 * yi
             y[i] = yi
         return y
-
-
-def _qmul(aw, ax, ay, az, bw, bx, by, bz):
-    """Hamilton product of two quaternions given as floats."""
-    return (
-        aw * bw - ax * bx - ay * by - az * bz,
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-    )
-
-
-def _qrot(w, x, y, z, vx, vy, vz):
-    """Rotate vector v by unit quaternion q: q ⊗ v ⊗ q*, via v + 2w(u×v) + 2u×(u×v)."""
-    tx = 2.0 * (y * vz - z * vy)
-    ty = 2.0 * (z * vx - x * vz)
-    tz = 2.0 * (x * vy - y * vx)
-    return (
-        vx + w * tx + (y * tz - z * ty),
-        vy + w * ty + (z * tx - x * tz),
-        vz + w * tz + (x * ty - y * tx),
-    )
 
 
 def _wrap(a: float) -> float:
@@ -587,16 +566,14 @@ class RobustFilter(OrientationFilter):
         if wn > 1e-12:
             half = 0.5 * wn * dt
             s = math.sin(half) / wn
-            qw, qx, qy, qz = _qmul(qw, qx, qy, qz, math.cos(half), s * wx, s * wy, s * wz)
-            nrm = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
-            qw, qx, qy, qz = qw * nrm, qx * nrm, qy * nrm, qz * nrm
-            self._qg = (qw, qx, qy, qz)
+            self._qg = qw, qx, qy, qz = normalize_s(
+                mul_unpacked_s(qw, qx, qy, qz, math.cos(half), s * wx, s * wy, s * wz))
 
         # ---- accelerometer: low-pass in the almost-inertial frame I, tilt correction
-        aix, aiy, aiz = _qrot(qw, qx, qy, qz, ax, ay, az)
+        aix, aiy, aiz = rotate_s((qw, qx, qy, qz), (ax, ay, az))
         af = self._acc_lp.step([aix, aiy, aiz])
         aw, axq, ayq, azq = self._qa
-        ex, ey, ez = _qrot(aw, axq, ayq, azq, af[0], af[1], af[2])
+        ex, ey, ez = rotate_s(self._qa, (af[0], af[1], af[2]))
         en = math.sqrt(ex * ex + ey * ey + ez * ez)
         cx = cy = 0.0
         if en > 1e-9:
@@ -607,10 +584,7 @@ class RobustFilter(OrientationFilter):
                 cxq, cyq = 0.5 * ey / cw, -0.5 * ex / cw
             else:  # exactly upside down: any horizontal axis will do
                 cxq, cyq = 1.0, 0.0
-            aw, axq, ayq, azq = _qmul(cw, cxq, cyq, 0.0, aw, axq, ayq, azq)
-            nrm = 1.0 / math.sqrt(aw * aw + axq * axq + ayq * ayq + azq * azq)
-            aw, axq, ayq, azq = aw * nrm, axq * nrm, ayq * nrm, azq * nrm
-            self._qa = (aw, axq, ayq, azq)
+            self._qa = aw, axq, ayq, azq = normalize_s(mul_unpacked_s(cw, cxq, cyq, 0.0, aw, axq, ayq, azq))
             # Rotation vector of the correction, rad (small: 2 * vector part).
             cx, cy = 2.0 * cxq, 2.0 * cyq
         # Lag compensation: the Butterworth's DC group delay is tau_acc, so in steady
@@ -618,7 +592,7 @@ class RobustFilter(OrientationFilter):
         # tau_acc times the drift rate, which is what the correction rate c measures.
         # Its average over tau_lead, times tau_acc, is applied to the output only (no
         # feedback into the filter state, so stability is unaffected).
-        q6f = _qmul(aw, axq, ayq, azq, qw, qx, qy, qz)
+        q6f = mul_unpacked_s(aw, axq, ayq, azq, qw, qx, qy, qz)
         kl = 1.0 - math.exp(-dt / p.tau_lead)
         self._lead_x += kl * (cx / dt - self._lead_x)
         self._lead_y += kl * (cy / dt - self._lead_y)
@@ -626,20 +600,14 @@ class RobustFilter(OrientationFilter):
         ln = math.sqrt(lx * lx + ly * ly)
         if ln > 1e-15:
             s = math.sin(0.5 * ln) / ln
-            q6 = _qmul(math.cos(0.5 * ln), s * lx, s * ly, 0.0, *q6f)
+            q6 = mul_unpacked_s(math.cos(0.5 * ln), s * lx, s * ly, 0.0, *q6f)
         else:
             q6 = q6f
         self._q6 = q6
 
         # ---- gyro bias Kalman filter (on the filter state, without the output lead)
-        w6, x6, y6, z6 = q6f
-        # First two rows of R(q6) (sensor -> E').
-        r00 = 1.0 - 2.0 * (y6 * y6 + z6 * z6)
-        r01 = 2.0 * (x6 * y6 - w6 * z6)
-        r02 = 2.0 * (x6 * z6 + w6 * y6)
-        r10 = 2.0 * (x6 * y6 + w6 * z6)
-        r11 = 1.0 - 2.0 * (x6 * x6 + z6 * z6)
-        r12 = 2.0 * (y6 * z6 - w6 * x6)
+        # Rows of R(q6) (sensor -> E'): the first two here, the third (v) below.
+        (r00, r01, r02), (r10, r11, r12), (v0, v1, v2) = to_matrix_s(q6f)
         rb0 = r00 * b[0] + r01 * b[1] + r02 * b[2]
         rb1 = r10 * b[0] + r11 * b[1] + r12 * b[2]
         lp = self._rb_lp.step([r00, r01, r02, r10, r11, r12, rb0, rb1])
@@ -649,9 +617,6 @@ class RobustFilter(OrientationFilter):
         # the vertical component, so its confidence from rest must not leak away.
         P = self._P
         q = p.bias_sigma_init ** 2 * dt / p.bias_forgetting_time
-        v0 = 2.0 * (x6 * z6 - w6 * y6)
-        v1 = 2.0 * (y6 * z6 + w6 * x6)
-        v2 = 1.0 - 2.0 * (x6 * x6 + y6 * y6)
         qv = q * (1.0 - p.bias_vertical_forgetting)
         P[0] += q - qv * v0 * v0
         P[4] += q - qv * v1 * v1
@@ -699,7 +664,7 @@ class RobustFilter(OrientationFilter):
         if mag is not None:
             self._mag_step(mx, my, mz, gx, gy, gz, dt)
         dw, dz = math.cos(0.5 * self._delta), math.sin(0.5 * self._delta)
-        self._q9 = _qmul(dw, 0.0, 0.0, dz, *q6)
+        self._q9 = mul_unpacked_s(dw, 0.0, 0.0, dz, *q6)
 
     def _initialise(self, ax, ay, az, mag):
         """Tilt from the first accelerometer sample, heading from the first magnetometer one."""
@@ -710,27 +675,22 @@ class RobustFilter(OrientationFilter):
         ex, ey, ez = ax / an, ay / an, az / an
         cw = math.sqrt(0.5 * (1.0 + ez)) if ez > -1.0 else 0.0
         if cw > 1e-6:
-            qa = (cw, 0.5 * ey / cw, -0.5 * ex / cw, 0.0)
-            nrm = 1.0 / math.sqrt(qa[0] * qa[0] + qa[1] * qa[1] + qa[2] * qa[2])
-            self._qa = (qa[0] * nrm, qa[1] * nrm, qa[2] * nrm, 0.0)
+            self._qa = normalize_s((cw, 0.5 * ey / cw, -0.5 * ex / cw, 0.0))
         else:
             self._qa = (0.0, 1.0, 0.0, 0.0)
         self._qg = (1.0, 0.0, 0.0, 0.0)
         self._q6 = self._qa
-        w6, x6, y6, z6 = self._q6
-        r = [1.0 - 2.0 * (y6 * y6 + z6 * z6), 2.0 * (x6 * y6 - w6 * z6), 2.0 * (x6 * z6 + w6 * y6),
-             2.0 * (x6 * y6 + w6 * z6), 1.0 - 2.0 * (x6 * x6 + z6 * z6), 2.0 * (y6 * z6 - w6 * x6), 0.0, 0.0]
-        self._rb_lp.step(r)
+        r0, r1, _ = to_matrix_s(self._q6)
+        self._rb_lp.step([*r0, *r1, 0.0, 0.0])
         self._init = True
         if mag is not None:
             self._mag_step(mag[0], mag[1], mag[2], 0.0, 0.0, 0.0, self.dt)
         dw, dz = math.cos(0.5 * self._delta), math.sin(0.5 * self._delta)
-        self._q9 = _qmul(dw, 0.0, 0.0, dz, w6, x6, y6, z6)
+        self._q9 = mul_unpacked_s(dw, 0.0, 0.0, dz, *self._q6)
 
     def _mag_step(self, mx, my, mz, gx, gy, gz, dt):
         p = self.params
-        w6, x6, y6, z6 = self._q6
-        ex, ey, ez = _qrot(w6, x6, y6, z6, mx, my, mz)
+        ex, ey, ez = rotate_s(self._q6, (mx, my, mz))
         norm = math.sqrt(ex * ex + ey * ey + ez * ez)
         if norm < 1e-9:
             return
@@ -841,8 +801,7 @@ class RobustFilter(OrientationFilter):
         p = self.params
         n, dip = self._mag_ref_norm, self._mag_ref_dip
         rx, ry, rz = 0.0, n * math.cos(dip), n * math.sin(dip)
-        w, x, y, z = self._q9
-        sx, sy, sz = _qrot(w, -x, -y, -z, rx, ry, rz)
+        sx, sy, sz = rotate_inv_s(self._q9, (rx, ry, rz))
         hx, hy, hz = mx - sx, my - sy, mz - sz
         if not self._hi_active:
             self._hi_active = True
@@ -861,8 +820,7 @@ class RobustFilter(OrientationFilter):
         self._hi_time += dt
         if self._hi_time < p.mag_hard_iron_min_time or self._hi_var > (p.mag_hard_iron_th * n) ** 2:
             return False, ex, ey, ez
-        w6, x6, y6, z6 = self._q6
-        cx, cy, cz = _qrot(w6, x6, y6, z6, mx - h[0], my - h[1], mz - h[2])
+        cx, cy, cz = rotate_s(self._q6, (mx - h[0], my - h[1], mz - h[2]))
         cn = math.sqrt(cx * cx + cy * cy + cz * cz)
         if cn < 1e-9:
             return False, ex, ey, ez
