@@ -17,6 +17,7 @@ from dataclasses import fields
 import numpy as np
 
 from gimbalkit.filters.base import OrientationFilter, check_batch_inputs
+from gimbalkit.quat import normalize_s
 
 _isfinite = math.isfinite
 
@@ -42,7 +43,12 @@ def make_params(cls, params: dict):
 
 
 def _matrix_to_quat(r00, r01, r02, r10, r11, r12, r20, r21, r22):
-    """Unit quaternion of a rotation matrix (Shepperd's method: largest pivot first)."""
+    """Unit quaternion of a rotation matrix (Shepperd's method: largest pivot first).
+
+    The classics' own pivot formulas (``s = 2 sqrt(1 + pivot)``, divided out), mirrored
+    by their compiled twins in ``csrc/gk_classic.c``; :func:`gimbalkit.quat.from_matrix_s`
+    (Markley's unnormalised form) differs from them in the last bits.
+    """
     tr = r00 + r11 + r22
     if tr > 0.0:
         s = 2.0 * math.sqrt(1.0 + tr)
@@ -58,8 +64,7 @@ def _matrix_to_quat(r00, r01, r02, r10, r11, r12, r20, r21, r22):
         w, x, y, z = (r10 - r01) / s, (r02 + r20) / s, (r12 + r21) / s, 0.25 * s
     if w < 0.0:
         w, x, y, z = -w, -x, -y, -z
-    n = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
-    return (w * n, x * n, y * n, z * n)
+    return normalize_s((w, x, y, z))
 
 
 def initial_orientation(ax, ay, az, mx=None, my=None, mz=None):
@@ -101,9 +106,7 @@ def initial_orientation(ax, ay, az, mx=None, my=None, mz=None):
     # Shortest arc from u to +z: axis u × z = (uy, -ux, 0), cos(angle) = uz.
     if uz < -1.0 + 1e-12:
         return (0.0, 1.0, 0.0, 0.0)  # upside down: half turn about x
-    w, x, y = 1.0 + uz, uy, -ux
-    n = 1.0 / math.sqrt(w * w + x * x + y * y)
-    return (w * n, x * n, y * n, 0.0)
+    return normalize_s((1.0 + uz, uy, -ux, 0.0))
 
 
 class ScalarFilter(OrientationFilter):

@@ -32,7 +32,7 @@ import math
 from dataclasses import dataclass
 
 from gimbalkit.filters._classic import ScalarFilter, make_params
-from gimbalkit.quat import rotate_s
+from gimbalkit.quat import mul_s, normalize_s, rotate_s
 
 
 @dataclass
@@ -106,17 +106,11 @@ class ComplementaryFilter(ScalarFilter):
 
     def _step(self, q, gx, gy, gz, ax, ay, az, mx, my, mz, dt):
         ka, km = self._gains(dt)
-        w, x, y, z = q
-        # 1. prediction q ⊗ exp(½ ω dt)
+        # 1. prediction q ⊗ exp(½ ω dt), renormalised once at the end of the step
         rx, ry, rz = gx * dt, gy * dt, gz * dt
         theta = math.sqrt(rx * rx + ry * ry + rz * rz)
         k = math.sin(0.5 * theta) / theta if theta > 0.0 else 0.5
-        c = math.cos(0.5 * theta)
-        sx, sy, sz = rx * k, ry * k, rz * k
-        w, x, y, z = (w * c - x * sx - y * sy - z * sz,
-                      w * sx + x * c + y * sz - z * sy,
-                      w * sy - x * sz + y * c + z * sx,
-                      w * sz + x * sy - y * sx + z * c)
+        q = mul_s(q, (math.cos(0.5 * theta), rx * k, ry * k, rz * k))
         na = math.sqrt(ax * ax + ay * ay + az * az)
         p = self.params
         err = abs(na - p.gravity) / p.gravity
@@ -128,30 +122,21 @@ class ComplementaryFilter(ScalarFilter):
             ka_eff = 0.0
         if na > 0.0:
             # 2. tilt: g = q a q* (earth frame), rotate a fraction of the way to +z
-            tx = 2.0 * (y * az - z * ay)
-            ty = 2.0 * (z * ax - x * az)
-            tz = 2.0 * (x * ay - y * ax)
-            g0 = (ax + w * tx + (y * tz - z * ty)) / na
-            g1 = (ay + w * ty + (z * tx - x * tz)) / na
-            g2 = (az + w * tz + (x * ty - y * tx)) / na
+            g0, g1, g2 = rotate_s(q, (ax, ay, az))
+            g0, g1, g2 = g0 / na, g1 / na, g2 / na
             sn = math.sqrt(g0 * g0 + g1 * g1)  # |g × z| = sin(angle)
             if sn > 0.0 and ka_eff > 0.0:
                 half = 0.5 * ka_eff * math.atan2(sn, g2)
                 s = math.sin(half) / sn
-                dw, dx, dy = math.cos(half), g1 * s, -g0 * s  # axis g × z = (g1, −g0, 0)
-                w, x, y, z = (dw * w - dx * x - dy * y,
-                              dw * x + dx * w + dy * z,
-                              dw * y - dx * z + dy * w,
-                              dw * z + dx * y - dy * x)
+                # axis g × z = (g1, −g0, 0)
+                q = mul_s((math.cos(half), g1 * s, -g0 * s, 0.0), q)
             if mx is not None:
                 # 3. heading: h = q m q*, turn about the vertical by k_m·atan2(h_x, h_y)
-                hx, hy, _ = rotate_s((w, x, y, z), (mx, my, mz))
+                hx, hy, _ = rotate_s(q, (mx, my, mz))
                 if hx != 0.0 or hy != 0.0:
                     half = 0.5 * km * math.atan2(hx, hy)
-                    dw, dz = math.cos(half), math.sin(half)
-                    w, x, y, z = (dw * w - dz * z, dw * x - dz * y, dw * y + dz * x, dw * z + dz * w)
-        n = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
-        return (w * n, x * n, y * n, z * n)
+                    q = mul_s((math.cos(half), 0.0, 0.0, math.sin(half)), q)
+        return normalize_s(q)
 
 
 __all__ = ["ComplementaryFilter", "ComplementaryParams"]

@@ -32,7 +32,7 @@ import math
 from dataclasses import dataclass
 
 from gimbalkit.filters._classic import ScalarFilter, make_params
-from gimbalkit.quat import rotate_s
+from gimbalkit.quat import mul_s, normalize_s, rotate_s
 
 
 @dataclass
@@ -123,12 +123,9 @@ class MadgwickFilter(ScalarFilter):
         super().__init__(rate)
 
     def _step(self, q, gx, gy, gz, ax, ay, az, mx, my, mz, dt):
-        w, x, y, z = q
         # q̇_ω = ½ q ⊗ (0, ω)  (report eq. 12)
-        dw = 0.5 * (-x * gx - y * gy - z * gz)
-        dx = 0.5 * (w * gx + y * gz - z * gy)
-        dy = 0.5 * (w * gy - x * gz + z * gx)
-        dz = 0.5 * (w * gz + x * gy - y * gx)
+        pw, px, py, pz = mul_s(q, (0.0, gx, gy, gz))
+        dw, dx, dy, dz = 0.5 * pw, 0.5 * px, 0.5 * py, 0.5 * pz
         na = math.sqrt(ax * ax + ay * ay + az * az)
         if na > 0.0:
             ax, ay, az = ax / na, ay / na, az / na
@@ -147,12 +144,8 @@ class MadgwickFilter(ScalarFilter):
                 dx -= k * s[1]
                 dy -= k * s[2]
                 dz -= k * s[3]
-        w += dw * dt
-        x += dx * dt
-        y += dy * dt
-        z += dz * dt
-        n = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
-        return (w * n, x * n, y * n, z * n)
+        w, x, y, z = q
+        return normalize_s((w + dw * dt, x + dx * dt, y + dy * dt, z + dz * dt))
 
 
 __all__ = ["MadgwickFilter", "MadgwickParams", "gradient"]

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gimbalkit.filters._classic import ScalarFilter, make_params
-from gimbalkit.quat import rotate_s
+from gimbalkit.quat import integrate_s, rotate_s
 
 
 @dataclass
@@ -133,17 +133,7 @@ class MahonyFilter(ScalarFilter):
         gy -= by
         gz -= bz
         # q ⊗ exp(½ ω dt), exact for a rate constant over the step.
-        rx, ry_, rz_ = gx * dt, gy * dt, gz * dt
-        theta = math.sqrt(rx * rx + ry_ * ry_ + rz_ * rz_)
-        k = math.sin(0.5 * theta) / theta if theta > 0.0 else 0.5
-        c = math.cos(0.5 * theta)
-        sx, sy, sz = rx * k, ry_ * k, rz_ * k
-        nw = w * c - x * sx - y * sy - z * sz
-        nx = w * sx + x * c + y * sz - z * sy
-        ny = w * sy - x * sz + y * c + z * sx
-        nz = w * sz + x * sy - y * sx + z * c
-        n = 1.0 / math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
-        return (nw * n, nx * n, ny * n, nz * n)
+        return integrate_s(q, gx, gy, gz, dt)
 
 
 __all__ = ["MahonyFilter", "MahonyParams"]
