@@ -59,10 +59,10 @@ SOURCES = {
 
 #: Fingerprint (see :func:`fingerprint`) of the reference each port was proven equal to.
 PORTED = {
-    "madgwick": "eba228f7ab34b37a",
-    "mahony": "436a86c7a65154d5",
-    "complementary": "ac7e0e650b64bf16",
-    "robust": "f0aeea35faabaafb",
+    "madgwick": "d232e4c68e37aeda",
+    "mahony": "c2040de64c7990a4",
+    "complementary": "70b88c911218db75",
+    "robust": "b8d5a716d50b7dfc",
 }
 
 #: Functions left out of the fingerprint: argument parsing and plumbing that the twin
