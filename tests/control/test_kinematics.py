@@ -10,7 +10,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from gimbalkit import quat
-from gimbalkit.control.kinematics import IKResult, JointRange, RigModel, ServoMap, _angle3
+from gimbalkit.control.kinematics import IKResult, JointRange, RigModel, ServoMap, vector_angle
 
 D = math.radians
 angles = st.floats(-math.pi, math.pi, allow_nan=False)
@@ -52,9 +52,9 @@ def test_every_direction_reached_exactly_with_wide_limits(d, cur_p, cur_t):
     got = WIDE.forward_in_base(ik.pan, ik.tilt)
     if ik.singular:
         # Pan held: the error is bounded by the hold cone.
-        assert _angle3(u, got) <= WIDE.singular + 1e-9
+        assert vector_angle(u, got) <= WIDE.singular + 1e-9
     else:
-        assert _angle3(u, got) < 1e-9
+        assert vector_angle(u, got) < 1e-9
         assert not ik.clamped
 
 
@@ -78,7 +78,7 @@ def test_limits_never_exceeded(lims, d, cur, off, sign):
     # The reported error is the true angle between target and achieved pointing.
     n = math.sqrt(sum(c * c for c in d))
     u = tuple(c / n for c in d)
-    assert ik.error == pytest.approx(_angle3(u, rig.forward_in_base(ik.pan, ik.tilt)), abs=1e-9)
+    assert ik.error == pytest.approx(vector_angle(u, rig.forward_in_base(ik.pan, ik.tilt)), abs=1e-9)
 
 
 @settings(max_examples=60, deadline=None)
@@ -157,7 +157,7 @@ def test_world_pointing_and_orientation_inverse():
     target = (0.3, 0.9, 0.2)
     ik = rig.point_in_world(q_wb, target, (0, 0))
     got = rig.forward_in_world(q_wb, ik.pan, ik.tilt)
-    assert _angle3(got, tuple(np.array(target) / np.linalg.norm(target))) < 1e-9
+    assert vector_angle(got, tuple(np.array(target) / np.linalg.norm(target))) < 1e-9
     ik2 = rig.inverse_orientation(rig.camera_in_base(ik.pan, ik.tilt), (ik.pan, ik.tilt))
     assert (ik2.pan, ik2.tilt) == pytest.approx((ik.pan, ik.tilt))
     assert isinstance(ik2, IKResult)

@@ -10,7 +10,7 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from gimbalkit import quat
-from gimbalkit.control.kinematics import JointRange, RigModel, _angle3
+from gimbalkit.control.kinematics import JointRange, RigModel, vector_angle
 from gimbalkit.control.modes import LookAt, Manual, PointingController, Stabilise
 from gimbalkit.control.targets import (
     az_el_from_direction, direction_from_az_el, forward_of, heading_of, level_orientation, swing_to,
@@ -66,9 +66,9 @@ def test_slerp_cruises_at_constant_speed_along_one_arc():
 def test_swing_to_points_the_x_axis_by_the_shortest_arc(q, d):
     s = swing_to(q, d)
     u = tuple(np.array(d) / np.linalg.norm(d))
-    assert _angle3(forward_of(s), u) < 1e-7
+    assert vector_angle(forward_of(s), u) < 1e-7
     # Shortest arc: the rotation angle equals the angle the forward axis moves.
-    assert rotation_angle(q, s) == pytest.approx(_angle3(forward_of(q), u), abs=1e-6)
+    assert rotation_angle(q, s) == pytest.approx(vector_angle(forward_of(q), u), abs=1e-6)
 
 
 @settings(max_examples=200, deadline=None)
@@ -135,4 +135,4 @@ def test_controller_points_at_the_world_target_for_any_base_pose(yaw, pitch, rol
     q_wb = tuple(quat.from_euler("ZYX", [yaw, pitch, roll]))
     out = ctl.step(0.0, 0.005, q_wb)  # the first step jumps to the target
     got = rig.forward_in_world(q_wb, out.pan, out.tilt)
-    assert _angle3(got, target) < 1e-9
+    assert vector_angle(got, target) < 1e-9

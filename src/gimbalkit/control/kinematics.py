@@ -34,8 +34,9 @@ then follows the target along the held pan's meridian. A direction outside the r
 set is clamped to the nearest reachable pointing and flagged in :class:`IKResult`.
 
 Per-cycle work is on plain floats (a numpy call on a 4-vector costs ~15 µs, a float
-expression ~1 µs; see DESIGN.md), so the quaternion helpers here are private scalar
-functions.
+expression ~1 µs), so the quaternion algebra here is the scalar path of
+:mod:`gimbalkit.quat`; :func:`unit_vector` and :func:`vector_angle` are the 3-vector
+helpers the control modules share.
 """
 
 from __future__ import annotations
@@ -45,64 +46,27 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from gimbalkit.quat import conj_s, from_axis_angle_s, mul_s, normalize_s, rotate_inv_s, rotate_s
+
 _TWO_PI = 2.0 * math.pi
 
 
-# -- private scalar quaternion helpers (Hamilton, [w, x, y, z], tuples of floats) ---------
-
-def _qmul(p, q):
-    """p ⊗ q for 4-tuples."""
-    pw, px, py, pz = p
-    qw, qx, qy, qz = q
-    return (pw * qw - px * qx - py * qy - pz * qz,
-            pw * qx + px * qw + py * qz - pz * qy,
-            pw * qy - px * qz + py * qw + pz * qx,
-            pw * qz + px * qy - py * qx + pz * qw)
-
-
-def _qconj(q):
-    return (q[0], -q[1], -q[2], -q[3])
-
-
-def _qnormalize(q):
-    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-    if not n > 0.0 or not math.isfinite(n):
-        raise ValueError(f"quaternion {q} cannot be normalised")
-    return (q[0] / n, q[1] / n, q[2] / n, q[3] / n)
-
-
-def _qrot(q, v):
-    """Rotate vector v by unit quaternion q (R(q) v), on floats."""
-    w, x, y, z = q
-    vx, vy, vz = v
-    # t = 2 (q_vec × v); v' = v + w t + q_vec × t  (standard expansion of q v q*)
-    tx = 2.0 * (y * vz - z * vy)
-    ty = 2.0 * (z * vx - x * vz)
-    tz = 2.0 * (x * vy - y * vx)
-    return (vx + w * tx + (y * tz - z * ty),
-            vy + w * ty + (z * tx - x * tz),
-            vz + w * tz + (x * ty - y * tx))
-
-
-def _qaxis(axis, angle):
-    ax, ay, az = axis
-    s = math.sin(0.5 * angle)
-    return (math.cos(0.5 * angle), ax * s, ay * s, az * s)
-
+# -- 3-vectors on floats ---------------------------------------------------------------
 
 def _dot3(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-def _unit3(v):
+def unit_vector(v) -> tuple:
+    """``v / |v|`` for a 3-tuple of floats; ValueError when ``v`` has no direction."""
     n = math.sqrt(_dot3(v, v))
     if not n > 0.0 or not math.isfinite(n):
         raise ValueError(f"vector {v} has no direction")
     return (v[0] / n, v[1] / n, v[2] / n)
 
 
-def _angle3(a, b):
-    """Angle between unit vectors a and b, rad, accurate near 0 and π."""
+def vector_angle(a, b) -> float:
+    """Angle between unit 3-vectors ``a`` and ``b``, rad in [0, π], accurate near 0 and π."""
     cx = a[1] * b[2] - a[2] * b[1]
     cy = a[2] * b[0] - a[0] * b[2]
     cz = a[0] * b[1] - a[1] * b[0]
@@ -110,8 +74,8 @@ def _angle3(a, b):
 
 
 def _as_quat(q) -> tuple:
-    q = tuple(float(c) for c in np.asarray(q, dtype=np.float64).reshape(4))
-    return _qnormalize(q)
+    """Any 4-element array-like as a unit 4-tuple of floats (ValueError on a zero norm)."""
+    return normalize_s(tuple(float(c) for c in np.asarray(q, dtype=np.float64).reshape(4)))
 
 
 # -- the rig model ---------------------------------------------------------------------
@@ -226,7 +190,7 @@ class RigModel:
     def __post_init__(self):
         object.__setattr__(self, "mount", _as_quat(self.mount))
         f = tuple(float(c) for c in np.asarray(self.camera_forward, dtype=np.float64).reshape(3))
-        f = _unit3(f)
+        f = unit_vector(f)
         if abs(f[1]) > 1e-9:
             raise ValueError(f"camera_forward {f} must be perpendicular to the tilt axis (y of the "
                              "tilt link), otherwise some pointings are unreachable")
@@ -244,7 +208,7 @@ class RigModel:
     # -- forward kinematics ---------------------------------------------------------
     def camera_in_base(self, pan: float, tilt: float) -> tuple:
         """``q_BC``: camera (tilt link) to base rotation at joints (pan, tilt), rad."""
-        return _qmul(_qaxis((0.0, 0.0, 1.0), pan), _qaxis((0.0, -1.0, 0.0), tilt))
+        return mul_s(from_axis_angle_s((0.0, 0.0, 1.0), pan), from_axis_angle_s((0.0, -1.0, 0.0), tilt))
 
     def forward_in_base(self, pan: float, tilt: float) -> tuple:
         """The camera's forward axis in the base frame at joints (pan, tilt), unit 3-tuple."""
@@ -254,15 +218,15 @@ class RigModel:
 
     def base_in_world(self, q_world_sensor) -> tuple:
         """``q_WB = q_WS ⊗ q_BS*``: base orientation from the IMU's estimate."""
-        return _qmul(tuple(q_world_sensor), _qconj(self.mount))
+        return mul_s(tuple(q_world_sensor), conj_s(self.mount))
 
     def camera_in_world(self, q_world_sensor, pan: float, tilt: float) -> tuple:
         """``q_WC``: camera orientation in the world from the IMU's orientation and joints."""
-        return _qmul(self.base_in_world(q_world_sensor), self.camera_in_base(pan, tilt))
+        return mul_s(self.base_in_world(q_world_sensor), self.camera_in_base(pan, tilt))
 
     def forward_in_world(self, q_world_base, pan: float, tilt: float) -> tuple:
         """The camera's forward axis in the world, from the base orientation ``q_WB``."""
-        return _qrot(tuple(q_world_base), self.forward_in_base(pan, tilt))
+        return rotate_s(tuple(q_world_base), self.forward_in_base(pan, tilt))
 
     # -- servo mapping ------------------------------------------------------------------
     def to_servo(self, pan: float, tilt: float) -> tuple[float, float]:
@@ -307,7 +271,7 @@ class RigModel:
         IKResult
             Joints within the limits, with the clamping and singularity flags.
         """
-        d = _unit3((float(direction_base[0]), float(direction_base[1]), float(direction_base[2])))
+        d = unit_vector((float(direction_base[0]), float(direction_base[1]), float(direction_base[2])))
         cur_pan, cur_tilt = float(current[0]), float(current[1])
         e0 = self.forward_elevation
         horiz = math.hypot(d[0], d[1])
@@ -319,7 +283,7 @@ class RigModel:
             cands = [(pan, t) for t in self._tilt_equivalents(t_link)]
             if cands:
                 best = min(cands, key=lambda c: abs(c[1] - cur_tilt))
-                err = _angle3(d, self.forward_in_base(*best))
+                err = vector_angle(d, self.forward_in_base(*best))
                 return IKResult(best[0], best[1], clamped=False, error=err, singular=True)
             # tilt out of range even on the held meridian: fall through to clamping.
         else:
@@ -368,11 +332,11 @@ class RigModel:
             cands.append((pr.upper, tilt))
 
         def score(c):
-            return (round(_angle3(d, self.forward_in_base(*c)), 9),
+            return (round(vector_angle(d, self.forward_in_base(*c)), 9),
                     self._joint_distance(c, cur_pan, cur_tilt))
 
         best = min(cands, key=score)
-        err = _angle3(d, self.forward_in_base(*best))
+        err = vector_angle(d, self.forward_in_base(*best))
         return IKResult(best[0], best[1], clamped=err > 1e-9, error=err)
 
     def inverse_orientation(self, q_base_camera, current=(0.0, 0.0)) -> IKResult:
@@ -381,7 +345,7 @@ class RigModel:
         Only the pointing of the forward axis is reachable with two joints; the camera's
         roll about it follows from the joints.
         """
-        return self.inverse(_qrot(_as_quat(q_base_camera), self.camera_forward), current)
+        return self.inverse(rotate_s(_as_quat(q_base_camera), self.camera_forward), current)
 
     def point_in_world(self, q_world_base, direction_world, current=(0.0, 0.0)) -> IKResult:
         """Joints that point the camera along a world direction, given the base orientation.
@@ -395,8 +359,8 @@ class RigModel:
         current : (float, float)
             Present joints, rad.
         """
-        d_base = _qrot(_qconj(tuple(q_world_base)), tuple(direction_world))
+        d_base = rotate_inv_s(tuple(q_world_base), tuple(direction_world))
         return self.inverse(d_base, current)
 
 
-__all__ = ["IKResult", "JointRange", "RigModel", "ServoMap"]
+__all__ = ["IKResult", "JointRange", "RigModel", "ServoMap", "unit_vector", "vector_angle"]

@@ -20,13 +20,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from gimbalkit.control.kinematics import (
-    IKResult, RigModel, _qmul, _qnormalize, _qrot, _unit3,
-)
+from gimbalkit.control.kinematics import IKResult, RigModel, unit_vector
 from gimbalkit.control.targets import (
     direction_from_az_el, forward_of, heading_of, level_orientation, swing_to,
 )
 from gimbalkit.control.trajectory import SlerpTrajectory
+from gimbalkit.quat import from_rotvec_s, mul_s, normalize_s, rotate_s
 
 HEADING_MODES = ("lock", "follow")
 MANUAL_FRAMES = ("camera", "world")
@@ -123,15 +122,15 @@ class LookAt(Mode):
         if point is not None:
             d = tuple(float(p) - float(o) for p, o in zip(point, position))
             try:
-                self.direction = _unit3(d)
+                self.direction = unit_vector(d)
             except ValueError:
                 raise ValueError(f"look-at point {tuple(point)} coincides with the rig position") from None
         else:
-            self.direction = _unit3(tuple(float(c) for c in direction))
+            self.direction = unit_vector(tuple(float(c) for c in direction))
 
     def set_direction(self, direction) -> None:
         """Change the world direction (e.g. a tracker updating its target)."""
-        self.direction = _unit3(tuple(float(c) for c in direction))
+        self.direction = unit_vector(tuple(float(c) for c in direction))
 
     def target(self, t, q_world_base):
         return self.direction
@@ -169,18 +168,16 @@ class Manual(Mode):
     def target(self, t, q_world_base):
         if self._q is None:
             # Start where the base's forward axis points, levelled.
-            self._q = level_orientation(_qrot(tuple(q_world_base), (1.0, 0.0, 0.0)))
+            self._q = level_orientation(rotate_s(tuple(q_world_base), (1.0, 0.0, 0.0)))
             self._t = t
             return forward_of(self._q)
         dt = max(0.0, t - self._t)
         self._t = t
         wx, wy, wz = self.rate
-        ang = math.sqrt(wx * wx + wy * wy + wz * wz) * dt
-        if ang > 0.0:
-            s = math.sin(0.5 * ang) / (ang / dt)
-            dq = (math.cos(0.5 * ang), wx * s, wy * s, wz * s)
+        if dt > 0.0 and (wx != 0.0 or wy != 0.0 or wz != 0.0):
+            dq = from_rotvec_s((wx * dt, wy * dt, wz * dt))
             # Body-frame rates compose on the right, world-frame rates on the left.
-            self._q = _qnormalize(_qmul(self._q, dq) if self.frame == "camera" else _qmul(dq, self._q))
+            self._q = normalize_s(mul_s(self._q, dq) if self.frame == "camera" else mul_s(dq, self._q))
         return forward_of(self._q)
 
 

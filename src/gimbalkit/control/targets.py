@@ -12,7 +12,8 @@ from __future__ import annotations
 
 import math
 
-from gimbalkit.control.kinematics import _qmul, _qrot, _unit3
+from gimbalkit.control.kinematics import unit_vector
+from gimbalkit.quat import from_axis_angle_s, mul_s, normalize_s, rotate_s
 
 #: Below this horizontal component, rad-equivalent, a direction counts as vertical.
 _VERTICAL = 1e-6
@@ -34,7 +35,7 @@ def direction_from_az_el(azimuth: float, elevation: float) -> tuple:
 
 def az_el_from_direction(direction) -> tuple[float, float]:
     """(azimuth, elevation), rad, of a world direction (azimuth from East, CCW)."""
-    d = _unit3(tuple(float(c) for c in direction))
+    d = unit_vector(tuple(float(c) for c in direction))
     return (math.atan2(d[1], d[0]), math.atan2(d[2], math.hypot(d[0], d[1])))
 
 
@@ -43,7 +44,7 @@ def heading_of(q_world_base) -> float:
 
     Raises ValueError when the forward axis is vertical (heading undefined).
     """
-    f = _qrot(tuple(q_world_base), (1.0, 0.0, 0.0))
+    f = rotate_s(tuple(q_world_base), (1.0, 0.0, 0.0))
     if math.hypot(f[0], f[1]) < _VERTICAL:
         raise ValueError("forward axis is vertical: heading undefined")
     return math.atan2(f[1], f[0])
@@ -65,27 +66,27 @@ def level_orientation(direction, hint=None) -> tuple:
     tuple of 4 floats
         ``[w, x, y, z]``: yaw about world z, then pitch up about the new right axis.
     """
-    d = _unit3(tuple(float(c) for c in direction))
+    d = unit_vector(tuple(float(c) for c in direction))
     horiz = math.hypot(d[0], d[1])
     if horiz > _VERTICAL:
         yaw = math.atan2(d[1], d[0])
     elif hint is not None:
         # Heading of the hint's frame: its x axis, or its z axis tipped over when x is vertical.
-        fx = _qrot(tuple(hint), (1.0, 0.0, 0.0))
+        fx = rotate_s(tuple(hint), (1.0, 0.0, 0.0))
         if math.hypot(fx[0], fx[1]) > 1e-3:
             yaw = math.atan2(fx[1], fx[0])
         else:
-            fz = _qrot(tuple(hint), (0.0, 0.0, 1.0))
+            fz = rotate_s(tuple(hint), (0.0, 0.0, 1.0))
             # x vertical up: the level frame's z points back along -heading.
             s = -1.0 if fx[2] > 0 else 1.0
             yaw = math.atan2(s * fz[1], s * fz[0])
     else:
         yaw = 0.0
     pitch = math.atan2(d[2], horiz)
-    qy = (math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw))
+    qy = from_axis_angle_s((0.0, 0.0, 1.0), yaw)
     # Pitch up = rotation about -y (the right axis) by +pitch.
-    qp = (math.cos(0.5 * pitch), 0.0, -math.sin(0.5 * pitch), 0.0)
-    return _qmul(qy, qp)
+    qp = from_axis_angle_s((0.0, -1.0, 0.0), pitch)
+    return mul_s(qy, qp)
 
 
 def swing_to(q_from, direction) -> tuple:
@@ -103,8 +104,8 @@ def swing_to(q_from, direction) -> tuple:
     direction : sequence of 3 floats
         Target forward direction, same frame (any non-zero length).
     """
-    d = _unit3(tuple(float(c) for c in direction))
-    f = _qrot(tuple(q_from), (1.0, 0.0, 0.0))
+    d = unit_vector(tuple(float(c) for c in direction))
+    f = rotate_s(tuple(q_from), (1.0, 0.0, 0.0))
     c = f[0] * d[0] + f[1] * d[1] + f[2] * d[2]
     ax = (f[1] * d[2] - f[2] * d[1], f[2] * d[0] - f[0] * d[2], f[0] * d[1] - f[1] * d[0])
     if c < -1.0 + 1e-12:
@@ -113,21 +114,19 @@ def swing_to(q_from, direction) -> tuple:
         # world up), which brings f onto -f; the remaining swing from -f to d is then
         # small and well conditioned.
         up = (0.0, 0.0, 1.0) if abs(f[2]) < 0.9 else (1.0, 0.0, 0.0)
-        ax = _unit3((f[1] * up[2] - f[2] * up[1], f[2] * up[0] - f[0] * up[2],
+        ax = unit_vector((f[1] * up[2] - f[2] * up[1], f[2] * up[0] - f[0] * up[2],
                      f[0] * up[1] - f[1] * up[0]))
-        flipped = _qmul((0.0, ax[0], ax[1], ax[2]), tuple(q_from))
+        flipped = mul_s((0.0, ax[0], ax[1], ax[2]), tuple(q_from))
         return swing_to(flipped, d)
     else:
         # Half-way quaternion: (1 + cos θ, sin θ · axis), normalised, is the rotation by θ.
-        w = 1.0 + c
-        n = math.sqrt(w * w + ax[0] * ax[0] + ax[1] * ax[1] + ax[2] * ax[2])
-        dq = (w / n, ax[0] / n, ax[1] / n, ax[2] / n)
-    return _qmul(dq, tuple(q_from))
+        dq = normalize_s((1.0 + c, ax[0], ax[1], ax[2]))
+    return mul_s(dq, tuple(q_from))
 
 
 def forward_of(q_world_pointing) -> tuple:
     """The x axis (forward direction) of an orientation, world frame."""
-    return _qrot(tuple(q_world_pointing), (1.0, 0.0, 0.0))
+    return rotate_s(tuple(q_world_pointing), (1.0, 0.0, 0.0))
 
 
 __all__ = ["az_el_from_direction", "direction_from_az_el", "forward_of", "heading_of",

@@ -14,36 +14,19 @@ from __future__ import annotations
 
 import math
 
-from gimbalkit.control.kinematics import _qnormalize
+from gimbalkit.quat import angle_between_s, normalize_s, slerp_s
+
+#: Angle, rad in [0, π], of the rotation taking unit 4-tuple ``p`` to ``q``:
+#: :func:`gimbalkit.quat.angle_between_s`, ``rotation_angle(p, q)``.
+rotation_angle = angle_between_s
 
 
 def _slerp_toward(q, target, step_angle: float, theta: float):
-    """Rotate q toward target by ``step_angle`` (rad) out of the remaining ``theta``."""
+    """Rotate q toward target by ``step_angle`` (rad) out of the remaining rotation angle ``theta``."""
     if theta <= 1e-12 or step_angle >= theta:
         return target
-    w1, x1, y1, z1 = q
-    w2, x2, y2, z2 = target
-    dot = w1 * w2 + x1 * x2 + y1 * y2 + z1 * z2
-    if dot < 0.0:  # shortest arc: q and -q are the same rotation
-        w2, x2, y2, z2, dot = -w2, -x2, -y2, -z2, -dot
-    # Half-angle slerp: the rotation angle θ is twice the quaternion arc Ω.
-    omega = 0.5 * theta
-    frac = step_angle / theta
-    s = math.sin(omega)
-    a = math.sin((1.0 - frac) * omega) / s
-    b = math.sin(frac * omega) / s
-    return _qnormalize((a * w1 + b * w2, a * x1 + b * x2, a * y1 + b * y2, a * z1 + b * z2))
-
-
-def rotation_angle(p, q) -> float:
-    """Angle, rad in [0, π], of the rotation taking p to q (unit 4-tuples)."""
-    # Angle of p* ⊗ q from atan2(|vector part|, |scalar part|): accurate for small angles,
-    # where 2·acos(dot) loses half the digits.
-    w = p[0] * q[0] + p[1] * q[1] + p[2] * q[2] + p[3] * q[3]
-    x = p[0] * q[1] - p[1] * q[0] - p[2] * q[3] + p[3] * q[2]
-    y = p[0] * q[2] + p[1] * q[3] - p[2] * q[0] - p[3] * q[1]
-    z = p[0] * q[3] - p[1] * q[2] + p[2] * q[1] - p[3] * q[0]
-    return 2.0 * math.atan2(math.sqrt(x * x + y * y + z * z), abs(w))
+    # The fraction of the arc is that of the rotation angle (twice the arc on S³).
+    return normalize_s(slerp_s(q, target, step_angle / theta))
 
 
 class SlerpTrajectory:
@@ -69,7 +52,7 @@ class SlerpTrajectory:
 
     def reset(self, q=None) -> None:
         """Start over at orientation ``q`` (or uninitialised) at rest."""
-        self.q = None if q is None else _qnormalize(tuple(float(c) for c in q))
+        self.q = None if q is None else normalize_s(tuple(float(c) for c in q))
         self.speed = 0.0
 
     def step(self, target, dt: float):
@@ -89,7 +72,7 @@ class SlerpTrajectory:
         """
         target = tuple(target)
         if self.q is None:
-            self.q = _qnormalize(target)
+            self.q = normalize_s(target)
             self.speed = 0.0
             return self.q
         if dt <= 0.0:
