@@ -45,6 +45,8 @@ from pathlib import Path
 
 import numpy as np
 
+from gimbalkit.quat import mul_s, rotate_inv_s
+
 #: The firmware project, found beside this package in a source checkout (override with
 #: the environment variable GIMBALKIT_FIRMWARE_DIR).
 FIRMWARE_DIR = Path(os.environ.get("GIMBALKIT_FIRMWARE_DIR",
@@ -114,20 +116,6 @@ def build(firmware_dir: Path = FIRMWARE_DIR, test_hooks: bool = False) -> tuple[
 
 # --------------------------------------------------------------------------- motion files
 
-def _qmul(p, q):
-    pw, px, py, pz = p
-    qw, qx, qy, qz = q
-    return (pw * qw - px * qx - py * qy - pz * qz, pw * qx + px * qw + py * qz - pz * qy,
-            pw * qy - px * qz + py * qw + pz * qx, pw * qz + px * qy - py * qx + pz * qw)
-
-
-def _qrot_inv(q, v):
-    """Rotate v by the conjugate of unit q (world -> body)."""
-    w, x, y, z = q
-    r = _qmul(_qmul((w, -x, -y, -z), (0.0, *v)), (w, x, y, z))
-    return r[1:]
-
-
 def sample_rigid_motion(motion, mount=None, rate: float = 500.0, duration: float = 120.0):
     """Sample a rigid-body motion into what a mounted IMU measures.
 
@@ -159,9 +147,9 @@ def sample_rigid_motion(motion, mount=None, rate: float = 500.0, duration: float
     acc = np.empty((n, 3))
     for i, tt in enumerate(t):
         q_wb, w_b, a_w = motion.state(float(tt))
-        q_ws = _qmul(q_wb, q_bs)
-        gyr[i] = _qrot_inv(q_bs, w_b)
-        acc[i] = _qrot_inv(q_ws, (a_w[0], a_w[1], a_w[2] + GRAVITY))
+        q_ws = mul_s(q_wb, q_bs)
+        gyr[i] = rotate_inv_s(q_bs, w_b)
+        acc[i] = rotate_inv_s(q_ws, (a_w[0], a_w[1], a_w[2] + GRAVITY))
     return t, gyr, acc
 
 

@@ -38,6 +38,10 @@ from typing import Sequence
 
 import numpy as np
 
+from gimbalkit.quat import (
+    conjugate, from_axis_angle_s, from_rotvec, mul_s, multiply, normalize, normalize_s, rotate,
+)
+
 #: Gravity magnitude used by the generators, m/s².
 GRAVITY = 9.81
 #: Smallest internal integration rate, Hz.
@@ -119,29 +123,6 @@ class Trajectory:
 
 
 # --------------------------------------------------------------------------- helpers
-def _quat_mul(p, q):
-    pw, px, py, pz = np.moveaxis(p, -1, 0)
-    qw, qx, qy, qz = np.moveaxis(q, -1, 0)
-    return np.stack((pw * qw - px * qx - py * qy - pz * qz, pw * qx + px * qw + py * qz - pz * qy,
-                     pw * qy - px * qz + py * qw + pz * qx, pw * qz + px * qy - py * qx + pz * qw), -1)
-
-
-def _rotvec_to_quat(r):
-    r = np.asarray(r, dtype=np.float64)
-    theta = np.linalg.norm(r, axis=-1, keepdims=True)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        k = np.where(theta > 0, np.sin(0.5 * theta) / np.where(theta > 0, theta, 1.0), 0.5)
-    return np.concatenate((np.cos(0.5 * theta), r * k), axis=-1)
-
-
-def _rotate_inv(q, v):
-    """``q* v q`` (world → sensor) for arrays of unit quaternions and vectors."""
-    w = q[..., :1]
-    u = -q[..., 1:]
-    t = 2.0 * np.cross(u, v)
-    return v + w * t + np.cross(u, t)
-
-
 def integrate_rate(omega_fn, t, q0, internal_rate: float = INTERNAL_RATE) -> np.ndarray:
     """Integrate a body rate function into orientations at the times ``t``.
 
@@ -163,7 +144,7 @@ def integrate_rate(omega_fn, t, q0, internal_rate: float = INTERNAL_RATE) -> np.
         substep (error O(h²) per unit time, h ≤ 1/internal_rate).
     """
     t = np.asarray(t, dtype=np.float64)
-    q = np.asarray(q0, dtype=np.float64) / np.linalg.norm(q0)
+    q = normalize(q0)
     out = np.empty((t.size, 4))
     out[0] = q
     if t.size == 1:
@@ -174,7 +155,7 @@ def integrate_rate(omega_fn, t, q0, internal_rate: float = INTERNAL_RATE) -> np.
     frac = (np.arange(sub) + 0.5) / sub
     mids = t[:-1, None] + dt[:, None] * frac[None, :]
     w = omega_fn(mids.ravel()).reshape(t.size - 1, sub, 3)
-    dq = _rotvec_to_quat(w * (dt[:, None, None] / sub))
+    dq = from_rotvec(w * (dt[:, None, None] / sub))
     # Compose the substeps of every interval at once (pairwise, order kept), then chain
     # the intervals on plain floats.
     while dq.shape[1] > 1:
@@ -182,14 +163,11 @@ def integrate_rate(omega_fn, t, q0, internal_rate: float = INTERNAL_RATE) -> np.
             pad = np.zeros((dq.shape[0], 1, 4))
             pad[..., 0] = 1.0
             dq = np.concatenate((dq, pad), axis=1)
-        dq = _quat_mul(dq[:, 0::2], dq[:, 1::2])
-    qw, qx, qy, qz = (float(v) for v in q)
-    for i, (bw, bx, by, bz) in enumerate(dq[:, 0].tolist()):
-        qw, qx, qy, qz = (qw * bw - qx * bx - qy * by - qz * bz, qw * bx + qx * bw + qy * bz - qz * by,
-                          qw * by - qx * bz + qy * bw + qz * bx, qw * bz + qx * by - qy * bx + qz * bw)
-        k = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
-        qw, qx, qy, qz = qw * k, qx * k, qy * k, qz * k
-        out[i + 1] = (qw, qx, qy, qz)
+        dq = multiply(dq[:, 0::2], dq[:, 1::2])
+    qi = tuple(q.tolist())
+    for i, step in enumerate(dq[:, 0].tolist()):
+        qi = normalize_s(mul_s(qi, step))
+        out[i + 1] = qi
     return out
 
 
@@ -202,8 +180,9 @@ def _smoothstep(x):
 
 def _finish(t, quat, gyr, pos, acc_world, field_model, gravity, rate):
     f_world = acc_world + np.array([0.0, 0.0, gravity])
-    acc = _rotate_inv(quat, f_world)
-    mag = _rotate_inv(quat, np.broadcast_to(field_model.vector(), f_world.shape))
+    to_sensor = conjugate(quat)
+    acc = rotate(to_sensor, f_world)
+    mag = rotate(to_sensor, field_model.vector())
     at_rest = (np.linalg.norm(gyr, axis=1) < 1e-12) & (np.linalg.norm(acc_world, axis=1) < 1e-12)
     return Trajectory(t=t, quat=quat, gyr=gyr, acc=acc, mag=mag, pos=pos, at_rest=at_rest,
                       mag_disturbed=np.zeros(t.size, dtype=bool), rate=float(rate),
@@ -293,7 +272,7 @@ def random_motion(duration: float, rate: float, seed: int = 0, *, rms_rate: floa
 
     if start is None:
         yaw = rng.uniform(-np.pi, np.pi)
-        start = np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
+        start = np.array(from_axis_angle_s((0.0, 0.0, 1.0), yaw))
     quat = integrate_rate(omega, t, start)
     gyr = omega(t)
     pos = np.zeros((n, 3))
@@ -386,7 +365,7 @@ def scripted_motion(segments: Sequence, rate: float, start=(1.0, 0.0, 0.0, 0.0),
     n = int(round(total * rate))
     t = np.arange(n) / rate
     # Orientation at each segment start (turns compose exactly), used for world axes.
-    q = np.asarray(start, dtype=np.float64) / np.linalg.norm(start)
+    q = normalize(start)
     t0 = 0.0
     pieces = []  # (t0, t1, body axis unit, angle, duration)
     for s in segments:
@@ -397,9 +376,9 @@ def scripted_motion(segments: Sequence, rate: float, start=(1.0, 0.0, 0.0, 0.0),
                 raise ValueError(f"segment {s!r}: axis must be non-zero")
             ax = ax / na
             if s.frame == "world":
-                ax = _rotate_inv(q, ax)  # a fixed world axis is fixed in the body as well
+                ax = rotate(conjugate(q), ax)  # a fixed world axis is fixed in the body as well
             pieces.append((t0, t0 + s.duration, ax, float(s.angle), float(s.duration)))
-            q = _quat_mul(q, _rotvec_to_quat(ax * s.angle))
+            q = multiply(q, from_rotvec(ax * s.angle))
         t0 += s.duration
 
     def omega(tt):
@@ -468,7 +447,7 @@ def apply_magnetic_disturbances(traj: Trajectory,
         w = np.minimum(_smoothstep((traj.t - d.start) / r), _smoothstep((d.stop - traj.t) / r))
         f = np.asarray(d.field, dtype=np.float64)
         if d.frame == "world":
-            extra = _rotate_inv(traj.quat, np.broadcast_to(f, mag.shape))
+            extra = rotate(conjugate(traj.quat), f)
         else:
             extra = np.broadcast_to(f, mag.shape)
         mag += w[:, None] * extra

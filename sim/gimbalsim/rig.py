@@ -29,7 +29,7 @@ import struct
 import numpy as np
 
 from gimbalkit import quat
-from gimbalkit.control.kinematics import _angle3, _qaxis, _qconj, _qmul, _qrot
+from gimbalkit.control.kinematics import vector_angle
 from gimbalkit.io.joints import JointLimits, JointSink
 from gimbalkit.io.sample import Sample
 from gimbalkit.io.source import Source
@@ -135,8 +135,9 @@ class HandheldMotion:
         ``ω_b = (φ' - ψ' sinθ, θ' cosφ + ψ' cosθ sinφ, -θ' sinφ + ψ' cosθ cosφ)``.
         """
         (yaw, pitch, roll), (dyaw, dpitch, droll) = self.angles(t)
-        q = _qmul(_qmul(_qaxis((0.0, 0.0, 1.0), yaw), _qaxis((0.0, 1.0, 0.0), pitch)),
-                  _qaxis((1.0, 0.0, 0.0), roll))
+        q = quat.mul_s(quat.mul_s(quat.from_axis_angle_s((0.0, 0.0, 1.0), yaw),
+                                  quat.from_axis_angle_s((0.0, 1.0, 0.0), pitch)),
+                       quat.from_axis_angle_s((1.0, 0.0, 0.0), roll))
         sp, cp = math.sin(pitch), math.cos(pitch)
         sr, cr = math.sin(roll), math.cos(roll)
         w = (droll - dyaw * sp, dpitch * cr + dyaw * cp * sr, -dpitch * sr + dyaw * cp * cr)
@@ -198,21 +199,21 @@ class RigTruth:
     def camera_forward(self, t: float) -> tuple:
         """True camera forward axis in ENU at clock time t, 3-tuple."""
         pan, tilt = self.joints()
-        return _qrot(self.base(t), self.rig.forward_in_base(pan, tilt))
+        return quat.rotate_s(self.base(t), self.rig.forward_in_base(pan, tilt))
 
     def imu(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Ideal (gyr rad/s, acc m/s², mag µT) of the base-mounted IMU, sensor frame."""
         q_wb, w_b, a_w = self.motion.state(t - self.t0)
         q_bs = self.rig.mount
-        q_sw = _qconj(_qmul(q_wb, q_bs))
-        gyr = _qrot(_qconj(q_bs), w_b)
-        acc = _qrot(q_sw, (a_w[0], a_w[1], a_w[2] + GRAVITY))
-        mag = _qrot(q_sw, EARTH_FIELD)
+        q_sw = quat.conj_s(quat.mul_s(q_wb, q_bs))
+        gyr = quat.rotate_inv_s(q_bs, w_b)
+        acc = quat.rotate_s(q_sw, (a_w[0], a_w[1], a_w[2] + GRAVITY))
+        mag = quat.rotate_s(q_sw, EARTH_FIELD)
         return np.array(gyr), np.array(acc), np.array(mag)
 
     def sensor_orientation(self, t: float) -> np.ndarray:
         """True ``q_WS`` of the IMU at clock time t, shape (4,)."""
-        return np.array(_qmul(self.base(t), self.rig.mount))
+        return np.array(quat.mul_s(self.base(t), self.rig.mount))
 
 
 class PointingErrorMeter:
@@ -245,11 +246,11 @@ class PointingErrorMeter:
         self.last = math.nan
 
     def _yaw_align(self, t: float, q_est_ws) -> tuple:
-        q_true = _qmul(self.truth.base(t), self.truth.rig.mount)
-        d = _qmul(q_true, _qconj(tuple(float(c) for c in q_est_ws)))
-        f = _qrot(d, (1.0, 0.0, 0.0))
+        q_true = quat.mul_s(self.truth.base(t), self.truth.rig.mount)
+        d = quat.mul_s(q_true, quat.conj_s(tuple(float(c) for c in q_est_ws)))
+        f = quat.rotate_s(d, (1.0, 0.0, 0.0))
         self.align_yaw = math.atan2(f[1], f[0])
-        return _qaxis((0.0, 0.0, 1.0), self.align_yaw)
+        return quat.from_axis_angle_s((0.0, 0.0, 1.0), self.align_yaw)
 
     def __call__(self, loop, t: float, out) -> None:
         """Loop observer: measure the error at cycle time t."""
@@ -258,9 +259,9 @@ class PointingErrorMeter:
         if self.align is None and t - self.t_start >= self.warmup:
             self.align = self._yaw_align(t, loop.q)
         align = self.align if self.align is not None else self._yaw_align(t, loop.q)
-        cmd = _qrot(align, tuple(out.commanded))
+        cmd = quat.rotate_s(align, tuple(out.commanded))
         cam = self.truth.camera_forward(t)
-        err = math.degrees(_angle3(cam, cmd))
+        err = math.degrees(vector_angle(cam, cmd))
         self.last = err
         self.all_times.append(t - self.t_start)
         self.all_errors.append(err)

@@ -55,6 +55,7 @@ from gimbalkit.io.bridge_protocol import (
     STATUS_SERVOS_PARKED, UnknownFrame, encode_frame,
 )
 from gimbalkit.io.witmotion import encode_packet
+from gimbalkit.quat import from_axis_angle_s
 
 G0 = 9.80665
 DEG = math.pi / 180.0
@@ -125,7 +126,7 @@ def _yaw_state(yaw: float, yaw_rate: float) -> TrueState:
     c, s = math.cos(yaw), math.sin(yaw)
     m = MAG_WORLD_ENU
     mag = np.array([c * m[0] + s * m[1], -s * m[0] + c * m[1], m[2]])
-    q = np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
+    q = np.array(from_axis_angle_s((0.0, 0.0, 1.0), yaw))
     return TrueState(np.array([0.0, 0.0, yaw_rate]), np.array([0.0, 0.0, G0]), mag, q)
 
 

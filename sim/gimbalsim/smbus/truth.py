@@ -19,6 +19,8 @@ from typing import Callable
 
 import numpy as np
 
+from gimbalkit.quat import from_axis_angle_s, from_matrix
+
 STANDARD_GRAVITY = 9.80665
 #: A mid-latitude field in ENU, µT: 20 north, 45 down (about Europe's).
 EARTH_FIELD_ENU = (0.0, 20.0, -45.0)
@@ -81,7 +83,7 @@ def spinning(rate_rad_s: float = 1.0, field=EARTH_FIELD_ENU) -> Truth:
         psi = rate_rad_s * t
         c, s = math.cos(psi), math.sin(psi)
         mag = np.array([c * field[0] + s * field[1], -s * field[0] + c * field[1], field[2]])
-        q = np.array([math.cos(psi / 2), 0.0, 0.0, math.sin(psi / 2)])
+        q = np.array(from_axis_angle_s((0.0, 0.0, 1.0), psi))
         return TruthSample(np.array([0.0, 0.0, rate_rad_s]),
                            np.array([0.0, 0.0, STANDARD_GRAVITY]), mag, q)
 
@@ -131,24 +133,4 @@ def orientation_from_vectors(acc, mag) -> np.ndarray:
     east /= np.linalg.norm(east)
     north = np.cross(up, east)
     r = np.vstack([east, north, up])      # rows: world axes in sensor coordinates
-    return _matrix_to_quat(r)
-
-
-def _matrix_to_quat(r: np.ndarray) -> np.ndarray:
-    # Largest-of-trace/diagonal branch (Shepperd) for numerical safety.
-    tr = r[0, 0] + r[1, 1] + r[2, 2]
-    if tr > max(r[0, 0], r[1, 1], r[2, 2]):
-        s = 2.0 * math.sqrt(1.0 + tr)
-        q = [0.25 * s, (r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s]
-    elif r[0, 0] >= r[1, 1] and r[0, 0] >= r[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + r[0, 0] - r[1, 1] - r[2, 2])
-        q = [(r[2, 1] - r[1, 2]) / s, 0.25 * s, (r[0, 1] + r[1, 0]) / s, (r[0, 2] + r[2, 0]) / s]
-    elif r[1, 1] >= r[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + r[1, 1] - r[0, 0] - r[2, 2])
-        q = [(r[0, 2] - r[2, 0]) / s, (r[0, 1] + r[1, 0]) / s, 0.25 * s, (r[1, 2] + r[2, 1]) / s]
-    else:
-        s = 2.0 * math.sqrt(1.0 + r[2, 2] - r[0, 0] - r[1, 1])
-        q = [(r[1, 0] - r[0, 1]) / s, (r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, 0.25 * s]
-    q = np.asarray(q)
-    q /= np.linalg.norm(q)
-    return q if q[0] >= 0 else -q
+    return from_matrix(r)
