@@ -32,6 +32,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from gimbalkit.quat import mul_unpacked_s
+
 
 def _as_quats(q, name: str) -> np.ndarray:
     q = np.asarray(q, dtype=np.float64)
@@ -56,21 +58,12 @@ def error_quaternion(q_est, q_ref) -> np.ndarray:
     """
     a = _as_quats(q_est, "q_est")
     b = _as_quats(q_ref, "q_ref")
-    # Written out rather than gimbalkit.quat.multiply: references carry NaN rows
-    # (occluded markers) that must flow through and drop out later, and quat rejects NaN.
+    # The product on component arrays rather than gimbalkit.quat.multiply: references
+    # carry NaN rows (occluded markers) that must flow through and drop out later, and
+    # multiply rejects NaN. conj(q_ref) = [w, -x, -y, -z].
     w1, x1, y1, z1 = np.moveaxis(a, -1, 0)
-    # conj(q_ref) = [w, -x, -y, -z]; Hamilton product written out for speed on (N, 4).
     w2, x2, y2, z2 = np.moveaxis(b, -1, 0)
-    x2, y2, z2 = -x2, -y2, -z2
-    out = np.stack(
-        (
-            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-        ),
-        axis=-1,
-    )
+    out = np.stack(mul_unpacked_s(w1, x1, y1, z1, w2, -x2, -y2, -z2), axis=-1)
     with np.errstate(invalid="ignore", divide="ignore"):
         return out / np.linalg.norm(out, axis=-1, keepdims=True)
 
@@ -241,7 +234,8 @@ def remove_heading_offset(q_est, offset: float) -> np.ndarray:
     c = np.cos(-offset / 2.0)
     s = np.sin(-offset / 2.0)
     w, x, y, z = np.moveaxis(q, -1, 0)
-    return np.stack((c * w - s * z, c * x - s * y, c * y + s * x, c * z + s * w), axis=-1)
+    # The factor's x and y are zero; NaN rows flow through (see error_quaternion).
+    return np.stack(mul_unpacked_s(c, 0.0, 0.0, s, w, x, y, z), axis=-1)
 
 
 @dataclass(frozen=True)
