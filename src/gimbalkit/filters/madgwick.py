@@ -32,7 +32,7 @@ import math
 from dataclasses import dataclass
 
 from gimbalkit.filters._classic import ScalarFilter, make_params
-from gimbalkit.quat import mul_s, normalize_s, rotate_s
+from gimbalkit.quat import mul_s, normalize_s, rotate_s, to_matrix_s
 
 
 @dataclass
@@ -72,10 +72,11 @@ def gradient(q, ax, ay, az, mx=None, my=None, mz=None):
         The (unnormalised) gradient of ``½‖f(q)‖²`` with respect to ``(w, x, y, z)``.
     """
     w, x, y, z = q
+    _, r1, r2 = to_matrix_s(q)
     # Gravity rows: q* (0,0,0,1) q − a, i.e. the third row of R(q) minus a (eq. 25).
-    f0 = 2.0 * (x * z - w * y) - ax
-    f1 = 2.0 * (w * x + y * z) - ay
-    f2 = 1.0 - 2.0 * (x * x + y * y) - az
+    f0 = r2[0] - ax
+    f1 = r2[1] - ay
+    f2 = r2[2] - az
     gw = -2.0 * y * f0 + 2.0 * x * f1
     gx = 2.0 * z * f0 + 2.0 * w * f1 - 4.0 * x * f2
     gy = -2.0 * w * f0 + 2.0 * z * f1 - 4.0 * y * f2
@@ -83,13 +84,13 @@ def gradient(q, ax, ay, az, mx=None, my=None, mz=None):
     if mx is None:
         return gw, gx, gy, gz
     # Field in the earth frame, h = q m q*, and the ENU reference b = (0, |h_xy|, h_z).
-    hx, hy, hz = rotate_s((w, x, y, z), (mx, my, mz))
+    hx, hy, hz = rotate_s(q, (mx, my, mz))
     by = math.sqrt(hx * hx + hy * hy)
     bz = hz
     # Magnetic rows: q* (0, 0, by, bz) q − m = by·R[1] + bz·R[2] − m.
-    f3 = 2.0 * by * (x * y + w * z) + 2.0 * bz * (x * z - w * y) - mx
-    f4 = by * (1.0 - 2.0 * (x * x + z * z)) + 2.0 * bz * (y * z + w * x) - my
-    f5 = 2.0 * by * (y * z - w * x) + bz * (1.0 - 2.0 * (x * x + y * y)) - mz
+    f3 = by * r1[0] + bz * r2[0] - mx
+    f4 = by * r1[1] + bz * r2[1] - my
+    f5 = by * r1[2] + bz * r2[2] - mz
     gw += (2.0 * by * z - 2.0 * bz * y) * f3 + 2.0 * bz * x * f4 - 2.0 * by * x * f5
     gx += ((2.0 * by * y + 2.0 * bz * z) * f3 + (-4.0 * by * x + 2.0 * bz * w) * f4
            + (-2.0 * by * w - 4.0 * bz * x) * f5)

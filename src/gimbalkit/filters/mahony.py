@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gimbalkit.filters._classic import ScalarFilter, make_params
-from gimbalkit.quat import integrate_s, rotate_s
+from gimbalkit.quat import integrate_s, rotate_s, to_matrix_s
 
 
 @dataclass
@@ -93,29 +93,26 @@ class MahonyFilter(ScalarFilter):
         return np.array(self._b)
 
     def _step(self, q, gx, gy, gz, ax, ay, az, mx, my, mz, dt):
-        w, x, y, z = q
         bx, by, bz = self._b
         ex = ey = ez = 0.0
         na = math.sqrt(ax * ax + ay * ay + az * az)
         if na > 0.0:
             ax, ay, az = ax / na, ay / na, az / na
             # v̂ = R̂ᵀ (0,0,1): third row of R(q)
-            vx = 2.0 * (x * z - w * y)
-            vy = 2.0 * (y * z + w * x)
-            vz = 1.0 - 2.0 * (x * x + y * y)
+            _, r1, (vx, vy, vz) = to_matrix_s(q)
             ex, ey, ez = ay * vz - az * vy, az * vx - ax * vz, ax * vy - ay * vx
             if mx is not None:
                 nm = math.sqrt(mx * mx + my * my + mz * mz)
                 if nm > 0.0:
                     mx, my, mz = mx / nm, my / nm, mz / nm
                     # h = R m (earth frame); reference (0, |h_xy|, h_z); v̂ = Rᵀ reference.
-                    hx, hy, hz = rotate_s((w, x, y, z), (mx, my, mz))
+                    hx, hy, hz = rotate_s(q, (mx, my, mz))
                     ry = math.sqrt(hx * hx + hy * hy)
                     rz = hz
                     # Rᵀ (0, ry, rz) = ry·R[1] + rz·R[2]
-                    ux = ry * 2.0 * (x * y + w * z) + rz * vx
-                    uy = ry * (1.0 - 2.0 * (x * x + z * z)) + rz * vy
-                    uz = ry * 2.0 * (y * z - w * x) + rz * vz
+                    ux = ry * r1[0] + rz * vx
+                    uy = ry * r1[1] + rz * vy
+                    uz = ry * r1[2] + rz * vz
                     ex += my * uz - mz * uy
                     ey += mz * ux - mx * uz
                     ez += mx * uy - my * ux
