@@ -59,8 +59,8 @@ SOURCES = {
 
 #: Fingerprint (see :func:`fingerprint`) of the reference each port was proven equal to.
 PORTED = {
-    "madgwick": "d232e4c68e37aeda",
-    "mahony": "c2040de64c7990a4",
+    "madgwick": "9081e062d1a8d445",
+    "mahony": "6e3e43ca640db026",
     "complementary": "70b88c911218db75",
     "robust": "b8d5a716d50b7dfc",
 }
