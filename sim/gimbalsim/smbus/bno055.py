@@ -15,6 +15,7 @@ import os
 
 import numpy as np
 
+from gimbalkit.quat import normalize
 from gimbalsim.smbus.model import RegisterModel, SampleTimer, counts, put_i16
 from gimbalsim.smbus.truth import orientation_from_vectors
 
@@ -199,7 +200,7 @@ class BNO055Model(RegisterModel):
             if q is None:
                 q = (orientation_from_vectors(s.acc, s.mag) if mode in MAG_MODES
                      else _tilt_only(s.acc))
-            q = np.asarray(q, float) / np.linalg.norm(q)
+            q = normalize(q)
             for i in range(4):
                 put_i16(m, 0x20 + 2 * i, counts(q[i], 16384.0), False)
         else:
@@ -212,4 +213,4 @@ def _tilt_only(acc) -> np.ndarray:
     a = np.asarray(acc, float) / np.linalg.norm(acc)
     w = 1.0 + a[2]
     q = np.array([w, a[1], -a[0], 0.0]) if w > 1e-9 else np.array([0.0, 1.0, 0.0, 0.0])
-    return q / np.linalg.norm(q)
+    return normalize(q)
