@@ -44,7 +44,7 @@ REPO = Path(__file__).resolve().parents[1]
 DEFAULT_DATA = REPO.parent / "shared" / "data" / "broad"
 DEFAULT_JSON = REPO / "benchmarks" / "results" / "broad.json"
 
-from gimbalkit import accuracy, backend, filters  # noqa: E402
+from gimbalkit import accuracy, backend, filters, quat  # noqa: E402
 from gimbalkit.logs.broad import read_broad, trial_group  # noqa: E402
 
 #: Figures from the BROAD README's peer table (9D total, 6D total, inclination), degrees.
@@ -179,10 +179,8 @@ _NWU_TO_ENU = np.array([math.cos(math.pi / 4), 0.0, 0.0, math.sin(math.pi / 4)])
 
 
 def _premultiply(p, q):
-    w1, x1, y1, z1 = p
-    w2, x2, y2, z2 = q.T
-    return np.stack((w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2), axis=1)
+    # On component arrays: a peer's output may hold NaN rows, which multiply rejects.
+    return np.stack(quat.mul_unpacked_s(*p, *q.T), axis=1)
 
 
 class AhrsMadgwickPeer(Peer):
