@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gimbalkit import filters
+from gimbalkit import filters, quat
 from gimbalkit.filters.robust import RobustFilter, RobustParams
 
 RATE = 200.0
@@ -20,33 +20,19 @@ FIELD = np.array([0.0, 50.0 * math.cos(math.radians(64)), -50.0 * math.sin(math.
 
 def _rot(q, v):
     """R(q) v for one unit quaternion q = [w, x, y, z]."""
-    w, x, y, z = q
-    r = np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
-    return r @ v
+    return quat.rotate(q, v)
 
 
 def _sensor(q, v):
     """A world vector seen in the sensor frame: R(q)ᵀ v."""
-    w, x, y, z = q
-    return _rot([w, -x, -y, -z], v)
-
-
-def _qmul(p, q):
-    w1, x1, y1, z1 = p
-    w2, x2, y2, z2 = q
-    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+    return quat.rotate(quat.conjugate(q), v)
 
 
 def _errors(q_est, q_ref):
     """(total, heading, inclination) error angles in degrees, per BROAD's README."""
     q_est = np.atleast_2d(q_est)
     q_ref = np.atleast_2d(q_ref)
-    e = np.array([_qmul(a, b * [1, -1, -1, -1]) for a, b in zip(q_est, q_ref)])
+    e = quat.multiply(q_est, quat.conjugate(q_ref))
     w, z = e[:, 0], e[:, 3]
     tot = np.degrees(2 * np.arccos(np.clip(np.abs(w), 0, 1)))
     head = np.degrees(2 * np.arctan(np.abs(z / w)))
