@@ -48,6 +48,28 @@ def test_mul_conj_norm(a, b):
 
 
 @PROPS
+@given(units, units)
+def test_mul_unpacked_is_mul_on_floats_and_on_component_arrays(a, b):
+    r = quat.mul_unpacked_s(*a, *b)
+    assert is_float_tuple(r, 4)
+    assert r == quat.mul_s(a, b)
+    # Component-first arrays: elementwise, the same operation order as on floats.
+    pa, pb = np.array([a, b, a]), np.array([b, a, a])
+    arrays = np.stack(quat.mul_unpacked_s(*pa.T, *pb.T), axis=-1)
+    assert arrays.tolist() == [list(quat.mul_s(x, y)) for x, y in zip(pa.tolist(), pb.tolist())]
+
+
+@PROPS
+@given(vecs.filter(lambda v: math.sqrt(sum(c * c for c in v)) >= 0.1), st.floats(-7.0, 7.0))
+def test_from_axis_angle(axis, angle):
+    n = math.sqrt(sum(c * c for c in axis))
+    unit = tuple(c / n for c in axis)
+    r = quat.from_axis_angle_s(unit, angle)
+    assert is_float_tuple(r, 4)
+    close(r, batch(quat.from_axis_angle, axis, angle), atol=1e-15)
+
+
+@PROPS
 @given(st.tuples(_comp, _comp, _comp, _comp).filter(lambda q: any(q)))
 def test_normalize(q):
     if sum(c * c for c in q) < 1e-300:

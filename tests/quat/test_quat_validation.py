@@ -79,6 +79,8 @@ def test_zero_axis_and_zero_scalar_norm():
         quat.normalize_s((0.0, 0.0, 0.0, 0.0))
     with pytest.raises(ValueError, match="non-zero, finite"):
         quat.normalize_s((float("nan"), 0.0, 0.0, 0.0))
+    with pytest.raises(ValueError, match="non-zero, finite"):
+        quat.normalize_s((float("inf"), 0.0, 0.0, 0.0))
 
 
 def test_integer_and_boolean_input_is_accepted_as_float():
