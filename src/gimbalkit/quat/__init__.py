@@ -34,10 +34,10 @@ name from ``gimbalkit.quat`` itself.
 Performance
 -----------
 Array functions called on a single quaternion (shape ``(4,)``, or ``(3,)`` / ``(3, 3)``
-for the vector and matrix arguments) validate their input and then run the scalar code
+for the vector and matrix arguments) validate their input and then run the scalar path
 below, costing ~2–5 µs instead of the ~25 µs of numpy dispatch over components. Batches
-above ``2 * BLOCK`` rows are evaluated in blocks of ``BLOCK`` (8192) rows so that temporaries
-stay in cache. ``benchmarks/quat.py`` times both against scipy and numpy-quaternion.
+above 16384 rows are evaluated in blocks of 8192 rows so that temporaries stay in
+cache. ``benchmarks/quat.py`` times both against scipy and numpy-quaternion.
 
 Scalar fast path
 ----------------
@@ -45,13 +45,14 @@ The filters run once per sample at up to 1 kHz, where a numpy call on one 4-vect
 costs ~10 µs of dispatch and the same arithmetic on Python floats ~0.5–1 µs. These
 functions take any sequences of floats and return plain tuples — quaternions as
 4-tuples ``(w, x, y, z)``, vectors as 3-tuples — and do no validation, no broadcasting.
-Apart from :func:`normalize_s`, they only do arithmetic on the components they unpack,
-so they also run elementwise on numpy arrays given component-first (``mul_s(p.T, q.T)``
-for two ``(N, 4)`` arrays returns four ``(N,)`` arrays), with the same operation order
-as on floats.
+``mul_s``, ``mul_unpacked_s``, ``conj_s``, ``rotate_s``, ``rotate_inv_s`` and
+``to_matrix_s`` only do arithmetic on the components they unpack, so they also run
+elementwise on numpy arrays given component-first (``mul_s(p.T, q.T)`` for two
+``(N, 4)`` arrays returns four ``(N,)`` arrays) in the same order of operations, e.g.
+where NaN rows must flow through, which the array API rejects.
 Where the array version accepts any non-zero quaternion, ``rotate_s``,
 ``rotate_inv_s``, ``to_matrix_s`` and ``slerp_s`` assume unit ones (only
-:func:`normalize_s` checks for a zero norm). Each equals the batch kernels of its array
+:func:`normalize_s` checks the norm). Each equals the batch kernels of its array
 counterpart to rounding (``tests/quat/test_quat_scalar.py``).
 
 =====================================  ===========================================
@@ -59,7 +60,7 @@ counterpart to rounding (``tests/quat/test_quat_scalar.py``).
 ``mul_unpacked_s(aw, …, bz)``          the same on eight separate components
 ``conj_s(q)``                          conjugate ``(w, −x, −y, −z)``
 ``norm_s(q)``                          Euclidean norm
-``normalize_s(q)``                     ``q / |q|`` (``ValueError`` on zero norm)
+``normalize_s(q)``                     ``q / |q|`` (``ValueError`` unless finite, non-zero)
 ``rotate_s(q, v)``                     ``q v q*`` (sensor → world for an orientation)
 ``rotate_inv_s(q, v)``                 ``q* v q`` (world → sensor)
 ``to_matrix_s(q)``                     3×3 matrix as a tuple of three row tuples
