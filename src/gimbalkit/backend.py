@@ -108,7 +108,7 @@ def use(backend: str) -> str:
             _log.warning("compiled core not available, using the Python reference (%s)", _import_error)
         quat, _active = None, "python"
         return _active
-    from gimbalkit import compiled_quat
+    from gimbalkit.quat import _compiled as compiled_quat
 
     quat, _active = compiled_quat, "c"
     return _active
