@@ -28,9 +28,10 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+from collections.abc import Callable
 from types import ModuleType
 
-__all__ = ["BACKENDS", "ENV", "available", "core", "name", "use", "using"]
+__all__ = ["BACKENDS", "ENV", "available", "core", "name", "on_change", "use", "using"]
 
 _log = logging.getLogger(__name__)
 
@@ -39,14 +40,11 @@ ENV = "GIMBALKIT_BACKEND"
 #: Its accepted values.
 BACKENDS = ("auto", "c", "python")
 
-#: The compiled quaternion glue (gimbalkit.compiled_quat) while the C backend is
-#: active, else None; gimbalkit.quat and gimbalkit.euler test this at function entry.
-quat = None
-
 _core = None          # the gimbalkit._ccore module once imported
 _import_error = None  # why it could not be imported
 _active = "python"
 _warned = False       # the fallback warning is logged once per process
+_listeners: list[Callable[[str], None]] = []
 
 
 def _load_core():
@@ -76,6 +74,24 @@ def core() -> ModuleType:
     return module
 
 
+def on_change(listener: Callable[[str], None]) -> None:
+    """Call ``listener(name)`` now and whenever the active backend changes.
+
+    The packages with compiled paths (:mod:`gimbalkit.quat`) register here to pick their
+    glue; this module imports none of them, so importing it never starts a cycle.
+    """
+    _listeners.append(listener)
+    listener(_active)
+
+
+def _set(active: str) -> str:
+    global _active
+    _active = active
+    for listener in _listeners:
+        listener(active)
+    return active
+
+
 def name() -> str:
     """The active backend: ``"c"`` or ``"python"``."""
     return _active
@@ -90,13 +106,12 @@ def use(backend: str) -> str:
         As for :data:`ENV`. ``"c"`` raises ImportError when the core is absent;
         ``"auto"`` falls back to Python with a logged warning.
     """
-    global quat, _active, _warned
+    global _warned
     choice = str(backend).strip().lower()
     if choice not in BACKENDS:
         raise ValueError(f"{ENV} must be one of {', '.join(BACKENDS)}; got {backend!r}")
     if choice == "python":
-        quat, _active = None, "python"
-        return _active
+        return _set("python")
     if _load_core() is None:
         if choice == "c":
             raise ImportError(
@@ -106,12 +121,8 @@ def use(backend: str) -> str:
         if not _warned:
             _warned = True
             _log.warning("compiled core not available, using the Python reference (%s)", _import_error)
-        quat, _active = None, "python"
-        return _active
-    from gimbalkit.quat import _compiled as compiled_quat
-
-    quat, _active = compiled_quat, "c"
-    return _active
+        return _set("python")
+    return _set("c")
 
 
 @contextlib.contextmanager

@@ -27,7 +27,8 @@ def run_python(code, backend=None, block_core=False):
 
 def test_python_backend_is_the_reference(core):
     r = run_python("from gimbalkit import backend, quat, filters\n"
-                   "print(backend.name(), backend.quat, type(filters.create('madgwick', 100.0)).__name__)",
+                   "from gimbalkit.quat import _glue\n"
+                   "print(backend.name(), _glue.compiled, type(filters.create('madgwick', 100.0)).__name__)",
                    backend="python")
     assert r.returncode == 0, r.stderr
     assert r.stdout.split() == ["python", "None", "MadgwickFilter"]
@@ -85,12 +86,23 @@ def test_unknown_backend_is_named():
     assert "GIMBALKIT_BACKEND must be one of auto, c, python" in r.stderr
 
 
+@pytest.mark.parametrize("first", ["gimbalkit.backend", "gimbalkit.quat", "gimbalkit.filters"])
+def test_any_import_order_gives_the_compiled_glue(core, first):
+    """backend never imports quat: quat follows the backend through backend.on_change."""
+    r = run_python(f"import {first}\nfrom gimbalkit import backend, quat\nfrom gimbalkit.quat import _glue\n"
+                   "print(backend.name(), _glue.compiled.__name__, quat.multiply([[1.0, 0, 0, 0]] * 2, [0, 1.0, 0, 0])[1, 1])",
+                   backend="c")
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split() == ["c", "gimbalkit.quat._compiled", "1.0"]
+
+
 def test_using_restores_the_previous_backend(core):
     from gimbalkit import backend
+    from gimbalkit.quat import _glue
 
     before = backend.name()
     with backend.using("python"):
-        assert backend.name() == "python" and backend.quat is None
+        assert backend.name() == "python" and _glue.compiled is None
     assert backend.name() == before
 
 

@@ -97,8 +97,16 @@ def test_matrix_round_trip(q):
     assert err < 1e-14
 
 
+def test_axis_angle_of_subnormal_rotations_is_unit():
+    """1 / |v| overflows for a subnormal vector part (found by hypothesis: [1, 0, 0, 2.2e-311])."""
+    for tiny in (2.2e-311, 5e-324, 1e-308):
+        axis, angle = quat.to_axis_angle(np.array([1.0, 0.0, 0.0, tiny]))
+        assert np.array_equal(axis, [0.0, 0.0, 1.0]) and angle == 2 * tiny
+
+
 @PROPS
 @example(np.array([1.0, 2.95298871e-161, 0.0, 0.0]))  # squares of |v| underflow (hypothesis found it)
+@example(np.array([1.0, 0.0, 0.0, 2.2e-311]))  # 1 / |v| overflows (hypothesis found it)
 @given(units)
 def test_axis_angle_round_trip(q):
     axis, angle = quat.to_axis_angle(q)

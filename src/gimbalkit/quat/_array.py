@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from gimbalkit import backend as _backend
+from gimbalkit.quat import _glue
 from gimbalkit.quat._blocks import blockwise, norm2, split, stack
 from gimbalkit.quat._checks import (
     ZERO_NORM2,
@@ -75,8 +75,8 @@ def multiply(p, q) -> np.ndarray:
     numpy.ndarray, shape broadcast(p, q)
         The product, float64. Norms multiply: ``|p ⊗ q| = |p| |q|``.
     """
-    if _backend.quat and (out := _backend.quat.multiply(p, q)) is not None:
-        return out  # compiled core (gimbalkit.backend); None: not handled, the code below validates
+    if _glue.compiled and (out := _glue.compiled.multiply(p, q)) is not None:
+        return out  # compiled core (gimbalkit.quat._glue); None: not handled, the code below validates
     p = as_quat(p, "p")
     q = as_quat(q, "q")
     if p.ndim == 1 and q.ndim == 1:  # one product: float arithmetic beats numpy dispatch
@@ -236,12 +236,14 @@ def to_axis_angle(q):
     m = np.max(np.abs(v), axis=-1)
     with np.errstate(all="ignore"):
         u = v / np.where(m > 0, m, 1.0)[..., None]
-    vn = m * np.sqrt(np.einsum("...i,...i->...", u, u))
+    un = np.sqrt(np.einsum("...i,...i->...", u, u))
+    vn = m * un
     angle = 2.0 * np.arctan2(vn, np.abs(w))
-    # Flip the axis with the sign of w so that the angle stays in [0, π].
+    # Flip the axis with the sign of w so that the angle stays in [0, π]. The axis is the
+    # scaled u over its norm (in [1, √3]), not v / |v|: 1/|v| overflows for subnormal |v|.
     sign = np.where(w < 0, -1.0, 1.0)
     with np.errstate(all="ignore"):
-        axis = v * (sign / vn)[..., None]
+        axis = u * (sign / un)[..., None]
     ident = vn == 0
     if ident.any():
         axis[ident] = (1.0, 0.0, 0.0)
@@ -272,8 +274,8 @@ def to_matrix(q) -> np.ndarray:
     numpy.ndarray, shape (..., 3, 3)
         Proper orthogonal matrices; for an orientation, sensor-to-world.
     """
-    if _backend.quat and (out := _backend.quat.to_matrix(q)) is not None:
-        return out  # compiled core (gimbalkit.backend); None: not handled, the code below validates
+    if _glue.compiled and (out := _glue.compiled.to_matrix(q)) is not None:
+        return out  # compiled core (gimbalkit.quat._glue); None: not handled, the code below validates
     q = as_quat(q, "q")
     if q.ndim == 1:
         return np.array(to_matrix_s(unit_list(q, "q")))
@@ -325,8 +327,8 @@ def from_matrix(m) -> np.ndarray:
     numpy.ndarray, shape (..., 4)
         Unit quaternions with non-negative scalar part.
     """
-    if _backend.quat and (out := _backend.quat.from_matrix(m)) is not None:
-        return out  # compiled core (gimbalkit.backend); None: not handled, the code below validates
+    if _glue.compiled and (out := _glue.compiled.from_matrix(m)) is not None:
+        return out  # compiled core (gimbalkit.quat._glue); None: not handled, the code below validates
     m = real_array(m, "m", "array_like of real numbers, shape (..., 3, 3) (rotation matrices)")
     if m.ndim < 2 or m.shape[-2:] != (3, 3):
         raise ValueError(f"m must have shape (..., 3, 3) (rotation matrices); got shape {m.shape}")
@@ -389,8 +391,8 @@ def rotate(q, v) -> np.ndarray:
     numpy.ndarray, shape broadcast(q[..., 0], v[..., 0]) + (3,)
         Rotated vectors, same unit as ``v``.
     """
-    if _backend.quat and (out := _backend.quat.rotate(q, v)) is not None:
-        return out  # compiled core (gimbalkit.backend); None: not handled, the code below validates
+    if _glue.compiled and (out := _glue.compiled.rotate(q, v)) is not None:
+        return out  # compiled core (gimbalkit.quat._glue); None: not handled, the code below validates
     q = as_quat(q, "q")
     v = as_vec(v, "v")
     if q.ndim == 1 and v.ndim == 1:
@@ -442,8 +444,8 @@ def slerp(q0, q1, t) -> np.ndarray:
     numpy.ndarray, shape broadcast(q0[..., 0], q1[..., 0], t) + (4,)
         Unit quaternions.
     """
-    if _backend.quat and (out := _backend.quat.slerp(q0, q1, t, SLERP_NLERP_THRESHOLD)) is not None:
-        return out  # compiled core (gimbalkit.backend); None: not handled, the code below validates
+    if _glue.compiled and (out := _glue.compiled.slerp(q0, q1, t, SLERP_NLERP_THRESHOLD)) is not None:
+        return out  # compiled core (gimbalkit.quat._glue); None: not handled, the code below validates
     q0 = as_quat(q0, "q0")
     q1 = as_quat(q1, "q1")
     t = as_values(t, "t", "interpolation parameters")

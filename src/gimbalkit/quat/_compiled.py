@@ -19,7 +19,9 @@ import math
 
 import numpy as np
 
-from gimbalkit import _ccore
+from gimbalkit import backend
+
+_ccore = backend.core()  # imported only while the C backend is active (gimbalkit.quat._glue)
 
 _OK = _ccore.OK
 _DEG_HALF = 0.5 * (math.pi / 180.0)

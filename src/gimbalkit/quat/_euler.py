@@ -49,7 +49,7 @@ import warnings
 
 import numpy as np
 
-from gimbalkit import backend as _backend
+from gimbalkit.quat import _glue
 from gimbalkit.quat._blocks import blockwise, norm2
 from gimbalkit.quat._checks import ZERO_NORM2, ZeroNorm, as_array, as_quat, check_nonzero
 
@@ -142,8 +142,8 @@ def from_euler(seq, angles, degrees: bool = False) -> np.ndarray:
         On an unknown ``seq``, a wrong shape, or non-finite angles.
     """
     axes, intrinsic = _parse_seq(seq)
-    if _backend.quat and (out := _backend.quat.from_euler(axes, intrinsic, angles, degrees)) is not None:
-        return out  # compiled core (gimbalkit.backend); None: not handled, the code below validates
+    if _glue.compiled and (out := _glue.compiled.from_euler(axes, intrinsic, angles, degrees)) is not None:
+        return out  # compiled core (gimbalkit.quat._glue); None: not handled, the code below validates
     a = as_array(angles, "angles", 3, f"Euler angles for {seq!r}")
     order = (0, 1, 2) if intrinsic else (2, 1, 0)
     scale = 0.5 * (math.pi / 180.0 if degrees else 1.0)
@@ -212,8 +212,8 @@ def to_euler(q, seq, degrees: bool = False, *, tolerance: float = GIMBAL_LOCK_TO
     tol = float(tolerance)
     if not (0.0 <= tol < 0.5):
         raise ValueError(f"tolerance must be a small angle in rad, 0 <= tolerance < 0.5; got {tolerance!r}")
-    # compiled core (gimbalkit.backend); None: not handled, the code below validates
-    if _backend.quat and (res := _backend.quat.to_euler(axes, intrinsic, q, degrees, tol)) is not None:
+    # compiled core (gimbalkit.quat._glue); None: not handled, the code below validates
+    if _glue.compiled and (res := _glue.compiled.to_euler(axes, intrinsic, q, degrees, tol)) is not None:
         if res[1]:
             _warn_lock(seq, res[1], math.prod(res[0].shape[:-1]))
         return res[0]
