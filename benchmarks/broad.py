@@ -106,8 +106,10 @@ class VQFPeer(Peer):
 
     def batch(self, gyr, acc, mag, rate):
         out = self._make(rate).updateBatch(
-            np.ascontiguousarray(gyr), np.ascontiguousarray(acc),
-            None if mag is None else np.ascontiguousarray(mag))
+            np.ascontiguousarray(gyr),
+            np.ascontiguousarray(acc),
+            None if mag is None else np.ascontiguousarray(mag),
+        )
         return out["quat6D"] if mag is None else out["quat9D"]
 
     def loop(self, gyr, acc, mag, rate):
@@ -142,8 +144,9 @@ class OfflineVQFPeer(Peer):
         import vqf
 
         m = np.zeros_like(gyr) if mag is None else mag
-        out = vqf.offlineVQF(np.ascontiguousarray(gyr), np.ascontiguousarray(acc),
-                             np.ascontiguousarray(m), 1.0 / rate)
+        out = vqf.offlineVQF(
+            np.ascontiguousarray(gyr), np.ascontiguousarray(acc), np.ascontiguousarray(m), 1.0 / rate
+        )
         return out["quat6D"] if mag is None else out["quat9D"]
 
 
@@ -212,8 +215,11 @@ class AhrsMadgwickPeer(Peer):
         q = np.empty((gyr.shape[0], 4))
         q[0] = acc2q(acc[0])
         for i in range(1, gyr.shape[0]):
-            q[i] = (f.updateIMU(q[i - 1], gyr[i], acc[i]) if mag is None
-                    else f.updateMARG(q[i - 1], gyr[i], acc[i], mag[i]))
+            q[i] = (
+                f.updateIMU(q[i - 1], gyr[i], acc[i])
+                if mag is None
+                else f.updateMARG(q[i - 1], gyr[i], acc[i], mag[i])
+            )
         return q
 
 
@@ -234,13 +240,18 @@ class AhrsMahonyPeer(Peer):
         q = np.empty((gyr.shape[0], 4))
         q[0] = acc2q(acc[0])
         for i in range(1, gyr.shape[0]):
-            q[i] = (f.updateIMU(q[i - 1], gyr[i], acc[i]) if mag is None
-                    else f.updateMARG(q[i - 1], gyr[i], acc[i], mag[i]))
+            q[i] = (
+                f.updateIMU(q[i - 1], gyr[i], acc[i])
+                if mag is None
+                else f.updateMARG(q[i - 1], gyr[i], acc[i], mag[i])
+            )
         return q
 
 
-PEERS: dict[str, Peer] = {p.name: p for p in (
-    VQFPeer(), OfflineVQFPeer(), BasicVQFPeer(), FusionPeer(), AhrsMadgwickPeer(), AhrsMahonyPeer())}
+PEERS: dict[str, Peer] = {
+    p.name: p
+    for p in (VQFPeer(), OfflineVQFPeer(), BasicVQFPeer(), FusionPeer(), AhrsMadgwickPeer(), AhrsMahonyPeer())
+}
 
 
 class OursRunner:
@@ -272,8 +283,9 @@ def runner(name):
         return OursRunner(name)
     if name in PEERS:
         return PEERS[name]
-    raise SystemExit(f"unknown filter {name!r}; ours: {', '.join(filters.names()) or '(none)'}; "
-                     f"peers: {', '.join(PEERS)}")
+    raise SystemExit(
+        f"unknown filter {name!r}; ours: {', '.join(filters.names()) or '(none)'}; peers: {', '.join(PEERS)}"
+    )
 
 
 def available_filters() -> list[str]:
@@ -298,8 +310,13 @@ def run_trial(task):
         if cal is not None:
             hard, soft = cal
             rec.mag = (rec.mag - np.asarray(hard)) @ np.asarray(soft).T
-    result = {"trial": rec.name, "group": trial_group(rec.name), "samples": len(rec),
-              "scores": {}, "seconds": {}}
+    result = {
+        "trial": rec.name,
+        "group": trial_group(rec.name),
+        "samples": len(rec),
+        "scores": {},
+        "seconds": {},
+    }
     curves = {}
     for name in names:
         r = runner(name)
@@ -311,8 +328,9 @@ def run_trial(task):
                 s = accuracy.score(q, rec.ref_quat, rec.movement, remove_heading=(mode == "6d"))
                 entry[mode] = s.as_dict()
                 if plot_dir and mode == "9d":
-                    curves[name] = np.degrees(accuracy.error_angles(
-                        accuracy.error_quaternion(q, rec.ref_quat))[0])
+                    curves[name] = np.degrees(
+                        accuracy.error_angles(accuracy.error_quaternion(q, rec.ref_quat))[0]
+                    )
             except Exception as exc:  # one broken filter must not sink the whole run
                 entry[mode] = {"error": f"{type(exc).__name__}: {exc}"}
         result["seconds"][name] = time.perf_counter() - t0
@@ -401,11 +419,13 @@ def group_means(results, names):
         table[g] = {}
         for name in names:
             vals = {}
-            for key, mode, field in (("total_9d", "9d", "total_rmse_deg"),
-                                     ("total_6d", "6d", "total_rmse_deg"),
-                                     ("incl_9d", "9d", "inclination_rmse_deg"),
-                                     ("incl_6d", "6d", "inclination_rmse_deg"),
-                                     ("heading_9d", "9d", "heading_rmse_deg")):
+            for key, mode, field in (
+                ("total_9d", "9d", "total_rmse_deg"),
+                ("total_6d", "6d", "total_rmse_deg"),
+                ("incl_9d", "9d", "inclination_rmse_deg"),
+                ("incl_6d", "6d", "inclination_rmse_deg"),
+                ("heading_9d", "9d", "heading_rmse_deg"),
+            ):
                 xs = [r["scores"][name][mode].get(field, float("nan")) for r in rs]
                 vals[key] = float(np.mean(xs)) if xs else float("nan")
             vals["trials"] = len(rs)
@@ -436,8 +456,11 @@ def print_report(table, results, names, speed, out=None):
             v = rows[name]
             pub = PUBLISHED.get(name) if g == "all" else None
             ref = "" if pub is None else f"   | {pub[0]:.2f} / {pub[1]:.2f} / {pub[2]:.2f}"
-            print(f"{name:<{w}} {_f(v['total_9d'])} {_f(v['total_6d'])} {_f(v['incl_6d'])} "
-                  f"{_f(v['incl_9d'])} {_f(v['heading_9d'])}{ref}", file=out)
+            print(
+                f"{name:<{w}} {_f(v['total_9d'])} {_f(v['total_6d'])} {_f(v['incl_6d'])} "
+                f"{_f(v['incl_9d'])} {_f(v['heading_9d'])}{ref}",
+                file=out,
+            )
     print("\n== per trial: 9D total / 6D total / inclination (6D), degrees ==", file=out)
     tw = max(len(r["trial"]) for r in results)
     print(f"{'trial':<{tw}}  " + "  ".join(f"{n:>{max(len(n), 17)}}" for n in names), file=out)
@@ -445,13 +468,20 @@ def print_report(table, results, names, speed, out=None):
         cells = []
         for n in names:
             s = r["scores"][n]
-            c = (f"{s['9d'].get('total_rmse_deg', float('nan')):5.2f}/"
-                 f"{s['6d'].get('total_rmse_deg', float('nan')):5.2f}/"
-                 f"{s['6d'].get('inclination_rmse_deg', float('nan')):5.2f}")
+            c = (
+                f"{s['9d'].get('total_rmse_deg', float('nan')):5.2f}/"
+                f"{s['6d'].get('total_rmse_deg', float('nan')):5.2f}/"
+                f"{s['6d'].get('inclination_rmse_deg', float('nan')):5.2f}"
+            )
             cells.append(f"{c:>{max(len(n), 17)}}")
         print(f"{r['trial']:<{tw}}  " + "  ".join(cells), file=out)
-    errors = [(r["trial"], n, m, r["scores"][n][m]["error"]) for r in results for n in names
-              for m in ("9d", "6d") if "error" in r["scores"][n][m]]
+    errors = [
+        (r["trial"], n, m, r["scores"][n][m]["error"])
+        for r in results
+        for n in names
+        for m in ("9d", "6d")
+        if "error" in r["scores"][n][m]
+    ]
     for trial, n, m, e in errors:
         print(f"ERROR {n} {m} on {trial}: {e}", file=out)
     if speed:
@@ -476,8 +506,11 @@ PEER_LABELS = {
 def markdown(table, speed, names) -> str:
     """The all-trials table (and throughput) as markdown, for the README."""
     rows = table["all"]
-    lines = ["| filter | 9D total | 6D total | inclination | undisturbed 9D / 6D | disturbed 9D / 6D "
-             "| published 9D / 6D / incl (same package or gains) |", "|---|---|---|---|---|---|---|"]
+    lines = [
+        "| filter | 9D total | 6D total | inclination | undisturbed 9D / 6D | disturbed 9D / 6D "
+        "| published 9D / 6D / incl (same package or gains) |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for n in names:
         v = rows[n]
         label = PEER_LABELS.get(n, f"gimbalkit `{n}`" + (" (flagship)" if n == filters.DEFAULT else ""))
@@ -488,8 +521,10 @@ def markdown(table, speed, names) -> str:
         dd = "–" if d is None else f"{d['total_9d']:.2f} / {d['total_6d']:.2f}"
         pub = PUBLISHED.get(n)
         ps = "–" if pub is None else f"{pub[0]:.2f} / {pub[1]:.2f} / {pub[2]:.2f}"
-        lines.append(f"| {label} | {v['total_9d']:.2f} | {v['total_6d']:.2f} | {v['incl_6d']:.2f} "
-                     f"| {ud} | {dd} | {ps} |")
+        lines.append(
+            f"| {label} | {v['total_9d']:.2f} | {v['total_6d']:.2f} | {v['incl_6d']:.2f} "
+            f"| {ud} | {dd} | {ps} |"
+        )
     if speed:
         lines += ["", "| filter | `run` samples/s | `update` loop samples/s |", "|---|---|---|"]
         for n, sp in speed.items():
@@ -500,8 +535,9 @@ def markdown(table, speed, names) -> str:
 def select_trials(data: Path, spec: str | None):
     files = sorted(data.glob("*.mat"))
     if not files:
-        raise SystemExit(f"no BROAD .mat files in {data}; get the data set from "
-                         "doi:10.3390/data6070072 or pass --data DIR")
+        raise SystemExit(
+            f"no BROAD .mat files in {data}; get the data set from doi:10.3390/data6070072 or pass --data DIR"
+        )
     if not spec:
         return files
     wanted = [s.strip() for s in spec.split(",") if s.strip()]
@@ -514,31 +550,66 @@ def select_trials(data: Path, spec: str | None):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--data", type=Path, default=DEFAULT_DATA,
-                    help=f"folder with the BROAD .mat files (default {DEFAULT_DATA})")
-    ap.add_argument("--filters", help="comma-separated names (default: all available); "
-                    "ours: " + ", ".join(filters.names()) + "; peers: " + ", ".join(PEERS))
+    ap.add_argument(
+        "--data",
+        type=Path,
+        default=DEFAULT_DATA,
+        help=f"folder with the BROAD .mat files (default {DEFAULT_DATA})",
+    )
+    ap.add_argument(
+        "--filters",
+        help="comma-separated names (default: all available); "
+        "ours: " + ", ".join(filters.names()) + "; peers: " + ", ".join(PEERS),
+    )
     ap.add_argument("--trials", help="comma-separated trial numbers or names, e.g. 01,24 (default: all)")
     ap.add_argument("--jobs", type=int, default=1, help="worker processes over trials (default 1)")
-    ap.add_argument("--json", type=Path, help=f"output JSON (default {DEFAULT_JSON}, or broad-distorted.json "
-                    "/ broad-calibrated.json beside it with --distort-mag / --calibrate-from)")
+    ap.add_argument(
+        "--json",
+        type=Path,
+        help=f"output JSON (default {DEFAULT_JSON}, or broad-distorted.json "
+        "/ broad-calibrated.json beside it with --distort-mag / --calibrate-from)",
+    )
     ap.add_argument("--plots", type=Path, help="write one error-over-time plot per trial here")
-    ap.add_argument("--backend", choices=backend.BACKENDS,
-                    help="run our filters on this backend (default: $GIMBALKIT_BACKEND or auto)")
-    ap.add_argument("--markdown", action="store_true",
-                    help="also print the all-trials and throughput tables as markdown")
-    ap.add_argument("--from-json", type=Path, metavar="JSON",
-                    help="print the report of an earlier run from its JSON instead of running")
-    ap.add_argument("--distort-mag", type=int, metavar="SEED",
-                    help="distort every magnetometer with a simulated board's hard/soft iron")
-    ap.add_argument("--calibrate-from", metavar="TRIAL",
-                    help="with --distort-mag: one board for all trials, calibrated on this trial alone")
-    ap.add_argument("--throughput-samples", type=int, default=20000,
-                    help="samples of the first trial used for the speed columns; 0 skips (default 20000)")
+    ap.add_argument(
+        "--backend",
+        choices=backend.BACKENDS,
+        help="run our filters on this backend (default: $GIMBALKIT_BACKEND or auto)",
+    )
+    ap.add_argument(
+        "--markdown", action="store_true", help="also print the all-trials and throughput tables as markdown"
+    )
+    ap.add_argument(
+        "--from-json",
+        type=Path,
+        metavar="JSON",
+        help="print the report of an earlier run from its JSON instead of running",
+    )
+    ap.add_argument(
+        "--distort-mag",
+        type=int,
+        metavar="SEED",
+        help="distort every magnetometer with a simulated board's hard/soft iron",
+    )
+    ap.add_argument(
+        "--calibrate-from",
+        metavar="TRIAL",
+        help="with --distort-mag: one board for all trials, calibrated on this trial alone",
+    )
+    ap.add_argument(
+        "--throughput-samples",
+        type=int,
+        default=20000,
+        help="samples of the first trial used for the speed columns; 0 skips (default 20000)",
+    )
     args = ap.parse_args(argv)
     if args.json is None:
-        stem = ("broad-calibrated" if args.calibrate_from else "broad-distorted"
-                if args.distort_mag is not None else "broad")
+        stem = (
+            "broad-calibrated"
+            if args.calibrate_from
+            else "broad-distorted"
+            if args.distort_mag is not None
+            else "broad"
+        )
         args.json = DEFAULT_JSON.with_name(stem + ".json")
 
     if args.from_json:
@@ -550,8 +621,7 @@ def main(argv=None) -> int:
     if args.backend:
         backend.use(args.backend)
         os.environ[backend.ENV] = args.backend  # the spawned workers read it at import
-    names = ([s.strip() for s in args.filters.split(",") if s.strip()] if args.filters
-             else available_filters())
+    names = [s.strip() for s in args.filters.split(",") if s.strip()] if args.filters else available_filters()
     for n in names:
         r = runner(n)
         if isinstance(r, Peer) and not r.available():
@@ -571,16 +641,27 @@ def main(argv=None) -> int:
             raw = board_for(rec.name, args.distort_mag, True).distort(rec.mag)
             fit = fit_magnetometer(raw, gyr=rec.gyr, acc=rec.acc, rate=rec.rate)
             cal = (fit.hard_iron.tolist(), fit.soft_iron.tolist())
-            calibration_report = {"trial": rec.name, "coverage": fit.coverage,
-                                  "residual_pct": fit.residual_pct, "outliers": fit.outliers,
-                                  "field_uT": fit.field_uT, "hard_iron_uT": fit.hard_iron.tolist(),
-                                  "soft_iron": fit.soft_iron.tolist()}
-            print(f"calibrated once on {rec.name}: coverage {fit.coverage:.2f}, residual "
-                  f"{fit.residual_pct:.2f} %, {fit.outliers} outliers", file=sys.stderr)
+            calibration_report = {
+                "trial": rec.name,
+                "coverage": fit.coverage,
+                "residual_pct": fit.residual_pct,
+                "outliers": fit.outliers,
+                "field_uT": fit.field_uT,
+                "hard_iron_uT": fit.hard_iron.tolist(),
+                "soft_iron": fit.soft_iron.tolist(),
+            }
+            print(
+                f"calibrated once on {rec.name}: coverage {fit.coverage:.2f}, residual "
+                f"{fit.residual_pct:.2f} %, {fit.outliers} outliers",
+                file=sys.stderr,
+            )
         distort = (args.distort_mag, cal)
     tasks = [(str(f), names, str(args.plots) if args.plots else None, distort) for f in files]
-    print(f"BROAD: {len(files)} trials from {args.data}; filters: {', '.join(names)}; "
-          f"jobs {args.jobs}; our filters on the {backend.name()} backend", file=sys.stderr)
+    print(
+        f"BROAD: {len(files)} trials from {args.data}; filters: {', '.join(names)}; "
+        f"jobs {args.jobs}; our filters on the {backend.name()} backend",
+        file=sys.stderr,
+    )
     t0 = time.perf_counter()
     results = []
     if args.jobs > 1:
@@ -610,8 +691,11 @@ def main(argv=None) -> int:
         "throughput_samples_per_s": speed,
         "throughput_samples": args.throughput_samples,
         "backend": backend.name(),
-        "published": {k: dict(zip(("total_9d", "total_6d", "inclination"), v))
-                      for k, v in PUBLISHED.items() if k in names},
+        "published": {
+            k: dict(zip(("total_9d", "total_6d", "inclination"), v))
+            for k, v in PUBLISHED.items()
+            if k in names
+        },
         "seconds": time.perf_counter() - t0,
         "cpu_count": os.cpu_count(),
         "distort_mag": args.distort_mag,

@@ -85,9 +85,12 @@ def one(fit, raw, truth, s, b):
     field = float(np.mean(np.linalg.norm((raw - centre) @ w.T, axis=1)))
     corrected = (truth @ s.T + b - centre) @ w.T  # the noise-free readings, corrected
     a = w.T @ w / field**2
-    return {"hard_uT": float(np.linalg.norm(centre - b)),
-            "shape": float(np.linalg.norm(a - a_true) / np.linalg.norm(a_true)),
-            "direction_deg": direction_error_deg(corrected, truth), "seconds": dt}
+    return {
+        "hard_uT": float(np.linalg.norm(centre - b)),
+        "shape": float(np.linalg.norm(a - a_true) / np.linalg.norm(a_true)),
+        "direction_deg": direction_error_deg(corrected, truth),
+        "seconds": dt,
+    }
 
 
 def ours(raw):
@@ -134,14 +137,30 @@ def main(argv=None) -> int:
                     rows[label].append(r)
         results[name] = {}
         for label in ("ours", "plain"):
-            mean = {k: float(np.mean([r[k] for r in rows[label]])) for k in rows[label][0]} if rows[label] else {}
+            mean = (
+                {k: float(np.mean([r[k] for r in rows[label]])) for k in rows[label][0]}
+                if rows[label]
+                else {}
+            )
             mean["failures"] = fails[label]
             results[name][label] = mean
-            print(f"{name:24} {label:6} {mean.get('hard_uT', np.nan):8.3f} {mean.get('shape', np.nan):8.4f} "
-                  f"{mean.get('direction_deg', np.nan):7.3f} {fails[label]:5d} {1e3 * mean.get('seconds', np.nan):7.1f}")
+            print(
+                f"{name:24} {label:6} {mean.get('hard_uT', np.nan):8.3f} "
+                f"{mean.get('shape', np.nan):8.4f} {mean.get('direction_deg', np.nan):7.3f} "
+                f"{fails[label]:5d} {1e3 * mean.get('seconds', np.nan):7.1f}"
+            )
     args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps({"scenarios": results, "trials": args.trials, "seed": args.seed,
-                                     "cpu": platform.processor() or platform.machine()}, indent=1))
+    args.json.write_text(
+        json.dumps(
+            {
+                "scenarios": results,
+                "trials": args.trials,
+                "seed": args.seed,
+                "cpu": platform.processor() or platform.machine(),
+            },
+            indent=1,
+        )
+    )
     print(f"\nwrote {args.json}", file=sys.stderr)
     return 0
 

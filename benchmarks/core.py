@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import platform
 import subprocess
@@ -88,6 +87,7 @@ def on(name, fn):
     def run():
         with backend.using(name):
             return fn()
+
     return run
 
 
@@ -176,8 +176,11 @@ def bench_quat(n, repeat):
             "rotate": lambda: sq.apply(v),
             "slerp": lambda: sp * Rotation.from_rotvec(t * (sp.inv() * sq).as_rotvec()),
             "to_matrix": lambda: sq.as_matrix(),
-            "from_matrix": lambda: Rotation.from_matrix(m, assume_valid=True)
-            if "assume_valid" in Rotation.from_matrix.__doc__ else Rotation.from_matrix(m),
+            "from_matrix": lambda: (
+                Rotation.from_matrix(m, assume_valid=True)
+                if "assume_valid" in Rotation.from_matrix.__doc__
+                else Rotation.from_matrix(m)
+            ),
             "from_euler ZYX": lambda: Rotation.from_euler("ZYX", zyx),
             "to_euler ZYX": lambda: sq.as_euler("ZYX"),
         }
@@ -195,24 +198,34 @@ def bench_quat(n, repeat):
             c, fl = best_pair(on("c", fn), floor_of(in_bytes[job]), 2 * repeat)
         else:
             c, fl = best(on("c", fn), 2 * repeat), None
-        row = {"job": job, "n": n, "c": c,
-               # the reference has no passes: its slerp row stands for both
-               "python": best(on("python", fn), repeat) if job != "slerp, portable" else None,
-               "numpy-quaternion": best(peers_npq[job], repeat) if job in peers_npq else None,
-               "scipy": best(peers_sp[job], repeat) if job in peers_sp else None,
-               "floor": fl}
+        row = {
+            "job": job,
+            "n": n,
+            "c": c,
+            # the reference has no passes: its slerp row stands for both
+            "python": best(on("python", fn), repeat) if job != "slerp, portable" else None,
+            "numpy-quaternion": best(peers_npq[job], repeat) if job in peers_npq else None,
+            "scipy": best(peers_sp[job], repeat) if job in peers_sp else None,
+            "floor": fl,
+        }
         if job.startswith("slerp"):
             row["slerp_pass"] = "avx512" if avx512 and job == "slerp" else "portable"
         rows.append(row)
-    print(f"\nquat: batch kernels, N = {n:,} (time per call; ratio = other / ours-C, > 1: C faster; "
-          "floor ratio = C / floor, target ≤ 1.5)")
-    print(f"{'job':16} {'C':>11} {'Python':>11} {'npq':>11} {'scipy':>11} {'floor':>11}"
-          f" {'Py/C':>7} {'npq/C':>7} {'scipy/C':>7} {'C/floor':>7}")
+    print(
+        f"\nquat: batch kernels, N = {n:,} (time per call; ratio = other / ours-C, > 1: C faster; "
+        "floor ratio = C / floor, target ≤ 1.5)"
+    )
+    print(
+        f"{'job':16} {'C':>11} {'Python':>11} {'npq':>11} {'scipy':>11} {'floor':>11}"
+        f" {'Py/C':>7} {'npq/C':>7} {'scipy/C':>7} {'C/floor':>7}"
+    )
     for r in rows:
-        print(f"{r['job']:16} {fmt_t(r['c']):>11} {fmt_t(r['python']):>11} {fmt_t(r['numpy-quaternion']):>11}"
-              f" {fmt_t(r['scipy']):>11} {fmt_t(r['floor']):>11} {fmt_r(ratio(r['python'], r['c'])):>7}"
-              f" {fmt_r(ratio(r['numpy-quaternion'], r['c'])):>7} {fmt_r(ratio(r['scipy'], r['c'])):>7}"
-              f" {fmt_r(ratio(r['c'], r['floor'])):>7}")
+        print(
+            f"{r['job']:16} {fmt_t(r['c']):>11} {fmt_t(r['python']):>11} {fmt_t(r['numpy-quaternion']):>11}"
+            f" {fmt_t(r['scipy']):>11} {fmt_t(r['floor']):>11} {fmt_r(ratio(r['python'], r['c'])):>7}"
+            f" {fmt_r(ratio(r['numpy-quaternion'], r['c'])):>7} {fmt_r(ratio(r['scipy'], r['c'])):>7}"
+            f" {fmt_r(ratio(r['c'], r['floor'])):>7}"
+        )
     return rows
 
 
@@ -254,27 +267,50 @@ def bench_filters(trial, repeat, python_samples):
             if tv:
                 vqf_times[mode].append(tv)
             k = min(n, python_samples)  # the reference is slow: time a prefix
-            tp = best(lambda: cls_py(rec.rate).run(rec.gyr[:k], rec.acc[:k], None if mag is None else mag[:k]),
-                      1, budget=0.0)
-            rows.append({"filter": name, "mode": mode, "samples": n, "c_per_s": n / tc,
-                         "python_per_s": k / tp, "compiled": cls_c is not cls_py,
-                         "vqf_paired_per_s": n / tv if tv else None})
+            tp = best(
+                lambda: cls_py(rec.rate).run(rec.gyr[:k], rec.acc[:k], None if mag is None else mag[:k]),
+                1,
+                budget=0.0,
+            )
+            rows.append(
+                {
+                    "filter": name,
+                    "mode": mode,
+                    "samples": n,
+                    "c_per_s": n / tc,
+                    "python_per_s": k / tp,
+                    "compiled": cls_c is not cls_py,
+                    "vqf_paired_per_s": n / tv if tv else None,
+                }
+            )
     for mode in ("9D", "6D"):
         if vqf_times[mode]:
-            rows.append({"filter": "vqf updateBatch", "mode": mode, "samples": n,
-                         "c_per_s": n / min(vqf_times[mode]), "python_per_s": None, "compiled": True,
-                         "vqf_paired_per_s": n / min(vqf_times[mode])})
-    print(f"\nfilters: run() over BROAD trial {rec.name} ({n:,} samples at {rec.rate:.1f} Hz), "
-          "M samples/s (Python reference timed on a prefix; vqf timed right after each row, "
-          "C/vqf from that pair; the vqf row: its best)")
+            rows.append(
+                {
+                    "filter": "vqf updateBatch",
+                    "mode": mode,
+                    "samples": n,
+                    "c_per_s": n / min(vqf_times[mode]),
+                    "python_per_s": None,
+                    "compiled": True,
+                    "vqf_paired_per_s": n / min(vqf_times[mode]),
+                }
+            )
+    print(
+        f"\nfilters: run() over BROAD trial {rec.name} ({n:,} samples at {rec.rate:.1f} Hz), "
+        "M samples/s (Python reference timed on a prefix; vqf timed right after each row, "
+        "C/vqf from that pair; the vqf row: its best)"
+    )
     print(f"{'filter':16} {'mode':4} {'C':>9} {'Python':>9} {'C/Py':>7} {'vqf':>7} {'C/vqf':>7}")
     for r in rows:
         py = "—" if r["python_per_s"] is None else f"{r['python_per_s'] / 1e6:.3f}"
         vq = r["vqf_paired_per_s"]
-        print(f"{r['filter']:16} {r['mode']:4} {r['c_per_s'] / 1e6:9.2f} {py:>9} "
-              f"{fmt_r(ratio(r['c_per_s'], r['python_per_s'])):>7} "
-              f"{'—' if vq is None else f'{vq / 1e6:.2f}':>7} {fmt_r(ratio(r['c_per_s'], vq)):>7}"
-              + ("" if r["compiled"] else "   (C port stale: reference ran)"))
+        print(
+            f"{r['filter']:16} {r['mode']:4} {r['c_per_s'] / 1e6:9.2f} {py:>9} "
+            f"{fmt_r(ratio(r['c_per_s'], r['python_per_s'])):>7} "
+            f"{'—' if vq is None else f'{vq / 1e6:.2f}':>7} {fmt_r(ratio(r['c_per_s'], vq)):>7}"
+            + ("" if r["compiled"] else "   (C port stale: reference ran)")
+        )
     return rows
 
 
@@ -290,6 +326,7 @@ def bench_update(trial, repeat, samples):
         def run():
             for i in range(k):
                 update(g[i], a[i], m[i])
+
         return run
 
     def empty_loop():
@@ -301,40 +338,53 @@ def bench_update(trial, repeat, samples):
         for name in filters.names():
             f = filters.create(name, rec.rate)
             t = best(loop9(f.update), repeat) / k
-            rows.append({"impl": f"gimbalkit {name} (C)", "us_per_call": t * 1e6,
-                         "us_call_only": (t - t_index) * 1e6})
+            rows.append(
+                {"impl": f"gimbalkit {name} (C)", "us_per_call": t * 1e6, "us_call_only": (t - t_index) * 1e6}
+            )
     with backend.using("python"):
         f = filters.create("robust", rec.rate)
         t = best(loop9(f.update), 1, budget=0.0) / k
-        rows.append({"impl": "gimbalkit robust (Python)", "us_per_call": t * 1e6,
-                     "us_call_only": (t - t_index) * 1e6})
+        rows.append(
+            {"impl": "gimbalkit robust (Python)", "us_per_call": t * 1e6, "us_call_only": (t - t_index) * 1e6}
+        )
     try:
         import imufusion
 
         ahrs = imufusion.Ahrs()
         gd, ag = np.degrees(g), a / 9.81
+
         def fusion():
             for i in range(k):
                 ahrs.update(gd[i], ag[i], m[i], 1.0 / rec.rate)
+
         try:
             fusion()
         except TypeError:  # older imufusion: update(gyr, acc, mag) at the settings' rate
+
             def fusion():
                 for i in range(k):
                     ahrs.update(gd[i], ag[i], m[i])
+
         t = best(fusion, repeat) / k
-        rows.append({"impl": "imufusion Ahrs.update", "us_per_call": t * 1e6,
-                     "us_call_only": (t - t_index) * 1e6})
+        rows.append(
+            {"impl": "imufusion Ahrs.update", "us_per_call": t * 1e6, "us_call_only": (t - t_index) * 1e6}
+        )
 
         def fusion_q():
             for i in range(k):
                 ahrs.update(gd[i], ag[i], m[i])
-                ahrs.quaternion
+                _ = ahrs.quaternion  # read it, as a user's loop would
+
         try:
             fusion_q()
             t = best(fusion_q, repeat) / k
-            rows.append({"impl": "imufusion update + .quaternion", "us_per_call": t * 1e6,
-                         "us_call_only": (t - t_index) * 1e6})
+            rows.append(
+                {
+                    "impl": "imufusion update + .quaternion",
+                    "us_per_call": t * 1e6,
+                    "us_call_only": (t - t_index) * 1e6,
+                }
+            )
         except (TypeError, AttributeError):
             pass
     except ImportError:
@@ -348,12 +398,16 @@ def bench_update(trial, repeat, samples):
     except ImportError:
         pass
     fusion_t = next((r["us_per_call"] for r in rows if r["impl"] == "imufusion Ahrs.update"), None)
-    print(f"\nupdate: one 9D sample per call from Python with numpy rows g[i], a[i], m[i] "
-          f"({k:,} samples; indexing alone {t_index * 1e6:.2f} µs per sample)")
+    print(
+        f"\nupdate: one 9D sample per call from Python with numpy rows g[i], a[i], m[i] "
+        f"({k:,} samples; indexing alone {t_index * 1e6:.2f} µs per sample)"
+    )
     print(f"{'implementation':34} {'µs/call':>8} {'minus idx':>9} {'vs fusion':>9}")
     for r in rows:
-        print(f"{r['impl']:34} {r['us_per_call']:8.3f} {r['us_call_only']:9.3f} "
-              f"{fmt_r(ratio(r['us_per_call'], fusion_t)):>9}")
+        print(
+            f"{r['impl']:34} {r['us_per_call']:8.3f} {r['us_call_only']:9.3f} "
+            f"{fmt_r(ratio(r['us_per_call'], fusion_t)):>9}"
+        )
     return rows, t_index * 1e6
 
 
@@ -361,45 +415,80 @@ def bench_update(trial, repeat, samples):
 def bench_import(repeat):
     def once(code):
         env = dict(os.environ)
-        out = subprocess.run([sys.executable, "-c", f"import time; t=time.perf_counter(); {code}; "
-                              "print(time.perf_counter()-t)"], capture_output=True, text=True, env=env,
-                             check=True)
+        out = subprocess.run(
+            [
+                sys.executable,
+                "-c",
+                f"import time; t=time.perf_counter(); {code}; print(time.perf_counter()-t)",
+            ],
+            capture_output=True,
+            text=True,
+            env=env,
+            check=True,
+        )
         return float(out.stdout.strip().splitlines()[-1])
 
     numpy_only = min(once("import numpy") for _ in range(repeat))
     full = min(once("import numpy, gimbalkit, gimbalkit.quat, gimbalkit.filters") for _ in range(repeat))
-    full_py = min(once("import os; os.environ['GIMBALKIT_BACKEND']='python'; "
-                       "import numpy, gimbalkit, gimbalkit.quat, gimbalkit.filters") for _ in range(repeat))
-    row = {"numpy_ms": numpy_only * 1e3, "gimbalkit_ms": full * 1e3, "beyond_numpy_ms": (full - numpy_only) * 1e3,
-           "beyond_numpy_python_backend_ms": (full_py - numpy_only) * 1e3}
-    print(f"\nimport: numpy {row['numpy_ms']:.1f} ms; numpy + gimbalkit(.quat, .filters) {row['gimbalkit_ms']:.1f} ms; "
-          f"beyond numpy {row['beyond_numpy_ms']:.1f} ms (C backend), "
-          f"{row['beyond_numpy_python_backend_ms']:.1f} ms (Python backend); target < 150 ms")
+    full_py = min(
+        once(
+            "import os; os.environ['GIMBALKIT_BACKEND']='python'; "
+            "import numpy, gimbalkit, gimbalkit.quat, gimbalkit.filters"
+        )
+        for _ in range(repeat)
+    )
+    row = {
+        "numpy_ms": numpy_only * 1e3,
+        "gimbalkit_ms": full * 1e3,
+        "beyond_numpy_ms": (full - numpy_only) * 1e3,
+        "beyond_numpy_python_backend_ms": (full_py - numpy_only) * 1e3,
+    }
+    print(
+        f"\nimport: numpy {row['numpy_ms']:.1f} ms; "
+        f"numpy + gimbalkit(.quat, .filters) {row['gimbalkit_ms']:.1f} ms; "
+        f"beyond numpy {row['beyond_numpy_ms']:.1f} ms (C backend), "
+        f"{row['beyond_numpy_python_backend_ms']:.1f} ms (Python backend); target < 150 ms"
+    )
     return row
 
 
 def bench_broad(jobs):
     names = ",".join(filters.names())
-    cmd = [sys.executable, str(REPO / "benchmarks" / "broad.py"), "--filters", names, "--jobs", str(jobs),
-           "--json", str(REPO / "benchmarks" / "results" / "broad_core_run.json")]
+    cmd = [
+        sys.executable,
+        str(REPO / "benchmarks" / "broad.py"),
+        "--filters",
+        names,
+        "--jobs",
+        str(jobs),
+        "--json",
+        str(REPO / "benchmarks" / "results" / "broad_core_run.json"),
+    ]
     t0 = time.perf_counter()
     r = subprocess.run(cmd, capture_output=True, text=True)
     wall = time.perf_counter() - t0
     ok = r.returncode == 0
-    print(f"\nbroad: {' '.join(cmd[1:])}\n  wall {wall:.1f} s over all trials and filters "
-          f"({'ok' if ok else 'FAILED: ' + r.stderr[-300:]}); target: well under 60 s on 2 cores")
+    print(
+        f"\nbroad: {' '.join(cmd[1:])}\n  wall {wall:.1f} s over all trials and filters "
+        f"({'ok' if ok else 'FAILED: ' + r.stderr[-300:]}); target: well under 60 s on 2 cores"
+    )
     return {"wall_s": wall, "ok": ok, "filters": names, "jobs": jobs, "backend": backend.name()}
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--only", default="quat,filters,update,import,broad",
-                    help="comma-separated sections (default all)")
+    ap.add_argument(
+        "--only", default="quat,filters,update,import,broad", help="comma-separated sections (default all)"
+    )
     ap.add_argument("--n", type=int, default=1_000_000, help="rows for the quat section (default 1e6)")
     ap.add_argument("--trial", default="08", help="BROAD trial prefix for filters/update (default 08)")
     ap.add_argument("--repeat", type=int, default=5)
-    ap.add_argument("--python-samples", type=int, default=20000,
-                    help="prefix length for the Python reference's run (default 20000)")
+    ap.add_argument(
+        "--python-samples",
+        type=int,
+        default=20000,
+        help="prefix length for the Python reference's run (default 20000)",
+    )
     ap.add_argument("--update-samples", type=int, default=20000)
     ap.add_argument("--jobs", type=int, default=2, help="--jobs for the broad section (default 2)")
     ap.add_argument("--out", type=Path, default=RESULTS)
@@ -407,8 +496,14 @@ def main(argv=None):
     if not backend.available():
         raise SystemExit("the compiled core is not built: pip install -e . (with a C compiler)")
     only = set(args.only.split(","))
-    result = {"machine": {"python": sys.version.split()[0], "numpy": np.__version__,
-                          "platform": platform.platform(), "cpus": os.cpu_count()}}
+    result = {
+        "machine": {
+            "python": sys.version.split()[0],
+            "numpy": np.__version__,
+            "platform": platform.platform(),
+            "cpus": os.cpu_count(),
+        }
+    }
     if "quat" in only:
         result["quat"] = bench_quat(args.n, args.repeat)
     if "filters" in only:

@@ -46,9 +46,20 @@ BAUD = 1_000_000
 @contextmanager
 def simulator(n: int, model: str, delay: int, wire: bool):
     """The simulator in its own process (as a real bus would be: no shared GIL)."""
-    cmd = [sys.executable, "-m", "gimbalsim", "dynamixel", "--ids",
-           ",".join(str(i) for i in range(1, n + 1)), "--model", model, "--baud", str(BAUD),
-           "--return-delay", str(delay)] + (["--wire-time"] if wire else [])
+    cmd = [
+        sys.executable,
+        "-m",
+        "gimbalsim",
+        "dynamixel",
+        "--ids",
+        ",".join(str(i) for i in range(1, n + 1)),
+        "--model",
+        model,
+        "--baud",
+        str(BAUD),
+        "--return-delay",
+        str(delay),
+    ] + (["--wire-time"] if wire else [])
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     try:
         yield proc.stdout.readline().strip()
@@ -120,26 +131,50 @@ def main(argv=None) -> int:
                 }
             each = results["each"]["median_ms"]
             for method, r in results.items():
-                rows.append({"servos": n, "return_delay_us": 2 * delay, "method": method,
-                             **r, "each_over_this": each / r["median_ms"]})
-    head = (f"{'N':>2} {'delay':>6} {'method':>6} {'median ms':>10} {'p95 ms':>8} {'max ms':>8} "
-            f"{'each/this':>10} {'failed':>6}")
-    print(f"Dynamixel cycle (write all + read all), real dynamixel-sdk on the pty simulator, "
-          f"{args.cycles} cycles{', 1 Mbps wire time' if args.wire else ''}")
+                rows.append(
+                    {
+                        "servos": n,
+                        "return_delay_us": 2 * delay,
+                        "method": method,
+                        **r,
+                        "each_over_this": each / r["median_ms"],
+                    }
+                )
+    head = (
+        f"{'N':>2} {'delay':>6} {'method':>6} {'median ms':>10} {'p95 ms':>8} {'max ms':>8} "
+        f"{'each/this':>10} {'failed':>6}"
+    )
+    print(
+        f"Dynamixel cycle (write all + read all), real dynamixel-sdk on the pty simulator, "
+        f"{args.cycles} cycles{', 1 Mbps wire time' if args.wire else ''}"
+    )
     print(head)
     print("-" * len(head))
     for r in rows:
-        print(f"{r['servos']:>2} {r['return_delay_us']:>4}us {r['method']:>6} {r['median_ms']:>10.3f} "
-              f"{r['p95_ms']:>8.3f} {r['max_ms']:>8.3f} {r['each_over_this']:>9.2f}x "
-              f"{r['failed_cycles']:>6}")
+        print(
+            f"{r['servos']:>2} {r['return_delay_us']:>4}us {r['method']:>6} {r['median_ms']:>10.3f} "
+            f"{r['p95_ms']:>8.3f} {r['max_ms']:>8.3f} {r['each_over_this']:>9.2f}x "
+            f"{r['failed_cycles']:>6}"
+        )
     load = os.getloadavg()
     print(f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} CPUs")
     args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps({
-        "benchmark": "dynamixel_cycle", "cycles": args.cycles, "wire_time": args.wire,
-        "baud": BAUD, "python": platform.python_version(), "machine": platform.machine(),
-        "cpus": os.cpu_count(), "loadavg": list(os.getloadavg()),
-        "rows": rows}, indent=2))
+    args.json.write_text(
+        json.dumps(
+            {
+                "benchmark": "dynamixel_cycle",
+                "cycles": args.cycles,
+                "wire_time": args.wire,
+                "baud": BAUD,
+                "python": platform.python_version(),
+                "machine": platform.machine(),
+                "cpus": os.cpu_count(),
+                "loadavg": list(os.getloadavg()),
+                "rows": rows,
+            },
+            indent=2,
+        )
+    )
     print(f"wrote {args.json}")
     return 0
 

@@ -60,16 +60,29 @@ def main(argv=None):
         rec = read_broad(path)
         for name in names:
             for mode, mag in (("9D", rec.mag), ("6D", None)):
-                rows.append({"trial": path.stem, "filter": name, "mode": mode,
-                             "max_abs_diff": max_difference(name, rec, mag)})
-        print(f"{path.stem[:44]:44} " + "  ".join(
-            f"{r['filter']} {r['mode']} {r['max_abs_diff']:.2g}" for r in rows if r["trial"] == path.stem),
-            flush=True)
+                rows.append(
+                    {
+                        "trial": path.stem,
+                        "filter": name,
+                        "mode": mode,
+                        "max_abs_diff": max_difference(name, rec, mag),
+                    }
+                )
+        print(
+            f"{path.stem[:44]:44} "
+            + "  ".join(
+                f"{r['filter']} {r['mode']} {r['max_abs_diff']:.2g}" for r in rows if r["trial"] == path.stem
+            ),
+            flush=True,
+        )
     print("\nworst over all trials, max |C - Python| per quaternion component (bar 1e-9):")
     print(f"{'filter':16} {'9D':>10} {'6D':>10}")
     worst = {}
     for name in names:
-        w = {m: max(r["max_abs_diff"] for r in rows if r["filter"] == name and r["mode"] == m) for m in ("9D", "6D")}
+        w = {
+            m: max(r["max_abs_diff"] for r in rows if r["filter"] == name and r["mode"] == m)
+            for m in ("9D", "6D")
+        }
         worst[name] = w
         print(f"{name:16} {w['9D']:10.3g} {w['6D']:10.3g}")
     args.out.parent.mkdir(parents=True, exist_ok=True)

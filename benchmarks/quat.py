@@ -49,8 +49,8 @@ import numpy as np
 from gimbalkit import backend, quat
 
 try:
-    from scipy.spatial.transform import Rotation
     import scipy
+    from scipy.spatial.transform import Rotation
 except ImportError:  # the bench extra installs it
     Rotation = None
 try:
@@ -113,8 +113,8 @@ def _jobs(n: int, rng):
         "to_euler ZYZ": quat.to_euler(Q, "ZYZ"),
         "slerp": quat.slerp(P, Q, T),
     }
-    close = lambda job: (lambda r: np.allclose(np.reshape(r, np.shape(ref[job])), ref[job], atol=1e-9))  # noqa: E731
-    rot = lambda job: (lambda r: _same_rotations(r, ref[job]))  # noqa: E731
+    close = lambda job: lambda r: np.allclose(np.reshape(r, np.shape(ref[job])), ref[job], atol=1e-9)  # noqa: E731
+    rot = lambda job: lambda r: _same_rotations(r, ref[job])  # noqa: E731
     jobs = {
         "multiply": {"ours": (lambda: quat.multiply(P, Q), rot("multiply"))},
         "rotate": {"ours": (lambda: quat.rotate(Q, V), close("rotate"))},
@@ -129,7 +129,7 @@ def _jobs(n: int, rng):
     if Rotation is not None:
         # scipy: scalar-last storage; objects prebuilt, so only the operation is timed.
         sp, sq = Rotation.from_quat(P[..., [1, 2, 3, 0]]), Rotation.from_quat(Q[..., [1, 2, 3, 0]])
-        back = lambda f, job, how: (lambda r: how(job)(f(r)))  # noqa: E731
+        back = lambda f, job, how: lambda r: how(job)(f(r))  # noqa: E731
         sq_first = lambda r: r.as_quat()[..., [3, 0, 1, 2]]  # noqa: E731
         jobs["multiply"]["scipy"] = (lambda: sp * sq, back(sq_first, "multiply", rot))
         jobs["rotate"]["scipy"] = (lambda: sq.apply(V), close("rotate"))
@@ -194,17 +194,42 @@ def _scalar_rows(repeat: int):
     vv = np.array(v)
     w = np.array([0.1, 0.2, -0.3])
     pairs = [
-        ("multiply", lambda: quat.mul_s(a, b), lambda: quat.multiply(aa, bb), lambda: quat.multiply(aa[None], bb[None])),
-        ("rotate", lambda: quat.rotate_s(a, v), lambda: quat.rotate(aa, vv), lambda: quat.rotate(aa[None], vv[None])),
-        ("normalize", lambda: quat.normalize_s(a), lambda: quat.normalize(aa), lambda: quat.normalize(aa[None])),
+        (
+            "multiply",
+            lambda: quat.mul_s(a, b),
+            lambda: quat.multiply(aa, bb),
+            lambda: quat.multiply(aa[None], bb[None]),
+        ),
+        (
+            "rotate",
+            lambda: quat.rotate_s(a, v),
+            lambda: quat.rotate(aa, vv),
+            lambda: quat.rotate(aa[None], vv[None]),
+        ),
+        (
+            "normalize",
+            lambda: quat.normalize_s(a),
+            lambda: quat.normalize(aa),
+            lambda: quat.normalize(aa[None]),
+        ),
         (
             "integrate",
             lambda: quat.integrate_s(a, 0.1, 0.2, -0.3, 0.001),
             lambda: quat.integrate(aa, w, 0.001),
             lambda: quat.integrate(aa[None], w[None], 0.001),
         ),
-        ("to_matrix", lambda: quat.to_matrix_s(a), lambda: quat.to_matrix(aa), lambda: quat.to_matrix(aa[None])),
-        ("slerp", lambda: quat.slerp_s(a, b, 0.3), lambda: quat.slerp(aa, bb, 0.3), lambda: quat.slerp(aa[None], bb[None], 0.3)),
+        (
+            "to_matrix",
+            lambda: quat.to_matrix_s(a),
+            lambda: quat.to_matrix(aa),
+            lambda: quat.to_matrix(aa[None]),
+        ),
+        (
+            "slerp",
+            lambda: quat.slerp_s(a, b, 0.3),
+            lambda: quat.slerp(aa, bb, 0.3),
+            lambda: quat.slerp(aa[None], bb[None], 0.3),
+        ),
     ]
     rows = []
     for name, s_fn, a_fn, k_fn in pairs:
@@ -267,10 +292,13 @@ def main(argv=None) -> int:
         ratio = lambda a, b: f"{r[a] / r[b]:.2f}x" if r[a] is not None and r[b] is not None else "—"  # noqa: E731
         print(
             f"{r['op']:16s}{r['n']:>9d} {cells[0]:>12s} {cells[1]:>12s} {cells[2]:>12s} {cells[3]:>12s}"
-            f" {ratio('scipy', 'ours'):>9s} {ratio('numpy-quaternion', 'ours'):>8s} {ratio('ours', 'ours_c'):>7s}"
+            f" {ratio('scipy', 'ours'):>9s} {ratio('numpy-quaternion', 'ours'):>8s}"
+            f" {ratio('ours', 'ours_c'):>7s}"
         )
     print()
-    head = f"{'scalar path':16s} {'*_s floats':>12s} {'array (4,)':>12s} {'array (1,4)':>12s} {'(1,4)/_s':>9s}"
+    head = (
+        f"{'scalar path':16s} {'*_s floats':>12s} {'array (4,)':>12s} {'array (1,4)':>12s} {'(1,4)/_s':>9s}"
+    )
     print(head)
     print("-" * len(head))
     for r in scalar:

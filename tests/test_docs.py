@@ -38,15 +38,16 @@ def test_readme_is_at_most_300_lines():
 
 
 def test_link_parser_finds_relative_targets_only():
-    text = ("[a](docs/x.md) [b](docs/y.md#part) ![c](img.png \"t\") [d](https://example.org)"
-            " [e](#here) `[f](not/a/link.md)`\n```\n[g](in/a/fence.md)\n```\n")
+    text = (
+        '[a](docs/x.md) [b](docs/y.md#part) ![c](img.png "t") [d](https://example.org)'
+        " [e](#here) `[f](not/a/link.md)`\n```\n[g](in/a/fence.md)\n```\n"
+    )
     assert relative_links(text) == ["docs/x.md", "docs/y.md", "img.png"]
 
 
 @pytest.mark.parametrize("page", [README, *DOCS], ids=lambda p: str(p.relative_to(REPO)))
 def test_relative_links_point_at_existing_files(page: Path):
-    missing = [t for t in relative_links(page.read_text(encoding="utf-8"))
-               if not (page.parent / t).exists()]
+    missing = [t for t in relative_links(page.read_text(encoding="utf-8")) if not (page.parent / t).exists()]
     assert not missing, f"{page.relative_to(REPO)} links to missing files: {missing}"
 
 

@@ -28,7 +28,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="python -m gimbalsim",
         description="Simulated twins of gimbalkit's hardware; each prints its port path "
-                    "as the first line of stdout and serves until terminated.")
+        "as the first line of stdout and serves until terminated.",
+    )
     sub = parser.add_subparsers(dest="command", metavar="SUBCOMMAND", required=True)
     for name, (module, help_text) in SUBCOMMANDS.items():
         p = sub.add_parser(name, help=help_text, description=help_text)

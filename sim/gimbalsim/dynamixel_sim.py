@@ -74,16 +74,35 @@ ERR1_CHECKSUM, ERR1_OVERLOAD, ERR1_INSTRUCTION = 16, 32, 64
 
 # Protocol-neutral rejection reasons, mapped to each protocol's error code below.
 _ACCESS, _RANGE, _LIMIT, _INSTRUCTION, _CHECKSUM, _LENGTH = (
-    "access", "range", "limit", "instruction", "checksum", "length")
-_ERR2 = {_ACCESS: ERR2_ACCESS, _RANGE: ERR2_RANGE, _LIMIT: ERR2_LIMIT,
-         _INSTRUCTION: ERR2_INSTRUCTION, _CHECKSUM: ERR2_CRC, _LENGTH: ERR2_LENGTH}
+    "access",
+    "range",
+    "limit",
+    "instruction",
+    "checksum",
+    "length",
+)
+_ERR2 = {
+    _ACCESS: ERR2_ACCESS,
+    _RANGE: ERR2_RANGE,
+    _LIMIT: ERR2_LIMIT,
+    _INSTRUCTION: ERR2_INSTRUCTION,
+    _CHECKSUM: ERR2_CRC,
+    _LENGTH: ERR2_LENGTH,
+}
 # 1.0 has no access or length error: out-of-table or read-only writes are range errors,
 # a goal outside the CW/CCW limits is the angle-limit error (AX-12A e-manual).
-_ERR1 = {_ACCESS: ERR1_RANGE, _RANGE: ERR1_RANGE, _LIMIT: ERR1_ANGLE,
-         _INSTRUCTION: ERR1_INSTRUCTION, _CHECKSUM: ERR1_CHECKSUM, _LENGTH: ERR1_INSTRUCTION}
+_ERR1 = {
+    _ACCESS: ERR1_RANGE,
+    _RANGE: ERR1_RANGE,
+    _LIMIT: ERR1_ANGLE,
+    _INSTRUCTION: ERR1_INSTRUCTION,
+    _CHECKSUM: ERR1_CHECKSUM,
+    _LENGTH: ERR1_INSTRUCTION,
+}
 
 
 # --------------------------------------------------------------------------- codec ---
+
 
 def _crc_table() -> tuple[int, ...]:
     # CRC-16/BUYPASS: poly 0x8005, init 0, no reflection, no final xor (hardware.md).
@@ -124,8 +143,14 @@ def unstuff(region: bytes) -> bytes:
     while i < n:
         b = region[i]
         out.append(b)
-        if b == 0xFD and len(out) >= 3 and out[-3] == 0xFF and out[-2] == 0xFF \
-                and i + 1 < n and region[i + 1] == 0xFD:
+        if (
+            b == 0xFD
+            and len(out) >= 3
+            and out[-3] == 0xFF
+            and out[-2] == 0xFF
+            and i + 1 < n
+            and region[i + 1] == 0xFD
+        ):
             i += 1
         i += 1
     return bytes(out)
@@ -296,6 +321,7 @@ class PacketReader:
 
 # ------------------------------------------------------------------ control tables ---
 
+
 @dataclass(frozen=True)
 class Item:
     """One control-table item: name, address, size in bytes, default, access."""
@@ -366,10 +392,10 @@ def _x_series(key, name, number, *, temp_limit, max_v, min_v, vel_limit, current
         Item("model_information", 2, 4, 0, writable=False),
         Item("firmware_version", 6, 1, 46, writable=False),
         Item("id", 7, 1, 1),
-        Item("baud_rate", 8, 1, 1),           # 1 = 57600 bps (hardware.md)
+        Item("baud_rate", 8, 1, 1),  # 1 = 57600 bps (hardware.md)
         Item("return_delay_time", 9, 1, 250),  # x 2 us (hardware.md)
         Item("drive_mode", 10, 1, 0),
-        Item("operating_mode", 11, 1, 3),      # 3 = position (hardware.md)
+        Item("operating_mode", 11, 1, 3),  # 3 = position (hardware.md)
         Item("secondary_id", 12, 1, 255),
         Item("protocol_type", 13, 1, 2),
         Item("homing_offset", 20, 4, 0, signed=True),
@@ -381,7 +407,7 @@ def _x_series(key, name, number, *, temp_limit, max_v, min_v, vel_limit, current
         Item("velocity_limit", 44, 4, vel_limit),
         Item("max_position_limit", 48, 4, 4095),
         Item("min_position_limit", 52, 4, 0),
-        Item("shutdown", 63, 1, 52),           # overheat | electrical shock | overload
+        Item("shutdown", 63, 1, 52),  # overheat | electrical shock | overload
         Item("torque_enable", 64, 1, 0),
         Item("led", 65, 1, 0),
         Item("status_return_level", 68, 1, 2),
@@ -414,56 +440,96 @@ def _x_series(key, name, number, *, temp_limit, max_v, min_v, vel_limit, current
     ]
     if current:  # XM430 has current control (Current Limit 38, Goal Current 102)
         items += [Item("current_limit", 38, 2, 1193), Item("goal_current", 102, 2, 0, signed=True)]
-    return ServoModel(key, name, number, 2.0, 46, 147, 64, tuple(items), 4096.0, (0, 4095),
-                      0.229, no_load_rpm)
+    return ServoModel(
+        key, name, number, 2.0, 46, 147, 64, tuple(items), 4096.0, (0, 4095), 0.229, no_load_rpm
+    )
 
 
 #: Supported models by key.
 MODELS: dict[str, ServoModel] = {
-    "xl430": _x_series("xl430", "XL430-W250", 1060, temp_limit=72, max_v=140, min_v=60,
-                       vel_limit=265, current=False, no_load_rpm=57.0),
-    "xm430": _x_series("xm430", "XM430-W350", 1020, temp_limit=80, max_v=160, min_v=95,
-                       vel_limit=200, current=True, no_load_rpm=46.0),
+    "xl430": _x_series(
+        "xl430",
+        "XL430-W250",
+        1060,
+        temp_limit=72,
+        max_v=140,
+        min_v=60,
+        vel_limit=265,
+        current=False,
+        no_load_rpm=57.0,
+    ),
+    "xm430": _x_series(
+        "xm430",
+        "XM430-W350",
+        1020,
+        temp_limit=80,
+        max_v=160,
+        min_v=95,
+        vel_limit=200,
+        current=True,
+        no_load_rpm=46.0,
+    ),
     # AX-12A rows from hardware.md: 3, 4, 6, 8, 24, 25, 30, 32, 36, 38, 46; the rest e-manual.
-    "ax12": ServoModel("ax12", "AX-12A", 12, 1.0, 24, 50, 24, (
-        Item("model_number", 0, 2, 12, writable=False),
-        Item("firmware_version", 2, 1, 24, writable=False),
-        Item("id", 3, 1, 1),
-        Item("baud_rate", 4, 1, 1),            # 2 Mbps / (1 + 1) = 1 Mbps
-        Item("return_delay_time", 5, 1, 250),  # x 2 us
-        Item("cw_angle_limit", 6, 2, 0),
-        Item("ccw_angle_limit", 8, 2, 1023),
-        Item("temperature_limit", 11, 1, 70),
-        Item("min_voltage_limit", 12, 1, 60),
-        Item("max_voltage_limit", 13, 1, 140),
-        Item("max_torque", 14, 2, 1023),
-        Item("status_return_level", 16, 1, 2),
-        Item("alarm_led", 17, 1, 36),
-        Item("shutdown", 18, 1, 36),           # overheat | overload
-        Item("torque_enable", 24, 1, 0),
-        Item("led", 25, 1, 0),
-        Item("cw_compliance_margin", 26, 1, 1),
-        Item("ccw_compliance_margin", 27, 1, 1),
-        Item("cw_compliance_slope", 28, 1, 32),
-        Item("ccw_compliance_slope", 29, 1, 32),
-        Item("goal_position", 30, 2, 512),
-        Item("moving_speed", 32, 2, 0),
-        Item("torque_limit", 34, 2, 1023),
-        Item("present_position", 36, 2, 512, writable=False),
-        Item("present_speed", 38, 2, 0, writable=False),
-        Item("present_load", 40, 2, 0, writable=False),
-        Item("present_voltage", 42, 1, 120, writable=False),
-        Item("present_temperature", 43, 1, 30, writable=False),
-        Item("registered", 44, 1, 0, writable=False),
-        Item("moving", 46, 1, 0, writable=False),
-        Item("lock", 47, 1, 0),
-        Item("punch", 48, 2, 32),
-    ), 1024.0 * 360.0 / 300.0, (0, 1023), 0.111, 59.0),
+    "ax12": ServoModel(
+        "ax12",
+        "AX-12A",
+        12,
+        1.0,
+        24,
+        50,
+        24,
+        (
+            Item("model_number", 0, 2, 12, writable=False),
+            Item("firmware_version", 2, 1, 24, writable=False),
+            Item("id", 3, 1, 1),
+            Item("baud_rate", 4, 1, 1),  # 2 Mbps / (1 + 1) = 1 Mbps
+            Item("return_delay_time", 5, 1, 250),  # x 2 us
+            Item("cw_angle_limit", 6, 2, 0),
+            Item("ccw_angle_limit", 8, 2, 1023),
+            Item("temperature_limit", 11, 1, 70),
+            Item("min_voltage_limit", 12, 1, 60),
+            Item("max_voltage_limit", 13, 1, 140),
+            Item("max_torque", 14, 2, 1023),
+            Item("status_return_level", 16, 1, 2),
+            Item("alarm_led", 17, 1, 36),
+            Item("shutdown", 18, 1, 36),  # overheat | overload
+            Item("torque_enable", 24, 1, 0),
+            Item("led", 25, 1, 0),
+            Item("cw_compliance_margin", 26, 1, 1),
+            Item("ccw_compliance_margin", 27, 1, 1),
+            Item("cw_compliance_slope", 28, 1, 32),
+            Item("ccw_compliance_slope", 29, 1, 32),
+            Item("goal_position", 30, 2, 512),
+            Item("moving_speed", 32, 2, 0),
+            Item("torque_limit", 34, 2, 1023),
+            Item("present_position", 36, 2, 512, writable=False),
+            Item("present_speed", 38, 2, 0, writable=False),
+            Item("present_load", 40, 2, 0, writable=False),
+            Item("present_voltage", 42, 1, 120, writable=False),
+            Item("present_temperature", 43, 1, 30, writable=False),
+            Item("registered", 44, 1, 0, writable=False),
+            Item("moving", 46, 1, 0, writable=False),
+            Item("lock", 47, 1, 0),
+            Item("punch", 48, 2, 32),
+        ),
+        1024.0 * 360.0 / 300.0,
+        (0, 1023),
+        0.111,
+        59.0,
+    ),
 }
 
 # X-series Baud Rate codes (hardware.md) and the AX-12A formula 2 Mbps / (value + 1).
-X_BAUD_CODES = {0: 9600, 1: 57600, 2: 115200, 3: 1_000_000, 4: 2_000_000, 5: 3_000_000,
-                6: 4_000_000, 7: 4_500_000}
+X_BAUD_CODES = {
+    0: 9600,
+    1: 57600,
+    2: 115200,
+    3: 1_000_000,
+    4: 2_000_000,
+    5: 3_000_000,
+    6: 4_000_000,
+    7: 4_500_000,
+}
 X_OPERATING_MODES = (0, 1, 3, 4, 5, 16)
 
 
@@ -473,8 +539,7 @@ def baud_code(model: ServoModel, baud: int) -> int:
         for code, rate in X_BAUD_CODES.items():
             if rate == baud:
                 return code
-        raise ValueError(f"{model.name} has no baud rate {baud}; choose from "
-                         f"{sorted(X_BAUD_CODES.values())}")
+        raise ValueError(f"{model.name} has no baud rate {baud}; choose from {sorted(X_BAUD_CODES.values())}")
     code = round(2_000_000 / baud) - 1
     if not 0 <= code <= 254 or abs(2_000_000 / (code + 1) - baud) / baud > 0.03:
         raise ValueError(f"{model.name} cannot run at {baud} bps (2 Mbps / (n + 1))")
@@ -489,6 +554,7 @@ def baud_of(model: ServoModel, code: int) -> float:
 
 
 # -------------------------------------------------------------------------- servos ---
+
 
 @dataclass
 class ServoFaults:
@@ -523,9 +589,11 @@ def _locked(method):
     """Run ``method`` under the servo's own lock (the bus thread and a rig model or test
     may touch one servo at once; two concurrent advance() calls would integrate the
     same interval twice)."""
+
     def wrapper(self, *args, **kwargs):
         with self._lock:
             return method(self, *args, **kwargs)
+
     wrapper.__name__, wrapper.__doc__ = method.__name__, method.__doc__
     return wrapper
 
@@ -547,8 +615,9 @@ class SimServo:
     #: Integration step of the motion model, s.
     STEP = 0.001
 
-    def __init__(self, model: ServoModel | str, servo_id: int, *, position: float | None = None,
-                 clock=time.monotonic) -> None:
+    def __init__(
+        self, model: ServoModel | str, servo_id: int, *, position: float | None = None, clock=time.monotonic
+    ) -> None:
         self.model = MODELS[model] if isinstance(model, str) else model
         if not 0 <= servo_id <= MAX_ID:
             raise ValueError(f"servo id {servo_id} is outside 0..{MAX_ID}")
@@ -563,8 +632,7 @@ class SimServo:
         self._lock = threading.RLock()
         self._timed: tuple[float, float] | None = None  # time-based profile of the move
         self.faults = ServoFaults()
-        self._pos = float(self.model.item("present_position").default if position is None
-                          else position)
+        self._pos = float(self.model.item("present_position").default if position is None else position)
         self._vel = 0.0  # raw position units per second
         self._t = clock()
         self._t0 = self._t
@@ -581,14 +649,14 @@ class SimServo:
                 self._store(it, it.default)
 
     def _store(self, it: Item, value: int) -> None:
-        self.mem[it.address:it.address + it.size] = int(value).to_bytes(
-            it.size, "little", signed=it.signed and value < 0)
+        self.mem[it.address : it.address + it.size] = int(value).to_bytes(
+            it.size, "little", signed=it.signed and value < 0
+        )
 
     def get(self, name: str) -> int:
         """Value of item ``name`` (sign-converted where the item is signed)."""
         it = self._items[name]
-        return int.from_bytes(self.mem[it.address:it.address + it.size], "little",
-                              signed=it.signed)
+        return int.from_bytes(self.mem[it.address : it.address + it.size], "little", signed=it.signed)
 
     def set(self, name: str, value: int) -> None:
         """Store ``value`` in item ``name`` directly (no access rules: a test back door)."""
@@ -610,7 +678,7 @@ class SimServo:
         if length < 1 or address < 0 or address + length > self.model.table_size:
             return b"", _ACCESS
         self.advance()
-        return bytes(self.mem[address:address + length]), None
+        return bytes(self.mem[address : address + length]), None
 
     @_locked
     def write_bytes(self, address: int, data: bytes) -> str | None:
@@ -623,13 +691,13 @@ class SimServo:
         n = len(data)
         if n < 1 or address < 0 or address + n > self.model.table_size:
             return _ACCESS
-        if not all(self._owner[address:address + n]):
+        if not all(self._owner[address : address + n]):
             return _ACCESS
         if self.model.protocol == 2.0 and address < self.model.eeprom_end and self.torque:
             return _ACCESS
         self.advance()
         new = bytearray(self.mem)
-        new[address:address + n] = data
+        new[address : address + n] = data
         reason = self._validate(new, address, n)
         if reason is not None:
             return reason
@@ -670,8 +738,7 @@ class SimServo:
     def _validate(self, new: bytearray, address: int, n: int) -> str | None:
         def val(name):
             it = self._items[name]
-            return int.from_bytes(new[it.address:it.address + it.size], "little",
-                                  signed=it.signed)
+            return int.from_bytes(new[it.address : it.address + it.size], "little", signed=it.signed)
 
         def hit(name):
             return self._touched(address, n, name)
@@ -685,8 +752,9 @@ class SimServo:
                 return _RANGE
             if hit("baud_rate") and val("baud_rate") not in X_BAUD_CODES:
                 return _RANGE
-            if (hit("profile_velocity") or hit("profile_acceleration")) and \
-                    (val("profile_velocity") > 32767 or val("profile_acceleration") > 32767):
+            if (hit("profile_velocity") or hit("profile_acceleration")) and (
+                val("profile_velocity") > 32767 or val("profile_acceleration") > 32767
+            ):
                 return _RANGE
             if hit("goal_position") and self.get("operating_mode") == 3:
                 if not val("min_position_limit") <= val("goal_position") <= val("max_position_limit"):
@@ -695,12 +763,19 @@ class SimServo:
                 if abs(val("goal_position")) > 1_048_575:
                     return _RANGE
         else:
-            for name in ("goal_position", "cw_angle_limit", "ccw_angle_limit", "moving_speed",
-                         "torque_limit", "max_torque"):
+            for name in (
+                "goal_position",
+                "cw_angle_limit",
+                "ccw_angle_limit",
+                "moving_speed",
+                "torque_limit",
+                "max_torque",
+            ):
                 if hit(name) and val(name) > 1023:
                     return _RANGE
-            if hit("goal_position") and not val("cw_angle_limit") <= val("goal_position") \
-                    <= val("ccw_angle_limit"):
+            if hit("goal_position") and not val("cw_angle_limit") <= val("goal_position") <= val(
+                "ccw_angle_limit"
+            ):
                 return _LIMIT
         return None
 
@@ -713,8 +788,7 @@ class SimServo:
         if m.protocol == 2.0 and self.get("drive_mode") & 0x04:
             if self._timed is not None:
                 return self._timed
-            return min(self.get("velocity_limit") * m.speed_unit_rpm, m.no_load_rpm) * per_rpm, \
-                math.inf
+            return min(self.get("velocity_limit") * m.speed_unit_rpm, m.no_load_rpm) * per_rpm, math.inf
         if m.protocol == 2.0:
             # Profile Velocity 0.229 rpm/unit, 0 = unlimited (capped by Velocity Limit);
             # Profile Acceleration 214.577 rev/min^2 per unit, 0 = unlimited (hardware.md).
@@ -742,8 +816,9 @@ class SimServo:
             if mode in (3, 4, 5):
                 self._move_to(float(self.get("goal_position")), vmax, amax, dt_total)
             elif mode == 1:
-                goal_v = self.get("goal_velocity") * self.model.speed_unit_rpm \
-                    * self.model.ticks_per_rev / 60.0
+                goal_v = (
+                    self.get("goal_velocity") * self.model.speed_unit_rpm * self.model.ticks_per_rev / 60.0
+                )
                 goal_v = max(-vmax, min(vmax, goal_v))
                 self._spin(goal_v, amax, dt_total)
             else:  # PWM / current modes are not simulated: the horn coasts to rest
@@ -803,11 +878,13 @@ class SimServo:
     def _publish(self) -> None:
         """Copy the motion state into the read-only registers."""
         m = self.model
-        moving = int(abs(self._vel) > 0.0 or abs(self.get("goal_position") - self._pos) >= 1.0
-                     and self.torque)
+        moving = int(
+            abs(self._vel) > 0.0 or abs(self.get("goal_position") - self._pos) >= 1.0 and self.torque
+        )
         units = self._vel * 60.0 / m.ticks_per_rev / m.speed_unit_rpm
-        self.set("present_position", round(self._pos) if m.protocol == 2.0 else
-                 max(0, min(1023, round(self._pos))))
+        self.set(
+            "present_position", round(self._pos) if m.protocol == 2.0 else max(0, min(1023, round(self._pos)))
+        )
         self.set("moving", moving)
         if m.protocol == 2.0:
             self.set("present_velocity", round(units))
@@ -876,9 +953,28 @@ class SimServo:
 
 # ----------------------------------------------------------------------------- bus ---
 
+
 def _termios_speeds() -> dict[int, int]:
-    rates = (9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 576000, 921600,
-             1000000, 1152000, 1500000, 2000000, 2500000, 3000000, 3500000, 4000000)
+    rates = (
+        9600,
+        19200,
+        38400,
+        57600,
+        115200,
+        230400,
+        460800,
+        500000,
+        576000,
+        921600,
+        1000000,
+        1152000,
+        1500000,
+        2000000,
+        2500000,
+        3000000,
+        3500000,
+        4000000,
+    )
     return {getattr(termios, f"B{r}"): r for r in rates if hasattr(termios, f"B{r}")}
 
 
@@ -920,9 +1016,17 @@ class DynamixelBusSim:
         ``packets``, ``bad_checksums``, ``garbage_bytes``, ``replies``.
     """
 
-    def __init__(self, ids=(1,), *, model: str = "xl430", models: dict | None = None,
-                 baud: int = 1_000_000, check_baud: bool = True, wire_time: bool = False,
-                 clock=time.monotonic) -> None:
+    def __init__(
+        self,
+        ids=(1,),
+        *,
+        model: str = "xl430",
+        models: dict | None = None,
+        baud: int = 1_000_000,
+        check_baud: bool = True,
+        wire_time: bool = False,
+        clock=time.monotonic,
+    ) -> None:
         models = dict(models or {})
         ids = [int(i) for i in ids]
         if not ids:
@@ -955,7 +1059,7 @@ class DynamixelBusSim:
 
     # -- lifecycle ------------------------------------------------------------------
 
-    def start(self) -> "DynamixelBusSim":
+    def start(self) -> DynamixelBusSim:
         """Open the pty and start serving; returns ``self``."""
         if self._thread is not None:
             return self
@@ -964,8 +1068,7 @@ class DynamixelBusSim:
         self.port = os.ttyname(self._slave)
         self._wake_r, self._wake_w = os.pipe()
         self._stopping = False
-        self._thread = threading.Thread(target=self._serve, name=f"dxl-sim {self.port}",
-                                        daemon=True)
+        self._thread = threading.Thread(target=self._serve, name=f"dxl-sim {self.port}", daemon=True)
         self._thread.start()
         return self
 
@@ -984,7 +1087,7 @@ class DynamixelBusSim:
                 pass
         self._master = self._slave = self._wake_r = self._wake_w = -1
 
-    def __enter__(self) -> "DynamixelBusSim":
+    def __enter__(self) -> DynamixelBusSim:
         return self.start()
 
     def __exit__(self, *exc) -> None:
@@ -1005,8 +1108,14 @@ class DynamixelBusSim:
         with self._lock:
             return sorted(s.servo_id for s in self.servos.values())
 
-    def inject(self, servo_id: int, *, no_reply: int | bool | None = None,
-               corrupt: int | bool | None = None, hardware_error: int | None = None) -> None:
+    def inject(
+        self,
+        servo_id: int,
+        *,
+        no_reply: int | bool | None = None,
+        corrupt: int | bool | None = None,
+        hardware_error: int | None = None,
+    ) -> None:
         """Inject faults into one servo (see :class:`ServoFaults`; True means always)."""
         with self._lock:
             f = self.servo(servo_id).faults
@@ -1085,8 +1194,9 @@ class DynamixelBusSim:
         rate = baud_of(servo.model, servo.get("baud_rate"))
         return rate > 0 and abs(rate - line) / line <= 0.03
 
-    def _reply(self, servo: SimServo, error: int, params: bytes = b"",
-               reply_id: int | None = None) -> list[tuple[float, bytes]]:
+    def _reply(
+        self, servo: SimServo, error: int, params: bytes = b"", reply_id: int | None = None
+    ) -> list[tuple[float, bytes]]:
         """A status from ``servo`` with its delay, after applying reply faults."""
         error |= servo.status_error()
         sid = servo.servo_id if reply_id is None else reply_id
@@ -1136,8 +1246,7 @@ class DynamixelBusSim:
                 return []  # 1.0 has no broadcast ping reply
             for s in sorted(targets, key=lambda s: s.servo_id):
                 s.advance()
-                params = (bytes([s.model.number & 0xFF, s.model.number >> 8, s.model.firmware])
-                          if v2 else b"")
+                params = bytes([s.model.number & 0xFF, s.model.number >> 8, s.model.firmware]) if v2 else b""
                 out += self._reply(s, 0, params)
             return out
         if inst == READ:
@@ -1175,13 +1284,13 @@ class DynamixelBusSim:
                 return []
             addr = p[0] | (p[1] << 8) if v2 else p[0]
             length = p[2] | (p[3] << 8) if v2 else p[1]
-            body = p[2 * na:]
+            body = p[2 * na :]
             if length < 1 or len(body) % (length + 1):
                 return []  # malformed: every servo ignores it (no reply to a broadcast)
             for k in range(0, len(body), length + 1):
                 s = by_id.get(body[k])
                 if s is not None:
-                    s.write_bytes(addr, body[k + 1:k + 1 + length])
+                    s.write_bytes(addr, body[k + 1 : k + 1 + length])
             return []
         if inst == SYNC_READ and broadcast and v2:
             if len(p) < 5:
@@ -1219,20 +1328,35 @@ class DynamixelBusSim:
 
 # ----------------------------------------------------------------------------- CLI ---
 
+
 def add_arguments(parser) -> None:
     """Options of ``python -m gimbalsim dynamixel``."""
-    parser.add_argument("--ids", default="1,2",
-                        help="comma-separated servo IDs on the bus (default 1,2)")
-    parser.add_argument("--protocol", choices=("1.0", "2.0"), default=None,
-                        help="protocol; default follows --model (2.0 for X series)")
-    parser.add_argument("--model", choices=sorted(MODELS), default=None,
-                        help="servo model (default xl430, or ax12 with --protocol 1.0)")
-    parser.add_argument("--baud", type=int, default=1_000_000,
-                        help="baud rate the servos are set to, bps (default 1000000)")
-    parser.add_argument("--return-delay", type=int, default=None, metavar="UNITS",
-                        help="Return Delay Time register, x 2 us (default: model's 250)")
-    parser.add_argument("--wire-time", action="store_true",
-                        help="also wait each reply's time on the wire at the servo's baud")
+    parser.add_argument("--ids", default="1,2", help="comma-separated servo IDs on the bus (default 1,2)")
+    parser.add_argument(
+        "--protocol",
+        choices=("1.0", "2.0"),
+        default=None,
+        help="protocol; default follows --model (2.0 for X series)",
+    )
+    parser.add_argument(
+        "--model",
+        choices=sorted(MODELS),
+        default=None,
+        help="servo model (default xl430, or ax12 with --protocol 1.0)",
+    )
+    parser.add_argument(
+        "--baud", type=int, default=1_000_000, help="baud rate the servos are set to, bps (default 1000000)"
+    )
+    parser.add_argument(
+        "--return-delay",
+        type=int,
+        default=None,
+        metavar="UNITS",
+        help="Return Delay Time register, x 2 us (default: model's 250)",
+    )
+    parser.add_argument(
+        "--wire-time", action="store_true", help="also wait each reply's time on the wire at the servo's baud"
+    )
 
 
 def run(args) -> int:
@@ -1244,12 +1368,12 @@ def run(args) -> int:
         return 2
     model = args.model or ("ax12" if args.protocol == "1.0" else "xl430")
     if args.protocol is not None and float(args.protocol) != MODELS[model].protocol:
-        print(f"--model {model} speaks Protocol {MODELS[model].protocol}, not {args.protocol}",
-              file=sys.stderr)
+        print(
+            f"--model {model} speaks Protocol {MODELS[model].protocol}, not {args.protocol}", file=sys.stderr
+        )
         return 2
     try:
-        sim = DynamixelBusSim(ids, model=model, baud=args.baud,
-                              wire_time=getattr(args, "wire_time", False))
+        sim = DynamixelBusSim(ids, model=model, baud=args.baud, wire_time=getattr(args, "wire_time", False))
     except ValueError as exc:
         print(f"dynamixel: {exc}", file=sys.stderr)
         return 2
@@ -1261,8 +1385,12 @@ def run(args) -> int:
         signal.signal(sig, lambda *_: stop.set())
     with sim:
         print(sim.port, flush=True)
-        print(f"# {len(ids)} x {MODELS[model].name} (Protocol {MODELS[model].protocol}) "
-              f"ids {','.join(map(str, ids))} at {args.baud} bps", file=sys.stderr, flush=True)
+        print(
+            f"# {len(ids)} x {MODELS[model].name} (Protocol {MODELS[model].protocol}) "
+            f"ids {','.join(map(str, ids))} at {args.baud} bps",
+            file=sys.stderr,
+            flush=True,
+        )
         while not stop.wait(0.2):
             pass
     return 0

@@ -177,7 +177,7 @@ class ImuModel:
     seed: int | None = 0
 
     @classmethod
-    def typical_mems(cls, seed: int | None = 0, gyr_bias=(0.01, -0.008, 0.005)) -> "ImuModel":
+    def typical_mems(cls, seed: int | None = 0, gyr_bias=(0.01, -0.008, 0.005)) -> ImuModel:
         """A consumer MEMS IMU (MPU-6050/ICM-20948 class) with a magnetometer.
 
         Gyro: 0.005 °/s/√Hz noise (MPU-6050 datasheet), the given constant bias (rad/s,
@@ -188,12 +188,20 @@ class ImuModel:
         """
         g = 9.81
         return cls(
-            gyr=SensorErrors(noise_density=math.radians(0.005), bias=gyr_bias,
-                             bias_random_walk=0.0005, full_scale=math.radians(2000.0),
-                             resolution=math.radians(2000.0) / 32768),
-            acc=SensorErrors(noise_density=400e-6 * g, bias=(0.05, -0.03, 0.04),
-                             scale=(0.005, -0.004, 0.003), full_scale=16 * g,
-                             resolution=16 * g / 32768),
+            gyr=SensorErrors(
+                noise_density=math.radians(0.005),
+                bias=gyr_bias,
+                bias_random_walk=0.0005,
+                full_scale=math.radians(2000.0),
+                resolution=math.radians(2000.0) / 32768,
+            ),
+            acc=SensorErrors(
+                noise_density=400e-6 * g,
+                bias=(0.05, -0.03, 0.04),
+                scale=(0.005, -0.004, 0.003),
+                full_scale=16 * g,
+                resolution=16 * g / 32768,
+            ),
             mag=SensorErrors(noise_density=0.03, resolution=0.15, full_scale=4900.0),
             seed=seed,
         )
@@ -228,8 +236,7 @@ class ImuModel:
         g, gb = self.gyr.apply(gyr, traj.rate, rng)
         a, ab = self.acc.apply(acc, traj.rate, rng)
         m, mb = self.mag.apply(mag, traj.rate, rng)
-        return ImuSamples(t=t, gyr=g, acc=a, mag=m, gyr_bias=gb, acc_bias=ab, mag_bias=mb,
-                          rate=traj.rate)
+        return ImuSamples(t=t, gyr=g, acc=a, mag=m, gyr_bias=gb, acc_bias=ab, mag_bias=mb, rate=traj.rate)
 
 
 __all__ = ["ImuModel", "ImuSamples", "SensorErrors"]

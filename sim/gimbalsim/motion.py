@@ -33,13 +33,20 @@ rate: ``gyr[k]`` is the exact rate at ``t[k]``, ``quat[k]`` the orientation at `
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from typing import Sequence
 
 import numpy as np
 
 from gimbalkit.quat import (
-    conjugate, from_axis_angle_s, from_rotvec, mul_s, multiply, normalize, normalize_s, rotate,
+    conjugate,
+    from_axis_angle_s,
+    from_rotvec,
+    mul_s,
+    multiply,
+    normalize,
+    normalize_s,
+    rotate,
 )
 
 #: Gravity magnitude used by the generators, m/s².
@@ -71,8 +78,13 @@ class EarthField:
     def vector(self) -> np.ndarray:
         """The field in ENU, µT, shape (3,)."""
         h = self.strength * math.cos(self.dip)
-        return np.array([h * math.sin(self.declination), h * math.cos(self.declination),
-                         -self.strength * math.sin(self.dip)])
+        return np.array(
+            [
+                h * math.sin(self.declination),
+                h * math.cos(self.declination),
+                -self.strength * math.sin(self.dip),
+            ]
+        )
 
 
 @dataclass
@@ -184,9 +196,19 @@ def _finish(t, quat, gyr, pos, acc_world, field_model, gravity, rate):
     acc = rotate(to_sensor, f_world)
     mag = rotate(to_sensor, field_model.vector())
     at_rest = (np.linalg.norm(gyr, axis=1) < 1e-12) & (np.linalg.norm(acc_world, axis=1) < 1e-12)
-    return Trajectory(t=t, quat=quat, gyr=gyr, acc=acc, mag=mag, pos=pos, at_rest=at_rest,
-                      mag_disturbed=np.zeros(t.size, dtype=bool), rate=float(rate),
-                      earth_field=field_model, gravity=gravity)
+    return Trajectory(
+        t=t,
+        quat=quat,
+        gyr=gyr,
+        acc=acc,
+        mag=mag,
+        pos=pos,
+        at_rest=at_rest,
+        mag_disturbed=np.zeros(t.size, dtype=bool),
+        rate=float(rate),
+        earth_field=field_model,
+        gravity=gravity,
+    )
 
 
 def _check_rate(rate, duration):
@@ -197,11 +219,22 @@ def _check_rate(rate, duration):
 
 
 # --------------------------------------------------------------------------- random
-def random_motion(duration: float, rate: float, seed: int = 0, *, rms_rate: float = 1.0,
-                  max_frequency: float = 1.0, first_rest: float = 2.0, rest_every: float = 10.0,
-                  rest_duration: float = 2.0, ramp: float = 0.5, translation: float = 0.0,
-                  start=None, field_model: EarthField | None = None,
-                  gravity: float = GRAVITY) -> Trajectory:
+def random_motion(
+    duration: float,
+    rate: float,
+    seed: int = 0,
+    *,
+    rms_rate: float = 1.0,
+    max_frequency: float = 1.0,
+    first_rest: float = 2.0,
+    rest_every: float = 10.0,
+    rest_duration: float = 2.0,
+    ramp: float = 0.5,
+    translation: float = 0.0,
+    start=None,
+    field_model: EarthField | None = None,
+    gravity: float = GRAVITY,
+) -> Trajectory:
     """Smooth random rotation (and translation) with rests, reproducible from ``seed``.
 
     Parameters
@@ -248,7 +281,7 @@ def random_motion(duration: float, rate: float, seed: int = 0, *, rms_rate: floa
     phases = rng.uniform(0.0, 2.0 * np.pi, size=(3, ncomp))
     amps = rng.uniform(0.5, 1.0, size=(3, ncomp))
     # Σ a sin has mean square Σ a²/2; scale each axis to the requested RMS.
-    amps *= rms_rate / np.sqrt(0.5 * np.sum(amps ** 2, axis=1, keepdims=True))
+    amps *= rms_rate / np.sqrt(0.5 * np.sum(amps**2, axis=1, keepdims=True))
     period = rest_every + rest_duration
 
     def envelope(tt):
@@ -331,8 +364,13 @@ class Turn:
     frame: str = "sensor"
 
 
-def scripted_motion(segments: Sequence, rate: float, start=(1.0, 0.0, 0.0, 0.0),
-                    field_model: EarthField | None = None, gravity: float = GRAVITY) -> Trajectory:
+def scripted_motion(
+    segments: Sequence,
+    rate: float,
+    start=(1.0, 0.0, 0.0, 0.0),
+    field_model: EarthField | None = None,
+    gravity: float = GRAVITY,
+) -> Trajectory:
     """A trajectory from :class:`Rest` and :class:`Turn` segments played one after another.
 
     Parameters
@@ -422,8 +460,7 @@ class MagneticDisturbance:
     ramp: float = 0.5
 
 
-def apply_magnetic_disturbances(traj: Trajectory,
-                                disturbances: Sequence[MagneticDisturbance]) -> Trajectory:
+def apply_magnetic_disturbances(traj: Trajectory, disturbances: Sequence[MagneticDisturbance]) -> Trajectory:
     """A copy of ``traj`` whose ``mag`` includes the given disturbances.
 
     Parameters
@@ -455,6 +492,16 @@ def apply_magnetic_disturbances(traj: Trajectory,
     return replace(traj, mag=mag, mag_disturbed=flag)
 
 
-__all__ = ["GRAVITY", "INTERNAL_RATE", "EarthField", "MagneticDisturbance", "Rest", "Trajectory",
-           "Turn", "apply_magnetic_disturbances", "integrate_rate", "random_motion",
-           "scripted_motion"]
+__all__ = [
+    "GRAVITY",
+    "INTERNAL_RATE",
+    "EarthField",
+    "MagneticDisturbance",
+    "Rest",
+    "Trajectory",
+    "Turn",
+    "apply_magnetic_disturbances",
+    "integrate_rate",
+    "random_motion",
+    "scripted_motion",
+]

@@ -73,24 +73,43 @@ class HandheldMotion:
         Multiplies every amplitude (0 = still).
     """
 
-    def __init__(self, seed: int = 1, rest: float = 2.0, ramp: float = 1.0,
-                 heading: float = math.radians(30.0), yaw_amplitude: float = math.radians(35.0),
-                 yaw_period: float = 12.0, sway: float = math.radians(6.0),
-                 jitter: float = math.radians(1.2), step_hz: float = 1.8, bob: float = 1.2,
-                 scale: float = 1.0):
+    def __init__(
+        self,
+        seed: int = 1,
+        rest: float = 2.0,
+        ramp: float = 1.0,
+        heading: float = math.radians(30.0),
+        yaw_amplitude: float = math.radians(35.0),
+        yaw_period: float = 12.0,
+        sway: float = math.radians(6.0),
+        jitter: float = math.radians(1.2),
+        step_hz: float = 1.8,
+        bob: float = 1.2,
+        scale: float = 1.0,
+    ):
         rng = np.random.default_rng(seed)
         self.rest, self.ramp, self.heading = float(rest), float(ramp), float(heading)
         s = float(scale)
         f_step = step_hz * (1.0 + 0.05 * rng.uniform(-1, 1))
         ph = rng.uniform(0, 2 * math.pi, size=16)
         # (amplitude rad, frequency Hz, phase) per axis: yaw, pitch, roll.
-        self._yaw = [(s * yaw_amplitude, 1.0 / yaw_period, ph[0]),
-                     (s * 0.3 * yaw_amplitude, 2.3 / yaw_period, ph[1]),
-                     (s * 0.5 * jitter, f_step / 2.0, ph[2])]
-        self._pitch = [(s * sway, 0.31, ph[3]), (s * 0.5 * sway, 0.77, ph[4]),
-                       (s * jitter, f_step, ph[5]), (s * 0.4 * jitter, 2 * f_step, ph[6])]
-        self._roll = [(s * sway, 0.23, ph[7]), (s * 0.6 * sway, 0.59, ph[8]),
-                      (s * jitter, f_step / 2.0, ph[9]), (s * 0.5 * jitter, 1.5 * f_step, ph[10])]
+        self._yaw = [
+            (s * yaw_amplitude, 1.0 / yaw_period, ph[0]),
+            (s * 0.3 * yaw_amplitude, 2.3 / yaw_period, ph[1]),
+            (s * 0.5 * jitter, f_step / 2.0, ph[2]),
+        ]
+        self._pitch = [
+            (s * sway, 0.31, ph[3]),
+            (s * 0.5 * sway, 0.77, ph[4]),
+            (s * jitter, f_step, ph[5]),
+            (s * 0.4 * jitter, 2 * f_step, ph[6]),
+        ]
+        self._roll = [
+            (s * sway, 0.23, ph[7]),
+            (s * 0.6 * sway, 0.59, ph[8]),
+            (s * jitter, f_step / 2.0, ph[9]),
+            (s * 0.5 * jitter, 1.5 * f_step, ph[10]),
+        ]
         self._bob = [(s * bob, f_step, ph[11]), (s * 0.3 * bob, 2 * f_step, ph[12])]
         self._sideways = [(s * 0.4 * bob, f_step / 2.0, ph[13])]
 
@@ -135,9 +154,12 @@ class HandheldMotion:
         ``ω_b = (φ' - ψ' sinθ, θ' cosφ + ψ' cosθ sinφ, -θ' sinφ + ψ' cosθ cosφ)``.
         """
         (yaw, pitch, roll), (dyaw, dpitch, droll) = self.angles(t)
-        q = quat.mul_s(quat.mul_s(quat.from_axis_angle_s((0.0, 0.0, 1.0), yaw),
-                                  quat.from_axis_angle_s((0.0, 1.0, 0.0), pitch)),
-                       quat.from_axis_angle_s((1.0, 0.0, 0.0), roll))
+        q = quat.mul_s(
+            quat.mul_s(
+                quat.from_axis_angle_s((0.0, 0.0, 1.0), yaw), quat.from_axis_angle_s((0.0, 1.0, 0.0), pitch)
+            ),
+            quat.from_axis_angle_s((1.0, 0.0, 0.0), roll),
+        )
         sp, cp = math.sin(pitch), math.cos(pitch)
         sr, cr = math.sin(roll), math.cos(roll)
         w = (droll - dyaw * sp, dpitch * cr + dyaw * cp * sr, -dpitch * sr + dyaw * cp * cr)
@@ -273,14 +295,20 @@ class PointingErrorMeter:
     def summary(self) -> dict:
         """RMS and max error after the warm-up, degrees, and the heading alignment used."""
         if not self.errors:
-            return {"pointing_error_rms_deg": None, "pointing_error_max_deg": None,
-                    "pointing_error_p95_deg": None, "pointing_samples": 0}
+            return {
+                "pointing_error_rms_deg": None,
+                "pointing_error_max_deg": None,
+                "pointing_error_p95_deg": None,
+                "pointing_samples": 0,
+            }
         e = np.asarray(self.errors)
-        return {"pointing_error_rms_deg": float(np.sqrt(np.mean(e * e))),
-                "pointing_error_max_deg": float(e.max()),
-                "pointing_error_p95_deg": float(np.percentile(e, 95)),
-                "pointing_samples": int(e.size),
-                "heading_alignment_deg": math.degrees(self.align_yaw)}
+        return {
+            "pointing_error_rms_deg": float(np.sqrt(np.mean(e * e))),
+            "pointing_error_max_deg": float(e.max()),
+            "pointing_error_p95_deg": float(np.percentile(e, 95)),
+            "pointing_samples": int(e.size),
+            "heading_alignment_deg": math.degrees(self.align_yaw),
+        }
 
 
 class MotionImuSource(Source):
@@ -301,9 +329,18 @@ class MotionImuSource(Source):
     seed : int
     """
 
-    def __init__(self, truth: RigTruth, clock, rate: float = 200.0, gyro_bias=(0.0, 0.0, 0.0),
-                 gyro_noise: float = 0.0, acc_noise: float = 0.0, mag_noise: float = 0.0,
-                 with_mag: bool = False, seed: int = 0):
+    def __init__(
+        self,
+        truth: RigTruth,
+        clock,
+        rate: float = 200.0,
+        gyro_bias=(0.0, 0.0, 0.0),
+        gyro_noise: float = 0.0,
+        acc_noise: float = 0.0,
+        mag_noise: float = 0.0,
+        with_mag: bool = False,
+        seed: int = 0,
+    ):
         super().__init__()
         self.truth, self.clock, self.rate = truth, clock, float(rate)
         self.gyro_bias = np.asarray(gyro_bias, dtype=np.float64)
@@ -315,7 +352,7 @@ class MotionImuSource(Source):
         #: Set True to stop producing samples (a stalled or unplugged IMU).
         self.paused = False
 
-    def open(self) -> "MotionImuSource":
+    def open(self) -> MotionImuSource:
         self.info.chip = "simulated"
         self.info.rate_hz = self.rate
         self._next = self.clock.now()
@@ -375,7 +412,7 @@ class SimServoJoints(JointSink):
         centre = (m.position_range[1] + 1) / 2
         return int(round(centre + rad * m.ticks_per_rev / (2 * math.pi)))
 
-    def open(self) -> "SimServoJoints":
+    def open(self) -> SimServoJoints:
         for s in self.servos:
             if s.model.protocol == 2.0 and abs(self.limits[0].upper - self.limits[0].lower) > 2 * math.pi:
                 s.set("operating_mode", 4)  # extended position for multi-turn pan
@@ -429,9 +466,15 @@ class ZenithSweep:
 
     name = "zenith-sweep"
 
-    def __init__(self, t_start: float = 0.0, hold: float = 6.0, rise: float = 6.0,
-                 pause: float = 1.0, elevation0: float = math.radians(10.0),
-                 over: float = math.radians(150.0)):
+    def __init__(
+        self,
+        t_start: float = 0.0,
+        hold: float = 6.0,
+        rise: float = 6.0,
+        pause: float = 1.0,
+        elevation0: float = math.radians(10.0),
+        over: float = math.radians(150.0),
+    ):
         self.t_start, self.hold, self.rise, self.pause = t_start, hold, rise, pause
         self.elevation0, self.over = elevation0, over
         self.az0 = None
@@ -441,7 +484,7 @@ class ZenithSweep:
 
     def angle(self, t: float) -> float:
         """Great-circle angle above the starting horizon at clock time t, rad."""
-        tt = (t - self.t_start)
+        tt = t - self.t_start
         if tt < self.hold:
             return self.elevation0
         cycle = 2 * self.rise + 2 * self.pause
@@ -555,28 +598,39 @@ def build_scenario(name: str = "handheld", seed: int = 1) -> Scenario:
     # base's left), so the mounting quaternion is exercised in every demo.
     mount = quat.from_axis_angle([0.0, 0.0, 1.0], d(90.0))
     if name == "handheld":
-        rig = RigModel(mount=mount, pan_range=JointRange(d(-170), d(170)),
-                       tilt_range=JointRange(d(-80), d(80)))
-        return Scenario(name, rig, HandheldMotion(seed=seed),
-                        lambda t0: Stabilise(elevation=0.0, heading="lock"),
-                        "handheld base (yaw sweeps, sway, walking jitter); hold a level "
-                        "world direction, heading-lock")
+        rig = RigModel(
+            mount=mount, pan_range=JointRange(d(-170), d(170)), tilt_range=JointRange(d(-80), d(80))
+        )
+        return Scenario(
+            name,
+            rig,
+            HandheldMotion(seed=seed),
+            lambda t0: Stabilise(elevation=0.0, heading="lock"),
+            "handheld base (yaw sweeps, sway, walking jitter); hold a level world direction, heading-lock",
+        )
     if name == "zenith-wrap":
         # Hold cone 6°: the target passes up to ~2° from the pan axis (sway + filter tilt
         # error); inside the cone pan is held, so the camera goes over the top instead of
         # swinging pan 180° in a fraction of a second (the keyhole).
-        rig = RigModel(mount=mount, pan_range=JointRange(d(5), d(355)),
-                       tilt_range=JointRange(d(-30), d(170)), singular=d(6.0),
-                       pan_servo=ServoMap(1, -math.pi))
+        rig = RigModel(
+            mount=mount,
+            pan_range=JointRange(d(5), d(355)),
+            tilt_range=JointRange(d(-30), d(170)),
+            singular=d(6.0),
+            pan_servo=ServoMap(1, -math.pi),
+        )
         # The operator turns on the spot (yaw sweeps carry pan across ±180°) but holds the
         # rig nearly level: a target passing over the world zenith then passes within ~1.5°
         # of the pan axis, inside the hold cone. (With ±6° sway it would pass up to 6° from
         # it: the keyhole every two-axis gimbal has, where pan must swing 180° quickly.)
-        return Scenario(name, rig, HandheldMotion(seed=seed, sway=math.radians(0.8),
-                                                  jitter=math.radians(0.3), bob=0.5),
-                        lambda t0: ZenithSweep(t_start=t0),
-                        "target behind the base (pan crosses ±180°), then over the zenith "
-                        "and down the far side, and back")
+        return Scenario(
+            name,
+            rig,
+            HandheldMotion(seed=seed, sway=math.radians(0.8), jitter=math.radians(0.3), bob=0.5),
+            lambda t0: ZenithSweep(t_start=t0),
+            "target behind the base (pan crosses ±180°), then over the zenith "
+            "and down the far side, and back",
+        )
     raise ValueError(f"unknown scenario {name!r}; known: {', '.join(SCENARIOS)}")
 
 
@@ -602,8 +656,7 @@ def _serve_serial_imu(scenario: str, seed: int, rate_hz: int, noise: bool) -> in
         gyr, acc, mag = truth.imu(tm)  # truth.t0 = 0: tm is motion time
         return TrueState(gyr, acc, mag, truth.sensor_orientation(tm))
 
-    sim = SerialIMUSimulator(rate_hz=rate_hz, motion=state, with_mag=False, noise=noise,
-                             seed=seed)
+    sim = SerialIMUSimulator(rate_hz=rate_hz, motion=state, with_mag=False, noise=noise, seed=seed)
     signal.signal(signal.SIGTERM, lambda *_: sys.stdin.close())
     _device_priority()
     sim.start()
@@ -683,10 +736,10 @@ def _serve_dynamixel(ids: str, model: str, baud: int, shm_name: str, period: flo
             # values are packed first and copied in one slice assignment (struct.pack_into
             # zero-fills its target before packing, which a reader could catch).
             data = fmt.pack(*angles)
-            shm.buf[0:_SEQ.size] = _SEQ.pack(seq + 1)
-            shm.buf[_SEQ.size:_SEQ.size + len(data)] = data
+            shm.buf[0 : _SEQ.size] = _SEQ.pack(seq + 1)
+            shm.buf[_SEQ.size : _SEQ.size + len(data)] = data
             seq += 2
-            shm.buf[0:_SEQ.size] = _SEQ.pack(seq)
+            shm.buf[0 : _SEQ.size] = _SEQ.pack(seq)
             stop.wait(period)
 
     th = threading.Thread(target=publish, name="servo-truth", daemon=True)
@@ -716,8 +769,12 @@ class _ChildSim:
         import subprocess
         import sys
 
-        self._proc = subprocess.Popen([sys.executable, "-m", "gimbalsim.rig", *self._argv],
-                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+        self._proc = subprocess.Popen(
+            [sys.executable, "-m", "gimbalsim.rig", *self._argv],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+        )
         ready, _, _ = select.select([self._proc.stdout], [], [], timeout)
         line = self._proc.stdout.readline() if ready else ""
         if not line.strip():
@@ -767,15 +824,13 @@ class SerialImuProcess(_ChildSim):
     noise : bool
     """
 
-    def __init__(self, scenario: str = "handheld", seed: int = 1, rate_hz: int = 500,
-                 noise: bool = True):
-        super().__init__(["imu", scenario, str(int(seed)), str(int(rate_hz)),
-                          "1" if noise else "0"])
+    def __init__(self, scenario: str = "handheld", seed: int = 1, rate_hz: int = 500, noise: bool = True):
+        super().__init__(["imu", scenario, str(int(seed)), str(int(rate_hz)), "1" if noise else "0"])
         self.port = ""
         self.t_start = math.nan
         self.rate_hz = rate_hz
 
-    def start(self, timeout: float = 30.0) -> "SerialImuProcess":
+    def start(self, timeout: float = 30.0) -> SerialImuProcess:
         """Start the child and wait for its port; returns self. The base rests until
         :meth:`start_motion`."""
         line = self._start(timeout)
@@ -809,8 +864,7 @@ class DynamixelSimProcess(_ChildSim):
         ~0.03° at the demo's typical rates).
     """
 
-    def __init__(self, ids=(1, 2), model: str = "xl430", baud: int = 1_000_000,
-                 period: float = 0.001):
+    def __init__(self, ids=(1, 2), model: str = "xl430", baud: int = 1_000_000, period: float = 0.001):
         from multiprocessing import shared_memory
 
         self.ids = tuple(int(i) for i in ids)
@@ -819,11 +873,19 @@ class DynamixelSimProcess(_ChildSim):
         self._last = (0.0,) * len(self.ids)
         _SEQ.pack_into(self._shm.buf, 0, 0)
         self._fmt.pack_into(self._shm.buf, _SEQ.size, *([0.0] * len(self.ids)))
-        super().__init__(["dynamixel", ",".join(map(str, self.ids)), model, str(int(baud)),
-                          self._shm.name, repr(float(period))])
+        super().__init__(
+            [
+                "dynamixel",
+                ",".join(map(str, self.ids)),
+                model,
+                str(int(baud)),
+                self._shm.name,
+                repr(float(period)),
+            ]
+        )
         self.port = ""
 
-    def start(self, timeout: float = 30.0) -> "DynamixelSimProcess":
+    def start(self, timeout: float = 30.0) -> DynamixelSimProcess:
         """Start the child and wait for its port; returns self."""
         self.port = self._start(timeout).strip()
         return self
@@ -852,12 +914,29 @@ class DynamixelSimProcess(_ChildSim):
 
 def joint_limits(rig) -> tuple[JointLimits, JointLimits]:
     """Servo-side JointLimits (rad) of a rig model's joint ranges."""
-    return (JointLimits(*rig.pan_servo.servo_range(rig.pan_range)),
-            JointLimits(*rig.tilt_servo.servo_range(rig.tilt_range)))
+    return (
+        JointLimits(*rig.pan_servo.servo_range(rig.pan_range)),
+        JointLimits(*rig.tilt_servo.servo_range(rig.tilt_range)),
+    )
 
 
-__all__ = ["EARTH_FIELD", "EulerBaselineController", "GRAVITY", "HandheldMotion", "MotionImuSource", "PointingErrorMeter",
-           "RigTruth", "SCENARIOS", "DynamixelSimProcess", "Scenario", "SerialImuProcess", "SimServoJoints", "ZenithSweep", "build_scenario", "joint_limits"]
+__all__ = [
+    "EARTH_FIELD",
+    "EulerBaselineController",
+    "GRAVITY",
+    "HandheldMotion",
+    "MotionImuSource",
+    "PointingErrorMeter",
+    "RigTruth",
+    "SCENARIOS",
+    "DynamixelSimProcess",
+    "Scenario",
+    "SerialImuProcess",
+    "SimServoJoints",
+    "ZenithSweep",
+    "build_scenario",
+    "joint_limits",
+]
 
 
 if __name__ == "__main__":  # the children of SerialImuProcess and DynamixelSimProcess

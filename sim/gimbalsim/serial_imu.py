@@ -44,15 +44,30 @@ import tempfile
 import threading
 import time
 import tty
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 
 from gimbalkit.devices.bridge.protocol import (
-    Ack, AckResult, FrameDecoder, FrameError, FrameType, Info, INFO_HAS_MAG, INFO_HAS_SERVOS,
-    RequestInfo, RequestStatus, Sample6, Sample9, SetRate, SetServos, Status,
-    STATUS_SERVOS_PARKED, UnknownFrame, encode_frame,
+    INFO_HAS_MAG,
+    INFO_HAS_SERVOS,
+    STATUS_SERVOS_PARKED,
+    Ack,
+    AckResult,
+    FrameDecoder,
+    FrameError,
+    FrameType,
+    Info,
+    RequestInfo,
+    RequestStatus,
+    Sample6,
+    Sample9,
+    SetRate,
+    SetServos,
+    Status,
+    UnknownFrame,
+    encode_frame,
 )
 from gimbalkit.devices.witmotion import encode_packet
 from gimbalkit.quat import from_axis_angle_s
@@ -69,8 +84,8 @@ MAG_LSB_PER_UT_X100 = 667
 FW_VERSION = (1, 0, 0)
 #: MCUSR bits (ATmega328P datasheet §15.9.1): PORF 0, EXTRF 1.
 RESET_POWER_ON, RESET_EXTERNAL = 0x01, 0x02
-SENSOR_BASE_HZ = 1000      # MPU-6050 output rate with the DLPF on (register map §4.2)
-HOST_TIMEOUT_S = 0.5       # PROTOCOL.md: host-silence timeout default 500 ms
+SENSOR_BASE_HZ = 1000  # MPU-6050 output rate with the DLPF on (register map §4.2)
+HOST_TIMEOUT_S = 0.5  # PROTOCOL.md: host-silence timeout default 500 ms
 # Servo limits and safe pulse: firmware_bridge/avr/board.h defaults.
 SERVO_LIMITS_US = (1000, 2000)
 SERVO_SAFE_US = 1500
@@ -170,11 +185,19 @@ class TrajectoryMotion:
             return np.concatenate([x, sign * x[::-1]])
 
         n = len(traj)
-        looped = Trajectory(t=np.arange(2 * n) / traj.rate, quat=both(traj.quat),
-                            gyr=both(traj.gyr, -1.0), acc=both(traj.acc), mag=both(traj.mag),
-                            pos=both(traj.pos), at_rest=both(traj.at_rest),
-                            mag_disturbed=both(traj.mag_disturbed), rate=traj.rate,
-                            earth_field=traj.earth_field, gravity=traj.gravity)
+        looped = Trajectory(
+            t=np.arange(2 * n) / traj.rate,
+            quat=both(traj.quat),
+            gyr=both(traj.gyr, -1.0),
+            acc=both(traj.acc),
+            mag=both(traj.mag),
+            pos=both(traj.pos),
+            at_rest=both(traj.at_rest),
+            mag_disturbed=both(traj.mag_disturbed),
+            rate=traj.rate,
+            earth_field=traj.earth_field,
+            gravity=traj.gravity,
+        )
         self.rate = traj.rate
         self.quat = looped.quat
         self.measured = imu is not None
@@ -212,15 +235,13 @@ GENERATED_MOTIONS = {
 }
 
 
-def resolve_motion(name: str, rate: float = 1000.0,
-                   seed: int = 0) -> Callable[[float], TrueState]:
+def resolve_motion(name: str, rate: float = 1000.0, seed: int = 0) -> Callable[[float], TrueState]:
     """Motion function by name; ValueError lists the known names."""
     if name in MOTIONS:
         return MOTIONS[name]
     if name in GENERATED_MOTIONS:
         return GENERATED_MOTIONS[name](rate, seed)
-    raise ValueError(f"unknown motion {name!r}; known: "
-                     f"{', '.join([*MOTIONS, *GENERATED_MOTIONS])}")
+    raise ValueError(f"unknown motion {name!r}; known: {', '.join([*MOTIONS, *GENERATED_MOTIONS])}")
 
 
 # --------------------------------------------------------------------------- faults
@@ -296,10 +317,11 @@ class Tally:
     commands: int = 0
     rx_errors: int = 0
 
-    def since(self, earlier: "Tally") -> "Tally":
+    def since(self, earlier: Tally) -> Tally:
         """Counts accumulated after the snapshot ``earlier``."""
-        return Tally(**{f.name: getattr(self, f.name) - getattr(earlier, f.name)
-                        for f in dataclasses.fields(self)})
+        return Tally(
+            **{f.name: getattr(self, f.name) - getattr(earlier, f.name) for f in dataclasses.fields(self)}
+        )
 
 
 def corrupt_wire(wire: bytes, rng: np.random.Generator) -> bytes:
@@ -409,23 +431,34 @@ class SerialIMUSimulator:
         Host clock, seconds.
     """
 
-    def __init__(self, rate_hz: float | None = None, protocol: str = "bridge",
-                 motion: str | Callable[[float], TrueState] = "yaw-sine",
-                 faults: Faults | None = None, *, with_mag: bool = False, noise: bool = True,
-                 seed: int = 0, baud: int = 1_000_000, reset_on_open: bool | None = None,
-                 boot_delay_s: float = 0.05, drift_ppm: float = 0.0,
-                 clock_start_us: int = 0, link: str | None = None,
-                 record_truth: bool = False,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+    def __init__(
+        self,
+        rate_hz: float | None = None,
+        protocol: str = "bridge",
+        motion: str | Callable[[float], TrueState] = "yaw-sine",
+        faults: Faults | None = None,
+        *,
+        with_mag: bool = False,
+        noise: bool = True,
+        seed: int = 0,
+        baud: int = 1_000_000,
+        reset_on_open: bool | None = None,
+        boot_delay_s: float = 0.05,
+        drift_ppm: float = 0.0,
+        clock_start_us: int = 0,
+        link: str | None = None,
+        record_truth: bool = False,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
         if protocol not in ("bridge", "wit"):
             raise ValueError(f"protocol {protocol!r}: expected 'bridge' or 'wit'")
         self.protocol = protocol
-        self.motion = (resolve_motion(motion, rate_hz or 1000.0, seed)
-                       if isinstance(motion, str) else motion)
+        self.motion = resolve_motion(motion, rate_hz or 1000.0, seed) if isinstance(motion, str) else motion
         self.faults = faults or Faults()
         if protocol == "wit" and self.faults.reset_at:
-            raise ValueError("reset_at applies to the bridge protocol only (a WitMotion "
-                             "module has no reset line)")
+            raise ValueError(
+                "reset_at applies to the bridge protocol only (a WitMotion module has no reset line)"
+            )
         self.with_mag = with_mag
         self.noise = noise
         self.baud = baud
@@ -484,7 +517,7 @@ class SerialIMUSimulator:
         """True while the simulation thread runs."""
         return self._thread is not None and self._thread.is_alive()
 
-    def start(self) -> "SerialIMUSimulator":
+    def start(self) -> SerialIMUSimulator:
         """Create the pty and start streaming in a background thread; returns self."""
         if self.running:
             return self
@@ -492,8 +525,7 @@ class SerialIMUSimulator:
         self._stop.clear()
         self._t_start = self._clock()
         self._boot(self._t_start, RESET_POWER_ON)
-        self._thread = threading.Thread(target=self._run_guarded, name="gimbalsim-serial-imu",
-                                        daemon=True)
+        self._thread = threading.Thread(target=self._run_guarded, name="gimbalsim-serial-imu", daemon=True)
         self._thread.start()
         return self
 
@@ -529,7 +561,7 @@ class SerialIMUSimulator:
         self._streaming_at = self._next_sample = max(now, self._streaming_at)
         self._paused.clear()
 
-    def __enter__(self) -> "SerialIMUSimulator":
+    def __enter__(self) -> SerialIMUSimulator:
         return self.start()
 
     def __exit__(self, *exc) -> None:
@@ -585,23 +617,37 @@ class SerialIMUSimulator:
 
     def device_us(self, now: float) -> int:
         """Device clock at host time ``now``, µs, 32-bit (wrapping)."""
-        return (self.clock_start_us
-                + int((now - self._t_boot) * (1.0 + self.drift) * 1e6)) & 0xFFFFFFFF
+        return (self.clock_start_us + int((now - self._t_boot) * (1.0 + self.drift) * 1e6)) & 0xFFFFFFFF
 
     def _info(self, now: float) -> Info:
         flags = INFO_HAS_SERVOS | (INFO_HAS_MAG if self.with_mag else 0)
-        return Info(seq=0, t_us=self.device_us(now), chip_id=0x68, flags=flags,
-                    rate_hz=self.rate_hz, acc_lsb_per_g=ACC_LSB_PER_G,
-                    gyr_lsb_per_dps_x10=GYR_LSB_PER_DPS_X10,
-                    mag_lsb_per_ut_x100=MAG_LSB_PER_UT_X100 if self.with_mag else 0,
-                    fw_major=FW_VERSION[0], fw_minor=FW_VERSION[1], fw_patch=FW_VERSION[2],
-                    reset_cause=self._reset_cause, baud_div100=self.baud // 100)
+        return Info(
+            seq=0,
+            t_us=self.device_us(now),
+            chip_id=0x68,
+            flags=flags,
+            rate_hz=self.rate_hz,
+            acc_lsb_per_g=ACC_LSB_PER_G,
+            gyr_lsb_per_dps_x10=GYR_LSB_PER_DPS_X10,
+            mag_lsb_per_ut_x100=MAG_LSB_PER_UT_X100 if self.with_mag else 0,
+            fw_major=FW_VERSION[0],
+            fw_minor=FW_VERSION[1],
+            fw_patch=FW_VERSION[2],
+            reset_cause=self._reset_cause,
+            baud_div100=self.baud // 100,
+        )
 
     def _status(self, now: float) -> Status:
-        return Status(t_us=self.device_us(now), twi_errors=self._twi_errors,
-                      tx_overruns=self._tx_overruns, dropped_samples=self._dropped_samples,
-                      rx_errors=self._rx.counters.rejected, servo_us=tuple(self.servo_us),
-                      flags=STATUS_SERVOS_PARKED if self.parked else 0, twi_recoveries=0)
+        return Status(
+            t_us=self.device_us(now),
+            twi_errors=self._twi_errors,
+            tx_overruns=self._tx_overruns,
+            dropped_samples=self._dropped_samples,
+            rx_errors=self._rx.counters.rejected,
+            servo_us=tuple(self.servo_us),
+            flags=STATUS_SERVOS_PARKED if self.parked else 0,
+            twi_recoveries=0,
+        )
 
     def _emit(self, frame) -> None:
         """Queue one frame with the next seq, applying drop/corrupt faults."""
@@ -649,10 +695,19 @@ class SerialIMUSimulator:
         if exc.kind == "length" and exc.frame_type is not None:
             # As firmware_bridge/core/command.c: a type that is not a command is
             # "unknown type" whatever its length.
-            known = exc.frame_type in (FrameType.SET_RATE, FrameType.REQUEST_INFO,
-                                       FrameType.SET_SERVOS, FrameType.REQUEST_STATUS)
-            self._reply(Ack(cmd_type=exc.frame_type, cmd_seq=exc.seq,
-                            result=AckResult.BAD_LENGTH if known else AckResult.UNKNOWN_TYPE))
+            known = exc.frame_type in (
+                FrameType.SET_RATE,
+                FrameType.REQUEST_INFO,
+                FrameType.SET_SERVOS,
+                FrameType.REQUEST_STATUS,
+            )
+            self._reply(
+                Ack(
+                    cmd_type=exc.frame_type,
+                    cmd_seq=exc.seq,
+                    result=AckResult.BAD_LENGTH if known else AckResult.UNKNOWN_TYPE,
+                )
+            )
 
     def _reply(self, frame) -> None:
         self._replies.append(frame)
@@ -666,8 +721,7 @@ class SerialIMUSimulator:
                 continue
             if isinstance(frame, SetRate):
                 if frame.rate_hz == 0:
-                    self._reply(Ack(cmd_type=frame.TYPE, result=AckResult.BAD_VALUE,
-                                    cmd_seq=frame.seq))
+                    self._reply(Ack(cmd_type=frame.TYPE, result=AckResult.BAD_VALUE, cmd_seq=frame.seq))
                     continue
                 rate, result = sensor_rate_for(frame.rate_hz, self.budget_hz)
                 self._reply(Ack(cmd_type=frame.TYPE, result=result, cmd_seq=frame.seq))
@@ -695,10 +749,12 @@ class SerialIMUSimulator:
                 self._armed = True
                 self._reply(Ack(cmd_type=frame.TYPE, result=result, cmd_seq=frame.seq))
             elif isinstance(frame, UnknownFrame) or frame.TYPE not in (
-                    FrameType.SET_RATE, FrameType.REQUEST_INFO, FrameType.SET_SERVOS,
-                    FrameType.REQUEST_STATUS):
-                self._reply(Ack(cmd_type=frame.type, result=AckResult.UNKNOWN_TYPE,
-                                cmd_seq=frame.seq))
+                FrameType.SET_RATE,
+                FrameType.REQUEST_INFO,
+                FrameType.SET_SERVOS,
+                FrameType.REQUEST_STATUS,
+            ):
+                self._reply(Ack(cmd_type=frame.type, result=AckResult.UNKNOWN_TYPE, cmd_seq=frame.seq))
         for r in self._replies:
             if r == "INFO":
                 self._emit(self._info(now))
@@ -807,8 +863,7 @@ class SerialIMUSimulator:
             if now >= self._next_status:
                 self._emit(self._status(now))
                 self._next_status += 1.0
-            if (self._armed and not self.parked
-                    and now - self._last_host_rx > HOST_TIMEOUT_S):
+            if self._armed and not self.parked and now - self._last_host_rx > HOST_TIMEOUT_S:
                 self.servo_us = [SERVO_SAFE_US, SERVO_SAFE_US]
                 self.parked = True
 
@@ -878,8 +933,7 @@ class SerialIMUSimulator:
         if self._paused.is_set():
             wake = now + 0.01
         else:
-            wake = min(self._next_sample if now >= self._streaming_at else self._streaming_at,
-                       now + 0.01)
+            wake = min(self._next_sample if now >= self._streaming_at else self._streaming_at, now + 0.01)
         if self.faults.burst_ms and self._out:
             wake = min(wake, self._next_burst)
         timeout = max(0.0, wake - self._clock())
@@ -905,39 +959,77 @@ def _with_t(frame, t_us: int):
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Options of ``python -m gimbalsim serial-imu``."""
-    p.add_argument("--rate", type=float, default=None,
-                   help="sample rate, Hz (bridge default 1000, rounded to the MPU-6050 "
-                        "divider; wit default 100)")
-    p.add_argument("--motion", default="yaw-sine",
-                   choices=sorted([*MOTIONS, *GENERATED_MOTIONS]),
-                   help="true motion the IMU measures (default yaw-sine; random and "
-                        "random-mems from gimbalsim.motion / imu_model)")
-    p.add_argument("--protocol", choices=("bridge", "wit"), default="bridge",
-                   help="firmware bridge frames (default) or WitMotion 0x55 packets")
+    p.add_argument(
+        "--rate",
+        type=float,
+        default=None,
+        help="sample rate, Hz (bridge default 1000, rounded to the MPU-6050 divider; wit default 100)",
+    )
+    p.add_argument(
+        "--motion",
+        default="yaw-sine",
+        choices=sorted([*MOTIONS, *GENERATED_MOTIONS]),
+        help="true motion the IMU measures (default yaw-sine; random and "
+        "random-mems from gimbalsim.motion / imu_model)",
+    )
+    p.add_argument(
+        "--protocol",
+        choices=("bridge", "wit"),
+        default="bridge",
+        help="firmware bridge frames (default) or WitMotion 0x55 packets",
+    )
     p.add_argument("--mag", action="store_true", help="bridge: send SAMPLE9 with a magnetometer")
     p.add_argument("--no-noise", action="store_true", help="ideal sensor, no white noise")
     p.add_argument("--seed", type=int, default=0, help="seed of noise and faults")
     p.add_argument("--baud", type=int, default=1_000_000, help="baud rate reported in INFO")
-    p.add_argument("--no-reset-on-open", action="store_true",
-                   help="bridge: do not reset when the port is opened (DTR reset disabled)")
-    p.add_argument("--boot-delay", type=float, default=0.05,
-                   help="seconds from reset to the boot INFO (default 0.05)")
+    p.add_argument(
+        "--no-reset-on-open",
+        action="store_true",
+        help="bridge: do not reset when the port is opened (DTR reset disabled)",
+    )
+    p.add_argument(
+        "--boot-delay", type=float, default=0.05, help="seconds from reset to the boot INFO (default 0.05)"
+    )
     p.add_argument("--drift-ppm", type=float, default=0.0, help="device clock rate error, ppm")
-    p.add_argument("--link", default=None,
-                   help="keep a symlink at this path pointing at the current pty (print it "
-                        "instead of the pty path)")
-    p.add_argument("--corrupt-rate", type=float, default=0.0,
-                   help="probability that a frame has a byte changed")
-    p.add_argument("--drop-rate", type=float, default=0.0,
-                   help="probability that a frame is not sent")
-    p.add_argument("--burst", type=float, default=0.0, metavar="MS",
-                   help="deliver output in bursts every MS milliseconds")
-    p.add_argument("--reset-at", type=float, action="append", default=[], metavar="S",
-                   help="reset the board S seconds after start (repeatable)")
-    p.add_argument("--vanish-at", type=float, action="append", default=[], metavar="S",
-                   help="the port vanishes S seconds after start (repeatable)")
-    p.add_argument("--vanish-for", type=float, default=1.0, metavar="S",
-                   help="seconds a vanished port stays away (default 1)")
+    p.add_argument(
+        "--link",
+        default=None,
+        help="keep a symlink at this path pointing at the current pty (print it instead of the pty path)",
+    )
+    p.add_argument(
+        "--corrupt-rate", type=float, default=0.0, help="probability that a frame has a byte changed"
+    )
+    p.add_argument("--drop-rate", type=float, default=0.0, help="probability that a frame is not sent")
+    p.add_argument(
+        "--burst",
+        type=float,
+        default=0.0,
+        metavar="MS",
+        help="deliver output in bursts every MS milliseconds",
+    )
+    p.add_argument(
+        "--reset-at",
+        type=float,
+        action="append",
+        default=[],
+        metavar="S",
+        help="reset the board S seconds after start (repeatable)",
+    )
+    p.add_argument(
+        "--vanish-at",
+        type=float,
+        action="append",
+        default=[],
+        metavar="S",
+        help="the port vanishes S seconds after start (repeatable)",
+    )
+    p.add_argument(
+        "--vanish-for",
+        type=float,
+        default=1.0,
+        metavar="S",
+        help="seconds a vanished port stays away (default 1)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -949,19 +1041,31 @@ def run(args: argparse.Namespace) -> int:
     for name in ("corrupt_rate", "drop_rate"):
         v = getattr(args, name)
         if not 0.0 <= v <= 1.0:
-            print(f"--{name.replace('_', '-')} {v}: must be a probability 0 … 1",
-                  file=sys.stderr)
+            print(f"--{name.replace('_', '-')} {v}: must be a probability 0 … 1", file=sys.stderr)
             return 2
-    faults = Faults(corrupt_rate=args.corrupt_rate, drop_rate=args.drop_rate,
-                    burst_ms=args.burst, reset_at=args.reset_at, vanish_at=args.vanish_at,
-                    vanish_for=args.vanish_for)
+    faults = Faults(
+        corrupt_rate=args.corrupt_rate,
+        drop_rate=args.drop_rate,
+        burst_ms=args.burst,
+        reset_at=args.reset_at,
+        vanish_at=args.vanish_at,
+        vanish_for=args.vanish_for,
+    )
     try:
-        sim = SerialIMUSimulator(args.rate, args.protocol, args.motion, faults,
-                                 with_mag=args.mag, noise=not args.no_noise, seed=args.seed,
-                                 baud=args.baud,
-                                 reset_on_open=False if args.no_reset_on_open else None,
-                                 boot_delay_s=args.boot_delay, drift_ppm=args.drift_ppm,
-                                 link=args.link)
+        sim = SerialIMUSimulator(
+            args.rate,
+            args.protocol,
+            args.motion,
+            faults,
+            with_mag=args.mag,
+            noise=not args.no_noise,
+            seed=args.seed,
+            baud=args.baud,
+            reset_on_open=False if args.no_reset_on_open else None,
+            boot_delay_s=args.boot_delay,
+            drift_ppm=args.drift_ppm,
+            link=args.link,
+        )
     except ValueError as exc:
         print(f"serial-imu: {exc}", file=sys.stderr)
         return 2
@@ -992,8 +1096,11 @@ def run(args: argparse.Namespace) -> int:
         print(f"serial-imu: simulator failed: {sim.error!r}", file=sys.stderr)
         return 1
     for label, t in (("total", sim.tally), ("since last boot", sim.tally.since(sim.boot_tally))):
-        print(f"serial-imu {label}: {t.frames} frames ({t.samples} samples), corrupted "
-              f"{t.corrupted}, dropped {t.dropped}, overruns {t.overruns}, late {t.late}, "
-              f"resets {t.resets}, "
-              f"vanishes {t.vanishes}, commands {t.commands}", file=sys.stderr)
+        print(
+            f"serial-imu {label}: {t.frames} frames ({t.samples} samples), corrupted "
+            f"{t.corrupted}, dropped {t.dropped}, overruns {t.overruns}, late {t.late}, "
+            f"resets {t.resets}, "
+            f"vanishes {t.vanishes}, commands {t.commands}",
+            file=sys.stderr,
+        )
     return 0

@@ -40,10 +40,10 @@ ENV = "GIMBALKIT_BACKEND"
 #: Its accepted values.
 BACKENDS = ("auto", "c", "python")
 
-_core = None          # the gimbalkit._ccore module once imported
+_core = None  # the gimbalkit._ccore module once imported
 _import_error = None  # why it could not be imported
 _active = "python"
-_warned = False       # the fallback warning is logged once per process
+_warned = False  # the fallback warning is logged once per process
 _listeners: list[Callable[[str], None]] = []
 
 
@@ -69,8 +69,10 @@ def core() -> ModuleType:
     it is not built. The one place that loads it: other modules reach it through here."""
     module = _load_core()
     if module is None:
-        raise ImportError(f"the compiled core gimbalkit._ccore is not built ({_import_error}); "
-                          "reinstall with a C compiler present (pip install -e .)")
+        raise ImportError(
+            f"the compiled core gimbalkit._ccore is not built ({_import_error}); "
+            "reinstall with a C compiler present (pip install -e .)"
+        )
     return module
 
 

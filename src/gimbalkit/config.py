@@ -19,6 +19,7 @@ import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
+
 from gimbalkit.devices.registry import DeviceSpec, resolve
 from gimbalkit.devices.sink import SafeState
 from gimbalkit.errors import ConfigError
@@ -38,8 +39,18 @@ _KNOWN = {
     "kinematics.pan": {"min_deg", "max_deg", "zero_offset_deg", "direction"},
     "kinematics.tilt": {"min_deg", "max_deg", "zero_offset_deg", "direction"},
     "trajectory": {"max_rate_dps", "max_accel_dps2"},
-    "mode": {"name", "elevation_deg", "azimuth_deg", "heading", "smoothing_s",
-             "azimuth_offset_deg", "direction", "point", "position", "frame"},
+    "mode": {
+        "name",
+        "elevation_deg",
+        "azimuth_deg",
+        "heading",
+        "smoothing_s",
+        "azimuth_offset_deg",
+        "direction",
+        "point",
+        "position",
+        "frame",
+    },
     "loop": {"rate_hz", "status_every_s"},
     "log": {"path"},
 }
@@ -55,8 +66,12 @@ class SinkSpec(DeviceSpec):
 
 #: Sink factory keywords that map joints, which belong to ``[kinematics]``; the URI key
 #: each comes from.
-_MAPPING_KWARGS = {"directions": "directions", "zero_offsets_ticks": "offsets",
-                   "zero_offsets": "offsets_deg", "limits": "limits_deg"}
+_MAPPING_KWARGS = {
+    "directions": "directions",
+    "zero_offsets_ticks": "offsets",
+    "zero_offsets": "offsets_deg",
+    "limits": "limits_deg",
+}
 #: Sink factory keyword holding one entry per joint, per scheme (the rig has two joints).
 _JOINT_LISTS = {"dynamixel": "ids", "pca9685": "channels"}
 
@@ -85,13 +100,14 @@ def sink_spec(uri: str, where: str = "servos.uri") -> SinkSpec:
         raise ConfigError(f"{where}: {exc}") from None
     clash = [key for kw, key in _MAPPING_KWARGS.items() if kw in spec.kwargs]
     if clash:
-        raise ConfigError(f"{where}: {', '.join(clash)} must not be set in the URI; give "
-                          "directions, zero offsets and limits in [kinematics.pan] and "
-                          "[kinematics.tilt] (the rig model applies them)")
+        raise ConfigError(
+            f"{where}: {', '.join(clash)} must not be set in the URI; give "
+            "directions, zero offsets and limits in [kinematics.pan] and "
+            "[kinematics.tilt] (the rig model applies them)"
+        )
     key = _JOINT_LISTS.get(spec.scheme)
     if key is not None and key in spec.kwargs and len(spec.kwargs[key]) != 2:
-        raise ConfigError(f"{where} ({key}) = {uri!r}: expected 2 comma-separated integers "
-                          "(pan, tilt)")
+        raise ConfigError(f"{where} ({key}) = {uri!r}: expected 2 comma-separated integers (pan, tilt)")
     return SinkSpec(spec.scheme, spec.kwargs, spec.uri)
 
 
@@ -140,6 +156,7 @@ class RigConfig:
     def rig_model(self):
         """The :class:`~gimbalkit.control.kinematics.RigModel` this config describes."""
         from gimbalkit.control.kinematics import JointRange, RigModel, ServoMap
+
         return RigModel(
             mount=self.mount,
             pan_range=JointRange(self.pan.lower, self.pan.upper),
@@ -153,20 +170,28 @@ class RigConfig:
     def build_mode(self):
         """The control :class:`~gimbalkit.control.modes.Mode` this config selects."""
         from gimbalkit.control import modes
+
         p = self.mode_params
         if self.mode == "stabilise":
-            return modes.Stabilise(elevation=p.get("elevation", 0.0), azimuth=p.get("azimuth"),
-                                   heading=p.get("heading", "lock"),
-                                   smoothing=p.get("smoothing", 2.0),
-                                   azimuth_offset=p.get("azimuth_offset", 0.0))
+            return modes.Stabilise(
+                elevation=p.get("elevation", 0.0),
+                azimuth=p.get("azimuth"),
+                heading=p.get("heading", "lock"),
+                smoothing=p.get("smoothing", 2.0),
+                azimuth_offset=p.get("azimuth_offset", 0.0),
+            )
         if self.mode == "look-at":
-            return modes.LookAt(direction=p.get("direction"), point=p.get("point"),
-                                position=p.get("position", (0.0, 0.0, 0.0)))
+            return modes.LookAt(
+                direction=p.get("direction"),
+                point=p.get("point"),
+                position=p.get("position", (0.0, 0.0, 0.0)),
+            )
         return modes.Manual(frame=p.get("frame", "camera"))
 
     def build_trajectory(self):
         """The :class:`~gimbalkit.control.trajectory.SlerpTrajectory` of this config."""
         from gimbalkit.control.trajectory import SlerpTrajectory
+
         return SlerpTrajectory(self.max_rate, self.max_accel)
 
 
@@ -190,12 +215,15 @@ class _Reader:
         for key in node:
             if key not in allowed and not (dotted == "filter" and key == "params"):
                 full = f"{dotted}.{key}" if dotted else key
-                raise ConfigError(f"{self.where}: unknown key {full!r}; allowed in "
-                                  f"[{dotted or 'top level'}]: {', '.join(sorted(allowed))}")
+                raise ConfigError(
+                    f"{self.where}: unknown key {full!r}; allowed in "
+                    f"[{dotted or 'top level'}]: {', '.join(sorted(allowed))}"
+                )
         return node
 
-    def number(self, tbl: dict, dotted: str, default=None, lo=-math.inf, hi=math.inf,
-               required=False, strict_lo=False):
+    def number(
+        self, tbl: dict, dotted: str, default=None, lo=-math.inf, hi=math.inf, required=False, strict_lo=False
+    ):
         key = dotted.rsplit(".", 1)[-1]
         if key not in tbl:
             if required:
@@ -235,9 +263,11 @@ class _Reader:
         if key not in tbl:
             return default
         v = tbl[key]
-        if (not isinstance(v, list) or len(v) != n
-                or any(isinstance(c, bool) or not isinstance(c, (int, float)) or not math.isfinite(c)
-                       for c in v)):
+        if (
+            not isinstance(v, list)
+            or len(v) != n
+            or any(isinstance(c, bool) or not isinstance(c, (int, float)) or not math.isfinite(c) for c in v)
+        ):
             raise self.err(dotted, v, f"expected a list of {n} finite numbers")
         norm = math.sqrt(sum(c * c for c in v))
         if unit:
@@ -255,8 +285,7 @@ def _axis(r: _Reader, name: str, default_lo: float, default_hi: float) -> AxisCo
     lo = r.number(tbl, f"{dotted}.min_deg", default_lo, -720.0, 720.0)
     hi = r.number(tbl, f"{dotted}.max_deg", default_hi, -720.0, 720.0)
     if not lo < hi:
-        raise ConfigError(f"{r.where}: {dotted}.min_deg = {lo} must be below "
-                          f"{dotted}.max_deg = {hi}")
+        raise ConfigError(f"{r.where}: {dotted}.min_deg = {lo} must be below {dotted}.max_deg = {hi}")
     off = r.number(tbl, f"{dotted}.zero_offset_deg", 0.0, -360.0, 360.0)
     direction = tbl.get("direction", 1)
     if direction not in (1, -1) or isinstance(direction, bool):
@@ -289,6 +318,7 @@ def parse_config(data: dict, where: str = "rig.toml") -> RigConfig:
     filter_name = r.string(flt, "filter.name", "robust")
     try:
         from gimbalkit import filters
+
         known = filters.names()
     except Exception:  # pragma: no cover - the filters package is part of the library
         known = []
@@ -302,16 +332,16 @@ def parse_config(data: dict, where: str = "rig.toml") -> RigConfig:
     sink = sink_spec(r.string(srv, "servos.uri", required=True), f"{where}: servos.uri")
     safe = SafeState(r.choice(srv, "servos.safe_state", SAFE_STATES, "hold"))
     names = srv.get("names", ["pan", "tilt"])
-    if (not isinstance(names, list) or len(names) != 2
-            or not all(isinstance(n, str) and n for n in names)):
-        raise r.err("servos.names", names, "expected two joint names, e.g. [\"pan\", \"tilt\"]")
+    if not isinstance(names, list) or len(names) != 2 or not all(isinstance(n, str) and n for n in names):
+        raise r.err("servos.names", names, 'expected two joint names, e.g. ["pan", "tilt"]')
 
     kin = r.table("kinematics")
     mount = r.vector(kin, "kinematics.mount", 4, (1.0, 0.0, 0.0, 0.0), unit=True)
     fwd = r.vector(kin, "kinematics.camera_forward", 3, (1.0, 0.0, 0.0), unit=True)
     if abs(fwd[1]) > 1e-6:
-        raise r.err("kinematics.camera_forward", list(fwd),
-                    "must lie in the tilt link's x-z plane (y component 0)")
+        raise r.err(
+            "kinematics.camera_forward", list(fwd), "must lie in the tilt link's x-z plane (y component 0)"
+        )
     singular = r.number(kin, "kinematics.singular_deg", 2.0, 0.0, 30.0, strict_lo=True)
     # Defaults inside one turn of a position-mode servo (a one-turn Dynamixel cannot reach
     # both ±180°: that is 4096 ticks on a 0..4095 scale).
@@ -336,8 +366,9 @@ def parse_config(data: dict, where: str = "rig.toml") -> RigConfig:
         d = r.vector(md, "mode.direction", 3)
         p = r.vector(md, "mode.point", 3)
         if (d is None) == (p is None):
-            raise ConfigError(f"{where}: mode.name = 'look-at' needs exactly one of "
-                              "mode.direction or mode.point")
+            raise ConfigError(
+                f"{where}: mode.name = 'look-at' needs exactly one of mode.direction or mode.point"
+            )
         if d is not None and not any(d):
             raise r.err("mode.direction", list(d), "must not be all zeros")
         mp["direction"], mp["point"] = d, p
@@ -353,11 +384,25 @@ def parse_config(data: dict, where: str = "rig.toml") -> RigConfig:
     log_path = r.string(lg, "log.path", None)
 
     return RigConfig(
-        source=source, stale_timeout=stale, filter_name=filter_name,
-        filter_params=dict(params), sink=sink, safe_state=safe, joint_names=tuple(names),
-        mount=mount, camera_forward=fwd, singular=math.radians(singular), pan=pan, tilt=tilt,
-        max_rate=math.radians(max_rate), max_accel=math.radians(max_accel), mode=mode,
-        mode_params=mp, rate_hz=rate, status_every=status, log_path=log_path,
+        source=source,
+        stale_timeout=stale,
+        filter_name=filter_name,
+        filter_params=dict(params),
+        sink=sink,
+        safe_state=safe,
+        joint_names=tuple(names),
+        mount=mount,
+        camera_forward=fwd,
+        singular=math.radians(singular),
+        pan=pan,
+        tilt=tilt,
+        max_rate=math.radians(max_rate),
+        max_accel=math.radians(max_accel),
+        mode=mode,
+        mode_params=mp,
+        rate_hz=rate,
+        status_every=status,
+        log_path=log_path,
     )
 
 
@@ -380,6 +425,18 @@ def load_config(path) -> RigConfig:
     return parse_config(data, str(path))
 
 
-__all__ = ["AxisConfig", "ConfigError", "HEADINGS", "MODES", "RigConfig", "SAFE_STATES",
-           "SafeState", "SinkSpec", "SourceSpec", "load_config", "parse_config", "sink_spec",
-           "source_spec"]
+__all__ = [
+    "AxisConfig",
+    "ConfigError",
+    "HEADINGS",
+    "MODES",
+    "RigConfig",
+    "SAFE_STATES",
+    "SafeState",
+    "SinkSpec",
+    "SourceSpec",
+    "load_config",
+    "parse_config",
+    "sink_spec",
+    "source_spec",
+]

@@ -23,8 +23,10 @@ def core():
         from gimbalkit import _ccore
     except ImportError as exc:
         if compiler_present():
-            pytest.fail(f"a C compiler is present but gimbalkit._ccore is not built ({exc}); "
-                        "run `pip install -e .` (or `python setup.py build_ext --inplace`)")
+            pytest.fail(
+                f"a C compiler is present but gimbalkit._ccore is not built ({exc}); "
+                "run `pip install -e .` (or `python setup.py build_ext --inplace`)"
+            )
         pytest.skip("no C compiler: the compiled core is not built, the Python reference runs")
     return _ccore
 

@@ -21,24 +21,29 @@ def run_python(code, backend=None, block_core=False):
     if backend is not None:
         env["GIMBALKIT_BACKEND"] = backend
     prelude = "import sys; sys.modules['gimbalkit._ccore'] = None\n" if block_core else ""
-    return subprocess.run([sys.executable, "-c", prelude + code], env=env, capture_output=True,
-                          text=True, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-c", prelude + code], env=env, capture_output=True, text=True, timeout=120
+    )
 
 
 def test_python_backend_is_the_reference(core):
-    r = run_python("from gimbalkit import backend, quat, filters\n"
-                   "from gimbalkit.quat import _glue\n"
-                   "print(backend.name(), _glue.compiled, type(filters.create('madgwick', 100.0)).__name__)",
-                   backend="python")
+    r = run_python(
+        "from gimbalkit import backend, quat, filters\n"
+        "from gimbalkit.quat import _glue\n"
+        "print(backend.name(), _glue.compiled, type(filters.create('madgwick', 100.0)).__name__)",
+        backend="python",
+    )
     assert r.returncode == 0, r.stderr
     assert r.stdout.split() == ["python", "None", "MadgwickFilter"]
     assert r.stderr == ""
 
 
 def test_c_backend_selected_by_env(core):
-    r = run_python("from gimbalkit import backend, filters\n"
-                   "print(backend.name(), type(filters.create('mahony', 100.0)).__mro__[1].__name__)",
-                   backend="c")
+    r = run_python(
+        "from gimbalkit import backend, filters\n"
+        "print(backend.name(), type(filters.create('mahony', 100.0)).__mro__[1].__name__)",
+        backend="c",
+    )
     assert r.returncode == 0, r.stderr
     assert r.stdout.split() == ["c", "Filter"]
 
@@ -49,10 +54,13 @@ def test_auto_prefers_c(core):
 
 
 def test_auto_without_core_falls_back_with_one_line_notice():
-    r = run_python("from gimbalkit import backend, quat, filters\n"
-                   "import numpy as np\n"
-                   "print(backend.name(), quat.multiply(np.eye(4), np.eye(4))[0, 0],"
-                   " type(filters.create('robust', 100.0)).__name__)", block_core=True)
+    r = run_python(
+        "from gimbalkit import backend, quat, filters\n"
+        "import numpy as np\n"
+        "print(backend.name(), quat.multiply(np.eye(4), np.eye(4))[0, 0],"
+        " type(filters.create('robust', 100.0)).__name__)",
+        block_core=True,
+    )
     assert r.returncode == 0, r.stderr
     assert r.stdout.split() == ["python", "1.0", "RobustFilter"]
     lines = r.stderr.strip().splitlines()
@@ -61,14 +69,17 @@ def test_auto_without_core_falls_back_with_one_line_notice():
 
 def test_fallback_notice_is_a_logged_warning_once():
     """The library logs (``gimbalkit.backend`` logger) instead of writing to stderr, once."""
-    r = run_python("import logging, sys\n"
-                   "records = []\n"
-                   "class Keep(logging.Handler):\n"
-                   "    def emit(self, rec): records.append((rec.name, rec.levelname, rec.getMessage()))\n"
-                   "logging.getLogger('gimbalkit').addHandler(Keep())\n"
-                   "from gimbalkit import backend\n"
-                   "backend.use('auto'); backend.use('auto')\n"
-                   "print(len(records), records[0][0], records[0][1])", block_core=True)
+    r = run_python(
+        "import logging, sys\n"
+        "records = []\n"
+        "class Keep(logging.Handler):\n"
+        "    def emit(self, rec): records.append((rec.name, rec.levelname, rec.getMessage()))\n"
+        "logging.getLogger('gimbalkit').addHandler(Keep())\n"
+        "from gimbalkit import backend\n"
+        "backend.use('auto'); backend.use('auto')\n"
+        "print(len(records), records[0][0], records[0][1])",
+        block_core=True,
+    )
     assert r.returncode == 0, r.stderr
     assert r.stdout.split() == ["1", "gimbalkit.backend", "WARNING"]
     assert r.stderr == ""  # a handler is configured, so nothing reaches lastResort
@@ -89,9 +100,12 @@ def test_unknown_backend_is_named():
 @pytest.mark.parametrize("first", ["gimbalkit.backend", "gimbalkit.quat", "gimbalkit.filters"])
 def test_any_import_order_gives_the_compiled_glue(core, first):
     """backend never imports quat: quat follows the backend through backend.on_change."""
-    r = run_python(f"import {first}\nfrom gimbalkit import backend, quat\nfrom gimbalkit.quat import _glue\n"
-                   "print(backend.name(), _glue.compiled.__name__, quat.multiply([[1.0, 0, 0, 0]] * 2, [0, 1.0, 0, 0])[1, 1])",
-                   backend="c")
+    r = run_python(
+        f"import {first}\nfrom gimbalkit import backend, quat\nfrom gimbalkit.quat import _glue\n"
+        "print(backend.name(), _glue.compiled.__name__,"
+        " quat.multiply([[1.0, 0, 0, 0]] * 2, [0, 1.0, 0, 0])[1, 1])",
+        backend="c",
+    )
     assert r.returncode == 0, r.stderr
     assert r.stdout.split() == ["c", "gimbalkit.quat._compiled", "1.0"]
 
@@ -111,7 +125,22 @@ def test_core_is_portable_c99(tmp_path):
     """The core (not the CPython binding) compiles as strict C99 with every warning on."""
     cc = CC
     sources = sorted(str(p) for p in CSRC.glob("*.c"))
-    r = subprocess.run([cc, "-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-O2",
-                        "-ffp-contract=off", "-c", *sources], cwd=tmp_path, capture_output=True,
-                       text=True, timeout=120)
+    r = subprocess.run(
+        [
+            cc,
+            "-std=c99",
+            "-pedantic",
+            "-Wall",
+            "-Wextra",
+            "-Werror",
+            "-O2",
+            "-ffp-contract=off",
+            "-c",
+            *sources,
+        ],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 0, r.stderr

@@ -3,8 +3,6 @@ odd samples, state properties, and whole BROAD trials (1e-9 per quaternion compo
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -38,9 +36,11 @@ def test_run_equals_reference_on_the_committed_excerpt(name, mode, excerpt_rec, 
     ref, c = both(name, reference_class, twin_class, rec.rate)
     assert_equal_runs(ref.run(rec.gyr, rec.acc, mag), c.run(rec.gyr, rec.acc, mag), f"{name} {mode}")
     # Continuing from the current state, as run() promises.
-    assert_equal_runs(ref.run(rec.gyr[:500], rec.acc[:500], None if mag is None else mag[:500]),
-                      c.run(rec.gyr[:500], rec.acc[:500], None if mag is None else mag[:500]),
-                      f"{name} {mode} continued")
+    assert_equal_runs(
+        ref.run(rec.gyr[:500], rec.acc[:500], None if mag is None else mag[:500]),
+        c.run(rec.gyr[:500], rec.acc[:500], None if mag is None else mag[:500]),
+        f"{name} {mode} continued",
+    )
 
 
 def simulated(seed=7, disturb=True):
@@ -86,12 +86,16 @@ def test_run_reads_any_layout(name, sim, reference_class, twin_class):
     want = reference_class(name)(rate).run(gyr, acc, mag)
     wide = np.zeros((2000, 7))
     wide[:, 2:5] = acc
-    layouts = [(np.asfortranarray(gyr), wide[:, 2:5], np.ascontiguousarray(mag[:, ::-1])[:, ::-1]),
-               (gyr, acc, mag.tolist())]
+    layouts = [
+        (np.asfortranarray(gyr), wide[:, 2:5], np.ascontiguousarray(mag[:, ::-1])[:, ::-1]),
+        (gyr, acc, mag.tolist()),
+    ]
     for g, a, m in layouts:
         assert_equal_runs(want, twin_class(name)(rate).run(g, a, m), f"{name} layout")
     got32 = twin_class(name)(rate).run(gyr.astype(np.float32), acc, mag)
-    assert_equal_runs(reference_class(name)(rate).run(gyr.astype(np.float32), acc, mag), got32, f"{name} float32")
+    assert_equal_runs(
+        reference_class(name)(rate).run(gyr.astype(np.float32), acc, mag), got32, f"{name} float32"
+    )
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -110,22 +114,29 @@ def test_update_loop_equals_reference(name, sim, reference_class, twin_class):
     for i in range(n):
         g, a, m = gyr[i], acc[i], mag[i]
         if i % 97 == 5:
-            g = g.copy(); g[1] = np.nan          # skipped sample
+            g = g.copy()
+            g[1] = np.nan  # skipped sample
         if i % 211 == 7:
-            m = np.full(3, np.nan)               # NaN field
+            m = np.full(3, np.nan)  # NaN field
         if i % 389 == 11:
-            a = np.zeros(3)                      # no gravity direction
+            a = np.zeros(3)  # no gravity direction
         form = i % 4
-        args = [(g, a, m), (tuple(g), tuple(a), tuple(m)), (list(g), list(a), None),
-                (g.astype(np.float32), a, m)][form]
+        args = [
+            (g, a, m),
+            (tuple(g), tuple(a), tuple(m)),
+            (list(g), list(a), None),
+            (g.astype(np.float32), a, m),
+        ][form]
         dt = None if i % 3 == 0 else float(dts[i])
         qr = ref.update(*args, dt=dt)
         qc = c.update(*args, dt=dt)
         assert np.max(np.abs(qr - qc)) <= TOL, f"{name}: sample {i} differs"
         for p in props:
-            assert np.all(np.asarray(getattr(ref, p)) == np.asarray(getattr(c, p))) or \
-                np.max(np.abs(np.asarray(getattr(ref, p), float) - np.asarray(getattr(c, p), float))) <= TOL, \
-                f"{name}: {p} differs at sample {i}"
+            assert (
+                np.all(np.asarray(getattr(ref, p)) == np.asarray(getattr(c, p)))
+                or np.max(np.abs(np.asarray(getattr(ref, p), float) - np.asarray(getattr(c, p), float)))
+                <= TOL
+            ), f"{name}: {p} differs at sample {i}"
         hard_iron_seen |= name == "robust" and bool(np.any(c.hard_iron != 0))
     assert hard_iron_seen == (name == "robust")
     np.testing.assert_allclose(c.quaternion, ref.quaternion, rtol=0, atol=TOL)
@@ -142,7 +153,7 @@ def test_flagship_run_gives_its_update_loops_bits(sim, twin_class):
     gyr[5::97, 1] = np.nan
     gyr[[0, n - 1], 0] = np.nan
     mag[7::211] = np.nan
-    mag[2] = np.nan          # the first usable sample has no field
+    mag[2] = np.nan  # the first usable sample has no field
     acc[11::389] = 0.0
     loop = twin_class("robust")(rate)
     q9 = np.empty((n, 4))
@@ -156,8 +167,15 @@ def test_flagship_run_gives_its_update_loops_bits(sim, twin_class):
     b9 = run.run(gyr[cut:], acc[cut:], mag[cut:])
     np.testing.assert_array_equal(np.vstack([a9, b9]), q9)
     np.testing.assert_array_equal(a6, q6[:cut])
-    for p in ("quaternion", "quaternion_6d", "gyro_bias", "gyro_bias_sigma", "hard_iron",
-              "mag_disturbed", "at_rest"):
+    for p in (
+        "quaternion",
+        "quaternion_6d",
+        "gyro_bias",
+        "gyro_bias_sigma",
+        "hard_iron",
+        "mag_disturbed",
+        "at_rest",
+    ):
         np.testing.assert_array_equal(np.asarray(getattr(run, p)), np.asarray(getattr(loop, p)), err_msg=p)
     one = twin_class("robust")(rate)
     np.testing.assert_array_equal(one.run(gyr[1:2], acc[1:2], mag[1:2]), q9[1:2])
@@ -168,7 +186,7 @@ def test_reset_and_first_samples(name, reference_class, twin_class):
     ref, c = both(name, reference_class, twin_class, 100.0)
     np.testing.assert_array_equal(c.quaternion, ref.quaternion)  # identity before any sample
     for f in (ref, c):
-        f.update([0.1, 0.0, 0.0], [0.0, 0.0, 0.0])               # zero acc: stays uninitialised
+        f.update([0.1, 0.0, 0.0], [0.0, 0.0, 0.0])  # zero acc: stays uninitialised
         f.update([0.1, 0.2, -0.1], [0.0, -9.81, 0.1], [20.0, 0.0, -40.0])
         f.update([0.1, 0.2, -0.1], [0.3, -9.8, 0.1], [20.0, 1.0, -40.0])
     np.testing.assert_allclose(c.quaternion, ref.quaternion, rtol=0, atol=TOL)
@@ -183,9 +201,12 @@ def test_reset_and_first_samples(name, reference_class, twin_class):
 @pytest.mark.parametrize("name", NAMES)
 def test_parameters_reach_the_core(name, excerpt_rec, reference_class, twin_class):
     """Non-default parameters change the C result exactly as the reference's."""
-    override = {"madgwick": {"beta": 0.3}, "mahony": {"k_p": 2.0, "k_i": 0.05},
-                "complementary": {"tau_acc": 0.5, "tau_mag": 2.0},
-                "robust": {"tau_acc": 1.0, "tau_mag": 3.0, "rest_min_time": 0.5}}[name]
+    override = {
+        "madgwick": {"beta": 0.3},
+        "mahony": {"k_p": 2.0, "k_i": 0.05},
+        "complementary": {"tau_acc": 0.5, "tau_mag": 2.0},
+        "robust": {"tau_acc": 1.0, "tau_mag": 3.0, "rest_min_time": 0.5},
+    }[name]
     rec = excerpt_rec
     ref, c = both(name, reference_class, twin_class, rec.rate, **override)
     default = twin_class(name)(rec.rate).run(rec.gyr[:2000], rec.acc[:2000], rec.mag[:2000])
@@ -211,9 +232,12 @@ def test_bad_input_is_refused_like_the_reference(name, twin_class, reference_cla
 
 
 finite = st.floats(-30.0, 30.0, allow_nan=False)
-sample = st.tuples(st.tuples(finite, finite, finite), st.tuples(finite, finite, finite),
-                   st.one_of(st.none(), st.tuples(finite, finite, finite)),
-                   st.sampled_from([None, 0.001, 0.01, 0.05]))
+sample = st.tuples(
+    st.tuples(finite, finite, finite),
+    st.tuples(finite, finite, finite),
+    st.one_of(st.none(), st.tuples(finite, finite, finite)),
+    st.sampled_from([None, 0.001, 0.01, 0.05]),
+)
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -271,12 +295,14 @@ def test_twin_choice_does_not_read_source_code(core):
     import subprocess
     import sys
 
-    code = ("import inspect\n"
-            "def refuse(*a, **k): raise OSError('could not get source code')\n"
-            "inspect.getsource = inspect.getsourcelines = inspect.findsource = refuse\n"
-            "from gimbalkit import backend, filters\n"
-            "backend.use('c')\n"
-            "print(*(filters.filter_class(n).__mro__[1].__name__ for n in filters.names()))")
+    code = (
+        "import inspect\n"
+        "def refuse(*a, **k): raise OSError('could not get source code')\n"
+        "inspect.getsource = inspect.getsourcelines = inspect.findsource = refuse\n"
+        "from gimbalkit import backend, filters\n"
+        "backend.use('c')\n"
+        "print(*(filters.filter_class(n).__mro__[1].__name__ for n in filters.names()))"
+    )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     assert r.stdout.split() == ["Filter"] * len(NAMES)

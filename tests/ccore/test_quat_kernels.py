@@ -47,8 +47,10 @@ elements = st.floats(-4.0, 4.0, allow_nan=False, width=64)
 
 
 @settings(max_examples=60, deadline=None)
-@given(p=hnp.arrays(np.float64, st.tuples(st.integers(1, 30), st.just(4)), elements=elements),
-       seed=st.integers(0, 2**31))
+@given(
+    p=hnp.arrays(np.float64, st.tuples(st.integers(1, 30), st.just(4)), elements=elements),
+    seed=st.integers(0, 2**31),
+)
 def test_multiply_and_rotate(p, seed):
     rng = np.random.default_rng(seed)
     q = rng.standard_normal(p.shape)
@@ -85,7 +87,7 @@ def test_broadcasting_and_layouts():
     assert_close(quat.multiply, many, one, scale=8)
     assert_close(quat.rotate, one, rng.standard_normal((9, 3)), scale=8)
     assert_close(quat.rotate, many, [1.0, 2.0, 3.0], scale=8)
-    strided = rand_quat(rng, 10, 3)[:, 1]          # non-contiguous rows
+    strided = rand_quat(rng, 10, 3)[:, 1]  # non-contiguous rows
     assert_close(quat.multiply, strided, strided, scale=8)
     assert_close(quat.multiply, [1.0, 2.0, 3.0, 4.0], [[0.5, 0, 0, 1]] * 3, scale=8)  # lists
     empty = np.zeros((0, 4))
@@ -132,22 +134,25 @@ def test_gimbal_lock_reported_alike(seq):
     np.testing.assert_allclose(results[1], results[0], rtol=0, atol=16 * EPS * 4)
 
 
-@pytest.mark.parametrize("call", [
-    lambda: quat.multiply([[1, 0, 0, np.nan]], [[1, 0, 0, 0]]),
-    lambda: quat.multiply(np.ones((3, 4)), np.ones((2, 4))),
-    lambda: quat.multiply(np.ones((3, 3)), np.ones((3, 4))),
-    lambda: quat.rotate(np.zeros((3, 4)), np.ones((3, 3))),
-    lambda: quat.rotate(np.ones((3, 4)), [[np.inf, 0, 0]] * 3),
-    lambda: quat.to_matrix([[0, 0, 0, 0], [1, 0, 0, 0]]),
-    lambda: quat.from_matrix(np.full((2, 3, 3), np.nan)),
-    lambda: quat.from_matrix(np.ones((2, 3, 2))),
-    lambda: quat.slerp(np.zeros((2, 4)), np.ones((2, 4)), 0.5),
-    lambda: quat.slerp(np.ones((2, 4)), np.ones((2, 4)), [np.nan, 0.5]),
-    lambda: quat.to_euler([[0, 0, 0, 0], [1, 0, 0, 0]], "ZYX"),
-    lambda: quat.to_euler(np.ones((2, 4)), "ZZY"),
-    lambda: quat.from_euler("ZYX", [[0, np.nan, 0]]),
-    lambda: quat.from_euler("ZYX", [[0, 1]]),
-])
+@pytest.mark.parametrize(
+    "call",
+    [
+        lambda: quat.multiply([[1, 0, 0, np.nan]], [[1, 0, 0, 0]]),
+        lambda: quat.multiply(np.ones((3, 4)), np.ones((2, 4))),
+        lambda: quat.multiply(np.ones((3, 3)), np.ones((3, 4))),
+        lambda: quat.rotate(np.zeros((3, 4)), np.ones((3, 3))),
+        lambda: quat.rotate(np.ones((3, 4)), [[np.inf, 0, 0]] * 3),
+        lambda: quat.to_matrix([[0, 0, 0, 0], [1, 0, 0, 0]]),
+        lambda: quat.from_matrix(np.full((2, 3, 3), np.nan)),
+        lambda: quat.from_matrix(np.ones((2, 3, 2))),
+        lambda: quat.slerp(np.zeros((2, 4)), np.ones((2, 4)), 0.5),
+        lambda: quat.slerp(np.ones((2, 4)), np.ones((2, 4)), [np.nan, 0.5]),
+        lambda: quat.to_euler([[0, 0, 0, 0], [1, 0, 0, 0]], "ZYX"),
+        lambda: quat.to_euler(np.ones((2, 4)), "ZZY"),
+        lambda: quat.from_euler("ZYX", [[0, np.nan, 0]]),
+        lambda: quat.from_euler("ZYX", [[0, 1]]),
+    ],
+)
 def test_bad_input_gives_the_reference_error(call):
     msgs = []
     for name in ("python", "c"):
@@ -188,8 +193,7 @@ def slerp_pass(request, core):
 
 def _slerp_rows_alone(q0, q1, t, size=7):
     """slerp over small slices (other blocks, other specialisations), concatenated."""
-    parts = [quat.slerp(q0[s:s + size], q1[s:s + size], t[s:s + size])
-             for s in range(0, len(t), size)]
+    parts = [quat.slerp(q0[s : s + size], q1[s : s + size], t[s : s + size]) for s in range(0, len(t), size)]
     return np.concatenate(parts)
 
 
@@ -199,10 +203,10 @@ def _mixed_batch(rng, n=3000):
     q1 = quat.normalize(rand_quat(rng, n))
     t = rng.uniform(0.0, 1.0, n)
     scale = np.ones(n)
-    scale[300:700] = rng.uniform(0.1, 10.0, 400)          # non-unit block(s)
-    scale[1500:1501] = 3.0                                 # one non-unit row in a unit block
-    t[900:1300] = rng.uniform(-3.0, 4.0, 400)              # extrapolation block(s)
-    t[2000] = -0.25                                        # one row outside [0, 1]
+    scale[300:700] = rng.uniform(0.1, 10.0, 400)  # non-unit block(s)
+    scale[1500:1501] = 3.0  # one non-unit row in a unit block
+    t[900:1300] = rng.uniform(-3.0, 4.0, 400)  # extrapolation block(s)
+    t[2000] = -0.25  # one row outside [0, 1]
     return q0 * scale[:, None], q1 * scale[::-1, None], t
 
 
@@ -229,8 +233,9 @@ def test_slerp_broadcast_rows_equal_contiguous_rows():
     with backend.using("c"):
         np.testing.assert_array_equal(quat.slerp(one, many, t), quat.slerp(tiled, many, t))
         np.testing.assert_array_equal(quat.slerp(many, one, t), quat.slerp(many, tiled, t))
-        np.testing.assert_array_equal(quat.slerp(many, many[::-1], 0.3),
-                                      quat.slerp(many, many[::-1], np.full(n, 0.3)))
+        np.testing.assert_array_equal(
+            quat.slerp(many, many[::-1], 0.3), quat.slerp(many, many[::-1], np.full(n, 0.3))
+        )
     assert_close(quat.slerp, one, many, t, ulps=SLERP_ULPS)
     assert_close(quat.slerp, many, one, 0.7, ulps=SLERP_ULPS)
 
@@ -277,9 +282,18 @@ def test_slerp_nearly_opposite_inputs():
 
 
 @pytest.mark.usefixtures("slerp_pass")
-@pytest.mark.parametrize("scale0, scale1", [(1e-20, 1e20), (1e20, 1e20), (1e-24, 1e-24),
-                                            (1e-30, 1.0), (1e30, 1e-3), (1 + 1e-7, 1 - 1e-7),
-                                            (1 + 1.8e-9, 1 - 1.8e-9)])
+@pytest.mark.parametrize(
+    "scale0, scale1",
+    [
+        (1e-20, 1e20),
+        (1e20, 1e20),
+        (1e-24, 1e-24),
+        (1e-30, 1.0),
+        (1e30, 1e-3),
+        (1 + 1e-7, 1 - 1e-7),
+        (1 + 1.8e-9, 1 - 1.8e-9),
+    ],
+)
 def test_slerp_non_unit_inputs(scale0, scale1):
     """Norms inside the fast path's range, beyond it (re-done by the reference sequence)
     and just outside and inside the unit series' tolerance (|n - 1| < 2^-27)."""
@@ -291,11 +305,16 @@ def test_slerp_non_unit_inputs(scale0, scale1):
 
 @pytest.mark.usefixtures("slerp_pass")
 @settings(max_examples=60, deadline=None)
-@given(seed=st.integers(0, 2**31), n=st.integers(1, 700),
-       log_scale=st.floats(-8.0, 8.0), t_lo=st.floats(-2.0, 1.0), t_span=st.floats(0.0, 3.0))
+@given(
+    seed=st.integers(0, 2**31),
+    n=st.integers(1, 700),
+    log_scale=st.floats(-8.0, 8.0),
+    t_lo=st.floats(-2.0, 1.0),
+    t_span=st.floats(0.0, 3.0),
+)
 def test_slerp_random_batches(seed, n, log_scale, t_lo, t_span):
     rng = np.random.default_rng(seed)
-    a = rand_quat(rng, n) * 10.0 ** log_scale
+    a = rand_quat(rng, n) * 10.0**log_scale
     b = rand_quat(rng, n)
     t = t_lo + t_span * rng.random(n)
     assert_close(quat.slerp, a, b, t, ulps=SLERP_ULPS)
@@ -307,7 +326,7 @@ def test_slerp_flagged_rows_alike_when_few_or_many():
     rng = np.random.default_rng(17)
     n = 1000
     q0, q1 = rand_quat(rng, n), rand_quat(rng, n)
-    q1[::50] = 1.7 * q0[::50] * (1 + 1e-9)      # nlerp rows (theta ~ 0), sparse
+    q1[::50] = 1.7 * q0[::50] * (1 + 1e-9)  # nlerp rows (theta ~ 0), sparse
     sparse = rng.uniform(0.0, 1.0, n)
     sparse[::97] = 0.0
     sparse[5::89] = 1.0

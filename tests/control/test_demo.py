@@ -13,8 +13,19 @@ from gimbalkit.logs.mcap_log import load_mcap
 
 def _demo(tmp_path, *extra, duration=4.0, timeout=120):
     report = tmp_path / "report.json"
-    cmd = [sys.executable, "-m", "gimbalkit", "demo", "--duration", str(duration), "--no-live",
-           "--no-realtime", "--report", str(report), *extra]
+    cmd = [
+        sys.executable,
+        "-m",
+        "gimbalkit",
+        "demo",
+        "--duration",
+        str(duration),
+        "--no-live",
+        "--no-realtime",
+        "--report",
+        str(report),
+        *extra,
+    ]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "gimbalkit demo report" in r.stdout
@@ -24,8 +35,15 @@ def _demo(tmp_path, *extra, duration=4.0, timeout=120):
 def test_demo_runs_end_to_end_and_reports(tmp_path):
     log = tmp_path / "demo.mcap"
     rep = _demo(tmp_path, "--log", str(log))
-    for key in ("cycles", "rate_hz", "deadline_misses", "pointing_error_rms_deg",
-                "pointing_error_max_deg", "servo_errors", "imu_dropped"):
+    for key in (
+        "cycles",
+        "rate_hz",
+        "deadline_misses",
+        "pointing_error_rms_deg",
+        "pointing_error_max_deg",
+        "servo_errors",
+        "imu_dropped",
+    ):
         assert key in rep
     assert rep["end_reason"] == "duration" and rep["safe_state_ok"] is True
     assert rep["cycles"] > 100 and rep["imu_frames"] > 500
@@ -37,8 +55,9 @@ def test_demo_runs_end_to_end_and_reports(tmp_path):
     n = len(rec.recording)
     # Samples whose mapped host time repeats one already logged are dropped on reading
     # (a Recording's times increase strictly), and said so.
-    assert n == rep["samples"] or (rep["samples"] - n <= 3 and "repeated stamps" in
-                                   " ".join(rec.recording.warnings))
+    assert n == rep["samples"] or (
+        rep["samples"] - n <= 3 and "repeated stamps" in " ".join(rec.recording.warnings)
+    )
     assert rec.joint_command.shape[1] == 2
 
 

@@ -15,7 +15,8 @@ from gimbalkit.control.kinematics import IKResult, JointRange, RigModel, ServoMa
 D = math.radians
 angles = st.floats(-math.pi, math.pi, allow_nan=False)
 unit = st.tuples(st.floats(-1, 1), st.floats(-1, 1), st.floats(-1, 1)).filter(
-    lambda v: 0.1 < math.sqrt(sum(c * c for c in v)))
+    lambda v: 0.1 < math.sqrt(sum(c * c for c in v))
+)
 
 WIDE = RigModel(pan_range=JointRange(D(-270), D(270)), tilt_range=JointRange(D(-100), D(190)))
 
@@ -32,8 +33,12 @@ def test_forward_matches_quaternion_chain():
 
 
 @settings(max_examples=300, deadline=None)
-@given(pan=st.floats(D(-170), D(170)), tilt=st.floats(D(-85), D(85)),
-       dp=st.floats(-0.05, 0.05), dt=st.floats(-0.05, 0.05))
+@given(
+    pan=st.floats(D(-170), D(170)),
+    tilt=st.floats(D(-85), D(85)),
+    dp=st.floats(-0.05, 0.05),
+    dt=st.floats(-0.05, 0.05),
+)
 def test_round_trip_joints(pan, tilt, dp, dt):
     rig = RigModel(pan_range=JointRange(D(-175), D(175)), tilt_range=JointRange(D(-89), D(89)))
     assume(abs(abs(tilt) - math.pi / 2) > rig.singular + 0.01)
@@ -58,17 +63,25 @@ def test_every_direction_reached_exactly_with_wide_limits(d, cur_p, cur_t):
         assert not ik.clamped
 
 
-rig_limits = st.tuples(st.floats(-4.5, 4.0), st.floats(0.2, 5.0),
-                       st.floats(-3.0, 2.5), st.floats(0.2, 3.0))
+rig_limits = st.tuples(st.floats(-4.5, 4.0), st.floats(0.2, 5.0), st.floats(-3.0, 2.5), st.floats(0.2, 3.0))
 
 
 @settings(max_examples=400, deadline=None)
-@given(lims=rig_limits, d=unit, cur=st.tuples(st.floats(-6, 6), st.floats(-4, 4)),
-       off=st.floats(-1, 1), sign=st.sampled_from([1, -1]))
+@given(
+    lims=rig_limits,
+    d=unit,
+    cur=st.tuples(st.floats(-6, 6), st.floats(-4, 4)),
+    off=st.floats(-1, 1),
+    sign=st.sampled_from([1, -1]),
+)
 def test_limits_never_exceeded(lims, d, cur, off, sign):
     plo, pspan, tlo, tspan = lims
-    rig = RigModel(pan_range=JointRange(plo, plo + pspan), tilt_range=JointRange(tlo, tlo + tspan),
-                   pan_servo=ServoMap(sign, off), tilt_servo=ServoMap(-sign, -off))
+    rig = RigModel(
+        pan_range=JointRange(plo, plo + pspan),
+        tilt_range=JointRange(tlo, tlo + tspan),
+        pan_servo=ServoMap(sign, off),
+        tilt_servo=ServoMap(-sign, -off),
+    )
     ik = rig.inverse(d, current=cur)
     assert rig.pan_range.lower - 1e-12 <= ik.pan <= rig.pan_range.upper + 1e-12
     assert rig.tilt_range.lower - 1e-12 <= ik.tilt <= rig.tilt_range.upper + 1e-12
@@ -91,8 +104,10 @@ def test_clamp_is_the_nearest_reachable_pointing(lims, d):
     n = math.sqrt(sum(c * c for c in d))
     u = np.array(d) / n
     # Brute force over the joint rectangle.
-    P, T = np.meshgrid(np.linspace(rig.pan_range.lower, rig.pan_range.upper, 241),
-                       np.linspace(rig.tilt_range.lower, rig.tilt_range.upper, 241))
+    P, T = np.meshgrid(
+        np.linspace(rig.pan_range.lower, rig.pan_range.upper, 241),
+        np.linspace(rig.tilt_range.lower, rig.tilt_range.upper, 241),
+    )
     f = np.stack([np.cos(T) * np.cos(P), np.cos(T) * np.sin(P), np.sin(T)], axis=-1)
     best = np.arccos(np.clip(f @ u, -1, 1)).min()
     assert ik.error <= best + 1e-9

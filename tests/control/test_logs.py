@@ -8,8 +8,8 @@ import warnings
 import numpy as np
 import pytest
 
-from gimbalkit.devices.sample import Sample
 from gimbalkit.devices import open_source
+from gimbalkit.devices.sample import Sample
 from gimbalkit.logs.csv_log import read_csv, read_estimates, write_csv
 from gimbalkit.logs.mcap_log import MSGDEFS, McapRecorder, load_mcap
 from gimbalkit.logs.recording import RecordingError, read_recording
@@ -18,8 +18,13 @@ from gimbalkit.logs.recording import RecordingError, read_recording
 def _samples(n, rate=200.0, mag=True):
     rng = np.random.default_rng(1)
     for i in range(n):
-        yield Sample(t=50.0 + i / rate, gyr=rng.normal(0, 0.1, 3), acc=np.array([0.1, 0.2, 9.8]),
-                     mag=np.array([20.0, 1.0 * i, -40.0]) if mag else None, seq=i)
+        yield Sample(
+            t=50.0 + i / rate,
+            gyr=rng.normal(0, 0.1, 3),
+            acc=np.array([0.1, 0.2, 9.8]),
+            mag=np.array([20.0, 1.0 * i, -40.0]) if mag else None,
+            seq=i,
+        )
 
 
 def _record(path, n=2000, mag=True):
@@ -104,8 +109,11 @@ def test_csv_round_trip_and_layout(tmp_path):
     path = tmp_path / "log.csv"
     write_csv(path, t, gyr, acc, ref_quat=ref, est_quat=est, rate=100.0, comment="hello")
     head = path.read_text().splitlines()[:3]
-    assert head == ["# hello", "# rate_hz=100",
-                    "t,gx,gy,gz,ax,ay,az,ref_qw,ref_qx,ref_qy,ref_qz,est_qw,est_qx,est_qy,est_qz"]
+    assert head == [
+        "# hello",
+        "# rate_hz=100",
+        "t,gx,gy,gz,ax,ay,az,ref_qw,ref_qx,ref_qy,ref_qz,est_qw,est_qx,est_qy,est_qz",
+    ]
     rec = read_csv(path)
     assert np.allclose(rec.gyr, gyr) and rec.mag is None and rec.rate == 100.0
     assert np.allclose(rec.ref_quat, ref)

@@ -8,7 +8,13 @@ import numpy as np
 import pytest
 
 from gimbalkit.control.loop import (
-    END_DURATION, END_INTERRUPT, END_SERVO, END_SOURCE, ControlLoop, LoopSettings, SimulatedClock,
+    END_DURATION,
+    END_INTERRUPT,
+    END_SERVO,
+    END_SOURCE,
+    ControlLoop,
+    LoopSettings,
+    SimulatedClock,
 )
 
 
@@ -126,9 +132,14 @@ def test_source_end_stops_the_loop_safely(tmp_path):
     rig = RigModel()
     servos = [SimServo("xl430", i, clock=clock.now) for i in (1, 2)]
     sink = SimServoJoints(servos, joint_limits(rig)).open()
-    loop = ControlLoop(src, filters.create("robust", 200.0),
-                       PointingController(rig, Stabilise(), SlerpTrajectory(3.0, 10.0)), sink,
-                       clock, LoopSettings(threaded_sink=False, read_every=0.0))
+    loop = ControlLoop(
+        src,
+        filters.create("robust", 200.0),
+        PointingController(rig, Stabilise(), SlerpTrajectory(3.0, 10.0)),
+        sink,
+        clock,
+        LoopSettings(threaded_sink=False, read_every=0.0),
+    )
     st = loop.run(duration=10.0)
     assert st.end_reason == END_SOURCE and st.samples == n and st.safe_state_ok
     assert loop.report()["end_reason"] == END_SOURCE
@@ -143,8 +154,15 @@ def test_threaded_sink_and_status_line(sim_rig):
     assert st.commands + st.servo_overwritten >= st.cycles - 1
     assert lines and "rate=" in lines[-1] and "err=" in lines[-1] and "servo_err=0" in lines[-1]
     rep = r.loop.report()
-    for key in ("cycles", "rate_hz", "deadline_misses", "servo_errors", "imu_dropped",
-                "compute_median_us", "compute_p99_us"):
+    for key in (
+        "cycles",
+        "rate_hz",
+        "deadline_misses",
+        "servo_errors",
+        "imu_dropped",
+        "compute_median_us",
+        "compute_p99_us",
+    ):
         assert key in rep
 
 

@@ -11,10 +11,11 @@ gimbalsim_smbus = pytest.importorskip("gimbalsim.smbus")
 
 
 def _cfg(tmp_path=None):
-    data = {"source": {"uri": "i2c:1/mpu6050@0x68?rate=100"},
-            "servos": {"uri": "pca9685:1@0x40?channels=0,1&park_us=1500"},
-            "kinematics": {"pan": {"min_deg": -60, "max_deg": 60},
-                           "tilt": {"min_deg": -45, "max_deg": 45}}}
+    data = {
+        "source": {"uri": "i2c:1/mpu6050@0x68?rate=100"},
+        "servos": {"uri": "pca9685:1@0x40?channels=0,1&park_us=1500"},
+        "kinematics": {"pan": {"min_deg": -60, "max_deg": 60}, "tilt": {"min_deg": -45, "max_deg": 45}},
+    }
     if tmp_path is not None:
         data["log"] = {"path": str(tmp_path / "rig.mcap")}
     return parse_config(data)
@@ -31,13 +32,13 @@ def test_devices_open_in_order_and_ctrl_c_leaves_the_servos_parked(tmp_path):
             rig.sink.write([0.5, 0.2])
             assert chip.pulse_us(0) != pytest.approx(1500, abs=5)
             raise KeyboardInterrupt
-    assert chip.pulse_us(0) == pytest.approx(1500, abs=5)       # parked: the safe state
+    assert chip.pulse_us(0) == pytest.approx(1500, abs=5)  # parked: the safe state
     assert rig.source is rig.sink is rig.recorder is None and rig.close_errors == []
     assert (tmp_path / "rig.mcap").stat().st_size > 0
 
 
 def test_a_sink_that_fails_to_open_releases_the_source():
-    bus = gimbalsim_smbus.FakeSMBus(devices=[gimbalsim_smbus.MPU6050Model()])   # no PCA9685
+    bus = gimbalsim_smbus.FakeSMBus(devices=[gimbalsim_smbus.MPU6050Model()])  # no PCA9685
     rig = Rig.from_config(_cfg(), bus=bus)
     with pytest.raises(OSError):
         rig.open()

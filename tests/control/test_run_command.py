@@ -12,8 +12,7 @@ import pytest
 
 
 def _start(*argv):
-    p = subprocess.Popen([sys.executable, "-m", "gimbalsim", *argv], stdout=subprocess.PIPE,
-                         text=True)
+    p = subprocess.Popen([sys.executable, "-m", "gimbalsim", *argv], stdout=subprocess.PIPE, text=True)
     port = p.stdout.readline().strip()
     assert port.startswith("/"), port
     return p, port
@@ -49,9 +48,26 @@ def test_run_for_a_duration(tmp_path, twins):
     cfg = _config(tmp_path, *twins)
     rep = tmp_path / "rep.json"
     log = tmp_path / "run.mcap"
-    r = subprocess.run([sys.executable, "-m", "gimbalkit", "run", "--config", str(cfg),
-                        "--duration", "1.5", "--no-live", "--report", str(rep), "--log", str(log)],
-                       capture_output=True, text=True, timeout=60)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "gimbalkit",
+            "run",
+            "--config",
+            str(cfg),
+            "--duration",
+            "1.5",
+            "--no-live",
+            "--report",
+            str(rep),
+            "--log",
+            str(log),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert r.returncode == 0, r.stderr
     report = json.loads(rep.read_text())
     assert report["end_reason"] == "duration" and report["safe_state_ok"]
@@ -62,9 +78,12 @@ def test_run_for_a_duration(tmp_path, twins):
 def test_ctrl_c_leaves_the_rig_safe(tmp_path, twins):
     cfg = _config(tmp_path, *twins, safe="hold")
     rep = tmp_path / "rep.json"
-    p = subprocess.Popen([sys.executable, "-m", "gimbalkit", "run", "--config", str(cfg),
-                          "--no-live", "--report", str(rep)],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(
+        [sys.executable, "-m", "gimbalkit", "run", "--config", str(cfg), "--no-live", "--report", str(rep)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.monotonic() + 30
     # Wait until the loop is cycling (its first status line), then press Ctrl-C.
     while time.monotonic() < deadline:
@@ -81,6 +100,10 @@ def test_ctrl_c_leaves_the_rig_safe(tmp_path, twins):
 def test_bad_config_names_the_key(tmp_path):
     cfg = tmp_path / "rig.toml"
     cfg.write_text('[source]\nuri = "serial:/dev/null"\n[servos]\nuri = "servo:x"\n')
-    r = subprocess.run([sys.executable, "-m", "gimbalkit", "run", "--config", str(cfg)],
-                       capture_output=True, text=True, timeout=60)
+    r = subprocess.run(
+        [sys.executable, "-m", "gimbalkit", "run", "--config", str(cfg)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert r.returncode == 2 and "servos.uri" in r.stderr and "dynamixel" in r.stderr

@@ -12,8 +12,13 @@ from gimbalkit.control.rig import build_sink
 
 def _cfg(servo_uri, source_uri="serial:/dev/null", **pan):
     pan = {"min_deg": -60, "max_deg": 60, **pan}
-    return parse_config({"source": {"uri": source_uri}, "servos": {"uri": servo_uri},
-                         "kinematics": {"pan": pan, "tilt": {"min_deg": -45, "max_deg": 45}}})
+    return parse_config(
+        {
+            "source": {"uri": source_uri},
+            "servos": {"uri": servo_uri},
+            "kinematics": {"pan": pan, "tilt": {"min_deg": -45, "max_deg": 45}},
+        }
+    )
 
 
 def test_pca9685_sink_from_config_on_a_fake_bus():
@@ -22,8 +27,14 @@ def test_pca9685_sink_from_config_on_a_fake_bus():
 
     chip = PCA9685Model()
     bus = FakeSMBus(devices=[chip])
-    sink = build_sink(_cfg("pca9685:1@0x40?channels=0,1&min_us=1000&max_us=2000&range_deg=180",
-                           zero_offset_deg=10, direction=-1), bus=bus)
+    sink = build_sink(
+        _cfg(
+            "pca9685:1@0x40?channels=0,1&min_us=1000&max_us=2000&range_deg=180",
+            zero_offset_deg=10,
+            direction=-1,
+        ),
+        bus=bus,
+    )
     lo, hi = sink.limits[0].lower, sink.limits[0].upper
     assert (math.degrees(lo), math.degrees(hi)) == pytest.approx((-50, 70))  # -pan + 10°
     with sink:

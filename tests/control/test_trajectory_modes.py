@@ -13,24 +13,37 @@ from gimbalkit import quat
 from gimbalkit.control.kinematics import JointRange, RigModel, vector_angle
 from gimbalkit.control.modes import LookAt, Manual, PointingController, Stabilise
 from gimbalkit.control.targets import (
-    az_el_from_direction, direction_from_az_el, forward_of, heading_of, level_orientation, swing_to,
+    az_el_from_direction,
+    direction_from_az_el,
+    forward_of,
+    heading_of,
+    level_orientation,
+    swing_to,
 )
 from gimbalkit.control.trajectory import SlerpTrajectory, rotation_angle
 
 D = math.radians
-quats = st.tuples(*[st.floats(-1, 1)] * 4).filter(lambda q: sum(c * c for c in q) > 0.05).map(
-    lambda q: tuple(np.array(q) / np.linalg.norm(q)))
+quats = (
+    st.tuples(*[st.floats(-1, 1)] * 4)
+    .filter(lambda q: sum(c * c for c in q) > 0.05)
+    .map(lambda q: tuple(np.array(q) / np.linalg.norm(q)))
+)
 dirs = st.tuples(*[st.floats(-1, 1)] * 3).filter(lambda v: sum(c * c for c in v) > 0.05)
 
 
 @settings(max_examples=100, deadline=None)
-@given(q0=quats, q1=quats, rate=st.floats(0.2, 6.0), acc=st.floats(0.5, 40.0),
-       dt=st.sampled_from([0.001, 0.005, 0.02]))
+@given(
+    q0=quats,
+    q1=quats,
+    rate=st.floats(0.2, 6.0),
+    acc=st.floats(0.5, 40.0),
+    dt=st.sampled_from([0.001, 0.005, 0.02]),
+)
 def test_slerp_respects_rate_and_acceleration_and_arrives(q0, q1, rate, acc, dt):
     tr = SlerpTrajectory(rate, acc)
     tr.reset(q0)
     prev_q, prev_v = tr.q, 0.0
-    for k in range(int((math.pi / rate + rate / acc + 2.0) / dt)):
+    for _ in range(int((math.pi / rate + rate / acc + 2.0) / dt)):
         q = tr.step(q1, dt)
         step = rotation_angle(prev_q, q)
         v = step / dt
@@ -112,7 +125,7 @@ def test_stabilise_lock_and_follow():
 
 def test_look_at_and_manual():
     la = LookAt(point=(10, 10, 0), position=(0, 0, 0))
-    assert la.target(0, (1, 0, 0, 0)) == pytest.approx((2 ** -0.5, 2 ** -0.5, 0))
+    assert la.target(0, (1, 0, 0, 0)) == pytest.approx((2**-0.5, 2**-0.5, 0))
     with pytest.raises(ValueError):
         LookAt(point=(1, 1, 1), position=(1, 1, 1))
     m = Manual(frame="world")

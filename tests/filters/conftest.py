@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 DATA = Path(__file__).resolve().parents[1] / "data"
@@ -43,4 +42,3 @@ def ideal_run():
     from gimbalsim.motion import random_motion
 
     return random_motion(20.0, rate=1000.0, seed=5, rms_rate=1.0, max_frequency=0.8)
-

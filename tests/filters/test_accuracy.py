@@ -54,8 +54,7 @@ def test_sensor_frame_error_is_not_what_is_scored():
     # and inclination: the score must use the earth-frame error q_est ⊗ conj(q_ref).
     ref = rot([1, 0, 0], 90.0)[None, :]  # sensor z lies horizontal
     est = quat.multiply(ref, rot([0, 0, 1], 10.0))  # 10° about the sensor's z
-    total, heading, incl = (np.degrees(a) for a in
-                            accuracy.error_angles(accuracy.error_quaternion(est, ref)))
+    total, heading, incl = (np.degrees(a) for a in accuracy.error_angles(accuracy.error_quaternion(est, ref)))
     assert total[0] == pytest.approx(10.0)
     assert heading[0] == pytest.approx(0.0, abs=1e-9)  # sensor z is the earth's -y here
     assert incl[0] == pytest.approx(10.0)
@@ -151,8 +150,9 @@ def test_heading_offset_matches_brute_force_on_random_data():
     grid = np.radians(np.arange(-180.0, 180.0, 0.01))
 
     def heading_ms(delta):
-        e = accuracy.error_angles(accuracy.error_quaternion(
-            accuracy.remove_heading_offset(est, delta), ref))[1]
+        e = accuracy.error_angles(accuracy.error_quaternion(accuracy.remove_heading_offset(est, delta), ref))[
+            1
+        ]
         return float(np.mean(e[mask] ** 2))
 
     brute = grid[int(np.argmin([heading_ms(g) for g in grid[::10]]))]

@@ -25,8 +25,21 @@ def bench():
 
 def test_harness_on_the_excerpt(bench, excerpt, tmp_path, capsys):
     out = tmp_path / "b.json"
-    assert bench.main(["--data", str(excerpt.parent), "--filters", "madgwick,complementary",
-                       "--json", str(out), "--throughput-samples", "300"]) == 0
+    assert (
+        bench.main(
+            [
+                "--data",
+                str(excerpt.parent),
+                "--filters",
+                "madgwick,complementary",
+                "--json",
+                str(out),
+                "--throughput-samples",
+                "300",
+            ]
+        )
+        == 0
+    )
     doc = json.loads(out.read_text())
     assert doc["filters"] == ["madgwick", "complementary"]
     (trial,) = doc["trials"]
@@ -55,8 +68,23 @@ def test_harness_reproduces_vqf_on_two_real_trials(bench, broad_dir, tmp_path):
     import vqf
 
     out = tmp_path / "b.json"
-    assert bench.main(["--data", str(broad_dir), "--trials", "02,24", "--filters", "vqf,madgwick",
-                       "--json", str(out), "--throughput-samples", "0"]) == 0
+    assert (
+        bench.main(
+            [
+                "--data",
+                str(broad_dir),
+                "--trials",
+                "02,24",
+                "--filters",
+                "vqf,madgwick",
+                "--json",
+                str(out),
+                "--throughput-samples",
+                "0",
+            ]
+        )
+        == 0
+    )
     doc = json.loads(out.read_text())
     assert [t["trial"][:2] for t in doc["trials"]] == ["02", "24"]
     for t in doc["trials"]:

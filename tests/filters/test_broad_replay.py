@@ -12,8 +12,13 @@ from scipy.io import loadmat, savemat
 from gimbalkit import accuracy, filters
 from gimbalkit.cli import main
 from gimbalkit.logs.broad import read_broad, read_broad_arrays, trial_group
-from gimbalkit.logs.recording import (Recording, RecordingError, check_recording,
-                                      read_recording, saturated_rows)
+from gimbalkit.logs.recording import (
+    Recording,
+    RecordingError,
+    check_recording,
+    read_recording,
+    saturated_rows,
+)
 
 
 def _mat(path):
@@ -35,8 +40,9 @@ def test_excerpt_reads_as_a_valid_recording(excerpt):
 
 def test_replay_reports_the_benchmark_figures(excerpt, tmp_path, capsys):
     report = tmp_path / "r.json"
-    assert main(["replay", str(excerpt), "--filter", "madgwick", "--report", str(report),
-                 "--no-progress"]) == 0
+    assert (
+        main(["replay", str(excerpt), "--filter", "madgwick", "--report", str(report), "--no-progress"]) == 0
+    )
     doc = json.loads(report.read_text())
     for key in ("total_rmse_deg", "heading_rmse_deg", "inclination_rmse_deg", "samples", "filter"):
         assert key in doc
@@ -55,21 +61,40 @@ def test_replay_reports_the_benchmark_figures(excerpt, tmp_path, capsys):
 
 def test_replay_6d_removes_the_heading_offset(excerpt, tmp_path):
     report = tmp_path / "r6.json"
-    assert main(["replay", str(excerpt), "--filter", "mahony", "--6d", "--report", str(report),
-                 "--no-progress"]) == 0
+    assert (
+        main(["replay", str(excerpt), "--filter", "mahony", "--6d", "--report", str(report), "--no-progress"])
+        == 0
+    )
     doc = json.loads(report.read_text())
     assert doc["mode"] == "6d"
     rec = read_broad(excerpt)
     q = filters.create("mahony", rec.rate).run(rec.gyr, rec.acc)
     assert doc["heading_offset_deg"] == pytest.approx(
-        np.degrees(accuracy.heading_offset(q, rec.ref_quat, rec.movement)))
+        np.degrees(accuracy.heading_offset(q, rec.ref_quat, rec.movement))
+    )
 
 
 def test_replay_parameter_overrides_and_plot(excerpt, tmp_path):
     pytest.importorskip("matplotlib")
     report, png = tmp_path / "r.json", tmp_path / "p.png"
-    assert main(["replay", str(excerpt), "--filter", "madgwick", "--set", "beta=0.05",
-                 "--report", str(report), "--plot", str(png), "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "replay",
+                str(excerpt),
+                "--filter",
+                "madgwick",
+                "--set",
+                "beta=0.05",
+                "--report",
+                str(report),
+                "--plot",
+                str(png),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     assert json.loads(report.read_text())["params"] == {"beta": 0.05}
     assert png.stat().st_size > 10_000
 
@@ -80,8 +105,7 @@ def test_replay_without_reference_writes_orientations_csv(excerpt, tmp_path, cap
     bare = tmp_path / "bare.mat"
     savemat(str(bare), data)
     out = tmp_path / "est.csv"
-    assert main(["replay", str(bare), "--filter", "complementary", "--out", str(out),
-                 "--no-progress"]) == 0
+    assert main(["replay", str(bare), "--filter", "complementary", "--out", str(out), "--no-progress"]) == 0
     rows = list(csv.reader(out.open()))
     assert rows[0] == ["t", "qw", "qx", "qy", "qz"]
     assert len(rows) == 6001
@@ -138,16 +162,21 @@ def test_nan_samples_are_reported_and_skipped_by_replay(excerpt, tmp_path, capsy
     rec = read_broad(path)
     assert any("gyr has NaN/inf in 10 samples (first at index 3000)" in w for w in rec.warnings)
     report = tmp_path / "r.json"
-    assert main(["replay", str(path), "--filter", "madgwick", "--report", str(report),
-                 "--no-progress"]) == 0
+    assert main(["replay", str(path), "--filter", "madgwick", "--report", str(report), "--no-progress"]) == 0
     assert "NaN" in capsys.readouterr().err
     doc = json.loads(report.read_text())
     assert np.isfinite(doc["total_rmse_deg"]) and doc["total_rmse_deg"] < 4.0
 
 
 def _rec(n=100, **kw):
-    base = dict(t=np.arange(n) / 100.0, gyr=np.zeros((n, 3)), acc=np.tile([0, 0, 9.81], (n, 1)),
-                mag=None, rate=100.0, source="test.log")
+    base = dict(
+        t=np.arange(n) / 100.0,
+        gyr=np.zeros((n, 3)),
+        acc=np.tile([0, 0, 9.81], (n, 1)),
+        mag=None,
+        rate=100.0,
+        source="test.log",
+    )
     base.update(kw)
     return Recording(**base)
 
@@ -224,8 +253,9 @@ def test_csv_export_of_a_trial_replays_with_the_same_figures(excerpt, tmp_path):
     docs = []
     for path in (excerpt, csv_path):
         report = tmp_path / f"{path.suffix[1:]}.json"
-        assert main(["replay", str(path), "--filter", "madgwick", "--report", str(report),
-                     "--no-progress"]) == 0
+        assert (
+            main(["replay", str(path), "--filter", "madgwick", "--report", str(report), "--no-progress"]) == 0
+        )
         docs.append(json.loads(report.read_text()))
     mat_doc, csv_doc = docs
     assert csv_doc["samples"] == mat_doc["samples"] < 6000

@@ -59,8 +59,11 @@ def test_heading_from_the_magnetometer_is_enu(name, yaw):
 
 
 @settings(max_examples=50, deadline=None)
-@given(st.lists(st.floats(-1, 1, allow_nan=False), min_size=4, max_size=4).filter(
-    lambda v: sum(x * x for x in v) > 1e-3))
+@given(
+    st.lists(st.floats(-1, 1, allow_nan=False), min_size=4, max_size=4).filter(
+        lambda v: sum(x * x for x in v) > 1e-3
+    )
+)
 def test_initial_orientation_recovers_any_orientation(v):
     q = np.array(v) / np.linalg.norm(v)
     _, acc, mag = still(q)
@@ -79,9 +82,15 @@ def test_initial_orientation_upside_down_and_zero():
 
 
 @settings(max_examples=40, deadline=None)
-@given(st.lists(st.floats(-1, 1, allow_nan=False), min_size=10, max_size=10).filter(
-    lambda v: sum(x * x for x in v[:4]) > 1e-2 and sum(x * x for x in v[4:7]) > 1e-2
-    and sum(x * x for x in v[7:]) > 1e-2))
+@given(
+    st.lists(st.floats(-1, 1, allow_nan=False), min_size=10, max_size=10).filter(
+        lambda v: (
+            sum(x * x for x in v[:4]) > 1e-2
+            and sum(x * x for x in v[4:7]) > 1e-2
+            and sum(x * x for x in v[7:]) > 1e-2
+        )
+    )
+)
 def test_madgwick_gradient_is_jacobian_transpose_times_objective(v):
     q = np.array(v[:4]) / np.linalg.norm(v[:4])
     a = np.array(v[4:7]) / np.linalg.norm(v[4:7])
@@ -107,11 +116,13 @@ def _matrix(q):
     # The report's f uses the unnormalised quaternion algebra q* d q; R(q) written out
     # for a unit q and extended polynomially, which is what its Jacobian differentiates.
     w, x, y, z = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def _obj6(q, a):
@@ -125,8 +136,11 @@ def test_nan_sample_is_skipped_and_state_kept(name):
     for _ in range(10):
         f.update([0.1, 0.0, 0.0], [0, 0, G], FIELD)
     before = f.quaternion.copy()
-    for bad in ([np.nan, 0, 0], [0, 0, G], FIELD), ([0, 0, 0], [0, np.inf, G], FIELD), \
-               ([0, 0, 0], [0, 0, G], [np.nan, 1, 1]):
+    for bad in (
+        ([np.nan, 0, 0], [0, 0, G], FIELD),
+        ([0, 0, 0], [0, np.inf, G], FIELD),
+        ([0, 0, 0], [0, 0, G], [np.nan, 1, 1]),
+    ):
         q = f.update(*bad)
         np.testing.assert_array_equal(q, before)
     gyr = np.zeros((5, 3))
@@ -252,8 +266,9 @@ def test_complementary_magnetometer_cannot_tilt_the_estimate():
     from gimbalsim.motion import MagneticDisturbance, apply_magnetic_disturbances, random_motion
 
     truth = random_motion(30.0, rate=200.0, seed=9, rms_rate=0.8)
-    bad = apply_magnetic_disturbances(truth, [MagneticDisturbance(5.0, 25.0, (60.0, -40.0, 30.0),
-                                                                  frame="sensor")])
+    bad = apply_magnetic_disturbances(
+        truth, [MagneticDisturbance(5.0, 25.0, (60.0, -40.0, 30.0), frame="sensor")]
+    )
     q_clean = filters.create("complementary", 200.0).run(truth.gyr, truth.acc, truth.mag)
     q_bad = filters.create("complementary", 200.0).run(bad.gyr, bad.acc, bad.mag)
     incl_clean = accuracy.score(q_clean, truth.quat).inclination_rmse_deg

@@ -48,8 +48,11 @@ def _still(q, n, bias=(0.0, 0.0, 0.0)):
     return gyr, acc, mag
 
 
-unit_quats = st.tuples(*[st.floats(-1, 1) for _ in range(4)]).filter(
-    lambda v: sum(c * c for c in v) > 0.1).map(lambda v: np.array(v) / np.linalg.norm(v))
+unit_quats = (
+    st.tuples(*[st.floats(-1, 1) for _ in range(4)])
+    .filter(lambda v: sum(c * c for c in v) > 0.1)
+    .map(lambda v: np.array(v) / np.linalg.norm(v))
+)
 
 
 # ----------------------------------------------------------------------- frames
@@ -111,7 +114,7 @@ def test_linear_acceleration_does_not_tilt_the_estimate():
     q = RobustFilter(RATE).run(np.zeros((n, 3)), acc)
     _, _, inc = _errors(q, np.tile([1, 0, 0, 0], (n, 1)))
     assert inc.max() < 1.5
-    assert inc[-int(5 * RATE):].max() < 0.5
+    assert inc[-int(5 * RATE) :].max() < 0.5
 
 
 # ------------------------------------------------------------------------- bias
@@ -120,8 +123,7 @@ def test_recovers_constant_gyro_bias_of_one_degree_per_second_at_rest():
     from gimbalsim.motion import Rest, Turn, scripted_motion
 
     bias = np.radians([1.0, -1.0, 1.0]) / math.sqrt(3.0) * math.sqrt(3.0)  # 1 °/s per axis
-    truth = scripted_motion([Rest(6.0), Turn(axis=(1, 0, 0), angle=1.0, duration=2.0), Rest(4.0)],
-                            rate=RATE)
+    truth = scripted_motion([Rest(6.0), Turn(axis=(1, 0, 0), angle=1.0, duration=2.0), Rest(4.0)], rate=RATE)
     imu = ImuModel.typical_mems(seed=5, gyr_bias=tuple(bias)).measure(truth)
     f = RobustFilter(RATE, bias_clip=math.radians(5.0))
     n_rest = int(6.0 * RATE)
@@ -139,8 +141,9 @@ def test_bias_estimate_improves_while_moving_without_rest():
     # through the horizontal rows of R) can reveal the bias.
     from gimbalsim.motion import random_motion
 
-    truth = random_motion(150.0, rate=50.0, seed=11, rms_rate=0.6, max_frequency=0.3,
-                          first_rest=0.0, rest_duration=0.0)
+    truth = random_motion(
+        150.0, rate=50.0, seed=11, rms_rate=0.6, max_frequency=0.3, first_rest=0.0, rest_duration=0.0
+    )
     bias = np.radians([0.5, -0.4, 0.3])
     f = RobustFilter(50.0, rest_min_time=1e9)
     f.run(truth.gyr + bias, truth.acc)

@@ -12,16 +12,17 @@ from pathlib import Path
 
 import pytest
 
-from gimbalsim.bridge_sim import FIRMWARE_DIR, BridgeSimulator, BridgeSimUnavailable, build, \
-    toolchain_missing
+from gimbalsim.bridge_sim import FIRMWARE_DIR, BridgeSimulator, BridgeSimUnavailable, build, toolchain_missing
 
 
 def pytest_collection_modifyitems(config, items):
     missing = toolchain_missing()
     if not missing:
         return
-    skip = pytest.mark.skip(reason=f"firmware toolchain missing ({' '.join(missing)}): "
-                                   f"sudo apt-get install gcc-avr avr-libc simavr libsimavr-dev")
+    skip = pytest.mark.skip(
+        reason=f"firmware toolchain missing ({' '.join(missing)}): "
+        f"sudo apt-get install gcc-avr avr-libc simavr libsimavr-dev"
+    )
     here = Path(__file__).parent
     needs = {"simulator", "firmware_build", "make_firmware", "make_firmware_module"}
     for item in items:
@@ -39,8 +40,7 @@ def firmware_build():
 
 
 def _run_make(*targets: str) -> subprocess.CompletedProcess:
-    return subprocess.run(["make", "-C", str(FIRMWARE_DIR), *targets], capture_output=True,
-                          text=True)
+    return subprocess.run(["make", "-C", str(FIRMWARE_DIR), *targets], capture_output=True, text=True)
 
 
 @pytest.fixture
@@ -129,8 +129,7 @@ def _read_until(src, sim, t_sim: float, timeout: float = 60.0) -> list:
     end = time.monotonic() + timeout
     while sim.sim_time < t_sim:
         if time.monotonic() > end:
-            raise TimeoutError(f"simulated time stuck at {sim.sim_time:.2f} s, wanted "
-                               f"{t_sim:.2f} s")
+            raise TimeoutError(f"simulated time stuck at {sim.sim_time:.2f} s, wanted {t_sim:.2f} s")
         out.extend(src.read(timeout=0.05))
     return out
 

@@ -39,8 +39,7 @@ def test_motion_file_rejects_what_the_harness_could_not_use(tmp_path):
         write_motion_file(tmp_path / "m.txt", t[:2], np.zeros((3, 3)), np.zeros((2, 3)))
 
 
-def test_demo_style_start_sets_the_rate_and_streams_the_mounted_motion(
-        simulator, tapped_source, read_until):
+def test_demo_style_start_sets_the_rate_and_streams_the_mounted_motion(simulator, tapped_source, read_until):
     motion = HandheldMotion(seed=1, rest=0.3, ramp=0.5)
     mount = quat.from_axis_angle([0.0, 0.0, 1.0], math.radians(90.0))
     sim = simulator(motion=motion, mount=mount, rate_hz=500, motion_duration=10.0)

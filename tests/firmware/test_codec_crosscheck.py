@@ -13,8 +13,13 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from gimbalkit.devices.bridge.protocol import FRAME_CLASSES, FrameError, UnknownFrame, decode_frame, \
-    encode_raw
+from gimbalkit.devices.bridge.protocol import (
+    FRAME_CLASSES,
+    FrameError,
+    UnknownFrame,
+    decode_frame,
+    encode_raw,
+)
 
 KNOWN = {t: cls.payload_size() for t, cls in FRAME_CLASSES.items()}
 
@@ -25,8 +30,13 @@ def frame_tool(make_firmware_module):
     assert r.returncode == 0, r.stdout + r.stderr
     from gimbalsim.bridge_sim import FIRMWARE_DIR
 
-    proc = subprocess.Popen([str(FIRMWARE_DIR / "build" / "frame_tool")], stdin=subprocess.PIPE,
-                            stdout=subprocess.PIPE, text=True, bufsize=1)
+    proc = subprocess.Popen(
+        [str(FIRMWARE_DIR / "build" / "frame_tool")],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+        bufsize=1,
+    )
 
     def ask(line: str) -> str:
         proc.stdin.write(line + "\n")
@@ -35,7 +45,7 @@ def frame_tool(make_firmware_module):
 
     yield ask
     proc.stdin.close()
-    assert proc.wait(timeout=10) == 0   # ASan/UBSan abort with a non-zero status
+    assert proc.wait(timeout=10) == 0  # ASan/UBSan abort with a non-zero status
 
 
 def _hex(b: bytes) -> str:
@@ -44,7 +54,8 @@ def _hex(b: bytes) -> str:
 
 frames = st.one_of(
     st.sampled_from(sorted(KNOWN)).flatmap(
-        lambda t: st.tuples(st.just(t), st.binary(min_size=KNOWN[t], max_size=KNOWN[t]))),
+        lambda t: st.tuples(st.just(t), st.binary(min_size=KNOWN[t], max_size=KNOWN[t]))
+    ),
     st.tuples(st.integers(0, 255).filter(lambda t: t not in KNOWN), st.binary(max_size=22)),
 )
 
@@ -69,11 +80,12 @@ def _python_decode(wire: bytes) -> str:
 
 damaged = st.one_of(
     # valid frames with bytes changed, dropped or appended (zeros excluded: they delimit)
-    st.tuples(frames, st.integers(0, 0xFFFF), st.lists(st.tuples(st.integers(0, 40),
-                                                                  st.integers(1, 255)),
-                                                        max_size=3),
-              st.integers(0, 3)).map(
-        lambda a: _damage(encode_raw(a[0][0], a[1], 0, a[0][1])[:-1], a[2], a[3])),
+    st.tuples(
+        frames,
+        st.integers(0, 0xFFFF),
+        st.lists(st.tuples(st.integers(0, 40), st.integers(1, 255)), max_size=3),
+        st.integers(0, 3),
+    ).map(lambda a: _damage(encode_raw(a[0][0], a[1], 0, a[0][1])[:-1], a[2], a[3])),
     st.binary(min_size=1, max_size=80).map(lambda b: bytes(x or 1 for x in b)),
 )
 

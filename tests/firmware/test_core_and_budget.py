@@ -9,8 +9,11 @@ import re
 def test_core_unit_tests_pass_with_sanitizers_against_the_vector_file(make_firmware):
     r = make_firmware("unit")
     assert r.returncode == 0, r.stdout + r.stderr
-    m = re.search(r"vectors: (\d+) frame lines encoded and decoded, (\d+) corrupt lines "
-                  r"rejected", r.stdout)
+    m = re.search(
+        r"vectors: (\d+) frame lines encoded and decoded, (\d+) corrupt lines "
+        r"rejected",
+        r.stdout,
+    )
     assert m, r.stdout
     assert int(m.group(1)) >= 10 and int(m.group(2)) >= 6
     assert re.search(r"core tests: \d+ checks, 0 failures", r.stdout), r.stdout

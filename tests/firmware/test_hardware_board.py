@@ -15,9 +15,10 @@ import pytest
 
 PORT = os.environ.get("GIMBALKIT_BRIDGE_PORT")
 
-pytestmark = [pytest.mark.hardware,
-              pytest.mark.skipif(not PORT, reason="set GIMBALKIT_BRIDGE_PORT to the board's "
-                                                  "serial port")]
+pytestmark = [
+    pytest.mark.hardware,
+    pytest.mark.skipif(not PORT, reason="set GIMBALKIT_BRIDGE_PORT to the board's serial port"),
+]
 
 
 def test_real_board_streams_at_its_rate_and_reads_gravity_at_rest():
@@ -32,7 +33,7 @@ def test_real_board_streams_at_its_rate_and_reads_gravity_at_rest():
         rate = src.info.rate_hz
         assert len(samples) > 1.5 * rate
         g = np.linalg.norm(np.array([s.acc for s in samples]), axis=1)
-        assert abs(np.median(g) - 9.81) < 0.5           # still: gravity only
+        assert abs(np.median(g) - 9.81) < 0.5  # still: gravity only
         assert src.counters.crc_errors == 0
         st = src.request_status()
         assert st.twi_errors == 0 and st.rx_errors == 0

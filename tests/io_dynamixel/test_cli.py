@@ -10,8 +10,12 @@ import dynamixel_sdk as sdk
 
 
 def start(*args):
-    proc = subprocess.Popen([sys.executable, "-m", "gimbalsim", "dynamixel", *args],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "gimbalsim", "dynamixel", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     port = proc.stdout.readline().strip()
     return proc, port
 
@@ -49,8 +53,12 @@ def test_cli_protocol_1_bus():
 
 
 def test_cli_rejects_inconsistent_options():
-    out = subprocess.run([sys.executable, "-m", "gimbalsim", "dynamixel", "--model", "ax12",
-                          "--protocol", "2.0"], capture_output=True, text=True, timeout=30)
+    out = subprocess.run(
+        [sys.executable, "-m", "gimbalsim", "dynamixel", "--model", "ax12", "--protocol", "2.0"],
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
     assert out.returncode == 2 and "Protocol 1.0" in out.stderr
 
 

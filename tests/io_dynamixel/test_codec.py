@@ -3,11 +3,24 @@
 from __future__ import annotations
 
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import given
+from hypothesis import strategies as st
 
 from gimbalsim.dynamixel_sim import (
-    BROADCAST_ID, PING, READ, SYNC_READ, WRITE, PacketReader, checksum_v1, crc16_buypass,
-    encode_packet_v1, encode_packet_v2, encode_status_v2, stuff, unstuff)
+    BROADCAST_ID,
+    PING,
+    READ,
+    SYNC_READ,
+    WRITE,
+    PacketReader,
+    checksum_v1,
+    crc16_buypass,
+    encode_packet_v1,
+    encode_packet_v2,
+    encode_status_v2,
+    stuff,
+    unstuff,
+)
 
 H = bytes.fromhex
 
@@ -16,8 +29,10 @@ V2 = {
     "ping1": (H("FF FF FD 00 01 03 00 01 19 4E"), (1, PING, b"")),
     "read132": (H("FF FF FD 00 01 07 00 02 84 00 04 00 1D 15"), (1, READ, H("84 00 04 00"))),
     "write64": (H("FF FF FD 00 01 06 00 03 40 00 01 DB 66"), (1, WRITE, H("40 00 01"))),
-    "syncread": (H("FF FF FD 00 FE 09 00 82 84 00 04 00 01 02 CE FA"),
-                 (BROADCAST_ID, SYNC_READ, H("84 00 04 00 01 02"))),
+    "syncread": (
+        H("FF FF FD 00 FE 09 00 82 84 00 04 00 01 02 CE FA"),
+        (BROADCAST_ID, SYNC_READ, H("84 00 04 00 01 02")),
+    ),
 }
 # hardware.md "Protocol 1.0 packet" test vectors.
 V1 = {
@@ -42,8 +57,9 @@ def test_v2_vectors_encode_and_parse(name):
 
 def test_v2_ping_status_vector():
     # Status to PING from model 1060 (XL430-W250), firmware 46 (hardware.md).
-    assert encode_status_v2(1, 0, bytes([1060 & 0xFF, 1060 >> 8, 46])) == \
-        H("FF FF FD 00 01 07 00 55 00 24 04 2E FE DF")
+    assert encode_status_v2(1, 0, bytes([1060 & 0xFF, 1060 >> 8, 46])) == H(
+        "FF FF FD 00 01 07 00 55 00 24 04 2E FE DF"
+    )
 
 
 @pytest.mark.parametrize("name", sorted(V1))
@@ -73,7 +89,7 @@ def test_stuff_unstuff_round_trip(data):
     # No unescaped header can appear inside a stuffed body.
     i = stuffed.find(H("FF FF FD"))
     while i >= 0:
-        assert stuffed[i + 3:i + 4] == H("FD")
+        assert stuffed[i + 3 : i + 4] == H("FD")
         i = stuffed.find(H("FF FF FD"), i + 4)
 
 
@@ -102,10 +118,12 @@ def test_reader_resyncs_after_garbage_and_split_feeds():
 
 
 def test_reader_flags_bad_crc_and_checksum():
-    bad2 = bytearray(V2["ping1"][0]); bad2[-1] ^= 1
+    bad2 = bytearray(V2["ping1"][0])
+    bad2[-1] ^= 1
     (p2,) = PacketReader(2.0).feed(bytes(bad2))
     assert not p2.checksum_ok
-    bad1 = bytearray(V1["ping1"][0]); bad1[-1] ^= 1
+    bad1 = bytearray(V1["ping1"][0])
+    bad1[-1] ^= 1
     r1 = PacketReader(1.0)
     (p1,) = r1.feed(bytes(bad1))
     assert not p1.checksum_ok and r1.bad_checksums == 1

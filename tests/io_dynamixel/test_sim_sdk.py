@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import time
 
+import dynamixel_sdk as sdk
 import serial
 
-import dynamixel_sdk as sdk
-from gimbalsim.dynamixel_sim import DynamixelBusSim, encode_packet_v2, encode_packet_v1
+from gimbalsim.dynamixel_sim import DynamixelBusSim, encode_packet_v1, encode_packet_v2
 
 from .conftest import BAUD, SDK
 from .test_codec import V1, V2
@@ -21,6 +21,7 @@ def last_sent(sim, n=1):
 
 
 # -- what the real SDK sends, captured by the simulator, against hardware.md vectors ---
+
 
 def test_sdk_sends_the_v2_vectors(sim_x, sdk_x):
     ph, port = sdk_x.ph, sdk_x.port
@@ -56,6 +57,7 @@ def test_ping_status_bytes_on_the_wire(sim_x):
 
 
 # -- protocol 2.0 behaviour ---------------------------------------------------------
+
 
 def test_ping_models_and_missing_id(sdk_x):
     assert sdk_x.ph.ping(sdk_x.port, 2)[:2] == (1060, sdk.COMM_SUCCESS)
@@ -199,7 +201,8 @@ def test_one_missing_id_fails_the_stock_sync_read(sim_x, sdk_x):
 
 
 def test_bad_instruction_crc_gets_crc_error_status(sim_x):
-    bad = bytearray(V2["ping1"][0]); bad[-1] ^= 0xFF
+    bad = bytearray(V2["ping1"][0])
+    bad[-1] ^= 0xFF
     with serial.Serial(sim_x.port, BAUD, timeout=0.5) as ser:
         ser.write(bytes(bad))
         reply = ser.read(11)
@@ -245,6 +248,7 @@ def test_profile_limited_motion_with_moving_flag(sim_x, sdk_x):
 
 # -- protocol 1.0 (AX-12A) ----------------------------------------------------------
 
+
 def test_ax12_angle_limit_and_range_errors(sim_ax, sdk_ax):
     ph, port = sdk_ax.ph, sdk_ax.port
     assert ph.write2ByteTxRx(port, 1, 8, 800) == (0, 0)  # CCW Angle Limit
@@ -270,7 +274,8 @@ def test_ax12_sync_write_and_motion(sim_ax, sdk_ax):
 def test_ax12_hardware_error_bits_and_bad_checksum(sim_ax, sdk_ax):
     sim_ax.inject(1, hardware_error=0x04)  # overheating
     assert sdk_ax.ph.read2ByteTxRx(sdk_ax.port, 1, 36)[2] == 0x04
-    bad = bytearray(V1["ping1"][0]); bad[-1] ^= 0xFF
+    bad = bytearray(V1["ping1"][0])
+    bad[-1] ^= 0xFF
     with serial.Serial(sim_ax.port, BAUD, timeout=0.5) as ser:
         ser.write(bytes(bad))
         reply = ser.read(6)

@@ -36,7 +36,9 @@ def test_a_chip_that_never_boots_is_reported(bus):
 
 def test_wrong_chip_id(bus):
     bus.attach(MPU6050Model(address=0x28))
-    with pytest.raises(WhoAmIError, match=r"BNO055: identity register 0x00 at address 0x28 reads 0x00, expected 0xA0"):
+    with pytest.raises(
+        WhoAmIError, match=r"BNO055: identity register 0x00 at address 0x28 reads 0x00, expected 0xA0"
+    ):
         BNO055(bus, sleep=bus.clock.sleep).begin()
 
 
@@ -44,11 +46,11 @@ def test_init_sequence_and_mode_switch_waits(bus, drive):
     model = BNO055Model()
     drive(bus, model, BNO055, mode="imu")
     w = model.written()
-    assert w[0] == (0x3D, 0x00) and w[1] == (0x3F, 0x20)           # CONFIG, then reset
+    assert w[0] == (0x3D, 0x00) and w[1] == (0x3F, 0x20)  # CONFIG, then reset
     assert (0x3E, 0x00) in w and (0x3B, 0x02) in w and w[-1] == (0x3D, 0x08)
     t_mode = [x.t for x in model.writes if x.reg == 0x3D]
     t_after = [x.t for x in bus.log if x.t > t_mode[0]][0]
-    assert t_after - t_mode[0] >= 0.019                                # into CONFIG
+    assert t_after - t_mode[0] >= 0.019  # into CONFIG
     assert model.violations == []
 
 
@@ -58,7 +60,7 @@ def test_fake_flags_settings_written_outside_config_and_during_switch(bus):
     bus.write_byte_data(0x28, 0x3B, 0x00)
     assert any("during an OPR_MODE switch" in v for v in model.violations)
     assert any("outside CONFIG mode" in v for v in model.violations)
-    assert model.mem[0x3B] == 0x80                                     # ignored
+    assert model.mem[0x3B] == 0x80  # ignored
 
 
 def test_raw_amg_scales(bus, drive, next_sample):
@@ -66,8 +68,8 @@ def test_raw_amg_scales(bus, drive, next_sample):
     bno = drive(bus, BNO055Model(truth=truth), BNO055, mode="amg")
     s = next_sample(bus, bno)
     raw = bus.read_i2c_block_data(0x28, 0x08, 18)
-    i16 = [int.from_bytes(bytes(raw[i:i + 2]), "little", signed=True) for i in range(0, 18, 2)]
-    assert i16[0] == 150 and i16[3] == 20 * 16 and i16[6] == 450      # 100, 16, 900 LSB
+    i16 = [int.from_bytes(bytes(raw[i : i + 2]), "little", signed=True) for i in range(0, 18, 2)]
+    assert i16[0] == 150 and i16[3] == 20 * 16 and i16[6] == 450  # 100, 16, 900 LSB
     assert np.allclose(s.acc, [1.5, -2.5, 9.0], atol=0.01)
     assert np.allclose(s.gyr, [0.5, -1.0, 2.0], atol=1 / 900)
     assert np.allclose(s.mag, [20.0, -5.0, -40.0], atol=1 / 16)
@@ -80,10 +82,10 @@ def test_fusion_quaternion_is_raw_over_2_14_and_normalised(bus, drive, next_samp
     bno = drive(bus, BNO055Model(truth=still(q=Q)), BNO055)
     s = next_sample(bus, bno)
     raw = bus.read_i2c_block_data(0x28, 0x20, 8)
-    q_raw = np.array([int.from_bytes(bytes(raw[i:i + 2]), "little", signed=True) for i in range(0, 8, 2)])
+    q_raw = np.array([int.from_bytes(bytes(raw[i : i + 2]), "little", signed=True) for i in range(0, 8, 2)])
     assert np.array_equal(q_raw, np.round(Q * 16384))
-    unscaled = q_raw / 2 ** 14
-    assert abs(np.linalg.norm(unscaled) - 1) > 1e-6                      # not unit as read
+    unscaled = q_raw / 2**14
+    assert abs(np.linalg.norm(unscaled) - 1) > 1e-6  # not unit as read
     q = bno.read_quaternion()
     assert np.linalg.norm(q) == pytest.approx(1, abs=1e-12)
     assert np.allclose(q, unscaled / np.linalg.norm(unscaled))
@@ -108,7 +110,7 @@ def test_calibration_status_bits(bus, drive, next_sample):
     assert bno.calibration_status() == CalibrationStatus(0, 0, 0, 0)
     bus.clock.sleep(1.0)
     st = bno.calibration_status()
-    assert st.complete() and bno.sys_status == 5                        # fusion running
+    assert st.complete() and bno.sys_status == 5  # fusion running
 
 
 def test_save_and_restore_offsets(bus, drive):
@@ -117,7 +119,7 @@ def test_save_and_restore_offsets(bus, drive):
     bus.clock.sleep(0.6)
     saved = bno.save_offsets()
     assert saved.to_bytes() == model.learned_offsets and len(saved.to_bytes()) == 22
-    assert model.mode == 0x0C and model.violations == []                # back in NDOF
+    assert model.mode == 0x0C and model.violations == []  # back in NDOF
     assert BNO055Offsets.from_hex(saved.hex()) == saved
 
     # A fresh chip (offsets lost at power-off) gets them back during init, in CONFIG mode.
@@ -157,12 +159,13 @@ def test_every_transfer_respects_the_32_byte_limit(bus, drive, next_sample):
 
 def test_recovery_reinitialises_without_resetting_the_learnt_calibration(bus, drive, next_sample):
     from gimbalkit.devices.i2c.device import RetryPolicy
+
     model = BNO055Model(calibrate_after_s=0.5)
     bno = drive(bus, model, BNO055, retry=RetryPolicy(attempts=6, reinit_after=2))
     bus.clock.sleep(0.6)
     learnt = bytes(bno.save_offsets().to_bytes())
     bus.inject(5, count=2)
     s = next_sample(bus, bno)
-    assert bno.reinits == 1 and model.resets == 1            # only the first init reset it
+    assert bno.reinits == 1 and model.resets == 1  # only the first init reset it
     assert bytes(model.offsets) == learnt and model.mode == 0x0C
     assert s.mag is not None and model.violations == []

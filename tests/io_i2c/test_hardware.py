@@ -24,8 +24,8 @@ def test_real_imu_at_rest():
             samples += src.read(timeout=1.0)
     acc = np.array([s.acc for s in samples])
     gyr = np.array([s.gyr for s in samples])
-    assert abs(np.linalg.norm(acc.mean(axis=0)) - 9.81) < 0.5       # gravity, m/s²
-    assert np.all(np.abs(gyr.mean(axis=0)) < 0.1)                   # still, rad/s
+    assert abs(np.linalg.norm(acc.mean(axis=0)) - 9.81) < 0.5  # gravity, m/s²
+    assert np.all(np.abs(gyr.mean(axis=0)) < 0.1)  # still, rad/s
     print(src.info, src.counters)
 
 

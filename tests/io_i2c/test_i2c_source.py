@@ -8,15 +8,23 @@ import sys
 import numpy as np
 import pytest
 
+from gimbalkit.devices import open_source
 from gimbalkit.devices.i2c.bno055 import BNO055
 from gimbalkit.devices.i2c.icm20948 import ICM20948
 from gimbalkit.devices.i2c.lsm6dsox import LSM6DSOX
 from gimbalkit.devices.i2c.mpu6050 import MPU6050
 from gimbalkit.devices.i2c.mpu9250 import MPU9250
-from gimbalkit.devices import open_source
 from gimbalkit.devices.i2c.source import I2CSource
-from gimbalsim.smbus import (BNO055Model, FakeSMBus, ICM20948Model, LIS3MDLModel,
-                             LSM6DSOXModel, MPU6050Model, MPU9250Model, spinning)
+from gimbalsim.smbus import (
+    BNO055Model,
+    FakeSMBus,
+    ICM20948Model,
+    LIS3MDLModel,
+    LSM6DSOXModel,
+    MPU6050Model,
+    MPU9250Model,
+    spinning,
+)
 
 CASES = [
     ("i2c:1/mpu6050@0x68", [MPU6050Model], MPU6050, 0x68, False),
@@ -93,7 +101,7 @@ def test_random_bus_errors_are_retried_counted_and_never_crash():
         samples = [s for _ in range(300) for s in src.read()]
     assert src.counters.bus_errors > 10
     assert len(samples) + src.counters.dropped == 300 and len(samples) >= 280
-    assert all(abs(s.acc[2] - 9.80665) < 0.01 for s in samples)     # never a reset chip's zeros
+    assert all(abs(s.acc[2] - 9.80665) < 0.01 for s in samples)  # never a reset chip's zeros
 
 
 def test_exhausted_retries_drop_the_sample_and_go_on():
@@ -115,26 +123,35 @@ def test_a_vanished_bus_is_reopened_and_the_device_reinitialised():
         return bus
 
     from gimbalsim.smbus import VirtualClock
+
     clock = VirtualClock()
-    src = I2CSource(lambda b: MPU6050(b, bus_label="9"), open_bus=open_bus,
-                    clock=clock.now, sleep=clock.sleep, reopen_after=2)
+    src = I2CSource(
+        lambda b: MPU6050(b, bus_label="9"),
+        open_bus=open_bus,
+        clock=clock.now,
+        sleep=clock.sleep,
+        reopen_after=2,
+    )
     with src:
         assert len(src.read()) == 1
-        buses[0].detach(0x68)                    # adapter gone: every transfer NACKs
+        buses[0].detach(0x68)  # adapter gone: every transfer NACKs
         assert src.read() == [] and src.read() == []
         assert src.counters.reconnects == 1 and len(buses) == 2 and buses[0].closed
         assert len(src.read()) == 1
     assert buses[1].closed
 
 
-@pytest.mark.parametrize("uri,message", [
-    ("i2c:1", "expected i2c:BUS/CHIP"),
-    ("i2c:1/mpu6000", "unknown chip 'mpu6000'; known: bno055, icm20948"),
-    ("i2c:1/mpu6050@0xZZ", "address '0xZZ' is not a number"),
-    ("i2c:1/mpu6050?gain=3", "unknown parameter 'gain'; known: accel_range_g, dlpf"),
-    ("i2c:1/mpu6050?accel_range_g=x", "parameter accel_range_g='x' is not valid"),
-    ("i2c:1/lsm6dsox+lis3mdl?mag_range_gauss=4&bogus=1", "unknown parameter 'bogus'"),
-])
+@pytest.mark.parametrize(
+    "uri,message",
+    [
+        ("i2c:1", "expected i2c:BUS/CHIP"),
+        ("i2c:1/mpu6000", "unknown chip 'mpu6000'; known: bno055, icm20948"),
+        ("i2c:1/mpu6050@0xZZ", "address '0xZZ' is not a number"),
+        ("i2c:1/mpu6050?gain=3", "unknown parameter 'gain'; known: accel_range_g, dlpf"),
+        ("i2c:1/mpu6050?accel_range_g=x", "parameter accel_range_g='x' is not valid"),
+        ("i2c:1/lsm6dsox+lis3mdl?mag_range_gauss=4&bogus=1", "unknown parameter 'bogus'"),
+    ],
+)
 def test_bad_uris_say_what_is_wrong(uri, message):
     with pytest.raises(ValueError, match=message.replace("(", r"\(")):
         open_source(uri, bus=FakeSMBus())
@@ -142,7 +159,7 @@ def test_bad_uris_say_what_is_wrong(uri, message):
 
 def test_open_source_knows_the_i2c_scheme_without_touching_a_bus():
     src = open_source("i2c:/dev/i2c-7/icm20948@0x68?mag=0")
-    assert isinstance(src, I2CSource) and src.driver is None     # bus opened only by open()
+    assert isinstance(src, I2CSource) and src.driver is None  # bus opened only by open()
 
 
 def test_modules_import_without_fcntl_and_say_so_when_a_real_bus_is_opened():
@@ -160,8 +177,7 @@ def test_models_driven_by_a_motion_trajectory():
     from gimbalsim.motion import Rest, Turn, scripted_motion
     from gimbalsim.smbus import from_trajectory
 
-    traj = scripted_motion([Rest(0.2), Turn(axis=(1, 0, 0), angle=1.0, duration=1.0), Rest(0.3)],
-                           rate=400.0)
+    traj = scripted_motion([Rest(0.2), Turn(axis=(1, 0, 0), angle=1.0, duration=1.0), Rest(0.3)], rate=400.0)
     truth = from_trajectory(traj)
     for uri, models in (("i2c:1/mpu9250?rate=100", [MPU9250Model]), ("i2c:1/bno055", [BNO055Model])):
         bus, _, src = _source(uri, models, truth)
@@ -169,7 +185,7 @@ def test_models_driven_by_a_motion_trajectory():
             samples = [s for _ in range(140) for s in src.read()]
         for s in samples[5:]:
             true = truth(s.t)
-            assert np.allclose(s.gyr, true.gyr, atol=0.01)     # within a 2.5 ms truth step
+            assert np.allclose(s.gyr, true.gyr, atol=0.01)  # within a 2.5 ms truth step
             assert np.allclose(s.acc, true.acc, atol=0.05)
         if uri.endswith("bno055"):
             q, q_true = src.device_orientation, truth(samples[-1].t).q
@@ -180,8 +196,8 @@ def test_a_late_poll_skips_missed_samples_instead_of_bursting():
     bus, _, src = _source("i2c:1/mpu6050?rate=100", [MPU6050Model])
     with src:
         src.read()
-        bus.clock.sleep(0.5)                       # the host stalled for 50 periods
+        bus.clock.sleep(0.5)  # the host stalled for 50 periods
         t0 = bus.clock.now()
         src.read()
         src.read()
-        assert bus.clock.now() - t0 == pytest.approx(0.01, abs=1e-9)   # next one a period on
+        assert bus.clock.now() - t0 == pytest.approx(0.01, abs=1e-9)  # next one a period on

@@ -16,8 +16,7 @@ from gimbalkit.devices.i2c.device import I2CBusError, RetryPolicy, WhoAmIError
 from gimbalkit.devices.i2c.icm20948 import ICM20948
 from gimbalkit.devices.i2c.mpu6050 import MPU6050
 from gimbalkit.devices.i2c.mpu9250 import MPU9250
-from gimbalsim.smbus import (AK8963Model, ICM20948Model, MPU6050Model, MPU9250Model,
-                             spinning, still)
+from gimbalsim.smbus import AK8963Model, ICM20948Model, MPU6050Model, MPU9250Model, spinning, still
 
 DEG = math.pi / 180
 G = 9.80665
@@ -27,18 +26,24 @@ G = 9.80665
 def test_mpu6050_init_sequence_and_reset_wait(bus, drive):
     model = MPU6050Model()
     drive(bus, model, MPU6050, accel_range_g=8, gyro_range_dps=1000, rate_hz=100, dlpf=3)
-    assert model.written() == [(0x6B, 0x80), (0x6B, 0x01), (0x1A, 0x03), (0x19, 9),
-                               (0x1B, 2 << 3), (0x1C, 2 << 3)]
+    assert model.written() == [
+        (0x6B, 0x80),
+        (0x6B, 0x01),
+        (0x1A, 0x03),
+        (0x19, 9),
+        (0x1B, 2 << 3),
+        (0x1C, 2 << 3),
+    ]
     t_reset, t_wake = model.writes[0].t, model.writes[1].t
-    assert t_wake - t_reset >= 0.100                 # 100 ms after DEVICE_RESET
+    assert t_wake - t_reset >= 0.100  # 100 ms after DEVICE_RESET
     assert model.violations == []
-    assert model.rate_hz() == 100.0                  # 1 kHz / (1 + 9)
+    assert model.rate_hz() == 100.0  # 1 kHz / (1 + 9)
 
 
 def test_mpu6050_fake_flags_a_client_that_skips_the_reset_wait(bus):
     model = bus.attach(MPU6050Model())
     bus.write_byte_data(0x68, 0x6B, 0x80)
-    bus.write_byte_data(0x68, 0x6B, 0x01)            # too early: lost
+    bus.write_byte_data(0x68, 0x6B, 0x01)  # too early: lost
     assert model.asleep and "100 ms after DEVICE_RESET" in model.violations[0]
 
 
@@ -48,7 +53,7 @@ def test_mpu6050_accel_scale(bus, range_g, lsb, drive, next_sample):
     mpu = drive(bus, model, MPU6050, accel_range_g=range_g)
     s = next_sample(bus, mpu)
     raw = bus.read_i2c_block_data(0x68, 0x3B, 6)
-    ax = int.from_bytes(bytes(raw[0:2]), "big", signed=True)     # big-endian
+    ax = int.from_bytes(bytes(raw[0:2]), "big", signed=True)  # big-endian
     assert ax == lsb
     assert np.allclose(s.acc, [G, -0.5 * G, 0.25 * G], atol=G / lsb)
     assert mpu.ranges["acc"] == pytest.approx(range_g * G)
@@ -120,11 +125,11 @@ def test_repeated_errors_recheck_who_am_i_and_rerun_init(bus, drive, next_sample
     model = MPU6050Model()
     mpu = drive(bus, model, MPU6050, retry=RetryPolicy(attempts=6, reinit_after=3))
     n_writes = len(model.writes)
-    model.reset_registers()                          # a brown-out: the chip is asleep again
+    model.reset_registers()  # a brown-out: the chip is asleep again
     bus.inject(5, count=3)
     s = next_sample(bus, mpu)
     assert mpu.bus_errors == 3 and mpu.reinits == 1
-    assert model.written()[n_writes:] == model.written()[:n_writes]   # init sequence re-run
+    assert model.written()[n_writes:] == model.written()[:n_writes]  # init sequence re-run
     reads_of_who_am_i = [x for x in bus.log if x.op == "read" and x.register == 0x75]
     assert len(reads_of_who_am_i) == 2
     assert np.allclose(s.acc, [0, 0, G], atol=1e-3)  # awake again, real data
@@ -133,12 +138,12 @@ def test_repeated_errors_recheck_who_am_i_and_rerun_init(bus, drive, next_sample
 def test_a_half_finished_recovery_is_finished_before_data_is_trusted(bus, drive, next_sample):
     model = MPU6050Model()
     mpu = drive(bus, model, MPU6050, retry=RetryPolicy(attempts=6, reinit_after=2))
-    bus.inject(110, count=2)                 # two failed reads: recovery is due
-    bus.inject(110, count=1, skip=2)         # recovery: WHO_AM_I ok, reset ok, wake fails
+    bus.inject(110, count=2)  # two failed reads: recovery is due
+    bus.inject(110, count=1, skip=2)  # recovery: WHO_AM_I ok, reset ok, wake fails
     s = next_sample(bus, mpu)
     assert mpu.bus_errors == 3 and mpu.reinits == 1
     assert not model.asleep
-    assert np.allclose(s.acc, [0, 0, G], atol=1e-3)    # not the zeros of a chip left asleep
+    assert np.allclose(s.acc, [0, 0, G], atol=1e-3)  # not the zeros of a chip left asleep
 
 
 def test_recovery_that_finds_another_chip_raises(bus, drive, next_sample):
@@ -166,12 +171,12 @@ def test_mpu9250_bypass_and_ak8963_sequence(bus, drive):
     model = MPU9250Model(asa=ASA)
     drive(bus, model, MPU9250)
     mpu_writes = model.written()
-    assert (0x6A, 0x00) in mpu_writes and mpu_writes[-1] == (0x37, 0x02)    # master off, bypass
+    assert (0x6A, 0x00) in mpu_writes and mpu_writes[-1] == (0x37, 0x02)  # master off, bypass
     assert mpu_writes.index((0x6A, 0x00)) < mpu_writes.index((0x37, 0x02))
     ak = model.mag.writes
     assert [(w.reg, w.value) for w in ak] == [(0x0A, 0x00), (0x0A, 0x0F), (0x0A, 0x00), (0x0A, 0x16)]
     gaps = np.diff([w.t for w in ak])
-    assert np.all(gaps >= 0.100 - 1e-9)                                            # ~100 ms between steps
+    assert np.all(gaps >= 0.100 - 1e-9)  # ~100 ms between steps
     assert model.violations == [] and model.mag.violations == []
 
 
@@ -190,7 +195,7 @@ def test_ak8963_axes_scale_and_adjustment_give_the_true_field(bus, drive, next_s
     # The registers hold the field in the AK8963's own axes: X = acc Y, Y = acc X, Z = -acc Z,
     # little-endian, counts = H / (0.15 µT · ASA factor).
     raw = bus.read_i2c_block_data(0x0C, 0x03, 6)
-    hx, hy, hz = (int.from_bytes(bytes(raw[i:i + 2]), "little", signed=True) for i in (0, 2, 4))
+    hx, hy, hz = (int.from_bytes(bytes(raw[i : i + 2]), "little", signed=True) for i in (0, 2, 4))
     adj = [(a - 128) / 256 + 1 for a in ASA]
     assert hx == round(field[1] / 0.15 / adj[0])
     assert hy == round(field[0] / 0.15 / adj[1])
@@ -204,13 +209,13 @@ def test_ak8963_st2_must_be_read_to_release_new_data(bus):
     bus.write_byte_data(0x68, 0x37, 0x02)
     bus.write_byte_data(0x0C, 0x0A, 0x16)
     bus.clock.sleep(0.02)
-    first = bus.read_i2c_block_data(0x0C, 0x03, 6)       # data read, ST2 not read
+    first = bus.read_i2c_block_data(0x0C, 0x03, 6)  # data read, ST2 not read
     bus.clock.sleep(0.1)
-    assert bus.read_i2c_block_data(0x0C, 0x03, 6) == first            # locked: stale
-    assert bus.read_byte_data(0x0C, 0x02) & 0x02                       # DOR: skipped samples
-    bus.read_byte_data(0x0C, 0x09)                                     # ST2 releases
+    assert bus.read_i2c_block_data(0x0C, 0x03, 6) == first  # locked: stale
+    assert bus.read_byte_data(0x0C, 0x02) & 0x02  # DOR: skipped samples
+    bus.read_byte_data(0x0C, 0x09)  # ST2 releases
     bus.clock.sleep(0.02)
-    assert bus.read_byte_data(0x0C, 0x02) & 0x01                       # DRDY again
+    assert bus.read_byte_data(0x0C, 0x02) & 0x01  # DRDY again
     assert bus.read_i2c_block_data(0x0C, 0x03, 6) != first
     assert model.mag.violations == []
 
@@ -235,7 +240,9 @@ def test_ak8963_overflow_is_counted_not_reported(bus, drive, next_sample):
 
 def test_mpu6500_is_refused_with_a_hint(bus):
     bus.attach(MPU9250Model(who_am_i=0x70))
-    with pytest.raises(WhoAmIError, match=r"reads 0x70, expected 0x71 or 0x73 \(0x70 is the ID of MPU-6500\)"):
+    with pytest.raises(
+        WhoAmIError, match=r"reads 0x70, expected 0x71 or 0x73 \(0x70 is the ID of MPU-6500\)"
+    ):
         MPU9250(bus, sleep=bus.clock.sleep).begin()
 
 
@@ -270,15 +277,15 @@ def test_ak8963_mode_change_without_power_down_is_a_violation(bus):
 def test_icm20948_banked_init_sequence(bus, drive):
     model = ICM20948Model()
     icm = drive(bus, model, ICM20948, accel_range_g=8, gyro_range_dps=2000, rate_hz=100)
-    banked = [w for w in model.written_with_banks() if w[1] != 0x7F]   # without REG_BANK_SEL
-    assert banked[0] == (0, 0x06, 0x80)                 # reset in bank 0
+    banked = [w for w in model.written_with_banks() if w[1] != 0x7F]  # without REG_BANK_SEL
+    assert banked[0] == (0, 0x06, 0x80)  # reset in bank 0
     assert (0, 0x06, 0x01) in banked and (0, 0x07, 0x00) in banked
-    assert (2, 0x00, 10) in banked                      # GYRO_SMPLRT_DIV: 1100/(1+10) = 100 Hz
-    assert (2, 0x01, (3 << 1) | 1) in banked            # ±2000 °/s, DLPF on
-    assert (2, 0x10, 0) in banked and (2, 0x11, 10) in banked   # ACCEL_SMPLRT_DIV 1125/11
-    assert (2, 0x14, (2 << 1) | 1) in banked            # ±8 g, DLPF on
-    assert (0, 0x0F, 0x02) in banked                    # bypass
-    assert model.bank == 0                              # left in the data bank
+    assert (2, 0x00, 10) in banked  # GYRO_SMPLRT_DIV: 1100/(1+10) = 100 Hz
+    assert (2, 0x01, (3 << 1) | 1) in banked  # ±2000 °/s, DLPF on
+    assert (2, 0x10, 0) in banked and (2, 0x11, 10) in banked  # ACCEL_SMPLRT_DIV 1125/11
+    assert (2, 0x14, (2 << 1) | 1) in banked  # ±8 g, DLPF on
+    assert (0, 0x0F, 0x02) in banked  # bypass
+    assert model.bank == 0  # left in the data bank
     assert icm.rate_hz == pytest.approx(100.0) and model.gyro_rate_hz() == pytest.approx(100.0)
     assert icm.accel_rate_hz == pytest.approx(1125 / 11)
     assert [(w.reg, w.value) for w in model.mag.writes] == [(0x32, 1), (0x31, 0), (0x31, 0x08)]
@@ -295,7 +302,7 @@ def test_icm20948_scales_and_ak09916_axis_inversion(bus, drive, next_sample):
     ax = int.from_bytes(bytes(bus.read_i2c_block_data(0x69, 0x2D, 2)), "big", signed=True)
     assert ax == round(2.0 / G * 16384)
     raw = bus.read_i2c_block_data(0x0C, 0x11, 6)
-    hx, hy, hz = (int.from_bytes(bytes(raw[i:i + 2]), "little", signed=True) for i in (0, 2, 4))
+    hx, hy, hz = (int.from_bytes(bytes(raw[i : i + 2]), "little", signed=True) for i in (0, 2, 4))
     assert (hx, hy, hz) == (round(field[0] / 0.15), round(-field[1] / 0.15), round(-field[2] / 0.15))
     assert np.allclose(s.mag, field, atol=0.15)
     assert np.allclose(s.acc, [2.0, -1.0, 9.0], atol=G / 16384)
@@ -313,8 +320,8 @@ def test_icm20948_recovers_bank_after_a_chip_reset(bus, drive, next_sample):
     model = ICM20948Model()
     icm = drive(bus, model, ICM20948, retry=RetryPolicy(attempts=6, reinit_after=3))
     next_sample(bus, icm)
-    model.reset_registers()                       # brown-out: bank 0, asleep, defaults
-    model.bank = 2                                # and say the host thought otherwise
+    model.reset_registers()  # brown-out: bank 0, asleep, defaults
+    model.bank = 2  # and say the host thought otherwise
     bus.inject(121, count=3, address=0x69)
     s = next_sample(bus, icm)
     assert icm.reinits == 1 and np.allclose(s.acc, [0, 0, G], atol=1e-3)

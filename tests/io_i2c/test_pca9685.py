@@ -11,13 +11,13 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from gimbalkit.devices import open_sink
 from gimbalkit.devices.i2c.device import RetryPolicy
+from gimbalkit.devices.i2c.pca9685 import PCA9685, PCA9685Joints, ServoChannel, prescale_for, pulse_counts
 from gimbalkit.devices.sink import JointLimitError, JointLimits
-from gimbalkit.devices.i2c.pca9685 import (PCA9685, PCA9685Joints, ServoChannel, prescale_for,
-                                  pulse_counts)
 from gimbalsim.smbus import FakeSMBus, PCA9685Model
 
 
@@ -44,7 +44,7 @@ def test_pulse_counts_at_50_hz(bus, us, counts):
     assert pca.set_pulse_us(3, us) == counts
     on, off, full_on, full_off = model.channel_counts(3)
     assert (on, off, full_on, full_off) == (0, counts, False, False)
-    assert model.mem[0x06 + 4 * 3 + 2] == counts & 0xFF          # LED3_OFF_L at 0x06 + 4·3 + 2
+    assert model.mem[0x06 + 4 * 3 + 2] == counts & 0xFF  # LED3_OFF_L at 0x06 + 4·3 + 2
     assert model.pulse_us(3) == pytest.approx(us, abs=1e6 / model.frequency_hz / 4096)
 
 
@@ -52,21 +52,21 @@ def test_init_sequence_sleep_prescale_wake_wait_restart(bus):
     model, pca = make(bus)
     pca.begin(50)
     w = model.written()
-    assert w[:3] == [(0x00, 0x30), (0xFD, 0x10), (0x01, 0x04)]      # sleep+AI, all off, OUTDRV
+    assert w[:3] == [(0x00, 0x30), (0xFD, 0x10), (0x01, 0x04)]  # sleep+AI, all off, OUTDRV
     i = w.index((0xFE, 121))
-    assert w[i - 1] == (0x00, 0x30)                                  # PRE_SCALE while asleep
-    assert w[i + 1] == (0x00, 0x20) and w[i + 2] == (0x00, 0xA0)     # wake, then RESTART | AI
+    assert w[i - 1] == (0x00, 0x30)  # PRE_SCALE while asleep
+    assert w[i + 1] == (0x00, 0x20) and w[i + 2] == (0x00, 0xA0)  # wake, then RESTART | AI
     t_wake, t_restart = model.writes[i + 1].t, model.writes[i + 2].t
     assert t_restart - t_wake >= 500e-6 - 1e-12
     assert model.prescale == 121 and model.violations == []
-    assert all(model.pulse_us(ch) is None for ch in range(16))       # everything off at start
+    assert all(model.pulse_us(ch) is None for ch in range(16))  # everything off at start
 
 
 def test_fake_blocks_prescale_while_awake_and_early_restart(bus):
     model = bus.attach(PCA9685Model())
-    bus.write_byte_data(0x40, 0x00, 0x20)       # wake
-    bus.write_byte_data(0x40, 0xFE, 50)         # blocked
-    bus.write_byte_data(0x40, 0x00, 0xA0)       # RESTART without the 500 µs
+    bus.write_byte_data(0x40, 0x00, 0x20)  # wake
+    bus.write_byte_data(0x40, 0xFE, 50)  # blocked
+    bus.write_byte_data(0x40, 0x00, 0xA0)  # RESTART without the 500 µs
     assert model.prescale == 0x1E
     assert "PRE_SCALE write 50 while awake" in model.violations[0]
     assert "less than 500 µs" in model.violations[1]
@@ -74,7 +74,7 @@ def test_fake_blocks_prescale_while_awake_and_early_restart(bus):
 
 def test_fake_without_auto_increment_writes_one_register(bus):
     model = bus.attach(PCA9685Model())
-    bus.write_i2c_block_data(0x40, 0x06, [1, 2, 3, 4])           # MODE1.AI clear at power-on
+    bus.write_i2c_block_data(0x40, 0x06, [1, 2, 3, 4])  # MODE1.AI clear at power-on
     assert list(model.mem[0x06:0x0A]) == [4, 0, 0, 0x10]
 
 
@@ -113,20 +113,25 @@ def test_bus_errors_are_retried_and_a_power_cycled_chip_gets_its_outputs_back(bu
     bus.inject(5, count=1)
     pca.set_pulse_us(0, 1600)
     assert pca.bus_errors == 1 and model.pulse_us(0) == pytest.approx(1600, abs=3)
-    model.reset_registers()                     # power glitch: asleep, all off, prescale 30
+    model.reset_registers()  # power glitch: asleep, all off, prescale 30
     bus.inject(121, count=2)
     pca.set_pulse_us(0, 1700)
     assert pca.reinits == 1 and model.prescale == 121
     assert model.pulse_us(0) == pytest.approx(1700, abs=3)
-    assert model.pulse_us(1) == pytest.approx(1200, abs=3)      # restored after re-init
+    assert model.pulse_us(1) == pytest.approx(1200, abs=3)  # restored after re-init
 
 
 # ---- joints ------------------------------------------------------------------------------
 def joints(bus, **kw):
     model = bus.attach(PCA9685Model())
     pca = PCA9685(bus, sleep=bus.clock.sleep)
-    servos = kw.pop("servos", [ServoChannel(0), ServoChannel(1, 500, 2500, math.radians(135),
-                                                              math.radians(-135), park_pulse_us=1500)])
+    servos = kw.pop(
+        "servos",
+        [
+            ServoChannel(0),
+            ServoChannel(1, 500, 2500, math.radians(135), math.radians(-135), park_pulse_us=1500),
+        ],
+    )
     return model, PCA9685Joints(pca, servos, names=("pan", "tilt"), **kw)
 
 
@@ -136,7 +141,7 @@ def test_joint_angles_map_to_pulses(bus):
         j.write([0.0, 0.0])
         assert model.pulse_us(0) == pytest.approx(1500, abs=3)
         assert model.pulse_us(1) == pytest.approx(1500, abs=3)
-        j.write([math.pi / 2, math.radians(135)])           # reversed servo: +135° = 500 µs
+        j.write([math.pi / 2, math.radians(135)])  # reversed servo: +135° = 500 µs
         assert model.pulse_us(0) == pytest.approx(2000, abs=3)
         assert model.pulse_us(1) == pytest.approx(500, abs=3)
         assert np.allclose(j.read(), [math.pi / 2, math.radians(135)])
@@ -155,7 +160,7 @@ def test_limits_are_enforced_before_anything_is_sent(bus):
             j.write([float("nan"), 0.0])
         with pytest.raises(ValueError, match="shape"):
             j.write([0.0])
-        assert len(bus.log) == n                              # nothing reached the bus
+        assert len(bus.log) == n  # nothing reached the bus
         assert np.allclose(j.read(), [0.5, 0.1])
 
 
@@ -170,9 +175,15 @@ def test_limits_outside_the_servo_range_are_refused(bus):
 
 servo_st = st.builds(
     lambda ch, lo, span, a0, travel, rev: ServoChannel(
-        ch, lo, lo + span, a0 + (travel if rev else 0.0), a0 + (0.0 if rev else travel)),
-    st.integers(0, 15), st.floats(500, 1200), st.floats(300, 1800),
-    st.floats(-3.0, 0.0), st.floats(0.2, 4.0), st.booleans())
+        ch, lo, lo + span, a0 + (travel if rev else 0.0), a0 + (0.0 if rev else travel)
+    ),
+    st.integers(0, 15),
+    st.floats(500, 1200),
+    st.floats(300, 1800),
+    st.floats(-3.0, 0.0),
+    st.floats(0.2, 4.0),
+    st.booleans(),
+)
 
 
 @settings(max_examples=150, deadline=None)
@@ -203,8 +214,10 @@ def test_commands_in_limits_land_in_range_and_others_send_nothing(pan, tilt):
                 us = model.pulse_us(ch)
                 assert servo.min_pulse_us - 3 <= us <= servo.max_pulse_us + 3
                 # decoded angle within one count (4.9 µs) of the command
-                assert servo.angle_for(us) == pytest.approx(a, abs=abs(
-                    servo.angle_for(servo.min_pulse_us + 4.9) - servo.angle_for(servo.min_pulse_us)))
+                assert servo.angle_for(us) == pytest.approx(
+                    a,
+                    abs=abs(servo.angle_for(servo.min_pulse_us + 4.9) - servo.angle_for(servo.min_pulse_us)),
+                )
         else:
             with pytest.raises(JointLimitError):
                 j.write([pan, tilt])
@@ -213,25 +226,32 @@ def test_commands_in_limits_land_in_range_and_others_send_nothing(pan, tilt):
 
 def test_open_sink(bus):
     model = bus.attach(PCA9685Model(address=0x41))
-    j = open_sink("pca9685:1@0x41?channels=4,5&names=pan,tilt&min_us=1000,600&max_us=2000,2400"
-                 "&range_deg=180,270&park_us=1500&freq=60", bus=bus, sleep=bus.clock.sleep)
+    j = open_sink(
+        "pca9685:1@0x41?channels=4,5&names=pan,tilt&min_us=1000,600&max_us=2000,2400"
+        "&range_deg=180,270&park_us=1500&freq=60",
+        bus=bus,
+        sleep=bus.clock.sleep,
+    )
     assert j.names == ("pan", "tilt") and [s.channel for s in j.servos] == [4, 5]
     assert j.servos[1].angle_at_max_rad == pytest.approx(math.radians(135))
     with j:
         assert model.prescale == prescale_for(60)
         j.write([0.0, math.radians(135)])
         assert model.pulse_us(5) == pytest.approx(2400, abs=5)
-    assert model.pulse_us(4) == pytest.approx(1500, abs=5)        # parked
+    assert model.pulse_us(4) == pytest.approx(1500, abs=5)  # parked
 
 
-@pytest.mark.parametrize("uri,message", [
-    ("pca9685:1@0x40", "channels=... is required"),
-    ("pca9685:1@0x40?channels=0,1&names=pan", "names has 1 entries for 2 channels"),
-    ("pca9685:1@0x40?channels=0&speed=3", "unknown parameter"),
-    ("pca9685:1@zz?channels=0", "address 'zz'"),
-    ("pca9685:1?channels=0,1&min_us=1000,900,800", "min_us has 3 values for 2 channels"),
-    ("servo:1?channels=0", "unknown servo sink scheme 'servo'; allowed: dynamixel, pca9685"),
-])
+@pytest.mark.parametrize(
+    "uri,message",
+    [
+        ("pca9685:1@0x40", "channels=... is required"),
+        ("pca9685:1@0x40?channels=0,1&names=pan", "names has 1 entries for 2 channels"),
+        ("pca9685:1@0x40?channels=0&speed=3", "unknown parameter"),
+        ("pca9685:1@zz?channels=0", "address 'zz'"),
+        ("pca9685:1?channels=0,1&min_us=1000,900,800", "min_us has 3 values for 2 channels"),
+        ("servo:1?channels=0", "unknown servo sink scheme 'servo'; allowed: dynamixel, pca9685"),
+    ],
+)
 def test_open_sink_errors(bus, uri, message):
     with pytest.raises(ValueError, match=message):
         open_sink(uri, bus=bus)

@@ -6,7 +6,8 @@ import errno
 
 import numpy as np
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import given
+from hypothesis import strategies as st
 
 from gimbalkit.devices.i2c.device import AxisMap
 from gimbalkit.devices.i2c.registers import Bit, Bits, Block, RegisterAccessor, Struct, UInt8
@@ -72,8 +73,8 @@ def test_bitfield_read_modify_write_keeps_other_bits(fake):
 def test_struct_endianness(fake):
     bus, model, chip = fake
     model.mem[0x20:0x26] = bytes([0x12, 0x34, 0xFF, 0xFE, 0x00, 0x80])
-    assert chip.word_be == 0x1234                       # high byte first (InvenSense)
-    assert chip.triple_le == (0x3412, -257, -32768)     # low byte first (AKM, Bosch, ST)
+    assert chip.word_be == 0x1234  # high byte first (InvenSense)
+    assert chip.triple_le == (0x3412, -257, -32768)  # low byte first (AKM, Bosch, ST)
     with pytest.raises(ValueError, match="must start with '<' or '>'"):
         Struct(0x00, "h")
 
@@ -88,7 +89,7 @@ def test_long_reads_and_writes_are_split_at_the_32_byte_smbus_limit(fake):
     bus, model, chip = fake
     data = bytes(range(45))
     chip.blob = data
-    assert bytes(model.mem[0x40:0x40 + 45]) == data
+    assert bytes(model.mem[0x40 : 0x40 + 45]) == data
     assert chip.blob == data
     sizes = [len(x.data) for x in bus.log]
     assert max(sizes) <= 32 and sizes == [32, 13, 32, 13]
@@ -113,7 +114,7 @@ def test_bank_selection_is_cached_and_forgotten_after_errors():
     chip.b0 = 9
     assert model.banks[1][0x05] == 8 and model.banks[0][0x05] == 9
     bank_writes = [x for x in bus.log if x.register == 0x7F]
-    assert [x.data for x in bank_writes] == [b"\x10", b"\x00"]      # one switch each way
+    assert [x.data for x in bank_writes] == [b"\x10", b"\x00"]  # one switch each way
     chip.regs.forget_bank()
     chip.b0 = 1
     assert [x.data for x in bus.log if x.register == 0x7F][-1] == b"\x00"
@@ -193,7 +194,7 @@ def test_closed_bus_and_context_manager():
 def test_injected_errors_by_count(fake, code):
     bus, _, _ = fake
     fault = bus.inject(code, count=2, address=0x50, ops=["read"])
-    bus.write_byte_data(0x50, 1, 1)                 # writes are not affected
+    bus.write_byte_data(0x50, 1, 1)  # writes are not affected
     for _ in range(2):
         with pytest.raises(OSError) as info:
             bus.read_byte_data(0x50, 1)
@@ -222,7 +223,7 @@ def test_injected_errors_by_probability_are_reproducible(fake):
 
 
 def test_fake_accepts_smbus2s_own_i2c_msg_objects(fake):
-    smbus2 = pytest.importorskip("smbus2")          # Linux only (imports fcntl)
+    smbus2 = pytest.importorskip("smbus2")  # Linux only (imports fcntl)
     bus, model, _ = fake
     model.mem[0x10:0x30] = bytes(range(100, 132))
     wr, rd = smbus2.i2c_msg.write(0x50, [0x10]), smbus2.i2c_msg.read(0x50, 32)

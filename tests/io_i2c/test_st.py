@@ -32,14 +32,14 @@ def lsm_with_mag(bus, truth=None, **kw):
 def test_init_sets_bdu_and_rates(bus):
     drv, lsm, lis = lsm_with_mag(bus, accel_range_g=4, gyro_range_dps=500, rate_hz=100)
     w = lsm.written()
-    assert w[0] == (0x12, 0x01)                                   # SW_RESET
-    assert (0x12, 0x44) in w                                      # BDU | IF_INC
-    assert (0x10, (4 << 4) | (2 << 2)) in w                       # 104 Hz, ±4 g = code 2
-    assert (0x11, (4 << 4) | (1 << 2)) in w                       # 104 Hz, ±500 °/s
+    assert w[0] == (0x12, 0x01)  # SW_RESET
+    assert (0x12, 0x44) in w  # BDU | IF_INC
+    assert (0x10, (4 << 4) | (2 << 2)) in w  # 104 Hz, ±4 g = code 2
+    assert (0x11, (4 << 4) | (1 << 2)) in w  # 104 Hz, ±500 °/s
     assert drv.rate_hz == 104.0 and drv.chip == "LSM6DSOX+LIS3MDL"
     lw = lis.written()
     assert lw[0] == (0x21, 0x04) and (0x24, 0x40) in lw and lw[-1] == (0x22, 0x00)
-    assert lis.mem[0x24] & 0x40                                   # LIS3MDL BDU as well
+    assert lis.mem[0x24] & 0x40  # LIS3MDL BDU as well
 
 
 @pytest.mark.parametrize("range_g,code,mg", [(2, 0, 0.061), (4, 2, 0.122), (8, 3, 0.244), (16, 1, 0.488)])
@@ -99,11 +99,11 @@ def test_lis3mdl_axis_map_for_rotated_mounting(bus, next_sample):
 def test_bdu_freezes_a_half_read_output_in_the_fake(bus):
     lsm = bus.attach(LSM6DSOXModel(truth=lambda t: ((t, 0, 0), (0, 0, 9.8), (0, 0, 0))))
     bus.write_byte_data(0x6A, 0x12, 0x44)
-    bus.write_byte_data(0x6A, 0x11, 0x4C)                # 104 Hz, ±2000 °/s
+    bus.write_byte_data(0x6A, 0x11, 0x4C)  # 104 Hz, ±2000 °/s
     bus.clock.sleep(1.0)
-    lo = bus.read_byte_data(0x6A, 0x22)                  # low byte only
+    lo = bus.read_byte_data(0x6A, 0x22)  # low byte only
     bus.clock.sleep(1.0)
-    hi = bus.read_byte_data(0x6A, 0x23)                  # still the same sample
+    hi = bus.read_byte_data(0x6A, 0x23)  # still the same sample
     assert (hi << 8 | lo) == round(1.0 / (70e-3 * DEG))
     assert lsm.violations == []
 
@@ -111,11 +111,17 @@ def test_bdu_freezes_a_half_read_output_in_the_fake(bus):
 def test_wrong_who_am_i_names_each_part(bus):
     bus.attach(LSM6DSOXModel())
     bus.attach(LIS3MDLModel(address=0x1C))
-    with pytest.raises(WhoAmIError, match=r"LIS3MDL: identity register 0x0F at address 0x6A reads 0x6C, expected 0x3D"):
+    with pytest.raises(
+        WhoAmIError, match=r"LIS3MDL: identity register 0x0F at address 0x6A reads 0x6C, expected 0x3D"
+    ):
         LSM6DSOX(bus, sleep=bus.clock.sleep, magnetometer=LIS3MDL(bus, 0x6A)).begin()
     with pytest.raises(I2CBusError, match=r"LSM6DSOX\+LIS3MDL at 0x1E: bring-up failed .*no ACK"):
         LSM6DSOX(bus, sleep=bus.clock.sleep, magnetometer=LIS3MDL(bus, 0x1E)).begin()
-    with pytest.raises(WhoAmIError, match=r"LSM6DSOX: identity register 0x0F at address 0x1C reads 0x3D, expected 0x6C \(0x3D is the ID of LIS3MDL\)"):
+    with pytest.raises(
+        WhoAmIError,
+        match=r"LSM6DSOX: identity register 0x0F at address 0x1C reads 0x3D, expected 0x6C "
+        r"\(0x3D is the ID of LIS3MDL\)",
+    ):
         LSM6DSOX(bus, 0x1C, sleep=bus.clock.sleep).begin()
 
 

@@ -41,9 +41,16 @@ def parse_vectors(path: Path = VECTORS) -> tuple[list[FrameVector], list[Corrupt
         f = line.split(" ")
         if f[0] == "frame":
             assert len(f) == 7, f"{path}:{lineno}: frame line needs 7 fields"
-            frames.append(FrameVector(f[1], int(f[2], 16), int(f[3]), int(f[4]),
-                                      b"" if f[5] == "-" else bytes.fromhex(f[5]),
-                                      bytes.fromhex(f[6])))
+            frames.append(
+                FrameVector(
+                    f[1],
+                    int(f[2], 16),
+                    int(f[3]),
+                    int(f[4]),
+                    b"" if f[5] == "-" else bytes.fromhex(f[5]),
+                    bytes.fromhex(f[6]),
+                )
+            )
         elif f[0] == "corrupt":
             assert len(f) == 4, f"{path}:{lineno}: corrupt line needs 4 fields"
             corrupt.append(CorruptVector(f[1], f[2], bytes.fromhex(f[3])))

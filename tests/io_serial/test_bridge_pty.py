@@ -12,13 +12,21 @@ import numpy as np
 import pytest
 import serial
 
+from gimbalkit.devices import open_source
 from gimbalkit.devices.bridge.protocol import (
-    Ack, AckResult, FrameDecoder, SetRate, encode_frame, encode_raw,
+    Ack,
+    AckResult,
+    FrameDecoder,
+    SetRate,
+    encode_frame,
+    encode_raw,
 )
 from gimbalkit.devices.bridge.source import (
-    BridgeCommandError, BridgeError, BridgeSource, BridgeTimeoutError,
+    BridgeCommandError,
+    BridgeError,
+    BridgeSource,
+    BridgeTimeoutError,
 )
-from gimbalkit.devices import open_source
 from gimbalsim.serial_imu import Faults
 
 
@@ -92,8 +100,7 @@ def test_magnetometer_frames(make_sim, read_for):
     np.testing.assert_allclose(s.mag, [0.0, 20.0, -44.0], atol=0.15)
 
 
-def test_faults_are_all_counted_and_resync_is_immediate(make_sim, read_for,
-                                                        stop_faults_and_settle):
+def test_faults_are_all_counted_and_resync_is_immediate(make_sim, read_for, stop_faults_and_settle):
     sim = make_sim(rate_hz=1000, seed=7, faults=Faults(corrupt_rate=0.02, drop_rate=0.02))
     with BridgeSource(sim.port) as src:
         got = read_for(src, 2.0)
@@ -146,7 +153,7 @@ def test_reset_mid_stream(make_sim, read_for):
     assert np.all(np.diff(t) > 0)
     cut = int(np.argmax(np.diff(t)))
     assert 0.05 <= np.diff(t)[cut] < 0.1  # silent for the boot delay, then samples again
-    after = samples[cut + 1:]
+    after = samples[cut + 1 :]
     assert len(after) > 300
     err = np.array([s.t - truth[s.seq] for s in after[100:]])
     assert np.all(err > -1e-4) and err.max() < 0.003  # the clock mapping restarted
@@ -217,8 +224,8 @@ def test_device_refuses_bad_commands(make_sim):
     with serial.Serial(sim.port, 1_000_000, timeout=0.05) as port:
         time.sleep(0.1)
         port.write(encode_frame(SetRate(seq=40, rate_hz=0)))
-        port.write(encode_raw(0x21, 41, 0, b"\x55"))       # REQUEST_INFO with a payload
-        port.write(encode_raw(0x7E, 42, 0, b""))           # unknown type
+        port.write(encode_raw(0x21, 41, 0, b"\x55"))  # REQUEST_INFO with a payload
+        port.write(encode_raw(0x7E, 42, 0, b""))  # unknown type
         dec = FrameDecoder(synced=False)
         acks = {}
         end = time.monotonic() + 1.0
@@ -226,8 +233,11 @@ def test_device_refuses_bad_commands(make_sim):
             for f in dec.feed(port.read(4096)):
                 if isinstance(f, Ack):
                     acks[f.cmd_seq] = (f.cmd_type, f.result)
-    assert acks == {40: (0x20, AckResult.BAD_VALUE), 41: (0x21, AckResult.BAD_LENGTH),
-                    42: (0x7E, AckResult.UNKNOWN_TYPE)}
+    assert acks == {
+        40: (0x20, AckResult.BAD_VALUE),
+        41: (0x21, AckResult.BAD_LENGTH),
+        42: (0x7E, AckResult.UNKNOWN_TYPE),
+    }
 
 
 def test_rejected_command_raises(make_sim):
@@ -276,13 +286,16 @@ def test_uri_options_are_checked():
     with pytest.raises(ValueError, match="needs a port"):
         open_source("serial:")
     src = open_source("serial:/dev/ttyUSB0?baud=115200&rate=200&reconnect=0")
-    assert (src.port, src.baud, src.rate_hz, src.reconnect) == ("/dev/ttyUSB0", 115200, 200,
-                                                                False)
+    assert (src.port, src.baud, src.rate_hz, src.reconnect) == ("/dev/ttyUSB0", 115200, 200, False)
 
 
 def test_cli_prints_the_port_first_and_exits_cleanly_on_sigterm():
-    proc = subprocess.Popen([sys.executable, "-m", "gimbalsim", "serial-imu", "--rate", "250"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "gimbalsim", "serial-imu", "--rate", "250"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         port = proc.stdout.readline().strip()
         assert port.startswith("/dev/pts/")
@@ -324,16 +337,14 @@ def test_motion_from_the_motion_model_loops_without_a_jump():
     from gimbalsim.motion import Rest, Turn, scripted_motion
     from gimbalsim.serial_imu import TrajectoryMotion
 
-    traj = scripted_motion([Rest(0.2), Turn(axis=(0, 0, 1), angle=1.0, duration=1.0)],
-                           rate=100.0)
+    traj = scripted_motion([Rest(0.2), Turn(axis=(0, 0, 1), angle=1.0, duration=1.0)], rate=100.0)
     m = TrajectoryMotion(traj)
     period = 2 * len(traj) / 100.0
     # Orientation from integrating the played-back rate matches the played-back quaternion
     # across the turn-around and the loop point.
     yaw = np.array([2 * np.arctan2(m(k / 100).q[3], m(k / 100).q[0]) for k in range(500)])
     rate_z = np.array([m(k / 100).gyr[2] for k in range(500)])
-    integrated = yaw[0] + np.concatenate([[0], np.cumsum((rate_z[1:] + rate_z[:-1]) / 2)
-                                          / 100])
+    integrated = yaw[0] + np.concatenate([[0], np.cumsum((rate_z[1:] + rate_z[:-1]) / 2) / 100])
     assert np.abs(integrated - yaw).max() < 0.02
     np.testing.assert_allclose(m(0.0).q, m(period).q)
 

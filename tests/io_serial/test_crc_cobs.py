@@ -5,7 +5,8 @@ from __future__ import annotations
 import binascii
 
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import given
+from hypothesis import strategies as st
 
 from gimbalkit.devices.bridge.cobs import COBSDecodeError, cobs_decode, cobs_encode
 from gimbalkit.devices.bridge.crc import crc16_ccitt_false, crc16_ccitt_false_bitwise
@@ -56,8 +57,7 @@ COBS_EXAMPLES = [
 ]
 
 
-@pytest.mark.parametrize("raw, encoded", COBS_EXAMPLES,
-                         ids=[f"ex{i + 1}" for i in range(len(COBS_EXAMPLES))])
+@pytest.mark.parametrize("raw, encoded", COBS_EXAMPLES, ids=[f"ex{i + 1}" for i in range(len(COBS_EXAMPLES))])
 def test_cobs_published_examples(raw, encoded):
     assert cobs_encode(raw) == encoded
     assert cobs_decode(encoded) == raw
@@ -79,12 +79,15 @@ def test_cobs_roundtrip_no_zero(data):
         assert len(enc) == len(data) + 1
 
 
-@pytest.mark.parametrize("bad, where", [
-    (b"", "empty"),
-    (b"\x05\x11\x22", "past the end"),
-    (b"\x03\x11\x00", "zero byte"),
-    (b"\x02\x11\x00\x01", "zero byte"),
-])
+@pytest.mark.parametrize(
+    "bad, where",
+    [
+        (b"", "empty"),
+        (b"\x05\x11\x22", "past the end"),
+        (b"\x03\x11\x00", "zero byte"),
+        (b"\x02\x11\x00\x01", "zero byte"),
+    ],
+)
 def test_cobs_decode_errors_name_the_problem(bad, where):
     with pytest.raises(COBSDecodeError, match=where):
         cobs_decode(bad)

@@ -2,21 +2,40 @@
 
 from __future__ import annotations
 
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from gimbalkit.devices.bridge.protocol import (
-    MAX_WIRE_BEFORE_DELIMITER, FrameDecoder, Info, Sample6, Status, encode_frame,
+    MAX_WIRE_BEFORE_DELIMITER,
+    FrameDecoder,
+    Info,
+    Sample6,
+    Status,
+    encode_frame,
 )
 
 int16 = st.integers(-32768, 32767)
-sample6 = st.builds(lambda seq, t, a, g, temp: Sample6(seq=seq, t_us=t, acc=a, gyr=g, temp=temp),
-                    st.integers(0, 0xFFFF), st.integers(0, 0xFFFFFFFF),
-                    st.tuples(int16, int16, int16), st.tuples(int16, int16, int16), int16)
+sample6 = st.builds(
+    lambda seq, t, a, g, temp: Sample6(seq=seq, t_us=t, acc=a, gyr=g, temp=temp),
+    st.integers(0, 0xFFFF),
+    st.integers(0, 0xFFFFFFFF),
+    st.tuples(int16, int16, int16),
+    st.tuples(int16, int16, int16),
+    int16,
+)
 
 
 def stream_of(n: int, start_seq: int = 100) -> list[Sample6]:
-    return [Sample6(seq=(start_seq + i) & 0xFFFF, t_us=1_000_000 + 1000 * i,
-                    acc=(i, -i, 4096), temp=i % 7, gyr=(0, i % 3, -i)) for i in range(n)]
+    return [
+        Sample6(
+            seq=(start_seq + i) & 0xFFFF,
+            t_us=1_000_000 + 1000 * i,
+            acc=(i, -i, 4096),
+            temp=i % 7,
+            gyr=(0, i % 3, -i),
+        )
+        for i in range(n)
+    ]
 
 
 @settings(max_examples=300)
@@ -24,7 +43,7 @@ def stream_of(n: int, start_seq: int = 100) -> list[Sample6]:
 def test_random_bytes_never_raise(data, chunk):
     dec = FrameDecoder()
     for i in range(0, len(data), chunk):
-        dec.feed(data[i:i + chunk])
+        dec.feed(data[i : i + chunk])
     c = dec.counters
     assert c.bytes == len(data)
     # Every non-empty delimited chunk is either a frame or one rejection.
@@ -39,7 +58,7 @@ def test_chunking_does_not_matter(frames, cuts):
     out, i, k = [], 0, 0
     while i < len(wire):
         n = cuts[k % len(cuts)]
-        out += dec.feed(wire[i:i + n])
+        out += dec.feed(wire[i : i + n])
         i, k = i + n, k + 1
     assert out == frames
     assert dec.counters.rejected == 0
@@ -62,8 +81,7 @@ def test_corruption_costs_only_the_touched_frames(data):
         stream[h] = data.draw(st.integers(0, 255).filter(lambda b, h=h: b != stream[h]))
     dec = FrameDecoder()
     out = dec.feed(bytes(stream))
-    intact = [f for f, (a, b) in zip(frames, spans)
-              if not any(a - 1 <= h <= b for h in hits)]
+    intact = [f for f, (a, b) in zip(frames, spans) if not any(a - 1 <= h <= b for h in hits)]
     it = iter(out)
     assert all(any(g == f for g in it) for f in intact), "an intact frame was lost"
     # Frames lost between the first and the last decoded one are exactly the seq gaps.
@@ -98,8 +116,10 @@ def test_unsynced_start_skips_the_partial_frame_silently():
     dec = FrameDecoder(synced=False)
     out = dec.feed(wires[5:])
     assert out == stream_of(3)[1:]
-    assert dec.counters.rejected == 0 and dec.counters.skipped_bytes == len(
-        encode_frame(stream_of(1)[0])) - 5 - 1
+    assert (
+        dec.counters.rejected == 0
+        and dec.counters.skipped_bytes == len(encode_frame(stream_of(1)[0])) - 5 - 1
+    )
 
 
 def test_empty_frames_are_idle_fill():
@@ -129,7 +149,6 @@ def test_reset_without_boot_info_seen_by_the_clock_running_back():
 def test_small_clock_backstep_is_not_a_reset():
     # A STATUS stamped when sent may carry an earlier time than the sample queued before it.
     dec = FrameDecoder()
-    frames = [Sample6(seq=1, t_us=5_000_000), Status(seq=2, t_us=4_999_600),
-              Sample6(seq=3, t_us=5_001_000)]
+    frames = [Sample6(seq=1, t_us=5_000_000), Status(seq=2, t_us=4_999_600), Sample6(seq=3, t_us=5_001_000)]
     rec = dec.feed_detailed(b"".join(encode_frame(f) for f in frames))
     assert not any(r.reset for r in rec) and dec.counters.lost == 0

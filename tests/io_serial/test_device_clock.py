@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import given
+from hypothesis import strategies as st
 
 from gimbalkit.devices.bridge.clock import ClockUnwrapper, DeviceClockMapper, lower_envelope_line
 
@@ -12,8 +13,7 @@ from gimbalkit.devices.bridge.clock import ClockUnwrapper, DeviceClockMapper, lo
 def test_unwrap_across_the_32_bit_wrap():
     u = ClockUnwrapper(32)
     raw = [2**32 - 2000, 2**32 - 1000, 0, 1000, 2000]
-    assert [u.unwrap(r) for r in raw] == [2**32 - 2000, 2**32 - 1000, 2**32, 2**32 + 1000,
-                                          2**32 + 2000]
+    assert [u.unwrap(r) for r in raw] == [2**32 - 2000, 2**32 - 1000, 2**32, 2**32 + 1000, 2**32 + 2000]
 
 
 def test_unwrap_small_backstep_and_reset():

@@ -26,8 +26,9 @@ def _port(var):
 
 
 def test_bridge_board_streams_clean_samples():
-    with BridgeSource(_port("GIMBALKIT_BRIDGE_PORT"),
-                      int(os.environ.get("GIMBALKIT_BRIDGE_BAUD", "1000000"))) as src:
+    with BridgeSource(
+        _port("GIMBALKIT_BRIDGE_PORT"), int(os.environ.get("GIMBALKIT_BRIDGE_BAUD", "1000000"))
+    ) as src:
         assert src.device_info.chip_id != 0, "no sensor answered the board"
         samples, end = [], time.monotonic() + 2.0
         while time.monotonic() < end:
@@ -40,8 +41,7 @@ def test_bridge_board_streams_clean_samples():
 
 
 def test_witmotion_streams_samples():
-    with WitSource(_port("GIMBALKIT_WIT_PORT"),
-                   int(os.environ.get("GIMBALKIT_WIT_BAUD", "115200"))) as src:
+    with WitSource(_port("GIMBALKIT_WIT_PORT"), int(os.environ.get("GIMBALKIT_WIT_BAUD", "115200"))) as src:
         samples, end = [], time.monotonic() + 2.0
         while time.monotonic() < end:
             samples += src.read(0.1)

@@ -11,8 +11,14 @@ from pathlib import Path
 import pytest
 
 from gimbalkit.devices.bridge.protocol import (
-    ERROR_KINDS, FRAME_CLASSES, FrameDecoder, FrameError, FrameType, decode_frame,
-    encode_frame, encode_raw,
+    ERROR_KINDS,
+    FRAME_CLASSES,
+    FrameDecoder,
+    FrameError,
+    FrameType,
+    decode_frame,
+    encode_frame,
+    encode_raw,
 )
 
 
@@ -22,7 +28,7 @@ def reference_cobs_decode(enc: bytes) -> bytes:
     i = 0
     while i < len(enc):
         code = enc[i]
-        out += enc[i + 1:i + code]
+        out += enc[i + 1 : i + code]
         i += code
         if code < 0xFF and i < len(enc):
             out.append(0)
@@ -101,15 +107,15 @@ def test_whole_file_as_one_stream(vectors):
     dec = FrameDecoder()
     out = []
     for i in range(0, len(stream), 7):  # arbitrary chunking
-        out += dec.feed(stream[i:i + 7])
-    assert [(f.type, f.seq, f.t_us, f.payload()) for f in out] == \
-        [(v.type, v.seq, v.t_us, v.payload) for v in frames]
+        out += dec.feed(stream[i : i + 7])
+    assert [(f.type, f.seq, f.t_us, f.payload()) for f in out] == [
+        (v.type, v.seq, v.t_us, v.payload) for v in frames
+    ]
     for kind in ERROR_KINDS:
         assert getattr(dec.counters, kind) == sum(v.error == kind for v in corrupt), kind
 
 
 def test_committed_file_matches_its_generator():
     script = Path(__file__).resolve().parents[2] / "firmware_bridge/vectors/make_vectors.py"
-    r = subprocess.run([sys.executable, str(script), "--check"], capture_output=True,
-                       text=True)
+    r = subprocess.run([sys.executable, str(script), "--check"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr

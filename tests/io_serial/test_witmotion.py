@@ -4,12 +4,25 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from gimbalkit.devices import open_source
 from gimbalkit.devices.witmotion import (
-    ACC, ANGLE, GYR, MAG, QUAT, WitAssembler, WitDecoder, WitPacket, acc_from_words,
-    angle_from_words, checksum, encode_packet, gyr_from_words, quat_from_words,
+    ACC,
+    ANGLE,
+    GYR,
+    MAG,
+    QUAT,
+    WitAssembler,
+    WitDecoder,
+    WitPacket,
+    acc_from_words,
+    angle_from_words,
+    checksum,
+    encode_packet,
+    gyr_from_words,
+    quat_from_words,
 )
 from gimbalsim.serial_imu import WIT_SIM_MAG_UT_PER_LSB, Faults
 
@@ -17,25 +30,32 @@ from gimbalsim.serial_imu import WIT_SIM_MAG_UT_PER_LSB, Faults
 def test_checksum_by_hand():
     # 55 51 | 00 00 00 00 00 08 | 00 00 → sum 0x55 + 0x51 + 0x08 = 0xae (low byte of the sum).
     pkt = encode_packet(ACC, (0, 0, 2048, 0))
-    assert pkt == bytes.fromhex("5551000000000008" "0000ae")
+    assert pkt == bytes.fromhex("55510000000000080000ae")
     assert checksum(pkt[:10]) == pkt[10] == 0xAE
 
 
 def test_scales_follow_the_documented_full_scales():
     g = 9.80665
-    np.testing.assert_allclose(acc_from_words((2048, -2048, 32767, 0)),
-                               [g, -g, 16 * g * 32767 / 32768])      # /32768 · 16 g
-    np.testing.assert_allclose(gyr_from_words((16384, 0, -32768, 0)),
-                               np.deg2rad([1000, 0, -2000]))         # /32768 · 2000 °/s
-    np.testing.assert_allclose(angle_from_words((16384, -8192, 0, 0)),
-                               np.deg2rad([90, -45, 0]))             # /32768 · 180°
+    np.testing.assert_allclose(
+        acc_from_words((2048, -2048, 32767, 0)), [g, -g, 16 * g * 32767 / 32768]
+    )  # /32768 · 16 g
+    np.testing.assert_allclose(
+        gyr_from_words((16384, 0, -32768, 0)), np.deg2rad([1000, 0, -2000])
+    )  # /32768 · 2000 °/s
+    np.testing.assert_allclose(
+        angle_from_words((16384, -8192, 0, 0)), np.deg2rad([90, -45, 0])
+    )  # /32768 · 180°
     np.testing.assert_allclose(quat_from_words((32767, 0, 0, 0)), [1, 0, 0, 0])
 
 
 def group(i):
-    return [encode_packet(ACC, (i, -i, 2048, 2500)), encode_packet(GYR, (3 * i, 0, -i, 0)),
-            encode_packet(ANGLE, (0, 0, i, 0)), encode_packet(MAG, (100, -200, 300, 0)),
-            encode_packet(QUAT, (32767, 0, 0, 0))]
+    return [
+        encode_packet(ACC, (i, -i, 2048, 2500)),
+        encode_packet(GYR, (3 * i, 0, -i, 0)),
+        encode_packet(ANGLE, (0, 0, i, 0)),
+        encode_packet(MAG, (100, -200, 300, 0)),
+        encode_packet(QUAT, (32767, 0, 0, 0)),
+    ]
 
 
 @settings(max_examples=200)
@@ -43,7 +63,7 @@ def group(i):
 def test_random_bytes_never_raise(data, chunk):
     dec = WitDecoder()
     for i in range(0, len(data), chunk):
-        dec.feed(data[i:i + chunk])
+        dec.feed(data[i : i + chunk])
     assert len(dec._buf) < 2 * 11 + 1
 
 
@@ -61,8 +81,11 @@ def test_each_damaged_packet_is_counted_once_and_the_rest_decoded(data):
         stream += p
     dec = WitDecoder()
     out = dec.feed(bytes(stream)) + dec.feed(b"")
-    want = [WitPacket(p[1], tuple(np.frombuffer(p[2:10], "<i2").tolist()))
-            for k, p in enumerate(packets) if k not in hit]
+    want = [
+        WitPacket(p[1], tuple(np.frombuffer(p[2:10], "<i2").tolist()))
+        for k, p in enumerate(packets)
+        if k not in hit
+    ]
     # A false header inside damaged bytes can (1 in 256) pass its checksum: allow extras,
     # but every intact packet must come out, in order.
     it = iter(out)
@@ -88,8 +111,14 @@ def test_assembler_groups_and_emits_on_the_last_type():
 
 
 def test_wit_source_over_a_pty(make_sim, read_for, stop_faults_and_settle):
-    sim = make_sim(rate_hz=200, protocol="wit", motion="still", noise=False,
-                   faults=Faults(corrupt_rate=0.03, drop_rate=0.01), seed=3)
+    sim = make_sim(
+        rate_hz=200,
+        protocol="wit",
+        motion="still",
+        noise=False,
+        faults=Faults(corrupt_rate=0.03, drop_rate=0.01),
+        seed=3,
+    )
     with open_source(f"wit:{sim.port}?baud=115200&mag_scale={WIT_SIM_MAG_UT_PER_LSB}") as src:
         got = read_for(src, 1.5)
         injected, more = stop_faults_and_settle(sim, src)

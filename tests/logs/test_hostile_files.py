@@ -30,13 +30,13 @@ def mutations(data: bytes, seed: int, count: int):
             for pos in rng.integers(0, len(b), size=rng.integers(1, 4)):
                 b[pos] = int(rng.integers(256))
         elif kind == 1:
-            del b[int(rng.integers(0, len(b))):]
+            del b[int(rng.integers(0, len(b))) :]
         elif kind == 2:
             pos = int(rng.integers(0, len(b)))
             b[pos:pos] = rng.integers(0, 256, size=int(rng.integers(1, 64))).astype(np.uint8).tobytes()
         else:
             pos = int(rng.integers(0, len(b)))
-            del b[pos:pos + int(rng.integers(1, 64))]
+            del b[pos : pos + int(rng.integers(1, 64))]
         yield bytes(b)
 
 
@@ -73,7 +73,9 @@ def test_matfile_equals_scipy_on_the_excerpt():
         if key == "info":
             assert value == str(ref["info"][0])
         else:
-            assert np.array_equal(np.asarray(ref[key], dtype=float), np.asarray(value, dtype=float), equal_nan=True)
+            assert np.array_equal(
+                np.asarray(ref[key], dtype=float), np.asarray(value, dtype=float), equal_nan=True
+            )
 
 
 def test_compressed_mat_fuzz(tmp_path):
@@ -101,7 +103,9 @@ def test_mat_refusals_say_what(tmp_path):
 
 def test_truncated_npz_is_a_recording_error(tmp_path):
     buf = io.BytesIO()
-    np.savez_compressed(buf, imu_gyr=np.zeros((100, 3)), imu_acc=np.zeros((100, 3)), sampling_rate=np.array([[100.0]]))
+    np.savez_compressed(
+        buf, imu_gyr=np.zeros((100, 3)), imu_acc=np.zeros((100, 3)), sampling_rate=np.array([[100.0]])
+    )
     p = tmp_path / "cut.npz"
     p.write_bytes(buf.getvalue()[:200])
     with pytest.raises(RecordingError, match="cut.npz: not a readable .npz"):
@@ -140,7 +144,14 @@ def test_mcap_fuzz(tmp_path):
     src = tmp_path / "src.mcap"
     rec = McapRecorder(src)
     for i in range(60):
-        rec.record_sample(Sample(t=i / 100, gyr=np.array([0.01, 0.0, 0.0]), acc=np.array([0.0, 0.0, 9.81]),
-                                 mag=np.array([0.0, 20.0, -40.0]), seq=i))
+        rec.record_sample(
+            Sample(
+                t=i / 100,
+                gyr=np.array([0.01, 0.0, 0.0]),
+                acc=np.array([0.0, 0.0, 9.81]),
+                mag=np.array([0.0, 20.0, -40.0]),
+                seq=i,
+            )
+        )
     rec.close()
     survives(read_recording, tmp_path / "f.mcap", src.read_bytes(), seed=4, count=80)

@@ -65,7 +65,9 @@ def test_broadcast_operands_in_blocks(big):
         np.testing.assert_array_equal(got[i], quat.multiply(np.broadcast_to(a[i], b[0].shape), b[0]))
     one = q[0]
     np.testing.assert_array_equal(quat.rotate(one, v), quat.rotate(np.broadcast_to(one, (N, 4)).copy(), v))
-    np.testing.assert_array_equal(quat.slerp(p[0], q[0], t), _pieces(lambda tt: quat.slerp(p[0], q[0], tt), t))
+    np.testing.assert_array_equal(
+        quat.slerp(p[0], q[0], t), _pieces(lambda tt: quat.slerp(p[0], q[0], tt), t)
+    )
 
 
 def test_zero_norm_inside_a_late_block_is_reported_with_its_index(big):

@@ -38,7 +38,7 @@ def test_middle_angle_precision_survives_near_lock(seq, delta):
     # A bare asin would lose ~1e-16/delta of the middle angle here (1e-10 at 1e-6);
     # the atan2 form keeps it to rounding.
     proper = seq[0].lower() == seq[2].lower()
-    for middle in ([delta, np.pi - delta] if proper else [np.pi / 2 - delta, -np.pi / 2 + delta]):
+    for middle in [delta, np.pi - delta] if proper else [np.pi / 2 - delta, -np.pi / 2 + delta]:
         angles = np.array([0.9, middle, -0.6])
         with warnings.catch_warnings():
             warnings.simplefilter("error", quat.GimbalLockWarning)  # outside the band
@@ -53,7 +53,7 @@ def test_middle_angle_precision_survives_near_lock(seq, delta):
 @pytest.mark.parametrize("seq", ALL)
 def test_exact_lock_third_angle_zero_round_trip(seq):
     proper = seq[0].lower() == seq[2].lower()
-    for middle in ([0.0, np.pi] if proper else [np.pi / 2, -np.pi / 2]):
+    for middle in [0.0, np.pi] if proper else [np.pi / 2, -np.pi / 2]:
         q = quat.from_euler(seq, [0.4, middle, 1.3])
         with pytest.warns(quat.GimbalLockWarning):
             got = quat.to_euler(q, seq)

@@ -7,7 +7,7 @@ import pytest
 
 from gimbalkit import quat
 
-I, J, K = (0, 1, 0, 0), (0, 0, 1, 0), (0, 0, 0, 1)
+I, J, K = (0, 1, 0, 0), (0, 0, 1, 0), (0, 0, 0, 1)  # noqa: E741 (the quaternion units i, j, k)
 
 
 def _rx(t):
@@ -30,9 +30,7 @@ def test_product_formula_scalar_vector_form():
     # small integer example so every entry can be checked by hand.
     s1, v1 = 1.0, np.array([2.0, 3.0, 4.0])
     s2, v2 = 5.0, np.array([6.0, 7.0, 8.0])
-    expected = np.concatenate(
-        ([s1 * s2 - v1 @ v2], s1 * v2 + s2 * v1 + np.cross(v1, v2))
-    )
+    expected = np.concatenate(([s1 * s2 - v1 @ v2], s1 * v2 + s2 * v1 + np.cross(v1, v2)))
     got = quat.multiply(np.r_[s1, v1], np.r_[s2, v2])
     np.testing.assert_array_equal(got, expected)
     np.testing.assert_array_equal(got, [-60.0, 12.0, 30.0, 24.0])
@@ -138,9 +136,7 @@ def test_gimbal_lock_matrix_depends_only_on_difference(tx, tz):
     # M = Rz(θz) Ry(90°) Rx(θx): adding the same c to θx and θz changes nothing.
     m = _rz(tz) @ _ry(np.pi / 2) @ _rx(tx)
     d = tz - tx
-    expected = np.array(
-        [[0.0, -np.sin(d), np.cos(d)], [0.0, np.cos(d), np.sin(d)], [-1.0, 0.0, 0.0]]
-    )
+    expected = np.array([[0.0, -np.sin(d), np.cos(d)], [0.0, np.cos(d), np.sin(d)], [-1.0, 0.0, 0.0]])
     np.testing.assert_allclose(m, expected, atol=1e-15)
     for c in (0.4, -1.3):
         np.testing.assert_allclose(_rz(tz + c) @ _ry(np.pi / 2) @ _rx(tx + c), m, atol=1e-15)

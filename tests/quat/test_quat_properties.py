@@ -10,9 +10,7 @@ from gimbalkit import quat
 
 _comp = st.floats(-1.0, 1.0, allow_nan=False, allow_infinity=False)
 #: Quaternions of norm in [0.1, 2]: general (non-unit) ones for the algebra.
-quats = st.tuples(_comp, _comp, _comp, _comp).map(np.array).filter(
-    lambda q: 0.1 <= np.linalg.norm(q) <= 2.0
-)
+quats = st.tuples(_comp, _comp, _comp, _comp).map(np.array).filter(lambda q: 0.1 <= np.linalg.norm(q) <= 2.0)
 units = quats.map(lambda q: q / np.linalg.norm(q))
 vecs = st.tuples(*(st.floats(-10.0, 10.0, allow_nan=False),) * 3).map(np.array)
 

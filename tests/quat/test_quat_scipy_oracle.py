@@ -32,7 +32,6 @@ def quat_backend(request):
         yield name
 
 
-
 def to_scipy(q):
     return Rotation.from_quat(np.asarray(q)[..., [1, 2, 3, 0]])
 
@@ -104,7 +103,9 @@ def test_euler_matches_scipy(seq, rng):
     assert rot_err(q, from_scipy(ref)) < 1e-14
     # Away from lock the angles are unique: compare them directly.
     np.testing.assert_allclose(quat.to_euler(q, seq), ref.as_euler(seq), atol=1e-12)
-    np.testing.assert_allclose(quat.to_euler(q, seq, degrees=True), ref.as_euler(seq, degrees=True), atol=1e-10)
+    np.testing.assert_allclose(
+        quat.to_euler(q, seq, degrees=True), ref.as_euler(seq, degrees=True), atol=1e-10
+    )
     np.testing.assert_allclose(quat.from_euler(seq, np.rad2deg(angles), degrees=True), q, atol=1e-15)
 
 

@@ -8,9 +8,16 @@ import numpy as np
 import pytest
 
 from gimbalkit import quat
-from gimbalsim.motion import (EarthField, MagneticDisturbance, Rest, Turn,
-                              apply_magnetic_disturbances, integrate_rate, random_motion,
-                              scripted_motion)
+from gimbalsim.motion import (
+    EarthField,
+    MagneticDisturbance,
+    Rest,
+    Turn,
+    apply_magnetic_disturbances,
+    integrate_rate,
+    random_motion,
+    scripted_motion,
+)
 
 
 def test_earth_field_vector_in_enu():
@@ -48,8 +55,9 @@ def test_random_motion_gyro_integrates_to_the_orientation():
 
 
 def test_rests_and_specific_force():
-    tr = random_motion(20.0, 100.0, seed=1, first_rest=2.0, rest_every=6.0, rest_duration=2.0,
-                       translation=0.3)
+    tr = random_motion(
+        20.0, 100.0, seed=1, first_rest=2.0, rest_every=6.0, rest_duration=2.0, translation=0.3
+    )
     assert tr.at_rest[tr.t < 1.99].all()  # the first rest
     assert tr.at_rest[(tr.t > 8.01) & (tr.t < 9.99)].all()  # rest after 6 s of motion
     assert not tr.at_rest[(tr.t > 3.0) & (tr.t < 7.5)].any()
@@ -76,13 +84,21 @@ def test_translation_acceleration_is_the_second_derivative_of_position():
 
 
 def test_scripted_turns_reach_their_angles():
-    tr = scripted_motion([Rest(1.0), Turn((0, 0, 1), math.pi / 2, 2.0),
-                          Turn((1, 0, 0), math.pi / 2, 1.0, frame="world"), Rest(1.0)], rate=200.0)
+    tr = scripted_motion(
+        [
+            Rest(1.0),
+            Turn((0, 0, 1), math.pi / 2, 2.0),
+            Turn((1, 0, 0), math.pi / 2, 1.0, frame="world"),
+            Rest(1.0),
+        ],
+        rate=200.0,
+    )
     assert len(tr) == 1000
     # after yaw 90° (x north), a world-east quarter turn tilts north up: sensor x is up
     np.testing.assert_allclose(tr.acc[-1], [9.81, 0, 0], atol=1e-6)
-    expect = quat.multiply(quat.from_axis_angle([1.0, 0, 0], math.pi / 2),
-                           quat.from_axis_angle([0.0, 0, 1], math.pi / 2))
+    expect = quat.multiply(
+        quat.from_axis_angle([1.0, 0, 0], math.pi / 2), quat.from_axis_angle([0.0, 0, 1], math.pi / 2)
+    )
     assert quat.angle_between(tr.quat[-1], expect) < 1e-6
     # peak rate of a raised-cosine turn is 2·angle/duration
     assert np.max(np.abs(tr.gyr[:, 2])) == pytest.approx(math.pi / 2, rel=1e-3)
@@ -102,16 +118,23 @@ def test_scripted_motion_rejects_bad_segments():
 
 def test_magnetic_disturbances_world_and_sensor_frames():
     tr = random_motion(10.0, 100.0, seed=3)
-    d = apply_magnetic_disturbances(tr, [
-        MagneticDisturbance(2.0, 4.0, (30.0, 0.0, 0.0), frame="world", ramp=0.2),
-        MagneticDisturbance(6.0, 8.0, (0.0, 0.0, 40.0), frame="sensor", ramp=0.2),
-    ])
+    d = apply_magnetic_disturbances(
+        tr,
+        [
+            MagneticDisturbance(2.0, 4.0, (30.0, 0.0, 0.0), frame="world", ramp=0.2),
+            MagneticDisturbance(6.0, 8.0, (0.0, 0.0, 40.0), frame="sensor", ramp=0.2),
+        ],
+    )
     mid_w = np.abs(tr.t - 3.0) < 0.5
     mid_s = np.abs(tr.t - 7.0) < 0.5
-    np.testing.assert_allclose(quat.rotate(d.quat[mid_w], d.mag[mid_w] - tr.mag[mid_w]),
-                               np.tile([30.0, 0, 0], (mid_w.sum(), 1)), atol=1e-9)
-    np.testing.assert_allclose(d.mag[mid_s] - tr.mag[mid_s], np.tile([0, 0, 40.0], (mid_s.sum(), 1)),
-                               atol=1e-9)
+    np.testing.assert_allclose(
+        quat.rotate(d.quat[mid_w], d.mag[mid_w] - tr.mag[mid_w]),
+        np.tile([30.0, 0, 0], (mid_w.sum(), 1)),
+        atol=1e-9,
+    )
+    np.testing.assert_allclose(
+        d.mag[mid_s] - tr.mag[mid_s], np.tile([0, 0, 40.0], (mid_s.sum(), 1)), atol=1e-9
+    )
     assert d.mag_disturbed[mid_w].all() and d.mag_disturbed[mid_s].all()
     assert not d.mag_disturbed[tr.t < 1.5].any()
     np.testing.assert_array_equal(d.mag[tr.t < 1.5], tr.mag[tr.t < 1.5])

@@ -38,8 +38,12 @@ def test_constant_bias_and_bias_random_walk(still):
     np.testing.assert_allclose(m.gyr_bias[-1], [0.01, -0.02, 0.03])
     # random walk: the bias after T seconds has std K·√T (check over many axes/seeds)
     k = 0.001
-    ends = np.concatenate([ImuModel(gyr=SensorErrors(bias_random_walk=k), seed=s)
-                           .measure(still).gyr_bias[-1] for s in range(40)])
+    ends = np.concatenate(
+        [
+            ImuModel(gyr=SensorErrors(bias_random_walk=k), seed=s).measure(still).gyr_bias[-1]
+            for s in range(40)
+        ]
+    )
     assert np.std(ends) == pytest.approx(k * math.sqrt(60.0), rel=0.25)
     # and the reading carries that bias
     m = ImuModel(gyr=SensorErrors(bias_random_walk=k), seed=5).measure(still)

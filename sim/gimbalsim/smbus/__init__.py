@@ -13,18 +13,35 @@ client broke. Sensor values come from a truth callable (:mod:`gimbalsim.smbus.tr
 e.g. a :mod:`gimbalsim.motion` trajectory through :func:`from_trajectory`.
 """
 
+from gimbalsim.smbus.bno055 import BNO055Model
 from gimbalsim.smbus.bus import FakeSMBus, Fault, Transfer, i2c_msg
 from gimbalsim.smbus.clock import VirtualClock, WallClock
+from gimbalsim.smbus.invensense import AK09916Model, AK8963Model, ICM20948Model, MPU6050Model, MPU9250Model
 from gimbalsim.smbus.model import RegisterModel, RegWrite
-from gimbalsim.smbus.invensense import (AK8963Model, AK09916Model, ICM20948Model,
-                                        MPU6050Model, MPU9250Model)
-from gimbalsim.smbus.bno055 import BNO055Model
 from gimbalsim.smbus.pca9685 import PCA9685Model
 from gimbalsim.smbus.st import LIS3MDLModel, LSM6DSOXModel
 from gimbalsim.smbus.truth import TruthSample, from_trajectory, spinning, still
 
-__all__ = ["FakeSMBus", "Fault", "Transfer", "i2c_msg", "VirtualClock", "WallClock",
-           "RegisterModel", "RegWrite", "AK8963Model", "AK09916Model", "ICM20948Model",
-           "MPU6050Model", "MPU9250Model", "BNO055Model", "LIS3MDLModel", "LSM6DSOXModel",
-           "PCA9685Model",
-           "TruthSample", "from_trajectory", "spinning", "still"]
+__all__ = [
+    "FakeSMBus",
+    "Fault",
+    "Transfer",
+    "i2c_msg",
+    "VirtualClock",
+    "WallClock",
+    "RegisterModel",
+    "RegWrite",
+    "AK8963Model",
+    "AK09916Model",
+    "ICM20948Model",
+    "MPU6050Model",
+    "MPU9250Model",
+    "BNO055Model",
+    "LIS3MDLModel",
+    "LSM6DSOXModel",
+    "PCA9685Model",
+    "TruthSample",
+    "from_trajectory",
+    "spinning",
+    "still",
+]

@@ -50,14 +50,48 @@ class BNO055Model(RegisterModel):
     INTO_CONFIG_S = 0.019
     OUT_OF_CONFIG_S = 0.007
 
-    def __init__(self, address=None, truth=None, *, boot_time_s: float = 0.65,
-                 calibrate_after_s: float = 2.0, learned_offsets: bytes | None = None,
-                 temperature_c: int = 26) -> None:
+    def __init__(
+        self,
+        address=None,
+        truth=None,
+        *,
+        boot_time_s: float = 0.65,
+        calibrate_after_s: float = 2.0,
+        learned_offsets: bytes | None = None,
+        temperature_c: int = 26,
+    ) -> None:
         self.boot_time_s = boot_time_s
         self.calibrate_after_s = calibrate_after_s
-        self.learned_offsets = bytes(learned_offsets) if learned_offsets is not None else bytes(
-            [0xF0, 0xFF, 0x12, 0x00, 0xE8, 0xFF, 0x40, 0x01, 0xC0, 0xFE, 0x20, 0x00,
-             0xFE, 0xFF, 0x01, 0x00, 0x00, 0x00, 0xE8, 0x03, 0x8A, 0x02])
+        self.learned_offsets = (
+            bytes(learned_offsets)
+            if learned_offsets is not None
+            else bytes(
+                [
+                    0xF0,
+                    0xFF,
+                    0x12,
+                    0x00,
+                    0xE8,
+                    0xFF,
+                    0x40,
+                    0x01,
+                    0xC0,
+                    0xFE,
+                    0x20,
+                    0x00,
+                    0xFE,
+                    0xFF,
+                    0x01,
+                    0x00,
+                    0x00,
+                    0x00,
+                    0xE8,
+                    0x03,
+                    0x8A,
+                    0x02,
+                ]
+            )
+        )
         self.temperature_c = temperature_c
         self._timer = SampleTimer()
         self._boot_until = 0.0
@@ -72,11 +106,11 @@ class BNO055Model(RegisterModel):
         self.banks = {0: bytearray(256), 1: bytearray(256)}
         self.bank = 0
         m = self.banks[0]
-        m[0x00], m[0x01], m[0x02], m[0x03] = 0xA0, 0xFB, 0x32, 0x0F   # chip, acc, mag, gyr IDs
-        m[0x36] = 0x0F                      # ST_RESULT: all self tests passed
-        m[0x3B] = 0x80                      # UNIT_SEL power-on value (Android orientation)
-        m[0x41], m[0x42] = 0x24, 0x00       # AXIS_MAP_CONFIG / SIGN power-on values (P1)
-        self.banks[1][0x08] = 0x0D          # ACC_Config: ±4 g
+        m[0x00], m[0x01], m[0x02], m[0x03] = 0xA0, 0xFB, 0x32, 0x0F  # chip, acc, mag, gyr IDs
+        m[0x36] = 0x0F  # ST_RESULT: all self tests passed
+        m[0x3B] = 0x80  # UNIT_SEL power-on value (Android orientation)
+        m[0x41], m[0x42] = 0x24, 0x00  # AXIS_MAP_CONFIG / SIGN power-on values (P1)
+        self.banks[1][0x08] = 0x0D  # ACC_Config: ±4 g
         self.offsets = bytearray(22)
         self._fusion_since = None
         self._timer.reset()
@@ -89,7 +123,7 @@ class BNO055Model(RegisterModel):
 
     def check_alive(self) -> None:
         if self.now() < self._boot_until:
-            raise OSError(121, os.strerror(121))     # still booting: no ACK
+            raise OSError(121, os.strerror(121))  # still booting: no ACK
 
     def _during_switch(self, what: str) -> None:
         if self.now() < self._switch_until:
@@ -129,12 +163,12 @@ class BNO055Model(RegisterModel):
             self.mem[reg] = value
             return
         if reg <= 0x3A and reg not in (0x07,):
-            return                                           # IDs, data, status: read-only
+            return  # IDs, data, status: read-only
         if reg == 0x3D:
             self._set_mode(value & 0x0F)
             return
         if reg == 0x3F:
-            if value & 0x20:                                 # RST_SYS
+            if value & 0x20:  # RST_SYS
                 self.resets += 1
                 self.reset_registers()
                 self._boot_until = self.now() + self.boot_time_s
@@ -154,16 +188,14 @@ class BNO055Model(RegisterModel):
         if mode == old:
             return
         self.banks[0][0x3D] = mode
-        self._switch_until = self.now() + (self.INTO_CONFIG_S if mode == CONFIG
-                                           else self.OUT_OF_CONFIG_S)
+        self._switch_until = self.now() + (self.INTO_CONFIG_S if mode == CONFIG else self.OUT_OF_CONFIG_S)
         self._fusion_since = self.now() if mode in FUSION_MODES else None
         self._timer.reset()
         if mode == CONFIG:
-            self.banks[0][0x08:0x34] = bytes(0x34 - 0x08)    # no outputs in CONFIG
+            self.banks[0][0x08:0x34] = bytes(0x34 - 0x08)  # no outputs in CONFIG
 
     def _calibrated(self) -> bool:
-        return (self._fusion_since is not None
-                and self.now() - self._fusion_since >= self.calibrate_after_s)
+        return self._fusion_since is not None and self.now() - self._fusion_since >= self.calibrate_after_s
 
     def _calib_stat(self) -> int:
         if not self._calibrated():
@@ -188,8 +220,8 @@ class BNO055Model(RegisterModel):
         s = self.sample_truth(t)
         m = self.banks[0]
         units = m[0x3B]
-        acc_lsb = 1.0 / (9.80665e-3) if units & 0x01 else 100.0        # mg or m/s²
-        gyr_lsb = 900.0 if units & 0x02 else 16.0 * 180.0 / math.pi     # rad/s or °/s
+        acc_lsb = 1.0 / (9.80665e-3) if units & 0x01 else 100.0  # mg or m/s²
+        gyr_lsb = 900.0 if units & 0x02 else 16.0 * 180.0 / math.pi  # rad/s or °/s
         mode = self.mode
         for i in range(3):
             put_i16(m, 0x08 + 2 * i, counts(s.acc[i], acc_lsb) if mode in ACC_MODES else 0, False)
@@ -198,8 +230,7 @@ class BNO055Model(RegisterModel):
         if mode in FUSION_MODES:
             q = s.q
             if q is None:
-                q = (orientation_from_vectors(s.acc, s.mag) if mode in MAG_MODES
-                     else _tilt_only(s.acc))
+                q = orientation_from_vectors(s.acc, s.mag) if mode in MAG_MODES else _tilt_only(s.acc)
             q = normalize(q)
             for i in range(4):
                 put_i16(m, 0x20 + 2 * i, counts(q[i], 16384.0), False)

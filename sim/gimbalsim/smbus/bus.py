@@ -34,7 +34,7 @@ class Transfer:
     """One logged bus transaction."""
 
     t: float
-    op: str          # "read" or "write"
+    op: str  # "read" or "write"
     address: int
     register: int | None
     data: bytes
@@ -49,15 +49,14 @@ class Fault:
     probability: float = 0.0
     address: int | None = None
     ops: frozenset | None = None
-    skip: int = 0            # let this many matching transfers through first
+    skip: int = 0  # let this many matching transfers through first
     raised: int = 0
 
     def matches(self, op: str, address: int) -> bool:
-        return ((self.address is None or self.address == address)
-                and (self.ops is None or op in self.ops))
+        return (self.address is None or self.address == address) and (self.ops is None or op in self.ops)
 
 
-class i2c_msg:   # noqa: N801 - same name and shape as smbus2.i2c_msg
+class i2c_msg:  # noqa: N801 - same name and shape as smbus2.i2c_msg
     """An ``smbus2.i2c_msg`` look-alike (``addr``, ``flags``, ``len``, ``buf``; iterable)."""
 
     def __init__(self, addr: int, flags: int, buf: bytearray) -> None:
@@ -67,24 +66,24 @@ class i2c_msg:   # noqa: N801 - same name and shape as smbus2.i2c_msg
         self.len = len(buf)
 
     @staticmethod
-    def read(address: int, length: int) -> "i2c_msg":
+    def read(address: int, length: int) -> i2c_msg:
         """A read of ``length`` bytes from ``address``."""
         return i2c_msg(address, I2C_M_RD, bytearray(length))
 
     @staticmethod
-    def write(address: int, buf) -> "i2c_msg":
+    def write(address: int, buf) -> i2c_msg:
         """A write of ``buf`` (bytes, list of ints or str) to ``address``."""
         data = bytes(map(ord, buf)) if isinstance(buf, str) else bytes(buf)
         return i2c_msg(address, 0, bytearray(data))
 
     def __iter__(self):
-        return iter(bytes(self.buf[:self.len]))
+        return iter(bytes(self.buf[: self.len]))
 
     def __len__(self) -> int:
         return self.len
 
     def __bytes__(self) -> bytes:
-        return bytes(self.buf[:self.len])
+        return bytes(self.buf[: self.len])
 
     def __repr__(self) -> str:
         return f"i2c_msg({self.addr},{self.flags},{bytes(self)!r})"
@@ -96,9 +95,10 @@ def _msg_bytes(msg) -> bytes:
 
 def _fill_msg(msg, data: bytes) -> None:
     if isinstance(msg.buf, bytearray):
-        msg.buf[:len(data)] = data
-    else:                      # a real smbus2.i2c_msg: buf is a ctypes char pointer
+        msg.buf[: len(data)] = data
+    else:  # a real smbus2.i2c_msg: buf is a ctypes char pointer
         import ctypes
+
         ctypes.memmove(msg.buf, data, len(data))
 
 
@@ -146,8 +146,17 @@ class FakeSMBus:
         """Remove the device at ``address`` (it stops answering: errno 121)."""
         self.devices.pop(address, None)
 
-    def inject(self, errno: int, *, count: int | None = None, probability: float = 0.0,
-               address: int | None = None, ops=None, skip: int = 0, seed: int | None = None) -> Fault:
+    def inject(
+        self,
+        errno: int,
+        *,
+        count: int | None = None,
+        probability: float = 0.0,
+        address: int | None = None,
+        ops=None,
+        skip: int = 0,
+        seed: int | None = None,
+    ) -> Fault:
         """Make matching transfers fail with ``OSError(errno)``.
 
         Parameters
@@ -172,8 +181,7 @@ class FakeSMBus:
             raise ValueError("inject needs count=N or probability>0")
         if seed is not None:
             self._rng.seed(seed)
-        fault = Fault(errno, count, probability, address,
-                      None if ops is None else frozenset(ops), skip)
+        fault = Fault(errno, count, probability, address, None if ops is None else frozenset(ops), skip)
         self.faults.append(fault)
         return fault
 
@@ -191,7 +199,7 @@ class FakeSMBus:
         """Close; further transfers raise OSError EBADF like a closed file descriptor."""
         self.closed = True
 
-    def __enter__(self) -> "FakeSMBus":
+    def __enter__(self) -> FakeSMBus:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -231,14 +239,14 @@ class FakeSMBus:
     def read_i2c_block_data(self, i2c_addr: int, register: int, length: int, force=None) -> list:
         """Read ``length`` (≤ 32) bytes from ``register`` on; a list of ints like smbus2."""
         if length > BLOCK_MAX:
-            raise ValueError("Desired block length over %d bytes" % BLOCK_MAX)
+            raise ValueError(f"Desired block length over {BLOCK_MAX} bytes")
         return list(self._read(i2c_addr, register, length))
 
     def write_i2c_block_data(self, i2c_addr: int, register: int, data, force=None) -> None:
         """Write up to 32 bytes from ``register`` on."""
         data = bytes(self._byte(v) for v in data)
         if len(data) > BLOCK_MAX:
-            raise ValueError("Data length cannot exceed %d bytes" % BLOCK_MAX)
+            raise ValueError(f"Data length cannot exceed {BLOCK_MAX} bytes")
         self._write(i2c_addr, register, data)
 
     def i2c_rdwr(self, *i2c_msgs) -> None:
@@ -268,8 +276,9 @@ class FakeSMBus:
     # ---- inspection -------------------------------------------------------------------------
     def transfers(self, address: int | None = None, op: str | None = None) -> list[Transfer]:
         """Logged transfers, filtered by address and direction."""
-        return [x for x in self.log
-                if (address is None or x.address == address) and (op is None or x.op == op)]
+        return [
+            x for x in self.log if (address is None or x.address == address) and (op is None or x.op == op)
+        ]
 
     # ---- internals ----------------------------------------------------------------------------
     @staticmethod
@@ -299,7 +308,7 @@ class FakeSMBus:
                 raise OSError(fault.errno, os.strerror(fault.errno))
         dev = self.devices.get(address)
         if dev is None:
-            raise OSError(121, os.strerror(121))     # nobody ACKed the address
+            raise OSError(121, os.strerror(121))  # nobody ACKed the address
         dev.check_alive()
         return dev
 

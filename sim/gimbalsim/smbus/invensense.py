@@ -48,7 +48,7 @@ class MPU6050Model(RegisterModel):
 
     def reset_registers(self) -> None:
         super().reset_registers()
-        self.mem[0x6B] = 0x40           # PWR_MGMT_1: SLEEP set at power-on/reset
+        self.mem[0x6B] = 0x40  # PWR_MGMT_1: SLEEP set at power-on/reset
         self.mem[0x75] = self.WHO_AM_I
         self._timer.reset()
 
@@ -66,11 +66,10 @@ class MPU6050Model(RegisterModel):
 
     def write_reg(self, reg: int, value: int) -> None:
         if self.now() < self._reset_until:
-            self.violation(f"write 0x{value:02X} to 0x{reg:02X} during the 100 ms after "
-                           "DEVICE_RESET (lost)")
+            self.violation(f"write 0x{value:02X} to 0x{reg:02X} during the 100 ms after DEVICE_RESET (lost)")
             return
         if reg == 0x75:
-            return                       # WHO_AM_I is read-only
+            return  # WHO_AM_I is read-only
         if reg == 0x6B and value & 0x80:
             self.reset_registers()
             self._reset_until = self.now() + self.RESET_WAIT_S
@@ -88,7 +87,7 @@ class MPU6050Model(RegisterModel):
         """Latch the sample due at ``t`` into the data registers."""
         base = self.DATA
         if self.asleep:
-            self.mem[base:base + 14] = bytes(14)   # asleep: no conversions
+            self.mem[base : base + 14] = bytes(14)  # asleep: no conversions
             return
         s = self.sample_truth(t)
         a_lsb = ACCEL_LSB_PER_G[(self.mem[0x1C] >> 3) & 3] / STANDARD_GRAVITY
@@ -138,7 +137,7 @@ class AKMagnetometerModel(RegisterModel):
 
     def check_alive(self) -> None:
         if self.gate is not None and not self.gate():
-            raise _nack()       # behind a closed bypass switch nobody answers
+            raise _nack()  # behind a closed bypass switch nobody answers
 
     def mode_value(self, value: int) -> int:
         """The operating-mode part of a mode-register write."""
@@ -148,12 +147,15 @@ class AKMagnetometerModel(RegisterModel):
         mode = self.mode_value(value)
         now = self.now()
         if mode != 0 and self._mode != 0:
-            self.violation(f"mode 0x{mode:02X} set from mode 0x{self._mode:02X} without "
-                           "power-down first (ignored)")
+            self.violation(
+                f"mode 0x{mode:02X} set from mode 0x{self._mode:02X} without power-down first (ignored)"
+            )
             return
         if mode != 0 and now - self._mode_since < 100e-6:
-            self.violation(f"mode 0x{mode:02X} set {1e6 * (now - self._mode_since):.0f} µs "
-                           "after power-down; the datasheet asks for ≥ 100 µs")
+            self.violation(
+                f"mode 0x{mode:02X} set {1e6 * (now - self._mode_since):.0f} µs "
+                "after power-down; the datasheet asks for ≥ 100 µs"
+            )
         self._mode = mode
         self._mode_since = now
         rate = self.MODE_RATES.get(mode)
@@ -171,12 +173,12 @@ class AKMagnetometerModel(RegisterModel):
         self._next_meas += n / rate
         st1 = self.mem[self.ST1]
         if self._locked:
-            self.mem[self.ST1] = st1 | 0x02          # DOR: a measurement was skipped
+            self.mem[self.ST1] = st1 | 0x02  # DOR: a measurement was skipped
             return
         if st1 & 0x01 or n > 1:
-            st1 |= 0x02                              # previous data never read: overrun
+            st1 |= 0x02  # previous data never read: overrun
         self.measure(t_last)
-        self.mem[self.ST1] = st1 | 0x01              # DRDY
+        self.mem[self.ST1] = st1 | 0x01  # DRDY
 
     def lsb_per_ut(self) -> float:
         return 1.0 / self.UT_PER_LSB
@@ -192,9 +194,9 @@ class AKMagnetometerModel(RegisterModel):
         for axis, (idx, sign) in enumerate(self.NATIVE_FROM_SENSOR):
             field = sign * s.mag[idx]
             raw = counts(field / self.sensitivity_gain(axis), lsb)
-            if abs(field) > 4912.0:                       # ±4912 µT measurement range
+            if abs(field) > 4912.0:  # ±4912 µT measurement range
                 overflow = True
-            put_i16(self.mem, self.HXL + 2 * axis, raw, False)    # little-endian
+            put_i16(self.mem, self.HXL + 2 * axis, raw, False)  # little-endian
         self.mem[self.ST2] = (self.mem[self.ST2] & ~0x08 & 0xFF) | (0x08 if overflow else 0)
 
     def read_reg(self, reg: int) -> int:
@@ -203,7 +205,7 @@ class AKMagnetometerModel(RegisterModel):
             self._locked = True
         elif reg == self.ST2:
             self._locked = False
-            self.mem[self.ST1] &= ~0x03 & 0xFF       # DRDY and DOR clear on ST2 read
+            self.mem[self.ST1] &= ~0x03 & 0xFF  # DRDY and DOR clear on ST2 read
         return value
 
 
@@ -245,13 +247,13 @@ class AK8963Model(AKMagnetometerModel):
         return (self.asa[axis] - 128) / 256.0 + 1.0
 
     def write_reg(self, reg: int, value: int) -> None:
-        if reg == 0x0A:                       # CNTL1
+        if reg == 0x0A:  # CNTL1
             self._bit16 = bool(value & 0x10)
             self.set_mode(value)
             self.mem[reg] = (value & 0x10) | self._mode
-        elif reg == 0x0B and value & 0x01:    # CNTL2 SRST
+        elif reg == 0x0B and value & 0x01:  # CNTL2 SRST
             self.reset_registers()
-        elif reg in (0x0C, 0x0F):             # ASTC, I2CDIS
+        elif reg in (0x0C, 0x0F):  # ASTC, I2CDIS
             self.mem[reg] = value
         # everything else (WIA, data, fuse ROM) is read-only
 
@@ -261,7 +263,7 @@ class AK8963Model(AKMagnetometerModel):
             return self.asa[reg - 0x10] if self._mode == 0x0F else 0
         if reg == self.ST2:
             value = super().read_reg(reg)
-            return (value & 0x08) | (0x10 if self._bit16 else 0)   # HOFL, BITM
+            return (value & 0x08) | (0x10 if self._bit16 else 0)  # HOFL, BITM
         return super().read_reg(reg)
 
 
@@ -277,10 +279,10 @@ class AK09916Model(AKMagnetometerModel):
     NATIVE_FROM_SENSOR = ((0, 1.0), (1, -1.0), (2, -1.0))
 
     def write_reg(self, reg: int, value: int) -> None:
-        if reg == 0x31:                       # CNTL2
+        if reg == 0x31:  # CNTL2
             self.set_mode(value)
             self.mem[reg] = self._mode
-        elif reg == 0x32 and value & 0x01:    # CNTL3 SRST
+        elif reg == 0x32 and value & 0x01:  # CNTL3 SRST
             self.reset_registers()
 
 
@@ -300,8 +302,15 @@ class MPU9250Model(MPU6050Model):
 
     name = "MPU-9250"
 
-    def __init__(self, address=None, truth=None, *, temperature_c: float = 25.0,
-                 who_am_i: int = 0x71, asa=(176, 177, 165)) -> None:
+    def __init__(
+        self,
+        address=None,
+        truth=None,
+        *,
+        temperature_c: float = 25.0,
+        who_am_i: int = 0x71,
+        asa=(176, 177, 165),
+    ) -> None:
         self.WHO_AM_I = who_am_i
         super().__init__(address, truth, temperature_c=temperature_c)
         self.mag = AK8963Model(truth=self.truth, gate=self.bypass_open, asa=asa)
@@ -341,9 +350,9 @@ class ICM20948Model(RegisterModel):
         self.banks = {b: bytearray(256) for b in range(4)}
         self.bank = 0
         self.banks[0][0x00] = 0xEA
-        self.banks[0][0x06] = 0x41     # PWR_MGMT_1: SLEEP, CLKSEL 1
-        self.banks[2][0x01] = 0x01     # GYRO_CONFIG_1 reset value
-        self.banks[2][0x14] = 0x01     # ACCEL_CONFIG reset value
+        self.banks[0][0x06] = 0x41  # PWR_MGMT_1: SLEEP, CLKSEL 1
+        self.banks[2][0x01] = 0x01  # GYRO_CONFIG_1 reset value
+        self.banks[2][0x14] = 0x01  # ACCEL_CONFIG reset value
         self._timer.reset()
 
     def attach(self, bus) -> None:
@@ -371,9 +380,9 @@ class ICM20948Model(RegisterModel):
             self.bank = (value >> 4) & 0x03
             return
         if self.bank == 0 and reg == 0x00:
-            return                                  # WHO_AM_I read-only
+            return  # WHO_AM_I read-only
         if self.bank == 0 and reg == 0x06 and value & 0x80:
-            self.reset_registers()                  # DEVICE_RESET; bank returns to 0
+            self.reset_registers()  # DEVICE_RESET; bank returns to 0
             return
         self.mem[reg] = value
         if self.bank == 2:

@@ -36,7 +36,7 @@ def counts(value: float, lsb_per_unit: float, lo: int = -32768, hi: int = 32767)
 def put_i16(mem: bytearray, reg: int, value: int, big_endian: bool) -> None:
     """Store a signed 16-bit value at ``reg`` (high byte first when ``big_endian``)."""
     raw = int(value).to_bytes(2, "big" if big_endian else "little", signed=True)
-    mem[reg:reg + 2] = raw
+    mem[reg : reg + 2] = raw
 
 
 class RegisterModel:

@@ -53,7 +53,7 @@ class PCA9685Model(RegisterModel):
         self.mem[MODE2] = 0x04
         self.mem[PRE_SCALE] = 0x1E
         for ch in range(16):
-            self.mem[LED0 + 4 * ch + 3] = 0x10     # LEDn_OFF_H: full off at power-on
+            self.mem[LED0 + 4 * ch + 3] = 0x10  # LEDn_OFF_H: full off at power-on
         self._woke_at = None
         self._restart_flag = False
 
@@ -78,9 +78,13 @@ class PCA9685Model(RegisterModel):
         if not 0 <= channel < 16:
             raise ValueError(f"PCA9685 channel {channel} is not 0-15")
         b = LED0 + 4 * channel
-        on_l, on_h, off_l, off_h = self.mem[b:b + 4]
-        return on_l | ((on_h & 0x0F) << 8), off_l | ((off_h & 0x0F) << 8), bool(on_h & 0x10), \
-            bool(off_h & 0x10)
+        on_l, on_h, off_l, off_h = self.mem[b : b + 4]
+        return (
+            on_l | ((on_h & 0x0F) << 8),
+            off_l | ((off_h & 0x0F) << 8),
+            bool(on_h & 0x10),
+            bool(off_h & 0x10),
+        )
 
     def pulse_us(self, channel: int) -> float | None:
         """High time of ``channel`` per period, µs; None when it outputs nothing (full off
@@ -99,7 +103,7 @@ class PCA9685Model(RegisterModel):
 
     def read_reg(self, reg: int) -> int:
         if ALL_LED <= reg <= 0xFD:
-            return 0                               # ALL_LED registers read as zero
+            return 0  # ALL_LED registers read as zero
         if reg == MODE1:
             return (self.mem[MODE1] & 0x7F) | (RESTART if self._restart_flag else 0)
         return self.mem[reg]
@@ -112,7 +116,7 @@ class PCA9685Model(RegisterModel):
                 self.violation(f"PRE_SCALE write {value} while awake (blocked: SLEEP must be set)")
                 return
             if value < 3:
-                value = 3                          # the chip clamps PRE_SCALE to ≥ 3
+                value = 3  # the chip clamps PRE_SCALE to ≥ 3
             self.mem[reg] = value
         elif ALL_LED <= reg <= 0xFD:
             for ch in range(16):
@@ -126,7 +130,7 @@ class PCA9685Model(RegisterModel):
         if value & RESTART:
             if self._woke_at is None or now - self._woke_at < WAKE_SETTLE_S - 1e-9:
                 self.violation("RESTART set less than 500 µs after clearing SLEEP")
-            self._restart_flag = False             # writing 1 clears RESTART
+            self._restart_flag = False  # writing 1 clears RESTART
         if value & SLEEP and not was_asleep:
             self._restart_flag = any(self.pulse_us(ch) is not None for ch in range(16))
         self.mem[MODE1] = value & 0x7F

@@ -20,8 +20,18 @@ DEG = math.pi / 180.0
 LSM_ACCEL_MG = {0: 0.061, 1: 0.488, 2: 0.122, 3: 0.244}
 #: FS_G code -> m°/s per LSB
 LSM_GYRO_MDPS = {0: 8.75, 1: 17.5, 2: 35.0, 3: 70.0}
-LSM_ODR_HZ = {1: 12.5, 2: 26.0, 3: 52.0, 4: 104.0, 5: 208.0, 6: 416.0, 7: 833.0,
-              8: 1666.0, 9: 3333.0, 10: 6666.0}
+LSM_ODR_HZ = {
+    1: 12.5,
+    2: 26.0,
+    3: 52.0,
+    4: 104.0,
+    5: 208.0,
+    6: 416.0,
+    7: 833.0,
+    8: 1666.0,
+    9: 3333.0,
+    10: 6666.0,
+}
 LIS_LSB_PER_GAUSS = (6842.0, 3421.0, 2281.0, 1711.0)
 LIS_ODR_HZ = (0.625, 1.25, 2.5, 5.0, 10.0, 20.0, 40.0, 80.0)
 
@@ -45,7 +55,7 @@ class LSM6DSOXModel(RegisterModel):
     def reset_registers(self) -> None:
         super().reset_registers()
         self.mem[0x0F] = 0x6C
-        self.mem[0x12] = 0x04        # CTRL3_C: IF_INC set at power-on
+        self.mem[0x12] = 0x04  # CTRL3_C: IF_INC set at power-on
         self._timer.reset()
         self._frozen = False
 
@@ -54,8 +64,8 @@ class LSM6DSOXModel(RegisterModel):
 
     def write_reg(self, reg: int, value: int) -> None:
         if reg == 0x0F or self.OUT_FIRST <= reg <= self.OUT_LAST:
-            return                                   # read-only
-        if reg == 0x12 and value & 0x01:             # SW_RESET: registers to defaults
+            return  # read-only
+        if reg == 0x12 and value & 0x01:  # SW_RESET: registers to defaults
             self.reset_registers()
             return
         self.mem[reg] = value
@@ -66,7 +76,7 @@ class LSM6DSOXModel(RegisterModel):
         data = super().read(reg, n)
         last = self.next_reg(reg, n - 1)
         if self.mem[0x12] & 0x40 and self.OUT_FIRST <= last <= self.OUT_LAST:
-            self._frozen = (last - self.OUT_FIRST) % 2 == 0   # stopped after a low byte
+            self._frozen = (last - self.OUT_FIRST) % 2 == 0  # stopped after a low byte
         else:
             self._frozen = False
         return data
@@ -76,7 +86,7 @@ class LSM6DSOXModel(RegisterModel):
             return
         odr = LSM_ODR_HZ.get(self.mem[0x11] >> 4)
         if odr is None:
-            return                                   # gyro powered down
+            return  # gyro powered down
         t = self._timer.due(self.now(), odr)
         if t is not None:
             self.refresh(t)
@@ -85,7 +95,7 @@ class LSM6DSOXModel(RegisterModel):
         s = self.sample_truth(t)
         acc_lsb = 1.0 / (LSM_ACCEL_MG[(self.mem[0x10] >> 2) & 3] * 1e-3 * STANDARD_GRAVITY)
         if self.mem[0x11] & 0x02:
-            mdps = 4.375                              # FS_125
+            mdps = 4.375  # FS_125
         else:
             mdps = LSM_GYRO_MDPS[(self.mem[0x11] >> 2) & 3]
         gyr_lsb = 1.0 / (mdps * 1e-3 * DEG)
@@ -108,8 +118,7 @@ class LIS3MDLModel(RegisterModel):
     name = "LIS3MDL"
     default_address = 0x1C
 
-    def __init__(self, address=None, truth=None, *,
-                 axes_from_sensor=((0, 1.0), (1, 1.0), (2, 1.0))) -> None:
+    def __init__(self, address=None, truth=None, *, axes_from_sensor=((0, 1.0), (1, 1.0), (2, 1.0))) -> None:
         self.axes_from_sensor = tuple(axes_from_sensor)
         self._timer = SampleTimer()
         super().__init__(address, truth)
@@ -117,8 +126,8 @@ class LIS3MDLModel(RegisterModel):
     def reset_registers(self) -> None:
         super().reset_registers()
         self.mem[0x0F] = 0x3D
-        self.mem[0x20] = 0x10      # CTRL_REG1 power-on: DO = 4 (10 Hz)
-        self.mem[0x22] = 0x03      # CTRL_REG3 power-on: power-down
+        self.mem[0x20] = 0x10  # CTRL_REG1 power-on: DO = 4 (10 Hz)
+        self.mem[0x22] = 0x03  # CTRL_REG3 power-on: power-down
         self._timer.reset()
 
     def next_reg(self, start: int, i: int) -> int:
@@ -129,7 +138,7 @@ class LIS3MDLModel(RegisterModel):
     def write_reg(self, reg: int, value: int) -> None:
         if reg == 0x0F or 0x27 <= reg <= 0x2F:
             return
-        if reg == 0x21 and value & 0x04:          # SOFT_RST
+        if reg == 0x21 and value & 0x04:  # SOFT_RST
             self.reset_registers()
             return
         self.mem[reg] = value
@@ -138,18 +147,18 @@ class LIS3MDLModel(RegisterModel):
 
     def read_reg(self, reg: int) -> int:
         value = self.mem[reg]
-        if reg == 0x2D:                           # reading OUT_Z_H completes a sample
+        if reg == 0x2D:  # reading OUT_Z_H completes a sample
             self.mem[0x27] &= ~0x08 & 0xFF
         return value
 
     def update(self) -> None:
-        if self.mem[0x22] & 0x03 != 0:            # not in continuous conversion
+        if self.mem[0x22] & 0x03 != 0:  # not in continuous conversion
             return
         t = self._timer.due(self.now(), LIS_ODR_HZ[(self.mem[0x20] >> 2) & 7])
         if t is None:
             return
         s = self.sample_truth(t)
-        lsb = LIS_LSB_PER_GAUSS[(self.mem[0x21] >> 5) & 3] / 100.0     # per µT
+        lsb = LIS_LSB_PER_GAUSS[(self.mem[0x21] >> 5) & 3] / 100.0  # per µT
         for axis, (idx, sign) in enumerate(self.axes_from_sensor):
             put_i16(self.mem, 0x28 + 2 * axis, counts(sign * s.mag[idx], lsb), False)
-        self.mem[0x27] |= 0x08                    # ZYXDA
+        self.mem[0x27] |= 0x08  # ZYXDA

@@ -14,8 +14,8 @@ Any motion model with such a callable can drive the fakes (the motion/IMU models
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
@@ -57,18 +57,22 @@ def as_truth_sample(value) -> TruthSample:
         return value
     parts = tuple(value)
     if len(parts) not in (3, 4):
-        raise ValueError("a truth callable must return TruthSample or (gyr, acc, mag[, q]), "
-                         f"got {len(parts)} items")
+        raise ValueError(
+            f"a truth callable must return TruthSample or (gyr, acc, mag[, q]), got {len(parts)} items"
+        )
     gyr, acc, mag = (np.asarray(p, dtype=float).reshape(3) for p in parts[:3])
     q = None if len(parts) == 3 or parts[3] is None else np.asarray(parts[3], float).reshape(4)
     return TruthSample(gyr, acc, mag, q)
 
 
-def still(acc=(0.0, 0.0, STANDARD_GRAVITY), gyr=(0.0, 0.0, 0.0), mag=EARTH_FIELD_ENU,
-          q=None) -> Truth:
+def still(acc=(0.0, 0.0, STANDARD_GRAVITY), gyr=(0.0, 0.0, 0.0), mag=EARTH_FIELD_ENU, q=None) -> Truth:
     """A sensor at rest: by default flat, facing north (identity orientation in ENU)."""
-    sample = TruthSample(np.asarray(gyr, float), np.asarray(acc, float),
-                         np.asarray(mag, float), None if q is None else np.asarray(q, float))
+    sample = TruthSample(
+        np.asarray(gyr, float),
+        np.asarray(acc, float),
+        np.asarray(mag, float),
+        None if q is None else np.asarray(q, float),
+    )
     return lambda t: sample
 
 
@@ -84,8 +88,7 @@ def spinning(rate_rad_s: float = 1.0, field=EARTH_FIELD_ENU) -> Truth:
         c, s = math.cos(psi), math.sin(psi)
         mag = np.array([c * field[0] + s * field[1], -s * field[0] + c * field[1], field[2]])
         q = np.array(from_axis_angle_s((0.0, 0.0, 1.0), psi))
-        return TruthSample(np.array([0.0, 0.0, rate_rad_s]),
-                           np.array([0.0, 0.0, STANDARD_GRAVITY]), mag, q)
+        return TruthSample(np.array([0.0, 0.0, rate_rad_s]), np.array([0.0, 0.0, STANDARD_GRAVITY]), mag, q)
 
     return truth
 
@@ -132,5 +135,5 @@ def orientation_from_vectors(acc, mag) -> np.ndarray:
     east = np.cross(np.asarray(mag, float), up)
     east /= np.linalg.norm(east)
     north = np.cross(up, east)
-    r = np.vstack([east, north, up])      # rows: world axes in sensor coordinates
+    r = np.vstack([east, north, up])  # rows: world axes in sensor coordinates
     return from_matrix(r)

@@ -8,9 +8,12 @@ import sys
 
 def register(sub) -> None:
     """Add the ``config`` subcommand (``config check FILE...``)."""
-    p = sub.add_parser("config", help="check a rig config",
-                       description="Validate rig.toml files: every key, value and URI, with "
-                                   "errors naming the dotted key and the allowed values.")
+    p = sub.add_parser(
+        "config",
+        help="check a rig config",
+        description="Validate rig.toml files: every key, value and URI, with "
+        "errors naming the dotted key and the allowed values.",
+    )
     csub = p.add_subparsers(dest="config_command", metavar="ACTION")
     c = csub.add_parser("check", help="validate one or more rig.toml files")
     c.add_argument("files", nargs="+", metavar="rig.toml")
@@ -40,11 +43,12 @@ def check(args) -> int:
     bad = 0
     for path in args.files:
         try:
-            cfg = load_config(path)   # parses both URIs by the device registry
+            cfg = load_config(path)  # parses both URIs by the device registry
             cfg.rig_model()
             if cfg.sink.scheme == "dynamixel":
                 # Builds the driver objects (no port is opened) so its own checks run.
                 from gimbalkit.control.rig import build_sink
+
                 build_sink(cfg)
         except (ConfigError, ValueError) as exc:
             bad += 1

@@ -31,35 +31,61 @@ WARMUP = 2.0
 def register(sub) -> None:
     """Add the ``demo`` subcommand."""
     p = sub.add_parser(
-        "demo", help="run the simulated rig end to end (no hardware needed)",
+        "demo",
+        help="run the simulated rig end to end (no hardware needed)",
         description="Run the control loop against the simulated serial IMU and Dynamixel "
-                    "bus on pseudo-terminals, with a rig model whose camera moves with the "
-                    "simulated servos while the base follows a scripted handheld motion.")
-    p.add_argument("--duration", type=float, default=DEFAULT_DURATION, metavar="S",
-                   help=f"run length in seconds (default {DEFAULT_DURATION:g})")
-    p.add_argument("--no-live", action="store_true",
-                   help="print status lines one per line instead of updating one in place")
+        "bus on pseudo-terminals, with a rig model whose camera moves with the "
+        "simulated servos while the base follows a scripted handheld motion.",
+    )
+    p.add_argument(
+        "--duration",
+        type=float,
+        default=DEFAULT_DURATION,
+        metavar="S",
+        help=f"run length in seconds (default {DEFAULT_DURATION:g})",
+    )
+    p.add_argument(
+        "--no-live",
+        action="store_true",
+        help="print status lines one per line instead of updating one in place",
+    )
     p.add_argument("--report", metavar="FILE.json", help="write the report as JSON")
     p.add_argument("--log", metavar="FILE.mcap", help="record the run (MCAP, ROS 2 types)")
     p.add_argument("--plot", metavar="FILE.png", help="plot pointing error and joints")
-    p.add_argument("--imu", choices=("python-sim", "bridge-sim"), default="python-sim",
-                   help="IMU twin: the Python serial simulator (default) or the firmware "
-                        "running in simavr")
-    p.add_argument("--baseline", choices=("euler",), default=None,
-                   help="drive the servos with the naive Euler-angle baseline instead")
-    p.add_argument("--scenario", choices=("handheld", "zenith-wrap"), default="handheld",
-                   help="handheld (default) or zenith-wrap: target behind the base across "
-                        "pan's ±180°, then over the zenith")
-    p.add_argument("--rate", type=float, default=200.0, metavar="HZ",
-                   help="loop rate (default 200)")
-    p.add_argument("--imu-rate", type=int, default=500, metavar="HZ",
-                   help="IMU sample rate (default 500)")
-    p.add_argument("--no-realtime", action="store_true",
-                   help="do not ask for SCHED_FIFO priority for the loop thread (it is "
-                        "asked for by default and silently unavailable without privileges)")
-    p.add_argument("--cpu", type=int, default=None, metavar="N",
-                   help="pin the loop thread to CPU N (default: the last CPU when running "
-                        "real-time; -1: do not pin)")
+    p.add_argument(
+        "--imu",
+        choices=("python-sim", "bridge-sim"),
+        default="python-sim",
+        help="IMU twin: the Python serial simulator (default) or the firmware running in simavr",
+    )
+    p.add_argument(
+        "--baseline",
+        choices=("euler",),
+        default=None,
+        help="drive the servos with the naive Euler-angle baseline instead",
+    )
+    p.add_argument(
+        "--scenario",
+        choices=("handheld", "zenith-wrap"),
+        default="handheld",
+        help="handheld (default) or zenith-wrap: target behind the base across "
+        "pan's ±180°, then over the zenith",
+    )
+    p.add_argument("--rate", type=float, default=200.0, metavar="HZ", help="loop rate (default 200)")
+    p.add_argument("--imu-rate", type=int, default=500, metavar="HZ", help="IMU sample rate (default 500)")
+    p.add_argument(
+        "--no-realtime",
+        action="store_true",
+        help="do not ask for SCHED_FIFO priority for the loop thread (it is "
+        "asked for by default and silently unavailable without privileges)",
+    )
+    p.add_argument(
+        "--cpu",
+        type=int,
+        default=None,
+        metavar="N",
+        help="pin the loop thread to CPU N (default: the last CPU when running real-time; -1: do not pin)",
+    )
     p.add_argument("--seed", type=int, default=1, help="motion and noise seed (default 1)")
     p.set_defaults(func=run)
 
@@ -89,12 +115,17 @@ def _start_imu(args, scen):
         try:
             from gimbalsim.bridge_sim import BridgeSimulator
         except ImportError as exc:
-            raise SystemExit(f"demo --imu bridge-sim: the firmware simulator is not "
-                             f"available here ({exc})") from None
+            raise SystemExit(
+                f"demo --imu bridge-sim: the firmware simulator is not available here ({exc})"
+            ) from None
         # The firmware samples the base's motion (a file sampled from it) in simulated
         # time; its t_start is the host time of simulated time 0.
-        sim = BridgeSimulator(motion=scen.motion, mount=scen.rig.mount, rate_hz=args.imu_rate,
-                              motion_duration=args.duration + 30.0)
+        sim = BridgeSimulator(
+            motion=scen.motion,
+            mount=scen.rig.mount,
+            rate_hz=args.imu_rate,
+            motion_duration=args.duration + 30.0,
+        )
         try:
             sim.start()
         except Exception as exc:
@@ -132,20 +163,37 @@ def run_demo(args) -> dict:
         truth = RigTruth(rig, scen.motion, bus.positions, t0=t_imu)
         cfg = RigConfig(
             source=SourceSpec("serial", {"port": imu_port, "baud": 1_000_000}),
-            sink=SinkSpec("dynamixel", {"port": bus.port, "ids": (1, 2), "baud": 1_000_000,
-                                        "model": "xl430"}),
-            safe_state=SafeState.TORQUE_OFF, mount=rig.mount, singular=rig.singular,
+            sink=SinkSpec(
+                "dynamixel", {"port": bus.port, "ids": (1, 2), "baud": 1_000_000, "model": "xl430"}
+            ),
+            safe_state=SafeState.TORQUE_OFF,
+            mount=rig.mount,
+            singular=rig.singular,
             camera_forward=rig.camera_forward,
-            pan=AxisConfig(rig.pan_range.lower, rig.pan_range.upper,
-                           rig.pan_servo.zero_offset, rig.pan_servo.direction),
-            tilt=AxisConfig(rig.tilt_range.lower, rig.tilt_range.upper,
-                            rig.tilt_servo.zero_offset, rig.tilt_servo.direction),
-            rate_hz=args.rate, stale_timeout=0.1, log_path=args.log)
+            pan=AxisConfig(
+                rig.pan_range.lower, rig.pan_range.upper, rig.pan_servo.zero_offset, rig.pan_servo.direction
+            ),
+            tilt=AxisConfig(
+                rig.tilt_range.lower,
+                rig.tilt_range.upper,
+                rig.tilt_servo.zero_offset,
+                rig.tilt_servo.direction,
+            ),
+            rate_hz=args.rate,
+            stale_timeout=0.1,
+            log_path=args.log,
+        )
         # A simulator child on a loaded machine can miss the SDK's ~34 ms ping timeout
         # once (a real bus has the same failure after power-up): five attempts.
-        rig_devices = Rig.from_config(cfg, sink_open_attempts=5, metadata={
-            "rate_hz": args.imu_rate, "scenario": scen.name,
-            "controller": args.baseline or "quaternion"})
+        rig_devices = Rig.from_config(
+            cfg,
+            sink_open_attempts=5,
+            metadata={
+                "rate_hz": args.imu_rate,
+                "scenario": scen.name,
+                "controller": args.baseline or "quaternion",
+            },
+        )
         with rig_devices:
             return _run_loop(args, scen, cfg, rig_devices, imu_sim, truth, printer)
     finally:
@@ -178,11 +226,16 @@ def _run_loop(args, scen, cfg, rig_devices, imu_sim, truth, printer) -> dict:
     else:
         controller = PointingController(model, mode, cfg.build_trajectory())
     meter = PointingErrorMeter(truth, warmup=WARMUP, t_start=t_loop)
-    settings = LoopSettings(rate_hz=args.rate, stale_timeout=cfg.stale_timeout,
-                            status_every=0.5 if not args.no_live else 2.0,
-                            realtime=not args.no_realtime, cpu=_loop_cpu(args))
-    loop = rig_devices.loop(clock=clock, status=printer, observers=[meter],
-                            controller=controller, settings=settings)
+    settings = LoopSettings(
+        rate_hz=args.rate,
+        stale_timeout=cfg.stale_timeout,
+        status_every=0.5 if not args.no_live else 2.0,
+        realtime=not args.no_realtime,
+        cpu=_loop_cpu(args),
+    )
+    loop = rig_devices.loop(
+        clock=clock, status=printer, observers=[meter], controller=controller, settings=settings
+    )
     joints_log = []
 
     def log_joints(lp, t, o):
@@ -192,16 +245,21 @@ def _run_loop(args, scen, cfg, rig_devices, imu_sim, truth, printer) -> dict:
     loop.observers.append(log_joints)
     loop.run(duration=args.duration)
     printer.finish()
-    report = {"command": "gimbalkit demo", "scenario": scen.name,
-              "scenario_description": scen.description,
-              "controller": "euler-baseline" if args.baseline else "quaternion",
-              "imu": args.imu, "imu_rate_hz": source.info.rate_hz or args.imu_rate,
-              "filter": cfg.filter_name,
-              "warmup_s": WARMUP}
+    report = {
+        "command": "gimbalkit demo",
+        "scenario": scen.name,
+        "scenario_description": scen.description,
+        "controller": "euler-baseline" if args.baseline else "quaternion",
+        "imu": args.imu,
+        "imu_rate_hz": source.info.rate_hz or args.imu_rate,
+        "filter": cfg.filter_name,
+        "warmup_s": WARMUP,
+    }
     report.update(loop.report())
     report.update(meter.summary())
-    report["servo_bus_errors"] = {n: int(getattr(e, "total", 0))
-                                  for n, e in getattr(sink, "errors", {}).items()}
+    report["servo_bus_errors"] = {
+        n: int(getattr(e, "total", 0)) for n, e in getattr(sink, "errors", {}).items()
+    }
     if args.imu == "bridge-sim":
         # Simulated time behind wall time skews the truth's time line by that much.
         report["bridge_sim_lag_s"] = round(float(imu_sim.lag), 4)
@@ -217,6 +275,7 @@ def _run_loop(args, scen, cfg, rig_devices, imu_sim, truth, printer) -> dict:
 def _plot(path, meter, joints_log, report) -> None:
     try:
         import matplotlib
+
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError:
@@ -227,8 +286,10 @@ def _plot(path, meter, joints_log, report) -> None:
     a1.plot(meter.all_times, meter.all_errors, lw=0.8)
     a1.axvline(WARMUP, color="grey", ls="--", lw=0.8)
     a1.set_ylabel("pointing error (°)")
-    a1.set_title(f"gimbalkit demo ({report['scenario']}, {report['controller']}): RMS "
-                 f"{report['pointing_error_rms_deg']:.2f}°, max {report['pointing_error_max_deg']:.2f}°")
+    a1.set_title(
+        f"gimbalkit demo ({report['scenario']}, {report['controller']}): RMS "
+        f"{report['pointing_error_rms_deg']:.2f}°, max {report['pointing_error_max_deg']:.2f}°"
+    )
     if joints_log:
         j = np.asarray(joints_log)
         a2.plot(j[:, 0], np.degrees(j[:, 1]), label="pan command")
@@ -243,12 +304,29 @@ def _plot(path, meter, joints_log, report) -> None:
     plt.close(fig)
 
 
-_SHOWN = ("scenario", "controller", "imu", "cycles", "rate_hz", "deadline_misses",
-          "pointing_error_rms_deg", "pointing_error_max_deg", "pointing_error_p95_deg",
-          "servo_errors", "imu_dropped", "imu_crc_errors", "stale_cycles", "ik_clamped_cycles",
-          "compute_median_us", "compute_p99_us", "compute_max_us", "scheduling", "loop_cpu",
-          "end_reason",
-          "safe_state_ok")
+_SHOWN = (
+    "scenario",
+    "controller",
+    "imu",
+    "cycles",
+    "rate_hz",
+    "deadline_misses",
+    "pointing_error_rms_deg",
+    "pointing_error_max_deg",
+    "pointing_error_p95_deg",
+    "servo_errors",
+    "imu_dropped",
+    "imu_crc_errors",
+    "stale_cycles",
+    "ik_clamped_cycles",
+    "compute_median_us",
+    "compute_p99_us",
+    "compute_max_us",
+    "scheduling",
+    "loop_cpu",
+    "end_reason",
+    "safe_state_ok",
+)
 
 
 def print_report(report: dict, out=sys.stdout) -> None:

@@ -8,19 +8,38 @@ import time
 
 def register(sub) -> None:
     """Add the ``record`` subcommand."""
-    p = sub.add_parser("record", help="record an IMU source to MCAP (or CSV)",
-                       description="Read samples from a source URI and write them to an MCAP "
-                                   "log with ROS 2 message types (or CSV, by the file's "
-                                   "suffix), with the filter's orientation estimate.")
-    p.add_argument("--source", required=True, metavar="URI",
-                   help="e.g. serial:/dev/ttyUSB0?baud=1000000, i2c:1/mpu6050@0x68")
-    p.add_argument("--out", required=True, metavar="FILE",
-                   help="output .mcap (ROS 2 types) or .csv (gimbalkit column layout)")
-    p.add_argument("--duration", type=float, default=None, metavar="S",
-                   help="stop after S seconds (default: until Ctrl-C or the source ends)")
-    p.add_argument("--filter", default=None, metavar="NAME",
-                   help="filter whose estimate is recorded (default: the flagship); "
-                        "'none' records samples only")
+    p = sub.add_parser(
+        "record",
+        help="record an IMU source to MCAP (or CSV)",
+        description="Read samples from a source URI and write them to an MCAP "
+        "log with ROS 2 message types (or CSV, by the file's "
+        "suffix), with the filter's orientation estimate.",
+    )
+    p.add_argument(
+        "--source",
+        required=True,
+        metavar="URI",
+        help="e.g. serial:/dev/ttyUSB0?baud=1000000, i2c:1/mpu6050@0x68",
+    )
+    p.add_argument(
+        "--out",
+        required=True,
+        metavar="FILE",
+        help="output .mcap (ROS 2 types) or .csv (gimbalkit column layout)",
+    )
+    p.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        metavar="S",
+        help="stop after S seconds (default: until Ctrl-C or the source ends)",
+    )
+    p.add_argument(
+        "--filter",
+        default=None,
+        metavar="NAME",
+        help="filter whose estimate is recorded (default: the flagship); 'none' records samples only",
+    )
     p.set_defaults(func=run)
 
 
@@ -52,8 +71,8 @@ def run(args) -> int:
         rows = []
         if out.suffix.lower() == ".mcap":
             from gimbalkit.logs.mcap_log import McapRecorder
-            rec = McapRecorder(out, metadata={"source": args.source, "rate_hz": rate,
-                                              "filter": name})
+
+            rec = McapRecorder(out, metadata={"source": args.source, "rate_hz": rate, "filter": name})
         n = 0
         t0 = time.monotonic()
         last_t = None
@@ -77,9 +96,11 @@ def run(args) -> int:
                         rows.append((s, None if q is None else tuple(q)))
                     n += 1
                 if n and n % 200 < len(batch):
-                    sys.stderr.write(f"\r{n} samples, {time.monotonic() - t0:.1f} s, "
-                                     f"dropped {source.counters.dropped}, "
-                                     f"crc {source.counters.crc_errors}")
+                    sys.stderr.write(
+                        f"\r{n} samples, {time.monotonic() - t0:.1f} s, "
+                        f"dropped {source.counters.dropped}, "
+                        f"crc {source.counters.crc_errors}"
+                    )
                     sys.stderr.flush()
         except KeyboardInterrupt:
             ended = "interrupted"
@@ -89,8 +110,10 @@ def run(args) -> int:
             elif rows:
                 _write_csv(out, rows, rate, args.source)
         sys.stderr.write("\n")
-        print(f"recorded {n} samples to {out} ({ended}); dropped {source.counters.dropped}, "
-              f"crc errors {source.counters.crc_errors}")
+        print(
+            f"recorded {n} samples to {out} ({ended}); dropped {source.counters.dropped}, "
+            f"crc errors {source.counters.crc_errors}"
+        )
     return 130 if ended == "interrupted" else 0
 
 

@@ -23,22 +23,39 @@ estimated orientations to CSV (t, qw, qx, qy, qz; sensor-to-ENU)."""
 
 def register(subparsers) -> None:
     """Add the ``replay`` subcommand to the top-level parser."""
-    p = subparsers.add_parser("replay", help="re-run a filter over a recorded log and score it",
-                              description=DESCRIPTION)
-    p.add_argument("file", metavar="FILE", nargs="?",
-                   help="the log (.mat BROAD trial, .mcap, .csv)")
+    p = subparsers.add_parser(
+        "replay", help="re-run a filter over a recorded log and score it", description=DESCRIPTION
+    )
+    p.add_argument("file", metavar="FILE", nargs="?", help="the log (.mat BROAD trial, .mcap, .csv)")
     p.add_argument("--list-filters", action="store_true", help="print the filter names and exit")
-    p.add_argument("--filter", default=None, metavar="NAME",
-                   help="filter name (default: the flagship); see --list-filters")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a filter parameter (SI units), repeatable")
-    p.add_argument("--6d", dest="six_d", action="store_true",
-                   help="ignore the magnetometer (heading then scored after offset removal)")
+    p.add_argument(
+        "--filter",
+        default=None,
+        metavar="NAME",
+        help="filter name (default: the flagship); see --list-filters",
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a filter parameter (SI units), repeatable",
+    )
+    p.add_argument(
+        "--6d",
+        dest="six_d",
+        action="store_true",
+        help="ignore the magnetometer (heading then scored after offset removal)",
+    )
     p.add_argument("--report", type=Path, metavar="OUT.json", help="write the accuracy report as JSON")
     p.add_argument("--plot", type=Path, metavar="OUT.png", help="plot errors (or the estimate) over time")
-    p.add_argument("--out", type=Path, metavar="EST.csv",
-                   help="write the estimated orientations as CSV (default when the log has "
-                        "no reference: ./<log>.<filter>.csv)")
+    p.add_argument(
+        "--out",
+        type=Path,
+        metavar="EST.csv",
+        help="write the estimated orientations as CSV (default when the log has "
+        "no reference: ./<log>.<filter>.csv)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(func=run)
 
@@ -148,8 +165,14 @@ def write_csv(path: Path, t, q) -> None:
 
     path.parent.mkdir(parents=True, exist_ok=True)
     data = np.column_stack((t, q))
-    np.savetxt(path, data, delimiter=",", header="t,qw,qx,qy,qz", comments="",
-               fmt=["%.6f", "%.9f", "%.9f", "%.9f", "%.9f"])
+    np.savetxt(
+        path,
+        data,
+        delimiter=",",
+        header="t,qw,qx,qy,qz",
+        comments="",
+        fmt=["%.6f", "%.9f", "%.9f", "%.9f", "%.9f"],
+    )
 
 
 def plot(path: Path, rec, q, filter_name: str, mode: str) -> None:
@@ -173,8 +196,9 @@ def plot(path: Path, rec, q, filter_name: str, mode: str) -> None:
         if mode == "6d":
             off = accuracy.heading_offset(q, rec.ref_quat, rec.movement)
             q_eval = accuracy.remove_heading_offset(q, off)
-        tot, head, inc = (np.degrees(e) for e in accuracy.error_angles(
-            accuracy.error_quaternion(q_eval, rec.ref_quat)))
+        tot, head, inc = (
+            np.degrees(e) for e in accuracy.error_angles(accuracy.error_quaternion(q_eval, rec.ref_quat))
+        )
         ax.plot(rec.t, tot, lw=0.7, label="total")
         ax.plot(rec.t, head, lw=0.7, label="heading")
         ax.plot(rec.t, inc, lw=0.7, label="inclination")
@@ -226,13 +250,22 @@ def run(args) -> int:
     report = None
     if rec.ref_quat is not None:
         s = accuracy.score(q, rec.ref_quat, rec.movement, remove_heading=(mode == "6d"))
-        report = {"filter": name, "file": str(args.file), "mode": mode, **s.as_dict(),
-                  "params": params, "rate_hz": rec.rate, "seconds": seconds,
-                  "warnings": rec.warnings}
+        report = {
+            "filter": name,
+            "file": str(args.file),
+            "mode": mode,
+            **s.as_dict(),
+            "params": params,
+            "rate_hz": rec.rate,
+            "seconds": seconds,
+            "warnings": rec.warnings,
+        }
         print(f"{rec.name}  filter {name}  {mode.upper()}  {s.samples} scored samples")
         print(f"  total RMSE        {s.total_rmse_deg:7.3f} °")
-        print(f"  heading RMSE      {s.heading_rmse_deg:7.3f} °"
-              + (f"  (constant offset {s.heading_offset_deg:.2f} ° removed)" if mode == "6d" else ""))
+        print(
+            f"  heading RMSE      {s.heading_rmse_deg:7.3f} °"
+            + (f"  (constant offset {s.heading_offset_deg:.2f} ° removed)" if mode == "6d" else "")
+        )
         print(f"  inclination RMSE  {s.inclination_rmse_deg:7.3f} °")
     else:
         print(f"{rec.name}: no reference orientation in the log; nothing to score", file=sys.stderr)
@@ -244,9 +277,19 @@ def run(args) -> int:
             write_csv(out, rec.t, q)
             print(f"wrote {out} ({len(rec)} orientations)", file=sys.stderr)
         if args.report is not None:
-            doc = report if report is not None else {
-                "filter": name, "file": str(args.file), "mode": mode, "samples": len(rec),
-                "reference": False, "seconds": seconds, "warnings": rec.warnings}
+            doc = (
+                report
+                if report is not None
+                else {
+                    "filter": name,
+                    "file": str(args.file),
+                    "mode": mode,
+                    "samples": len(rec),
+                    "reference": False,
+                    "seconds": seconds,
+                    "warnings": rec.warnings,
+                }
+            )
             args.report.parent.mkdir(parents=True, exist_ok=True)
             args.report.write_text(json.dumps(doc, indent=1))
             print(f"wrote {args.report}", file=sys.stderr)
@@ -254,8 +297,10 @@ def run(args) -> int:
             try:
                 plot(args.plot, rec, q, name, mode)
             except ImportError:
-                print("gimbalkit replay: error: --plot needs matplotlib (pip install 'gimbalkit[plot]')",
-                      file=sys.stderr)
+                print(
+                    "gimbalkit replay: error: --plot needs matplotlib (pip install 'gimbalkit[plot]')",
+                    file=sys.stderr,
+                )
                 return 2
             print(f"wrote {args.plot}", file=sys.stderr)
     except OSError as exc:

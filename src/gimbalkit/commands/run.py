@@ -8,20 +8,30 @@ import sys
 
 def register(sub) -> None:
     """Add the ``run`` subcommand."""
-    p = sub.add_parser("run", help="drive a pan-tilt rig from its config (real hardware)",
-                       description="Open the IMU source and servo sink named in rig.toml and "
-                                   "run the control loop until Ctrl-C (or --duration). The "
-                                   "servos are left in the configured safe state.")
+    p = sub.add_parser(
+        "run",
+        help="drive a pan-tilt rig from its config (real hardware)",
+        description="Open the IMU source and servo sink named in rig.toml and "
+        "run the control loop until Ctrl-C (or --duration). The "
+        "servos are left in the configured safe state.",
+    )
     p.add_argument("--config", required=True, metavar="rig.toml", help="rig config file")
-    p.add_argument("--duration", type=float, default=None, metavar="S",
-                   help="stop after S seconds (default: run until Ctrl-C)")
+    p.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        metavar="S",
+        help="stop after S seconds (default: run until Ctrl-C)",
+    )
     p.add_argument("--log", metavar="FILE.mcap", help="record to MCAP (overrides log.path)")
     p.add_argument("--report", metavar="FILE.json", help="write the run's figures as JSON")
     p.add_argument("--no-live", action="store_true", help="one status line per line")
-    p.add_argument("--realtime", action="store_true",
-                   help="run the loop thread at SCHED_FIFO priority (needs privileges)")
-    p.add_argument("--cpu", type=int, default=None, metavar="N",
-                   help="pin the loop thread to CPU N")
+    p.add_argument(
+        "--realtime",
+        action="store_true",
+        help="run the loop thread at SCHED_FIFO priority (needs privileges)",
+    )
+    p.add_argument("--cpu", type=int, default=None, metavar="N", help="pin the loop thread to CPU N")
     p.set_defaults(func=run)
 
 
@@ -44,9 +54,13 @@ def run(args) -> int:
     rig = Rig.from_config(cfg, log_path=args.log, metadata={"config": args.config})
     try:
         with rig:
-            settings = LoopSettings(rate_hz=cfg.rate_hz, stale_timeout=cfg.stale_timeout,
-                                    status_every=cfg.status_every, realtime=args.realtime,
-                                    cpu=args.cpu)
+            settings = LoopSettings(
+                rate_hz=cfg.rate_hz,
+                stale_timeout=cfg.stale_timeout,
+                status_every=cfg.status_every,
+                realtime=args.realtime,
+                cpu=args.cpu,
+            )
             report = rig.run(duration=args.duration, status=printer, settings=settings)
             printer.finish()
     except ConfigError as exc:
@@ -56,9 +70,19 @@ def run(args) -> int:
         printer.finish()
         for problem in rig.close_errors:
             print(f"gimbalkit run: closing the {problem}", file=sys.stderr)
-    for key in ("cycles", "rate_hz", "deadline_misses", "servo_errors", "imu_dropped",
-                "stale_events", "ik_clamped_cycles", "compute_median_us", "compute_p99_us",
-                "end_reason", "safe_state_ok"):
+    for key in (
+        "cycles",
+        "rate_hz",
+        "deadline_misses",
+        "servo_errors",
+        "imu_dropped",
+        "stale_events",
+        "ik_clamped_cycles",
+        "compute_median_us",
+        "compute_p99_us",
+        "end_reason",
+        "safe_state_ok",
+    ):
         print(f"  {key:20s} {report[key]}")
     if args.report:
         with open(args.report, "w") as fh:

@@ -53,6 +53,7 @@ _TWO_PI = 2.0 * math.pi
 
 # -- 3-vectors on floats ---------------------------------------------------------------
 
+
 def _dot3(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
@@ -79,6 +80,7 @@ def _as_quat(q) -> tuple:
 
 
 # -- the rig model ---------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class JointRange:
@@ -192,8 +194,10 @@ class RigModel:
         f = tuple(float(c) for c in np.asarray(self.camera_forward, dtype=np.float64).reshape(3))
         f = unit_vector(f)
         if abs(f[1]) > 1e-9:
-            raise ValueError(f"camera_forward {f} must be perpendicular to the tilt axis (y of the "
-                             "tilt link), otherwise some pointings are unreachable")
+            raise ValueError(
+                f"camera_forward {f} must be perpendicular to the tilt axis (y of the "
+                "tilt link), otherwise some pointings are unreachable"
+            )
         object.__setattr__(self, "camera_forward", f)
         if not (0.0 < self.singular < math.radians(30.0)):
             raise ValueError(f"singular must be in (0, 30°), got {math.degrees(self.singular)}°")
@@ -252,8 +256,11 @@ class RigModel:
 
     def _tilt_equivalents(self, tilt: float) -> list[float]:
         lo, hi = self.tilt_range.lower, self.tilt_range.upper
-        return [min(max(t, lo), hi) for t in (tilt - _TWO_PI, tilt, tilt + _TWO_PI)
-                if lo - 1e-12 <= t <= hi + 1e-12]
+        return [
+            min(max(t, lo), hi)
+            for t in (tilt - _TWO_PI, tilt, tilt + _TWO_PI)
+            if lo - 1e-12 <= t <= hi + 1e-12
+        ]
 
     def inverse(self, direction_base, current: tuple[float, float] = (0.0, 0.0)) -> IKResult:
         """Joints that point the camera's forward axis along ``direction_base``.
@@ -332,8 +339,10 @@ class RigModel:
             cands.append((pr.upper, tilt))
 
         def score(c):
-            return (round(vector_angle(d, self.forward_in_base(*c)), 9),
-                    self._joint_distance(c, cur_pan, cur_tilt))
+            return (
+                round(vector_angle(d, self.forward_in_base(*c)), 9),
+                self._joint_distance(c, cur_pan, cur_tilt),
+            )
 
         best = min(cands, key=score)
         err = vector_angle(d, self.forward_in_base(*best))

@@ -219,9 +219,11 @@ class LoopStats:
         if not self.compute:
             return {"compute_median_us": None, "compute_p99_us": None, "compute_max_us": None}
         a = np.asarray(self.compute) * 1e6
-        return {"compute_median_us": float(np.median(a)),
-                "compute_p99_us": float(np.percentile(a, 99)),
-                "compute_max_us": float(a.max())}
+        return {
+            "compute_median_us": float(np.median(a)),
+            "compute_p99_us": float(np.percentile(a, 99)),
+            "compute_max_us": float(a.max()),
+        }
 
     def rate_hz(self) -> float:
         """Achieved cycle rate, Hz."""
@@ -318,8 +320,18 @@ class ControlLoop:
         uses this to measure pointing error against the simulator's truth.
     """
 
-    def __init__(self, source, filt, controller, sink, clock, settings: LoopSettings | None = None,
-                 recorder=None, status=None, observers=None):
+    def __init__(
+        self,
+        source,
+        filt,
+        controller,
+        sink,
+        clock,
+        settings: LoopSettings | None = None,
+        recorder=None,
+        status=None,
+        observers=None,
+    ):
         self.source = source
         self.filter = filt
         self.controller = controller
@@ -410,8 +422,7 @@ class ControlLoop:
             parts.append("mag-disturbed")
         parts += [f"{k}={v}" for k, v in self.status_fields.items()]
         c = self.source.counters
-        parts += [f"servo_err={st.servo_errors}", f"imu_drop={c.dropped}",
-                  f"crc={c.crc_errors}"]
+        parts += [f"servo_err={st.servo_errors}", f"imu_drop={c.dropped}", f"crc={c.crc_errors}"]
         if self.holding:
             parts.append("HOLD(stale imu)")
         return " ".join(parts)
@@ -560,5 +571,17 @@ class ControlLoop:
         return out
 
 
-__all__ = ["release_realtime", "request_realtime", "ControlLoop", "END_DURATION", "END_INTERRUPT", "END_SERVO", "END_SOURCE",
-           "END_STOP", "LoopSettings", "LoopStats", "MonotonicClock", "SimulatedClock"]
+__all__ = [
+    "release_realtime",
+    "request_realtime",
+    "ControlLoop",
+    "END_DURATION",
+    "END_INTERRUPT",
+    "END_SERVO",
+    "END_SOURCE",
+    "END_STOP",
+    "LoopSettings",
+    "LoopStats",
+    "MonotonicClock",
+    "SimulatedClock",
+]

@@ -2,7 +2,8 @@
 
 Every mode answers ``target(t, q_world_base) -> direction`` (unit 3-tuple, ENU). The
 controller (:class:`PointingController`) turns that into a target orientation (the
-commanded one swung by the shortest arc onto the direction), slerps the commanded orientation toward it (:mod:`gimbalkit.control.trajectory`), brings
+commanded one swung by the shortest arc onto the direction), slerps the commanded
+orientation toward it (:mod:`gimbalkit.control.trajectory`), brings
 the commanded pointing into the base frame with the filter's estimate, and only then
 decomposes it into pan and tilt (:mod:`gimbalkit.control.kinematics`).
 
@@ -22,7 +23,11 @@ from dataclasses import dataclass
 
 from gimbalkit.control.kinematics import IKResult, RigModel, unit_vector
 from gimbalkit.control.targets import (
-    direction_from_az_el, forward_of, heading_of, level_orientation, swing_to,
+    direction_from_az_el,
+    forward_of,
+    heading_of,
+    level_orientation,
+    swing_to,
 )
 from gimbalkit.control.trajectory import SlerpTrajectory
 from gimbalkit.quat import from_rotvec_s, mul_s, normalize_s, rotate_s
@@ -64,8 +69,14 @@ class Stabilise(Mode):
 
     name = "stabilise"
 
-    def __init__(self, elevation: float = 0.0, azimuth: float | None = None,
-                 heading: str = "lock", smoothing: float = 2.0, azimuth_offset: float = 0.0):
+    def __init__(
+        self,
+        elevation: float = 0.0,
+        azimuth: float | None = None,
+        heading: str = "lock",
+        smoothing: float = 2.0,
+        azimuth_offset: float = 0.0,
+    ):
         if heading not in HEADING_MODES:
             raise ValueError(f"heading must be one of {HEADING_MODES}, got {heading!r}")
         if not (math.isfinite(smoothing) and smoothing > 0):
@@ -257,9 +268,16 @@ class PointingController:
         if ik.clamped:
             self.clamped += 1
         self.joints = (ik.pan, ik.tilt)
-        return ControlOutput(ik.pan, ik.tilt, self.rig.to_servo(ik.pan, ik.tilt),
-                             target_dir, commanded, ik)
+        return ControlOutput(ik.pan, ik.tilt, self.rig.to_servo(ik.pan, ik.tilt), target_dir, commanded, ik)
 
 
-__all__ = ["ControlOutput", "HEADING_MODES", "LookAt", "MANUAL_FRAMES", "Manual", "Mode",
-           "PointingController", "Stabilise"]
+__all__ = [
+    "ControlOutput",
+    "HEADING_MODES",
+    "LookAt",
+    "MANUAL_FRAMES",
+    "Manual",
+    "Mode",
+    "PointingController",
+    "Stabilise",
+]

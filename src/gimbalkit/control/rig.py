@@ -58,8 +58,15 @@ def build_sink(cfg: RigConfig, source=None, bus=None):
     """
     limits = tuple(JointLimits(lo, hi) for lo, hi in servo_limits(cfg.rig_model()))
     try:
-        return build(cfg.sink, "sink", source=source, bus=bus, limits=limits,
-                     names=cfg.joint_names, safe=cfg.safe_state)
+        return build(
+            cfg.sink,
+            "sink",
+            source=source,
+            bus=bus,
+            limits=limits,
+            names=cfg.joint_names,
+            safe=cfg.safe_state,
+        )
     except ConfigError as exc:
         raise ConfigError(f"servos.uri: {exc}") from None
 
@@ -87,8 +94,15 @@ class Rig:
         Devices that failed to close, with why (the servos' safe state not confirmed).
     """
 
-    def __init__(self, cfg: RigConfig, *, bus=None, log_path: str | None = None,
-                 metadata: dict | None = None, sink_open_attempts: int = 1) -> None:
+    def __init__(
+        self,
+        cfg: RigConfig,
+        *,
+        bus=None,
+        log_path: str | None = None,
+        metadata: dict | None = None,
+        sink_open_attempts: int = 1,
+    ) -> None:
         self.cfg = cfg
         self.bus = bus
         self.log_path = log_path if log_path is not None else cfg.log_path
@@ -98,13 +112,13 @@ class Rig:
         self.close_errors: list[str] = []
 
     @classmethod
-    def from_config(cls, cfg: RigConfig, **kwargs) -> "Rig":
+    def from_config(cls, cfg: RigConfig, **kwargs) -> Rig:
         """A rig for ``cfg``; keywords as for :class:`Rig` (e.g. ``bus=`` a fake SMBus)."""
         return cls(cfg, **kwargs)
 
     # ------------------------------------------------------------------ lifecycle
 
-    def open(self) -> "Rig":
+    def open(self) -> Rig:
         """Open source, filter, sink and recorder in that order; returns ``self``.
 
         On a failure what was opened is closed again (the servos left safe) before the
@@ -118,9 +132,15 @@ class Rig:
             if self.log_path:
                 from gimbalkit.logs.mcap_log import McapRecorder
 
-                self.recorder = McapRecorder(self.log_path, metadata={
-                    "source": self.cfg.source_uri, "filter": self.cfg.filter_name,
-                    "rate_hz": self.source.info.rate_hz, **self.metadata})
+                self.recorder = McapRecorder(
+                    self.log_path,
+                    metadata={
+                        "source": self.cfg.source_uri,
+                        "filter": self.cfg.filter_name,
+                        "rate_hz": self.source.info.rate_hz,
+                        **self.metadata,
+                    },
+                )
         except BaseException:
             self.close()
             raise
@@ -171,7 +191,7 @@ class Rig:
             self.close_errors.append(f"{what}: {exc}")
             log.error("closing the %s failed: %s", what, exc)
 
-    def __enter__(self) -> "Rig":
+    def __enter__(self) -> Rig:
         return self.open()
 
     def __exit__(self, *exc) -> None:
@@ -179,8 +199,15 @@ class Rig:
 
     # ------------------------------------------------------------------ running
 
-    def loop(self, *, controller=None, clock=None, status=None, observers=None,
-             settings: LoopSettings | None = None) -> ControlLoop:
+    def loop(
+        self,
+        *,
+        controller=None,
+        clock=None,
+        status=None,
+        observers=None,
+        settings: LoopSettings | None = None,
+    ) -> ControlLoop:
         """A :class:`ControlLoop` over the opened devices.
 
         Parameters
@@ -200,13 +227,21 @@ class Rig:
             raise RuntimeError("Rig.loop() before open()")
         cfg = self.cfg
         if controller is None:
-            controller = PointingController(cfg.rig_model(), cfg.build_mode(),
-                                            cfg.build_trajectory())
-        settings = settings or LoopSettings(rate_hz=cfg.rate_hz, stale_timeout=cfg.stale_timeout,
-                                            status_every=cfg.status_every)
-        return ControlLoop(self.source, self.filter, controller, self.sink,
-                           clock or MonotonicClock(), settings, recorder=self.recorder,
-                           status=status, observers=observers)
+            controller = PointingController(cfg.rig_model(), cfg.build_mode(), cfg.build_trajectory())
+        settings = settings or LoopSettings(
+            rate_hz=cfg.rate_hz, stale_timeout=cfg.stale_timeout, status_every=cfg.status_every
+        )
+        return ControlLoop(
+            self.source,
+            self.filter,
+            controller,
+            self.sink,
+            clock or MonotonicClock(),
+            settings,
+            recorder=self.recorder,
+            status=status,
+            observers=observers,
+        )
 
     def run(self, duration: float | None = None, **loop_kwargs) -> dict:
         """Run the control loop (until ``duration`` s, the source's end or Ctrl-C).

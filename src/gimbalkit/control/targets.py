@@ -114,8 +114,9 @@ def swing_to(q_from, direction) -> tuple:
         # world up), which brings f onto -f; the remaining swing from -f to d is then
         # small and well conditioned.
         up = (0.0, 0.0, 1.0) if abs(f[2]) < 0.9 else (1.0, 0.0, 0.0)
-        ax = unit_vector((f[1] * up[2] - f[2] * up[1], f[2] * up[0] - f[0] * up[2],
-                     f[0] * up[1] - f[1] * up[0]))
+        ax = unit_vector(
+            (f[1] * up[2] - f[2] * up[1], f[2] * up[0] - f[0] * up[2], f[0] * up[1] - f[1] * up[0])
+        )
         flipped = mul_s((0.0, ax[0], ax[1], ax[2]), tuple(q_from))
         return swing_to(flipped, d)
     else:
@@ -129,5 +130,11 @@ def forward_of(q_world_pointing) -> tuple:
     return rotate_s(tuple(q_world_pointing), (1.0, 0.0, 0.0))
 
 
-__all__ = ["az_el_from_direction", "direction_from_az_el", "forward_of", "heading_of",
-           "level_orientation", "swing_to"]
+__all__ = [
+    "az_el_from_direction",
+    "direction_from_az_el",
+    "forward_of",
+    "heading_of",
+    "level_orientation",
+    "swing_to",
+]

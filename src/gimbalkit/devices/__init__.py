@@ -14,12 +14,24 @@ Transports: ``bridge/`` (the firmware board: protocol, COBS, CRC, clock, source,
 shared ``serial_port``. Nothing here knows of filters.
 """
 
+from gimbalkit.devices.registry import DeviceSpec, build, open_sink, open_source, resolve, schemes
 from gimbalkit.devices.sample import Sample
 from gimbalkit.devices.sink import JointLimitError, JointLimits, JointSink, SafeState
-from gimbalkit.devices.registry import (DeviceSpec, build, open_sink, open_source, resolve,
-                                       schemes)
 from gimbalkit.devices.source import Source, SourceCounters, SourceInfo
 
-__all__ = ["DeviceSpec", "JointLimitError", "JointLimits", "JointSink", "SafeState", "Sample", "Source",
-           "SourceCounters", "SourceInfo", "build", "open_sink", "open_source", "resolve",
-           "schemes"]
+__all__ = [
+    "DeviceSpec",
+    "JointLimitError",
+    "JointLimits",
+    "JointSink",
+    "SafeState",
+    "Sample",
+    "Source",
+    "SourceCounters",
+    "SourceInfo",
+    "build",
+    "open_sink",
+    "open_source",
+    "resolve",
+    "schemes",
+]

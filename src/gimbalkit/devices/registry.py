@@ -16,8 +16,9 @@ The config keeps specs, never URI text, and the factories can be called with val
 from __future__ import annotations
 
 import importlib
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping
+from typing import Any
 
 from gimbalkit.devices.uri import DeviceURI, Param, typed_kwargs
 from gimbalkit.errors import ConfigError
@@ -64,8 +65,7 @@ class Scheme:
     role: str
     factory: Callable[..., Any]
     target: Callable[[str], dict]
-    params: Mapping[str, Param] | Callable[[dict], Mapping[str, Param]] = field(
-        default_factory=dict)
+    params: Mapping[str, Param] | Callable[[dict], Mapping[str, Param]] = field(default_factory=dict)
     inject: tuple[str, ...] = ()
 
     def params_for(self, target_kwargs: dict) -> Mapping[str, Param]:
@@ -131,12 +131,10 @@ def scheme(name: str, role: str | None = None) -> Scheme:
     found = _SCHEMES.get(name)
     noun = {"source": "source", "sink": "servo sink", None: "device"}[role]
     if found is None:
-        raise ConfigError(f"unknown {noun} scheme {name!r}; allowed: "
-                          f"{', '.join(schemes(role))}")
+        raise ConfigError(f"unknown {noun} scheme {name!r}; allowed: {', '.join(schemes(role))}")
     if role is not None and found.role != role:
         other = "a sample source" if found.role == "source" else "a servo sink"
-        raise ConfigError(f"{name!r} names {other}, not a {noun}; allowed: "
-                          f"{', '.join(schemes(role))}")
+        raise ConfigError(f"{name!r} names {other}, not a {noun}; allowed: {', '.join(schemes(role))}")
     return found
 
 
@@ -188,15 +186,17 @@ def build(spec: DeviceSpec, role: str | None = None, **deps) -> Any:
         The factory rejected the values (its message, after the URI).
     """
     found = scheme(spec.scheme, role)
-    return _call(found, spec, {k: v for k, v in deps.items() if k in found.inject
-                               and v is not None and k not in spec.kwargs})
+    return _call(
+        found,
+        spec,
+        {k: v for k, v in deps.items() if k in found.inject and v is not None and k not in spec.kwargs},
+    )
 
 
 def _call(found: Scheme, spec: DeviceSpec, extra: dict) -> Any:
     clash = sorted(set(extra) & set(spec.kwargs))
     if clash:
-        raise ConfigError(f"{spec.describe()!r}: {', '.join(clash)} given both in the URI "
-                          "and as an argument")
+        raise ConfigError(f"{spec.describe()!r}: {', '.join(clash)} given both in the URI and as an argument")
     try:
         return found.factory(**spec.kwargs, **extra)
     except ValueError as exc:
@@ -246,5 +246,15 @@ def open_sink(uri: str, **extra) -> Any:
     return _open(uri, "sink", extra)
 
 
-__all__ = ["DeviceSpec", "ROLES", "Scheme", "build", "open_sink", "open_source",
-           "register_scheme", "resolve", "scheme", "schemes"]
+__all__ = [
+    "DeviceSpec",
+    "ROLES",
+    "Scheme",
+    "build",
+    "open_sink",
+    "open_source",
+    "register_scheme",
+    "resolve",
+    "scheme",
+    "schemes",
+]

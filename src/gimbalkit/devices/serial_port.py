@@ -23,7 +23,7 @@ from __future__ import annotations
 import select
 import time
 from abc import abstractmethod
-from typing import Callable
+from collections.abc import Callable
 
 from gimbalkit.devices.sample import Sample
 from gimbalkit.devices.source import Source
@@ -61,10 +61,12 @@ def port_target(scheme: str, example: str) -> Callable[[str], dict]:
     example : str
         Query of the example URI shown when the port is missing, e.g. ``"baud=115200"``.
     """
+
     def read_port(target: str) -> dict:
         if not target:
             raise ValueError(f"URI needs a port, e.g. {scheme}:/dev/ttyUSB0?{example}")
         return {"port": target}
+
     return read_port
 
 
@@ -99,8 +101,16 @@ class SerialStreamSource(Source):
     #: ``reconnect_interval`` has passed since the last reconnect attempt (False).
     RECONNECT_AT_ONCE = True
 
-    def __init__(self, port: str, baud: int, *, reconnect: bool, reconnect_interval: float,
-                 serial_factory: Callable | None, clock: Callable[[], float]) -> None:
+    def __init__(
+        self,
+        port: str,
+        baud: int,
+        *,
+        reconnect: bool,
+        reconnect_interval: float,
+        serial_factory: Callable | None,
+        clock: Callable[[], float],
+    ) -> None:
         super().__init__()
         self.port = port
         self.baud = int(baud)
@@ -137,7 +147,7 @@ class SerialStreamSource(Source):
 
     # ------------------------------------------------------------------ lifecycle
 
-    def open(self) -> "SerialStreamSource":
+    def open(self) -> SerialStreamSource:
         """Open the port and bring the device up; returns ``self``.
 
         Raises
@@ -151,8 +161,9 @@ class SerialStreamSource(Source):
         try:
             self._connect()
         except Exception as exc:
-            raise self.ERROR(f"cannot open {self._named('serial port')} {self.port!r} at "
-                             f"{self.baud} baud: {exc}") from exc
+            raise self.ERROR(
+                f"cannot open {self._named('serial port')} {self.port!r} at {self.baud} baud: {exc}"
+            ) from exc
         self._opened = True
         try:
             self._on_open()
@@ -191,8 +202,7 @@ class SerialStreamSource(Source):
             Possibly empty on timeout.
         """
         if not self._opened:
-            raise self.ERROR(f"{self.port}: read() on a {self._named('source')} that is "
-                             f"not open")
+            raise self.ERROR(f"{self.port}: read() on a {self._named('source')} that is not open")
         deadline = None if timeout is None else self._clock() + timeout
         while True:
             if self._pending:
@@ -229,8 +239,7 @@ class SerialStreamSource(Source):
         self.counters.bus_errors += 1
         self._drop_port()
         if not self.reconnect:
-            raise self.ERROR(f"{self.port}: {self._named('serial port')} lost: "
-                             f"{exc}") from exc
+            raise self.ERROR(f"{self.port}: {self._named('serial port')} lost: {exc}") from exc
         if self.RECONNECT_AT_ONCE:
             self._next_reconnect = self._clock()
 

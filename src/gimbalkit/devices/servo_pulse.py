@@ -9,7 +9,7 @@ there (swap the angles for a servo mounted reversed).
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 from gimbalkit.devices.sink import JointLimits
 
@@ -29,21 +29,29 @@ class PulseCalibration:
         """Raise ValueError, prefixed with ``label`` (which servo), on an unusable calibration."""
         if not 0 < self.min_pulse_us < self.max_pulse_us <= max_allowed_us:
             bound = "" if math.isinf(max_allowed_us) else f" <= {max_allowed_us:g}"
-            raise ValueError(f"{label}: need 0 < min_pulse_us < max_pulse_us{bound}, "
-                             f"got {self.min_pulse_us}, {self.max_pulse_us}")
+            raise ValueError(
+                f"{label}: need 0 < min_pulse_us < max_pulse_us{bound}, "
+                f"got {self.min_pulse_us}, {self.max_pulse_us}"
+            )
         if self.angle_at_min_rad == self.angle_at_max_rad or not (
-                math.isfinite(self.angle_at_min_rad) and math.isfinite(self.angle_at_max_rad)):
+            math.isfinite(self.angle_at_min_rad) and math.isfinite(self.angle_at_max_rad)
+        ):
             raise ValueError(f"{label}: the angles at min and max pulse must be finite and differ")
         if self.park_pulse_us is not None and not (
-                self.min_pulse_us <= self.park_pulse_us <= self.max_pulse_us):
-            raise ValueError(f"{label}: park pulse {self.park_pulse_us} µs is outside "
-                             f"{self.min_pulse_us}-{self.max_pulse_us} µs")
+            self.min_pulse_us <= self.park_pulse_us <= self.max_pulse_us
+        ):
+            raise ValueError(
+                f"{label}: park pulse {self.park_pulse_us} µs is outside "
+                f"{self.min_pulse_us}-{self.max_pulse_us} µs"
+            )
 
     @property
     def angle_range(self) -> tuple[float, float]:
         """(lowest, highest) reachable joint angle, rad."""
-        return (min(self.angle_at_min_rad, self.angle_at_max_rad),
-                max(self.angle_at_min_rad, self.angle_at_max_rad))
+        return (
+            min(self.angle_at_min_rad, self.angle_at_max_rad),
+            max(self.angle_at_min_rad, self.angle_at_max_rad),
+        )
 
     def pulse_for(self, angle_rad: float) -> float:
         """Pulse width, µs, for a joint angle, rad (linear between the calibrated ends)."""
@@ -56,8 +64,9 @@ class PulseCalibration:
         return self.angle_at_min_rad + f * (self.angle_at_max_rad - self.angle_at_min_rad)
 
 
-def joint_limits_within(names: Sequence[str], servos: Sequence[PulseCalibration],
-                        limits: Sequence[JointLimits] | None) -> tuple[JointLimits, ...]:
+def joint_limits_within(
+    names: Sequence[str], servos: Sequence[PulseCalibration], limits: Sequence[JointLimits] | None
+) -> tuple[JointLimits, ...]:
     """Commanded-position limits for hobby servos, checked against their calibration.
 
     Parameters
@@ -86,10 +95,12 @@ def joint_limits_within(names: Sequence[str], servos: Sequence[PulseCalibration]
     for name, servo, lim in zip(names, servos, limits):
         lo, hi = servo.angle_range
         if lim.lower < lo - 1e-12 or lim.upper > hi + 1e-12:
-            raise ValueError(f"joint {name!r}: limits [{lim.lower:.4f}, {lim.upper:.4f}] rad "
-                             f"exceed the servo's calibrated range [{lo:.4f}, {hi:.4f}] rad "
-                             f"(it needs servo travel {math.degrees(lim.lower):.1f}.."
-                             f"{math.degrees(lim.upper):.1f}°, the servo spans only "
-                             f"{math.degrees(lo):.1f}..{math.degrees(hi):.1f}°: widen range_deg "
-                             "or narrow the joint's limits)")
+            raise ValueError(
+                f"joint {name!r}: limits [{lim.lower:.4f}, {lim.upper:.4f}] rad "
+                f"exceed the servo's calibrated range [{lo:.4f}, {hi:.4f}] rad "
+                f"(it needs servo travel {math.degrees(lim.lower):.1f}.."
+                f"{math.degrees(lim.upper):.1f}°, the servo spans only "
+                f"{math.degrees(lo):.1f}..{math.degrees(hi):.1f}°: widen range_deg "
+                "or narrow the joint's limits)"
+            )
     return limits

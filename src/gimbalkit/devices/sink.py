@@ -4,20 +4,21 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from enum import Enum
+from enum import StrEnum
 
 import numpy as np
+
 from gimbalkit.errors import GimbalkitError
 
 
-class SafeState(str, Enum):
+class SafeState(StrEnum):
     """What servos do when a run ends or fails: keep holding their position, or go limp."""
 
     HOLD = "hold"
     TORQUE_OFF = "torque-off"
 
     @classmethod
-    def parse(cls, text: "str | SafeState") -> "SafeState":
+    def parse(cls, text: str | SafeState) -> SafeState:
         """``hold``, ``torque-off`` (or ``torque_off``) -> SafeState; ValueError otherwise."""
         if isinstance(text, cls):
             return text
@@ -66,8 +67,9 @@ class JointSink(ABC):
         """Validate a command: shape (n_joints,), finite, within limits. Returns float array."""
         pos = np.asarray(positions, dtype=np.float64)
         if pos.shape != (len(self.names),):
-            raise ValueError(f"positions must have shape ({len(self.names)},) for joints "
-                             f"{self.names}, got {pos.shape}")
+            raise ValueError(
+                f"positions must have shape ({len(self.names)},) for joints {self.names}, got {pos.shape}"
+            )
         for name, lim, value in zip(self.names, self.limits, pos):
             if not np.isfinite(value):
                 raise ValueError(f"joint {name!r}: position {value} is not finite")
@@ -75,7 +77,7 @@ class JointSink(ABC):
         return pos
 
     @abstractmethod
-    def open(self) -> "JointSink":
+    def open(self) -> JointSink:
         """Open the bus, check the devices, enable torque/outputs; returns ``self``."""
 
     @abstractmethod
@@ -95,7 +97,7 @@ class JointSink(ABC):
     def close(self) -> None:
         """Leave the joints in their safe state and release the bus. Safe to call twice."""
 
-    def __enter__(self) -> "JointSink":
+    def __enter__(self) -> JointSink:
         return self.open()
 
     def __exit__(self, *exc) -> None:

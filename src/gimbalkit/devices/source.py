@@ -8,8 +8,8 @@ frame. Serial, I2C and log sources all look the same to the control loop and the
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Iterator
 from dataclasses import dataclass, field
-from typing import Iterator
 
 from gimbalkit.devices.sample import Sample
 
@@ -75,7 +75,7 @@ class Source(ABC):
         self.counters = SourceCounters()
 
     @abstractmethod
-    def open(self) -> "Source":
+    def open(self) -> Source:
         """Open the transport and bring the device up; returns ``self``."""
 
     @abstractmethod
@@ -99,7 +99,7 @@ class Source(ABC):
             (a log) is exhausted.
         """
 
-    def __enter__(self) -> "Source":
+    def __enter__(self) -> Source:
         return self.open()
 
     def __exit__(self, *exc) -> None:

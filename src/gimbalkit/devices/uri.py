@@ -14,8 +14,9 @@ parameter such as ``range_deg`` converts to radians and fills a radian keyword.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping
+from typing import Any
 from urllib.parse import parse_qsl
 
 from gimbalkit.errors import ConfigError
@@ -43,7 +44,7 @@ class DeviceURI:
     text: str = ""
 
     @classmethod
-    def parse(cls, uri: str) -> "DeviceURI":
+    def parse(cls, uri: str) -> DeviceURI:
         """Split ``uri``; ConfigError when it has no ``SCHEME:`` or repeats a key."""
         if not isinstance(uri, str) or ":" not in uri:
             raise ConfigError(f"device URI {uri!r} must look like SCHEME:TARGET[?key=value]")
@@ -87,18 +88,22 @@ def typed_kwargs(uri: DeviceURI, params: Mapping[str, Param]) -> dict[str, Any]:
         try:
             param = params[key]
         except KeyError:
-            raise ConfigError(f"{uri.scheme} URI {uri.text!r}: unknown parameter {key!r}; "
-                              f"known: {', '.join(sorted(params)) or 'none'}") from None
+            raise ConfigError(
+                f"{uri.scheme} URI {uri.text!r}: unknown parameter {key!r}; "
+                f"known: {', '.join(sorted(params)) or 'none'}"
+            ) from None
         try:
             value = param.convert(text)
         except ValueError as exc:
-            raise ConfigError(f"{uri.scheme} URI {uri.text!r}: parameter {key}={text!r} is "
-                              f"not valid: {exc}") from None
+            raise ConfigError(
+                f"{uri.scheme} URI {uri.text!r}: parameter {key}={text!r} is not valid: {exc}"
+            ) from None
         out[param.kwarg or key] = value
     return out
 
 
 # ------------------------------------------------------------------ converters ---
+
 
 def integer(text: str) -> int:
     """An integer, decimal or with a ``0x`` / ``0o`` / ``0b`` prefix."""
@@ -143,11 +148,13 @@ def word(text: str) -> str:
 
 def listed(convert: Callable[[str], Any]) -> Callable[[str], tuple]:
     """A converter of comma-separated values, each by ``convert``, to a tuple."""
+
     def convert_list(text: str) -> tuple:
         items = [item.strip() for item in text.split(",")]
         if not all(items):
             raise ValueError("expected comma-separated values")
         return tuple(convert(item) for item in items)
+
     return convert_list
 
 
@@ -177,5 +184,16 @@ def per_item(value, n: int, key: str) -> list:
     return [value] * n
 
 
-__all__ = ["DeviceURI", "Param", "degree_range", "degrees", "flag", "integer", "listed",
-           "number", "per_item", "typed_kwargs", "word"]
+__all__ = [
+    "DeviceURI",
+    "Param",
+    "degree_range",
+    "degrees",
+    "flag",
+    "integer",
+    "listed",
+    "number",
+    "per_item",
+    "typed_kwargs",
+    "word",
+]

@@ -25,13 +25,13 @@ from __future__ import annotations
 import math
 import struct
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
-from gimbalkit.devices.sample import Sample
 from gimbalkit.devices.registry import Scheme, register_scheme
+from gimbalkit.devices.sample import Sample
 from gimbalkit.devices.serial_port import SerialStreamSource, port_target
 from gimbalkit.devices.uri import Param, flag, integer, number
 
@@ -138,8 +138,7 @@ class WitDecoder:
 
     def _valid_at(self, j: int) -> bool:
         b = self._buf
-        return (b[j] == HEADER and b[j + 1] in KNOWN_TYPES
-                and checksum(b[j:j + 10]) == b[j + 10])
+        return b[j] == HEADER and b[j + 1] in KNOWN_TYPES and checksum(b[j : j + 10]) == b[j + 10]
 
     def feed(self, data: bytes | bytearray | memoryview) -> list[WitPacket]:
         """Decode the packets ``data`` completes, oldest first."""
@@ -156,7 +155,7 @@ class WitDecoder:
                 c.skipped_bytes += j - i
                 i = j
                 continue
-            if checksum(buf[i:i + 10]) == buf[i + 10]:
+            if checksum(buf[i : i + 10]) == buf[i + 10]:
                 out.append(WitPacket(buf[i + 1], _WORDS.unpack_from(buf, i + 2)))
                 c.packets += 1
                 i += PACKET_SIZE
@@ -231,8 +230,9 @@ class WitAssembler:
         mag = None
         if MAG in g and self.mag_ut_per_lsb is not None:
             mag = np.array(g[MAG][:3], dtype=float) * self.mag_ut_per_lsb
-        return Sample(t=t, gyr=gyr_from_words(g[GYR]), acc=acc_from_words(g[ACC]), mag=mag,
-                      temp=g[ACC][3] / 100.0)
+        return Sample(
+            t=t, gyr=gyr_from_words(g[GYR]), acc=acc_from_words(g[ACC]), mag=mag, temp=g[ACC][3] / 100.0
+        )
 
 
 class WitSource(SerialStreamSource):
@@ -274,13 +274,26 @@ class WitSource(SerialStreamSource):
     #: that reopen, not at once.
     RECONNECT_AT_ONCE = False
 
-    def __init__(self, port: str, baud: int = 115200, *, mag_ut_per_lsb: float | None = None,
-                 rate_hz: float = 0.0, reconnect: bool = True,
-                 reconnect_interval: float = 0.2, serial_factory: Callable | None = None,
-                 clock: Callable[[], float] = time.monotonic) -> None:
-        super().__init__(port, baud, reconnect=reconnect,
-                         reconnect_interval=reconnect_interval,
-                         serial_factory=serial_factory, clock=clock)
+    def __init__(
+        self,
+        port: str,
+        baud: int = 115200,
+        *,
+        mag_ut_per_lsb: float | None = None,
+        rate_hz: float = 0.0,
+        reconnect: bool = True,
+        reconnect_interval: float = 0.2,
+        serial_factory: Callable | None = None,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        super().__init__(
+            port,
+            baud,
+            reconnect=reconnect,
+            reconnect_interval=reconnect_interval,
+            serial_factory=serial_factory,
+            clock=clock,
+        )
         self.decoder = WitDecoder()
         self.assembler = WitAssembler(mag_ut_per_lsb)
         self.info.chip = "WitMotion"
@@ -304,8 +317,18 @@ class WitSource(SerialStreamSource):
         self.counters.dropped = self.assembler.incomplete
 
 
-register_scheme(Scheme(
-    "wit", "source", WitSource, port_target("wit", "baud=115200"),
-    {"baud": Param(integer), "mag_scale": Param(number, "mag_ut_per_lsb"),
-     "rate": Param(number, "rate_hz"), "reconnect": Param(flag)},
-    inject=("serial_factory", "clock")))
+register_scheme(
+    Scheme(
+        "wit",
+        "source",
+        WitSource,
+        port_target("wit", "baud=115200"),
+        {
+            "baud": Param(integer),
+            "mag_scale": Param(number, "mag_ut_per_lsb"),
+            "rate": Param(number, "rate_hz"),
+            "reconnect": Param(flag),
+        },
+        inject=("serial_factory", "clock"),
+    )
+)

@@ -36,8 +36,7 @@ def make_params(cls, params: dict):
     unknown = sorted(set(params) - set(known))
     if unknown:
         raise ValueError(
-            f"unknown parameter(s) {', '.join(unknown)} for {cls.__name__}; "
-            f"known: {', '.join(known)}"
+            f"unknown parameter(s) {', '.join(unknown)} for {cls.__name__}; known: {', '.join(known)}"
         )
     return cls(**params)
 
@@ -143,8 +142,14 @@ class ScalarFilter(OrientationFilter):
 
     def _sample(self, gx, gy, gz, ax, ay, az, mx, my, mz, dt):
         # A sample with NaN/inf anywhere is skipped as a whole: state kept (base contract).
-        if not (_isfinite(gx) and _isfinite(gy) and _isfinite(gz)
-                and _isfinite(ax) and _isfinite(ay) and _isfinite(az)):
+        if not (
+            _isfinite(gx)
+            and _isfinite(gy)
+            and _isfinite(gz)
+            and _isfinite(ax)
+            and _isfinite(ay)
+            and _isfinite(az)
+        ):
             return
         if mx is not None and not (_isfinite(mx) and _isfinite(my) and _isfinite(mz)):
             return
@@ -186,8 +191,7 @@ class ScalarFilter(OrientationFilter):
                 mx, my, mz = (float(v) for v in mag)
         except (TypeError, ValueError):
             raise ValueError(
-                f"gyr, acc (and mag) must each be 3 numbers; got gyr={gyr!r}, acc={acc!r}, "
-                f"mag={mag!r}"
+                f"gyr, acc (and mag) must each be 3 numbers; got gyr={gyr!r}, acc={acc!r}, mag={mag!r}"
             ) from None
         if dt is None:
             dt = self.dt
@@ -220,9 +224,7 @@ class ScalarFilter(OrientationFilter):
                 sample(gx, gy, gz, ax, ay, az, None, None, None, dt)
                 append(self._q)
         else:
-            for (gx, gy, gz), (ax, ay, az), (mx, my, mz) in zip(
-                gyr.tolist(), acc.tolist(), mag.tolist()
-            ):
+            for (gx, gy, gz), (ax, ay, az), (mx, my, mz) in zip(gyr.tolist(), acc.tolist(), mag.tolist()):
                 sample(gx, gy, gz, ax, ay, az, mx, my, mz, dt)
                 append(self._q)
         return np.array(out, dtype=np.float64).reshape(-1, 4)

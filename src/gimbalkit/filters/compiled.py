@@ -34,13 +34,36 @@ SETTINGS = {
     "mahony": ("k_p", "k_i", "bias_clip"),
     "complementary": ("tau_acc", "tau_mag", "gravity", "acc_gate_low", "acc_gate_high"),
     "robust": (
-        "tau_acc", "tau_mag", "tau_lead", "bias_sigma_init", "bias_forgetting_time", "bias_sigma_motion",
-        "bias_window", "bias_rate_noise", "bias_vertical_forgetting", "bias_sigma_rest",
-        "bias_clip", "rest_tau", "rest_th_gyr", "rest_th_gyr_abs", "rest_th_acc",
-        "rest_min_time", "mag_current_tau", "mag_ref_tau", "mag_norm_th", "mag_dip_th",
-        "mag_min_match_time", "mag_new_time", "mag_new_first_time", "mag_new_min_gyr",
-        "mag_hard_iron_tau", "mag_hard_iron_spread_tau", "mag_hard_iron_th", "mag_hard_iron_min_time",
-        "mag_max_rejection_time", "mag_rejection_factor",
+        "tau_acc",
+        "tau_mag",
+        "tau_lead",
+        "bias_sigma_init",
+        "bias_forgetting_time",
+        "bias_sigma_motion",
+        "bias_window",
+        "bias_rate_noise",
+        "bias_vertical_forgetting",
+        "bias_sigma_rest",
+        "bias_clip",
+        "rest_tau",
+        "rest_th_gyr",
+        "rest_th_gyr_abs",
+        "rest_th_acc",
+        "rest_min_time",
+        "mag_current_tau",
+        "mag_ref_tau",
+        "mag_norm_th",
+        "mag_dip_th",
+        "mag_min_match_time",
+        "mag_new_time",
+        "mag_new_first_time",
+        "mag_new_min_gyr",
+        "mag_hard_iron_tau",
+        "mag_hard_iron_spread_tau",
+        "mag_hard_iron_th",
+        "mag_hard_iron_min_time",
+        "mag_max_rejection_time",
+        "mag_rejection_factor",
     ),
 }
 
@@ -66,8 +89,10 @@ def compiled_class(cls: type[OrientationFilter]) -> type[OrientationFilter]:
         cls.__init__(self, rate, **params)
         known = {f.name for f in fields(self.params)}
         if set(names) != known:
-            raise RuntimeError(f"compiled {kind!r} filter expects parameters {sorted(names)}, "
-                               f"the reference has {sorted(known)}")
+            raise RuntimeError(
+                f"compiled {kind!r} filter expects parameters {sorted(names)}, "
+                f"the reference has {sorted(known)}"
+            )
         self._configure(kind, tuple(float(getattr(self.params, n)) for n in names), self.dt)
 
     def run(self, gyr, acc, mag=None):
@@ -77,9 +102,14 @@ def compiled_class(cls: type[OrientationFilter]) -> type[OrientationFilter]:
         return out
 
     run.__doc__ = cls.run.__doc__
-    namespace = {"__init__": __init__, "run": run, "__module__": __name__,
-                 "__doc__": f"{cls.__name__} on the compiled core (csrc/).\n\n{cls.__doc__ or ''}"}
+    namespace = {
+        "__init__": __init__,
+        "run": run,
+        "__module__": __name__,
+        "__doc__": f"{cls.__name__} on the compiled core (csrc/).\n\n{cls.__doc__ or ''}",
+    }
     if hasattr(cls, "run_both"):
+
         def run_both(self, gyr, acc, mag):
             if mag is None:
                 raise ValueError("run_both needs mag, shape (N, 3), µT")

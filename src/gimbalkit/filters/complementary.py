@@ -73,8 +73,7 @@ class ComplementaryParams:
                 raise ValueError(f"{name} must be positive and finite, got {v!r}")
         if not (0 <= self.acc_gate_low < self.acc_gate_high):
             raise ValueError(
-                f"need 0 <= acc_gate_low < acc_gate_high, got {self.acc_gate_low!r}, "
-                f"{self.acc_gate_high!r}"
+                f"need 0 <= acc_gate_low < acc_gate_high, got {self.acc_gate_low!r}, {self.acc_gate_high!r}"
             )
 
 

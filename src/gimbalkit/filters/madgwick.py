@@ -92,8 +92,11 @@ def gradient(q, ax, ay, az, mx=None, my=None, mz=None):
     f4 = by * r1[1] + bz * r2[1] - my
     f5 = by * r1[2] + bz * r2[2] - mz
     gw += (2.0 * by * z - 2.0 * bz * y) * f3 + 2.0 * bz * x * f4 - 2.0 * by * x * f5
-    gx += ((2.0 * by * y + 2.0 * bz * z) * f3 + (-4.0 * by * x + 2.0 * bz * w) * f4
-           + (-2.0 * by * w - 4.0 * bz * x) * f5)
+    gx += (
+        (2.0 * by * y + 2.0 * bz * z) * f3
+        + (-4.0 * by * x + 2.0 * bz * w) * f4
+        + (-2.0 * by * w - 4.0 * bz * x) * f5
+    )
     gy += (2.0 * by * x - 2.0 * bz * w) * f3 + 2.0 * bz * z * f4 + (2.0 * by * z - 4.0 * bz * y) * f5
     gz += (2.0 * by * w + 2.0 * bz * x) * f3 + (-4.0 * by * z + 2.0 * bz * y) * f4 + 2.0 * by * y * f5
     return gw, gx, gy, gz

@@ -366,7 +366,7 @@ class RobustFilter(OrientationFilter):
         self._mag_n = 0
         # Gyro bias (sensor frame, rad/s) and its covariance (rad/s)², row-major 3x3.
         self._b = [0.0, 0.0, 0.0]
-        s2 = p.bias_sigma_init ** 2
+        s2 = p.bias_sigma_init**2
         self._P = [s2, 0.0, 0.0, 0.0, s2, 0.0, 0.0, 0.0, s2]
         # Motion bias observation: low-passed first two rows of R(q6) and of R(q6) b.
         self._rb_lp = _LowPass(p.tau_acc, dt, 8)
@@ -545,9 +545,9 @@ class RobustFilter(OrientationFilter):
         dgx, dgy, dgz = gx - glp[0], gy - glp[1], gz - glp[2]
         dax, day, daz = ax - alp[0], ay - alp[1], az - alp[2]
         if (
-            dgx * dgx + dgy * dgy + dgz * dgz < p.rest_th_gyr ** 2
-            and dax * dax + day * day + daz * daz < p.rest_th_acc ** 2
-            and glp[0] * glp[0] + glp[1] * glp[1] + glp[2] * glp[2] < p.rest_th_gyr_abs ** 2
+            dgx * dgx + dgy * dgy + dgz * dgz < p.rest_th_gyr**2
+            and dax * dax + day * day + daz * daz < p.rest_th_acc**2
+            and glp[0] * glp[0] + glp[1] * glp[1] + glp[2] * glp[2] < p.rest_th_gyr_abs**2
         ):
             self._rest_time += dt
         else:
@@ -567,7 +567,8 @@ class RobustFilter(OrientationFilter):
             half = 0.5 * wn * dt
             s = math.sin(half) / wn
             self._qg = qw, qx, qy, qz = normalize_s(
-                mul_unpacked_s(qw, qx, qy, qz, math.cos(half), s * wx, s * wy, s * wz))
+                mul_unpacked_s(qw, qx, qy, qz, math.cos(half), s * wx, s * wy, s * wz)
+            )
 
         # ---- accelerometer: low-pass in the almost-inertial frame I, tilt correction
         aix, aiy, aiz = rotate_s((qw, qx, qy, qz), (ax, ay, az))
@@ -616,7 +617,7 @@ class RobustFilter(OrientationFilter):
         # third row of R(q6), in sensor coordinates): the accelerometer never observes
         # the vertical component, so its confidence from rest must not leak away.
         P = self._P
-        q = p.bias_sigma_init ** 2 * dt / p.bias_forgetting_time
+        q = p.bias_sigma_init**2 * dt / p.bias_forgetting_time
         qv = q * (1.0 - p.bias_vertical_forgetting)
         P[0] += q - qv * v0 * v0
         P[4] += q - qv * v1 * v1
@@ -627,7 +628,7 @@ class RobustFilter(OrientationFilter):
         P[3], P[6], P[7] = P[1], P[2], P[5]
         if self._at_rest:
             # Observation y = low-passed gyro = b + v, v ~ N(0, sigma_rest²).
-            self._kf_update3(glp[0], glp[1], glp[2], p.bias_sigma_rest ** 2)
+            self._kf_update3(glp[0], glp[1], glp[2], p.bias_sigma_rest**2)
             self._win_t = 0.0
             self._win_w2 = 0.0
             self._win = [0.0] * 8
@@ -652,9 +653,18 @@ class RobustFilter(OrientationFilter):
             self._win_t += dt
             if self._win_t >= p.bias_window:
                 it = 1.0 / self._win_t
-                r = p.bias_sigma_motion ** 2 + p.bias_rate_noise ** 2 * self._win_w2 * it
-                self._kf_update2(win[0] * it, win[1] * it, win[2] * it, win[3] * it, win[4] * it, win[5] * it,
-                                 win[6] * it, win[7] * it, r)
+                r = p.bias_sigma_motion**2 + p.bias_rate_noise**2 * self._win_w2 * it
+                self._kf_update2(
+                    win[0] * it,
+                    win[1] * it,
+                    win[2] * it,
+                    win[3] * it,
+                    win[4] * it,
+                    win[5] * it,
+                    win[6] * it,
+                    win[7] * it,
+                    r,
+                )
                 self._win_t = 0.0
                 self._win_w2 = 0.0
                 self._win = [0.0] * 8
@@ -740,7 +750,7 @@ class RobustFilter(OrientationFilter):
                 # The first reference needs no motion; a replacement does, so that a
                 # field carried along with the sensor (an attached magnet seen while
                 # still) is not adopted.
-                if not self._mag_ref_valid or gx * gx + gy * gy + gz * gz >= p.mag_new_min_gyr ** 2:
+                if not self._mag_ref_valid or gx * gx + gy * gy + gz * gz >= p.mag_new_min_gyr**2:
                     self._mag_cand_time += dt
                 need = p.mag_new_time if self._mag_ref_valid else p.mag_new_first_time
                 if self._mag_cand_time >= need:
@@ -895,10 +905,14 @@ class RobustFilter(OrientationFilter):
                 b[i] = c
             elif b[i] < -c:
                 b[i] = -c
-        cap = p.bias_sigma_init ** 2
+        cap = p.bias_sigma_init**2
         if P[0] > cap or P[4] > cap or P[8] > cap:
             # Congruence D P D with a diagonal D keeps P symmetric positive definite.
-            d = [min(1.0, math.sqrt(cap / P[0])), min(1.0, math.sqrt(cap / P[4])), min(1.0, math.sqrt(cap / P[8]))]
+            d = [
+                min(1.0, math.sqrt(cap / P[0])),
+                min(1.0, math.sqrt(cap / P[4])),
+                min(1.0, math.sqrt(cap / P[8])),
+            ]
             for i in range(3):
                 for j in range(3):
                     P[3 * i + j] *= d[i] * d[j]
@@ -909,9 +923,17 @@ def _inv3(m):
     A, B, C = e * i - f * h, -(d * i - f * g), d * h - e * g
     det = a * A + b * B + c * C
     inv = 1.0 / det
-    return [A * inv, -(b * i - c * h) * inv, (b * f - c * e) * inv,
-            B * inv, (a * i - c * g) * inv, -(a * f - c * d) * inv,
-            C * inv, -(a * h - b * g) * inv, (a * e - b * d) * inv]
+    return [
+        A * inv,
+        -(b * i - c * h) * inv,
+        (b * f - c * e) * inv,
+        B * inv,
+        (a * i - c * g) * inv,
+        -(a * f - c * d) * inv,
+        C * inv,
+        -(a * h - b * g) * inv,
+        (a * e - b * d) * inv,
+    ]
 
 
 def _mat3(m, n):

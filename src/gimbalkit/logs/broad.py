@@ -83,7 +83,9 @@ def read_broad_arrays(data, where: str = "BROAD data", name: str = "") -> Record
         if m.ndim == 2 and m.shape[1] == 1:
             m = m[:, 0]
         if m.ndim != 1:
-            raise RecordingError(f"{where}: movement must have shape (N, 1), got {np.shape(data['movement'])}")
+            raise RecordingError(
+                f"{where}: movement must have shape (N, 1), got {np.shape(data['movement'])}"
+            )
         movement = m != 0
     info = ""
     if "info" in data:
@@ -105,8 +107,7 @@ def read_broad_arrays(data, where: str = "BROAD data", name: str = "") -> Record
     for key, arr in (("imu_acc", acc), ("imu_mag", mag), ("opt_quat", ref), ("movement", movement)):
         if arr is not None and arr.shape[0] != gyr.shape[0]:
             raise RecordingError(
-                f"{where}: mismatched lengths: imu_gyr has {gyr.shape[0]} samples, "
-                f"{key} has {arr.shape[0]}"
+                f"{where}: mismatched lengths: imu_gyr has {gyr.shape[0]} samples, {key} has {arr.shape[0]}"
             )
     return check_recording(rec)
 
@@ -134,7 +135,9 @@ def read_broad(path) -> Recording:
             with np.load(path, allow_pickle=False) as z:
                 data = {k: z[k] for k in z.files}
         except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
-            raise RecordingError(f"{path}: not a readable .npz excerpt ({type(exc).__name__}: {exc})") from None
+            raise RecordingError(
+                f"{path}: not a readable .npz excerpt ({type(exc).__name__}: {exc})"
+            ) from None
     else:
         # Our own strict reader, not scipy's loadmat: a damaged file must give an error,
         # never a crash (gimbalkit.logs.matfile).

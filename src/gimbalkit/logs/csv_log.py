@@ -40,8 +40,18 @@ EST = ("est_qw", "est_qx", "est_qy", "est_qz")
 MOVEMENT = ("movement",)
 
 
-def write_csv(path, t, gyr, acc, mag=None, ref_quat=None, est_quat=None,
-              rate: float | None = None, comment: str = "", movement=None) -> None:
+def write_csv(
+    path,
+    t,
+    gyr,
+    acc,
+    mag=None,
+    ref_quat=None,
+    est_quat=None,
+    rate: float | None = None,
+    comment: str = "",
+    movement=None,
+) -> None:
     """Write IMU arrays in the documented column layout.
 
     Parameters
@@ -86,9 +96,18 @@ def write_csv(path, t, gyr, acc, mag=None, ref_quat=None, est_quat=None,
 
 def export_recording(rec: Recording, path, est_quat=None) -> None:
     """Write a :class:`Recording` (and optionally estimates, (N, 4)) as CSV."""
-    write_csv(path, rec.t, rec.gyr, rec.acc, rec.mag, rec.ref_quat, est_quat,
-              rate=rec.rate, comment=f"gimbalkit export of {rec.source or rec.name}",
-              movement=rec.movement)
+    write_csv(
+        path,
+        rec.t,
+        rec.gyr,
+        rec.acc,
+        rec.mag,
+        rec.ref_quat,
+        est_quat,
+        rate=rec.rate,
+        comment=f"gimbalkit export of {rec.source or rec.name}",
+        movement=rec.movement,
+    )
 
 
 def read_csv(path) -> Recording:
@@ -121,16 +140,19 @@ def read_csv(path) -> Recording:
             header = [c.strip() for c in cells]
             missing = [c for c in REQUIRED if c not in header]
             if missing:
-                raise RecordingError(f"{path}: line {lineno}: header lacks column(s) "
-                                     f"{', '.join(missing)}; required: {', '.join(REQUIRED)}")
+                raise RecordingError(
+                    f"{path}: line {lineno}: header lacks column(s) "
+                    f"{', '.join(missing)}; required: {', '.join(REQUIRED)}"
+                )
             continue
         if len(cells) != len(header):
             if lineno == len(lines) and cut_last:
-                warn.append(f"{path}: last line {lineno} is incomplete (file cut mid-write); "
-                            f"kept the {len(rows)} complete rows")
+                warn.append(
+                    f"{path}: last line {lineno} is incomplete (file cut mid-write); "
+                    f"kept the {len(rows)} complete rows"
+                )
                 break
-            raise RecordingError(f"{path}: line {lineno}: {len(cells)} cells, header has "
-                                 f"{len(header)}")
+            raise RecordingError(f"{path}: line {lineno}: {len(cells)} cells, header has {len(header)}")
         row = []
         for col, cell in zip(header, cells):
             cell = cell.strip()
@@ -142,13 +164,16 @@ def read_csv(path) -> Recording:
             except ValueError:
                 if lineno == len(lines) and cut_last:
                     break
-                raise RecordingError(f"{path}: line {lineno}, column {col!r}: {cell!r} is "
-                                     "not a number") from None
+                raise RecordingError(
+                    f"{path}: line {lineno}, column {col!r}: {cell!r} is not a number"
+                ) from None
         else:
             rows.append(row)
             continue
-        warn.append(f"{path}: last line {lineno} is incomplete (file cut mid-write); kept the "
-                    f"{len(rows)} complete rows")
+        warn.append(
+            f"{path}: last line {lineno} is incomplete (file cut mid-write); kept the "
+            f"{len(rows)} complete rows"
+        )
     if header is None:
         raise RecordingError(f"{path}: no header row; expected columns {', '.join(REQUIRED)}")
     data = np.asarray(rows, dtype=np.float64).reshape(-1, len(header))
@@ -168,8 +193,9 @@ def read_csv(path) -> Recording:
         m = columns["movement"]
         bad = np.flatnonzero(~np.isin(m, (0.0, 1.0)))
         if bad.size:
-            raise RecordingError(f"{path}: column 'movement' must be 0 or 1; data row "
-                                 f"{bad[0] + 1} holds {m[bad[0]]!r}")
+            raise RecordingError(
+                f"{path}: column 'movement' must be 0 or 1; data row {bad[0] + 1} holds {m[bad[0]]!r}"
+            )
         movement = m == 1.0
     if "rate_hz" in meta:
         try:
@@ -178,9 +204,19 @@ def read_csv(path) -> Recording:
             raise RecordingError(f"{path}: # rate_hz={meta['rate_hz']!r} is not a number") from None
     else:
         rate = rate_from_times(t, str(path))
-    rec = Recording(t=t, gyr=gyr, acc=acc, mag=mag, rate=rate, ref_quat=ref,
-                    movement=movement, name=path.stem,
-                    source=str(path), info=meta.get("info", ""), warnings=warn)
+    rec = Recording(
+        t=t,
+        gyr=gyr,
+        acc=acc,
+        mag=mag,
+        rate=rate,
+        ref_quat=ref,
+        movement=movement,
+        name=path.stem,
+        source=str(path),
+        info=meta.get("info", ""),
+        warnings=warn,
+    )
     return check_recording(rec)
 
 
@@ -203,5 +239,14 @@ def read_estimates(path) -> np.ndarray | None:
     return np.asarray(rec_rows, dtype=np.float64).reshape(-1, 4)
 
 
-__all__ = ["EST", "MAG", "MOVEMENT", "REF", "REQUIRED", "export_recording", "read_csv", "read_estimates",
-           "write_csv"]
+__all__ = [
+    "EST",
+    "MAG",
+    "MOVEMENT",
+    "REF",
+    "REQUIRED",
+    "export_recording",
+    "read_csv",
+    "read_estimates",
+    "write_csv",
+]

@@ -15,8 +15,8 @@ import warnings
 
 import numpy as np
 
-from gimbalkit.devices.sample import Sample
 from gimbalkit.devices.registry import Scheme, register_scheme
+from gimbalkit.devices.sample import Sample
 from gimbalkit.devices.source import Source
 from gimbalkit.devices.uri import Param, flag, number
 
@@ -52,7 +52,7 @@ class LogSource(Source):
         self._t_open = 0.0
         self._t_shift = 0.0
 
-    def open(self) -> "LogSource":
+    def open(self) -> LogSource:
         from gimbalkit.logs.recording import read_recording
 
         with warnings.catch_warnings():
@@ -61,8 +61,7 @@ class LogSource(Source):
         rec = self._rec
         self.info.chip = "log"
         self.info.rate_hz = float(rec.rate)
-        self.info.extra = {"path": str(self.path), "samples": len(rec),
-                           "warnings": list(rec.warnings)}
+        self.info.extra = {"path": str(self.path), "samples": len(rec), "warnings": list(rec.warnings)}
         self._i = 0
         self._t_open = self.clock()
         self._t_shift = self._t_open - float(rec.t[0])
@@ -76,8 +75,9 @@ class LogSource(Source):
         mag = None
         if rec.mag is not None and np.all(np.isfinite(rec.mag[i])):
             mag = rec.mag[i].copy()
-        return Sample(t=float(rec.t[i]) + self._t_shift, gyr=rec.gyr[i].copy(),
-                      acc=rec.acc[i].copy(), mag=mag, seq=i)
+        return Sample(
+            t=float(rec.t[i]) + self._t_shift, gyr=rec.gyr[i].copy(), acc=rec.acc[i].copy(), mag=mag, seq=i
+        )
 
     def _due(self, i: int) -> float:
         """Clock time at which sample i becomes available."""
@@ -133,7 +133,15 @@ def _speed(text: str) -> float:
     return speed
 
 
-register_scheme(Scheme("log", "source", LogSource, _log_target,
-                       {"speed": Param(_speed), "loop": Param(flag)}, inject=("clock",)))
+register_scheme(
+    Scheme(
+        "log",
+        "source",
+        LogSource,
+        _log_target,
+        {"speed": Param(_speed), "loop": Param(flag)},
+        inject=("clock",),
+    )
+)
 
 __all__ = ["LogSource"]

@@ -37,8 +37,21 @@ __all__ = ["MAX_ELEMENT_BYTES", "MatFile", "read_matfile"]
 #: Largest decompressed element accepted, bytes (a zip bomb stops here).
 MAX_ELEMENT_BYTES = 1 << 30
 
-_MI = {1: "i1", 2: "u1", 3: "i2", 4: "u2", 5: "i4", 6: "u4", 7: "f4", 9: "f8", 12: "i8", 13: "u8",
-       16: "u1", 17: "u2", 18: "u4"}
+_MI = {
+    1: "i1",
+    2: "u1",
+    3: "i2",
+    4: "u2",
+    5: "i4",
+    6: "u4",
+    7: "f4",
+    9: "f8",
+    12: "i8",
+    13: "u8",
+    16: "u1",
+    17: "u2",
+    18: "u4",
+}
 _MI_MATRIX, _MI_COMPRESSED = 14, 15
 _MX = {6: "f8", 7: "f4", 8: "i1", 9: "u1", 10: "i2", 11: "u2", 12: "i4", 13: "u4", 14: "i8", 15: "u8"}
 _MX_CHAR = 4
@@ -100,14 +113,15 @@ def _numeric(buf: bytes, mtype: int, start: int, count: int, order: str, pos: in
     return np.frombuffer(buf, dtype=dt, count=count // dt.itemsize, offset=start)
 
 
-def _text(buf: bytes, mtype: int, start: int, count: int, order: str, dims: tuple, n: int, name: str,
-          pos: int) -> str:
+def _text(
+    buf: bytes, mtype: int, start: int, count: int, order: str, dims: tuple, n: int, name: str, pos: int
+) -> str:
     """A char array as one str, rows joined by newlines (miUTF8/miUTF16 data counts bytes,
     the other types one code per character)."""
     if mtype in (16, 17):
         codec = "utf-8" if mtype == 16 else ("utf-16-le" if order == "<" else "utf-16-be")
         try:
-            text = bytes(buf[start:start + count]).decode(codec)
+            text = bytes(buf[start : start + count]).decode(codec)
         except UnicodeDecodeError:
             raise _Fail(f"variable {name!r}: text is not valid {codec}", pos) from None
         codes = [ord(c) for c in text]
@@ -136,7 +150,7 @@ def _matrix(buf: bytes, start: int, end: int, order: str, out: MatFile) -> None:
     mtype, count, dstart, pos2 = _tag(buf, pos, end, order)
     if mtype not in (1, 2):
         raise _Fail("array name missing", pos)
-    name = bytes(buf[dstart:dstart + count]).decode("latin-1")
+    name = bytes(buf[dstart : dstart + count]).decode("latin-1")
     pos = pos2
     if mx in _MX_NAMES or complex_ or (mx not in _MX and mx != _MX_CHAR):
         out.skipped[name] = "complex" if complex_ else _MX_NAMES.get(mx, f"class {mx}")
@@ -163,7 +177,7 @@ def _elements(buf: bytes, pos: int, end: int, order: str, out: MatFile, depth: i
                 raise _Fail("compressed element inside a compressed element", pos)
             inner = zlib.decompressobj()
             try:
-                data = inner.decompress(buf[start:start + count], MAX_ELEMENT_BYTES)
+                data = inner.decompress(buf[start : start + count], MAX_ELEMENT_BYTES)
             except zlib.error as exc:
                 raise _Fail(f"compressed element is corrupt ({exc})", pos) from None
             if inner.unconsumed_tail:
@@ -205,15 +219,18 @@ def read_matfile(path) -> MatFile:
         raise RecordingError(f"{path}: not a MAT-file ({len(buf)} bytes; the header alone is 128)")
     header = buf[:116].rstrip(b"\x00 ").decode("latin-1")
     if header.startswith("MATLAB 7.3"):
-        raise RecordingError(f"{path}: MATLAB 7.3 (HDF5) files are not supported; save it with "
-                       "save(..., '-v7') in MATLAB")
+        raise RecordingError(
+            f"{path}: MATLAB 7.3 (HDF5) files are not supported; save it with save(..., '-v7') in MATLAB"
+        )
     if buf[126:128] == b"IM":
         order = "<"
     elif buf[126:128] == b"MI":
         order = ">"
     else:
-        raise RecordingError(f"{path}: not a level-5 MAT-file (no endian indicator at byte 126; a "
-                       "level-4 file or another format)")
+        raise RecordingError(
+            f"{path}: not a level-5 MAT-file (no endian indicator at byte 126; a "
+            "level-4 file or another format)"
+        )
     out = MatFile(header=header)
     try:
         _elements(buf, 128, len(buf), order, out, 0)

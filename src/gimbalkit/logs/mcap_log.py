@@ -64,26 +64,30 @@ MSGDEFS = {
         "float64[9] angular_velocity_covariance\n"
         "geometry_msgs/Vector3 linear_acceleration\n"
         "float64[9] linear_acceleration_covariance\n"
-        + _SEP + _HEADER + _SEP + _TIME + _SEP + _QUAT + _SEP + _VEC3
+        + _SEP
+        + _HEADER
+        + _SEP
+        + _TIME
+        + _SEP
+        + _QUAT
+        + _SEP
+        + _VEC3
     ),
     "sensor_msgs/msg/MagneticField": (
         "std_msgs/Header header\n"
         "geometry_msgs/Vector3 magnetic_field\n"
-        "float64[9] magnetic_field_covariance\n"
-        + _SEP + _HEADER + _SEP + _TIME + _SEP + _VEC3
+        "float64[9] magnetic_field_covariance\n" + _SEP + _HEADER + _SEP + _TIME + _SEP + _VEC3
     ),
     "sensor_msgs/msg/JointState": (
         "std_msgs/Header header\n"
         "string[] name\n"
         "float64[] position\n"
         "float64[] velocity\n"
-        "float64[] effort\n"
-        + _SEP + _HEADER + _SEP + _TIME
+        "float64[] effort\n" + _SEP + _HEADER + _SEP + _TIME
     ),
     "geometry_msgs/msg/QuaternionStamped": (
         "std_msgs/Header header\n"
-        "geometry_msgs/Quaternion quaternion\n"
-        + _SEP + _HEADER + _SEP + _TIME + _SEP + _QUAT
+        "geometry_msgs/Quaternion quaternion\n" + _SEP + _HEADER + _SEP + _TIME + _SEP + _QUAT
     ),
 }
 
@@ -127,8 +131,14 @@ class McapRecorder:
     (summary and index); call it on exit (it is idempotent; the context manager does it).
     """
 
-    def __init__(self, path, frame_id: str = "imu", metadata: dict | None = None,
-                 max_queue: int = 100_000, chunk_size: int = 32 * 1024):
+    def __init__(
+        self,
+        path,
+        frame_id: str = "imu",
+        metadata: dict | None = None,
+        max_queue: int = 100_000,
+        chunk_size: int = 32 * 1024,
+    ):
         from mcap_ros2.writer import Writer
 
         self.path = Path(path)
@@ -141,10 +151,13 @@ class McapRecorder:
         self.clock_offset_ns = time.time_ns() - time.monotonic_ns()
         self._fh = self.path.open("wb")
         self._writer = Writer(self._fh, chunk_size=chunk_size)
-        self._schemas = {name: self._writer.register_msgdef(name, text)
-                         for name, text in MSGDEFS.items()}
-        meta = {"format": "gimbalkit-mcap-1", "clock_offset_ns": str(self.clock_offset_ns),
-                "units": "rad/s, m/s^2, tesla (ROS), rad", "world": "ENU"}
+        self._schemas = {name: self._writer.register_msgdef(name, text) for name, text in MSGDEFS.items()}
+        meta = {
+            "format": "gimbalkit-mcap-1",
+            "clock_offset_ns": str(self.clock_offset_ns),
+            "units": "rad/s, m/s^2, tesla (ROS), rad",
+            "world": "ENU",
+        }
         meta.update({str(k): str(v) for k, v in (metadata or {}).items()})
         self._writer.add_metadata("gimbalkit", meta)
         self._queue: collections.deque = collections.deque()
@@ -193,41 +206,70 @@ class McapRecorder:
             ns = self._ns(s.t)
             header = {"stamp": _stamp(ns), "frame_id": self.frame_id}
             g, a = s.gyr, s.acc
-            w.write_message(TOPIC_IMU, self._schemas["sensor_msgs/msg/Imu"], {
-                "header": header,
-                "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
-                "orientation_covariance": _UNKNOWN9,
-                "angular_velocity": {"x": float(g[0]), "y": float(g[1]), "z": float(g[2])},
-                "angular_velocity_covariance": _ZERO9,
-                "linear_acceleration": {"x": float(a[0]), "y": float(a[1]), "z": float(a[2])},
-                "linear_acceleration_covariance": _ZERO9,
-            }, log_time=ns, publish_time=ns, sequence=int(s.seq or 0) & 0xFFFFFFFF)
+            w.write_message(
+                TOPIC_IMU,
+                self._schemas["sensor_msgs/msg/Imu"],
+                {
+                    "header": header,
+                    "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
+                    "orientation_covariance": _UNKNOWN9,
+                    "angular_velocity": {"x": float(g[0]), "y": float(g[1]), "z": float(g[2])},
+                    "angular_velocity_covariance": _ZERO9,
+                    "linear_acceleration": {"x": float(a[0]), "y": float(a[1]), "z": float(a[2])},
+                    "linear_acceleration_covariance": _ZERO9,
+                },
+                log_time=ns,
+                publish_time=ns,
+                sequence=int(s.seq or 0) & 0xFFFFFFFF,
+            )
             if s.mag is not None:
                 m = s.mag
-                w.write_message(TOPIC_MAG, self._schemas["sensor_msgs/msg/MagneticField"], {
-                    "header": header,
-                    # ROS MagneticField is in tesla; gimbalkit works in µT.
-                    "magnetic_field": {"x": float(m[0]) * 1e-6, "y": float(m[1]) * 1e-6,
-                                       "z": float(m[2]) * 1e-6},
-                    "magnetic_field_covariance": _ZERO9,
-                }, log_time=ns, publish_time=ns)
+                w.write_message(
+                    TOPIC_MAG,
+                    self._schemas["sensor_msgs/msg/MagneticField"],
+                    {
+                        "header": header,
+                        # ROS MagneticField is in tesla; gimbalkit works in µT.
+                        "magnetic_field": {
+                            "x": float(m[0]) * 1e-6,
+                            "y": float(m[1]) * 1e-6,
+                            "z": float(m[2]) * 1e-6,
+                        },
+                        "magnetic_field_covariance": _ZERO9,
+                    },
+                    log_time=ns,
+                    publish_time=ns,
+                )
         elif kind == "q":
             _, t, q = item
             ns = self._ns(t)
-            w.write_message(TOPIC_ORIENTATION, self._schemas["geometry_msgs/msg/QuaternionStamped"], {
-                "header": {"stamp": _stamp(ns), "frame_id": "enu"},
-                # ROS orders quaternions x, y, z, w.
-                "quaternion": {"x": q[1], "y": q[2], "z": q[3], "w": q[0]},
-            }, log_time=ns, publish_time=ns)
+            w.write_message(
+                TOPIC_ORIENTATION,
+                self._schemas["geometry_msgs/msg/QuaternionStamped"],
+                {
+                    "header": {"stamp": _stamp(ns), "frame_id": "enu"},
+                    # ROS orders quaternions x, y, z, w.
+                    "quaternion": {"x": q[1], "y": q[2], "z": q[3], "w": q[0]},
+                },
+                log_time=ns,
+                publish_time=ns,
+            )
         else:
             _, t, names, pos, measured = item
             ns = self._ns(t)
-            w.write_message(TOPIC_JOINT_STATES if measured else TOPIC_JOINT_COMMAND,
-                            self._schemas["sensor_msgs/msg/JointState"], {
-                                "header": {"stamp": _stamp(ns), "frame_id": ""},
-                                "name": list(names), "position": list(pos),
-                                "velocity": [], "effort": [],
-                            }, log_time=ns, publish_time=ns)
+            w.write_message(
+                TOPIC_JOINT_STATES if measured else TOPIC_JOINT_COMMAND,
+                self._schemas["sensor_msgs/msg/JointState"],
+                {
+                    "header": {"stamp": _stamp(ns), "frame_id": ""},
+                    "name": list(names),
+                    "position": list(pos),
+                    "velocity": [],
+                    "effort": [],
+                },
+                log_time=ns,
+                publish_time=ns,
+            )
         self.written += 1
 
     def _run(self) -> None:
@@ -259,10 +301,13 @@ class McapRecorder:
         finally:
             self._fh.close()
         if self.error is not None:
-            warnings.warn(f"{self.path}: {self.dropped} messages could not be written: "
-                          f"{self.error!r}", RuntimeWarning, stacklevel=2)
+            warnings.warn(
+                f"{self.path}: {self.dropped} messages could not be written: {self.error!r}",
+                RuntimeWarning,
+                stacklevel=2,
+            )
 
-    def __enter__(self) -> "McapRecorder":
+    def __enter__(self) -> McapRecorder:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -286,8 +331,17 @@ class McapLog:
         True when the file ended mid-record (the cut is reported in ``recording.warnings``).
     """
 
-    def __init__(self, recording, orientation_t, orientation, joint_command_t, joint_command,
-                 joint_names, metadata, truncated):
+    def __init__(
+        self,
+        recording,
+        orientation_t,
+        orientation,
+        joint_command_t,
+        joint_command,
+        joint_names,
+        metadata,
+        truncated,
+    ):
         self.recording = recording
         self.orientation_t = orientation_t
         self.orientation = orientation
@@ -336,7 +390,7 @@ def load_mcap(path) -> McapLog:
         fh.seek(0)
         reader = NonSeekingReader(fh, decoder_factories=[DecoderFactory()], record_size_limit=None)
         try:
-            for schema, channel, message, msg in reader.iter_decoded_messages(log_time_order=False):
+            for schema, channel, _message, msg in reader.iter_decoded_messages(log_time_order=False):
                 # (unordered: an ordered read buffers everything and a cut would lose it all)
                 topic = channel.topic
                 name = schema.name if schema is not None else ""
@@ -372,8 +426,10 @@ def load_mcap(path) -> McapLog:
     try:
         offset = int(metadata.get("clock_offset_ns", "0") or 0)
     except ValueError:
-        raise RecordingError(f"{path}: damaged metadata: clock_offset_ns = "
-                             f"{metadata.get('clock_offset_ns')!r} is not an integer") from None
+        raise RecordingError(
+            f"{path}: damaged metadata: clock_offset_ns = "
+            f"{metadata.get('clock_offset_ns')!r} is not an integer"
+        ) from None
 
     def secs(ns_list):
         # Subtract the offset in integer ns first: float seconds of a wall-clock date
@@ -411,10 +467,22 @@ def load_mcap(path) -> McapLog:
     if not rate > 0:
         rate = rate_from_times(t_s, str(path))
     if truncated:
-        warn.insert(0, f"{path}: log is truncated (cut mid-write: {problem}); replaying the "
-                       f"{len(t_s)} samples up to the cut ({t_s[-1] - t_s[0]:.2f} s)")
-    rec = Recording(t=t_s, gyr=gyr_a, acc=acc_a, mag=mag_a, rate=rate, name=path.stem,
-                    source=str(path), info=metadata.get("source", ""), warnings=warn)
+        warn.insert(
+            0,
+            f"{path}: log is truncated (cut mid-write: {problem}); replaying the "
+            f"{len(t_s)} samples up to the cut ({t_s[-1] - t_s[0]:.2f} s)",
+        )
+    rec = Recording(
+        t=t_s,
+        gyr=gyr_a,
+        acc=acc_a,
+        mag=mag_a,
+        rate=rate,
+        name=path.stem,
+        source=str(path),
+        info=metadata.get("source", ""),
+        warnings=warn,
+    )
     q_t = secs(qt) if qt else np.zeros(0)
     q_a = np.asarray(qs, dtype=np.float64).reshape(-1, 4)
     j_t = secs(jt) if jt else np.zeros(0)
@@ -436,5 +504,15 @@ def read_mcap(path) -> Recording:
     return check_recording(log.recording)
 
 
-__all__ = ["MSGDEFS", "McapLog", "McapRecorder", "TOPIC_IMU", "TOPIC_JOINT_COMMAND",
-           "TOPIC_JOINT_STATES", "TOPIC_MAG", "TOPIC_ORIENTATION", "load_mcap", "read_mcap"]
+__all__ = [
+    "MSGDEFS",
+    "McapLog",
+    "McapRecorder",
+    "TOPIC_IMU",
+    "TOPIC_JOINT_COMMAND",
+    "TOPIC_JOINT_STATES",
+    "TOPIC_MAG",
+    "TOPIC_ORIENTATION",
+    "load_mcap",
+    "read_mcap",
+]

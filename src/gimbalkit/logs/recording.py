@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
 from gimbalkit.errors import LogError
 
 
@@ -100,8 +101,7 @@ def read_recording(path) -> Recording:
         target = READERS[suffix]
     except KeyError:
         raise RecordingError(
-            f"{path}: unknown log format {suffix or '(no suffix)'!r}; "
-            f"known: {', '.join(sorted(READERS))}"
+            f"{path}: unknown log format {suffix or '(no suffix)'!r}; known: {', '.join(sorted(READERS))}"
         ) from None
     if not path.is_file():
         raise RecordingError(f"{path}: no such file")
@@ -118,8 +118,10 @@ def read_text(path: Path) -> str:
     except OSError as exc:
         raise RecordingError(f"{path}: cannot read: {exc.strerror or exc}") from None
     except UnicodeDecodeError as exc:
-        raise RecordingError(f"{path}: not UTF-8 text (byte {exc.start} is 0x{exc.object[exc.start]:02x}); "
-                             "save the file as UTF-8") from None
+        raise RecordingError(
+            f"{path}: not UTF-8 text (byte {exc.start} is 0x{exc.object[exc.start]:02x}); "
+            "save the file as UTF-8"
+        ) from None
 
 
 def rate_from_times(t: np.ndarray, where: str) -> float:
@@ -134,8 +136,9 @@ def rate_from_times(t: np.ndarray, where: str) -> float:
     span = float(t[-1] - t[0])
     if span > 0 and np.isfinite(span):
         return (len(t) - 1) / span
-    raise RecordingError(f"{where}: cannot tell the sample rate: the timestamps do not advance; "
-                         "add a '# rate_hz=...' line")
+    raise RecordingError(
+        f"{where}: cannot tell the sample rate: the timestamps do not advance; add a '# rate_hz=...' line"
+    )
 
 
 def _first(mask: np.ndarray) -> int:
@@ -183,8 +186,9 @@ def saturated_rows(x: np.ndarray, limit: float | None = None, min_run: int = 3) 
     return out
 
 
-def check_recording(rec: Recording, gyr_range: float | None = None,
-                    acc_range: float | None = None) -> Recording:
+def check_recording(
+    rec: Recording, gyr_range: float | None = None, acc_range: float | None = None
+) -> Recording:
     """Validate shapes, lengths and timestamps; note NaN and saturated samples.
 
     Parameters
@@ -250,8 +254,7 @@ def check_recording(rec: Recording, gyr_range: float | None = None,
             )
         if not ok.all():
             rec.warnings.append(
-                f"{where}: reference missing (NaN) in {int((~ok).sum())} of {n} samples; "
-                "they are not scored"
+                f"{where}: reference missing (NaN) in {int((~ok).sum())} of {n} samples; they are not scored"
             )
     if rec.movement is not None and rec.movement.shape != (n,):
         raise RecordingError(
@@ -278,5 +281,4 @@ def check_recording(rec: Recording, gyr_range: float | None = None,
     return rec
 
 
-__all__ = ["READERS", "Recording", "RecordingError", "check_recording", "read_recording",
-           "saturated_rows"]
+__all__ = ["READERS", "Recording", "RecordingError", "check_recording", "read_recording", "saturated_rows"]

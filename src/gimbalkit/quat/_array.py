@@ -34,7 +34,6 @@ from gimbalkit.quat._scalar import (
     to_matrix_s,
 )
 
-
 # --------------------------------------------------------------------------- algebra
 
 
@@ -370,6 +369,7 @@ def _from_matrix_kernel(out, f):
     scale = np.where(o[:, 0] < 0.0, -1.0, 1.0) / np.sqrt(np.einsum("ij,ij->i", o, o))
     o *= scale[:, None]
 
+
 # --------------------------------------------------------------------------- rotation
 
 
@@ -544,6 +544,7 @@ def _angle_kernel(out, p, q):
     ry = pw * qy + px * qz - py * qw - pz * qx
     rz = pw * qz - px * qy + py * qx - pz * qw
     out[..., 0] = 2.0 * np.arctan2(np.sqrt(rx * rx + ry * ry + rz * rz), np.abs(rw))
+
 
 # --------------------------------------------------------------------------- exp / log
 

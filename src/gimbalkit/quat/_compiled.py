@@ -97,8 +97,12 @@ def slerp(q0, q1, t, threshold):
     if lead is None:
         return None
     out = np.empty(lead + (4,))
-    if _ccore.slerp(_rows(q0, lead, 4), _rows(q1, lead, 4), _rows(t[..., None], lead, 1),
-                    float(threshold), out) != _OK:
+    if (
+        _ccore.slerp(
+            _rows(q0, lead, 4), _rows(q1, lead, 4), _rows(t[..., None], lead, 1), float(threshold), out
+        )
+        != _OK
+    ):
         return None
     return out
 
@@ -151,8 +155,9 @@ def to_euler(axes, intrinsic, q, degrees, tolerance):
         return None
     out = np.empty(q.shape[:-1] + (3,))
     unit = _RAD_PER_DEG if degrees else 1.0
-    status, locked = _ccore.to_euler(tuple(axes), bool(intrinsic), np.ascontiguousarray(q),
-                                     float(tolerance), unit, out)
+    status, locked = _ccore.to_euler(
+        tuple(axes), bool(intrinsic), np.ascontiguousarray(q), float(tolerance), unit, out
+    )
     if status != _OK:
         return None
     return out, locked

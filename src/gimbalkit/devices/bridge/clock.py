@@ -90,7 +90,7 @@ def lower_envelope_line(points: list[tuple[float, float]]) -> tuple[float, float
     if len(hull) == 1:
         return 0.0, hull[0][1]
     mean_x = sum(p[0] for p in points) / len(points)
-    for (x1, y1), (x2, y2) in zip(hull, hull[1:]):
+    for (x1, y1), (x2, y2) in zip(hull, hull[1:]):  # noqa: B007 (the segment found is used after the loop)
         if x2 >= mean_x:
             break
     slope = (y2 - y1) / (x2 - x1)
@@ -123,9 +123,14 @@ class DeviceClockMapper:
     requires it.
     """
 
-    def __init__(self, block_s: float = 0.5, window_s: float = 30.0,
-                 min_span_s: float = 1.0, max_drift: float = 0.01,
-                 max_slew: float = 1e-3) -> None:
+    def __init__(
+        self,
+        block_s: float = 0.5,
+        window_s: float = 30.0,
+        min_span_s: float = 1.0,
+        max_drift: float = 0.01,
+        max_slew: float = 1e-3,
+    ) -> None:
         self.block_s = block_s
         self.window_s = window_s
         self.min_span_s = min_span_s
@@ -223,8 +228,7 @@ class DeviceClockMapper:
         if self._last_device is not None:
             allowed = self.max_slew * max(0.0, device_s - self._last_device)
             c = self._correction
-            self._correction = c - allowed if c > allowed else (c + allowed if c < -allowed
-                                                                  else 0.0)
+            self._correction = c - allowed if c > allowed else (c + allowed if c < -allowed else 0.0)
         out = device_s + self._line(device_s) + self._correction
         if out > host_s:
             # Causality: the sample was taken before it arrived.

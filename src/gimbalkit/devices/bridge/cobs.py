@@ -11,6 +11,7 @@ caller (see :mod:`gimbalkit.devices.bridge.protocol`).
 """
 
 from __future__ import annotations
+
 from gimbalkit.errors import ProtocolError
 
 
@@ -34,8 +35,8 @@ def cobs_encode(data: bytes | bytearray | memoryview) -> bytes:
     data = bytes(data)
     out = bytearray()
     block_start = 0  # index in data of the current block's first byte
-    code_pos = 0     # index in out of the current block's code byte
-    out.append(0)    # placeholder for the first code byte
+    code_pos = 0  # index in out of the current block's code byte
+    out.append(0)  # placeholder for the first code byte
     for i, b in enumerate(data):
         if b == 0:
             out[code_pos] = i - block_start + 1
@@ -91,12 +92,11 @@ def cobs_decode(data: bytes | bytearray | memoryview) -> bytes:
         end = i + code
         if end > n:
             raise COBSDecodeError(
-                f"COBS code 0x{code:02x} at offset {i} runs past the end of the "
-                f"{n}-byte frame")
-        block = data[i + 1:end]
+                f"COBS code 0x{code:02x} at offset {i} runs past the end of the {n}-byte frame"
+            )
+        block = data[i + 1 : end]
         if 0 in block:
-            raise COBSDecodeError(
-                f"zero byte at offset {i + 1 + block.index(0)} inside a COBS frame")
+            raise COBSDecodeError(f"zero byte at offset {i + 1 + block.index(0)} inside a COBS frame")
         out += block
         i = end
         # Every block except a full one (0xFF) and the last stands for a trailing zero.

@@ -49,8 +49,7 @@ def crc16_ccitt_false(data: bytes | bytearray | memoryview, crc: int = CRC16_INI
     return crc
 
 
-def crc16_ccitt_false_bitwise(data: bytes | bytearray | memoryview,
-                              crc: int = CRC16_INIT) -> int:
+def crc16_ccitt_false_bitwise(data: bytes | bytearray | memoryview, crc: int = CRC16_INIT) -> int:
     """Bit-at-a-time reference of :func:`crc16_ccitt_false` (slow; for tests and clarity).
 
     Parameters

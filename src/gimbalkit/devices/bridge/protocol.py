@@ -21,9 +21,10 @@ This module is pure: bytes in, typed frames out (and back). It has
 from __future__ import annotations
 
 import struct
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass
 from enum import IntEnum
-from typing import Callable, ClassVar, NamedTuple
+from typing import ClassVar, NamedTuple
 
 from gimbalkit.devices.bridge.cobs import COBSDecodeError, cobs_decode, cobs_encode
 from gimbalkit.devices.bridge.crc import crc16_ccitt_false
@@ -32,10 +33,10 @@ from gimbalkit.errors import ProtocolError
 #: Header byte 0: high nibble 0xA = this protocol, low nibble = version 1.
 MAGIC = 0xA1
 HEADER = struct.Struct("<BBHI")
-HEADER_SIZE = HEADER.size          # 8
+HEADER_SIZE = HEADER.size  # 8
 CRC_SIZE = 2
 MIN_BODY = HEADER_SIZE + CRC_SIZE  # 10: a body shorter than this is "short"
-MAX_PAYLOAD = 22                   # STATUS, the largest payload
+MAX_PAYLOAD = 22  # STATUS, the largest payload
 #: A receiver drops any frame longer than this before the delimiter (PROTOCOL.md, Framing).
 MAX_WIRE_BEFORE_DELIMITER = 64
 
@@ -79,8 +80,9 @@ class FrameError(ProtocolError):
         errors), so a device can acknowledge a bad command; None otherwise.
     """
 
-    def __init__(self, kind: str, message: str, frame_type: int | None = None,
-                 seq: int | None = None) -> None:
+    def __init__(
+        self, kind: str, message: str, frame_type: int | None = None, seq: int | None = None
+    ) -> None:
         super().__init__(f"{kind}: {message}")
         self.kind = kind
         self.frame_type = frame_type
@@ -126,7 +128,7 @@ class Frame:
         return cls._PAYLOAD.size
 
     @classmethod
-    def from_payload(cls, seq: int, t_us: int, payload: bytes) -> "Frame":
+    def from_payload(cls, seq: int, t_us: int, payload: bytes) -> Frame:
         """Build the frame from its header fields and a payload of the right length."""
         return cls(seq=seq, t_us=t_us)
 
@@ -237,18 +239,40 @@ class Info(Frame):
     baud_div100: int = 0
 
     def _fields(self) -> tuple:
-        return (self.chip_id, self.flags, self.rate_hz, self.acc_lsb_per_g,
-                self.gyr_lsb_per_dps_x10, self.mag_lsb_per_ut_x100, self.fw_major,
-                self.fw_minor, self.fw_patch, self.reset_cause, self.baud_div100)
+        return (
+            self.chip_id,
+            self.flags,
+            self.rate_hz,
+            self.acc_lsb_per_g,
+            self.gyr_lsb_per_dps_x10,
+            self.mag_lsb_per_ut_x100,
+            self.fw_major,
+            self.fw_minor,
+            self.fw_patch,
+            self.reset_cause,
+            self.baud_div100,
+        )
 
     @classmethod
     def from_payload(cls, seq, t_us, payload):
-        (chip_id, flags, rate_hz, acc, gyr, mag, fw_major, fw_minor, fw_patch, reset_cause,
-         baud) = cls._PAYLOAD.unpack(payload)
-        return cls(seq=seq, t_us=t_us, chip_id=chip_id, flags=flags, rate_hz=rate_hz,
-                   acc_lsb_per_g=acc, gyr_lsb_per_dps_x10=gyr, mag_lsb_per_ut_x100=mag,
-                   fw_major=fw_major, fw_minor=fw_minor, fw_patch=fw_patch,
-                   reset_cause=reset_cause, baud_div100=baud)
+        (chip_id, flags, rate_hz, acc, gyr, mag, fw_major, fw_minor, fw_patch, reset_cause, baud) = (
+            cls._PAYLOAD.unpack(payload)
+        )
+        return cls(
+            seq=seq,
+            t_us=t_us,
+            chip_id=chip_id,
+            flags=flags,
+            rate_hz=rate_hz,
+            acc_lsb_per_g=acc,
+            gyr_lsb_per_dps_x10=gyr,
+            mag_lsb_per_ut_x100=mag,
+            fw_major=fw_major,
+            fw_minor=fw_minor,
+            fw_patch=fw_patch,
+            reset_cause=reset_cause,
+            baud_div100=baud,
+        )
 
 
 STATUS_SERVOS_PARKED = 0x01
@@ -285,15 +309,30 @@ class Status(Frame):
     twi_recoveries: int = 0
 
     def _fields(self) -> tuple:
-        return (self.twi_errors, self.tx_overruns, self.dropped_samples, self.rx_errors,
-                *self.servo_us, self.flags, self.twi_recoveries)
+        return (
+            self.twi_errors,
+            self.tx_overruns,
+            self.dropped_samples,
+            self.rx_errors,
+            *self.servo_us,
+            self.flags,
+            self.twi_recoveries,
+        )
 
     @classmethod
     def from_payload(cls, seq, t_us, payload):
         v = cls._PAYLOAD.unpack(payload)
-        return cls(seq=seq, t_us=t_us, twi_errors=v[0], tx_overruns=v[1],
-                   dropped_samples=v[2], rx_errors=v[3], servo_us=v[4:6], flags=v[6],
-                   twi_recoveries=v[7])
+        return cls(
+            seq=seq,
+            t_us=t_us,
+            twi_errors=v[0],
+            tx_overruns=v[1],
+            dropped_samples=v[2],
+            rx_errors=v[3],
+            servo_us=v[4:6],
+            flags=v[6],
+            twi_recoveries=v[7],
+        )
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -399,8 +438,8 @@ class UnknownFrame(Frame):
 
 #: type byte -> frame class, for every type this version knows.
 FRAME_CLASSES: dict[int, type[Frame]] = {
-    cls.TYPE: cls for cls in (Sample6, Sample9, Info, Status, Ack, SetRate, RequestInfo,
-                              SetServos, RequestStatus)
+    cls.TYPE: cls
+    for cls in (Sample6, Sample9, Info, Status, Ack, SetRate, RequestInfo, SetServos, RequestStatus)
 }
 
 
@@ -427,8 +466,7 @@ def encode_body(frame_type: int, seq: int, t_us: int, payload: bytes = b"") -> b
         The frame body, ``10 + len(payload)`` bytes.
     """
     if len(payload) > MAX_PAYLOAD:
-        raise ValueError(f"payload of {len(payload)} bytes exceeds the protocol's "
-                         f"{MAX_PAYLOAD}-byte maximum")
+        raise ValueError(f"payload of {len(payload)} bytes exceeds the protocol's {MAX_PAYLOAD}-byte maximum")
     head = HEADER.pack(MAGIC, frame_type, seq & 0xFFFF, t_us & 0xFFFFFFFF) + bytes(payload)
     return head + crc16_ccitt_false(head).to_bytes(2, "little")
 
@@ -460,24 +498,29 @@ def parse_body(body: bytes) -> Frame:
     got = body[-2] | (body[-1] << 8)
     want = crc16_ccitt_false(body[:-2])
     if got != want:
-        raise FrameError("crc", f"CRC 0x{got:04x} in frame, 0x{want:04x} computed "
-                                f"over {n - 2} bytes")
+        raise FrameError("crc", f"CRC 0x{got:04x} in frame, 0x{want:04x} computed over {n - 2} bytes")
     magic, frame_type, seq, t_us = HEADER.unpack_from(body)
     if magic != MAGIC:
-        raise FrameError("magic", f"magic byte 0x{magic:02x}, expected 0x{MAGIC:02x}",
-                         frame_type, seq)
+        raise FrameError("magic", f"magic byte 0x{magic:02x}, expected 0x{MAGIC:02x}", frame_type, seq)
     payload = body[HEADER_SIZE:-2]
     cls = FRAME_CLASSES.get(frame_type)
     if cls is None:
         if len(payload) > MAX_PAYLOAD:
-            raise FrameError("length", f"unknown type 0x{frame_type:02x} with a "
-                                       f"{len(payload)}-byte payload (max {MAX_PAYLOAD})",
-                             frame_type, seq)
+            raise FrameError(
+                "length",
+                f"unknown type 0x{frame_type:02x} with a {len(payload)}-byte payload (max {MAX_PAYLOAD})",
+                frame_type,
+                seq,
+            )
         return UnknownFrame(seq=seq, t_us=t_us, frame_type=frame_type, data=bytes(payload))
     if len(payload) != cls.payload_size():
-        raise FrameError("length", f"type 0x{frame_type:02x} ({cls.__name__}) needs a "
-                                   f"{cls.payload_size()}-byte payload, got {len(payload)}",
-                         frame_type, seq)
+        raise FrameError(
+            "length",
+            f"type 0x{frame_type:02x} ({cls.__name__}) needs a "
+            f"{cls.payload_size()}-byte payload, got {len(payload)}",
+            frame_type,
+            seq,
+        )
     return cls.from_payload(seq, t_us, payload)
 
 
@@ -503,8 +546,9 @@ def decode_frame(wire: bytes | bytearray | memoryview) -> Frame:
     if wire.endswith(b"\x00"):
         wire = wire[:-1]
     if len(wire) > MAX_WIRE_BEFORE_DELIMITER:
-        raise FrameError("long", f"{len(wire)} bytes before the delimiter, over the "
-                                 f"{MAX_WIRE_BEFORE_DELIMITER}-byte limit")
+        raise FrameError(
+            "long", f"{len(wire)} bytes before the delimiter, over the {MAX_WIRE_BEFORE_DELIMITER}-byte limit"
+        )
     try:
         body = cobs_decode(wire)
     except COBSDecodeError as exc:
@@ -628,8 +672,7 @@ class FrameDecoder:
     idle fill, not errors.
     """
 
-    def __init__(self, synced: bool = True,
-                 on_error: Callable[[FrameError], None] | None = None) -> None:
+    def __init__(self, synced: bool = True, on_error: Callable[[FrameError], None] | None = None) -> None:
         self.counters = DecoderCounters()
         self.on_error = on_error
         self.last_error: FrameError | None = None
@@ -680,8 +723,9 @@ class FrameDecoder:
                 continue
             self._buf += data[pos:chunk_end]
             if len(self._buf) > MAX_WIRE_BEFORE_DELIMITER:
-                self._reject(FrameError("long", f"more than {MAX_WIRE_BEFORE_DELIMITER} "
-                                                f"bytes before a delimiter"))
+                self._reject(
+                    FrameError("long", f"more than {MAX_WIRE_BEFORE_DELIMITER} bytes before a delimiter")
+                )
                 self._buf.clear()
                 self._overlong = end < 0
                 if end < 0:
@@ -719,8 +763,7 @@ class FrameDecoder:
             back = (self._last_t_us - frame.t_us) & 0xFFFFFFFF
             if RESET_BACKSTEP_US < back < 0x80000000:
                 reset = True
-        if (self._next_seq is not None and frame.seq == 0 and self._next_seq != 0
-                and isinstance(frame, Info)):
+        if self._next_seq is not None and frame.seq == 0 and self._next_seq != 0 and isinstance(frame, Info):
             # The device's counter starts at 0 at boot, and the boot INFO is its first frame.
             reset = True
         lost = 0

@@ -29,14 +29,14 @@ command.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
 from gimbalkit.devices.registry import Scheme, register_scheme
-from gimbalkit.devices.sink import JointLimits, JointSink
 from gimbalkit.devices.servo_pulse import PulseCalibration, joint_limits_within
+from gimbalkit.devices.sink import JointLimits, JointSink
 from gimbalkit.devices.uri import Param, degrees, integer, listed, number, per_item, word
 from gimbalkit.errors import ConfigError, DeviceError
 
@@ -108,19 +108,25 @@ class BridgeServos(JointSink):
     A joint the servos do not cover gets pulse 0 (its output stays off).
     """
 
-    def __init__(self, source, servos: Sequence[BridgeServo], *,
-                 names: Sequence[str] | None = None,
-                 limits: Sequence[JointLimits] | None = None, safe: str = "park",
-                 timeout: float = 0.25, own_source: bool = False) -> None:
+    def __init__(
+        self,
+        source,
+        servos: Sequence[BridgeServo],
+        *,
+        names: Sequence[str] | None = None,
+        limits: Sequence[JointLimits] | None = None,
+        safe: str = "park",
+        timeout: float = 0.25,
+        own_source: bool = False,
+    ) -> None:
         self.source = source
         self.servos = tuple(servos)
         if not 1 <= len(self.servos) <= 2:
-            raise ValueError(f"the bridge board has two servo outputs; got {len(self.servos)} "
-                             f"servos")
+            raise ValueError(f"the bridge board has two servo outputs; got {len(self.servos)} servos")
         outputs = [s.output for s in self.servos]
         if len(set(outputs)) != len(outputs):
             raise ValueError(f"bridge servos: outputs {outputs} repeat")
-        self.names = tuple(names) if names is not None else ("pan", "tilt")[:len(self.servos)]
+        self.names = tuple(names) if names is not None else ("pan", "tilt")[: len(self.servos)]
         if len(self.names) != len(self.servos):
             raise ValueError(f"{len(self.names)} joint names for {len(self.servos)} servos")
         self.limits = joint_limits_within(self.names, self.servos, limits)
@@ -136,7 +142,7 @@ class BridgeServos(JointSink):
         self.clamped = 0
         self._open = False
 
-    def open(self) -> "BridgeServos":
+    def open(self) -> BridgeServos:
         """Open the source when the sink owns it; the outputs stay as they are."""
         if not self._open:
             if self.own_source:
@@ -211,11 +217,20 @@ class BridgeServos(JointSink):
                 self.source.close()
 
 
-def bridge_servos(port: str | None = None, *, source=None, names: Sequence[str] | None = None,
-                  limits: Sequence[JointLimits] | None = None, min_us=FIRMWARE_MIN_US,
-                  max_us=FIRMWARE_MAX_US, travel=math.pi, park_us=FIRMWARE_SAFE_US,
-                  safe: str = "park", baud: int = 1_000_000,
-                  timeout: float = 0.25) -> BridgeServos:
+def bridge_servos(
+    port: str | None = None,
+    *,
+    source=None,
+    names: Sequence[str] | None = None,
+    limits: Sequence[JointLimits] | None = None,
+    min_us=FIRMWARE_MIN_US,
+    max_us=FIRMWARE_MAX_US,
+    travel=math.pi,
+    park_us=FIRMWARE_SAFE_US,
+    safe: str = "park",
+    baud: int = 1_000_000,
+    timeout: float = 0.25,
+) -> BridgeServos:
     """Build (unopened) :class:`BridgeServos` on the bridge board's PWM outputs.
 
     Per-output parameters take one value for both outputs or one per output.
@@ -252,28 +267,49 @@ def bridge_servos(port: str | None = None, *, source=None, names: Sequence[str] 
     n = len(names) if names is not None else 2
     if not 1 <= n <= 2:
         raise ConfigError(f"{n} joints named; the board has two outputs")
-    servos = [BridgeServo(i, float(lo), float(hi), -t / 2, t / 2, p) for i, (lo, hi, t, p)
-              in enumerate(zip(per_item(min_us, n, "min_us"), per_item(max_us, n, "max_us"),
-                               per_item(travel, n, "range_deg"),
-                               per_item(park_us, n, "park_us")))]
+    servos = [
+        BridgeServo(i, float(lo), float(hi), -t / 2, t / 2, p)
+        for i, (lo, hi, t, p) in enumerate(
+            zip(
+                per_item(min_us, n, "min_us"),
+                per_item(max_us, n, "max_us"),
+                per_item(travel, n, "range_deg"),
+                per_item(park_us, n, "park_us"),
+            )
+        )
+    ]
     own = bool(port)
     if own:
         from gimbalkit.devices.bridge.source import BridgeSource
 
         source = BridgeSource(port, baud)
     elif source is None or not hasattr(source, "set_servos"):
-        raise ConfigError("'bridge:' without a port needs the bridge board's open "
-                          "BridgeSource (source.uri = serial:PORT)")
-    return BridgeServos(source, servos, names=names, limits=limits, safe=safe,
-                        timeout=timeout, own_source=own)
+        raise ConfigError(
+            "'bridge:' without a port needs the bridge board's open BridgeSource (source.uri = serial:PORT)"
+        )
+    return BridgeServos(
+        source, servos, names=names, limits=limits, safe=safe, timeout=timeout, own_source=own
+    )
 
 
-register_scheme(Scheme(
-    "bridge", "sink", bridge_servos, lambda target: {"port": target or None},
-    {"names": Param(listed(word)), "min_us": Param(listed(number)),
-     "max_us": Param(listed(number)), "range_deg": Param(listed(degrees), "travel"),
-     "park_us": Param(listed(number)), "safe": Param(word), "baud": Param(integer),
-     "timeout": Param(number)},
-    inject=("source", "limits", "names")))
+register_scheme(
+    Scheme(
+        "bridge",
+        "sink",
+        bridge_servos,
+        lambda target: {"port": target or None},
+        {
+            "names": Param(listed(word)),
+            "min_us": Param(listed(number)),
+            "max_us": Param(listed(number)),
+            "range_deg": Param(listed(degrees), "travel"),
+            "park_us": Param(listed(number)),
+            "safe": Param(word),
+            "baud": Param(integer),
+            "timeout": Param(number),
+        },
+        inject=("source", "limits", "names"),
+    )
+)
 
 __all__ = ["BridgeServo", "BridgeServoError", "BridgeServos", "bridge_servos"]

@@ -32,19 +32,33 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
-from gimbalkit.devices.bridge.protocol import (
-    Ack, AckResult, FrameDecoder, FrameType, Info, INFO_HAS_MAG, INFO_HAS_SERVOS,
-    INFO_SENSOR_FAULT, Received, RequestInfo, RequestStatus, Sample6, Sample9, SetRate,
-    SetServos, Status, encode_frame,
-)
 from gimbalkit.devices.bridge.clock import ClockUnwrapper, DeviceClockMapper
-from gimbalkit.devices.sample import Sample
+from gimbalkit.devices.bridge.protocol import (
+    INFO_HAS_MAG,
+    INFO_HAS_SERVOS,
+    INFO_SENSOR_FAULT,
+    Ack,
+    AckResult,
+    FrameDecoder,
+    FrameType,
+    Info,
+    Received,
+    RequestInfo,
+    RequestStatus,
+    Sample6,
+    Sample9,
+    SetRate,
+    SetServos,
+    Status,
+    encode_frame,
+)
 from gimbalkit.devices.registry import Scheme, register_scheme
+from gimbalkit.devices.sample import Sample
 from gimbalkit.devices.serial_port import SerialStreamSource, port_target
 from gimbalkit.devices.uri import Param, flag, integer, number
 from gimbalkit.errors import DeviceError
@@ -116,19 +130,21 @@ def scales_from_info(info: Info) -> Scales:
         When the accelerometer or gyroscope scale is 0 (no usable sensor).
     """
     if info.acc_lsb_per_g == 0 or info.gyr_lsb_per_dps_x10 == 0:
-        raise ValueError(f"INFO reports acc_lsb_per_g={info.acc_lsb_per_g}, "
-                         f"gyr_lsb_per_dps_x10={info.gyr_lsb_per_dps_x10}: 0 means no "
-                         f"usable sensor (chip_id 0x{info.chip_id:02x}, flags "
-                         f"0x{info.flags:02x})")
+        raise ValueError(
+            f"INFO reports acc_lsb_per_g={info.acc_lsb_per_g}, "
+            f"gyr_lsb_per_dps_x10={info.gyr_lsb_per_dps_x10}: 0 means no "
+            f"usable sensor (chip_id 0x{info.chip_id:02x}, flags "
+            f"0x{info.flags:02x})"
+        )
     mag = None
     if info.flags & INFO_HAS_MAG and info.mag_lsb_per_ut_x100:
         mag = 100.0 / info.mag_lsb_per_ut_x100
-    return Scales(acc=STANDARD_GRAVITY / info.acc_lsb_per_g,
-                  gyr=10.0 * DEG / info.gyr_lsb_per_dps_x10, mag=mag)
+    return Scales(
+        acc=STANDARD_GRAVITY / info.acc_lsb_per_g, gyr=10.0 * DEG / info.gyr_lsb_per_dps_x10, mag=mag
+    )
 
 
-def sample_from_frame(frame: Sample6 | Sample9, scales: Scales, t: float,
-                      seq: int | None = None) -> Sample:
+def sample_from_frame(frame: Sample6 | Sample9, scales: Scales, t: float, seq: int | None = None) -> Sample:
     """Scale a raw sample frame to a :class:`Sample` in SI units (sensor frame).
 
     Parameters
@@ -155,8 +171,7 @@ def sample_from_frame(frame: Sample6 | Sample9, scales: Scales, t: float,
     if isinstance(frame, Sample9) and scales.mag is not None:
         m = scales.mag
         mag = np.array((frame.mag[0] * m, frame.mag[1] * m, frame.mag[2] * m))
-    return Sample(t=t, gyr=gyr, acc=acc, mag=mag, temp=frame.temp / 340.0 + 36.53,
-                  seq=seq)
+    return Sample(t=t, gyr=gyr, acc=acc, mag=mag, temp=frame.temp / 340.0 + 36.53, seq=seq)
 
 
 def source_info_from(info: Info, port: str) -> dict:
@@ -222,14 +237,27 @@ class BridgeSource(SerialStreamSource):
     #: A command whose ACK has not come after this long is sent again.
     RETRY_INTERVAL_S = 0.25
 
-    def __init__(self, port: str, baud: int = 1_000_000, *, rate_hz: int | None = None,
-                 info_timeout: float = 3.0, reconnect: bool = True,
-                 reconnect_interval: float = 0.2, command_timeout: float = 1.0,
-                 serial_factory: Callable | None = None,
-                 clock: Callable[[], float] = time.monotonic) -> None:
-        super().__init__(port, baud, reconnect=reconnect,
-                         reconnect_interval=reconnect_interval,
-                         serial_factory=serial_factory, clock=clock)
+    def __init__(
+        self,
+        port: str,
+        baud: int = 1_000_000,
+        *,
+        rate_hz: int | None = None,
+        info_timeout: float = 3.0,
+        reconnect: bool = True,
+        reconnect_interval: float = 0.2,
+        command_timeout: float = 1.0,
+        serial_factory: Callable | None = None,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        super().__init__(
+            port,
+            baud,
+            reconnect=reconnect,
+            reconnect_interval=reconnect_interval,
+            serial_factory=serial_factory,
+            clock=clock,
+        )
         self.rate_hz = rate_hz
         self.info_timeout = info_timeout
         self.command_timeout = command_timeout
@@ -253,7 +281,7 @@ class BridgeSource(SerialStreamSource):
 
     # ------------------------------------------------------------------ lifecycle
 
-    def open(self) -> "BridgeSource":
+    def open(self) -> BridgeSource:
         """Open the port, resynchronise, wait for INFO, and set the rate if asked.
 
         Raises
@@ -302,7 +330,8 @@ class BridgeSource(SerialStreamSource):
                     f"{self.port}: no INFO frame from the bridge board within {timeout:g} s "
                     f"({c.bytes} bytes received, {c.frames} valid frames, {c.rejected} "
                     f"rejected; last error: {self.decoder.last_error}). Is it a gimbalkit "
-                    f"bridge running at {self.baud} baud?")
+                    f"bridge running at {self.baud} baud?"
+                )
             if now >= next_request and self._ser is not None:
                 # A board that did not reset on open (or whose boot INFO was lost) answers
                 # this. One still in its bootloader takes the bytes as a bad sync and
@@ -398,17 +427,14 @@ class BridgeSource(SerialStreamSource):
 
     def _send(self, frame) -> None:
         if self._ser is None:
-            raise BridgeError(f"{self.port}: cannot send {type(frame).__name__}: the port "
-                              f"is not connected")
+            raise BridgeError(f"{self.port}: cannot send {type(frame).__name__}: the port is not connected")
         try:
             self._ser.write(encode_frame(frame))
         except Exception as exc:
             self._lost_port(exc)
-            raise BridgeError(f"{self.port}: sending {type(frame).__name__} failed: "
-                              f"{exc}") from exc
+            raise BridgeError(f"{self.port}: sending {type(frame).__name__} failed: {exc}") from exc
 
-    def _command(self, make: Callable[[int], object], timeout: float | None,
-                 then: str | None = None) -> Ack:
+    def _command(self, make: Callable[[int], object], timeout: float | None, then: str | None = None) -> Ack:
         """Send the frame ``make(seq)`` builds and wait for its ACK (and INFO/STATUS).
 
         Every command is idempotent, so a command whose ACK does not come within the
@@ -430,7 +456,8 @@ class BridgeSource(SerialStreamSource):
                 f = sent[0]
                 raise BridgeTimeoutError(
                     f"{self.port}: no ACK to {FrameType(f.TYPE).name} (sent {len(sent)} "
-                    f"times, seq {', '.join(str(x.seq) for x in sent)}) within {timeout:g} s")
+                    f"times, seq {', '.join(str(x.seq) for x in sent)}) within {timeout:g} s"
+                )
             if now >= next_send:
                 frame = make(self._next_seq())
                 self._send(frame)
@@ -448,8 +475,10 @@ class BridgeSource(SerialStreamSource):
                 why = AckResult(ack.result).name.lower().replace("_", " ")
             except ValueError:
                 why = "unknown result"
-            raise BridgeCommandError(f"{self.port}: device rejected {name} (seq "
-                                     f"{ack.cmd_seq}): {why} (ACK result {ack.result})", ack)
+            raise BridgeCommandError(
+                f"{self.port}: device rejected {name} (seq {ack.cmd_seq}): {why} (ACK result {ack.result})",
+                ack,
+            )
         if then is not None:
             counter = "_info_count" if then == "INFO" else "_status_count"
             before = info0 if then == "INFO" else status0
@@ -458,8 +487,9 @@ class BridgeSource(SerialStreamSource):
             while getattr(self, counter) == before:
                 now = self._clock()
                 if now >= deadline:
-                    raise BridgeTimeoutError(f"{self.port}: {name} acknowledged but no "
-                                             f"{then} followed within {timeout:g} s")
+                    raise BridgeTimeoutError(
+                        f"{self.port}: {name} acknowledged but no {then} followed within {timeout:g} s"
+                    )
                 if now >= next_send:
                     self._send(again(seq=self._next_seq()))
                     next_send = now + interval
@@ -500,8 +530,7 @@ class BridgeSource(SerialStreamSource):
         self._command(lambda seq: RequestStatus(seq=seq), timeout, "STATUS")
         return self.device_status
 
-    def set_servos(self, pulse0_us: int, pulse1_us: int,
-                   timeout: float | None = None) -> Ack:
+    def set_servos(self, pulse0_us: int, pulse1_us: int, timeout: float | None = None) -> Ack:
         """Set both servo outputs' pulse widths, µs (0 turns an output off).
 
         Returns
@@ -516,8 +545,18 @@ class BridgeSource(SerialStreamSource):
         return self._command(lambda seq: SetServos(seq=seq, pulse_us=pulses), timeout)
 
 
-register_scheme(Scheme(
-    "serial", "source", BridgeSource, port_target("serial", "baud=1000000"),
-    {"baud": Param(integer), "rate": Param(integer, "rate_hz"),
-     "info_timeout": Param(number), "reconnect": Param(flag)},
-    inject=("serial_factory", "clock")))
+register_scheme(
+    Scheme(
+        "serial",
+        "source",
+        BridgeSource,
+        port_target("serial", "baud=1000000"),
+        {
+            "baud": Param(integer),
+            "rate": Param(integer, "rate_hz"),
+            "info_timeout": Param(number),
+            "reconnect": Param(flag),
+        },
+        inject=("serial_factory", "clock"),
+    )
+)

@@ -14,28 +14,65 @@ from __future__ import annotations
 import math
 import termios
 import threading
+from collections.abc import Iterable, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Iterable, Mapping, Sequence
 
 import dynamixel_sdk as _sdk
 
-from gimbalkit.devices.dynamixel.control_table import (MODELS, OPERATING_MODES, Register,
-                                                       ServoModel, describe_model,
-                                                       model_by_number, to_signed, to_unsigned)
+from gimbalkit.devices.dynamixel.control_table import (
+    MODELS,
+    OPERATING_MODES,
+    Register,
+    ServoModel,
+    describe_model,
+    model_by_number,
+    to_signed,
+    to_unsigned,
+)
 from gimbalkit.devices.dynamixel.errors import (
-    ALERT_BIT, AX_HARDWARE_MASK, AX_STATUS_BITS, COMM_NOT_AVAILABLE, COMM_RX_CORRUPT,
-    COMM_RX_FAIL, COMM_RX_TIMEOUT, COMM_SUCCESS, COMM_TX_FAIL, RESULT_NAMES,
-    DynamixelCommError, DynamixelError, DynamixelHardwareError, DynamixelModelError,
-    DynamixelStatusError, hardware_fault_names)
+    ALERT_BIT,
+    AX_HARDWARE_MASK,
+    AX_STATUS_BITS,
+    COMM_NOT_AVAILABLE,
+    COMM_RX_CORRUPT,
+    COMM_RX_FAIL,
+    COMM_RX_TIMEOUT,
+    COMM_SUCCESS,
+    COMM_TX_FAIL,
+    RESULT_NAMES,
+    DynamixelCommError,
+    DynamixelError,
+    DynamixelHardwareError,
+    DynamixelModelError,
+    DynamixelStatusError,
+    hardware_fault_names,
+)
 
 #: What a vanished or broken port raises from inside the SDK (pyserial's SerialException
 #: is an OSError; termios.error comes from tcflush on a port whose device is gone).
 _PORT_ERRORS = (OSError, termios.error)
 
 #: Baud rates the SDK's PortHandler.setBaudRate accepts (anything else returns False).
-SDK_BAUDS = (9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 576000, 921600,
-             1000000, 1152000, 2000000, 2500000, 3000000, 3500000, 4000000)
+SDK_BAUDS = (
+    9600,
+    19200,
+    38400,
+    57600,
+    115200,
+    230400,
+    460800,
+    500000,
+    576000,
+    921600,
+    1000000,
+    1152000,
+    2000000,
+    2500000,
+    3000000,
+    3500000,
+    4000000,
+)
 
 
 @dataclass
@@ -153,6 +190,7 @@ def _port_handler_class():
 
 # ------------------------------------------------------------------------- bus ---
 
+
 class DynamixelBus:
     """One serial port with Dynamixel servos of one protocol, over the real SDK.
 
@@ -190,15 +228,23 @@ class DynamixelBus:
     (the SDK marks the port busy between a packet and its reply, ``is_using``).
     """
 
-    def __init__(self, port: str, *, baud: int = 1_000_000, protocol: float = 2.0,
-                 read_method: str | None = None, latency_ms: float | None = None,
-                 port_handler=None) -> None:
+    def __init__(
+        self,
+        port: str,
+        *,
+        baud: int = 1_000_000,
+        protocol: float = 2.0,
+        read_method: str | None = None,
+        latency_ms: float | None = None,
+        port_handler=None,
+    ) -> None:
         protocol = float(protocol)
         if protocol not in (1.0, 2.0):
             raise ValueError(f"Dynamixel protocol must be 1.0 or 2.0, got {protocol}")
         if int(baud) not in SDK_BAUDS:
-            raise ValueError(f"baud {baud} is not one the dynamixel-sdk accepts: "
-                             f"{', '.join(map(str, SDK_BAUDS))}")
+            raise ValueError(
+                f"baud {baud} is not one the dynamixel-sdk accepts: {', '.join(map(str, SDK_BAUDS))}"
+            )
         read_method = read_method or ("sync" if protocol == 2.0 else "each")
         if read_method not in ("sync", "bulk", "each"):
             raise ValueError(f"read_method must be 'sync', 'bulk' or 'each', got {read_method!r}")
@@ -212,8 +258,9 @@ class DynamixelBus:
             raise ValueError(f"latency_ms must be finite and >= 0, got {latency_ms}")
         self.latency_ms = latency_ms
         if port_handler is None:
-            port_handler = (_sdk.PortHandler(port) if latency_ms is None
-                            else _port_handler_class()(port, latency_ms))
+            port_handler = (
+                _sdk.PortHandler(port) if latency_ms is None else _port_handler_class()(port, latency_ms)
+            )
         self._port = port_handler
         self._ph = _sdk.PacketHandler(protocol)
         self._lock = threading.RLock()
@@ -226,7 +273,7 @@ class DynamixelBus:
 
     # -- lifecycle ------------------------------------------------------------------
 
-    def open(self) -> "DynamixelBus":
+    def open(self) -> DynamixelBus:
         """Open the port at :attr:`baud`; returns ``self``."""
         with self._lock:
             if self._is_open:
@@ -236,8 +283,7 @@ class DynamixelBus:
             except Exception as exc:  # serial.SerialException, OSError
                 raise DynamixelError(None, f"open {self.port_name}", str(exc)) from exc
             if not ok:
-                raise DynamixelError(None, f"open {self.port_name}",
-                                     f"the SDK refused baud {self.baud}")
+                raise DynamixelError(None, f"open {self.port_name}", f"the SDK refused baud {self.baud}")
             self._is_open = True
         return self
 
@@ -256,7 +302,7 @@ class DynamixelBus:
         """True between :meth:`open` and :meth:`close`."""
         return self._is_open
 
-    def __enter__(self) -> "DynamixelBus":
+    def __enter__(self) -> DynamixelBus:
         return self.open()
 
     def __exit__(self, *exc) -> None:
@@ -279,15 +325,15 @@ class DynamixelBus:
                 self._port.is_using = False
                 first = None
                 for sid in servo_ids:
-                    err = DynamixelCommError(sid, operation, f"port I/O error on "
-                                             f"{self.port_name}: {exc}", result=COMM_TX_FAIL)
+                    err = DynamixelCommError(
+                        sid, operation, f"port I/O error on {self.port_name}: {exc}", result=COMM_TX_FAIL
+                    )
                     c = self._counts(sid)
                     c.comm += 1
                     c.consecutive += 1
                     c.last = str(err)
                     first = first or err
-                raise (first or DynamixelCommError(None, operation, str(exc),
-                                                   result=COMM_TX_FAIL)) from exc
+                raise (first or DynamixelCommError(None, operation, str(exc), result=COMM_TX_FAIL)) from exc
             except BaseException:
                 self._port.is_using = False
                 raise
@@ -304,7 +350,7 @@ class DynamixelBus:
     def _comm_error(self, servo_id: int | None, operation: str, result: int) -> DynamixelCommError:
         text = f"{self._ph.getTxRxResult(result)} ({RESULT_NAMES.get(result, result)})"
         exc = DynamixelCommError(servo_id, operation, text, result=result)
-        for sid in ([servo_id] if servo_id is not None else list(self.models)):
+        for sid in [servo_id] if servo_id is not None else list(self.models):
             c = self._counts(sid)
             if result == COMM_RX_TIMEOUT:
                 c.timeouts += 1
@@ -316,8 +362,9 @@ class DynamixelBus:
             c.last = str(exc)
         return exc
 
-    def _status_problem(self, servo_id: int, operation: str, error: int,
-                        address: int | None = None) -> DynamixelError | None:
+    def _status_problem(
+        self, servo_id: int, operation: str, error: int, address: int | None = None
+    ) -> DynamixelError | None:
         """Turn a status error byte into an exception (counted), or None when clean.
 
         A hardware alert (2.0 bit 0x80) triggers a read of Hardware Error Status
@@ -332,8 +379,7 @@ class DynamixelBus:
                 text = self._ph.getRxPacketError(number)
                 if number == 7 and address is not None and address < 64:
                     text += " (EEPROM items, address < 64, are writable only with torque off)"
-                exc = DynamixelStatusError(servo_id, operation, f"{text} (error {number})",
-                                           error=error)
+                exc = DynamixelStatusError(servo_id, operation, f"{text} (error {number})", error=error)
                 c.status += 1
                 c.consecutive += 1
                 c.last = str(exc)
@@ -342,16 +388,18 @@ class DynamixelBus:
             c.hardware += 1
             c.hardware_status = bits
             faults = hardware_fault_names(bits, 2.0)
-            text = (f"hardware alert, Hardware Error Status 0x{bits:02X} "
-                    f"({', '.join(faults) or 'no bits set'}); reboot the servo to clear it")
+            text = (
+                f"hardware alert, Hardware Error Status 0x{bits:02X} "
+                f"({', '.join(faults) or 'no bits set'}); reboot the servo to clear it"
+            )
         else:
             hw = error & AX_HARDWARE_MASK
             other = error & ~AX_HARDWARE_MASK
             if other:
                 names = [n for b, n in sorted(AX_STATUS_BITS.items()) if other & (1 << b)]
-                exc = DynamixelStatusError(servo_id, operation,
-                                           f"status error 0x{error:02X} ({', '.join(names)})",
-                                           error=error)
+                exc = DynamixelStatusError(
+                    servo_id, operation, f"status error 0x{error:02X} ({', '.join(names)})", error=error
+                )
                 c.status += 1
                 c.consecutive += 1
                 c.last = str(exc)
@@ -361,8 +409,9 @@ class DynamixelBus:
             c.hardware_status = bits
             faults = hardware_fault_names(bits, 1.0)
             text = f"hardware error 0x{bits:02X} ({', '.join(faults)})"
-        exc = DynamixelHardwareError(servo_id, operation, text, hardware_status=bits,
-                                     faults=faults, error=error)
+        exc = DynamixelHardwareError(
+            servo_id, operation, text, hardware_status=bits, faults=faults, error=error
+        )
         c.last = str(exc)
         return exc
 
@@ -391,8 +440,9 @@ class DynamixelBus:
             number, result, error = self._ph.ping(self._port, servo_id)
             if result != COMM_SUCCESS:
                 raise self._comm_error(servo_id, "ping", result)
-            exc = self._status_problem(servo_id, "ping", error & ~ALERT_BIT
-                                       if self.protocol == 2.0 else error & ~AX_HARDWARE_MASK)
+            exc = self._status_problem(
+                servo_id, "ping", error & ~ALERT_BIT if self.protocol == 2.0 else error & ~AX_HARDWARE_MASK
+            )
             if exc is not None:
                 raise exc
             self._ok(servo_id)
@@ -424,16 +474,19 @@ class DynamixelBus:
             want_number = want.number if want else int(expected)
             if number != want_number:
                 raise DynamixelModelError(
-                    servo_id, "model check",
-                    f"found model {describe_model(number)}, expected {describe_model(want_number)}")
+                    servo_id,
+                    "model check",
+                    f"found model {describe_model(number)}, expected {describe_model(want_number)}",
+                )
         model = model_by_number(number)
-        supported = [f"{m.name} ({m.number})" for m in MODELS.values()
-                     if m.protocol == self.protocol]
+        supported = [f"{m.name} ({m.number})" for m in MODELS.values() if m.protocol == self.protocol]
         if model is None or model.protocol != self.protocol:
             raise DynamixelModelError(
-                servo_id, "model check",
+                servo_id,
+                "model check",
                 f"found model {describe_model(number)}, expected one of {', '.join(supported)} "
-                f"on Protocol {self.protocol}")
+                f"on Protocol {self.protocol}",
+            )
         self.models[servo_id] = model
         return model
 
@@ -465,8 +518,11 @@ class DynamixelBus:
             if not error:
                 result = COMM_RX_CORRUPT
             return 0, result, error
-        return (int.from_bytes(bytes(data[:reg.size]), "little") if result == COMM_SUCCESS
-                else 0), result, error
+        return (
+            (int.from_bytes(bytes(data[: reg.size]), "little") if result == COMM_SUCCESS else 0),
+            result,
+            error,
+        )
 
     def write(self, servo_id: int, item: str, value: int) -> None:
         """Write ``value`` (signed allowed where the item is signed) to ``item``, waiting
@@ -475,8 +531,7 @@ class DynamixelBus:
         reg = self._model_of(servo_id).register(item)
         op = f"write {item} = {value}"
         raw = to_unsigned(int(value), reg.size)
-        fn = {1: self._ph.write1ByteTxRx, 2: self._ph.write2ByteTxRx,
-              4: self._ph.write4ByteTxRx}[reg.size]
+        fn = {1: self._ph.write1ByteTxRx, 2: self._ph.write2ByteTxRx, 4: self._ph.write4ByteTxRx}[reg.size]
         with self._exchange([servo_id], op):
             result, error = fn(self._port, servo_id, reg.address, raw)
             if result != COMM_SUCCESS:
@@ -496,8 +551,9 @@ class DynamixelBus:
     def _hardware_status_unlocked(self, servo_id: int) -> int:
         if self.protocol != 2.0:
             return 0
-        value, result, _ = self._ph.read1ByteTxRx(self._port, servo_id,
-                                                  MODELS["xl430"].register("hardware_error_status").address)
+        value, result, _ = self._ph.read1ByteTxRx(
+            self._port, servo_id, MODELS["xl430"].register("hardware_error_status").address
+        )
         return value if result == COMM_SUCCESS else 0
 
     def hardware_error_status(self, servo_id: int) -> int:
@@ -518,17 +574,20 @@ class DynamixelBus:
         It is an EEPROM item: the servo refuses it while torque is on (error 7 access).
         """
         if self.protocol != 2.0:
-            raise DynamixelError(servo_id, "set operating mode",
-                                 "Protocol 1.0 servos have no Operating Mode item "
-                                 "(AX joint/wheel mode is set by the angle limits)")
+            raise DynamixelError(
+                servo_id,
+                "set operating mode",
+                "Protocol 1.0 servos have no Operating Mode item "
+                "(AX joint/wheel mode is set by the angle limits)",
+            )
         value = OPERATING_MODES[mode] if isinstance(mode, str) else int(mode)
         if value not in OPERATING_MODES.values():
-            raise ValueError(f"servo {servo_id}: operating mode {mode!r} is not one of "
-                             f"{OPERATING_MODES}")
+            raise ValueError(f"servo {servo_id}: operating mode {mode!r} is not one of {OPERATING_MODES}")
         self.write(servo_id, "operating_mode", value)
 
-    def set_profile(self, servo_id: int, velocity: int | None = None,
-                    acceleration: int | None = None) -> None:
+    def set_profile(
+        self, servo_id: int, velocity: int | None = None, acceleration: int | None = None
+    ) -> None:
         """Motion profile in register units (see :func:`profile_units` for SI).
 
         X series: Profile Velocity (0.229 rpm, 0 unlimited) and Profile Acceleration
@@ -542,8 +601,7 @@ class DynamixelBus:
                 self.write(servo_id, "profile_velocity", velocity)
         else:
             if acceleration not in (None, 0):
-                raise DynamixelError(servo_id, "set profile",
-                                     "the AX-12A has no acceleration profile")
+                raise DynamixelError(servo_id, "set profile", "the AX-12A has no acceleration profile")
             if velocity is not None:
                 self.write(servo_id, "moving_speed", velocity)
 
@@ -579,7 +637,8 @@ class DynamixelBus:
             group = self._sync_write.get(key)
             if group is None:
                 group = self._sync_write[key] = _sdk.GroupSyncWrite(
-                    self._port, self._ph, reg.address, reg.size)
+                    self._port, self._ph, reg.address, reg.size
+                )
             group.clearParam()
             for sid, ticks in goals.items():
                 raw = to_unsigned(int(ticks), reg.size)

@@ -7,8 +7,8 @@ Protocol 1.0 (ROBOTIS e-manual control tables of each model).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Mapping
 
 import numpy as np
 
@@ -66,8 +66,9 @@ class ServoModel:
         try:
             return self.registers[name]
         except KeyError:
-            raise KeyError(f"{self.name} has no control-table item {name!r}; "
-                           f"known: {', '.join(sorted(self.registers))}") from None
+            raise KeyError(
+                f"{self.name} has no control-table item {name!r}; known: {', '.join(sorted(self.registers))}"
+            ) from None
 
 
 # X series control table, Protocol 2.0 (ROBOTIS e-manual, XL430-W250 / XM430-W350).
@@ -109,12 +110,11 @@ _AX_REGISTERS = {
 
 #: Supported servo models by key.
 MODELS: dict[str, ServoModel] = {
-    "xl430": ServoModel("xl430", "XL430-W250", 1060, 2.0, 4096.0, 2048, (0, 4095), 0.229,
-                        _X_REGISTERS),
-    "xm430": ServoModel("xm430", "XM430-W350", 1020, 2.0, 4096.0, 2048, (0, 4095), 0.229,
-                        _X_REGISTERS),
-    "ax12": ServoModel("ax12", "AX-12A", 12, 1.0, 1024.0 * 360.0 / 300.0, 512, (0, 1023),
-                       0.111, _AX_REGISTERS),
+    "xl430": ServoModel("xl430", "XL430-W250", 1060, 2.0, 4096.0, 2048, (0, 4095), 0.229, _X_REGISTERS),
+    "xm430": ServoModel("xm430", "XM430-W350", 1020, 2.0, 4096.0, 2048, (0, 4095), 0.229, _X_REGISTERS),
+    "ax12": ServoModel(
+        "ax12", "AX-12A", 12, 1.0, 1024.0 * 360.0 / 300.0, 512, (0, 1023), 0.111, _AX_REGISTERS
+    ),
 }
 _BY_NUMBER = {m.number: m for m in MODELS.values()}
 
@@ -149,8 +149,9 @@ def to_unsigned(value: int, size: int) -> int:
     return value & ((1 << bits) - 1)
 
 
-def profile_units(model: ServoModel, velocity_rad_s: float | None,
-                  acceleration_rad_s2: float | None = None) -> tuple[int | None, int | None]:
+def profile_units(
+    model: ServoModel, velocity_rad_s: float | None, acceleration_rad_s2: float | None = None
+) -> tuple[int | None, int | None]:
     """Profile Velocity / Acceleration register values for SI limits.
 
     Parameters
@@ -179,12 +180,22 @@ def profile_units(model: ServoModel, velocity_rad_s: float | None,
     acc = None
     if acceleration_rad_s2 is not None and model.protocol == 2.0:
         if not (np.isfinite(acceleration_rad_s2) and acceleration_rad_s2 >= 0):
-            raise ValueError("profile acceleration must be finite and >= 0 rad/s^2, "
-                             f"got {acceleration_rad_s2}")
+            raise ValueError(
+                f"profile acceleration must be finite and >= 0 rad/s^2, got {acceleration_rad_s2}"
+            )
         rev_min2 = acceleration_rad_s2 / (2.0 * math.pi) * 3600.0
         acc = 0 if acceleration_rad_s2 == 0 else min(32767, max(1, round(rev_min2 / 214.577)))
     return vel, acc
 
 
-__all__ = ["MODELS", "OPERATING_MODES", "Register", "ServoModel", "describe_model",
-           "model_by_number", "profile_units", "to_signed", "to_unsigned"]
+__all__ = [
+    "MODELS",
+    "OPERATING_MODES",
+    "Register",
+    "ServoModel",
+    "describe_model",
+    "model_by_number",
+    "profile_units",
+    "to_signed",
+    "to_unsigned",
+]

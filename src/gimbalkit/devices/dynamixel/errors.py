@@ -6,24 +6,40 @@ status packet's (ROBOTIS e-manual, "Protocol 2.0 / 1.0: Status Packet").
 
 from __future__ import annotations
 
-from dynamixel_sdk.robotis_def import (COMM_NOT_AVAILABLE, COMM_PORT_BUSY, COMM_RX_CORRUPT,
-                                       COMM_RX_FAIL, COMM_RX_TIMEOUT, COMM_SUCCESS,
-                                       COMM_TX_ERROR, COMM_TX_FAIL)
+from dynamixel_sdk.robotis_def import (
+    COMM_NOT_AVAILABLE,
+    COMM_PORT_BUSY,
+    COMM_RX_CORRUPT,
+    COMM_RX_FAIL,
+    COMM_RX_TIMEOUT,
+    COMM_SUCCESS,
+    COMM_TX_ERROR,
+    COMM_TX_FAIL,
+)
 
 from gimbalkit.errors import DeviceError
 
 #: SDK result code -> its name, for messages.
 RESULT_NAMES = {
-    COMM_SUCCESS: "COMM_SUCCESS", COMM_PORT_BUSY: "COMM_PORT_BUSY",
-    COMM_TX_FAIL: "COMM_TX_FAIL", COMM_RX_FAIL: "COMM_RX_FAIL",
-    COMM_TX_ERROR: "COMM_TX_ERROR", COMM_RX_TIMEOUT: "COMM_RX_TIMEOUT",
-    COMM_RX_CORRUPT: "COMM_RX_CORRUPT", COMM_NOT_AVAILABLE: "COMM_NOT_AVAILABLE",
+    COMM_SUCCESS: "COMM_SUCCESS",
+    COMM_PORT_BUSY: "COMM_PORT_BUSY",
+    COMM_TX_FAIL: "COMM_TX_FAIL",
+    COMM_RX_FAIL: "COMM_RX_FAIL",
+    COMM_TX_ERROR: "COMM_TX_ERROR",
+    COMM_RX_TIMEOUT: "COMM_RX_TIMEOUT",
+    COMM_RX_CORRUPT: "COMM_RX_CORRUPT",
+    COMM_NOT_AVAILABLE: "COMM_NOT_AVAILABLE",
 }
 
 # Protocol 2.0: status error byte low 7 bits are a number, bit 7 the hardware alert.
 ALERT_BIT = 0x80
-X_HARDWARE_BITS = {0: "input voltage", 2: "overheating", 3: "motor encoder",
-                   4: "electrical shock", 5: "overload"}
+X_HARDWARE_BITS = {
+    0: "input voltage",
+    2: "overheating",
+    3: "motor encoder",
+    4: "electrical shock",
+    5: "overload",
+}
 # Protocol 1.0: status error bits; these three report the servo's own hardware state.
 AX_HARDWARE_BITS = {0: "input voltage", 2: "overheating", 5: "overload"}
 AX_HARDWARE_MASK = 0x01 | 0x04 | 0x20
@@ -52,8 +68,9 @@ class DynamixelError(DeviceError, RuntimeError):
         Status packet error byte (0 when none was received or it was clean).
     """
 
-    def __init__(self, servo_id: int | None, operation: str, text: str, *,
-                 result: int = COMM_SUCCESS, error: int = 0) -> None:
+    def __init__(
+        self, servo_id: int | None, operation: str, text: str, *, result: int = COMM_SUCCESS, error: int = 0
+    ) -> None:
         self.servo_id = servo_id
         self.operation = operation
         self.result = result
@@ -97,9 +114,25 @@ class DynamixelModelError(DynamixelError):
     """Ping answered with a model number other than the expected (or any supported) one."""
 
 
-__all__ = ["ALERT_BIT", "AX_HARDWARE_BITS", "AX_HARDWARE_MASK", "AX_STATUS_BITS",
-           "COMM_NOT_AVAILABLE", "COMM_PORT_BUSY", "COMM_RX_CORRUPT", "COMM_RX_FAIL",
-           "COMM_RX_TIMEOUT", "COMM_SUCCESS", "COMM_TX_ERROR", "COMM_TX_FAIL",
-           "DynamixelCommError", "DynamixelError", "DynamixelHardwareError",
-           "DynamixelModelError", "DynamixelStatusError", "RESULT_NAMES", "X_HARDWARE_BITS",
-           "hardware_fault_names"]
+__all__ = [
+    "ALERT_BIT",
+    "AX_HARDWARE_BITS",
+    "AX_HARDWARE_MASK",
+    "AX_STATUS_BITS",
+    "COMM_NOT_AVAILABLE",
+    "COMM_PORT_BUSY",
+    "COMM_RX_CORRUPT",
+    "COMM_RX_FAIL",
+    "COMM_RX_TIMEOUT",
+    "COMM_SUCCESS",
+    "COMM_TX_ERROR",
+    "COMM_TX_FAIL",
+    "DynamixelCommError",
+    "DynamixelError",
+    "DynamixelHardwareError",
+    "DynamixelModelError",
+    "DynamixelStatusError",
+    "RESULT_NAMES",
+    "X_HARDWARE_BITS",
+    "hardware_fault_names",
+]

@@ -14,8 +14,8 @@ keeps running.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
@@ -60,8 +60,16 @@ class JointSpec:
             raise ValueError(f"joint {self.name!r}: zero offset must be finite")
 
     @classmethod
-    def with_offset_rad(cls, name: str, servo_id: int, model: ServoModel, *, direction: int = 1,
-                        zero_offset_rad: float = 0.0, limits: JointLimits | None = None):
+    def with_offset_rad(
+        cls,
+        name: str,
+        servo_id: int,
+        model: ServoModel,
+        *,
+        direction: int = 1,
+        zero_offset_rad: float = 0.0,
+        limits: JointLimits | None = None,
+    ):
         """A spec whose zero offset is given in rad of horn rotation from the centre."""
         return cls(name, servo_id, direction, zero_offset_rad / model.rad_per_tick, limits)
 
@@ -89,7 +97,8 @@ class JointSpec:
             raise ValueError(
                 f"joint {self.name!r}: limits [{self.limits.lower:.4f}, {self.limits.upper:.4f}] "
                 f"rad map to raw {lo:.1f}..{hi:.1f}, outside {model.name}'s position range "
-                f"{lo_t}..{hi_t}")
+                f"{lo_t}..{hi_t}"
+            )
         if win[0] > win[1]:
             raise ValueError(f"joint {self.name!r}: limits are narrower than one position unit")
         return win
@@ -141,10 +150,19 @@ class DynamixelJoints(JointSink):
         ``{joint name: ServoErrors}``, live counters of each joint's servo.
     """
 
-    def __init__(self, bus: DynamixelBus, joints: Sequence[JointSpec], *, model: str | None = None,
-                 safe: str = "torque_off", profile_velocity: float | None = None,
-                 profile_acceleration: float | None = None, write_servo_limits: bool = True,
-                 max_consecutive_errors: int = 5, own_bus: bool = True) -> None:
+    def __init__(
+        self,
+        bus: DynamixelBus,
+        joints: Sequence[JointSpec],
+        *,
+        model: str | None = None,
+        safe: str = "torque_off",
+        profile_velocity: float | None = None,
+        profile_acceleration: float | None = None,
+        write_servo_limits: bool = True,
+        max_consecutive_errors: int = 5,
+        own_bus: bool = True,
+    ) -> None:
         joints = list(joints)
         if not joints:
             raise ValueError("DynamixelJoints needs at least one joint")
@@ -160,18 +178,22 @@ class DynamixelJoints(JointSink):
             if model not in MODELS:
                 raise ValueError(f"unknown Dynamixel model {model!r}; known: {sorted(MODELS)}")
             if MODELS[model].protocol != bus.protocol:
-                raise ValueError(f"model {model} speaks Protocol {MODELS[model].protocol}, "
-                                 f"the bus Protocol {bus.protocol}")
+                raise ValueError(
+                    f"model {model} speaks Protocol {MODELS[model].protocol}, the bus Protocol {bus.protocol}"
+                )
         self.bus = bus
         self.joints = tuple(joints)
         self.expected_model = model
         # Conversions need the model before open(); X models share them.
-        self.model = MODELS[model] if model else next(
-            m for m in MODELS.values() if m.protocol == bus.protocol)
+        self.model = (
+            MODELS[model] if model else next(m for m in MODELS.values() if m.protocol == bus.protocol)
+        )
         self.names = tuple(names)
         self.limits = tuple(j.limits or j.default_limits(self.model) for j in joints)
-        self.joints = tuple(JointSpec(j.name, j.servo_id, j.direction, j.zero_offset_ticks, lim)
-                            for j, lim in zip(joints, self.limits))
+        self.joints = tuple(
+            JointSpec(j.name, j.servo_id, j.direction, j.zero_offset_ticks, lim)
+            for j, lim in zip(joints, self.limits)
+        )
         self._windows = tuple(j.tick_window(self.model) for j in self.joints)  # validates
         self.safe = safe
         self.profile_velocity = profile_velocity
@@ -194,7 +216,7 @@ class DynamixelJoints(JointSink):
 
     # -- JointSink --------------------------------------------------------------------
 
-    def open(self) -> "DynamixelJoints":
+    def open(self) -> DynamixelJoints:
         """Open the bus, check every servo's model, configure and enable torque.
 
         Order matters: torque off first (Operating Mode and the position limits are
@@ -309,6 +331,7 @@ class DynamixelJoints(JointSink):
 
 # -------------------------------------------------------------- building joints ---
 
+
 def _per_joint(values, n: int, key: str) -> list | None:
     if values is None:
         return None
@@ -318,17 +341,25 @@ def _per_joint(values, n: int, key: str) -> list | None:
     return values
 
 
-def dynamixel_joints(port: str, *, ids: Sequence[int] | None = None, baud: int = 1_000_000,
-                     protocol: float | None = None, model: str | None = None,
-                     names: Sequence[str] | None = None, directions: Sequence[int] | None = None,
-                     zero_offsets: Sequence[float] | None = None,
-                     zero_offsets_ticks: Sequence[float] | None = None,
-                     limits: Sequence[JointLimits | tuple[float, float]] | None = None,
-                     safe: SafeState | str = SafeState.TORQUE_OFF,
-                     profile_velocity: float | None = None,
-                     profile_acceleration: float | None = None, read_method: str | None = None,
-                     max_consecutive_errors: int = 5,
-                     latency_ms: float | None = None) -> DynamixelJoints:
+def dynamixel_joints(
+    port: str,
+    *,
+    ids: Sequence[int] | None = None,
+    baud: int = 1_000_000,
+    protocol: float | None = None,
+    model: str | None = None,
+    names: Sequence[str] | None = None,
+    directions: Sequence[int] | None = None,
+    zero_offsets: Sequence[float] | None = None,
+    zero_offsets_ticks: Sequence[float] | None = None,
+    limits: Sequence[JointLimits | tuple[float, float]] | None = None,
+    safe: SafeState | str = SafeState.TORQUE_OFF,
+    profile_velocity: float | None = None,
+    profile_acceleration: float | None = None,
+    read_method: str | None = None,
+    max_consecutive_errors: int = 5,
+    latency_ms: float | None = None,
+) -> DynamixelJoints:
     """Build (unopened) :class:`DynamixelJoints`, one servo per joint, from values.
 
     Parameters
@@ -378,28 +409,34 @@ def dynamixel_joints(port: str, *, ids: Sequence[int] | None = None, baud: int =
         raise ConfigError(f"'model': unknown {model!r}; known: {sorted(MODELS)}")
     if protocol is None:
         protocol = MODELS[model].protocol if model is not None else 2.0
-    names = _per_joint(names, n, "names") or (
-        ["pan", "tilt"] if n == 2 else [f"servo{i}" for i in ids])
+    names = _per_joint(names, n, "names") or (["pan", "tilt"] if n == 2 else [f"servo{i}" for i in ids])
     directions = _per_joint(directions, n, "directions") or [1] * n
     rad_offsets = _per_joint(zero_offsets, n, "zero_offsets")
     ticks = _per_joint(zero_offsets_ticks, n, "zero_offsets_ticks")
     if rad_offsets is not None and ticks is not None:
         raise ConfigError("give zero offsets in rad or in raw units ('offsets'), not both")
-    lims = [lim if lim is None or isinstance(lim, JointLimits) else JointLimits(*lim)
-            for lim in (_per_joint(limits, n, "limits") or [None] * n)]
-    bus = DynamixelBus(port, baud=baud, protocol=protocol, read_method=read_method,
-                       latency_ms=latency_ms)
-    conv_model = MODELS[model] if model else next(
-        m for m in MODELS.values() if m.protocol == bus.protocol)
+    lims = [
+        lim if lim is None or isinstance(lim, JointLimits) else JointLimits(*lim)
+        for lim in (_per_joint(limits, n, "limits") or [None] * n)
+    ]
+    bus = DynamixelBus(port, baud=baud, protocol=protocol, read_method=read_method, latency_ms=latency_ms)
+    conv_model = MODELS[model] if model else next(m for m in MODELS.values() if m.protocol == bus.protocol)
     if rad_offsets is not None:
         ticks = [r / conv_model.rad_per_tick for r in rad_offsets]
-    specs = [JointSpec(nm, i, d, o, lim)
-             for nm, i, d, o, lim in zip(names, ids, directions, ticks or [0.0] * n, lims)]
+    specs = [
+        JointSpec(nm, i, d, o, lim)
+        for nm, i, d, o, lim in zip(names, ids, directions, ticks or [0.0] * n, lims)
+    ]
     safe = SafeState.parse(safe)
     return DynamixelJoints(
-        bus, specs, model=model, safe="hold" if safe is SafeState.HOLD else "torque_off",
-        profile_velocity=profile_velocity, profile_acceleration=profile_acceleration,
-        max_consecutive_errors=max_consecutive_errors)
+        bus,
+        specs,
+        model=model,
+        safe="hold" if safe is SafeState.HOLD else "torque_off",
+        profile_velocity=profile_velocity,
+        profile_acceleration=profile_acceleration,
+        max_consecutive_errors=max_consecutive_errors,
+    )
 
 
 def _port(target: str) -> dict:
@@ -415,17 +452,31 @@ def _safe(text: str) -> SafeState:
         raise ValueError("expected a safe state: torque_off (torque-off) or hold") from None
 
 
-register_scheme(Scheme(
-    "dynamixel", "sink", dynamixel_joints, _port,
-    {"ids": Param(listed(integer)), "baud": Param(integer), "protocol": Param(number),
-     "model": Param(word), "names": Param(listed(word)), "directions": Param(listed(integer)),
-     "offsets": Param(listed(number), "zero_offsets_ticks"),
-     "offsets_deg": Param(listed(degrees), "zero_offsets"),
-     "limits_deg": Param(listed(degree_range), "limits"), "safe": Param(_safe),
-     "profile_velocity_dps": Param(degrees, "profile_velocity"),
-     "profile_acceleration_dps2": Param(degrees, "profile_acceleration"),
-     "read": Param(word, "read_method"), "max_errors": Param(integer, "max_consecutive_errors"),
-     "latency_ms": Param(number)},
-    inject=("limits", "names", "safe")))
+register_scheme(
+    Scheme(
+        "dynamixel",
+        "sink",
+        dynamixel_joints,
+        _port,
+        {
+            "ids": Param(listed(integer)),
+            "baud": Param(integer),
+            "protocol": Param(number),
+            "model": Param(word),
+            "names": Param(listed(word)),
+            "directions": Param(listed(integer)),
+            "offsets": Param(listed(number), "zero_offsets_ticks"),
+            "offsets_deg": Param(listed(degrees), "zero_offsets"),
+            "limits_deg": Param(listed(degree_range), "limits"),
+            "safe": Param(_safe),
+            "profile_velocity_dps": Param(degrees, "profile_velocity"),
+            "profile_acceleration_dps2": Param(degrees, "profile_acceleration"),
+            "read": Param(word, "read_method"),
+            "max_errors": Param(integer, "max_consecutive_errors"),
+            "latency_ms": Param(number),
+        },
+        inject=("limits", "names", "safe"),
+    )
+)
 
 __all__ = ["DynamixelJoints", "JointSpec", "dynamixel_joints"]

@@ -34,15 +34,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gimbalkit.devices.i2c.device import RETRY_ERRNOS, I2CBusError, IDENTITY_AXES, I2CImu, WhoAmIError
+from gimbalkit.devices.i2c.device import IDENTITY_AXES, RETRY_ERRNOS, I2CBusError, I2CImu, WhoAmIError
 from gimbalkit.devices.i2c.registers import Block, Struct, UInt8
 from gimbalkit.devices.sample import Sample
 from gimbalkit.devices.uri import flag, word
 
 CHIP_ID = 0xA0
 #: Operating modes by name (OPR_MODE codes, datasheet table 3-5).
-MODES = {"config": 0x00, "amg": 0x07, "imu": 0x08, "m4g": 0x0A, "ndof_fmc_off": 0x0B,
-         "ndof": 0x0C}
+MODES = {"config": 0x00, "amg": 0x07, "imu": 0x08, "m4g": 0x0A, "ndof_fmc_off": 0x0B, "ndof": 0x0C}
 FUSION_MODES = {0x08, 0x0A, 0x0B, 0x0C}
 MAG_MODES = {0x07, 0x0A, 0x0B, 0x0C}
 ACC_LSB_PER_MS2 = 100.0
@@ -62,7 +61,7 @@ class CalibrationStatus:
     mag: int
 
     @classmethod
-    def from_byte(cls, value: int) -> "CalibrationStatus":
+    def from_byte(cls, value: int) -> CalibrationStatus:
         """Decode the CALIB_STAT register."""
         return cls((value >> 6) & 3, (value >> 4) & 3, (value >> 2) & 3, value & 3)
 
@@ -95,7 +94,7 @@ class BNO055Offsets:
     _FMT = struct.Struct("<11h")
 
     @classmethod
-    def from_bytes(cls, data: bytes) -> "BNO055Offsets":
+    def from_bytes(cls, data: bytes) -> BNO055Offsets:
         """Decode the 22 bytes read from 0x55."""
         data = bytes(data)
         if len(data) != OFFSETS_LEN:
@@ -104,7 +103,7 @@ class BNO055Offsets:
         return cls(tuple(v[0:3]), tuple(v[3:6]), tuple(v[6:9]), v[9], v[10])
 
     @classmethod
-    def from_hex(cls, text: str) -> "BNO055Offsets":
+    def from_hex(cls, text: str) -> BNO055Offsets:
         """Decode the 44-hex-digit form written by :meth:`hex` (for configs)."""
         try:
             data = bytes.fromhex(text)
@@ -148,7 +147,7 @@ class BNO055(I2CImu):
 
     chip_id = UInt8(0x00, readonly=True)
     page_id = UInt8(0x07)
-    data = Struct(0x08, "<16h", readonly=True)     # acc, mag, gyr, euler (h r p), quat w x y z
+    data = Struct(0x08, "<16h", readonly=True)  # acc, mag, gyr, euler (h r p), quat w x y z
     temp = Struct(0x34, "<b", readonly=True)
     calib_stat = UInt8(0x35, readonly=True)
     sys_status = UInt8(0x39, readonly=True)
@@ -164,15 +163,25 @@ class BNO055(I2CImu):
     RESET_MIN_S = 0.650
     INTO_CONFIG_S = 0.020
     OUT_OF_CONFIG_S = 0.010
-    UNITS = 0x02            # m/s², rad/s, degrees, °C, Windows orientation
+    UNITS = 0x02  # m/s², rad/s, degrees, °C, Windows orientation
 
-    def __init__(self, bus, address=None, *, mode: str = "ndof", offsets=None,
-                 external_crystal: bool = False, reset: bool = True, **kw) -> None:
+    def __init__(
+        self,
+        bus,
+        address=None,
+        *,
+        mode: str = "ndof",
+        offsets=None,
+        external_crystal: bool = False,
+        reset: bool = True,
+        **kw,
+    ) -> None:
         super().__init__(bus, address, **kw)
         key = mode.lower()
         if key not in MODES or key == "config":
-            raise ValueError(f"BNO055 mode {mode!r}: choose one of "
-                             f"{', '.join(m for m in MODES if m != 'config')}")
+            raise ValueError(
+                f"BNO055 mode {mode!r}: choose one of {', '.join(m for m in MODES if m != 'config')}"
+            )
         self.mode = key
         self._mode_code = MODES[key]
         if isinstance(offsets, str):
@@ -187,7 +196,7 @@ class BNO055(I2CImu):
 
     @property
     def rate_hz(self) -> float:
-        return 100.0        # fusion and AMG outputs update at 100 Hz
+        return 100.0  # fusion and AMG outputs update at 100 Hz
 
     @property
     def ranges(self) -> dict:
@@ -224,9 +233,12 @@ class BNO055(I2CImu):
             self.sleep(self.BOOT_POLL_S)
         if found is not None:
             raise WhoAmIError(self.chip, self.address, 0x00, found, (CHIP_ID,), self.bus_label)
-        raise I2CBusError(last_err.errno, f"BNO055 at 0x{self.address:02X}: no answer within "
-                          f"{self.BOOT_TIMEOUT_S * 1000:.0f} ms of boot (errno {last_err.errno}: "
-                          f"{RETRY_ERRNOS[last_err.errno]})")
+        raise I2CBusError(
+            last_err.errno,
+            f"BNO055 at 0x{self.address:02X}: no answer within "
+            f"{self.BOOT_TIMEOUT_S * 1000:.0f} ms of boot (errno {last_err.errno}: "
+            f"{RETRY_ERRNOS[last_err.errno]})",
+        )
 
     def set_mode(self, code: int) -> None:
         """Write OPR_MODE and wait the datasheet's switching time."""
@@ -236,10 +248,10 @@ class BNO055(I2CImu):
     def configure(self) -> None:
         self.set_mode(MODES["config"])
         if self.do_reset and not self._initialised:
-            self.sys_trigger = 0x20                  # RST_SYS
+            self.sys_trigger = 0x20  # RST_SYS
             self.sleep(self.RESET_MIN_S)
-            self.wait_for_boot()                     # a reset comes back in CONFIG mode
-        self.pwr_mode = 0x00                         # normal power
+            self.wait_for_boot()  # a reset comes back in CONFIG mode
+        self.pwr_mode = 0x00  # normal power
         self.page_id = 0x00
         self.sys_trigger = 0x80 if self.external_crystal else 0x00
         self.sleep(self.OUT_OF_CONFIG_S)
@@ -281,12 +293,12 @@ class BNO055(I2CImu):
     def _quaternion(self, raw) -> np.ndarray | None:
         w, x, y, z = (v / QUAT_LSB for v in raw)
         n = math.sqrt(w * w + x * x + y * y + z * z)
-        if n < 0.5:     # all zero before the fusion has produced its first output
+        if n < 0.5:  # all zero before the fusion has produced its first output
             return None
         return np.array([w / n, x / n, y / n, z / n])
 
     def read_raw(self, t: float) -> Sample:
-        d = self.data                       # 0x08-0x27: 32 bytes, one block read
+        d = self.data  # 0x08-0x27: 32 bytes, one block read
         temp = self.temp
         a, g, m = 1.0 / ACC_LSB_PER_MS2, 1.0 / GYR_LSB_PER_RADS, 1.0 / MAG_LSB_PER_UT
         acc = self.axes.apply((d[0] * a, d[1] * a, d[2] * a))

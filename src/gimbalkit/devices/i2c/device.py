@@ -14,8 +14,8 @@ from __future__ import annotations
 import math
 import time
 from abc import ABC, abstractmethod
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
-from typing import Callable, Iterable
 
 import numpy as np
 
@@ -30,15 +30,28 @@ DEG = math.pi / 180.0
 #: Linux errnos an I2C transfer raises that are worth retrying (smbus2 raises OSError):
 #: 121 EREMOTEIO no ACK, 5 EIO bus fault / clock-stretch timeout, 110 ETIMEDOUT,
 #: 16 EBUSY adapter busy. Literal numbers because smbus2 only exists on Linux.
-RETRY_ERRNOS = {121: "no ACK (check wiring, address and power)",
-                5: "bus fault or clock-stretch timeout",
-                110: "timeout",
-                16: "adapter busy"}
+RETRY_ERRNOS = {
+    121: "no ACK (check wiring, address and power)",
+    5: "bus fault or clock-stretch timeout",
+    110: "timeout",
+    16: "adapter busy",
+}
 
 #: WHO_AM_I values of parts people confuse with each other, for error hints.
-KNOWN_IDS = {0x68: "MPU-6050", 0x70: "MPU-6500", 0x71: "MPU-9250", 0x73: "MPU-9255",
-             0xEA: "ICM-20948", 0xA0: "BNO055", 0x6C: "LSM6DSOX", 0x69: "LSM6DS3/LSM6DS33",
-             0x6A: "LSM6DSL", 0x3D: "LIS3MDL", 0x48: "AK8963", 0x09: "AK09916"}
+KNOWN_IDS = {
+    0x68: "MPU-6050",
+    0x70: "MPU-6500",
+    0x71: "MPU-9250",
+    0x73: "MPU-9255",
+    0xEA: "ICM-20948",
+    0xA0: "BNO055",
+    0x6C: "LSM6DSOX",
+    0x69: "LSM6DS3/LSM6DS33",
+    0x6A: "LSM6DSL",
+    0x3D: "LIS3MDL",
+    0x48: "AK8963",
+    0x09: "AK09916",
+}
 
 
 class I2CDeviceError(DeviceError, RuntimeError):
@@ -48,16 +61,17 @@ class I2CDeviceError(DeviceError, RuntimeError):
 class WhoAmIError(I2CDeviceError):
     """The identity register holds the wrong value: wrong chip, wrong address, or a clone."""
 
-    def __init__(self, chip: str, address: int, reg: int, found: int,
-                 expected: Iterable[int], bus: str | None = None) -> None:
+    def __init__(
+        self, chip: str, address: int, reg: int, found: int, expected: Iterable[int], bus: str | None = None
+    ) -> None:
         expected = tuple(expected)
         where = f"address 0x{address:02X}" + (f" on bus {bus}" if bus is not None else "")
         want = " or ".join(f"0x{e:02X}" for e in expected)
         hint = f" (0x{found:02X} is the ID of {KNOWN_IDS[found]})" if found in KNOWN_IDS else ""
-        super().__init__(f"{chip}: identity register 0x{reg:02X} at {where} reads "
-                         f"0x{found:02X}, expected {want}{hint}")
-        self.chip, self.address, self.reg, self.found, self.expected = (
-            chip, address, reg, found, expected)
+        super().__init__(
+            f"{chip}: identity register 0x{reg:02X} at {where} reads 0x{found:02X}, expected {want}{hint}"
+        )
+        self.chip, self.address, self.reg, self.found, self.expected = (chip, address, reg, found, expected)
 
 
 class I2CBusError(DeviceError, OSError):
@@ -129,7 +143,7 @@ class AxisMap:
         """Map a native-axes vector (3,) into the sensor frame."""
         return np.array([s * float(native[i]) for i, s in self._terms])
 
-    def inverse(self) -> "AxisMap":
+    def inverse(self) -> AxisMap:
         """The map from sensor frame back to native axes (``M.T``)."""
         terms = [None] * 3
         for row, (i, s) in enumerate(self._terms):
@@ -161,7 +175,7 @@ class RetryingDevice:
         self._failures_in_a_row = 0
         self._needs_init = False
 
-    def _bring_up(self) -> None:    # pragma: no cover - abstract
+    def _bring_up(self) -> None:  # pragma: no cover - abstract
         raise NotImplementedError
 
     def _where(self, address: int | None = None) -> str:
@@ -185,7 +199,7 @@ class RetryingDevice:
                 result = op()
             except OSError as exc:
                 if exc.errno not in RETRY_ERRNOS or isinstance(exc, I2CBusError):
-                    raise                      # not transient, or a nested give-up already
+                    raise  # not transient, or a nested give-up already
                 last = exc
                 self.bus_errors += 1
                 self._failures_in_a_row += 1
@@ -199,9 +213,12 @@ class RetryingDevice:
                 continue
             self._failures_in_a_row = 0
             return result
-        raise I2CBusError(last.errno, f"{self.chip} at {self._where(getattr(last, 'i2c_address', None))}: {what} failed "
-                          f"{self.retry.attempts} times; last error errno {last.errno} "
-                          f"({RETRY_ERRNOS[last.errno]})")
+        raise I2CBusError(
+            last.errno,
+            f"{self.chip} at {self._where(getattr(last, 'i2c_address', None))}: {what} failed "
+            f"{self.retry.attempts} times; last error errno {last.errno} "
+            f"({RETRY_ERRNOS[last.errno]})",
+        )
 
 
 class I2CImu(RetryingDevice, ABC):
@@ -236,9 +253,16 @@ class I2CImu(RetryingDevice, ABC):
     #: (:mod:`gimbalkit.devices.uri`), declared to the scheme registry by the I2C source.
     uri_params: dict[str, Callable[[str], object]] = {}
 
-    def __init__(self, bus, address: int | None = None, *, sleep: Callable[[float], None] = time.sleep,
-                 retry: RetryPolicy = RetryPolicy(), bus_label: str | None = None,
-                 **accessor_options) -> None:
+    def __init__(
+        self,
+        bus,
+        address: int | None = None,
+        *,
+        sleep: Callable[[float], None] = time.sleep,
+        retry: RetryPolicy = RetryPolicy(),
+        bus_label: str | None = None,
+        **accessor_options,
+    ) -> None:
         self.address = self.default_address if address is None else int(address)
         self.regs = RegisterAccessor(bus, self.address, **accessor_options)
         self.sleep = sleep
@@ -275,15 +299,27 @@ class I2CImu(RetryingDevice, ABC):
         """The injected bus object."""
         return self.regs.bus
 
-    def check_id(self, reg: int, found: int, expected: Iterable[int], chip: str | None = None,
-                 address: int | None = None) -> None:
+    def check_id(
+        self,
+        reg: int,
+        found: int,
+        expected: Iterable[int],
+        chip: str | None = None,
+        address: int | None = None,
+    ) -> None:
         """Raise :class:`WhoAmIError` unless ``found`` is one of ``expected``."""
         expected = tuple(expected)
         if found not in expected:
-            raise WhoAmIError(chip or self.chip, self.address if address is None else address,
-                              reg, found, expected, self.bus_label)
+            raise WhoAmIError(
+                chip or self.chip,
+                self.address if address is None else address,
+                reg,
+                found,
+                expected,
+                self.bus_label,
+            )
 
-    def begin(self) -> "I2CImu":
+    def begin(self) -> I2CImu:
         """Identify the chip and run its init sequence, retrying transient bus errors."""
         self._retrying(self._bring_up, "bring-up", recover=False)
         return self

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from gimbalkit.devices.i2c.device import DEG, STANDARD_GRAVITY, AxisMap, I2CImu, IDENTITY_AXES
+from gimbalkit.devices.i2c.device import DEG, IDENTITY_AXES, STANDARD_GRAVITY, AxisMap, I2CImu
 from gimbalkit.devices.i2c.mpu6050 import ACCEL_RANGES, GYRO_RANGES
 from gimbalkit.devices.i2c.registers import RegisterAccessor, Struct, UInt8, code_for
 from gimbalkit.devices.sample import Sample
@@ -46,7 +46,7 @@ class AK09916:
     wia2 = UInt8(0x01, readonly=True)
     cntl2 = UInt8(0x31)
     cntl3 = UInt8(0x32)
-    burst = Struct(0x10, "<B3hBB", readonly=True)   # ST1, HX, HY, HZ, TMPS (dummy), ST2
+    burst = Struct(0x10, "<B3hBB", readonly=True)  # ST1, HX, HY, HZ, TMPS (dummy), ST2
 
     def __init__(self, bus, address: int = AK09916_ADDRESS) -> None:
         self.regs = RegisterAccessor(bus, address)
@@ -75,8 +75,13 @@ class ICM20948(I2CImu):
     default_address = 0x69
     axes = IDENTITY_AXES
     mag_axes = AxisMap("+x -y -z")
-    uri_params = {"accel_range_g": integer, "gyro_range_dps": integer, "rate_hz": number,
-                  "mag": flag, "mag_rate_hz": integer}
+    uri_params = {
+        "accel_range_g": integer,
+        "gyro_range_dps": integer,
+        "rate_hz": number,
+        "mag": flag,
+        "mag_rate_hz": integer,
+    }
 
     # ---- bank 0 ---------------------------------------------------------------------------
     who_am_i = UInt8(0x00, bank=BANK0, readonly=True)
@@ -88,14 +93,24 @@ class ICM20948(I2CImu):
     # ---- bank 2 ---------------------------------------------------------------------------
     gyro_smplrt_div = UInt8(0x00, bank=BANK2)
     gyro_config_1 = UInt8(0x01, bank=BANK2)
-    accel_smplrt_div = Struct(0x10, ">H", bank=BANK2)       # 12 bits, high byte first
+    accel_smplrt_div = Struct(0x10, ">H", bank=BANK2)  # 12 bits, high byte first
     accel_config = UInt8(0x14, bank=BANK2)
 
     RESET_WAIT_S = 0.100
     MAG_RESET_WAIT_S = 0.010
 
-    def __init__(self, bus, address=None, *, accel_range_g: int = 4, gyro_range_dps: int = 500,
-                 rate_hz: float = 220.0, mag: bool = True, mag_rate_hz: int = 100, **kw) -> None:
+    def __init__(
+        self,
+        bus,
+        address=None,
+        *,
+        accel_range_g: int = 4,
+        gyro_range_dps: int = 500,
+        rate_hz: float = 220.0,
+        mag: bool = True,
+        mag_rate_hz: int = 100,
+        **kw,
+    ) -> None:
         super().__init__(bus, address, bank_register=0x7F, bank_shift=4, **kw)
         self._acc_code, acc_lsb = code_for(ACCEL_RANGES, accel_range_g, "ICM-20948 accel range (g)")
         self._gyr_code, gyr_lsb = code_for(GYRO_RANGES, gyro_range_dps, "ICM-20948 gyro range (°/s)")
@@ -132,20 +147,20 @@ class ICM20948(I2CImu):
         self.check_id(0x00, self.who_am_i, (0xEA,))
 
     def configure(self) -> None:
-        self.pwr_mgmt_1 = 0x80                # DEVICE_RESET (register bank returns to 0)
+        self.pwr_mgmt_1 = 0x80  # DEVICE_RESET (register bank returns to 0)
         self.sleep(self.RESET_WAIT_S)
         self.regs.forget_bank()
-        self.pwr_mgmt_1 = 0x01                # wake, CLKSEL 1: PLL when ready
-        self.pwr_mgmt_2 = 0x00                # accel and gyro axes on
+        self.pwr_mgmt_1 = 0x01  # wake, CLKSEL 1: PLL when ready
+        self.pwr_mgmt_2 = 0x00  # accel and gyro axes on
         self.gyro_smplrt_div = self._gyro_div
-        self.gyro_config_1 = (self._gyr_code << 1) | 0x01    # FS_SEL, FCHOICE = DLPF on
+        self.gyro_config_1 = (self._gyr_code << 1) | 0x01  # FS_SEL, FCHOICE = DLPF on
         self.accel_smplrt_div = self._accel_div
         self.accel_config = (self._acc_code << 1) | 0x01
         if self.use_mag:
-            self.user_ctrl = 0x00             # I2C master off
-            self.int_pin_cfg = 0x02           # BYPASS_EN: AK09916 appears at 0x0C
+            self.user_ctrl = 0x00  # I2C master off
+            self.int_pin_cfg = 0x02  # BYPASS_EN: AK09916 appears at 0x0C
             self.configure_mag()
-        self.regs.select_bank(BANK0)          # leave the chip in the data bank
+        self.regs.select_bank(BANK0)  # leave the chip in the data bank
         # Gyro start-up (35 ms, datasheet table 1) and two samples at the new settings.
         self.sleep(max(0.035, 2.0 / self.rate_hz))
 
@@ -153,8 +168,7 @@ class ICM20948(I2CImu):
         """Soft-reset the AK09916, check WIA2, start continuous mode."""
         self.ak.cntl3 = 0x01
         self.sleep(self.MAG_RESET_WAIT_S)
-        self.check_id(0x01, self.ak.wia2, (0x09,), chip="AK09916 (in ICM-20948)",
-                      address=AK09916_ADDRESS)
+        self.check_id(0x01, self.ak.wia2, (0x09,), chip="AK09916 (in ICM-20948)", address=AK09916_ADDRESS)
         self.ak.cntl2 = 0x00
         self.sleep(self.MAG_RESET_WAIT_S)
         self.ak.cntl2 = self._mag_mode
@@ -164,7 +178,7 @@ class ICM20948(I2CImu):
         st1, hx, hy, hz, _tmps, st2 = self.ak.burst
         if not st1 & 0x01:
             return self._last_mag
-        if st2 & 0x08:                        # HOFL
+        if st2 & 0x08:  # HOFL
             self.mag_overflows += 1
             return self._last_mag
         s = AK09916_UT_PER_LSB

@@ -57,13 +57,20 @@ class LIS3MDL:
     ctrl_reg3 = UInt8(0x22)
     ctrl_reg4 = UInt8(0x23)
     ctrl_reg5 = UInt8(0x24)
-    status_and_field = Struct(0x27, "<B3h", readonly=True)   # STATUS_REG, X, Y, Z
+    status_and_field = Struct(0x27, "<B3h", readonly=True)  # STATUS_REG, X, Y, Z
 
     OM_ULTRA_HIGH = 0b11
     RESET_WAIT_S = 0.010
 
-    def __init__(self, bus, address: int | None = None, *, range_gauss: int = 4,
-                 rate_hz: float = 80.0, axes: AxisMap = IDENTITY_AXES) -> None:
+    def __init__(
+        self,
+        bus,
+        address: int | None = None,
+        *,
+        range_gauss: int = 4,
+        rate_hz: float = 80.0,
+        axes: AxisMap = IDENTITY_AXES,
+    ) -> None:
         self.address = self.default_address if address is None else address
         self.regs = RegisterAccessor(bus, self.address, auto_increment_flag=0x80)
         self._fs_code, lsb = code_for(RANGES_GAUSS, range_gauss, "LIS3MDL range (gauss)")
@@ -86,19 +93,19 @@ class LIS3MDL:
 
     def configure(self, sleep) -> None:
         """Soft reset, then ultra-high-performance continuous mode with BDU."""
-        self.ctrl_reg2 = 0x04                                    # SOFT_RST
+        self.ctrl_reg2 = 0x04  # SOFT_RST
         sleep(self.RESET_WAIT_S)
         self.ctrl_reg1 = (self.OM_ULTRA_HIGH << 5) | (RATES_HZ[self.rate_hz] << 2)
         self.ctrl_reg2 = self._fs_code << 5
-        self.ctrl_reg4 = self.OM_ULTRA_HIGH << 2                 # OMZ, Z axis to match
-        self.ctrl_reg5 = 0x40                                    # BDU
-        self.ctrl_reg3 = 0x00                                    # continuous conversion
+        self.ctrl_reg4 = self.OM_ULTRA_HIGH << 2  # OMZ, Z axis to match
+        self.ctrl_reg5 = 0x40  # BDU
+        self.ctrl_reg3 = 0x00  # continuous conversion
         self._last = None
 
     def read_field(self) -> np.ndarray | None:
         """Newest field, µT, in the paired IMU's sensor frame (previous one if none new)."""
         status, x, y, z = self.status_and_field
-        if status & 0x08:                                        # ZYXDA: new X, Y, Z
+        if status & 0x08:  # ZYXDA: new X, Y, Z
             s = self._scale
             self._last = self.axes.apply((x * s, y * s, z * s))
         return self._last

@@ -28,11 +28,26 @@ WHO_AM_I = 0x6C
 #: full scale (g) -> (FS_XL code, mg per LSB); note the code order 0, 2, 3, 1.
 ACCEL_RANGES = {2: (0, 0.061), 4: (2, 0.122), 8: (3, 0.244), 16: (1, 0.488)}
 #: full scale (°/s) -> ((FS_G code, FS_125 bit), m°/s per LSB)
-GYRO_RANGES = {125: ((0, 1), 4.375), 250: ((0, 0), 8.75), 500: ((1, 0), 17.5),
-               1000: ((2, 0), 35.0), 2000: ((3, 0), 70.0)}
+GYRO_RANGES = {
+    125: ((0, 1), 4.375),
+    250: ((0, 0), 8.75),
+    500: ((1, 0), 17.5),
+    1000: ((2, 0), 35.0),
+    2000: ((3, 0), 70.0),
+}
 #: output data rate (Hz) -> ODR code
-ODR_CODES = {12.5: 1, 26.0: 2, 52.0: 3, 104.0: 4, 208.0: 5, 416.0: 6, 833.0: 7,
-             1666.0: 8, 3333.0: 9, 6666.0: 10}
+ODR_CODES = {
+    12.5: 1,
+    26.0: 2,
+    52.0: 3,
+    104.0: 4,
+    208.0: 5,
+    416.0: 6,
+    833.0: 7,
+    1666.0: 8,
+    3333.0: 9,
+    6666.0: 10,
+}
 
 
 class LSM6DSOX(I2CImu):
@@ -61,17 +76,27 @@ class LSM6DSOX(I2CImu):
     ctrl1_xl = UInt8(0x10)
     ctrl2_g = UInt8(0x11)
     ctrl3_c = UInt8(0x12)
-    motion = Struct(0x20, "<7h", readonly=True)     # temp, gx gy gz, ax ay az
+    motion = Struct(0x20, "<7h", readonly=True)  # temp, gx gy gz, ax ay az
 
     CTRL3_BDU_IF_INC = 0x44
     RESET_POLL_S = 0.001
 
-    def __init__(self, bus, address=None, *, accel_range_g: int = 4, gyro_range_dps: int = 500,
-                 rate_hz: float = 208.0, magnetometer: LIS3MDL | None = None, **kw) -> None:
+    def __init__(
+        self,
+        bus,
+        address=None,
+        *,
+        accel_range_g: int = 4,
+        gyro_range_dps: int = 500,
+        rate_hz: float = 208.0,
+        magnetometer: LIS3MDL | None = None,
+        **kw,
+    ) -> None:
         super().__init__(bus, address, **kw)
         self._acc_code, mg = code_for(ACCEL_RANGES, accel_range_g, "LSM6DSOX accel range (g)")
-        (self._gyr_code, self._fs125), mdps = code_for(GYRO_RANGES, gyro_range_dps,
-                                                       "LSM6DSOX gyro range (°/s)")
+        (self._gyr_code, self._fs125), mdps = code_for(
+            GYRO_RANGES, gyro_range_dps, "LSM6DSOX gyro range (°/s)"
+        )
         if not rate_hz > 0:
             raise ValueError(f"LSM6DSOX rate_hz must be > 0, got {rate_hz}")
         self._odr = min(ODR_CODES, key=lambda r: abs(r - rate_hz))
@@ -99,7 +124,7 @@ class LSM6DSOX(I2CImu):
             self.magnetometer.identify(self.bus_label)
 
     def configure(self) -> None:
-        self.ctrl3_c = 0x01                         # SW_RESET, clears itself when done
+        self.ctrl3_c = 0x01  # SW_RESET, clears itself when done
         for _ in range(10):
             self.sleep(self.RESET_POLL_S)
             if not self.ctrl3_c & 0x01:

@@ -52,8 +52,7 @@ class MPU6050(I2CImu):
     default_address = 0x68
     expected_ids: tuple[int, ...] = (0x68,)
     axes: AxisMap = IDENTITY_AXES
-    uri_params = {"accel_range_g": integer, "gyro_range_dps": integer, "rate_hz": number,
-                  "dlpf": integer}
+    uri_params = {"accel_range_g": integer, "gyro_range_dps": integer, "rate_hz": number, "dlpf": integer}
 
     # ---- register map -----------------------------------------------------------------
     smplrt_div = UInt8(0x19)
@@ -63,24 +62,31 @@ class MPU6050(I2CImu):
     accel_config = UInt8(0x1C)
     accel_fs_sel = Bits(0x1C, lsb=3, width=2)
     int_pin_cfg = UInt8(0x37)
-    motion = Struct(0x3B, ">7h")          # ax ay az temp gx gy gz, big-endian
+    motion = Struct(0x3B, ">7h")  # ax ay az temp gx gy gz, big-endian
     user_ctrl = UInt8(0x6A)
     pwr_mgmt_1 = UInt8(0x6B)
     device_reset = Bit(0x6B, 7)
     who_am_i = UInt8(0x75, readonly=True)
 
-    PWR_RESET = 0x80       # DEVICE_RESET
+    PWR_RESET = 0x80  # DEVICE_RESET
     PWR_CLOCK_PLL_X = 0x01  # CLKSEL = 1, SLEEP = 0
-    RESET_WAIT_S = 0.100    # register map §4.28: wait 100 ms after DEVICE_RESET
-    STARTUP_S = 0.030       # product spec: gyro start-up time 30 ms
+    RESET_WAIT_S = 0.100  # register map §4.28: wait 100 ms after DEVICE_RESET
+    STARTUP_S = 0.030  # product spec: gyro start-up time 30 ms
 
-    def __init__(self, bus, address=None, *, accel_range_g: int = 4, gyro_range_dps: int = 500,
-                 rate_hz: float = 200.0, dlpf: int = 3, **kw) -> None:
+    def __init__(
+        self,
+        bus,
+        address=None,
+        *,
+        accel_range_g: int = 4,
+        gyro_range_dps: int = 500,
+        rate_hz: float = 200.0,
+        dlpf: int = 3,
+        **kw,
+    ) -> None:
         super().__init__(bus, address, **kw)
-        self._acc_code, self._acc_lsb = code_for(ACCEL_RANGES, accel_range_g,
-                                                 f"{self.chip} accel range (g)")
-        self._gyr_code, self._gyr_lsb = code_for(GYRO_RANGES, gyro_range_dps,
-                                                 f"{self.chip} gyro range (°/s)")
+        self._acc_code, self._acc_lsb = code_for(ACCEL_RANGES, accel_range_g, f"{self.chip} accel range (g)")
+        self._gyr_code, self._gyr_lsb = code_for(GYRO_RANGES, gyro_range_dps, f"{self.chip} gyro range (°/s)")
         if not 1 <= dlpf <= 6:
             raise ValueError(f"{self.chip} dlpf: {dlpf} is not 1-6")
         if not rate_hz > 0:

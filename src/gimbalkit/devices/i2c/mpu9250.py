@@ -41,12 +41,12 @@ class AK8963:
 
     wia = UInt8(0x00, readonly=True)
     cntl1 = UInt8(0x0A)
-    asa = Struct(0x10, "<3B", readonly=True)      # fuse ROM, readable in mode 0x0F
+    asa = Struct(0x10, "<3B", readonly=True)  # fuse ROM, readable in mode 0x0F
     burst = Struct(0x02, "<B3hB", readonly=True)  # ST1, HX, HY, HZ (little-endian), ST2
 
     MODE_POWER_DOWN = 0x00
     MODE_FUSE_ROM = 0x0F
-    MODE_CONT2_16BIT = 0x16      # BIT = 1 (16-bit) | MODE = 0110 (continuous, 100 Hz)
+    MODE_CONT2_16BIT = 0x16  # BIT = 1 (16-bit) | MODE = 0110 (continuous, 100 Hz)
     RATE_HZ = 100.0
 
     def __init__(self, bus, address: int = AK8963_ADDRESS) -> None:
@@ -102,18 +102,17 @@ class MPU9250(MPU6050):
     def configure(self) -> None:
         self.reset_and_wake()
         self.configure_motion()
-        self.accel_config2 = self._dlpf          # accel DLPF about the gyro's bandwidth
+        self.accel_config2 = self._dlpf  # accel DLPF about the gyro's bandwidth
         if self.use_mag:
-            self.user_ctrl = 0x00                # I2C master off, so the bypass can be used
-            self.int_pin_cfg = 0x02              # BYPASS_EN: AK8963 appears at 0x0C
+            self.user_ctrl = 0x00  # I2C master off, so the bypass can be used
+            self.int_pin_cfg = 0x02  # BYPASS_EN: AK8963 appears at 0x0C
             self.configure_mag()
         self.settle()
 
     def configure_mag(self) -> None:
         """WIA check, fuse-ROM ASA read, then 16-bit continuous 100 Hz mode."""
         wia = self.ak.wia
-        self.check_id(0x00, wia, (AK8963_WIA,), chip="AK8963 (in MPU-9250)",
-                      address=AK8963_ADDRESS)
+        self.check_id(0x00, wia, (AK8963_WIA,), chip="AK8963 (in MPU-9250)", address=AK8963_ADDRESS)
         ak = self.ak
         ak.cntl1 = AK8963.MODE_POWER_DOWN
         self.sleep(self.MAG_STEP_WAIT_S)
@@ -121,8 +120,10 @@ class MPU9250(MPU6050):
         self.sleep(self.MAG_STEP_WAIT_S)
         raw_asa = ak.asa
         if all(a in (0x00, 0xFF) for a in raw_asa):
-            raise I2CDeviceError(f"AK8963 at 0x{AK8963_ADDRESS:02X}: fuse ROM reads "
-                                 f"{raw_asa}, not sensitivity adjustment values")
+            raise I2CDeviceError(
+                f"AK8963 at 0x{AK8963_ADDRESS:02X}: fuse ROM reads "
+                f"{raw_asa}, not sensitivity adjustment values"
+            )
         # AK8963 datasheet §8.3.11: Hadj = H · ((ASA − 128) · 0.5 / 128 + 1).
         self.asa = tuple((a - 128) / 256.0 + 1.0 for a in raw_asa)
         self._mag_scale = tuple(AK8963_UT_PER_LSB * f for f in self.asa)
@@ -138,8 +139,8 @@ class MPU9250(MPU6050):
         """
         st1, hx, hy, hz, st2 = self.ak.burst
         if not st1 & 0x01:
-            return self._last_mag           # DRDY clear: no new measurement since last read
-        if st2 & 0x08:                      # HOFL: |H| beyond the ±4912 µT range
+            return self._last_mag  # DRDY clear: no new measurement since last read
+        if st2 & 0x08:  # HOFL: |H| beyond the ±4912 µT range
             self.mag_overflows += 1
             return self._last_mag
         sx, sy, sz = self._mag_scale

@@ -18,18 +18,21 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Sequence
 
 import numpy as np
 
 from gimbalkit.devices.i2c.device import RetryingDevice, RetryPolicy
 from gimbalkit.devices.i2c.registers import RegisterAccessor, UInt8
-from gimbalkit.devices.sink import JointLimits, JointSink
 from gimbalkit.devices.registry import Scheme, register_scheme
 from gimbalkit.devices.servo_pulse import PulseCalibration, joint_limits_within
+from gimbalkit.devices.sink import JointLimits, JointSink
 from gimbalkit.devices.uri import Param, degrees, integer, listed, number, per_item, word
 from gimbalkit.errors import ConfigError
+
+#: The retry policy a PCA9685 uses unless told otherwise (frozen, so one instance serves all).
+DEFAULT_RETRY = RetryPolicy()
 
 MODE1_RESTART, MODE1_AI, MODE1_SLEEP = 0x80, 0x20, 0x10
 MODE2_OUTDRV = 0x04
@@ -51,9 +54,11 @@ def prescale_for(frequency_hz: float, osc_hz: float = NOMINAL_OSC_HZ) -> int:
     if not PRESCALE_MIN <= value <= PRESCALE_MAX:
         lo = osc_hz / (4096.0 * (PRESCALE_MAX + 1))
         hi = osc_hz / (4096.0 * (PRESCALE_MIN + 1))
-        raise ValueError(f"PCA9685 frequency {frequency_hz} Hz needs prescale {value}, outside "
-                         f"{PRESCALE_MIN}-{PRESCALE_MAX} ({lo:.0f}-{hi:.0f} Hz at "
-                         f"{osc_hz / 1e6:g} MHz)")
+        raise ValueError(
+            f"PCA9685 frequency {frequency_hz} Hz needs prescale {value}, outside "
+            f"{PRESCALE_MIN}-{PRESCALE_MAX} ({lo:.0f}-{hi:.0f} Hz at "
+            f"{osc_hz / 1e6:g} MHz)"
+        )
     return value
 
 
@@ -88,9 +93,16 @@ class PCA9685(RetryingDevice):
     pre_scale = UInt8(0xFE)
     all_led_off_h = UInt8(0xFD)
 
-    def __init__(self, bus, address: int = 0x40, *, oscillator_hz: float = NOMINAL_OSC_HZ,
-                 sleep: Callable[[float], None] = time.sleep, retry: RetryPolicy = RetryPolicy(),
-                 bus_label: str | None = None) -> None:
+    def __init__(
+        self,
+        bus,
+        address: int = 0x40,
+        *,
+        oscillator_hz: float = NOMINAL_OSC_HZ,
+        sleep: Callable[[float], None] = time.sleep,
+        retry: RetryPolicy = DEFAULT_RETRY,
+        bus_label: str | None = None,
+    ) -> None:
         if not oscillator_hz > 0:
             raise ValueError(f"PCA9685 oscillator_hz must be > 0, got {oscillator_hz}")
         self.address = address
@@ -102,7 +114,7 @@ class PCA9685(RetryingDevice):
         self._init_counters()
         self._frequency = 50.0
         self.prescale: int | None = None
-        self._pulses: dict[int, list[int]] = {}     # channel -> 4 register bytes last sent
+        self._pulses: dict[int, list[int]] = {}  # channel -> 4 register bytes last sent
 
     @property
     def frequency_hz(self) -> float:
@@ -111,26 +123,26 @@ class PCA9685(RetryingDevice):
             raise RuntimeError("PCA9685 frequency is unknown before begin()")
         return self.oscillator_hz / (4096.0 * (self.prescale + 1))
 
-    def begin(self, frequency_hz: float = 50.0) -> "PCA9685":
+    def begin(self, frequency_hz: float = 50.0) -> PCA9685:
         """Initialise: outputs off, totem-pole outputs, PWM frequency, running."""
         self._frequency = frequency_hz
-        prescale_for(frequency_hz, self.oscillator_hz)        # validate before any write
+        prescale_for(frequency_hz, self.oscillator_hz)  # validate before any write
         self._retrying(self._bring_up, "init", recover=False)
         return self
 
     def _bring_up(self) -> None:
-        self.mode1 = MODE1_AI | MODE1_SLEEP     # asleep: oscillator off, PRE_SCALE writable
-        self.all_led_off_h = FULL_BIT           # every output full off
+        self.mode1 = MODE1_AI | MODE1_SLEEP  # asleep: oscillator off, PRE_SCALE writable
+        self.all_led_off_h = FULL_BIT  # every output full off
         self.mode2 = MODE2_OUTDRV
         self._set_prescale(prescale_for(self._frequency, self.oscillator_hz))
-        for channel, data in self._pulses.items():   # after a re-init: restore outputs
+        for channel, data in self._pulses.items():  # after a re-init: restore outputs
             self.regs.write(LED0_ON_L + 4 * channel, bytes(data))
 
     def _set_prescale(self, value: int) -> None:
         self.mode1 = MODE1_AI | MODE1_SLEEP
         self.pre_scale = value
-        self.mode1 = MODE1_AI                   # wake
-        self.sleep(WAKE_WAIT_S)                 # oscillator needs 500 µs
+        self.mode1 = MODE1_AI  # wake
+        self.sleep(WAKE_WAIT_S)  # oscillator needs 500 µs
         self.mode1 = MODE1_RESTART | MODE1_AI
         self.prescale = value
 
@@ -144,8 +156,10 @@ class PCA9685(RetryingDevice):
         """Counts for a pulse width at the running frequency; ValueError if it cannot fit."""
         counts = pulse_counts(pulse_us, self.frequency_hz)
         if not 0 < counts < 4096:
-            raise ValueError(f"PCA9685 pulse {pulse_us} µs is {counts} counts, outside 1-4095 "
-                             f"at {self.frequency_hz:.2f} Hz")
+            raise ValueError(
+                f"PCA9685 pulse {pulse_us} µs is {counts} counts, outside 1-4095 "
+                f"at {self.frequency_hz:.2f} Hz"
+            )
         return counts
 
     def set_pulse_us(self, channel: int, pulse_us: float) -> int:
@@ -160,16 +174,21 @@ class PCA9685(RetryingDevice):
 
     def all_off(self) -> None:
         """Full off on every channel (one write to ALL_LED_OFF_H)."""
+
         def op():
             self.all_led_off_h = FULL_BIT
+
         self._retrying(op, "all off", recover=True)
         self._pulses = {ch: [0, 0, 0, FULL_BIT] for ch in self._pulses}
 
     def _write_channel(self, channel: int, data: list[int]) -> None:
         if not 0 <= channel < 16:
             raise ValueError(f"PCA9685 channel {channel} is not 0-15")
-        self._retrying(lambda: self.regs.write(LED0_ON_L + 4 * channel, bytes(data)),
-                       f"channel {channel} write", recover=True)
+        self._retrying(
+            lambda: self.regs.write(LED0_ON_L + 4 * channel, bytes(data)),
+            f"channel {channel} write",
+            recover=True,
+        )
         self._pulses[channel] = data
 
 
@@ -228,9 +247,16 @@ class PCA9685Joints(JointSink):
     (NaN for joints never commanded).
     """
 
-    def __init__(self, pca: PCA9685, servos: Sequence[ServoChannel], *,
-                 names: Sequence[str] | None = None, limits: Sequence[JointLimits] | None = None,
-                 frequency_hz: float = 50.0, close_bus: bool = False) -> None:
+    def __init__(
+        self,
+        pca: PCA9685,
+        servos: Sequence[ServoChannel],
+        *,
+        names: Sequence[str] | None = None,
+        limits: Sequence[JointLimits] | None = None,
+        frequency_hz: float = 50.0,
+        close_bus: bool = False,
+    ) -> None:
         self.pca = pca
         self.servos = tuple(servos)
         if not self.servos:
@@ -238,8 +264,9 @@ class PCA9685Joints(JointSink):
         channels = [s.channel for s in self.servos]
         if len(set(channels)) != len(channels):
             raise ValueError(f"PCA9685Joints: channels {channels} repeat")
-        self.names = tuple(names) if names is not None else tuple(
-            f"joint{i}" for i in range(len(self.servos)))
+        self.names = (
+            tuple(names) if names is not None else tuple(f"joint{i}" for i in range(len(self.servos)))
+        )
         if len(self.names) != len(self.servos):
             raise ValueError(f"{len(self.names)} names for {len(self.servos)} servos")
         self.limits = joint_limits_within(self.names, self.servos, limits)
@@ -248,7 +275,7 @@ class PCA9685Joints(JointSink):
         self._last = np.full(len(self.servos), np.nan)
         self._open = False
 
-    def open(self) -> "PCA9685Joints":
+    def open(self) -> PCA9685Joints:
         if not self._open:
             self.pca.begin(self.frequency_hz)
             self._open = True
@@ -261,8 +288,9 @@ class PCA9685Joints(JointSink):
         for name, s, us in zip(self.names, self.servos, pulses):
             # Limits inside the calibrated range imply this; kept as a last guard.
             if not s.min_pulse_us - 1e-9 <= us <= s.max_pulse_us + 1e-9:
-                raise ValueError(f"joint {name!r}: pulse {us:.1f} µs outside "
-                                 f"{s.min_pulse_us}-{s.max_pulse_us} µs")
+                raise ValueError(
+                    f"joint {name!r}: pulse {us:.1f} µs outside {s.min_pulse_us}-{s.max_pulse_us} µs"
+                )
         return pulses
 
     def write(self, positions_rad) -> None:
@@ -272,7 +300,7 @@ class PCA9685Joints(JointSink):
         pos = self.check_limits(positions_rad)
         pulses = self.pulses_for(pos)
         for us in pulses:
-            self.pca.counts_for(us)         # raises for an unrepresentable pulse, before any write
+            self.pca.counts_for(us)  # raises for an unrepresentable pulse, before any write
         for s, us in zip(self.servos, pulses):
             self.pca.set_pulse_us(s.channel, us)
         self._last = pos.copy()
@@ -301,12 +329,22 @@ class PCA9685Joints(JointSink):
                     self.pca.regs.bus.close()
 
 
-def pca9685_joints(bus_id: int | str = 1, address: int = 0x40, *,
-                   channels: Sequence[int] | None = None, names: Sequence[str] | None = None,
-                   limits: Sequence[JointLimits] | None = None, frequency_hz: float = 50.0,
-                   oscillator_hz: float = NOMINAL_OSC_HZ, min_us=1000.0, max_us=2000.0,
-                   travel=math.pi, park_us=None, bus=None,
-                   sleep: Callable[[float], None] = time.sleep) -> PCA9685Joints:
+def pca9685_joints(
+    bus_id: int | str = 1,
+    address: int = 0x40,
+    *,
+    channels: Sequence[int] | None = None,
+    names: Sequence[str] | None = None,
+    limits: Sequence[JointLimits] | None = None,
+    frequency_hz: float = 50.0,
+    oscillator_hz: float = NOMINAL_OSC_HZ,
+    min_us=1000.0,
+    max_us=2000.0,
+    travel=math.pi,
+    park_us=None,
+    bus=None,
+    sleep: Callable[[float], None] = time.sleep,
+) -> PCA9685Joints:
     """Build (unopened) hobby-servo joints on PCA9685 channels.
 
     Per-channel parameters take one value for every channel or one per channel.
@@ -349,16 +387,25 @@ def pca9685_joints(bus_id: int | str = 1, address: int = 0x40, *,
     n = len(channels)
     if names is not None and len(names) != n:
         raise ConfigError(f"names has {len(names)} entries for {n} channels")
-    servos = [ServoChannel(ch, lo, hi, -t / 2, t / 2, p) for ch, lo, hi, t, p in zip(
-        channels, per_item(min_us, n, "min_us"), per_item(max_us, n, "max_us"),
-        per_item(travel, n, "range_deg"), per_item(park_us, n, "park_us"))]
+    servos = [
+        ServoChannel(ch, lo, hi, -t / 2, t / 2, p)
+        for ch, lo, hi, t, p in zip(
+            channels,
+            per_item(min_us, n, "min_us"),
+            per_item(max_us, n, "max_us"),
+            per_item(travel, n, "range_deg"),
+            per_item(park_us, n, "park_us"),
+        )
+    ]
     own_bus = bus is None
     if own_bus:
         from gimbalkit.devices.i2c.source import open_smbus
+
         bus = open_smbus(bus_id)
     pca = PCA9685(bus, address, oscillator_hz=oscillator_hz, sleep=sleep, bus_label=str(bus_id))
-    return PCA9685Joints(pca, servos, names=names, limits=limits, frequency_hz=frequency_hz,
-                         close_bus=own_bus)
+    return PCA9685Joints(
+        pca, servos, names=names, limits=limits, frequency_hz=frequency_hz, close_bus=own_bus
+    )
 
 
 def _target(target: str) -> dict:
@@ -374,13 +421,24 @@ def _target(target: str) -> dict:
     return {"bus_id": int(bus_part) if bus_part.isdigit() else bus_part, "address": address}
 
 
-register_scheme(Scheme(
-    "pca9685", "sink", pca9685_joints, _target,
-    {"channels": Param(listed(integer)), "names": Param(listed(word)),
-     "freq": Param(number, "frequency_hz"), "osc": Param(number, "oscillator_hz"),
-     "min_us": Param(listed(number)), "max_us": Param(listed(number)),
-     "range_deg": Param(listed(degrees), "travel"), "park_us": Param(listed(number))},
-    inject=("bus", "sleep", "limits", "names")))
+register_scheme(
+    Scheme(
+        "pca9685",
+        "sink",
+        pca9685_joints,
+        _target,
+        {
+            "channels": Param(listed(integer)),
+            "names": Param(listed(word)),
+            "freq": Param(number, "frequency_hz"),
+            "osc": Param(number, "oscillator_hz"),
+            "min_us": Param(listed(number)),
+            "max_us": Param(listed(number)),
+            "range_deg": Param(listed(degrees), "travel"),
+            "park_us": Param(listed(number)),
+        },
+        inject=("bus", "sleep", "limits", "names"),
+    )
+)
 
-__all__ = ["PCA9685", "PCA9685Joints", "ServoChannel", "pca9685_joints", "prescale_for",
-           "pulse_counts"]
+__all__ = ["PCA9685", "PCA9685Joints", "ServoChannel", "pca9685_joints", "prescale_for", "pulse_counts"]

@@ -46,8 +46,15 @@ class RegisterAccessor:
         sub-address MSb requests auto-increment (ST's LIS3MDL: 0x80).
     """
 
-    def __init__(self, bus, address: int, *, bank_register: int | None = None,
-                 bank_shift: int = 4, auto_increment_flag: int = 0) -> None:
+    def __init__(
+        self,
+        bus,
+        address: int,
+        *,
+        bank_register: int | None = None,
+        bank_shift: int = 4,
+        auto_increment_flag: int = 0,
+    ) -> None:
         if not 0x03 <= address <= 0x77:
             raise ValueError(f"I2C address 0x{address:02X} is outside the 7-bit range 0x03-0x77")
         self.bus = bus
@@ -55,7 +62,7 @@ class RegisterAccessor:
         self.bank_register = bank_register
         self.bank_shift = bank_shift
         self.auto_increment_flag = auto_increment_flag
-        self._bank: int | None = None   # unknown until first selected
+        self._bank: int | None = None  # unknown until first selected
 
     def _io(self, fn, *args):
         """Call a bus method; an OSError leaves with the address it happened at
@@ -75,9 +82,8 @@ class RegisterAccessor:
         """Switch register bank if ``bank`` differs from the cached one."""
         if bank is None or self.bank_register is None or bank == self._bank:
             return
-        self._bank = None   # if the write fails, the bank is unknown
-        self._io(self.bus.write_byte_data, self.address, self.bank_register,
-                 (bank << self.bank_shift) & 0xFF)
+        self._bank = None  # if the write fails, the bank is unknown
+        self._io(self.bus.write_byte_data, self.address, self.bank_register, (bank << self.bank_shift) & 0xFF)
         self._bank = bank
 
     def read_u8(self, reg: int, bank: int | None = None) -> int:
@@ -88,8 +94,9 @@ class RegisterAccessor:
     def write_u8(self, reg: int, value: int, bank: int | None = None) -> None:
         """Write one register byte (0-255)."""
         if not 0 <= value <= 0xFF:
-            raise ValueError(f"register 0x{reg:02X} of device 0x{self.address:02X}: "
-                             f"value {value} does not fit a byte")
+            raise ValueError(
+                f"register 0x{reg:02X} of device 0x{self.address:02X}: value {value} does not fit a byte"
+            )
         self.select_bank(bank)
         self._io(self.bus.write_byte_data, self.address, reg, value)
         if reg == self.bank_register:
@@ -116,15 +123,15 @@ class RegisterAccessor:
             return
         for i in range(0, len(data), SMBUS_BLOCK_MAX):
             sub = (reg + i) | self.auto_increment_flag
-            self._io(self.bus.write_i2c_block_data, self.address, sub,
-                     list(data[i:i + SMBUS_BLOCK_MAX]))
+            self._io(self.bus.write_i2c_block_data, self.address, sub, list(data[i : i + SMBUS_BLOCK_MAX]))
 
 
 class _Register:
     """Common part of the descriptors: register address, bank, read-only flag."""
 
-    def __init__(self, reg: int, *, bank: int | None = None, readonly: bool = False,
-                 accessor: str = "regs") -> None:
+    def __init__(
+        self, reg: int, *, bank: int | None = None, readonly: bool = False, accessor: str = "regs"
+    ) -> None:
         self.reg = reg
         self.bank = bank
         self.readonly = readonly
@@ -150,10 +157,10 @@ class _Register:
         self._check_writable()
         self.set(self._regs(obj), value)
 
-    def get(self, regs: RegisterAccessor) -> Any:    # pragma: no cover - abstract
+    def get(self, regs: RegisterAccessor) -> Any:  # pragma: no cover - abstract
         raise NotImplementedError
 
-    def set(self, regs: RegisterAccessor, value) -> None:    # pragma: no cover - abstract
+    def set(self, regs: RegisterAccessor, value) -> None:  # pragma: no cover - abstract
         raise NotImplementedError
 
 
@@ -267,4 +274,3 @@ def code_for(table: dict, value, what: str) -> Any:
     except (KeyError, TypeError):
         allowed = ", ".join(str(k) for k in table)
         raise ValueError(f"{what}: {value!r} is not supported; choose one of {allowed}") from None
-

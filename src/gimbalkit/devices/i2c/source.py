@@ -19,7 +19,7 @@ imports anywhere, and tests inject :class:`gimbalsim.smbus.FakeSMBus` with ``bus
 from __future__ import annotations
 
 import time
-from typing import Callable
+from collections.abc import Callable
 
 from gimbalkit.devices.i2c.bno055 import BNO055
 from gimbalkit.devices.i2c.device import I2CBusError, I2CImu, RetryPolicy
@@ -29,16 +29,20 @@ from gimbalkit.devices.i2c.lsm6dsox import LSM6DSOX
 from gimbalkit.devices.i2c.mpu6050 import MPU6050
 from gimbalkit.devices.i2c.mpu9250 import MPU9250
 from gimbalkit.devices.i2c.registers import RegisterAccessor
-from gimbalkit.devices.sample import Sample
 from gimbalkit.devices.registry import Scheme, register_scheme
+from gimbalkit.devices.sample import Sample
 from gimbalkit.devices.source import Source
 from gimbalkit.devices.uri import Param, integer, number
 from gimbalkit.errors import ConfigError
 
 #: URI chip names -> driver classes.
 DRIVERS: dict[str, type[I2CImu]] = {
-    "mpu6050": MPU6050, "mpu9250": MPU9250, "mpu9255": MPU9250, "icm20948": ICM20948,
-    "bno055": BNO055, "lsm6dsox": LSM6DSOX,
+    "mpu6050": MPU6050,
+    "mpu9250": MPU9250,
+    "mpu9255": MPU9250,
+    "icm20948": ICM20948,
+    "bno055": BNO055,
+    "lsm6dsox": LSM6DSOX,
 }
 #: Parameters of the LIS3MDL half of ``lsm6dsox+lis3mdl``: URI name -> (LIS3MDL keyword, type).
 LIS3MDL_PARAMS = {"mag_range_gauss": ("range_gauss", integer), "mag_rate_hz": ("rate_hz", number)}
@@ -54,9 +58,11 @@ def open_smbus(bus_id):
     """
     try:
         from smbus2 import SMBus
-    except ImportError as exc:       # fcntl is missing off Linux
-        raise RuntimeError(f"cannot open I2C bus {bus_id!r}: smbus2 needs Linux ({exc}); "
-                           "off Linux use gimbalsim.smbus.FakeSMBus") from exc
+    except ImportError as exc:  # fcntl is missing off Linux
+        raise RuntimeError(
+            f"cannot open I2C bus {bus_id!r}: smbus2 needs Linux ({exc}); "
+            "off Linux use gimbalsim.smbus.FakeSMBus"
+        ) from exc
     return SMBus(bus_id)
 
 
@@ -96,9 +102,16 @@ class I2CSource(Source):
     the device's own latest quaternion [w, x, y, z].
     """
 
-    def __init__(self, driver, *, rate_hz: float | None = None, open_bus: Callable | None = None,
-                 clock: Callable[[], float] = time.monotonic, sleep: Callable[[float], None] = time.sleep,
-                 reopen_after: int = 3) -> None:
+    def __init__(
+        self,
+        driver,
+        *,
+        rate_hz: float | None = None,
+        open_bus: Callable | None = None,
+        clock: Callable[[], float] = time.monotonic,
+        sleep: Callable[[float], None] = time.sleep,
+        reopen_after: int = 3,
+    ) -> None:
         super().__init__()
         self._factory = None if isinstance(driver, I2CImu) else driver
         self.driver: I2CImu | None = driver if isinstance(driver, I2CImu) else None
@@ -115,7 +128,7 @@ class I2CSource(Source):
         self._reopen_errors = 0
 
     # ---- Source interface -------------------------------------------------------------------
-    def open(self) -> "I2CSource":
+    def open(self) -> I2CSource:
         if self._open:
             return self
         if self.driver is None:
@@ -135,8 +148,11 @@ class I2CSource(Source):
         self.info.chip = self.driver.chip
         self.info.rate_hz = rate
         self.info.ranges = dict(self.driver.ranges)
-        self.info.extra.update(address=f"0x{self.driver.address:02X}",
-                               bus=self.driver.bus_label, device_rate_hz=self.driver.rate_hz)
+        self.info.extra.update(
+            address=f"0x{self.driver.address:02X}",
+            bus=self.driver.bus_label,
+            device_rate_hz=self.driver.rate_hz,
+        )
         self._next = self.clock()
         self._open = True
         self._sync_counters()
@@ -230,8 +246,7 @@ def read_target(target: str) -> dict:
         parts.append((name.lower(), _address(addr) if addr else None))
     names = [n for n, _ in parts]
     if names != ["lsm6dsox", "lis3mdl"] and not (len(parts) == 1 and names[0] in DRIVERS):
-        raise ValueError(f"unknown chip {chips!r}; known: {', '.join(sorted(DRIVERS))}, "
-                         "lsm6dsox+lis3mdl")
+        raise ValueError(f"unknown chip {chips!r}; known: {', '.join(sorted(DRIVERS))}, lsm6dsox+lis3mdl")
     return {"bus_id": int(bus_part) if bus_part.isdigit() else bus_part, "chips": tuple(parts)}
 
 
@@ -244,14 +259,24 @@ def _chip_params(chips) -> dict:
 
 
 def _params(target_kwargs: dict) -> dict[str, Param]:
-    return {"rate": Param(number), "retries": Param(integer),
-            **{k: Param(conv) for k, conv in _chip_params(target_kwargs["chips"]).items()}}
+    return {
+        "rate": Param(number),
+        "retries": Param(integer),
+        **{k: Param(conv) for k, conv in _chip_params(target_kwargs["chips"]).items()},
+    }
 
 
-def i2c_source(bus_id: int | str = 1, chips=(("mpu6050", None),), *,
-               rate: float | None = None, retries: int | None = None, bus=None,
-               clock: Callable[[], float] = time.monotonic,
-               sleep: Callable[[float], None] = time.sleep, **options) -> I2CSource:
+def i2c_source(
+    bus_id: int | str = 1,
+    chips=(("mpu6050", None),),
+    *,
+    rate: float | None = None,
+    retries: int | None = None,
+    bus=None,
+    clock: Callable[[], float] = time.monotonic,
+    sleep: Callable[[float], None] = time.sleep,
+    **options,
+) -> I2CSource:
     """Build the (unopened) :class:`I2CSource` for a chip on an I2C bus.
 
     Parameters
@@ -283,18 +308,18 @@ def i2c_source(bus_id: int | str = 1, chips=(("mpu6050", None),), *,
     allowed = _chip_params(chips)
     unknown = sorted(set(options) - set(allowed))
     if unknown:
-        raise ConfigError(f"i2c chip {'+'.join(names)}: unknown parameter {unknown[0]!r}; "
-                          f"known: {', '.join(sorted(allowed))}")
+        raise ConfigError(
+            f"i2c chip {'+'.join(names)}: unknown parameter {unknown[0]!r}; "
+            f"known: {', '.join(sorted(allowed))}"
+        )
     if rate is not None and "rate_hz" not in options and names[0] != "bno055":
-        options = {**options, "rate_hz": rate}    # the poll rate also sets the chip's rate
+        options = {**options, "rate_hz": rate}  # the poll rate also sets the chip's rate
     if names == ["lsm6dsox", "lis3mdl"]:
-        mag_kw = {LIS3MDL_PARAMS[k][0]: options.pop(k) for k in list(options)
-                  if k in LIS3MDL_PARAMS}
+        mag_kw = {LIS3MDL_PARAMS[k][0]: options.pop(k) for k in list(options) if k in LIS3MDL_PARAMS}
         (_, lsm_addr), (_, mag_addr) = chips
 
         def make(b, **kw):
-            return LSM6DSOX(b, lsm_addr, magnetometer=LIS3MDL(b, mag_addr, **mag_kw),
-                            **options, **kw)
+            return LSM6DSOX(b, lsm_addr, magnetometer=LIS3MDL(b, mag_addr, **mag_kw), **options, **kw)
     else:
         cls, addr = DRIVERS[names[0]], chips[0][1]
 
@@ -309,12 +334,9 @@ def i2c_source(bus_id: int | str = 1, chips=(("mpu6050", None),), *,
 
     if bus is not None:
         return I2CSource(build(bus), rate_hz=rate, clock=clock, sleep=sleep)
-    return I2CSource(build, rate_hz=rate, open_bus=lambda: open_smbus(bus_id),
-                     clock=clock, sleep=sleep)
+    return I2CSource(build, rate_hz=rate, open_bus=lambda: open_smbus(bus_id), clock=clock, sleep=sleep)
 
 
-register_scheme(Scheme("i2c", "source", i2c_source, read_target, _params,
-                       inject=("bus", "clock", "sleep")))
+register_scheme(Scheme("i2c", "source", i2c_source, read_target, _params, inject=("bus", "clock", "sleep")))
 
-__all__ = ["DRIVERS", "I2CSource", "LIS3MDL_PARAMS", "i2c_source", "open_smbus",
-           "read_target"]
+__all__ = ["DRIVERS", "I2CSource", "LIS3MDL_PARAMS", "i2c_source", "open_smbus", "read_target"]
