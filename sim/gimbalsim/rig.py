@@ -132,7 +132,7 @@ class HandheldMotion:
             dv += a * w * math.cos(w * t + p)
         return v, dv
 
-    def angles(self, t: float) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    def angles(self, t: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """ZYX angles (yaw, pitch, roll) of the base at t, rad, and their rates, rad/s.
 
         Only used to build the motion (the truth is the quaternion and body rate)."""
@@ -259,7 +259,7 @@ class PointingErrorMeter:
         self.truth = truth
         self.warmup = float(warmup)
         self.t_start = float(t_start)
-        self.align = None
+        self.align: tuple[float, float, float, float] | None = None
         self.align_yaw = 0.0
         self.errors: list[float] = []
         self.times: list[float] = []
@@ -347,7 +347,7 @@ class MotionImuSource(Source):
         self.noise = (gyro_noise, acc_noise, mag_noise)
         self.with_mag = with_mag
         self._rng = np.random.default_rng(seed)
-        self._next = None
+        self._next = 0.0  # set by open()
         self._seq = 0
         #: Set True to stop producing samples (a stalled or unplugged IMU).
         self.paused = False
@@ -477,7 +477,7 @@ class ZenithSweep:
     ):
         self.t_start, self.hold, self.rise, self.pause = t_start, hold, rise, pause
         self.elevation0, self.over = elevation0, over
-        self.az0 = None
+        self.az0: float | None = None
 
     def reset(self) -> None:
         self.az0 = None
@@ -505,9 +505,10 @@ class ZenithSweep:
 
         if self.az0 is None:
             self.az0 = heading_of(q_world_base) + math.pi
+        az = self.az0
         b = self.angle(t)
         c = math.cos(b)
-        return (c * math.cos(self.az0), c * math.sin(self.az0), math.sin(b))
+        return (c * math.cos(az), c * math.sin(az), math.sin(b))
 
 
 class EulerBaselineController:
@@ -722,7 +723,7 @@ def _serve_dynamixel(ids: str, model: str, baud: int, shm_name: str, period: flo
     id_list = [int(i) for i in ids.split(",")]
     shm = shared_memory.SharedMemory(name=shm_name)
     # The parent owns the segment; keep this process's tracker from unlinking it.
-    resource_tracker.unregister(shm._name, "shared_memory")
+    resource_tracker.unregister(shm._name, "shared_memory")  # type: ignore[attr-defined]  # the tracker knows it by its private name
     _device_priority()
     bus = DynamixelBusSim(ids=id_list, model=model, baud=baud).start()
     stop = threading.Event()
@@ -869,10 +870,14 @@ class DynamixelSimProcess(_ChildSim):
 
         self.ids = tuple(int(i) for i in ids)
         self._fmt = struct.Struct(f"<{len(self.ids)}d")
-        self._shm = shared_memory.SharedMemory(create=True, size=_SEQ.size + self._fmt.size)
+        shm = shared_memory.SharedMemory(create=True, size=_SEQ.size + self._fmt.size)
+        self._shm: shared_memory.SharedMemory | None = shm
+        buf = shm.buf
+        assert buf is not None  # a segment just created is mapped
+        self._buf: memoryview = buf
         self._last = (0.0,) * len(self.ids)
-        _SEQ.pack_into(self._shm.buf, 0, 0)
-        self._fmt.pack_into(self._shm.buf, _SEQ.size, *([0.0] * len(self.ids)))
+        _SEQ.pack_into(self._buf, 0, 0)
+        self._fmt.pack_into(self._buf, _SEQ.size, *([0.0] * len(self.ids)))
         super().__init__(
             [
                 "dynamixel",
@@ -895,7 +900,7 @@ class DynamixelSimProcess(_ChildSim):
 
         If the child is preempted in the middle of publishing, the last consistent set is
         returned (at most one publishing period older)."""
-        buf = self._shm.buf
+        buf = self._buf
         for _ in range(200):
             s0 = _SEQ.unpack_from(buf, 0)[0]
             vals = self._fmt.unpack_from(buf, _SEQ.size)

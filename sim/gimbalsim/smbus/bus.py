@@ -22,6 +22,7 @@ import random
 from dataclasses import dataclass
 
 from gimbalsim.smbus.clock import VirtualClock
+from gimbalsim.smbus.model import RegisterModel
 
 #: smbus2's I2C_SMBUS_BLOCK_MAX.
 BLOCK_MAX = 32
@@ -122,7 +123,7 @@ class FakeSMBus:
         self.bus_id = bus
         self.force = force
         self.clock = clock if clock is not None else VirtualClock()
-        self.devices: dict[int, object] = {}
+        self.devices: dict[int, RegisterModel] = {}
         self.log: list[Transfer] = []
         self.faults: list[Fault] = []
         self.closed = False

@@ -181,7 +181,7 @@ class RigModel:
         Half-angle, rad, of the cone about the pan axis in which pan is held (default 2°).
     """
 
-    mount: tuple = (1.0, 0.0, 0.0, 0.0)
+    mount: tuple | np.ndarray = (1.0, 0.0, 0.0, 0.0)
     pan_range: JointRange = field(default_factory=lambda: JointRange(-math.pi, math.pi))
     tilt_range: JointRange = field(default_factory=lambda: JointRange(-math.pi / 2, math.pi / 2))
     pan_servo: ServoMap = field(default_factory=ServoMap)

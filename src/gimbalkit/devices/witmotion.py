@@ -61,7 +61,7 @@ class WitPacket:
     words: tuple[int, int, int, int]
 
 
-def checksum(data: bytes) -> int:
+def checksum(data: bytes | bytearray) -> int:
     """Low byte of the sum of ``data`` (the first 10 bytes of a packet)."""
     return sum(data) & 0xFF
 

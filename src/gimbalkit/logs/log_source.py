@@ -19,6 +19,7 @@ from gimbalkit.devices.registry import Scheme, register_scheme
 from gimbalkit.devices.sample import Sample
 from gimbalkit.devices.source import Source
 from gimbalkit.devices.uri import Param, flag, number
+from gimbalkit.logs.recording import Recording
 
 
 class LogSource(Source):
@@ -47,7 +48,7 @@ class LogSource(Source):
         self.loop = bool(loop)
         self.clock = clock or time.monotonic
         self.batch = int(batch)
-        self._rec = None
+        self._rec: Recording | None = None
         self._i = 0
         self._t_open = 0.0
         self._t_shift = 0.0
@@ -57,8 +58,7 @@ class LogSource(Source):
 
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)  # kept in info below
-            self._rec = read_recording(self.path)
-        rec = self._rec
+            rec = self._rec = read_recording(self.path)
         self.info.chip = "log"
         self.info.rate_hz = float(rec.rate)
         self.info.extra = {"path": str(self.path), "samples": len(rec), "warnings": list(rec.warnings)}
@@ -70,8 +70,14 @@ class LogSource(Source):
     def close(self) -> None:
         self._rec = None
 
+    def _opened(self) -> Recording:
+        """The recording of an opened source."""
+        if self._rec is None:
+            raise EOFError("log source is closed")
+        return self._rec
+
     def _sample(self, i: int) -> Sample:
-        rec = self._rec
+        rec = self._opened()
         mag = None
         if rec.mag is not None and np.all(np.isfinite(rec.mag[i])):
             mag = rec.mag[i].copy()
@@ -81,7 +87,7 @@ class LogSource(Source):
 
     def _due(self, i: int) -> float:
         """Clock time at which sample i becomes available."""
-        rec = self._rec
+        rec = self._opened()
         return self._t_open + (float(rec.t[i]) - float(rec.t[0])) / self.speed
 
     def read(self, timeout: float | None = None) -> list[Sample]:
@@ -92,7 +98,8 @@ class LogSource(Source):
             if not self.loop:
                 raise EOFError(f"{self.path}: end of log ({n} samples)")
             # Start over, continuing the time line one sample period later.
-            span = float(self._rec.t[-1] - self._rec.t[0]) + 1.0 / self._rec.rate
+            rec = self._opened()
+            span = float(rec.t[-1] - rec.t[0]) + 1.0 / rec.rate
             self._t_shift += span
             self._t_open += span / self.speed
             self._i = 0
@@ -108,8 +115,8 @@ class LogSource(Source):
                     wait = min(wait, timeout)
                 time.sleep(max(0.0, wait))
                 now = self.clock()
-            t_rel = (now - self._t_open) * self.speed + float(self._rec.t[0])
-            j = int(np.searchsorted(self._rec.t, t_rel, side="right"))
+            t_rel = (now - self._t_open) * self.speed + float(self._opened().t[0])
+            j = int(np.searchsorted(self._opened().t, t_rel, side="right"))
             j = max(j, self._i) if self._due(self._i) <= now else self._i
         out = [self._sample(i) for i in range(self._i, j)]
         self.counters.frames += len(out)

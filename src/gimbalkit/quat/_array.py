@@ -508,7 +508,7 @@ def _slerp_kernel(out, q0, q1, t):
     out[..., 3] = r3
 
 
-def angle_between(p, q) -> np.ndarray:
+def angle_between(p, q) -> np.ndarray | np.float64:
     """Angle of the rotation taking ``p`` to ``q`` (of ``p⁻¹ ⊗ q``), rad in [0, π].
 
     Uses ``2·atan2(|v|, |s|)`` of ``p̄ ⊗ q``, accurate for tiny and near-π angles and

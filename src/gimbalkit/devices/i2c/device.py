@@ -145,7 +145,7 @@ class AxisMap:
 
     def inverse(self) -> AxisMap:
         """The map from sensor frame back to native axes (``M.T``)."""
-        terms = [None] * 3
+        terms = [""] * 3
         for row, (i, s) in enumerate(self._terms):
             terms[i] = ("-" if s < 0 else "+") + "xyz"[row]
         return AxisMap(" ".join(terms))
@@ -168,6 +168,11 @@ class RetryingDevice:
     """
 
     chip: str = "unknown"
+    address: int
+    bus_label: str | None
+    regs: RegisterAccessor
+    sleep: Callable[[float], None]
+    retry: RetryPolicy
 
     def _init_counters(self) -> None:
         self.bus_errors = 0
@@ -213,11 +218,12 @@ class RetryingDevice:
                 continue
             self._failures_in_a_row = 0
             return result
+        assert last is not None  # attempts >= 1, and every failed attempt set it
         raise I2CBusError(
             last.errno,
             f"{self.chip} at {self._where(getattr(last, 'i2c_address', None))}: {what} failed "
             f"{self.retry.attempts} times; last error errno {last.errno} "
-            f"({RETRY_ERRNOS[last.errno]})",
+            f"({RETRY_ERRNOS.get(last.errno or 0, 'unknown')})",
         )
 
 

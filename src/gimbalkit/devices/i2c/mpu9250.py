@@ -83,10 +83,10 @@ class MPU9250(MPU6050):
         super().__init__(bus, address, **kw)
         self.use_mag = mag
         self.ak = AK8963(bus)
-        self.asa = (1.0, 1.0, 1.0)
+        self.asa: tuple[float, ...] = (1.0, 1.0, 1.0)
         self.mag_overflows = 0
         self._last_mag: np.ndarray | None = None
-        self._mag_scale = (AK8963_UT_PER_LSB,) * 3
+        self._mag_scale: tuple[float, ...] = (AK8963_UT_PER_LSB,) * 3
 
     @property
     def ranges(self) -> dict:

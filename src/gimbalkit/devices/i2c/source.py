@@ -33,7 +33,7 @@ from gimbalkit.devices.registry import Scheme, register_scheme
 from gimbalkit.devices.sample import Sample
 from gimbalkit.devices.source import Source
 from gimbalkit.devices.uri import Param, integer, number
-from gimbalkit.errors import ConfigError
+from gimbalkit.errors import ConfigError, DeviceError
 
 #: URI chip names -> driver classes.
 DRIVERS: dict[str, type[I2CImu]] = {
@@ -113,7 +113,7 @@ class I2CSource(Source):
         reopen_after: int = 3,
     ) -> None:
         super().__init__()
-        self._factory = None if isinstance(driver, I2CImu) else driver
+        self._factory: Callable[[object], I2CImu] | None = None if isinstance(driver, I2CImu) else driver
         self.driver: I2CImu | None = driver if isinstance(driver, I2CImu) else None
         self._open_bus = open_bus
         self._bus = None
@@ -133,6 +133,8 @@ class I2CSource(Source):
             return self
         if self.driver is None:
             if self._open_bus is None:
+                raise ValueError("I2CSource needs a driver, or a driver factory with open_bus")
+            if self._factory is None:
                 raise ValueError("I2CSource needs a driver, or a driver factory with open_bus")
             self._bus = self._open_bus()
             self.driver = self._factory(self._bus)
@@ -178,7 +180,7 @@ class I2CSource(Source):
         # instead of reading a burst of back-to-back samples.
         self._next = nxt if nxt > t else t + self._period
         try:
-            sample = self.driver.read_sample(t)
+            sample = self._imu().read_sample(t)
         except I2CBusError:
             self.counters.dropped += 1
             self._failed_in_a_row += 1
@@ -195,9 +197,15 @@ class I2CSource(Source):
         return [sample]
 
     # ---- internals ---------------------------------------------------------------------------
+    def _imu(self) -> I2CImu:
+        """The driver of an opened source."""
+        if self.driver is None:
+            raise DeviceError("I2C source is not open: call open() (or use it as a context manager)")
+        return self.driver
+
     def _sync_counters(self) -> None:
-        self.counters.bus_errors = self.driver.bus_errors + self._reopen_errors
-        self.info.extra["reinits"] = self.driver.reinits
+        self.counters.bus_errors = self._imu().bus_errors + self._reopen_errors
+        self.info.extra["reinits"] = self._imu().reinits
 
     def _reopen(self) -> None:
         self._failed_in_a_row = 0
@@ -206,8 +214,8 @@ class I2CSource(Source):
         self._close_bus()
         try:
             self._bus = self._open_bus()
-            _rebind(self.driver, self._bus)
-            self.driver.begin()
+            _rebind(self._imu(), self._bus)
+            self._imu().begin()
         except OSError:
             self._reopen_errors += 1
             return
