@@ -45,6 +45,18 @@ static void test_crc(void)
     const char *s = "123456789";
     CHECK(crc16((const uint8_t *)s, 9) == 0x29B1u, "check value %04x", crc16((const uint8_t *)s, 9));
     CHECK(crc16(NULL, 0) == 0xFFFFu, "empty crc is the init value");
+    /* The byte-wise update against the definition (one bit at a time, MSB first),
+     * for every running CRC and every byte. */
+    unsigned mismatches = 0;
+    for (unsigned crc = 0; crc <= 0xFFFFu; crc++) {
+        for (unsigned byte = 0; byte <= 0xFFu; byte++) {
+            uint16_t ref = (uint16_t)(crc ^ (byte << 8));
+            for (int bit = 0; bit < 8; bit++)
+                ref = (uint16_t)((ref & 0x8000u) ? ((unsigned)ref << 1) ^ 0x1021u : (unsigned)ref << 1);
+            mismatches += crc16_update((uint16_t)crc, (uint8_t)byte) != ref;
+        }
+    }
+    CHECK(mismatches == 0, "%u of 2^24 byte updates differ from the bitwise CRC", mismatches);
 }
 
 static void test_cobs(void)
