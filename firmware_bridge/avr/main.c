@@ -76,18 +76,40 @@ static uint8_t send(uint8_t type, const uint8_t *payload, uint8_t len, uint32_t 
     return 0;
 }
 
-static void send_info(void)
+/* Frames owed to the host besides samples (PROTOCOL.md, "Device scheduling"): an
+ * ACK, then the INFO or STATUS it announces; a periodic STATUS joins the same
+ * queue. Each main-loop pass sends at most one of them, after the sample. */
+enum { OUT_ACK = 1u << 0, OUT_INFO = 1u << 1, OUT_STATUS = 1u << 2 };
+static uint8_t outbox;
+static uint8_t ack_payload[ACK_LEN];
+static uint32_t ack_t_us;            /* when the command was handled */
+
+/* A queued frame goes out only when the TX ring keeps room for the next sample
+ * after it, so answers never make a sample miss the ring; until then it waits
+ * (the ring drains at the line rate, and UDRE wakes the loop). */
+#define OUTBOX_ROOM (FRAME_WIRE_MAX + FRAME_WIRE_LEN(SAMPLE6_LEN))
+
+static uint8_t outbox_ready(void)
 {
-    uint8_t p[INFO_LEN];
-    report_info(sensor.chip_id, counters.sensor_fault, reset_cause, &settings, p);
-    send(FRAME_INFO, p, INFO_LEN, clock_micros());
+    return outbox && uart_tx_free() >= OUTBOX_ROOM;
 }
 
-static void send_status(void)
+static void send_next(void)
 {
-    uint8_t p[STATUS_LEN];
-    report_status(&counters, &servo, p);
-    send(FRAME_STATUS, p, STATUS_LEN, clock_micros());
+    if (outbox & OUT_ACK) {
+        outbox &= (uint8_t)~OUT_ACK;
+        send(FRAME_ACK, ack_payload, ACK_LEN, ack_t_us);
+    } else if (outbox & OUT_INFO) {
+        outbox &= (uint8_t)~OUT_INFO;
+        uint8_t p[INFO_LEN];
+        report_info(sensor.chip_id, counters.sensor_fault, reset_cause, &settings, p);
+        send(FRAME_INFO, p, INFO_LEN, clock_micros());
+    } else if (outbox & OUT_STATUS) {
+        outbox &= (uint8_t)~OUT_STATUS;
+        uint8_t p[STATUS_LEN];
+        report_status(&counters, &servo, p);
+        send(FRAME_STATUS, p, STATUS_LEN, clock_micros());
+    }
 }
 
 static void apply_servos(void)
@@ -107,8 +129,6 @@ static uint32_t host_last_ms;
 
 static void handle_host_frame(frame_status_t st, const bridge_frame_t *f, uint32_t now_ms)
 {
-    if (st == FRAME_PENDING || st == FRAME_EMPTY)
-        return;
 #ifdef BRIDGE_TEST_HOOKS
     if (st == FRAME_OK && f->type == FRAME_TEST_HANG)
         for (;;) {
@@ -123,18 +143,38 @@ static void handle_host_frame(frame_status_t st, const bridge_frame_t *f, uint32
     }
     command_result_t r;
     command_handle(f, &settings, &servo, &r);
-    send(FRAME_ACK, r.ack, ACK_LEN, clock_micros());
+    for (uint8_t i = 0; i < ACK_LEN; i++)
+        ack_payload[i] = r.ack[i];
+    ack_t_us = clock_micros();
+    outbox |= OUT_ACK;
     if (r.actions & CMD_APPLY_SERVOS)
         apply_servos();
     if (r.actions & CMD_APPLY_RATE)
         sensor_apply_rate(&sensor, &settings, &counters, now_ms);
     if (r.actions & CMD_SEND_INFO)
-        send_info();
+        outbox |= OUT_INFO;
     if (r.actions & CMD_SEND_STATUS)
-        send_status();
+        outbox |= OUT_STATUS;
 }
 
-static void handle_sample(uint32_t now_ms)
+/* Take received bytes until one host frame ends, and handle that frame. Only
+ * with an empty outbox, so one ACK slot suffices and answers keep their order;
+ * until then the bytes wait in the RX ring. */
+static void receive(uint32_t now_ms)
+{
+    uint8_t b;
+    bridge_frame_t f;
+    while (uart_rx_pop(&b)) {
+        frame_status_t st = frame_rx_push(&host_rx, b, &f);
+        if (st != FRAME_PENDING && st != FRAME_EMPTY) {
+            handle_host_frame(st, &f, now_ms);
+            return;
+        }
+    }
+}
+
+/* Read and send the pending sample, if any; returns 1 when data-ready was pending. */
+static uint8_t handle_sample(uint32_t now_ms)
 {
     cli();
     uint8_t pending = drdy_pending;
@@ -145,11 +185,11 @@ static void handle_sample(uint32_t now_ms)
     sei();
     counters.dropped_samples += missed;
     if (!pending)
-        return;
+        return 0;
     uint8_t raw[MPU6050_DATA_LEN];
     if (!sensor_read(&sensor, &counters, raw, now_ms)) {
         counters.dropped_samples++;
-        return;
+        return 1;
     }
     mpu6050_sample_t s;
     uint8_t p[SAMPLE6_LEN];
@@ -159,6 +199,7 @@ static void handle_sample(uint32_t now_ms)
      * the host as a seq gap; dropped_samples counts only data-ready events that
      * never became a frame (PROTOCOL.md), so nothing is counted twice. */
     send(FRAME_SAMPLE6, p, SAMPLE6_LEN, t_us);
+    return 1;
 }
 
 int main(void)
@@ -181,37 +222,42 @@ int main(void)
     uart_send(&delimiter, 1);
     uint32_t now_ms = clock_millis();
     sensor_begin(&sensor, &counters, now_ms);
-    send_info();
+    outbox = OUT_INFO;
     uint32_t next_status_ms = now_ms + 1000u;
     host_last_ms = now_ms;
     /* 250 ms: far above the slowest loop pass (a TWI read that times out on
      * every step, ~20 ms) and short enough to park the servos quickly. */
     wdt_enable(WDTO_250MS);
 
+    /* One pass: the sample, whenever data-ready is pending; else at most one
+     * other step (one queued frame, or one host frame received and handled). So
+     * a data-ready waits for its read at most one such step, never for a sample
+     * read plus a step (PROTOCOL.md, "Device scheduling"). */
     for (;;) {
         wdt_reset();
         now_ms = clock_millis();
 
-        uint8_t b;
-        bridge_frame_t f;
-        while (uart_rx_pop(&b))
-            handle_host_frame(frame_rx_push(&host_rx, b, &f), &f, now_ms);
-
-        handle_sample(now_ms);
+        if (!handle_sample(now_ms)) {
+            if (outbox_ready())
+                send_next();
+            else if (!outbox)
+                receive(now_ms);
+        }
         sensor_service(&sensor, &settings, &counters, now_ms);
 
         if (servo_check_timeout(&servo, &settings, now_ms, host_last_ms))
             apply_servos();
         if ((int32_t)(now_ms - next_status_ms) >= 0) {
             next_status_ms += 1000u;
-            send_status();
+            outbox |= OUT_STATUS;
         }
 
-        /* Sleep until the next interrupt unless work arrived meanwhile; sei
-         * right before sleep executes is atomic (datasheet §7.8), so no wake
-         * event is lost between the check and the sleep. */
+        /* Sleep until the next interrupt unless work is waiting; sei right
+         * before sleep executes is atomic (datasheet §7.8), so no wake event is
+         * lost between the check and the sleep. A frame waiting for ring room
+         * sleeps too: the UDRE interrupt that frees room wakes the loop. */
         cli();
-        if (!drdy_pending && !uart_rx_pending()) {
+        if (!drdy_pending && !outbox_ready() && (outbox || !uart_rx_pending())) {
             sleep_enable();
             sei();
             sleep_cpu();

@@ -22,12 +22,17 @@ void uart_init(uint32_t baud)
     UCSR0B = _BV(RXEN0) | _BV(TXEN0) | _BV(RXCIE0);
 }
 
+uint8_t uart_tx_free(void)
+{
+    uint8_t used = (uint8_t)(tx_head - tx_tail) & (UART_TX_RING - 1u);
+    /* One slot stays empty so head == tail means "empty". */
+    return (uint8_t)(UART_TX_RING - 1u - used);
+}
+
 uint8_t uart_send(const uint8_t *data, uint8_t len)
 {
     uint8_t head = tx_head;
-    uint8_t used = (uint8_t)(head - tx_tail) & (UART_TX_RING - 1u);
-    /* One slot stays empty so head == tail means "empty". */
-    if ((uint8_t)(UART_TX_RING - 1u - used) < len)
+    if (uart_tx_free() < len)
         return 0;
     for (uint8_t i = 0; i < len; i++) {
         tx_buf[head] = data[i];

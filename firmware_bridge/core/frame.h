@@ -15,6 +15,7 @@
 #define FRAME_BODY_MIN     (FRAME_HEADER_LEN + FRAME_CRC_LEN)
 #define FRAME_BODY_MAX     (FRAME_HEADER_LEN + FRAME_PAYLOAD_MAX + FRAME_CRC_LEN)
 /* COBS adds one byte to a body of at most 254 bytes, plus the 0x00 delimiter. */
+#define FRAME_WIRE_LEN(payload_len) (FRAME_BODY_MIN + (payload_len) + 2u)
 #define FRAME_WIRE_MAX     (FRAME_BODY_MAX + 2u)
 /* A receiver drops any frame longer than this before its delimiter. */
 #define FRAME_RX_LIMIT     64u
