@@ -7,15 +7,25 @@
  *   - the servo pins PB1/PB2 observed: every pulse printed as
  *     "pwm CH RISE_US WIDTH_US" (widths from cycle stamps, 1/16 µs resolution);
  *   - fault injection (--fault, or stdin commands);
+ *   - host frames fed into the UART at fixed simulated times (--host-frames),
+ *     so a test of the device under commands depends on no host scheduling;
  *   - cycle accounting: worst-case and mean cycles of every interrupt handler
  *     (vector entry to RETI, plus the 4-cycle hardware response, datasheet
- *     §6.7) and of the main loop's work per sample (from the INT0 handler's
- *     RETI to the next SLEEP, handler cycles excluded), printed as "stats"
- *     lines at exit.
+ *     §6.7), of the main loop's work per sample (from the INT0 handler's
+ *     RETI to the next SLEEP, handler cycles excluded) and of each main-loop
+ *     pass (from one WDR, the first instruction of a pass, to the next,
+ *     handler cycles excluded; separately for the passes that handled a host
+ *     frame, i.e. called command_handle), and the sensor's data-ready to
+ *     read latency (mpu6050_sim.h), printed as "stats" lines at exit.
  *
  * Simulated time is paced to --speed times real time (default 1; 0 = as fast
  * as the host can), so a host on the pty sees a real-time device; when the
- * host machine cannot keep up, simulated time simply runs slower.
+ * host machine cannot keep up, simulated time simply runs slower. The pty is
+ * flow-controlled: while more than OUT_HIGH_WATER bytes wait for the host,
+ * simulated time stops until it reads them, so a slow host (a loaded machine)
+ * never loses bytes and the device never notices. A host that reads nothing for
+ * STALL_LIMIT_S wall seconds is taken to be absent: the output is then dropped
+ * (counted in pty_dropped, like an unread USB CDC port) until it reads again.
  *
  * stdin commands (one per line; EOF ends the run):
  *   motion GX GY GZ AX AY AZ   truth from now on (rad/s, m/s², sensor frame)
@@ -28,6 +38,7 @@
 #include <errno.h>
 #include <fcntl.h>
 #include <getopt.h>
+#include <poll.h>
 #include <pty.h>
 #include <signal.h>
 #include <stdarg.h>
@@ -53,8 +64,11 @@
 #define VEC_INT0 1
 #define OP_RETI 0x9518
 #define OP_SLEEP 0x9588
+#define OP_WDR 0x95A8
 #define ISR_RESPONSE_CYCLES 4        /* datasheet §6.7 */
 #define POLL_US 250
+#define OUT_HIGH_WATER 4096            /* bytes waiting for the host before time stops */
+#define STALL_LIMIT_S 5.0              /* wall s without a byte read: nobody reads */
 #define TWCR_ADDR 0xBC                /* ATmega328P TWCR in data space */
 #define TCCR1A_ADDR 0x80
 #define OCR1AL_ADDR 0x88              /* OCR1AL, OCR1AH, OCR1BL, OCR1BH */
@@ -84,6 +98,15 @@ static struct {
     uint64_t out_dropped;
     uint8_t in[4096];
     size_t in_len, in_pos;
+    int pty_mid_frame;               /* the last pty byte fed was not a delimiter */
+    /* --host-frames: one frame every period, cycling through the list */
+    uint8_t inj[8][64];
+    size_t inj_frame_len[8];
+    int n_inj, inj_next;
+    uint64_t inj_period_us, inj_start_us;
+    const uint8_t *inj_cur;
+    size_t inj_len, inj_pos;
+    uint64_t inj_sent;
     char ctl[4096];
     size_t ctl_len;
     int stdin_open;
@@ -102,6 +125,12 @@ static struct {
     int after_int0;
     uint64_t span_start, span_isr_base;
     uint64_t loop_max, loop_sum, loop_n;
+    int pass_open, pass_cmd;
+    uint32_t pass_pc;
+    uint64_t pass_start, pass_isr_base;
+    uint64_t pass_max, pass_sum, pass_n, pass_cmd_max, pass_cmd_sum, pass_cmd_n;
+    uint32_t command_pc;              /* command_handle's entry, 0 if not in the ELF */
+    int host_absent;                  /* no byte read for STALL_LIMIT_S: drop output */
     uint64_t resets;
     scheduled_fault_t faults[16];
     int n_faults;
@@ -135,16 +164,80 @@ static void uart_out(avr_irq_t *irq, uint32_t value, void *param)
 {
     (void)irq;
     (void)param;
-    if (H.out_len < sizeof H.out)
+    if (H.out_len < sizeof H.out && !H.host_absent)
         H.out[H.out_len++] = (uint8_t)value;
     else
         H.out_dropped++;             /* nobody reads the pty: like an unread USB CDC */
 }
 
+/* Into the UART's receive FIFO (simavr paces it at the line rate and raises XOFF
+ * when full). An injected frame and a pty frame never interleave: each stream
+ * waits while the other is in the middle of a frame. */
 static void feed_uart(void)
 {
-    while (!H.xoff && H.in_pos < H.in_len)
-        avr_raise_irq(H.uart_in, H.in[H.in_pos++]);
+    while (!H.xoff) {
+        if (H.inj_pos < H.inj_len && !H.pty_mid_frame) {
+            avr_raise_irq(H.uart_in, H.inj_cur[H.inj_pos++]);
+        } else if (H.in_pos < H.in_len && H.inj_pos >= H.inj_len) {
+            uint8_t b = H.in[H.in_pos++];
+            H.pty_mid_frame = b != 0;
+            avr_raise_irq(H.uart_in, b);
+        } else {
+            break;
+        }
+    }
+}
+
+static avr_cycle_count_t inject_tick(avr_t *avr, avr_cycle_count_t when, void *param)
+{
+    (void)param;
+    if (H.inj_pos >= H.inj_len) {    /* else the previous one is still going in: skip */
+        H.inj_cur = H.inj[H.inj_next];
+        H.inj_len = H.inj_frame_len[H.inj_next];
+        H.inj_pos = 0;
+        H.inj_next = (H.inj_next + 1) % H.n_inj;
+        H.inj_sent++;
+        feed_uart();
+    }
+    return when + avr_usec_to_cycles(avr, H.inj_period_us);
+}
+
+static void inject_schedule(void)
+{
+    if (!H.n_inj)
+        return;
+    uint64_t t = now_us();
+    uint64_t k = t <= H.inj_start_us ? 0 : (t - H.inj_start_us + H.inj_period_us - 1) / H.inj_period_us;
+    uint64_t at = H.inj_start_us + k * H.inj_period_us;
+    avr_cycle_timer_register(H.avr, avr_usec_to_cycles(H.avr, at - t) + 1, inject_tick, NULL);
+}
+
+/* "PERIOD_US:START_US:HEX[,HEX...]" (wire bytes, delimiter included). */
+static int parse_host_frames(const char *arg)
+{
+    unsigned long long period, start;
+    int used = 0;
+    if (sscanf(arg, "%llu:%llu:%n", &period, &start, &used) != 2 || period == 0)
+        return -1;
+    H.inj_period_us = period;
+    H.inj_start_us = start;
+    const char *p = arg + used;
+    while (*p && H.n_inj < 8) {
+        size_t n = 0;
+        while (*p && *p != ',') {
+            unsigned byte;
+            if (n >= sizeof H.inj[0] || sscanf(p, "%2x", &byte) != 1 || !p[1] || p[1] == ',')
+                return -1;
+            H.inj[H.n_inj][n++] = (uint8_t)byte;
+            p += 2;
+        }
+        if (n == 0)
+            return -1;
+        H.inj_frame_len[H.n_inj++] = n;
+        if (*p == ',')
+            p++;
+    }
+    return *p || H.n_inj == 0 ? -1 : 0;
 }
 
 static void uart_xon(avr_irq_t *irq, uint32_t value, void *param)
@@ -166,11 +259,17 @@ static void uart_xoff(avr_irq_t *irq, uint32_t value, void *param)
 
 static void pump_pty(void)
 {
+    if (H.host_absent) {
+        struct pollfd pfd = {.fd = H.pty_master, .events = POLLOUT};
+        if (poll(&pfd, 1, 0) == 1 && (pfd.revents & POLLOUT))
+            H.host_absent = 0;       /* someone reads the pty again */
+    }
     if (H.out_len) {
         ssize_t w = write(H.pty_master, H.out, H.out_len);
         if (w > 0) {
             memmove(H.out, H.out + w, H.out_len - (size_t)w);
             H.out_len -= (size_t)w;
+            H.host_absent = 0;
         }
     }
     if (H.in_pos >= H.in_len) {
@@ -272,11 +371,36 @@ static double wall_s(void)
     return (double)(t.tv_sec - H.wall0.tv_sec) + 1e-9 * (double)(t.tv_nsec - H.wall0.tv_nsec);
 }
 
+/* Flow control towards the host: while the host has OUT_HIGH_WATER bytes or more
+ * to read, simulated time waits (the device sees nothing of it), until the host
+ * reads, quits, or has read nothing for STALL_LIMIT_S. */
+static void wait_for_host(void)
+{
+    if (H.out_len < OUT_HIGH_WATER || H.host_absent)
+        return;
+    double since = wall_s();
+    while (H.out_len >= OUT_HIGH_WATER && !H.quit) {
+        struct pollfd pfd = {.fd = H.pty_master, .events = POLLOUT};
+        poll(&pfd, 1, 20);
+        size_t before = H.out_len;
+        pump_pty();
+        poll_control();
+        if (H.out_len < before) {
+            since = wall_s();
+        } else if (wall_s() - since > STALL_LIMIT_S) {
+            H.host_absent = 1;       /* until the host reads again (pump_pty) */
+            H.out_dropped += H.out_len;
+            H.out_len = 0;
+        }
+    }
+}
+
 static avr_cycle_count_t poll_tick(avr_t *avr, avr_cycle_count_t when, void *param)
 {
     (void)param;
     pump_pty();
     poll_control();
+    wait_for_host();
     uint64_t t_us = now_us();
     for (int i = 0; i < H.n_faults; i++) {
         if (H.faults[i].at_us && t_us >= H.faults[i].at_us) {
@@ -320,6 +444,8 @@ static void after_reset(void)
     uart_quiet();
     H.xoff = 0;
     avr_cycle_timer_register_usec(H.avr, POLL_US, poll_tick, NULL);
+    H.inj_len = H.inj_pos = 0;
+    inject_schedule();
     mpu6050_sim_mcu_reset(&H.mpu);
 }
 
@@ -369,9 +495,46 @@ static void timer1_written(uint16_t addr)
 
 /* --- cycle accounting per executed instruction --------------------------- */
 
+/* Main-loop passes: from the loop's WDR (its first instruction) to the next
+ * WDR at the same address or to a SLEEP, whichever comes first, so idle time
+ * is not counted (the watchdog calls at start-up are elsewhere: no pass). */
+static void pass_end(void)
+{
+    if (!H.pass_open)
+        return;
+    uint64_t c = H.avr->cycle - H.pass_start - (H.isr_cycles_total - H.pass_isr_base);
+    H.pass_open = 0;
+    if (c > H.pass_max)
+        H.pass_max = c;
+    H.pass_sum += c;
+    H.pass_n++;
+    if (H.pass_cmd) {
+        if (c > H.pass_cmd_max)
+            H.pass_cmd_max = c;
+        H.pass_cmd_sum += c;
+        H.pass_cmd_n++;
+    }
+}
+
+static void pass_wdr(uint32_t pc)
+{
+    if (pc != H.pass_pc)
+        H.pass_open = 0;             /* a start-up WDR: nothing to count */
+    pass_end();
+    H.pass_open = 1;
+    H.pass_pc = pc;
+    H.pass_cmd = 0;
+    H.pass_start = H.avr->cycle;
+    H.pass_isr_base = H.isr_cycles_total;
+}
+
 static void account(uint32_t pc_before, uint16_t op)
 {
     avr_t *avr = H.avr;
+    if (!H.in_isr && op == OP_WDR)
+        pass_wdr(pc_before);
+    if (!H.in_isr && H.command_pc && avr->pc == H.command_pc)
+        H.pass_cmd = 1;
     if (H.in_isr && op == OP_RETI) {
         uint64_t c = avr->cycle - H.isr_start + ISR_RESPONSE_CYCLES;
         H.in_isr = 0;
@@ -394,6 +557,8 @@ static void account(uint32_t pc_before, uint16_t op)
         H.isr_start = avr->cycle;
         return;
     }
+    if (!H.in_isr && op == OP_SLEEP)
+        pass_end();
     if (!H.in_isr && H.after_int0 && op == OP_SLEEP) {
         uint64_t c = avr->cycle - H.span_start - (H.isr_cycles_total - H.span_isr_base);
         H.after_int0 = 0;
@@ -414,10 +579,21 @@ static void print_stats(void)
     if (H.loop_n)
         say("stats loop max %llu mean %.1f count %llu", (unsigned long long)H.loop_max,
             (double)H.loop_sum / (double)H.loop_n, (unsigned long long)H.loop_n);
-    say("stats sensor samples %u reads %u nacked %u resets %u", H.mpu.samples, H.mpu.reads,
-        H.mpu.nacked, H.mpu.resets);
-    say("stats sim seconds %.3f wall %.3f resets %llu pty_dropped %llu", (double)now_us() * 1e-6,
-        wall_s(), (unsigned long long)H.resets, (unsigned long long)H.out_dropped);
+    if (H.pass_n)
+        say("stats pass max %llu mean %.1f count %llu", (unsigned long long)H.pass_max,
+            (double)H.pass_sum / (double)H.pass_n, (unsigned long long)H.pass_n);
+    if (H.pass_cmd_n)
+        say("stats pass_cmd max %llu mean %.1f count %llu", (unsigned long long)H.pass_cmd_max,
+            (double)H.pass_cmd_sum / (double)H.pass_cmd_n, (unsigned long long)H.pass_cmd_n);
+    say("stats sensor samples %u reads %u nacked %u resets %u unread %u "
+        "read_latency_max_us %.4f read_latency_mean_us %.4f",
+        H.mpu.samples, H.mpu.reads, H.mpu.nacked, H.mpu.resets, H.mpu.unread,
+        (double)H.mpu.latency_max / (F_CPU / 1e6),
+        H.mpu.latency_n ? (double)H.mpu.latency_sum / (double)H.mpu.latency_n / (F_CPU / 1e6)
+                        : 0.0);
+    say("stats sim seconds %.3f wall %.3f resets %llu pty_dropped %llu host_frames %llu",
+        (double)now_us() * 1e-6, wall_s(), (unsigned long long)H.resets,
+        (unsigned long long)H.out_dropped, (unsigned long long)H.inj_sent);
 }
 
 static void usage(const char *argv0)
@@ -431,7 +607,10 @@ static void usage(const char *argv0)
             "                       inject a bus fault at simulated time T\n"
             "  --noise GYR_RAD_S:ACC_M_S2   white noise on the readings (1 sigma)\n"
             "  --link PATH          also make PATH a symlink to the pty\n"
-            "  --no-sensor          no MPU-6050 answers on the bus\n",
+            "  --no-sensor          no MPU-6050 answers on the bus\n"
+            "  --host-frames PERIOD_US:START_US:HEX[,HEX...]\n"
+            "                       feed these wire frames (delimiter included) into the UART,\n"
+            "                       one every PERIOD_US of simulated time from START_US, in turn\n",
             argv0);
 }
 
@@ -441,7 +620,8 @@ int main(int argc, char **argv)
         {"motion", required_argument, 0, 'm'}, {"speed", required_argument, 0, 's'},
         {"duration", required_argument, 0, 'd'}, {"fault", required_argument, 0, 'f'},
         {"noise", required_argument, 0, 'n'}, {"link", required_argument, 0, 'l'},
-        {"no-sensor", no_argument, 0, 'x'}, {"help", no_argument, 0, 'h'}, {0, 0, 0, 0}};
+        {"no-sensor", no_argument, 0, 'x'}, {"host-frames", required_argument, 0, 'j'},
+        {"help", no_argument, 0, 'h'}, {0, 0, 0, 0}};
     const char *motion_path = NULL, *link_path = NULL;
     double gyr_noise = 0, acc_noise = 0;
     int no_sensor = 0;
@@ -455,6 +635,13 @@ int main(int argc, char **argv)
         case 'd': H.duration_s = atof(optarg); break;
         case 'l': link_path = optarg; break;
         case 'x': no_sensor = 1; break;
+        case 'j':
+            if (parse_host_frames(optarg) != 0) {
+                fprintf(stderr, "--host-frames %s: want PERIOD_US:START_US:HEX[,HEX...] "
+                        "(at most 8 frames of 64 bytes)\n", optarg);
+                return 2;
+            }
+            break;
         case 'n':
             if (sscanf(optarg, "%lf:%lf", &gyr_noise, &acc_noise) != 2) {
                 fprintf(stderr, "--noise %s: want GYR_RAD_S:ACC_M_S2\n", optarg);
@@ -502,6 +689,11 @@ int main(int argc, char **argv)
     H.avr->log = LOG_ERROR;
     H.avr->frequency = F_CPU;
     avr_load_firmware(H.avr, &fw);
+    for (uint32_t i = 0; i < fw.symbolcount; i++)
+        if (strcmp(fw.symbol[i]->symbol, "command_handle") == 0)
+            H.command_pc = fw.symbol[i]->addr;
+    if (!H.command_pc)
+        fprintf(stderr, "warning: no command_handle symbol; pass_cmd statistics off\n");
     H.avr->frequency = F_CPU;        /* the ELF carries no .mmcu section */
     H.avr->sleep = no_sleep;
 
@@ -555,6 +747,7 @@ int main(int argc, char **argv)
     signal(SIGPIPE, SIG_IGN);
     clock_gettime(CLOCK_MONOTONIC, &H.wall0);
     avr_cycle_timer_register_usec(H.avr, POLL_US, poll_tick, NULL);
+    inject_schedule();
     say("pty %s", H.pty_name);
     /* CLOCK_MONOTONIC at simulated time 0: Python's time.monotonic() on Linux. */
     say("ready %.6f", (double)H.wall0.tv_sec + 1e-9 * (double)H.wall0.tv_nsec);
@@ -593,6 +786,7 @@ int main(int argc, char **argv)
             H.resets++;
             H.in_isr = 0;
             H.after_int0 = 0;
+            H.pass_open = 0;
             say("reset %llu", (unsigned long long)now_us());
             after_reset();
         }

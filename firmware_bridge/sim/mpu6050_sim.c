@@ -125,6 +125,10 @@ static avr_cycle_count_t sample_tick(avr_t *avr, avr_cycle_count_t when, void *p
     }
     s->regs[REG_INT_STATUS] |= 0x01;         /* DATA_RDY_INT */
     if (s->regs[REG_INT_ENABLE] & 0x01) {
+        if (s->drdy_unread)
+            s->unread++;
+        s->drdy_unread = 1;
+        s->drdy_cycle = s->avr->cycle;
         s->int_level = 1;
         avr_raise_irq(s->int_pin, 1);
         avr_cycle_timer_register_usec(s->avr, INT_PULSE_US, int_end, s);
@@ -198,6 +202,14 @@ static void twi_output(avr_irq_t *irq, uint32_t value, void *param)
         if (s->expect_reg) {
             s->ptr = m.u.twi.data & 0x7F;
             s->expect_reg = 0;
+            if (s->ptr == REG_DATA && s->drdy_unread) {  /* a sample read begins */
+                uint64_t c = s->avr->cycle - s->drdy_cycle;
+                s->drdy_unread = 0;
+                if (c > s->latency_max)
+                    s->latency_max = c;
+                s->latency_sum += c;
+                s->latency_n++;
+            }
         } else {
             write_reg(s, s->ptr, m.u.twi.data);
             s->ptr = (s->ptr + 1) & 0x7F;

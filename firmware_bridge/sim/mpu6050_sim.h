@@ -36,6 +36,13 @@ typedef struct {
     uint64_t rng;
     /* statistics */
     uint32_t samples, reads, nacked, resets;
+    /* data-ready to read: from each INT rising edge to the master selecting
+     * the data registers (register pointer 0x3B: the start of the burst read),
+     * cycles; a sample whose read never started before the next one is unread */
+    uint64_t drdy_cycle;          /* rising edge of the newest data-ready */
+    uint8_t drdy_unread;          /* it has not been read yet */
+    uint32_t unread;
+    uint64_t latency_max, latency_sum, latency_n;
     int trace;                    /* print bus messages on stderr */
     /* wiring */
     avr_irq_t *twi_in;            /* slave -> TWI module */

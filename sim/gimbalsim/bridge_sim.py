@@ -25,7 +25,10 @@ What the simulated sensor measures (its *truth*) comes from, in order of precede
 
 Simulated time runs at ``speed`` times real time (1 by default, so a host meets a device
 that behaves like the board); when the machine cannot keep up, simulated time falls
-behind, which :attr:`BridgeSimulator.lag` reports. Times reported here (pulses, events)
+behind, which :attr:`BridgeSimulator.lag` reports. The pty is flow-controlled: while a host
+leaves more than 4 kB unread, simulated time waits for it, so a slow reader loses nothing
+and the device cannot tell (only a host that reads nothing for 5 s is treated as absent
+and its bytes are dropped, counted in ``stats.sim["pty_dropped"]``). Times reported here (pulses, events)
 are simulated seconds since the simulation started.
 
 Requires ``gcc-avr avr-libc simavr libsimavr-dev`` (``make -C firmware_bridge toolchain``);
@@ -198,16 +201,28 @@ class HarnessStats:
     loop : dict
         Main-loop work per sample, cycles, from the INT0 handler's RETI to the next SLEEP
         with interrupt handlers' cycles taken out: ``{"max", "mean", "count"}``.
+    passes : dict
+        One main-loop pass, cycles, from its first instruction (WDR) to the next pass or
+        to SLEEP, handlers' cycles taken out: ``{"max", "mean", "count"}``. The firmware
+        checks for a sample at the start of every pass, so the longest pass bounds how
+        long a data-ready waits for its read.
+    passes_cmd : dict
+        The same for the passes that handled a host frame (called ``command_handle``).
     sensor : dict
         Simulated MPU-6050: ``samples`` taken, data ``reads``, ``nacked`` addresses,
-        ``resets`` (DEVICE_RESET writes).
+        ``resets`` (DEVICE_RESET writes), ``unread`` data-ready events whose read never
+        started before the next one, and ``read_latency_max_us`` / ``read_latency_mean_us``
+        (µs from a data-ready edge to the start of its burst read).
     sim : dict
         ``seconds`` simulated, ``wall`` seconds, AVR ``resets`` (watchdog), bytes the host
-        did not read in time (``pty_dropped``).
+        did not read in time (``pty_dropped``: only when nobody read the pty for 5 s; a
+        slow reader stops simulated time instead), ``host_frames`` injected.
     """
 
     isr: dict = field(default_factory=dict)
     loop: dict = field(default_factory=dict)
+    passes: dict = field(default_factory=dict)
+    passes_cmd: dict = field(default_factory=dict)
     sensor: dict = field(default_factory=dict)
     sim: dict = field(default_factory=dict)
 
@@ -244,6 +259,15 @@ class BridgeSimulator:
         watchdog tests.
     sensor : bool
         False: nothing answers on the TWI bus (an unplugged sensor).
+    host_frames : sequence of bytes, optional
+        Wire frames (delimiter included, e.g. from
+        :func:`gimbalkit.io.bridge_protocol.encode_raw`) that the harness itself feeds into
+        the UART, one every ``host_frame_period`` simulated s from ``host_frame_start``,
+        cycling through the list: commands at exact simulated times, whatever the host
+        does (a frame the host writes at the same moment waits for the injected one to
+        end, and the other way round). At most 8 frames of 64 bytes.
+    host_frame_period, host_frame_start : float
+        Simulated s between injected frames, and of the first one.
 
     Attributes
     ----------
@@ -259,9 +283,17 @@ class BridgeSimulator:
                  speed: float = 1.0, noise: tuple[float, float] | None = None,
                  faults=(), motion_rate: float = 500.0, motion_duration: float = 120.0,
                  duration: float | None = None, firmware_dir: Path = FIRMWARE_DIR,
-                 test_hooks: bool = False, sensor: bool = True):
+                 test_hooks: bool = False, sensor: bool = True, host_frames=(),
+                 host_frame_period: float = 0.1, host_frame_start: float = 0.0):
         if not (speed >= 0):
             raise ValueError(f"speed must be >= 0 (0 = unpaced), got {speed!r}")
+        host_frames = [bytes(f) for f in host_frames]
+        if len(host_frames) > 8 or not all(0 < len(f) <= 64 for f in host_frames):
+            raise ValueError(f"host_frames: want at most 8 frames of 1 to 64 bytes, got "
+                             f"{[len(f) for f in host_frames]}")
+        if host_frames and not (host_frame_period >= 1e-6 and host_frame_start >= 0):
+            raise ValueError(f"host_frame_period must be >= 1 µs and host_frame_start >= 0, "
+                             f"got {host_frame_period!r}, {host_frame_start!r}")
         self.motion = motion
         self.mount = mount
         self.rate_hz = rate_hz
@@ -274,6 +306,9 @@ class BridgeSimulator:
         self.firmware_dir = Path(firmware_dir)
         self.test_hooks = bool(test_hooks)
         self.sensor = bool(sensor)
+        self.host_frames = host_frames
+        self.host_frame_period = float(host_frame_period)
+        self.host_frame_start = float(host_frame_start)
         self.port = ""
         self.t_start = float("nan")
         self.stats: HarnessStats | None = None
@@ -340,6 +375,10 @@ class BridgeSimulator:
             cmd += ["--duration", repr(float(self.duration))]
         if not self.sensor:
             cmd.append("--no-sensor")
+        if self.host_frames:
+            cmd += ["--host-frames", f"{round(self.host_frame_period * 1e6)}:"
+                    f"{round(self.host_frame_start * 1e6)}:"
+                    + ",".join(f.hex() for f in self.host_frames)]
         cmd.append(str(elf))
         # stderr goes to a file: a pipe nobody drains could fill and stall the harness.
         self._stderr = tempfile.TemporaryFile(mode="w+")
@@ -557,8 +596,10 @@ def _parse_stats(lines: list[str]) -> HarnessStats:
             continue
         if w[0] == "isr" and len(w) >= 8:
             st.isr[w[1]] = {"max": int(w[3]), "mean": float(w[5]), "count": int(w[7])}
-        elif w[0] == "loop" and len(w) >= 7:
-            st.loop = {"max": int(w[2]), "mean": float(w[4]), "count": int(w[6])}
+        elif w[0] in ("loop", "pass", "pass_cmd") and len(w) >= 7:
+            figures = {"max": int(w[2]), "mean": float(w[4]), "count": int(w[6])}
+            setattr(st, {"loop": "loop", "pass": "passes", "pass_cmd": "passes_cmd"}[w[0]],
+                    figures)
         elif w[0] in ("sensor", "sim"):
             d = st.sensor if w[0] == "sensor" else st.sim
             for k, v in zip(w[1::2], w[2::2]):
