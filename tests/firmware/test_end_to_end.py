@@ -23,6 +23,8 @@ Bounds (stated here, measured figures in the README's firmware section):
 from __future__ import annotations
 
 import math
+import os
+import select
 import time
 
 import numpy as np
@@ -30,7 +32,8 @@ import pytest
 import serial
 
 from gimbalkit import filters, quat
-from gimbalkit.io.bridge_protocol import AckResult, Info, Sample6, Status, encode_raw
+from gimbalkit.io.bridge_protocol import Ack, AckResult, FrameDecoder, Info, Sample6, Status, \
+    build_request_info, build_request_status, build_set_rate, build_set_servos, encode_raw
 from gimbalsim.motion import Rest, Turn, scripted_motion
 
 DEG = math.pi / 180.0
@@ -108,8 +111,11 @@ def test_stream_decodes_cleanly_at_the_rate_and_orientation_follows_the_truth(
 
 def test_set_rate_changes_the_data_ready_interval_and_clamps_to_the_budget(
         simulator, tapped_source, read_until):
+    # Every figure below is the device's own (data-ready stamps, STATUS counters, seq);
+    # the host only has to read, however slowly: the harness stops simulated time while
+    # the host lags, and the commands' wall-clock timeouts are far beyond any load.
     sim = simulator()
-    src, tap = tapped_source(sim.port, info_timeout=30.0)
+    src, tap = tapped_source(sim.port, info_timeout=30.0, command_timeout=30.0)
     info = src.set_rate(500)
     assert info.rate_hz == 500 and src.info.rate_hz == 500.0
     tap.frames.clear()
@@ -120,15 +126,92 @@ def test_set_rate_changes_the_data_ready_interval_and_clamps_to_the_budget(
     assert abs(d.mean() - 2000.0) < 0.05
     # 2000 Hz is above what the sensor gives with its DLPF on (1 kHz): clamped.
     assert src.set_rate(2000).rate_hz == 1000
-    # 1 kHz is inside the 1 Mbaud link budget: streamed without loss.
+    # 1 kHz is inside the 1 Mbaud link budget: streamed without loss, commands included
+    # (each answered between two sample reads, never in their way).
     tap.frames.clear()
     status0 = src.request_status()
     read_until(src, sim, sim.sim_time + 0.5)
+    status1 = src.request_status()
     t_us = np.array([f.t_us for f in device_samples(tap)], dtype=np.int64)
     d = np.diff(t_us)
     assert len(d) > 400 and np.all(np.abs(d - 1000) <= 6), (d.min(), d.max())
-    assert src.request_status().dropped_samples == status0.dropped_samples
+    assert status1.dropped_samples == status0.dropped_samples == 0
+    assert status1.tx_overruns == 0
+    seqs = np.array([fr.seq for fr in tap.frames])
+    assert set(np.diff(seqs).tolist()) == {1}
     assert src.counters.crc_errors == 0 and src.counters.dropped == 0
+
+
+@pytest.mark.slow
+def test_1khz_stream_loses_nothing_with_a_command_every_100_ms(simulator):
+    # The harness itself feeds the commands into the UART at fixed simulated times, so
+    # what the device does depends on no host scheduling; the host only reads (the pty is
+    # flow-controlled: a slow reader stops simulated time, it cannot lose bytes). Every
+    # 100.037 ms: the 37 µs beyond 100 ms walk each command's arrival through the 1 ms
+    # sample period, so over the run commands land at every phase of it (~11 times
+    # each at 37 µs steps), including together with a data-ready. The mix has every
+    # command type, SET_RATE (a TWI write plus ACK and INFO) the heaviest.
+    period, start, t_end = 0.100037, 0.5, 31.6
+    commands = [build_set_rate(1, 1000), build_set_servos(2, 1200, 1800),
+                build_request_status(3), build_request_info(4), build_set_rate(5, 1000),
+                build_set_servos(6, 1500, 1500), build_request_status(7)]
+    sim = simulator(speed=0, host_frames=commands, host_frame_period=period,
+                    host_frame_start=start)
+    decoder = FrameDecoder(synced=False)
+    frames = []
+    deadline = time.monotonic() + 900.0  # a hang guard only: no assertion on wall time
+    # The pty itself (the harness set it raw), not pyserial, whose open() would flush what
+    # the device sent before: this reads the whole stream from the boot INFO on.
+    fd = os.open(sim.port, os.O_RDONLY | os.O_NOCTTY | os.O_NONBLOCK)
+    try:
+        while sim.sim_time < t_end:
+            assert time.monotonic() < deadline, f"simulation stuck at {sim.sim_time:.1f} s"
+            select.select([fd], [], [], 0.05)
+            try:
+                frames.extend(decoder.feed(os.read(fd, 65536)))
+            except BlockingIOError:
+                pass
+    finally:
+        os.close(fd)
+    stats = sim.stop()
+    assert sim.errors == [] and sim.resets == []
+
+    # Nothing lost on the device or on the line: one seq run, no rejected bytes.
+    assert decoder.counters.rejected == 0
+    seqs = np.array([f.seq for f in frames])
+    assert isinstance(frames[0], Info) and frames[0].seq == 0  # the boot INFO
+    assert set(np.diff(seqs).tolist()) == {1}
+    # Every command answered and accepted, in order, at the period.
+    acks = [f for f in frames if isinstance(f, Ack)]
+    assert len(acks) >= 300
+    assert all(a.result == AckResult.ACCEPTED for a in acks), [a for a in acks if a.result]
+    assert [a.cmd_seq for a in acks] == [(i % len(commands)) + 1 for i in range(len(acks))]
+    t_ack = np.array([a.t_us for a in acks], dtype=np.int64)
+    # (stamped when handled: after the frame's ~0.3 ms on the line, a sample read, and
+    # at most a queued answer)
+    assert np.all(np.abs(np.diff(t_ack) - 100037) < 2000), np.diff(t_ack)
+    # At 1 kHz from the first SET_RATE on: every data-ready became a frame, 1000 ± 6 µs
+    # apart, for more than 30 s of device time.
+    first_info = next(i for i, f in enumerate(frames) if isinstance(f, Info) and f.rate_hz == 1000)
+    t_us = np.array([f.t_us for f in frames[first_info:] if isinstance(f, Sample6)],
+                    dtype=np.int64)
+    d = np.diff(t_us)[1:]  # the first interval straddles the divider change
+    assert (t_us[-1] - t_us[0]) * 1e-6 > 30.0
+    assert np.all(np.abs(d - 1000) <= 6), (d.min(), d.max())
+    # The device's own counters agree: no data-ready missed, no frame left out of the ring.
+    status = [f for f in frames if isinstance(f, Status)]
+    assert len(status) > 60 and status[-1].t_us * 1e-6 > 30.0
+    assert all(st.dropped_samples == 0 and st.tx_overruns == 0 and st.rx_errors == 0
+               for st in status), status[-1]
+    # And so does the sensor: each data-ready's read started before the next one.
+    assert stats.sensor["unread"] == 0
+    assert stats.sensor["read_latency_max_us"] < 1000.0
+    # The budget behind it: a sample is read at the start of a pass, and a pass does
+    # either that or one other step. Every pass (those that handled a command included)
+    # leaves, of the 16 000-cycle period, room for the handlers that run beside it at
+    # 1 kHz (UART bytes at the line rate, INT0, Timer1: < 3 100 cycles a millisecond).
+    assert 0 < stats.passes_cmd["max"] <= stats.passes["max"] < 16000 - 3100
+    assert stats.sim["pty_dropped"] == 0 and stats.sim["host_frames"] >= 300
 
 
 def test_corrupt_host_frames_are_counted_and_do_not_disturb_the_device(
