@@ -68,7 +68,7 @@
 #define ISR_RESPONSE_CYCLES 4        /* datasheet §6.7 */
 #define POLL_US 250
 #define OUT_HIGH_WATER 4096            /* bytes waiting for the host before time stops */
-#define STALL_LIMIT_S 5.0              /* wall s without a byte read: nobody reads */
+#define STALL_LIMIT_S 10.0             /* wall s without a byte read: nobody reads */
 #define TWCR_ADDR 0xBC                /* ATmega328P TWCR in data space */
 #define TCCR1A_ADDR 0x80
 #define OCR1AL_ADDR 0x88              /* OCR1AL, OCR1AH, OCR1BL, OCR1BH */

@@ -17,7 +17,12 @@ asserting bounds):
 5. the harness's cycle counts: worst-case and mean per interrupt handler, and the main
    loop's work per sample;
 6. a NACK fault and a stuck-SDA fault: errors counted, recoveries, time until samples
-   resume.
+   resume;
+7. 1 kHz under commands: the harness feeds a command every 100.037 ms of simulated time
+   (SET_RATE, SET_SERVOS, REQUEST_STATUS, REQUEST_INFO in turn) for ``--commanded`` s;
+   dropped samples, seq gaps, the sensor's data-ready-to-read latency, and the longest
+   main-loop pass with and without a command in it, against the 16 000-cycle period
+   (``--commanded-only`` runs just this part).
 
 Writes JSON to firmware_bridge/build/e2e_figures.json unless told otherwise.
 """
@@ -207,15 +212,74 @@ def fault_run(kind: str) -> dict:
             "sensor_resets": sum(1 for n, _, _ in events if n == "sensor-reset")}
 
 
+def commanded_run(seconds: float) -> dict:
+    """1 kHz for ``seconds`` of device time with a command injected every 100.037 ms."""
+    from gimbalkit.io.bridge_protocol import Ack, Info, Sample6, Status, build_request_info, \
+        build_request_status, build_set_rate, build_set_servos
+    from gimbalsim.bridge_sim import BridgeSimulator
+
+    commands = [build_set_rate(1, 1000), build_set_servos(2, 1200, 1800),
+                build_request_status(3), build_request_info(4), build_set_rate(5, 1000),
+                build_set_servos(6, 1500, 1500), build_request_status(7)]
+    start = 0.5
+    with BridgeSimulator(speed=0, host_frames=commands, host_frame_period=0.100037,
+                         host_frame_start=start) as sim:
+        frames = sim.collect_frames(start + 0.1 + seconds)
+        stats = sim.stop()
+    first = next(i for i, f in enumerate(frames) if isinstance(f, Info) and f.rate_hz == 1000)
+    t_us = np.array([f.t_us for f in frames[first:] if isinstance(f, Sample6)], np.int64)
+    status = [f for f in frames if isinstance(f, Status)]
+    seqs = np.array([f.seq for f in frames])
+    return {"device_seconds_at_1khz": float(t_us[-1] - t_us[0]) * 1e-6,
+            "samples": int(len(t_us)), "commands": sum(isinstance(f, Ack) for f in frames),
+            "seq_gaps": int(np.sum(np.diff(seqs) != 1)),
+            "dropped_samples": status[-1].dropped_samples,
+            "tx_overruns": status[-1].tx_overruns, "rx_errors": status[-1].rx_errors,
+            "interval_us_min": int(np.diff(t_us)[1:].min()),
+            "interval_us_max": int(np.diff(t_us)[1:].max()),
+            "sensor_unread": stats.sensor["unread"],
+            "read_latency_max_us": stats.sensor["read_latency_max_us"],
+            "read_latency_mean_us": stats.sensor["read_latency_mean_us"],
+            "pass": stats.passes, "pass_with_command": stats.passes_cmd,
+            "loop_per_sample": stats.loop, "isr": stats.isr, "sim": stats.sim}
+
+
+def print_commanded(c: dict) -> None:
+    print(f"\n1 kHz with a command every 100 ms: {c['device_seconds_at_1khz']:.1f} s of device "
+          f"time, {c['samples']} samples, {c['commands']} commands; {c['dropped_samples']} "
+          f"dropped samples, {c['seq_gaps']} seq gaps, {c['tx_overruns']} TX overruns, "
+          f"interval {c['interval_us_min']}..{c['interval_us_max']} µs")
+    print(f"  data-ready to read: max {c['read_latency_max_us']:.1f} µs, mean "
+          f"{c['read_latency_mean_us']:.1f} µs, {c['sensor_unread']} never read (period "
+          f"1000 µs)")
+    for name in ("pass", "pass_with_command", "loop_per_sample"):
+        v = c[name]
+        print(f"  {name:<18} max {v['max']:>6} cycles ({v['max'] / 16:.1f} µs), mean "
+              f"{v['mean']:.1f}, count {v['count']}")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", default=str(FW / "build" / "e2e_figures.json"))
+    ap.add_argument("--commanded", type=float, default=30.0,
+                    help="device seconds of the 1 kHz run under commands (default 30)")
+    ap.add_argument("--commanded-only", action="store_true",
+                    help="run only the 1 kHz run under commands")
     args = ap.parse_args()
     subprocess.run(["make", "-s", "-C", str(FW), "all", "build/bridge_sim"], check=True,
                    capture_output=True)
     t0 = time.monotonic()
+    if args.commanded_only:
+        out = {"commanded": commanded_run(args.commanded)}
+        out["wall_s"] = time.monotonic() - t0
+        print_commanded(out["commanded"])
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(out, indent=1, default=float))
+        print(f"\nwrote {args.json} ({out['wall_s']:.1f} s)")
+        return 0
     out = {"size": size_report(), "link_budget": link_budget(), "stream": stream_run(),
-           "faults": [fault_run("nack"), fault_run("stuck")]}
+           "faults": [fault_run("nack"), fault_run("stuck")],
+           "commanded": commanded_run(args.commanded)}
     out["wall_s"] = time.monotonic() - t0
     s = out["size"]
     print(s["report"])
@@ -249,6 +313,7 @@ def main() -> int:
               f"recoveries, {f['dropped_samples']} dropped samples, {f['mcu_resets']} MCU "
               f"resets, samples back {f['fault_end_to_first_sample_s'] * 1e3:.1f} ms after "
               f"the fault ended")
+    print_commanded(out["commanded"])
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     Path(args.json).write_text(json.dumps(out, indent=1, default=float))
     print(f"\nwrote {args.json} ({out['wall_s']:.1f} s)")

@@ -27,7 +27,7 @@ Simulated time runs at ``speed`` times real time (1 by default, so a host meets 
 that behaves like the board); when the machine cannot keep up, simulated time falls
 behind, which :attr:`BridgeSimulator.lag` reports. The pty is flow-controlled: while a host
 leaves more than 4 kB unread, simulated time waits for it, so a slow reader loses nothing
-and the device cannot tell (only a host that reads nothing for 5 s is treated as absent
+and the device cannot tell (only a host that reads nothing for 10 s is treated as absent
 and its bytes are dropped, counted in ``stats.sim["pty_dropped"]``). Times reported here (pulses, events)
 are simulated seconds since the simulation started.
 
@@ -38,6 +38,7 @@ without them :meth:`BridgeSimulator.start` raises :class:`BridgeSimUnavailable`.
 from __future__ import annotations
 
 import os
+import select
 import shutil
 import subprocess
 import tempfile
@@ -215,7 +216,7 @@ class HarnessStats:
         (µs from a data-ready edge to the start of its burst read).
     sim : dict
         ``seconds`` simulated, ``wall`` seconds, AVR ``resets`` (watchdog), bytes the host
-        did not read in time (``pty_dropped``: only when nobody read the pty for 5 s; a
+        did not read in time (``pty_dropped``: only when nobody read the pty for 10 s; a
         slow reader stops simulated time instead), ``host_frames`` injected.
     """
 
@@ -310,6 +311,9 @@ class BridgeSimulator:
         self.host_frame_period = float(host_frame_period)
         self.host_frame_start = float(host_frame_start)
         self.port = ""
+        #: The decoder :meth:`collect_frames` reads with (its ``counters`` count rejected
+        #: bytes); None before the first call.
+        self.frame_decoder = None
         self.t_start = float("nan")
         self.stats: HarnessStats | None = None
         self._proc: subprocess.Popen | None = None
@@ -521,6 +525,51 @@ class BridgeSimulator:
         self._send(f"fault stuck {int(clocks)}")
 
     # ------------------------------------------------------------------ observation
+
+    def collect_frames(self, until: float, timeout: float = 900.0) -> list:
+        """Every frame the device sends, decoded, until simulated time ``until`` s.
+
+        Reads the pty itself (not through pyserial, whose ``open`` flushes what arrived
+        before), so the list starts with what the firmware sent at boot (a lone 0x00, then
+        INFO with ``seq`` 0) when called before anything else read the port. The pty is
+        flow-controlled, so however slowly this runs, nothing is lost.
+
+        Parameters
+        ----------
+        until : float
+            Simulated seconds to read up to (the harness reports time every 0.1 s, so
+            frames of up to 0.1 s beyond may be included).
+        timeout : float
+            Wall seconds before giving up (a hang guard), TimeoutError.
+
+        Returns
+        -------
+        list of gimbalkit.io.bridge_protocol.Frame
+            In the order sent; rejected bytes are counted in :attr:`frame_decoder`.
+        """
+        from gimbalkit.io.bridge_protocol import FrameDecoder  # gimbalsim may use gimbalkit
+
+        if not self.port:
+            raise RuntimeError("bridge simulator is not running")
+        if self.frame_decoder is None:
+            self.frame_decoder = FrameDecoder(synced=False)
+        frames: list = []
+        deadline = time.monotonic() + timeout
+        fd = os.open(self.port, os.O_RDONLY | os.O_NOCTTY | os.O_NONBLOCK)
+        try:
+            while self.sim_time < until:
+                if time.monotonic() > deadline or self._proc is None:
+                    raise TimeoutError(f"bridge simulator reached {self.sim_time:.2f} s of "
+                                       f"simulated time, not {until:.2f} s, within "
+                                       f"{timeout:g} s")
+                select.select([fd], [], [], 0.05)
+                try:
+                    frames.extend(self.frame_decoder.feed(os.read(fd, 65536)))
+                except BlockingIOError:
+                    pass
+        finally:
+            os.close(fd)
+        return frames
 
     @property
     def sim_time(self) -> float:

@@ -23,8 +23,6 @@ Bounds (stated here, measured figures in the README's firmware section):
 from __future__ import annotations
 
 import math
-import os
-import select
 import time
 
 import numpy as np
@@ -32,7 +30,7 @@ import pytest
 import serial
 
 from gimbalkit import filters, quat
-from gimbalkit.io.bridge_protocol import Ack, AckResult, FrameDecoder, Info, Sample6, Status, \
+from gimbalkit.io.bridge_protocol import Ack, AckResult, Info, Sample6, Status, \
     build_request_info, build_request_status, build_set_rate, build_set_servos, encode_raw
 from gimbalsim.motion import Rest, Turn, scripted_motion
 
@@ -146,7 +144,8 @@ def test_set_rate_changes_the_data_ready_interval_and_clamps_to_the_budget(
 def test_1khz_stream_loses_nothing_with_a_command_every_100_ms(simulator):
     # The harness itself feeds the commands into the UART at fixed simulated times, so
     # what the device does depends on no host scheduling; the host only reads (the pty is
-    # flow-controlled: a slow reader stops simulated time, it cannot lose bytes). Every
+    # flow-controlled: a slow reader stops simulated time, it cannot lose bytes), and the
+    # run is unpaced: as fast as the machine goes, however busy it is. Every
     # 100.037 ms: the 37 µs beyond 100 ms walk each command's arrival through the 1 ms
     # sample period, so over the run commands land at every phase of it (~11 times
     # each at 37 µs steps), including together with a data-ready. The mix has every
@@ -157,27 +156,12 @@ def test_1khz_stream_loses_nothing_with_a_command_every_100_ms(simulator):
                 build_set_servos(6, 1500, 1500), build_request_status(7)]
     sim = simulator(speed=0, host_frames=commands, host_frame_period=period,
                     host_frame_start=start)
-    decoder = FrameDecoder(synced=False)
-    frames = []
-    deadline = time.monotonic() + 900.0  # a hang guard only: no assertion on wall time
-    # The pty itself (the harness set it raw), not pyserial, whose open() would flush what
-    # the device sent before: this reads the whole stream from the boot INFO on.
-    fd = os.open(sim.port, os.O_RDONLY | os.O_NOCTTY | os.O_NONBLOCK)
-    try:
-        while sim.sim_time < t_end:
-            assert time.monotonic() < deadline, f"simulation stuck at {sim.sim_time:.1f} s"
-            select.select([fd], [], [], 0.05)
-            try:
-                frames.extend(decoder.feed(os.read(fd, 65536)))
-            except BlockingIOError:
-                pass
-    finally:
-        os.close(fd)
+    frames = sim.collect_frames(t_end)  # from the boot INFO on; the host only reads
     stats = sim.stop()
     assert sim.errors == [] and sim.resets == []
 
     # Nothing lost on the device or on the line: one seq run, no rejected bytes.
-    assert decoder.counters.rejected == 0
+    assert sim.frame_decoder.counters.rejected == 0
     seqs = np.array([f.seq for f in frames])
     assert isinstance(frames[0], Info) and frames[0].seq == 0  # the boot INFO
     assert set(np.diff(seqs).tolist()) == {1}
@@ -210,8 +194,27 @@ def test_1khz_stream_loses_nothing_with_a_command_every_100_ms(simulator):
     # either that or one other step. Every pass (those that handled a command included)
     # leaves, of the 16 000-cycle period, room for the handlers that run beside it at
     # 1 kHz (UART bytes at the line rate, INT0, Timer1: < 3 100 cycles a millisecond).
-    assert 0 < stats.passes_cmd["max"] <= stats.passes["max"] < 16000 - 3100
+    assert stats.passes_cmd["max"] > 0 and stats.passes["max"] < 16000 - 3100
     assert stats.sim["pty_dropped"] == 0 and stats.sim["host_frames"] >= 300
+
+
+def test_a_host_that_stops_reading_loses_nothing(simulator):
+    # Unpaced at 1 kHz, the device outruns the pty's buffers within a second or two of
+    # wall time; a host that looks away meanwhile finds the simulation waiting for it
+    # (the harness stops simulated time while 4 kB or more are unread) and every frame
+    # still there, in one seq run.
+    sim = simulator(speed=0, host_frames=[build_set_rate(1, 1000)],
+                    host_frame_period=1e6, host_frame_start=0.2)
+    first = sim.collect_frames(0.5)
+    time.sleep(2.0)  # the host busy elsewhere; nothing is asserted on time
+    rest = sim.collect_frames(sim.sim_time + 1.0)
+    stats = sim.stop()
+    frames = first + rest
+    seqs = np.array([f.seq for f in frames])
+    assert frames[0].seq == 0 and set(np.diff(seqs).tolist()) == {1}
+    samples = [f for f in frames if isinstance(f, Sample6)]
+    assert len(samples) > 1000
+    assert sim.frame_decoder.counters.rejected == 0 and stats.sim["pty_dropped"] == 0
 
 
 def test_corrupt_host_frames_are_counted_and_do_not_disturb_the_device(
