@@ -104,14 +104,19 @@ def test_sync_read_keeps_the_good_servo_when_one_is_corrupt(bus, sim_x):
     assert "servo 1" in str(failures[1])
 
 
-def test_sync_read_silent_last_servo(bus, sim_x):
-    sim_x.inject(2, no_reply=True)
-    positions, failures = bus.read_positions([1, 2])
-    assert set(positions) == {1} and failures[2].is_timeout
-    assert bus.errors[2].timeouts == 1 and bus.errors[2].consecutive == 1
-    sim_x.clear_faults()
-    positions, failures = bus.read_positions([1, 2])
-    assert not failures and bus.errors[2].consecutive == 0 and bus.errors[2].timeouts == 1
+def test_sync_read_silent_last_servo(sim_x):
+    # Servo 2 is silent, so this read must end in the status timeout; servo 1's answer
+    # must come before it however busy the machine is. latency_ms=500 makes that timeout
+    # ~1 s (not ~82 ms), far beyond any scheduling stall of the simulator thread; the
+    # silent servo costs that second once.
+    with DynamixelBus(sim_x.port, baud=BAUD, latency_ms=500) as bus:
+        sim_x.inject(2, no_reply=True)
+        positions, failures = bus.read_positions([1, 2])
+        assert set(positions) == {1} and failures[2].is_timeout
+        assert bus.errors[2].timeouts == 1 and bus.errors[2].consecutive == 1
+        sim_x.clear_faults()
+        positions, failures = bus.read_positions([1, 2])
+        assert not failures and bus.errors[2].consecutive == 0 and bus.errors[2].timeouts == 1
 
 
 def test_hardware_alert_reads_address_70_and_names_bits(bus, sim_x):

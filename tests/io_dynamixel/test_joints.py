@@ -238,22 +238,35 @@ def shared_sim():
 @given(st.lists(st.tuples(st.floats(-3.5, 3.5), st.floats(-3.5, 3.5)), min_size=1, max_size=5))
 def test_limits_never_exceeded_on_the_bus(shared_sim, commands):
     limits = (JointLimits(-1.5, 1.0), JointLimits(-0.5, 0.7))
-    j = DynamixelJoints(DynamixelBus(shared_sim.port, baud=BAUD),
+    # latency_ms: a status timeout of ~1 s, so a simulator thread starved by a loaded
+    # machine answers late rather than never; no exchange here is meant to time out.
+    j = DynamixelJoints(DynamixelBus(shared_sim.port, baud=BAUD, latency_ms=500),
                         [JointSpec("pan", 1, -1, 37.5, limits[0]),
                          JointSpec("tilt", 2, 1, -80, limits[1])], write_servo_limits=False)
     windows = [spec.tick_window(X) for spec in j.joints]
+
+    def goals_on_the_bus():
+        # READ round trips: the simulator handles packets in order, so once both answers
+        # are in, everything sent before them has been applied (no waiting on time).
+        return [j.bus.read(sid, "goal_position") for sid in (1, 2)]
+
     with j:
         for cmd in commands:
-            before = [shared_sim.servo(i).get("goal_position") for i in (1, 2)]
+            before = goals_on_the_bus()
+            packets = shared_sim.counters["packets"]
             inside = all(lim.lower <= c <= lim.upper for lim, c in zip(limits, cmd))
             if inside:
                 j.write(cmd)
             else:
                 with pytest.raises(JointLimitError):
                     j.write(cmd)
-            time.sleep(0.002)
+            after = goals_on_the_bus()
+            # One SYNC_WRITE for a command inside the limits, nothing for a refused one
+            # (the two READs of goals_on_the_bus aside).
+            assert shared_sim.counters["packets"] - packets - 2 == (1 if inside else 0)
             for k, sid in enumerate((1, 2)):
                 goal = shared_sim.servo(sid).get("goal_position")
+                assert goal == after[k]
                 assert windows[k][0] <= goal <= windows[k][1] or goal == before[k]
                 if not inside:
                     assert goal == before[k]  # a refused command sent nothing
