@@ -78,7 +78,7 @@ static uint8_t send(uint8_t type, const uint8_t *payload, uint8_t len, uint32_t 
 
 /* Frames owed to the host besides samples (PROTOCOL.md, "Device scheduling"): an
  * ACK, then the INFO or STATUS it announces; a periodic STATUS joins the same
- * queue. Each main-loop pass sends at most one of them, after the sample. */
+ * queue. A main-loop pass that read no sample sends at most one of them. */
 enum { OUT_ACK = 1u << 0, OUT_INFO = 1u << 1, OUT_STATUS = 1u << 2 };
 static uint8_t outbox;
 static uint8_t ack_payload[ACK_LEN];

@@ -391,9 +391,9 @@ def test_watchdog_resets_a_hung_main_loop_and_the_host_carries_on(
     src, tap = tapped_source(sim.port, info_timeout=30.0)
     assert src.device_info.reset_cause & 0x01          # power-on at the start
     read_until(src, sim, sim.sim_time + 0.3)
-    with serial.Serial(sim.port, 1_000_000, timeout=0) as side:
-        side.write(encode_raw(0x7E, 1, 0))
-        side.flush()
+    # Through the host's own port: opening a second one flushes the pty's input queue
+    # (pyserial's open does), which could cut a frame the host has half read.
+    tap.write(encode_raw(0x7E, 1, 0))
     t_hang = sim.sim_time
     read_until(src, sim, t_hang + 1.2)
     assert len(sim.resets) == 1
