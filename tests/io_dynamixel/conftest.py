@@ -15,14 +15,16 @@ BAUD = 1_000_000  # on a pty the rate does not change the speed; it must only ma
 
 @pytest.fixture(autouse=True)
 def tolerant_status_timeout(monkeypatch):
-    """Allow 40 ms of adapter latency instead of 16 (status timeout ~82 ms, not ~34 ms).
+    """Allow 250 ms of adapter latency instead of 16 (status timeout ~0.5 s, not ~34 ms).
 
     LATENCY_TIMER is the SDK's own knob for slow USB adapters. Here it absorbs the
-    scheduling stalls of a loaded 2-core test machine (seen: ~100 ms, a few per
-    thousand exchanges), which would otherwise surface as spurious timeouts; the tests
-    that expect a timeout just wait a little longer.
+    scheduling stalls of the in-process simulator thread on a loaded 2-core test
+    machine, which would otherwise surface as spurious timeouts, or as a late reply
+    taken for the answer to the next packet (seen with 40 ms, i.e. an 82 ms timeout:
+    ~100 ms stalls, a few per thousand exchanges, under two CPU burners); the tests
+    that expect a timeout just wait longer (~0.5 s each).
     """
-    monkeypatch.setattr(dynamixel_sdk.port_handler, "LATENCY_TIMER", 40)
+    monkeypatch.setattr(dynamixel_sdk.port_handler, "LATENCY_TIMER", 250)
 
 
 @pytest.fixture(autouse=True)

@@ -54,15 +54,9 @@ def test_cli_rejects_inconsistent_options():
     assert out.returncode == 2 and "Protocol 1.0" in out.stderr
 
 
-def test_readme_example_runs(capsys, monkeypatch):
+def test_readme_example_runs(capsys):
     from pathlib import Path
 
-    # The example drives the in-process simulator with the stock SDK, whose status
-    # timeout (2 x LATENCY_TIMER + 2 ms; 82 ms under this suite's fixture) a simulator
-    # thread starved by a loaded machine can miss, and then a later reply is read as the
-    # answer to the wrong packet. ~1 s makes a late answer late, not lost; the silent
-    # servo of the example costs that second once.
-    monkeypatch.setattr(sdk.port_handler, "LATENCY_TIMER", 500)
     readme = Path(__file__).resolve().parents[2] / "README.md"
     text = readme.read_text()
     section = text.split("### Test your code against a simulated Dynamixel bus", 1)[1]
