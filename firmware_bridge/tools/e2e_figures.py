@@ -214,7 +214,7 @@ def fault_run(kind: str) -> dict:
 
 def commanded_run(seconds: float) -> dict:
     """1 kHz for ``seconds`` of device time with a command injected every 100.037 ms."""
-    from gimbalkit.io.bridge_protocol import Ack, Info, Sample6, Status, build_request_info, \
+    from gimbalkit.devices.bridge.protocol import Ack, Info, Sample6, Status, build_request_info, \
         build_request_status, build_set_rate, build_set_servos
     from gimbalsim.bridge_sim import BridgeSimulator
 

@@ -53,8 +53,9 @@ from gimbalkit.quat import mul_s, rotate_inv_s
 
 #: The firmware project, found beside this package in a source checkout (override with
 #: the environment variable GIMBALKIT_FIRMWARE_DIR).
-FIRMWARE_DIR = Path(os.environ.get("GIMBALKIT_FIRMWARE_DIR",
-                                   Path(__file__).resolve().parents[2] / "firmware_bridge"))
+FIRMWARE_DIR = Path(
+    os.environ.get("GIMBALKIT_FIRMWARE_DIR", Path(__file__).resolve().parents[2] / "firmware_bridge")
+)
 #: Standard gravity, m/s², for motions given as world accelerations.
 GRAVITY = 9.81
 #: The firmware's own default sample rate, Hz (firmware_bridge/avr/board.h).
@@ -104,21 +105,27 @@ def build(firmware_dir: Path = FIRMWARE_DIR, test_hooks: bool = False) -> tuple[
         raise BridgeSimUnavailable(
             f"the bridge simulator needs {' '.join(missing)}: install them with "
             f"`sudo apt-get install gcc-avr avr-libc simavr libsimavr-dev` "
-            f"(or `make -C firmware_bridge toolchain`)")
+            f"(or `make -C firmware_bridge toolchain`)"
+        )
     firmware_dir = Path(firmware_dir)
     if not (firmware_dir / "Makefile").exists():
-        raise BridgeSimUnavailable(f"no firmware project at {firmware_dir} (set "
-                                   f"GIMBALKIT_FIRMWARE_DIR to the firmware_bridge folder)")
+        raise BridgeSimUnavailable(
+            f"no firmware project at {firmware_dir} (set "
+            f"GIMBALKIT_FIRMWARE_DIR to the firmware_bridge folder)"
+        )
     elf = "build/firmware_bridge_hooks.elf" if test_hooks else "build/firmware_bridge.elf"
-    r = subprocess.run(["make", "-s", "-C", str(firmware_dir), elf, "build/bridge_sim"],
-                       capture_output=True, text=True)
+    r = subprocess.run(
+        ["make", "-s", "-C", str(firmware_dir), elf, "build/bridge_sim"], capture_output=True, text=True
+    )
     if r.returncode != 0:
-        raise BridgeSimUnavailable(f"building the firmware simulator in {firmware_dir} "
-                                   f"failed:\n{r.stdout}{r.stderr}")
+        raise BridgeSimUnavailable(
+            f"building the firmware simulator in {firmware_dir} failed:\n{r.stdout}{r.stderr}"
+        )
     return firmware_dir / elf, firmware_dir / "build" / "bridge_sim"
 
 
 # --------------------------------------------------------------------------- motion files
+
 
 def sample_rigid_motion(motion, mount=None, rate: float = 500.0, duration: float = 120.0):
     """Sample a rigid-body motion into what a mounted IMU measures.
@@ -163,20 +170,19 @@ def write_motion_file(path, t, gyr, acc) -> Path:
     gyr = np.asarray(gyr, dtype=np.float64)
     acc = np.asarray(acc, dtype=np.float64)
     if t.ndim != 1 or gyr.shape != (t.size, 3) or acc.shape != (t.size, 3):
-        raise ValueError(f"motion needs t (N,), gyr (N, 3), acc (N, 3); got {t.shape}, "
-                         f"{gyr.shape}, {acc.shape}")
-    if t.size == 0 or np.any(np.diff(t) <= 0) or not np.all(np.isfinite(gyr)) \
-            or not np.all(np.isfinite(acc)):
-        raise ValueError("motion needs at least one sample, strictly increasing t and "
-                         "finite values")
+        raise ValueError(
+            f"motion needs t (N,), gyr (N, 3), acc (N, 3); got {t.shape}, {gyr.shape}, {acc.shape}"
+        )
+    if t.size == 0 or np.any(np.diff(t) <= 0) or not np.all(np.isfinite(gyr)) or not np.all(np.isfinite(acc)):
+        raise ValueError("motion needs at least one sample, strictly increasing t and finite values")
     table = np.column_stack([t, gyr, acc])
     path = Path(path)
-    np.savetxt(path, table, fmt="%.9g", header="t_s gx gy gz (rad/s) ax ay az (m/s2), "
-                                              "sensor frame")
+    np.savetxt(path, table, fmt="%.9g", header="t_s gx gy gz (rad/s) ax ay az (m/s2), sensor frame")
     return path
 
 
 # --------------------------------------------------------------------------- the simulator
+
 
 @dataclass
 class HarnessStats:
@@ -250,7 +256,7 @@ class BridgeSimulator:
         False: nothing answers on the TWI bus (an unplugged sensor).
     host_frames : sequence of bytes, optional
         Wire frames (delimiter included, e.g. from
-        :func:`gimbalkit.io.bridge_protocol.encode_raw`) that the harness itself feeds into
+        :func:`gimbalkit.devices.bridge.protocol.encode_raw`) that the harness itself feeds into
         the UART, one every ``host_frame_period`` simulated s from ``host_frame_start``,
         cycling through the list: commands at exact simulated times, whatever the host
         does (a frame the host writes at the same moment waits for the injected one to
@@ -268,21 +274,37 @@ class BridgeSimulator:
         Filled by :meth:`stop`.
     """
 
-    def __init__(self, motion=None, *, mount=None, rate_hz: int | None = None,
-                 speed: float = 1.0, noise: tuple[float, float] | None = None,
-                 faults=(), motion_rate: float = 500.0, motion_duration: float = 120.0,
-                 duration: float | None = None, firmware_dir: Path = FIRMWARE_DIR,
-                 test_hooks: bool = False, sensor: bool = True, host_frames=(),
-                 host_frame_period: float = 0.1, host_frame_start: float = 0.0):
+    def __init__(
+        self,
+        motion=None,
+        *,
+        mount=None,
+        rate_hz: int | None = None,
+        speed: float = 1.0,
+        noise: tuple[float, float] | None = None,
+        faults=(),
+        motion_rate: float = 500.0,
+        motion_duration: float = 120.0,
+        duration: float | None = None,
+        firmware_dir: Path = FIRMWARE_DIR,
+        test_hooks: bool = False,
+        sensor: bool = True,
+        host_frames=(),
+        host_frame_period: float = 0.1,
+        host_frame_start: float = 0.0,
+    ):
         if not (speed >= 0):
             raise ValueError(f"speed must be >= 0 (0 = unpaced), got {speed!r}")
         host_frames = [bytes(f) for f in host_frames]
         if len(host_frames) > 8 or not all(0 < len(f) <= 64 for f in host_frames):
-            raise ValueError(f"host_frames: want at most 8 frames of 1 to 64 bytes, got "
-                             f"{[len(f) for f in host_frames]}")
+            raise ValueError(
+                f"host_frames: want at most 8 frames of 1 to 64 bytes, got {[len(f) for f in host_frames]}"
+            )
         if host_frames and not (host_frame_period >= 1e-6 and host_frame_start >= 0):
-            raise ValueError(f"host_frame_period must be >= 1 µs and host_frame_start >= 0, "
-                             f"got {host_frame_period!r}, {host_frame_start!r}")
+            raise ValueError(
+                f"host_frame_period must be >= 1 µs and host_frame_start >= 0, "
+                f"got {host_frame_period!r}, {host_frame_start!r}"
+            )
         self.motion = motion
         self.mount = mount
         self.rate_hz = rate_hz
@@ -329,20 +351,20 @@ class BridgeSimulator:
         self._tmp = tempfile.TemporaryDirectory(prefix="gimbalkit-bridge-sim-")
         path = Path(self._tmp.name) / "motion.txt"
         if hasattr(m, "state"):
-            t, gyr, acc = sample_rigid_motion(m, self.mount, self.motion_rate,
-                                              self.motion_duration)
+            t, gyr, acc = sample_rigid_motion(m, self.mount, self.motion_rate, self.motion_duration)
         elif hasattr(m, "gyr") and hasattr(m, "acc") and hasattr(m, "t"):
             t, gyr, acc = m.t, m.gyr, m.acc
         else:
             try:
                 t, gyr, acc = m
             except (TypeError, ValueError):
-                raise ValueError(f"motion {m!r}: want a path, a Trajectory, (t, gyr, acc) or "
-                                 f"an object with state(t)") from None
+                raise ValueError(
+                    f"motion {m!r}: want a path, a Trajectory, (t, gyr, acc) or an object with state(t)"
+                ) from None
         write_motion_file(path, t, gyr, acc)
         return str(path)
 
-    def start(self, timeout: float = 120.0) -> "BridgeSimulator":
+    def start(self, timeout: float = 120.0) -> BridgeSimulator:
         """Build if needed, start the harness, wait for its pty; returns self.
 
         Raises
@@ -368,16 +390,18 @@ class BridgeSimulator:
         if not self.sensor:
             cmd.append("--no-sensor")
         if self.host_frames:
-            cmd += ["--host-frames", f"{round(self.host_frame_period * 1e6)}:"
-                    f"{round(self.host_frame_start * 1e6)}:"
-                    + ",".join(f.hex() for f in self.host_frames)]
+            cmd += [
+                "--host-frames",
+                f"{round(self.host_frame_period * 1e6)}:"
+                f"{round(self.host_frame_start * 1e6)}:" + ",".join(f.hex() for f in self.host_frames),
+            ]
         cmd.append(str(elf))
         # stderr goes to a file: a pipe nobody drains could fill and stall the harness.
         self._stderr = tempfile.TemporaryFile(mode="w+")
-        self._proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                      stderr=self._stderr, text=True, bufsize=1)
-        self._reader = threading.Thread(target=self._read_stdout, name="bridge-sim-stdout",
-                                        daemon=True)
+        self._proc = subprocess.Popen(
+            cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=self._stderr, text=True, bufsize=1
+        )
+        self._reader = threading.Thread(target=self._read_stdout, name="bridge-sim-stdout", daemon=True)
         self._reader.start()
         if not self._port_line.wait(timeout):
             err = self._stop_process()
@@ -393,8 +417,7 @@ class BridgeSimulator:
         from gimbalkit.devices.bridge.source import BridgeSource  # gimbalsim may use gimbalkit
 
         try:
-            with BridgeSource(self.port, rate_hz=rate_hz, info_timeout=30.0,
-                              command_timeout=30.0) as src:
+            with BridgeSource(self.port, rate_hz=rate_hz, info_timeout=30.0, command_timeout=30.0) as src:
                 self.rate_hz = src.info.rate_hz
         except BaseException:
             self.stop()
@@ -469,7 +492,7 @@ class BridgeSimulator:
             self._tmp = None
         return self.stats if self.stats is not None else HarnessStats()
 
-    def __enter__(self) -> "BridgeSimulator":
+    def __enter__(self) -> BridgeSimulator:
         return self.start()
 
     def __exit__(self, *exc) -> None:
@@ -532,10 +555,10 @@ class BridgeSimulator:
 
         Returns
         -------
-        list of gimbalkit.io.bridge_protocol.Frame
+        list of gimbalkit.devices.bridge.protocol.Frame
             In the order sent; rejected bytes are counted in :attr:`frame_decoder`.
         """
-        from gimbalkit.io.bridge_protocol import FrameDecoder  # gimbalsim may use gimbalkit
+        from gimbalkit.devices.bridge.protocol import FrameDecoder  # gimbalsim may use gimbalkit
 
         if not self.port:
             raise RuntimeError("bridge simulator is not running")
@@ -547,9 +570,11 @@ class BridgeSimulator:
         try:
             while self.sim_time < until:
                 if time.monotonic() > deadline or self._proc is None:
-                    raise TimeoutError(f"bridge simulator reached {self.sim_time:.2f} s of "
-                                       f"simulated time, not {until:.2f} s, within "
-                                       f"{timeout:g} s")
+                    raise TimeoutError(
+                        f"bridge simulator reached {self.sim_time:.2f} s of "
+                        f"simulated time, not {until:.2f} s, within "
+                        f"{timeout:g} s"
+                    )
                 select.select([fd], [], [], 0.05)
                 try:
                     frames.extend(self.frame_decoder.feed(os.read(fd, 65536)))
@@ -578,8 +603,10 @@ class BridgeSimulator:
             while self._sim_s < t:
                 left = deadline - time.monotonic()
                 if left <= 0 or self._proc is None:
-                    raise TimeoutError(f"bridge simulator reached {self._sim_s:.2f} s of "
-                                       f"simulated time, not {t:.2f} s, within {timeout:g} s")
+                    raise TimeoutError(
+                        f"bridge simulator reached {self._sim_s:.2f} s of "
+                        f"simulated time, not {t:.2f} s, within {timeout:g} s"
+                    )
                 self._lock.wait(min(left, 0.5))
             return self._sim_s
 
@@ -635,8 +662,7 @@ def _parse_stats(lines: list[str]) -> HarnessStats:
             st.isr[w[1]] = {"max": int(w[3]), "mean": float(w[5]), "count": int(w[7])}
         elif w[0] in ("loop", "pass", "pass_cmd") and len(w) >= 7:
             figures = {"max": int(w[2]), "mean": float(w[4]), "count": int(w[6])}
-            setattr(st, {"loop": "loop", "pass": "passes", "pass_cmd": "passes_cmd"}[w[0]],
-                    figures)
+            setattr(st, {"loop": "loop", "pass": "passes", "pass_cmd": "passes_cmd"}[w[0]], figures)
         elif w[0] in ("sensor", "sim"):
             d = st.sensor if w[0] == "sensor" else st.sim
             for k, v in zip(w[1::2], w[2::2]):
@@ -644,5 +670,13 @@ def _parse_stats(lines: list[str]) -> HarnessStats:
     return st
 
 
-__all__ = ["BridgeSimUnavailable", "BridgeSimulator", "FIRMWARE_DIR", "HarnessStats", "build",
-           "sample_rigid_motion", "toolchain_missing", "write_motion_file"]
+__all__ = [
+    "BridgeSimUnavailable",
+    "BridgeSimulator",
+    "FIRMWARE_DIR",
+    "HarnessStats",
+    "build",
+    "sample_rigid_motion",
+    "toolchain_missing",
+    "write_motion_file",
+]

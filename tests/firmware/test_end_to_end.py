@@ -58,12 +58,19 @@ def statuses(tap) -> list[Status]:
 
 # --------------------------------------------------------------------------- stream
 
+
 def test_stream_decodes_cleanly_at_the_rate_and_orientation_follows_the_truth(
-        simulator, tapped_source, read_for):
+    simulator, tapped_source, read_for
+):
     # Still long enough for the host to open the port and get INFO, then three turns
     # about different axes (peak rate 2.4 rad/s), then still again.
-    segments = [Rest(1.5), Turn((0, 0, 1), 1.2, 1.0), Turn((1, 0, 0), 0.6, 0.8),
-                Turn((0, 1, 0), -0.5, 0.8), Rest(0.4)]
+    segments = [
+        Rest(1.5),
+        Turn((0, 0, 1), 1.2, 1.0),
+        Turn((1, 0, 0), 0.6, 0.8),
+        Turn((0, 1, 0), -0.5, 0.8),
+        Rest(0.4),
+    ]
     truth = scripted_motion(segments, rate=1000.0)
     sim = simulator(motion=truth, speed=2.0)
     src, tap = tapped_source(sim.port, info_timeout=30.0)
@@ -109,8 +116,7 @@ def test_stream_decodes_cleanly_at_the_rate_and_orientation_follows_the_truth(
         q_true = quat.slerp(truth.quat[k], truth.quat[k + 1], float(np.clip(a, 0, 1)))
         errs.append(float(quat.angle_between(q, q_true)))
     errs = np.degrees(errs)
-    moving = [i for i, s in enumerate(samples)
-              if 1.5 <= by_seq[s.seq].t_us * 1e-6 + origin <= 4.1]
+    moving = [i for i, s in enumerate(samples) if 1.5 <= by_seq[s.seq].t_us * 1e-6 + origin <= 4.1]
     assert len(moving) > 400  # the turns were streamed, not just the rests
     assert errs.max() < 1.5, f"max orientation error {errs.max():.3f} deg"
     # The turns really happened: the final attitude is far from the start.
@@ -118,7 +124,8 @@ def test_stream_decodes_cleanly_at_the_rate_and_orientation_follows_the_truth(
 
 
 def test_set_rate_changes_the_data_ready_interval_and_clamps_to_the_budget(
-        simulator, tapped_source, read_until):
+    simulator, tapped_source, read_until
+):
     # Every figure below is the device's own (data-ready stamps, STATUS counters, seq);
     # the host only has to read, however slowly: the harness stops simulated time while
     # the host lags, and the commands' wall-clock timeouts are far beyond any load.
@@ -161,11 +168,16 @@ def test_1khz_stream_loses_nothing_with_a_command_every_100_ms(simulator):
     # each at 37 µs steps), including together with a data-ready. The mix has every
     # command type, SET_RATE (a TWI write plus ACK and INFO) the heaviest.
     period, start, t_end = 0.100037, 0.5, 31.6
-    commands = [build_set_rate(1, 1000), build_set_servos(2, 1200, 1800),
-                build_request_status(3), build_request_info(4), build_set_rate(5, 1000),
-                build_set_servos(6, 1500, 1500), build_request_status(7)]
-    sim = simulator(speed=0, host_frames=commands, host_frame_period=period,
-                    host_frame_start=start)
+    commands = [
+        build_set_rate(1, 1000),
+        build_set_servos(2, 1200, 1800),
+        build_request_status(3),
+        build_request_info(4),
+        build_set_rate(5, 1000),
+        build_set_servos(6, 1500, 1500),
+        build_request_status(7),
+    ]
+    sim = simulator(speed=0, host_frames=commands, host_frame_period=period, host_frame_start=start)
     frames = sim.collect_frames(t_end)  # from the boot INFO on; the host only reads
     stats = sim.stop()
     assert sim.errors == [] and sim.resets == []
@@ -187,16 +199,16 @@ def test_1khz_stream_loses_nothing_with_a_command_every_100_ms(simulator):
     # At 1 kHz from the first SET_RATE on: every data-ready became a frame, 1000 ± 6 µs
     # apart, for more than 30 s of device time.
     first_info = next(i for i, f in enumerate(frames) if isinstance(f, Info) and f.rate_hz == 1000)
-    t_us = np.array([f.t_us for f in frames[first_info:] if isinstance(f, Sample6)],
-                    dtype=np.int64)
+    t_us = np.array([f.t_us for f in frames[first_info:] if isinstance(f, Sample6)], dtype=np.int64)
     d = np.diff(t_us)[1:]  # the first interval straddles the divider change
     assert (t_us[-1] - t_us[0]) * 1e-6 > 30.0
     assert np.all(np.abs(d - 1000) <= 6), (d.min(), d.max())
     # The device's own counters agree: no data-ready missed, no frame left out of the ring.
     status = [f for f in frames if isinstance(f, Status)]
     assert len(status) > 60 and status[-1].t_us * 1e-6 > 30.0
-    assert all(st.dropped_samples == 0 and st.tx_overruns == 0 and st.rx_errors == 0
-               for st in status), status[-1]
+    assert all(st.dropped_samples == 0 and st.tx_overruns == 0 and st.rx_errors == 0 for st in status), (
+        status[-1]
+    )
     # And so does the sensor: each data-ready's read started before the next one.
     assert stats.sensor["unread"] == 0
     assert stats.sensor["read_latency_max_us"] < 1000.0
@@ -213,8 +225,9 @@ def test_a_host_that_stops_reading_loses_nothing(simulator):
     # wall time; a host that looks away meanwhile finds the simulation waiting for it
     # (the harness stops simulated time while 4 kB or more are unread) and every frame
     # still there, in one seq run.
-    sim = simulator(speed=0, host_frames=[build_set_rate(1, 1000)],
-                    host_frame_period=1e6, host_frame_start=0.2)
+    sim = simulator(
+        speed=0, host_frames=[build_set_rate(1, 1000)], host_frame_period=1e6, host_frame_start=0.2
+    )
     first = sim.collect_frames(0.5)
     time.sleep(2.0)  # the host busy elsewhere; nothing is asserted on time
     rest = sim.collect_frames(sim.sim_time + 1.0)
@@ -227,12 +240,11 @@ def test_a_host_that_stops_reading_loses_nothing(simulator):
     assert sim.frame_decoder.counters.rejected == 0 and stats.sim["pty_dropped"] == 0
 
 
-def test_corrupt_host_frames_are_counted_and_do_not_disturb_the_device(
-        simulator, tapped_source, read_until):
+def test_corrupt_host_frames_are_counted_and_do_not_disturb_the_device(simulator, tapped_source, read_until):
     sim = simulator()
     src, tap = tapped_source(sim.port, info_timeout=30.0)
     with serial.Serial(sim.port, 1_000_000, timeout=0) as side:
-        good = bytearray(encode_raw(0x21, 77, 0))      # a REQUEST_INFO ...
+        good = bytearray(encode_raw(0x21, 77, 0))  # a REQUEST_INFO ...
         bad_crc = bytes(good[:-3]) + bytes([good[-3] ^ 0x10]) + bytes(good[-2:])
         side.write(bad_crc + b"\x05\x05\x05\x00" + b"\x01\x00")  # crc, cobs, short
         side.flush()
@@ -244,13 +256,13 @@ def test_corrupt_host_frames_are_counted_and_do_not_disturb_the_device(
 
 # --------------------------------------------------------------------------- servos
 
+
 def widths_after(sim, ch: int, t: float, until: float = math.inf) -> list[float]:
     """Widths of the pulses on ``ch`` rising after simulated time t (s)."""
     return [w for rise, w in sim.pulses(ch) if t < rise < until]
 
 
-def test_servo_commands_appear_on_the_pwm_pins_and_silence_parks_them(
-        simulator, tapped_source, read_for):
+def test_servo_commands_appear_on_the_pwm_pins_and_silence_parks_them(simulator, tapped_source, read_for):
     sim = simulator()
     src, tap = tapped_source(sim.port, info_timeout=30.0)
     origin = sim.device_clock_origin
@@ -259,8 +271,8 @@ def test_servo_commands_appear_on_the_pwm_pins_and_silence_parks_them(
     def command(p0, p1, result=AckResult.ACCEPTED):
         ack = src.set_servos(p0, p1)
         assert ack.result == result
-        t = ack.t_us * 1e-6 + origin               # when the device handled it
-        read_for(src, 0.12)                          # > 5 PWM periods, well < the timeout
+        t = ack.t_us * 1e-6 + origin  # when the device handled it
+        read_for(src, 0.12)  # > 5 PWM periods, well < the timeout
         sim.wait_sim_time(t + 0.1)
         # From the period after the command on (the old width may finish its period).
         return widths_after(sim, 0, t + 0.021, t + 0.1), widths_after(sim, 1, t + 0.021, t + 0.1)
@@ -299,6 +311,7 @@ def test_servo_commands_appear_on_the_pwm_pins_and_silence_parks_them(
 
 # --------------------------------------------------------------------------- TWI faults
 
+
 def _fault_run(simulator, tapped_source, read_until, inject):
     sim = simulator()
     src, tap = tapped_source(sim.port, info_timeout=30.0)
@@ -312,11 +325,11 @@ def _fault_run(simulator, tapped_source, read_until, inject):
     return sim, src, tap, st, frames, n_before, origin
 
 
-def test_twi_nack_fault_is_counted_and_recovered_without_reset(
-        simulator, tapped_source, read_until):
+def test_twi_nack_fault_is_counted_and_recovered_without_reset(simulator, tapped_source, read_until):
     sim, src, tap, st, frames, n_before, origin = _fault_run(
-        simulator, tapped_source, read_until, lambda s: s.inject_nack(0.3))
-    assert n_before >= 40                    # streaming before the fault
+        simulator, tapped_source, read_until, lambda s: s.inject_nack(0.3)
+    )
+    assert n_before >= 40  # streaming before the fault
     fault = [t for name, t, _ in sim.events if name == "fault-nack"]
     assert len(fault) == 1
     t_fault = fault[0]
@@ -339,16 +352,17 @@ def test_twi_nack_fault_is_counted_and_recovered_without_reset(
 
 
 def test_hung_bus_times_out_is_counted_and_recovers_while_the_host_is_served(
-        simulator, tapped_source, read_until):
+    simulator, tapped_source, read_until
+):
     sim = simulator()
     src, tap = tapped_source(sim.port, info_timeout=30.0)
     origin = sim.device_clock_origin
     read_until(src, sim, sim.sim_time + 0.3)
-    sim.inject_hang(0.6)          # SCL held low: TWINT never comes, the step timeouts fire
+    sim.inject_hang(0.6)  # SCL held low: TWINT never comes, the step timeouts fire
     read_until(src, sim, sim.sim_time + 0.2)
     # The main loop is not stuck in the bus: commands are answered during the hang.
     during = src.request_status()
-    assert during.twi_errors >= 3 and during.flags & 0x04      # sensor fault reported
+    assert during.twi_errors >= 3 and during.flags & 0x04  # sensor fault reported
     t_hang = next(t for name, t, _ in sim.events if name == "fault-hang")
     t_ack = during.t_us * 1e-6 + origin
     assert t_hang < t_ack < t_hang + 0.6
@@ -361,7 +375,8 @@ def test_hung_bus_times_out_is_counted_and_recovers_while_the_host_is_served(
 
 
 def test_without_a_sensor_the_board_reports_the_fault_and_still_drives_servos(
-        simulator, tapped_source, read_until):
+    simulator, tapped_source, read_until
+):
     sim = simulator(sensor=False)
     src, tap = tapped_source(sim.port, info_timeout=30.0)
     info = src.device_info
@@ -375,10 +390,10 @@ def test_without_a_sensor_the_board_reports_the_fault_and_still_drives_servos(
 
 
 @pytest.mark.slow
-def test_stuck_sda_is_cleared_by_clocking_scl_and_the_sensor_comes_back(
-        simulator, tapped_source, read_until):
+def test_stuck_sda_is_cleared_by_clocking_scl_and_the_sensor_comes_back(simulator, tapped_source, read_until):
     sim, src, tap, st, frames, n_before, origin = _fault_run(
-        simulator, tapped_source, read_until, lambda s: s.inject_stuck_sda(5))
+        simulator, tapped_source, read_until, lambda s: s.inject_stuck_sda(5)
+    )
     assert n_before >= 40
     names = [name for name, _, _ in sim.events]
     assert "fault-stuck" in names and "sda-released" in names, names
@@ -393,13 +408,13 @@ def test_stuck_sda_is_cleared_by_clocking_scl_and_the_sensor_comes_back(
 
 # --------------------------------------------------------------------------- watchdog
 
+
 @pytest.mark.slow
-def test_watchdog_resets_a_hung_main_loop_and_the_host_carries_on(
-        simulator, tapped_source, read_until):
+def test_watchdog_resets_a_hung_main_loop_and_the_host_carries_on(simulator, tapped_source, read_until):
     # The test build hangs its main loop (interrupts still on) on host frame 0x7E.
     sim = simulator(test_hooks=True)
     src, tap = tapped_source(sim.port, info_timeout=30.0)
-    assert src.device_info.reset_cause & 0x01          # power-on at the start
+    assert src.device_info.reset_cause & 0x01  # power-on at the start
     read_until(src, sim, sim.sim_time + 0.3)
     # Through the host's own port: opening a second one flushes the pty's input queue
     # (pyserial's open does), which could cut a frame the host has half read.
@@ -413,9 +428,8 @@ def test_watchdog_resets_a_hung_main_loop_and_the_host_carries_on(
     assert src.device_info.reset_cause & 0x08, src.device_info  # WDRF: watchdog reset
     # After the reset: boot INFO, sensor brought up again, samples at 200 Hz again.
     assert sim.device_clock_origin > sim.resets[0]
-    boot = next(i for i, f in enumerate(tap.frames)
-                if isinstance(f, Info) and f.reset_cause & 0x08)
-    assert tap.frames[boot].seq == 0                     # a fresh seq counter
+    boot = next(i for i, f in enumerate(tap.frames) if isinstance(f, Info) and f.reset_cause & 0x08)
+    assert tap.frames[boot].seq == 0  # a fresh seq counter
     after = [f.t_us for f in tap.frames[boot:] if isinstance(f, Sample6)]
     assert len(after) > 50
     assert np.all(np.abs(np.diff(after) - 5000) <= 6)

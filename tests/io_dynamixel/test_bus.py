@@ -7,9 +7,18 @@ import time
 import pytest
 
 from gimbalkit.devices.dynamixel import (
-    COMM_RX_CORRUPT, COMM_RX_TIMEOUT, DynamixelBus, DynamixelCommError, DynamixelError,
-    DynamixelHardwareError, DynamixelModelError, DynamixelStatusError, hardware_fault_names,
-    to_signed, to_unsigned)
+    COMM_RX_CORRUPT,
+    COMM_RX_TIMEOUT,
+    DynamixelBus,
+    DynamixelCommError,
+    DynamixelError,
+    DynamixelHardwareError,
+    DynamixelModelError,
+    DynamixelStatusError,
+    hardware_fault_names,
+    to_signed,
+    to_unsigned,
+)
 from gimbalsim.dynamixel_sim import DynamixelBusSim
 
 from .conftest import BAUD
@@ -28,8 +37,7 @@ def test_check_model_accepts_and_remembers(bus):
 
 
 def test_model_mismatch_names_servo_found_and_expected():
-    with DynamixelBusSim(ids=(1, 2), models={2: "xm430"}) as sim, \
-            DynamixelBus(sim.port, baud=BAUD) as bus:
+    with DynamixelBusSim(ids=(1, 2), models={2: "xm430"}) as sim, DynamixelBus(sim.port, baud=BAUD) as bus:
         bus.check_model(1, "xl430")
         with pytest.raises(DynamixelModelError) as info:
             bus.check_model(2, "xl430")
@@ -75,9 +83,18 @@ def test_signed_items_are_sign_converted(bus, sim_x):
     assert positions == {1: -300, 2: 2048} and not failures
 
 
-@pytest.mark.parametrize("value,size,signed", [
-    (0xFFFFFFFF, 4, -1), (0x80000000, 4, -2**31), (0x7FFFFFFF, 4, 2**31 - 1),
-    (0xFFFF, 2, -1), (0x8000, 2, -32768), (0xFF, 1, -1), (5, 4, 5)])
+@pytest.mark.parametrize(
+    "value,size,signed",
+    [
+        (0xFFFFFFFF, 4, -1),
+        (0x80000000, 4, -(2**31)),
+        (0x7FFFFFFF, 4, 2**31 - 1),
+        (0xFFFF, 2, -1),
+        (0x8000, 2, -32768),
+        (0xFF, 1, -1),
+        (5, 4, 5),
+    ],
+)
 def test_to_signed_and_back(value, size, signed):
     assert to_signed(value, size) == signed
     assert to_unsigned(signed, size) == value
@@ -135,8 +152,13 @@ def test_hardware_alert_reads_address_70_and_names_bits(bus, sim_x):
 
 
 def test_hardware_fault_names():
-    assert hardware_fault_names(0x3D, 2.0) == ("input voltage", "overheating", "motor encoder",
-                                               "electrical shock", "overload")
+    assert hardware_fault_names(0x3D, 2.0) == (
+        "input voltage",
+        "overheating",
+        "motor encoder",
+        "electrical shock",
+        "overload",
+    )
     assert hardware_fault_names(0x21, 1.0) == ("input voltage", "overload")
 
 

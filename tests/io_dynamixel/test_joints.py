@@ -7,13 +7,20 @@ import time
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings, strategies as st
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
-from gimbalkit.devices.dynamixel import (
-    MODELS, DynamixelBus, DynamixelCommError, DynamixelHardwareError, DynamixelJoints,
-    DynamixelModelError,
-    JointSpec, profile_units)
 from gimbalkit.devices import open_sink, open_source
+from gimbalkit.devices.dynamixel import (
+    MODELS,
+    DynamixelBus,
+    DynamixelCommError,
+    DynamixelHardwareError,
+    DynamixelJoints,
+    DynamixelModelError,
+    JointSpec,
+    profile_units,
+)
 from gimbalkit.devices.sink import JointLimitError, JointLimits, JointSink
 
 from .conftest import BAUD
@@ -50,8 +57,7 @@ def test_rad_to_ticks_to_rad_within_half_a_tick(model, direction, offset, rad):
 
 
 @settings(max_examples=300)
-@given(models, directions, st.floats(-100, 100), st.floats(-2.4, 0), st.floats(0.01, 2.4),
-       st.floats(-4, 4))
+@given(models, directions, st.floats(-100, 100), st.floats(-2.4, 0), st.floats(0.01, 2.4), st.floats(-4, 4))
 def test_limits_never_exceeded_after_quantisation(model, direction, offset, lo, width, cmd):
     hi = min(lo + width, 2.4)
     assume(hi - lo > 2 * model.rad_per_tick)
@@ -93,10 +99,15 @@ def test_profile_units_from_si():
 def joints(sim_x):
     j = DynamixelJoints(
         DynamixelBus(sim_x.port, baud=BAUD),
-        [JointSpec("pan", 1, limits=JointLimits(-2.0, 2.0)),
-         JointSpec("tilt", 2, direction=-1, zero_offset_ticks=100, limits=JointLimits(-0.8, 1.2))],
-        model="xl430", profile_velocity=math.radians(180), profile_acceleration=math.radians(1000),
-        max_consecutive_errors=2)
+        [
+            JointSpec("pan", 1, limits=JointLimits(-2.0, 2.0)),
+            JointSpec("tilt", 2, direction=-1, zero_offset_ticks=100, limits=JointLimits(-0.8, 1.2)),
+        ],
+        model="xl430",
+        profile_velocity=math.radians(180),
+        profile_acceleration=math.radians(1000),
+        max_consecutive_errors=2,
+    )
     with j:
         yield j
 
@@ -124,8 +135,7 @@ def test_write_reaches_the_true_angles(joints, sim_x):
     assert np.allclose(joints.read(), [0.4, -0.3], atol=X.rad_per_tick)
     assert sim_x.servo(1).position_rad == pytest.approx(0.4, abs=X.rad_per_tick)
     # tilt has direction -1 and a +100-tick zero offset: the horn turns the other way.
-    assert sim_x.servo(2).position_rad == pytest.approx(0.3 + 100 * X.rad_per_tick,
-                                                        abs=X.rad_per_tick)
+    assert sim_x.servo(2).position_rad == pytest.approx(0.3 + 100 * X.rad_per_tick, abs=X.rad_per_tick)
 
 
 def test_out_of_limit_command_sends_nothing(joints, sim_x):
@@ -184,8 +194,10 @@ def test_safe_state_hold_keeps_torque_and_position(sim_x):
 
 
 def test_open_sink_keys_and_errors(sim_x):
-    j = open_sink(f"dynamixel:{sim_x.port}?ids=1,2&model=xl430&names=yaw,pitch"
-                 "&directions=1,-1&offsets_deg=0,90&limits_deg=-170:170,-45:45&read=bulk")
+    j = open_sink(
+        f"dynamixel:{sim_x.port}?ids=1,2&model=xl430&names=yaw,pitch"
+        "&directions=1,-1&offsets_deg=0,90&limits_deg=-170:170,-45:45&read=bulk"
+    )
     assert j.names == ("yaw", "pitch") and j.joints[1].direction == -1
     assert j.joints[1].zero_offset_ticks == pytest.approx(1024)
     assert j.limits[1].upper == pytest.approx(math.radians(45))
@@ -209,8 +221,9 @@ def test_open_sink_keys_and_errors(sim_x):
 
 
 def test_ax12_joints(sim_ax):
-    with open_sink(f"dynamixel:{sim_ax.port}?ids=1,2&protocol=1.0&limits_deg=-100:100,-100:100"
-                  "&profile_velocity_dps=600") as j:
+    with open_sink(
+        f"dynamixel:{sim_ax.port}?ids=1,2&protocol=1.0&limits_deg=-100:100,-100:100&profile_velocity_dps=600"
+    ) as j:
         s1 = sim_ax.servo(1)
         lo, hi = j.joints[0].tick_window(AX)
         assert (s1.get("cw_angle_limit"), s1.get("ccw_angle_limit")) == (lo, hi)
@@ -243,9 +256,11 @@ def test_limits_never_exceeded_on_the_bus(shared_sim, commands):
     limits = (JointLimits(-1.5, 1.0), JointLimits(-0.5, 0.7))
     # latency_ms: a status timeout of ~1 s, so a simulator thread starved by a loaded
     # machine answers late rather than never; no exchange here is meant to time out.
-    j = DynamixelJoints(DynamixelBus(shared_sim.port, baud=BAUD, latency_ms=500),
-                        [JointSpec("pan", 1, -1, 37.5, limits[0]),
-                         JointSpec("tilt", 2, 1, -80, limits[1])], write_servo_limits=False)
+    j = DynamixelJoints(
+        DynamixelBus(shared_sim.port, baud=BAUD, latency_ms=500),
+        [JointSpec("pan", 1, -1, 37.5, limits[0]), JointSpec("tilt", 2, 1, -80, limits[1])],
+        write_servo_limits=False,
+    )
     windows = [spec.tick_window(X) for spec in j.joints]
 
     def goals_on_the_bus():
