@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gimbalkit.errors import GimbalkitError
 from gimbalkit.logs.recording import RecordingError
 
 __all__ = ["MAX_ELEMENT_BYTES", "MatFile", "read_matfile"]
@@ -78,7 +79,7 @@ class MatFile:
     header: str = ""
 
 
-class _Fail(Exception):
+class _Fail(GimbalkitError):
     """A malformed spot: message and byte offset (relative to the buffer being parsed)."""
 
     def __init__(self, message: str, offset: int):

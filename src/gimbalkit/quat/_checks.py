@@ -11,6 +11,8 @@ import math
 
 import numpy as np
 
+from gimbalkit.errors import GimbalkitError
+
 #: Squared norms below this count as zero (the smallest normal float64): a rotation
 #: cannot be read from them.
 ZERO_NORM2 = np.finfo(np.float64).tiny
@@ -79,7 +81,7 @@ def check_nonzero(n2: np.ndarray, name: str) -> None:
         raise ValueError(f"{name} must be non-zero quaternions; found a zero-norm quaternion{at}")
 
 
-class ZeroNorm(Exception):
+class ZeroNorm(GimbalkitError):
     """Raised inside a block kernel; the caller re-checks the whole input for the message."""
 
 
