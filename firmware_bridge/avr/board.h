@@ -19,8 +19,8 @@
 #define BOARD_SERVO1_BIT 2
 #define BOARD_DRDY_BIT  2
 
-/* Servo defaults: nominal hobby-servo range 1000..2000 µs, centre 1500 µs
- * (shared/reference/hardware.md, PCA9685 section). */
+/* Servo defaults: the nominal hobby-servo range 1000..2000 µs, centre 1500 µs, in a
+ * 20 ms (50 Hz) frame; many servos accept 500..2500 µs, so the range is a setting. */
 #define BOARD_SERVO_MIN_US   1000u
 #define BOARD_SERVO_MAX_US   2000u
 #define BOARD_SERVO_SAFE_US  1500u

@@ -2,7 +2,7 @@
 
 The simulator opens a pty, keeps its slave side open (the SDK closes and reopens the
 port on every ``setBaudRate``; with no slave open the master's ``read()`` would raise
-EIO, hardware.md "SDK behaviour") and answers instruction packets from a background
+EIO, as the dynamixel-sdk does on Linux) and answers instruction packets from a background
 thread, exactly as a chain of servos on an RS-485/TTL bus would:
 
 * Protocol 2.0 (X series: XL430-W250, XM430-W350) and Protocol 1.0 (AX-12A), parsed by
@@ -37,7 +37,7 @@ In-process, the SDK's busy polling loop (the port is opened with ``timeout=0``) 
 the GIL with the simulator thread; on a loaded machine ``sys.setswitchinterval(0.0005)``
 keeps replies prompt, or run the simulator in its own process as above.
 
-Facts come from ``shared/reference/hardware.md`` (packets, test vectors, the control
+Facts come from the ROBOTIS e-Manual (packets, test vectors, the control
 table rows it lists); control-table defaults it does not list come from the ROBOTIS
 e-manual pages of each model and are marked "e-manual" below.
 """
@@ -57,18 +57,18 @@ from collections import deque
 from dataclasses import dataclass
 
 BROADCAST_ID = 0xFE
-MAX_ID = 0xFC  # 252: highest unicast ID (hardware.md: ID 0-252)
+MAX_ID = 0xFC  # 252: highest unicast ID (e-Manual: ID 0-252)
 
-# Instructions (hardware.md "Protocol 2.0 packet"; the 1.0 codes are the same numbers).
+# Instructions (e-Manual "Protocol 2.0"; the 1.0 codes are the same numbers).
 PING, READ, WRITE, REBOOT = 0x01, 0x02, 0x03, 0x08
 STATUS = 0x55
 SYNC_READ, SYNC_WRITE, BULK_READ = 0x82, 0x83, 0x92
 
-# Protocol 2.0 status error numbers (hardware.md) and the alert bit.
+# Protocol 2.0 status error numbers (ROBOTIS e-Manual) and the alert bit.
 ERR2_RESULT_FAIL, ERR2_INSTRUCTION, ERR2_CRC, ERR2_RANGE = 1, 2, 3, 4
 ERR2_LENGTH, ERR2_LIMIT, ERR2_ACCESS = 5, 6, 7
 ERR2_ALERT = 0x80
-# Protocol 1.0 status error bits (hardware.md).
+# Protocol 1.0 status error bits (ROBOTIS e-Manual).
 ERR1_VOLTAGE, ERR1_ANGLE, ERR1_OVERHEAT, ERR1_RANGE = 1, 2, 4, 8
 ERR1_CHECKSUM, ERR1_OVERLOAD, ERR1_INSTRUCTION = 16, 32, 64
 
@@ -105,7 +105,7 @@ _ERR1 = {
 
 
 def _crc_table() -> tuple[int, ...]:
-    # CRC-16/BUYPASS: poly 0x8005, init 0, no reflection, no final xor (hardware.md).
+    # CRC-16/BUYPASS: poly 0x8005, init 0, no reflection, no final xor (ROBOTIS e-Manual).
     table = []
     for byte in range(256):
         crc = byte << 8
@@ -160,7 +160,7 @@ def encode_packet_v2(servo_id: int, instruction: int, params: bytes = b"") -> by
     """A Protocol 2.0 packet, stuffed, with its CRC.
 
     ``FF FF FD 00 | ID | LEN_L LEN_H | INST | params | CRC_L CRC_H``, LEN = stuffed
-    (INST + params) + 2 (hardware.md).
+    (INST + params) + 2 (ROBOTIS e-Manual).
     """
     body = stuff(bytes([instruction]) + bytes(params))
     length = len(body) + 2
@@ -224,7 +224,7 @@ class PacketReader:
 
     Packets are delimited by the length field, never by searching for the next header,
     so an unstuffed ``FF FF FD`` inside the parameters (the SDK never stuffs what it
-    sends, hardware.md) does not split a packet. Bytes before a header are counted in
+    sends, in the SDK's source) does not split a packet. Bytes before a header are counted in
     :attr:`garbage_bytes` and dropped.
     """
 
@@ -343,7 +343,7 @@ class ServoModel:
     key, name : str
         Short key (``"xl430"``) and product name.
     number : int
-        Model number at address 0 (hardware.md).
+        Model number at address 0 (ROBOTIS e-Manual).
     protocol : float
         1.0 or 2.0.
     firmware : int
@@ -358,7 +358,7 @@ class ServoModel:
     position_range : (int, int)
         Raw goal-position range in position mode.
     speed_unit_rpm : float
-        rpm per velocity unit (0.229 on X, 0.111 on AX; hardware.md).
+        rpm per velocity unit (0.229 on X, 0.111 on AX; ROBOTIS e-Manual).
     no_load_rpm : float
         Speed when the speed setting is 0 / unlimited (e-manual, at nominal voltage).
     """
@@ -385,17 +385,17 @@ class ServoModel:
 
 
 def _x_series(key, name, number, *, temp_limit, max_v, min_v, vel_limit, current, no_load_rpm):
-    # Rows in hardware.md: 0, 7, 8, 9, 10, 11, 48, 52, 64, 65, 70, 108, 112, 116, 122,
+    # Rows of the e-Manual's control table: 0, 7, 8, 9, 10, 11, 48, 52, 64, 65, 70, 108, 112, 116, 122,
     # 128, 132 (and Firmware 46 from its PING vector). Other rows and defaults: e-manual.
     items = [
         Item("model_number", 0, 2, number, writable=False),
         Item("model_information", 2, 4, 0, writable=False),
         Item("firmware_version", 6, 1, 46, writable=False),
         Item("id", 7, 1, 1),
-        Item("baud_rate", 8, 1, 1),  # 1 = 57600 bps (hardware.md)
-        Item("return_delay_time", 9, 1, 250),  # x 2 us (hardware.md)
+        Item("baud_rate", 8, 1, 1),  # 1 = 57600 bps (ROBOTIS e-Manual)
+        Item("return_delay_time", 9, 1, 250),  # x 2 us (ROBOTIS e-Manual)
         Item("drive_mode", 10, 1, 0),
-        Item("operating_mode", 11, 1, 3),  # 3 = position (hardware.md)
+        Item("operating_mode", 11, 1, 3),  # 3 = position (ROBOTIS e-Manual)
         Item("secondary_id", 12, 1, 255),
         Item("protocol_type", 13, 1, 2),
         Item("homing_offset", 20, 4, 0, signed=True),
@@ -469,7 +469,7 @@ MODELS: dict[str, ServoModel] = {
         current=True,
         no_load_rpm=46.0,
     ),
-    # AX-12A rows from hardware.md: 3, 4, 6, 8, 24, 25, 30, 32, 36, 38, 46; the rest e-manual.
+    # AX-12A rows from the e-Manual's table: 3, 4, 6, 8, 24, 25, 30, 32, 36, 38, 46; the rest e-manual.
     "ax12": ServoModel(
         "ax12",
         "AX-12A",
@@ -519,7 +519,7 @@ MODELS: dict[str, ServoModel] = {
     ),
 }
 
-# X-series Baud Rate codes (hardware.md) and the AX-12A formula 2 Mbps / (value + 1).
+# X-series Baud Rate codes (ROBOTIS e-Manual) and the AX-12A formula 2 Mbps / (value + 1).
 X_BAUD_CODES = {
     0: 9600,
     1: 57600,
@@ -568,7 +568,7 @@ class ServoFaults:
         Flip the checksum of this many replies.
     hardware_error : int
         Hardware Error Status bits on 2.0 (bit0 voltage, 2 overheat, 3 encoder,
-        4 shock, 5 overload; hardware.md), or the 1.0 status error bits (1 voltage,
+        4 shock, 5 overload; ROBOTIS e-Manual), or the 1.0 status error bits (1 voltage,
         4 overheat, 32 overload) on the AX-12A. Nonzero raises the alert bit (2.0) in
         every status until a REBOOT clears it.
     """
@@ -685,7 +685,7 @@ class SimServo:
         """Apply a WRITE as the servo firmware would; returns the rejection reason or None.
 
         Rules: every byte must belong to a writable item; EEPROM (below ``eeprom_end``)
-        only with torque off on X (hardware.md: else error 7 access); values range-checked;
+        only with torque off on X (e-Manual: else error 7 access); values range-checked;
         goal position within the position limits in position mode.
         """
         n = len(data)
@@ -717,7 +717,7 @@ class SimServo:
     def _time_profile(self) -> tuple[float, float] | None:
         """(vmax, amax) of a time-based move from here to the goal, or None.
 
-        Drive Mode bit 2 (hardware.md) makes Profile Velocity the move's duration and
+        Drive Mode bit 2 (ROBOTIS e-Manual) makes Profile Velocity the move's duration and
         Profile Acceleration its ramp time, both in ms; the ramp is at most half the
         duration (e-manual). 0 duration: unlimited, as in velocity-based profiles.
         """
@@ -791,7 +791,7 @@ class SimServo:
             return min(self.get("velocity_limit") * m.speed_unit_rpm, m.no_load_rpm) * per_rpm, math.inf
         if m.protocol == 2.0:
             # Profile Velocity 0.229 rpm/unit, 0 = unlimited (capped by Velocity Limit);
-            # Profile Acceleration 214.577 rev/min^2 per unit, 0 = unlimited (hardware.md).
+            # Profile Acceleration 214.577 rev/min^2 per unit, 0 = unlimited (ROBOTIS e-Manual).
             cap = min(self.get("velocity_limit") * m.speed_unit_rpm, m.no_load_rpm)
             pv = self.get("profile_velocity") * m.speed_unit_rpm
             vmax = (min(pv, cap) if pv > 0 else cap) * per_rpm

@@ -99,7 +99,7 @@ FIFO_SAMPLES = 85
 GYRO_NOISE_DPS_RTHZ = 0.005
 ACC_NOISE_G_RTHZ = 400e-6
 
-# WitMotion scales (hardware.md, "Serial IMU protocols"): acc /32768·16 g,
+# WitMotion scales (WitMotion WT901 manual): acc /32768·16 g,
 # gyro /32768·2000 °/s, angle /32768·180°, quaternion /32768.
 WIT_HEADER = 0x55
 WIT_ACC, WIT_GYR, WIT_ANGLE, WIT_MAG, WIT_QUAT = 0x51, 0x52, 0x53, 0x54, 0x59

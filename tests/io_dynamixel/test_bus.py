@@ -220,7 +220,7 @@ def test_port_busy_is_reported_by_name(bus):
 
 
 def test_latency_ms_sets_the_status_timeout(sim_x):
-    # SDK formula: bytes' time + 2 x latency + 2 ms (hardware.md: ~34 ms with 16 ms).
+    # SDK formula: bytes' time + 2 x latency + 2 ms (the SDK's PortHandler: ~34 ms with 16 ms).
     with DynamixelBus(sim_x.port, baud=BAUD, latency_ms=1) as bus:
         bus._port.setPacketTimeout(11)
         assert bus._port.packet_timeout == pytest.approx(11 * 0.01 + 2 * 1 + 2)

@@ -1,4 +1,4 @@
-"""The simulator's packet codec against the hardware.md test vectors, byte for byte."""
+"""The simulator's packet codec against the real SDK's packets and the e-Manual's examples, byte for byte."""
 
 from __future__ import annotations
 
@@ -24,7 +24,7 @@ from gimbalsim.dynamixel_sim import (
 
 H = bytes.fromhex
 
-# hardware.md "Protocol 2.0 packet" test vectors (produced by the SDK itself).
+# Protocol 2.0 packets as the SDK itself produces them (the e-Manual's examples).
 V2 = {
     "ping1": (H("FF FF FD 00 01 03 00 01 19 4E"), (1, PING, b"")),
     "read132": (H("FF FF FD 00 01 07 00 02 84 00 04 00 1D 15"), (1, READ, H("84 00 04 00"))),
@@ -34,7 +34,7 @@ V2 = {
         (BROADCAST_ID, SYNC_READ, H("84 00 04 00 01 02")),
     ),
 }
-# hardware.md "Protocol 1.0 packet" test vectors.
+# Protocol 1.0 packets (the e-Manual's examples).
 V1 = {
     "ping1": (H("FF FF 01 02 01 FB"), (1, PING, b"")),
     "write30": (H("FF FF 01 05 03 1E 00 02 D6"), (1, WRITE, H("1E 00 02"))),
@@ -43,7 +43,7 @@ V1 = {
 
 
 def test_crc16_buypass_check_value():
-    # CRC-16/BUYPASS check value (hardware.md): "123456789" -> 0xFEE8.
+    # CRC-16/BUYPASS check value (ROBOTIS e-Manual): "123456789" -> 0xFEE8.
     assert crc16_buypass(b"123456789") == 0xFEE8
 
 
@@ -56,7 +56,7 @@ def test_v2_vectors_encode_and_parse(name):
 
 
 def test_v2_ping_status_vector():
-    # Status to PING from model 1060 (XL430-W250), firmware 46 (hardware.md).
+    # Status to PING from model 1060 (XL430-W250), firmware 46 (ROBOTIS e-Manual).
     assert encode_status_v2(1, 0, bytes([1060 & 0xFF, 1060 >> 8, 46])) == H(
         "FF FF FD 00 01 07 00 55 00 24 04 2E FE DF"
     )
@@ -72,7 +72,8 @@ def test_v1_vectors_encode_and_parse(name):
 
 
 def test_stuffing_inserts_fd_after_ff_ff_fd_and_counts_it_in_len():
-    # hardware.md: after any FF FF FD in the body insert FD, counted in LEN, in the CRC.
+    # e-Manual (Protocol 2.0 byte stuffing): after any FF FF FD in the body insert FD,
+    # counted in LEN, in the CRC.
     assert stuff(H("55 00 FF FF FD 00")) == H("55 00 FF FF FD FD 00")
     pkt = encode_status_v2(1, 0, H("FF FF FD 00"))
     assert pkt[5] | (pkt[6] << 8) == 1 + 1 + 5 + 2  # INST + ERR + 4 data + 1 stuffed + CRC
@@ -94,8 +95,8 @@ def test_stuff_unstuff_round_trip(data):
 
 
 def test_reader_parses_by_length_not_by_header_search():
-    # The SDK does not stuff what it sends (hardware.md): an unstuffed FF FF FD 00 inside
-    # the parameters must not cut the packet short.
+    # The SDK does not stuff what it sends (dynamixel-sdk's packet handler source): an
+    # unstuffed FF FF FD 00 inside the parameters must not cut the packet short.
     params = H("74 00 FF FF FD 00")
     body = bytes([WRITE]) + params
     length = len(body) + 2

@@ -33,7 +33,7 @@ offsets = st.floats(-200, 200, allow_nan=False)
 
 
 def test_scale_facts():
-    # hardware.md: 4096 per revolution, 2048 centre (X); 1024 per 300 deg, 512 centre (AX).
+    # e-Manual: 4096 per revolution, 2048 centre (X); 1024 per 300 deg, 512 centre (AX).
     j = JointSpec("pan", 1)
     assert j.ticks_exact(math.pi / 2, X) == 2048 + 1024
     assert j.ticks_exact(math.radians(150), AX) == pytest.approx(512 + 512)

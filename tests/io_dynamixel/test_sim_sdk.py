@@ -20,7 +20,7 @@ def last_sent(sim, n=1):
     return list(sim.rx_log)[-n:]
 
 
-# -- what the real SDK sends, captured by the simulator, against hardware.md vectors ---
+# -- what the real SDK sends, captured by the simulator, against the e-Manual's example packets ---
 
 
 def test_sdk_sends_the_v2_vectors(sim_x, sdk_x):
@@ -40,7 +40,7 @@ def test_sdk_sends_the_v2_vectors(sim_x, sdk_x):
 def test_sdk_sends_the_v1_vectors(sim_ax, sdk_ax):
     ph, port = sdk_ax.ph, sdk_ax.port
     model, result, _ = ph.ping(port, 1)
-    # 1.0 ping() is a PING then a READ of address 0, length 2 (hardware.md).
+    # 1.0 ping() is a PING then a READ of address 0, length 2 (ROBOTIS e-Manual).
     assert (model, result) == (12, sdk.COMM_SUCCESS)
     assert last_sent(sim_ax, 2) == [V1["ping1"][0], H("FF FF 01 04 02 00 02 F6")]
     assert ph.write2ByteTxRx(port, 1, 30, 512) == (sdk.COMM_SUCCESS, 0)
@@ -50,7 +50,7 @@ def test_sdk_sends_the_v1_vectors(sim_ax, sdk_ax):
 
 
 def test_ping_status_bytes_on_the_wire(sim_x):
-    # Raw pyserial on the pty: the simulator's reply is the hardware.md status vector.
+    # Raw pyserial on the pty: the simulator's reply is the e-Manual's status example.
     with serial.Serial(sim_x.port, BAUD, timeout=0.5) as ser:
         ser.write(V2["ping1"][0])
         assert ser.read(14) == H("FF FF FD 00 01 07 00 55 00 24 04 2E FE DF")
@@ -106,7 +106,7 @@ def test_eeprom_locked_while_torque_on(sim_x, sdk_x):
     # Torque off: Operating Mode (EEPROM, addr 11) is writable.
     assert ph.write1ByteTxRx(port, 1, 11, 4) == (0, 0)
     assert ph.write1ByteTxRx(port, 1, 64, 1) == (0, 0)
-    # Torque on: EEPROM writes answer error 7 (access) and change nothing (hardware.md).
+    # Torque on: EEPROM writes answer error 7 (access) and change nothing (ROBOTIS e-Manual).
     assert ph.write1ByteTxRx(port, 1, 11, 3) == (0, 7)
     assert sim_x.servo(1).get("operating_mode") == 4
     # RAM items stay writable.
@@ -135,7 +135,7 @@ def test_stuffed_reply_and_sign_conversion(sim_x, sdk_x):
     assert ph.write4ByteTxRx(port, 1, 116, (-131073) & 0xFFFFFFFF) == (0, 0)
     value, result, error = ph.read4ByteTxRx(port, 1, 116)
     assert (result, error) == (0, 0)
-    assert value == 0xFFFDFFFF  # unsigned from the SDK (hardware.md): sign-convert
+    assert value == 0xFFFDFFFF  # unsigned from the SDK (its read4ByteTxRx returns u32): sign-convert
     time.sleep(0.005)
     with serial.Serial(sim_x.port, BAUD, timeout=0.5) as ser:
         ser.write(encode_packet_v2(1, 0x02, H("74 00 04 00")))
@@ -164,7 +164,7 @@ def test_status_return_level_zero_answers_ping_only(sim_x, sdk_x):
 
 
 def test_return_delay_time_delays_the_reply(sim_x, sdk_x):
-    # Return Delay Time x 2 us (hardware.md): 250 -> at least 0.5 ms per reply.
+    # Return Delay Time x 2 us (ROBOTIS e-Manual): 250 -> at least 0.5 ms per reply.
     sim_x.servo(1).set("return_delay_time", 250)
     t = time.perf_counter()
     assert sdk_x.ph.ping(sdk_x.port, 1)[1] == 0
@@ -192,7 +192,7 @@ def test_faults_no_reply_and_corrupt(sim_x, sdk_x):
 
 
 def test_one_missing_id_fails_the_stock_sync_read(sim_x, sdk_x):
-    # hardware.md pitfall: the stock GroupSyncRead fails as a whole and getData is 0.
+    # A known dynamixel-sdk pitfall: the stock GroupSyncRead fails as a whole and getData is 0.
     sim_x.inject(1, no_reply=True)
     group = sdk.GroupSyncRead(sdk_x.port, sdk_x.ph, 132, 4)
     group.addParam(1), group.addParam(2)

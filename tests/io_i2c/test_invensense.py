@@ -1,7 +1,7 @@
 """MPU-6050, MPU-9250 (+AK8963) and ICM-20948 (+AK09916) drivers against their fakes.
 
-Numbers checked come from hardware.md: 16384/8192/4096/2048 LSB/g, 131/65.5/32.8/16.4
-LSB/(°/s), temperature raw/340 + 36.53 (MPU-6050), the AK8963 ASA formula and
+Numbers checked come from the InvenSense register maps and datasheets: 16384/8192/4096/2048
+LSB/g, 131/65.5/32.8/16.4 LSB/(°/s), temperature raw/340 + 36.53 (MPU-6050), the AK8963 ASA formula and
 0.15 µT/LSB, the magnetometer axis maps, and the init sequences.
 """
 

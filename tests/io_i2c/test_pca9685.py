@@ -1,6 +1,6 @@
 """PCA9685 driver and PCA9685Joints against the fake.
 
-Datasheet numbers checked (hardware.md): prescale = round(25 MHz / (4096 · 50 Hz)) − 1 = 121;
+Datasheet numbers checked (NXP PCA9685, rev. 4): prescale = round(25 MHz / (4096 · 50 Hz)) − 1 = 121;
 1000/1500/2000 µs → 205/307/410 counts at 50 Hz; PRE_SCALE writable only in SLEEP; wake,
 ≥ 500 µs, RESTART | AI; LEDn at 0x06 + 4n, full-off bit 4 of OFF_H.
 """

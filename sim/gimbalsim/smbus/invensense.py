@@ -1,7 +1,7 @@
 """Register models of InvenSense IMUs and their Asahi Kasei magnetometers.
 
 MPU-6050, MPU-9250 (+ AK8963 behind its bypass), ICM-20948 (+ AK09916, register banks).
-Scales and layouts follow the datasheets as summarised in hardware.md; the truth arrives
+Scales and layouts follow the chips' datasheets and register maps; the truth arrives
 in gimbalkit's sensor frame and is turned into each chip's native axes here.
 """
 

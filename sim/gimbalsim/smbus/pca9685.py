@@ -1,6 +1,6 @@
 """Register model of the NXP PCA9685 16-channel PWM controller (hobby servos).
 
-Modelled from the PCA9685 datasheet (rev. 4), as summarised in hardware.md:
+Modelled from the PCA9685 datasheet (NXP, rev. 4):
 
 - MODE1 0x00 (RESTART 0x80, AI 0x20, SLEEP 0x10, ALLCALL 0x01; power-on 0x11), MODE2
   0x01 (power-on 0x04 OUTDRV); LEDn_ON_L/ON_H/OFF_L/OFF_H at 0x06 + 4n, bit 4 of ON_H full

@@ -4,8 +4,8 @@ Both are little-endian. The LSM6DSOX auto-increments while CTRL3_C.IF_INC is set
 default) and honours BDU: with BDU set, once the low byte of an output was read the pair
 stays frozen until its high byte is read. The LIS3MDL follows its datasheet's §5.1.1
 strictly: a multi-byte transfer auto-increments only when the sub-address MSb is set;
-without it every byte comes from the same register (hardware.md marks the real part's
-behaviour as unverified, so the stricter reading is modelled).
+without it every byte comes from the same register (the real part's behaviour is
+not confirmed on hardware, so the stricter reading is modelled).
 """
 
 from __future__ import annotations

@@ -1,8 +1,7 @@
 """WitMotion serial IMUs (WT901, HWT901B, JY901 ...): 11-byte 0x55 packets.
 
 Packet: ``0x55, type, 4 × int16 little-endian, checksum`` where the checksum is the low byte
-of the sum of the first 10 bytes. Types and scales (hardware.md, "Serial IMU protocols";
-WitMotion WT901 manual):
+of the sum of the first 10 bytes. Types and scales (WitMotion WT901 manual):
 
 ========  ==============  =======================================================
 type      content         scale

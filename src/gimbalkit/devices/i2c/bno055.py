@@ -1,6 +1,6 @@
 """Bosch BNO055: 9-axis IMU with its own fusion processor.
 
-Facts used (BNO055 datasheet BST-BNO055-DS000, in hardware.md and its register tables):
+Facts used (BNO055 datasheet BST-BNO055-DS000):
 
 - address 0x28 (COM3 low) or 0x29; CHIP_ID 0x00 = 0xA0; boots in up to 850 ms after
   power-on or a reset (SYS_TRIGGER 0x3F bit 5), not answering meanwhile;

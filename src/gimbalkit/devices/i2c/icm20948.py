@@ -1,6 +1,6 @@
 """TDK InvenSense ICM-20948 9-axis IMU: banked registers and the AK09916 magnetometer.
 
-Facts used (ICM-20948 datasheet DS-000189 and AK09916 datasheet, in hardware.md):
+Facts used (ICM-20948 datasheet DS-000189 and AK09916 datasheet):
 
 - address 0x69 (AD0 high, the breakout default) or 0x68; WHO_AM_I bank 0 0x00 = 0xEA;
 - four register banks selected by REG_BANK_SEL 0x7F (bank in bits 5:4), present in

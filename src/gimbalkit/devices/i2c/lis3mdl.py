@@ -1,6 +1,6 @@
 """ST LIS3MDL 3-axis magnetometer (the companion of the LSM6DSOX on 9-DoF boards).
 
-Facts used (LIS3MDL datasheet DocID024204, in hardware.md):
+Facts used (LIS3MDL datasheet DocID024204):
 
 - address 0x1C (SDO/SA1 low) or 0x1E; WHO_AM_I 0x0F = 0x3D;
 - CTRL_REG1 0x20: OM (bits 6:5, X/Y performance), DO (bits 4:2, 0.625-80 Hz);
@@ -10,7 +10,7 @@ Facts used (LIS3MDL datasheet DocID024204, in hardware.md):
 - data 0x28-0x2D, little-endian; 6842/3421/2281/1711 LSB/gauss for ±4/8/12/16 G,
   1 gauss = 100 µT;
 - multi-byte transfers: the datasheet (§5.1.1) says the sub-address MSb requests
-  auto-increment; hardware.md marks whether this part needs it as unverified. Sending
+  auto-increment; whether this part needs it is not confirmed on hardware. Sending
   0x28 | 0x80 is right under either behaviour (the MSb is outside the 7-bit register
   space), so every multi-byte transfer here sets it.
 """

@@ -1,6 +1,6 @@
 """ST LSM6DSOX 6-axis IMU, alone or combined with a LIS3MDL magnetometer.
 
-Facts used (LSM6DSOX datasheet DS12814, in hardware.md and its tables 2 and 3):
+Facts used (LSM6DSOX datasheet DS12814, tables 2 and 3):
 
 - address 0x6A (SA0 low) or 0x6B; WHO_AM_I 0x0F = 0x6C;
 - CTRL1_XL 0x10: ODR_XL bits 7:4, FS_XL bits 3:2 with the codes **out of order**:

@@ -1,6 +1,6 @@
 """InvenSense MPU-6050 6-axis IMU (accelerometer + gyroscope) over I2C.
 
-Facts used (MPU-6000/6050 register map rev 4.2, summarised in hardware.md):
+Facts used (MPU-6000/6050 register map rev 4.2):
 
 - address 0x68 (AD0 low) or 0x69; WHO_AM_I 0x75 reads 0x68 whatever AD0 is;
 - the part wakes asleep: reset with PWR_MGMT_1 0x6B = 0x80, wait 100 ms, then 0x01

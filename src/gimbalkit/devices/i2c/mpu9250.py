@@ -1,6 +1,6 @@
 """InvenSense MPU-9250 (and MPU-9255): MPU-6050-style accel/gyro plus an AK8963 magnetometer.
 
-Facts used (MPU-9250 register map rev 1.6 and AK8963 datasheet, in hardware.md):
+Facts used (MPU-9250 register map rev 1.6 and AK8963 datasheet):
 
 - WHO_AM_I 0x75 = 0x71 (MPU-9250) or 0x73 (MPU-9255); 0x70 is an MPU-6500 (no magnetometer);
 - accel/gyro registers, scales and big-endian layout as the MPU-6050; ACCEL_CONFIG2 0x1D

@@ -1,6 +1,6 @@
 """PCA9685 16-channel PWM driver over smbus2, and hobby servos on it as a JointSink.
 
-Facts used (PCA9685 datasheet rev. 4, in hardware.md):
+Facts used (PCA9685 datasheet rev. 4):
 
 - address 0x40; MODE1 0x00 (RESTART 0x80, AI 0x20, SLEEP 0x10), MODE2 0x01 (OUTDRV 0x04,
   totem-pole outputs for servo signal lines); channel n at LEDn_ON_L = 0x06 + 4n, ON_H,
