@@ -88,6 +88,23 @@ def test_uncompressed_mat_fuzz(tmp_path, uncompressed_mat):
     assert refused > 100
 
 
+def test_the_byte_that_crashes_scipy_loadmat_is_a_clean_error(tmp_path):
+    """Setting the flags byte of the first array to 0xFF marks it complex, global and
+    logical; scipy 1.17's loadmat then reads past its data and the process dies with
+    SIGSEGV (the reproducer in the docs' reliability page). Ours skips the complex array
+    and says the trial lacks it."""
+    scipy_io = pytest.importorskip("scipy.io")
+    buf = io.BytesIO()
+    scipy_io.savemat(buf, {"imu_gyr": np.zeros((10, 3)), "imu_acc": np.ones((10, 3))}, do_compression=False)
+    data = bytearray(buf.getvalue())
+    data[145] = 0xFF
+    p = tmp_path / "crash.mat"
+    p.write_bytes(bytes(data))
+    assert read_matfile(p).skipped == {"imu_gyr": "complex"}
+    with pytest.raises(RecordingError, match="crash.mat: missing key"):
+        read_broad(p)
+
+
 def test_mat_refusals_say_what(tmp_path):
     p = tmp_path / "x.mat"
     p.write_bytes(b"MATLAB 7.3 MAT-file, Platform: GLNXA64, HDF5 schema".ljust(128, b" "))
