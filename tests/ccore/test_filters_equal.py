@@ -269,11 +269,39 @@ def test_flagship_equal_over_a_whole_broad_trial(broad_dir, reference_class, twi
     whole_trial(broad_dir / DEFAULT_TRIAL, "robust", reference_class, twin_class)
 
 
+#: The BROAD trials by number (01 ... 36), one test each: a whole trial on the Python
+#: flagship takes ~30-60 s on a busy core, and twenty of them in one test would outlast the
+#: per-test timeout.
+TRIALS = (
+    "01",
+    "02",
+    "04",
+    "05",
+    "06",
+    "08",
+    "10",
+    "11",
+    "14",
+    "15",
+    "18",
+    "24",
+    "26",
+    "28",
+    "29",
+    "30",
+    "32",
+    "33",
+    "35",
+    "36",
+)
+
+
 @pytest.mark.slow
+@pytest.mark.parametrize("trial", TRIALS)
 @pytest.mark.parametrize("name", NAMES)
-def test_equal_over_every_broad_trial(name, broad_dir, reference_class, twin_class):
-    for path in sorted(broad_dir.glob("*.mat")):
-        whole_trial(path, name, reference_class, twin_class)
+def test_equal_over_every_broad_trial(name, trial, broad_dir, reference_class, twin_class):
+    (path,) = sorted(broad_dir.glob(f"{trial}_*.mat"))
+    whole_trial(path, name, reference_class, twin_class)
 
 
 def test_filters_create_uses_the_twin_whenever_the_c_backend_is_active(core):
