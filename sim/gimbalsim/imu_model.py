@@ -2,10 +2,12 @@
 
 Each of the three sensors gets a :class:`SensorErrors` describing, per axis,
 
-``y = Q(sat(M · x + b + b_rw(t) + n))``
+``y = Q(sat(M · x + b + c·(T − T_ref) + b_rw(t) + n))``
 
 with ``M = (I + diag(scale)) · (I + misalignment)`` (scale-factor error and small
-cross-axis coupling), ``b`` a constant bias, ``b_rw`` a bias random walk, ``n`` white
+cross-axis coupling; :meth:`SensorErrors.linear` builds one from any matrix, e.g. a
+magnetometer's soft iron), ``b`` a constant bias (a magnetometer's hard iron), ``c`` the
+bias's temperature coefficient at temperature ``T``, ``b_rw`` a bias random walk, ``n`` white
 noise, ``sat`` clipping at the full-scale range and ``Q`` rounding to the resolution.
 :class:`ImuModel` adds sample-time jitter: each sample is taken at ``t_k + ε_k`` and
 reports that time.
@@ -66,6 +68,11 @@ class SensorErrors:
         Quantisation step (one LSB), unit; 0 = none. Default 0.
     full_scale : float
         Readings clip to ±full_scale, unit; ``inf`` = none. Default inf.
+    temp_coeff : float or array_like (3,)
+        Change of the bias per degree, unit/°C (a gyro's bias against temperature).
+        Default 0.
+    temp_ref : float
+        Temperature at which the bias is ``bias``, °C. Default 25.
     """
 
     noise_density: object = 0.0
@@ -75,8 +82,11 @@ class SensorErrors:
     misalignment: object = None
     resolution: float = 0.0
     full_scale: float = math.inf
+    temp_coeff: object = 0.0
+    temp_ref: float = 25.0
 
     def __post_init__(self):
+        self.temp_coeff = _vec3(self.temp_coeff, "temp_coeff")
         self.noise_density = _vec3(self.noise_density, "noise_density")
         self.bias = _vec3(self.bias, "bias")
         self.bias_random_walk = _vec3(self.bias_random_walk, "bias_random_walk")
@@ -94,12 +104,51 @@ class SensorErrors:
         if not (self.full_scale > 0):
             raise ValueError(f"full_scale must be > 0, got {self.full_scale!r}")
 
+    @classmethod
+    def linear(cls, matrix, offset=0.0, **kw) -> SensorErrors:
+        """Errors whose deterministic part is ``y = matrix · x + offset``.
+
+        Parameters
+        ----------
+        matrix : array_like (3, 3)
+            Any matrix with a non-zero diagonal (e.g. a soft iron, symmetric positive
+            definite; an accelerometer's scale and misalignment).
+        offset : float or array_like (3,)
+            The bias (a magnetometer's hard iron, µT; an accelerometer's offset, m/s²).
+        **kw
+            Further fields (noise_density, temp_coeff, ...).
+        """
+        m = np.asarray(matrix, dtype=np.float64)
+        if m.shape != (3, 3) or not np.all(np.isfinite(m)):
+            raise ValueError(f"matrix must be a finite 3×3 array, got shape {m.shape}")
+        d = np.diag(m)
+        if np.any(d == 0):
+            raise ValueError("matrix must have a non-zero diagonal")
+        # (I + diag(s)) (I + E) = M  ⇔  1 + s_i = M_ii, E_ij = M_ij / M_ii (i ≠ j).
+        return cls(scale=d - 1.0, misalignment=m / d[:, None], bias=offset, **kw)
+
     def matrix(self) -> np.ndarray:
         """``M = (I + diag(scale)) · (I + misalignment)``, shape (3, 3)."""
         return (np.eye(3) + np.diag(self.scale)) @ (np.eye(3) + self.misalignment)
 
-    def apply(self, x: np.ndarray, rate: float, rng: np.random.Generator):
-        """Corrupt true values ``x`` (N, 3) sampled at ``rate`` Hz.
+    def distort(self, x, temp: float | None = None) -> np.ndarray:
+        """The deterministic part ``M · x + b + c·(T − T_ref)`` for ``x`` of shape (..., 3).
+
+        Parameters
+        ----------
+        x : array_like (..., 3)
+            True values, the sensor's unit.
+        temp : float or None
+            Sensor temperature, °C (None: at ``temp_ref``).
+        """
+        y = np.asarray(x, dtype=np.float64) @ self.matrix().T + self.bias
+        if temp is not None:
+            y = y + self.temp_coeff * (float(temp) - self.temp_ref)
+        return y
+
+    def apply(self, x: np.ndarray, rate: float, rng: np.random.Generator, temp=None):
+        """Corrupt true values ``x`` (N, 3) sampled at ``rate`` Hz (at temperatures ``temp``,
+        °C, shape (N,), when given).
 
         Returns
         -------
@@ -112,6 +161,8 @@ class SensorErrors:
         n = x.shape[0]
         y = x @ self.matrix().T
         bias = np.broadcast_to(self.bias, (n, 3)).copy()
+        if temp is not None:
+            bias += (np.asarray(temp, dtype=np.float64).reshape(n, 1) - self.temp_ref) * self.temp_coeff
         if np.any(self.bias_random_walk > 0):
             steps = rng.standard_normal((n, 3)) * (self.bias_random_walk * math.sqrt(1.0 / rate))
             steps[0] = 0.0

@@ -6,7 +6,10 @@ generators build one at any sample rate:
 
 * :func:`random_motion` — smooth random rotation (and, optionally, translation) with
   rests at the start and in between, reproducible from a seed;
-* :func:`scripted_motion` — a list of :class:`Rest` and :class:`Turn` segments.
+* :func:`scripted_motion` — a list of :class:`Rest` and :class:`Turn` segments;
+* :func:`calibration_dance` — the tumble a calibration asks for: still poses spread over
+  the sphere of gravity directions, joined by turns about changing axes, so the field
+  sweeps the whole sphere in the sensor frame.
 
 :func:`apply_magnetic_disturbances` adds magnetic disturbances on demand (a magnet near
 the path, fixed in the world; or one attached to the sensor, fixed in the sensor frame).
@@ -492,7 +495,69 @@ def apply_magnetic_disturbances(traj: Trajectory, disturbances: Sequence[Magneti
     return replace(traj, mag=mag, mag_disturbed=flag)
 
 
+#: The dance's turns (sensor-frame axis, degrees), 150–290° each about changing axes: the
+#: fifteen still poses they join point gravity along every sensor axis (both signs) and
+#: between them, and the field sweeps 96 of the 100 equal-area regions of the sphere of
+#: directions (``gimbalkit.calibration.coverage``; chosen from random draws for the most
+#: regions with at least 14 distinct poses).
+DANCE_TURNS: tuple[tuple[tuple[float, float, float], float], ...] = (
+    ((0.35, 0.0, -0.53), 198),
+    ((0.02, 0.93, 1.04), 265),
+    ((2.23, 1.94, -0.23), -286),
+    ((0.96, -0.25, 0.22), 226),
+    ((1.19, -0.53, -0.46), 206),
+    ((-0.01, 0.07, -0.39), 229),
+    ((0.05, 0.01, -1.97), -151),
+    ((-0.7, 0.36, -0.87), -255),
+    ((0.15, 0.26, 0.12), -155),
+    ((0.92, -0.55, 1.57), -288),
+    ((0.52, -0.21, -0.17), -233),
+    ((0.2, 1.61, -0.51), 169),
+    ((0.58, 2.11, 1.61), -290),
+    ((1.67, 0.85, -0.78), 282),
+)
+
+
+def calibration_dance(
+    rate: float,
+    rest: float = 2.3,
+    turn: float = 1.1,
+    field_model: EarthField | None = None,
+    gravity: float = GRAVITY,
+) -> Trajectory:
+    """A calibration tumble: a still pose, then :data:`DANCE_TURNS` each followed by a rest.
+
+    Fifteen still poses (for the multi-position accelerometer fit, which needs nine) and
+    turns about changing axes between them (for the magnetometer fit, which needs the
+    field to visit the whole sphere of directions in the sensor frame). The turns are
+    fast (peak rate below 600 °/s, inside a MEMS gyro's ±2000 °/s) so that the whole
+    dance takes 49.9 s.
+
+    Parameters
+    ----------
+    rate : float
+        Sample rate, Hz.
+    rest : float
+        Seconds still in each pose (the still detector keeps runs of 1 s or more after
+        trimming its 0.5 s window at both ends: rests of 2.3 s or more).
+    turn : float
+        Seconds per turn.
+    field_model : EarthField, optional
+    gravity : float
+
+    Returns
+    -------
+    Trajectory
+        ``len(DANCE_TURNS) · (rest + turn) + rest`` seconds long.
+    """
+    segments: list = [Rest(rest)]
+    for axis, deg in DANCE_TURNS:
+        segments += [Turn(axis, math.radians(deg), turn), Rest(rest)]
+    return scripted_motion(segments, rate, field_model=field_model, gravity=gravity)
+
+
 __all__ = [
+    "DANCE_TURNS",
     "GRAVITY",
     "INTERNAL_RATE",
     "EarthField",
@@ -501,6 +566,7 @@ __all__ = [
     "Trajectory",
     "Turn",
     "apply_magnetic_disturbances",
+    "calibration_dance",
     "integrate_rate",
     "random_motion",
     "scripted_motion",

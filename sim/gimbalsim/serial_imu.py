@@ -223,13 +223,23 @@ def _random(rate: float, seed: int, errors: bool):
 #: Built-in motions (``--motion NAME``): ``f(t) -> TrueState``. ``random`` and
 #: ``random-mems`` come from :mod:`gimbalsim.motion` (60 s of smooth random rotation with
 #: rests, looped), the latter with :meth:`gimbalsim.imu_model.ImuModel.typical_mems`
-#: sensor errors instead of plain white noise.
+#: sensor errors instead of plain white noise; ``tumble`` is
+#: :func:`gimbalsim.motion.calibration_dance` (15 still poses joined by turns, 49.9 s, looped).
 MOTIONS: dict[str, Callable[[float], TrueState]] = {
     "still": motion_still,
     "yaw-sine": motion_yaw_sine,
     "spin": motion_spin,
 }
+
+
+def _tumble(rate: float):
+    from gimbalsim.motion import calibration_dance
+
+    return TrajectoryMotion(calibration_dance(min(max(rate, 100.0), 1000.0)))
+
+
 GENERATED_MOTIONS = {
+    "tumble": lambda rate, seed: _tumble(rate),
     "random": lambda rate, seed: _random(rate, seed, errors=False),
     "random-mems": lambda rate, seed: _random(rate, seed, errors=True),
 }
@@ -242,6 +252,52 @@ def resolve_motion(name: str, rate: float = 1000.0, seed: int = 0) -> Callable[[
     if name in GENERATED_MOTIONS:
         return GENERATED_MOTIONS[name](rate, seed)
     raise ValueError(f"unknown motion {name!r}; known: {', '.join([*MOTIONS, *GENERATED_MOTIONS])}")
+
+
+# --------------------------------------------------------------------------- board errors
+
+
+@dataclass
+class BoardErrors:
+    """Deterministic sensor errors of one board, applied to every sample the motion gives.
+
+    Each sensor's reading is :meth:`gimbalsim.imu_model.SensorErrors.distort` of the true
+    value at the board's temperature: ``M · x + b + c·(T − T_ref)`` (a magnetometer's soft
+    and hard iron, an accelerometer's scale/misalignment and offset, a gyro's bias and its
+    temperature coefficient). The temperature starts at ``temp_c`` and rises by
+    ``temp_rise_c_per_s`` up to ``temp_max_c`` (a warm-up); it goes out in the stream's
+    temperature field (bridge SAMPLE6/9, WitMotion 0x51).
+
+    Attributes
+    ----------
+    gyr, acc, mag : SensorErrors or None
+        None: that sensor is ideal.
+    temp_c : float
+        Temperature at start, °C.
+    temp_rise_c_per_s : float
+        Warm-up rate, °C/s.
+    temp_max_c : float
+        Where the warm-up stops, °C.
+    """
+
+    gyr: object = None
+    acc: object = None
+    mag: object = None
+    temp_c: float = 25.0
+    temp_rise_c_per_s: float = 0.0
+    temp_max_c: float = 85.0
+
+    def temperature(self, t: float) -> float:
+        """Board temperature, °C, ``t`` seconds after the start."""
+        return min(self.temp_max_c, self.temp_c + self.temp_rise_c_per_s * max(0.0, t))
+
+    def apply(self, st: TrueState, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+        """Readings ``(gyr, acc, mag, temp)`` of the true state ``st`` at ``t`` s."""
+        temp = self.temperature(t)
+        out = []
+        for errors, x in ((self.gyr, st.gyr), (self.acc, st.acc), (self.mag, st.mag)):
+            out.append(np.asarray(x, dtype=np.float64) if errors is None else errors.distort(x, temp))
+        return out[0], out[1], out[2], temp
 
 
 # --------------------------------------------------------------------------- faults
@@ -429,6 +485,9 @@ class SerialIMUSimulator:
         last boot, by ``seq`` (for checking a receiver's clock mapping).
     clock : callable
         Host clock, seconds.
+    errors : BoardErrors or None
+        Deterministic sensor errors (hard/soft iron, accelerometer offset and matrix, gyro
+        bias against a warming temperature) applied before noise and quantisation.
     """
 
     def __init__(
@@ -449,6 +508,7 @@ class SerialIMUSimulator:
         link: str | None = None,
         record_truth: bool = False,
         clock: Callable[[], float] = time.monotonic,
+        errors: BoardErrors | None = None,
     ) -> None:
         if protocol not in ("bridge", "wit"):
             raise ValueError(f"protocol {protocol!r}: expected 'bridge' or 'wit'")
@@ -461,6 +521,7 @@ class SerialIMUSimulator:
             )
         self.with_mag = with_mag
         self.noise = noise
+        self.errors = errors
         self.baud = baud
         self.reset_on_open = (protocol == "bridge") if reset_on_open is None else reset_on_open
         self.boot_delay_s = boot_delay_s
@@ -671,10 +732,19 @@ class SerialIMUSimulator:
             return
         self._out += wire
 
+    def _readings(self, t_s: float) -> tuple[TrueState, np.ndarray, np.ndarray, np.ndarray, float]:
+        """The motion's state at host time ``t_s`` and the board's readings of it
+        (gyr rad/s, acc m/s², mag µT, temperature °C) before noise."""
+        st = self.motion(t_s - self._t_start)
+        if self.errors is None:
+            return st, np.asarray(st.gyr), np.asarray(st.acc), np.asarray(st.mag), 25.0
+        gyr, acc, mag, temp = self.errors.apply(st, t_s - self._t_start)
+        return st, gyr, acc, mag, temp
+
     def _sample_frame(self, t_sample: float, t_us: int):
-        st = self.motion(t_sample - self._t_start)
-        gyr_dps = np.asarray(st.gyr) / DEG
-        acc_g = np.asarray(st.acc) / G0
+        _st, gyr_true, acc_true, mag_true, temp_c = self._readings(t_sample)
+        gyr_dps = gyr_true / DEG
+        acc_g = acc_true / G0
         if self.noise and not getattr(self.motion, "measured", False):
             bw = 0.5 * self.rate_hz
             gyr_dps = gyr_dps + self._rng.normal(0.0, GYRO_NOISE_DPS_RTHZ * math.sqrt(bw), 3)
@@ -682,9 +752,9 @@ class SerialIMUSimulator:
         lsb_dps = GYR_LSB_PER_DPS_X10 / 10.0
         acc = tuple(_counts(v, ACC_LSB_PER_G) for v in acc_g)
         gyr = tuple(_counts(v, lsb_dps) for v in gyr_dps)
-        temp = _counts(25.0 - 36.53, 340.0)  # 25 °C (register map §4.18)
+        temp = _counts(temp_c - 36.53, 340.0)  # T = counts/340 + 36.53 °C (register map §4.18)
         if self.with_mag:
-            mag = tuple(_counts(v, MAG_LSB_PER_UT_X100 / 100.0) for v in st.mag)
+            mag = tuple(_counts(v, MAG_LSB_PER_UT_X100 / 100.0) for v in mag_true)
             return Sample9(t_us=t_us, acc=acc, temp=temp, gyr=gyr, mag=mag)
         return Sample6(t_us=t_us, acc=acc, temp=temp, gyr=gyr)
 
@@ -889,14 +959,14 @@ class SerialIMUSimulator:
                 self._queue(wire)
 
     def _wit_packets(self, t_s: float) -> list[bytes]:
-        st = self.motion(t_s - self._t_start)
-        gyr = np.asarray(st.gyr) / DEG
-        acc = np.asarray(st.acc) / G0
+        st, gyr_true, acc_true, mag_true, temp_c = self._readings(t_s)
+        gyr = gyr_true / DEG
+        acc = acc_true / G0
         if self.noise and not getattr(self.motion, "measured", False):
             bw = 0.5 * self.rate_hz
             gyr = gyr + self._rng.normal(0.0, GYRO_NOISE_DPS_RTHZ * math.sqrt(bw), 3)
             acc = acc + self._rng.normal(0.0, ACC_NOISE_G_RTHZ * math.sqrt(bw), 3)
-        temp = 2500  # 25.00 °C in the 4th word of 0x51 (WitMotion WT901 manual: T/100)
+        temp = int(round(temp_c * 100))  # °C × 100 in the 4th word of 0x51 (WitMotion WT901 manual: T/100)
         q = np.asarray(st.q, dtype=float)
         w, x, y, z = q
         roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
@@ -906,7 +976,7 @@ class SerialIMUSimulator:
             (WIT_ACC, [_counts(v, 32768 / 16) for v in acc] + [temp]),
             (WIT_GYR, [_counts(v, 32768 / 2000) for v in gyr] + [0]),
             (WIT_ANGLE, [_counts(a / DEG, 32768 / 180) for a in (roll, pitch, yaw)] + [0]),
-            (WIT_MAG, [_counts(v, 1 / WIT_SIM_MAG_UT_PER_LSB) for v in st.mag] + [temp]),
+            (WIT_MAG, [_counts(v, 1 / WIT_SIM_MAG_UT_PER_LSB) for v in mag_true] + [temp]),
             (WIT_QUAT, [_counts(v, 32768) for v in q]),
         ]
         return [encode_packet(t, tuple(v)) for t, v in words]
@@ -1023,12 +1093,97 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         metavar="S",
         help="the port vanishes S seconds after start (repeatable)",
     )
+    board = p.add_argument_group(
+        "board errors",
+        "deterministic sensor errors (known truth for calibration tests): "
+        "m_raw = soft·m + hard, a_raw = M·a + offset, w_raw = w + bias + coeff·(T − 25 °C)",
+    )
+    board.add_argument("--mag-hard-iron", metavar="X,Y,Z", help="magnetometer hard iron, µT")
+    board.add_argument(
+        "--mag-soft-iron",
+        metavar="XX,YY,ZZ,XY,XZ,YZ",
+        help="magnetometer soft iron: the six entries of a symmetric positive-definite matrix",
+    )
+    board.add_argument("--acc-offset", metavar="X,Y,Z", help="accelerometer offset, m/s²")
+    board.add_argument(
+        "--acc-matrix",
+        metavar="M00,M01,...,M22",
+        help="accelerometer scale/misalignment, nine numbers row by row",
+    )
+    board.add_argument("--gyro-bias", metavar="X,Y,Z", help="gyro bias at 25 °C, °/s")
+    board.add_argument("--gyro-temp-coeff", metavar="X,Y,Z", help="change of the gyro bias per °C, °/s/°C")
+    board.add_argument("--temp", type=float, default=25.0, help="board temperature at start, °C")
+    board.add_argument(
+        "--temp-rise", type=float, default=0.0, metavar="C_PER_S", help="warm-up rate, °C/s (default 0)"
+    )
+    board.add_argument("--temp-max", type=float, default=85.0, help="temperature the warm-up stops at, °C")
     p.add_argument(
         "--vanish-for",
         type=float,
         default=1.0,
         metavar="S",
         help="seconds a vanished port stays away (default 1)",
+    )
+
+
+def _numbers(text: str | None, n: int, option: str) -> np.ndarray | None:
+    if text is None:
+        return None
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise ValueError(f"{option} {text!r}: expected {n} comma-separated numbers") from None
+    if len(values) != n or not all(math.isfinite(v) for v in values):
+        raise ValueError(f"{option} {text!r}: expected {n} comma-separated finite numbers")
+    return np.array(values)
+
+
+def board_errors(args: argparse.Namespace) -> BoardErrors | None:
+    """The :class:`BoardErrors` the command line asks for (None when it asks for none).
+
+    Raises
+    ------
+    ValueError
+        A malformed list, or a soft iron that is not positive definite (naming the option).
+    """
+    from gimbalsim.imu_model import SensorErrors
+
+    hard = _numbers(args.mag_hard_iron, 3, "--mag-hard-iron")
+    soft6 = _numbers(args.mag_soft_iron, 6, "--mag-soft-iron")
+    acc_off = _numbers(args.acc_offset, 3, "--acc-offset")
+    acc_m = _numbers(args.acc_matrix, 9, "--acc-matrix")
+    g_bias = _numbers(args.gyro_bias, 3, "--gyro-bias")
+    g_coeff = _numbers(args.gyro_temp_coeff, 3, "--gyro-temp-coeff")
+    mag = acc = gyr = None
+    if hard is not None or soft6 is not None:
+        soft = np.eye(3)
+        if soft6 is not None:
+            xx, yy, zz, xy, xz, yz = soft6
+            soft = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+            if np.linalg.eigvalsh(soft)[0] <= 0:
+                raise ValueError(
+                    f"--mag-soft-iron {args.mag_soft_iron!r}: the matrix must be positive definite"
+                )
+        mag = SensorErrors.linear(soft, 0.0 if hard is None else hard)
+    if acc_off is not None or acc_m is not None:
+        acc = SensorErrors.linear(
+            np.eye(3) if acc_m is None else acc_m.reshape(3, 3), 0.0 if acc_off is None else acc_off
+        )
+    if g_bias is not None or g_coeff is not None:
+        gyr = SensorErrors(
+            bias=0.0 if g_bias is None else g_bias * DEG,
+            temp_coeff=0.0 if g_coeff is None else g_coeff * DEG,
+            temp_ref=25.0,
+        )
+    if mag is None and acc is None and gyr is None and args.temp == 25.0 and args.temp_rise == 0.0:
+        return None
+    return BoardErrors(
+        gyr=gyr,
+        acc=acc,
+        mag=mag,
+        temp_c=args.temp,
+        temp_rise_c_per_s=args.temp_rise,
+        temp_max_c=args.temp_max,
     )
 
 
@@ -1052,6 +1207,7 @@ def run(args: argparse.Namespace) -> int:
         vanish_for=args.vanish_for,
     )
     try:
+        errors = board_errors(args)
         sim = SerialIMUSimulator(
             args.rate,
             args.protocol,
@@ -1065,6 +1221,7 @@ def run(args: argparse.Namespace) -> int:
             boot_delay_s=args.boot_delay,
             drift_ppm=args.drift_ppm,
             link=args.link,
+            errors=errors,
         )
     except ValueError as exc:
         print(f"serial-imu: {exc}", file=sys.stderr)

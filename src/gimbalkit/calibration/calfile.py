@@ -51,7 +51,7 @@ from gimbalkit.calibration.gyroscope import GyroCalibration
 from gimbalkit.calibration.magnetometer import MagCalibration
 from gimbalkit.errors import ConfigError
 
-__all__ = ["BNO055_OFFSET_BYTES", "FORMAT", "CalibrationFile", "load", "save"]
+__all__ = ["BNO055_OFFSET_BYTES", "FORMAT", "CalibrationFile", "dumps", "load", "loads", "save"]
 
 #: The file layout's version.
 FORMAT = 1
@@ -97,6 +97,24 @@ class CalibrationFile:
         if mag is not None and self.mag is not None:
             mag = self.mag.apply(mag)
         return gyr, acc, mag
+
+    def unapply(self, gyr=None, acc=None, mag=None, temp=None):
+        """The raw ``(gyr, acc, mag)`` that :meth:`apply` turned into the given calibrated
+        ones (each ``(..., 3)`` or None): every correction is an invertible affine map, so a
+        log recorded calibrated can be re-calibrated with another file."""
+        if gyr is not None and self.gyro is not None:
+            gyr = np.asarray(gyr, dtype=np.float64) + self.gyro.bias_at(temp)
+        if acc is not None and self.accel is not None:
+            acc = np.asarray(acc, dtype=np.float64) @ np.linalg.inv(self.accel.matrix).T + self.accel.offset
+        if mag is not None and self.mag is not None:
+            mag = np.asarray(mag, dtype=np.float64) @ np.linalg.inv(self.mag.soft_iron).T + self.mag.hard_iron
+        return gyr, acc, mag
+
+    def parts(self) -> list[str]:
+        """The tables present, e.g. ``["magnetometer", "bno055"]``."""
+        names = [("magnetometer", self.mag), ("accelerometer", self.accel), ("gyroscope", self.gyro)]
+        out = [n for n, part in names if part is not None]
+        return out + (["bno055"] if self.bno055_offsets is not None else [])
 
 
 def _value(v) -> str:
@@ -154,15 +172,9 @@ def _tables(cal: CalibrationFile) -> dict[str, dict]:
     return out
 
 
-def save(path, cal: CalibrationFile) -> Path:
-    """Write ``cal`` to ``path`` (TOML); fills ``created`` with the current UTC time when empty.
-
-    Returns
-    -------
-    pathlib.Path
-        The path written.
-    """
-    path = Path(path)
+def dumps(cal: CalibrationFile) -> str:
+    """The TOML text :func:`save` writes (fills ``created`` with the current UTC time when
+    empty); also what a log's metadata carries."""
     if not cal.created:
         cal.created = _dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat().replace("+00:00", "Z")
     if cal.bno055_offsets is not None and len(cal.bno055_offsets) != BNO055_OFFSET_BYTES:
@@ -170,7 +182,28 @@ def save(path, cal: CalibrationFile) -> Path:
     lines = ["# gimbalkit calibration file (gimbalkit.calibration.calfile)", f"format = {FORMAT}"]
     for name, table in _tables(cal).items():
         lines += ["", f"[{name}]"] + [f"{k} = {_value(v)}" for k, v in table.items()]
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return "\n".join(lines) + "\n"
+
+
+def save(path, cal: CalibrationFile) -> Path:
+    """Write ``cal`` to ``path`` (TOML); fills ``created`` with the current UTC time when empty.
+
+    Returns
+    -------
+    pathlib.Path
+        The path written.
+
+    Raises
+    ------
+    ConfigError
+        The file cannot be written.
+    """
+    path = Path(path)
+    text = dumps(cal)
+    try:
+        path.write_text(text, encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot write the calibration file: {exc.strerror or exc}") from None
     return path
 
 
@@ -224,15 +257,23 @@ def load(path) -> CalibrationFile:
     """
     path = Path(path)
     try:
-        data = tomllib.loads(path.read_bytes().decode("utf-8"))
+        text = path.read_bytes().decode("utf-8")
     except FileNotFoundError:
         raise ConfigError(f"{path}: calibration file not found") from None
     except UnicodeDecodeError as exc:
         raise ConfigError(f"{path}: not UTF-8 text (byte {exc.start})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: not valid TOML: {exc}") from None
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    return loads(text, str(path))
+
+
+def loads(text: str, where: str = "calibration") -> CalibrationFile:
+    """Parse and check calibration-file text (as :func:`load`); errors name ``where``."""
+    path = Path(where)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML: {exc}") from None
     r = _Reader(path, data)
     if data.get("format") != FORMAT:
         raise r.fail("format", f"must be {FORMAT} (a gimbalkit calibration file), got {data.get('format')!r}")
