@@ -32,7 +32,7 @@ SAFE_STATES = tuple(state.value for state in SafeState)
 #: Every table and key the file may contain (unknown keys are errors, so typos are caught).
 _KNOWN = {
     "": {"source", "filter", "servos", "kinematics", "trajectory", "mode", "loop", "log"},
-    "source": {"uri", "stale_timeout_s"},
+    "source": {"uri", "stale_timeout_s", "calibration"},
     "filter": {"name", "params"},
     "servos": {"uri", "safe_state", "names"},
     "kinematics": {"mount", "camera_forward", "singular_deg", "pan", "tilt"},
@@ -147,6 +147,9 @@ class RigConfig:
     rate_hz: float = 200.0
     status_every: float = 0.5
     log_path: str | None = None
+    #: ``[source] calibration``: the calibration file the source's samples go through
+    #: (gimbalkit.devices.calibrated); relative paths are relative to the rig.toml.
+    calibration: str | None = None
 
     @property
     def source_uri(self) -> str:
@@ -313,6 +316,7 @@ def parse_config(data: dict, where: str = "rig.toml") -> RigConfig:
     src = r.table("source")
     source = source_spec(r.string(src, "source.uri", required=True), f"{where}: source.uri")
     stale = r.number(src, "source.stale_timeout_s", 0.1, 0.0, 10.0, strict_lo=True)
+    calibration = r.string(src, "source.calibration", None)
 
     flt = r.table("filter")
     filter_name = r.string(flt, "filter.name", "robust")
@@ -403,7 +407,27 @@ def parse_config(data: dict, where: str = "rig.toml") -> RigConfig:
         rate_hz=rate,
         status_every=status,
         log_path=log_path,
+        calibration=calibration,
     )
+
+
+def _with_calibration(cfg: RigConfig, path: Path) -> RigConfig:
+    """``cfg`` with ``source.calibration`` resolved against the rig.toml's folder and checked
+    (the file read once here, so a bad file is reported at load time)."""
+    if cfg.calibration is None:
+        return cfg
+    import dataclasses
+
+    from gimbalkit.calibration import load as load_calibration
+
+    cal_path = Path(cfg.calibration)
+    if not cal_path.is_absolute():
+        cal_path = path.parent / cal_path
+    try:
+        load_calibration(cal_path)
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: source.calibration: {exc}") from None
+    return dataclasses.replace(cfg, calibration=str(cal_path))
 
 
 def load_config(path) -> RigConfig:
@@ -422,7 +446,7 @@ def load_config(path) -> RigConfig:
         raise ConfigError(f"{path}: no such file") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML: {exc}") from None
-    return parse_config(data, str(path))
+    return _with_calibration(parse_config(data, str(path)), path)
 
 
 __all__ = [

@@ -83,6 +83,14 @@ def register(subparsers) -> None:
         help="mag: local field strength (World Magnetic Model), µT; scales the result to it",
     )
     p.add_argument("--gravity", type=float, default=9.80665, help="accel: local gravity, m/s²")
+    p.add_argument(
+        "--inertial",
+        choices=("auto", "on", "off"),
+        default="auto",
+        help="mag: refine on the field's world direction with the gyro and accelerometer "
+        "(auto: only when --out already holds an accelerometer calibration, which is applied "
+        "first; an uncalibrated accelerometer's tilt errors bend the fit)",
+    )
     p.add_argument("--force", action="store_true", help="write the file even when the verdict is retry")
     p.set_defaults(func=run)
 
@@ -267,7 +275,10 @@ def collect_live(uri: str, kind: str, duration: float, stream=None):
         next_draw = 0.0
         try:
             while True:
-                batch = src.read(timeout=0.25)
+                try:
+                    batch = src.read(timeout=0.25)
+                except EOFError:  # a finite source (log:) ended
+                    break
                 now = time.monotonic()
                 if batch:
                     last_rx = now
@@ -322,7 +333,14 @@ def _fit(kind: str, arrays, rate: float, args):
     if kind == "mag":
         if mag is None:
             raise ConfigError("the source has no magnetometer: nothing to calibrate")
-        cal = fit_magnetometer(mag, gyr=gyr, acc=acc, rate=rate, field_uT=args.field_ut)
+        inertial = args.inertial == "on" or (args.inertial == "auto" and args.accel_calibrated)
+        cal = fit_magnetometer(
+            mag,
+            gyr=gyr if inertial else None,
+            acc=acc,
+            rate=rate if inertial else None,
+            field_uT=args.field_ut,
+        )
         return cal, judge_magnetometer(cal, field_fixed=args.field_ut is not None), None
     if kind == "accel":
         cal = fit_accelerometer(acc, rate=rate, gyr=gyr, gravity=args.gravity)
@@ -331,6 +349,24 @@ def _fit(kind: str, arrays, rate: float, args):
     cal = fit_gyro_bias(gyr, rate=rate, temp=temp if use_temp else None)
     allan = allan_deviation(gyr - cal.bias_at(temp if use_temp else None), rate) if len(gyr) >= 9 else None
     return cal, judge_gyroscope(cal, rate), allan
+
+
+def _pre_calibrated(arrays, out: Path, kind: str):
+    """``arrays`` with the other sensors' calibrations already in ``out`` applied (a mag fit
+    then sees a calibrated accelerometer and gyro), and whether the accelerometer was."""
+    from gimbalkit.calibration import load
+
+    if not out.exists():
+        return arrays, False
+    existing = load(out)
+    t, gyr, acc, mag, temp = arrays
+    if kind != "gyro" and existing.gyro is not None:
+        gyr = existing.gyro.apply(
+            gyr, temp if existing.gyro.temp_ref is not None and temp is not None else None
+        )
+    if kind != "accel" and existing.accel is not None:
+        acc = existing.accel.apply(acc)
+    return (t, gyr, acc, mag, temp), existing.accel is not None
 
 
 def _report(kind: str, cal, verdict, allan) -> list[str]:
@@ -483,10 +519,16 @@ def run(args) -> int:
         return 2
     try:
         if args.from_log is not None:
+            from gimbalkit.devices.calibrated import recorded_calibration
             from gimbalkit.logs.recording import read_recording
 
             rec = read_recording(args.from_log)
-            arrays = (rec.t, rec.gyr, rec.acc, rec.mag, None)
+            gyr, acc, mag = rec.gyr, rec.acc, rec.mag
+            recorded = recorded_calibration(args.from_log)
+            if recorded is not None:  # recorded through a calibrated source: fit the raw samples
+                gyr, acc, mag = recorded.unapply(gyr, acc, mag)
+                print(f"{args.kind}: the log's own calibration ({', '.join(recorded.parts())}) undone first")
+            arrays = (rec.t, gyr, acc, mag, None)
             rate, chip, source, offsets = rec.rate, "unknown", f"log:{args.from_log}", None
             print(f"{args.kind}: {len(rec)} samples at {rate:g} Hz from {args.from_log}")
         else:
@@ -495,6 +537,7 @@ def run(args) -> int:
             if len(arrays[0]) == 0:
                 print(f"{prog}: error: {args.source}: no samples", file=sys.stderr)
                 return 2
+        arrays, args.accel_calibrated = _pre_calibrated(arrays, args.out, args.kind)
         cal, verdict, allan = _fit(args.kind, arrays, rate, args)
     except InsufficientCoverage as exc:
         print(f"{prog}: cannot fit: {exc}", file=sys.stderr)

@@ -56,8 +56,45 @@ def register(subparsers) -> None:
         help="write the estimated orientations as CSV (default when the log has "
         "no reference: ./<log>.<filter>.csv)",
     )
+    p.add_argument(
+        "--calibration",
+        type=Path,
+        metavar="CAL.toml",
+        help="calibrate the samples with this file first (a log recorded calibrated is "
+        "un-calibrated with the file in its metadata, then re-calibrated)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(func=run)
+
+
+def recalibrate(rec, log_path, cal_path):
+    """``rec`` with its samples calibrated by the file ``cal_path``.
+
+    A gimbalkit MCAP log recorded through a calibrated source carries that calibration in
+    its metadata (:mod:`gimbalkit.devices.calibrated`): it is undone first, so the new
+    file applies to the raw samples.
+
+    Returns
+    -------
+    (Recording, str)
+        The re-calibrated recording and a one-line note of what was done.
+    """
+    import dataclasses
+
+    from gimbalkit.calibration import load
+    from gimbalkit.devices.calibrated import recorded_calibration
+
+    new = load(cal_path)
+    old = recorded_calibration(log_path)
+    gyr, acc, mag = rec.gyr, rec.acc, rec.mag
+    if old is not None:
+        gyr, acc, mag = old.unapply(gyr, acc, mag)
+    gyr, acc, mag = new.apply(gyr, acc, mag)
+    parts = ", ".join(new.parts()) or "nothing"
+    note = f"calibrated with {cal_path} ({parts})" + (
+        f"; the log's own calibration ({', '.join(old.parts())}) undone first" if old is not None else ""
+    )
+    return dataclasses.replace(rec, gyr=gyr, acc=acc, mag=mag), note
 
 
 def _parse_params(items):
@@ -233,6 +270,9 @@ def run(args) -> int:
     try:
         params = _parse_params(args.set)
         rec = read_recording(args.file)
+        if args.calibration is not None:
+            rec, note = recalibrate(rec, args.file, args.calibration)
+            print(f"gimbalkit replay: {note}", file=sys.stderr)
         filt = filters.create(name, rec.rate, **params)
     except (RecordingError, ValueError, TypeError) as exc:
         print(f"gimbalkit replay: error: {exc}", file=sys.stderr)

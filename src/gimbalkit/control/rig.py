@@ -6,10 +6,13 @@
 ...     report = rig.run(duration=10.0)
 
 :class:`Rig` opens, in order, the IMU source, the filter (at the source's rate), the servo
-sink and the recorder, and closes them in reverse order. On every exit (the end of a run,
-an exception, Ctrl-C) the servos are left in their configured safe state: closing a sink
-puts it there before its bus is released, and a sink that fails to close is recorded in
-:attr:`Rig.close_errors` and logged rather than raised, so the source is still released.
+sink and the recorder, and closes them in reverse order. With ``[source] calibration`` the
+source is wrapped in a :class:`~gimbalkit.devices.calibrated.CalibratedSource` (the one
+place samples are calibrated) and the log's metadata carries the calibration file.
+On every exit (the end of a run, an exception, Ctrl-C) the servos are left in their
+configured safe state: closing a sink puts it there before its bus is released, and a sink
+that fails to close is recorded in :attr:`Rig.close_errors` and logged rather than
+raised, so the source is still released.
 
 :func:`build_sink` builds the config's servo sink with servo-side limits derived from the
 rig's joint limits (the rig model applies directions and zero offsets, so the drivers get
@@ -126,6 +129,10 @@ class Rig:
         """
         try:
             self.source = build(self.cfg.source, "source", bus=self.bus)
+            if self.cfg.calibration:  # [source] calibration: samples calibrated before the filter
+                from gimbalkit.devices.calibrated import CalibratedSource
+
+                self.source = CalibratedSource(self.source, self.cfg.calibration)
             self.source.open()
             self.filter = self._make_filter()
             self.sink = self._open_sink(build_sink(self.cfg, self.source, self.bus))
@@ -138,6 +145,7 @@ class Rig:
                         "source": self.cfg.source_uri,
                         "filter": self.cfg.filter_name,
                         "rate_hz": self.source.info.rate_hz,
+                        **(self.source.metadata() if self.cfg.calibration else {}),
                         **self.metadata,
                     },
                 )
