@@ -203,7 +203,9 @@ def allan_deviation(gyr, rate: float, *, per_decade: int = 10) -> AllanDeviation
     # ARW: fit adev = N / sqrt(tau) on the white-noise part of the curve (τ up to 1 s, or the
     # first decade when the recording is short), in log space with the slope fixed at −½.
     sel = tau <= max(1.0, tau[min(len(tau) - 1, per_decade)])
-    arw = np.exp(np.mean(np.log(adev[sel]) + 0.5 * np.log(tau[sel])[:, None], axis=0))
+    # (a noiseless signal has adev 0: floor it so the log stays finite and N comes out ~0)
+    floor = np.finfo(np.float64).tiny
+    arw = np.exp(np.mean(np.log(np.maximum(adev[sel], floor)) + 0.5 * np.log(tau[sel])[:, None], axis=0))
     return AllanDeviation(
         tau=tau,
         adev=adev,
