@@ -80,6 +80,7 @@ nav:
       - Devices: guides/devices.md
       - Simulators: guides/simulators.md
       - Drive a rig: guides/rig.md
+      - Calibrate the sensors: guides/calibration.md
       - Firmware: guides/firmware.md
       - Firmware wire protocol: guides/protocol.md
       - Performance: guides/performance.md
