@@ -343,12 +343,12 @@ def _fit(kind: str, arrays, rate: float, args):
         )
         return cal, judge_magnetometer(cal, field_fixed=args.field_ut is not None), None
     if kind == "accel":
-        cal = fit_accelerometer(acc, rate=rate, gyr=gyr, gravity=args.gravity)
-        return cal, judge_accelerometer(cal), None
+        acal = fit_accelerometer(acc, rate=rate, gyr=gyr, gravity=args.gravity)
+        return acal, judge_accelerometer(acal), None
     use_temp = temp is not None and np.all(np.isfinite(temp)) and float(np.ptp(temp)) >= 2.0
-    cal = fit_gyro_bias(gyr, rate=rate, temp=temp if use_temp else None)
-    allan = allan_deviation(gyr - cal.bias_at(temp if use_temp else None), rate) if len(gyr) >= 9 else None
-    return cal, judge_gyroscope(cal, rate), allan
+    gcal = fit_gyro_bias(gyr, rate=rate, temp=temp if use_temp else None)
+    allan = allan_deviation(gyr - gcal.bias_at(temp if use_temp else None), rate) if len(gyr) >= 9 else None
+    return gcal, judge_gyroscope(gcal, rate), allan
 
 
 def _pre_calibrated(arrays, out: Path, kind: str):

@@ -128,12 +128,15 @@ class Rig:
         error propagates.
         """
         try:
-            self.source = build(self.cfg.source, "source", bus=self.bus)
+            source = build(self.cfg.source, "source", bus=self.bus)
+            calibration_meta: dict = {}
             if self.cfg.calibration:  # [source] calibration: samples calibrated before the filter
                 from gimbalkit.devices.calibrated import CalibratedSource
 
-                self.source = CalibratedSource(self.source, self.cfg.calibration)
-            self.source.open()
+                source = CalibratedSource(source, self.cfg.calibration)
+                calibration_meta = source.metadata()
+            self.source = source
+            source.open()
             self.filter = self._make_filter()
             self.sink = self._open_sink(build_sink(self.cfg, self.source, self.bus))
             if self.log_path:
@@ -145,7 +148,7 @@ class Rig:
                         "source": self.cfg.source_uri,
                         "filter": self.cfg.filter_name,
                         "rate_hz": self.source.info.rate_hz,
-                        **(self.source.metadata() if self.cfg.calibration else {}),
+                        **calibration_meta,
                         **self.metadata,
                     },
                 )

@@ -89,11 +89,11 @@ class CalibratedSource(Source):
         self.bno055_restored = False
 
     # info and counters live on the wrapped source (Source.__init__ is not called).
-    @property  # type: ignore[override]
+    @property
     def info(self):
         return self.inner.info
 
-    @property  # type: ignore[override]
+    @property
     def counters(self):
         return self.inner.counters
 
