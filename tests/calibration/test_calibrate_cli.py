@@ -227,3 +227,37 @@ def test_mag_on_a_six_axis_log_is_an_error(tmp_path, capsys):
     log = _write_mcap(tmp_path / "six.mcap", tr.t, tr.gyr, tr.acc)
     assert main(["calibrate", "mag", "--from-log", str(log), "--out", str(tmp_path / "c.toml")]) == 2
     assert "no magnetometer" in capsys.readouterr().err
+
+
+class _Tty:
+    def __init__(self):
+        self.text = ""
+
+    def isatty(self):
+        return True
+
+    def write(self, s):
+        self.text += s
+
+    def flush(self):
+        pass
+
+
+def test_the_terminal_display_redraws_in_place_and_a_pipe_gets_plain_lines():
+    from gimbalkit.commands.calibrate import _Screen
+
+    tty = _Tty()
+    screen = _Screen(tty)
+    screen.draw(["a", "b", "c"], 0.0, "plain")
+    screen.draw(["d", "e", "f"], 0.5, "plain")
+    assert tty.text == "a\nb\nc\n\x1b[3F\x1b[Jd\ne\nf\n"  # cursor up 3 lines, clear, redraw
+
+    class Pipe(_Tty):
+        def isatty(self):
+            return False
+
+    pipe = Pipe()
+    screen = _Screen(pipe)
+    for t in (0.0, 1.0, 4.9, 5.0, 7.0, 10.1):
+        screen.draw(["x"], t, f"t={t}")
+    assert pipe.text.splitlines() == ["t=0.0", "t=5.0", "t=10.1"]

@@ -208,3 +208,36 @@ def test_calibrate_keeps_the_bno055s_learnt_offsets(tmp_path, monkeypatch, capsy
     cal = calibration.load(out)
     assert cal.chip == "BNO055" and cal.bno055_offsets == chip.learned_offsets
     assert chip.violations == []
+
+
+def test_an_incomplete_bno055_profile_is_not_stored(tmp_path, monkeypatch, capsys):
+    from gimbalkit.commands import calibrate as cmd
+    from gimbalkit.devices import registry
+
+    bus = gsm.FakeSMBus(1)
+    bus.attach(gsm.BNO055Model(calibrate_after_s=100))
+
+    def fake_open(uri, **extra):
+        return registry.open_source(uri, bus=bus, clock=bus.clock.now, sleep=bus.clock.sleep)
+
+    monkeypatch.setattr("gimbalkit.devices.open_source", fake_open)
+    monkeypatch.setattr(cmd, "SILENCE_S", 1e9)
+    out = tmp_path / "cal.toml"
+    assert main(["calibrate", "gyro", "--source", "i2c:1/bno055", "--out", str(out), "--duration", "11"]) == 0
+    text = capsys.readouterr().out
+    assert "CALIB_STAT sys/gyr/acc/mag 0/0/0/0" in text and "not stored" in text
+    assert calibration.load(out).bno055_offsets is None
+
+
+def test_the_driver_reads_the_profile_with_its_status(tmp_path):
+    bus = gsm.FakeSMBus(1)
+    chip = bus.attach(gsm.BNO055Model(calibrate_after_s=0.5))
+    src = open_source("i2c:1/bno055", bus=bus, clock=bus.clock.now, sleep=bus.clock.sleep)
+    with src:
+        bus.clock.sleep(0.6)
+        src.read(timeout=0)
+        offsets, status = src.driver.calibration_profile()
+    assert status.complete() and offsets.to_bytes() == chip.learned_offsets and chip.violations == []
+    text = offsets.describe()
+    acc_x = int.from_bytes(chip.learned_offsets[0:2], "little", signed=True) / 100.0
+    assert text.startswith(f"acc [{acc_x:.2f},") and "µT" in text and "°/s" in text

@@ -299,6 +299,9 @@ def collect_live(uri: str, kind: str, duration: float, stream=None):
                 if now >= next_draw or elapsed >= duration:
                     next_draw = now + 0.5
                     lines, plain = _status(kind, d, rate or 100.0, elapsed, duration)
+                    if (chip_line := _bno055_status_line(src)) is not None:
+                        lines.append(chip_line)
+                        plain += " " + chip_line.strip()
                     screen.draw(lines, elapsed, plain)
                 if elapsed >= duration:
                     break
@@ -306,19 +309,37 @@ def collect_live(uri: str, kind: str, duration: float, stream=None):
             stream.write("stopped: fitting what was collected\n")
         info = src.info
         arrays = d.arrays()
-        offsets = _bno055_offsets(src)
+        offsets = _bno055_offsets(src, stream)
     if arrays[3] is not None and len(arrays[3]) != len(arrays[0]):
         arrays = (*arrays[:3], None, arrays[4])  # mag on only some samples: not a 9-axis stream
     return arrays, info, rate, offsets
 
 
-def _bno055_offsets(src) -> bytes | None:
+def _bno055_offsets(src, stream) -> bytes | None:
     """The BNO055's own 22-byte profile when ``src`` reads one (in CONFIG mode and back,
-    before the source closes: a reopen would reset the chip and lose what it learnt)."""
+    before the source closes: a reopen would reset the chip and lose what it learnt);
+    None, with a note on ``stream``, while the chip reports its calibration incomplete."""
     driver = getattr(src, "driver", None)
     if driver is None or getattr(driver, "chip", "") != "BNO055":
         return None
-    return driver.save_offsets().to_bytes()
+    offsets, status = driver.calibration_profile()
+    levels = f"sys/gyr/acc/mag {status.sys}/{status.gyr}/{status.acc}/{status.mag}"
+    if not status.complete(mag=driver.has_mag):
+        stream.write(
+            f"BNO055 CALIB_STAT {levels}: its own profile is incomplete and is not stored "
+            "(keep moving it until every level reads 3, then calibrate again)\n"
+        )
+        return None
+    stream.write(f"BNO055 profile ({levels}): {offsets.describe()}\n")
+    return offsets.to_bytes()
+
+
+def _bno055_status_line(src) -> str | None:
+    driver = getattr(src, "driver", None)
+    if driver is None or getattr(driver, "chip", "") != "BNO055":
+        return None
+    st = driver.calibration_status()
+    return f"  BNO055 CALIB_STAT sys/gyr/acc/mag {st.sys}/{st.gyr}/{st.acc}/{st.mag} (3 = calibrated)"
 
 
 # --------------------------------------------------------------------------- fitting

@@ -115,6 +115,18 @@ class BNO055Offsets:
         """The 22 bytes to write at 0x55."""
         return self._FMT.pack(*self.acc, *self.mag, *self.gyr, self.acc_radius, self.mag_radius)
 
+    def describe(self) -> str:
+        """The offsets in SI-adjacent units (accelerometer m/s², magnetometer µT, gyro °/s) and
+        the two radii, as one line (datasheet §3.6.4: 1/100 m/s², 1/16 µT, 1/16 °/s per LSB)."""
+
+        def three(v, scale):
+            return "[" + ", ".join(f"{x / scale:.2f}" for x in v) + "]"
+
+        return (
+            f"acc {three(self.acc, 100.0)} m/s², mag {three(self.mag, 16.0)} µT, "
+            f"gyr {three(self.gyr, 16.0)} °/s, radii acc {self.acc_radius} mag {self.mag_radius}"
+        )
+
     def hex(self) -> str:
         """44 hex digits, for storing in a config file."""
         return self.to_bytes().hex()
@@ -273,6 +285,21 @@ class BNO055(I2CImu):
             return BNO055Offsets.from_bytes(self.offsets_block)
         finally:
             self.set_mode(self._mode_code)
+
+    def calibration_profile(self) -> tuple[BNO055Offsets, CalibrationStatus]:
+        """The chip's own calibration profile and how complete it is.
+
+        CALIB_STAT is read first, in the current (fusion) mode, then the 22 offset bytes in
+        CONFIG mode (:meth:`save_offsets`). A profile is worth keeping only when the
+        status is complete for the sensors the mode uses (Bosch: the offsets are valid once
+        the subsystems report 3).
+
+        Returns
+        -------
+        (BNO055Offsets, CalibrationStatus)
+        """
+        status = self.calibration_status()
+        return self.save_offsets(), status
 
     def restore_offsets(self, offsets: BNO055Offsets) -> None:
         """Write the 22 offset bytes (in CONFIG mode) and keep them for later re-inits."""
