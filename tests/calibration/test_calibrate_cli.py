@@ -152,7 +152,9 @@ def test_accel_through_the_live_path_keeps_the_mag_table(dance_log, tmp_path, ca
     assert main(["calibrate", "mag", "--from-log", str(dance_log), "--out", str(out)]) == 0
     uri = f"log:{dance_log}?speed=max"
     assert main(["calibrate", "accel", "--source", uri, "--out", str(out), "--duration", "60"]) == 0
-    text = capsys.readouterr().out
+    captured = capsys.readouterr()
+    text = captured.out
+    assert "fitted on log:" in captured.err  # the mag table came from another source: said so
     assert "poses" in text and "verdict        GOOD" in text
     cal = calibration.load(out)
     assert cal.mag is not None and cal.accel is not None  # the earlier table kept

@@ -112,7 +112,7 @@ def test_gyro_recovers_bias_against_temperature(serial_imu, tmp_path):
     np.testing.assert_allclose(np.degrees(g.temp_coeffs[0]), GYRO_COEFF_DPS_C, rtol=0.05)
 
 
-def test_a_silent_port_is_an_error_not_a_traceback(tmp_path):
+def test_a_missing_port_is_an_error_not_a_traceback(tmp_path):
     r = subprocess.run(
         [sys.executable, "-m", "gimbalkit", "calibrate", "gyro", "--source", "serial:/dev/nonexistent-tty"]
         + ["--out", str(tmp_path / "c.toml")],

@@ -439,6 +439,17 @@ def _merged(out: Path, kind: str, cal, chip: str, source: str, bno055_offsets):
     from gimbalkit.calibration import CalibrationFile, load
 
     existing = load(out) if out.exists() else CalibrationFile()
+    kept = [
+        p
+        for p in existing.parts()
+        if p != {"mag": "magnetometer", "accel": "accelerometer"}.get(kind, "gyroscope")
+    ]
+    if kept and existing.source and existing.source != source:
+        print(
+            f"gimbalkit calibrate: warning: {out} holds {', '.join(kept)} fitted on {existing.source}; "
+            f"kept beside this fit on {source} (use another --out for another sensor)",
+            file=sys.stderr,
+        )
     existing.chip, existing.source, existing.created = chip, source, ""
     setattr(existing, {"mag": "mag", "accel": "accel", "gyro": "gyro"}[kind], cal)
     if bno055_offsets is not None:
