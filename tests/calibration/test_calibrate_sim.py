@@ -90,7 +90,9 @@ def test_accel_recovers_offset_and_matrix(serial_imu, tmp_path):
         ",".join(map(str, ACC_M.ravel())),
     )
     out = tmp_path / "cal.toml"
-    r = _calibrate("accel", port, out, 50)
+    # 56 s: the dance loops forwards then backwards from the simulator's start, so a late
+    # start (a busy machine) still sees at least 12 of its 15 poses.
+    r = _calibrate("accel", port, out, 56)
     assert r.returncode == 0, r.stdout + r.stderr
     cal = calibration.load(out)
     np.testing.assert_allclose(cal.accel.offset, ACC_O, atol=0.02)
