@@ -74,7 +74,7 @@ class AccelCalibration:
         return (a - self.offset) @ self.matrix.T
 
 
-def _distinct(poses: np.ndarray) -> int:
+def distinct_poses(poses: np.ndarray) -> int:
     """How many of the pose directions lie at least MIN_POSE_SEPARATION_DEG from every earlier
     distinct one."""
     cos_sep = math.cos(math.radians(MIN_POSE_SEPARATION_DEG))
@@ -138,7 +138,7 @@ def fit_accelerometer(acc, *, rate: float, gyr=None, gravity: float = GRAVITY) -
         raise ValueError(f"gravity must be a positive number of m/s², got {gravity!r}")
     intervals = still_intervals(a, float(rate), g_arr)
     poses = np.array([a[start:stop].mean(axis=0) for start, stop in intervals]).reshape(-1, 3)
-    distinct = _distinct(poses)
+    distinct = distinct_poses(poses)
     if distinct < MIN_POSES:
         missing = missing_axes(poses) if len(poses) else ["+x", "-x", "+y", "-y", "+z", "-z"]
         raise InsufficientCoverage(

@@ -52,7 +52,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from gimbalkit.calibration.accelerometer import GRAVITY, AccelCalibration, _distinct
+from gimbalkit.calibration.accelerometer import GRAVITY, AccelCalibration, distinct_poses
 from gimbalkit.calibration.gyroscope import GyroCalibration
 from gimbalkit.calibration.magnetometer import MagCalibration
 
@@ -188,7 +188,7 @@ def judge_accelerometer(cal: AccelCalibration) -> Verdict:
     Verdict
     """
     reasons = []
-    poses = _distinct(cal.poses) if len(cal.poses) else 0
+    poses = distinct_poses(cal.poses) if len(cal.poses) else 0
     scales = np.diag(cal.matrix)
     offset = float(np.max(np.abs(cal.offset)))
     if poses < ACC_MIN_POSES:

@@ -166,7 +166,7 @@ def mag_guidance(mag: np.ndarray) -> tuple[np.ndarray, list[str], str]:
 
 def accel_guidance(acc: np.ndarray, gyr: np.ndarray | None, rate: float) -> tuple[int, list[str], str]:
     """Distinct still poses so far, gravity directions not yet visited, the next prompt."""
-    from gimbalkit.calibration.accelerometer import _distinct
+    from gimbalkit.calibration.accelerometer import distinct_poses
     from gimbalkit.calibration.coverage import missing_axes
     from gimbalkit.calibration.rest import still_intervals
 
@@ -174,7 +174,7 @@ def accel_guidance(acc: np.ndarray, gyr: np.ndarray | None, rate: float) -> tupl
         return 0, list(PROMPT_AXIS), "hold the sensor still, flat, for 2 s"
     iv = still_intervals(acc, rate, gyr)
     poses = np.array([acc[a:b].mean(axis=0) for a, b in iv]).reshape(-1, 3)
-    distinct = _distinct(poses) if len(poses) else 0
+    distinct = distinct_poses(poses) if len(poses) else 0
     missing = missing_axes(poses) if len(poses) else list(PROMPT_AXIS)
     if missing:
         prompt = f"hold still for 2 s with {PROMPT_AXIS[missing[0]]} pointing up"
