@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -75,14 +76,14 @@ class SensorErrors:
         Temperature at which the bias is ``bias``, °C. Default 25.
     """
 
-    noise_density: object = 0.0
-    bias: object = 0.0
-    bias_random_walk: object = 0.0
-    scale: object = 0.0
-    misalignment: object = None
+    noise_density: Any = 0.0  # float or (3,); a (3,) array after __post_init__
+    bias: Any = 0.0  # float or (3,); a (3,) array after __post_init__
+    bias_random_walk: Any = 0.0  # float or (3,); a (3,) array after __post_init__
+    scale: Any = 0.0  # float or (3,); a (3,) array after __post_init__
+    misalignment: Any = None  # None or (3, 3)
     resolution: float = 0.0
     full_scale: float = math.inf
-    temp_coeff: object = 0.0
+    temp_coeff: Any = 0.0  # float or (3,); a (3,) array after __post_init__
     temp_ref: float = 25.0
 
     def __post_init__(self):

@@ -94,7 +94,7 @@ class BNO055Offsets:
     _FMT = struct.Struct("<11h")
 
     @classmethod
-    def from_bytes(cls, data: bytes) -> BNO055Offsets:
+    def from_bytes(cls, data: bytes | bytearray) -> BNO055Offsets:
         """Decode the 22 bytes read from 0x55."""
         data = bytes(data)
         if len(data) != OFFSETS_LEN:
@@ -245,11 +245,12 @@ class BNO055(I2CImu):
             self.sleep(self.BOOT_POLL_S)
         if found is not None:
             raise WhoAmIError(self.chip, self.address, 0x00, found, (CHIP_ID,), self.bus_label)
+        errno = last_err.errno if last_err is not None else None
         raise I2CBusError(
-            last_err.errno,
+            errno,
             f"BNO055 at 0x{self.address:02X}: no answer within "
-            f"{self.BOOT_TIMEOUT_S * 1000:.0f} ms of boot (errno {last_err.errno}: "
-            f"{RETRY_ERRNOS[last_err.errno]})",
+            f"{self.BOOT_TIMEOUT_S * 1000:.0f} ms of boot (errno {errno}: "
+            f"{RETRY_ERRNOS.get(errno or 0, 'no error seen')})",
         )
 
     def set_mode(self, code: int) -> None:
@@ -311,8 +312,9 @@ class BNO055(I2CImu):
         self.offsets = offsets
 
     # ---- data --------------------------------------------------------------------------------
-    def read_quaternion(self) -> np.ndarray:
-        """The fusion quaternion [w, x, y, z], normalised (fusion modes only)."""
+    def read_quaternion(self) -> np.ndarray | None:
+        """The fusion quaternion [w, x, y, z], normalised (fusion modes only); None until the
+        fusion has produced its first output (all-zero registers)."""
         if self._mode_code not in FUSION_MODES:
             raise RuntimeError(f"BNO055 in mode {self.mode!r} runs no fusion: no quaternion")
         return self._quaternion(self.data[12:16])
