@@ -774,6 +774,10 @@ class _ChildSim:
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             text=True,
+            # Its own process group: a Ctrl-C at the terminal interrupts the parent only,
+            # which then stops the child by closing its stdin (no KeyboardInterrupt
+            # traceback from a twin mid-frame, no port torn down under the parent).
+            process_group=0,
         )
         ready, _, _ = select.select([self._proc.stdout], [], [], timeout)
         line = self._proc.stdout.readline() if ready else ""

@@ -1,9 +1,18 @@
-"""``gimbalkit record --source URI --out FILE.mcap``: record an IMU stream (and its estimate)."""
+"""``gimbalkit record --source URI --out FILE.mcap``: record an IMU stream (and its estimate).
+
+A recording never lies by silence: a source that delivers no valid sample within
+``--first-sample-timeout`` is an error that says what the port did deliver (bytes, bad
+frames, which protocol they look like); a rate the device clamped is announced; an
+existing output file is kept unless ``--force``.
+"""
 
 from __future__ import annotations
 
 import sys
 import time
+
+#: Seconds to wait for the first valid sample before giving up (default).
+FIRST_SAMPLE_TIMEOUT = 3.0
 
 
 def register(sub) -> None:
@@ -13,7 +22,8 @@ def register(sub) -> None:
         help="record an IMU source to MCAP (or CSV)",
         description="Read samples from a source URI and write them to an MCAP "
         "log with ROS 2 message types (or CSV, by the file's "
-        "suffix), with the filter's orientation estimate.",
+        "suffix), with the filter's orientation estimate. Exits 1 when no valid "
+        "sample arrives, 130 on Ctrl-C (the samples so far are kept).",
     )
     p.add_argument(
         "--source",
@@ -32,7 +42,7 @@ def register(sub) -> None:
         type=float,
         default=None,
         metavar="S",
-        help="stop after S seconds (default: until Ctrl-C or the source ends)",
+        help="stop after S seconds, S > 0 (default: until Ctrl-C or the source ends)",
     )
     p.add_argument(
         "--filter",
@@ -40,55 +50,143 @@ def register(sub) -> None:
         metavar="NAME",
         help="filter whose estimate is recorded (default: the flagship); 'none' records samples only",
     )
+    p.add_argument("--force", action="store_true", help="overwrite FILE if it exists")
+    p.add_argument(
+        "--first-sample-timeout",
+        type=float,
+        default=FIRST_SAMPLE_TIMEOUT,
+        metavar="S",
+        help=f"fail when no valid sample arrives within S seconds (default {FIRST_SAMPLE_TIMEOUT:g})",
+    )
     p.set_defaults(func=run)
+
+
+def check_output(path, force: bool, option: str = "--out"):
+    """Refuse an output file whose folder does not exist, or that exists without ``force``.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    force : bool
+        Overwrite an existing file.
+    option : str
+        The option named in the message.
+
+    Raises
+    ------
+    UsageError
+        Naming the option and the file.
+    """
+    from pathlib import Path
+
+    from gimbalkit.commands.failure import UsageError
+
+    path = Path(path)
+    folder = path.parent
+    if not folder.is_dir():
+        raise UsageError(f"{option} {path}: the folder {folder} does not exist (create it first)")
+    if path.exists() and not force:
+        raise UsageError(f"{option} {path}: the file exists; add --force to overwrite it")
+    return path
+
+
+def _silent_source_error(uri: str, spec, source, waited: float):
+    """A DeviceError saying that ``source`` gave no valid sample, and what it did see."""
+    from gimbalkit.commands.stream_probe import NAMES, SCHEMES, probe
+    from gimbalkit.errors import DeviceError
+
+    seen = []
+    c = source.counters if source is not None else None
+    if c is not None and (c.crc_errors or c.dropped or c.bus_errors):
+        seen.append(f"{c.crc_errors} bad frames, {c.bus_errors} bus errors")
+    port = spec.kwargs.get("port")
+    fix = ""
+    if spec.scheme in SCHEMES.values() and port:
+        try:
+            guess = probe(port, int(spec.kwargs.get("baud") or 115200))
+        except OSError as exc:
+            seen.append(f"the port could not be read again ({exc})")
+        else:
+            seen.append(guess.describe())
+            p = guess.protocol
+            if p is not None and SCHEMES[p] != spec.scheme:
+                fix = f"the device speaks {NAMES[p]}: use {SCHEMES[p]}:{port}"
+    err = DeviceError(
+        f"--source {uri}: no valid sample within {waited:g} s" + (f"; {'; '.join(seen)}" if seen else "")
+    )
+    err.fix = fix or "check that the URI's scheme matches the device and its baud rate"  # type: ignore[attr-defined]
+    return err
 
 
 def run(args) -> int:
     """Entry point of ``gimbalkit record``."""
-    from pathlib import Path
-
     from gimbalkit import filters
-    from gimbalkit.devices import open_source
+    from gimbalkit.commands.failure import EXIT_INTERRUPTED, UsageError
+    from gimbalkit.devices import build, resolve
+    from gimbalkit.errors import DeviceError
 
-    out = Path(args.out)
+    if args.duration is not None and not args.duration > 0:
+        raise UsageError(f"--duration {args.duration:g}: must be > 0 s (leave it out to record until Ctrl-C)")
+    if not args.first_sample_timeout > 0:
+        raise UsageError(f"--first-sample-timeout {args.first_sample_timeout:g}: must be > 0 s")
+    out = check_output(args.out, args.force)
     if out.suffix.lower() not in (".mcap", ".csv"):
-        print(f"gimbalkit record: --out {out}: the suffix must be .mcap or .csv", file=sys.stderr)
-        return 2
-    try:
-        source = open_source(args.source)
-    except ValueError as exc:
-        print(f"gimbalkit record: --source: {exc}", file=sys.stderr)
-        return 2
+        raise UsageError(f"--out {out}: the suffix must be .mcap or .csv")
     name = args.filter or filters.DEFAULT
+    if name != "none" and name not in filters.names():
+        raise UsageError(f"--filter {name!r}: allowed: none, {', '.join(filters.names())}")
+    spec = resolve(args.source, "source")
+    source = build(spec, "source")
+    try:
+        source.open()
+    except DeviceError as exc:
+        if "no INFO frame" in str(exc):
+            raise _silent_source_error(args.source, spec, None, getattr(source, "info_timeout", 0)) from exc
+        raise
     with source:
-        rate = source.info.rate_hz or 100.0
-        try:
-            filt = None if name == "none" else filters.create(name, rate)
-        except ValueError as exc:
-            print(f"gimbalkit record: --filter: {exc}", file=sys.stderr)
-            return 2
-        rec = None
-        rows = []
-        if out.suffix.lower() == ".mcap":
-            from gimbalkit.logs.mcap_log import McapRecorder
+        return _record(args, out, name, spec, source, EXIT_INTERRUPTED)
 
-            rec = McapRecorder(out, metadata={"source": args.source, "rate_hz": rate, "filter": name})
-        n = 0
-        t0 = time.monotonic()
-        last_t = None
-        ended = "duration"
+
+def _record(args, out, name, spec, source, exit_interrupted: int) -> int:
+    from gimbalkit import filters
+
+    rate = source.info.rate_hz or 100.0
+    requested = getattr(source, "rate_hz", None)
+    if requested and source.info.rate_hz and abs(float(requested) - source.info.rate_hz) > 0.5:
+        print(
+            f"gimbalkit record: note: asked for rate={requested:g} Hz, the device runs at "
+            f"{source.info.rate_hz:g} Hz (its limit); recording at {source.info.rate_hz:g} Hz",
+            file=sys.stderr,
+        )
+    filt = None if name == "none" else filters.create(name, rate)
+    rec = None
+    rows: list = []
+    n = 0
+    t0 = time.monotonic()
+    last_t = None
+    ended = "duration"
+    print(f"recording {args.source} at {rate:g} Hz to {out} (Ctrl-C stops)", file=sys.stderr, flush=True)
+    try:
         try:
             while args.duration is None or time.monotonic() - t0 < args.duration:
+                if n == 0 and time.monotonic() - t0 > args.first_sample_timeout:
+                    raise _silent_source_error(args.source, spec, source, args.first_sample_timeout)
                 try:
                     batch = source.read(timeout=0.2)
                 except EOFError:
                     ended = "source ended"
                     break
                 for s in batch:
-                    dt = None if last_t is None or not 0 < s.t - last_t < 0.25 else s.t - last_t
+                    dt: float | None = None if last_t is None or not 0 < s.t - last_t < 0.25 else s.t - last_t
                     last_t = s.t
                     q = None if filt is None else filt.update(s.gyr, s.acc, s.mag, dt)
-                    if rec is not None:
+                    if out.suffix.lower() == ".mcap":
+                        if rec is None:
+                            from gimbalkit.logs.mcap_log import McapRecorder
+
+                            rec = McapRecorder(
+                                out, metadata={"source": args.source, "rate_hz": rate, "filter": name}
+                            )
                         rec.record_sample(s)
                         if q is not None:
                             rec.record_orientation(s.t, q)
@@ -104,17 +202,19 @@ def run(args) -> int:
                     sys.stderr.flush()
         except KeyboardInterrupt:
             ended = "interrupted"
-        finally:
-            if rec is not None:
-                rec.close()
-            elif rows:
-                _write_csv(out, rows, rate, args.source)
-        sys.stderr.write("\n")
-        print(
-            f"recorded {n} samples to {out} ({ended}); dropped {source.counters.dropped}, "
-            f"crc errors {source.counters.crc_errors}"
-        )
-    return 130 if ended == "interrupted" else 0
+        if n == 0 and ended == "source ended":
+            raise _silent_source_error(args.source, spec, source, time.monotonic() - t0)
+    finally:
+        if rec is not None:
+            rec.close()
+        elif rows:
+            _write_csv(out, rows, rate, args.source)
+    sys.stderr.write("\n")
+    print(
+        f"recorded {n} samples to {out} ({ended}, {time.monotonic() - t0:.1f} s); dropped "
+        f"{source.counters.dropped}, crc errors {source.counters.crc_errors}"
+    )
+    return exit_interrupted if ended == "interrupted" else 0
 
 
 def _write_csv(path, rows, rate, source) -> None:

@@ -24,6 +24,7 @@ def register(sub) -> None:
         help="stop after S seconds (default: run until Ctrl-C)",
     )
     p.add_argument("--log", metavar="FILE.mcap", help="record to MCAP (overrides log.path)")
+    p.add_argument("--force", action="store_true", help="overwrite the log file if it exists")
     p.add_argument("--report", metavar="FILE.json", help="write the run's figures as JSON")
     p.add_argument("--no-live", action="store_true", help="one status line per line")
     p.add_argument(
@@ -37,19 +38,22 @@ def register(sub) -> None:
 
 def run(args) -> int:
     """Entry point of ``gimbalkit run``."""
+    from gimbalkit.commands.failure import UsageError
+    from gimbalkit.commands.record import check_output
     from gimbalkit.config import ConfigError, load_config
     from gimbalkit.control.loop import LoopSettings
     from gimbalkit.control.rig import Rig
     from gimbalkit.control.status import StatusPrinter
 
-    try:
-        cfg = load_config(args.config)
-    except ConfigError as exc:
-        print(f"gimbalkit run: {exc}", file=sys.stderr)
-        return 2
+    cfg = load_config(args.config)
     if args.duration is not None and not args.duration > 0:
-        print(f"gimbalkit run: --duration must be > 0 s, got {args.duration}", file=sys.stderr)
-        return 2
+        raise UsageError(f"--duration {args.duration:g}: must be > 0 s (leave it out to run until Ctrl-C)")
+    if args.log:
+        check_output(args.log, args.force, "--log")
+    elif cfg.log_path:
+        check_output(cfg.log_path, args.force, f"{args.config}: log.path")
+    if args.report:
+        check_output(args.report, True, "--report")
     printer = StatusPrinter(live=not args.no_live)
     rig = Rig.from_config(cfg, log_path=args.log, metadata={"config": args.config})
     try:
@@ -64,8 +68,7 @@ def run(args) -> int:
             report = rig.run(duration=args.duration, status=printer, settings=settings)
             printer.finish()
     except ConfigError as exc:
-        print(f"gimbalkit run: {args.config}: {exc}", file=sys.stderr)
-        return 2
+        raise ConfigError(f"{args.config}: {exc}") from None
     finally:
         printer.finish()
         for problem in rig.close_errors:

@@ -194,7 +194,7 @@ def read_csv(path) -> Recording:
         bad = np.flatnonzero(~np.isin(m, (0.0, 1.0)))
         if bad.size:
             raise RecordingError(
-                f"{path}: column 'movement' must be 0 or 1; data row {bad[0] + 1} holds {m[bad[0]]!r}"
+                f"{path}: column 'movement' must be 0 or 1; data row {bad[0] + 1} holds {float(m[bad[0]])!r}"
             )
         movement = m == 1.0
     if "rate_hz" in meta:

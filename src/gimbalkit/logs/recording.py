@@ -227,7 +227,7 @@ def check_recording(
     if n == 0:
         raise RecordingError(f"{where}: no samples")
     if not (np.isfinite(rec.rate) and rec.rate > 0):
-        raise RecordingError(f"{where}: sample rate must be positive, got {rec.rate!r}")
+        raise RecordingError(f"{where}: sample rate must be positive, got {float(rec.rate)!r}")
     if rec.t.shape != (n,):
         raise RecordingError(f"{where}: t has shape {rec.t.shape}, expected ({n},)")
     if not np.all(np.isfinite(rec.t)):
@@ -236,8 +236,8 @@ def check_recording(
     if np.any(step <= 0):
         i = _first(step <= 0)
         raise RecordingError(
-            f"{where}: non-monotonic timestamps: t[{i + 1}] = {rec.t[i + 1]!r} s "
-            f"does not follow t[{i}] = {rec.t[i]!r} s"
+            f"{where}: non-monotonic timestamps: t[{i + 1}] = {float(rec.t[i + 1])!r} s "
+            f"does not follow t[{i}] = {float(rec.t[i])!r} s"
         )
     if rec.ref_quat is not None:
         if rec.ref_quat.shape != (n, 4):

@@ -1,0 +1,38 @@
+"""Ctrl-C (SIGINT to the command's process group, as a terminal sends it) is clean.
+
+Each test waits for a line the command prints once it is working, never a fixed sleep.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+
+@pytest.mark.slow
+def test_ctrl_c_in_the_demo_stops_the_twins_quietly_and_reports(start_gimbalkit, tmp_path):
+    rep = tmp_path / "rep.json"
+    run = start_gimbalkit("demo", "--no-live", "--duration", "60", "--report", str(rep))
+    run.wait_for("t=   2.0s")
+    r = run.ctrl_c()
+    assert r.code == 130, r.err
+    assert "Traceback" not in r.err and "KeyboardInterrupt" not in r.err, r.err
+    assert "Input/output error" not in r.err, r.err
+    assert "gimbalkit demo report" in r.out and "end_reason               interrupted" in r.out
+    report = json.loads(rep.read_text())
+    assert report["end_reason"] == "interrupted" and report["safe_state_ok"] is True
+
+
+def test_ctrl_c_in_record_keeps_what_was_recorded(start_gimbalkit, serial_twin, tmp_path):
+    port = serial_twin("bridge", "--rate", "200")
+    out = tmp_path / "rec.csv"
+    run = start_gimbalkit("record", "--source", f"serial:{port}", "--out", str(out), "--filter", "none")
+    run.wait_for("samples,")  # the progress line: samples are arriving
+    r = run.ctrl_c()
+    assert r.code == 130, r.err
+    assert "Traceback" not in r.err, r.err
+    assert "(interrupted" in r.out
+    n = int(r.out.split("recorded ")[1].split()[0])
+    assert n >= 200
+    assert len([ln for ln in out.read_text().splitlines() if ln and ln[0].isdigit()]) == n
