@@ -195,12 +195,41 @@ class RigConfig:
         return SlerpTrajectory(self.max_rate, self.max_accel)
 
 
+class ConfigProblems(ConfigError):
+    """Every problem found in one config file (each a message naming its dotted key).
+
+    Attributes
+    ----------
+    problems : list of str
+        One message per problem, in file order.
+    """
+
+    def __init__(self, problems: list[str]):
+        super().__init__("\n".join(problems))
+        self.problems = list(problems)
+
+
 class _Reader:
-    """Walks the parsed TOML, converting and checking each key with its dotted name."""
+    """Walks the parsed TOML, converting and checking each key with its dotted name.
+
+    Problems are collected (:attr:`problems`) rather than raised one at a time, so a file
+    with several mistakes is reported whole; :func:`parse_config` raises them together.
+    """
 
     def __init__(self, data: dict, where: str):
         self.data = data
         self.where = where
+        self.problems: list[str] = []
+
+    def attempt(self, read, default=None):
+        """``read()``, or ``default`` after noting its ConfigError in :attr:`problems`."""
+        try:
+            return read()
+        except ConfigProblems as exc:
+            self.problems.extend(exc.problems)
+        except ConfigError as exc:
+            self.problems.append(str(exc))
+        return default
 
     def err(self, key: str, value, why: str) -> ConfigError:
         return ConfigError(f"{self.where}: {key} = {value!r}: {why}")
@@ -215,9 +244,13 @@ class _Reader:
         for key in node:
             if key not in allowed and not (dotted == "filter" and key == "params"):
                 full = f"{dotted}.{key}" if dotted else key
-                raise ConfigError(
-                    f"{self.where}: unknown key {full!r}; allowed in "
-                    f"[{dotted or 'top level'}]: {', '.join(sorted(allowed))}"
+                self.problems.append(
+                    str(
+                        ConfigError(
+                            f"{self.where}: unknown key {full!r}; allowed in "
+                            f"[{dotted or 'top level'}]: {', '.join(sorted(allowed))}"
+                        )
+                    )
                 )
         return node
 
@@ -282,78 +315,22 @@ class _Reader:
 def _axis(r: _Reader, name: str, default_lo: float, default_hi: float) -> AxisConfig:
     dotted = f"kinematics.{name}"
     tbl = r.table(dotted)
-    lo = r.number(tbl, f"{dotted}.min_deg", default_lo, -720.0, 720.0)
-    hi = r.number(tbl, f"{dotted}.max_deg", default_hi, -720.0, 720.0)
+    lo = r.attempt(lambda: r.number(tbl, f"{dotted}.min_deg", default_lo, -720.0, 720.0), default_lo)
+    hi = r.attempt(lambda: r.number(tbl, f"{dotted}.max_deg", default_hi, -720.0, 720.0), default_hi)
     if not lo < hi:
-        raise ConfigError(f"{r.where}: {dotted}.min_deg = {lo} must be below {dotted}.max_deg = {hi}")
-    off = r.number(tbl, f"{dotted}.zero_offset_deg", 0.0, -360.0, 360.0)
+        r.problems.append(f"{r.where}: {dotted}.min_deg = {lo} must be below {dotted}.max_deg = {hi}")
+        lo, hi = default_lo, default_hi
+    off = r.attempt(lambda: r.number(tbl, f"{dotted}.zero_offset_deg", 0.0, -360.0, 360.0), 0.0)
     direction = tbl.get("direction", 1)
     if direction not in (1, -1) or isinstance(direction, bool):
-        raise r.err(f"{dotted}.direction", direction, "allowed: 1, -1")
+        r.problems.append(str(r.err(f"{dotted}.direction", direction, "allowed: 1, -1")))
+        direction = 1
     return AxisConfig(math.radians(lo), math.radians(hi), math.radians(off), int(direction))
 
 
-def parse_config(data: dict, where: str = "rig.toml") -> RigConfig:
-    """Validate a parsed TOML document and build a :class:`RigConfig` (radians).
-
-    Parameters
-    ----------
-    data : dict
-        What :func:`tomllib.load` returned.
-    where : str
-        File name used in error messages.
-
-    Raises
-    ------
-    ConfigError
-        Naming the dotted key, its value and what is allowed.
-    """
-    r = _Reader(data, where)
-    r.table("")
-    src = r.table("source")
-    source = source_spec(r.string(src, "source.uri", required=True), f"{where}: source.uri")
-    stale = r.number(src, "source.stale_timeout_s", 0.1, 0.0, 10.0, strict_lo=True)
-
-    flt = r.table("filter")
-    filter_name = r.string(flt, "filter.name", "robust")
-    try:
-        from gimbalkit import filters
-
-        known = filters.names()
-    except Exception:  # pragma: no cover - the filters package is part of the library
-        known = []
-    if known and filter_name not in known:
-        raise r.err("filter.name", filter_name, f"allowed: {', '.join(known)}")
-    params = flt.get("params", {})
-    if not isinstance(params, dict):
-        raise r.err("filter.params", params, "expected a table of the filter's parameters")
-
-    srv = r.table("servos")
-    sink = sink_spec(r.string(srv, "servos.uri", required=True), f"{where}: servos.uri")
-    safe = SafeState(r.choice(srv, "servos.safe_state", SAFE_STATES, "hold"))
-    names = srv.get("names", ["pan", "tilt"])
-    if not isinstance(names, list) or len(names) != 2 or not all(isinstance(n, str) and n for n in names):
-        raise r.err("servos.names", names, 'expected two joint names, e.g. ["pan", "tilt"]')
-
-    kin = r.table("kinematics")
-    mount = r.vector(kin, "kinematics.mount", 4, (1.0, 0.0, 0.0, 0.0), unit=True)
-    fwd = r.vector(kin, "kinematics.camera_forward", 3, (1.0, 0.0, 0.0), unit=True)
-    if abs(fwd[1]) > 1e-6:
-        raise r.err(
-            "kinematics.camera_forward", list(fwd), "must lie in the tilt link's x-z plane (y component 0)"
-        )
-    singular = r.number(kin, "kinematics.singular_deg", 2.0, 0.0, 30.0, strict_lo=True)
-    # Defaults inside one turn of a position-mode servo (a one-turn Dynamixel cannot reach
-    # both ±180°: that is 4096 ticks on a 0..4095 scale).
-    pan = _axis(r, "pan", -170.0, 170.0)
-    tilt = _axis(r, "tilt", -80.0, 80.0)
-
-    trj = r.table("trajectory")
-    max_rate = r.number(trj, "trajectory.max_rate_dps", 180.0, 0.0, 3600.0, strict_lo=True)
-    max_accel = r.number(trj, "trajectory.max_accel_dps2", 720.0, 0.0, 1e5, strict_lo=True)
-
-    md = r.table("mode")
-    mode = r.choice(md, "mode.name", MODES, "stabilise")
+def _mode_params(r: _Reader, md: dict, mode: str) -> dict:
+    """The control mode's parameters (radians), read from ``[mode]``."""
+    where = r.where
     mp: dict = {}
     if mode == "stabilise":
         mp["elevation"] = math.radians(r.number(md, "mode.elevation_deg", 0.0, -90.0, 90.0))
@@ -375,13 +352,94 @@ def parse_config(data: dict, where: str = "rig.toml") -> RigConfig:
         mp["position"] = r.vector(md, "mode.position", 3, (0.0, 0.0, 0.0))
     else:
         mp["frame"] = r.choice(md, "mode.frame", MANUAL_FRAMES, "camera")
+    return mp
+
+
+def parse_config(data: dict, where: str = "rig.toml") -> RigConfig:
+    """Validate a parsed TOML document and build a :class:`RigConfig` (radians).
+
+    Parameters
+    ----------
+    data : dict
+        What :func:`tomllib.load` returned.
+    where : str
+        File name used in error messages.
+
+    Raises
+    ------
+    ConfigProblems
+        A :class:`~gimbalkit.errors.ConfigError` listing every problem of the file, each
+        naming the dotted key, its value and what is allowed.
+    """
+    r = _Reader(data, where)
+    a = r.attempt
+    r.table("")
+    src = r.table("source")
+    source = a(lambda: source_spec(r.string(src, "source.uri", required=True), f"{where}: source.uri"))
+    stale = a(lambda: r.number(src, "source.stale_timeout_s", 0.1, 0.0, 10.0, strict_lo=True), 0.1)
+
+    flt = r.table("filter")
+    filter_name = a(lambda: r.string(flt, "filter.name", "robust"), "robust")
+    try:
+        from gimbalkit import filters
+
+        known = filters.names()
+    except Exception:  # pragma: no cover - the filters package is part of the library
+        known = []
+    if known and filter_name not in known:
+        r.problems.append(str(r.err("filter.name", filter_name, f"allowed: {', '.join(known)}")))
+    params = flt.get("params", {})
+    if not isinstance(params, dict):
+        r.problems.append(str(r.err("filter.params", params, "expected a table of the filter's parameters")))
+        params = {}
+
+    srv = r.table("servos")
+    sink = a(lambda: sink_spec(r.string(srv, "servos.uri", required=True), f"{where}: servos.uri"))
+    safe = SafeState(a(lambda: r.choice(srv, "servos.safe_state", SAFE_STATES, "hold"), "hold"))
+    names = srv.get("names", ["pan", "tilt"])
+    if not isinstance(names, list) or len(names) != 2 or not all(isinstance(n, str) and n for n in names):
+        r.problems.append(str(r.err("servos.names", names, 'expected two joint names, e.g. ["pan", "tilt"]')))
+        names = ["pan", "tilt"]
+
+    kin = r.table("kinematics")
+    mount = a(
+        lambda: r.vector(kin, "kinematics.mount", 4, (1.0, 0.0, 0.0, 0.0), unit=True), (1.0, 0.0, 0.0, 0.0)
+    )
+    fwd = a(
+        lambda: r.vector(kin, "kinematics.camera_forward", 3, (1.0, 0.0, 0.0), unit=True), (1.0, 0.0, 0.0)
+    )
+    if abs(fwd[1]) > 1e-6:
+        r.problems.append(
+            str(
+                r.err(
+                    "kinematics.camera_forward",
+                    list(fwd),
+                    "must lie in the tilt link's x-z plane (y component 0)",
+                )
+            )
+        )
+    singular = a(lambda: r.number(kin, "kinematics.singular_deg", 2.0, 0.0, 30.0, strict_lo=True), 2.0)
+    # Defaults inside one turn of a position-mode servo (a one-turn Dynamixel cannot reach
+    # both ±180°: that is 4096 ticks on a 0..4095 scale).
+    pan = _axis(r, "pan", -170.0, 170.0)
+    tilt = _axis(r, "tilt", -80.0, 80.0)
+
+    trj = r.table("trajectory")
+    max_rate = a(lambda: r.number(trj, "trajectory.max_rate_dps", 180.0, 0.0, 3600.0, strict_lo=True), 180.0)
+    max_accel = a(lambda: r.number(trj, "trajectory.max_accel_dps2", 720.0, 0.0, 1e5, strict_lo=True), 720.0)
+
+    md = r.table("mode")
+    mode = a(lambda: r.choice(md, "mode.name", MODES, "stabilise"), "stabilise")
+    mp: dict = a(lambda: _mode_params(r, md, mode), {})
 
     lp = r.table("loop")
-    rate = r.number(lp, "loop.rate_hz", 200.0, 1.0, 2000.0)
-    status = r.number(lp, "loop.status_every_s", 0.5, 0.0, 3600.0, strict_lo=True)
+    rate = a(lambda: r.number(lp, "loop.rate_hz", 200.0, 1.0, 2000.0), 200.0)
+    status = a(lambda: r.number(lp, "loop.status_every_s", 0.5, 0.0, 3600.0, strict_lo=True), 0.5)
 
     lg = r.table("log")
-    log_path = r.string(lg, "log.path", None)
+    log_path = a(lambda: r.string(lg, "log.path", None))
+    if r.problems:
+        raise ConfigProblems(r.problems)
 
     return RigConfig(
         source=source,
@@ -428,6 +486,7 @@ def load_config(path) -> RigConfig:
 __all__ = [
     "AxisConfig",
     "ConfigError",
+    "ConfigProblems",
     "HEADINGS",
     "MODES",
     "RigConfig",

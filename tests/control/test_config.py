@@ -127,4 +127,4 @@ def test_config_check_command(tmp_path):
     r = subprocess.run(
         [sys.executable, "-m", "gimbalkit", "config", "check", str(bad)], capture_output=True, text=True
     )
-    assert r.returncode == 1 and "mode.name = 'track'" in r.stderr
+    assert r.returncode == 2 and "mode.name = 'track'" in r.stderr

@@ -165,7 +165,7 @@ def test_limits_are_enforced_before_anything_is_sent(bus):
 
 
 def test_limits_outside_the_servo_range_are_refused(bus):
-    with pytest.raises(ValueError, match="joint 'pan': limits .* exceed the servo's calibrated range"):
+    with pytest.raises(ValueError, match="joint 'pan': its limits need servo travel .* the servo spans only"):
         joints(bus, limits=[JointLimits(-2.0, 1.0), JointLimits(-0.5, 0.5)])
     with pytest.raises(ValueError, match="park pulse"):
         ServoChannel(0, park_pulse_us=2600)

@@ -38,14 +38,20 @@ def register(sub) -> None:
 
 def run(args) -> int:
     """Entry point of ``gimbalkit run``."""
+    from gimbalkit.commands.config_cmd import offline_problems
     from gimbalkit.commands.failure import UsageError
     from gimbalkit.commands.record import check_output
-    from gimbalkit.config import ConfigError, load_config
+    from gimbalkit.config import ConfigError, ConfigProblems, load_config
     from gimbalkit.control.loop import LoopSettings
     from gimbalkit.control.rig import Rig
     from gimbalkit.control.status import StatusPrinter
 
     cfg = load_config(args.config)
+    # The devices are built (not opened) first, so a config mistake is named before any
+    # hardware is touched, as `gimbalkit config check` names it.
+    problems = offline_problems(cfg, args.config)
+    if problems:
+        raise ConfigProblems(problems)
     if args.duration is not None and not args.duration > 0:
         raise UsageError(f"--duration {args.duration:g}: must be > 0 s (leave it out to run until Ctrl-C)")
     if args.log:

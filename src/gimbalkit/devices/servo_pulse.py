@@ -96,11 +96,9 @@ def joint_limits_within(
         lo, hi = servo.angle_range
         if lim.lower < lo - 1e-12 or lim.upper > hi + 1e-12:
             raise ValueError(
-                f"joint {name!r}: limits [{lim.lower:.4f}, {lim.upper:.4f}] rad "
-                f"exceed the servo's calibrated range [{lo:.4f}, {hi:.4f}] rad "
-                f"(it needs servo travel {math.degrees(lim.lower):.1f}.."
+                f"joint {name!r}: its limits need servo travel {math.degrees(lim.lower):.1f}.."
                 f"{math.degrees(lim.upper):.1f}°, the servo spans only "
-                f"{math.degrees(lo):.1f}..{math.degrees(hi):.1f}°: widen range_deg "
+                f"{math.degrees(lo):.1f}..{math.degrees(hi):.1f}° (widen range_deg "
                 "or narrow the joint's limits)"
             )
     return limits

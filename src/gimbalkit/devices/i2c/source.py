@@ -229,6 +229,21 @@ def _address(text: str) -> int:
         raise ValueError(f"address {text!r} is not a number like 0x68") from None
 
 
+#: The I2C addresses each chip can answer at (its address pin low / high), from the
+#: datasheets: MPU-6000/6050 PS rev 3.4 §9.2 (0x68/0x69, AD0), MPU-9250 PS rev 1.1 §7.1
+#: (0x68/0x69), ICM-20948 DS rev 1.3 §6.5 (0x68/0x69), BNO055 DS rev 1.4 §4.6 (0x28/0x29,
+#: COM3), LSM6DSOX DS rev 3 §6.1.1 (0x6A/0x6B, SA0), LIS3MDL DS rev 3 §5.1.1 (0x1C/0x1E).
+ADDRESSES: dict[str, tuple[int, ...]] = {
+    "mpu6050": (0x68, 0x69),
+    "mpu9250": (0x68, 0x69),
+    "mpu9255": (0x68, 0x69),
+    "icm20948": (0x68, 0x69),
+    "bno055": (0x28, 0x29),
+    "lsm6dsox": (0x6A, 0x6B),
+    "lis3mdl": (0x1C, 0x1E),
+}
+
+
 def read_target(target: str) -> dict:
     """The keywords of an ``i2c:`` TARGET, ``BUS/CHIP[@ADDR][+CHIP[@ADDR]]``.
 
@@ -247,6 +262,13 @@ def read_target(target: str) -> dict:
     names = [n for n, _ in parts]
     if names != ["lsm6dsox", "lis3mdl"] and not (len(parts) == 1 and names[0] in DRIVERS):
         raise ValueError(f"unknown chip {chips!r}; known: {', '.join(sorted(DRIVERS))}, lsm6dsox+lis3mdl")
+    for name, addr in parts:
+        allowed = ADDRESSES.get(name, ())
+        if addr is not None and allowed and addr not in allowed:
+            raise ValueError(
+                f"{name} address 0x{addr:02x} is not one the chip answers at; allowed: "
+                + ", ".join(f"0x{x:02x}" for x in allowed)
+            )
     return {"bus_id": int(bus_part) if bus_part.isdigit() else bus_part, "chips": tuple(parts)}
 
 
