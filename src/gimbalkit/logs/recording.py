@@ -145,7 +145,19 @@ def _first(mask: np.ndarray) -> int:
     return int(np.flatnonzero(mask)[0])
 
 
-def saturated_rows(x: np.ndarray, limit: float | None = None, min_run: int = 3) -> np.ndarray:
+#: Full-scale ranges MEMS gyroscopes are built with, rad/s (±125 … ±4000 °/s: the
+#: MPU-6050/9250 and ICM-20948 offer 250/500/1000/2000, ST's LSM6DS parts 125 … 4000).
+GYR_FULL_SCALES = tuple(np.radians((125.0, 245.0, 250.0, 500.0, 1000.0, 2000.0, 4000.0)))
+#: Full-scale ranges of MEMS accelerometers, m/s² (±2, 4, 8, 16 g; standard gravity).
+ACC_FULL_SCALES = tuple(9.80665 * g for g in (2.0, 4.0, 8.0, 16.0))
+#: How close to a full scale a pinned value must be (the last count is 32767 of 32768,
+#: and scale factors are rounded: 16.4 LSB/(°/s) gives 1998 °/s at ±2000).
+FULL_SCALE_TOLERANCE = 0.005
+
+
+def saturated_rows(
+    x: np.ndarray, limit: float | None = None, min_run: int = 3, full_scales=None
+) -> np.ndarray:
     """Rows where some axis sits at the sensor's limit (clipping).
 
     Parameters
@@ -153,12 +165,17 @@ def saturated_rows(x: np.ndarray, limit: float | None = None, min_run: int = 3) 
     x : numpy.ndarray, shape (N, 3)
         One sensor's samples.
     limit : float, optional
-        The sensor's full-scale range in the same unit. When unknown, a value is taken
-        as clipped if it equals the axis' largest magnitude and that value repeats in
-        ``min_run`` consecutive samples: a real signal does not sit exactly on its
-        peak for several samples, a clipped one does.
+        The sensor's full-scale range in the same unit, when the source or log knows it:
+        a sample at (or within 0.1 % below) it is clipped.
     min_run : int
-        Consecutive samples at the extreme needed when ``limit`` is unknown.
+        When ``limit`` is unknown: consecutive samples pinned at the axis' largest
+        magnitude needed.
+    full_scales : sequence of float, optional
+        When ``limit`` is unknown: the ranges such sensors are built with
+        (:data:`GYR_FULL_SCALES`, :data:`ACC_FULL_SCALES`); a pinned extreme counts only
+        within :data:`FULL_SCALE_TOLERANCE` of one of them. A slow signal's peak repeats
+        after quantisation too (a 90 °/s sine sampled fast), but not at a full scale.
+        None: any pinned extreme counts.
 
     Returns
     -------
@@ -167,15 +184,20 @@ def saturated_rows(x: np.ndarray, limit: float | None = None, min_run: int = 3) 
     x = np.asarray(x, dtype=np.float64)
     a = np.abs(x)
     if limit is not None:
-        return np.any(a >= limit, axis=1)
+        with np.errstate(invalid="ignore"):
+            return np.any(a >= limit * (1.0 - 1e-3), axis=1)
     out = np.zeros(x.shape[0], dtype=bool)
     with np.errstate(invalid="ignore"):
         for j in range(x.shape[1]):
             col = a[:, j]
             if not np.isfinite(col).any():
                 continue
-            peak = np.nanmax(col)
+            peak = float(np.nanmax(col))
             if peak == 0:
+                continue
+            if full_scales is not None and not any(
+                abs(peak - fs) <= FULL_SCALE_TOLERANCE * fs for fs in full_scales
+            ):
                 continue
             at = col == peak
             # runs of at-peak samples at least min_run long
@@ -195,8 +217,9 @@ def check_recording(
     ----------
     rec : Recording
     gyr_range, acc_range : float, optional
-        Full-scale ranges (rad/s, m/s²) for the saturation check; when unknown, the
-        run-at-peak heuristic of :func:`saturated_rows` is used.
+        Full-scale ranges (rad/s, m/s²) for the saturation check, when the source or log
+        knows them; otherwise a value pinned at one of the standard full scales
+        (:func:`saturated_rows` with :data:`GYR_FULL_SCALES` / :data:`ACC_FULL_SCALES`).
 
     Returns
     -------
@@ -272,7 +295,8 @@ def check_recording(
             # Magnetometers quantise coarsely (~0.1-0.3 µT steps), so repeated peak values
             # are normal there; clipping is only checked against a known range.
             continue
-        sat = saturated_rows(arr, ranges[key])
+        scales = {"gyr": GYR_FULL_SCALES, "acc": ACC_FULL_SCALES}.get(key)
+        sat = saturated_rows(arr, ranges[key], full_scales=scales)
         if sat.any():
             rec.warnings.append(
                 f"{where}: {key} looks saturated (clipped at its range) in {int(sat.sum())} "
@@ -281,4 +305,13 @@ def check_recording(
     return rec
 
 
-__all__ = ["READERS", "Recording", "RecordingError", "check_recording", "read_recording", "saturated_rows"]
+__all__ = [
+    "ACC_FULL_SCALES",
+    "GYR_FULL_SCALES",
+    "READERS",
+    "Recording",
+    "RecordingError",
+    "check_recording",
+    "read_recording",
+    "saturated_rows",
+]
