@@ -20,8 +20,12 @@ def test_ctrl_c_in_the_demo_stops_the_twins_quietly_and_reports(start_gimbalkit,
     assert "Traceback" not in r.err and "KeyboardInterrupt" not in r.err, r.err
     assert "Input/output error" not in r.err, r.err
     assert "gimbalkit demo report" in r.out and "end_reason               interrupted" in r.out
+    assert "no-rest" in r.err or " rest " in r.err
+    assert "pointing RMS" in r.out and "(target ≤ 1°)" in r.out and "verdict:" in r.out
     report = json.loads(rep.read_text())
     assert report["end_reason"] == "interrupted" and report["safe_state_ok"] is True
+    assert report["verdict"][0]["key"] == "pointing_error_rms_deg"
+    assert "pointing_error_max_deg" in report and "compute_p99_us" in report  # every field kept
 
 
 def test_ctrl_c_in_record_keeps_what_was_recorded(start_gimbalkit, serial_twin, tmp_path):

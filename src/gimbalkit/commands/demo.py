@@ -30,9 +30,18 @@ WARMUP = 2.0
 
 def register(sub) -> None:
     """Add the ``demo`` subcommand."""
+    import argparse
+
+    from gimbalkit.control.status import LEGEND
+
     p = sub.add_parser(
         "demo",
         help="run the simulated rig end to end (no hardware needed)",
+        epilog=LEGEND
+        + "\n\nThe report ends with a verdict against the documented targets: "
+        + ", ".join(f"{w} {'≤' if op == '<=' else '≥'} {b:g}{u}" for _, w, u, op, b in TARGETS)
+        + ".",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
         description="Run the control loop against the simulated serial IMU and Dynamixel "
         "bus on pseudo-terminals, with a rig model whose camera moves with the "
         "simulated servos while the base follows a scripted handheld motion.",
@@ -146,7 +155,9 @@ def run_demo(args) -> dict:
     from gimbalsim.rig import DynamixelSimProcess, RigTruth, build_scenario
 
     if not (args.duration > 0):
-        raise SystemExit(f"demo: --duration must be > 0 s, got {args.duration}")
+        from gimbalkit.commands.failure import UsageError
+
+        raise UsageError(f"--duration {args.duration:g}: must be > 0 s")
     scen = build_scenario(args.scenario, seed=args.seed)
     rig = scen.rig
     # Shorter switch interval: the servo writer and log threads share the interpreter with
@@ -264,6 +275,7 @@ def _run_loop(args, scen, cfg, rig_devices, imu_sim, truth, printer) -> dict:
         # Simulated time behind wall time skews the truth's time line by that much.
         report["bridge_sim_lag_s"] = round(float(imu_sim.lag), 4)
     report["machine"] = _machine_load()
+    report["verdict"] = verdict(report, args.rate)
     if args.plot:
         _plot(args.plot, meter, joints_log, report)
         report["plot"] = args.plot
@@ -329,8 +341,64 @@ _SHOWN = (
 )
 
 
+#: The demo's documented targets (docs/guides/rig.md, "The demo"): report key, what it is,
+#: unit, comparison and bound. The README's figures meet them on an idle 2-core machine.
+TARGETS = (
+    ("pointing_error_rms_deg", "pointing RMS", "°", "<=", 1.0),
+    ("pointing_error_p95_deg", "pointing p95", "°", "<=", 2.0),
+    ("rate_fraction", "loop rate achieved", " of target", ">=", 0.99),
+    ("servo_errors", "servo errors", "", "<=", 0),
+)
+
+
+def verdict(report: dict, loop_rate: float) -> list[dict]:
+    """Each target of :data:`TARGETS` against the report: value, bound, met.
+
+    Parameters
+    ----------
+    report : dict
+        The demo's report (``rate_hz`` is the achieved loop rate).
+    loop_rate : float
+        The loop rate asked for, Hz.
+
+    Returns
+    -------
+    list of dict
+        ``{"what", "key", "value", "target", "op", "unit", "met"}`` per target the report has.
+    """
+    values = dict(report)
+    if report.get("rate_hz") is not None and loop_rate > 0:
+        values["rate_fraction"] = float(report["rate_hz"]) / loop_rate
+    rows = []
+    for key, what, unit, op, bound in TARGETS:
+        v = values.get(key)
+        if v is None or (isinstance(v, float) and math.isnan(v)):
+            continue
+        met = v <= bound if op == "<=" else v >= bound
+        rows.append(
+            {"what": what, "key": key, "value": v, "target": bound, "op": op, "unit": unit, "met": bool(met)}
+        )
+    return rows
+
+
+def verdict_lines(rows: list[dict]) -> list[str]:
+    """``pointing RMS 0.17° (target ≤ 1°) ✓`` lines, and one overall line."""
+    sym = {"<=": "≤", ">=": "≥"}
+    out = []
+    for r in rows:
+        v, b = r["value"], r["target"]
+        if r["unit"] == " of target":
+            shown, bound = f"{100 * v:.1f}%", f"{100 * b:g}%"
+        else:
+            shown, bound = (f"{v:.2f}" if isinstance(v, float) else f"{v}") + r["unit"], f"{b:g}{r['unit']}"
+        out.append(f"{r['what']} {shown} (target {sym[r['op']]} {bound}) {'✓' if r['met'] else '✗'}")
+    met = sum(r["met"] for r in rows)
+    out.append(f"verdict: {met} of {len(rows)} targets met" + (" ✓" if met == len(rows) else " ✗"))
+    return out
+
+
 def print_report(report: dict, out=sys.stdout) -> None:
-    """Print the report's main figures, one per line."""
+    """Print the report's main figures, one per line, then the verdict against the targets."""
     out.write("gimbalkit demo report\n")
     for key in _SHOWN:
         if key in report:
@@ -339,6 +407,11 @@ def print_report(report: dict, out=sys.stdout) -> None:
                 v = f"{v:.3f}"
             out.write(f"  {key:24s} {v}\n")
     out.write(f"  {'machine':24s} {report['machine']}\n")
+    if report.get("verdict"):
+        if report.get("end_reason") == "interrupted":
+            out.write("interrupted: the figures cover the part that ran\n")
+        for line in verdict_lines(report["verdict"]):
+            out.write(f"{line}\n")
 
 
 def run(args) -> int:

@@ -8,8 +8,14 @@ import sys
 
 def register(sub) -> None:
     """Add the ``run`` subcommand."""
+    import argparse
+
+    from gimbalkit.control.status import LEGEND
+
     p = sub.add_parser(
         "run",
+        epilog=LEGEND,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
         help="drive a pan-tilt rig from its config (real hardware)",
         description="Open the IMU source and servo sink named in rig.toml and "
         "run the control loop until Ctrl-C (or --duration). The "

@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from gimbalkit.control.status import rest_word
 from gimbalkit.devices.sink import JointLimitError
 from gimbalkit.errors import DeviceError, ProtocolError
 
@@ -415,7 +416,7 @@ class ControlLoop:
         rest = getattr(f, "at_rest", None)
         bias = getattr(f, "gyro_bias", None)
         if rest is not None:
-            parts.append("rest" if rest else "moving")
+            parts.append(rest_word(rest))
         if bias is not None:
             parts.append(f"bias={math.degrees(float(np.linalg.norm(bias))):.2f}°/s")
         if getattr(f, "mag_disturbed", False):
