@@ -107,9 +107,11 @@ def test_replay_without_reference_writes_orientations_csv(excerpt, tmp_path, cap
     out = tmp_path / "est.csv"
     assert main(["replay", str(bare), "--filter", "complementary", "--out", str(out), "--no-progress"]) == 0
     rows = list(csv.reader(out.open()))
-    assert rows[0] == ["t", "qw", "qx", "qy", "qz"]
-    assert len(rows) == 6001
-    q = np.array(rows[1:], dtype=float)[:, 1:]
+    assert rows[0][0].startswith("# t_start_s=")  # the absolute start; t counts from it
+    assert rows[1] == ["t", "qw", "qx", "qy", "qz"]
+    assert len(rows) == 6002
+    assert float(rows[2][0]) == 0.0
+    q = np.array(rows[2:], dtype=float)[:, 1:]
     np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-6)
     assert "no reference" in capsys.readouterr().err
 

@@ -18,7 +18,7 @@ DESCRIPTION = """\
 Run a filter over a recorded log (BROAD .mat and any format gimbalkit.logs reads). With a
 reference orientation in the log, print and write accuracy (RMSE over the movement phase,
 degrees; 6D scoring removes the constant heading offset); without one, write the
-estimated orientations to CSV (t, qw, qx, qy, qz; sensor-to-ENU)."""
+estimated orientations to CSV (t from the log's start, qw, qx, qy, qz; sensor-to-ENU)."""
 
 
 def register(subparsers) -> None:
@@ -160,23 +160,27 @@ def estimate(filt, rec, use_mag: bool = True, progress=None):
 
 
 def write_csv(path: Path, t, q) -> None:
-    """Write ``t, qw, qx, qy, qz`` rows (s; sensor-to-ENU) with a header."""
+    """Write ``t, qw, qx, qy, qz`` rows (s from the log's start; sensor-to-ENU) with a
+    header; a ``# t_start_s=...`` line gives the log's absolute start time."""
     import numpy as np
 
     path.parent.mkdir(parents=True, exist_ok=True)
-    data = np.column_stack((t, q))
+    t = np.asarray(t, dtype=np.float64)
+    t_start = float(t[0]) if t.size else 0.0
+    data = np.column_stack((t - t_start, q))
     np.savetxt(
         path,
         data,
         delimiter=",",
-        header="t,qw,qx,qy,qz",
+        header=f"# t_start_s={t_start:.17g}\nt,qw,qx,qy,qz",
         comments="",
         fmt=["%.6f", "%.9f", "%.9f", "%.9f", "%.9f"],
     )
 
 
 def plot(path: Path, rec, q, filter_name: str, mode: str) -> None:
-    """Error angles (with a reference) or quaternion components over time, as an image."""
+    """Error angles (with a reference) or yaw/pitch/roll (display only) against seconds
+    from the log's start, as an image."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -186,11 +190,12 @@ def plot(path: Path, rec, q, filter_name: str, mode: str) -> None:
     from gimbalkit import accuracy
 
     fig, ax = plt.subplots(figsize=(11, 4))
+    t = rec.t - rec.t[0]  # seconds from the log's start
     if rec.movement is not None:
         m = rec.movement.astype(np.int8)
         edges = np.flatnonzero(np.diff(np.concatenate(([0], m, [0]))))
         for k, (a, b) in enumerate(zip(edges[::2], edges[1::2])):
-            ax.axvspan(rec.t[a], rec.t[b - 1], color="0.92", label="movement" if k == 0 else None)
+            ax.axvspan(t[a], t[b - 1], color="0.92", label="movement" if k == 0 else None)
     if rec.ref_quat is not None:
         q_eval = q
         if mode == "6d":
@@ -199,16 +204,32 @@ def plot(path: Path, rec, q, filter_name: str, mode: str) -> None:
         tot, head, inc = (
             np.degrees(e) for e in accuracy.error_angles(accuracy.error_quaternion(q_eval, rec.ref_quat))
         )
-        ax.plot(rec.t, tot, lw=0.7, label="total")
-        ax.plot(rec.t, head, lw=0.7, label="heading")
-        ax.plot(rec.t, inc, lw=0.7, label="inclination")
+        ax.plot(t, tot, lw=0.7, label="total")
+        ax.plot(t, head, lw=0.7, label="heading")
+        ax.plot(t, inc, lw=0.7, label="inclination")
         ax.set_ylabel("error (°)")
         ax.set_ylim(bottom=0)
     else:
-        for k, lab in enumerate("wxyz"):
-            ax.plot(rec.t, q[:, k], lw=0.7, label=f"q{lab}")
-        ax.set_ylabel("orientation quaternion")
-    ax.set_xlabel("time (s)")
+        import warnings
+
+        from gimbalkit import quat
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", quat.GimbalLockWarning)
+            ypr = quat.to_euler(q, "ZYX", degrees=True)  # yaw, pitch, roll about moving axes
+        for k, lab in enumerate(("yaw", "pitch", "roll")):
+            ax.plot(t, ypr[:, k], lw=0.7, label=lab)
+        ax.set_ylabel("angle (°), intrinsic Z-Y-X (display only)")
+        ax.text(
+            0.99,
+            0.02,
+            "yaw/pitch/roll for display only; the estimate is the quaternion in the CSV",
+            transform=ax.transAxes,
+            ha="right",
+            fontsize=7,
+            color="0.4",
+        )
+    ax.set_xlabel(f"time from the log's start (s; start = {rec.t[0]:.3f} s)")
     ax.set_title(f"{rec.name}: {filter_name} ({mode.upper()})")
     ax.legend(loc="upper left", fontsize=8, ncol=4)
     fig.tight_layout()

@@ -7,7 +7,11 @@ starting with ``#`` are comments and may carry ``# key=value`` metadata, e.g.
 =================  =======  ==========================================================
 column             unit     meaning
 =================  =======  ==========================================================
-``t``              s        sample time, strictly increasing (required)
+``t``              s        sample time, strictly increasing (required); written as
+                            seconds from the log's start, with the start's
+                            absolute time (the source's clock) in a
+                            ``# t_start_s=...`` line (files without one are read
+                            as they are)
 ``gx gy gz``       rad/s    angular rate, sensor frame (required)
 ``ax ay az``       m/s²     specific force, sensor frame (required)
 ``mx my mz``       µT       magnetic field, sensor frame (optional; empty cell = none)
@@ -71,8 +75,15 @@ def write_csv(
         Free text written as a leading comment line.
     movement : array_like of bool, shape (N,), optional
         The scored movement phase (written as a 0/1 ``movement`` column).
+
+    Notes
+    -----
+    ``t`` is written as seconds from its first value, which goes into a
+    ``# t_start_s=...`` line (the absolute start, in the source's clock).
     """
     t = np.asarray(t, dtype=np.float64)
+    t_start = float(t[0]) if t.size else 0.0
+    t = t - t_start
     cols = [t[:, None], np.asarray(gyr, dtype=np.float64), np.asarray(acc, dtype=np.float64)]
     names = list(REQUIRED)
     if movement is not None:
@@ -88,6 +99,7 @@ def write_csv(
                 fh.write(f"# {line}\n")
         if rate:
             fh.write(f"# rate_hz={rate:.17g}\n")  # round-trips the exact float
+        fh.write(f"# t_start_s={t_start:.17g}\n")
         w = csv.writer(fh)
         w.writerow(names)
         for row in data:
@@ -204,6 +216,11 @@ def read_csv(path) -> Recording:
             raise RecordingError(f"{path}: # rate_hz={meta['rate_hz']!r} is not a number") from None
     else:
         rate = rate_from_times(t, str(path))
+    if "t_start_s" in meta:
+        try:
+            float(meta["t_start_s"])
+        except ValueError:
+            raise RecordingError(f"{path}: # t_start_s={meta['t_start_s']!r} is not a number") from None
     rec = Recording(
         t=t,
         gyr=gyr,
