@@ -124,6 +124,15 @@ from gimbalkit.quat._frames import (
     nwu_to_ned_orientation,
     nwu_to_ned_vector,
 )
+from gimbalkit.quat._interop import (
+    ROS_RPY_SEQUENCE,
+    from_ros_rpy,
+    from_scipy,
+    from_xyzw,
+    to_ros_rpy,
+    to_scipy,
+    to_xyzw,
+)
 from gimbalkit.quat._scalar import (
     SLERP_NLERP_THRESHOLD,
     angle_between_s,
@@ -158,6 +167,13 @@ __all__ = [
     "from_euler",
     "to_euler",
     "GimbalLockWarning",
+    "from_xyzw",
+    "to_xyzw",
+    "from_scipy",
+    "to_scipy",
+    "from_ros_rpy",
+    "to_ros_rpy",
+    "ROS_RPY_SEQUENCE",
     "GIMBAL_LOCK_TOLERANCE",
     "rotate",
     "slerp",
