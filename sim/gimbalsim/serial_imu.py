@@ -429,6 +429,13 @@ class SerialIMUSimulator:
         last boot, by ``seq`` (for checking a receiver's clock mapping).
     clock : callable
         Host clock, seconds.
+    fast_forward : bool
+        Run on simulated time, as fast as the client reads: time moves on to the next
+        sample only once the pty has taken every byte queued (so the client's reading
+        paces the stream, bounded by the pty's buffer), and stands still while no client
+        has the port open. :attr:`clock` is that time; give it to the client
+        (``BridgeSource(port, clock=sim.clock)``) so both share one time line. Ten
+        seconds of motion then take as long as the client needs to read them.
     """
 
     def __init__(
@@ -448,8 +455,16 @@ class SerialIMUSimulator:
         clock_start_us: int = 0,
         link: str | None = None,
         record_truth: bool = False,
-        clock: Callable[[], float] = time.monotonic,
+        clock: Callable[[], float] | None = None,
+        fast_forward: bool = False,
     ) -> None:
+        self.fast_forward = bool(fast_forward)
+        if clock is None:
+            clock = FastForwardClock() if fast_forward else time.monotonic
+        elif fast_forward and not isinstance(clock, FastForwardClock):
+            raise ValueError("fast_forward runs on its own FastForwardClock; do not pass clock=")
+        #: The simulator's time source (a :class:`FastForwardClock` when fast-forwarding).
+        self.clock = clock
         if protocol not in ("bridge", "wit"):
             raise ValueError(f"protocol {protocol!r}: expected 'bridge' or 'wit'")
         self.protocol = protocol
@@ -936,6 +951,9 @@ class SerialIMUSimulator:
             wake = min(self._next_sample if now >= self._streaming_at else self._streaming_at, now + 0.01)
         if self.faults.burst_ms and self._out:
             wake = min(wake, self._next_burst)
+        if self.fast_forward:
+            self._fast_forward_to(wake, connected)
+            return
         timeout = max(0.0, wake - self._clock())
         if connected and self._master is not None:
             if self._out and not self.faults.burst_ms:
@@ -944,6 +962,45 @@ class SerialIMUSimulator:
                 select.select([self._master], [], [], timeout)
         else:
             self._stop.wait(min(timeout, 0.005))
+
+    def _fast_forward_to(self, wake: float, connected: bool) -> None:
+        """Fast-forward's sleep: jump to ``wake`` once the client took every byte."""
+        if not connected or self._master is None:
+            self._stop.wait(0.001)  # nobody reads: simulated time stands still
+            return
+        if self._out:
+            # The pty is full: wait (real time) until the client reads some of it.
+            select.select([self._master], [self._master], [], 0.05)
+            return
+        assert isinstance(self.clock, FastForwardClock)
+        self.clock.advance_to(wake)
+
+
+class FastForwardClock:
+    """Simulated time for a fast-forwarding twin: a callable returning seconds, moved on
+    only by :meth:`advance_to` (never backwards). Thread-safe for one writer.
+
+    Parameters
+    ----------
+    start : float
+        Initial time, s.
+    """
+
+    def __init__(self, start: float = 0.0) -> None:
+        self._t = float(start)
+
+    def __call__(self) -> float:
+        """Current simulated time, s."""
+        return self._t
+
+    def advance_to(self, t: float) -> None:
+        """Move time on to ``t`` (s); earlier times are ignored."""
+        if t > self._t:
+            self._t = float(t)
+
+    def sleep(self, seconds: float) -> None:
+        """A client's sleep: real time passes briefly (the twin advances the clock)."""
+        time.sleep(min(max(seconds, 0.0), 0.001))
 
 
 def _with_seq(frame, seq: int):
