@@ -79,6 +79,7 @@ nav:
       - Filters and accuracy: guides/filters.md
       - Devices: guides/devices.md
       - Simulators: guides/simulators.md
+      - Test with gimbalsim: guides/testing-with-gimbalsim.md
       - Drive a rig: guides/rig.md
       - Firmware: guides/firmware.md
       - Firmware wire protocol: guides/protocol.md

@@ -13,10 +13,15 @@ def test_the_status_legend_is_in_the_help(gimbalkit):
 
 
 def test_the_verdict_says_which_targets_were_met():
-    rep = {"pointing_error_rms_deg": 0.17, "pointing_error_p95_deg": 2.5, "rate_hz": 200.0, "servo_errors": 0}
+    rep = {
+        "pointing_error_rms_deg": 0.17,
+        "pointing_error_max_deg": 3.5,
+        "deadline_misses": 0,
+        "servo_errors": 0,
+    }
     rows = verdict(rep, 200.0)
     lines = verdict_lines(rows)
     assert lines[0] == "pointing RMS 0.17° (target ≤ 1°) ✓"
-    assert lines[1] == "pointing p95 2.50° (target ≤ 2°) ✗"
-    assert lines[2] == "loop rate achieved 100.0% (target ≥ 99%) ✓"
+    assert lines[1] == "pointing max 3.50° (target ≤ 3°) ✗"
+    assert lines[2] == "deadline misses 0 (target ≤ 0) ✓"
     assert lines[-1] == "verdict: 3 of 4 targets met ✗"

@@ -341,12 +341,13 @@ _SHOWN = (
 )
 
 
-#: The demo's documented targets (docs/guides/rig.md, "The demo"): report key, what it is,
-#: unit, comparison and bound. The README's figures meet them on an idle 2-core machine.
+#: The demo's documented bars (docs/guides/rig.md, "The demo": default scenario RMS ≤ 1°,
+#: max ≤ 3° after the first 2 s, no deadline misses, no servo errors): report key, what
+#: it is, unit, comparison and bound. A loaded host misses deadlines first.
 TARGETS = (
     ("pointing_error_rms_deg", "pointing RMS", "°", "<=", 1.0),
-    ("pointing_error_p95_deg", "pointing p95", "°", "<=", 2.0),
-    ("rate_fraction", "loop rate achieved", " of target", ">=", 0.99),
+    ("pointing_error_max_deg", "pointing max", "°", "<=", 3.0),
+    ("deadline_misses", "deadline misses", "", "<=", 0),
     ("servo_errors", "servo errors", "", "<=", 0),
 )
 

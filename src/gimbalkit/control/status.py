@@ -9,6 +9,7 @@ from __future__ import annotations
 import sys
 
 #: What each field of the status line means (one field per line).
+# --8<-- [start:legend]
 LEGEND = """\
 status line fields:
   t=S          seconds since the loop started
@@ -24,6 +25,7 @@ status line fields:
   imu_drop=N   IMU samples known lost (sequence gaps)
   crc=N        IMU frames rejected by their checksum
   HOLD(stale imu)  no IMU sample within the stale timeout: motion stopped, servos held"""
+# --8<-- [end:legend]
 
 
 def rest_word(at_rest: bool) -> str:
