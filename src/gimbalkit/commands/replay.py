@@ -263,8 +263,28 @@ def run(args) -> int:
     use_mag = not args.six_d and rec.mag is not None
     mode = "9d" if use_mag else "6d"
     bar = _Progress(len(rec), enabled=not args.no_progress and len(rec) >= PROGRESS_MIN_SAMPLES)
+    done = [0]
+
+    def progress(n: int) -> None:
+        done[0] = n
+        bar(n)
+
+    print(
+        f"replaying {args.file}: {len(rec)} samples at {rec.rate:g} Hz with {name} ({mode.upper()})",
+        file=sys.stderr,
+        flush=True,
+    )
     t0 = time.perf_counter()
-    q = estimate(filt, rec, use_mag, bar)
+    try:
+        q = estimate(filt, rec, use_mag, progress)
+    except KeyboardInterrupt:
+        bar.close()
+        print(
+            f"gimbalkit replay: interrupted after {done[0]} of {len(rec)} samples "
+            f"({time.perf_counter() - t0:.1f} s); nothing written",
+            file=sys.stderr,
+        )
+        return 130
     seconds = time.perf_counter() - t0
     bar.close()
 
