@@ -108,3 +108,12 @@ def test_numpy_reprs_do_not_leak_into_messages(tmp_path, gimbalkit):
 def test_an_unexpected_exception_is_a_bug_and_keeps_its_traceback():
     assert describe(RuntimeError("bug")) is None
     assert describe(KeyError("bug")) is None
+
+
+def test_run_on_a_witmotion_stream_with_a_serial_uri_says_use_wit(serial_twin, tmp_path, gimbalkit):
+    port = serial_twin("wit")
+    cfg = config_with(tmp_path, source=f"serial:{port}?info_timeout=0.5")
+    r = gimbalkit("run", "--config", str(cfg), "--duration", "1")
+    assert r.code == 1
+    no_traceback(r)
+    assert "no INFO frame" in r.err and "a WitMotion IMU needs wit:PORT" in r.err

@@ -67,6 +67,11 @@ def _device_fix(text: str, exc: BaseException) -> str:
             f"no I2C bus {i2c.group(1)} here: load the driver (sudo modprobe i2c-dev), enable I2C "
             "(raspi-config on a Raspberry Pi) and check the bus number with ls /dev/i2c-*"
         )
+    if "no INFO frame" in text:
+        return (
+            "the device sends no bridge frames: a WitMotion IMU needs wit:PORT, a bridge board "
+            "the right baud (gimbalkit record --source serial:PORT --duration 1 names the protocol it sees)"
+        )
     serial = re.search(r"(/dev/tty[A-Za-z]*\d*|/dev/serial/\S+|/dev/pts/\d+)", text)
     if serial or "serial port" in text:
         if permission:
