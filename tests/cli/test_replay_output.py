@@ -47,3 +47,17 @@ def test_replay_of_a_sine_at_90_dps_does_not_warn_saturated_and_plots_angles(tmp
     lines = est.read_text().splitlines()
     assert lines[0].startswith("# t_start_s=") and lines[1] == "t,qw,qx,qy,qz"
     assert float(lines[2].split(",")[0]) == 0.0
+
+
+def test_a_range_in_the_csv_is_used_by_the_saturation_check(tmp_path):
+    n = 600
+    t = np.arange(n) / 200.0
+    gyr = np.zeros((n, 3))
+    gyr[:, 0] = np.radians(100.0) * np.sin(2 * np.pi * t)  # reaches ±100 °/s
+    acc = np.tile([0.0, 0.0, 9.80665], (n, 1))
+    write_csv(tmp_path / "r.csv", t, gyr, acc, rate=200.0, ranges={"gyr": np.radians(2000.0)})
+    rec = read_csv(tmp_path / "r.csv")
+    assert not any("saturated" in w for w in rec.warnings)
+    write_csv(tmp_path / "s.csv", t, gyr, acc, rate=200.0, ranges={"gyr": np.radians(90.0)})
+    rec = read_csv(tmp_path / "s.csv")  # a ±90 °/s gyro: those peaks are clipped
+    assert any("gyr looks saturated" in w for w in rec.warnings)

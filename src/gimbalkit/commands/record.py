@@ -208,7 +208,7 @@ def _record(args, out, name, spec, source, exit_interrupted: int) -> int:
         if rec is not None:
             rec.close()
         elif rows:
-            _write_csv(out, rows, rate, args.source)
+            _write_csv(out, rows, rate, args.source, source.info.ranges)
     sys.stderr.write("\n")
     print(
         f"recorded {n} samples to {out} ({ended}, {time.monotonic() - t0:.1f} s); dropped "
@@ -217,7 +217,7 @@ def _record(args, out, name, spec, source, exit_interrupted: int) -> int:
     return exit_interrupted if ended == "interrupted" else 0
 
 
-def _write_csv(path, rows, rate, source) -> None:
+def _write_csv(path, rows, rate, source, ranges=None) -> None:
     import numpy as np
 
     from gimbalkit.logs.csv_log import write_csv
@@ -232,4 +232,6 @@ def _write_csv(path, rows, rate, source) -> None:
     est = None
     if rows[0][1] is not None:
         est = np.array([q for _, q in rows])
-    write_csv(path, t, gyr, acc, mag, est_quat=est, rate=rate, comment=f"gimbalkit record {source}")
+    write_csv(
+        path, t, gyr, acc, mag, est_quat=est, rate=rate, comment=f"gimbalkit record {source}", ranges=ranges
+    )

@@ -2,7 +2,9 @@
 
 Column layout (one header row naming the columns, comma separated, any order; lines
 starting with ``#`` are comments and may carry ``# key=value`` metadata, e.g.
-``# rate_hz=200``):
+``# rate_hz=200``, ``# t_start_s=...``, and the sensor's full-scale ranges
+``# gyr_range=34.9`` (rad/s) and ``# acc_range=156.9`` (m/s²), which the saturation check
+then uses):
 
 =================  =======  ==========================================================
 column             unit     meaning
@@ -42,6 +44,8 @@ MAG = ("mx", "my", "mz")
 REF = ("ref_qw", "ref_qx", "ref_qy", "ref_qz")
 EST = ("est_qw", "est_qx", "est_qy", "est_qz")
 MOVEMENT = ("movement",)
+#: Sensors whose full-scale range a ``# KEY_range=`` line may give (rad/s, m/s²).
+RANGES = ("gyr", "acc")
 
 
 def write_csv(
@@ -55,6 +59,7 @@ def write_csv(
     rate: float | None = None,
     comment: str = "",
     movement=None,
+    ranges: dict | None = None,
 ) -> None:
     """Write IMU arrays in the documented column layout.
 
@@ -75,6 +80,10 @@ def write_csv(
         Free text written as a leading comment line.
     movement : array_like of bool, shape (N,), optional
         The scored movement phase (written as a 0/1 ``movement`` column).
+    ranges : dict, optional
+        The sensor's full-scale ranges, ``{"gyr": rad/s, "acc": m/s²}`` (a source's
+        ``info.ranges``), written as ``# gyr_range=...`` / ``# acc_range=...`` so the
+        saturation check of a replay uses them.
 
     Notes
     -----
@@ -100,6 +109,10 @@ def write_csv(
         if rate:
             fh.write(f"# rate_hz={rate:.17g}\n")  # round-trips the exact float
         fh.write(f"# t_start_s={t_start:.17g}\n")
+        for key in RANGES:
+            value = (ranges or {}).get(key)
+            if value:
+                fh.write(f"# {key}_range={float(value):.17g}\n")
         w = csv.writer(fh)
         w.writerow(names)
         for row in data:
@@ -216,11 +229,13 @@ def read_csv(path) -> Recording:
             raise RecordingError(f"{path}: # rate_hz={meta['rate_hz']!r} is not a number") from None
     else:
         rate = rate_from_times(t, str(path))
-    if "t_start_s" in meta:
-        try:
-            float(meta["t_start_s"])
-        except ValueError:
-            raise RecordingError(f"{path}: # t_start_s={meta['t_start_s']!r} is not a number") from None
+    numbers = {}
+    for key in ("t_start_s", *(f"{k}_range" for k in RANGES)):
+        if key in meta:
+            try:
+                numbers[key] = float(meta[key])
+            except ValueError:
+                raise RecordingError(f"{path}: # {key}={meta[key]!r} is not a number") from None
     rec = Recording(
         t=t,
         gyr=gyr,
@@ -234,7 +249,7 @@ def read_csv(path) -> Recording:
         info=meta.get("info", ""),
         warnings=warn,
     )
-    return check_recording(rec)
+    return check_recording(rec, numbers.get("gyr_range"), numbers.get("acc_range"))
 
 
 def read_estimates(path) -> np.ndarray | None:
