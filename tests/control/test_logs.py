@@ -108,10 +108,11 @@ def test_csv_round_trip_and_layout(tmp_path):
     est = np.tile([0.0, 1, 0, 0], (n, 1))
     path = tmp_path / "log.csv"
     write_csv(path, t, gyr, acc, ref_quat=ref, est_quat=est, rate=100.0, comment="hello")
-    head = path.read_text().splitlines()[:3]
+    head = path.read_text().splitlines()[:4]
     assert head == [
         "# hello",
         "# rate_hz=100",
+        "# t_start_s=0",
         "t,gx,gy,gz,ax,ay,az,ref_qw,ref_qx,ref_qy,ref_qz,est_qw,est_qx,est_qy,est_qz",
     ]
     rec = read_csv(path)
