@@ -2,12 +2,18 @@
 
 Column layout (one header row naming the columns, comma separated, any order; lines
 starting with ``#`` are comments and may carry ``# key=value`` metadata, e.g.
-``# rate_hz=200``):
+``# rate_hz=200``, ``# t_start_s=...``, and the sensor's full-scale ranges
+``# gyr_range=34.9`` (rad/s) and ``# acc_range=156.9`` (m/s²), which the saturation check
+then uses):
 
 =================  =======  ==========================================================
 column             unit     meaning
 =================  =======  ==========================================================
-``t``              s        sample time, strictly increasing (required)
+``t``              s        sample time, strictly increasing (required); written as
+                            seconds from the log's start, with the start's
+                            absolute time (the source's clock) in a
+                            ``# t_start_s=...`` line (files without one are read
+                            as they are)
 ``gx gy gz``       rad/s    angular rate, sensor frame (required)
 ``ax ay az``       m/s²     specific force, sensor frame (required)
 ``mx my mz``       µT       magnetic field, sensor frame (optional; empty cell = none)
@@ -38,6 +44,8 @@ MAG = ("mx", "my", "mz")
 REF = ("ref_qw", "ref_qx", "ref_qy", "ref_qz")
 EST = ("est_qw", "est_qx", "est_qy", "est_qz")
 MOVEMENT = ("movement",)
+#: Sensors whose full-scale range a ``# KEY_range=`` line may give (rad/s, m/s²).
+RANGES = ("gyr", "acc")
 
 
 def write_csv(
@@ -51,6 +59,7 @@ def write_csv(
     rate: float | None = None,
     comment: str = "",
     movement=None,
+    ranges: dict | None = None,
 ) -> None:
     """Write IMU arrays in the documented column layout.
 
@@ -71,8 +80,19 @@ def write_csv(
         Free text written as a leading comment line.
     movement : array_like of bool, shape (N,), optional
         The scored movement phase (written as a 0/1 ``movement`` column).
+    ranges : dict, optional
+        The sensor's full-scale ranges, ``{"gyr": rad/s, "acc": m/s²}`` (a source's
+        ``info.ranges``), written as ``# gyr_range=...`` / ``# acc_range=...`` so the
+        saturation check of a replay uses them.
+
+    Notes
+    -----
+    ``t`` is written as seconds from its first value, which goes into a
+    ``# t_start_s=...`` line (the absolute start, in the source's clock).
     """
     t = np.asarray(t, dtype=np.float64)
+    t_start = float(t[0]) if t.size else 0.0
+    t = t - t_start
     cols = [t[:, None], np.asarray(gyr, dtype=np.float64), np.asarray(acc, dtype=np.float64)]
     names = list(REQUIRED)
     if movement is not None:
@@ -88,6 +108,11 @@ def write_csv(
                 fh.write(f"# {line}\n")
         if rate:
             fh.write(f"# rate_hz={rate:.17g}\n")  # round-trips the exact float
+        fh.write(f"# t_start_s={t_start:.17g}\n")
+        for key in RANGES:
+            value = (ranges or {}).get(key)
+            if value:
+                fh.write(f"# {key}_range={float(value):.17g}\n")
         w = csv.writer(fh)
         w.writerow(names)
         for row in data:
@@ -194,7 +219,7 @@ def read_csv(path) -> Recording:
         bad = np.flatnonzero(~np.isin(m, (0.0, 1.0)))
         if bad.size:
             raise RecordingError(
-                f"{path}: column 'movement' must be 0 or 1; data row {bad[0] + 1} holds {m[bad[0]]!r}"
+                f"{path}: column 'movement' must be 0 or 1; data row {bad[0] + 1} holds {float(m[bad[0]])!r}"
             )
         movement = m == 1.0
     if "rate_hz" in meta:
@@ -204,6 +229,13 @@ def read_csv(path) -> Recording:
             raise RecordingError(f"{path}: # rate_hz={meta['rate_hz']!r} is not a number") from None
     else:
         rate = rate_from_times(t, str(path))
+    numbers = {}
+    for key in ("t_start_s", *(f"{k}_range" for k in RANGES)):
+        if key in meta:
+            try:
+                numbers[key] = float(meta[key])
+            except ValueError:
+                raise RecordingError(f"{path}: # {key}={meta[key]!r} is not a number") from None
     rec = Recording(
         t=t,
         gyr=gyr,
@@ -217,7 +249,7 @@ def read_csv(path) -> Recording:
         info=meta.get("info", ""),
         warnings=warn,
     )
-    return check_recording(rec)
+    return check_recording(rec, numbers.get("gyr_range"), numbers.get("acc_range"))
 
 
 def read_estimates(path) -> np.ndarray | None:
