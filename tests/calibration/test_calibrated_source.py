@@ -159,7 +159,10 @@ def test_replay_recalibrates_a_calibrated_log(tmp_path, capsys):
         assert (
             main(["replay", str(log), "--calibration", str(tmp_path / "second.toml"), "--out", str(out)]) == 0
         )
-        outs.append(np.loadtxt(out, delimiter=",", skiprows=1))
+        rows = [line for line in out.read_text().splitlines() if not line.startswith("#")][
+            1:
+        ]  # past the header
+        outs.append(np.loadtxt(rows, delimiter=","))
     err = capsys.readouterr().err
     assert "undone first" in err and "calibrated with" in err
     np.testing.assert_allclose(outs[0], outs[1], atol=2e-6)
