@@ -21,4 +21,20 @@ bool gk_initial_orientation(const double acc[3], const double *mag, GkQuaternion
 bool gk_classic_accept(GkQuaternion *q, bool *initialised, const double gyr[3],
                        const double acc[3], const double *mag);
 
+/* The timing rules of gimbalkit/filters/base.py for a step dt >= 0 (the caller refuses
+ * negative and non-finite ones): returns the step to take and sets *predict. A gap
+ * (dt > max_dt) is one nominal period dt_nominal; a duplicate time (dt == 0) is the
+ * correction alone (*predict false) over dt_nominal. */
+static inline double gk_classic_timing(double dt, double dt_nominal, double max_dt, bool *predict)
+{
+    *predict = true;
+    if (dt > max_dt)
+        return dt_nominal;
+    if (dt == 0.0) {
+        *predict = false;
+        return dt_nominal;
+    }
+    return dt;
+}
+
 #endif /* GK_CLASSIC_H */

@@ -19,7 +19,7 @@ void gk_complementary_reset(GkComplementary *f)
 
 GK_CLONES_VEX
 void gk_complementary_update(GkComplementary *f, const double gyr[3], const double acc[3],
-                             const double *mag, double dt)
+                             const double *mag, double dt, bool predict)
 {
     if (!gk_classic_accept(&f->q, &f->initialised, gyr, acc, mag))
         return;
@@ -32,12 +32,15 @@ void gk_complementary_update(GkComplementary *f, const double gyr[3], const doub
     }
     const double ka = f->k_acc, km = f->k_mag;
     const double ax = acc[0], ay = acc[1], az = acc[2];
-    /* 1. prediction q * exp(omega dt / 2), not renormalised until the end. */
-    const double rx = gyr[0] * dt, ry = gyr[1] * dt, rz = gyr[2] * dt;
-    const double theta = sqrt(rx * rx + ry * ry + rz * rz);
-    const double k = theta > 0.0 ? sin(0.5 * theta) / theta : 0.5;
-    const double c = cos(0.5 * theta);
-    GkQuaternion q = gk_quat_multiply(f->q, (GkQuaternion){c, rx * k, ry * k, rz * k});
+    GkQuaternion q = f->q;
+    if (predict) { /* skipped at a duplicate time: the corrections alone */
+        /* 1. prediction q * exp(omega dt / 2), not renormalised until the end. */
+        const double rx = gyr[0] * dt, ry = gyr[1] * dt, rz = gyr[2] * dt;
+        const double theta = sqrt(rx * rx + ry * ry + rz * rz);
+        const double k = theta > 0.0 ? sin(0.5 * theta) / theta : 0.5;
+        const double c = cos(0.5 * theta);
+        q = gk_quat_multiply(q, (GkQuaternion){c, rx * k, ry * k, rz * k});
+    }
     const double na = sqrt(ax * ax + ay * ay + az * az);
     const double err = fabs(na - p->gravity) / p->gravity;
     double ka_eff;

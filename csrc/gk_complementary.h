@@ -26,8 +26,10 @@ typedef struct {
 
 void gk_complementary_init(GkComplementary *f, const GkComplementarySettings *settings);
 void gk_complementary_reset(GkComplementary *f);
-/* One sample: gyr rad/s, acc m/s^2, mag uT or NULL (6D), dt s. */
+/* One sample: gyr rad/s, acc m/s^2, mag uT or NULL (6D), dt s in (0, max_dt]; predict
+ * false at a duplicate time (dt then the nominal period): the correction alone. The
+ * caller applies the timing rules of gimbalkit/filters/base.py (gk_classic_timing). */
 void gk_complementary_update(GkComplementary *f, const double gyr[3], const double acc[3],
-                             const double *mag, double dt);
+                             const double *mag, double dt, bool predict);
 
 #endif /* GK_COMPLEMENTARY_H */

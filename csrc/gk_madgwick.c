@@ -49,7 +49,7 @@ static GkQuaternion gradient(GkQuaternion q, double ax, double ay, double az, bo
 
 GK_CLONES_VEX
 void gk_madgwick_update(GkMadgwick *f, const double gyr[3], const double acc[3],
-                        const double *mag, double dt)
+                        const double *mag, double dt, bool predict)
 {
     if (!gk_classic_accept(&f->q, &f->initialised, gyr, acc, mag))
         return;
@@ -58,10 +58,13 @@ void gk_madgwick_update(GkMadgwick *f, const double gyr[3], const double acc[3],
     const double gx = gyr[0], gy = gyr[1], gz = gyr[2];
     double ax = acc[0], ay = acc[1], az = acc[2];
     /* q_dot from the gyroscope, 1/2 q * (0, omega) (report eq. 12). */
-    double dw = 0.5 * (-x * gx - y * gy - z * gz);
-    double dx = 0.5 * (w * gx + y * gz - z * gy);
-    double dy = 0.5 * (w * gy - x * gz + z * gx);
-    double dz = 0.5 * (w * gz + x * gy - y * gx);
+    double dw = 0.0, dx = 0.0, dy = 0.0, dz = 0.0; /* duplicate time: the gradient step alone */
+    if (predict) {
+        dw = 0.5 * (-x * gx - y * gy - z * gz);
+        dx = 0.5 * (w * gx + y * gz - z * gy);
+        dy = 0.5 * (w * gy - x * gz + z * gx);
+        dz = 0.5 * (w * gz + x * gy - y * gx);
+    }
     const double na = sqrt(ax * ax + ay * ay + az * az);
     if (na > 0.0) {
         ax = ax / na, ay = ay / na, az = az / na;

@@ -26,14 +26,15 @@ static inline double clip(double v, double c)
 
 GK_CLONES_VEX
 void gk_mahony_update(GkMahony *f, const double gyr[3], const double acc[3], const double *mag,
-                      double dt)
+                      double dt, bool predict)
 {
     if (!gk_classic_accept(&f->q, &f->initialised, gyr, acc, mag))
         return;
     const GkMahonySettings *p = &f->settings;
     const double w = f->q.w, x = f->q.x, y = f->q.y, z = f->q.z;
     double bx = f->bias.x, by = f->bias.y, bz = f->bias.z;
-    double gx = gyr[0], gy = gyr[1], gz = gyr[2];
+    /* duplicate time: the correction alone (no gyro, no bias) */
+    double gx = predict ? gyr[0] : 0.0, gy = predict ? gyr[1] : 0.0, gz = predict ? gyr[2] : 0.0;
     double ax = acc[0], ay = acc[1], az = acc[2];
     double ex = 0.0, ey = 0.0, ez = 0.0;
     const double na = sqrt(ax * ax + ay * ay + az * az);
@@ -73,8 +74,10 @@ void gk_mahony_update(GkMahony *f, const double gyr[3], const double acc[3], con
         gy += p->k_p * ey;
         gz += p->k_p * ez;
     }
-    gx -= bx;
-    gy -= by;
-    gz -= bz;
+    if (predict) {
+        gx -= bx;
+        gy -= by;
+        gz -= bz;
+    }
     f->q = gk_quat_integrate(f->q, gx, gy, gz, dt);
 }

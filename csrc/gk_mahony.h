@@ -23,8 +23,10 @@ typedef struct {
 
 void gk_mahony_init(GkMahony *f, const GkMahonySettings *settings);
 void gk_mahony_reset(GkMahony *f);
-/* One sample: gyr rad/s, acc m/s^2, mag uT or NULL (6D), dt s. */
+/* One sample: gyr rad/s, acc m/s^2, mag uT or NULL (6D), dt s in (0, max_dt]; predict
+ * false at a duplicate time (dt then the nominal period): the correction alone. The
+ * caller applies the timing rules of gimbalkit/filters/base.py (gk_classic_timing). */
 void gk_mahony_update(GkMahony *f, const double gyr[3], const double acc[3], const double *mag,
-                      double dt);
+                      double dt, bool predict);
 
 #endif /* GK_MAHONY_H */

@@ -6,6 +6,15 @@
 #include <string.h>
 
 #define GK_PI 3.141592653589793
+/* robust.py DT_TOLERANCE and WARP_MAX. */
+#define GK_DT_TOLERANCE 1e-6
+#define GK_WARP_MAX 1.0
+
+#if defined(__GNUC__)
+#define GK_UNLIKELY(x) __builtin_expect(!!(x), 0)
+#else
+#define GK_UNLIKELY(x) (x)
+#endif
 
 void gk_robust_settings_from_array(GkRobustSettings *s, const double *v)
 {
@@ -17,16 +26,39 @@ void gk_robust_settings_from_array(GkRobustSettings *s, const double *v)
 
 /* Butterworth 2nd order with cutoff sqrt(2) / (2 pi tau): analogue poles (-1 +- j)/tau,
  * an exp(-t/tau) envelope; bilinear transform pre-warped at the cutoff. */
-static void lowpass_init(GkLowPass *lp, double tau, double dt)
+static void lowpass_coefficients(GkLowPass *lp, double tau, double dt)
 {
     const double fc = sqrt(2.0) / (2.0 * GK_PI * tau);
-    const double k = tan(GK_PI * fc * dt);
+    const double x = GK_PI * fc * dt; /* pre-warped frequency, at most GK_WARP_MAX */
+    const double k = tan(x < GK_WARP_MAX ? x : GK_WARP_MAX);
     const double norm = 1.0 / (1.0 + sqrt(2.0) * k + k * k);
     lp->b0 = k * k * norm;
     lp->b1 = 2.0 * lp->b0;
     lp->b2 = lp->b0;
     lp->a1 = 2.0 * (k * k - 1.0) * norm;
     lp->a2 = (1.0 - sqrt(2.0) * k + k * k) * norm;
+}
+
+/* New coefficients for step dt on n channels, the state shifted by the change of its
+ * steady-state factors (1 - b0, b2 - a2) times the last output, so that a settled
+ * filter stays settled (robust.py _LowPass.retune). */
+static void lowpass_retune(GkLowPass *lp, double tau, double dt, int n)
+{
+    const double b0 = lp->b0, b2 = lp->b2, a2 = lp->a2;
+    lowpass_coefficients(lp, tau, dt);
+    if (lp->ready) {
+        const double d1 = b0 - lp->b0;
+        const double d2 = (lp->b2 - lp->a2) - (b2 - a2);
+        for (int i = 0; i < n; i++) {
+            lp->s1[i] += d1 * lp->y[i];
+            lp->s2[i] += d2 * lp->y[i];
+        }
+    }
+}
+
+static void lowpass_init(GkLowPass *lp, double tau, double dt)
+{
+    lowpass_coefficients(lp, tau, dt);
     memset(lp->s1, 0, sizeof lp->s1);
     memset(lp->s2, 0, sizeof lp->s2);
     memset(lp->y, 0, sizeof lp->y);
@@ -163,11 +195,12 @@ static void symmetrise(double P[9])
 
 /* ---------------------------------------------------------------- state */
 
-void gk_robust_init(GkRobust *f, const GkRobustSettings *settings, double dt)
+void gk_robust_init(GkRobust *f, const GkRobustSettings *settings, double dt, double max_dt)
 {
     memset(f, 0, sizeof(*f));
     f->settings = *settings;
     f->dt = dt;
+    f->max_dt = max_dt;
     const GkRobustSettings *p = &f->settings;
     f->rest_th_gyr2 = pow(p->rest_th_gyr, 2.0);
     f->rest_th_acc2 = pow(p->rest_th_acc, 2.0);
@@ -185,6 +218,8 @@ void gk_robust_reset(GkRobust *f)
     const GkRobustSettings *p = &f->settings;
     const double dt = f->dt;
     f->initialised = false;
+    f->dt_c = dt;
+    f->magcur_dt = dt;
     f->qg = GK_QUAT_IDENTITY;
     f->qa = GK_QUAT_IDENTITY;
     lowpass_init(&f->acc_lp, p->tau_acc, dt);
@@ -322,7 +357,7 @@ static void clip_bias(GkRobust *f)
  * spread stayed small for mag_hard_iron_min_time. Returns whether the compensated field
  * passes the norm and dip tests, and that field in E' in *e (unchanged otherwise). */
 static bool hard_iron_step(GkRobust *f, GkQuaternion q6, double mx, double my, double mz, GkVector *e,
-                           double dt)
+                           double dt, double adv)
 {
     const GkRobustSettings *p = &f->settings;
     const double n = f->mag_ref_norm, dip = f->mag_ref_dip;
@@ -345,7 +380,7 @@ static bool hard_iron_step(GkRobust *f, GkQuaternion q6, double mx, double my, d
     const double dx = hx - h[0], dy = hy - h[1], dz = hz - h[2];
     const double kv = gain(&f->k_hard_iron_spread, dt, p->mag_hard_iron_spread_tau);
     f->hi_var += kv * (dx * dx + dy * dy + dz * dz - f->hi_var);
-    f->hi_time += dt;
+    f->hi_time += adv;
     if (f->hi_time < p->mag_hard_iron_min_time || f->hi_var > pow(p->mag_hard_iron_th * n, 2.0))
         return false;
     const GkVector c = gk_quat_rotate(q6, (GkVector){mx - h[0], my - h[1], mz - h[2]});
@@ -390,8 +425,9 @@ static inline double dip_angle(GkRobust *f, double z, double h)
     return d;
 }
 
+/* dt: the step the gains are for; adv: the time the timers see (robust.py, class Notes). */
 static void mag_step(GkRobust *f, GkQuaternion q6, double mx, double my, double mz, double gx, double gy,
-                     double gz, double dt)
+                     double gz, double dt, double adv)
 {
     const GkRobustSettings *p = &f->settings;
     GkVector e = gk_quat_rotate(q6, (GkVector){mx, my, mz});
@@ -399,6 +435,10 @@ static void mag_step(GkRobust *f, GkQuaternion q6, double mx, double my, double 
     if (norm < 1e-9)
         return;
     f->has_mag = true;
+    if (dt != f->magcur_dt) {
+        f->magcur_dt = dt;
+        lowpass_retune(&f->magcur_lp, p->mag_current_tau, dt, 2);
+    }
     const double dip = dip_angle(f, e.z, sqrt(e.x * e.x + e.y * e.y));
     const double x[2] = {norm, dip};
     const double *cur = lowpass_step(&f->magcur_lp, x, 2);
@@ -411,7 +451,7 @@ static void mag_step(GkRobust *f, GkQuaternion q6, double mx, double my, double 
                       && fabs(cd - f->mag_ref_dip) < p->mag_dip_th;
     /* Hysteresis: after a disturbance the field must match for mag_min_match_time. */
     if (undisturbed) {
-        f->mag_match_time += dt;
+        f->mag_match_time += adv;
         undisturbed = f->mag_match_time >= p->mag_min_match_time || !f->mag_was_disturbed;
     } else {
         f->mag_match_time = 0.0;
@@ -424,9 +464,9 @@ static void mag_step(GkRobust *f, GkQuaternion q6, double mx, double my, double 
         const double k = gain(&f->k_mag_ref, dt, p->mag_ref_tau);
         f->mag_ref_norm += k * (cn - f->mag_ref_norm);
         f->mag_ref_dip += k * (cd - f->mag_ref_dip);
-        f->mag_reject_time = py_max(0.0, f->mag_reject_time - p->mag_rejection_factor * dt);
+        f->mag_reject_time = py_max(0.0, f->mag_reject_time - p->mag_rejection_factor * adv);
     } else {
-        f->mag_reject_time += dt;
+        f->mag_reject_time += adv;
     }
     /* Candidate for a new reference: a self-consistent field held while moving. */
     if (!undisturbed) {
@@ -436,7 +476,7 @@ static void mag_step(GkRobust *f, GkQuaternion q6, double mx, double my, double 
             f->mag_cand_norm += k * (cn - f->mag_cand_norm);
             f->mag_cand_dip += k * (cd - f->mag_cand_dip);
             if (!f->mag_ref_valid || gx * gx + gy * gy + gz * gz >= f->mag_new_min_gyr2)
-                f->mag_cand_time += dt;
+                f->mag_cand_time += adv;
             const double need = f->mag_ref_valid ? p->mag_new_time : p->mag_new_first_time;
             if (f->mag_cand_time >= need) {
                 f->mag_ref_norm = f->mag_cand_norm;
@@ -459,9 +499,9 @@ static void mag_step(GkRobust *f, GkQuaternion q6, double mx, double my, double 
     if (undisturbed || !f->mag_ref_valid) {
         f->hi_active = false;
     } else {
-        compensated = hard_iron_step(f, q6, mx, my, mz, &e, dt);
+        compensated = hard_iron_step(f, q6, mx, my, mz, &e, dt, adv);
         if (compensated)
-            f->mag_reject_time = py_max(0.0, f->mag_reject_time - p->mag_rejection_factor * dt);
+            f->mag_reject_time = py_max(0.0, f->mag_reject_time - p->mag_rejection_factor * adv);
     }
 
     /* Heading correction: delta* = atan2(m_E,x, m_E,y) puts the field on North (+y). */
@@ -501,7 +541,7 @@ static void set_q9(GkRobust *f, GkQuaternion q6)
 }
 
 /* Tilt from the first accelerometer sample, heading from the first field sample. */
-static void initialise(GkRobust *f, double ax, double ay, double az, const double *mag)
+static void initialise(GkRobust *f, double ax, double ay, double az, const double *mag, double adv)
 {
     const double an = sqrt(ax * ax + ay * ay + az * az);
     if (an < 1e-9)
@@ -526,14 +566,17 @@ static void initialise(GkRobust *f, double ax, double ay, double az, const doubl
     lowpass_step(&f->rb_lp, r, 8);
     f->initialised = true;
     if (mag)
-        mag_step(f, f->q6, mag[0], mag[1], mag[2], 0.0, 0.0, 0.0, f->dt);
+        mag_step(f, f->q6, mag[0], mag[1], mag[2], 0.0, 0.0, 0.0, f->dt_c, adv);
     set_q9(f, f->q6);
 }
 
 /* A sample up to its 6D estimate f->q6. Returns whether the rest (finish: the
- * magnetometer step, with *mag, and q9) follows; *mag becomes NULL for a NaN field. */
+ * magnetometer step, with *mag, and q9) follows; *mag becomes NULL for a NaN field.
+ * dt >= 0 (the caller refuses negative and NaN steps); the step the finish takes is
+ * *dt_gain (the gains) with *advp (the timers), by the timing rules of the class Notes
+ * in robust.py. */
 static GK_ALWAYS_INLINE bool update6(GkRobust *f, const double gyr[3], const double acc[3],
-                                     const double **magp, double dt)
+                                     const double **magp, double dt, double *dt_gain, double *advp)
 {
     const double *mag = *magp;
     const double gx = gyr[0], gy = gyr[1], gz = gyr[2];
@@ -541,11 +584,33 @@ static GK_ALWAYS_INLINE bool update6(GkRobust *f, const double gyr[3], const dou
     /* A NaN anywhere in gyr/acc skips the sample: state kept. */
     if (isnan(gx) || isnan(gy) || isnan(gz) || isnan(ax) || isnan(ay) || isnan(az))
         return false;
-    if (!(dt > 0.0))
-        return false;
     const GkRobustSettings *p = &f->settings;
     if (mag && (isnan(mag[0]) || isnan(mag[1]) || isnan(mag[2])))
         *magp = mag = NULL;
+
+    /* Timing: ds the step taken, adv the time the timers see, dt grows the bias variance. */
+    double ds = dt, adv = dt;
+    bool predict = true;
+    if (GK_UNLIKELY(dt > f->max_dt)) { /* a gap: one nominal period; rest and the window restart */
+        ds = adv = f->dt;
+        f->rest_time = 0.0;
+        f->win_t = 0.0;
+        f->win_w2 = 0.0;
+        memset(f->win, 0, sizeof f->win);
+    } else if (GK_UNLIKELY(dt == 0.0)) { /* a duplicate time: the corrections alone */
+        ds = f->dt;
+        adv = 0.0;
+        predict = false;
+    }
+    double dc = f->dt_c;
+    if (GK_UNLIKELY(ds != dc) && fabs(ds - dc) > GK_DT_TOLERANCE * dc) {
+        f->dt_c = dc = ds;
+        lowpass_retune(&f->acc_lp, p->tau_acc, ds, 3);
+        lowpass_retune(&f->rb_lp, p->tau_acc, ds, 8);
+        lowpass_retune(&f->rest_lp, p->rest_tau, ds, 6);
+    }
+    *dt_gain = dc;
+    *advp = adv;
 
     /* Rest detection and the bias measurement at rest. */
     const double ga[6] = {gx, gy, gz, ax, ay, az};
@@ -555,13 +620,13 @@ static GK_ALWAYS_INLINE bool update6(GkRobust *f, const double gyr[3], const dou
     if (dgx * dgx + dgy * dgy + dgz * dgz < f->rest_th_gyr2
         && dax * dax + day * day + daz * daz < f->rest_th_acc2
         && glp[0] * glp[0] + glp[1] * glp[1] + glp[2] * glp[2] < f->rest_th_gyr_abs2)
-        f->rest_time += dt;
+        f->rest_time += adv;
     else
         f->rest_time = 0.0;
     f->at_rest = f->rest_time >= p->rest_min_time;
 
     if (!f->initialised) {
-        initialise(f, ax, ay, az, mag);
+        initialise(f, ax, ay, az, mag, adv);
         return false;
     }
 
@@ -570,10 +635,10 @@ static GK_ALWAYS_INLINE bool update6(GkRobust *f, const double gyr[3], const dou
     const double wx = gx - b[0], wy = gy - b[1], wz = gz - b[2];
     const double wn2 = wx * wx + wy * wy + wz * wz;
     GkQuaternion qg = f->qg;
-    if (wn2 > 1e-24) { /* |omega - b| > 1e-12 rad/s */
+    if (predict && wn2 > 1e-24) { /* |omega - b| > 1e-12 rad/s */
         double sinc, c;
-        gk_sinc_cos_sq(0.25 * dt * dt * wn2, &sinc, &c); /* of half = |omega - b| dt / 2 */
-        const double s = 0.5 * dt * sinc;                 /* sin(half) / |omega - b| */
+        gk_sinc_cos_sq(0.25 * ds * ds * wn2, &sinc, &c); /* of half = |omega - b| dt / 2 */
+        const double s = 0.5 * ds * sinc;                 /* sin(half) / |omega - b| */
         qg = gk_quat_renormalise(qmul(qg.w, qg.x, qg.y, qg.z, c, s * wx, s * wy, s * wz));
         f->qg = qg;
     }
@@ -613,9 +678,9 @@ static GK_ALWAYS_INLINE bool update6(GkRobust *f, const double gyr[3], const dou
      * steady drift q_a q_g lags by tau_acc times the correction rate c; its average over
      * tau_lead, times tau_acc, leads the output (not fed back into the filter state). */
     const GkQuaternion q6f = gk_quat_multiply(qa, qg);
-    const double kl = gain(&f->k_lead, dt, p->tau_lead);
-    f->lead_x += kl * (cx / dt - f->lead_x);
-    f->lead_y += kl * (cy / dt - f->lead_y);
+    const double kl = gain(&f->k_lead, dc, p->tau_lead);
+    f->lead_x += kl * (cx / ds - f->lead_x);
+    f->lead_y += kl * (cy / ds - f->lead_y);
     const double lx = f->lead_x * p->tau_acc, ly = f->lead_y * p->tau_acc;
     const double ln2 = lx * lx + ly * ly;
     GkQuaternion q6 = q6f;
@@ -663,11 +728,11 @@ static GK_ALWAYS_INLINE bool update6(GkRobust *f, const double gyr[3], const dou
         /* Window means of y = LP(R b) - c and of LP(R), one update per bias_window. */
         double *win = f->win;
         for (int i = 0; i < 6; i++)
-            win[i] += lp[i] * dt;
-        win[6] += lp[6] * dt - cx;
-        win[7] += lp[7] * dt - cy;
-        f->win_w2 += (gx * gx + gy * gy + gz * gz) * dt;
-        f->win_t += dt;
+            win[i] += lp[i] * adv;
+        win[6] += lp[6] * adv - cx;
+        win[7] += lp[7] * adv - cy;
+        f->win_w2 += (gx * gx + gy * gy + gz * gz) * adv;
+        f->win_t += adv;
         if (f->win_t >= p->bias_window) {
             const double it = 1.0 / f->win_t;
             const double r = f->bias_sigma_motion2 + f->bias_rate_noise2 * f->win_w2 * it;
@@ -687,10 +752,10 @@ static GK_ALWAYS_INLINE bool update6(GkRobust *f, const double gyr[3], const dou
  * q9, none of which update6 touches, and q6 only as given: so it may run after the next
  * sample's update6 with the same results (gk_robust_update_deferred). */
 static GK_ALWAYS_INLINE void finish(GkRobust *f, GkQuaternion q6, const double *mag, const double gyr[3],
-                                    double dt)
+                                    double dt, double adv)
 {
     if (mag)
-        mag_step(f, q6, mag[0], mag[1], mag[2], gyr[0], gyr[1], gyr[2], dt);
+        mag_step(f, q6, mag[0], mag[1], mag[2], gyr[0], gyr[1], gyr[2], dt, adv);
     set_q9(f, q6);
 }
 
@@ -698,15 +763,16 @@ GK_CLONES_VEX
 void gk_robust_update(GkRobust *f, const double gyr[3], const double acc[3], const double *mag,
                       double dt)
 {
-    if (update6(f, gyr, acc, &mag, dt))
-        finish(f, f->q6, mag, gyr, dt);
+    double dg, adv;
+    if (update6(f, gyr, acc, &mag, dt, &dg, &adv))
+        finish(f, f->q6, mag, gyr, dg, adv);
 }
 
 /* Completes the deferred sample d: its orientation in *q, its 6D estimate in *q6. */
 static GK_ALWAYS_INLINE void finish_deferred(GkRobust *f, GkRobustDeferred *d, GkQuaternion *q,
                                              GkQuaternion *q6)
 {
-    finish(f, d->q6, d->has_mag ? d->mag : NULL, d->gyr, d->dt);
+    finish(f, d->q6, d->has_mag ? d->mag : NULL, d->gyr, d->dt, d->adv);
     *q = f->has_mag ? f->q9 : d->q6;
     *q6 = d->q6;
     d->pending = false;
@@ -716,7 +782,8 @@ GK_CLONES_VEX
 bool gk_robust_update_deferred(GkRobust *f, GkRobustDeferred *d, const double gyr[3], const double acc[3],
                                const double *mag, double dt, GkQuaternion *q, GkQuaternion *q6)
 {
-    const bool more = update6(f, gyr, acc, &mag, dt);
+    double dg = 0.0, adv = 0.0;
+    const bool more = update6(f, gyr, acc, &mag, dt, &dg, &adv);
     const bool done = d->pending;
     if (done)
         finish_deferred(f, d, q, q6);
@@ -728,7 +795,8 @@ bool gk_robust_update_deferred(GkRobust *f, GkRobustDeferred *d, const double gy
             d->gyr[k] = gyr[k];
             d->mag[k] = mag ? mag[k] : 0.0;
         }
-        d->dt = dt;
+        d->dt = dg;
+        d->adv = adv;
     }
     return done;
 }

@@ -70,7 +70,10 @@ typedef struct {
 
 typedef struct {
     GkRobustSettings settings;
-    double dt; /* nominal step the coefficients were derived for, s */
+    double dt;        /* nominal step, s (1 / rate) */
+    double max_dt;    /* longer steps are gaps, s */
+    double dt_c;      /* step the low-pass coefficients and gains are derived for, s */
+    double magcur_dt; /* the same for the field low-pass (stepped in the magnetometer part) */
     /* squares of thresholds, computed once as the reference's `x ** 2` */
     double rest_th_gyr2, rest_th_acc2, rest_th_gyr_abs2, bias_sigma_init2, bias_sigma_rest2,
         bias_sigma_motion2, bias_rate_noise2, mag_new_min_gyr2;
@@ -110,10 +113,12 @@ typedef struct {
     double dip_anchor, dip_anchor_cos, dip_anchor_sin; /* rad; see dip_angle */
 } GkRobust;
 
-void gk_robust_init(GkRobust *f, const GkRobustSettings *settings, double dt);
+/* dt: the nominal step 1/rate, s; max_dt: longer steps are gaps, s (robust.py, class Notes). */
+void gk_robust_init(GkRobust *f, const GkRobustSettings *settings, double dt, double max_dt);
 void gk_robust_reset(GkRobust *f);
-/* One sample: gyr rad/s, acc m/s^2, mag uT or NULL (6D), dt s. A sample with NaN in
- * gyr or acc, or dt <= 0, is skipped; a NaN field is treated as absent. */
+/* One sample: gyr rad/s, acc m/s^2, mag uT or NULL (6D), dt s >= 0 and not NaN (the
+ * caller refuses others): 0 is a duplicate time, beyond max_dt a gap (robust.py, class
+ * Notes). A sample with NaN in gyr or acc is skipped; a NaN field is treated as absent. */
 void gk_robust_update(GkRobust *f, const double gyr[3], const double acc[3], const double *mag,
                       double dt);
 /* A sample whose magnetometer step (and q9) is deferred until after the next sample's
@@ -129,7 +134,7 @@ typedef struct {
     bool pending;
     bool has_mag;
     GkQuaternion q6;
-    double gyr[3], mag[3], dt;
+    double gyr[3], mag[3], dt, adv; /* dt: the step of its gains, adv: of its timers */
 } GkRobustDeferred;
 bool gk_robust_update_deferred(GkRobust *f, GkRobustDeferred *d, const double gyr[3], const double acc[3],
                                const double *mag, double dt, GkQuaternion *q, GkQuaternion *q6);

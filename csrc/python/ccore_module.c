@@ -19,6 +19,7 @@
 #include <math.h>
 #include <string.h>
 
+#include "gk_classic.h"
 #include "gk_complementary.h"
 #include "gk_madgwick.h"
 #include "gk_mahony.h"
@@ -325,7 +326,8 @@ typedef enum {
 typedef struct {
     PyObject_HEAD
     FilterKind kind;
-    double dt; /* default step, s (1 / rate) */
+    double dt;     /* default step, s (1 / rate) */
+    double max_dt; /* longer steps are gaps, s (gimbalkit/filters/base.py, Time) */
     union {
         GkMadgwick madgwick;
         GkMahony mahony;
@@ -344,17 +346,22 @@ static PyObject *filter_new(PyTypeObject *type, PyObject *args, PyObject *kwds)
     return (PyObject *)self;
 }
 
+/* One sample at step dt >= 0 (validated by the caller); the classics get the timing
+ * rules applied here (gk_classic_timing), the flagship applies them itself. */
 static void filter_step(FilterObject *f, const double g[3], const double a[3], const double *m, double dt)
 {
+    bool predict = true;
+    if (f->kind != KIND_ROBUST)
+        dt = gk_classic_timing(dt, f->dt, f->max_dt, &predict);
     switch (f->kind) {
     case KIND_MADGWICK:
-        gk_madgwick_update(&f->u.madgwick, g, a, m, dt);
+        gk_madgwick_update(&f->u.madgwick, g, a, m, dt, predict);
         break;
     case KIND_MAHONY:
-        gk_mahony_update(&f->u.mahony, g, a, m, dt);
+        gk_mahony_update(&f->u.mahony, g, a, m, dt, predict);
         break;
     case KIND_COMPLEMENTARY:
-        gk_complementary_update(&f->u.complementary, g, a, m, dt);
+        gk_complementary_update(&f->u.complementary, g, a, m, dt, predict);
         break;
     case KIND_ROBUST:
         gk_robust_update(&f->u.robust, g, a, m, dt);
@@ -499,16 +506,22 @@ static PyObject *filter_update(FilterObject *f, PyObject *const *args, Py_ssize_
     }
     double dt = f->dt;
     if (dto != Py_None) {
+        /* The messages of gimbalkit.filters.base.check_dt, word for word. */
         dt = PyFloat_AsDouble(dto);
-        if (dt == -1.0 && PyErr_Occurred())
+        if (dt == -1.0 && PyErr_Occurred()) {
+            PyErr_Clear();
+            PyErr_Format(PyExc_ValueError, "dt must be a time step in s, got %R", dto);
             return NULL;
-        /* The classics refuse a bad dt (ScalarFilter.update); the flagship skips the
-         * sample instead (RobustFilter._step). */
-        if (f->kind != KIND_ROBUST && !(dt > 0.0 && isfinite(dt))) {
-            PyObject *r = PyObject_Repr(dto);
-            if (r) {
-                PyErr_Format(PyExc_ValueError, "dt must be a positive time step in s, got %U", r);
-                Py_DECREF(r);
+        }
+        if (!isfinite(dt) || dt < 0.0) {
+            PyObject *v = PyFloat_FromDouble(dt);
+            if (v) {
+                if (!isfinite(dt))
+                    PyErr_Format(PyExc_ValueError, "dt must be a finite time step in s, got %R", v);
+                else
+                    PyErr_Format(PyExc_ValueError,
+                                 "dt must not be negative (the sample is before the previous one), got %R s", v);
+                Py_DECREF(v);
             }
             return NULL;
         }
@@ -564,7 +577,7 @@ static void put_rows(double *out, double *out6, Py_ssize_t i, GkQuaternion q, Gk
 /* The flagship's 9D run: each sample's magnetometer step deferred past the next sample's
  * 6D part (gk_robust_update_deferred), for the same results as sample by sample. */
 static void robust_run_deferred(GkRobust *r, const Rows3 *g, const Rows3 *a, const Rows3 *m, Py_ssize_t n,
-                                double dt, double *out, double *out6)
+                                double dt, const double *dts, double *out, double *out6)
 {
     GkRobustDeferred d = {0};
     for (Py_ssize_t i = 0; i < n; i++) {
@@ -573,7 +586,7 @@ static void robust_run_deferred(GkRobust *r, const Rows3 *g, const Rows3 *a, con
         row3(a, i, av);
         row3(m, i, mv);
         GkQuaternion q, q6;
-        if (gk_robust_update_deferred(r, &d, gv, av, mv, dt, &q, &q6))
+        if (gk_robust_update_deferred(r, &d, gv, av, mv, dts ? dts[i] : dt, &q, &q6))
             put_rows(out, out6, i - 1, q, q6);
         if (!d.pending)
             put_rows(out, out6, i, gk_robust_quaternion(r), r->q6);
@@ -585,13 +598,14 @@ static void robust_run_deferred(GkRobust *r, const Rows3 *g, const Rows3 *a, con
     }
 }
 
-/* _run(gyr, acc, mag_or_None, out[, out6]): the update loop over (N, 3) float64 arrays
- * (any strides) at the default dt, writing C-contiguous (N, 4) orientations (and, for
- * the flagship, the 6D estimate of the same run into out6). */
+/* _run(gyr, acc, mag_or_None, out[, out6[, dt]]): the update loop over (N, 3) float64
+ * arrays (any strides), writing C-contiguous (N, 4) orientations (and, for the
+ * flagship, the 6D estimate of the same run into out6). dt: None for the default step,
+ * or the (N,) C-contiguous float64 steps of each row (base.step_times), >= 0 and finite. */
 static PyObject *filter_run(FilterObject *f, PyObject *const *args, Py_ssize_t nargs)
 {
-    if (nargs != 4 && nargs != 5) {
-        PyErr_SetString(PyExc_TypeError, "_run(gyr, acc, mag, out[, out6]) takes 4 or 5 arguments");
+    if (nargs < 4 || nargs > 6) {
+        PyErr_SetString(PyExc_TypeError, "_run(gyr, acc, mag, out[, out6[, dt]]) takes 4 to 6 arguments");
         return NULL;
     }
     if (check_configured(f))
@@ -608,16 +622,25 @@ static PyObject *filter_run(FilterObject *f, PyObject *const *args, Py_ssize_t n
         goto shape;
     if (array_rows(args[3], 4, &out, "out", 1) != n)
         goto shape;
-    if (nargs == 5 && args[4] != Py_None && array_rows(args[4], 4, &out6, "out6", 1) != n)
+    if (nargs >= 5 && args[4] != Py_None && array_rows(args[4], 4, &out6, "out6", 1) != n)
+        goto shape;
+    double *dts = NULL;
+    if (nargs == 6 && args[5] != Py_None && array_rows(args[5], 1, &dts, "dt", 0) != n)
         goto shape;
     if (out6 && f->kind != KIND_ROBUST) {
         PyErr_SetString(PyExc_TypeError, "out6 is only for the flagship filter");
         return NULL;
     }
+    if (dts)
+        for (Py_ssize_t i = 0; i < n; i++)
+            if (!(dts[i] >= 0.0 && isfinite(dts[i]))) {
+                PyErr_Format(PyExc_ValueError, "_run: dt[%zd] is negative or not finite", i);
+                return NULL;
+            }
     const double dt = f->dt;
     Py_BEGIN_ALLOW_THREADS
     if (f->kind == KIND_ROBUST && has_mag)
-        robust_run_deferred(&f->u.robust, &g, &a, &m, n, dt, out, out6);
+        robust_run_deferred(&f->u.robust, &g, &a, &m, n, dt, dts, out, out6);
     else
         for (Py_ssize_t i = 0; i < n; i++) {
             double gv[3], av[3], mv[3];
@@ -625,7 +648,7 @@ static PyObject *filter_run(FilterObject *f, PyObject *const *args, Py_ssize_t n
             row3(&a, i, av);
             if (has_mag)
                 row3(&m, i, mv);
-            filter_step(f, gv, av, has_mag ? mv : NULL, dt);
+            filter_step(f, gv, av, has_mag ? mv : NULL, dts ? dts[i] : dt);
             /* A 6D run of the flagship reports its 6D estimate even after a 9D run. */
             const GkQuaternion q = (f->kind == KIND_ROBUST && !has_mag) ? f->u.robust.q6 : filter_quaternion(f);
             put_rows(out, out6, i, q, out6 ? f->u.robust.q6 : q); /* out6: the flagship only */
@@ -677,8 +700,8 @@ static int read_settings(PyObject *tuple, double *v, Py_ssize_t n)
 /* _configure(kind, settings, dt): set the algorithm and its settings, and reset. */
 static PyObject *filter_configure(FilterObject *f, PyObject *const *args, Py_ssize_t nargs)
 {
-    if (nargs != 3) {
-        PyErr_SetString(PyExc_TypeError, "_configure(kind, settings, dt) takes 3 arguments");
+    if (nargs != 4) {
+        PyErr_SetString(PyExc_TypeError, "_configure(kind, settings, dt, max_dt) takes 4 arguments");
         return NULL;
     }
     const char *kind = PyUnicode_AsUTF8(args[0]);
@@ -686,6 +709,9 @@ static PyObject *filter_configure(FilterObject *f, PyObject *const *args, Py_ssi
         return NULL;
     double dt = PyFloat_AsDouble(args[2]);
     if (dt == -1.0 && PyErr_Occurred())
+        return NULL;
+    double max_dt = PyFloat_AsDouble(args[3]);
+    if (max_dt == -1.0 && PyErr_Occurred())
         return NULL;
     double v[GK_ROBUST_SETTINGS_COUNT];
     if (strcmp(kind, "madgwick") == 0) {
@@ -711,13 +737,14 @@ static PyObject *filter_configure(FilterObject *f, PyObject *const *args, Py_ssi
             return NULL;
         GkRobustSettings s;
         gk_robust_settings_from_array(&s, v);
-        gk_robust_init(&f->u.robust, &s, dt);
+        gk_robust_init(&f->u.robust, &s, dt, max_dt);
         f->kind = KIND_ROBUST;
     } else {
         PyErr_Format(PyExc_ValueError, "unknown compiled filter kind %R", args[0]);
         return NULL;
     }
     f->dt = dt;
+    f->max_dt = max_dt;
     Py_RETURN_NONE;
 }
 
@@ -800,9 +827,10 @@ static PyMethodDef filter_methods[] = {
      "update(gyr, acc, mag=None, dt=None) -> ndarray (4,): one sample (rad/s, m/s^2, uT, s)."},
     {"reset", (PyCFunction)filter_reset, METH_NOARGS, "Forget all state."},
     {"_run", (PyCFunction)(void (*)(void))filter_run, METH_FASTCALL,
-     "_run(gyr, acc, mag, out[, out6]): the update loop over C-contiguous float64 arrays."},
+     "_run(gyr, acc, mag, out[, out6[, dt]]): the update loop over float64 arrays, at the "
+     "default step or each row's own (dt, shape (N,))."},
     {"_configure", (PyCFunction)(void (*)(void))filter_configure, METH_FASTCALL,
-     "_configure(kind, settings, dt): choose the algorithm and settings, and reset."},
+     "_configure(kind, settings, dt, max_dt): choose the algorithm and settings, and reset."},
     {NULL, NULL, 0, NULL},
 };
 

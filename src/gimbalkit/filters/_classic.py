@@ -11,12 +11,13 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import fields
 
 import numpy as np
 
-from gimbalkit.filters.base import OrientationFilter, check_batch_inputs
+from gimbalkit.filters.base import OrientationFilter, check_batch_inputs, check_dt, step_times
 from gimbalkit.quat import normalize_s
 
 _isfinite = math.isfinite
@@ -111,8 +112,11 @@ def initial_orientation(ax, ay, az, mx=None, my=None, mz=None):
 class ScalarFilter(OrientationFilter):
     """Base of the float-math classics: initialisation, NaN skipping, fast ``run``.
 
-    Subclasses implement ``_step(q, gx, gy, gz, ax, ay, az, mx, my, mz, dt) -> q`` on
-    floats (``mx`` is None in 6D) and may override ``_reset_state``.
+    Subclasses implement ``_step(q, gx, gy, gz, ax, ay, az, mx, my, mz, dt, predict) -> q``
+    on floats (``mx`` is None in 6D) and may override ``_reset_state``. The timing rules
+    of :mod:`gimbalkit.filters.base` are applied here: ``_step`` sees ``dt`` in
+    ``(0, max_dt]`` with ``predict`` True, or the nominal ``1/rate`` with ``predict``
+    False for a duplicate time (correction only) and True for a gap.
     """
 
     def __init__(self, rate: float):
@@ -125,7 +129,7 @@ class ScalarFilter(OrientationFilter):
     def _reset_state(self) -> None:
         """Forget filter-specific state (bias estimates and the like)."""
 
-    def _step(self, q, gx, gy, gz, ax, ay, az, mx, my, mz, dt):  # pragma: no cover
+    def _step(self, q, gx, gy, gz, ax, ay, az, mx, my, mz, dt, predict):  # pragma: no cover
         raise NotImplementedError
 
     # -- interface ------------------------------------------------------------------
@@ -160,7 +164,13 @@ class ScalarFilter(OrientationFilter):
             self._q = q0
             self._initialised = True
             return
-        self._q = self._step(self._q, gx, gy, gz, ax, ay, az, mx, my, mz, dt)
+        predict = True
+        if dt > self.max_dt:  # a gap: one nominal period, no huge step
+            dt = self.dt
+        elif dt == 0.0:  # a duplicate time: the correction only
+            dt = self.dt
+            predict = False
+        self._q = self._step(self._q, gx, gy, gz, ax, ay, az, mx, my, mz, dt, predict)
 
     def update(self, gyr, acc, mag=None, dt: float | None = None) -> np.ndarray:
         """Process one sample and return the new orientation, shape (4,).
@@ -174,13 +184,20 @@ class ScalarFilter(OrientationFilter):
         mag : array_like of shape (3,), optional
             Magnetic field, µT, sensor frame (9D); None for 6D.
         dt : float, optional
-            Time since the previous sample, s; defaults to ``1/rate``.
+            Time since the previous sample, s; defaults to ``1/rate``. Zero is a
+            duplicate time (correction without prediction), beyond ``max_dt`` a gap
+            (one nominal period): :mod:`gimbalkit.filters.base`, Time.
 
         Returns
         -------
         numpy.ndarray, shape (4,)
             Sensor-to-ENU ``[w, x, y, z]``. The first sample initialises the estimate
             from gravity (and the field); a sample containing NaN is skipped.
+
+        Raises
+        ------
+        ValueError
+            For inputs that are not 3 numbers each, and a negative, NaN or infinite ``dt``.
         """
         try:
             gx, gy, gz = (float(v) for v in gyr)
@@ -193,38 +210,48 @@ class ScalarFilter(OrientationFilter):
             raise ValueError(
                 f"gyr, acc (and mag) must each be 3 numbers; got gyr={gyr!r}, acc={acc!r}, mag={mag!r}"
             ) from None
-        if dt is None:
-            dt = self.dt
-        elif not (dt > 0.0 and _isfinite(dt)):
-            raise ValueError(f"dt must be a positive time step in s, got {dt!r}")
-        self._sample(gx, gy, gz, ax, ay, az, mx, my, mz, float(dt))
+        dt = self.dt if dt is None else check_dt(dt)
+        self._sample(gx, gy, gz, ax, ay, az, mx, my, mz, dt)
         return np.array(self._q)
 
-    def run(self, gyr, acc, mag=None) -> np.ndarray:
+    def run(self, gyr, acc, mag=None, *, t=None) -> np.ndarray:
         """Run over whole arrays (same result as an ``update`` loop, without numpy per sample).
 
         Parameters
         ----------
         gyr, acc : array_like, shape (N, 3)
-            rad/s and m/s², sensor frame, sampled at ``rate``.
+            rad/s and m/s², sensor frame.
         mag : array_like of shape (N, 3), optional
             µT, sensor frame.
+        t : array_like of shape (N,), optional
+            Sample times, s, non-decreasing: each step uses its own ``dt``, the first
+            ``1/rate`` (duplicates and gaps: :mod:`gimbalkit.filters.base`, Time).
+            Without it the samples are ``1/rate`` apart.
 
         Returns
         -------
         numpy.ndarray, shape (N, 4)
+
+        Raises
+        ------
+        ValueError
+            For arrays of the wrong shape, and times that go backwards or are not finite
+            (naming the index).
         """
         gyr, acc, mag = check_batch_inputs(gyr, acc, mag)
-        dt = self.dt
+        n = gyr.shape[0]
+        dts = itertools.repeat(self.dt, n) if t is None else step_times(t, n, self.dt).tolist()
         out = []
         append = out.append
         sample = self._sample
         if mag is None:
-            for (gx, gy, gz), (ax, ay, az) in zip(gyr.tolist(), acc.tolist()):
+            for (gx, gy, gz), (ax, ay, az), dt in zip(gyr.tolist(), acc.tolist(), dts):
                 sample(gx, gy, gz, ax, ay, az, None, None, None, dt)
                 append(self._q)
         else:
-            for (gx, gy, gz), (ax, ay, az), (mx, my, mz) in zip(gyr.tolist(), acc.tolist(), mag.tolist()):
+            for (gx, gy, gz), (ax, ay, az), (mx, my, mz), dt in zip(
+                gyr.tolist(), acc.tolist(), mag.tolist(), dts
+            ):
                 sample(gx, gy, gz, ax, ay, az, mx, my, mz, dt)
                 append(self._q)
         return np.array(out, dtype=np.float64).reshape(-1, 4)

@@ -3,13 +3,40 @@
 A filter estimates the sensor-to-ENU orientation (Hamilton, scalar first) from
 gyroscope (rad/s), accelerometer (m/s²) and, optionally, magnetometer (µT) samples in
 the sensor frame. 6D when ``mag`` is None, 9D with it.
+
+Time
+----
+Every filter takes the time of each sample: ``update(..., dt=)`` the time since the
+previous sample, ``run(..., t=)`` the sample times. The same timing rules hold in both
+and in every filter (reference and compiled twin alike):
+
+* ``dt`` within ``(0, max_dt]``: a normal step over ``dt``. Bursts (many samples
+  delivered at once) need nothing special: only the sample times matter.
+* ``dt == 0`` (a duplicate time): the sample's correction (accelerometer, magnetometer)
+  is applied with the gain of one nominal period ``1/rate``, without a prediction step
+  (no gyro integration); no time passes for the filter's timers.
+* ``dt > max_dt`` (a gap, or a clock jump forward): the step is taken as one nominal
+  period, so the filter neither integrates a huge step nor jumps; the estimate stays
+  continuous and the correction re-acquires whatever the gap hid. What each timer of
+  the flagship does over a gap is documented in :mod:`gimbalkit.filters.robust`.
+* ``dt < 0``, NaN or infinite: ``ValueError`` (``update``); in ``run``, times that go
+  backwards or are not finite are a ``ValueError`` naming the index.
+
+``max_dt = max(GAP_TIME, GAP_PERIODS / rate)``: 0.25 s at rates of 40 Hz and more, ten
+nominal periods below.
 """
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 
 import numpy as np
+
+#: Shortest step counted as a gap, s (unless ``GAP_PERIODS`` nominal periods are longer).
+GAP_TIME = 0.25
+#: Shortest step counted as a gap, in nominal periods (at low rates).
+GAP_PERIODS = 10.0
 
 
 def check_batch_inputs(gyr, acc, mag=None):
@@ -45,6 +72,72 @@ def check_batch_inputs(gyr, acc, mag=None):
     return gyr, acc, mag
 
 
+def check_dt(dt) -> float:
+    """The time step given to ``update``, as a float; ValueError when it cannot be one.
+
+    Parameters
+    ----------
+    dt : float
+        Time since the previous sample, s: zero (a duplicate time) or positive.
+
+    Raises
+    ------
+    ValueError
+        For a negative, NaN or infinite ``dt``, or one that is not a number.
+    """
+    try:
+        v = float(dt)
+    except (TypeError, ValueError):
+        raise ValueError(f"dt must be a time step in s, got {dt!r}") from None
+    if not math.isfinite(v):
+        raise ValueError(f"dt must be a finite time step in s, got {v}")
+    if v < 0.0:
+        raise ValueError(f"dt must not be negative (the sample is before the previous one), got {v} s")
+    return v
+
+
+def step_times(t, n: int, dt0: float) -> np.ndarray:
+    """The per-sample steps of ``run(..., t=)``: ``dt[0] = dt0``, ``dt[i] = t[i] - t[i-1]``.
+
+    Parameters
+    ----------
+    t : array_like, shape (N,)
+        Sample times, s, non-decreasing (repeated times are duplicates, ``dt = 0``).
+    n : int
+        Number of samples the times must match.
+    dt0 : float
+        Step of the first sample, s (its time relative to what came before is not
+        known): the nominal period ``1/rate``.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N,)
+        float64 steps, s.
+
+    Raises
+    ------
+    ValueError
+        For a wrong shape, a time that is not finite (``t[5] = nan s is not a finite
+        time``) or that goes backwards (``t[17] = 3.2 s is before t[16] = 3.3 s``).
+    """
+    t = np.asarray(t, dtype=np.float64)
+    if t.shape != (n,):
+        raise ValueError(f"t must have shape ({n},), one time per sample, got {t.shape}")
+    bad = np.flatnonzero(~np.isfinite(t))
+    if bad.size:
+        i = int(bad[0])
+        raise ValueError(f"t[{i}] = {float(t[i])} s is not a finite time")
+    dt = np.empty(n)
+    if n:
+        dt[0] = dt0
+        np.subtract(t[1:], t[:-1], out=dt[1:])
+        back = np.flatnonzero(dt[1:] < 0.0)
+        if back.size:
+            i = int(back[0]) + 1
+            raise ValueError(f"t[{i}] = {float(t[i])} s is before t[{i - 1}] = {float(t[i - 1])} s")
+    return dt
+
+
 class OrientationFilter(ABC):
     """Base class of every orientation estimator.
 
@@ -71,6 +164,8 @@ class OrientationFilter(ABC):
             raise ValueError(f"rate must be a positive sample rate in Hz, got {rate!r}")
         self.rate = rate
         self.dt = 1.0 / rate
+        #: Steps longer than this are gaps, s (module docstring: Time).
+        self.max_dt = max(GAP_TIME, GAP_PERIODS * self.dt)
 
     @abstractmethod
     def update(self, gyr, acc, mag=None, dt: float | None = None) -> np.ndarray:
@@ -85,13 +180,19 @@ class OrientationFilter(ABC):
         mag : array_like of shape (3,), optional
             Magnetic field, µT, sensor frame.
         dt : float, optional
-            Time since the previous sample, s; defaults to ``1/rate``.
+            Time since the previous sample, s; defaults to ``1/rate``. Zero is a
+            duplicate time, beyond :attr:`max_dt` a gap (module docstring: Time).
 
         Returns
         -------
         numpy.ndarray, shape (4,)
             Sensor-to-ENU orientation, ``[w, x, y, z]``, unit norm. A sample containing
             NaN is skipped: the state is kept and the previous estimate returned.
+
+        Raises
+        ------
+        ValueError
+            For a negative, NaN or infinite ``dt``.
         """
 
     @abstractmethod
@@ -103,23 +204,35 @@ class OrientationFilter(ABC):
     def quaternion(self) -> np.ndarray:
         """Current sensor-to-ENU orientation, shape (4,), ``[w, x, y, z]``."""
 
-    def run(self, gyr, acc, mag=None) -> np.ndarray:
+    def run(self, gyr, acc, mag=None, *, t=None) -> np.ndarray:
         """Run the filter over whole arrays, continuing from the current state.
 
         Parameters
         ----------
         gyr, acc : array_like, shape (N, 3)
-            rad/s and m/s², sensor frame, sampled at ``rate``.
+            rad/s and m/s², sensor frame.
         mag : array_like of shape (N, 3), optional
             µT, sensor frame.
+        t : array_like of shape (N,), optional
+            Sample times, s, non-decreasing: each step uses its own ``dt``, the first
+            ``1/rate``; duplicates and gaps as in the module docstring (Time). Without
+            it the samples are ``1/rate`` apart.
 
         Returns
         -------
         numpy.ndarray, shape (N, 4)
             The orientation after each sample.
+
+        Raises
+        ------
+        ValueError
+            For arrays of the wrong shape, and times that go backwards or are not finite
+            (naming the index).
         """
         gyr, acc, mag = check_batch_inputs(gyr, acc, mag)
-        out = np.empty((gyr.shape[0], 4))
-        for i in range(gyr.shape[0]):
-            out[i] = self.update(gyr[i], acc[i], None if mag is None else mag[i])
+        n = gyr.shape[0]
+        dts = [self.dt] * n if t is None else step_times(t, n, self.dt).tolist()
+        out = np.empty((n, 4))
+        for i in range(n):
+            out[i] = self.update(gyr[i], acc[i], None if mag is None else mag[i], dt=dts[i])
         return out

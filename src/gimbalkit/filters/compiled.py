@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from gimbalkit import backend
-from gimbalkit.filters.base import OrientationFilter, check_batch_inputs
+from gimbalkit.filters.base import OrientationFilter, check_batch_inputs, step_times
 
 #: Settings handed to the C core, in the order of its settings structs (csrc/gk_*.h).
 SETTINGS = {
@@ -93,12 +93,12 @@ def compiled_class(cls: type[OrientationFilter]) -> type[OrientationFilter]:
                 f"compiled {kind!r} filter expects parameters {sorted(names)}, "
                 f"the reference has {sorted(known)}"
             )
-        self._configure(kind, tuple(float(getattr(self.params, n)) for n in names), self.dt)
+        self._configure(kind, tuple(float(getattr(self.params, n)) for n in names), self.dt, self.max_dt)
 
-    def run(self, gyr, acc, mag=None):
+    def run(self, gyr, acc, mag=None, *, t=None):
         gyr, acc, mag = _arrays(gyr, acc, mag)
         out = np.empty((gyr.shape[0], 4))
-        self._run(gyr, acc, mag, out)
+        self._run(gyr, acc, mag, out, None, _steps(self, t, gyr.shape[0]))
         return out
 
     run.__doc__ = cls.run.__doc__
@@ -110,13 +110,13 @@ def compiled_class(cls: type[OrientationFilter]) -> type[OrientationFilter]:
     }
     if hasattr(cls, "run_both"):
 
-        def run_both(self, gyr, acc, mag):
+        def run_both(self, gyr, acc, mag, *, t=None):
             if mag is None:
                 raise ValueError("run_both needs mag, shape (N, 3), µT")
             gyr, acc, mag = _arrays(gyr, acc, mag)
             o9 = np.empty((gyr.shape[0], 4))
             o6 = np.empty((gyr.shape[0], 4))
-            self._run(gyr, acc, mag, o9, o6)
+            self._run(gyr, acc, mag, o9, o6, _steps(self, t, gyr.shape[0]))
             return o9, o6
 
         run_both.__doc__ = cls.run_both.__doc__
@@ -125,6 +125,11 @@ def compiled_class(cls: type[OrientationFilter]) -> type[OrientationFilter]:
     twin_cls: type[OrientationFilter] = metaclass(f"{cls.__name__}C", (backend.core().Filter, cls), namespace)
     _twins[cls] = twin_cls
     return twin_cls
+
+
+def _steps(f, t, n):
+    """The per-row steps for the core (None without ``t``): validated as the reference does."""
+    return None if t is None else np.ascontiguousarray(step_times(t, n, f.dt))
 
 
 def _arrays(gyr, acc, mag):

@@ -86,6 +86,12 @@ class ComplementaryFilter(ScalarFilter):
         Nominal sample rate, Hz.
     **params
         Fields of :class:`ComplementaryParams` (``tau_acc``, ``tau_mag``).
+
+    Notes
+    -----
+    Timing (:mod:`gimbalkit.filters.base`, Time): at a duplicate time (``dt = 0``) the
+    tilt and heading corrections are applied with the gains of one nominal period
+    ``1/rate``, without the prediction; a gap (``dt > max_dt``) is one nominal period.
     """
 
     name = "complementary"
@@ -103,13 +109,14 @@ class ComplementaryFilter(ScalarFilter):
             self._km = 1.0 - math.exp(-dt / self.params.tau_mag)
         return self._ka, self._km
 
-    def _step(self, q, gx, gy, gz, ax, ay, az, mx, my, mz, dt):
+    def _step(self, q, gx, gy, gz, ax, ay, az, mx, my, mz, dt, predict):
         ka, km = self._gains(dt)
-        # 1. prediction q ⊗ exp(½ ω dt), renormalised once at the end of the step
-        rx, ry, rz = gx * dt, gy * dt, gz * dt
-        theta = math.sqrt(rx * rx + ry * ry + rz * rz)
-        k = math.sin(0.5 * theta) / theta if theta > 0.0 else 0.5
-        q = mul_s(q, (math.cos(0.5 * theta), rx * k, ry * k, rz * k))
+        if predict:  # skipped at a duplicate time (dt = 0): the corrections alone
+            # 1. prediction q ⊗ exp(½ ω dt), renormalised once at the end of the step
+            rx, ry, rz = gx * dt, gy * dt, gz * dt
+            theta = math.sqrt(rx * rx + ry * ry + rz * rz)
+            k = math.sin(0.5 * theta) / theta if theta > 0.0 else 0.5
+            q = mul_s(q, (math.cos(0.5 * theta), rx * k, ry * k, rz * k))
         na = math.sqrt(ax * ax + ay * ay + az * az)
         p = self.params
         err = abs(na - p.gravity) / p.gravity

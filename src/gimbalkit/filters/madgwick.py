@@ -115,7 +115,10 @@ class MadgwickFilter(ScalarFilter):
     Notes
     -----
     Initialised at the first sample from gravity (and the field in 9D), so no
-    convergence transient from the identity. A sample whose accelerometer reads zero
+    convergence transient from the identity. Timing (:mod:`gimbalkit.filters.base`,
+    Time): at a duplicate time (``dt = 0``) only the gradient step is taken, over one
+    nominal period ``1/rate``; a gap (``dt > max_dt``) is integrated as one nominal
+    period. A sample whose accelerometer reads zero
     is integrated from the gyroscope alone; in MARG mode a zero magnetometer falls
     back to the IMU step for that sample.
     """
@@ -126,10 +129,13 @@ class MadgwickFilter(ScalarFilter):
         self.params = make_params(MadgwickParams, params)
         super().__init__(rate)
 
-    def _step(self, q, gx, gy, gz, ax, ay, az, mx, my, mz, dt):
-        # q̇_ω = ½ q ⊗ (0, ω)  (report eq. 12)
-        pw, px, py, pz = mul_s(q, (0.0, gx, gy, gz))
-        dw, dx, dy, dz = 0.5 * pw, 0.5 * px, 0.5 * py, 0.5 * pz
+    def _step(self, q, gx, gy, gz, ax, ay, az, mx, my, mz, dt, predict):
+        if predict:
+            # q̇_ω = ½ q ⊗ (0, ω)  (report eq. 12)
+            pw, px, py, pz = mul_s(q, (0.0, gx, gy, gz))
+            dw, dx, dy, dz = 0.5 * pw, 0.5 * px, 0.5 * py, 0.5 * pz
+        else:  # a duplicate time: the gradient step alone, over one nominal period
+            dw = dx = dy = dz = 0.0
         na = math.sqrt(ax * ax + ay * ay + az * az)
         if na > 0.0:
             ax, ay, az = ax / na, ay / na, az / na

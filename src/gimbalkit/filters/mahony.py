@@ -76,6 +76,13 @@ class MahonyFilter(ScalarFilter):
     ----------
     gyro_bias : numpy.ndarray, shape (3,)
         Current gyro bias estimate b̂, rad/s, sensor frame.
+
+    Notes
+    -----
+    Timing (:mod:`gimbalkit.filters.base`, Time): at a duplicate time (``dt = 0``) the
+    orientation turns by the proportional correction ``k_P·ω_mes`` alone over one
+    nominal period ``1/rate`` (no gyro, no bias) and the integral term takes its step
+    over that period too; a gap (``dt > max_dt``) is one nominal period.
     """
 
     name = "mahony"
@@ -92,8 +99,10 @@ class MahonyFilter(ScalarFilter):
         """Gyro bias estimate, rad/s, sensor frame, shape (3,)."""
         return np.array(self._b)
 
-    def _step(self, q, gx, gy, gz, ax, ay, az, mx, my, mz, dt):
+    def _step(self, q, gx, gy, gz, ax, ay, az, mx, my, mz, dt, predict):
         bx, by, bz = self._b
+        if not predict:  # a duplicate time: the correction alone (no gyro, no bias)
+            gx = gy = gz = 0.0
         ex = ey = ez = 0.0
         na = math.sqrt(ax * ax + ay * ay + az * az)
         if na > 0.0:
@@ -126,9 +135,10 @@ class MahonyFilter(ScalarFilter):
             gx += p.k_p * ex
             gy += p.k_p * ey
             gz += p.k_p * ez
-        gx -= bx
-        gy -= by
-        gz -= bz
+        if predict:
+            gx -= bx
+            gy -= by
+            gz -= bz
         # q ⊗ exp(½ ω dt), exact for a rate constant over the step.
         return integrate_s(q, gx, gy, gz, dt)
 

@@ -129,10 +129,18 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from gimbalkit.filters.base import OrientationFilter, check_batch_inputs
+from gimbalkit.filters.base import OrientationFilter, check_batch_inputs, check_dt, step_times
 from gimbalkit.quat import mul_unpacked_s, normalize_s, rotate_inv_s, rotate_s, to_matrix_s
 
 _DEG = math.pi / 180.0
+#: Relative change of the step below which the low-pass coefficients and gains are kept
+#: (timestamp round-off and sub-ppm jitter do not cost a recomputation).
+DT_TOLERANCE = 1e-6
+#: Largest pre-warped frequency ``π f_c dt`` of the Butterworth low-passes, rad: a step
+#: long against a filter's time constant is discretised as if it were this long, so the
+#: bilinear transform stays well away from its pole at π/2 (only the 0.05 s field
+#: low-pass reaches it, for steps over 71 ms).
+WARP_MAX = 1.0
 
 
 #: Parameters for which 0 is meaningful (it switches the effect off).
@@ -282,7 +290,8 @@ def _butter2(tau: float, dt: float) -> tuple[float, float, float, float, float]:
     transform, frequency pre-warped at ``f_c``.
     """
     fc = math.sqrt(2.0) / (2.0 * math.pi * tau)
-    k = math.tan(math.pi * fc * dt)
+    x = math.pi * fc * dt
+    k = math.tan(x if x < WARP_MAX else WARP_MAX)
     norm = 1.0 / (1.0 + math.sqrt(2.0) * k + k * k)
     b0 = k * k * norm
     return b0, 2.0 * b0, b0, 2.0 * (k * k - 1.0) * norm, (1.0 - math.sqrt(2.0) * k + k * k) * norm
@@ -302,6 +311,24 @@ class _LowPass:
 
     def reset(self) -> None:
         self.ready = False
+
+    def retune(self, tau: float, dt: float) -> None:
+        """New coefficients for step ``dt``, the state shifted so that a steady output stays.
+
+        The transposed direct form's state depends on the coefficients: for a constant
+        input ``x`` it is ``s1 = x (1 - b0)``, ``s2 = x (b2 - a2)``. Shifting it by the
+        change of those factors times the last output keeps a settled filter settled
+        (no step in the output when the sample spacing changes).
+        """
+        b0, b2, a2 = self.b0, self.b2, self.a2
+        self.b0, self.b1, self.b2, self.a1, self.a2 = _butter2(tau, dt)
+        if self.ready:
+            d1 = b0 - self.b0
+            d2 = (self.b2 - self.a2) - (b2 - a2)
+            s1, s2, y = self.s1, self.s2, self.y
+            for i, yi in enumerate(y):
+                s1[i] += d1 * yi
+                s2[i] += d2 * yi
 
     def step(self, x: list[float]) -> list[float]:
         """Filter one sample of every channel; the first sample sets a steady state."""
@@ -335,9 +362,28 @@ class RobustFilter(OrientationFilter):
     Parameters
     ----------
     rate : float
-        Nominal sample rate, Hz. Filter coefficients are derived for ``1/rate``.
+        Nominal sample rate, Hz. Filter coefficients are derived for ``1/rate`` and
+        re-derived whenever the step changes by more than :data:`DT_TOLERANCE`
+        (relative), the low-pass states shifted so that settled outputs stay.
     **params
         Fields of :class:`RobustParams`, in its units.
+
+    Notes
+    -----
+    Timing (the rules of :mod:`gimbalkit.filters.base`, Time), per part of the filter:
+
+    * Duplicate time (``dt = 0``): no strapdown integration; the low-passes take the
+      sample and the tilt and heading corrections are applied with the gains of one
+      nominal period ``1/rate``. No time passes: the rest timer, the bias variance, the
+      motion-bias window and the magnetometer's timers (match, candidate, rejection,
+      hard-iron) do not advance.
+    * Gap (``dt > max_dt``, also a clock jump forward): the sample is a step of one
+      nominal period for the strapdown integration, the low-passes, the corrections and
+      the magnetometer's timers (the gap is no evidence for or against a disturbance:
+      only observed time counts). The rest timer restarts (rest must be seen again:
+      the sensor may have moved unseen) and the motion-bias window is discarded (its
+      integral was interrupted); the bias variance grows by the whole gap (the random
+      walk went on), up to its cap ``bias_sigma_init²``.
     """
 
     name = "robust"
@@ -356,6 +402,10 @@ class RobustFilter(OrientationFilter):
         """Forget all state (orientation, bias, field reference); the next sample initialises."""
         p, dt = self.params, self.dt
         self._init = False
+        # Step the low-pass coefficients and gains are derived for, s (the field
+        # low-pass keeps its own: it is stepped in the magnetometer part).
+        self._dt_c = dt
+        self._magcur_dt = dt
         # Strapdown orientation of the sensor in the almost-inertial frame I.
         self._qg = (1.0, 0.0, 0.0, 0.0)
         # Tilt correction: rotation from I to the gravity-aligned frame E'.
@@ -450,53 +500,71 @@ class RobustFilter(OrientationFilter):
             Magnetic field, µT, sensor frame. A sample with NaN in ``mag`` only is
             processed as 6D.
         dt : float, optional
-            Time since the previous sample, s; defaults to ``1/rate``.
+            Time since the previous sample, s; defaults to ``1/rate``. Zero is a
+            duplicate time, beyond ``max_dt`` a gap (class Notes).
 
         Returns
         -------
         numpy.ndarray, shape (4,)
             Sensor-to-ENU orientation ``[w, x, y, z]``; 9D once a magnetometer sample
             has been seen. A NaN in ``gyr`` or ``acc`` skips the sample.
+
+        Raises
+        ------
+        ValueError
+            For a negative, NaN or infinite ``dt``.
         """
         gx, gy, gz = (float(v) for v in gyr)
         ax, ay, az = (float(v) for v in acc)
+        dt = self.dt if dt is None else check_dt(dt)
         if mag is None:
-            self._step(gx, gy, gz, ax, ay, az, None, self.dt if dt is None else float(dt))
+            self._step(gx, gy, gz, ax, ay, az, None, dt)
         else:
             mx, my, mz = (float(v) for v in mag)
-            self._step(gx, gy, gz, ax, ay, az, (mx, my, mz), self.dt if dt is None else float(dt))
+            self._step(gx, gy, gz, ax, ay, az, (mx, my, mz), dt)
         return self.quaternion
 
-    def run(self, gyr, acc, mag=None) -> np.ndarray:
+    def run(self, gyr, acc, mag=None, *, t=None) -> np.ndarray:
         """Run over whole arrays (same result as an :meth:`update` loop, faster).
 
         Parameters
         ----------
         gyr, acc : array_like, shape (N, 3)
-            rad/s and m/s², sensor frame, sampled at ``rate``.
+            rad/s and m/s², sensor frame.
         mag : array_like of shape (N, 3), optional
             µT, sensor frame.
+        t : array_like of shape (N,), optional
+            Sample times, s, non-decreasing: each step uses its own ``dt``, the first
+            ``1/rate`` (duplicates and gaps: class Notes). Without it the samples are
+            ``1/rate`` apart.
 
         Returns
         -------
         numpy.ndarray, shape (N, 4)
             The sensor-to-ENU orientation after each sample.
+
+        Raises
+        ------
+        ValueError
+            For arrays of the wrong shape, and times that go backwards or are not finite
+            (naming the index).
         """
         gyr, acc, mag = check_batch_inputs(gyr, acc, mag)
         n = gyr.shape[0]
         out = [None] * n
-        step, dt = self._step, self.dt
+        step = self._step
+        dts = [self.dt] * n if t is None else step_times(t, n, self.dt).tolist()
         if mag is None:
-            for i, (g, a) in enumerate(zip(gyr.tolist(), acc.tolist())):
+            for i, (g, a, dt) in enumerate(zip(gyr.tolist(), acc.tolist(), dts)):
                 step(g[0], g[1], g[2], a[0], a[1], a[2], None, dt)
                 out[i] = self._q6
         else:
-            for i, (g, a, m) in enumerate(zip(gyr.tolist(), acc.tolist(), mag.tolist())):
+            for i, (g, a, m, dt) in enumerate(zip(gyr.tolist(), acc.tolist(), mag.tolist(), dts)):
                 step(g[0], g[1], g[2], a[0], a[1], a[2], m, dt)
                 out[i] = self._q9 if self._has_mag else self._q6
         return np.array(out, dtype=np.float64).reshape(n, 4)
 
-    def run_both(self, gyr, acc, mag):
+    def run_both(self, gyr, acc, mag, *, t=None):
         """Run over whole arrays with a magnetometer; return both estimates.
 
         The 6D estimate is the gyro + accelerometer part of the same run; it equals a
@@ -507,6 +575,8 @@ class RobustFilter(OrientationFilter):
         ----------
         gyr, acc, mag : array_like, shape (N, 3)
             rad/s, m/s², µT, sensor frame.
+        t : array_like of shape (N,), optional
+            Sample times, s, as in :meth:`run`.
 
         Returns
         -------
@@ -519,8 +589,9 @@ class RobustFilter(OrientationFilter):
         n = gyr.shape[0]
         o9 = [None] * n
         o6 = [None] * n
-        step, dt = self._step, self.dt
-        for i, (g, a, m) in enumerate(zip(gyr.tolist(), acc.tolist(), mag.tolist())):
+        step = self._step
+        dts = [self.dt] * n if t is None else step_times(t, n, self.dt).tolist()
+        for i, (g, a, m, dt) in enumerate(zip(gyr.tolist(), acc.tolist(), mag.tolist(), dts)):
             step(g[0], g[1], g[2], a[0], a[1], a[2], m, dt)
             o9[i] = self._q9 if self._has_mag else self._q6
             o6[i] = self._q6
@@ -531,13 +602,32 @@ class RobustFilter(OrientationFilter):
         # A NaN anywhere in gyr/acc (x != x) skips the sample: state kept.
         if gx != gx or gy != gy or gz != gz or ax != ax or ay != ay or az != az:
             return
-        if not (dt > 0.0):
-            return
         p = self.params
         if mag is not None:
             mx, my, mz = mag
             if mx != mx or my != my or mz != mz:
                 mag = None
+        # ---- timing (class Notes): ds is the step taken (integration, corrections),
+        # adv the time the timers see, dt itself grows the bias variance.
+        ds = adv = dt
+        predict = True
+        if dt > self.max_dt:  # a gap: one nominal period; rest and the bias window restart
+            ds = adv = self.dt
+            self._rest_time = 0.0
+            self._win_t = 0.0
+            self._win_w2 = 0.0
+            self._win = [0.0] * 8
+        elif dt == 0.0:  # a duplicate time: the corrections alone, no time passes
+            ds = self.dt
+            adv = 0.0
+            predict = False
+        dc = self._dt_c
+        if ds != dc and abs(ds - dc) > DT_TOLERANCE * dc:
+            self._dt_c = dc = ds
+            self._acc_lp.retune(p.tau_acc, ds)
+            self._rb_lp.retune(p.tau_acc, ds)
+            self._rest_gyr_lp.retune(p.rest_tau, ds)
+            self._rest_acc_lp.retune(p.rest_tau, ds)
 
         # ---- rest detection and bias measurement at rest
         glp = self._rest_gyr_lp.step([gx, gy, gz])
@@ -549,13 +639,13 @@ class RobustFilter(OrientationFilter):
             and dax * dax + day * day + daz * daz < p.rest_th_acc**2
             and glp[0] * glp[0] + glp[1] * glp[1] + glp[2] * glp[2] < p.rest_th_gyr_abs**2
         ):
-            self._rest_time += dt
+            self._rest_time += adv
         else:
             self._rest_time = 0.0
         self._at_rest = self._rest_time >= p.rest_min_time
 
         if not self._init:
-            self._initialise(ax, ay, az, mag)
+            self._initialise(ax, ay, az, mag, adv)
             return
 
         # ---- strapdown integration: q_g <- q_g ⊗ exp((ω - b) dt / 2)
@@ -563,8 +653,8 @@ class RobustFilter(OrientationFilter):
         wx, wy, wz = gx - b[0], gy - b[1], gz - b[2]
         wn = math.sqrt(wx * wx + wy * wy + wz * wz)
         qw, qx, qy, qz = self._qg
-        if wn > 1e-12:
-            half = 0.5 * wn * dt
+        if predict and wn > 1e-12:
+            half = 0.5 * wn * ds
             s = math.sin(half) / wn
             self._qg = qw, qx, qy, qz = normalize_s(
                 mul_unpacked_s(qw, qx, qy, qz, math.cos(half), s * wx, s * wy, s * wz)
@@ -594,9 +684,9 @@ class RobustFilter(OrientationFilter):
         # Its average over tau_lead, times tau_acc, is applied to the output only (no
         # feedback into the filter state, so stability is unaffected).
         q6f = mul_unpacked_s(aw, axq, ayq, azq, qw, qx, qy, qz)
-        kl = 1.0 - math.exp(-dt / p.tau_lead)
-        self._lead_x += kl * (cx / dt - self._lead_x)
-        self._lead_y += kl * (cy / dt - self._lead_y)
+        kl = 1.0 - math.exp(-dc / p.tau_lead)
+        self._lead_x += kl * (cx / ds - self._lead_x)
+        self._lead_y += kl * (cy / ds - self._lead_y)
         lx, ly = self._lead_x * p.tau_acc, self._lead_y * p.tau_acc
         ln = math.sqrt(lx * lx + ly * ly)
         if ln > 1e-15:
@@ -640,17 +730,17 @@ class RobustFilter(OrientationFilter):
             # telescoping difference that shrinks as 1/T, so the filter is updated once
             # per window of bias_window seconds with the window means of y and LP(R).
             win = self._win
-            win[0] += lp[0] * dt
-            win[1] += lp[1] * dt
-            win[2] += lp[2] * dt
-            win[3] += lp[3] * dt
-            win[4] += lp[4] * dt
-            win[5] += lp[5] * dt
-            win[6] += lp[6] * dt - cx
-            win[7] += lp[7] * dt - cy
+            win[0] += lp[0] * adv
+            win[1] += lp[1] * adv
+            win[2] += lp[2] * adv
+            win[3] += lp[3] * adv
+            win[4] += lp[4] * adv
+            win[5] += lp[5] * adv
+            win[6] += lp[6] * adv - cx
+            win[7] += lp[7] * adv - cy
             # Rate-proportional errors (scale factor, misalignment) drift like a bias.
-            self._win_w2 += (gx * gx + gy * gy + gz * gz) * dt
-            self._win_t += dt
+            self._win_w2 += (gx * gx + gy * gy + gz * gz) * adv
+            self._win_t += adv
             if self._win_t >= p.bias_window:
                 it = 1.0 / self._win_t
                 r = p.bias_sigma_motion**2 + p.bias_rate_noise**2 * self._win_w2 * it
@@ -672,11 +762,11 @@ class RobustFilter(OrientationFilter):
 
         # ---- magnetometer: heading correction about the vertical
         if mag is not None:
-            self._mag_step(mx, my, mz, gx, gy, gz, dt)
+            self._mag_step(mx, my, mz, gx, gy, gz, dc, adv)
         dw, dz = math.cos(0.5 * self._delta), math.sin(0.5 * self._delta)
         self._q9 = mul_unpacked_s(dw, 0.0, 0.0, dz, *q6)
 
-    def _initialise(self, ax, ay, az, mag):
+    def _initialise(self, ax, ay, az, mag, adv):
         """Tilt from the first accelerometer sample, heading from the first magnetometer one."""
         an = math.sqrt(ax * ax + ay * ay + az * az)
         if an < 1e-9:
@@ -694,17 +784,21 @@ class RobustFilter(OrientationFilter):
         self._rb_lp.step([*r0, *r1, 0.0, 0.0])
         self._init = True
         if mag is not None:
-            self._mag_step(mag[0], mag[1], mag[2], 0.0, 0.0, 0.0, self.dt)
+            self._mag_step(mag[0], mag[1], mag[2], 0.0, 0.0, 0.0, self._dt_c, adv)
         dw, dz = math.cos(0.5 * self._delta), math.sin(0.5 * self._delta)
         self._q9 = mul_unpacked_s(dw, 0.0, 0.0, dz, *self._q6)
 
-    def _mag_step(self, mx, my, mz, gx, gy, gz, dt):
+    def _mag_step(self, mx, my, mz, gx, gy, gz, dt, adv):
+        # dt: the step the gains are for; adv: the time the timers see (class Notes).
         p = self.params
         ex, ey, ez = rotate_s(self._q6, (mx, my, mz))
         norm = math.sqrt(ex * ex + ey * ey + ez * ez)
         if norm < 1e-9:
             return
         self._has_mag = True
+        if dt != self._magcur_dt:
+            self._magcur_dt = dt
+            self._magcur_lp.retune(p.mag_current_tau, dt)
         dip = math.asin(max(-1.0, min(1.0, ez / norm)))
         cur = self._magcur_lp.step([norm, dip])
         cn, cd = cur[0], cur[1]
@@ -722,7 +816,7 @@ class RobustFilter(OrientationFilter):
         # sweeps norm and dip through the reference values now and then; a single
         # matching instant is no evidence that the disturbance is over.
         if undisturbed:
-            self._mag_match_time += dt
+            self._mag_match_time += adv
             undisturbed = self._mag_match_time >= p.mag_min_match_time or not self._mag_was_disturbed
         else:
             self._mag_match_time = 0.0
@@ -734,9 +828,9 @@ class RobustFilter(OrientationFilter):
             k = 1.0 - math.exp(-dt / p.mag_ref_tau)
             self._mag_ref_norm += k * (cn - self._mag_ref_norm)
             self._mag_ref_dip += k * (cd - self._mag_ref_dip)
-            self._mag_reject_time = max(0.0, self._mag_reject_time - p.mag_rejection_factor * dt)
+            self._mag_reject_time = max(0.0, self._mag_reject_time - p.mag_rejection_factor * adv)
         else:
-            self._mag_reject_time += dt
+            self._mag_reject_time += adv
         # ---- candidate for a new reference: a self-consistent field held while moving
         if not undisturbed:
             if (
@@ -751,7 +845,7 @@ class RobustFilter(OrientationFilter):
                 # field carried along with the sensor (an attached magnet seen while
                 # still) is not adopted.
                 if not self._mag_ref_valid or gx * gx + gy * gy + gz * gz >= p.mag_new_min_gyr**2:
-                    self._mag_cand_time += dt
+                    self._mag_cand_time += adv
                 need = p.mag_new_time if self._mag_ref_valid else p.mag_new_first_time
                 if self._mag_cand_time >= need:
                     self._mag_ref_norm = self._mag_cand_norm
@@ -771,9 +865,9 @@ class RobustFilter(OrientationFilter):
         if undisturbed or not self._mag_ref_valid:
             self._hi_active = False
         else:
-            compensated, ex, ey, ez = self._hard_iron_step(mx, my, mz, ex, ey, ez, dt)
+            compensated, ex, ey, ez = self._hard_iron_step(mx, my, mz, ex, ey, ez, dt, adv)
             if compensated:
-                self._mag_reject_time = max(0.0, self._mag_reject_time - p.mag_rejection_factor * dt)
+                self._mag_reject_time = max(0.0, self._mag_reject_time - p.mag_rejection_factor * adv)
 
         # ---- heading correction, delta* = atan2(m_E,x, m_E,y) puts the field's
         # horizontal part on North (+y in ENU).
@@ -793,7 +887,7 @@ class RobustFilter(OrientationFilter):
         k = max(k, 1.0 / self._mag_n)
         self._delta = _wrap(self._delta + k * _wrap(target - self._delta))
 
-    def _hard_iron_step(self, mx, my, mz, ex, ey, ez, dt):
+    def _hard_iron_step(self, mx, my, mz, ex, ey, ez, dt, adv):
         """Track a sensor-fixed field offset h while disturbed; return the compensated field.
 
         With the reference field ``m_ref = n (0, cos dip, sin dip)`` in ENU and the
@@ -827,7 +921,7 @@ class RobustFilter(OrientationFilter):
         dx, dy, dz = hx - h[0], hy - h[1], hz - h[2]
         kv = 1.0 - math.exp(-dt / p.mag_hard_iron_spread_tau)
         self._hi_var += kv * (dx * dx + dy * dy + dz * dz - self._hi_var)
-        self._hi_time += dt
+        self._hi_time += adv
         if self._hi_time < p.mag_hard_iron_min_time or self._hi_var > (p.mag_hard_iron_th * n) ** 2:
             return False, ex, ey, ez
         cx, cy, cz = rotate_s(self._q6, (mx - h[0], my - h[1], mz - h[2]))
