@@ -131,31 +131,28 @@ def estimate(filt, rec, use_mag: bool = True, progress=None):
 
     Notes
     -----
-    Equidistant samples (every step within 1 % of ``1/rate``) run through the filter's
-    ``run`` in chunks; otherwise each sample is fed to ``update`` with its own ``dt``
-    from the timestamps (the first sample with ``1/rate``).
+    The samples run through the filter's ``run`` in chunks with their own times
+    (``t=``; each chunk continues from the previous one's last time), so every step uses
+    the recording's real ``dt``: equidistant for a BROAD file, the stamps of an MCAP or
+    CSV log (the first sample with ``1/rate``).
     """
     import numpy as np
 
     n = len(rec)
     mag = rec.mag if (use_mag and rec.mag is not None) else None
     out = np.empty((n, 4))
-    steps = np.diff(rec.t)
-    uniform = steps.size == 0 or np.all(np.abs(steps * rec.rate - 1.0) < 0.01)
-    if uniform:
-        for i in range(0, n, _CHUNK):
-            j = min(n, i + _CHUNK)
-            out[i:j] = filt.run(rec.gyr[i:j], rec.acc[i:j], None if mag is None else mag[i:j])
-            if progress:
-                progress(j)
-    else:
-        dts = np.concatenate(([1.0 / rec.rate], steps))
-        for i in range(n):
-            out[i] = filt.update(rec.gyr[i], rec.acc[i], None if mag is None else mag[i], dt=float(dts[i]))
-            if progress and (i + 1) % _CHUNK == 0:
-                progress(i + 1)
+    t = np.asarray(rec.t, dtype=np.float64)
+    for i in range(0, n, _CHUNK):
+        j = min(n, i + _CHUNK)
+        out[i:j] = filt.run(
+            rec.gyr[i:j],
+            rec.acc[i:j],
+            None if mag is None else mag[i:j],
+            t=t[i:j],
+            t_prev=None if i == 0 else float(t[i - 1]),
+        )
         if progress:
-            progress(n)
+            progress(j)
     return out
 
 

@@ -375,12 +375,15 @@ class ControlLoop:
         rec = self.recorder
         for s in batch:
             dt = None
-            if self._last_sample_t is not None:
-                step = s.t - self._last_sample_t
-                # Guard against clock steps and gaps: the filter's nominal dt is used then.
-                if 0.0 < step < 0.25:
-                    dt = step
-            self._last_sample_t = s.t
+            last = self._last_sample_t
+            if last is not None:
+                # The sample's real step: the filter applies the timing rules itself
+                # (gimbalkit.filters.base, Time: a repeated stamp is a correction without
+                # prediction, a gap or clock jump one nominal period). A stamp before the
+                # previous one (a source clock stepping back) counts as a repeated one and
+                # the time base stays at the latest stamp.
+                dt = max(0.0, s.t - last)
+            self._last_sample_t = s.t if last is None else max(last, s.t)
             self.q = f.update(s.gyr, s.acc, s.mag, dt)
             if rec is not None:
                 rec.record_sample(s)

@@ -214,7 +214,7 @@ class ScalarFilter(OrientationFilter):
         self._sample(gx, gy, gz, ax, ay, az, mx, my, mz, dt)
         return np.array(self._q)
 
-    def run(self, gyr, acc, mag=None, *, t=None) -> np.ndarray:
+    def run(self, gyr, acc, mag=None, *, t=None, t_prev=None) -> np.ndarray:
         """Run over whole arrays (same result as an ``update`` loop, without numpy per sample).
 
         Parameters
@@ -227,6 +227,9 @@ class ScalarFilter(OrientationFilter):
             Sample times, s, non-decreasing: each step uses its own ``dt``, the first
             ``1/rate`` (duplicates and gaps: :mod:`gimbalkit.filters.base`, Time).
             Without it the samples are ``1/rate`` apart.
+        t_prev : float, optional
+            Time of the sample before ``t[0]``, s, when this run continues an earlier
+            one: the first step is then ``t[0] - t_prev`` instead of ``1/rate``.
 
         Returns
         -------
@@ -240,7 +243,7 @@ class ScalarFilter(OrientationFilter):
         """
         gyr, acc, mag = check_batch_inputs(gyr, acc, mag)
         n = gyr.shape[0]
-        dts = itertools.repeat(self.dt, n) if t is None else step_times(t, n, self.dt).tolist()
+        dts = itertools.repeat(self.dt, n) if t is None else step_times(t, n, self.dt, t_prev).tolist()
         out = []
         append = out.append
         sample = self._sample

@@ -96,7 +96,7 @@ def check_dt(dt) -> float:
     return v
 
 
-def step_times(t, n: int, dt0: float) -> np.ndarray:
+def step_times(t, n: int, dt0: float, t_prev: float | None = None) -> np.ndarray:
     """The per-sample steps of ``run(..., t=)``: ``dt[0] = dt0``, ``dt[i] = t[i] - t[i-1]``.
 
     Parameters
@@ -108,6 +108,9 @@ def step_times(t, n: int, dt0: float) -> np.ndarray:
     dt0 : float
         Step of the first sample, s (its time relative to what came before is not
         known): the nominal period ``1/rate``.
+    t_prev : float, optional
+        Time of the sample before ``t[0]``, s (a run continuing an earlier one): the
+        first step is then ``t[0] - t_prev`` instead of ``dt0``.
 
     Returns
     -------
@@ -130,6 +133,12 @@ def step_times(t, n: int, dt0: float) -> np.ndarray:
     dt = np.empty(n)
     if n:
         dt[0] = dt0
+        if t_prev is not None:
+            dt[0] = float(t[0]) - float(t_prev)
+            if not dt[0] >= 0.0:
+                raise ValueError(
+                    f"t[0] = {float(t[0])} s is before the previous sample's t = {float(t_prev)} s"
+                )
         np.subtract(t[1:], t[:-1], out=dt[1:])
         back = np.flatnonzero(dt[1:] < 0.0)
         if back.size:
@@ -204,7 +213,7 @@ class OrientationFilter(ABC):
     def quaternion(self) -> np.ndarray:
         """Current sensor-to-ENU orientation, shape (4,), ``[w, x, y, z]``."""
 
-    def run(self, gyr, acc, mag=None, *, t=None) -> np.ndarray:
+    def run(self, gyr, acc, mag=None, *, t=None, t_prev=None) -> np.ndarray:
         """Run the filter over whole arrays, continuing from the current state.
 
         Parameters
@@ -231,7 +240,7 @@ class OrientationFilter(ABC):
         """
         gyr, acc, mag = check_batch_inputs(gyr, acc, mag)
         n = gyr.shape[0]
-        dts = [self.dt] * n if t is None else step_times(t, n, self.dt).tolist()
+        dts = [self.dt] * n if t is None else step_times(t, n, self.dt, t_prev).tolist()
         out = np.empty((n, 4))
         for i in range(n):
             out[i] = self.update(gyr[i], acc[i], None if mag is None else mag[i], dt=dts[i])

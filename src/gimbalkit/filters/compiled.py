@@ -95,10 +95,10 @@ def compiled_class(cls: type[OrientationFilter]) -> type[OrientationFilter]:
             )
         self._configure(kind, tuple(float(getattr(self.params, n)) for n in names), self.dt, self.max_dt)
 
-    def run(self, gyr, acc, mag=None, *, t=None):
+    def run(self, gyr, acc, mag=None, *, t=None, t_prev=None):
         gyr, acc, mag = _arrays(gyr, acc, mag)
         out = np.empty((gyr.shape[0], 4))
-        self._run(gyr, acc, mag, out, None, _steps(self, t, gyr.shape[0]))
+        self._run(gyr, acc, mag, out, None, _steps(self, t, gyr.shape[0], t_prev))
         return out
 
     run.__doc__ = cls.run.__doc__
@@ -110,13 +110,13 @@ def compiled_class(cls: type[OrientationFilter]) -> type[OrientationFilter]:
     }
     if hasattr(cls, "run_both"):
 
-        def run_both(self, gyr, acc, mag, *, t=None):
+        def run_both(self, gyr, acc, mag, *, t=None, t_prev=None):
             if mag is None:
                 raise ValueError("run_both needs mag, shape (N, 3), µT")
             gyr, acc, mag = _arrays(gyr, acc, mag)
             o9 = np.empty((gyr.shape[0], 4))
             o6 = np.empty((gyr.shape[0], 4))
-            self._run(gyr, acc, mag, o9, o6, _steps(self, t, gyr.shape[0]))
+            self._run(gyr, acc, mag, o9, o6, _steps(self, t, gyr.shape[0], t_prev))
             return o9, o6
 
         run_both.__doc__ = cls.run_both.__doc__
@@ -127,9 +127,9 @@ def compiled_class(cls: type[OrientationFilter]) -> type[OrientationFilter]:
     return twin_cls
 
 
-def _steps(f, t, n):
+def _steps(f, t, n, t_prev):
     """The per-row steps for the core (None without ``t``): validated as the reference does."""
-    return None if t is None else np.ascontiguousarray(step_times(t, n, f.dt))
+    return None if t is None else np.ascontiguousarray(step_times(t, n, f.dt, t_prev))
 
 
 def _arrays(gyr, acc, mag):

@@ -524,7 +524,7 @@ class RobustFilter(OrientationFilter):
             self._step(gx, gy, gz, ax, ay, az, (mx, my, mz), dt)
         return self.quaternion
 
-    def run(self, gyr, acc, mag=None, *, t=None) -> np.ndarray:
+    def run(self, gyr, acc, mag=None, *, t=None, t_prev=None) -> np.ndarray:
         """Run over whole arrays (same result as an :meth:`update` loop, faster).
 
         Parameters
@@ -537,6 +537,9 @@ class RobustFilter(OrientationFilter):
             Sample times, s, non-decreasing: each step uses its own ``dt``, the first
             ``1/rate`` (duplicates and gaps: class Notes). Without it the samples are
             ``1/rate`` apart.
+        t_prev : float, optional
+            Time of the sample before ``t[0]``, s, when this run continues an earlier
+            one: the first step is then ``t[0] - t_prev`` instead of ``1/rate``.
 
         Returns
         -------
@@ -553,7 +556,7 @@ class RobustFilter(OrientationFilter):
         n = gyr.shape[0]
         out = [None] * n
         step = self._step
-        dts = [self.dt] * n if t is None else step_times(t, n, self.dt).tolist()
+        dts = [self.dt] * n if t is None else step_times(t, n, self.dt, t_prev).tolist()
         if mag is None:
             for i, (g, a, dt) in enumerate(zip(gyr.tolist(), acc.tolist(), dts)):
                 step(g[0], g[1], g[2], a[0], a[1], a[2], None, dt)
@@ -564,7 +567,7 @@ class RobustFilter(OrientationFilter):
                 out[i] = self._q9 if self._has_mag else self._q6
         return np.array(out, dtype=np.float64).reshape(n, 4)
 
-    def run_both(self, gyr, acc, mag, *, t=None):
+    def run_both(self, gyr, acc, mag, *, t=None, t_prev=None):
         """Run over whole arrays with a magnetometer; return both estimates.
 
         The 6D estimate is the gyro + accelerometer part of the same run; it equals a
@@ -577,6 +580,9 @@ class RobustFilter(OrientationFilter):
             rad/s, m/s², µT, sensor frame.
         t : array_like of shape (N,), optional
             Sample times, s, as in :meth:`run`.
+        t_prev : float, optional
+            Time of the sample before ``t[0]``, s, when this run continues an earlier
+            one: the first step is then ``t[0] - t_prev`` instead of ``1/rate``.
 
         Returns
         -------
@@ -590,7 +596,7 @@ class RobustFilter(OrientationFilter):
         o9 = [None] * n
         o6 = [None] * n
         step = self._step
-        dts = [self.dt] * n if t is None else step_times(t, n, self.dt).tolist()
+        dts = [self.dt] * n if t is None else step_times(t, n, self.dt, t_prev).tolist()
         for i, (g, a, m, dt) in enumerate(zip(gyr.tolist(), acc.tolist(), mag.tolist(), dts)):
             step(g[0], g[1], g[2], a[0], a[1], a[2], m, dt)
             o9[i] = self._q9 if self._has_mag else self._q6
