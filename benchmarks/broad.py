@@ -19,6 +19,16 @@ Usage (from the repository root)::
     .venv/bin/python benchmarks/broad.py --distort-mag 1                    # a fresh raw board per trial
     .venv/bin/python benchmarks/broad.py --distort-mag 1 --calibrate-from 02   # one board, one dance
 
+``--timing`` reruns the table on perturbed sample timing, every trial three ways
+(:func:`perturb_timing`, seeded per trial): 30 % of the samples dropped at random, 10 %
+of the rows duplicated with the same time (``dt = 0``), and a 10 s forward clock jump in
+the middle of the trial. Our filters get the samples' times (``run(..., t=)``); the peers
+get the same rows at the nominal ``1/rate`` (VQF takes no per-sample time). The report
+gives, per perturbation, the 9D/6D/inclination means and the ratio of each 9D mean to
+the same filter's clean 9D mean (JSON: ``broad-timing.json``)::
+
+    .venv/bin/python benchmarks/broad.py --filters robust,vqf --jobs 2 --timing --throughput-samples 0
+
 ``--distort-mag SEED`` applies the hard and soft iron of an uncalibrated board
 (:func:`gimbalsim.board_iron.random_board`: 25 µT hard iron, 12 % anisotropic soft iron) to
 every trial's magnetometer: a fresh board per trial (seed ``SEED + trial number``), or,
@@ -85,7 +95,9 @@ class Peer:
             return False
         return True
 
-    def estimate(self, gyr, acc, mag, rate):  # -> (N, 4) sensor-to-ENU
+    def estimate(self, gyr, acc, mag, rate, t=None):  # -> (N, 4) sensor-to-ENU
+        """The orientation after each row; ``t`` (sample times) is ignored: peers assume
+        ``1/rate`` between rows (VQF, for one, takes no per-sample time)."""
         return self.batch(gyr, acc, mag, rate)
 
     def batch(self, gyr, acc, mag, rate):
@@ -260,10 +272,11 @@ class OursRunner:
     def __init__(self, name):
         self.name = name
 
-    def estimate(self, gyr, acc, mag, rate):
-        return filters.create(self.name, rate).run(gyr, acc, mag)
+    def estimate(self, gyr, acc, mag, rate, t=None):
+        return filters.create(self.name, rate).run(gyr, acc, mag, t=t)
 
-    batch = estimate
+    def batch(self, gyr, acc, mag, rate):
+        return filters.create(self.name, rate).run(gyr, acc, mag)
 
     def loop(self, gyr, acc, mag, rate):
         f = filters.create(self.name, rate)
@@ -300,9 +313,72 @@ def board_for(trial_name: str, seed: int, one_board: bool):
     return random_board(seed if one_board else seed + int(trial_name[:2]))
 
 
+#: The timing perturbations of ``--timing`` (see :func:`perturb_timing`).
+TIMING_PERTURBATIONS = ("drops", "duplicates", "jump")
+#: Their parameters: fraction dropped, fraction duplicated, clock jump in s.
+DROP_FRACTION, DUPLICATE_FRACTION, JUMP_S = 0.30, 0.10, 10.0
+
+
+def perturb_timing(kind: str, n: int, rate: float, seed: int):
+    """Rows and times of a perturbed copy of an ``n``-sample recording at ``rate`` Hz.
+
+    Parameters
+    ----------
+    kind : str
+        ``"drops"``: each sample dropped with probability 0.3, the rest keep their true
+        times. ``"duplicates"``: 10 % of the rows (drawn without replacement) appear
+        twice, the copy with the same time (``dt = 0``). ``"jump"``: every row kept, the
+        clock 10 s ahead from the middle row on.
+    n, rate : int, float
+        Length and rate of the clean recording (times ``i / rate``).
+    seed : int
+        Seed of the draw.
+
+    Returns
+    -------
+    idx : numpy.ndarray of int, shape (M,)
+        Row of the clean recording for each perturbed row (data and reference).
+    t : numpy.ndarray, shape (M,)
+        Time of each perturbed row, s, non-decreasing.
+    """
+    rng = np.random.default_rng(seed)
+    t0 = np.arange(n) / rate
+    if kind == "drops":
+        idx = np.flatnonzero(rng.random(n) >= DROP_FRACTION)
+        return idx, t0[idx]
+    if kind == "duplicates":
+        extra = rng.choice(n, int(round(DUPLICATE_FRACTION * n)), replace=False)
+        idx = np.sort(np.concatenate([np.arange(n), extra]), kind="stable")
+        return idx, t0[idx]
+    if kind == "jump":
+        t = t0.copy()
+        t[n // 2 :] += JUMP_S
+        return np.arange(n), t
+    raise ValueError(f"unknown timing perturbation {kind!r}; known: {', '.join(TIMING_PERTURBATIONS)}")
+
+
+def score_filters(names, rec, idx=None, t=None):
+    """``{name: {"9d": score, "6d": score}}`` of every filter on ``rec`` (rows ``idx`` at times ``t``)."""
+    gyr, acc, mag, ref, mov = rec.gyr, rec.acc, rec.mag, rec.ref_quat, rec.movement
+    if idx is not None:
+        gyr, acc, mag, ref, mov = gyr[idx], acc[idx], mag[idx], ref[idx], mov[idx]
+    out = {}
+    for name in names:
+        r = runner(name)
+        entry = {}
+        for mode, m in (("9d", mag), ("6d", None)):
+            try:
+                q = np.asarray(r.estimate(gyr, acc, m, rec.rate, t=t), dtype=np.float64)
+                entry[mode] = accuracy.score(q, ref, mov, remove_heading=(mode == "6d")).as_dict()
+            except Exception as exc:  # one broken filter must not sink the whole run
+                entry[mode] = {"error": f"{type(exc).__name__}: {exc}"}
+        out[name] = entry
+    return out
+
+
 def run_trial(task):
     """Score every filter on one trial (runs in a worker process)."""
-    path, names, plot_dir, distort = task
+    path, names, plot_dir, distort, timing = task
     rec = read_broad(path)
     if distort is not None:
         seed, cal = distort
@@ -337,7 +413,64 @@ def run_trial(task):
         result["scores"][name] = entry
     if plot_dir and curves:
         result["plot"] = plot_trial(rec, curves, Path(plot_dir))
+    if timing:
+        seed = 1000 + int(rec.name[:2]) if rec.name[:2].isdigit() else 1000
+        result["timing"] = {}
+        for kind in TIMING_PERTURBATIONS:
+            idx, t = perturb_timing(kind, len(rec), rec.rate, seed)
+            result["timing"][kind] = score_filters(names, rec, idx, t)
     return result
+
+
+def timing_table(results, names):
+    """``{perturbation: {name: {total_9d, total_6d, incl_6d, ratio_9d}}}`` over all trials;
+    ``ratio_9d`` is the 9D mean over the same filter's clean 9D mean."""
+    clean = group_means(results, names)["all"]
+    table = {}
+    for kind in TIMING_PERTURBATIONS:
+        rs = [{"group": r["group"], "scores": r["timing"][kind]} for r in results]
+        g = group_means(rs, names)["all"]
+        table[kind] = {
+            n: {
+                "total_9d": g[n]["total_9d"],
+                "total_6d": g[n]["total_6d"],
+                "incl_6d": g[n]["incl_6d"],
+                "ratio_9d": g[n]["total_9d"] / clean[n]["total_9d"],
+            }
+            for n in names
+        }
+    table["clean"] = {
+        n: {
+            "total_9d": clean[n]["total_9d"],
+            "total_6d": clean[n]["total_6d"],
+            "incl_6d": clean[n]["incl_6d"],
+            "ratio_9d": 1.0,
+        }
+        for n in names
+    }
+    return table
+
+
+def print_timing_report(table, names, out=None):
+    """The ``--timing`` table: one block per perturbation, clean first."""
+    out = sys.stdout if out is None else out
+    w = max([len(n) for n in names] + [6])
+    what = {
+        "clean": "clean (1/rate)",
+        "drops": f"{DROP_FRACTION:.0%} of samples dropped, true t",
+        "duplicates": f"{DUPLICATE_FRACTION:.0%} of rows duplicated, dt = 0",
+        "jump": f"{JUMP_S:g} s clock jump mid-trial",
+    }
+    print("\nTiming faults, all trials (our filters get t, peers 1/rate); mean RMSE in degrees", file=out)
+    print(f"{'perturbation':<34} {'filter':<{w}} {'9D':>7} {'6D':>7} {'incl':>7} {'9D/clean':>9}", file=out)
+    for kind in ("clean", *TIMING_PERTURBATIONS):
+        for n in names:
+            v = table[kind][n]
+            print(
+                f"{what[kind]:<34} {n:<{w}} {_f(v['total_9d'])} {_f(v['total_6d'])} {_f(v['incl_6d'])} "
+                f"{_f(v['ratio_9d'], 9, 3)}",
+                file=out,
+            )
 
 
 def plot_trial(rec, curves, plot_dir: Path):
@@ -596,6 +729,12 @@ def main(argv=None) -> int:
         help="with --distort-mag: one board for all trials, calibrated on this trial alone",
     )
     ap.add_argument(
+        "--timing",
+        action="store_true",
+        help="also score every trial with 30 %% of samples dropped, 10 %% of rows duplicated "
+        "(dt = 0) and a 10 s clock jump (our filters given t, peers 1/rate)",
+    )
+    ap.add_argument(
         "--throughput-samples",
         type=int,
         default=20000,
@@ -608,6 +747,8 @@ def main(argv=None) -> int:
             if args.calibrate_from
             else "broad-distorted"
             if args.distort_mag is not None
+            else "broad-timing"
+            if args.timing
             else "broad"
         )
         args.json = DEFAULT_JSON.with_name(stem + ".json")
@@ -656,7 +797,7 @@ def main(argv=None) -> int:
                 file=sys.stderr,
             )
         distort = (args.distort_mag, cal)
-    tasks = [(str(f), names, str(args.plots) if args.plots else None, distort) for f in files]
+    tasks = [(str(f), names, str(args.plots) if args.plots else None, distort, args.timing) for f in files]
     print(
         f"BROAD: {len(files)} trials from {args.data}; filters: {', '.join(names)}; "
         f"jobs {args.jobs}; our filters on the {backend.name()} backend",
@@ -679,6 +820,10 @@ def main(argv=None) -> int:
     if args.throughput_samples > 0:
         speed = throughput(names, read_broad(files[0]), args.throughput_samples)
     print_report(table, results, names, speed)
+    timing = None
+    if args.timing:
+        timing = timing_table(results, names)
+        print_timing_report(timing, names)
     if args.markdown:
         print("\n" + markdown(table, speed, names))
     args.json.parent.mkdir(parents=True, exist_ok=True)
@@ -700,6 +845,7 @@ def main(argv=None) -> int:
         "cpu_count": os.cpu_count(),
         "distort_mag": args.distort_mag,
         "calibrate_from": calibration_report,
+        "timing": timing,
     }
     args.json.write_text(json.dumps(doc, indent=1))
     print(f"\nwrote {args.json}", file=sys.stderr)

@@ -6,9 +6,8 @@
 #include <string.h>
 
 #define GK_PI 3.141592653589793
-/* robust.py DT_TOLERANCE and WARP_MAX. */
+/* robust.py DT_TOLERANCE. */
 #define GK_DT_TOLERANCE 1e-6
-#define GK_WARP_MAX 1.0
 
 #if defined(__GNUC__)
 #define GK_UNLIKELY(x) __builtin_expect(!!(x), 0)
@@ -29,31 +28,13 @@ void gk_robust_settings_from_array(GkRobustSettings *s, const double *v)
 static void lowpass_coefficients(GkLowPass *lp, double tau, double dt)
 {
     const double fc = sqrt(2.0) / (2.0 * GK_PI * tau);
-    const double x = GK_PI * fc * dt; /* pre-warped frequency, at most GK_WARP_MAX */
-    const double k = tan(x < GK_WARP_MAX ? x : GK_WARP_MAX);
+    const double k = tan(GK_PI * fc * dt);
     const double norm = 1.0 / (1.0 + sqrt(2.0) * k + k * k);
     lp->b0 = k * k * norm;
     lp->b1 = 2.0 * lp->b0;
     lp->b2 = lp->b0;
     lp->a1 = 2.0 * (k * k - 1.0) * norm;
     lp->a2 = (1.0 - sqrt(2.0) * k + k * k) * norm;
-}
-
-/* New coefficients for step dt on n channels, the state shifted by the change of its
- * steady-state factors (1 - b0, b2 - a2) times the last output, so that a settled
- * filter stays settled (robust.py _LowPass.retune). */
-static void lowpass_retune(GkLowPass *lp, double tau, double dt, int n)
-{
-    const double b0 = lp->b0, b2 = lp->b2, a2 = lp->a2;
-    lowpass_coefficients(lp, tau, dt);
-    if (lp->ready) {
-        const double d1 = b0 - lp->b0;
-        const double d2 = (lp->b2 - lp->a2) - (b2 - a2);
-        for (int i = 0; i < n; i++) {
-            lp->s1[i] += d1 * lp->y[i];
-            lp->s2[i] += d2 * lp->y[i];
-        }
-    }
 }
 
 static void lowpass_init(GkLowPass *lp, double tau, double dt)
@@ -219,7 +200,6 @@ void gk_robust_reset(GkRobust *f)
     const double dt = f->dt;
     f->initialised = false;
     f->dt_c = dt;
-    f->magcur_dt = dt;
     f->qg = GK_QUAT_IDENTITY;
     f->qa = GK_QUAT_IDENTITY;
     lowpass_init(&f->acc_lp, p->tau_acc, dt);
@@ -435,10 +415,7 @@ static void mag_step(GkRobust *f, GkQuaternion q6, double mx, double my, double 
     if (norm < 1e-9)
         return;
     f->has_mag = true;
-    if (dt != f->magcur_dt) {
-        f->magcur_dt = dt;
-        lowpass_retune(&f->magcur_lp, p->mag_current_tau, dt, 2);
-    }
+
     const double dip = dip_angle(f, e.z, sqrt(e.x * e.x + e.y * e.y));
     const double x[2] = {norm, dip};
     const double *cur = lowpass_step(&f->magcur_lp, x, 2);
@@ -603,12 +580,8 @@ static GK_ALWAYS_INLINE bool update6(GkRobust *f, const double gyr[3], const dou
         predict = false;
     }
     double dc = f->dt_c;
-    if (GK_UNLIKELY(ds != dc) && fabs(ds - dc) > GK_DT_TOLERANCE * dc) {
-        f->dt_c = dc = ds;
-        lowpass_retune(&f->acc_lp, p->tau_acc, ds, 3);
-        lowpass_retune(&f->rb_lp, p->tau_acc, ds, 8);
-        lowpass_retune(&f->rest_lp, p->rest_tau, ds, 6);
-    }
+    if (GK_UNLIKELY(ds != dc) && fabs(ds - dc) > GK_DT_TOLERANCE * dc)
+        f->dt_c = dc = ds; /* the first-order gains follow the step; the low-passes keep 1/rate */
     *dt_gain = dc;
     *advp = adv;
 

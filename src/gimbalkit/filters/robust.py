@@ -133,14 +133,9 @@ from gimbalkit.filters.base import OrientationFilter, check_batch_inputs, check_
 from gimbalkit.quat import mul_unpacked_s, normalize_s, rotate_inv_s, rotate_s, to_matrix_s
 
 _DEG = math.pi / 180.0
-#: Relative change of the step below which the low-pass coefficients and gains are kept
-#: (timestamp round-off and sub-ppm jitter do not cost a recomputation).
+#: Relative change of the step below which the first-order gains ``1 - exp(-dt/τ)`` are
+#: kept (timestamp round-off and sub-ppm jitter do not cost a recomputation).
 DT_TOLERANCE = 1e-6
-#: Largest pre-warped frequency ``π f_c dt`` of the Butterworth low-passes, rad: a step
-#: long against a filter's time constant is discretised as if it were this long, so the
-#: bilinear transform stays well away from its pole at π/2 (only the 0.05 s field
-#: low-pass reaches it, for steps over 71 ms).
-WARP_MAX = 1.0
 
 
 #: Parameters for which 0 is meaningful (it switches the effect off).
@@ -290,8 +285,7 @@ def _butter2(tau: float, dt: float) -> tuple[float, float, float, float, float]:
     transform, frequency pre-warped at ``f_c``.
     """
     fc = math.sqrt(2.0) / (2.0 * math.pi * tau)
-    x = math.pi * fc * dt
-    k = math.tan(x if x < WARP_MAX else WARP_MAX)
+    k = math.tan(math.pi * fc * dt)
     norm = 1.0 / (1.0 + math.sqrt(2.0) * k + k * k)
     b0 = k * k * norm
     return b0, 2.0 * b0, b0, 2.0 * (k * k - 1.0) * norm, (1.0 - math.sqrt(2.0) * k + k * k) * norm
@@ -311,24 +305,6 @@ class _LowPass:
 
     def reset(self) -> None:
         self.ready = False
-
-    def retune(self, tau: float, dt: float) -> None:
-        """New coefficients for step ``dt``, the state shifted so that a steady output stays.
-
-        The transposed direct form's state depends on the coefficients: for a constant
-        input ``x`` it is ``s1 = x (1 - b0)``, ``s2 = x (b2 - a2)``. Shifting it by the
-        change of those factors times the last output keeps a settled filter settled
-        (no step in the output when the sample spacing changes).
-        """
-        b0, b2, a2 = self.b0, self.b2, self.a2
-        self.b0, self.b1, self.b2, self.a1, self.a2 = _butter2(tau, dt)
-        if self.ready:
-            d1 = b0 - self.b0
-            d2 = (self.b2 - self.a2) - (b2 - a2)
-            s1, s2, y = self.s1, self.s2, self.y
-            for i, yi in enumerate(y):
-                s1[i] += d1 * yi
-                s2[i] += d2 * yi
 
     def step(self, x: list[float]) -> list[float]:
         """Filter one sample of every channel; the first sample sets a steady state."""
@@ -362,9 +338,15 @@ class RobustFilter(OrientationFilter):
     Parameters
     ----------
     rate : float
-        Nominal sample rate, Hz. Filter coefficients are derived for ``1/rate`` and
-        re-derived whenever the step changes by more than :data:`DT_TOLERANCE`
-        (relative), the low-pass states shifted so that settled outputs stay.
+        Nominal sample rate, Hz. The Butterworth low-passes are discretised for
+        ``1/rate`` and keep those coefficients whatever the step (re-deriving them per
+        step makes the transposed direct form's state, which is not a physical
+        quantity, jump; on BROAD with 30 % of the samples dropped that cost a third more
+        tilt error than it saved), so with samples missing their time constants stretch
+        by the ratio of nominal to actual rate. Everything else uses the sample's own
+        step: the strapdown integration, the first-order gains (exact for any step;
+        re-derived when the step changes by more than :data:`DT_TOLERANCE`, relative),
+        the timers and the bias variance.
     **params
         Fields of :class:`RobustParams`, in its units.
 
@@ -402,10 +384,8 @@ class RobustFilter(OrientationFilter):
         """Forget all state (orientation, bias, field reference); the next sample initialises."""
         p, dt = self.params, self.dt
         self._init = False
-        # Step the low-pass coefficients and gains are derived for, s (the field
-        # low-pass keeps its own: it is stepped in the magnetometer part).
+        # Step the first-order gains are derived for, s.
         self._dt_c = dt
-        self._magcur_dt = dt
         # Strapdown orientation of the sensor in the almost-inertial frame I.
         self._qg = (1.0, 0.0, 0.0, 0.0)
         # Tilt correction: rotation from I to the gravity-aligned frame E'.
@@ -630,10 +610,6 @@ class RobustFilter(OrientationFilter):
         dc = self._dt_c
         if ds != dc and abs(ds - dc) > DT_TOLERANCE * dc:
             self._dt_c = dc = ds
-            self._acc_lp.retune(p.tau_acc, ds)
-            self._rb_lp.retune(p.tau_acc, ds)
-            self._rest_gyr_lp.retune(p.rest_tau, ds)
-            self._rest_acc_lp.retune(p.rest_tau, ds)
 
         # ---- rest detection and bias measurement at rest
         glp = self._rest_gyr_lp.step([gx, gy, gz])
@@ -802,9 +778,6 @@ class RobustFilter(OrientationFilter):
         if norm < 1e-9:
             return
         self._has_mag = True
-        if dt != self._magcur_dt:
-            self._magcur_dt = dt
-            self._magcur_lp.retune(p.mag_current_tau, dt)
         dip = math.asin(max(-1.0, min(1.0, ez / norm)))
         cur = self._magcur_lp.step([norm, dip])
         cn, cd = cur[0], cur[1]
