@@ -6,8 +6,9 @@
 #include <string.h>
 
 #define GK_PI 3.141592653589793
-/* robust.py DT_TOLERANCE. */
+/* robust.py DT_TOLERANCE and TRAPEZOID_PERIODS. */
 #define GK_DT_TOLERANCE 1e-6
+#define GK_TRAPEZOID_PERIODS 1.5
 
 #if defined(__GNUC__)
 #define GK_UNLIKELY(x) __builtin_expect(!!(x), 0)
@@ -200,6 +201,8 @@ void gk_robust_reset(GkRobust *f)
     const double dt = f->dt;
     f->initialised = false;
     f->dt_c = dt;
+    f->has_g_prev = false;
+    memset(f->g_prev, 0, sizeof f->g_prev);
     f->qg = GK_QUAT_IDENTITY;
     f->qa = GK_QUAT_IDENTITY;
     lowpass_init(&f->acc_lp, p->tau_acc, dt);
@@ -605,7 +608,15 @@ static GK_ALWAYS_INLINE bool update6(GkRobust *f, const double gyr[3], const dou
 
     /* Strapdown integration: q_g <- q_g * exp((omega - b) dt / 2). */
     double *b = f->bias;
-    const double wx = gx - b[0], wy = gy - b[1], wz = gz - b[2];
+    double wx = gx - b[0], wy = gy - b[1], wz = gz - b[2];
+    if (GK_UNLIKELY(ds > GK_TRAPEZOID_PERIODS * f->dt) && f->has_g_prev) {
+        /* Samples missing: the mean of the previous and the current rate (trapezoidal). */
+        wx = 0.5 * (gx + f->g_prev[0]) - b[0];
+        wy = 0.5 * (gy + f->g_prev[1]) - b[1];
+        wz = 0.5 * (gz + f->g_prev[2]) - b[2];
+    }
+    f->g_prev[0] = gx, f->g_prev[1] = gy, f->g_prev[2] = gz;
+    f->has_g_prev = true;
     const double wn2 = wx * wx + wy * wy + wz * wz;
     GkQuaternion qg = f->qg;
     if (predict && wn2 > 1e-24) { /* |omega - b| > 1e-12 rad/s */

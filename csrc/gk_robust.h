@@ -73,6 +73,8 @@ typedef struct {
     double dt;        /* nominal step, s (1 / rate) */
     double max_dt;    /* longer steps are gaps, s */
     double dt_c;      /* step the first-order gains are derived for, s (the low-passes: dt) */
+    double g_prev[3]; /* the previous sample's rate, rad/s (for a step over missing samples) */
+    bool has_g_prev;
     /* squares of thresholds, computed once as the reference's `x ** 2` */
     double rest_th_gyr2, rest_th_acc2, rest_th_gyr_abs2, bias_sigma_init2, bias_sigma_rest2,
         bias_sigma_motion2, bias_rate_noise2, mag_new_min_gyr2;

@@ -136,6 +136,9 @@ _DEG = math.pi / 180.0
 #: Relative change of the step below which the first-order gains ``1 - exp(-dt/τ)`` are
 #: kept (timestamp round-off and sub-ppm jitter do not cost a recomputation).
 DT_TOLERANCE = 1e-6
+#: Steps longer than this many nominal periods (samples missing) integrate the mean of
+#: the previous and the current rate (trapezoidal rule) instead of the current one.
+TRAPEZOID_PERIODS = 1.5
 
 
 #: Parameters for which 0 is meaningful (it switches the effect off).
@@ -346,7 +349,9 @@ class RobustFilter(OrientationFilter):
         by the ratio of nominal to actual rate. Everything else uses the sample's own
         step: the strapdown integration, the first-order gains (exact for any step;
         re-derived when the step changes by more than :data:`DT_TOLERANCE`, relative),
-        the timers and the bias variance.
+        the timers and the bias variance. A step longer than
+        :data:`TRAPEZOID_PERIODS` nominal periods (samples missing) integrates the mean
+        of the previous and the current rate.
     **params
         Fields of :class:`RobustParams`, in its units.
 
@@ -386,6 +391,8 @@ class RobustFilter(OrientationFilter):
         self._init = False
         # Step the first-order gains are derived for, s.
         self._dt_c = dt
+        # The previous sample's rate (for a step over missing samples), rad/s.
+        self._g_prev: tuple[float, float, float] | None = None
         # Strapdown orientation of the sensor in the almost-inertial frame I.
         self._qg = (1.0, 0.0, 0.0, 0.0)
         # Tilt correction: rotation from I to the gravity-aligned frame E'.
@@ -633,6 +640,13 @@ class RobustFilter(OrientationFilter):
         # ---- strapdown integration: q_g <- q_g ⊗ exp((ω - b) dt / 2)
         b = self._b
         wx, wy, wz = gx - b[0], gy - b[1], gz - b[2]
+        if ds > TRAPEZOID_PERIODS * self.dt and self._g_prev is not None:
+            # Samples are missing: the rates between are unknown, the mean of the two
+            # ends estimates the step's mean rate to second order (the current rate alone
+            # to first order: a third more 9D error on BROAD's fast rotations).
+            hx, hy, hz = self._g_prev
+            wx, wy, wz = 0.5 * (gx + hx) - b[0], 0.5 * (gy + hy) - b[1], 0.5 * (gz + hz) - b[2]
+        self._g_prev = (gx, gy, gz)
         wn = math.sqrt(wx * wx + wy * wy + wz * wz)
         qw, qx, qy, qz = self._qg
         if predict and wn > 1e-12:
