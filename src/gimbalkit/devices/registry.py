@@ -29,6 +29,7 @@ _BUILTIN: dict[str, tuple[str, str]] = {
     "wit": ("source", "gimbalkit.devices.witmotion"),
     "i2c": ("source", "gimbalkit.devices.i2c.source"),
     "log": ("source", "gimbalkit.logs.log_source"),
+    "ros2": ("source", "gimbalkit.ros2.source"),
     "dynamixel": ("sink", "gimbalkit.devices.dynamixel.joints"),
     "pca9685": ("sink", "gimbalkit.devices.i2c.pca9685"),
     "bridge": ("sink", "gimbalkit.devices.bridge.servos"),
