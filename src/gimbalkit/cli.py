@@ -20,6 +20,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "gimbalkit.commands.demo",
     "gimbalkit.commands.run",
     "gimbalkit.commands.record",
+    "gimbalkit.commands.publish",
     "gimbalkit.commands.config_cmd",
 )
 

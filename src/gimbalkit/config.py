@@ -19,6 +19,7 @@ import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from gimbalkit.devices.registry import DeviceSpec, resolve
 from gimbalkit.devices.sink import SafeState
@@ -31,7 +32,7 @@ SAFE_STATES = tuple(state.value for state in SafeState)
 
 #: Every table and key the file may contain (unknown keys are errors, so typos are caught).
 _KNOWN = {
-    "": {"source", "filter", "servos", "kinematics", "trajectory", "mode", "loop", "log"},
+    "": {"source", "filter", "servos", "kinematics", "trajectory", "mode", "loop", "log", "ros2"},
     "source": {"uri", "stale_timeout_s"},
     "filter": {"name", "params"},
     "servos": {"uri", "safe_state", "names"},
@@ -147,6 +148,8 @@ class RigConfig:
     rate_hz: float = 200.0
     status_every: float = 0.5
     log_path: str | None = None
+    #: The ``[ros2]`` table (:class:`gimbalkit.ros2.settings.Ros2Settings`; None = absent, off).
+    ros2: Any = None
 
     @property
     def source_uri(self) -> str:
@@ -383,6 +386,10 @@ def parse_config(data: dict, where: str = "rig.toml") -> RigConfig:
     lg = r.table("log")
     log_path = r.string(lg, "log.path", None)
 
+    from gimbalkit.ros2.settings import parse_ros2  # validated there; needs no Zenoh
+
+    ros2 = parse_ros2(data["ros2"], where) if "ros2" in data else None
+
     return RigConfig(
         source=source,
         stale_timeout=stale,
@@ -403,6 +410,7 @@ def parse_config(data: dict, where: str = "rig.toml") -> RigConfig:
         rate_hz=rate,
         status_every=status,
         log_path=log_path,
+        ros2=ros2,
     )
 
 

@@ -18,6 +18,7 @@ pointing error after the first 2 s.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -52,6 +53,13 @@ def register(sub) -> None:
     p.add_argument("--report", metavar="FILE.json", help="write the report as JSON")
     p.add_argument("--log", metavar="FILE.mcap", help="record the run (MCAP, ROS 2 types)")
     p.add_argument("--plot", metavar="FILE.png", help="plot pointing error and joints")
+    p.add_argument(
+        "--ros2",
+        nargs="?",
+        const="tcp/localhost:7447",
+        metavar="ENDPOINT",
+        help="publish the rig on ROS 2 (Zenoh; default router tcp/localhost:7447), namespace /gimbal",
+    )
     p.add_argument(
         "--imu",
         choices=("python-sim", "bridge-sim"),
@@ -205,6 +213,16 @@ def run_demo(args) -> dict:
             bus.stop()
 
 
+def _ros2_on(args, rig_devices, meter):
+    """The rig on the ROS 2 graph (namespace /gimbal), publishing the true pointing error too."""
+    from gimbalkit.ros2.node import SessionSettings
+    from gimbalkit.ros2.rig import rig_on_graph
+    from gimbalkit.ros2.settings import Ros2Settings
+
+    settings = Ros2Settings(enabled=True, session=SessionSettings(connect=(args.ros2,)))
+    return rig_on_graph(rig_devices, settings, pointing_error=lambda: math.radians(meter.last))
+
+
 def _run_loop(args, scen, cfg, rig_devices, imu_sim, truth, printer) -> dict:
     """The demo's loop over the opened rig; returns the report."""
     from gimbalkit.control.loop import LoopSettings, MonotonicClock
@@ -233,8 +251,10 @@ def _run_loop(args, scen, cfg, rig_devices, imu_sim, truth, printer) -> dict:
         realtime=not args.no_realtime,
         cpu=_loop_cpu(args),
     )
+    ros2 = contextlib.ExitStack()  # --ros2: the rig on the graph, with the true pointing error
+    observers = [meter] + (ros2.enter_context(_ros2_on(args, rig_devices, meter)) if args.ros2 else [])
     loop = rig_devices.loop(
-        clock=clock, status=printer, observers=[meter], controller=controller, settings=settings
+        clock=clock, status=printer, observers=observers, controller=controller, settings=settings
     )
     joints_log = []
 
@@ -243,7 +263,8 @@ def _run_loop(args, scen, cfg, rig_devices, imu_sim, truth, printer) -> dict:
             joints_log.append((t - t_loop, o.pan, o.tilt, *truth.joints()))
 
     loop.observers.append(log_joints)
-    loop.run(duration=args.duration)
+    with ros2:
+        loop.run(duration=args.duration)
     printer.finish()
     report = {
         "command": "gimbalkit demo",

@@ -41,6 +41,7 @@ def run(args) -> int:
     from gimbalkit.control.loop import LoopSettings
     from gimbalkit.control.rig import Rig
     from gimbalkit.control.status import StatusPrinter
+    from gimbalkit.ros2.rig import rig_on_graph
 
     try:
         cfg = load_config(args.config)
@@ -53,7 +54,7 @@ def run(args) -> int:
     printer = StatusPrinter(live=not args.no_live)
     rig = Rig.from_config(cfg, log_path=args.log, metadata={"config": args.config})
     try:
-        with rig:
+        with rig, rig_on_graph(rig) as ros2_observers:  # [ros2] in rig.toml; none when off
             settings = LoopSettings(
                 rate_hz=cfg.rate_hz,
                 stale_timeout=cfg.stale_timeout,
@@ -61,7 +62,9 @@ def run(args) -> int:
                 realtime=args.realtime,
                 cpu=args.cpu,
             )
-            report = rig.run(duration=args.duration, status=printer, settings=settings)
+            report = rig.run(
+                duration=args.duration, status=printer, settings=settings, observers=ros2_observers
+            )
             printer.finish()
     except ConfigError as exc:
         print(f"gimbalkit run: {args.config}: {exc}", file=sys.stderr)

@@ -68,12 +68,18 @@ class Recording:
         return int(self.gyr.shape[0])
 
 
+#: The READERS key of a directory (a rosbag2 bag is a directory with a metadata.yaml).
+DIRECTORY = "(directory)"
 #: suffix (lower case, with the dot) -> "module:function" returning a Recording.
 READERS: dict[str, str] = {
     ".mat": "gimbalkit.logs.broad:read_broad",
     ".npz": "gimbalkit.logs.broad:read_broad",  # BROAD excerpts (tests/data)
-    ".mcap": "gimbalkit.logs.mcap_log:read_mcap",
+    # gimbalkit's own MCAP logs, and rosbag2 storage files (routed by the log's metadata)
+    ".mcap": "gimbalkit.logs.rosbag:read_mcap_any",
     ".csv": "gimbalkit.logs.csv_log:read_csv",
+    ".db3": "gimbalkit.logs.rosbag:read_rosbag",
+    ".bag": "gimbalkit.logs.rosbag:read_rosbag",
+    DIRECTORY: "gimbalkit.logs.rosbag:read_rosbag",  # a rosbag2 directory (metadata.yaml)
 }
 
 
@@ -96,14 +102,14 @@ def read_recording(path) -> Recording:
         Unknown suffix, missing file, or a file the reader rejects.
     """
     path = Path(path)
-    suffix = path.suffix.lower()
+    suffix = DIRECTORY if path.is_dir() else path.suffix.lower()
     try:
         target = READERS[suffix]
     except KeyError:
         raise RecordingError(
             f"{path}: unknown log format {suffix or '(no suffix)'!r}; known: {', '.join(sorted(READERS))}"
         ) from None
-    if not path.is_file():
+    if not (path.is_file() or path.is_dir()):
         raise RecordingError(f"{path}: no such file")
     module, func = target.split(":")
     return getattr(importlib.import_module(module), func)(path)

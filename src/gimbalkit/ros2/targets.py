@@ -120,8 +120,8 @@ class TargetCommands:
     ----------
     node : Node
         An open node (the rig's namespace).
-    controller : PointingController
-        Its ``mode`` is switched (in the loop thread).
+    controller : PointingController, optional
+        Its ``mode`` is switched (in the loop thread); default: the observed loop's.
     timeout : float
         Target timeout, s.
     world_frame, base_frame : str
@@ -142,34 +142,42 @@ class TargetCommands:
     def __init__(
         self,
         node: Node,
-        controller,
+        controller=None,
         timeout: float = 1.0,
         world_frame: str = "map",
         base_frame: str = "base_link",
         position=(0.0, 0.0, 0.0),
         now=time.monotonic,
     ):
-        self.controller = controller
         self.timeout = float(timeout)
         self.world_frame = world_frame
         self.base_frame = base_frame
         self.now = now
         self.rejected: list[str] = []
         self.accepted = 0
+        self.controller = None
+        self.graph = GraphTarget(Stabilise(), timeout, position, now)
+        self.modes: dict[str, Mode] = {}
+        self._pending: str | None = None
+        self._lock = threading.Lock()
+        if controller is not None:
+            self.bind(controller)
+        node.subscribe("target/point", POINT_STAMPED, lambda m: self._on_xyz(m, "point"))
+        node.subscribe("target/direction", VECTOR3_STAMPED, lambda m: self._on_xyz(m, "direction"))
+        node.subscribe("target/orientation", QUATERNION_STAMPED, self._on_orientation)
+        node.subscribe("mode", STRING, self._on_mode)
+
+    def bind(self, controller) -> None:
+        """Drive ``controller`` (a :class:`PointingController`): its present mode is the fallback."""
         base_mode = controller.mode
-        self.graph = GraphTarget(base_mode, timeout, position, now)
-        self.modes: dict[str, Mode] = {
+        self.graph.fallback = base_mode
+        self.modes = {
             "stabilize": base_mode if isinstance(base_mode, Stabilise) else Stabilise(),
             "look-at": self.graph,
             "manual": Manual(),
             "park": Park(controller.rig),
         }
-        self._pending: str | None = None
-        self._lock = threading.Lock()
-        node.subscribe("target/point", POINT_STAMPED, lambda m: self._on_xyz(m, "point"))
-        node.subscribe("target/direction", VECTOR3_STAMPED, lambda m: self._on_xyz(m, "direction"))
-        node.subscribe("target/orientation", QUATERNION_STAMPED, self._on_orientation)
-        node.subscribe("mode", STRING, self._on_mode)
+        self.controller = controller
 
     def _reject(self, why: str) -> None:
         log.warning("ROS 2 target rejected: %s", why)
@@ -235,7 +243,7 @@ class TargetCommands:
             return
         if name == "stabilise":
             name = "stabilize"
-        if name not in self.modes:
+        if name not in MODE_NAMES:
             self._reject(f"mode: unknown mode {name!r} (known: {', '.join(MODE_NAMES)})")
             return
         self.accepted += 1
@@ -243,6 +251,8 @@ class TargetCommands:
 
     def __call__(self, loop, t: float, out) -> None:
         """Loop observer: apply a requested mode switch in the loop's thread."""
+        if self.controller is None:
+            self.bind(loop.controller)
         with self._lock:
             name, self._pending = self._pending, None
         if name is None:
