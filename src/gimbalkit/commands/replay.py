@@ -26,7 +26,13 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "replay", help="re-run a filter over a recorded log and score it", description=DESCRIPTION
     )
-    p.add_argument("file", metavar="FILE", nargs="?", help="the log (.mat BROAD trial, .mcap, .csv)")
+    p.add_argument(
+        "file",
+        metavar="FILE",
+        nargs="?",
+        help="the log (.mat BROAD trial, .mcap, .csv, a ROS bag: directory, .db3, .bag)",
+    )
+    p.add_argument("--topic", metavar="TOPIC", help="the sensor_msgs/Imu topic of a ROS bag that has several")
     p.add_argument("--list-filters", action="store_true", help="print the filter names and exit")
     p.add_argument(
         "--filter",
@@ -232,7 +238,12 @@ def run(args) -> int:
     name = args.filter or filters.DEFAULT
     try:
         params = _parse_params(args.set)
-        rec = read_recording(args.file)
+        if args.topic:  # a ROS bag with several Imu topics
+            from gimbalkit.logs.rosbag import read_rosbag
+
+            rec = read_rosbag(args.file, topic=args.topic)
+        else:
+            rec = read_recording(args.file)
         filt = filters.create(name, rec.rate, **params)
     except (RecordingError, ValueError, TypeError) as exc:
         print(f"gimbalkit replay: error: {exc}", file=sys.stderr)
