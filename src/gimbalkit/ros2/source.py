@@ -5,13 +5,16 @@ format) to the IMU topic and, optionally, the magnetometer topic, so a rig can r
 IMU published by another machine — by ``gimbalkit publish`` or by any ROS 2 driver.
 The Imu message's orientation fields are ignored (the rig runs its own filter); the
 latest magnetometer message no older than ``mag_timeout`` s rides along with each IMU
-message, converted from tesla to µT. Sample times are the header stamps (ns since the
+message, converted from tesla to µT.
+The two topics arrive independently, so each IMU message is paired with the magnetometer
+message nearest to it in stamp; an IMU sample newer than the latest magnetometer message
+is held back up to ``mag_wait`` s for its partner. Sample times are the header stamps (ns since the
 Unix epoch) mapped to this host's monotonic clock.
 
 Query parameters: ``mag`` (topic), ``domain`` (0..232), ``mode`` (peer | client),
 ``connect`` / ``listen`` (comma-separated Zenoh endpoints; defaults as for a ROS node:
 router at ``tcp/localhost:7447``, loopback listener), ``rate`` (nominal Hz for the
-filter, default 200), ``mag_timeout`` (s, default 0.5).
+filter, default 200), ``mag_timeout`` (s, default 0.5), ``mag_wait`` (s, default 0.02).
 """
 
 from __future__ import annotations
@@ -51,7 +54,9 @@ class Ros2Source(Source):
     rate : float
         Nominal sample rate, Hz (reported in ``info.rate_hz`` for the filter).
     mag_timeout : float
-        s after which a magnetometer reading is too old to go with an IMU message.
+        Largest stamp difference, s, between an IMU message and the magnetometer reading it takes.
+    mag_wait : float
+        Longest an IMU sample is held back, s, for a magnetometer message of its stamp.
     session : zenoh.Session, optional
         Share an open session (tests).
     """
@@ -66,6 +71,7 @@ class Ros2Source(Source):
         listen: tuple = DEFAULT_LISTEN,
         rate: float = 200.0,
         mag_timeout: float = 0.5,
+        mag_wait: float = 0.02,
         session=None,
     ):
         super().__init__()
@@ -81,12 +87,14 @@ class Ros2Source(Source):
         self.info.chip = f"ROS 2 {self.topic}"
         self.info.rate_hz = float(rate)
         self.mag_timeout = float(mag_timeout)
+        if not mag_wait >= 0:
+            raise ValueError(f"mag_wait must be >= 0 s, got {mag_wait}")
+        self.mag_wait = float(mag_wait)
         self._session = session
         self._node: Node | None = None
         self._queue: collections.deque = collections.deque()
         self._cond = threading.Condition()
-        self._mag = None
-        self._mag_t = -np.inf
+        self._mags: collections.deque = collections.deque(maxlen=256)  # (t, µT), stamp order
         self._last_seq: dict = {}
         self.clock = EpochClock()
 
@@ -120,8 +128,31 @@ class Ros2Source(Source):
         except cdr.CdrError:
             self.counters.crc_errors += 1
             return
-        self._mag = np.array(m.magnetic_field, dtype=np.float64) * UT_PER_T
-        self._mag_t = self._t(m.stamp_ns)
+        value = np.array(m.magnetic_field, dtype=np.float64) * UT_PER_T
+        with self._cond:
+            self._mags.append((self._t(m.stamp_ns), value))
+            self._cond.notify()
+
+    def _pair(self, s: Sample) -> Sample:
+        best = None
+        for t, value in self._mags:
+            if abs(t - s.t) <= self.mag_timeout and (best is None or abs(t - s.t) < abs(best[0] - s.t)):
+                best = (t, value)
+        if best is None:
+            return s
+        return Sample(s.t, s.gyr, s.acc, best[1], s.temp, s.seq)
+
+    def _ready(self, now: float) -> int:
+        """How many queued samples may go out now (the rest wait for their magnetometer)."""
+        if self.mag_topic is None or not self._mags:
+            return len(self._queue)
+        latest = self._mags[-1][0]
+        n = 0
+        for s, arrived in self._queue:
+            if s.t > latest + 1e-9 and now - arrived < self.mag_wait:
+                break
+            n += 1
+        return n
 
     def _on_imu(self, msg: Received) -> None:
         try:
@@ -134,20 +165,18 @@ class Ros2Source(Source):
             if last is not None and msg.seq > last + 1:
                 self.counters.dropped += msg.seq - last - 1
             self._last_seq[msg.gid] = msg.seq
-        t = self._t(m.stamp_ns)
-        mag = self._mag if self._mag is not None and abs(t - self._mag_t) <= self.mag_timeout else None
         s = Sample(
-            t,
+            self._t(m.stamp_ns),
             np.array(m.angular_velocity, dtype=np.float64),
             np.array(m.linear_acceleration, dtype=np.float64),
-            mag,
+            None,
             seq=msg.seq,
         )
         with self._cond:
             if len(self._queue) >= MAX_QUEUE:
                 self._queue.popleft()
                 self.counters.dropped += 1
-            self._queue.append(s)
+            self._queue.append((s, time.monotonic()))
             self.counters.frames += 1
             self._cond.notify()
 
@@ -155,13 +184,19 @@ class Ros2Source(Source):
         """The samples received since the last read (waits up to ``timeout`` s for one)."""
         deadline = None if timeout is None else time.monotonic() + timeout
         with self._cond:
-            while not self._queue and self._node is not None:
-                left = None if deadline is None else deadline - time.monotonic()
+            while self._node is not None:
+                now = time.monotonic()
+                n = self._ready(now)
+                if n:
+                    break
+                left = None if deadline is None else deadline - now
                 if left is not None and left <= 0:
                     break
-                self._cond.wait(left)
-            out = list(self._queue)
-            self._queue.clear()
+                # held samples are released by time alone: wake up for that too
+                step = self.mag_wait if self._queue else None
+                self._cond.wait(step if left is None else (left if step is None else min(left, step)))
+            n = self._ready(time.monotonic())
+            out = [self._pair(self._queue.popleft()[0]) for _ in range(n)]
         return out
 
 
@@ -185,6 +220,7 @@ register_scheme(
             "listen": Param(listed(word)),
             "rate": Param(number),
             "mag_timeout": Param(number),
+            "mag_wait": Param(number),
         },
         inject=("session",),
     )

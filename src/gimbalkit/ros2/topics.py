@@ -107,6 +107,14 @@ class SamplePublisher:
     def publish(self, s) -> None:
         """Publish one sample (rad/s, m/s², µT → tesla) stamped with its time."""
         stamp = self.clock.ns(s.t)
+        # The magnetometer goes first, so a subscriber pairing each Imu message with the
+        # latest MagneticField (the ros2: source) gets the one of the same sample.
+        if s.mag is not None and self._t_mag.due(s.t):
+            self.mag.put(
+                cdr.encode_magnetic_field(
+                    cdr.MagneticField(stamp, self.frames.imu, tuple(float(v) / UT_PER_T for v in s.mag))
+                )
+            )
         if self._t_raw.due(s.t):
             self.raw.put(
                 cdr.encode_imu(
@@ -120,12 +128,6 @@ class SamplePublisher:
                         tuple(float(v) for v in s.acc),
                         cdr.ZERO_COVARIANCE,
                     )
-                )
-            )
-        if s.mag is not None and self._t_mag.due(s.t):
-            self.mag.put(
-                cdr.encode_magnetic_field(
-                    cdr.MagneticField(stamp, self.frames.imu, tuple(float(v) / UT_PER_T for v in s.mag))
                 )
             )
 
