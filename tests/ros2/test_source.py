@@ -27,16 +27,26 @@ def _samples(n, rate, seed=1):
 
 
 def _wait_matched(src, pub, probe):
-    """Publish a probe until the source receives it (the router has matched the two)."""
+    """Publish a probe until the source receives it with its magnetometer (both topics matched)."""
     deadline = time.monotonic() + 15
     while time.monotonic() < deadline:
         pub.publish(probe)
         got = src.read(timeout=0.1)
-        if got:
+        if any(s.mag is not None for s in got):
             time.sleep(0.2)
             src.read(timeout=0)
             return
     raise AssertionError("the ros2: source never received the probe")
+
+
+def _paced(pub, samples, rate):
+    """Publish at ``rate`` Hz on the monotonic clock, as a sensor would."""
+    t0 = time.monotonic()
+    for i, s in enumerate(samples):
+        delay = t0 + i / rate - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+        pub.publish(s)
 
 
 def _drain(src, n, timeout=20.0):
@@ -76,8 +86,7 @@ def test_samples_arrive_as_published(settings, router):
     try:
         _wait_matched(src, pub, _samples(1, 200.0, seed=9)[0])
         sent = _samples(300, 200.0)
-        for s in sent:
-            pub.publish(s)
+        _paced(pub, sent, 200.0)  # a burst faster than any IMU may meet Zenoh's congestion drop
         got = _drain(src, len(sent))
         assert len(got) == len(sent)
         for a, b in zip(got, sent):
@@ -111,12 +120,7 @@ def test_nothing_lost_at_1khz_for_10s(settings, router):
 
         th = threading.Thread(target=reader)
         th.start()
-        t0 = time.monotonic()
-        for i, s in enumerate(sent):  # paced at 1 kHz on the monotonic clock
-            delay = t0 + i / 1000.0 - time.monotonic()
-            if delay > 0:
-                time.sleep(delay)
-            pub.publish(s)
+        _paced(pub, sent, 1000.0)
         th.join(timeout=30)
         assert len(got) == len(sent) and src.counters.dropped == 0
         assert all(np.array_equal(a.gyr, b.gyr) for a, b in zip(got, sent))

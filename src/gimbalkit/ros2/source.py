@@ -14,7 +14,7 @@ Unix epoch) mapped to this host's monotonic clock.
 Query parameters: ``mag`` (topic), ``domain`` (0..232), ``mode`` (peer | client),
 ``connect`` / ``listen`` (comma-separated Zenoh endpoints; defaults as for a ROS node:
 router at ``tcp/localhost:7447``, loopback listener), ``rate`` (nominal Hz for the
-filter, default 200), ``mag_timeout`` (s, default 0.5), ``mag_wait`` (s, default 0.02).
+filter, default 200), ``mag_timeout`` (s, default 0.1), ``mag_wait`` (s, default 0.02).
 """
 
 from __future__ import annotations
@@ -70,7 +70,7 @@ class Ros2Source(Source):
         connect: tuple = DEFAULT_CONNECT,
         listen: tuple = DEFAULT_LISTEN,
         rate: float = 200.0,
-        mag_timeout: float = 0.5,
+        mag_timeout: float = 0.1,
         mag_wait: float = 0.02,
         session=None,
     ):
@@ -92,7 +92,8 @@ class Ros2Source(Source):
         self.mag_wait = float(mag_wait)
         self._session = session
         self._node: Node | None = None
-        self._queue: collections.deque = collections.deque()
+        self._queue: collections.deque = collections.deque()  # samples ready to read
+        self._held: collections.deque = collections.deque()  # (sample, arrival) awaiting their magnetometer
         self._cond = threading.Condition()
         self._mags: collections.deque = collections.deque(maxlen=256)  # (t, µT), stamp order
         self._last_seq: dict = {}
@@ -129,8 +130,12 @@ class Ros2Source(Source):
             self.counters.crc_errors += 1
             return
         value = np.array(m.magnetic_field, dtype=np.float64) * UT_PER_T
+        t = self._t(m.stamp_ns)
         with self._cond:
-            self._mags.append((self._t(m.stamp_ns), value))
+            self._mags.append((t, value))
+            # held IMU samples up to this stamp have their partner now
+            while self._held and self._held[0][0].t <= t + 1e-9:
+                self._push(self._pair(self._held.popleft()[0]))
             self._cond.notify()
 
     def _pair(self, s: Sample) -> Sample:
@@ -142,17 +147,16 @@ class Ros2Source(Source):
             return s
         return Sample(s.t, s.gyr, s.acc, best[1], s.temp, s.seq)
 
-    def _ready(self, now: float) -> int:
-        """How many queued samples may go out now (the rest wait for their magnetometer)."""
-        if self.mag_topic is None or not self._mags:
-            return len(self._queue)
-        latest = self._mags[-1][0]
-        n = 0
-        for s, arrived in self._queue:
-            if s.t > latest + 1e-9 and now - arrived < self.mag_wait:
-                break
-            n += 1
-        return n
+    def _push(self, s: Sample) -> None:
+        if len(self._queue) >= MAX_QUEUE:
+            self._queue.popleft()
+            self.counters.dropped += 1
+        self._queue.append(s)
+
+    def _release_held(self, now: float) -> None:
+        """Samples that waited ``mag_wait`` s for their magnetometer go out with the nearest one."""
+        while self._held and now - self._held[0][1] >= self.mag_wait:
+            self._push(self._pair(self._held.popleft()[0]))
 
     def _on_imu(self, msg: Received) -> None:
         try:
@@ -173,11 +177,13 @@ class Ros2Source(Source):
             seq=msg.seq,
         )
         with self._cond:
-            if len(self._queue) >= MAX_QUEUE:
-                self._queue.popleft()
-                self.counters.dropped += 1
-            self._queue.append((s, time.monotonic()))
             self.counters.frames += 1
+            if self.mag_topic is None:
+                self._push(s)
+            elif self._mags and s.t <= self._mags[-1][0] + 1e-9 and not self._held:
+                self._push(self._pair(s))
+            else:
+                self._held.append((s, time.monotonic()))
             self._cond.notify()
 
     def read(self, timeout: float | None = None) -> list[Sample]:
@@ -186,17 +192,17 @@ class Ros2Source(Source):
         with self._cond:
             while self._node is not None:
                 now = time.monotonic()
-                n = self._ready(now)
-                if n:
+                self._release_held(now)
+                if self._queue:
                     break
                 left = None if deadline is None else deadline - now
                 if left is not None and left <= 0:
                     break
                 # held samples are released by time alone: wake up for that too
-                step = self.mag_wait if self._queue else None
+                step = self.mag_wait if self._held else None
                 self._cond.wait(step if left is None else (left if step is None else min(left, step)))
-            n = self._ready(time.monotonic())
-            out = [self._pair(self._queue.popleft()[0]) for _ in range(n)]
+            out = list(self._queue)
+            self._queue.clear()
         return out
 
 

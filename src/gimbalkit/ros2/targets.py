@@ -25,6 +25,7 @@ import logging
 import math
 import threading
 import time
+from typing import Any
 
 from gimbalkit.control.kinematics import RigModel, unit_vector
 from gimbalkit.control.modes import Manual, Mode, Stabilise
@@ -75,7 +76,7 @@ class GraphTarget(Mode):
         self.position = tuple(float(c) for c in position)
         self.now = now
         self._lock = threading.Lock()
-        self._target = None  # (kind, in_world, xyz or quaternion, received at)
+        self._target: tuple | None = None  # (kind, in_world, xyz or quaternion, received at)
 
     def set(self, kind: str, in_world: bool, value: tuple) -> None:
         """Hold a new target: kind ``point`` / ``direction`` / ``orientation``, world or base frame."""
@@ -155,7 +156,7 @@ class TargetCommands:
         self.now = now
         self.rejected: list[str] = []
         self.accepted = 0
-        self.controller = None
+        self.controller: Any = None
         self.graph = GraphTarget(Stabilise(), timeout, position, now)
         self.modes: dict[str, Mode] = {}
         self._pending: str | None = None

@@ -24,6 +24,7 @@ import math
 import time
 from dataclasses import dataclass
 
+from gimbalkit.devices.sample import Sample
 from gimbalkit.devices.source import Source
 from gimbalkit.ros2 import cdr
 from gimbalkit.ros2.graph import FLOAT64, IMU, JOINT_STATE, MAGNETIC_FIELD, SENSOR_QOS, TF_MESSAGE, Qos
@@ -145,14 +146,14 @@ class SourceTap(Source):
     def __init__(self, source: Source, publisher: SamplePublisher):
         self.inner = source
         self.publisher = publisher
-        self.last = None
+        self.last: Sample | None = None
 
     @property
-    def info(self):  # type: ignore[override]
+    def info(self):
         return self.inner.info
 
     @property
-    def counters(self):  # type: ignore[override]
+    def counters(self):
         return self.inner.counters
 
     def open(self) -> SourceTap:
