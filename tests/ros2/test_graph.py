@@ -87,7 +87,7 @@ def test_publisher_key_token_attachment(settings, client, collector):
             assert f"@ros2_lv/7/{zid}/0/0/NN/%/%gimbal/imu_node" in keys
             assert pub.token_key == (
                 f"@ros2_lv/7/{zid}/0/1/MP/%/%gimbal/imu_node/%gimbal%imu%data_raw/sensor_msgs::msg::dds_::Imu_/"
-                f"{graph.IMU.rihs01}/2::,5:,:,:,,"
+                f"{graph.IMU.rihs01}/::,5:,:,:,,"
             )
             assert pub.token_key in keys
             msg = cdr.encode_string("x")

@@ -162,8 +162,13 @@ class Qos:
         return f"{rel}:{dur}:,{depth}:,:,:,,"
 
 
+#: The IMU topics' QoS: reliable, volatile, depth 5. ROS drivers often offer
+#: ``rclcpp::SensorDataQoS`` (best effort, depth 5), but on Zenoh 1.10 best-effort samples
+#: showed tens of ms of p99 latency on loopback (benchmarks/ros2.py) and Zenoh matches any
+#: publisher with any subscription whatever their QoS, so best-effort subscribers get these.
+SENSOR_QOS = Qos(reliable=True, depth=5)
 #: ``rclcpp::SensorDataQoS``: best effort, depth 5 (REP-2003, "Sensor data").
-SENSOR_QOS = Qos(reliable=False, depth=5)
+BEST_EFFORT_QOS = Qos(reliable=False, depth=5)
 #: The default ``rclcpp::QoS(10)``: reliable, volatile, depth 10.
 DEFAULT_QOS = Qos()
 
@@ -240,6 +245,7 @@ __all__ = [
     "QUATERNION_STAMPED",
     "Qos",
     "SENSOR_QOS",
+    "BEST_EFFORT_QOS",
     "STRING",
     "TF_MESSAGE",
     "TYPES",
