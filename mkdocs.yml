@@ -80,6 +80,7 @@ nav:
       - Devices: guides/devices.md
       - Simulators: guides/simulators.md
       - Drive a rig: guides/rig.md
+      - ROS 2: guides/ros2.md
       - Firmware: guides/firmware.md
       - Firmware wire protocol: guides/protocol.md
       - Performance: guides/performance.md
@@ -92,6 +93,7 @@ nav:
       - gimbalkit.backend: api/backend.md
       - gimbalkit.control: api/control.md
       - gimbalkit.logs: api/logs.md
+      - gimbalkit.ros2: api/ros2.md
       - gimbalkit.calibration: api/calibration.md
       - gimbalkit.accuracy: api/accuracy.md
       - Devices: api/devices.md

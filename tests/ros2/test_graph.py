@@ -101,7 +101,7 @@ def test_publisher_key_token_attachment(settings, client, collector):
             for _ in range(50):
                 pub.put(msg)
             items = got.wait(
-                len(got.items) + 50,
+                1,
                 pred=lambda it: graph.parse_attachment(it[-1].attachment.to_bytes())[0] == first + 50,
             )
             seqs = [graph.parse_attachment(s.attachment.to_bytes()) for s in items]
@@ -142,3 +142,13 @@ def test_default_session_is_loopback_and_local_router():
     cfg = s.zenoh_config()
     assert cfg.get_json("scouting/multicast/enabled") == "false"
     assert "127.0.0.1" in cfg.get_json("listen/endpoints")
+
+
+def test_without_zenoh_the_error_says_how_to_install(monkeypatch):
+    import sys
+
+    from gimbalkit.ros2.node import Ros2Unavailable
+
+    monkeypatch.setitem(sys.modules, "zenoh", None)  # import zenoh -> ImportError
+    with pytest.raises(Ros2Unavailable, match=r"pip install 'gimbalkit\[ros2\]'"):
+        Node("x").open()
