@@ -102,6 +102,10 @@ def test_bag_directory_and_its_storage_file_replay_like_the_mat(tmp_path, mat, p
     (storage,) = [p for p in bag.iterdir() if p.suffix in (".db3", ".mcap")]
     single = tmp_path / f"single{storage.suffix}"
     storage.rename(single)  # a storage file alone, no metadata.yaml beside it
+    if single.suffix == ".mcap":
+        from gimbalkit.logs.rosbag import is_gimbalkit_mcap
+
+        assert not is_gimbalkit_mcap(single)  # routed to rosbags, not gimbalkit's MCAP reader
     _check_same(read_recording(single), mat)
 
 
@@ -158,3 +162,14 @@ def test_replay_command_topic_option(tmp_path, mat):
     rows = np.loadtxt(out, delimiter=",", comments="#", skiprows=1)
     assert rows.shape == (len(mat[0]), 5)
     np.testing.assert_allclose(np.abs(np.sum(rows[:, 1:] * mat[1], axis=1)), 1.0, atol=1e-6)
+
+
+def test_log_source_reads_a_bag_directory(tmp_path, mat):
+    from gimbalkit.devices import open_source
+
+    bag = _bag2(tmp_path / "trial", StoragePlugin.MCAP, mat[0])
+    with open_source(f"log:{bag}?speed=max") as src:
+        samples = list(src)
+    assert len(samples) == len(mat[0])
+    np.testing.assert_allclose(samples[-1].mag, mat[0].mag[-1], rtol=1e-12)
+    assert np.array_equal(samples[10].gyr, mat[0].gyr[10])
