@@ -14,11 +14,14 @@ take targets and modes from the graph (:class:`~gimbalkit.ros2.targets.TargetCom
 from __future__ import annotations
 
 import contextlib
+import logging
 from collections.abc import Callable, Iterator
 
 from gimbalkit.ros2.node import Node
 from gimbalkit.ros2.settings import Ros2Settings
-from gimbalkit.ros2.topics import EpochClock, RigObserver, SamplePublisher, SourceTap
+from gimbalkit.ros2.topics import EpochClock, Outbox, RigObserver, SamplePublisher, SourceTap
+
+log = logging.getLogger(__name__)
 
 
 @contextlib.contextmanager
@@ -52,9 +55,10 @@ def rig_on_graph(
         return
     node = Node("gimbalkit", settings.session, session=session).open()
     inner = rig.source
+    outbox = Outbox()  # encoding and puts off the loop's thread
     try:
         clock = EpochClock()
-        tap = SourceTap(inner, SamplePublisher(node, rates=settings.rates, clock=clock))
+        tap = SourceTap(inner, SamplePublisher(node, rates=settings.rates, clock=clock, outbox=outbox))
         rig.source = tap
         observers: list = []
         if settings.targets:
@@ -76,12 +80,16 @@ def rig_on_graph(
                 clock=clock,
                 tap=tap,
                 pointing_error=pointing_error,
+                outbox=outbox,
             )
         )
         yield observers
     finally:
         if rig.source is not None:
             rig.source = inner
+        outbox.close()
+        if outbox.dropped:
+            log.warning("ROS 2: %d messages dropped (the publishing queue was full)", outbox.dropped)
         node.close()
 
 

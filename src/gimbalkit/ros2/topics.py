@@ -20,7 +20,10 @@ monotonic clock shifted by its offset to ``time.time_ns()`` taken once at start)
 
 from __future__ import annotations
 
+import collections
+import logging
 import math
+import threading
 import time
 from dataclasses import dataclass
 
@@ -33,6 +36,54 @@ from gimbalkit.ros2.settings import RATE_TOPICS
 
 #: µT per tesla.
 UT_PER_T = 1e6
+
+log = logging.getLogger(__name__)
+
+
+class Outbox:
+    """Runs publishing work (encoding, puts) on its own thread, so a control loop only enqueues.
+
+    Work runs in the order posted. Beyond ``max_queue`` waiting items new work is dropped
+    and counted (a stalled network never grows memory or slows the loop).
+    """
+
+    def __init__(self, max_queue: int = 10000):
+        self.max_queue = int(max_queue)
+        self.dropped = 0
+        self.errors = 0
+        self._q: collections.deque = collections.deque()
+        self._wake = threading.Event()
+        self._stop = False
+        self._thread = threading.Thread(target=self._run, name="ros2-publisher", daemon=True)
+        self._thread.start()
+
+    def post(self, fn, *args) -> None:
+        """Queue ``fn(*args)``."""
+        if len(self._q) >= self.max_queue:
+            self.dropped += 1
+            return
+        self._q.append((fn, args))
+        self._wake.set()
+
+    def _run(self) -> None:
+        while True:
+            self._wake.wait()
+            self._wake.clear()
+            while self._q:
+                fn, args = self._q.popleft()
+                try:
+                    fn(*args)
+                except Exception as exc:  # a failed put must not end the publishing thread
+                    self.errors += 1
+                    log.error("ROS 2 publishing failed: %s: %s", type(exc).__name__, exc)
+            if self._stop and not self._q:
+                return
+
+    def close(self, timeout: float = 5.0) -> None:
+        """Run what is queued, then stop the thread."""
+        self._stop = True
+        self._wake.set()
+        self._thread.join(timeout)
 
 
 @dataclass(frozen=True)
@@ -91,13 +142,22 @@ class SamplePublisher:
     clock : EpochClock, optional
         How sample times become stamps.
     qos : Qos
-        Sensor data QoS by default (best effort, depth 5), as ROS drivers publish.
+        The IMU topics' QoS (:data:`~gimbalkit.ros2.graph.SENSOR_QOS`).
+    outbox : Outbox, optional
+        Encode and put on the outbox's thread (default: in the caller's).
     """
 
     def __init__(
-        self, node: Node, frames: Frames | None = None, rates=None, clock=None, qos: Qos = SENSOR_QOS
+        self,
+        node: Node,
+        frames: Frames | None = None,
+        rates=None,
+        clock=None,
+        qos: Qos = SENSOR_QOS,
+        outbox: Outbox | None = None,
     ):
         rates = {**RATE_TOPICS, **(rates or {})}
+        self.outbox = outbox
         self.frames = frames or Frames()
         self.clock = clock or EpochClock()
         self.raw = node.publisher("imu/data_raw", IMU, qos)
@@ -107,6 +167,12 @@ class SamplePublisher:
 
     def publish(self, s) -> None:
         """Publish one sample (rad/s, m/s², µT → tesla) stamped with its time."""
+        if self.outbox is not None:
+            self.outbox.post(self._publish, s)
+        else:
+            self._publish(s)
+
+    def _publish(self, s) -> None:
         stamp = self.clock.ns(s.t)
         # The magnetometer goes first, so a subscriber pairing each Imu message with the
         # latest MagneticField (the ros2: source) gets the one of the same sample.
@@ -190,6 +256,8 @@ class RigObserver:
         Where the latest sample comes from (its rates go into ``imu/data``).
     pointing_error : callable, optional
         ``() -> float`` the current true pointing error, rad (the demo's meter).
+    outbox : Outbox, optional
+        Encode and put on the outbox's thread; the loop thread only copies the state.
     """
 
     def __init__(
@@ -202,8 +270,10 @@ class RigObserver:
         clock=None,
         tap: SourceTap | None = None,
         pointing_error=None,
+        outbox: Outbox | None = None,
     ):
         rates = {**RATE_TOPICS, **(rates or {})}
+        self.outbox = outbox
         self.rig = rig
         self.names = tuple(joint_names)
         self.frames = frames or Frames()
@@ -239,13 +309,21 @@ class RigObserver:
 
     def __call__(self, loop, t: float, out) -> None:
         """Publish for one loop cycle at time ``t`` (s); ``out`` None while the loop holds."""
+        q = None if loop.q is None else tuple(float(c) for c in loop.q)
+        s = self.tap.last if self.tap is not None else None
+        cov = getattr(loop.filter, "orientation_covariance", None)
+        cov9 = tuple(float(c) for c in cov.reshape(9)) if cov is not None and cov.size == 9 else None
+        joints = None if out is None else (float(out.pan), float(out.tilt))
+        err = self.pointing_error() if (self.error is not None and out is not None) else None
+        if self.outbox is not None:
+            self.outbox.post(self._publish, t, q, s, cov9, joints, err)
+        else:
+            self._publish(t, q, s, cov9, joints, err)
+
+    def _publish(self, t, q, s, cov9, joints, err) -> None:
         stamp = self.clock.ns(t)
         th = self._throttles
-        q = loop.q
         if q is not None and th["orientation"].due(t):
-            s = self.tap.last if self.tap is not None else None
-            cov = getattr(loop.filter, "orientation_covariance", None)
-            cov9 = tuple(float(c) for c in cov.reshape(9)) if cov is not None and cov.size == 9 else None
             self.orientation.put(
                 cdr.encode_imu(
                     cdr.Imu(
@@ -260,18 +338,25 @@ class RigObserver:
                     )
                 )
             )
-        if out is None:
+        if joints is None:
             return
+        pan, tilt = joints
         if th["joint_states"].due(t):
-            self.joints.put(
-                cdr.encode_joint_state(cdr.JointState(stamp, "", self.names, (out.pan, out.tilt)))
-            )
+            self.joints.put(cdr.encode_joint_state(cdr.JointState(stamp, "", self.names, (pan, tilt))))
         if th["tf"].due(t):
-            self.tf.put(cdr.encode_tf(self.transforms(stamp, out.pan, out.tilt)))
+            self.tf.put(cdr.encode_tf(self.transforms(stamp, pan, tilt)))
         if self.error is not None and th["pointing_error"].due(t):
-            err = self.pointing_error()
             if err is not None and math.isfinite(err):
                 self.error.put(cdr.encode_float64(err))
 
 
-__all__ = ["EpochClock", "Frames", "RigObserver", "SamplePublisher", "SourceTap", "UT_PER_T", "ros_quat"]
+__all__ = [
+    "EpochClock",
+    "Frames",
+    "Outbox",
+    "RigObserver",
+    "SamplePublisher",
+    "SourceTap",
+    "UT_PER_T",
+    "ros_quat",
+]
