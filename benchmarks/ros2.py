@@ -4,9 +4,12 @@ For each rate (200 Hz and 1 kHz by default) and SECONDS, the main process runs a
 router on 127.0.0.1 (a free port; it stands in for ``rmw_zenohd``) and publishes paced
 IMU samples two ways, one after the other:
 
-* ``gimbalkit``  each sample through :class:`gimbalkit.ros2.topics.SamplePublisher`
-                 (CDR encoding of ``sensor_msgs/Imu``, the rmw_zenoh attachment, the put),
-                 timed from the sample's arrival (just before ``publish``);
+* ``publish``    each sample through :class:`gimbalkit.ros2.topics.SamplePublisher` inline,
+                 as ``gimbalkit publish`` does (CDR encoding of ``sensor_msgs/Imu``, the
+                 rmw_zenoh attachment, the put), timed from the sample's arrival (just
+                 before ``publish``);
+* ``rig``        the same through an :class:`~gimbalkit.ros2.topics.Outbox` thread, as a
+                 rig run publishes (off the control loop's thread);
 * ``floor``      a plain ``zenoh`` ``put`` (same reliability and congestion control) of the same
                  CDR bytes and a 33-byte attachment
                  encoded beforehand, timed just before ``put``.
@@ -101,7 +104,7 @@ def run_case(rate: float, seconds: float, kind: str) -> dict:
     from gimbalkit.devices.sample import Sample
     from gimbalkit.ros2 import cdr, graph
     from gimbalkit.ros2.node import Node, SessionSettings, import_zenoh, router_session
-    from gimbalkit.ros2.topics import SamplePublisher
+    from gimbalkit.ros2.topics import Outbox, SamplePublisher
 
     zenoh = import_zenoh()
     endpoint = f"tcp/127.0.0.1:{_free_port()}"
@@ -121,8 +124,11 @@ def run_case(rate: float, seconds: float, kind: str) -> dict:
         t0 = time.monotonic()
         with Node("bench", settings) as node:
             time.sleep(1.0)  # routes settle (the same wait for both methods)
-            if kind == "gimbalkit":
-                pub = SamplePublisher(node)
+            if kind in ("publish", "rig"):
+                # "rig": as a rig run publishes, off the loop's thread; "publish": inline, as
+                # gimbalkit publish does
+                outbox = Outbox() if kind == "rig" else None
+                pub = SamplePublisher(node, outbox=outbox)
                 time.sleep(0.5)
                 samples = [Sample(t0 + i / rate, gyr[i], acc[i]) for i in range(n)]
 
@@ -162,6 +168,8 @@ def run_case(rate: float, seconds: float, kind: str) -> dict:
                     return now
 
             sent = _paced(n, rate, send)
+            if kind == "rig":
+                outbox.close()
             stop.set()
             got = out.get(timeout=60)
     finally:
@@ -179,23 +187,26 @@ def main(argv=None) -> int:
     cpu = next((line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if "model name" in line), "?")
     results: dict = {"cpu": cpu, "python": platform.python_version(), "seconds": args.seconds, "cases": {}}
     print(f"CPU: {cpu}")
+    print(f"load average {open('/proc/loadavg').read().split()[0]}")
     print(f"{'rate':>6} {'method':>10} {'sent':>7} {'lost':>5} {'p50 µs':>8} {'p99 µs':>8} {'max µs':>9}")
     for rate in args.rates:
-        for kind in ("floor", "gimbalkit"):
+        for kind in ("floor", "publish", "rig"):
             r = run_case(rate, args.seconds, kind)
             results["cases"][f"{rate:g}Hz/{kind}"] = r
             print(
                 f"{rate:6g} {kind:>10} {r['sent']:7d} {r['lost']:5d} {r['p50_us']:8.0f} {r['p99_us']:8.0f} "
                 f"{r['max_us']:9.0f}"
             )
-        f, g = results["cases"][f"{rate:g}Hz/floor"], results["cases"][f"{rate:g}Hz/gimbalkit"]
-        over = g["p99_us"] - f["p99_us"]
-        ok = over <= 2000 and g["lost"] == 0
-        results["cases"][f"{rate:g}Hz/verdict"] = {"p99_over_floor_us": over, "target_met": ok}
-        print(
-            f"{rate:6g}   p99 over the floor {over:+.0f} µs, loss {g['lost']}: "
-            f"target {'met' if ok else 'MISSED'}"
-        )
+        f = results["cases"][f"{rate:g}Hz/floor"]
+        for kind in ("publish", "rig"):
+            g = results["cases"][f"{rate:g}Hz/{kind}"]
+            over = g["p99_us"] - f["p99_us"]
+            ok = over <= 2000 and g["lost"] == 0
+            results["cases"][f"{rate:g}Hz/{kind}/verdict"] = {"p99_over_floor_us": over, "target_met": ok}
+            print(
+                f"{rate:6g} {kind:>10}: p99 over the floor {over:+.0f} µs, loss {g['lost']}: "
+                f"target {'met' if ok else 'MISSED'}"
+            )
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text(json.dumps(results, indent=2))
     print(f"wrote {OUT}")
