@@ -11,7 +11,7 @@ from gimbalkit.errors import ConfigError
 
 
 def test_every_scheme_is_registered_with_its_role():
-    assert schemes("source") == ["serial", "wit", "i2c", "log"]
+    assert schemes("source") == ["serial", "wit", "i2c", "log", "ros2"]
     assert schemes("sink") == ["dynamixel", "pca9685", "bridge"]
 
 
