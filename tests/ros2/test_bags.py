@@ -173,3 +173,13 @@ def test_log_source_reads_a_bag_directory(tmp_path, mat):
     assert len(samples) == len(mat[0])
     np.testing.assert_allclose(samples[-1].mag, mat[0].mag[-1], rtol=1e-12)
     assert np.array_equal(samples[10].gyr, mat[0].gyr[10])
+
+
+def test_a_malformed_message_is_a_recording_error(tmp_path):
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    bag = tmp_path / "bad"
+    with Writer2(bag, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        c = w.add_connection("/imu", "sensor_msgs/msg/Imu", typestore=ts)
+        w.write(c, 1, b"\x00\x01\x00\x00\x01")  # a truncated Imu
+    with pytest.raises(RecordingError, match="malformed"):
+        read_recording(bag)

@@ -74,6 +74,23 @@ def _times(stamps: list, received: list) -> np.ndarray:
     return t_ns
 
 
+def _messages(reader, conns, path: Path):
+    """The bag's messages; a damaged storage becomes a RecordingError naming the file."""
+    try:
+        yield from reader.messages(connections=conns)
+    except Exception as exc:  # rosbags' storage errors (sqlite, mcap, ROS 1 chunks) have no common base
+        raise RecordingError(f"{path}: the bag is damaged: {type(exc).__name__}: {exc}") from None
+
+
+def _deserialize(reader, raw, conn, path: Path):
+    try:
+        return reader.deserialize(raw, conn.msgtype)
+    except Exception as exc:  # malformed CDR / ROS 1 payloads raise assorted errors
+        raise RecordingError(
+            f"{path}: a {conn.msgtype} message on {conn.topic} is malformed: {exc}"
+        ) from None
+
+
 def read_rosbag(path, topic: str | None = None) -> Recording:
     """The :class:`Recording` of a ROS 1 or ROS 2 bag.
 
@@ -115,8 +132,8 @@ def read_rosbag(path, topic: str | None = None) -> Recording:
             mag_conns = [c for c in mag_conns if c.topic == near[0]]
         gyr, acc, stamps, recv = [], [], [], []
         mag, mstamps, mrecv = [], [], []
-        for conn, t_rx, raw in reader.messages(connections=imu_conns + mag_conns):
-            msg = reader.deserialize(raw, conn.msgtype)
+        for conn, t_rx, raw in _messages(reader, imu_conns + mag_conns, path):
+            msg = _deserialize(reader, raw, conn, path)
             stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
             if conn.msgtype == IMU_TYPE:
                 w, a = msg.angular_velocity, msg.linear_acceleration
