@@ -82,6 +82,7 @@ nav:
       - Test with gimbalsim: guides/testing-with-gimbalsim.md
       - Drive a rig: guides/rig.md
       - Calibrate the sensors: guides/calibration.md
+      - ROS 2: guides/ros2.md
       - Firmware: guides/firmware.md
       - Firmware wire protocol: guides/protocol.md
       - Performance: guides/performance.md
@@ -94,6 +95,7 @@ nav:
       - gimbalkit.backend: api/backend.md
       - gimbalkit.control: api/control.md
       - gimbalkit.logs: api/logs.md
+      - gimbalkit.ros2: api/ros2.md
       - gimbalkit.calibration: api/calibration.md
       - gimbalkit.accuracy: api/accuracy.md
       - Devices: api/devices.md

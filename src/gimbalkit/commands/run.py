@@ -51,6 +51,7 @@ def run(args) -> int:
     from gimbalkit.control.loop import LoopSettings
     from gimbalkit.control.rig import Rig
     from gimbalkit.control.status import StatusPrinter
+    from gimbalkit.ros2.rig import rig_on_graph
 
     cfg = load_config(args.config)
     # The devices are built (not opened) first, so a config mistake is named before any
@@ -69,7 +70,7 @@ def run(args) -> int:
     printer = StatusPrinter(live=not args.no_live)
     rig = Rig.from_config(cfg, log_path=args.log, metadata={"config": args.config})
     try:
-        with rig:
+        with rig, rig_on_graph(rig) as ros2_observers:  # [ros2] in rig.toml; none when off
             settings = LoopSettings(
                 rate_hz=cfg.rate_hz,
                 stale_timeout=cfg.stale_timeout,
@@ -77,7 +78,9 @@ def run(args) -> int:
                 realtime=args.realtime,
                 cpu=args.cpu,
             )
-            report = rig.run(duration=args.duration, status=printer, settings=settings)
+            report = rig.run(
+                duration=args.duration, status=printer, settings=settings, observers=ros2_observers
+            )
             printer.finish()
     except ConfigError as exc:
         raise ConfigError(f"{args.config}: {exc}") from None
