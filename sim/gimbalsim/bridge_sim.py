@@ -46,10 +46,14 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import IO, TYPE_CHECKING
 
 import numpy as np
 
 from gimbalkit.quat import mul_s, rotate_inv_s
+
+if TYPE_CHECKING:
+    from gimbalkit.devices.bridge.protocol import FrameDecoder
 
 #: The firmware project, found beside this package in a source checkout (override with
 #: the environment variable GIMBALKIT_FIRMWARE_DIR).
@@ -307,7 +311,8 @@ class BridgeSimulator:
             )
         self.motion = motion
         self.mount = mount
-        self.rate_hz = rate_hz
+        #: The programmed rate, Hz (the device's own figure once it has reported one).
+        self.rate_hz: float | None = rate_hz
         self.speed = float(speed)
         self.noise = noise
         self.faults = list(faults)
@@ -323,11 +328,11 @@ class BridgeSimulator:
         self.port = ""
         #: The decoder :meth:`collect_frames` reads with (its ``counters`` count rejected
         #: bytes); None before the first call.
-        self.frame_decoder = None
+        self.frame_decoder: FrameDecoder | None = None
         self.t_start = float("nan")
         self.stats: HarnessStats | None = None
         self._proc: subprocess.Popen | None = None
-        self._stderr = None
+        self._stderr: IO[str] | None = None
         self._reader: threading.Thread | None = None
         self._tmp: tempfile.TemporaryDirectory | None = None
         self._lock = threading.Condition()
@@ -425,6 +430,7 @@ class BridgeSimulator:
 
     def _read_stdout(self) -> None:
         proc = self._proc
+        assert proc is not None and proc.stdout is not None  # started with stdout=PIPE
         for line in proc.stdout:
             self._parse(line.split())
         self._port_line.set()
@@ -460,6 +466,7 @@ class BridgeSimulator:
         if p is None:
             return ""
         try:
+            assert p.stdin is not None  # started with stdin=PIPE
             p.stdin.write("quit\n")
             p.stdin.flush()
             p.stdin.close()
@@ -501,7 +508,7 @@ class BridgeSimulator:
     # ------------------------------------------------------------------ control
 
     def _send(self, line: str) -> None:
-        if self._proc is None:
+        if self._proc is None or self._proc.stdin is None:
             raise RuntimeError("bridge simulator is not running")
         self._proc.stdin.write(line + "\n")
         self._proc.stdin.flush()
@@ -562,8 +569,9 @@ class BridgeSimulator:
 
         if not self.port:
             raise RuntimeError("bridge simulator is not running")
-        if self.frame_decoder is None:
-            self.frame_decoder = FrameDecoder(synced=False)
+        decoder = self.frame_decoder
+        if decoder is None:
+            decoder = self.frame_decoder = FrameDecoder(synced=False)
         frames: list = []
         deadline = time.monotonic() + timeout
         fd = os.open(self.port, os.O_RDONLY | os.O_NOCTTY | os.O_NONBLOCK)
@@ -577,7 +585,7 @@ class BridgeSimulator:
                     )
                 select.select([fd], [], [], 0.05)
                 try:
-                    frames.extend(self.frame_decoder.feed(os.read(fd, 65536)))
+                    frames.extend(decoder.feed(os.read(fd, 65536)))
                 except BlockingIOError:
                     pass
         finally:

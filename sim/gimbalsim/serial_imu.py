@@ -71,6 +71,7 @@ from gimbalkit.devices.bridge.protocol import (
 )
 from gimbalkit.devices.witmotion import encode_packet
 from gimbalkit.quat import from_axis_angle_s
+from gimbalsim.imu_model import SensorErrors
 
 G0 = 9.80665
 DEG = math.pi / 180.0
@@ -280,9 +281,9 @@ class BoardErrors:
         Where the warm-up stops, °C.
     """
 
-    gyr: object = None
-    acc: object = None
-    mag: object = None
+    gyr: SensorErrors | None = None
+    acc: SensorErrors | None = None
+    mag: SensorErrors | None = None
     temp_c: float = 25.0
     temp_rise_c_per_s: float = 0.0
     temp_max_c: float = 85.0
@@ -441,6 +442,12 @@ def link_budget_hz(baud: int, sample_wire_bytes: int) -> int:
     return min(SENSOR_BASE_HZ, int(0.8 * baud / (10 * sample_wire_bytes)))
 
 
+def _xyz(values: list[int]) -> tuple[int, int, int]:
+    """Three counts as the (x, y, z) triple a frame carries."""
+    x, y, z = values
+    return (x, y, z)
+
+
 def _counts(value: float, lsb: float) -> int:
     # Saturate like the sensor's 16-bit output registers.
     return max(-32768, min(32767, int(round(value * lsb))))
@@ -558,6 +565,7 @@ class SerialIMUSimulator:
             self._own_link_dir = tempfile.mkdtemp(prefix="gimbalsim-serial-")
             self._link = os.path.join(self._own_link_dir, "serial-imu")
         self._master: int | None = None
+        self._streaming_at = 0.0  # set at every boot
         self._slave_path: str | None = None
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
@@ -660,6 +668,12 @@ class SerialIMUSimulator:
             os.symlink(self._slave_path, tmp)
             os.replace(tmp, self._link)
 
+    def _fd(self) -> int:
+        """The pty master of a started simulator."""
+        if self._master is None:
+            raise RuntimeError("serial IMU simulator is not running")
+        return self._master
+
     def _close_pty(self) -> None:
         if self._master is not None:
             os.close(self._master)
@@ -720,7 +734,7 @@ class SerialIMUSimulator:
             tx_overruns=self._tx_overruns,
             dropped_samples=self._dropped_samples,
             rx_errors=self._rx.counters.rejected,
-            servo_us=tuple(self.servo_us),
+            servo_us=(self.servo_us[0], self.servo_us[1]),
             flags=STATUS_SERVOS_PARKED if self.parked else 0,
             twi_recoveries=0,
         )
@@ -765,11 +779,11 @@ class SerialIMUSimulator:
             gyr_dps = gyr_dps + self._rng.normal(0.0, GYRO_NOISE_DPS_RTHZ * math.sqrt(bw), 3)
             acc_g = acc_g + self._rng.normal(0.0, ACC_NOISE_G_RTHZ * math.sqrt(bw), 3)
         lsb_dps = GYR_LSB_PER_DPS_X10 / 10.0
-        acc = tuple(_counts(v, ACC_LSB_PER_G) for v in acc_g)
-        gyr = tuple(_counts(v, lsb_dps) for v in gyr_dps)
+        acc = _xyz([_counts(v, ACC_LSB_PER_G) for v in acc_g])
+        gyr = _xyz([_counts(v, lsb_dps) for v in gyr_dps])
         temp = _counts(temp_c - 36.53, 340.0)  # T = counts/340 + 36.53 °C (register map §4.18)
         if self.with_mag:
-            mag = tuple(_counts(v, MAG_LSB_PER_UT_X100 / 100.0) for v in mag_true)
+            mag = _xyz([_counts(v, MAG_LSB_PER_UT_X100 / 100.0) for v in mag_true])
             return Sample9(t_us=t_us, acc=acc, temp=temp, gyr=gyr, mag=mag)
         return Sample6(t_us=t_us, acc=acc, temp=temp, gyr=gyr)
 
@@ -789,7 +803,7 @@ class SerialIMUSimulator:
             self._reply(
                 Ack(
                     cmd_type=exc.frame_type,
-                    cmd_seq=exc.seq,
+                    cmd_seq=exc.seq if exc.seq is not None else 0,
                     result=AckResult.BAD_LENGTH if known else AckResult.UNKNOWN_TYPE,
                 )
             )
@@ -798,7 +812,7 @@ class SerialIMUSimulator:
         self._replies.append(frame)
 
     def _handle_host_bytes(self, data: bytes, now: float) -> None:
-        self._replies: list = []
+        self._replies = []
         for frame in self._rx.feed(data):
             self.tally.commands += 1
             self._last_host_rx = now
@@ -858,7 +872,7 @@ class SerialIMUSimulator:
 
     def _client_connected(self) -> bool:
         ev = select.poll()
-        ev.register(self._master, select.POLLIN | select.POLLHUP)
+        ev.register(self._fd(), select.POLLIN | select.POLLHUP)
         res = ev.poll(0)
         return not (res and res[0][1] & select.POLLHUP)
 
@@ -914,7 +928,7 @@ class SerialIMUSimulator:
 
     def _read_host(self, now: float) -> None:
         try:
-            data = os.read(self._master, 4096)
+            data = os.read(self._fd(), 4096)
         except BlockingIOError:
             return
         except OSError as exc:
@@ -948,7 +962,8 @@ class SerialIMUSimulator:
             if now >= self._next_status:
                 self._emit(self._status(now))
                 self._next_status += 1.0
-            if self._armed and not self.parked and now - self._last_host_rx > HOST_TIMEOUT_S:
+            last_rx = self._last_host_rx
+            if self._armed and not self.parked and last_rx is not None and now - last_rx > HOST_TIMEOUT_S:
                 self.servo_us = [SERVO_SAFE_US, SERVO_SAFE_US]
                 self.parked = True
 
@@ -994,7 +1009,7 @@ class SerialIMUSimulator:
             (WIT_MAG, [_counts(v, 1 / WIT_SIM_MAG_UT_PER_LSB) for v in mag_true] + [temp]),
             (WIT_QUAT, [_counts(v, 32768) for v in q]),
         ]
-        return [encode_packet(t, tuple(v)) for t, v in words]
+        return [encode_packet(t, (v[0], v[1], v[2], v[3])) for t, v in words]
 
     def _flush(self, now: float) -> None:
         if not self._out:
@@ -1005,7 +1020,7 @@ class SerialIMUSimulator:
             self._next_burst = now + self.faults.burst_ms * 1e-3
             self.tally.bursts += 1
         try:
-            n = os.write(self._master, self._out)
+            n = os.write(self._fd(), self._out)
         except BlockingIOError:
             return
         except OSError as exc:

@@ -250,6 +250,7 @@ def _run_loop(args, scen, cfg, rig_devices, imu_sim, truth, printer) -> dict:
         truth.t0 = t_loop
     mode = scen.mode(t_loop)
     model = cfg.rig_model()
+    controller: EulerBaselineController | PointingController
     if args.baseline == "euler":
         controller = EulerBaselineController(model, mode)
     else:

@@ -244,7 +244,7 @@ class ScalarFilter(OrientationFilter):
         gyr, acc, mag = check_batch_inputs(gyr, acc, mag)
         n = gyr.shape[0]
         dts = itertools.repeat(self.dt, n) if t is None else step_times(t, n, self.dt, t_prev).tolist()
-        out = []
+        out: list[tuple[float, ...]] = []
         append = out.append
         sample = self._sample
         if mag is None:

@@ -541,7 +541,7 @@ class RobustFilter(OrientationFilter):
         """
         gyr, acc, mag = check_batch_inputs(gyr, acc, mag)
         n = gyr.shape[0]
-        out = [None] * n
+        out: list[tuple[float, float, float, float] | None] = [None] * n
         step = self._step
         dts = [self.dt] * n if t is None else step_times(t, n, self.dt, t_prev).tolist()
         if mag is None:
