@@ -270,11 +270,11 @@ def read_target(target: str) -> dict:
     names = [n for n, _ in parts]
     if names != ["lsm6dsox", "lis3mdl"] and not (len(parts) == 1 and names[0] in DRIVERS):
         raise ValueError(f"unknown chip {chips!r}; known: {', '.join(sorted(DRIVERS))}, lsm6dsox+lis3mdl")
-    for name, addr in parts:
-        allowed = ADDRESSES.get(name, ())
-        if addr is not None and allowed and addr not in allowed:
+    for chip, chip_addr in parts:
+        allowed = ADDRESSES.get(chip, ())
+        if chip_addr is not None and allowed and chip_addr not in allowed:
             raise ValueError(
-                f"{name} address 0x{addr:02x} is not one the chip answers at; allowed: "
+                f"{chip} address 0x{chip_addr:02x} is not one the chip answers at; allowed: "
                 + ", ".join(f"0x{x:02x}" for x in allowed)
             )
     return {"bus_id": int(bus_part) if bus_part.isdigit() else bus_part, "chips": tuple(parts)}
