@@ -159,7 +159,8 @@ def test_replay_command_topic_option(tmp_path, mat):
     assert (
         main(["replay", str(bag), "--topic", "/gimbal/imu/data_raw", "--no-progress", "--out", str(out)]) == 0
     )
-    rows = np.loadtxt(out, delimiter=",", comments="#", skiprows=1)
+    lines = [line for line in out.read_text().splitlines() if not line.startswith("#")]
+    rows = np.loadtxt(lines[1:], delimiter=",")  # past the "# t_start_s" line and the header
     assert rows.shape == (len(mat[0]), 5)
     np.testing.assert_allclose(np.abs(np.sum(rows[:, 1:] * mat[1], axis=1)), 1.0, atol=1e-6)
 
