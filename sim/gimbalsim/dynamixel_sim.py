@@ -14,7 +14,23 @@ thread, exactly as a chain of servos on an RS-485/TTL bus would:
   before each reply, and silence when the line's baud rate differs from the servo's;
 * profile-limited motion (trapezoid from Profile Velocity / Acceleration on X, Moving
   Speed on AX) with the Moving flag and present position / velocity evolving in time;
-* fault injection per servo: no reply, corrupt checksum, hardware error alert.
+* the X series Bus Watchdog (address 98, x 20 ms): a servo that hears no instruction
+  packet for the set time stops where it is (torque stays on), the item reads -1 and
+  Goal writes get a range error until the item is written 0 (ROBOTIS e-manual, XL430 /
+  XM430 "Bus Watchdog"); modelled as an immediate stop;
+* fault injection per servo: no reply, corrupt checksum, hardware error alert, and
+  error statuses without data, in-process (:meth:`DynamixelBusSim.inject`) or as lines
+  on the command line simulator's stdin::
+
+      inject ID no_reply=N          swallow the next N replies (N = always: every one)
+      inject ID corrupt=N           flip the checksum of the next N replies
+      inject ID hardware_error=BITS Hardware Error Status bits (2.0) / error bits (1.0)
+      inject ID error_reply=N [error_code=E]
+                                    answer the next N reads with error E (default 1, or
+                                    the 1.0 instruction bit) and no data
+      clear [ID]                    remove the faults of one servo, or of all
+
+  each answered on stderr with ``# ok: ...`` or ``# error: ...``.
 
 Not simulated (answered like an unknown instruction: instruction error, or silence
 when broadcast): REG_WRITE / ACTION, FACTORY_RESET, CLEAR, BULK_WRITE, FAST_SYNC_READ,
@@ -420,7 +436,7 @@ def _x_series(key, name, number, *, temp_limit, max_v, min_v, vel_limit, current
         Item("position_p_gain", 84, 2, 800 if current else 640),
         Item("feedforward_2nd_gain", 88, 2, 0),
         Item("feedforward_1st_gain", 90, 2, 0),
-        Item("bus_watchdog", 98, 1, 0),
+        Item("bus_watchdog", 98, 1, 0, signed=True),  # x 20 ms; -1 = tripped (e-manual)
         Item("goal_pwm", 100, 2, 885, signed=True),
         Item("goal_velocity", 104, 4, 0, signed=True),
         Item("profile_acceleration", 108, 4, 0),
@@ -571,11 +587,19 @@ class ServoFaults:
         4 shock, 5 overload; hardware.md), or the 1.0 status error bits (1 voltage,
         4 overheat, 32 overload) on the AX-12A. Nonzero raises the alert bit (2.0) in
         every status until a REBOOT clears it.
+    error_reply : int
+        Answer this many reads (READ, SYNC_READ, BULK_READ) with status error
+        ``error_code`` and no data: a checksum-valid status a driver must not index.
+    error_code : int
+        The error byte of those statuses (0: result fail, 1, on 2.0; instruction, 64,
+        on 1.0).
     """
 
     no_reply: int = 0
     corrupt: int = 0
     hardware_error: int = 0
+    error_reply: int = 0
+    error_code: int = 0
 
 
 def _take(count: int) -> tuple[bool, int]:
@@ -636,6 +660,7 @@ class SimServo:
         self._vel = 0.0  # raw position units per second
         self._t = clock()
         self._t0 = self._t
+        self._heard = self._t  # last instruction packet this servo received (Bus Watchdog)
         self._load_defaults(eeprom=True)
         self.set("id", servo_id)
         self.set("goal_position", round(self._pos))
@@ -748,6 +773,10 @@ class SimServo:
         if hit("torque_enable") and val("torque_enable") > 1:
             return _RANGE
         if self.model.protocol == 2.0:
+            if self.get("bus_watchdog") == -1 and any(hit(g) for g in self._GOALS if g in self._items):
+                return _RANGE  # a tripped Bus Watchdog: Goal items are read-only (e-manual)
+            if hit("bus_watchdog") and not 0 <= val("bus_watchdog") <= 127:
+                return _RANGE
             if hit("operating_mode") and val("operating_mode") not in X_OPERATING_MODES:
                 return _RANGE
             if hit("baud_rate") and val("baud_rate") not in X_BAUD_CODES:
@@ -802,10 +831,50 @@ class SimServo:
         vmax = (min(ms, m.no_load_rpm) if ms > 0 else m.no_load_rpm) * per_rpm
         return vmax, math.inf
 
+    #: Bus Watchdog unit, s (e-manual: 1-127 x 20 ms).
+    WATCHDOG_UNIT = 0.02
+    #: Goal items a tripped Bus Watchdog makes read-only (e-manual).
+    _GOALS = ("goal_pwm", "goal_current", "goal_velocity", "goal_position")
+
+    @_locked
+    def hear(self, now: float | None = None) -> None:
+        """An instruction packet reached this servo: restart its Bus Watchdog interval
+        (after applying a trip that fell inside the silence that ends now)."""
+        now = self._clock() if now is None else now
+        self.advance(now)
+        self._heard = now
+
+    @property
+    def watchdog_tripped(self) -> bool:
+        """The Bus Watchdog fired (the item reads -1), brought up to date."""
+        with self._lock:
+            self.advance()
+            return self.model.protocol == 2.0 and self.get("bus_watchdog") == -1
+
+    def _watchdog_deadline(self) -> float | None:
+        if self.model.protocol != 2.0:
+            return None
+        wd = self.get("bus_watchdog")
+        return self._heard + wd * self.WATCHDOG_UNIT if wd > 0 else None
+
     @_locked
     def advance(self, now: float | None = None) -> None:
         """Integrate the motion up to ``now`` (default: the clock) and update registers."""
         now = self._clock() if now is None else now
+        deadline = self._watchdog_deadline()
+        if deadline is not None and now > deadline and deadline >= self._t:
+            # The watchdog fired inside this interval: move until then, then stop there.
+            self._integrate(deadline)
+            self._pos, self._vel = float(round(self._pos)), 0.0
+            self._timed = None
+            self.set("goal_position", round(self._pos))
+            self.set("bus_watchdog", -1)
+            self._publish()
+        elif deadline is not None and deadline < self._t:
+            self.set("bus_watchdog", -1)  # fired before this servo was last integrated
+        self._integrate(now)
+
+    def _integrate(self, now: float) -> None:
         dt_total = now - self._t
         if dt_total <= 0:
             return
@@ -1115,10 +1184,16 @@ class DynamixelBusSim:
         no_reply: int | bool | None = None,
         corrupt: int | bool | None = None,
         hardware_error: int | None = None,
+        error_reply: int | bool | None = None,
+        error_code: int | None = None,
     ) -> None:
         """Inject faults into one servo (see :class:`ServoFaults`; True means always)."""
         with self._lock:
             f = self.servo(servo_id).faults
+            if error_reply is not None:
+                f.error_reply = -1 if error_reply is True else int(error_reply)
+            if error_code is not None:
+                f.error_code = int(error_code)
             if no_reply is not None:
                 f.no_reply = -1 if no_reply is True else int(no_reply)
             if corrupt is not None:
@@ -1215,6 +1290,16 @@ class DynamixelBusSim:
             delay += len(raw) * 10.0 / baud_of(servo.model, servo.get("baud_rate"))
         return [(delay, raw)]
 
+    def _read_reply(self, s: SimServo, address: int, length: int) -> list[tuple[float, bytes]]:
+        """The status answering a read of ``length`` bytes at ``address`` (faults applied)."""
+        err = _ERR2 if self.protocol == 2.0 else _ERR1
+        fire, s.faults.error_reply = _take(s.faults.error_reply)
+        if fire:
+            code = s.faults.error_code or (ERR2_RESULT_FAIL if self.protocol == 2.0 else ERR1_INSTRUCTION)
+            return self._reply(s, code)
+        data, reason = s.read_bytes(address, length)
+        return self._reply(s, err[reason] if reason else 0, data)
+
     def _handle(self, pkt: Packet) -> list[tuple[float, bytes]]:
         line = self._line_baud()
         present = [s for s in self.servos.values() if self._hears(s, line)]
@@ -1226,6 +1311,9 @@ class DynamixelBusSim:
             targets = [by_id[pkt.servo_id]]
         else:
             return []
+        if pkt.checksum_ok:
+            for s in targets:
+                s.hear()
         if not pkt.checksum_ok:
             # A servo answers a packet addressed to it with a CRC / checksum error.
             if pkt.servo_id == BROADCAST_ID:
@@ -1261,10 +1349,10 @@ class DynamixelBusSim:
                 if len(p) != 2:
                     return self._reply(s, err[_LENGTH]) if level_allows(s, True) else []
                 addr, length = p[0], p[1]
-            data, reason = s.read_bytes(addr, length)
             if not level_allows(s, True):
+                s.read_bytes(addr, length)
                 return []
-            return self._reply(s, err[reason] if reason else 0, data)
+            return self._read_reply(s, addr, length)
         if inst == WRITE:
             na = 2 if v2 else 1
             if len(p) < na + 1:
@@ -1300,8 +1388,7 @@ class DynamixelBusSim:
                 s = by_id.get(sid)
                 if s is None or not level_allows(s, True):
                     continue
-                data, reason = s.read_bytes(addr, length)
-                out += self._reply(s, err[reason] if reason else 0, data)
+                out += self._read_reply(s, addr, length)
             return out
         if inst == BULK_READ and broadcast and v2:
             if len(p) % 5:
@@ -1311,8 +1398,7 @@ class DynamixelBusSim:
                 if s is None or not level_allows(s, True):
                     continue
                 addr, length = p[k + 1] | (p[k + 2] << 8), p[k + 3] | (p[k + 4] << 8)
-                data, reason = s.read_bytes(addr, length)
-                out += self._reply(s, err[reason] if reason else 0, data)
+                out += self._read_reply(s, addr, length)
             return out
         if inst == REBOOT and v2:
             for s in targets:
@@ -1359,8 +1445,64 @@ def add_arguments(parser) -> None:
     )
 
 
+_FAULT_KEYS = ("no_reply", "corrupt", "hardware_error", "error_reply", "error_code")
+
+
+def fault_command(sim: DynamixelBusSim, line: str) -> str:
+    """Apply one fault command line to ``sim``; returns what was done.
+
+    ``inject ID KEY=VALUE ...`` (keys: no_reply, corrupt, hardware_error, error_reply,
+    error_code; values are integers, ``0x`` allowed, or ``always`` for the counts) and
+    ``clear [ID]``. Blank lines and ``#`` comments do nothing.
+
+    Raises
+    ------
+    ValueError
+        An unknown command, key, servo id or value (the message says which).
+    """
+    words = line.split("#", 1)[0].split()
+    if not words:
+        return "nothing"
+    cmd, rest = words[0], words[1:]
+    try:
+        if cmd == "clear" and len(rest) <= 1:
+            sid = int(rest[0], 0) if rest else None
+            sim.clear_faults(sid)
+            return f"cleared {'servo ' + str(sid) if sid is not None else 'every servo'}"
+        if cmd == "inject" and len(rest) >= 2:
+            sid = int(rest[0], 0)
+            kwargs: dict = {}
+            for item in rest[1:]:
+                key, sep, value = item.partition("=")
+                if not sep or key not in _FAULT_KEYS:
+                    raise ValueError(f"{item!r}: expected KEY=VALUE with KEY one of {', '.join(_FAULT_KEYS)}")
+                kwargs[key] = (
+                    True
+                    if value == "always" and key not in ("hardware_error", "error_code")
+                    else int(value, 0)
+                )
+            sim.inject(sid, **kwargs)
+            return f"servo {sid}: " + " ".join(rest[1:])
+    except KeyError as exc:
+        raise ValueError(str(exc.args[0])) from None
+    raise ValueError(f"{line.strip()!r}: expected 'inject ID KEY=VALUE ...' or 'clear [ID]'")
+
+
+def _serve_commands(sim: DynamixelBusSim, stream, out) -> None:
+    """Read fault commands from ``stream`` until EOF, answering each on ``out``."""
+    for line in stream:
+        try:
+            done = fault_command(sim, line)
+        except ValueError as exc:
+            print(f"# error: {exc}", file=out, flush=True)
+        else:
+            if done != "nothing":
+                print(f"# ok: {done}", file=out, flush=True)
+
+
 def run(args) -> int:
-    """Serve a simulated bus until SIGTERM / SIGINT; prints the pty path first."""
+    """Serve a simulated bus until SIGTERM / SIGINT; prints the pty path first, then
+    takes fault commands on stdin (see the module docstring) until stdin ends."""
     try:
         ids = [int(x, 0) for x in args.ids.split(",") if x.strip()]
     except ValueError:
@@ -1391,6 +1533,9 @@ def run(args) -> int:
             file=sys.stderr,
             flush=True,
         )
+        threading.Thread(
+            target=_serve_commands, args=(sim, sys.stdin, sys.stderr), name="dxl-sim commands", daemon=True
+        ).start()
         while not stop.wait(0.2):
             pass
     return 0

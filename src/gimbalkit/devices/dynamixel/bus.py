@@ -14,11 +14,13 @@ from __future__ import annotations
 import math
 import termios
 import threading
+import time
 from collections.abc import Iterable, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 
 import dynamixel_sdk as _sdk
+from dynamixel_sdk.robotis_def import INST_PING as _INST_PING
 
 from gimbalkit.devices.dynamixel.control_table import (
     MODELS,
@@ -35,6 +37,7 @@ from gimbalkit.devices.dynamixel.errors import (
     AX_HARDWARE_MASK,
     AX_STATUS_BITS,
     COMM_NOT_AVAILABLE,
+    COMM_PORT_BUSY,
     COMM_RX_CORRUPT,
     COMM_RX_FAIL,
     COMM_RX_TIMEOUT,
@@ -128,6 +131,7 @@ class _ErrorKeepingRead:
 
     def rxPacket(self):
         self.results: dict[int, tuple[int, int]] = {}
+        self.missing: set[int] = set()
         self.last_result = False
         if not self.data_dict:
             return COMM_NOT_AVAILABLE
@@ -135,11 +139,17 @@ class _ErrorKeepingRead:
         for dxl_id in self.data_dict:
             length = self._length_of(dxl_id)
             data, result, error = self.ph.readRx(self.port, dxl_id, length)
-            if result == COMM_SUCCESS and len(data) < length and not error:
+            short = result == COMM_SUCCESS and len(data) < length
+            if short and not error:
                 result = COMM_RX_CORRUPT  # a status shorter than the data requested
             self.results[dxl_id] = (result, error)
-            if result == COMM_SUCCESS:
+            if result == COMM_SUCCESS and not short:
                 self._store(dxl_id, data)
+            elif short:
+                # An error status carries no data: keep its error byte, store nothing
+                # (isAvailable is then False and nobody indexes the missing bytes).
+                self.missing = getattr(self, "missing", set())
+                self.missing.add(dxl_id)
             elif first_failure == COMM_SUCCESS:
                 first_failure = result
         self.last_result = any(r == COMM_SUCCESS for r, _ in self.results.values())
@@ -147,6 +157,7 @@ class _ErrorKeepingRead:
 
     def isAvailable(self, dxl_id, address, data_length):
         ok = getattr(self, "results", {}).get(dxl_id, (COMM_RX_FAIL, 0))[0] == COMM_SUCCESS
+        ok = ok and dxl_id not in getattr(self, "missing", ())
         return ok and super().isAvailable(dxl_id, address, data_length)
 
 
@@ -173,19 +184,36 @@ def _bulk_read_class():
 
 
 def _port_handler_class():
-    class LatencyPortHandler(_sdk.PortHandler):
-        """PortHandler whose status timeout allows ``latency_ms`` of adapter latency
-        instead of the SDK's module-wide LATENCY_TIMER (same formula otherwise)."""
+    class BoundedPortHandler(_sdk.PortHandler):
+        """PortHandler whose every transmit is bounded in time, and whose status timeout
+        may allow ``latency_ms`` of adapter latency instead of the SDK's module-wide
+        LATENCY_TIMER (same formula otherwise).
 
-        def __init__(self, port_name, latency_ms):
+        The stock ``setupPort`` opens pyserial with ``timeout=0`` (non-blocking reads: a
+        status wait is bounded by the SDK's own packet timeout) but no ``write_timeout``:
+        a bus whose far end stops draining (a stalled adapter, a stopped simulator)
+        blocks ``write`` for ever while the caller holds the bus. Here every port the SDK
+        opens (it reopens on each ``setBaudRate``) gets ``write_timeout``; a transmit that
+        cannot complete raises ``serial.SerialTimeoutException`` (an OSError).
+        """
+
+        def __init__(self, port_name, latency_ms=None, write_timeout=0.1):
             super().__init__(port_name)
-            self.latency_ms = float(latency_ms)
+            self.latency_ms = None if latency_ms is None else float(latency_ms)
+            self.write_timeout = float(write_timeout)
+
+        def setupPort(self, cflag_baud):
+            ok = super().setupPort(cflag_baud)
+            self.ser.write_timeout = self.write_timeout
+            return ok
 
         def setPacketTimeout(self, packet_length):
+            if self.latency_ms is None:
+                return super().setPacketTimeout(packet_length)
             self.packet_start_time = self.getCurrentTime()
             self.packet_timeout = self.tx_time_per_byte * packet_length + 2.0 * self.latency_ms + 2.0
 
-    return LatencyPortHandler
+    return BoundedPortHandler
 
 
 # ------------------------------------------------------------------------- bus ---
@@ -212,8 +240,16 @@ class DynamixelBus:
         ``2 x LATENCY_TIMER + 2`` ms plus the bytes' time (LATENCY_TIMER = 16, so a
         missing servo costs ~34 ms, dynamixel-sdk ``port_handler.py``); with the FTDI latency timer set to 1,
         ``latency_ms=1`` finds a missing servo in ~4 ms. None keeps the SDK's value.
+    write_timeout : float
+        s a transmit may block before it fails (pyserial ``write_timeout``, set on every
+        port the SDK opens). Reads never block: the SDK polls a non-blocking port until
+        its packet timeout (see ``latency_ms``).
+    lock_timeout : float
+        s an exchange waits for the bus (held by another thread's exchange) before it
+        fails with a :class:`DynamixelCommError` instead of waiting for ever.
     port_handler : dynamixel_sdk.PortHandler, optional
-        An already built (e.g. subclassed) port handler; its port name wins.
+        An already built (e.g. subclassed) port handler; its port name wins (and it
+        keeps whatever write timeout it was given).
 
     Attributes
     ----------
@@ -226,6 +262,8 @@ class DynamixelBus:
     -----
     Not thread-safe across processes; within one process every exchange holds a lock
     (the SDK marks the port busy between a packet and its reply, ``is_using``).
+    Every exchange is bounded in time: at most ``lock_timeout`` waiting for the bus, then
+    ``write_timeout`` per transmit and the SDK's packet timeout per status.
     """
 
     def __init__(
@@ -236,6 +274,8 @@ class DynamixelBus:
         protocol: float = 2.0,
         read_method: str | None = None,
         latency_ms: float | None = None,
+        write_timeout: float = 0.1,
+        lock_timeout: float = 2.0,
         port_handler=None,
     ) -> None:
         protocol = float(protocol)
@@ -250,6 +290,13 @@ class DynamixelBus:
             raise ValueError(f"read_method must be 'sync', 'bulk' or 'each', got {read_method!r}")
         if read_method == "sync" and protocol == 1.0:
             raise ValueError("read_method 'sync' needs Protocol 2.0 (GroupSyncRead is 2.0 only)")
+        if read_method == "bulk" and protocol == 1.0:
+            # Protocol 1.0 BULK_READ exists on the MX series only (the AX-12A lacks it,
+            # ROBOTIS e-manual), and the SDK's 1.0 GroupBulkRead fails on every read.
+            raise ValueError("read_method 'bulk' needs Protocol 2.0; use 'each' on Protocol 1.0")
+        for name, value in (("write_timeout", write_timeout), ("lock_timeout", lock_timeout)):
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be finite and > 0 s, got {value}")
         self.port_name = port
         self.baud = int(baud)
         self.protocol = protocol
@@ -257,11 +304,13 @@ class DynamixelBus:
         if latency_ms is not None and not (math.isfinite(latency_ms) and latency_ms >= 0):
             raise ValueError(f"latency_ms must be finite and >= 0, got {latency_ms}")
         self.latency_ms = latency_ms
+        self.write_timeout = float(write_timeout)
+        self.lock_timeout = float(lock_timeout)
         if port_handler is None:
-            port_handler = (
-                _sdk.PortHandler(port) if latency_ms is None else _port_handler_class()(port, latency_ms)
-            )
+            port_handler = _port_handler_class()(port, latency_ms, self.write_timeout)
         self._port = port_handler
+        #: time.monotonic() of the last instruction sent (any exchange), for the watchdog.
+        self.last_tx = -math.inf
         self._ph = _sdk.PacketHandler(protocol)
         self._lock = threading.RLock()
         self._is_open = False
@@ -318,7 +367,21 @@ class DynamixelBus:
         exchange cut short (port vanished, Ctrl-C) would leave every later call failing
         with PORT_BUSY, so the mark is cleared on the way out of a failed exchange.
         """
-        with self._lock:
+        if not self._lock.acquire(timeout=self.lock_timeout):
+            err = DynamixelCommError(
+                None,
+                operation,
+                f"bus {self.port_name} still busy after {self.lock_timeout:g} s (another exchange is stuck)",
+                result=COMM_PORT_BUSY,
+            )
+            for sid in servo_ids:
+                c = self._counts(sid)
+                c.comm += 1
+                c.consecutive += 1
+                c.last = str(err)
+            raise err
+        try:
+            self.last_tx = time.monotonic()
             try:
                 yield
             except _PORT_ERRORS as exc:
@@ -337,6 +400,8 @@ class DynamixelBus:
             except BaseException:
                 self._port.is_using = False
                 raise
+        finally:
+            self._lock.release()
 
     def _counts(self, servo_id: int) -> ServoErrors:
         c = self.errors.get(servo_id)
@@ -437,7 +502,10 @@ class DynamixelBus:
         """
         self._require_open("ping")
         with self._exchange([servo_id], "ping"):
-            number, result, error = self._ph.ping(self._port, servo_id)
+            if self.protocol == 1.0:
+                number, result, error = self._ping_v1(servo_id)
+            else:
+                number, result, error = self._ph.ping(self._port, servo_id)
             if result != COMM_SUCCESS:
                 raise self._comm_error(servo_id, "ping", result)
             exc = self._status_problem(
@@ -447,6 +515,21 @@ class DynamixelBus:
                 raise exc
             self._ok(servo_id)
             return number
+
+    def _ping_v1(self, servo_id: int) -> tuple[int, int, int]:
+        """Protocol 1.0 PING, then Model Number (address 0, 2 bytes), as the SDK's ping
+        does, without its IndexError when the read's status carries an error and no data."""
+        _, result, error = self._ph.txRxPacket(self._port, [0, 0, servo_id, 2, _INST_PING, 0])
+        if result != COMM_SUCCESS:
+            return 0, result, error
+        reg = Register(0, 2)
+        raw, result, error = self._read_raw(servo_id, reg)
+        if result == COMM_SUCCESS and self._data_invalid(error):
+            # the servo answered, but with a status error instead of its Model Number
+            raise self._status_problem(servo_id, "ping", error) or self._comm_error(
+                servo_id, "ping", COMM_RX_CORRUPT
+            )
+        return raw, result, error
 
     def check_model(self, servo_id: int, expected: str | int | None = None) -> ServoModel:
         """Ping ``servo_id`` and check its model.
@@ -515,8 +598,8 @@ class DynamixelBus:
         # An error status carries no data; the SDK then returns the status CRC as data.
         data, result, error = self._ph.readTxRx(self._port, servo_id, reg.address, reg.size)
         if result == COMM_SUCCESS and (self._data_invalid(error) or len(data) < reg.size):
-            if not error:
-                result = COMM_RX_CORRUPT
+            if not error or not self._data_invalid(error):
+                result = COMM_RX_CORRUPT  # short data and no error that explains it
             return 0, result, error
         return (
             (int.from_bytes(bytes(data[: reg.size]), "little") if result == COMM_SUCCESS else 0),
@@ -605,6 +688,48 @@ class DynamixelBus:
             if velocity is not None:
                 self.write(servo_id, "moving_speed", velocity)
 
+    #: Bus Watchdog unit, s (X series address 98: 1-127 x 20 ms, ROBOTIS e-manual).
+    WATCHDOG_UNIT = 0.02
+
+    def set_watchdog(self, servo_ids: Iterable[int], seconds: float) -> int:
+        """Arm the X series Bus Watchdog (address 98) of each servo, or disarm it (0).
+
+        The servo stops by itself when no instruction packet reaches it for the set time,
+        then reads -1 there and refuses Goal writes (range error) until the item is
+        written 0 (ROBOTIS e-manual, XL430-W250 / XM430-W350 "Bus Watchdog"). Writing 0
+        first clears a tripped watchdog, then the new value arms it.
+
+        Parameters
+        ----------
+        servo_ids : iterable of int
+        seconds : float
+            Silence after which the servo stops, s: rounded up to 20 ms units, 0.02 to
+            2.54 s; 0 disarms.
+
+        Returns
+        -------
+        int
+            The register value written (units of 20 ms).
+        """
+        if self.protocol != 2.0:
+            raise DynamixelError(
+                None, "set bus watchdog", "the Bus Watchdog is an X series (Protocol 2.0) item"
+            )
+        if not (math.isfinite(seconds) and 0 <= seconds <= 127 * self.WATCHDOG_UNIT):
+            raise ValueError(
+                f"bus watchdog must be 0 (off) or up to {127 * self.WATCHDOG_UNIT:g} s, got {seconds}"
+            )
+        value = 0 if seconds == 0 else min(127, max(1, math.ceil(seconds / self.WATCHDOG_UNIT - 1e-9)))
+        for sid in servo_ids:
+            self.write(sid, "bus_watchdog", 0)
+            if value:
+                self.write(sid, "bus_watchdog", value)
+        return value
+
+    def watchdog_tripped(self, servo_id: int) -> bool:
+        """True when the servo's Bus Watchdog fired (address 98 reads -1)."""
+        return self.read(servo_id, "bus_watchdog") == -1
+
     def reboot(self, servo_id: int) -> None:
         """REBOOT (2.0): clears a latched hardware error; torque comes back off."""
         if self.protocol != 2.0:
@@ -687,7 +812,8 @@ class DynamixelBus:
             if self.read_method == "each":
                 for sid in ids:
                     raw, result, error = self._read_raw(sid, reg)
-                    self._collect(sid, op, result, error, raw, reg, positions, failures)
+                    missing = result == COMM_SUCCESS and self._data_invalid(error)
+                    self._collect(sid, op, result, error, None if missing else raw, reg, positions, failures)
                 return positions, failures
             group = self._group_for(ids, reg)
             result = group.txPacket()
@@ -699,12 +825,14 @@ class DynamixelBus:
             group.rxPacket()
             for sid in ids:
                 res, error = group.results.get(sid, (COMM_RX_FAIL, 0))
-                raw = 0
+                raw: int | None = 0
                 if res == COMM_SUCCESS:
-                    if not group.isAvailable(sid, reg.address, reg.size):
-                        res = COMM_RX_CORRUPT
-                    else:
+                    if group.isAvailable(sid, reg.address, reg.size):
                         raw = group.getData(sid, reg.address, reg.size)
+                    elif error:
+                        raw = None  # an error status without the data: the error is reported
+                    else:
+                        res = COMM_RX_CORRUPT
                 self._collect(sid, op, res, error, raw, reg, positions, failures)
         return positions, failures
 
@@ -713,7 +841,9 @@ class DynamixelBus:
             failures[sid] = self._comm_error(sid, op, result)
             return
         exc = self._status_problem(sid, op, error, reg.address)
-        if exc is None or isinstance(exc, DynamixelHardwareError):
+        if raw is None and exc is None:
+            exc = self._comm_error(sid, op, COMM_RX_CORRUPT)
+        if raw is not None and (exc is None or isinstance(exc, DynamixelHardwareError)):
             positions[sid] = to_signed(raw, reg.size) if reg.signed else raw
             if exc is None:
                 self._ok(sid)

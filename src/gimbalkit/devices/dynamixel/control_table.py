@@ -84,6 +84,7 @@ _X_REGISTERS = {
     "torque_enable": Register(64, 1),
     "led": Register(65, 1),
     "hardware_error_status": Register(70, 1),
+    "bus_watchdog": Register(98, 1, signed=True),  # x 20 ms, 0 off, -1 tripped (e-manual)
     "profile_acceleration": Register(108, 4),
     "profile_velocity": Register(112, 4),
     "goal_position": Register(116, 4, signed=True),

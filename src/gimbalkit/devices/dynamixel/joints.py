@@ -14,6 +14,7 @@ keeps running.
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -143,11 +144,19 @@ class DynamixelJoints(JointSink):
         good position) before it raises.
     own_bus : bool
         Close the bus in :meth:`close`.
+    watchdog : float
+        Bus Watchdog of every servo, s (X series only; 0 off): a servo stops by itself
+        when no instruction reaches it for this long, e.g. the host hung or the cable
+        came off. A write after a silence of half this time or more checks each servo,
+        counts a trip in :attr:`watchdog_trips`, and re-arms it (a tripped servo refuses
+        goals until then).
 
     Attributes
     ----------
     errors : dict
         ``{joint name: ServoErrors}``, live counters of each joint's servo.
+    watchdog_trips : int
+        Bus Watchdog trips found (servos that stopped because the host fell silent).
     """
 
     def __init__(
@@ -162,6 +171,7 @@ class DynamixelJoints(JointSink):
         write_servo_limits: bool = True,
         max_consecutive_errors: int = 5,
         own_bus: bool = True,
+        watchdog: float = 0.0,
     ) -> None:
         joints = list(joints)
         if not joints:
@@ -201,6 +211,12 @@ class DynamixelJoints(JointSink):
         self.write_servo_limits = write_servo_limits
         self.max_consecutive_errors = int(max_consecutive_errors)
         self.own_bus = own_bus
+        if not (math.isfinite(watchdog) and 0 <= watchdog <= 2.54):
+            raise ValueError(f"watchdog must be 0 (off) to 2.54 s, got {watchdog}")
+        if watchdog and bus.protocol != 2.0:
+            raise ValueError("the Bus Watchdog is an X series (Protocol 2.0) feature; use watchdog=0")
+        self.watchdog = float(watchdog)
+        self.watchdog_trips = 0
         self._last = np.full(len(joints), np.nan)
         self._opened = False
 
@@ -255,6 +271,17 @@ class DynamixelJoints(JointSink):
             raise next(iter(failures.values()))
         self._last = np.array([j.to_rad(positions[j.servo_id], self.model) for j in self.joints])
         self.bus.set_torque(self.ids, True)
+        if self.bus.protocol == 2.0:
+            self.bus.set_watchdog(self.ids, self.watchdog)  # 0 also clears a trip left by a last run
+
+    def _rearm_watchdog(self) -> None:
+        """After a silence of half the watchdog or more: count trips and re-arm."""
+        if not self.watchdog or time.monotonic() - self.bus.last_tx < 0.5 * self.watchdog:
+            return
+        for sid in self.ids:
+            if self.bus.watchdog_tripped(sid):
+                self.watchdog_trips += 1
+        self.bus.set_watchdog(self.ids, self.watchdog)
 
     def write(self, positions_rad) -> None:
         """Command every joint, rad: limits checked first (JointLimitError, nothing sent),
@@ -264,6 +291,7 @@ class DynamixelJoints(JointSink):
         for j, (lo, hi), p in zip(self.joints, self._windows, pos):
             # Round, then clamp into the window: quantisation never passes a limit.
             goals[j.servo_id] = max(lo, min(hi, round(j.ticks_exact(float(p), self.model))))
+        self._rearm_watchdog()
         self.bus.write_positions(goals)
 
     def read(self) -> np.ndarray:
@@ -298,22 +326,42 @@ class DynamixelJoints(JointSink):
         if self.safe == "hold":
             try:
                 positions, failures = self.bus.read_positions(self.ids)
-                if positions:
-                    self.bus.write_positions(positions)
+                # Clamped into each joint's window: a horn pushed past a limit (or a
+                # servo that overshot) is never commanded to stay outside it.
+                windows = dict(zip(self.ids, self._windows))
+                goals = {sid: max(windows[sid][0], min(windows[sid][1], p)) for sid, p in positions.items()}
+                if goals:
+                    self.bus.write_positions(goals)
                 if failures:
                     first = next(iter(failures.values()))
             except DynamixelError as exc:
                 first = exc
         else:
-            for sid in self.ids:
-                try:
-                    self.bus.write(sid, "torque_enable", 0)
-                except DynamixelHardwareError:
-                    pass  # the write took effect; the alert is counted in errors already
-                except DynamixelError as exc:
-                    first = first or exc
+            try:
+                self.torque_off()
+            except DynamixelError as exc:
+                first = exc
         if first is not None:
             raise first
+
+    def torque_off(self) -> None:
+        """Torque off every servo (the horns go limp), whatever the configured safe state.
+
+        Every servo is tried; the first failure is raised afterwards."""
+        first: Exception | None = None
+        for sid in self.ids:
+            try:
+                self.bus.write(sid, "torque_enable", 0)
+            except DynamixelHardwareError:
+                pass  # the write took effect; the alert is counted
+            except DynamixelError as exc:
+                first = first or exc
+        if first is not None:
+            raise first
+
+    def resume(self) -> None:
+        """Torque back on after :meth:`torque_off` (each servo holds where it is)."""
+        self.bus.set_torque(self.ids, True)
 
     def close(self) -> None:
         """Safe state, then release the bus (when owned). Safe to call twice."""
@@ -359,6 +407,7 @@ def dynamixel_joints(
     read_method: str | None = None,
     max_consecutive_errors: int = 5,
     latency_ms: float | None = None,
+    watchdog: float | None = None,
 ) -> DynamixelJoints:
     """Build (unopened) :class:`DynamixelJoints`, one servo per joint, from values.
 
@@ -393,6 +442,9 @@ def dynamixel_joints(
         Consecutive read failures absorbed per servo.
     latency_ms : float or None
         USB adapter latency the status timeout allows for (SDK: 16).
+    watchdog : float or None
+        Bus Watchdog, s (0 off); default 0.5 s on Protocol 2.0 (the bridge firmware's
+        own silence limit), off on 1.0 (the AX-12A has none).
 
     Raises
     ------
@@ -428,6 +480,8 @@ def dynamixel_joints(
         for nm, i, d, o, lim in zip(names, ids, directions, ticks or [0.0] * n, lims)
     ]
     safe = SafeState.parse(safe)
+    if watchdog is None:
+        watchdog = 0.5 if bus.protocol == 2.0 else 0.0
     return DynamixelJoints(
         bus,
         specs,
@@ -436,6 +490,7 @@ def dynamixel_joints(
         profile_velocity=profile_velocity,
         profile_acceleration=profile_acceleration,
         max_consecutive_errors=max_consecutive_errors,
+        watchdog=watchdog,
     )
 
 
@@ -443,6 +498,11 @@ def _port(target: str) -> dict:
     if not target:
         raise ValueError("no serial port, e.g. dynamixel:/dev/ttyUSB0?ids=1,2")
     return {"port": target}
+
+
+def _milliseconds(text: str) -> float:
+    """A number of milliseconds, returned in seconds."""
+    return number(text) / 1000.0
 
 
 def _safe(text: str) -> SafeState:
@@ -474,6 +534,7 @@ register_scheme(
             "read": Param(word, "read_method"),
             "max_errors": Param(integer, "max_consecutive_errors"),
             "latency_ms": Param(number),
+            "watchdog_ms": Param(_milliseconds, "watchdog"),
         },
         inject=("limits", "names", "safe"),
     )
