@@ -20,6 +20,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from gimbalkit.control.safety import IMU_LOST_ACTIONS, SafetyPolicy
 from gimbalkit.devices.registry import DeviceSpec, resolve
 from gimbalkit.devices.sink import SafeState
 from gimbalkit.errors import ConfigError
@@ -31,7 +32,7 @@ SAFE_STATES = tuple(state.value for state in SafeState)
 
 #: Every table and key the file may contain (unknown keys are errors, so typos are caught).
 _KNOWN = {
-    "": {"source", "filter", "servos", "kinematics", "trajectory", "mode", "loop", "log"},
+    "": {"source", "filter", "servos", "kinematics", "trajectory", "mode", "loop", "log", "safety"},
     "source": {"uri", "stale_timeout_s"},
     "filter": {"name", "params"},
     "servos": {"uri", "safe_state", "names"},
@@ -53,6 +54,14 @@ _KNOWN = {
     },
     "loop": {"rate_hz", "status_every_s"},
     "log": {"path"},
+    "safety": {
+        "imu_lost",
+        "failsafe_timeout_s",
+        "park_deg",
+        "park_rate_dps",
+        "max_servo_errors",
+        "safe_state_timeout_s",
+    },
 }
 
 
@@ -147,6 +156,8 @@ class RigConfig:
     rate_hz: float = 200.0
     status_every: float = 0.5
     log_path: str | None = None
+    safety: SafetyPolicy = field(default_factory=SafetyPolicy)
+    park: tuple = (0.0, 0.0)  # park joint angles (pan, tilt), rad, for safety.imu_lost = "park"
 
     @property
     def source_uri(self) -> str:
@@ -382,6 +393,7 @@ def parse_config(data: dict, where: str = "rig.toml") -> RigConfig:
 
     lg = r.table("log")
     log_path = r.string(lg, "log.path", None)
+    safety, park = _safety(r)
 
     return RigConfig(
         source=source,
@@ -403,7 +415,31 @@ def parse_config(data: dict, where: str = "rig.toml") -> RigConfig:
         rate_hz=rate,
         status_every=status,
         log_path=log_path,
+        safety=safety,
+        park=park,
     )
+
+
+def _safety(r: _Reader) -> tuple[SafetyPolicy, tuple]:
+    """The ``[safety]`` table: failsafe policy and park joint angles (rad)."""
+    sf = r.table("safety")
+    d = SafetyPolicy()
+    imu_lost = r.choice(sf, "safety.imu_lost", IMU_LOST_ACTIONS, d.imu_lost)
+    timeout = r.number(sf, "safety.failsafe_timeout_s", d.failsafe_timeout, 0.0, 3600.0, strict_lo=True)
+    park_deg = r.vector(sf, "safety.park_deg", 2, (0.0, 0.0))
+    rate = r.number(sf, "safety.park_rate_dps", math.degrees(d.park_rate), 0.0, 3600.0, strict_lo=True)
+    errors = r.number(sf, "safety.max_servo_errors", d.max_servo_errors, 1, 1_000_000)
+    if errors != int(errors):
+        raise r.err("safety.max_servo_errors", errors, "expected a whole number")
+    safe_t = r.number(sf, "safety.safe_state_timeout_s", d.safe_state_timeout, 0.0, 60.0, strict_lo=True)
+    policy = SafetyPolicy(
+        imu_lost=imu_lost,
+        failsafe_timeout=timeout,
+        park_rate=math.radians(rate),
+        max_servo_errors=int(errors),
+        safe_state_timeout=safe_t,
+    )
+    return policy, tuple(math.radians(a) for a in park_deg)
 
 
 def load_config(path) -> RigConfig:

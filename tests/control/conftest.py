@@ -10,6 +10,7 @@ from gimbalkit import filters
 from gimbalkit.control.kinematics import JointRange, RigModel
 from gimbalkit.control.loop import ControlLoop, LoopSettings, SimulatedClock
 from gimbalkit.control.modes import PointingController, Stabilise
+from gimbalkit.control.safety import SafetyPolicy
 from gimbalkit.control.trajectory import SlerpTrajectory
 from gimbalsim.dynamixel_sim import SimServo
 from gimbalsim.rig import (
@@ -36,6 +37,7 @@ class SimRig:
         mode=None,
         stale_timeout=0.1,
         max_servo_errors=100,
+        safety=None,
     ):
         self.clock = SimulatedClock(0.0)
         self.rig = rig or RigModel(
@@ -70,6 +72,7 @@ class SimRig:
                 read_every=0.0,
                 stale_timeout=stale_timeout,
                 max_servo_errors=max_servo_errors,
+                safety=safety or SafetyPolicy(),
             ),
             observers=[self.meter],
         )

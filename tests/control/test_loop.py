@@ -16,6 +16,7 @@ from gimbalkit.control.loop import (
     LoopSettings,
     SimulatedClock,
 )
+from gimbalkit.control.safety import SafetyPolicy
 
 
 def test_stabilises_the_simulated_rig(sim_rig):
@@ -39,7 +40,7 @@ def test_runs_are_deterministic(sim_rig):
 
 
 def test_stale_imu_holds_then_resumes(sim_rig):
-    r = sim_rig()
+    r = sim_rig(safety=SafetyPolicy(imu_lost="hold"))  # never escalates: see test_failsafes.py
     held = {}
 
     def stall(loop, t, out):

@@ -18,10 +18,21 @@ bursting to catch up). The clock is injected (:class:`MonotonicClock` for real r
 
 A slow servo bus never stalls the loop: with ``threaded_sink=True`` the sink is written by
 a worker thread through a one-slot mailbox (a command the worker has not sent yet is
-replaced by the newer one and counted in ``servo_overwritten``). Servo and bus errors are
-counted and the loop keeps going; only ``max_servo_errors`` *consecutive* failures stop it.
-On every exit — end of duration, end of a log, Ctrl-C, an error — the sink is put in its
-configured safe state (torque off, or hold) before :meth:`ControlLoop.run` returns.
+replaced by the newer one and counted in ``servo_overwritten``); while no command comes
+(holding) it keeps reading the servos back every ``read_every`` s, so a servo watchdog
+only fires when the host really stopped talking.
+
+Failsafes follow a :class:`~gimbalkit.control.safety.SafetyPolicy`: a lost IMU holds,
+then escalates (park, torque off or exit) and resumes when samples return; servo
+read-backs that keep failing (``max_servo_errors`` in a row, timeouts and corrupt replies
+counted even when the sink rode through them) or one hardware alert end the run. Each is
+recorded as ``{t, reason, action}`` in :attr:`LoopStats.failsafes`, in the report and in
+the log (a recorder with ``record_event``).
+
+On every exit — end of duration, end of a log, Ctrl-C, a failsafe, an error — the sink is
+put in its configured safe state (torque off, or hold) before :meth:`ControlLoop.run`
+returns; that attempt has a deadline (``safe_state_timeout``), after which the run ends
+anyway with ``safe_state_ok`` False and the reason in ``last_servo_error``.
 """
 
 from __future__ import annotations
@@ -35,6 +46,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from gimbalkit.control.cycle_stats import CycleTimes
+from gimbalkit.control.safety import FailsafeEvent, SafetyPolicy
 from gimbalkit.devices.sink import JointLimitError
 from gimbalkit.errors import DeviceError, ProtocolError
 
@@ -51,6 +64,16 @@ END_SOURCE = "source ended"
 END_INTERRUPT = "interrupted"
 END_SERVO = "servo failure"
 END_STOP = "stopped"
+END_FAILSAFE = "failsafe"
+
+#: Failsafe events kept in :attr:`LoopStats.failsafes` (later ones are only counted).
+MAX_FAILSAFE_EVENTS = 1000
+
+
+def is_hardware_alert(exc: BaseException) -> bool:
+    """True for a sink error that reports a servo's own hardware fault (an exception with
+    a true ``hardware_alert`` attribute, e.g. a Dynamixel overload: the servo goes limp)."""
+    return bool(getattr(exc, "hardware_alert", False))
 
 
 class MonotonicClock:
@@ -153,9 +176,10 @@ class LoopSettings:
         s without a sample after which the loop holds (stops commanding motion).
     status_every : float
         s between status lines (when a status callback is given).
-    max_servo_errors : int
-        Consecutive servo write failures that end the run (servo failure); single
-        errors are counted and ridden through.
+    max_servo_errors : int or None
+        Consecutive failed servo writes, or consecutive failed read-backs, that end the
+        run (servo failure); single errors are counted and ridden through. None: the
+        safety policy's.
     threaded_sink : bool
         Write the servos from a worker thread (real runs) or inline (deterministic tests).
     read_every : float
@@ -172,17 +196,27 @@ class LoopSettings:
         Run the loop thread at SCHED_FIFO priority while it cycles (see
         :func:`request_realtime`); it returns to normal scheduling before the safe state
         is applied (drivers that busy-wait for replies must not starve other threads).
+    safety : SafetyPolicy
+        Failsafes: IMU-lost escalation, servo fault limits, the safe state's deadline.
     """
 
     rate_hz: float = 200.0
     stale_timeout: float = 0.1
     status_every: float = 0.5
-    max_servo_errors: int = 100
+    max_servo_errors: int | None = None
     threaded_sink: bool = True
     read_every: float = 0.1
     realtime: bool = False
     freeze_gc: bool = True
     cpu: int | None = None
+    safety: SafetyPolicy = field(default_factory=SafetyPolicy)
+
+    @property
+    def servo_error_limit(self) -> int:
+        """The consecutive servo failures that end a run."""
+        return int(
+            self.max_servo_errors if self.max_servo_errors is not None else self.safety.max_servo_errors
+        )
 
     def __post_init__(self):
         if not (math.isfinite(self.rate_hz) and self.rate_hz > 0):
@@ -193,7 +227,8 @@ class LoopSettings:
 
 @dataclass
 class LoopStats:
-    """What the loop counted and measured over a run (all times in s)."""
+    """What the loop counted and measured over a run (all times in s), in fixed memory
+    (per-cycle compute times go into a :class:`CycleTimes` histogram)."""
 
     cycles: int = 0
     deadline_misses: int = 0
@@ -202,6 +237,9 @@ class LoopStats:
     servo_errors: int = 0
     servo_overwritten: int = 0
     consecutive_servo_errors: int = 0
+    read_errors: int = 0
+    consecutive_read_errors: int = 0
+    hardware_alerts: int = 0
     last_servo_error: str = ""
     source_errors: int = 0
     last_source_error: str = ""
@@ -212,18 +250,14 @@ class LoopStats:
     t_end: float = 0.0
     end_reason: str = ""
     safe_state_ok: bool = False
-    compute: list = field(default_factory=list)
+    compute: CycleTimes = field(default_factory=CycleTimes)
+    failsafes: list = field(default_factory=list)
+    failsafes_total: int = 0
 
     def compute_summary(self) -> dict:
-        """Median, p99 and max per-cycle compute time, µs."""
-        if not self.compute:
-            return {"compute_median_us": None, "compute_p99_us": None, "compute_max_us": None}
-        a = np.asarray(self.compute) * 1e6
-        return {
-            "compute_median_us": float(np.median(a)),
-            "compute_p99_us": float(np.percentile(a, 99)),
-            "compute_max_us": float(a.max()),
-        }
+        """Median, p99 (within 1 %, :class:`CycleTimes`), mean and max per-cycle compute
+        time, µs."""
+        return self.compute.summary_us()
 
     def rate_hz(self) -> float:
         """Achieved cycle rate, Hz."""
@@ -241,6 +275,7 @@ class _SinkWorker:
         self.on_read = on_read
         self._cond = threading.Condition()
         self._slot = None
+        self._actions: list = []
         self._stop = False
         self._last_read = -math.inf
         self._thread = threading.Thread(target=self._run, name="servo-writer", daemon=True)
@@ -253,15 +288,27 @@ class _SinkWorker:
             self._slot = positions
             self._cond.notify()
 
+    def call(self, fn) -> None:
+        """Run ``fn(sink)`` in the worker thread before the next command (e.g. torque off)."""
+        with self._cond:
+            self._actions.append(fn)
+            self._cond.notify()
+
     def _run(self) -> None:
         while True:
             with self._cond:
-                while self._slot is None and not self._stop:
-                    self._cond.wait()
-                if self._stop and self._slot is None:
+                while self._slot is None and not self._actions and not self._stop:
+                    # Holding: wake anyway to read the servos back (a heartbeat on the bus).
+                    if not self._cond.wait(self.read_every if self.read_every > 0 else None):
+                        break
+                if self._stop and self._slot is None and not self._actions:
                     return
                 positions, self._slot = self._slot, None
-            _write(self.sink, positions, self.stats)
+                actions, self._actions = self._actions, []
+            for fn in actions:
+                _act(self.sink, fn, self.stats)
+            if positions is not None:
+                _write(self.sink, positions, self.stats)
             if self.read_every > 0:
                 now = time.monotonic()
                 if now - self._last_read >= self.read_every:
@@ -287,13 +334,37 @@ def _write(sink, positions, stats: LoopStats) -> None:
         stats.consecutive_servo_errors = 0
 
 
+def _act(sink, fn, stats: LoopStats) -> None:
+    try:
+        fn(sink)
+    except SINK_ERRORS as exc:
+        stats.servo_errors += 1
+        stats.last_servo_error = f"{type(exc).__name__}: {exc}"
+
+
 def _read_back(sink, stats: LoopStats, on_read, t) -> None:
+    """Read the joints back; count failures, including those the sink rode through
+    (its ``last_read_failures``), and note a hardware alert for the loop to act on."""
     try:
         pos = sink.read()
     except SINK_ERRORS as exc:
         stats.servo_errors += 1
+        stats.read_errors += 1
+        stats.consecutive_read_errors += 1
         stats.last_servo_error = f"{type(exc).__name__}: {exc}"
+        if is_hardware_alert(exc):
+            stats.hardware_alerts += 1
         return
+    absorbed = getattr(sink, "last_read_failures", None)
+    if absorbed:
+        # Ridden through by the sink (the last good reading reused): not a servo error
+        # of the run, but a failed read-back all the same.
+        stats.read_errors += 1
+        stats.consecutive_read_errors += 1
+        exc = next(iter(absorbed.values()))
+        stats.last_servo_error = f"{type(exc).__name__}: {exc}"
+    else:
+        stats.consecutive_read_errors = 0
     if on_read is not None:
         on_read(t, pos)
 
@@ -354,10 +425,104 @@ class ControlLoop:
         self._last_sample_t = None
         self._last_rx = None
         self._joint_names = tuple(getattr(sink, "names", ()) or ("pan", "tilt"))
+        self._escalated: str | None = None  # the IMU-lost action in force, if any
+        self._park_cmd = None  # the park ramp's last command (servo rad)
+        self._last_cmd = None  # the last command sent (servo rad)
+        self._failsafe_end: str | None = None
+        self._call = None  # how to run an action on the sink (set by run)
+        self._lost_recorded = False
 
     def stop(self) -> None:
         """Ask a running loop to finish after the current cycle (thread-safe)."""
         self._stop.set()
+
+    # -- failsafes --------------------------------------------------------------------
+    def failsafe(self, t: float, reason: str, action: str) -> None:
+        """Record one failsafe event (report, log) — the loop calls this itself; a caller
+        may add its own (e.g. a supervisor that stopped the run)."""
+        st = self.stats
+        st.failsafes_total += 1
+        if len(st.failsafes) < MAX_FAILSAFE_EVENTS:
+            st.failsafes.append(FailsafeEvent(t, reason, action))
+        rec = self.recorder
+        if rec is not None and hasattr(rec, "record_event"):
+            rec.record_event(t, reason, action)
+
+    def _imu_lost(self, now: float, post) -> None:
+        """Holding without samples: escalate after the failsafe timeout."""
+        pol = self.settings.safety
+        since = self._last_rx if self._last_rx is not None else self.stats.t_start
+        if self._escalated is None and now - since >= pol.failsafe_timeout and pol.imu_lost != "hold":
+            self._escalated = pol.imu_lost
+            what = {"park": "park", "torque-off": "torque off", "exit": "exit"}[pol.imu_lost]
+            self.failsafe(now, f"imu lost for {now - since:.2f} s", what)
+            if pol.imu_lost == "exit":
+                self._failsafe_end = "imu lost"
+            elif pol.imu_lost == "torque-off":
+                self._call(lambda sink: (getattr(sink, "torque_off", None) or sink.safe_state)())
+            else:
+                start = self._last_cmd if self._last_cmd is not None else self._read_now()
+                self._park_cmd = None if start is None else np.asarray(start, dtype=np.float64).copy()
+        if self._escalated == "park" and self._park_cmd is not None:
+            target = np.asarray(pol.park if pol.park is not None else np.zeros(len(self._park_cmd)))
+            step = pol.park_rate / self.settings.rate_hz
+            self._park_cmd = self._park_cmd + np.clip(target - self._park_cmd, -step, step)
+            post(self._park_cmd.copy())
+            self._last_cmd = self._park_cmd
+
+    def _read_now(self):
+        try:
+            pos = np.asarray(self.sink.read(), dtype=np.float64)
+        except SINK_ERRORS:
+            return None
+        return pos if np.all(np.isfinite(pos)) else None
+
+    def _imu_back(self, now: float) -> None:
+        if not self._lost_recorded:
+            return  # the first samples of the run: nothing was lost
+        self._lost_recorded = False
+        action, self._escalated = self._escalated, None
+        if action == "torque-off":
+            resume = getattr(self.sink, "resume", None)
+            if resume is not None:
+                self._call(lambda sink: sink.resume())
+        if action in ("park", "torque-off") and self._last_cmd is not None:
+            # Start the trajectory where the joints were last sent, not where it left off.
+            reset = getattr(self.controller, "reset", None)
+            joints = getattr(self.controller, "rig", None)
+            if reset is not None and joints is not None and len(self._last_cmd) == 2:
+                rig = self.controller.rig
+                reset(
+                    (
+                        rig.pan_servo.to_joint(float(self._last_cmd[0])),
+                        rig.tilt_servo.to_joint(float(self._last_cmd[1])),
+                    )
+                )
+        self._park_cmd = None
+        self.failsafe(now, "imu back", "resume")
+
+    def _servo_failsafe(self, now: float) -> bool:
+        """True when the servos' state ends the run (recorded as a failsafe)."""
+        st = self.stats
+        limit = self.settings.servo_error_limit
+        if st.hardware_alerts:
+            self.failsafe(now, f"servo hardware alert: {st.last_servo_error}", "safe state, exit")
+            return True
+        if st.consecutive_read_errors >= limit:
+            self.failsafe(
+                now,
+                f"servo read-back lost ({st.consecutive_read_errors} in a row): {st.last_servo_error}",
+                "safe state, exit",
+            )
+            return True
+        if st.consecutive_servo_errors >= limit:
+            self.failsafe(
+                now,
+                f"servo writes failing ({st.consecutive_servo_errors} in a row): {st.last_servo_error}",
+                "safe state, exit",
+            )
+            return True
+        return False
 
     # -- one cycle --------------------------------------------------------------------
     def _ingest(self, now: float) -> None:
@@ -392,16 +557,22 @@ class ControlLoop:
         if stale:
             if not self.holding:
                 self.stats.stale_events += 1
+                self.failsafe(now, "imu lost", "hold")
+                self._lost_recorded = True
             self.holding = True
             self.stats.stale_cycles += 1
             self.last_output = None
+            self._imu_lost(now, post)
             return
+        if self.holding:
+            self._imu_back(now)
         self.holding = False
         out = self.controller.step(now, dt, self.q)
         if out.ik.clamped:
             self.stats.clamped += 1
         self.last_output = out
         post(out.servo)
+        self._last_cmd = out.servo
         if self.recorder is not None:
             self.recorder.record_orientation(now, self.q)
             self.recorder.record_joints(now, self._joint_names, out.servo)
@@ -452,7 +623,9 @@ class ControlLoop:
         if s.threaded_sink:
             worker = _SinkWorker(self.sink, st, s.read_every, on_read)
             post = worker.post
+            self._call = worker.call
         else:
+            self._call = lambda fn: _act(self.sink, fn, st)
             last_read = [-math.inf]
 
             def post(pos):
@@ -500,12 +673,15 @@ class ControlLoop:
                 t_prev = now
                 for fn in self.observers:
                     fn(self, now, self.last_output)
-                if st.consecutive_servo_errors >= s.max_servo_errors:
+                if self._servo_failsafe(now):
                     st.end_reason = END_SERVO
+                    break
+                if self._failsafe_end is not None:
+                    st.end_reason = f"{END_FAILSAFE}: {self._failsafe_end}"
                     break
                 st.cycles += 1
                 end = clock.now()
-                st.compute.append(end - now)
+                st.compute.add(end - now)
                 if self.status is not None and end >= next_status:
                     next_status = end + s.status_every
                     self.status(self._status_line(end))
@@ -529,13 +705,48 @@ class ControlLoop:
                 os.sched_setaffinity(0, affinity)
             if worker is not None:
                 worker.stop()
+            self._safe_state_bounded()
+        return st
+
+    def _safe_state_bounded(self) -> None:
+        """Put the sink in its safe state within ``safety.safe_state_timeout`` s.
+
+        The attempt runs in its own (daemon) thread: a bus that never answers (a stuck
+        write, a held lock) cannot keep the run from ending. Past the deadline
+        ``safe_state_ok`` is False and a failsafe event says the safe state could not be
+        confirmed."""
+        st = self.stats
+        timeout = self.settings.safety.safe_state_timeout
+        outcome: list = []
+
+        def attempt():
             try:
                 self.sink.safe_state()
-                st.safe_state_ok = True
+                outcome.append(None)
             except SINK_ERRORS as exc:
-                st.safe_state_ok = False
-                st.last_servo_error = f"safe state failed: {type(exc).__name__}: {exc}"
-        return st
+                outcome.append(exc)
+            except BaseException as exc:  # noqa: BLE001 - reported below, never lost in a thread
+                outcome.append(exc)
+
+        if self.settings.threaded_sink:
+            t = threading.Thread(target=attempt, name="safe-state", daemon=True)
+            t.start()
+            t.join(timeout)
+        else:
+            attempt()
+        if not outcome:
+            st.safe_state_ok = False
+            st.last_servo_error = f"safe state not confirmed: no answer within {timeout:g} s"
+            self.failsafe(self.clock.now(), "safe state not confirmed", f"gave up after {timeout:g} s")
+        elif outcome[0] is None:
+            st.safe_state_ok = True
+        else:
+            exc = outcome[0]
+            st.safe_state_ok = False
+            st.last_servo_error = f"safe state failed: {type(exc).__name__}: {exc}"
+            self.failsafe(self.clock.now(), "safe state not confirmed", f"{type(exc).__name__}: {exc}")
+            if not isinstance(exc, SINK_ERRORS):
+                raise exc
 
     def report(self) -> dict:
         """The run's figures as a JSON-ready dict."""
@@ -561,6 +772,10 @@ class ControlLoop:
             "last_source_error": st.last_source_error,
             "stale_cycles": st.stale_cycles,
             "stale_events": st.stale_events,
+            "servo_read_errors": st.read_errors,
+            "servo_hardware_alerts": st.hardware_alerts,
+            "failsafes": [e.as_dict() for e in st.failsafes],
+            "failsafes_total": st.failsafes_total,
             "ik_clamped_cycles": st.clamped,
             "end_reason": st.end_reason,
             "safe_state_ok": st.safe_state_ok,
@@ -580,6 +795,9 @@ __all__ = [
     "END_SERVO",
     "END_SOURCE",
     "END_STOP",
+    "END_FAILSAFE",
+    "MAX_FAILSAFE_EVENTS",
+    "is_hardware_alert",
     "LoopSettings",
     "LoopStats",
     "MonotonicClock",

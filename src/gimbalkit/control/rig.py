@@ -10,6 +10,10 @@ sink and the recorder, and closes them in reverse order. On every exit (the end 
 an exception, Ctrl-C) the servos are left in their configured safe state: closing a sink
 puts it there before its bus is released, and a sink that fails to close is recorded in
 :attr:`Rig.close_errors` and logged rather than raised, so the source is still released.
+Closing a device is bounded in time (``close_timeout``): a device whose bus never
+answers is reported as "safe state not confirmed" and left behind, so the process still
+ends. The loop gets the config's ``[safety]`` policy, its park angles mapped to servo
+angles.
 
 :func:`build_sink` builds the config's servo sink with servo-side limits derived from the
 rig's joint limits (the rig model applies directions and zero offsets, so the drivers get
@@ -18,7 +22,9 @@ identity mappings).
 
 from __future__ import annotations
 
+import dataclasses
 import logging
+import threading
 
 from gimbalkit.config import RigConfig
 from gimbalkit.control.loop import ControlLoop, LoopSettings, MonotonicClock
@@ -85,6 +91,9 @@ class Rig:
         Extra recorder metadata (over the source, filter and rate the rig fills in).
     sink_open_attempts : int
         Attempts to open the servo sink (a bus can miss its first ping after power-up).
+    close_timeout : float or None
+        s each device's close may take (default: the safety policy's safe-state timeout
+        plus 3 s); past it the device is reported in :attr:`close_errors` and abandoned.
 
     Attributes
     ----------
@@ -102,8 +111,12 @@ class Rig:
         log_path: str | None = None,
         metadata: dict | None = None,
         sink_open_attempts: int = 1,
+        close_timeout: float | None = None,
     ) -> None:
         self.cfg = cfg
+        self.close_timeout = (
+            float(close_timeout) if close_timeout is not None else cfg.safety.safe_state_timeout + 3.0
+        )
         self.bus = bus
         self.log_path = log_path if log_path is not None else cfg.log_path
         self.metadata = dict(metadata or {})
@@ -185,11 +198,30 @@ class Rig:
                     self._close_quietly(source, "source")
 
     def _close_quietly(self, device, what: str) -> None:
-        try:
-            device.close()
-        except DEVICE_FAILURES as exc:
-            self.close_errors.append(f"{what}: {exc}")
-            log.error("closing the %s failed: %s", what, exc)
+        outcome: list = []
+
+        def attempt():
+            try:
+                device.close()
+                outcome.append(None)
+            except BaseException as exc:  # noqa: BLE001 - handed to the caller's thread below
+                outcome.append(exc)
+
+        worker = threading.Thread(target=attempt, name=f"close {what}", daemon=True)
+        worker.start()
+        worker.join(self.close_timeout)
+        if not outcome:
+            problem = f"no answer within {self.close_timeout:g} s; safe state not confirmed"
+            self.close_errors.append(f"{what}: {problem}")
+            log.error("closing the %s: %s", what, problem)
+            return
+        exc = outcome[0]
+        if exc is None:
+            return
+        if not isinstance(exc, DEVICE_FAILURES):
+            raise exc
+        self.close_errors.append(f"{what}: {exc}")
+        log.error("closing the %s failed: %s", what, exc)
 
     def __enter__(self) -> Rig:
         return self.open()
@@ -229,7 +261,10 @@ class Rig:
         if controller is None:
             controller = PointingController(cfg.rig_model(), cfg.build_mode(), cfg.build_trajectory())
         settings = settings or LoopSettings(
-            rate_hz=cfg.rate_hz, stale_timeout=cfg.stale_timeout, status_every=cfg.status_every
+            rate_hz=cfg.rate_hz,
+            stale_timeout=cfg.stale_timeout,
+            status_every=cfg.status_every,
+            safety=self.safety_policy(),
         )
         return ControlLoop(
             self.source,
@@ -242,6 +277,13 @@ class Rig:
             status=status,
             observers=observers,
         )
+
+    def safety_policy(self):
+        """The config's :class:`~gimbalkit.control.safety.SafetyPolicy`, park angles in
+        servo radians (the sink's)."""
+        model = self.cfg.rig_model()
+        park = (model.pan_servo.to_servo(self.cfg.park[0]), model.tilt_servo.to_servo(self.cfg.park[1]))
+        return dataclasses.replace(self.cfg.safety, park=park)
 
     def run(self, duration: float | None = None, **loop_kwargs) -> dict:
         """Run the control loop (until ``duration`` s, the source's end or Ctrl-C).

@@ -102,7 +102,11 @@ class DynamixelHardwareError(DynamixelError):
         Hardware Error Status bits (Protocol 2.0) or the 1.0 error bits.
     faults : tuple of str
         Names of the set bits, e.g. ``("overheating",)``.
+    hardware_alert : bool
+        Always True: the control loop's failsafe stops the rig on such an error.
     """
+
+    hardware_alert = True
 
     def __init__(self, servo_id, operation, text, *, hardware_status: int, faults, **kw):
         self.hardware_status = hardware_status

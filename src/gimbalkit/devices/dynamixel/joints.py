@@ -217,6 +217,9 @@ class DynamixelJoints(JointSink):
             raise ValueError("the Bus Watchdog is an X series (Protocol 2.0) feature; use watchdog=0")
         self.watchdog = float(watchdog)
         self.watchdog_trips = 0
+        #: ``{joint name: DynamixelError}`` of the last :meth:`read`, also the failures it
+        #: rode through (the loop counts them towards its servo failsafe).
+        self.last_read_failures: dict[str, DynamixelError] = {}
         self._last = np.full(len(joints), np.nan)
         self._opened = False
 
@@ -303,6 +306,8 @@ class DynamixelJoints(JointSink):
         (the servo has shut its torque off: the loop must stop and report).
         """
         positions, failures = self.bus.read_positions(self.ids)
+        by_id = {j.servo_id: j.name for j in self.joints}
+        self.last_read_failures = {by_id[sid]: exc for sid, exc in failures.items()}
         out = self._last.copy()
         for k, j in enumerate(self.joints):
             if j.servo_id in positions:
