@@ -21,6 +21,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "gimbalkit.commands.run",
     "gimbalkit.commands.record",
     "gimbalkit.commands.config_cmd",
+    "gimbalkit.commands.log_cmd",
 )
 
 

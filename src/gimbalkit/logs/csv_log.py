@@ -94,6 +94,112 @@ def write_csv(
             w.writerow(["" if not math.isfinite(v) else repr(float(v)) for v in row])
 
 
+class CsvRecorder:
+    """Write samples to CSV as they come (the documented layout), flushed at least once a
+    second, so a recording killed mid-run (kill -9, a crash) keeps every row up to the
+    last flush; memory stays flat however long it runs.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Output file (created or overwritten).
+    rate : float, optional
+        Nominal rate, Hz, written as ``# rate_hz=...``.
+    comment : str
+        Free text written as leading comment lines.
+    mag : bool
+        Write the ``mx my mz`` columns (empty cells for samples without a field).
+    estimates : bool
+        Write the ``est_qw..est_qz`` columns (from :meth:`record_sample`'s ``est_quat``).
+    flush_every : float
+        Largest time between flushes to the OS, s (checked on every row and by a timer).
+
+    Attributes
+    ----------
+    rows : int
+        Rows written so far.
+    """
+
+    def __init__(
+        self,
+        path,
+        *,
+        rate: float | None = None,
+        comment: str = "",
+        mag: bool = True,
+        estimates: bool = False,
+        flush_every: float = 1.0,
+    ) -> None:
+        import threading
+        import time
+
+        self.path = Path(path)
+        self.mag = bool(mag)
+        self.estimates = bool(estimates)
+        self.flush_every = float(flush_every)
+        self.rows = 0
+        self._time = time.monotonic
+        self._lock = threading.Lock()
+        self._fh = self.path.open("w", newline="")
+        for line in comment.splitlines():
+            self._fh.write(f"# {line}\n")
+        if rate:
+            self._fh.write(f"# rate_hz={rate:.17g}\n")
+        self._csv = csv.writer(self._fh)
+        names = list(REQUIRED) + (list(MAG) if self.mag else []) + (list(EST) if self.estimates else [])
+        self._csv.writerow(names)
+        self._fh.flush()
+        self._last_flush = self._time()
+        self._closed = threading.Event()
+        self._timer = threading.Thread(target=self._flush_periodically, name="csv-flush", daemon=True)
+        self._timer.start()
+
+    @staticmethod
+    def _cells(values, n: int) -> list[str]:
+        if values is None:
+            return [""] * n
+        return ["" if not math.isfinite(v) else repr(float(v)) for v in values]
+
+    def record_sample(self, sample, est_quat=None) -> None:
+        """Write one :class:`~gimbalkit.devices.sample.Sample` (and its estimate, [w, x, y, z])."""
+        row = self._cells([sample.t, *sample.gyr, *sample.acc], 7)
+        if self.mag:
+            row += self._cells(sample.mag, 3)
+        if self.estimates:
+            row += self._cells(est_quat, 4)
+        with self._lock:
+            if self._closed.is_set():
+                raise RecordingError(f"{self.path}: the CSV recorder is closed")
+            self._csv.writerow(row)
+            self.rows += 1
+            if self._time() - self._last_flush >= self.flush_every:
+                self._flush_unlocked()
+
+    def _flush_unlocked(self) -> None:
+        self._fh.flush()
+        self._last_flush = self._time()
+
+    def _flush_periodically(self) -> None:
+        while not self._closed.wait(self.flush_every / 2):
+            with self._lock:
+                if not self._closed.is_set():
+                    self._flush_unlocked()
+
+    def close(self) -> None:
+        """Flush and close the file. Idempotent."""
+        with self._lock:
+            if self._closed.is_set():
+                return
+            self._closed.set()
+            self._fh.close()
+
+    def __enter__(self) -> CsvRecorder:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
 def export_recording(rec: Recording, path, est_quat=None) -> None:
     """Write a :class:`Recording` (and optionally estimates, (N, 4)) as CSV."""
     write_csv(

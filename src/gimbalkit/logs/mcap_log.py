@@ -15,6 +15,9 @@ Topics
                      estimate (frame_id ``enu``).
 ``/joint_command``   ``sensor_msgs/msg/JointState``: commanded servo positions, rad.
 ``/joint_states``    ``sensor_msgs/msg/JointState``: measured servo positions, rad.
+``/gimbalkit/failsafe`` ``std_msgs/msg/String``: one failsafe event per message, its
+                     ``data`` the JSON ``{"reason": ..., "action": ...}`` (the time is the
+                     message's log time).
 
 Times: message stamps and MCAP log times are nanoseconds; gimbalkit's monotonic sample
 times are shifted by the wall-clock offset taken when the recorder starts (stored in the
@@ -22,14 +25,23 @@ times are shifted by the wall-clock offset taken when the recorder starts (store
 and reads back with the original times.
 
 Recording never slows the loop: :class:`McapRecorder` only appends to a bounded queue; a
-background thread encodes and writes, in small chunks, so a log cut off mid-write (power
-loss, kill -9) loses at most the last chunk. :func:`read_mcap` replays such a log up to the
-cut and says so in ``Recording.warnings``.
+background thread encodes and writes; it closes the chunk in progress and flushes the file
+at least every ``flush_every`` s (1 s), so a log cut off mid-write (kill -9, a crash) loses
+at most the last second. :func:`read_mcap` replays such a log up to the cut and says so in
+``Recording.warnings``; ``gimbalkit log repair`` rebuilds a complete, indexed file from it
+(:mod:`gimbalkit.logs.mcap_repair`).
+
+Memory: the MCAP writer keeps one chunk index per chunk until it writes the summary at
+:meth:`McapRecorder.close` — with 32 kB chunks at 1 kHz that was ~45 MB per hour. Chunks
+are now up to 1 MiB and closed once a second, so the index grows by at most one entry per
+second (~1 kB/s at any rate, ~4 MB/h); ``rotate_s`` starts a new file every so many
+seconds (``run.mcap``, ``run.0001.mcap``, ...), bounding it for runs of any length.
 """
 
 from __future__ import annotations
 
 import collections
+import json
 import threading
 import time
 import warnings
@@ -44,6 +56,7 @@ TOPIC_MAG = "/imu/mag"
 TOPIC_ORIENTATION = "/orientation"
 TOPIC_JOINT_COMMAND = "/joint_command"
 TOPIC_JOINT_STATES = "/joint_states"
+TOPIC_FAILSAFE = "/gimbalkit/failsafe"
 
 _SEP = "=" * 80 + "\n"
 
@@ -85,6 +98,7 @@ MSGDEFS = {
         "float64[] velocity\n"
         "float64[] effort\n" + _SEP + _HEADER + _SEP + _TIME
     ),
+    "std_msgs/msg/String": "string data\n",
     "geometry_msgs/msg/QuaternionStamped": (
         "std_msgs/Header header\n"
         "geometry_msgs/Quaternion quaternion\n" + _SEP + _HEADER + _SEP + _TIME + _SEP + _QUAT
@@ -97,6 +111,7 @@ _TOPIC_TYPES = {
     TOPIC_ORIENTATION: "geometry_msgs/msg/QuaternionStamped",
     TOPIC_JOINT_COMMAND: "sensor_msgs/msg/JointState",
     TOPIC_JOINT_STATES: "sensor_msgs/msg/JointState",
+    TOPIC_FAILSAFE: "std_msgs/msg/String",
 }
 
 _ZERO9 = [0.0] * 9
@@ -122,7 +137,13 @@ class McapRecorder:
         Messages buffered before new ones are dropped (and counted in :attr:`dropped`)
         rather than blocking the loop.
     chunk_size : int
-        MCAP chunk size, bytes; small chunks bound what a cut-off log loses.
+        Largest MCAP chunk, bytes (a chunk is also closed every ``flush_every`` s).
+    flush_every : float
+        s between flushes of the chunk in progress to the file (a cut file loses at
+        most this much).
+    rotate_s : float or None
+        Start a new file every so many seconds (``NAME.0001.mcap``, ...; each complete
+        and indexed), so the writer's index stays bounded; None: one file.
 
     Notes
     -----
@@ -137,29 +158,31 @@ class McapRecorder:
         frame_id: str = "imu",
         metadata: dict | None = None,
         max_queue: int = 100_000,
-        chunk_size: int = 32 * 1024,
+        chunk_size: int = 1024 * 1024,
+        flush_every: float = 1.0,
+        rotate_s: float | None = None,
     ):
-        from mcap_ros2.writer import Writer
-
         self.path = Path(path)
         self.frame_id = frame_id
         self.max_queue = int(max_queue)
         self.dropped = 0
         self.written = 0
         self.error: BaseException | None = None
+        self.chunk_size = int(chunk_size)
+        self.flush_every = float(flush_every)
+        self.rotate_s = None if rotate_s is None else float(rotate_s)
+        #: Every file written so far (more than one with ``rotate_s``).
+        self.paths: list[Path] = []
         # Wall-clock offset of the monotonic clock, so stamps are real dates.
         self.clock_offset_ns = time.time_ns() - time.monotonic_ns()
-        self._fh = self.path.open("wb")
-        self._writer = Writer(self._fh, chunk_size=chunk_size)
-        self._schemas = {name: self._writer.register_msgdef(name, text) for name, text in MSGDEFS.items()}
-        meta = {
+        self._meta = {
             "format": "gimbalkit-mcap-1",
             "clock_offset_ns": str(self.clock_offset_ns),
             "units": "rad/s, m/s^2, tesla (ROS), rad",
             "world": "ENU",
         }
-        meta.update({str(k): str(v) for k, v in (metadata or {}).items()})
-        self._writer.add_metadata("gimbalkit", meta)
+        self._meta.update({str(k): str(v) for k, v in (metadata or {}).items()})
+        self._open_file(self.path)
         self._queue: collections.deque = collections.deque()
         self._wake = threading.Event()
         self._stop = False
@@ -168,6 +191,31 @@ class McapRecorder:
         # the scheduling of) the thread that records: a real-time loop's writer then cannot
         # hold the interpreter lock while the normal scheduler has it preempted.
         self._thread: threading.Thread | None = None
+
+    def _open_file(self, path: Path) -> None:
+        from mcap_ros2.writer import Writer
+
+        self._fh = path.open("wb")
+        self._writer = Writer(self._fh, chunk_size=self.chunk_size)
+        self._schemas = {name: self._writer.register_msgdef(name, text) for name, text in MSGDEFS.items()}
+        self._writer.add_metadata("gimbalkit", {**self._meta, "part": str(len(self.paths))})
+        self._file_t0 = time.monotonic()
+        self.paths.append(path)
+
+    def _finish_file(self) -> None:
+        try:
+            self._writer.finish()
+        finally:
+            self._fh.close()
+
+    def _rotate(self) -> None:
+        self._finish_file()
+        n = len(self.paths)
+        self._open_file(self.path.with_name(f"{self.path.stem}.{n:04d}{self.path.suffix}"))
+
+    def _flush(self) -> None:
+        """Close the chunk in progress and hand everything to the OS (no fsync)."""
+        self._writer._writer.flush()  # mcap's Writer.flush: finalize the chunk, flush the stream
 
     # -- producer side (the loop) -------------------------------------------------------
     def _put(self, item) -> None:
@@ -193,6 +241,10 @@ class McapRecorder:
     def record_joints(self, t: float, names, positions, measured: bool = False) -> None:
         """Queue joint positions (rad) at time ``t`` (s): commands, or ``measured`` states."""
         self._put(("j", float(t), tuple(names), tuple(float(p) for p in positions), measured))
+
+    def record_event(self, t: float, reason: str, action: str) -> None:
+        """Queue one failsafe event at time ``t`` (s) on ``/gimbalkit/failsafe``."""
+        self._put(("e", float(t), str(reason), str(action)))
 
     # -- consumer side --------------------------------------------------------------------
     def _ns(self, t: float) -> int:
@@ -254,6 +306,16 @@ class McapRecorder:
                 log_time=ns,
                 publish_time=ns,
             )
+        elif kind == "e":
+            _, t, reason, action = item
+            ns = self._ns(t)
+            w.write_message(
+                TOPIC_FAILSAFE,
+                self._schemas["std_msgs/msg/String"],
+                {"data": json.dumps({"reason": reason, "action": action})},
+                log_time=ns,
+                publish_time=ns,
+            )
         else:
             _, t, names, pos, measured = item
             ns = self._ns(t)
@@ -274,8 +336,9 @@ class McapRecorder:
 
     def _run(self) -> None:
         q = self._queue
+        last_flush = time.monotonic()
         while True:
-            self._wake.wait(0.05)
+            self._wake.wait(min(0.05, self.flush_every))
             self._wake.clear()
             while q:
                 item = q.popleft()
@@ -286,6 +349,16 @@ class McapRecorder:
                     self.dropped += 1
             if self._stop and not q:
                 return
+            now = time.monotonic()
+            try:
+                if self.rotate_s is not None and now - self._file_t0 >= self.rotate_s:
+                    self._rotate()
+                    last_flush = now
+                elif now - last_flush >= self.flush_every:
+                    self._flush()
+                    last_flush = now
+            except BaseException as exc:  # a full disk: report on close
+                self.error = exc
 
     def close(self) -> None:
         """Drain the queue, write the summary and close the file. Idempotent."""
@@ -296,10 +369,7 @@ class McapRecorder:
         self._wake.set()
         if self._thread is not None:
             self._thread.join()
-        try:
-            self._writer.finish()
-        finally:
-            self._fh.close()
+        self._finish_file()
         if self.error is not None:
             warnings.warn(
                 f"{self.path}: {self.dropped} messages could not be written: {self.error!r}",
