@@ -226,3 +226,22 @@ def test_bulk_read_on_protocol_1_is_refused_when_configured():
         DynamixelBus("/dev/null", protocol=1.0, read_method="bulk")
     with pytest.raises(ConfigError, match="bulk"):
         open_sink("dynamixel:/dev/null?ids=1&protocol=1.0&read=bulk")
+
+
+def test_hold_safe_state_clamps_to_the_joint_limits(sim_x):
+    """A horn pushed past a limit is held at the limit (before: at the present position,
+    outside the limits)."""
+    from gimbalkit.devices.sink import JointLimits
+
+    spec = JointSpec("pan", 1, limits=JointLimits(-0.5, 0.5))
+    joints = DynamixelJoints(
+        DynamixelBus(sim_x.port, baud=BAUD, latency_ms=LATENCY), [spec], safe="hold", write_servo_limits=False
+    )
+    joints.open()
+    try:
+        sim_x.servo(1).position = 2048 + 1000  # ~88° while the limit is 0.5 rad (~326 ticks)
+        joints.safe_state()
+        lo, hi = joints.joints[0].tick_window(joints.model)
+        assert wait_for(lambda: sim_x.servo(1).get("goal_position") == hi)
+    finally:
+        joints.close()

@@ -783,6 +783,9 @@ class ControlLoop:
             "loop_cpu": self.scheduling_cpu,
         }
         out.update({k: (None if v is None else round(v, 1)) for k, v in st.compute_summary().items()})
+        dropped = getattr(self.recorder, "dropped", None)
+        if dropped is not None:
+            out["recorder_dropped"] = int(dropped)  # messages the recorder could not keep
         return out
 
 

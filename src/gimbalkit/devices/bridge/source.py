@@ -276,6 +276,9 @@ class BridgeSource(SerialStreamSource):
         self._status_dropped_base: int | None = None
         #: Samples that arrived before the first INFO (unscalable), discarded.
         self.discarded_before_info = 0
+        #: INFO frames whose scales were unusable (ignored), and why the last one was.
+        self.bad_info_frames = 0
+        self.last_bad_info = ""
         #: Device resets seen (boot INFO or the device clock restarting).
         self.device_resets = 0
 
@@ -323,6 +326,8 @@ class BridgeSource(SerialStreamSource):
         count0 = self._info_count
         next_request = start + self.INFO_REQUEST_AFTER_S
         while self._info_count == count0:
+            if self._scales is None and self.bad_info_frames:
+                raise BridgeError(self.last_bad_info)  # the board reports no usable sensor
             now = self._clock()
             if now >= deadline:
                 c = self.decoder.counters
@@ -386,7 +391,13 @@ class BridgeSource(SerialStreamSource):
                     continue
                 run.append((self._unwrap_t.unwrap(frame.t_us) * 1e-6, frame, seq))
             elif isinstance(frame, Info):
-                self._on_info(frame)
+                try:
+                    self._on_info(frame)
+                except BridgeError as exc:
+                    # A checksum-valid INFO with unusable scales: counted and named, the
+                    # previous scales kept, and the rest of the batch still delivered.
+                    self.bad_info_frames += 1
+                    self.last_bad_info = str(exc)
             elif isinstance(frame, Status):
                 self._on_status(frame)
             elif isinstance(frame, Ack):
