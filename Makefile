@@ -5,7 +5,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-fast test-asan lint fuzz bench docs toolchain clean
+.PHONY: demo test test-fast test-asan test-aarch64 lint fuzz bench docs toolchain clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -13,7 +13,8 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install -q -e '.[test,plot]'
 	touch $@
 
-# The firmware tests need avr-gcc, avr-libc and simavr from the system's packages.
+# The firmware tests need avr-gcc, avr-libc and simavr from the system's packages, the
+# aarch64 checks gcc-aarch64-linux-gnu, libc6-dev-arm64-cross and qemu-user.
 toolchain:
 	@sh firmware_bridge/tools/install-toolchain.sh
 
@@ -26,11 +27,18 @@ demo: $(STAMP)
 test: $(STAMP) toolchain docs
 	$(PY) -m pytest -m 'not hardware' -q
 	$(MAKE) test-asan
+	$(MAKE) test-aarch64
 
 # tests/ccore on a sanitizer build of the C core (build/asan/); skipped, with a notice,
 # where the compiler has no sanitizer runtime.
 test-asan: $(STAMP)
 	sh csrc/sanitize.sh $(PY)
+
+# The C core and the firmware's portable core cross-built for aarch64 (a Raspberry Pi's
+# CPU) and tested under qemu-user: same bits as on this machine, shared vectors pass;
+# skipped, with a notice, where the cross toolchain or qemu-user is missing.
+test-aarch64:
+	sh csrc/test_aarch64.sh
 
 # The fast default set only, for the edit-test loop.
 test-fast: $(STAMP)
