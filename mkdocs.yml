@@ -83,6 +83,7 @@ nav:
       - Firmware: guides/firmware.md
       - Firmware wire protocol: guides/protocol.md
       - Performance: guides/performance.md
+      - Reliability: guides/reliability.md
   - API reference:
       - Overview: api/index.md
       - gimbalkit.quat: api/quat.md

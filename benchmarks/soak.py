@@ -16,7 +16,7 @@ outside through ``/proc``):
 Every ``--interval`` s (60 by default) the parent reads each child's VmRSS, open file
 descriptors, threads and CPU time (user + system), then prints one row per child and
 minute and writes ``benchmarks/results/soak.json``. Growth is judged from the RSS slope
-after the first interval (start-up allocations excluded).
+from the end of the second interval on (start-up allocations excluded).
 
 Usage (from the repository root)::
 
@@ -179,6 +179,7 @@ def main(argv=None) -> int:
     summary = {}
     for name in ("loop", "record"):
         r = [x for x in rows if x["child"] == name]
+        r = r[1:] if len(r) >= 3 else r  # the first interval holds the start-up allocations
         if len(r) >= 2:
             slope = (r[-1]["rss_mb"] - r[0]["rss_mb"]) / ((r[-1]["minute"] - r[0]["minute"]) / 60.0)
             summary[name] = {"rss_growth_mb_per_h": round(slope, 2), "fds_change": r[-1]["fds"] - r[0]["fds"]}
@@ -201,7 +202,7 @@ def main(argv=None) -> int:
     (RESULTS / "soak.json").write_text(json.dumps(result, indent=2))
     for name, s in summary.items():
         print(
-            f"{name}: RSS growth {s['rss_growth_mb_per_h']:+.2f} MB/h after the first interval, "
+            f"{name}: RSS growth {s['rss_growth_mb_per_h']:+.2f} MB/h from the second interval on, "
             f"fds {s['fds_change']:+d}"
         )
     print(f"CPU: {cpu_name}; written {RESULTS / 'soak.json'}")

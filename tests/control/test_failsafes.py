@@ -243,3 +243,49 @@ def _close_quietly(sink):
         sink.close()
     except Exception:  # the bus is stopped: closing reports it, and returns
         pass
+
+
+# ------------------------------------------------------------------ [safety] ---
+
+_BASE = {"source": {"uri": "serial:/dev/ttyUSB0"}, "servos": {"uri": "dynamixel:/dev/ttyUSB1?ids=1,2"}}
+
+
+def test_safety_table_parses_and_maps_park_to_servo_angles():
+    from gimbalkit.config import parse_config
+    from gimbalkit.control.rig import Rig
+
+    cfg = parse_config(
+        {
+            **_BASE,
+            "kinematics": {"pan": {"zero_offset_deg": 10.0, "direction": -1}},
+            "safety": {"imu_lost": "torque-off", "failsafe_timeout_s": 1.5, "park_deg": [20.0, -5.0]},
+        }
+    )
+    assert cfg.safety.imu_lost == "torque-off" and cfg.safety.failsafe_timeout == 1.5
+    assert cfg.park == pytest.approx((math.radians(20.0), math.radians(-5.0)))
+    policy = Rig(cfg).safety_policy()
+    model = cfg.rig_model()
+    assert policy.park == pytest.approx(
+        (model.pan_servo.to_servo(math.radians(20.0)), model.tilt_servo.to_servo(math.radians(-5.0)))
+    )
+    assert parse_config(_BASE).safety == SafetyPolicy()
+
+
+@pytest.mark.parametrize(
+    "table, words",
+    [
+        ({"imu_lost": "panic"}, ["safety.imu_lost", "park, torque-off, exit"]),
+        ({"failsafe_timeout_s": 0}, ["safety.failsafe_timeout_s", "> 0"]),
+        ({"max_servo_errors": 2.5}, ["safety.max_servo_errors", "whole number"]),
+        ({"park_deg": [1.0]}, ["safety.park_deg"]),
+        ({"explode": True}, ["explode"]),
+    ],
+)
+def test_safety_table_errors_name_the_key(table, words):
+    from gimbalkit.config import parse_config
+    from gimbalkit.errors import ConfigError
+
+    with pytest.raises(ConfigError) as info:
+        parse_config({**_BASE, "safety": table})
+    for w in words:
+        assert w in str(info.value)
