@@ -42,7 +42,9 @@ import math
 import os
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -361,8 +363,8 @@ def _read_back(sink, stats: LoopStats, on_read, t) -> None:
         # of the run, but a failed read-back all the same.
         stats.read_errors += 1
         stats.consecutive_read_errors += 1
-        exc = next(iter(absorbed.values()))
-        stats.last_servo_error = f"{type(exc).__name__}: {exc}"
+        first = next(iter(absorbed.values()))
+        stats.last_servo_error = f"{type(first).__name__}: {first}"
     else:
         stats.consecutive_read_errors = 0
     if on_read is not None:
@@ -426,10 +428,11 @@ class ControlLoop:
         self._last_rx = None
         self._joint_names = tuple(getattr(sink, "names", ()) or ("pan", "tilt"))
         self._escalated: str | None = None  # the IMU-lost action in force, if any
-        self._park_cmd = None  # the park ramp's last command (servo rad)
-        self._last_cmd = None  # the last command sent (servo rad)
+        self._park_cmd: np.ndarray | None = None  # the park ramp's last command (servo rad)
+        self._last_cmd: Any = None  # the last command sent (servo rad)
         self._failsafe_end: str | None = None
-        self._call = None  # how to run an action on the sink (set by run)
+        # How to run an action on the sink (set by run: through the worker, or inline).
+        self._call: Callable[[Callable[[Any], object]], None] = lambda fn: _act(self.sink, fn, self.stats)
         self._lost_recorded = False
 
     def stop(self) -> None:

@@ -825,15 +825,15 @@ class DynamixelBus:
             group.rxPacket()
             for sid in ids:
                 res, error = group.results.get(sid, (COMM_RX_FAIL, 0))
-                raw: int | None = 0
+                value: int | None = 0
                 if res == COMM_SUCCESS:
                     if group.isAvailable(sid, reg.address, reg.size):
-                        raw = group.getData(sid, reg.address, reg.size)
+                        value = group.getData(sid, reg.address, reg.size)
                     elif error:
-                        raw = None  # an error status without the data: the error is reported
+                        value = None  # an error status without the data: the error is reported
                     else:
                         res = COMM_RX_CORRUPT
-                self._collect(sid, op, res, error, raw, reg, positions, failures)
+                self._collect(sid, op, res, error, value, reg, positions, failures)
         return positions, failures
 
     def _collect(self, sid, op, result, error, raw, reg, positions, failures) -> None:
