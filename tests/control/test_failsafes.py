@@ -289,3 +289,19 @@ def test_safety_table_errors_name_the_key(table, words):
         parse_config({**_BASE, "safety": table})
     for w in words:
         assert w in str(info.value)
+
+
+def test_the_rig_gives_its_loop_the_configs_safety_even_with_caller_settings():
+    """``gimbalkit run`` passes its own LoopSettings: the config's [safety] still applies."""
+    from gimbalkit.config import parse_config
+    from gimbalkit.control.rig import Rig
+
+    cfg = parse_config({**_BASE, "safety": {"imu_lost": "exit", "max_servo_errors": 4}})
+    rig = Rig(cfg)
+    rig.source = StillImu().open()  # the devices a real open() would have built
+    rig.filter = filters.create(filters.DEFAULT, 200.0)
+    loop = rig.loop(settings=LoopSettings(rate_hz=50.0))
+    assert loop.settings.rate_hz == 50.0
+    assert loop.settings.policy.imu_lost == "exit" and loop.settings.servo_error_limit == 4
+    own = rig.loop(settings=LoopSettings(safety=SafetyPolicy(imu_lost="hold")))
+    assert own.settings.policy.imu_lost == "hold"

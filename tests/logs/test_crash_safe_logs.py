@@ -144,3 +144,24 @@ def test_repair_refuses_what_is_not_mcap(tmp_path):
     with pytest.raises(GimbalkitError, match="must not overwrite"):
         repair(junk, junk)
     assert main(["log", "info", str(junk)]) == 2
+
+
+def test_rotation_bounds_each_file_and_keeps_every_message(tmp_path):
+    import numpy as np
+
+    from gimbalkit.devices.sample import Sample
+    from gimbalkit.logs.mcap_log import McapRecorder
+
+    rec = McapRecorder(tmp_path / "run.mcap", rotate_s=0.05, flush_every=0.02)
+    n = 0
+    deadline = time.monotonic() + 60.0
+    while len(rec.paths) < 3 and time.monotonic() < deadline:
+        rec.record_sample(Sample(n * 0.001, np.zeros(3), np.array([0.0, 0.0, 9.81]), seq=n))
+        n += 1
+        time.sleep(0.001)
+    rec.close()
+    assert len(rec.paths) >= 3 and rec.paths[1].name == "run.0001.mcap"
+    infos = [mcap_info(p) for p in rec.paths]
+    assert all(i.complete for i in infos)
+    assert sum(i.messages.get("/imu", 0) for i in infos) == n
+    assert [i.metadata["gimbalkit"]["part"] for i in infos] == [str(k) for k in range(len(infos))]

@@ -72,6 +72,9 @@ END_FAILSAFE = "failsafe"
 MAX_FAILSAFE_EVENTS = 1000
 
 
+_DEFAULT_POLICY = SafetyPolicy()
+
+
 def is_hardware_alert(exc: BaseException) -> bool:
     """True for a sink error that reports a servo's own hardware fault (an exception with
     a true ``hardware_alert`` attribute, e.g. a Dynamixel overload: the servo goes limp)."""
@@ -198,8 +201,9 @@ class LoopSettings:
         Run the loop thread at SCHED_FIFO priority while it cycles (see
         :func:`request_realtime`); it returns to normal scheduling before the safe state
         is applied (drivers that busy-wait for replies must not starve other threads).
-    safety : SafetyPolicy
+    safety : SafetyPolicy or None
         Failsafes: IMU-lost escalation, servo fault limits, the safe state's deadline.
+        None: the defaults (a :class:`~gimbalkit.control.rig.Rig` fills in its config's).
     """
 
     rate_hz: float = 200.0
@@ -211,13 +215,18 @@ class LoopSettings:
     realtime: bool = False
     freeze_gc: bool = True
     cpu: int | None = None
-    safety: SafetyPolicy = field(default_factory=SafetyPolicy)
+    safety: SafetyPolicy | None = None
+
+    @property
+    def policy(self) -> SafetyPolicy:
+        """The safety policy in force (the defaults when ``safety`` is None)."""
+        return self.safety if self.safety is not None else _DEFAULT_POLICY
 
     @property
     def servo_error_limit(self) -> int:
         """The consecutive servo failures that end a run."""
         return int(
-            self.max_servo_errors if self.max_servo_errors is not None else self.safety.max_servo_errors
+            self.max_servo_errors if self.max_servo_errors is not None else self.policy.max_servo_errors
         )
 
     def __post_init__(self):
@@ -453,7 +462,7 @@ class ControlLoop:
 
     def _imu_lost(self, now: float, post) -> None:
         """Holding without samples: escalate after the failsafe timeout."""
-        pol = self.settings.safety
+        pol = self.settings.policy
         since = self._last_rx if self._last_rx is not None else self.stats.t_start
         if self._escalated is None and now - since >= pol.failsafe_timeout and pol.imu_lost != "hold":
             self._escalated = pol.imu_lost
@@ -719,7 +728,7 @@ class ControlLoop:
         ``safe_state_ok`` is False and a failsafe event says the safe state could not be
         confirmed."""
         st = self.stats
-        timeout = self.settings.safety.safe_state_timeout
+        timeout = self.settings.policy.safe_state_timeout
         outcome: list = []
 
         def attempt():

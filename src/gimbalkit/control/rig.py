@@ -253,7 +253,8 @@ class Rig:
         observers : list of callable, optional
             Called every cycle (see :class:`ControlLoop`).
         settings : LoopSettings, optional
-            Default from the config's rate, stale timeout and status interval.
+            Default from the config's rate, stale timeout and status interval; without
+            a ``safety`` policy of their own they get the config's ``[safety]``.
         """
         if self.source is None:
             raise RuntimeError("Rig.loop() before open()")
@@ -261,11 +262,10 @@ class Rig:
         if controller is None:
             controller = PointingController(cfg.rig_model(), cfg.build_mode(), cfg.build_trajectory())
         settings = settings or LoopSettings(
-            rate_hz=cfg.rate_hz,
-            stale_timeout=cfg.stale_timeout,
-            status_every=cfg.status_every,
-            safety=self.safety_policy(),
+            rate_hz=cfg.rate_hz, stale_timeout=cfg.stale_timeout, status_every=cfg.status_every
         )
+        if settings.safety is None:  # the config's [safety], unless the caller chose one
+            settings = dataclasses.replace(settings, safety=self.safety_policy())
         return ControlLoop(
             self.source,
             self.filter,
