@@ -32,3 +32,21 @@ def test_a_bad_first_info_fails_open_with_its_reason():
     assert src.bad_info_frames == 1
     with pytest.raises(BridgeError, match="no usable sensor"):
         src._await_info(1.0)
+
+
+def test_set_servos_checks_the_servo_pulse_range():
+    """Before: only 0 … 65535 µs was checked, whatever servo hung on the output."""
+    from gimbalkit.devices.bridge.servos import BridgeServo, BridgeServos
+
+    src = BridgeSource("/dev/null-bridge")
+    src._ser = object()  # pretend connected: the checks come before anything is sent
+    BridgeServos(src, [BridgeServo(0, 1100.0, 1900.0), BridgeServo(1, 1000.0, 2000.0)]).open()
+    assert src.servo_pulse_limits_us == [(1100.0, 1900.0), (1000.0, 2000.0)]
+    with pytest.raises(
+        ValueError, match=r"pulse0_us=2500 is outside output 0's servo pulse range 1100 … 1900"
+    ):
+        src.set_servos(2500, 1500)
+    with pytest.raises(ValueError, match="outside output 1"):
+        src.set_servos(1500, 900)
+    with pytest.raises(ValueError, match="65535"):
+        src.set_servos(70000, 1500)

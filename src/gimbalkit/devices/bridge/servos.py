@@ -143,10 +143,17 @@ class BridgeServos(JointSink):
         self._open = False
 
     def open(self) -> BridgeServos:
-        """Open the source when the sink owns it; the outputs stay as they are."""
+        """Open the source when the sink owns it, and give it each output's pulse range
+        (:attr:`BridgeSource.servo_pulse_limits_us`); the outputs stay as they are."""
         if not self._open:
             if self.own_source:
                 self.source.open()
+            limits = getattr(self.source, "servo_pulse_limits_us", None)
+            if limits is not None:
+                # Direct set_servos calls on the shared link are checked against the servos too.
+                for servo in self.servos:
+                    lo, hi = sorted((servo.min_pulse_us, servo.max_pulse_us))
+                    limits[servo.output] = (lo, hi)
             self._open = True
         return self
 

@@ -276,6 +276,9 @@ class BridgeSource(SerialStreamSource):
         self._status_dropped_base: int | None = None
         #: Samples that arrived before the first INFO (unscalable), discarded.
         self.discarded_before_info = 0
+        #: Pulse range (µs) each servo output accepts, ``[(lo, hi) or None] * 2``;
+        #: :meth:`set_servos` refuses nonzero pulses outside it (None: protocol range only).
+        self.servo_pulse_limits_us: list[tuple[float, float] | None] = [None, None]
         #: INFO frames whose scales were unusable (ignored), and why the last one was.
         self.bad_info_frames = 0
         self.last_bad_info = ""
@@ -544,14 +547,29 @@ class BridgeSource(SerialStreamSource):
     def set_servos(self, pulse0_us: int, pulse1_us: int, timeout: float | None = None) -> Ack:
         """Set both servo outputs' pulse widths, µs (0 turns an output off).
 
+        Each nonzero pulse must lie in :attr:`servo_pulse_limits_us` of its output, when
+        set (the ``bridge:`` servo sink sets it to its servos' ranges on open), and always
+        in the protocol's 0 … 65535 µs; the board clamps to its own limits as well.
+
         Returns
         -------
         Ack
             ``result`` 1 (CLAMPED) when the device limited a pulse to its configured range.
+
+        Raises
+        ------
+        ValueError
+            A pulse outside its output's servo range or the protocol's field (nothing sent).
         """
         for i, p in enumerate((pulse0_us, pulse1_us)):
             if not 0 <= int(p) <= 0xFFFF:
                 raise ValueError(f"pulse{i}_us={p!r} must be 0 … 65535 µs")
+            limits = self.servo_pulse_limits_us[i]
+            if limits is not None and int(p) and not limits[0] <= int(p) <= limits[1]:
+                raise ValueError(
+                    f"pulse{i}_us={p!r} is outside output {i}'s servo pulse range "
+                    f"{limits[0]:g} … {limits[1]:g} µs (0 turns the output off)"
+                )
         pulses = (int(pulse0_us), int(pulse1_us))
         return self._command(lambda seq: SetServos(seq=seq, pulse_us=pulses), timeout)
 
