@@ -24,6 +24,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "gimbalkit.commands.publish",
     "gimbalkit.commands.config_cmd",
     "gimbalkit.commands.calibrate",
+    "gimbalkit.commands.log_cmd",
 )
 
 
