@@ -21,13 +21,14 @@ toolchain:
 demo: $(STAMP)
 	$(VENV)/bin/gimbalkit demo
 
-# Whole suite: the docs build (warnings are errors), the fast default set plus the tests
-# marked slow, then the compiled core's tests again on an AddressSanitizer +
-# UndefinedBehaviorSanitizer build.
-test: $(STAMP) toolchain docs
-	$(PY) -m pytest -m 'not hardware' -q
-	$(MAKE) test-asan
+# Everything CI checks: lint, format and type checks; the docs build (warnings are
+# errors); the C cores cross-built for aarch64 under qemu-user; the compiled core's tests
+# on an AddressSanitizer + UndefinedBehaviorSanitizer build; then the whole suite, the
+# fast default set plus the tests marked slow (last, so its summary closes the run).
+test: $(STAMP) toolchain lint docs
 	$(MAKE) test-aarch64
+	$(MAKE) test-asan
+	$(PY) -m pytest -m 'not hardware' -q
 
 # tests/ccore on a sanitizer build of the C core (build/asan/); skipped, with a notice,
 # where the compiler has no sanitizer runtime.

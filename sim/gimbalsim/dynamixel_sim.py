@@ -1376,29 +1376,29 @@ class DynamixelBusSim:
             if length < 1 or len(body) % (length + 1):
                 return []  # malformed: every servo ignores it (no reply to a broadcast)
             for k in range(0, len(body), length + 1):
-                s = by_id.get(body[k])
-                if s is not None:
-                    s.write_bytes(addr, body[k + 1 : k + 1 + length])
+                hit = by_id.get(body[k])
+                if hit is not None:
+                    hit.write_bytes(addr, body[k + 1 : k + 1 + length])
             return []
         if inst == SYNC_READ and broadcast and v2:
             if len(p) < 5:
                 return []
             addr, length = p[0] | (p[1] << 8), p[2] | (p[3] << 8)
             for sid in p[4:]:
-                s = by_id.get(sid)
-                if s is None or not level_allows(s, True):
+                hit = by_id.get(sid)
+                if hit is None or not level_allows(hit, True):
                     continue
-                out += self._read_reply(s, addr, length)
+                out += self._read_reply(hit, addr, length)
             return out
         if inst == BULK_READ and broadcast and v2:
             if len(p) % 5:
                 return []
             for k in range(0, len(p), 5):
-                s = by_id.get(p[k])
-                if s is None or not level_allows(s, True):
+                hit = by_id.get(p[k])
+                if hit is None or not level_allows(hit, True):
                     continue
                 addr, length = p[k + 1] | (p[k + 2] << 8), p[k + 3] | (p[k + 4] << 8)
-                out += self._read_reply(s, addr, length)
+                out += self._read_reply(hit, addr, length)
             return out
         if inst == REBOOT and v2:
             for s in targets:

@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 import os
 import struct
+import subprocess
 
 import numpy as np
 
@@ -767,7 +768,6 @@ class _ChildSim:
 
     def _start(self, timeout: float) -> str:
         import select
-        import subprocess
         import sys
 
         self._proc = subprocess.Popen(
@@ -793,15 +793,23 @@ class _ChildSim:
         if p is None:
             return
         try:
-            p.stdin.close()
+            if p.stdin is not None:
+                p.stdin.close()
         except OSError:
             pass
         try:
             p.wait(timeout=5.0)
-        except Exception:
+        except subprocess.TimeoutExpired:
             p.terminate()
-            p.wait(timeout=5.0)
-        p.stdout.close()
+            try:
+                p.wait(timeout=5.0)
+            except subprocess.TimeoutExpired:
+                # A stopped (SIGSTOP) or wedged child ignores SIGTERM until it runs again;
+                # SIGKILL ends it regardless.
+                p.kill()
+                p.wait(timeout=5.0)
+        if p.stdout is not None:
+            p.stdout.close()
 
     def __enter__(self):
         return self.start()

@@ -48,9 +48,9 @@ from typing import Any
 
 import numpy as np
 
-from gimbalkit.control.status import rest_word
 from gimbalkit.control.cycle_stats import CycleTimes
 from gimbalkit.control.safety import FailsafeEvent, SafetyPolicy
+from gimbalkit.control.status import rest_word
 from gimbalkit.devices.sink import JointLimitError
 from gimbalkit.errors import DeviceError, ProtocolError
 
@@ -112,7 +112,7 @@ class SimulatedClock:
 
     def __init__(self, t0: float = 0.0):
         self.t = float(t0)
-        self._listeners = []
+        self._listeners: list[Callable[[float], None]] = []
 
     def now(self) -> float:
         """Current simulated time, s."""
@@ -427,7 +427,7 @@ class ControlLoop:
         self.stats = LoopStats()
         #: How the loop thread was scheduled ("normal", or "SCHED_FIFO 20"), and its CPU.
         self.scheduling = "normal"
-        self.scheduling_cpu = None
+        self.scheduling_cpu: int | None = None
         #: Extra fields observers may add to the status line (name -> text).
         self.status_fields: dict[str, str] = {}
         self.q = None
@@ -435,7 +435,7 @@ class ControlLoop:
         self.holding = True
         self._stop = threading.Event()
         self._last_sample_t = None
-        self._last_rx = None
+        self._last_rx: float | None = None
         self._joint_names = tuple(getattr(sink, "names", ()) or ("pan", "tilt"))
         self._escalated: str | None = None  # the IMU-lost action in force, if any
         self._park_cmd: np.ndarray | None = None  # the park ramp's last command (servo rad)

@@ -27,12 +27,18 @@ from __future__ import annotations
 import dataclasses
 import logging
 import threading
+from typing import TYPE_CHECKING
 
 from gimbalkit.config import RigConfig
 from gimbalkit.control.loop import ControlLoop, LoopSettings, MonotonicClock
 from gimbalkit.control.modes import PointingController
 from gimbalkit.devices import JointLimits, build
 from gimbalkit.errors import ConfigError, GimbalkitError
+
+if TYPE_CHECKING:
+    from gimbalkit.devices import JointSink, Source
+    from gimbalkit.filters import OrientationFilter
+    from gimbalkit.logs.mcap_log import McapRecorder
 
 log = logging.getLogger(__name__)
 
@@ -123,7 +129,10 @@ class Rig:
         self.log_path = log_path if log_path is not None else cfg.log_path
         self.metadata = dict(metadata or {})
         self.sink_open_attempts = max(1, int(sink_open_attempts))
-        self.source = self.filter = self.sink = self.recorder = None
+        self.source: Source | None = None
+        self.filter: OrientationFilter | None = None
+        self.sink: JointSink | None = None
+        self.recorder: McapRecorder | None = None
         self.close_errors: list[str] = []
 
     @classmethod
@@ -149,6 +158,7 @@ class Rig:
                 calibration_meta = source.metadata()
             self.source = source
             source.open()
+            rate_hz = source.info.rate_hz
             self.filter = self._make_filter()
             self.sink = self._open_sink(build_sink(self.cfg, self.source, self.bus))
             if self.log_path:
@@ -159,7 +169,7 @@ class Rig:
                     metadata={
                         "source": self.cfg.source_uri,
                         "filter": self.cfg.filter_name,
-                        "rate_hz": self.source.info.rate_hz,
+                        "rate_hz": rate_hz,
                         **calibration_meta,
                         **self.metadata,
                     },

@@ -286,7 +286,7 @@ def bridge_servos(
         )
     ]
     own = bool(port)
-    if own:
+    if port:
         from gimbalkit.devices.bridge.source import BridgeSource
 
         source = BridgeSource(port, baud)

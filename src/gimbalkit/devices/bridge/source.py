@@ -297,7 +297,8 @@ class BridgeSource(SerialStreamSource):
         BridgeTimeoutError
             No INFO frame within ``info_timeout``.
         """
-        return super().open()
+        super().open()
+        return self
 
     def _on_open(self) -> None:
         self._await_info(self.info_timeout)
@@ -347,7 +348,7 @@ class BridgeSource(SerialStreamSource):
                 self._send(RequestInfo(seq=self._next_seq()))
                 next_request = now + self.INFO_REQUEST_AFTER_S
             self._pump(min(deadline, next_request) - now)
-        return self.device_info
+        return self._answer(self.device_info, "INFO")
 
     # ------------------------------------------------------------------ reading
 
@@ -374,10 +375,12 @@ class BridgeSource(SerialStreamSource):
             # at least (t_last - t_dev) before host_t. That bound is its effective arrival
             # time, so a burst carries the newest sample's (shortest) delay throughout.
             cm = self.clock_map
+            scales = self._scales
+            assert scales is not None  # samples join a run only once INFO gave the scales
             t_last = run[-1][0]
             for t_dev, frm, sq in run:
                 t = cm.map(t_dev, host_t - (t_last - t_dev))
-                self._pending.append(sample_from_frame(frm, self._scales, t, sq))
+                self._pending.append(sample_from_frame(frm, scales, t, sq))
             run.clear()
 
         for frame, lost, reset in received:
@@ -532,17 +535,23 @@ class BridgeSource(SerialStreamSource):
             raise ValueError(f"rate_hz={rate_hz!r} must be 1 … 65535 Hz")
         rate = int(rate_hz)
         self._command(lambda seq: SetRate(seq=seq, rate_hz=rate), timeout, "INFO")
-        return self.device_info
+        return self._answer(self.device_info, "INFO")
+
+    def _answer(self, frame, what: str):
+        """The frame a command was answered with (set by the time the command returns)."""
+        if frame is None:
+            raise BridgeError(f"{self.port}: the board acknowledged but sent no {what}")
+        return frame
 
     def request_info(self, timeout: float | None = None) -> Info:
         """Ask for INFO and return it (also updates :attr:`info`)."""
         self._command(lambda seq: RequestInfo(seq=seq), timeout, "INFO")
-        return self.device_info
+        return self._answer(self.device_info, "INFO")
 
     def request_status(self, timeout: float | None = None) -> Status:
         """Ask for STATUS and return it (the device's error and drop counters)."""
         self._command(lambda seq: RequestStatus(seq=seq), timeout, "STATUS")
-        return self.device_status
+        return self._answer(self.device_status, "STATUS")
 
     def set_servos(self, pulse0_us: int, pulse1_us: int, timeout: float | None = None) -> Ack:
         """Set both servo outputs' pulse widths, µs (0 turns an output off).

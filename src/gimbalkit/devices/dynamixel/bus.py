@@ -18,6 +18,7 @@ import time
 from collections.abc import Iterable, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
+from typing import Any
 
 import dynamixel_sdk as _sdk
 from dynamixel_sdk.robotis_def import INST_PING as _INST_PING
@@ -316,9 +317,9 @@ class DynamixelBus:
         self._is_open = False
         self.errors: dict[int, ServoErrors] = {}
         self.models: dict[int, ServoModel] = {}
-        self._sync_write: dict[tuple[int, int], object] = {}
-        self._group_read = None
-        self._group_key = None
+        self._sync_write: dict[tuple[int, int], Any] = {}  # the SDK's GroupSyncWrite (untyped)
+        self._group_read: Any = None  # the SDK's GroupSyncRead or GroupBulkRead
+        self._group_key: tuple | None = None
 
     # -- lifecycle ------------------------------------------------------------------
 
@@ -444,7 +445,9 @@ class DynamixelBus:
                 text = self._ph.getRxPacketError(number)
                 if number == 7 and address is not None and address < 64:
                     text += " (EEPROM items, address < 64, are writable only with torque off)"
-                exc = DynamixelStatusError(servo_id, operation, f"{text} (error {number})", error=error)
+                exc: DynamixelError = DynamixelStatusError(
+                    servo_id, operation, f"{text} (error {number})", error=error
+                )
                 c.status += 1
                 c.consecutive += 1
                 c.last = str(exc)
@@ -770,11 +773,8 @@ class DynamixelBus:
                 group.addParam(sid, list(raw.to_bytes(reg.size, "little")))
             result = group.txPacket()
             if result != COMM_SUCCESS:
-                first = None
-                for sid in goals:
-                    exc = self._comm_error(sid, op, result)
-                    first = first or exc
-                raise first
+                errors = [self._comm_error(sid, op, result) for sid in goals]
+                raise errors[0]
 
     def read_positions(self, servo_ids: Sequence[int]) -> tuple[dict[int, int], dict[int, DynamixelError]]:
         """Present positions of ``servo_ids`` in one exchange (see ``read_method``).
