@@ -57,12 +57,12 @@ int main(void)
         double acc[3] = {0.3 * sin(0.9 * t) + 0.05 * noise(), 0.2 * cos(1.1 * t) + 0.05 * noise(),
                          9.81 + 0.05 * noise()};
         double mag[3] = {20.0 + 0.5 * noise(), 3.0 + 0.5 * noise(), -40.0 + 0.5 * noise()};
-        gk_madgwick_update(&m9, gyr, acc, mag, dt);
-        gk_madgwick_update(&m6, gyr, acc, NULL, dt);
-        gk_mahony_update(&h9, gyr, acc, mag, dt);
-        gk_mahony_update(&h6, gyr, acc, NULL, dt);
-        gk_complementary_update(&c9, gyr, acc, mag, dt);
-        gk_complementary_update(&c6, gyr, acc, NULL, dt);
+        gk_madgwick_update(&m9, gyr, acc, mag, dt, true);
+        gk_madgwick_update(&m6, gyr, acc, NULL, dt, true);
+        gk_mahony_update(&h9, gyr, acc, mag, dt, true);
+        gk_mahony_update(&h6, gyr, acc, NULL, dt, true);
+        gk_complementary_update(&c9, gyr, acc, mag, dt, true);
+        gk_complementary_update(&c6, gyr, acc, NULL, dt, true);
         put("madgwick9", k, &m9.q);
         put("madgwick6", k, &m6.q);
         put("mahony9", k, &h9.q);
