@@ -36,7 +36,7 @@ def cobs_encode(data: bytes | bytearray | memoryview) -> bytes:
     out = bytearray()
     block_start = 0  # index in data of the current block's first byte
     code_pos = 0  # index in out of the current block's code byte
-    out.append(0)  # placeholder for the first code byte
+    out.append(0)  # the first code byte, written once its run of non-zero bytes ends
     for i, b in enumerate(data):
         if b == 0:
             out[code_pos] = i - block_start + 1
