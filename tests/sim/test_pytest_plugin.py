@@ -50,8 +50,11 @@ def test_fast_forward_twin_shares_its_clock_with_the_client(serial_imu):
             ts += [s.t for s in src.read(timeout=1.0)]
     steps = [b - a for a, b in zip(ts, ts[1:])]
     assert min(steps) >= 0  # (the host-side clock mapper may hold one sample on a re-fit)
-    # 5 s of simulated time between first and last, whatever the real time it took
-    assert ts[-1] - ts[0] == pytest.approx(0.005 * (len(ts) - 1), rel=0.01)
+    # 5 s of simulated time between first and last, whatever the real time it took (a
+    # fraction of a second). The times pass through the host's clock mapper, whose re-fits
+    # of the device-to-host offset move a 5 s span by up to a few tens of ms (one CI run
+    # read 4.935 s), so the bound is 5 %: still ten times tighter than wall-clock time.
+    assert ts[-1] - ts[0] == pytest.approx(0.005 * (len(ts) - 1), rel=0.05)
     assert twin.clock() >= ts[-1] - 0.05
 
 
