@@ -41,21 +41,39 @@ def test_the_guides_example_file_passes(tmp_path):
 
 
 def test_fast_forward_twin_shares_its_clock_with_the_client(serial_imu):
+    from gimbalkit.devices.bridge.clock import DeviceClockMapper
     from gimbalkit.devices.bridge.source import BridgeSource
+
+    class DeviceTimes(DeviceClockMapper):
+        """The source's clock mapper, keeping every device timestamp it is given (s)."""
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.device_s: list[float] = []
+
+        def map(self, device_s: float, host_s: float) -> float:
+            self.device_s.append(device_s)
+            return super().map(device_s, host_s)
 
     twin = serial_imu(rate_hz=200, motion="still", fast_forward=True)
     with BridgeSource(twin.port, clock=twin.clock) as src:
-        ts: list = []
-        while len(ts) < 1000:  # 5 s of samples at 200 Hz, simulated
-            ts += [s.t for s in src.read(timeout=1.0)]
-    steps = [b - a for a, b in zip(ts, ts[1:])]
-    assert min(steps) >= 0  # (the host-side clock mapper may hold one sample on a re-fit)
-    # 5 s of simulated time between first and last, whatever the real time it took (a
-    # fraction of a second). The times pass through the host's clock mapper, whose re-fits
-    # of the device-to-host offset move a 5 s span by up to a few tens of ms (one CI run
-    # read 4.935 s), so the bound is 5 %: still ten times tighter than wall-clock time.
-    assert ts[-1] - ts[0] == pytest.approx(0.005 * (len(ts) - 1), rel=0.05)
-    assert twin.clock() >= ts[-1] - 0.05
+        src.clock_map = stamps = DeviceTimes()
+        seqs: list = []
+        while len(seqs) < 1000:  # 5 s of samples at 200 Hz, simulated
+            seqs += [s.seq for s in src.read(timeout=1.0)]
+        assert src.counters.dropped == 0
+    dev = stamps.device_s[: len(seqs)]
+    # The device's own counters, not the host's clock mapper: no frame lost (the STATUS
+    # frame once a second takes a sequence number too) and data-ready stamps exactly one
+    # period apart (the 1 µs tick truncates: ±1 µs).
+    assert all(b > a for a, b in zip(seqs, seqs[1:]))
+    steps_us = {round((b - a) * 1e6) for a, b in zip(dev, dev[1:])}
+    assert steps_us <= {4999, 5000, 5001}
+    assert round((dev[-1] - dev[0]) * 1e6) == pytest.approx(5000 * (len(dev) - 1), abs=1)
+    # The client's clock is the twin's simulated time: it has reached the last sample's
+    # device time (the twin stamps a sample when its clock reaches it), however little
+    # real time the 5 s took.
+    assert twin.device_us(twin.clock()) * 1e-6 >= dev[-1] - 1e-6
 
 
 def test_marker_defaults_and_factory_keywords(serial_imu, fake_smbus):
