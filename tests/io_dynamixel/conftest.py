@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+import time
 
 import pytest
 
@@ -11,6 +12,34 @@ dynamixel_sdk = pytest.importorskip("dynamixel_sdk")
 from gimbalsim.dynamixel_sim import DynamixelBusSim  # noqa: E402
 
 BAUD = 1_000_000  # on a pty the rate does not change the speed; it must only match
+
+
+def wait_for(predicate, deadline_s: float = 10.0, step: float = 0.01) -> bool:
+    """Poll ``predicate`` until it is true or the (generous) deadline passes.
+
+    The simulator handles packets on its own thread: a test waits for the state it expects
+    instead of sleeping a fixed time, so a loaded machine only makes it slower.
+
+    Parameters
+    ----------
+    predicate : callable
+        Called without arguments; truthy when the awaited state is reached.
+    deadline_s : float
+        Real seconds to wait at most.
+    step : float
+        Real seconds between polls.
+
+    Returns
+    -------
+    bool
+        The predicate's last value.
+    """
+    end = time.monotonic() + deadline_s
+    while time.monotonic() < end:
+        if predicate():
+            return True
+        time.sleep(step)
+    return bool(predicate())
 
 
 @pytest.fixture(autouse=True)

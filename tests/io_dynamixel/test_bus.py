@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import pytest
 
 from gimbalkit.devices.dynamixel import (
@@ -105,7 +103,8 @@ def test_sync_cycle_one_write_one_read_packet(bus, sim_x):
     n0 = sim_x.counters["packets"]
     bus.write_positions({1: 2100, 2: 1900})
     positions, failures = bus.read_positions([1, 2])
-    time.sleep(0.005)
+    # The simulator takes packets in order and counts each before it replies: the read's
+    # answers mean both packets are counted.
     assert sim_x.counters["packets"] - n0 == 2  # ONE SYNC_WRITE and ONE SYNC_READ
     assert [p[7] for p in list(sim_x.rx_log)[-2:]] == [0x83, 0x82]
     assert not failures and set(positions) == {1, 2}
@@ -145,7 +144,7 @@ def test_hardware_alert_reads_address_70_and_names_bits(bus, sim_x):
     assert exc.hardware_status == 0x24 and exc.faults == ("overheating", "overload")
     assert "servo 2" in str(exc) and "0x24" in str(exc)
     assert bus.errors[2].hardware == 1 and bus.errors[2].hardware_status == 0x24
-    time.sleep(0.005)
+    # (answered, so logged: the simulator logs a packet before it replies)
     assert any(p[7] == 0x02 and p[8] == 70 for p in sim_x.rx_log)  # READ of address 70
     bus.reboot(2)
     assert bus.hardware_error_status(2) == 0
@@ -167,8 +166,7 @@ def test_bulk_read_method(sim_x):
         sim_x.servo(2).position = 1234
         positions, failures = bus.read_positions([1, 2])
         assert positions == {1: 2048, 2: 1234} and not failures
-        time.sleep(0.005)
-        assert list(sim_x.rx_log)[-1][7] == 0x92  # BULK_READ
+        assert list(sim_x.rx_log)[-1][7] == 0x92  # BULK_READ (answered, so logged)
 
 
 def test_protocol_1_reads_each_servo(sim_ax):

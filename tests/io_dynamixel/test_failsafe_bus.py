@@ -21,20 +21,12 @@ from gimbalkit.devices.dynamixel.errors import (
 from gimbalkit.errors import ConfigError
 from gimbalsim.dynamixel_sim import DynamixelBusSim, fault_command
 
+from .conftest import wait_for
+
 BAUD = 1_000_000
 #: Adapter latency the status timeout allows, ms: ~200 ms, so that a loaded 2-core machine
 #: never turns a slow reply of the simulator into a timeout (no test here expects one).
 LATENCY = 100
-
-
-def wait_for(predicate, deadline_s: float = 10.0, step: float = 0.01):
-    """Poll ``predicate`` until it is true or the (generous) deadline passes."""
-    end = time.monotonic() + deadline_s
-    while time.monotonic() < end:
-        if predicate():
-            return True
-        time.sleep(step)
-    return predicate()
 
 
 class SimProcess:

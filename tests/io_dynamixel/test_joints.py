@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -23,7 +22,7 @@ from gimbalkit.devices.dynamixel import (
 )
 from gimbalkit.devices.sink import JointLimitError, JointLimits, JointSink
 
-from .conftest import BAUD
+from .conftest import BAUD, wait_for
 
 X, AX = MODELS["xl430"], MODELS["ax12"]
 
@@ -127,11 +126,9 @@ def test_open_configures_servos(joints, sim_x):
 
 def test_write_reaches_the_true_angles(joints, sim_x):
     joints.write([0.4, -0.3])
-    time.sleep(0.01)  # the sync write has no reply: let the sim thread take it
-    deadline = time.monotonic() + 3
-    while sim_x.servo(1).moving or sim_x.servo(2).moving:
-        assert time.monotonic() < deadline
-        time.sleep(0.02)
+    # The sync write has no reply: wait (with a deadline) for the servos to get there.
+    assert wait_for(lambda: np.allclose(joints.read(), [0.4, -0.3], atol=X.rad_per_tick), step=0.02)
+    assert wait_for(lambda: not (sim_x.servo(1).moving or sim_x.servo(2).moving), step=0.02)
     assert np.allclose(joints.read(), [0.4, -0.3], atol=X.rad_per_tick)
     assert sim_x.servo(1).position_rad == pytest.approx(0.4, abs=X.rad_per_tick)
     # tilt has direction -1 and a +100-tick zero offset: the horn turns the other way.
@@ -139,7 +136,7 @@ def test_write_reaches_the_true_angles(joints, sim_x):
 
 
 def test_out_of_limit_command_sends_nothing(joints, sim_x):
-    time.sleep(0.005)
+    joints.read()  # a round trip: every packet before it is counted
     n0 = sim_x.counters["packets"]
     goal0 = sim_x.servo(2).get("goal_position")
     with pytest.raises(JointLimitError, match="'tilt'"):
@@ -148,8 +145,8 @@ def test_out_of_limit_command_sends_nothing(joints, sim_x):
         joints.write([float("nan"), 0.0])
     with pytest.raises(ValueError, match="shape"):
         joints.write([0.0])
-    time.sleep(0.005)
-    assert sim_x.counters["packets"] == n0 and sim_x.servo(2).get("goal_position") == goal0
+    joints.read()  # a round trip again: only its own packet is new
+    assert sim_x.counters["packets"] == n0 + 1 and sim_x.servo(2).get("goal_position") == goal0
 
 
 def test_single_errors_are_absorbed_then_raised(joints, sim_x):
@@ -181,15 +178,20 @@ def test_safe_state_torque_off_on_close(sim_x):
 
 
 def test_safe_state_hold_keeps_torque_and_position(sim_x):
-    with open_sink(f"dynamixel:{sim_x.port}?ids=1,2&safe=hold&profile_velocity_dps=30") as j:
+    # 10 °/s: the 57° move takes over 5 s, so the hold below always lands mid-move.
+    with open_sink(f"dynamixel:{sim_x.port}?ids=1,2&safe=hold&profile_velocity_dps=10") as j:
+        s1 = sim_x.servo(1)
+        start = s1.get("present_position")
         j.write([1.0, 1.0])
-        time.sleep(0.1)  # mid-move
+        assert wait_for(lambda: s1.get("goal_position") != start)
+        target = s1.get("goal_position")
+        assert wait_for(lambda: s1.moving and abs(s1.get("present_position") - start) > 5)
         j.safe_state()
-        time.sleep(0.005)
-        held = sim_x.servo(1).get("goal_position")
-        assert abs(held - sim_x.servo(1).get("present_position")) < 60
-        time.sleep(0.1)
-        assert sim_x.servo(1).get("goal_position") == held
+        assert wait_for(lambda: s1.get("goal_position") != target)  # the hold reached it
+        held = s1.get("goal_position")
+        assert abs(held - s1.get("present_position")) < 60
+        j.read()  # a round trip: nothing else was sent that moved the goal again
+        assert s1.get("goal_position") == held
     assert sim_x.servo(1).torque
 
 
@@ -228,8 +230,7 @@ def test_ax12_joints(sim_ax):
         lo, hi = j.joints[0].tick_window(AX)
         assert (s1.get("cw_angle_limit"), s1.get("ccw_angle_limit")) == (lo, hi)
         j.write([math.radians(90), math.radians(-45)])
-        time.sleep(0.5)
-        assert np.allclose(np.degrees(j.read()), [90, -45], atol=0.3)
+        assert wait_for(lambda: np.allclose(np.degrees(j.read()), [90, -45], atol=0.3), step=0.05)
 
 
 def test_failed_open_names_the_servo_and_releases_the_port(sim_x):

@@ -9,14 +9,15 @@ import serial
 
 from gimbalsim.dynamixel_sim import DynamixelBusSim, encode_packet_v1, encode_packet_v2
 
-from .conftest import BAUD, SDK
+from .conftest import BAUD, SDK, wait_for
 from .test_codec import V1, V2
 
 H = bytes.fromhex
 
 
 def last_sent(sim, n=1):
-    time.sleep(0.005)  # the sim thread logs a packet as soon as it parses it
+    # The simulator logs a packet before it writes the reply: once the SDK has the reply,
+    # the packet that asked for it is in the log (every caller waits for a reply).
     return list(sim.rx_log)[-n:]
 
 
@@ -51,7 +52,7 @@ def test_sdk_sends_the_v1_vectors(sim_ax, sdk_ax):
 
 def test_ping_status_bytes_on_the_wire(sim_x):
     # Raw pyserial on the pty: the simulator's reply is the e-Manual's status example.
-    with serial.Serial(sim_x.port, BAUD, timeout=0.5) as ser:
+    with serial.Serial(sim_x.port, BAUD, timeout=5.0) as ser:  # read() returns at 14 bytes
         ser.write(V2["ping1"][0])
         assert ser.read(14) == H("FF FF FD 00 01 07 00 55 00 24 04 2E FE DF")
 
@@ -81,10 +82,9 @@ def test_sync_write_then_sync_read(sim_x, sdk_x):
     write = sdk.GroupSyncWrite(port, ph, 116, 4)
     write.addParam(1, list((1000).to_bytes(4, "little")))
     write.addParam(2, list((3000).to_bytes(4, "little")))
-    assert write.txPacket() == sdk.COMM_SUCCESS
-    time.sleep(0.01)
+    assert write.txPacket() == sdk.COMM_SUCCESS  # no reply: wait for the sim thread to take it
+    assert wait_for(lambda: sim_x.servo(2).get("goal_position") == 3000)
     assert sim_x.servo(1).get("goal_position") == 1000
-    assert sim_x.servo(2).get("goal_position") == 3000
     read = sdk.GroupSyncRead(port, ph, 116, 4)
     read.addParam(1), read.addParam(2)
     assert read.txRxPacket() == sdk.COMM_SUCCESS
@@ -136,8 +136,7 @@ def test_stuffed_reply_and_sign_conversion(sim_x, sdk_x):
     value, result, error = ph.read4ByteTxRx(port, 1, 116)
     assert (result, error) == (0, 0)
     assert value == 0xFFFDFFFF  # unsigned from the SDK (its read4ByteTxRx returns u32): sign-convert
-    time.sleep(0.005)
-    with serial.Serial(sim_x.port, BAUD, timeout=0.5) as ser:
+    with serial.Serial(sim_x.port, BAUD, timeout=5.0) as ser:  # read() returns at 16 bytes
         ser.write(encode_packet_v2(1, 0x02, H("74 00 04 00")))
         reply = ser.read(16)
     assert H("FF FF FD FD FF") in reply and reply[5] == 9  # LEN counts the stuffed FD
@@ -145,8 +144,8 @@ def test_stuffed_reply_and_sign_conversion(sim_x, sdk_x):
 
 def test_broadcast_write_reaches_all_without_reply(sim_x, sdk_x):
     assert sdk_x.ph.write1ByteTxRx(sdk_x.port, 0xFE, 65, 1) == (0, 0)
-    time.sleep(0.01)
-    assert sim_x.servo(1).get("led") == 1 and sim_x.servo(2).get("led") == 1
+    assert wait_for(lambda: sim_x.servo(2).get("led") == 1)
+    assert sim_x.servo(1).get("led") == 1
     assert sim_x.counters["replies"] == 0
 
 
@@ -203,7 +202,7 @@ def test_one_missing_id_fails_the_stock_sync_read(sim_x, sdk_x):
 def test_bad_instruction_crc_gets_crc_error_status(sim_x):
     bad = bytearray(V2["ping1"][0])
     bad[-1] ^= 0xFF
-    with serial.Serial(sim_x.port, BAUD, timeout=0.5) as ser:
+    with serial.Serial(sim_x.port, BAUD, timeout=5.0) as ser:  # read() returns at 11 bytes
         ser.write(bytes(bad))
         reply = ser.read(11)
     assert reply[:5] == H("FF FF FD 00 01") and reply[7:9] == H("55 03")  # error 3 CRC
@@ -231,17 +230,16 @@ def test_port_close_and_reopen_keeps_working(sim_x, sdk_x):
 
 def test_profile_limited_motion_with_moving_flag(sim_x, sdk_x):
     ph, port = sdk_x.ph, sdk_x.port
-    assert ph.write4ByteTxRx(port, 1, 112, 200) == (0, 0)  # 45.8 rpm = 3127 ticks/s
+    # 30 x 0.229 rpm = 469 ticks/s: the 1000-tick move takes over 2 s, so the first
+    # position read after it starts finds it mid-way however slowly this thread is run.
+    assert ph.write4ByteTxRx(port, 1, 112, 30) == (0, 0)
     assert ph.write4ByteTxRx(port, 1, 108, 50) == (0, 0)
     assert ph.write1ByteTxRx(port, 1, 64, 1) == (0, 0)
     assert ph.write4ByteTxRx(port, 1, 116, 3048) == (0, 0)
-    time.sleep(0.1)
+    assert wait_for(lambda: ph.read4ByteTxRx(port, 1, 132)[0] > 2048)
     assert ph.read1ByteTxRx(port, 1, 122)[0] == 1
-    pos = ph.read4ByteTxRx(port, 1, 132)[0]
-    assert 2048 < pos < 3048
-    deadline = time.monotonic() + 3.0
-    while ph.read1ByteTxRx(port, 1, 122)[0] and time.monotonic() < deadline:
-        time.sleep(0.05)
+    assert ph.read4ByteTxRx(port, 1, 132)[0] < 3048
+    assert wait_for(lambda: ph.read1ByteTxRx(port, 1, 122)[0] == 0, step=0.05)
     assert ph.read4ByteTxRx(port, 1, 132)[0] == 3048
     assert ph.read4ByteTxRx(port, 1, 128)[0] == 0
 
@@ -265,9 +263,10 @@ def test_ax12_sync_write_and_motion(sim_ax, sdk_ax):
     write.addParam(1, [0x00, 0x02 + 1])  # 768
     write.addParam(2, [0x00, 0x01])  # 256
     assert write.txPacket() == 0
-    time.sleep(0.6)  # 256 units of 0.293 deg at 59 rpm: ~0.21 s
-    assert ph.read2ByteTxRx(port, 1, 36)[0] == 768
-    assert ph.read2ByteTxRx(port, 2, 36)[0] == 256
+    # 256 units of 0.293 deg at 59 rpm: ~0.21 s of motion, waited for with a deadline
+    assert wait_for(
+        lambda: ph.read2ByteTxRx(port, 1, 36)[0] == 768 and ph.read2ByteTxRx(port, 2, 36)[0] == 256
+    )
     assert ph.read1ByteTxRx(port, 1, 46)[0] == 0
 
 
@@ -276,7 +275,7 @@ def test_ax12_hardware_error_bits_and_bad_checksum(sim_ax, sdk_ax):
     assert sdk_ax.ph.read2ByteTxRx(sdk_ax.port, 1, 36)[2] == 0x04
     bad = bytearray(V1["ping1"][0])
     bad[-1] ^= 0xFF
-    with serial.Serial(sim_ax.port, BAUD, timeout=0.5) as ser:
+    with serial.Serial(sim_ax.port, BAUD, timeout=5.0) as ser:  # read() returns at 6 bytes
         ser.write(bytes(bad))
         reply = ser.read(6)
     assert reply[:2] == H("FF FF") and reply[4] & 16  # checksum error bit
@@ -301,6 +300,6 @@ def test_line_noise_then_the_bus_recovers(sim_x, sdk_x):
     # A corrupted length field can hold the parser; after a silent gap it is dropped.
     with serial.Serial(sim_x.port, BAUD, timeout=0.05) as ser:
         ser.write(H("FF FF FD 00 01 FF 7F 02 11 22") + bytes(range(0, 256, 7)))
-        time.sleep(3 * DynamixelBusSim.IDLE_RESET)
-    assert sim_x.counters["garbage_bytes"] > 0
+        # the parser drops the held bytes after IDLE_RESET of silence
+        assert wait_for(lambda: sim_x.counters["garbage_bytes"] > 0)
     assert sdk_x.ph.ping(sdk_x.port, 1)[:2] == (1060, 0)
