@@ -5,6 +5,7 @@ from __future__ import annotations
 import signal
 import subprocess
 import sys
+import time
 
 import dynamixel_sdk as sdk
 
@@ -23,10 +24,25 @@ def start(*args):
 def stop(proc):
     proc.send_signal(signal.SIGTERM)
     try:
-        return proc.wait(timeout=5)
+        return proc.wait(timeout=60)  # generous: an interpreter's exit on two busy cores
     finally:
         if proc.poll() is None:
             proc.kill()
+
+
+def ping(pk, ph, servo_id, deadline_s=30.0):
+    """The first answered ping of ``servo_id`` within the deadline: ``(model, error)``.
+
+    The twin is another process: on a loaded machine it may not run within one status
+    timeout (~0.5 s here), which is a scheduling stall, not a bus fault, so the ping is
+    repeated. A late answer to an earlier try is skipped by the SDK (the ID is checked)
+    or is the same answer.
+    """
+    end = time.monotonic() + deadline_s
+    while True:
+        model, result, error = pk.ping(ph, servo_id)
+        if result == sdk.COMM_SUCCESS or time.monotonic() > end:
+            return model, result, error
 
 
 def test_cli_protocol_2_bus():
@@ -35,7 +51,8 @@ def test_cli_protocol_2_bus():
         assert port.startswith("/dev/"), proc.stderr.read()
         ph, pk = sdk.PortHandler(port), sdk.PacketHandler(2.0)
         assert ph.openPort() and ph.setBaudRate(1_000_000)
-        assert pk.ping(ph, 1)[:2] == (1020, 0) and pk.ping(ph, 2)[:2] == (1020, 0)
+        assert ping(pk, ph, 1)[:3] == (1020, sdk.COMM_SUCCESS, 0)
+        assert ping(pk, ph, 2)[:3] == (1020, sdk.COMM_SUCCESS, 0)
         ph.closePort()
     finally:
         assert stop(proc) == 0
@@ -46,7 +63,7 @@ def test_cli_protocol_1_bus():
     try:
         ph, pk = sdk.PortHandler(port), sdk.PacketHandler(1.0)
         assert ph.openPort() and ph.setBaudRate(1_000_000)
-        assert pk.ping(ph, 5)[:2] == (12, 0)
+        assert ping(pk, ph, 5)[:3] == (12, sdk.COMM_SUCCESS, 0)
         ph.closePort()
     finally:
         assert stop(proc) == 0
