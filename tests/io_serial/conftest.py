@@ -89,6 +89,21 @@ def read_for(src, seconds: float) -> list:
     return out
 
 
+def read_for_simulated(src, sim: SerialIMUSimulator, seconds: float) -> list:
+    """Everything ``src`` yields in ``seconds`` of a fast-forward twin's simulated time.
+
+    The source must run on the twin's clock (``BridgeSource(sim.port, clock=sim.clock)``):
+    the twin then moves time on only once the client has taken every byte, so what
+    arrives, and when (on that clock), does not depend on how the machine schedules
+    either thread.
+    """
+    out = []
+    end = sim.clock() + seconds
+    while sim.clock() < end:
+        out += src.read(0.1)
+    return out
+
+
 def stop_faults_and_settle(sim: SerialIMUSimulator, src, settle_s: float = 0.4):
     """Turn fault injection off, then read on until clean frames follow the last fault.
 
@@ -106,6 +121,12 @@ def stop_faults_and_settle(sim: SerialIMUSimulator, src, settle_s: float = 0.4):
 def read_for_fixture():
     """:func:`read_for` as a fixture (test modules cannot import conftest)."""
     return read_for
+
+
+@pytest.fixture(name="read_for_simulated")
+def read_for_simulated_fixture():
+    """:func:`read_for_simulated` as a fixture."""
+    return read_for_simulated
 
 
 @pytest.fixture(name="stop_faults_and_settle")
