@@ -597,6 +597,13 @@ class SerialIMUSimulator:
         return self._t_start
 
     @property
+    def client_connected(self) -> bool:
+        """True while the board sees a client holding the port open (as of its last
+        loop pass): a test waits for False after closing before it reopens, so that the
+        reopen is a new DTR reset and not lost in the same pass."""
+        return self._client
+
+    @property
     def running(self) -> bool:
         """True while the simulation thread runs."""
         return self._thread is not None and self._thread.is_alive()

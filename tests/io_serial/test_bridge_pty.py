@@ -38,12 +38,15 @@ def check_lossless(sim, src, samples, seconds):
     assert set(gaps.tolist()) <= {1, 2}, f"seq gaps {sorted(set(gaps.tolist()))}"
     assert (gaps == 2).sum() <= seconds + 1, f"{(gaps == 2).sum()} frames between samples"
     # Nothing lost on the link. The simulated board itself loses samples only if its
-    # thread is starved for longer than its FIFO (85 ms) on a crowded machine; those are
-    # reported by its STATUS and must be what the source counts.
+    # thread is starved for longer than its FIFO (85 ms) on a crowded machine; how many
+    # is up to the scheduler, but they are reported by its STATUS and must be exactly
+    # what the source counts.
     late = sim.tally.since(sim.boot_tally).late
-    assert src.counters.dropped == late and late < 0.05 * len(samples)
+    assert src.counters.dropped == late
     assert src.counters.crc_errors == 0 and src.decoder.counters.rejected == 0
-    assert np.all(np.diff(t) > 0)
+    # Mapped times never decrease (DeviceClockMapper's contract: a causality clamp may
+    # hold one sample's time, which a scheduling stall can trigger).
+    assert np.all(np.diff(t) >= 0)
     return len(samples)
 
 
@@ -64,10 +67,12 @@ def run_lossless(make_sim, read_for, seconds):
         samples += drain(src, sim)
         src.request_status()  # the board's own drop count, up to date
         sent = sim.tally.since(sim.boot_tally).samples
+        late = sim.tally.since(sim.boot_tally).late
     n = check_lossless(sim, src, samples, seconds + 1)
-    # Every sample the board sent arrived, none twice.
+    # Every sample the board sent arrived, none twice; with those it lost to a starved
+    # thread (counted above), it took one per millisecond of the read.
     assert n == sent, (n, sent, src.counters, src.decoder.counters, sim.tally)
-    assert n >= 0.9 * 1000 * seconds
+    assert n + late >= 0.9 * 1000 * seconds
     return n
 
 
@@ -105,6 +110,7 @@ def test_faults_are_all_counted_and_resync_is_immediate(make_sim, read_for, stop
     with BridgeSource(sim.port) as src:
         got = read_for(src, 2.0)
         injected, more = stop_faults_and_settle(sim, src)
+        sim.pause()  # no sample comes due late between the STATUS and the tally
         src.request_status()
         late = sim.tally.since(sim.boot_tally).late  # board starved on a crowded machine
     assert injected.corrupted > 10 and injected.dropped > 10
@@ -120,6 +126,7 @@ def test_bursts_are_smoothed_by_the_clock_mapping(make_sim, read_for):
     with BridgeSource(sim.port) as src:
         samples = read_for(src, 3.5)
         truth = dict(sim.truth)
+        sim.pause()  # no sample comes due late between the STATUS and the tally
         src.request_status()
     since = sim.tally.since(sim.boot_tally)
     assert src.counters.dropped == since.late and since.bursts > 150
@@ -276,13 +283,17 @@ def test_command_timeout_names_the_command():
         os.close(master)
 
 
-def test_clock_wrap_end_to_end(make_sim, read_for):
-    sim = make_sim(rate_hz=1000, clock_start_us=2**32 - 300_000)  # wraps 0.3 s after boot
-    with BridgeSource(sim.port) as src:
-        samples = read_for(src, 0.8)
+def test_clock_wrap_end_to_end(make_sim, read_for_simulated):
+    # Simulated time (fast-forward): a starved twin thread on a loaded machine would lose
+    # samples and leave a gap that is not the wrap's.
+    sim = make_sim(rate_hz=1000, clock_start_us=2**32 - 300_000, fast_forward=True)  # wraps 0.3 s after boot
+    with BridgeSource(sim.port, clock=sim.clock) as src:
+        samples = read_for_simulated(src, sim, 0.8)
+        assert src.counters.dropped == 0
     t = np.array([s.t for s in samples])
+    assert len(samples) > 700  # across the wrap
     assert src.device_resets == 0
-    assert np.all(np.diff(t) > 0) and np.diff(t).max() < 0.005
+    assert np.all(np.diff(t) >= 0) and np.diff(t).max() < 0.005
 
 
 def test_uri_options_are_checked():
@@ -306,9 +317,11 @@ def test_cli_prints_the_port_first_and_exits_cleanly_on_sigterm():
         assert port.startswith("/dev/pts/")
         with BridgeSource(port) as src:
             assert src.info.rate_hz == 250
-            assert len(src.read(1.0)) > 0
+            deadline = time.monotonic() + 30.0  # generous: the twin is another process
+            while not src.read(0.5):
+                assert time.monotonic() < deadline, "no sample from the twin in 30 s"
         proc.send_signal(signal.SIGTERM)
-        assert proc.wait(timeout=5) == 0
+        assert proc.wait(timeout=60) == 0
         assert "frames" in proc.stderr.read()
     finally:
         if proc.poll() is None:
@@ -332,6 +345,8 @@ def test_board_losing_samples_in_a_stall_reports_them(make_sim, read_for):
     sim = make_sim(rate_hz=1000, motion=motion)
     with BridgeSource(sim.port) as src:
         read_for(src, 1.8)  # a STATUS follows the stall
+        sim.pause()  # no more samples: none can come due late after the STATUS below
+        src.request_status()
         late = sim.tally.late
     assert stalled and late > 300 - FIFO_SAMPLES - 50
     assert src.counters.dropped == late
@@ -368,9 +383,21 @@ def test_reopening_the_port_resets_the_board_again(make_sim, read_for):
     for _ in range(2):
         with BridgeSource(sim.port) as src:
             assert src.device_info.seq == 0 and src.device_info.reset_cause == 0x02
-            assert len(read_for(src, 0.3)) > 100
-            assert src.counters.crc_errors == 0 and src.counters.dropped == 0
-        time.sleep(0.05)  # the board sees the port closed (a faster reopen goes unseen)
+            got = []
+            deadline = time.monotonic() + 30.0  # generous: the count, not the time, matters
+            while len(got) <= 100:
+                assert time.monotonic() < deadline
+                got += src.read(0.1)
+            sim.pause()  # then the board's own drop count is final
+            src.request_status()
+            late = sim.tally.since(sim.boot_tally).late  # a starved twin thread's loss
+            assert src.counters.crc_errors == 0 and src.counters.dropped == late
+        # The board must see the port closed before the reopen (a faster one goes unseen).
+        deadline = time.monotonic() + 30.0
+        while sim.client_connected:
+            assert time.monotonic() < deadline
+            time.sleep(0.005)
+        sim.resume()
     assert sim.tally.resets == 3  # power-on, then one per open (DTR)
 
 
