@@ -154,7 +154,7 @@ def main(argv: list[str] | None = None) -> int:
                         if "= FAILURES =" in proc.stdout
                         else ""
                     )
-                    runs[-1]["output_tail"] = tail[-6000:]
+                    runs[-1]["output_tail"] = tail[:40000]
     finally:
         for b in burners:
             b.terminate()

@@ -40,3 +40,34 @@ def test_ctrl_c_in_record_keeps_what_was_recorded(start_gimbalkit, serial_twin, 
     n = int(r.out.split("recorded ")[1].split()[0])
     assert n >= 200
     assert len([ln for ln in out.read_text().splitlines() if ln and ln[0].isdigit()]) == n
+
+
+def test_ctrl_c_in_replay_says_how_far_it_got_and_writes_nothing(start_gimbalkit, tmp_path):
+    import numpy as np
+
+    from gimbalkit.logs.csv_log import write_csv
+
+    # A minute of a still sensor replayed at the log's own pace (--speed 1): the
+    # interrupt lands while it runs, whatever the machine's load, once it said so.
+    n, rate = 6000, 100.0
+    log = tmp_path / "still.csv"
+    write_csv(log, np.arange(n) / rate, np.zeros((n, 3)), np.tile([0.0, 0.0, 9.81], (n, 1)), rate=rate)
+    est = tmp_path / "est.csv"
+    run = start_gimbalkit("replay", str(log), "--speed", "1", "--no-progress", "--out", str(est))
+    run.wait_for("replaying ")
+    r = run.ctrl_c()
+    assert r.code == 130, r.err
+    assert "Traceback" not in r.err and "KeyboardInterrupt" not in r.err, r.err
+    assert "interrupted after " in r.err and f"of {n} samples" in r.err and "nothing written" in r.err
+    assert not est.exists()
+
+
+def test_replay_speed_must_be_positive(gimbalkit, tmp_path):
+    import numpy as np
+
+    from gimbalkit.logs.csv_log import write_csv
+
+    log = tmp_path / "still.csv"
+    write_csv(log, np.arange(50) / 100.0, np.zeros((50, 3)), np.tile([0.0, 0.0, 9.81], (50, 1)), rate=100.0)
+    r = gimbalkit("replay", str(log), "--speed", "0")
+    assert r.code == 2 and "--speed 0: must be > 0" in r.err and "Traceback" not in r.err

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pytest
+
 
 def test_duration_must_be_positive(gimbalkit, tmp_path):
     for d in ("0", "-1"):
@@ -43,3 +45,40 @@ def test_run_log_is_kept_without_force(gimbalkit, tmp_path):
     r = gimbalkit("run", "--config", str(cfg), "--log", str(log))
     assert r.code == 2 and "--log" in r.err and "add --force" in r.err
     assert log.read_bytes() == b"precious"
+
+
+def test_csv_is_streamed_with_the_sensor_range_and_mcap_carries_it(gimbalkit, serial_twin, tmp_path):
+    import numpy as np
+
+    from gimbalkit.logs.csv_log import read_csv
+    from gimbalkit.logs.mcap_log import load_mcap
+
+    port = serial_twin("bridge", "--rate", "200")
+    gyr_range = np.deg2rad(32768 / 16.4)  # the twin's MPU-6050 at ±2000 °/s, from its INFO
+    out = tmp_path / "a.csv"
+    r = gimbalkit("record", "--source", f"serial:{port}", "--out", str(out), "--duration", "0.5", "--fsync")
+    assert r.code == 0, r.err
+    text = out.read_text()
+    assert "# t_start_s=" in text and "# gyr_range=" in text and "# acc_range=" in text
+    rec = read_csv(out)
+    n = int(r.out.split("recorded ")[1].split()[0])
+    assert len(rec.t) == n > 0 and rec.t[0] == 0.0  # seconds from the first sample
+    assert float(text.split("# gyr_range=")[1].split()[0]) == pytest.approx(gyr_range)
+    out = tmp_path / "a.mcap"
+    r = gimbalkit("record", "--source", f"serial:{port}", "--out", str(out), "--duration", "0.5")
+    assert r.code == 0, r.err
+    meta = load_mcap(out).metadata
+    assert float(meta["gyr_range"]) == pytest.approx(gyr_range)
+    assert float(meta["acc_range"]) == pytest.approx(8 * 9.80665)
+
+
+def test_rotation_options_are_checked(gimbalkit, tmp_path):
+    r = gimbalkit(
+        "record", "--source", "serial:/dev/null", "--out", str(tmp_path / "a.csv"), "--rotate-mb", "5"
+    )
+    assert r.code == 2 and "rotation applies to MCAP logs only" in r.err and "Traceback" not in r.err
+    r = gimbalkit(
+        "record", "--source", "serial:/dev/null", "--out", str(tmp_path / "a.mcap"), "--rotate-s", "0"
+    )
+    assert r.code == 2 and "--rotate-s 0: must be > 0" in r.err
+    assert not (tmp_path / "a.mcap").exists()

@@ -165,3 +165,77 @@ def test_rotation_bounds_each_file_and_keeps_every_message(tmp_path):
     assert all(i.complete for i in infos)
     assert sum(i.messages.get("/imu", 0) for i in infos) == n
     assert [i.metadata["gimbalkit"]["part"] for i in infos] == [str(k) for k in range(len(infos))]
+
+
+def test_rotation_by_size_bounds_each_file_and_keeps_every_message(tmp_path):
+    import numpy as np
+
+    from gimbalkit.devices.sample import Sample
+    from gimbalkit.logs.mcap_log import McapRecorder
+
+    limit = 20_000  # bytes; checked at every flush (every 0.02 s here)
+    rec = McapRecorder(tmp_path / "run.mcap", rotate_bytes=limit, flush_every=0.02)
+    n = 0
+    deadline = time.monotonic() + 60.0
+    # The count of files, not the time, ends the loop: however slowly this runs, every
+    # file but the last is rotated for its size.
+    while len(rec.paths) < 3 and time.monotonic() < deadline:
+        rec.record_sample(Sample(n * 0.001, np.zeros(3), np.array([0.0, 0.0, 9.81]), seq=n))
+        n += 1
+        if n % 50 == 0:
+            time.sleep(0.001)
+    rec.close()
+    assert len(rec.paths) >= 3 and rec.paths[2].name == "run.0002.mcap"
+    infos = [mcap_info(p) for p in rec.paths]
+    assert all(i.complete for i in infos)
+    assert sum(i.messages.get("/imu", 0) for i in infos) == n
+    for p in rec.paths[:-1]:
+        # rotated once it reached the limit: at least that big, and over it by at most
+        # the messages of one flush interval plus the summary written at the end
+        assert p.stat().st_size >= limit
+
+
+def test_rotation_limits_must_be_positive(tmp_path):
+    from gimbalkit.logs.mcap_log import McapRecorder
+
+    with pytest.raises(ValueError, match="rotate_bytes=0"):
+        McapRecorder(tmp_path / "a.mcap", rotate_bytes=0)
+    with pytest.raises(ValueError, match="rotate_s=-1"):
+        McapRecorder(tmp_path / "b.mcap", rotate_s=-1)
+
+
+@pytest.mark.parametrize("fsync", [False, True])
+def test_fsync_option_syncs_every_flush_and_the_finished_file(tmp_path, monkeypatch, fsync):
+    import numpy as np
+
+    from gimbalkit.devices.sample import Sample
+    from gimbalkit.logs.csv_log import CsvRecorder
+    from gimbalkit.logs.mcap_log import McapRecorder
+
+    synced: list[int] = []
+    real_fsync = os.fsync
+
+    def counting_fsync(fd):
+        synced.append(fd)
+        real_fsync(fd)
+
+    monkeypatch.setattr(os, "fsync", counting_fsync)
+    for rec in (
+        McapRecorder(tmp_path / "a.mcap", flush_every=0.02, fsync=fsync),
+        CsvRecorder(tmp_path / "a.csv", flush_every=0.02, fsync=fsync),
+    ):
+        fd = rec._fh.fileno()
+        n = 0
+        deadline = time.monotonic() + 60.0
+        # until the periodic flush has run at least twice (counted by the syncs when on;
+        # when off, a generous fixed number of samples spans many flush intervals)
+        while (synced.count(fd) < 2 if fsync else n < 200) and time.monotonic() < deadline:
+            rec.record_sample(Sample(n * 0.001, np.zeros(3), np.array([0.0, 0.0, 9.81]), seq=n))
+            n += 1
+            time.sleep(0.001)
+        during = synced.count(fd)
+        rec.close()
+        if fsync:
+            assert during >= 2 and synced.count(fd) > during  # and once more at close
+        else:
+            assert synced.count(fd) == 0

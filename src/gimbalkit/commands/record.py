@@ -52,6 +52,26 @@ def register(sub) -> None:
     )
     p.add_argument("--force", action="store_true", help="overwrite FILE if it exists")
     p.add_argument(
+        "--fsync",
+        action="store_true",
+        help="fsync the file at every flush (once a second), so the log survives a power "
+        "loss up to the last second, not only a crash",
+    )
+    p.add_argument(
+        "--rotate-s",
+        type=float,
+        default=None,
+        metavar="S",
+        help="MCAP: start a new file (NAME.0001.mcap, ...) every S seconds",
+    )
+    p.add_argument(
+        "--rotate-mb",
+        type=float,
+        default=None,
+        metavar="MB",
+        help="MCAP: start a new file once the current one reaches MB megabytes (10^6 bytes)",
+    )
+    p.add_argument(
         "--first-sample-timeout",
         type=float,
         default=FIRST_SAMPLE_TIMEOUT,
@@ -132,6 +152,13 @@ def run(args) -> int:
     out = check_output(args.out, args.force)
     if out.suffix.lower() not in (".mcap", ".csv"):
         raise UsageError(f"--out {out}: the suffix must be .mcap or .csv")
+    for option, value in (("--rotate-s", args.rotate_s), ("--rotate-mb", args.rotate_mb)):
+        if value is None:
+            continue
+        if not value > 0:
+            raise UsageError(f"{option} {value:g}: must be > 0")
+        if out.suffix.lower() != ".mcap":
+            raise UsageError(f"{option}: rotation applies to MCAP logs only (--out {out})")
     name = args.filter or filters.DEFAULT
     if name != "none" and name not in filters.names():
         raise UsageError(f"--filter {name!r}: allowed: none, {', '.join(filters.names())}")
@@ -160,7 +187,6 @@ def _record(args, out, name, spec, source, exit_interrupted: int) -> int:
         )
     filt = None if name == "none" else filters.create(name, rate)
     rec = None
-    rows: list = []
     n = 0
     t0 = time.monotonic()
     last_t = None
@@ -180,18 +206,14 @@ def _record(args, out, name, spec, source, exit_interrupted: int) -> int:
                     dt: float | None = None if last_t is None or not 0 < s.t - last_t < 0.25 else s.t - last_t
                     last_t = s.t
                     q = None if filt is None else filt.update(s.gyr, s.acc, s.mag, dt)
+                    if rec is None:
+                        rec = _recorder(args, out, rate, name, source.info.ranges)
                     if out.suffix.lower() == ".mcap":
-                        if rec is None:
-                            from gimbalkit.logs.mcap_log import McapRecorder
-
-                            rec = McapRecorder(
-                                out, metadata={"source": args.source, "rate_hz": rate, "filter": name}
-                            )
                         rec.record_sample(s)
                         if q is not None:
                             rec.record_orientation(s.t, q)
                     else:
-                        rows.append((s, None if q is None else tuple(q)))
+                        rec.record_sample(s, None if q is None else tuple(q))
                     n += 1
                 if n and n % 200 < len(batch):
                     sys.stderr.write(
@@ -207,8 +229,6 @@ def _record(args, out, name, spec, source, exit_interrupted: int) -> int:
     finally:
         if rec is not None:
             rec.close()
-        elif rows:
-            _write_csv(out, rows, rate, args.source, source.info.ranges)
     sys.stderr.write("\n")
     print(
         f"recorded {n} samples to {out} ({ended}, {time.monotonic() - t0:.1f} s); dropped "
@@ -217,21 +237,46 @@ def _record(args, out, name, spec, source, exit_interrupted: int) -> int:
     return exit_interrupted if ended == "interrupted" else 0
 
 
-def _write_csv(path, rows, rate, source, ranges=None) -> None:
-    import numpy as np
+def _recorder(args, out, rate: float, filter_name: str, ranges: dict | None):
+    """The streaming recorder for ``out``: MCAP or CSV by its suffix, created with the
+    first sample (so a source that never delivers leaves no file).
 
-    from gimbalkit.logs.csv_log import write_csv
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``record``'s arguments (source, fsync, rotation).
+    out : Path
+        Output file.
+    rate : float
+        The source's rate, Hz.
+    filter_name : str
+        The filter whose estimate is recorded, or ``"none"``.
+    ranges : dict or None
+        The sensor's full-scale ranges (``{"gyr": rad/s, "acc": m/s²}``), recorded for
+        the saturation check of a replay.
 
-    t = np.array([s.t for s, _ in rows])
-    gyr = np.array([s.gyr for s, _ in rows])
-    acc = np.array([s.acc for s, _ in rows])
-    mags = [s.mag for s, _ in rows]
-    mag = None
-    if any(m is not None for m in mags):
-        mag = np.array([m if m is not None else (np.nan,) * 3 for m in mags])
-    est = None
-    if rows[0][1] is not None:
-        est = np.array([q for _, q in rows])
-    write_csv(
-        path, t, gyr, acc, mag, est_quat=est, rate=rate, comment=f"gimbalkit record {source}", ranges=ranges
+    Returns
+    -------
+    McapRecorder or CsvRecorder
+    """
+    ranges = {k: float(v) for k, v in (ranges or {}).items() if k in ("gyr", "acc") and v}
+    if out.suffix.lower() == ".mcap":
+        from gimbalkit.logs.mcap_log import McapRecorder
+
+        meta = {"source": args.source, "rate_hz": rate, "filter": filter_name}
+        meta.update({f"{k}_range": f"{v:.17g}" for k, v in ranges.items()})
+        rotate_bytes = None if args.rotate_mb is None else int(args.rotate_mb * 1e6)
+        return McapRecorder(
+            out, metadata=meta, rotate_s=args.rotate_s, rotate_bytes=rotate_bytes, fsync=args.fsync
+        )
+    from gimbalkit.logs.csv_log import CsvRecorder
+
+    return CsvRecorder(
+        out,
+        rate=rate,
+        comment=f"gimbalkit record {args.source}",
+        mag=True,
+        estimates=filter_name != "none",
+        ranges=ranges,
+        fsync=args.fsync,
     )

@@ -70,6 +70,14 @@ def register(subparsers) -> None:
         "un-calibrated with the file in its metadata, then re-calibrated)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.add_argument(
+        "--speed",
+        type=float,
+        default=None,
+        metavar="X",
+        help="pace the replay at X times the log's own time (1: as recorded; default: as "
+        "fast as the filter runs)",
+    )
     p.set_defaults(func=run)
 
 
@@ -154,7 +162,7 @@ PROGRESS_MIN_SAMPLES = 20000
 _CHUNK = 4096
 
 
-def estimate(filt, rec, use_mag: bool = True, progress=None):
+def estimate(filt, rec, use_mag: bool = True, progress=None, speed: float | None = None):
     """Run ``filt`` over a :class:`~gimbalkit.logs.recording.Recording`.
 
     Parameters
@@ -166,6 +174,9 @@ def estimate(filt, rec, use_mag: bool = True, progress=None):
         Feed the magnetometer (9D) when the recording has one.
     progress : callable, optional
         Called with the number of samples done.
+    speed : float, optional
+        Pace the replay at ``speed`` times the recording's own time (1.0: as recorded),
+        in steps of 0.1 s of log; None: as fast as the filter runs.
 
     Returns
     -------
@@ -185,8 +196,10 @@ def estimate(filt, rec, use_mag: bool = True, progress=None):
     mag = rec.mag if (use_mag and rec.mag is not None) else None
     out = np.empty((n, 4))
     t = np.asarray(rec.t, dtype=np.float64)
-    for i in range(0, n, _CHUNK):
-        j = min(n, i + _CHUNK)
+    chunk = _CHUNK if speed is None else max(1, int(rec.rate * 0.1))
+    wall0 = time.monotonic()
+    for i in range(0, n, chunk):
+        j = min(n, i + chunk)
         out[i:j] = filt.run(
             rec.gyr[i:j],
             rec.acc[i:j],
@@ -196,6 +209,10 @@ def estimate(filt, rec, use_mag: bool = True, progress=None):
         )
         if progress:
             progress(j)
+        if speed is not None:
+            ahead = (t[j - 1] - t[0]) / speed - (time.monotonic() - wall0)
+            if ahead > 0:
+                time.sleep(ahead)
     return out
 
 
@@ -303,6 +320,8 @@ def run(args) -> int:
             rec, note = recalibrate(rec, args.file, args.calibration)
             print(f"gimbalkit replay: {note}", file=sys.stderr)
         filt = filters.create(name, rec.rate, **params)
+        if args.speed is not None and not args.speed > 0:
+            raise ValueError(f"--speed {args.speed:g}: must be > 0 (1 replays as recorded)")
     except (RecordingError, ValueError, TypeError) as exc:
         print(f"gimbalkit replay: error: {exc}", file=sys.stderr)
         return 2
@@ -324,7 +343,7 @@ def run(args) -> int:
     )
     t0 = time.perf_counter()
     try:
-        q = estimate(filt, rec, use_mag, progress)
+        q = estimate(filt, rec, use_mag, progress, speed=args.speed)
     except KeyboardInterrupt:
         bar.close()
         print(

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import csv
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -124,6 +125,15 @@ class CsvRecorder:
     second, so a recording killed mid-run (kill -9, a crash) keeps every row up to the
     last flush; memory stays flat however long it runs.
 
+    As :func:`write_csv`, ``t`` is written as seconds from the first sample, whose absolute
+    time (the source's clock) goes into a ``# t_start_s=...`` line just before the first
+    row, and the sensor's ranges into ``# gyr_range=`` / ``# acc_range=`` lines.
+
+    A flush hands the rows to the operating system: they survive the process dying, not
+    the machine losing power (the kernel writes them back within its own delay, 30 s by
+    default on Linux). With ``fsync=True`` every flush is also an ``fsync(2)``: after a
+    power cut the file holds every row up to the last flush.
+
     Parameters
     ----------
     path : str or os.PathLike
@@ -138,6 +148,11 @@ class CsvRecorder:
         Write the ``est_qw..est_qz`` columns (from :meth:`record_sample`'s ``est_quat``).
     flush_every : float
         Largest time between flushes to the OS, s (checked on every row and by a timer).
+    ranges : dict, optional
+        The sensor's full-scale ranges, ``{"gyr": rad/s, "acc": m/s²}`` (a source's
+        ``info.ranges``), for the saturation check of a replay.
+    fsync : bool
+        ``fsync(2)`` the file at every flush and at :meth:`close`.
 
     Attributes
     ----------
@@ -154,11 +169,15 @@ class CsvRecorder:
         mag: bool = True,
         estimates: bool = False,
         flush_every: float = 1.0,
+        ranges: dict | None = None,
+        fsync: bool = False,
     ) -> None:
         import threading
         import time
 
         self.path = Path(path)
+        self.fsync = bool(fsync)
+        self._t_start: float | None = None
         self.mag = bool(mag)
         self.estimates = bool(estimates)
         self.flush_every = float(flush_every)
@@ -170,6 +189,10 @@ class CsvRecorder:
             self._fh.write(f"# {line}\n")
         if rate:
             self._fh.write(f"# rate_hz={rate:.17g}\n")
+        for key in RANGES:
+            value = (ranges or {}).get(key)
+            if value:
+                self._fh.write(f"# {key}_range={float(value):.17g}\n")
         self._csv = csv.writer(self._fh)
         names = list(REQUIRED) + (list(MAG) if self.mag else []) + (list(EST) if self.estimates else [])
         self._csv.writerow(names)
@@ -186,8 +209,16 @@ class CsvRecorder:
         return ["" if not math.isfinite(v) else repr(float(v)) for v in values]
 
     def record_sample(self, sample, est_quat=None) -> None:
-        """Write one :class:`~gimbalkit.devices.sample.Sample` (and its estimate, [w, x, y, z])."""
-        row = self._cells([sample.t, *sample.gyr, *sample.acc], 7)
+        """Write one :class:`~gimbalkit.devices.sample.Sample` (and its estimate, [w, x, y, z]).
+
+        Raises
+        ------
+        RecordingError
+            The recorder is closed.
+        """
+        t = float(sample.t)
+        start = t if self._t_start is None else self._t_start
+        row = self._cells([t - start, *sample.gyr, *sample.acc], 7)
         if self.mag:
             row += self._cells(sample.mag, 3)
         if self.estimates:
@@ -195,6 +226,9 @@ class CsvRecorder:
         with self._lock:
             if self._closed.is_set():
                 raise RecordingError(f"{self.path}: the CSV recorder is closed")
+            if self._t_start is None:
+                self._t_start = start
+                self._fh.write(f"# t_start_s={start:.17g}\n")
             self._csv.writerow(row)
             self.rows += 1
             if self._time() - self._last_flush >= self.flush_every:
@@ -202,6 +236,8 @@ class CsvRecorder:
 
     def _flush_unlocked(self) -> None:
         self._fh.flush()
+        if self.fsync:
+            os.fsync(self._fh.fileno())
         self._last_flush = self._time()
 
     def _flush_periodically(self) -> None:
@@ -216,7 +252,12 @@ class CsvRecorder:
             if self._closed.is_set():
                 return
             self._closed.set()
-            self._fh.close()
+            try:
+                if self.fsync:
+                    self._fh.flush()
+                    os.fsync(self._fh.fileno())
+            finally:
+                self._fh.close()
 
     def __enter__(self) -> CsvRecorder:
         return self
@@ -378,6 +419,7 @@ def read_estimates(path) -> np.ndarray | None:
 
 
 __all__ = [
+    "CsvRecorder",
     "EST",
     "MAG",
     "MOVEMENT",

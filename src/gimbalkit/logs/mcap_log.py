@@ -35,13 +35,27 @@ Memory: the MCAP writer keeps one chunk index per chunk until it writes the summ
 :meth:`McapRecorder.close` — with 32 kB chunks at 1 kHz that was ~45 MB per hour. Chunks
 are now up to 1 MiB and closed once a second, so the index grows by at most one entry per
 second (~1 kB/s at any rate, ~4 MB/h); ``rotate_s`` starts a new file every so many
-seconds (``run.mcap``, ``run.0001.mcap``, ...), bounding it for runs of any length.
+seconds and ``rotate_bytes`` once a file has grown to that size (``run.mcap``,
+``run.0001.mcap``, ...), bounding it for runs of any length.
+
+Power loss: a flush hands the bytes to the operating system, which survives the process
+(kill -9, a crash) but not the machine losing power: the kernel writes dirty pages back
+within its own delay (on Linux ``vm.dirty_expire_centisecs``, 30 s by default).
+``fsync=True`` makes every flush and every finished file an ``fsync(2)``, so after a
+power cut the log holds every message up to the last flush (``flush_every`` s) and every
+file that rotation had finished; the price is one disk sync per flush (on an SD card,
+milliseconds to tens of milliseconds, on the writer thread, not the loop's).
+
+The sensor's full-scale ranges, when the recording source knows them, go into the
+``gimbalkit`` metadata as ``gyr_range`` (rad/s) and ``acc_range`` (m/s²); :func:`read_mcap`
+hands them to the saturation check.
 """
 
 from __future__ import annotations
 
 import collections
 import json
+import os
 import threading
 import time
 import warnings
@@ -144,6 +158,13 @@ class McapRecorder:
     rotate_s : float or None
         Start a new file every so many seconds (``NAME.0001.mcap``, ...; each complete
         and indexed), so the writer's index stays bounded; None: one file.
+    rotate_bytes : int or None
+        Start a new file once the current one has reached this many bytes (checked at
+        every flush, so a file overshoots by at most one flush interval's data); None:
+        no size limit. Both limits may be given; whichever comes first rotates.
+    fsync : bool
+        ``fsync(2)`` the file at every flush and before closing each file, so the log
+        survives a power loss up to the last flush (see the module notes).
 
     Notes
     -----
@@ -161,7 +182,13 @@ class McapRecorder:
         chunk_size: int = 1024 * 1024,
         flush_every: float = 1.0,
         rotate_s: float | None = None,
+        rotate_bytes: int | None = None,
+        fsync: bool = False,
     ):
+        if rotate_s is not None and not rotate_s > 0:
+            raise ValueError(f"rotate_s={rotate_s!r}: must be > 0 s (or None)")
+        if rotate_bytes is not None and not rotate_bytes > 0:
+            raise ValueError(f"rotate_bytes={rotate_bytes!r}: must be > 0 (or None)")
         self.path = Path(path)
         self.frame_id = frame_id
         self.max_queue = int(max_queue)
@@ -171,6 +198,8 @@ class McapRecorder:
         self.chunk_size = int(chunk_size)
         self.flush_every = float(flush_every)
         self.rotate_s = None if rotate_s is None else float(rotate_s)
+        self.rotate_bytes = None if rotate_bytes is None else int(rotate_bytes)
+        self.fsync = bool(fsync)
         #: Every file written so far (more than one with ``rotate_s``).
         self.paths: list[Path] = []
         # Wall-clock offset of the monotonic clock, so stamps are real dates.
@@ -205,6 +234,9 @@ class McapRecorder:
     def _finish_file(self) -> None:
         try:
             self._writer.finish()
+            if self.fsync:
+                self._fh.flush()
+                os.fsync(self._fh.fileno())
         finally:
             self._fh.close()
 
@@ -214,8 +246,16 @@ class McapRecorder:
         self._open_file(self.path.with_name(f"{self.path.stem}.{n:04d}{self.path.suffix}"))
 
     def _flush(self) -> None:
-        """Close the chunk in progress and hand everything to the OS (no fsync)."""
+        """Close the chunk in progress and hand everything to the OS (and, with
+        ``fsync``, to the disk)."""
         self._writer._writer.flush()  # mcap's Writer.flush: finalize the chunk, flush the stream
+        if self.fsync:
+            os.fsync(self._fh.fileno())
+
+    def _due_for_rotation(self, now: float) -> bool:
+        if self.rotate_s is not None and now - self._file_t0 >= self.rotate_s:
+            return True
+        return self.rotate_bytes is not None and self._fh.tell() >= self.rotate_bytes
 
     # -- producer side (the loop) -------------------------------------------------------
     def _put(self, item) -> None:
@@ -340,6 +380,7 @@ class McapRecorder:
         while True:
             self._wake.wait(min(0.05, self.flush_every))
             self._wake.clear()
+            k = 0
             while q:
                 item = q.popleft()
                 try:
@@ -347,15 +388,20 @@ class McapRecorder:
                 except BaseException as exc:  # keep the loop alive; report on close
                     self.error = exc
                     self.dropped += 1
+                k += 1
+                if k % 256 == 0 and time.monotonic() - last_flush >= self.flush_every:
+                    # A producer faster than the writer never lets the queue run dry:
+                    # the flush (and rotation) must not wait for it to.
+                    break
             if self._stop and not q:
                 return
             now = time.monotonic()
             try:
-                if self.rotate_s is not None and now - self._file_t0 >= self.rotate_s:
-                    self._rotate()
-                    last_flush = now
-                elif now - last_flush >= self.flush_every:
-                    self._flush()
+                if now - last_flush >= self.flush_every or self._due_for_rotation(now):
+                    if self._due_for_rotation(now):
+                        self._rotate()
+                    else:
+                        self._flush()
                     last_flush = now
             except BaseException as exc:  # a full disk: report on close
                 self.error = exc
@@ -571,7 +617,16 @@ def read_mcap(path) -> Recording:
     log = load_mcap(path)
     if log.truncated:
         warnings.warn(log.recording.warnings[0], RuntimeWarning, stacklevel=2)
-    return check_recording(log.recording)
+    ranges = {}
+    for key in ("gyr_range", "acc_range"):  # the sensor's full scale, when recorded
+        try:
+            value = float(log.metadata.get(key, "nan"))
+        except ValueError:
+            raise RecordingError(
+                f"{path}: damaged metadata: {key} = {log.metadata[key]!r} is not a number"
+            ) from None
+        ranges[key] = value if value > 0 else None
+    return check_recording(log.recording, ranges["gyr_range"], ranges["acc_range"])
 
 
 __all__ = [
