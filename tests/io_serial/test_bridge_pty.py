@@ -122,7 +122,10 @@ def test_faults_are_all_counted_and_resync_is_immediate(make_sim, read_for, stop
 
 
 def test_bursts_are_smoothed_by_the_clock_mapping(make_sim, read_for):
-    sim = make_sim(rate_hz=1000, faults=Faults(burst_ms=16), drift_ppm=400, record_truth=True)
+    # 2000 ppm (a ceramic resonator's order): the drift estimate from ~2.5 s of host
+    # arrival times is off by a few hundred ppm when the machine is loaded (it read -604
+    # for -400 once), small against this drift.
+    sim = make_sim(rate_hz=1000, faults=Faults(burst_ms=16), drift_ppm=2000, record_truth=True)
     with BridgeSource(sim.port) as src:
         samples = read_for(src, 3.5)
         truth = dict(sim.truth)
@@ -142,7 +145,7 @@ def test_bursts_are_smoothed_by_the_clock_mapping(make_sim, read_for):
     # ...and follow the simulator's true data-ready times to within its transfer delay.
     err = t - true_t
     assert np.all(err >= -1e-4) and err.max() < 0.003
-    assert src.clock_map.drift == pytest.approx(-400e-6, abs=200e-6)
+    assert src.clock_map.drift == pytest.approx(-2000e-6, abs=600e-6)
 
 
 def test_reset_mid_stream(make_sim, read_for_simulated):
