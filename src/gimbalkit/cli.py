@@ -25,6 +25,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "gimbalkit.commands.config_cmd",
     "gimbalkit.commands.calibrate",
     "gimbalkit.commands.log_cmd",
+    "gimbalkit.commands.view_cmd",
 )
 
 

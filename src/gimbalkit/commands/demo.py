@@ -33,6 +33,7 @@ def register(sub) -> None:
     """Add the ``demo`` subcommand."""
     import argparse
 
+    from gimbalkit.commands.view_cmd import add_view_option
     from gimbalkit.control.status import LEGEND
 
     p = sub.add_parser(
@@ -69,6 +70,7 @@ def register(sub) -> None:
         metavar="ENDPOINT",
         help="publish the rig on ROS 2 (Zenoh; default router tcp/localhost:7447), namespace /gimbal",
     )
+    add_view_option(p)
     p.add_argument(
         "--imu",
         choices=("python-sim", "bridge-sim"),
@@ -236,6 +238,7 @@ def _ros2_on(args, rig_devices, meter):
 
 def _run_loop(args, scen, cfg, rig_devices, imu_sim, truth, printer) -> dict:
     """The demo's loop over the opened rig; returns the report."""
+    from gimbalkit.commands.view_cmd import attach_view, open_view
     from gimbalkit.control.loop import LoopSettings, MonotonicClock
     from gimbalkit.control.modes import PointingController
     from gimbalsim.rig import EulerBaselineController, PointingErrorMeter
@@ -265,6 +268,11 @@ def _run_loop(args, scen, cfg, rig_devices, imu_sim, truth, printer) -> dict:
     )
     ros2 = contextlib.ExitStack()  # --ros2: the rig on the graph, with the true pointing error
     observers = [meter] + (ros2.enter_context(_ros2_on(args, rig_devices, meter)) if args.ros2 else [])
+    # --view: the live view (true camera pose and pointing error too), off the loop's thread
+    view = ros2.enter_context(open_view(args, rig=model, log_path=args.log, truth=True))
+    observers += ros2.enter_context(
+        attach_view(view, rig_devices, truth=truth, pointing_error=lambda: meter.last)
+    )
     loop = rig_devices.loop(
         clock=clock, status=printer, observers=observers, controller=controller, settings=settings
     )
@@ -303,6 +311,8 @@ def _run_loop(args, scen, cfg, rig_devices, imu_sim, truth, printer) -> dict:
         report["plot"] = args.plot
     if args.log:
         report["log"] = args.log
+    if view is not None:
+        report["view"] = {"url": view.url, **view.stats}
     return report
 
 

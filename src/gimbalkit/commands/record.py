@@ -17,6 +17,8 @@ FIRST_SAMPLE_TIMEOUT = 3.0
 
 def register(sub) -> None:
     """Add the ``record`` subcommand."""
+    from gimbalkit.commands.view_cmd import add_view_option
+
     p = sub.add_parser(
         "record",
         help="record an IMU source to MCAP (or CSV)",
@@ -51,6 +53,7 @@ def register(sub) -> None:
         help="filter whose estimate is recorded (default: the flagship); 'none' records samples only",
     )
     p.add_argument("--force", action="store_true", help="overwrite FILE if it exists")
+    add_view_option(p)
     p.add_argument(
         "--first-sample-timeout",
         type=float,
@@ -122,6 +125,7 @@ def run(args) -> int:
     """Entry point of ``gimbalkit record``."""
     from gimbalkit import filters
     from gimbalkit.commands.failure import EXIT_INTERRUPTED, UsageError
+    from gimbalkit.commands.view_cmd import open_view
     from gimbalkit.devices import build, resolve
     from gimbalkit.errors import DeviceError
 
@@ -143,11 +147,13 @@ def run(args) -> int:
         if "no INFO frame" in str(exc):
             raise _silent_source_error(args.source, spec, None, getattr(source, "info_timeout", 0)) from exc
         raise
-    with source:
-        return _record(args, out, name, spec, source, EXIT_INTERRUPTED)
+    with source, open_view(args, log_path=out) as view:  # --view: the samples and estimate, live
+        return _record(
+            args, out, name, spec, source, EXIT_INTERRUPTED, None if view is None else view.sample_feed()
+        )
 
 
-def _record(args, out, name, spec, source, exit_interrupted: int) -> int:
+def _record(args, out, name, spec, source, exit_interrupted: int, view_feed=None) -> int:
     from gimbalkit import filters
 
     rate = source.info.rate_hz or 100.0
@@ -192,6 +198,8 @@ def _record(args, out, name, spec, source, exit_interrupted: int) -> int:
                             rec.record_orientation(s.t, q)
                     else:
                         rows.append((s, None if q is None else tuple(q)))
+                    if view_feed is not None:
+                        view_feed(s, q, filt)
                     n += 1
                 if n and n % 200 < len(batch):
                     sys.stderr.write(

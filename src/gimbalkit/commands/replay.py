@@ -23,6 +23,8 @@ estimated orientations to CSV (t from the log's start, qw, qx, qy, qz; sensor-to
 
 def register(subparsers) -> None:
     """Add the ``replay`` subcommand to the top-level parser."""
+    from gimbalkit.commands.view_cmd import add_view_option
+
     p = subparsers.add_parser(
         "replay", help="re-run a filter over a recorded log and score it", description=DESCRIPTION
     )
@@ -70,6 +72,13 @@ def register(subparsers) -> None:
         "un-calibrated with the file in its metadata, then re-calibrated)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    add_view_option(p)
+    p.add_argument(
+        "--speed",
+        default="1",
+        metavar="X",
+        help="with --view: replay at X times real time (default 1), or max (as fast as the filter runs)",
+    )
     p.set_defaults(func=run)
 
 
@@ -278,6 +287,19 @@ def plot(path: Path, rec, q, filter_name: str, mode: str) -> None:
     plt.close(fig)
 
 
+def _replay_viewed(args, filt, rec, use_mag, progress):
+    """The estimate of ``rec`` streamed to the live view at ``--speed`` (see
+    :func:`gimbalkit.view.session.stream_recording`)."""
+    from gimbalkit.commands.view_cmd import open_view
+    from gimbalkit.view.messages import StampClock
+    from gimbalkit.view.session import parse_speed, stream_recording
+
+    speed = parse_speed(args.speed)
+    stamps = StampClock(t_now=float(rec.t[0])) if len(rec) else None  # the log's start lands on now
+    with open_view(args, stamps=stamps) as view:
+        return stream_recording(view.sample_feed(), filt, rec, use_mag, speed, progress)
+
+
 def run(args) -> int:
     """Entry point of ``gimbalkit replay``; returns the exit code."""
     from gimbalkit import accuracy, filters
@@ -324,7 +346,10 @@ def run(args) -> int:
     )
     t0 = time.perf_counter()
     try:
-        q = estimate(filt, rec, use_mag, progress)
+        if args.view is None:
+            q = estimate(filt, rec, use_mag, progress)
+        else:  # --view: sample by sample at --speed, the view fed on the way
+            q = _replay_viewed(args, filt, rec, use_mag, progress)
     except KeyboardInterrupt:
         bar.close()
         print(

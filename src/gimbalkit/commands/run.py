@@ -10,6 +10,7 @@ def register(sub) -> None:
     """Add the ``run`` subcommand."""
     import argparse
 
+    from gimbalkit.commands.view_cmd import add_view_option
     from gimbalkit.control.status import LEGEND
 
     p = sub.add_parser(
@@ -39,6 +40,7 @@ def register(sub) -> None:
         help="run the loop thread at SCHED_FIFO priority (needs privileges)",
     )
     p.add_argument("--cpu", type=int, default=None, metavar="N", help="pin the loop thread to CPU N")
+    add_view_option(p)
     p.set_defaults(func=run)
 
 
@@ -47,6 +49,7 @@ def run(args) -> int:
     from gimbalkit.commands.config_cmd import offline_problems
     from gimbalkit.commands.failure import UsageError
     from gimbalkit.commands.record import check_output
+    from gimbalkit.commands.view_cmd import attach_view, open_view
     from gimbalkit.config import ConfigError, ConfigProblems, load_config
     from gimbalkit.control.loop import LoopSettings
     from gimbalkit.control.rig import Rig
@@ -70,7 +73,18 @@ def run(args) -> int:
     printer = StatusPrinter(live=not args.no_live)
     rig = Rig.from_config(cfg, log_path=args.log, metadata={"config": args.config})
     try:
-        with rig, rig_on_graph(rig) as ros2_observers:  # [ros2] in rig.toml; none when off
+        with (
+            rig,
+            # --view: the live view taps the rig's own source (raw and calibrated samples)
+            open_view(
+                args,
+                rig=cfg.rig_model(),
+                log_path=rig.log_path,
+                calibration=getattr(rig.source, "calibration", None),
+            ) as view,
+            attach_view(view, rig) as view_observers,
+            rig_on_graph(rig) as ros2_observers,  # [ros2] in rig.toml; none when off
+        ):
             settings = LoopSettings(
                 rate_hz=cfg.rate_hz,
                 stale_timeout=cfg.stale_timeout,
@@ -79,7 +93,10 @@ def run(args) -> int:
                 cpu=args.cpu,
             )
             report = rig.run(
-                duration=args.duration, status=printer, settings=settings, observers=ros2_observers
+                duration=args.duration,
+                status=printer,
+                settings=settings,
+                observers=ros2_observers + view_observers,
             )
             printer.finish()
     except ConfigError as exc:
