@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import math
 import sys
-import threading
 from pathlib import Path
 
 import pytest
@@ -13,8 +12,6 @@ import pytest
 pytest.importorskip("foxglove")
 pytest.importorskip("websockets")
 pytest.importorskip("google.protobuf")
-
-import foxglove.websocket  # noqa: E402
 
 from gimbalkit import filters  # noqa: E402
 from gimbalkit.control.kinematics import JointRange, RigModel  # noqa: E402
@@ -29,26 +26,7 @@ from gimbalsim.rig import HandheldMotion, MotionImuSource, RigTruth, SimServoJoi
 
 sys.path.insert(0, str(Path(__file__).parent))
 from foxglove_client import FoxgloveClient  # noqa: E402
-
-
-class Subscriptions(foxglove.websocket.ServerListener):
-    """Counts the channels clients have subscribed to (so a test knows the server has them)."""
-
-    def __init__(self) -> None:
-        self.count = 0
-        self._cond = threading.Condition()
-
-    def on_subscribe(self, client, channel) -> None:
-        with self._cond:
-            self.count += 1
-            self._cond.notify_all()
-
-    def on_unsubscribe(self, client, channel) -> None:
-        pass
-
-    def wait(self, n: int, timeout: float = 30.0) -> bool:
-        with self._cond:
-            return self._cond.wait_for(lambda: self.count >= n, timeout)
+from subscriptions import Subscriptions  # noqa: E402
 
 
 class ViewedRig:

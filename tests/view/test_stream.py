@@ -154,3 +154,42 @@ def test_every_channel_carries_decodable_messages(viewed_rig):
         assert {e.id for e in scene.entities} >= {"pointing_ray", "target", "commanded", "base"}
     finally:
         c.stop()
+
+
+def test_replay_stream_feeds_the_estimate(tmp_path):
+    import numpy as np
+    from foxglove_client import FoxgloveClient
+    from subscriptions import Subscriptions
+
+    from gimbalkit import filters
+    from gimbalkit.logs.recording import Recording
+    from gimbalkit.view.messages import StampClock
+    from gimbalkit.view.session import ViewSession, stream_recording
+
+    n, rate = 400, 200.0
+    t = 50.0 + np.arange(n) / rate
+    gyr = 0.3 * np.sin(np.outer(t, [1.0, 0.5, 0.2]))
+    acc = np.tile([0.0, 0.0, 9.81], (n, 1))
+    rec = Recording(name="synthetic", rate=rate, t=t, gyr=gyr, acc=acc, mag=None)
+    stamps = StampClock(t_now=float(t[0]))
+    subs = Subscriptions()
+    with ViewSession(("127.0.0.1", 0), stamps=stamps, backlog=100_000, listener=subs) as view:
+        c = FoxgloveClient(view.url, [ch.TOPIC_ORIENTATION, ch.TOPIC_TF, ch.TOPIC_IMU_RAW]).start()
+        try:
+            assert subs.wait(3)
+            feed = view.sample_feed()
+            q = stream_recording(feed, filters.create(filters.DEFAULT, rate), rec, speed=float("inf"))
+            view.publisher.flush()
+            assert c.wait_for(lambda cl: len(cl.of(ch.TOPIC_ORIENTATION)) >= n // 2)
+            by_ns = {stamps.ns(float(tt)): row for tt, row in zip(t, q)}
+            got = c.decoded(ch.TOPIC_ORIENTATION)
+            assert len(got) == n // 2  # 200 Hz decimated to 100 Hz
+            for log_time, msg in got:
+                row = by_ns[log_time]
+                assert (msg["q"]["w"], msg["q"]["x"], msg["q"]["y"], msg["q"]["z"]) == tuple(
+                    float(v) for v in row
+                )
+            tf = c.decoded(ch.TOPIC_TF)[-1][1].transforms
+            assert [(x.parent_frame_id, x.child_frame_id) for x in tf] == [("world", "imu_link")]
+        finally:
+            c.stop()
