@@ -100,6 +100,9 @@ def test_offer_drops_rather_than_blocks_when_the_queue_is_full():
     class StuckChannel:
         """A channel whose sink never returns until released (a wedged network)."""
 
+        def has_sinks(self):
+            return True
+
         def log(self, msg, log_time=None):
             entered.set()
             release.wait(30.0)
@@ -170,3 +173,20 @@ def test_speed():
         with pytest.raises(ConfigError, match="--speed"):
             parse_speed(bad)
     Pacer(float("inf")).wait(1e9)  # max: never sleeps
+
+
+def test_nothing_is_built_without_a_subscriber(viewed_rig):
+    rig = viewed_rig()
+    rig.loop.run(duration=1.0)
+    pub = rig.view.publisher
+    pub.flush()
+    assert rig.loop.stats.cycles == 200
+    assert sum(pub.published.values()) == 0 and pub.errors == 0
+    c = rig.client([ch.TOPIC_JOINTS])
+    try:
+        rig.loop.run(duration=1.0)
+        pub.flush()
+        assert pub.published[ch.TOPIC_JOINTS] == 50  # 50 Hz over 1 s
+        assert sum(pub.published.values()) == 50
+    finally:
+        c.stop()

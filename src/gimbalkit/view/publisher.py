@@ -111,6 +111,10 @@ class ViewPublisher:
             if self._stop and not self._q:
                 return
 
+    def _sinks(self, topic: str) -> bool:
+        channel = self.channels.get(topic)
+        return channel is not None and channel.has_sinks()
+
     def _log(self, topic: str, msg, ns: int) -> None:
         channel = self.channels.get(topic)
         if channel is None or msg is None:
@@ -122,8 +126,10 @@ class ViewPublisher:
         """Log the messages of snapshot ``s`` on the topics it is due on (this thread)."""
         b = self.builder
         ns = b.stamps.ns(s.t)
-        due = s.due
-        for ev in s.events:
+        # Only what some sink (a subscribed client, the MCAP file) takes is built at all:
+        # with nobody watching the view costs the producer's process next to nothing.
+        due = {t for t in s.due if self._sinks(t)}
+        for ev in s.events if self._sinks(ch.TOPIC_EVENTS) else ():
             self._log(ch.TOPIC_EVENTS, b.log(b.stamps.ns(ev.t), ev), b.stamps.ns(ev.t))
         if ch.TOPIC_TF in due:
             self._log(ch.TOPIC_TF, b.transforms(ns, s), ns)
