@@ -83,6 +83,7 @@ nav:
       - Drive a rig: guides/rig.md
       - Calibrate the sensors: guides/calibration.md
       - ROS 2: guides/ros2.md
+      - Live view (Foxglove): guides/view.md
       - Firmware: guides/firmware.md
       - Firmware wire protocol: guides/protocol.md
       - Performance: guides/performance.md
@@ -97,6 +98,7 @@ nav:
       - gimbalkit.control: api/control.md
       - gimbalkit.logs: api/logs.md
       - gimbalkit.ros2: api/ros2.md
+      - gimbalkit.view: api/view.md
       - gimbalkit.calibration: api/calibration.md
       - gimbalkit.accuracy: api/accuracy.md
       - Devices: api/devices.md

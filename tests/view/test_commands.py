@@ -123,3 +123,44 @@ def test_demo_view_streams_and_records_the_same_channels(tmp_path):
     assert recorded == {t: n for t, n in view["published"].items() if n}
     assert recorded[ch.TOPIC_CAMERA_TRUE] > 0 and recorded[ch.TOPIC_POINTING_ERROR] > 0
     assert log.is_file()  # the rig's own log is untouched beside it
+
+
+@pytest.fixture
+def serial_twin():
+    """``python -m gimbalsim serial-imu`` on a pseudo-terminal; yields its path."""
+    p = subprocess.Popen(
+        [sys.executable, "-m", "gimbalsim", "serial-imu", "--protocol", "bridge", "--rate", "200"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
+    try:
+        port = p.stdout.readline().strip()
+        assert port, "the serial twin did not print its port"
+        yield port
+    finally:
+        p.kill()
+        p.wait(10)
+
+
+@pytest.mark.slow
+def test_record_view_writes_the_view_log_beside_the_output(serial_twin, tmp_path):
+    out = tmp_path / "rec.mcap"
+    r = gimbalkit(
+        "record", "--source", f"serial:{serial_twin}", "--out", str(out), "--duration", "1", "--view", ":0"
+    )
+    assert r.returncode == 0, r.stderr
+    assert re.search(r"live view: ws://127\.0\.0\.1:\d+", r.stderr)
+    topics = set()
+    with open(tmp_path / "rec.view.mcap", "rb") as fh:
+        for _, channel, _ in make_reader(fh).iter_messages():
+            topics.add(channel.topic)
+    # An IMU alone: its samples, the estimate and its flags, the world -> imu_link transform.
+    assert {
+        ch.TOPIC_IMU_RAW,
+        ch.TOPIC_IMU_CALIBRATED,
+        ch.TOPIC_ORIENTATION,
+        ch.TOPIC_FILTER,
+        ch.TOPIC_TF,
+    } <= topics
+    assert ch.TOPIC_JOINTS not in topics
