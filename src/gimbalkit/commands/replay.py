@@ -23,6 +23,8 @@ estimated orientations to CSV (t from the log's start, qw, qx, qy, qz; sensor-to
 
 def register(subparsers) -> None:
     """Add the ``replay`` subcommand to the top-level parser."""
+    from gimbalkit.commands.view_cmd import add_view_option
+
     p = subparsers.add_parser(
         "replay", help="re-run a filter over a recorded log and score it", description=DESCRIPTION
     )
@@ -70,13 +72,13 @@ def register(subparsers) -> None:
         "un-calibrated with the file in its metadata, then re-calibrated)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    add_view_option(p)
     p.add_argument(
         "--speed",
-        type=float,
         default=None,
-        metavar="X",
-        help="pace the replay at X times the log's own time (1: as recorded; default: as "
-        "fast as the filter runs)",
+        metavar="X|max",
+        help="pace the replay at X times the log's own time (1: as recorded), or max: as "
+        "fast as the filter runs (default max; with --view, 1)",
     )
     p.set_defaults(func=run)
 
@@ -295,10 +297,24 @@ def plot(path: Path, rec, q, filter_name: str, mode: str) -> None:
     plt.close(fig)
 
 
+def _replay_viewed(args, filt, rec, use_mag, progress):
+    """The estimate of ``rec`` streamed to the live view at ``--speed`` (see
+    :func:`gimbalkit.view.session.stream_recording`)."""
+    from gimbalkit.commands.view_cmd import open_view
+    from gimbalkit.view.messages import StampClock
+    from gimbalkit.view.session import parse_speed, stream_recording
+
+    speed = 1.0 if args.speed is None else parse_speed(args.speed)
+    stamps = StampClock(t_now=float(rec.t[0])) if len(rec) else None  # the log's start lands on now
+    with open_view(args, stamps=stamps) as view:
+        return stream_recording(view.sample_feed(), filt, rec, use_mag, speed, progress)
+
+
 def run(args) -> int:
     """Entry point of ``gimbalkit replay``; returns the exit code."""
     from gimbalkit import accuracy, filters
     from gimbalkit.logs.recording import RecordingError, read_recording
+    from gimbalkit.view.session import parse_speed
 
     if args.list_filters:
         for n in filters.names():
@@ -320,8 +336,7 @@ def run(args) -> int:
             rec, note = recalibrate(rec, args.file, args.calibration)
             print(f"gimbalkit replay: {note}", file=sys.stderr)
         filt = filters.create(name, rec.rate, **params)
-        if args.speed is not None and not args.speed > 0:
-            raise ValueError(f"--speed {args.speed:g}: must be > 0 (1 replays as recorded)")
+        speed = float("inf") if args.speed is None else parse_speed(args.speed)
     except (RecordingError, ValueError, TypeError) as exc:
         print(f"gimbalkit replay: error: {exc}", file=sys.stderr)
         return 2
@@ -336,14 +351,17 @@ def run(args) -> int:
         done[0] = n
         bar(n)
 
-    print(
-        f"replaying {args.file}: {len(rec)} samples at {rec.rate:g} Hz with {name} ({mode.upper()})",
-        file=sys.stderr,
-        flush=True,
-    )
     t0 = time.perf_counter()
-    try:
-        q = estimate(filt, rec, use_mag, progress, speed=args.speed)
+    try:  # the announcement is inside: a Ctrl-C right after it still says how far it got
+        print(
+            f"replaying {args.file}: {len(rec)} samples at {rec.rate:g} Hz with {name} ({mode.upper()})",
+            file=sys.stderr,
+            flush=True,
+        )
+        if args.view is None:
+            q = estimate(filt, rec, use_mag, progress, speed=None if speed == float("inf") else speed)
+        else:  # --view: sample by sample at --speed, the view fed on the way
+            q = _replay_viewed(args, filt, rec, use_mag, progress)
     except KeyboardInterrupt:
         bar.close()
         print(
