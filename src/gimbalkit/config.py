@@ -33,7 +33,19 @@ SAFE_STATES = tuple(state.value for state in SafeState)
 
 #: Every table and key the file may contain (unknown keys are errors, so typos are caught).
 _KNOWN = {
-    "": {"source", "filter", "servos", "kinematics", "trajectory", "mode", "loop", "log", "ros2", "safety"},
+    "": {
+        "source",
+        "filter",
+        "servos",
+        "kinematics",
+        "trajectory",
+        "mode",
+        "loop",
+        "log",
+        "ros2",
+        "safety",
+        "manual",
+    },
     "source": {"uri", "stale_timeout_s", "calibration"},
     "filter": {"name", "params"},
     "servos": {"uri", "safe_state", "names"},
@@ -54,6 +66,18 @@ _KNOWN = {
         "frame",
     },
     "loop": {"rate_hz", "status_every_s"},
+    "manual": {
+        "input",
+        "deadman_s",
+        "key_rate_dps",
+        "max_rate_dps",
+        "deadzone",
+        "expo",
+        "invert_tilt",
+        "pan_axis",
+        "tilt_axis",
+        "buttons",
+    },
     "log": {"path"},
     "safety": {
         "imu_lost",
@@ -131,6 +155,71 @@ class AxisConfig:
     direction: int = 1
 
 
+#: The manual input devices (``[manual] input``, ``--manual``).
+MANUAL_INPUTS = ("keyboard", "gamepad")
+#: What each gamepad button does unless ``[manual.buttons]`` says otherwise (evdev names).
+DEFAULT_BUTTONS = {"BTN_SOUTH": "manual", "BTN_EAST": "stabilise", "BTN_NORTH": "centre", "BTN_WEST": "park"}
+
+
+def manual_input(text: str, where: str = "--manual") -> tuple[str, str | None]:
+    """Parse a manual input name: ``keyboard``, ``gamepad`` or ``gamepad:/dev/input/eventN``.
+
+    Returns
+    -------
+    (kind, path)
+        ``kind`` in :data:`MANUAL_INPUTS`; ``path`` the gamepad's event device, or None
+        (the keyboard, or the first gamepad found).
+
+    Raises
+    ------
+    ConfigError
+        Naming ``where`` and what is allowed.
+    """
+    kind, _, path = str(text).partition(":")
+    if kind not in MANUAL_INPUTS or (kind == "keyboard" and path) or (kind == "gamepad" and _ and not path):
+        raise ConfigError(f"{where} = {text!r}: expected keyboard, gamepad or gamepad:/dev/input/eventN")
+    return kind, (path or None)
+
+
+@dataclass(frozen=True)
+class ManualSpec:
+    """``[manual]``: the manual input devices' settings, in SI units (radians, seconds).
+
+    Attributes
+    ----------
+    input : str or None
+        ``keyboard``, ``gamepad`` or ``gamepad:/dev/input/eventN``; None: no manual input
+        unless ``--manual`` asks for one.
+    deadman : float
+        s without input after which a moving camera stops and holds.
+    key_rate : float
+        rad/s an arrow key moves the camera at.
+    max_rate : float
+        rad/s at full stick deflection (and the most ``faster`` raises the key rate to).
+    deadzone : float
+        Stick deadzone, fraction of full deflection.
+    expo : float
+        Stick expo, 0 (linear) .. 1 (cubic).
+    invert_tilt : bool
+        Stick forward tilts down instead of up.
+    pan_axis, tilt_axis : str
+        evdev absolute-axis names of the stick (``ABS_X``, ``ABS_Y``, ``ABS_RX``...).
+    buttons : dict
+        evdev button name -> action (:data:`gimbalkit.control.manual_input.actions.ACTIONS`).
+    """
+
+    input: str | None = None
+    deadman: float = 0.75
+    key_rate: float = math.radians(20.0)
+    max_rate: float = math.radians(60.0)
+    deadzone: float = 0.1
+    expo: float = 0.3
+    invert_tilt: bool = False
+    pan_axis: str = "ABS_X"
+    tilt_axis: str = "ABS_Y"
+    buttons: dict = field(default_factory=lambda: dict(DEFAULT_BUTTONS))
+
+
 @dataclass(frozen=True)
 class RigConfig:
     """A validated rig config, in SI units (radians).
@@ -164,6 +253,7 @@ class RigConfig:
     ros2: Any = None
     safety: SafetyPolicy = field(default_factory=SafetyPolicy)
     park: tuple = (0.0, 0.0)  # park joint angles (pan, tilt), rad, for safety.imu_lost = "park"
+    manual: ManualSpec = field(default_factory=ManualSpec)
 
     @property
     def source_uri(self) -> str:
@@ -457,6 +547,7 @@ def parse_config(data: dict, where: str = "rig.toml") -> RigConfig:
     lg = r.table("log")
     log_path = a(lambda: r.string(lg, "log.path", None))
     safety, park = a(lambda: _safety(r), (SafetyPolicy(), (0.0, 0.0)))
+    manual = a(lambda: _manual(r), ManualSpec())
 
     from gimbalkit.ros2.settings import parse_ros2  # validated there; needs no Zenoh
 
@@ -488,6 +579,7 @@ def parse_config(data: dict, where: str = "rig.toml") -> RigConfig:
         ros2=ros2,
         safety=safety,
         park=park,
+        manual=manual,
     )
 
 
@@ -511,6 +603,56 @@ def _safety(r: _Reader) -> tuple[SafetyPolicy, tuple]:
         safe_state_timeout=safe_t,
     )
     return policy, tuple(math.radians(a) for a in park_deg)
+
+
+def _manual(r: _Reader) -> ManualSpec:
+    """The ``[manual]`` table: manual input device and its mapping (radians, seconds)."""
+    from gimbalkit.control.manual_input.actions import ACTIONS
+
+    mt = r.table("manual")
+    d = ManualSpec()
+    where = r.where
+    text = r.string(mt, "manual.input", None)
+    if text is not None:
+        manual_input(text, f"{where}: manual.input")
+    deadman = r.number(mt, "manual.deadman_s", d.deadman, 0.0, 60.0, strict_lo=True)
+    key_rate = r.number(mt, "manual.key_rate_dps", math.degrees(d.key_rate), 0.0, 3600.0, strict_lo=True)
+    max_rate = r.number(mt, "manual.max_rate_dps", math.degrees(d.max_rate), 0.0, 3600.0, strict_lo=True)
+    if key_rate > max_rate:
+        raise r.err("manual.key_rate_dps", key_rate, f"must not exceed manual.max_rate_dps = {max_rate:g}")
+    dz = r.number(mt, "manual.deadzone", d.deadzone, 0.0, 0.9)
+    ex = r.number(mt, "manual.expo", d.expo, 0.0, 1.0)
+    invert = mt.get("invert_tilt", d.invert_tilt)
+    if not isinstance(invert, bool):
+        raise r.err("manual.invert_tilt", invert, "expected true or false")
+    axes = []
+    for key, default in (("pan_axis", d.pan_axis), ("tilt_axis", d.tilt_axis)):
+        name = r.string(mt, f"manual.{key}", default)
+        if not name.startswith("ABS_"):
+            raise r.err(
+                f"manual.{key}", name, "expected an evdev absolute-axis name (ABS_X, ABS_Y, ABS_RX, ...)"
+            )
+        axes.append(name)
+    buttons = mt.get("buttons", d.buttons)
+    if not isinstance(buttons, dict):
+        raise r.err("manual.buttons", buttons, "expected a table of evdev button name = action")
+    for name, action in buttons.items():
+        if not (name.startswith("BTN_") or name.startswith("KEY_")):
+            raise r.err(f"manual.buttons.{name}", action, "expected an evdev button name (BTN_SOUTH, ...)")
+        if action not in ACTIONS:
+            raise r.err(f"manual.buttons.{name}", action, f"allowed: {', '.join(ACTIONS)}")
+    return ManualSpec(
+        input=text,
+        deadman=deadman,
+        key_rate=math.radians(key_rate),
+        max_rate=math.radians(max_rate),
+        deadzone=dz,
+        expo=ex,
+        invert_tilt=invert,
+        pan_axis=axes[0],
+        tilt_axis=axes[1],
+        buttons=dict(buttons),
+    )
 
 
 def _with_calibration(cfg: RigConfig, path: Path) -> RigConfig:
@@ -555,14 +697,18 @@ __all__ = [
     "AxisConfig",
     "ConfigError",
     "ConfigProblems",
+    "DEFAULT_BUTTONS",
     "HEADINGS",
+    "MANUAL_INPUTS",
     "MODES",
+    "ManualSpec",
     "RigConfig",
     "SAFE_STATES",
     "SafeState",
     "SinkSpec",
     "SourceSpec",
     "load_config",
+    "manual_input",
     "parse_config",
     "sink_spec",
     "source_spec",

@@ -104,6 +104,13 @@ def register(sub) -> None:
         help="pin the loop thread to CPU N (default: the last CPU when running real-time; -1: do not pin)",
     )
     p.add_argument("--seed", type=int, default=1, help="motion and noise seed (default 1)")
+    p.add_argument(
+        "--manual",
+        metavar="INPUT",
+        default=None,
+        help="steer the camera: keyboard (this terminal) or gamepad[:/dev/input/eventN] "
+        "(evdev; pip install 'gimbalkit[gamepad]'); the report gets a 'manual' section",
+    )
     p.set_defaults(func=run)
 
 
@@ -156,16 +163,19 @@ def _start_imu(args, scen):
 
 def run_demo(args) -> dict:
     """Run the demo with parsed arguments; returns the report dict."""
-    from gimbalkit.config import AxisConfig, RigConfig, SinkSpec, SourceSpec
+    from gimbalkit.commands.failure import UsageError
+    from gimbalkit.config import AxisConfig, RigConfig, SinkSpec, SourceSpec, manual_input
     from gimbalkit.control.rig import Rig
     from gimbalkit.control.status import StatusPrinter
     from gimbalkit.devices import SafeState
     from gimbalsim.rig import DynamixelSimProcess, RigTruth, build_scenario
 
     if not (args.duration > 0):
-        from gimbalkit.commands.failure import UsageError
-
         raise UsageError(f"--duration {args.duration:g}: must be > 0 s")
+    if getattr(args, "manual", None) is not None:
+        manual_input(args.manual)
+        if args.baseline:
+            raise UsageError("--manual drives the quaternion controller; leave out --baseline")
     scen = build_scenario(args.scenario, seed=args.seed)
     rig = scen.rig
     # Shorter switch interval: the servo writer and log threads share the interpreter with
@@ -237,6 +247,7 @@ def _ros2_on(args, rig_devices, meter):
 def _run_loop(args, scen, cfg, rig_devices, imu_sim, truth, printer) -> dict:
     """The demo's loop over the opened rig; returns the report."""
     from gimbalkit.control.loop import LoopSettings, MonotonicClock
+    from gimbalkit.control.manual_input.session import open_manual_input
     from gimbalkit.control.modes import PointingController
     from gimbalsim.rig import EulerBaselineController, PointingErrorMeter
 
@@ -265,6 +276,10 @@ def _run_loop(args, scen, cfg, rig_devices, imu_sim, truth, printer) -> dict:
     )
     ros2 = contextlib.ExitStack()  # --ros2: the rig on the graph, with the true pointing error
     observers = [meter] + (ros2.enter_context(_ros2_on(args, rig_devices, meter)) if args.ros2 else [])
+    # --manual: the keyboard or gamepad steers the camera (closed, the terminal restored, with ros2)
+    pilot = ros2.enter_context(open_manual_input(getattr(args, "manual", None), cfg.manual))
+    if pilot is not None:
+        observers.append(pilot)
     loop = rig_devices.loop(
         clock=clock, status=printer, observers=observers, controller=controller, settings=settings
     )
@@ -296,6 +311,8 @@ def _run_loop(args, scen, cfg, rig_devices, imu_sim, truth, printer) -> dict:
     if args.imu == "bridge-sim":
         # Simulated time behind wall time skews the truth's time line by that much.
         report["bridge_sim_lag_s"] = round(float(imu_sim.lag), 4)
+    if pilot is not None:
+        report["manual"] = pilot.summary()
     report["machine"] = _machine_load()
     report["verdict"] = verdict(report, args.rate)
     if args.plot:
@@ -430,6 +447,9 @@ def print_report(report: dict, out=sys.stdout) -> None:
                 v = f"{v:.3f}"
             out.write(f"  {key:24s} {v}\n")
     out.write(f"  {'machine':24s} {report['machine']}\n")
+    if "manual" in report:
+        m = report["manual"]
+        out.write(f"  {'manual':24s} {m['input']}: {m['state']}, dead-man trips {m['deadman_trips']}\n")
     if report.get("verdict"):
         if report.get("end_reason") == "interrupted":
             out.write("interrupted: the figures cover the part that ran\n")

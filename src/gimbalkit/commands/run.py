@@ -39,6 +39,13 @@ def register(sub) -> None:
         help="run the loop thread at SCHED_FIFO priority (needs privileges)",
     )
     p.add_argument("--cpu", type=int, default=None, metavar="N", help="pin the loop thread to CPU N")
+    p.add_argument(
+        "--manual",
+        metavar="INPUT",
+        default=None,
+        help="manual input: keyboard (this terminal) or gamepad[:/dev/input/eventN] "
+        "(evdev; pip install 'gimbalkit[gamepad]'); overrides [manual] input",
+    )
     p.set_defaults(func=run)
 
 
@@ -47,8 +54,9 @@ def run(args) -> int:
     from gimbalkit.commands.config_cmd import offline_problems
     from gimbalkit.commands.failure import UsageError
     from gimbalkit.commands.record import check_output
-    from gimbalkit.config import ConfigError, ConfigProblems, load_config
+    from gimbalkit.config import ConfigError, ConfigProblems, load_config, manual_input
     from gimbalkit.control.loop import LoopSettings
+    from gimbalkit.control.manual_input.session import open_manual_input
     from gimbalkit.control.rig import Rig
     from gimbalkit.control.status import StatusPrinter
     from gimbalkit.ros2.rig import rig_on_graph
@@ -67,10 +75,17 @@ def run(args) -> int:
         check_output(cfg.log_path, args.force, f"{args.config}: log.path")
     if args.report:
         check_output(args.report, True, "--report")
+    manual, manual_where = (args.manual, "--manual") if args.manual else (cfg.manual.input, "manual.input")
+    if manual is not None:
+        manual_input(manual, manual_where)  # named before any hardware is touched
     printer = StatusPrinter(live=not args.no_live)
     rig = Rig.from_config(cfg, log_path=args.log, metadata={"config": args.config})
     try:
-        with rig, rig_on_graph(rig) as ros2_observers:  # [ros2] in rig.toml; none when off
+        with (
+            rig,
+            rig_on_graph(rig) as ros2_observers,  # [ros2] in rig.toml; none when off
+            open_manual_input(manual, cfg.manual, manual_where) as pilot,  # --manual; None when off
+        ):
             settings = LoopSettings(
                 rate_hz=cfg.rate_hz,
                 stale_timeout=cfg.stale_timeout,
@@ -78,10 +93,11 @@ def run(args) -> int:
                 realtime=args.realtime,
                 cpu=args.cpu,
             )
-            report = rig.run(
-                duration=args.duration, status=printer, settings=settings, observers=ros2_observers
-            )
+            observers = list(ros2_observers) + ([pilot] if pilot is not None else [])
+            report = rig.run(duration=args.duration, status=printer, settings=settings, observers=observers)
             printer.finish()
+            if pilot is not None:
+                report["manual"] = pilot.summary()
     except ConfigError as exc:
         raise ConfigError(f"{args.config}: {exc}") from None
     finally:
@@ -102,6 +118,9 @@ def run(args) -> int:
         "safe_state_ok",
     ):
         print(f"  {key:20s} {report[key]}")
+    if "manual" in report:
+        m = report["manual"]
+        print(f"  {'manual':20s} {m['input']}: {m['state']}, dead-man trips {m['deadman_trips']}")
     if args.report:
         with open(args.report, "w") as fh:
             json.dump(report, fh, indent=2)

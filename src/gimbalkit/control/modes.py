@@ -13,7 +13,9 @@ decomposes it into pan and tilt (:mod:`gimbalkit.control.kinematics`).
   pans of a handheld rig are followed and fast shakes are rejected.
 - :class:`LookAt` points at a fixed world direction, or at a world point from the rig's
   position.
-- :class:`Manual` integrates rate commands given in the camera or the world frame.
+- :class:`Manual` integrates rate commands given in the camera or the world frame (the
+  keyboard and gamepad of :mod:`gimbalkit.control.manual_input` drive it).
+- :class:`Park` points along the base's forward axis (the joints' zero), following the base.
 """
 
 from __future__ import annotations
@@ -153,7 +155,10 @@ class Manual(Mode):
     Parameters
     ----------
     frame : {"camera", "world"}
-        Frame in which :meth:`set_rate` rates are given.
+        Frame in which :meth:`set_rate` rates are given. The camera frame is the level
+        pointing frame (x forward, y left and horizontal, z up as far as the pointing
+        allows): a pan-tilt cannot roll, so the roll that composed yaw and pitch rates
+        would build up is dropped every step, and "right" stays right in the picture.
     """
 
     name = "manual"
@@ -166,8 +171,15 @@ class Manual(Mode):
         self.reset()
 
     def reset(self) -> None:
-        self._q = None
-        self._t = None
+        self._q: tuple | None = None
+        self._t: float | None = None
+
+    def start_at(self, direction) -> None:
+        """Continue from the world ``direction`` (ENU, any non-zero length), levelled.
+
+        A mode switch into manual starts from where the camera is commanded to point,
+        not from the base's forward axis (which is where :meth:`reset` starts)."""
+        self._q = level_orientation(direction, self._q)
 
     def set_rate(self, rate) -> None:
         """Angular rate command, rad/s, shape (3,), in :attr:`frame`."""
@@ -182,14 +194,35 @@ class Manual(Mode):
             self._q = level_orientation(rotate_s(tuple(q_world_base), (1.0, 0.0, 0.0)))
             self._t = t
             return forward_of(self._q)
-        dt = max(0.0, t - self._t)
+        dt = 0.0 if self._t is None else max(0.0, t - self._t)
         self._t = t
         wx, wy, wz = self.rate
         if dt > 0.0 and (wx != 0.0 or wy != 0.0 or wz != 0.0):
             dq = from_rotvec_s((wx * dt, wy * dt, wz * dt))
             # Body-frame rates compose on the right, world-frame rates on the left.
-            self._q = normalize_s(mul_s(self._q, dq) if self.frame == "camera" else mul_s(dq, self._q))
+            if self.frame == "camera":
+                q = normalize_s(mul_s(self._q, dq))
+                self._q = level_orientation(forward_of(q), q)
+            else:
+                self._q = normalize_s(mul_s(dq, self._q))
         return forward_of(self._q)
+
+
+class Park(Mode):
+    """Point along the base's forward axis (the joints' zero), following the base.
+
+    Parameters
+    ----------
+    rig : RigModel
+    """
+
+    name = "park"
+
+    def __init__(self, rig: RigModel):
+        self.rig = rig
+
+    def target(self, t, q_world_base):
+        return self.rig.forward_in_world(q_world_base, 0.0, 0.0)
 
 
 @dataclass
@@ -278,6 +311,7 @@ __all__ = [
     "MANUAL_FRAMES",
     "Manual",
     "Mode",
+    "Park",
     "PointingController",
     "Stabilise",
 ]

@@ -24,7 +24,11 @@ status line fields:
   servo_err=N  servo commands that failed
   imu_drop=N   IMU samples known lost (sequence gaps)
   crc=N        IMU frames rejected by their checksum
-  HOLD(stale imu)  no IMU sample within the stale timeout: motion stopped, servos held"""
+  HOLD(stale imu)  no IMU sample within the stale timeout: motion stopped, servos held
+  manual=STATE (--manual) the manual input's state: manual (moving at a rate), hold
+               (still, the world pointing held; hold(dead-man) after no input for the
+               dead-man timeout), stabilise (the rig's own mode), park, lost (device gone)
+  man_rate=R/U°/s  (--manual, while moving) rate to the right / nose up"""
 # --8<-- [end:legend]
 
 

@@ -27,8 +27,8 @@ import threading
 import time
 from typing import Any
 
-from gimbalkit.control.kinematics import RigModel, unit_vector
-from gimbalkit.control.modes import Manual, Mode, Stabilise
+from gimbalkit.control.kinematics import unit_vector
+from gimbalkit.control.modes import Manual, Mode, Park, Stabilise
 from gimbalkit.control.targets import forward_of
 from gimbalkit.quat import rotate_s
 from gimbalkit.ros2 import cdr
@@ -39,18 +39,6 @@ log = logging.getLogger(__name__)
 
 #: Mode names accepted on the ``mode`` topic (ROS spelling; "stabilize" is gimbalkit's stabilise).
 MODE_NAMES = ("stabilize", "look-at", "manual", "park")
-
-
-class Park(Mode):
-    """Point along the base's forward axis (the joints' zero), following the base."""
-
-    name = "park"
-
-    def __init__(self, rig: RigModel):
-        self.rig = rig
-
-    def target(self, t, q_world_base):
-        return self.rig.forward_in_world(q_world_base, 0.0, 0.0)
 
 
 class GraphTarget(Mode):
