@@ -164,18 +164,30 @@ def _start_imu(args, scen):
 def run_demo(args) -> dict:
     """Run the demo with parsed arguments; returns the report dict."""
     from gimbalkit.commands.failure import UsageError
-    from gimbalkit.config import AxisConfig, RigConfig, SinkSpec, SourceSpec, manual_input
+    from gimbalkit.config import ManualSpec, manual_input
+    from gimbalkit.control.manual_input.session import open_manual_input
+
+    if not (args.duration > 0):
+        raise UsageError(f"--duration {args.duration:g}: must be > 0 s")
+    choice = getattr(args, "manual", None)
+    if choice is not None:
+        manual_input(choice)
+        if args.baseline:
+            raise UsageError("--manual drives the quaternion controller; leave out --baseline")
+    # --manual: opened first, so a missing gamepad is named before the twins start; closed
+    # (the terminal restored) last.
+    with open_manual_input(choice, ManualSpec()) as pilot:
+        return _run_rig(args, pilot)
+
+
+def _run_rig(args, pilot) -> dict:
+    """The demo's twins and rig around the loop; returns the report."""
+    from gimbalkit.config import AxisConfig, RigConfig, SinkSpec, SourceSpec
     from gimbalkit.control.rig import Rig
     from gimbalkit.control.status import StatusPrinter
     from gimbalkit.devices import SafeState
     from gimbalsim.rig import DynamixelSimProcess, RigTruth, build_scenario
 
-    if not (args.duration > 0):
-        raise UsageError(f"--duration {args.duration:g}: must be > 0 s")
-    if getattr(args, "manual", None) is not None:
-        manual_input(args.manual)
-        if args.baseline:
-            raise UsageError("--manual drives the quaternion controller; leave out --baseline")
     scen = build_scenario(args.scenario, seed=args.seed)
     rig = scen.rig
     # Shorter switch interval: the servo writer and log threads share the interpreter with
@@ -224,7 +236,7 @@ def run_demo(args) -> dict:
             },
         )
         with rig_devices:
-            return _run_loop(args, scen, cfg, rig_devices, imu_sim, truth, printer)
+            return _run_loop(args, scen, cfg, rig_devices, imu_sim, truth, printer, pilot)
     finally:
         printer.finish()
         for problem in rig_devices.close_errors if rig_devices is not None else ():
@@ -244,10 +256,9 @@ def _ros2_on(args, rig_devices, meter):
     return rig_on_graph(rig_devices, settings, pointing_error=lambda: math.radians(meter.last))
 
 
-def _run_loop(args, scen, cfg, rig_devices, imu_sim, truth, printer) -> dict:
+def _run_loop(args, scen, cfg, rig_devices, imu_sim, truth, printer, pilot=None) -> dict:
     """The demo's loop over the opened rig; returns the report."""
     from gimbalkit.control.loop import LoopSettings, MonotonicClock
-    from gimbalkit.control.manual_input.session import open_manual_input
     from gimbalkit.control.modes import PointingController
     from gimbalsim.rig import EulerBaselineController, PointingErrorMeter
 
@@ -276,9 +287,7 @@ def _run_loop(args, scen, cfg, rig_devices, imu_sim, truth, printer) -> dict:
     )
     ros2 = contextlib.ExitStack()  # --ros2: the rig on the graph, with the true pointing error
     observers = [meter] + (ros2.enter_context(_ros2_on(args, rig_devices, meter)) if args.ros2 else [])
-    # --manual: the keyboard or gamepad steers the camera (closed, the terminal restored, with ros2)
-    pilot = ros2.enter_context(open_manual_input(getattr(args, "manual", None), cfg.manual))
-    if pilot is not None:
+    if pilot is not None:  # --manual: the keyboard or gamepad steers the camera
         observers.append(pilot)
     loop = rig_devices.loop(
         clock=clock, status=printer, observers=observers, controller=controller, settings=settings

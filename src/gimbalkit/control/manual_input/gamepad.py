@@ -272,14 +272,22 @@ class GamepadReader:
         """Open the device (unless given), build the mapper, start reading; returns ``self``."""
         if self.device is None:
             self.device = open_gamepad(self.path, self.spec)
-        caps = self.device.capabilities(absinfo=True)
-        evdev = _evdev()
-        absinfo = dict(caps.get(evdev.ecodes.EV_ABS, []))
-        self.mapper = GamepadMapper(self.spec, absinfo)
+        try:
+            caps = self.device.capabilities(absinfo=True)
+            self.attach(dict(caps.get(_evdev().ecodes.EV_ABS, [])))
+        except BaseException:
+            self.close()
+            raise
         self._stop.clear()
         self._thread = threading.Thread(target=self._run, name="manual-gamepad", daemon=True)
         self._thread.start()
         return self
+
+    def attach(self, absinfo: dict) -> GamepadMapper:
+        """Build the event path for axes with these evdev ``AbsInfo`` values (per code);
+        :meth:`open` does it from the device's capabilities."""
+        self.mapper = GamepadMapper(self.spec, absinfo)
+        return self.mapper
 
     def feed(self, event) -> None:
         """One evdev ``InputEvent`` through the mapper; its commands posted (the read path)."""
