@@ -15,6 +15,7 @@ import fcntl
 import json
 import os
 import re
+import signal
 import subprocess
 import sys
 import termios
@@ -232,6 +233,20 @@ def test_demo_keyboard_modes_and_ctrl_c_leave_the_terminal_as_it_was(tmp_path):
     assert rep["end_reason"] == "interrupted" and rep["safe_state_ok"]
     states = [c["state"] for c in rep["manual"]["changes"]]
     assert states[:4] == ["park", "manual", "hold", "stabilise"]
+
+
+@pytest.mark.slow
+def test_sigterm_still_restores_the_terminal(tmp_path):
+    term, _ = _demo(tmp_path)
+    try:
+        term.wait_for(r"manual=stabilise")
+        mode = termios.tcgetattr(term.slave)
+        assert not mode[3] & termios.ICANON  # cbreak while it runs
+        term.proc.terminate()
+        assert term.proc.wait(timeout=DEADLINE) == -signal.SIGTERM  # ended as SIGTERM ends it
+        assert termios.tcgetattr(term.slave) == term.settings_before
+    finally:
+        term.close()
 
 
 def _twin(*argv):

@@ -3,8 +3,9 @@
 :class:`KeyboardReader` puts the terminal in cbreak mode (no line buffering, no echo;
 signals stay on, so Ctrl-C still interrupts the run), reads keys in its own thread and
 posts their commands to a :class:`~gimbalkit.control.manual_input.pilot.ManualPilot`.
-Closing it (also at interpreter exit, and after Ctrl-C) puts the terminal's settings back
-as they were. The decoding and the bindings are in :mod:`~gimbalkit.control.manual_input.keys`.
+Closing it (also at interpreter exit, after Ctrl-C, and on SIGTERM, which then goes on to
+end the process as it would have) puts the terminal's settings back as they were. The
+decoding and the bindings are in :mod:`~gimbalkit.control.manual_input.keys`.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from __future__ import annotations
 import atexit
 import os
 import select
+import signal
 import sys
 import termios
 import threading
@@ -59,6 +61,7 @@ class KeyboardReader:
         self._saved: list | None = None
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
+        self._old_sigterm = None
 
     def open(self) -> KeyboardReader:
         """Put the terminal in cbreak mode and start reading; returns ``self``."""
@@ -76,6 +79,11 @@ class KeyboardReader:
         mode[6][termios.VTIME] = 0
         termios.tcsetattr(self.fd, termios.TCSANOW, mode)
         atexit.register(self.restore)
+        if threading.current_thread() is threading.main_thread() and (
+            signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+        ):
+            # SIGTERM would end the process without atexit: restore the terminal first.
+            self._old_sigterm = signal.signal(signal.SIGTERM, self._on_sigterm)
         if self.help_stream is not None:
             self.help_stream.write(KEY_HELP + "\n")
             self.help_stream.flush()
@@ -108,6 +116,11 @@ class KeyboardReader:
                 return
             self.feed(data)
 
+    def _on_sigterm(self, signum, frame) -> None:
+        self.restore()
+        signal.signal(signum, signal.SIG_DFL)
+        os.kill(os.getpid(), signum)  # and end as SIGTERM ends a process
+
     def restore(self) -> None:
         """Put the terminal's settings back as :meth:`open` found them (idempotent)."""
         saved, self._saved = self._saved, None
@@ -125,6 +138,9 @@ class KeyboardReader:
             self._thread.join(timeout=1.0)
             self._thread = None
         self.restore()
+        old, self._old_sigterm = self._old_sigterm, None
+        if old is not None and threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGTERM, old)
 
     def __enter__(self) -> KeyboardReader:
         return self.open()
