@@ -232,3 +232,26 @@ def test_open_errors_name_the_path_and_the_fix(tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "evdev", None)  # as if the extra were not installed
     with pytest.raises(DeviceError, match=r"pip install 'gimbalkit\[gamepad\]'"):
         open_gamepad(None, spec)
+
+
+def test_a_rig_in_manual_mode_is_driven_from_the_first_cycle_and_ros2_may_take_over(sim_rig):
+    from gimbalkit.control.modes import LookAt, Manual
+
+    sim = sim_rig(mode=Manual())
+    pilot = ManualPilot(ManualSpec(), "keyboard")
+    other = LookAt(direction=(0.0, 1.0, 0.0))
+
+    def script(lp, t, out):
+        if abs(t - 3.0) < 1e-9:
+            lp.controller.mode = other  # as the ROS 2 mode topic switches it
+        if abs(t - 3.5) < 1e-9:
+            pilot.post(Command("rate", right=D(10), detail="right"))
+
+    sim.loop.observers[:0] = [pilot, script]
+    states = []
+    sim.loop.observers.append(lambda lp, t, out: states.append((round(t, 3), pilot.state)))
+    sim.loop.run(duration=4.0)
+    assert dict(states)[2.0] == "hold"  # the rig's manual mode, through the pilot, still
+    assert dict(states)[3.2] == "look-at"  # switched by someone else: the pilot says so
+    assert dict(states)[3.8] == "manual"  # and the next rate takes the controller back
+    assert sim.loop.controller.mode is pilot.manual

@@ -82,9 +82,11 @@ def run(args) -> int:
     rig = Rig.from_config(cfg, log_path=args.log, metadata={"config": args.config})
     try:
         with (
+            # --manual (None when off): opened first, so a missing gamepad is named before
+            # the hardware is touched; closed (the terminal restored) after the servos are safe.
+            open_manual_input(manual, cfg.manual, manual_where) as pilot,
             rig,
             rig_on_graph(rig) as ros2_observers,  # [ros2] in rig.toml; none when off
-            open_manual_input(manual, cfg.manual, manual_where) as pilot,  # --manual; None when off
         ):
             settings = LoopSettings(
                 rate_hz=cfg.rate_hz,

@@ -17,6 +17,7 @@ import signal
 import sys
 import termios
 import threading
+from typing import Any
 
 from gimbalkit.config import ManualSpec
 from gimbalkit.control.manual_input.actions import Command
@@ -61,7 +62,7 @@ class KeyboardReader:
         self._saved: list | None = None
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
-        self._old_sigterm = None
+        self._old_sigterm: Any = None
 
     def open(self) -> KeyboardReader:
         """Put the terminal in cbreak mode and start reading; returns ``self``."""

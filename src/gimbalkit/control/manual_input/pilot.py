@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import collections
 import math
-import threading
 from typing import Any
 
 from gimbalkit.config import ManualSpec
@@ -63,7 +62,7 @@ class ManualPilot:
         self.deadman = DeadMan(self.spec.deadman)
         self.manual = Manual(frame="camera")
         self._queue: collections.deque[Command] = collections.deque()
-        self._wake = threading.Event()
+        self._active: Mode | None = None  # the mode the pilot last gave the controller
         self.controller: Any = None
         self.rig_mode: Mode | None = None
         self.park: Park | None = None
@@ -80,8 +79,7 @@ class ManualPilot:
     # -- from the readers' threads ------------------------------------------------------
     def post(self, command: Command) -> None:
         """Queue one command (thread-safe; applied at the loop's next cycle)."""
-        self._queue.append(command)
-        self._wake.set()
+        self._queue.append(command)  # deque.append is atomic: no lock needed
 
     # -- in the loop's thread -----------------------------------------------------------
     def bind(self, controller) -> None:
@@ -89,15 +87,25 @@ class ManualPilot:
         its present mode is the rig's own mode (``stabilise``)."""
         self.controller = controller
         base = controller.mode
-        self.rig_mode = Stabilise() if isinstance(base, Manual) else base
-        if base is not self.rig_mode:
-            controller.mode = self.rig_mode
         self.park = Park(controller.rig)
+        if isinstance(base, Manual):
+            # The rig runs manual already ([mode] name = "manual"): the input drives it,
+            # holding until the first rate; "stabilise" is then a plain Stabilise.
+            self.rig_mode = Stabilise()
+            self._switch(self.manual, "manual")
+        else:
+            self.rig_mode = base
+            self._active = base
 
     @property
     def moving(self) -> bool:
         """Whether a non-zero rate is in force (in manual mode)."""
-        return self.mode_name == "manual" and (self.right != 0.0 or self.up != 0.0)
+        return self.mode_name == "manual" and not self._displaced and (self.right != 0.0 or self.up != 0.0)
+
+    @property
+    def _displaced(self) -> bool:
+        """Whether something else (the ROS 2 mode topic) switched the controller's mode."""
+        return self.controller is not None and self.controller.mode is not self._active
 
     def __call__(self, loop, t: float, out) -> None:
         """Loop observer: apply the queued commands and the dead-man rule at cycle time ``t``."""
@@ -142,7 +150,7 @@ class ManualPilot:
             right = self.right if cmd.right is None else float(cmd.right)
             up = self.up if cmd.up is None else float(cmd.up)
             was = self.state
-            if self.mode_name != "manual" and (right != 0.0 or up != 0.0):
+            if (self.mode_name != "manual" or self._displaced) and (right != 0.0 or up != 0.0):
                 self._to_manual()
             if self.mode_name == "manual":
                 self._set_rate(right, up)
@@ -182,6 +190,7 @@ class ManualPilot:
 
     def _switch(self, mode: Mode, name: str) -> None:
         self.controller.mode = mode
+        self._active = mode
         self.mode_name = name
 
     def _set_rate(self, right: float, up: float) -> None:
@@ -191,9 +200,12 @@ class ManualPilot:
     @property
     def state(self) -> str:
         """The pilot's state word: ``manual`` (moving), ``hold`` (manual, still), ``stabilise``,
-        ``park``, or ``lost`` (the device is gone: holding)."""
+        ``park``, ``lost`` (the device is gone: holding), or the name of a mode something
+        else switched to (the ROS 2 ``mode`` topic)."""
         if self.lost:
             return "lost"
+        if self._displaced:
+            return str(getattr(self.controller.mode, "name", "") or "other")
         if self.mode_name == "manual":
             return "manual" if self.moving else "hold"
         return self.mode_name
