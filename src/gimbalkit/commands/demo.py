@@ -106,6 +106,13 @@ def register(sub) -> None:
         help="pin the loop thread to CPU N (default: the last CPU when running real-time; -1: do not pin)",
     )
     p.add_argument("--seed", type=int, default=1, help="motion and noise seed (default 1)")
+    p.add_argument(
+        "--manual",
+        metavar="INPUT",
+        default=None,
+        help="steer the camera: keyboard (this terminal) or gamepad[:/dev/input/eventN] "
+        "(evdev; pip install 'gimbalkit[gamepad]'); the report gets a 'manual' section",
+    )
     p.set_defaults(func=run)
 
 
@@ -158,16 +165,31 @@ def _start_imu(args, scen):
 
 def run_demo(args) -> dict:
     """Run the demo with parsed arguments; returns the report dict."""
+    from gimbalkit.commands.failure import UsageError
+    from gimbalkit.config import ManualSpec, manual_input
+    from gimbalkit.control.manual_input.session import open_manual_input
+
+    if not (args.duration > 0):
+        raise UsageError(f"--duration {args.duration:g}: must be > 0 s")
+    choice = getattr(args, "manual", None)
+    if choice is not None:
+        manual_input(choice)
+        if args.baseline:
+            raise UsageError("--manual drives the quaternion controller; leave out --baseline")
+    # --manual: opened first, so a missing gamepad is named before the twins start; closed
+    # (the terminal restored) last.
+    with open_manual_input(choice, ManualSpec()) as pilot:
+        return _run_rig(args, pilot)
+
+
+def _run_rig(args, pilot) -> dict:
+    """The demo's twins and rig around the loop; returns the report."""
     from gimbalkit.config import AxisConfig, RigConfig, SinkSpec, SourceSpec
     from gimbalkit.control.rig import Rig
     from gimbalkit.control.status import StatusPrinter
     from gimbalkit.devices import SafeState
     from gimbalsim.rig import DynamixelSimProcess, RigTruth, build_scenario
 
-    if not (args.duration > 0):
-        from gimbalkit.commands.failure import UsageError
-
-        raise UsageError(f"--duration {args.duration:g}: must be > 0 s")
     scen = build_scenario(args.scenario, seed=args.seed)
     rig = scen.rig
     # Shorter switch interval: the servo writer and log threads share the interpreter with
@@ -216,7 +238,7 @@ def run_demo(args) -> dict:
             },
         )
         with rig_devices:
-            return _run_loop(args, scen, cfg, rig_devices, imu_sim, truth, printer)
+            return _run_loop(args, scen, cfg, rig_devices, imu_sim, truth, printer, pilot)
     finally:
         printer.finish()
         for problem in rig_devices.close_errors if rig_devices is not None else ():
@@ -236,7 +258,7 @@ def _ros2_on(args, rig_devices, meter):
     return rig_on_graph(rig_devices, settings, pointing_error=lambda: math.radians(meter.last))
 
 
-def _run_loop(args, scen, cfg, rig_devices, imu_sim, truth, printer) -> dict:
+def _run_loop(args, scen, cfg, rig_devices, imu_sim, truth, printer, pilot=None) -> dict:
     """The demo's loop over the opened rig; returns the report."""
     from gimbalkit.commands.view_cmd import attach_view, open_view
     from gimbalkit.control.loop import LoopSettings, MonotonicClock
@@ -273,6 +295,8 @@ def _run_loop(args, scen, cfg, rig_devices, imu_sim, truth, printer) -> dict:
     observers += ros2.enter_context(
         attach_view(view, rig_devices, truth=truth, pointing_error=lambda: meter.last)
     )
+    if pilot is not None:  # --manual: the keyboard or gamepad steers the camera
+        observers.append(pilot)
     loop = rig_devices.loop(
         clock=clock, status=printer, observers=observers, controller=controller, settings=settings
     )
@@ -304,6 +328,8 @@ def _run_loop(args, scen, cfg, rig_devices, imu_sim, truth, printer) -> dict:
     if args.imu == "bridge-sim":
         # Simulated time behind wall time skews the truth's time line by that much.
         report["bridge_sim_lag_s"] = round(float(imu_sim.lag), 4)
+    if pilot is not None:
+        report["manual"] = pilot.summary()
     report["machine"] = _machine_load()
     report["verdict"] = verdict(report, args.rate)
     if args.plot:
@@ -440,6 +466,9 @@ def print_report(report: dict, out=sys.stdout) -> None:
                 v = f"{v:.3f}"
             out.write(f"  {key:24s} {v}\n")
     out.write(f"  {'machine':24s} {report['machine']}\n")
+    if "manual" in report:
+        m = report["manual"]
+        out.write(f"  {'manual':24s} {m['input']}: {m['state']}, dead-man trips {m['deadman_trips']}\n")
     if report.get("verdict"):
         if report.get("end_reason") == "interrupted":
             out.write("interrupted: the figures cover the part that ran\n")
