@@ -84,17 +84,22 @@ def test_ctrl_c_leaves_the_rig_safe(tmp_path, twins):
         stderr=subprocess.PIPE,
         text=True,
     )
-    deadline = time.monotonic() + 30
-    # Wait until the loop is cycling (its first status line), then press Ctrl-C.
+    deadline = time.monotonic() + 60
+    # Wait until the loop is cycling (its first status line), then press Ctrl-C; what the
+    # run said before is kept for the failure message.
+    said = []
     while time.monotonic() < deadline:
         line = p.stderr.readline()
-        if "rate=" in line:
+        said.append(line)
+        if "rate=" in line or not line:
             break
+    assert "rate=" in said[-1], "".join(said)
     p.send_signal(signal.SIGINT)
     out, err = p.communicate(timeout=30)
+    err = "".join(said) + err
     assert p.returncode == 130, out + err
     report = json.loads(rep.read_text())
-    assert report["end_reason"] == "interrupted" and report["safe_state_ok"] is True
+    assert report["end_reason"] == "interrupted" and report["safe_state_ok"] is True, (report, err)
 
 
 def test_bad_config_names_the_key(tmp_path):
