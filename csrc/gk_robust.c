@@ -239,6 +239,8 @@ void gk_robust_reset(GkRobust *f)
     f->q6 = GK_QUAT_IDENTITY;
     f->q9 = GK_QUAT_IDENTITY;
     f->has_mag = false;
+    f->mag_k = 0.0;
+    f->mag_k_disturbed = false;
     const GkGain none = {-1.0, 0.0}; /* dt is never negative: forces the first computation */
     f->k_mag_ref = f->k_tau_mag = f->k_hard_iron = f->k_hard_iron_spread = f->k_lead = none;
     f->q9_delta = 0.0, f->q9_cos = 1.0, f->q9_sin = 0.0; /* cos, sin of 0 */
@@ -488,10 +490,12 @@ static void mag_step(GkRobust *f, GkQuaternion q6, double mx, double my, double 
     if (f->mag_n == 0) {
         f->delta = gk_atan2(e.x, e.y);
         f->mag_n = 1;
+        f->mag_k = 1.0, f->mag_k_disturbed = false; /* covariance hooks */
         return;
     }
     double k;
-    if (undisturbed || compensated || !f->mag_ref_valid)
+    const bool trusted = undisturbed || compensated || !f->mag_ref_valid;
+    if (trusted)
         k = gain(&f->k_tau_mag, dt, p->tau_mag);
     else if (f->mag_reject_time > p->mag_max_rejection_time)
         k = gain(&f->k_tau_mag, dt, p->tau_mag) / p->mag_rejection_factor;
@@ -501,6 +505,7 @@ static void mag_step(GkRobust *f, GkQuaternion q6, double mx, double my, double 
     f->mag_n += 1;
     k = py_max(k, 1.0 / (double)f->mag_n);
     f->delta = wrap(f->delta + k * heading_error(f, e.x, e.y));
+    f->mag_k = k, f->mag_k_disturbed = !trusted; /* covariance hooks */
 }
 
 /* ---------------------------------------------------------------- the filter */
@@ -545,6 +550,7 @@ static void initialise(GkRobust *f, double ax, double ay, double az, const doubl
                          0.0,                             0.0};
     lowpass_step(&f->rb_lp, r, 8);
     f->initialised = true;
+    f->mag_k = 0.0;
     if (mag)
         mag_step(f, f->q6, mag[0], mag[1], mag[2], 0.0, 0.0, 0.0, f->dt_c, adv);
     set_q9(f, f->q6);
@@ -738,6 +744,7 @@ static GK_ALWAYS_INLINE bool update6(GkRobust *f, const double gyr[3], const dou
 static GK_ALWAYS_INLINE void finish(GkRobust *f, GkQuaternion q6, const double *mag, const double gyr[3],
                                     double dt, double adv)
 {
+    f->mag_k = 0.0;
     if (mag)
         mag_step(f, q6, mag[0], mag[1], mag[2], gyr[0], gyr[1], gyr[2], dt, adv);
     set_q9(f, q6);

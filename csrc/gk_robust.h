@@ -108,6 +108,10 @@ typedef struct {
     double hi_var;    /* mean square spread of its measurements, uT^2 */
     double hi_time;   /* time tracked, s */
     bool has_mag;
+    /* covariance hooks (gk_covariance.c reads them): the heading gain of the last
+     * sample, 0 when none, and whether its field was still disturbed */
+    double mag_k;
+    bool mag_k_disturbed;
     /* caches of values that change rarely (same values as computing them anew) */
     GkGain k_mag_ref, k_tau_mag, k_hard_iron, k_hard_iron_spread, k_lead;
     double q9_delta, q9_cos, q9_sin; /* cos, sin of delta / 2 for that delta */

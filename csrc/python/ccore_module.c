@@ -21,6 +21,7 @@
 
 #include "gk_classic.h"
 #include "gk_complementary.h"
+#include "gk_covariance.h"
 #include "gk_madgwick.h"
 #include "gk_mahony.h"
 #include "gk_quat_array.h"
@@ -334,6 +335,8 @@ typedef struct {
         GkComplementary complementary;
         GkRobust robust;
     } u;
+    GkCovariance cov; /* the flagship's error covariance (gk_covariance.h) */
+    bool has_cov;     /* cov is configured (_configure_covariance) */
 } FilterObject;
 
 static PyObject *filter_new(PyTypeObject *type, PyObject *args, PyObject *kwds)
@@ -348,7 +351,8 @@ static PyObject *filter_new(PyTypeObject *type, PyObject *args, PyObject *kwds)
 
 /* One sample at step dt >= 0 (validated by the caller); the classics get the timing
  * rules applied here (gk_classic_timing), the flagship applies them itself. */
-static void filter_step(FilterObject *f, const double g[3], const double a[3], const double *m, double dt)
+static void filter_step(FilterObject *f, const double g[3], const double a[3], const double *m, double dt,
+                        bool track)
 {
     bool predict = true;
     if (f->kind != KIND_ROBUST)
@@ -363,9 +367,13 @@ static void filter_step(FilterObject *f, const double g[3], const double a[3], c
     case KIND_COMPLEMENTARY:
         gk_complementary_update(&f->u.complementary, g, a, m, dt, predict);
         break;
-    case KIND_ROBUST:
+    case KIND_ROBUST: {
+        const bool started = f->u.robust.initialised;
         gk_robust_update(&f->u.robust, g, a, m, dt);
+        if (track && f->has_cov)
+            gk_covariance_track(&f->cov, &f->u.robust, g, a, dt, started);
         break;
+    }
     default:
         break;
     }
@@ -526,7 +534,7 @@ static PyObject *filter_update(FilterObject *f, PyObject *const *args, Py_ssize_
             return NULL;
         }
     }
-    filter_step(f, g, a, mp, dt);
+    filter_step(f, g, a, mp, dt, true);
     return new_quaternion(filter_quaternion(f));
 }
 
@@ -598,14 +606,17 @@ static void robust_run_deferred(GkRobust *r, const Rows3 *g, const Rows3 *a, con
     }
 }
 
-/* _run(gyr, acc, mag_or_None, out[, out6[, dt]]): the update loop over (N, 3) float64
- * arrays (any strides), writing C-contiguous (N, 4) orientations (and, for the
+/* _run(gyr, acc, mag_or_None, out[, out6[, dt[, cov]]]): the update loop over (N, 3)
+ * float64 arrays (any strides), writing C-contiguous (N, 4) orientations (and, for the
  * flagship, the 6D estimate of the same run into out6). dt: None for the default step,
- * or the (N,) C-contiguous float64 steps of each row (base.step_times), >= 0 and finite. */
+ * or the (N,) C-contiguous float64 steps of each row (base.step_times), >= 0 and finite.
+ * cov: None, or for the flagship a C-contiguous (N, 3, 3) output of the error covariance
+ * after each row (tracked sample by sample, without the deferred magnetometer step);
+ * without it the covariance is not tracked and is left at its prior. */
 static PyObject *filter_run(FilterObject *f, PyObject *const *args, Py_ssize_t nargs)
 {
-    if (nargs < 4 || nargs > 6) {
-        PyErr_SetString(PyExc_TypeError, "_run(gyr, acc, mag, out[, out6[, dt]]) takes 4 to 6 arguments");
+    if (nargs < 4 || nargs > 7) {
+        PyErr_SetString(PyExc_TypeError, "_run(gyr, acc, mag, out[, out6[, dt[, cov]]]) takes 4 to 7 arguments");
         return NULL;
     }
     if (check_configured(f))
@@ -625,8 +636,17 @@ static PyObject *filter_run(FilterObject *f, PyObject *const *args, Py_ssize_t n
     if (nargs >= 5 && args[4] != Py_None && array_rows(args[4], 4, &out6, "out6", 1) != n)
         goto shape;
     double *dts = NULL;
-    if (nargs == 6 && args[5] != Py_None && array_rows(args[5], 1, &dts, "dt", 0) != n)
+    if (nargs >= 6 && args[5] != Py_None && array_rows(args[5], 1, &dts, "dt", 0) != n)
         goto shape;
+    double *cov = NULL;
+    if (nargs == 7 && args[6] != Py_None) {
+        if (array_rows(args[6], 9, &cov, "cov", 1) != n)
+            goto shape;
+        if (f->kind != KIND_ROBUST || !f->has_cov) {
+            PyErr_SetString(PyExc_TypeError, "cov is only for the flagship filter with _configure_covariance");
+            return NULL;
+        }
+    }
     if (out6 && f->kind != KIND_ROBUST) {
         PyErr_SetString(PyExc_TypeError, "out6 is only for the flagship filter");
         return NULL;
@@ -639,7 +659,7 @@ static PyObject *filter_run(FilterObject *f, PyObject *const *args, Py_ssize_t n
             }
     const double dt = f->dt;
     Py_BEGIN_ALLOW_THREADS
-    if (f->kind == KIND_ROBUST && has_mag)
+    if (f->kind == KIND_ROBUST && has_mag && !cov)
         robust_run_deferred(&f->u.robust, &g, &a, &m, n, dt, dts, out, out6);
     else
         for (Py_ssize_t i = 0; i < n; i++) {
@@ -648,11 +668,15 @@ static PyObject *filter_run(FilterObject *f, PyObject *const *args, Py_ssize_t n
             row3(&a, i, av);
             if (has_mag)
                 row3(&m, i, mv);
-            filter_step(f, gv, av, has_mag ? mv : NULL, dts ? dts[i] : dt);
+            filter_step(f, gv, av, has_mag ? mv : NULL, dts ? dts[i] : dt, cov != NULL);
             /* A 6D run of the flagship reports its 6D estimate even after a 9D run. */
             const GkQuaternion q = (f->kind == KIND_ROBUST && !has_mag) ? f->u.robust.q6 : filter_quaternion(f);
             put_rows(out, out6, i, q, out6 ? f->u.robust.q6 : q); /* out6: the flagship only */
+            if (cov)
+                gk_covariance_output(&f->cov, cov + 9 * i);
         }
+    if (!cov && f->has_cov && n > 0)
+        gk_covariance_reset(&f->cov);
     Py_END_ALLOW_THREADS
     Py_RETURN_NONE;
 shape:
@@ -676,6 +700,8 @@ static PyObject *filter_reset(FilterObject *f, PyObject *unused)
         break;
     case KIND_ROBUST:
         gk_robust_reset(&f->u.robust);
+        if (f->has_cov)
+            gk_covariance_reset(&f->cov);
         break;
     default: /* not configured yet: the reference __init__ resets before _configure */
         break;
@@ -746,6 +772,48 @@ static PyObject *filter_configure(FilterObject *f, PyObject *const *args, Py_ssi
     f->dt = dt;
     f->max_dt = max_dt;
     Py_RETURN_NONE;
+}
+
+/* _configure_covariance(settings, tau_acc, tau_mag): the flagship's error model, reset. */
+static PyObject *filter_configure_covariance(FilterObject *f, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 3) {
+        PyErr_SetString(PyExc_TypeError, "_configure_covariance(settings, tau_acc, tau_mag) takes 3 arguments");
+        return NULL;
+    }
+    if (f->kind != KIND_ROBUST) {
+        PyErr_SetString(PyExc_TypeError, "_configure_covariance is only for the flagship filter");
+        return NULL;
+    }
+    double v[GK_COVARIANCE_SETTINGS_COUNT];
+    if (read_settings(args[0], v, GK_COVARIANCE_SETTINGS_COUNT))
+        return NULL;
+    const double tau_acc = PyFloat_AsDouble(args[1]);
+    if (tau_acc == -1.0 && PyErr_Occurred())
+        return NULL;
+    const double tau_mag = PyFloat_AsDouble(args[2]);
+    if (tau_mag == -1.0 && PyErr_Occurred())
+        return NULL;
+    GkCovarianceSettings s;
+    gk_covariance_settings_from_array(&s, v);
+    gk_covariance_init(&f->cov, &s, tau_acc, tau_mag);
+    f->has_cov = true;
+    Py_RETURN_NONE;
+}
+
+/* _covariance: the flagship's error covariance, (3, 3), rad^2. */
+static PyObject *filter_get_covariance(FilterObject *f, void *closure)
+{
+    (void)closure;
+    if (f->kind != KIND_ROBUST || !f->has_cov) {
+        PyErr_SetString(PyExc_AttributeError, "_covariance: only the flagship filter tracks a covariance");
+        return NULL;
+    }
+    npy_intp dims[2] = {3, 3};
+    PyObject *out = PyArray_SimpleNew(2, dims, NPY_DOUBLE);
+    if (out)
+        gk_covariance_output(&f->cov, (double *)PyArray_DATA((PyArrayObject *)out));
+    return out;
 }
 
 static PyObject *filter_get_quaternion(FilterObject *f, void *closure)
@@ -829,6 +897,8 @@ static PyMethodDef filter_methods[] = {
     {"_run", (PyCFunction)(void (*)(void))filter_run, METH_FASTCALL,
      "_run(gyr, acc, mag, out[, out6[, dt]]): the update loop over float64 arrays, at the "
      "default step or each row's own (dt, shape (N,))."},
+    {"_configure_covariance", (PyCFunction)(void (*)(void))filter_configure_covariance, METH_FASTCALL,
+     "_configure_covariance(settings, tau_acc, tau_mag): the flagship's error covariance model, reset."},
     {"_configure", (PyCFunction)(void (*)(void))filter_configure, METH_FASTCALL,
      "_configure(kind, settings, dt, max_dt): choose the algorithm and settings, and reset."},
     {NULL, NULL, 0, NULL},
@@ -839,6 +909,7 @@ static PyGetSetDef filter_getset[] = {
     {"quaternion_6d", (getter)filter_get_quaternion_6d, NULL, "Gyro + accelerometer estimate, (4,).", NULL},
     {"gyro_bias", (getter)filter_get_gyro_bias, NULL, "Gyro bias estimate, rad/s, (3,).", NULL},
     {"gyro_bias_sigma", (getter)filter_get_gyro_bias_sigma, NULL, "Bias standard deviation, rad/s, (3,).", NULL},
+    {"_covariance", (getter)filter_get_covariance, NULL, "Orientation error covariance, rad^2, (3, 3).", NULL},
     {"at_rest", (getter)filter_get_at_rest, NULL, "True while at rest.", NULL},
     {"mag_disturbed", (getter)filter_get_mag_disturbed, NULL, "True while the field is disturbed.", NULL},
     {"hard_iron", (getter)filter_get_hard_iron, NULL, "Sensor-fixed field offset being compensated, uT, (3,).", NULL},

@@ -214,7 +214,7 @@ class ScalarFilter(OrientationFilter):
         self._sample(gx, gy, gz, ax, ay, az, mx, my, mz, dt)
         return np.array(self._q)
 
-    def run(self, gyr, acc, mag=None, *, t=None, t_prev=None) -> np.ndarray:
+    def run(self, gyr, acc, mag=None, *, t=None, t_prev=None, with_covariance=False) -> np.ndarray:
         """Run over whole arrays (same result as an ``update`` loop, without numpy per sample).
 
         Parameters
@@ -230,6 +230,9 @@ class ScalarFilter(OrientationFilter):
         t_prev : float, optional
             Time of the sample before ``t[0]``, s, when this run continues an earlier
             one: the first step is then ``t[0] - t_prev`` instead of ``1/rate``.
+        with_covariance : bool
+            Refused: the classic filters have no error model
+            (:mod:`gimbalkit.filters.base`, Uncertainty).
 
         Returns
         -------
@@ -240,7 +243,11 @@ class ScalarFilter(OrientationFilter):
         ValueError
             For arrays of the wrong shape, and times that go backwards or are not finite
             (naming the index).
+        ConfigError
+            For ``with_covariance``.
         """
+        if with_covariance:
+            raise self._no_covariance()
         gyr, acc, mag = check_batch_inputs(gyr, acc, mag)
         n = gyr.shape[0]
         dts = itertools.repeat(self.dt, n) if t is None else step_times(t, n, self.dt, t_prev).tolist()

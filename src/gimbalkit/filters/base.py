@@ -24,6 +24,19 @@ and in every filter (reference and compiled twin alike):
 
 ``max_dt = max(GAP_TIME, GAP_PERIODS / rate)``: 0.25 s at rates of 40 Hz and more, ten
 nominal periods below.
+
+Uncertainty
+-----------
+A filter with :attr:`OrientationFilter.has_covariance` provides the covariance of its
+orientation error, the earth-frame rotation vector ``δθ`` with
+``q_true = exp(δθ/2) ⊗ q_est``: :attr:`~OrientationFilter.covariance` (3, 3) rad² after
+``update``, and ``run(..., with_covariance=True)`` returning ``(Q, P)``, ``P`` (N, 3, 3).
+The flagship has one (:mod:`gimbalkit.filters._covariance`). The classic filters do not:
+Madgwick's correction is a gradient step of fixed rate ``β`` whatever the error's size,
+so it has no gain per sample to propagate a variance through; Mahony's PI loop and the
+complementary filter do have first-order gains, but no noise model of their own has been
+identified and checked against data, and a covariance that is not checked is not an
+honest one. Asking them for it is a :class:`~gimbalkit.errors.ConfigError`.
 """
 
 from __future__ import annotations
@@ -32,6 +45,8 @@ import math
 from abc import ABC, abstractmethod
 
 import numpy as np
+
+from gimbalkit.errors import ConfigError
 
 #: Shortest step counted as a gap, s (unless ``GAP_PERIODS`` nominal periods are longer).
 GAP_TIME = 0.25
@@ -166,6 +181,8 @@ class OrientationFilter(ABC):
 
     #: Registry name, set by each subclass.
     name: str = ""
+    #: Whether the filter provides :attr:`covariance` and ``run(..., with_covariance=True)``.
+    has_covariance: bool = False
 
     def __init__(self, rate: float):
         rate = float(rate)
@@ -213,7 +230,26 @@ class OrientationFilter(ABC):
     def quaternion(self) -> np.ndarray:
         """Current sensor-to-ENU orientation, shape (4,), ``[w, x, y, z]``."""
 
-    def run(self, gyr, acc, mag=None, *, t=None, t_prev=None) -> np.ndarray:
+    @property
+    def covariance(self) -> np.ndarray:
+        """Covariance of the orientation error, rad², shape (3, 3) (module docstring:
+        Uncertainty).
+
+        Raises
+        ------
+        ConfigError
+            For a filter without an error model (``has_covariance`` false).
+        """
+        raise self._no_covariance()
+
+    def _no_covariance(self) -> ConfigError:
+        """The error for asking a filter without an error model for its covariance."""
+        return ConfigError(
+            f"the {self.name or type(self).__name__!r} filter provides no orientation covariance "
+            f"(gimbalkit.filters.base, Uncertainty); the 'robust' filter does"
+        )
+
+    def run(self, gyr, acc, mag=None, *, t=None, t_prev=None, with_covariance=False):
         """Run the filter over whole arrays, continuing from the current state.
 
         Parameters
@@ -226,18 +262,25 @@ class OrientationFilter(ABC):
             Sample times, s, non-decreasing: each step uses its own ``dt``, the first
             ``1/rate``; duplicates and gaps as in the module docstring (Time). Without
             it the samples are ``1/rate`` apart.
+        with_covariance : bool
+            Also return the error covariance after each sample (module docstring:
+            Uncertainty); only for a filter with ``has_covariance``.
 
         Returns
         -------
         numpy.ndarray, shape (N, 4)
-            The orientation after each sample.
+            The orientation after each sample; ``(Q, P)`` with ``with_covariance``.
 
         Raises
         ------
         ValueError
             For arrays of the wrong shape, and times that go backwards or are not finite
             (naming the index).
+        ConfigError
+            For ``with_covariance`` on a filter without an error model.
         """
+        if with_covariance:
+            raise self._no_covariance()
         gyr, acc, mag = check_batch_inputs(gyr, acc, mag)
         n = gyr.shape[0]
         dts = [self.dt] * n if t is None else step_times(t, n, self.dt, t_prev).tolist()

@@ -94,12 +94,23 @@ def compiled_class(cls: type[OrientationFilter]) -> type[OrientationFilter]:
                 f"the reference has {sorted(known)}"
             )
         self._configure(kind, tuple(float(getattr(self.params, n)) for n in names), self.dt, self.max_dt)
+        if cls.has_covariance:  # the flagship's error model (csrc/gk_covariance.c)
+            self._configure_covariance(
+                self.covariance_params.as_tuple(), self.params.tau_acc, self.params.tau_mag
+            )
 
-    def run(self, gyr, acc, mag=None, *, t=None, t_prev=None):
+    def run(self, gyr, acc, mag=None, *, t=None, t_prev=None, with_covariance=False):
+        if with_covariance and not cls.has_covariance:
+            raise self._no_covariance()
         gyr, acc, mag = _arrays(gyr, acc, mag)
-        out = np.empty((gyr.shape[0], 4))
-        self._run(gyr, acc, mag, out, None, _steps(self, t, gyr.shape[0], t_prev))
-        return out
+        n = gyr.shape[0]
+        out = np.empty((n, 4))
+        if not with_covariance:
+            self._run(gyr, acc, mag, out, None, _steps(self, t, n, t_prev))
+            return out
+        cov = np.empty((n, 3, 3))
+        self._run(gyr, acc, mag, out, None, _steps(self, t, n, t_prev), cov)
+        return out, cov
 
     run.__doc__ = cls.run.__doc__
     namespace = {
@@ -121,6 +132,10 @@ def compiled_class(cls: type[OrientationFilter]) -> type[OrientationFilter]:
 
         run_both.__doc__ = cls.run_both.__doc__
         namespace["run_both"] = run_both
+    if cls.has_covariance:
+        namespace["covariance"] = property(
+            lambda self: self._covariance, doc=cls.__dict__["covariance"].__doc__
+        )
     metaclass: Any = type(cls)  # the reference's (ABCMeta): the twin is built like a class statement
     twin_cls: type[OrientationFilter] = metaclass(f"{cls.__name__}C", (backend.core().Filter, cls), namespace)
     _twins[cls] = twin_cls

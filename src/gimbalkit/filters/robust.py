@@ -129,6 +129,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from gimbalkit.filters._covariance import CovarianceParams, OrientationCovariance
 from gimbalkit.filters.base import OrientationFilter, check_batch_inputs, check_dt, step_times
 from gimbalkit.quat import mul_unpacked_s, normalize_s, rotate_inv_s, rotate_s, to_matrix_s
 
@@ -352,6 +353,9 @@ class RobustFilter(OrientationFilter):
         the timers and the bias variance. A step longer than
         :data:`TRAPEZOID_PERIODS` nominal periods (samples missing) integrates the mean
         of the previous and the current rate.
+    covariance : CovarianceParams, optional
+        Noise model of the orientation error covariance (:attr:`covariance`); the
+        defaults of :class:`~gimbalkit.filters._covariance.CovarianceParams` when omitted.
     **params
         Fields of :class:`RobustParams`, in its units.
 
@@ -374,14 +378,18 @@ class RobustFilter(OrientationFilter):
     """
 
     name = "robust"
+    has_covariance = True
 
-    def __init__(self, rate: float, **params):
+    def __init__(self, rate: float, *, covariance: CovarianceParams | None = None, **params):
         super().__init__(rate)
         known = {f.name for f in fields(RobustParams)}
         unknown = sorted(set(params) - known)
         if unknown:
             raise TypeError(f"unknown RobustFilter parameter(s) {unknown}; known: {sorted(known)}")
         self.params = RobustParams(**params)
+        if covariance is not None and not isinstance(covariance, CovarianceParams):
+            raise TypeError(f"covariance must be a CovarianceParams, got {type(covariance).__name__}")
+        self.covariance_params = covariance if covariance is not None else CovarianceParams()
         self.reset()
 
     # ------------------------------------------------------------------ state
@@ -437,6 +445,11 @@ class RobustFilter(OrientationFilter):
         self._lead_x = 0.0
         self._lead_y = 0.0
         self._has_mag = False
+        # Covariance hooks: the heading gain of the last sample and whether its field
+        # was still disturbed (the error model reads them, the filter does not).
+        self._mag_k = 0.0
+        self._mag_k_disturbed = False
+        self._cov = OrientationCovariance(self.covariance_params, p.tau_acc, p.tau_mag)
 
     # ------------------------------------------------------------- properties
     @property
@@ -459,6 +472,19 @@ class RobustFilter(OrientationFilter):
         """Standard deviation of the bias estimate per sensor axis, rad/s, shape (3,)."""
         P = self._P
         return np.sqrt(np.array([P[0], P[4], P[8]]))
+
+    @property
+    def covariance(self) -> np.ndarray:
+        """Covariance of the orientation error after the last sample, rad², shape (3, 3).
+
+        The error is the earth-frame (ENU) rotation vector ``δθ`` with
+        ``q_true = exp(δθ/2) ⊗ q_est`` (the model: :mod:`gimbalkit.filters._covariance`).
+        ``δθ_x, δθ_y`` are the tilt, ``δθ_z`` the heading; in 6D the heading variance is
+        ``π²/3`` (unknown). Tracked by :meth:`update` and by ``run(...,
+        with_covariance=True)``; a run without it does not track it and leaves the prior
+        (tilt ``tilt_sigma_init²``, heading unknown), from which later updates go on.
+        """
+        return self._cov.matrix()
 
     @property
     def at_rest(self) -> bool:
@@ -504,14 +530,16 @@ class RobustFilter(OrientationFilter):
         gx, gy, gz = (float(v) for v in gyr)
         ax, ay, az = (float(v) for v in acc)
         dt = self.dt if dt is None else check_dt(dt)
+        started = self._init
         if mag is None:
             self._step(gx, gy, gz, ax, ay, az, None, dt)
         else:
             mx, my, mz = (float(v) for v in mag)
             self._step(gx, gy, gz, ax, ay, az, (mx, my, mz), dt)
+        self._track(gx, gy, gz, ax, ay, az, dt, started)
         return self.quaternion
 
-    def run(self, gyr, acc, mag=None, *, t=None, t_prev=None) -> np.ndarray:
+    def run(self, gyr, acc, mag=None, *, t=None, t_prev=None, with_covariance=False):
         """Run over whole arrays (same result as an :meth:`update` loop, faster).
 
         Parameters
@@ -527,11 +555,16 @@ class RobustFilter(OrientationFilter):
         t_prev : float, optional
             Time of the sample before ``t[0]``, s, when this run continues an earlier
             one: the first step is then ``t[0] - t_prev`` instead of ``1/rate``.
+        with_covariance : bool
+            Also return the orientation error covariance after each sample
+            (:attr:`covariance`). Without it the covariance is not tracked (the run is
+            faster) and is left at its prior.
 
         Returns
         -------
         numpy.ndarray, shape (N, 4)
-            The sensor-to-ENU orientation after each sample.
+            The sensor-to-ENU orientation after each sample; with ``with_covariance``
+            the pair ``(Q, P)``, ``P`` of shape (N, 3, 3) in rad².
 
         Raises
         ------
@@ -544,6 +577,10 @@ class RobustFilter(OrientationFilter):
         out: list[tuple[float, float, float, float] | None] = [None] * n
         step = self._step
         dts = [self.dt] * n if t is None else step_times(t, n, self.dt, t_prev).tolist()
+        if with_covariance:
+            return self._run_covariance(gyr, acc, mag, dts)
+        if n:
+            self._cov.reset()
         if mag is None:
             for i, (g, a, dt) in enumerate(zip(gyr.tolist(), acc.tolist(), dts)):
                 step(g[0], g[1], g[2], a[0], a[1], a[2], None, dt)
@@ -553,6 +590,47 @@ class RobustFilter(OrientationFilter):
                 step(g[0], g[1], g[2], a[0], a[1], a[2], m, dt)
                 out[i] = self._q9 if self._has_mag else self._q6
         return np.array(out, dtype=np.float64).reshape(n, 4)
+
+    def _run_covariance(self, gyr, acc, mag, dts):
+        """:meth:`run` with the covariance tracked: ``(Q, P)``."""
+        n = gyr.shape[0]
+        out = np.empty((n, 4))
+        cov = np.empty((n, 3, 3))
+        step, track = self._step, self._track
+        ms = [None] * n if mag is None else mag.tolist()
+        for i, (g, a, m, dt) in enumerate(zip(gyr.tolist(), acc.tolist(), ms, dts)):
+            started = self._init
+            step(g[0], g[1], g[2], a[0], a[1], a[2], m, dt)
+            track(g[0], g[1], g[2], a[0], a[1], a[2], dt, started)
+            out[i] = self._q9 if (m is not None and self._has_mag) else self._q6
+            cov[i] = self._cov.matrix()
+        return out, cov
+
+    def _track(self, gx, gy, gz, ax, ay, az, dt, started):
+        """Covariance hook: propagate the error model over the sample just processed."""
+        if gx != gx or gy != gy or gz != gz or ax != ax or ay != ay or az != az or not self._init:
+            return
+        if not started:
+            self._cov.start(self._mag_k, self._dt_c)
+            return
+        qa, qg, b = self._qa, self._qg, self._b
+        r0, r1, r2 = to_matrix_s(mul_unpacked_s(*qa, *qg))
+        af = self._acc_lp.y
+        self._cov.step(
+            (*r0, *r1, *r2),
+            self._P,
+            gx - b[0],
+            gy - b[1],
+            gz - b[2],
+            ax,
+            ay,
+            az,
+            math.sqrt(af[0] * af[0] + af[1] * af[1] + af[2] * af[2]),
+            dt,
+            self._dt_c,
+            self._mag_k,
+            self._mag_k_disturbed,
+        )
 
     def run_both(self, gyr, acc, mag, *, t=None, t_prev=None):
         """Run over whole arrays with a magnetometer; return both estimates.
@@ -757,6 +835,7 @@ class RobustFilter(OrientationFilter):
         self._clip_bias()
 
         # ---- magnetometer: heading correction about the vertical
+        self._mag_k = 0.0
         if mag is not None:
             self._mag_step(mx, my, mz, gx, gy, gz, dc, adv)
         dw, dz = math.cos(0.5 * self._delta), math.sin(0.5 * self._delta)
@@ -779,6 +858,7 @@ class RobustFilter(OrientationFilter):
         r0, r1, _ = to_matrix_s(self._q6)
         self._rb_lp.step([*r0, *r1, 0.0, 0.0])
         self._init = True
+        self._mag_k = 0.0
         if mag is not None:
             self._mag_step(mag[0], mag[1], mag[2], 0.0, 0.0, 0.0, self._dt_c, adv)
         dw, dz = math.cos(0.5 * self._delta), math.sin(0.5 * self._delta)
@@ -868,8 +948,10 @@ class RobustFilter(OrientationFilter):
         if self._mag_n == 0:
             self._delta = target
             self._mag_n = 1
+            self._mag_k, self._mag_k_disturbed = 1.0, False  # covariance hooks
             return
-        if undisturbed or compensated or not self._mag_ref_valid:
+        trusted = undisturbed or compensated or not self._mag_ref_valid
+        if trusted:
             k = 1.0 - math.exp(-dt / p.tau_mag)
         elif self._mag_reject_time > p.mag_max_rejection_time:
             k = (1.0 - math.exp(-dt / p.tau_mag)) / p.mag_rejection_factor
@@ -879,6 +961,7 @@ class RobustFilter(OrientationFilter):
         self._mag_n += 1
         k = max(k, 1.0 / self._mag_n)
         self._delta = _wrap(self._delta + k * _wrap(target - self._delta))
+        self._mag_k, self._mag_k_disturbed = k, not trusted  # covariance hooks
 
     def _hard_iron_step(self, mx, my, mz, ex, ey, ez, dt, adv):
         """Track a sensor-fixed field offset h while disturbed; return the compensated field.
