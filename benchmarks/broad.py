@@ -29,6 +29,23 @@ the same filter's clean 9D mean (JSON: ``broad-timing.json``)::
 
     .venv/bin/python benchmarks/broad.py --filters robust,vqf --jobs 2 --timing --throughput-samples 0
 
+``--covariance`` also checks the orientation error covariance of every filter that has
+one (``run(..., with_covariance=True)``, :mod:`gimbalkit.filters._covariance`): per trial,
+the fraction of scored samples whose normalized error ``δθᵀ P⁻¹ δθ`` lies within the 95 %
+χ²(3) bound (7.81), and the tilt alone (``δθ_x, δθ_y`` with ``P``'s horizontal block)
+within χ²(2) (5.99). ``δθ`` is the scored error itself, the earth-frame rotation vector
+with ``q_ref = exp(δθ/2) ⊗ q_est``, on exactly the samples the accuracy table scores.
+9D is scored without alignment, so ``δθ`` is the filter's error as it ran. 6D is scored
+after removing the trial's best constant heading offset (a non-causal fit over the
+whole trial): ``δθ`` is then the error of the aligned estimate, and ``P`` is turned by
+the same rotation about the vertical; its heading variance is the filter's "unknown"
+(π²/3), so the 6D χ²(3) figure says little beyond the tilt's. A consistent covariance
+gives 0.95. The speed table gains a ``run+cov`` column (the compiled run with the
+covariance tracked) and the ratio of each run to vqf's ``updateBatch``
+(JSON: ``broad-covariance.json``)::
+
+    .venv/bin/python benchmarks/broad.py --filters robust,vqf --jobs 2 --covariance
+
 ``--distort-mag SEED`` applies the hard and soft iron of an uncalibrated board
 (:func:`gimbalsim.board_iron.random_board`: 25 µT hard iron, 12 % anisotropic soft iron) to
 every trial's magnetometer: a fresh board per trial (seed ``SEED + trial number``), or,
@@ -278,6 +295,11 @@ class OursRunner:
     def batch(self, gyr, acc, mag, rate):
         return filters.create(self.name, rate).run(gyr, acc, mag)
 
+    def batch_covariance(self, gyr, acc, mag, rate):
+        """``run`` with the error covariance tracked; None for a filter without one."""
+        f = filters.create(self.name, rate)
+        return f.run(gyr, acc, mag, with_covariance=True)[0] if f.has_covariance else None
+
     def loop(self, gyr, acc, mag, rate):
         f = filters.create(self.name, rate)
         q = np.empty((gyr.shape[0], 4))
@@ -376,9 +398,39 @@ def score_filters(names, rec, idx=None, t=None):
     return out
 
 
+def covariance_consistency(names, rec):
+    """``{name: {"9d": {...}, "6d": {...}}}``: the χ² consistency of each filter's
+    covariance on ``rec`` (filters without one are left out; module docstring)."""
+    from gimbalkit.filters._covariance import CHI2_95_2, CHI2_95_3, error_vectors, normalized_errors
+
+    mask = (np.asarray(rec.movement).reshape(-1) != 0) & np.all(np.isfinite(rec.ref_quat), axis=1)
+    out = {}
+    for name in names:
+        if name not in filters.names() or not filters.filter_class(name).has_covariance:
+            continue
+        entry = {}
+        for mode, mag in (("9d", rec.mag), ("6d", None)):
+            q, P = filters.create(name, rec.rate).run(rec.gyr, rec.acc, mag, with_covariance=True)
+            offset = accuracy.heading_offset(q, rec.ref_quat, mask) if mode == "6d" else 0.0
+            n3, n2 = normalized_errors(q, P, rec.ref_quat, offset)
+            d = error_vectors(accuracy.remove_heading_offset(q, offset), rec.ref_quat)[mask]
+            Pm = P[mask]
+            entry[mode] = {
+                "chi2_3": float(np.mean(n3[mask] <= CHI2_95_3)),
+                "chi2_2": float(np.mean(n2[mask] <= CHI2_95_2)),
+                "mean_nees_3": float(np.mean(n3[mask])),
+                "tilt_rms_deg": float(np.degrees(np.sqrt(np.mean(np.sum(d[:, :2] ** 2, axis=1))))),
+                "tilt_sigma_deg": float(np.degrees(np.sqrt(np.mean(Pm[:, 0, 0] + Pm[:, 1, 1])))),
+                "heading_rms_deg": float(np.degrees(np.sqrt(np.mean(d[:, 2] ** 2)))),
+                "heading_sigma_deg": float(np.degrees(np.sqrt(np.mean(Pm[:, 2, 2])))),
+            }
+        out[name] = entry
+    return out
+
+
 def run_trial(task):
     """Score every filter on one trial (runs in a worker process)."""
-    path, names, plot_dir, distort, timing = task
+    path, names, plot_dir, distort, timing, covariance = task
     rec = read_broad(path)
     if distort is not None:
         seed, cal = distort
@@ -413,6 +465,8 @@ def run_trial(task):
         result["scores"][name] = entry
     if plot_dir and curves:
         result["plot"] = plot_trial(rec, curves, Path(plot_dir))
+    if covariance:
+        result["covariance"] = covariance_consistency(names, rec)
     if timing:
         seed = 1000 + int(rec.name[:2]) if rec.name[:2].isdigit() else 1000
         result["timing"] = {}
@@ -504,8 +558,9 @@ def plot_trial(rec, curves, plot_dir: Path):
 
 
 # --------------------------------------------------------------------------- throughput
-def throughput(names, rec, samples):
-    """samples/s of ``run`` (batch) and of a per-sample ``update`` loop, 9D, per filter.
+def throughput(names, rec, samples, covariance=False):
+    """samples/s of ``run`` (batch) and of a per-sample ``update`` loop, 9D, per filter;
+    with ``covariance`` also of ``run(..., with_covariance=True)`` (``batch_cov``).
 
     Our filters are timed on every available backend (``name [c]``, ``name [python]``;
     see :mod:`gimbalkit.backend`), the peers once.
@@ -516,7 +571,10 @@ def throughput(names, rec, samples):
 
     def measure(r):
         row = {}
-        for kind in ("batch", "loop"):
+        kinds = ("batch", "loop") + (
+            ("batch_covariance",) if covariance and isinstance(r, OursRunner) else ()
+        )
+        for kind in kinds:
             t0 = time.perf_counter()
             q = getattr(r, kind)(gyr, acc, mag, rec.rate)
             dt = time.perf_counter() - t0
@@ -620,9 +678,57 @@ def print_report(table, results, names, speed, out=None):
     if speed:
         print("\n== throughput, 9D, samples/s (one process; machine shared) ==", file=out)
         ws = max([len(k) for k in speed] + [w])
-        print(f"{'filter':<{ws}}       run  update loop", file=out)
+        cov = any("batch_covariance" in s for s in speed.values())
+        vqf = (speed.get("vqf") or {}).get("batch")
+        head = f"{'filter':<{ws}}       run  update loop" + (
+            "   run+cov  run/vqf  run+cov/vqf" if cov else ""
+        )
+        print(head, file=out)
         for n, s in speed.items():
-            print(f"{n:<{ws}} {_rate(s.get('batch'))} {_rate(s.get('loop'))}", file=out)
+            line = f"{n:<{ws}} {_rate(s.get('batch'))} {_rate(s.get('loop'))}"
+            if cov:
+                bc = s.get("batch_covariance")
+                line += f" {_rate(bc)}"
+                if vqf:
+                    line += f" {_f(s['batch'] / vqf, 8, 2)}" if s.get("batch") else " " * 9
+                    line += f" {_f(bc / vqf, 12, 2)}" if bc else ""
+            print(line, file=out)
+
+
+def print_covariance_report(results, out=None):
+    """The ``--covariance`` table: per trial, the fractions within the 95 % χ² bounds."""
+    out = sys.stdout if out is None else out
+    names = sorted({n for r in results for n in r.get("covariance", {})})
+    for name in names:
+        rows = [(r["trial"], r["covariance"][name]) for r in results if name in r.get("covariance", {})]
+        print(
+            f"\n== {name}: covariance consistency, fraction of scored samples within the 95 % bound ==",
+            file=out,
+        )
+        print("   (target 0.85-0.99; 6D: heading offset aligned, heading variance 'unknown')", file=out)
+        tw = max(len(t) for t, _ in rows)
+        print(
+            f"{'trial':<{tw}}  9D χ²(3) 9D tilt χ²(2)  6D χ²(3) 6D tilt χ²(2)   9D tilt rms/σ  9D head rms/σ",
+            file=out,
+        )
+        for trial, c in rows:
+            a, b = c["9d"], c["6d"]
+            print(
+                f"{trial:<{tw}}  {a['chi2_3']:8.3f} {a['chi2_2']:13.3f}"
+                f"  {b['chi2_3']:8.3f} {b['chi2_2']:13.3f}"
+                f"   {a['tilt_rms_deg']:5.2f}/{a['tilt_sigma_deg']:5.2f}   {a['heading_rms_deg']:5.2f}/"
+                f"{a['heading_sigma_deg']:5.2f}",
+                file=out,
+            )
+        cols = [(m, k) for m in ("9d", "6d") for k in ("chi2_3", "chi2_2")]
+        means = [np.mean([c[m][k] for _, c in rows]) for m, k in cols]
+        inside = [sum(0.85 <= c[m][k] <= 0.99 for _, c in rows) for m, k in cols]
+        print(f"{'mean':<{tw}}  {means[0]:8.3f} {means[1]:13.3f}  {means[2]:8.3f} {means[3]:13.3f}", file=out)
+        print(
+            f"{'in 0.85-0.99':<{tw}}  {inside[0]:5d}/{len(rows)} {inside[1]:10d}/{len(rows)}  "
+            f"{inside[2]:5d}/{len(rows)} {inside[3]:10d}/{len(rows)}",
+            file=out,
+        )
 
 
 #: Short descriptions of the peers for the markdown table.
@@ -735,6 +841,11 @@ def main(argv=None) -> int:
         "(dt = 0) and a 10 s clock jump (our filters given t, peers 1/rate)",
     )
     ap.add_argument(
+        "--covariance",
+        action="store_true",
+        help="also check each covariance's consistency (χ² fractions per trial) and time run with it",
+    )
+    ap.add_argument(
         "--throughput-samples",
         type=int,
         default=20000,
@@ -749,6 +860,8 @@ def main(argv=None) -> int:
             if args.distort_mag is not None
             else "broad-timing"
             if args.timing
+            else "broad-covariance"
+            if args.covariance
             else "broad"
         )
         args.json = DEFAULT_JSON.with_name(stem + ".json")
@@ -797,7 +910,10 @@ def main(argv=None) -> int:
                 file=sys.stderr,
             )
         distort = (args.distort_mag, cal)
-    tasks = [(str(f), names, str(args.plots) if args.plots else None, distort, args.timing) for f in files]
+    tasks = [
+        (str(f), names, str(args.plots) if args.plots else None, distort, args.timing, args.covariance)
+        for f in files
+    ]
     print(
         f"BROAD: {len(files)} trials from {args.data}; filters: {', '.join(names)}; "
         f"jobs {args.jobs}; our filters on the {backend.name()} backend",
@@ -818,8 +934,10 @@ def main(argv=None) -> int:
     table = group_means(results, names)
     speed = {}
     if args.throughput_samples > 0:
-        speed = throughput(names, read_broad(files[0]), args.throughput_samples)
+        speed = throughput(names, read_broad(files[0]), args.throughput_samples, args.covariance)
     print_report(table, results, names, speed)
+    if args.covariance:
+        print_covariance_report(results)
     timing = None
     if args.timing:
         timing = timing_table(results, names)
