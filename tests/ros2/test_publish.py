@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 zenoh = pytest.importorskip("zenoh")
@@ -12,6 +13,7 @@ rosbags_typesys = pytest.importorskip("rosbags.typesys")
 from gimbalkit.config import parse_config  # noqa: E402
 from gimbalkit.control.rig import Rig  # noqa: E402
 from gimbalkit.errors import ConfigError  # noqa: E402
+from gimbalkit.filters._covariance import HEADING_VARIANCE_CAP, CovarianceParams  # noqa: E402
 from gimbalkit.quat import from_axis_angle_s, mul_s  # noqa: E402
 from gimbalkit.ros2 import graph  # noqa: E402
 from gimbalkit.ros2.rig import rig_on_graph  # noqa: E402
@@ -99,10 +101,18 @@ def test_rig_run_publishes_every_topic(router, client, collector):
         r2 = chain[("pan_link", "tilt_link")].transform.rotation
         q_bc = mul_s(want, (r2.w, r2.x, r2.y, r2.z))
         assert q_bc == pytest.approx(cfg.rig_model().camera_in_base(pan, tilt), abs=1e-12)
-        q = TS.deserialize_cdr(
-            got["imu/data"].wait(1)[-1].payload.to_bytes(), "sensor_msgs/msg/Imu"
-        ).orientation
+        est = TS.deserialize_cdr(got["imu/data"].wait(1)[-1].payload.to_bytes(), "sensor_msgs/msg/Imu")
+        q = est.orientation
         assert math.isclose(q.x**2 + q.y**2 + q.z**2 + q.w**2, 1.0, rel_tol=1e-9)
+        # The flagship's error covariance (rad², about ENU x, y, z), decoded by rosbags: a
+        # symmetric positive definite matrix; the MPU-6050 has no magnetometer, so the
+        # heading is "unknown" (π²/3 and the floor) and the tilt is degrees at most.
+        cov = np.asarray(est.orientation_covariance, dtype=float).reshape(3, 3)
+        np.testing.assert_array_equal(cov, cov.T)
+        assert np.all(np.linalg.eigvalsh(cov) > 0.0)
+        floor = CovarianceParams().heading_sigma_floor ** 2
+        assert cov[2, 2] == pytest.approx(HEADING_VARIANCE_CAP + floor)
+        assert cov[0, 0] < math.radians(6.0) ** 2
     finally:
         for s in subs:
             s.undeclare()

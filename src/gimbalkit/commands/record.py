@@ -189,7 +189,9 @@ def _record(args, out, name, spec, source, exit_interrupted: int) -> int:
                             )
                         rec.record_sample(s)
                         if q is not None:
-                            rec.record_orientation(s.t, q)
+                            rec.record_orientation(
+                                s.t, q, filt.covariance if filt is not None and filt.has_covariance else None
+                            )
                     else:
                         rows.append((s, None if q is None else tuple(q)))
                     n += 1

@@ -590,7 +590,10 @@ class ControlLoop:
         post(out.servo)
         self._last_cmd = out.servo
         if self.recorder is not None:
-            self.recorder.record_orientation(now, self.q)
+            f = self.filter
+            self.recorder.record_orientation(
+                now, self.q, f.covariance if getattr(f, "has_covariance", False) else None
+            )
             self.recorder.record_joints(now, self._joint_names, out.servo)
 
     def _status_line(self, now: float) -> str:

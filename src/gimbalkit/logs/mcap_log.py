@@ -13,6 +13,12 @@ Topics
                      µT × 1e-6).
 ``/orientation``     ``geometry_msgs/msg/QuaternionStamped``: the filter's sensor-to-ENU
                      estimate (frame_id ``enu``).
+``/imu/data``        ``sensor_msgs/msg/Imu``: the same estimate with its
+                     ``orientation_covariance`` (rad², row-major about the ENU x, y, z axes:
+                     the error rotation vector δθ with ``q_true = exp(δθ/2) ⊗ q_est``, see
+                     :mod:`gimbalkit.filters._covariance`), written when the filter provides
+                     one; its rates and accelerations are on ``/imu`` (here covariance[0] = -1,
+                     not provided).
 ``/joint_command``   ``sensor_msgs/msg/JointState``: commanded servo positions, rad.
 ``/joint_states``    ``sensor_msgs/msg/JointState``: measured servo positions, rad.
 ``/gimbalkit/failsafe`` ``std_msgs/msg/String``: one failsafe event per message, its
@@ -54,6 +60,7 @@ from gimbalkit.logs.recording import Recording, RecordingError, rate_from_times
 TOPIC_IMU = "/imu"
 TOPIC_MAG = "/imu/mag"
 TOPIC_ORIENTATION = "/orientation"
+TOPIC_ORIENTATION_IMU = "/imu/data"
 TOPIC_JOINT_COMMAND = "/joint_command"
 TOPIC_JOINT_STATES = "/joint_states"
 TOPIC_FAILSAFE = "/gimbalkit/failsafe"
@@ -109,6 +116,7 @@ _TOPIC_TYPES = {
     TOPIC_IMU: "sensor_msgs/msg/Imu",
     TOPIC_MAG: "sensor_msgs/msg/MagneticField",
     TOPIC_ORIENTATION: "geometry_msgs/msg/QuaternionStamped",
+    TOPIC_ORIENTATION_IMU: "sensor_msgs/msg/Imu",
     TOPIC_JOINT_COMMAND: "sensor_msgs/msg/JointState",
     TOPIC_JOINT_STATES: "sensor_msgs/msg/JointState",
     TOPIC_FAILSAFE: "std_msgs/msg/String",
@@ -234,9 +242,32 @@ class McapRecorder:
         ``/imu/mag``)."""
         self._put(("s", sample))
 
-    def record_orientation(self, t: float, q) -> None:
-        """Queue a sensor-to-ENU estimate ``q`` ([w, x, y, z]) at time ``t`` (s)."""
-        self._put(("q", float(t), tuple(float(c) for c in q)))
+    def record_orientation(self, t: float, q, covariance=None) -> None:
+        """Queue a sensor-to-ENU estimate ``q`` ([w, x, y, z]) at time ``t`` (s).
+
+        Parameters
+        ----------
+        t : float
+            Time, s (the recorder's clock).
+        q : sequence of 4 floats
+            Sensor-to-ENU orientation ``[w, x, y, z]``.
+        covariance : array_like of shape (3, 3), optional
+            Its error covariance, rad², earth frame (``filter.covariance``); with it the
+            estimate is also written on ``/imu/data`` with ``orientation_covariance``.
+
+        Raises
+        ------
+        RecordingError
+            For a covariance that is not 9 finite values.
+        """
+        cov = None
+        if covariance is not None:
+            cov = tuple(float(c) for c in np.asarray(covariance, dtype=np.float64).reshape(-1))
+            if len(cov) != 9 or not all(np.isfinite(cov)):
+                raise RecordingError(
+                    f"orientation covariance must be 3x3 finite values (rad²), got {covariance!r}"
+                )
+        self._put(("q", float(t), tuple(float(c) for c in q), cov))
 
     def record_joints(self, t: float, names, positions, measured: bool = False) -> None:
         """Queue joint positions (rad) at time ``t`` (s): commands, or ``measured`` states."""
@@ -293,19 +324,33 @@ class McapRecorder:
                     publish_time=ns,
                 )
         elif kind == "q":
-            _, t, q = item
+            _, t, q, cov = item
             ns = self._ns(t)
+            # ROS orders quaternions x, y, z, w.
+            rq = {"x": q[1], "y": q[2], "z": q[3], "w": q[0]}
             w.write_message(
                 TOPIC_ORIENTATION,
                 self._schemas["geometry_msgs/msg/QuaternionStamped"],
-                {
-                    "header": {"stamp": _stamp(ns), "frame_id": "enu"},
-                    # ROS orders quaternions x, y, z, w.
-                    "quaternion": {"x": q[1], "y": q[2], "z": q[3], "w": q[0]},
-                },
+                {"header": {"stamp": _stamp(ns), "frame_id": "enu"}, "quaternion": rq},
                 log_time=ns,
                 publish_time=ns,
             )
+            if cov is not None:
+                w.write_message(
+                    TOPIC_ORIENTATION_IMU,
+                    self._schemas["sensor_msgs/msg/Imu"],
+                    {
+                        "header": {"stamp": _stamp(ns), "frame_id": self.frame_id},
+                        "orientation": rq,
+                        "orientation_covariance": list(cov),
+                        "angular_velocity": {"x": 0.0, "y": 0.0, "z": 0.0},
+                        "angular_velocity_covariance": _UNKNOWN9,
+                        "linear_acceleration": {"x": 0.0, "y": 0.0, "z": 0.0},
+                        "linear_acceleration_covariance": _UNKNOWN9,
+                    },
+                    log_time=ns,
+                    publish_time=ns,
+                )
         elif kind == "e":
             _, t, reason, action = item
             ns = self._ns(t)
@@ -464,7 +509,7 @@ def load_mcap(path) -> McapLog:
                 # (unordered: an ordered read buffers everything and a cut would lose it all)
                 topic = channel.topic
                 name = schema.name if schema is not None else ""
-                if name == "sensor_msgs/msg/Imu":
+                if name == "sensor_msgs/msg/Imu" and topic != TOPIC_ORIENTATION_IMU:
                     st = msg.header.stamp
                     t.append(st.sec * 1_000_000_000 + st.nanosec)
                     av, la = msg.angular_velocity, msg.linear_acceleration
@@ -583,6 +628,7 @@ __all__ = [
     "TOPIC_JOINT_STATES",
     "TOPIC_MAG",
     "TOPIC_ORIENTATION",
+    "TOPIC_ORIENTATION_IMU",
     "load_mcap",
     "read_mcap",
 ]

@@ -111,6 +111,37 @@ class SessionSettings:
         return cfg
 
 
+def declare_endpoint(node: Node, kind: str, topic: str, mtype: MessageType, qos: Qos, eid: int):
+    """Where a publisher (``kind`` ``"MP"``) or a subscription (``"MS"``) lives on the graph.
+
+    Parameters
+    ----------
+    node : Node
+        The open node that owns the endpoint.
+    kind : {"MP", "MS"}
+        rmw_zenoh's entity kind of the liveliness token.
+    topic : str
+        Topic, relative to the node's namespace or absolute.
+    mtype : MessageType
+    qos : Qos
+    eid : int
+        The endpoint's id within the node.
+
+    Returns
+    -------
+    topic, key, token_key : str
+        The fully qualified topic name, its Zenoh data key and the endpoint's liveliness
+        token key.
+    """
+    ns = node.settings.ros_namespace
+    full = topic_name(ns, topic)
+    key = data_key(node.settings.domain, full, mtype)
+    token = endpoint_token(
+        kind, node.settings.domain, node.zid, node.nid, eid, ns, node.name, full, mtype, qos
+    )
+    return full, key, token
+
+
 class Publisher:
     """One ROS 2 publisher: its data key, its ``MP`` token, a sequence counter and its GID.
 
@@ -122,20 +153,7 @@ class Publisher:
         self.node = node
         self.mtype = mtype
         self.qos = qos
-        self.topic = topic_name(node.settings.ros_namespace, topic)
-        self.key = data_key(node.settings.domain, self.topic, mtype)
-        self.token_key = endpoint_token(
-            "MP",
-            node.settings.domain,
-            node.zid,
-            node.nid,
-            eid,
-            node.settings.ros_namespace,
-            node.name,
-            self.topic,
-            mtype,
-            qos,
-        )
+        self.topic, self.key, self.token_key = declare_endpoint(node, "MP", topic, mtype, qos, eid)
         self.gid = entity_gid(self.token_key)
         self.seq = 0
         self.published = 0
@@ -200,20 +218,7 @@ class Subscription:
         qos: Qos,
         eid: int,
     ):
-        self.topic = topic_name(node.settings.ros_namespace, topic)
-        self.key = data_key(node.settings.domain, self.topic, mtype)
-        self.token_key = endpoint_token(
-            "MS",
-            node.settings.domain,
-            node.zid,
-            node.nid,
-            eid,
-            node.settings.ros_namespace,
-            node.name,
-            self.topic,
-            mtype,
-            qos,
-        )
+        self.topic, self.key, self.token_key = declare_endpoint(node, "MS", topic, mtype, qos, eid)
         self.bad_attachments = 0
 
         def on_sample(sample) -> None:
@@ -360,6 +365,7 @@ __all__ = [
     "Ros2Unavailable",
     "SessionSettings",
     "Subscription",
+    "declare_endpoint",
     "import_zenoh",
     "router_session",
 ]

@@ -311,8 +311,12 @@ class RigObserver:
         """Publish for one loop cycle at time ``t`` (s); ``out`` None while the loop holds."""
         q = None if loop.q is None else tuple(float(c) for c in loop.q)
         s = self.tap.last if self.tap is not None else None
-        cov = getattr(loop.filter, "orientation_covariance", None)
-        cov9 = tuple(float(c) for c in cov.reshape(9)) if cov is not None and cov.size == 9 else None
+        f = loop.filter
+        # The error covariance (rad², about the ENU axes: gimbalkit.filters.base, Uncertainty)
+        # of a filter that has one; REP-145's "not provided" otherwise.
+        cov9 = (
+            tuple(float(c) for c in f.covariance.reshape(9)) if getattr(f, "has_covariance", False) else None
+        )
         joints = None if out is None else (float(out.pan), float(out.tilt))
         err = self.pointing_error() if (self.error is not None and out is not None) else None
         if self.outbox is not None:
