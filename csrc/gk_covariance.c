@@ -18,11 +18,13 @@ void gk_covariance_settings_from_array(GkCovarianceSettings *s, const double *v)
     s->tilt_bias_time = v[9];
     s->tilt_sigma_floor = v[10];
     s->heading_sigma_floor = v[11];
+    s->lead_uncertainty = v[12];
 }
 
 void gk_covariance_output(const GkCovariance *c, double out[9])
 {
-    const double ft = c->settings.tilt_sigma_floor * c->settings.tilt_sigma_floor;
+    const double ft = c->settings.tilt_sigma_floor * c->settings.tilt_sigma_floor
+                      + c->settings.lead_uncertainty * c->settings.lead_uncertainty * c->lead2;
     const double fh = c->settings.heading_sigma_floor * c->settings.heading_sigma_floor;
     memcpy(out, c->P, sizeof c->P);
     out[0] += ft;
@@ -45,6 +47,7 @@ void gk_covariance_reset(GkCovariance *c)
     c->P[0] = c->P[4] = s2;
     c->P[8] = GK_HEADING_VARIANCE_CAP;
     c->t_z = 0.0;
+    c->lead2 = 0.0;
     c->ds = -1.0;
     c->ka = 0.0;
 }
@@ -77,10 +80,11 @@ static void heading(GkCovariance *c, double k, bool disturbed, double ds)
 
 static void step(GkCovariance *c, const double R[9], const double Pb[9], double wx, double wy, double wz,
                  double ax, double ay, double az, double g, double dt, double ds, double k_mag,
-                 bool mag_disturbed)
+                 bool mag_disturbed, double lead2)
 {
     const GkCovarianceSettings *p = &c->settings;
     double *P = c->P;
+    c->lead2 = lead2;
     /* 1. prediction */
     if (dt > 0.0) {
         double t[9];
@@ -156,5 +160,6 @@ void gk_covariance_track(GkCovariance *c, const GkRobust *f, const double gyr[3]
                          2.0 * (x * z - w * y),       2.0 * (y * z + w * x),       1.0 - 2.0 * (x * x + y * y)};
     const double *af = f->acc_lp.y, *b = f->bias;
     step(c, R, f->bias_cov, gx - b[0], gy - b[1], gz - b[2], ax, ay, az,
-         sqrt(af[0] * af[0] + af[1] * af[1] + af[2] * af[2]), dt, f->dt_c, f->mag_k, f->mag_k_disturbed);
+         sqrt(af[0] * af[0] + af[1] * af[1] + af[2] * af[2]), dt, f->dt_c, f->mag_k, f->mag_k_disturbed,
+         (f->lead_x * f->lead_x + f->lead_y * f->lead_y) * (f->settings.tau_acc * f->settings.tau_acc));
 }

@@ -24,9 +24,10 @@ typedef struct {
     double tilt_bias_time;       /* s */
     double tilt_sigma_floor;     /* rad */
     double heading_sigma_floor;  /* rad */
+    double lead_uncertainty;     /* 1 */
 } GkCovarianceSettings;
 
-#define GK_COVARIANCE_SETTINGS_COUNT 12
+#define GK_COVARIANCE_SETTINGS_COUNT 13
 
 /* Largest heading variance, rad^2: a heading uniform on the circle (pi^2 / 3). */
 #define GK_HEADING_VARIANCE_CAP 3.289868133696453
@@ -36,6 +37,7 @@ typedef struct {
     double tau_acc, tau_mag; /* the filter's time constants, s */
     double P[9];             /* rad^2, row-major, earth frame */
     double t_z;              /* time since the magnetometer last corrected the heading, s */
+    double lead2;            /* square of the output's lag-compensation angle, rad^2 */
     double ds, ka;           /* the tilt gain 1 - exp(-ds / tau_acc) for step ds */
 } GkCovariance;
 

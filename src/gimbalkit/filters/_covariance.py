@@ -60,8 +60,10 @@ time since the previous sample:
    ``mag_disturbed_factor``. Rows and columns are scaled (``A P A`` with ``A`` diagonal):
    ``P`` stays symmetric positive semi-definite.
 
-4. Floors: the reported covariance is ``P + diag(f_t², f_t², f_h²)``, the persistent
-   errors no correction removes (``tilt_sigma_floor``, ``heading_sigma_floor``).
+4. Floors: the reported covariance is ``P + diag(f_t² + u² |ℓ|², f_t² + u² |ℓ|², f_h²)``,
+   the persistent errors no correction removes (``tilt_sigma_floor``,
+   ``heading_sigma_floor``) and the uncertain share ``u`` (``lead_uncertainty``) of the
+   output's lag compensation ``ℓ = tau_acc c̄``.
 
 The defaults were fitted to the 20 BROAD trials (the consistency figures of
 ``benchmarks/broad.py --covariance``). The heading variance is capped at ``π²/3`` (a
@@ -100,7 +102,7 @@ class CovarianceParams:
     acc_correlation_time : float
         Correlation time of the linear acceleration the tilt correction sees, s (turns
         its variance into a density). Short: the motions that return average out in
-        the low-pass. Default 0.0001.
+        the low-pass. Default 0.00005.
     mag_heading_sigma : float
         Residual heading error of an undisturbed field, rad. Default 1.5°.
     mag_correlation_time : float
@@ -120,25 +122,31 @@ class CovarianceParams:
         below ``tau_acc``. Default 0.3.
     tilt_sigma_floor : float
         Persistent tilt error per horizontal axis that no correction removes
-        (accelerometer bias and misalignment: 0.04 m/s² of bias tilts by 0.23°), rad;
-        its variance is added to the reported ``P``. Default 0.22°.
+        (accelerometer bias and misalignment: 0.034 m/s² of bias tilts by 0.2°), rad;
+        its variance is added to the reported ``P``. Default 0.2°.
     heading_sigma_floor : float
         Persistent heading error (magnetometer calibration, the field's declination
         across the room), rad; added like ``tilt_sigma_floor``. Default 0.4°.
+    lead_uncertainty : float
+        Fraction of the output's lag compensation (the lead ``tau_acc c̄``, rad) that may
+        be wrong; its square times the lead's is added to the tilt variance, 1. The lead
+        decays over ``tau_lead`` after motion stops, longer than the tilt error's own
+        decay. Default 1.2.
     """
 
     gyro_noise: float = 0.01 * _DEG
     rate_noise: float = 0.0015
     acc_noise: float = 0.1
-    acc_correlation_time: float = 0.0001
+    acc_correlation_time: float = 0.00005
     mag_heading_sigma: float = 1.5 * _DEG
     mag_correlation_time: float = 10.0
     mag_disturbed_factor: float = 10.0
     tilt_sigma_init: float = 5.0 * _DEG
     bias_scale: float = 0.05
     tilt_bias_time: float = 0.3
-    tilt_sigma_floor: float = 0.22 * _DEG
+    tilt_sigma_floor: float = 0.2 * _DEG
     heading_sigma_floor: float = 0.4 * _DEG
+    lead_uncertainty: float = 1.2
 
     def __post_init__(self):
         for f in fields(self):
@@ -168,7 +176,7 @@ class OrientationCovariance:
     :meth:`start` on its first sample and :meth:`step` after every later one.
     """
 
-    __slots__ = ("params", "tau_acc", "tau_mag", "P", "t_z", "_ds", "_ka")
+    __slots__ = ("params", "tau_acc", "tau_mag", "P", "t_z", "lead2", "_ds", "_ka")
 
     def __init__(self, params: CovarianceParams, tau_acc: float, tau_mag: float):
         self.params = params
@@ -181,13 +189,15 @@ class OrientationCovariance:
         s2 = self.params.tilt_sigma_init**2
         self.P = [s2, 0.0, 0.0, 0.0, s2, 0.0, 0.0, 0.0, HEADING_VARIANCE_CAP]
         self.t_z = 0.0
+        self.lead2 = 0.0
         self._ds = -1.0
         self._ka = 0.0
 
     def matrix(self) -> np.ndarray:
         """The reported covariance, (3, 3) rad²: ``P`` plus the persistent floors."""
         p = self.params
-        ft, fh = p.tilt_sigma_floor**2, p.heading_sigma_floor**2
+        ft = p.tilt_sigma_floor**2 + p.lead_uncertainty**2 * self.lead2
+        fh = p.heading_sigma_floor**2
         m = np.array(self.P).reshape(3, 3)
         m[0, 0] += ft
         m[1, 1] += ft
@@ -200,7 +210,7 @@ class OrientationCovariance:
         if k_mag > 0.0:
             self._heading(k_mag, False, ds)
 
-    def step(self, R, Pb, wx, wy, wz, ax, ay, az, g, dt, ds, k_mag, mag_disturbed) -> None:
+    def step(self, R, Pb, wx, wy, wz, ax, ay, az, g, dt, ds, k_mag, mag_disturbed, lead2=0.0) -> None:
         """Propagate over one sample.
 
         Parameters
@@ -224,9 +234,12 @@ class OrientationCovariance:
             Heading gain the filter applied on this sample, 0 when none.
         mag_disturbed : bool
             Whether that field was still disturbed (used after the rejection timeout).
+        lead2 : float
+            Square of the output's lag-compensation angle ``|tau_acc c̄|``, rad².
         """
         p = self.params
         P = self.P
+        self.lead2 = lead2
         # ---- 1. prediction
         if dt > 0.0:
             # M = R Pb Rᵀ + (s|ω|)² I, earth frame.

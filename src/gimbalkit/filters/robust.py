@@ -630,6 +630,7 @@ class RobustFilter(OrientationFilter):
             self._dt_c,
             self._mag_k,
             self._mag_k_disturbed,
+            (self._lead_x * self._lead_x + self._lead_y * self._lead_y) * self.params.tau_acc**2,
         )
 
     def run_both(self, gyr, acc, mag, *, t=None, t_prev=None):
