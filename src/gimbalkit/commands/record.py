@@ -217,7 +217,9 @@ def _record(args, out, name, spec, source, exit_interrupted: int, view_feed=None
                     if out.suffix.lower() == ".mcap":
                         rec.record_sample(s)
                         if q is not None:
-                            rec.record_orientation(s.t, q)
+                            rec.record_orientation(
+                                s.t, q, filt.covariance if filt is not None and filt.has_covariance else None
+                            )
                     else:
                         rec.record_sample(s, None if q is None else tuple(q))
                     if view_feed is not None:
