@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import collections
 import logging
+import os
 import threading
 
 from gimbalkit.view import channels as ch
@@ -75,10 +76,47 @@ class ViewPublisher:
         self._q: collections.deque = collections.deque()
         self._wake = threading.Event()
         self._stop = False
+        self._rt_priority: int | None = None
+        #: How the publishing thread is scheduled (see :meth:`follow_priority`).
+        self.scheduling = "normal"
         self._idle = threading.Event()
         self._idle.set()
         self._thread = threading.Thread(target=self._run, name="view-publisher", daemon=True)
         self._thread.start()
+
+    def follow_priority(self, scheduling: str) -> None:
+        """Run the publishing thread at real-time priority one below a loop's.
+
+        Parameters
+        ----------
+        scheduling : str
+            The loop's scheduling (:attr:`ControlLoop.scheduling`): ``"SCHED_FIFO N"``
+            makes this thread ``SCHED_FIFO N-1`` from its next wake-up; anything else
+            changes nothing.
+
+        Notes
+        -----
+        The publishing thread holds the interpreter lock while it builds messages. At
+        normal priority on a busy machine the OS can preempt it in the middle, and a
+        SCHED_FIFO loop thread then waits for the lock until the preempted thread is
+        scheduled again (a priority inversion: the demo saw a 0.9 s cycle under a load
+        of 12 on 2 CPUs). Just below the loop's priority it runs its short bursts to the
+        end and lets go of the lock.
+        """
+        parts = str(scheduling).split()
+        if len(parts) == 2 and parts[0] == "SCHED_FIFO" and parts[1].isdigit():
+            self._rt_priority = max(1, int(parts[1]) - 1)
+            self._wake.set()
+
+    def _apply_priority(self) -> None:
+        want, self._rt_priority = self._rt_priority, None
+        if want is None or not hasattr(os, "sched_setscheduler"):
+            return
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(want))  # 0: this thread
+            self.scheduling = f"SCHED_FIFO {want}"
+        except OSError as exc:
+            self.scheduling = f"normal (SCHED_FIFO refused: {exc.strerror or exc})"
 
     def offer(self, snap: Snapshot) -> bool:
         """Queue ``snap`` for publishing; False (and counted) when the queue is full."""
@@ -99,6 +137,8 @@ class ViewPublisher:
         while True:
             self._wake.wait()
             self._wake.clear()
+            if self._rt_priority is not None:
+                self._apply_priority()
             while self._q:
                 snap = self._q.popleft()
                 try:

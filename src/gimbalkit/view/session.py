@@ -89,7 +89,7 @@ class ViewSession:
     publisher : ViewPublisher
     stats : dict
         After :meth:`close`: snapshots ``dropped``, publishing ``errors``, messages
-        ``published`` per topic.
+        ``published`` per topic, the publishing thread's ``scheduling``.
     """
 
     def __init__(
@@ -176,6 +176,7 @@ class ViewSession:
                     "dropped": publisher.dropped,
                     "errors": publisher.errors,
                     "published": dict(publisher.published),
+                    "scheduling": publisher.scheduling,
                 }
         finally:
             try:
