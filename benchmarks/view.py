@@ -10,8 +10,11 @@ time on the same clock), so the latency includes the publisher thread, the SDK's
 and the socket.
 
 Cases: ``no view`` (no ``--view``), ``view, 0 clients``, ``view, 1 client``,
-``view, 3 clients``; each repeated ``--repeat`` times, interleaved, because the machine's
-load (which is recorded) moves the deadline figures more than anything else.
+``view, 3 clients``; ``--client-nice`` runs the clients at a lower CPU priority, which
+separates what the view costs the rig's processes from what the viewers' own CPU use
+takes from the simulator twins on a small machine. Each case is repeated ``--repeat``
+times, interleaved, because the machine's load (which is recorded) moves the deadline
+figures more than anything else.
 
     .venv/bin/python benchmarks/view.py                      # 10 s per case, once
     .venv/bin/python benchmarks/view.py --seconds 20 --repeat 2
@@ -85,7 +88,7 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def run_case(label: str, clients: int | None, seconds: float, workdir: Path) -> dict:
+def run_case(label: str, clients: int | None, seconds: float, workdir: Path, nice: int = 0) -> dict:
     """One demo run with ``clients`` clients (None: no view); returns its figures."""
     report = workdir / f"report-{time.monotonic_ns()}.json"
     cmd = [
@@ -142,7 +145,10 @@ def run_case(label: str, clients: int | None, seconds: float, workdir: Path) -> 
         "compute_p99_us": rep.get("compute_p99_us"),
         "pointing_error_rms_deg": rep.get("pointing_error_rms_deg"),
         "pointing_error_max_deg": rep.get("pointing_error_max_deg"),
+        "stale_cycles": rep.get("stale_cycles"),
+        "compute_max_us": rep.get("compute_max_us"),
         "view_dropped": rep.get("view", {}).get("dropped"),
+        "view_scheduling": rep.get("view", {}).get("scheduling"),
         "loadavg_1min_before": round(load[0], 2),
     }
     every = [v for vs in lat.values() for v in vs]
@@ -165,6 +171,13 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seconds", type=float, default=10.0, help="demo length per case, s (default 10)")
     ap.add_argument("--repeat", type=int, default=1, help="runs of every case, interleaved (default 1)")
+    ap.add_argument(
+        "--client-nice",
+        type=int,
+        default=0,
+        metavar="N",
+        help="run the client processes at nice N (default 0: competing for the CPUs like an app would)",
+    )
     ap.add_argument("--out", default=str(RESULTS / "view.json"))
     ap.add_argument("--client", metavar="URL", help=argparse.SUPPRESS)
     ap.add_argument("--client-out", metavar="FILE", help=argparse.SUPPRESS)
@@ -176,13 +189,16 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         for _ in range(args.repeat):
             for label, clients in CASES:
-                rows.append(run_case(label, clients, args.seconds, Path(tmp)))
+                rows.append(run_case(label, clients, args.seconds, Path(tmp), args.client_nice))
                 print(f"  done: {label}", file=sys.stderr, flush=True)
     head = (
         f"{'case':18s} {'cycles':>6s} {'misses':>6s} {'med µs':>7s} {'p99 µs':>7s} {'RMS °':>6s} "
         f"{'max °':>6s} {'drop':>5s} {'lat p50 ms':>10s} {'lat p99 ms':>10s} {'load':>5s}"
     )
-    print(f"gimbalkit demo, {args.seconds:g} s per case, 200 Hz loop; CPU: {cpu}")
+    print(
+        f"gimbalkit demo, {args.seconds:g} s per case, 200 Hz loop, "
+        f"clients at nice {args.client_nice}; CPU: {cpu}"
+    )
     print(head)
     for r in rows:
         print(
@@ -201,6 +217,7 @@ def main(argv=None) -> int:
                 "benchmark": "view",
                 "seconds": args.seconds,
                 "repeat": args.repeat,
+                "client_nice": args.client_nice,
                 "cpu": cpu,
                 "cpus": os.cpu_count(),
                 "rows": rows,

@@ -142,7 +142,7 @@ class LoopView:
         events = []
         if not self._started:
             self._started = True
-            self.publisher.follow_priority(loop.scheduling)
+            self.publisher.follow_priority(loop.scheduling, loop.scheduling_cpu)
             events.append(Event(t, "info", f"view attached: loop at {loop.settings.rate_hz:g} Hz"))
         if st.failsafes_total != self._failsafes:
             kept = st.failsafes[self._failsafes :] if self._failsafes < len(st.failsafes) else []

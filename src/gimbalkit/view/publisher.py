@@ -77,6 +77,7 @@ class ViewPublisher:
         self._wake = threading.Event()
         self._stop = False
         self._rt_priority: int | None = None
+        self._rt_cpu: int | None = None
         #: How the publishing thread is scheduled (see :meth:`follow_priority`).
         self.scheduling = "normal"
         self._idle = threading.Event()
@@ -84,8 +85,8 @@ class ViewPublisher:
         self._thread = threading.Thread(target=self._run, name="view-publisher", daemon=True)
         self._thread.start()
 
-    def follow_priority(self, scheduling: str) -> None:
-        """Run the publishing thread at real-time priority one below a loop's.
+    def follow_priority(self, scheduling: str, cpu: int | None = None) -> None:
+        """Run the publishing thread at real-time priority one below a loop's, on its CPU.
 
         Parameters
         ----------
@@ -93,6 +94,10 @@ class ViewPublisher:
             The loop's scheduling (:attr:`ControlLoop.scheduling`): ``"SCHED_FIFO N"``
             makes this thread ``SCHED_FIFO N-1`` from its next wake-up; anything else
             changes nothing.
+        cpu : int, optional
+            The loop's CPU (:attr:`ControlLoop.scheduling_cpu`): the thread is pinned to
+            it, so it fills the loop's idle time there and never takes a CPU from the
+            processes kept off the loop's (the demo's twins).
 
         Notes
         -----
@@ -112,6 +117,11 @@ class ViewPublisher:
         want, self._rt_priority = self._rt_priority, None
         if want is None or not hasattr(os, "sched_setscheduler"):
             return
+        if self._rt_cpu is not None and hasattr(os, "sched_setaffinity"):
+            try:
+                os.sched_setaffinity(0, {int(self._rt_cpu)})
+            except OSError:
+                pass  # any CPU will do
         try:
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(want))  # 0: this thread
             self.scheduling = f"SCHED_FIFO {want}"
