@@ -122,6 +122,15 @@ def test_demo_view_streams_and_records_the_same_channels(tmp_path):
             recorded[channel.topic] = recorded.get(channel.topic, 0) + 1
     assert recorded == {t: n for t, n in view["published"].items() if n}
     assert recorded[ch.TOPIC_CAMERA_TRUE] > 0 and recorded[ch.TOPIC_POINTING_ERROR] > 0
+    with open(tmp_path / "d.view.mcap", "rb") as fh:
+        joints = [
+            json.loads(m.data) for _, c, m in make_reader(fh).iter_messages() if c.topic == ch.TOPIC_JOINTS
+        ]
+    # The servos' read-back follows the command (the simulated XL430s move; 0.088° ticks).
+    follow = [j for j in joints if "present_deg" in j and "command_deg" in j]
+    assert follow
+    lag = [abs(j["present_deg"]["pan"] - j["command_deg"]["pan"]) for j in follow]
+    assert float(np.median(lag)) < 5.0
     assert log.is_file()  # the rig's own log is untouched beside it
 
 
@@ -164,3 +173,43 @@ def test_record_view_writes_the_view_log_beside_the_output(serial_twin, tmp_path
         ch.TOPIC_TF,
     } <= topics
     assert ch.TOPIC_JOINTS not in topics
+
+
+def _twin(*argv):
+    p = subprocess.Popen([sys.executable, "-m", "gimbalsim", *argv], stdout=subprocess.PIPE, text=True)
+    port = p.stdout.readline().strip()
+    assert port.startswith("/"), port
+    return p, port
+
+
+@pytest.mark.slow
+def test_run_view_records_commands_against_present_positions(tmp_path):
+    imu, imu_port = _twin("serial-imu", "--rate", "200")
+    dxl, dxl_port = _twin("dynamixel", "--ids", "1,2")
+    try:
+        cfg = tmp_path / "rig.toml"
+        cfg.write_text(
+            f'[source]\nuri = "serial:{imu_port}"\n'
+            f'[servos]\nuri = "dynamixel:{dxl_port}?ids=1,2&baud=1000000"\n'
+            '[mode]\nname = "look-at"\ndirection = [1.0, 1.0, 0.2]\n'
+        )
+        log = tmp_path / "run.mcap"
+        r = gimbalkit(
+            "run", "--config", str(cfg), "--duration", "2", "--no-live", "--log", str(log), "--view", ":0"
+        )
+        assert r.returncode == 0, r.stderr
+    finally:
+        for p in (imu, dxl):
+            p.terminate()
+            p.wait(timeout=10)
+            p.stdout.close()
+    joints, frames = [], set()
+    with open(tmp_path / "run.view.mcap", "rb") as fh:
+        for _, channel, message in make_reader(fh).iter_messages():
+            if channel.topic == ch.TOPIC_JOINTS:
+                joints.append(json.loads(message.data))
+            elif channel.topic == ch.TOPIC_TF:
+                frames.add("tf")
+    assert frames and log.is_file()
+    present = [j for j in joints if "present_deg" in j and "command_deg" in j]
+    assert present, "no joint message carried the servos' read-back"

@@ -190,3 +190,29 @@ def test_nothing_is_built_without_a_subscriber(viewed_rig):
         assert sum(pub.published.values()) == 50
     finally:
         c.stop()
+
+
+def test_publisher_follows_a_real_time_loop_one_priority_below():
+    import os
+
+    from gimbalkit.view.messages import MessageBuilder, StampClock
+    from gimbalkit.view.publisher import ViewPublisher
+    from gimbalkit.view.snapshot import Snapshot
+
+    pub = ViewPublisher({}, MessageBuilder(None, StampClock()))
+    try:
+        pub.follow_priority("normal")
+        pub.offer(Snapshot(t=0.0))
+        assert pub.flush()
+        assert pub.scheduling == "normal"
+        pub.follow_priority("SCHED_FIFO 20", cpu=0)
+        pub.offer(Snapshot(t=0.01))
+        assert pub.flush()
+        # Root (or CAP_SYS_NICE) gets it; anyone else is told why not, and nothing changes.
+        assert pub.scheduling == "SCHED_FIFO 19 on CPU 0" or pub.scheduling.startswith(
+            "normal (SCHED_FIFO refused"
+        )
+        if pub.scheduling.startswith("SCHED_FIFO"):
+            assert os.sched_getaffinity(pub._thread.native_id) == {0}
+    finally:
+        pub.close()

@@ -105,26 +105,30 @@ class ViewPublisher:
         normal priority on a busy machine the OS can preempt it in the middle, and a
         SCHED_FIFO loop thread then waits for the lock until the preempted thread is
         scheduled again (a priority inversion: the demo saw a 0.9 s cycle under a load
-        of 12 on 2 CPUs). Just below the loop's priority it runs its short bursts to the
-        end and lets go of the lock.
+        of 12 on 2 CPUs). Just below the loop's priority, on the loop's CPU, it runs
+        while the loop sleeps, is preempted only by the loop, and lets go of the lock
+        within the interpreter's switch interval when the loop wants it.
         """
         parts = str(scheduling).split()
         if len(parts) == 2 and parts[0] == "SCHED_FIFO" and parts[1].isdigit():
             self._rt_priority = max(1, int(parts[1]) - 1)
+            self._rt_cpu = cpu
             self._wake.set()
 
     def _apply_priority(self) -> None:
         want, self._rt_priority = self._rt_priority, None
         if want is None or not hasattr(os, "sched_setscheduler"):
             return
+        where = ""
         if self._rt_cpu is not None and hasattr(os, "sched_setaffinity"):
             try:
                 os.sched_setaffinity(0, {int(self._rt_cpu)})
+                where = f" on CPU {int(self._rt_cpu)}"
             except OSError:
                 pass  # any CPU will do
         try:
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(want))  # 0: this thread
-            self.scheduling = f"SCHED_FIFO {want}"
+            self.scheduling = f"SCHED_FIFO {want}{where}"
         except OSError as exc:
             self.scheduling = f"normal (SCHED_FIFO refused: {exc.strerror or exc})"
 
