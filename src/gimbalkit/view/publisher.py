@@ -1,8 +1,9 @@
 """The publisher thread: snapshots in, messages out, never in the producer's way.
 
 The producer (the control loop's thread, ``record``'s or ``replay``'s) calls
-:meth:`ViewPublisher.offer`, which appends to a bounded queue and returns: when the queue
-is full (the publishing thread fell behind) the snapshot is dropped and counted in
+:meth:`ViewPublisher.offer`, which appends to a bounded queue and returns without waking
+anyone (the publishing thread looks at the queue every ``poll`` s): when the queue is
+full (the publishing thread fell behind) the snapshot is dropped and counted in
 :attr:`ViewPublisher.dropped`, never waited for. The thread turns each snapshot into the
 messages of the topics it is due on and logs them on the SDK's channels; the SDK itself
 queues per client (``message_backlog_size``) and drops a slow client's oldest messages,
@@ -53,6 +54,11 @@ class ViewPublisher:
     builder : MessageBuilder
     max_queue : int
         Snapshots waiting beyond this are dropped (and counted).
+    poll : float
+        s between the thread's looks at the queue. The producer never wakes the thread:
+        a wake-up per snapshot cost the loop's thread ~0.8 ms (waking a thread that then
+        wants the interpreter lock), a deque append costs it well under a microsecond.
+        The price is up to ``poll`` s of extra latency.
 
     Attributes
     ----------
@@ -64,9 +70,14 @@ class ViewPublisher:
         Snapshots whose publishing raised (logged, the thread goes on).
     """
 
-    def __init__(self, channels: dict, builder: MessageBuilder, max_queue: int = 512) -> None:
+    def __init__(
+        self, channels: dict, builder: MessageBuilder, max_queue: int = 512, poll: float = 0.01
+    ) -> None:
         if max_queue < 1:
             raise ValueError(f"max_queue must be >= 1, got {max_queue}")
+        if not poll > 0:
+            raise ValueError(f"poll must be > 0 s, got {poll}")
+        self.poll = float(poll)
         self.channels = channels
         self.builder = builder
         self.max_queue = int(max_queue)
@@ -138,8 +149,7 @@ class ViewPublisher:
             self.dropped += 1
             return False
         self._idle.clear()
-        self._q.append(snap)
-        self._wake.set()
+        self._q.append(snap)  # no wake-up: the thread polls (see ``poll``)
         return True
 
     def flush(self, timeout: float = 10.0) -> bool:
@@ -149,7 +159,7 @@ class ViewPublisher:
 
     def _run(self) -> None:
         while True:
-            self._wake.wait()
+            self._wake.wait(self.poll)
             self._wake.clear()
             if self._rt_priority is not None:
                 self._apply_priority()
