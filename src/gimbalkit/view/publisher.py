@@ -1,8 +1,9 @@
 """The publisher thread: snapshots in, messages out, never in the producer's way.
 
 The producer (the control loop's thread, ``record``'s or ``replay``'s) calls
-:meth:`ViewPublisher.offer`, which appends to a bounded queue and returns: when the queue
-is full (the publishing thread fell behind) the snapshot is dropped and counted in
+:meth:`ViewPublisher.offer`, which appends to a bounded queue and returns without waking
+anyone (the publishing thread looks at the queue every ``poll`` s): when the queue is
+full (the publishing thread fell behind) the snapshot is dropped and counted in
 :attr:`ViewPublisher.dropped`, never waited for. The thread turns each snapshot into the
 messages of the topics it is due on and logs them on the SDK's channels; the SDK itself
 queues per client (``message_backlog_size``) and drops a slow client's oldest messages,
@@ -13,6 +14,7 @@ from __future__ import annotations
 
 import collections
 import logging
+import os
 import threading
 
 from gimbalkit.view import channels as ch
@@ -52,6 +54,11 @@ class ViewPublisher:
     builder : MessageBuilder
     max_queue : int
         Snapshots waiting beyond this are dropped (and counted).
+    poll : float
+        s between the thread's looks at the queue. The producer never wakes the thread:
+        a wake-up per snapshot cost the loop's thread ~0.8 ms (waking a thread that then
+        wants the interpreter lock), a deque append costs it well under a microsecond.
+        The price is up to ``poll`` s of extra latency.
 
     Attributes
     ----------
@@ -63,9 +70,14 @@ class ViewPublisher:
         Snapshots whose publishing raised (logged, the thread goes on).
     """
 
-    def __init__(self, channels: dict, builder: MessageBuilder, max_queue: int = 512) -> None:
+    def __init__(
+        self, channels: dict, builder: MessageBuilder, max_queue: int = 512, poll: float = 0.01
+    ) -> None:
         if max_queue < 1:
             raise ValueError(f"max_queue must be >= 1, got {max_queue}")
+        if not poll > 0:
+            raise ValueError(f"poll must be > 0 s, got {poll}")
+        self.poll = float(poll)
         self.channels = channels
         self.builder = builder
         self.max_queue = int(max_queue)
@@ -75,10 +87,61 @@ class ViewPublisher:
         self._q: collections.deque = collections.deque()
         self._wake = threading.Event()
         self._stop = False
+        self._rt_priority: int | None = None
+        self._rt_cpu: int | None = None
+        #: How the publishing thread is scheduled (see :meth:`follow_priority`).
+        self.scheduling = "normal"
         self._idle = threading.Event()
         self._idle.set()
         self._thread = threading.Thread(target=self._run, name="view-publisher", daemon=True)
         self._thread.start()
+
+    def follow_priority(self, scheduling: str, cpu: int | None = None) -> None:
+        """Run the publishing thread at real-time priority one below a loop's, on its CPU.
+
+        Parameters
+        ----------
+        scheduling : str
+            The loop's scheduling (:attr:`ControlLoop.scheduling`): ``"SCHED_FIFO N"``
+            makes this thread ``SCHED_FIFO N-1`` from its next wake-up; anything else
+            changes nothing.
+        cpu : int, optional
+            The loop's CPU (:attr:`ControlLoop.scheduling_cpu`): the thread is pinned to
+            it, so it fills the loop's idle time there and never takes a CPU from the
+            processes kept off the loop's (the demo's twins).
+
+        Notes
+        -----
+        The publishing thread holds the interpreter lock while it builds messages. At
+        normal priority on a busy machine the OS can preempt it in the middle, and a
+        SCHED_FIFO loop thread then waits for the lock until the preempted thread is
+        scheduled again (a priority inversion: the demo saw a 0.9 s cycle under a load
+        of 12 on 2 CPUs). Just below the loop's priority, on the loop's CPU, it runs
+        while the loop sleeps, is preempted only by the loop, and lets go of the lock
+        within the interpreter's switch interval when the loop wants it.
+        """
+        parts = str(scheduling).split()
+        if len(parts) == 2 and parts[0] == "SCHED_FIFO" and parts[1].isdigit():
+            self._rt_priority = max(1, int(parts[1]) - 1)
+            self._rt_cpu = cpu
+            self._wake.set()
+
+    def _apply_priority(self) -> None:
+        want, self._rt_priority = self._rt_priority, None
+        if want is None or not hasattr(os, "sched_setscheduler"):
+            return
+        where = ""
+        if self._rt_cpu is not None and hasattr(os, "sched_setaffinity"):
+            try:
+                os.sched_setaffinity(0, {int(self._rt_cpu)})
+                where = f" on CPU {int(self._rt_cpu)}"
+            except OSError:
+                pass  # any CPU will do
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(want))  # 0: this thread
+            self.scheduling = f"SCHED_FIFO {want}{where}"
+        except OSError as exc:
+            self.scheduling = f"normal (SCHED_FIFO refused: {exc.strerror or exc})"
 
     def offer(self, snap: Snapshot) -> bool:
         """Queue ``snap`` for publishing; False (and counted) when the queue is full."""
@@ -86,8 +149,7 @@ class ViewPublisher:
             self.dropped += 1
             return False
         self._idle.clear()
-        self._q.append(snap)
-        self._wake.set()
+        self._q.append(snap)  # no wake-up: the thread polls (see ``poll``)
         return True
 
     def flush(self, timeout: float = 10.0) -> bool:
@@ -97,8 +159,10 @@ class ViewPublisher:
 
     def _run(self) -> None:
         while True:
-            self._wake.wait()
+            self._wake.wait(self.poll)
             self._wake.clear()
+            if self._rt_priority is not None:
+                self._apply_priority()
             while self._q:
                 snap = self._q.popleft()
                 try:
