@@ -547,6 +547,8 @@ X_BAUD_CODES = {
     7: 4_500_000,
 }
 X_OPERATING_MODES = (0, 1, 3, 4, 5, 16)
+#: Servo motion models: the part's physics (gimbalsim.actuators) or exact profile following.
+SERVO_MODELS = ("realistic", "ideal")
 
 
 def baud_code(model: ServoModel, baud: int) -> int:
@@ -634,14 +636,41 @@ class SimServo:
         Initial present position, raw units (default: the centre, 2048 or 512).
     clock : callable, optional
         Monotonic time source in seconds (default :func:`time.monotonic`).
+    servo_model : {"realistic", "ideal"}
+        ``realistic`` (default): the horn is driven by the servo's own position loop,
+        motor, payload, backlash and encoder (:class:`gimbalsim.actuators.DynamixelActuator`)
+        chasing the profile; ``ideal``: the horn follows the profile exactly.
+    payload : gimbalsim.actuators.Payload, optional
+        What the horn carries (realistic model).
+    supply_voltage : float
+        V (realistic model; the torque–speed line scales with it).
+    seed : int
+        Seeds the realistic model (where in its backlash the gear train starts).
+
+    Attributes
+    ----------
+    load : callable (t) -> (torque N·m, base angular acceleration rad/s²), or None
+        External torque on the payload and the base's angular acceleration about this
+        servo's axis at clock time t (set by a rig model; realistic model only).
     """
 
     #: Integration step of the motion model, s.
     STEP = 0.001
 
     def __init__(
-        self, model: ServoModel | str, servo_id: int, *, position: float | None = None, clock=time.monotonic
+        self,
+        model: ServoModel | str,
+        servo_id: int,
+        *,
+        position: float | None = None,
+        clock=time.monotonic,
+        servo_model: str = "realistic",
+        payload=None,
+        supply_voltage: float = 12.0,
+        seed: int = 0,
     ) -> None:
+        if servo_model not in SERVO_MODELS:
+            raise ValueError(f"servo_model must be one of {SERVO_MODELS}, got {servo_model!r}")
         self.model = MODELS[model] if isinstance(model, str) else model
         if not 0 <= servo_id <= MAX_ID:
             raise ValueError(f"servo id {servo_id} is outside 0..{MAX_ID}")
@@ -661,6 +690,19 @@ class SimServo:
         self._t = clock()
         self._t0 = self._t
         self._heard = self._t  # last instruction packet this servo received (Bus Watchdog)
+        self.servo_model = servo_model
+        self.load = None
+        self.actuator = None
+        if servo_model == "realistic":
+            from gimbalsim.actuators import DynamixelActuator
+
+            self.actuator = DynamixelActuator(
+                self.model.key,
+                payload=payload,
+                supply_voltage=supply_voltage,
+                position=self._pos * self._rad_per_tick,
+                seed=seed,
+            )
         self._load_defaults(eeprom=True)
         self.set("id", servo_id)
         self.set("goal_position", round(self._pos))
@@ -732,6 +774,7 @@ class SimServo:
             self.set("torque_enable", 0)  # latched shutdown: torque stays off until reboot
         if not was_on and self.torque:
             # Torque on holds where the horn is: the goal becomes the present position.
+            self._pos, self._vel = self._horn_ticks(), 0.0
             if not self._touched(address, n, "goal_position"):
                 self.set("goal_position", round(self._pos))
         if self._touched(address, n, "goal_position"):
@@ -874,7 +917,67 @@ class SimServo:
             self.set("bus_watchdog", -1)  # fired before this servo was last integrated
         self._integrate(now)
 
+    @property
+    def _rad_per_tick(self) -> float:
+        return 2.0 * math.pi / self.model.ticks_per_rev
+
+    def _horn_ticks(self) -> float:
+        """The horn's true position, raw units (the profile's, in the ideal model)."""
+        if self.actuator is None:
+            return self._pos
+        return self.actuator.horn / self._rad_per_tick
+
+    def _gains(self):
+        from gimbalsim.actuators import DynamixelGains
+
+        if self.model.protocol == 2.0:
+            return DynamixelGains(
+                p=self.get("position_p_gain"),
+                i=self.get("position_i_gain"),
+                d=self.get("position_d_gain"),
+                ff1=self.get("feedforward_1st_gain"),
+                ff2=self.get("feedforward_2nd_gain"),
+                moving_threshold=self.get("moving_threshold"),
+                pwm_limit=self.get("pwm_limit"),
+            )
+        return DynamixelGains(
+            compliance_margin=self.get("cw_compliance_margin"),
+            compliance_slope=self.get("cw_compliance_slope"),
+            punch=self.get("punch"),
+            pwm_limit=self.get("torque_limit"),
+        )
+
     def _integrate(self, now: float) -> None:
+        if self.actuator is None:
+            self._integrate_profile(now)
+            return
+        # Realistic: the profile (the ideal model's motion) is the firmware's desired
+        # trajectory; the actuator's loop chases it one step at a time.
+        act = self.actuator
+        act.gains = self._gains()
+        rpt = self._rad_per_tick
+        on = self.torque and not self._shutdown_bits()
+        if not on:  # the train holds the horn; the profile follows its own rules
+            self._integrate_profile(now)
+            return
+        while self._t < now - 1e-12:
+            t_next = min(now, self._t + self.STEP)
+            h = t_next - self._t
+            v0 = self._vel
+            self._integrate_profile(t_next, publish=False)
+            ext, alpha = self.load(t_next) if self.load is not None else (0.0, 0.0)
+            act.step(
+                h,
+                self._pos * rpt,
+                self._vel * rpt,
+                (self._vel - v0) / h * rpt,
+                external_torque=ext,
+                base_acceleration=alpha,
+                torque_on=on,
+            )
+        self._publish()
+
+    def _integrate_profile(self, now: float, publish: bool = True) -> None:
         dt_total = now - self._t
         if dt_total <= 0:
             return
@@ -894,7 +997,8 @@ class SimServo:
                 self._vel = 0.0
         else:
             self._vel = 0.0  # torque off: nothing drives the horn (no external load modelled)
-        self._publish()
+        if publish:
+            self._publish()
 
     def _spin(self, goal_v: float, amax: float, dt_total: float) -> None:
         if math.isinf(amax):
@@ -947,13 +1051,21 @@ class SimServo:
     def _publish(self) -> None:
         """Copy the motion state into the read-only registers."""
         m = self.model
-        moving = int(
-            abs(self._vel) > 0.0 or abs(self.get("goal_position") - self._pos) >= 1.0 and self.torque
-        )
-        units = self._vel * 60.0 / m.ticks_per_rev / m.speed_unit_rpm
-        self.set(
-            "present_position", round(self._pos) if m.protocol == 2.0 else max(0, min(1023, round(self._pos)))
-        )
+        if self.actuator is None:
+            moving = int(
+                abs(self._vel) > 0.0 or abs(self.get("goal_position") - self._pos) >= 1.0 and self.torque
+            )
+            units = self._vel * 60.0 / m.ticks_per_rev / m.speed_unit_rpm
+            pos = round(self._pos)
+        else:
+            speed = self.actuator.speed / self._rad_per_tick
+            units = speed * 60.0 / m.ticks_per_rev / m.speed_unit_rpm
+            pos = self.actuator.encoder()
+            # Moving: the velocity is above Moving Threshold (X series, e-Manual) or the
+            # profile is still running.
+            threshold = self.get("moving_threshold") if m.protocol == 2.0 else 1
+            moving = int(abs(units) > threshold or abs(self._vel) > 0.0)
+        self.set("present_position", pos if m.protocol == 2.0 else max(0, min(1023, pos)))
         self.set("moving", moving)
         if m.protocol == 2.0:
             self.set("present_velocity", round(units))
@@ -972,13 +1084,15 @@ class SimServo:
         """True horn position, raw units (float, not rounded)."""
         with self._lock:
             self.advance()
-            return self._pos
+            return self._horn_ticks()
 
     @position.setter
     def position(self, value: float) -> None:
         with self._lock:
             self.advance()
             self._pos, self._vel = float(value), 0.0
+            if self.actuator is not None:
+                self.actuator.place(self._pos * self._rad_per_tick)
             self._timed = None
             self._publish()
 
@@ -1000,12 +1114,13 @@ class SimServo:
         """True horn velocity, raw position units per second."""
         with self._lock:
             self.advance()
-            return self._vel
+            return self._vel if self.actuator is None else self.actuator.speed / self._rad_per_tick
 
     @_locked
     def reboot(self) -> None:
         """REBOOT: RAM back to defaults, hardware error cleared, torque off; EEPROM kept."""
         self.advance()
+        self._pos = self._horn_ticks()
         self.faults.hardware_error = 0
         self._load_defaults(eeprom=False)
         self.set("goal_position", round(self._pos))
@@ -1072,6 +1187,12 @@ class DynamixelBusSim:
         writing it, to make latencies comparable with a real bus (default False).
     clock : callable
         Monotonic clock in seconds, shared by the servos' motion models.
+    servo_model : {"realistic", "ideal"}
+        The servos' motion model (see :class:`SimServo`; default realistic).
+    payload : gimbalsim.actuators.Payload, optional
+        What each horn carries (realistic model).
+    supply_voltage : float
+        V (realistic model).
 
     Attributes
     ----------
@@ -1095,6 +1216,9 @@ class DynamixelBusSim:
         check_baud: bool = True,
         wire_time: bool = False,
         clock=time.monotonic,
+        servo_model: str = "realistic",
+        payload=None,
+        supply_voltage: float = 12.0,
     ) -> None:
         models = dict(models or {})
         ids = [int(i) for i in ids]
@@ -1108,13 +1232,22 @@ class DynamixelBusSim:
         self.servos: dict[int, SimServo] = {}
         for i in ids:
             m = MODELS[models.get(i, model)]
-            servo = SimServo(m, i, clock=clock)
+            servo = SimServo(
+                m,
+                i,
+                clock=clock,
+                servo_model=servo_model,
+                payload=payload,
+                supply_voltage=supply_voltage,
+                seed=i,
+            )
             servo.set("baud_rate", baud_code(m, baud))
             self.servos[i] = servo
         protocols = {s.model.protocol for s in self.servos.values()}
         if len(protocols) != 1:
             raise ValueError("all servos on one simulated bus must speak the same protocol")
         self.protocol = protocols.pop()
+        self.servo_model = servo_model
         self.check_baud = check_baud
         self.wire_time = wire_time
         self.rx_log: deque[bytes] = deque(maxlen=256)
@@ -1443,6 +1576,27 @@ def add_arguments(parser) -> None:
     parser.add_argument(
         "--wire-time", action="store_true", help="also wait each reply's time on the wire at the servo's baud"
     )
+    parser.add_argument(
+        "--servo-model",
+        choices=SERVO_MODELS,
+        default="realistic",
+        help="realistic (default): the part's position loop, motor, backlash and encoder "
+        "(gimbalsim.actuators); ideal: the horn follows the profile exactly",
+    )
+    parser.add_argument(
+        "--payload",
+        default=None,
+        metavar="KG,M",
+        help="camera mass (kg) and centre-of-mass offset from the axis (m) each horn carries "
+        "(realistic model; default none)",
+    )
+    parser.add_argument(
+        "--voltage",
+        type=float,
+        default=12.0,
+        metavar="V",
+        help="supply voltage (realistic model; default 12)",
+    )
 
 
 _FAULT_KEYS = ("no_reply", "corrupt", "hardware_error", "error_reply", "error_code")
@@ -1515,7 +1669,24 @@ def run(args) -> int:
         )
         return 2
     try:
-        sim = DynamixelBusSim(ids, model=model, baud=args.baud, wire_time=getattr(args, "wire_time", False))
+        payload = None
+        if getattr(args, "payload", None):
+            from gimbalsim.actuators import Payload
+
+            try:
+                mass, offset = (float(x) for x in args.payload.split(","))
+            except ValueError:
+                raise ValueError(f"--payload: expected KG,M (two numbers), got {args.payload!r}") from None
+            payload = Payload(mass, offset)
+        sim = DynamixelBusSim(
+            ids,
+            model=model,
+            baud=args.baud,
+            wire_time=getattr(args, "wire_time", False),
+            servo_model=getattr(args, "servo_model", "realistic"),
+            payload=payload,
+            supply_voltage=getattr(args, "voltage", 12.0),
+        )
     except ValueError as exc:
         print(f"dynamixel: {exc}", file=sys.stderr)
         return 2
@@ -1529,7 +1700,7 @@ def run(args) -> int:
         print(sim.port, flush=True)
         print(
             f"# {len(ids)} x {MODELS[model].name} (Protocol {MODELS[model].protocol}) "
-            f"ids {','.join(map(str, ids))} at {args.baud} bps",
+            f"ids {','.join(map(str, ids))} at {args.baud} bps, {sim.servo_model} servo model",
             file=sys.stderr,
             flush=True,
         )

@@ -45,7 +45,10 @@ class SimRig:
             pan_range=JointRange(math.radians(-170), math.radians(170)),
             tilt_range=JointRange(math.radians(-80), math.radians(80)),
         )
-        self.servos = [SimServo("xl430", 1, clock=self.clock.now), SimServo("xl430", 2, clock=self.clock.now)]
+        self.servos = [
+            SimServo("xl430", 1, clock=self.clock.now, servo_model="ideal"),
+            SimServo("xl430", 2, clock=self.clock.now, servo_model="ideal"),
+        ]
         self.truth = RigTruth(
             self.rig,
             motion or HandheldMotion(seed=3),

@@ -131,7 +131,7 @@ def test_source_end_stops_the_loop_safely(tmp_path):
     clock = SimulatedClock(0.0)
     src = LogSource(path, speed=1.0, clock=clock.now).open()
     rig = RigModel()
-    servos = [SimServo("xl430", i, clock=clock.now) for i in (1, 2)]
+    servos = [SimServo("xl430", i, clock=clock.now, servo_model="ideal") for i in (1, 2)]
     sink = SimServoJoints(servos, joint_limits(rig)).open()
     loop = ControlLoop(
         src,

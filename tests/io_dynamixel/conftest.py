@@ -42,14 +42,14 @@ def prompt_gil_handoff():
 @pytest.fixture
 def sim_x():
     """Two XL430-W250 (ids 1, 2) on Protocol 2.0 at 1 Mbps."""
-    with DynamixelBusSim(ids=(1, 2), model="xl430", baud=BAUD) as sim:
+    with DynamixelBusSim(ids=(1, 2), model="xl430", baud=BAUD, servo_model="ideal") as sim:
         yield sim
 
 
 @pytest.fixture
 def sim_ax():
     """Two AX-12A (ids 1, 2) on Protocol 1.0 at 1 Mbps."""
-    with DynamixelBusSim(ids=(1, 2), model="ax12", baud=BAUD) as sim:
+    with DynamixelBusSim(ids=(1, 2), model="ax12", baud=BAUD, servo_model="ideal") as sim:
         yield sim
 
 

@@ -37,7 +37,10 @@ def test_check_model_accepts_and_remembers(bus):
 
 
 def test_model_mismatch_names_servo_found_and_expected():
-    with DynamixelBusSim(ids=(1, 2), models={2: "xm430"}) as sim, DynamixelBus(sim.port, baud=BAUD) as bus:
+    with (
+        DynamixelBusSim(ids=(1, 2), models={2: "xm430"}, servo_model="ideal") as sim,
+        DynamixelBus(sim.port, baud=BAUD) as bus,
+    ):
         bus.check_model(1, "xl430")
         with pytest.raises(DynamixelModelError) as info:
             bus.check_model(2, "xl430")
@@ -195,7 +198,7 @@ def test_bad_configuration_is_refused_before_any_io():
 
 
 def test_vanished_port_is_a_named_comm_error():
-    sim = DynamixelBusSim(ids=(1,)).start()
+    sim = DynamixelBusSim(ids=(1,), servo_model="ideal").start()
     bus = DynamixelBus(sim.port, baud=BAUD).open()
     try:
         assert bus.ping(1) == 1060

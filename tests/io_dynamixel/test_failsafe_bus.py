@@ -174,7 +174,7 @@ def test_fault_commands_on_the_simulators_stdin(sim_proc):
 
 
 def test_fault_command_parser():
-    with DynamixelBusSim(ids=(3,)) as sim:
+    with DynamixelBusSim(ids=(3,), servo_model="ideal") as sim:
         assert fault_command(sim, "  # a comment") == "nothing"
         fault_command(sim, "inject 3 corrupt=2 error_reply=always error_code=4")
         f = sim.servo(3).faults

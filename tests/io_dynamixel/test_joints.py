@@ -246,7 +246,7 @@ def test_failed_open_names_the_servo_and_releases_the_port(sim_x):
 def shared_sim():
     from gimbalsim.dynamixel_sim import DynamixelBusSim
 
-    with DynamixelBusSim(ids=(1, 2), model="xl430", baud=BAUD) as sim:
+    with DynamixelBusSim(ids=(1, 2), model="xl430", baud=BAUD, servo_model="ideal") as sim:
         yield sim
 
 

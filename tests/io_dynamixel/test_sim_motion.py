@@ -29,7 +29,7 @@ def run_until_stopped(servo, clock, dt=0.002, limit=10.0, velocity="present_velo
 
 def test_trapezoid_matches_profile_velocity_and_acceleration():
     clock = Clock()
-    s = SimServo("xl430", 1, clock=clock)
+    s = SimServo("xl430", 1, clock=clock, servo_model="ideal")
     s.write_bytes(112, (100).to_bytes(4, "little"))  # 100 x 0.229 rpm
     s.write_bytes(108, (20).to_bytes(4, "little"))  # 20 x 214.577 rev/min^2
     s.write_bytes(64, b"\x01")
@@ -45,7 +45,7 @@ def test_trapezoid_matches_profile_velocity_and_acceleration():
 
 def test_unlimited_profile_runs_at_the_velocity_limit():
     clock = Clock()
-    s = SimServo("xl430", 1, clock=clock)
+    s = SimServo("xl430", 1, clock=clock, servo_model="ideal")
     s.write_bytes(64, b"\x01")
     s.write_bytes(116, (2048 - 1000).to_bytes(4, "little"))
     peak, t_stop = run_until_stopped(s, clock, dt=0.001)
@@ -56,7 +56,7 @@ def test_unlimited_profile_runs_at_the_velocity_limit():
 
 def test_torque_off_does_not_move_and_torque_on_holds():
     clock = Clock()
-    s = SimServo("xm430", 3, clock=clock)
+    s = SimServo("xm430", 3, clock=clock, servo_model="ideal")
     s.set("goal_position", 3000)  # back door: goal written while torque off
     clock.t += 1.0
     s.advance()
@@ -69,7 +69,7 @@ def test_torque_off_does_not_move_and_torque_on_holds():
 
 def test_ax12_moves_at_moving_speed():
     clock = Clock()
-    s = SimServo("ax12", 1, clock=clock)
+    s = SimServo("ax12", 1, clock=clock, servo_model="ideal")
     s.write_bytes(32, (300).to_bytes(2, "little"))  # 300 x 0.111 rpm = 33.3 rpm
     s.write_bytes(24, b"\x01")
     s.write_bytes(30, (812).to_bytes(2, "little"))
@@ -89,7 +89,7 @@ def test_ax12_moves_at_moving_speed():
 
 def test_velocity_mode_spins():
     clock = Clock()
-    s = SimServo("xl430", 1, clock=clock)
+    s = SimServo("xl430", 1, clock=clock, servo_model="ideal")
     s.write_bytes(11, b"\x01")  # velocity mode
     s.write_bytes(64, b"\x01")
     s.write_bytes(104, (50).to_bytes(4, "little", signed=True))
@@ -100,7 +100,7 @@ def test_velocity_mode_spins():
 
 def test_reboot_resets_ram_keeps_eeprom_and_position():
     clock = Clock()
-    s = SimServo("xl430", 1, clock=clock)
+    s = SimServo("xl430", 1, clock=clock, servo_model="ideal")
     s.write_bytes(11, b"\x04")
     s.write_bytes(65, b"\x01")
     s.position = 5000.0
@@ -113,7 +113,7 @@ def test_reboot_resets_ram_keeps_eeprom_and_position():
 def test_time_based_profile_arrives_on_time():
     # Drive Mode bit 2: Profile Velocity = move time (ms), Profile Acceleration = ramp (ms).
     clock = Clock()
-    s = SimServo("xl430", 1, clock=clock)
+    s = SimServo("xl430", 1, clock=clock, servo_model="ideal")
     assert s.write_bytes(10, b"\x04") is None
     s.write_bytes(112, (800).to_bytes(4, "little"))
     s.write_bytes(108, (200).to_bytes(4, "little"))
@@ -128,7 +128,7 @@ def test_time_based_profile_arrives_on_time():
 
 def test_shutdown_keeps_torque_off_until_reboot():
     clock = Clock()
-    s = SimServo("xl430", 1, clock=clock)
+    s = SimServo("xl430", 1, clock=clock, servo_model="ideal")
     s.faults.hardware_error = 0x04  # overheating: in the default Shutdown mask (52)
     assert s.write_bytes(64, b"\x01") is None
     assert not s.torque and s.status_error() == 0x80

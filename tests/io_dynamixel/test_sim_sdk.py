@@ -65,7 +65,7 @@ def test_ping_models_and_missing_id(sdk_x):
 
 
 def test_mixed_bus_models():
-    with DynamixelBusSim(ids=(1, 2), models={2: "xm430"}) as sim:
+    with DynamixelBusSim(ids=(1, 2), models={2: "xm430"}, servo_model="ideal") as sim:
         s = SDK(sim.port, 2.0)
         try:
             assert s.ph.ping(s.port, 1)[0] == 1060
@@ -211,7 +211,7 @@ def test_bad_instruction_crc_gets_crc_error_status(sim_x):
 
 
 def test_baud_mismatch_means_silence():
-    with DynamixelBusSim(ids=(1,), baud=57600) as sim:
+    with DynamixelBusSim(ids=(1,), baud=57600, servo_model="ideal") as sim:
         s = SDK(sim.port, 2.0)  # opened at 1 Mbps
         try:
             assert s.ph.ping(s.port, 1)[1] == sdk.COMM_RX_TIMEOUT

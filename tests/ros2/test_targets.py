@@ -29,7 +29,10 @@ class _Rig:
     def __init__(self, settings):
         self.clock = SimulatedClock(0.0)
         self.rig = RigModel(pan_range=JointRange(-LIMIT, LIMIT), tilt_range=JointRange(-LIMIT, LIMIT))
-        self.servos = [SimServo("xl430", 1, clock=self.clock.now), SimServo("xl430", 2, clock=self.clock.now)]
+        self.servos = [
+            SimServo("xl430", 1, clock=self.clock.now, servo_model="ideal"),
+            SimServo("xl430", 2, clock=self.clock.now, servo_model="ideal"),
+        ]
         self.truth = RigTruth(
             self.rig,
             HandheldMotion(scale=0.0),
