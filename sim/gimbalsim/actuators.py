@@ -407,7 +407,7 @@ class HobbyPart:
     backlash : float
         rad.
     us_per_rad : float
-        Pulse-width change per radian of horn (1000 µs per 90° on these parts).
+        Pulse-width change per radian of horn (1000-2000 µs for -90°..+90° on these parts).
     digital : bool
         Digital amplifier (drives the motor continuously between pulses).
     """
@@ -421,7 +421,7 @@ class HobbyPart:
     frame_s: float = 0.020
     full_drive_error: float = math.radians(6.0)
     backlash: float = math.radians(0.5)
-    us_per_rad: float = 1000.0 / (math.pi / 2.0)
+    us_per_rad: float = 1000.0 / math.pi
     digital: bool = False
 
     @property

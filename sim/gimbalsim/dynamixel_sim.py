@@ -691,6 +691,8 @@ class SimServo:
         self._t0 = self._t
         self._heard = self._t  # last instruction packet this servo received (Bus Watchdog)
         self.servo_model = servo_model
+        self._gains_mem = b""
+        self._gains_cached = None
         self.load = None
         self.actuator = None
         if servo_model == "realistic":
@@ -928,6 +930,14 @@ class SimServo:
         return self.actuator.horn / self._rad_per_tick
 
     def _gains(self):
+        # The gain items sit at 24-91 (X) and 26-49 (AX); re-read only when those change.
+        key = bytes(self.mem[24:92])
+        if self._gains_mem != key:
+            self._gains_mem = key
+            self._gains_cached = self._read_gains()
+        return self._gains_cached
+
+    def _read_gains(self):
         from gimbalsim.actuators import DynamixelGains
 
         if self.model.protocol == 2.0:
@@ -960,11 +970,20 @@ class SimServo:
         if not on:  # the train holds the horn; the profile follows its own rules
             self._integrate_profile(now)
             return
+        mode = self.get("operating_mode") if self.model.protocol == 2.0 else 3
+        positional = mode in (3, 4, 5)
+        if positional:
+            vmax, amax = self._limits()
+            goal = float(self.get("goal_position"))
         while self._t < now - 1e-12:
             t_next = min(now, self._t + self.STEP)
             h = t_next - self._t
             v0 = self._vel
-            self._integrate_profile(t_next, publish=False)
+            if positional:
+                self._t = t_next
+                self._move_to(goal, vmax, amax, h)
+            else:
+                self._integrate_profile(t_next, publish=False)
             ext, alpha = self.load(t_next) if self.load is not None else (0.0, 0.0)
             act.step(
                 h,
@@ -1101,6 +1120,13 @@ class SimServo:
         """True horn angle relative to the centre (2048 on X, 512 on AX), rad."""
         centre = (self.model.position_range[1] + 1) / 2
         return (self.position - centre) * 2.0 * math.pi / self.model.ticks_per_rev
+
+    @property
+    def horn_rad(self) -> float:
+        """Horn angle relative to the centre, rad, as last integrated (no advance: safe
+        to read from inside another servo's integration, e.g. by a payload model)."""
+        centre = (self.model.position_range[1] + 1) / 2
+        return (self._horn_ticks() - centre) * self._rad_per_tick
 
     @property
     def moving(self) -> bool:

@@ -266,6 +266,8 @@ class PointingErrorMeter:
         self.times: list[float] = []
         self.all_times: list[float] = []
         self.all_errors: list[float] = []
+        #: Signed (azimuth·cos(elevation), elevation) error components, deg, after warm-up.
+        self.components: list[tuple[float, float]] = []
         self.last = math.nan
 
     def _yaw_align(self, t: float, q_est_ws) -> tuple:
@@ -291,6 +293,7 @@ class PointingErrorMeter:
         if self.align is not None:
             self.errors.append(err)
             self.times.append(t - self.t_start)
+            self.components.append(_error_components(cam, cmd))
         loop.status_fields["err"] = f"{err:5.2f}°"
 
     def summary(self) -> dict:
@@ -300,6 +303,7 @@ class PointingErrorMeter:
                 "pointing_error_rms_deg": None,
                 "pointing_error_max_deg": None,
                 "pointing_error_p95_deg": None,
+                "vibration_range_deg": None,
                 "pointing_samples": 0,
             }
         e = np.asarray(self.errors)
@@ -307,9 +311,36 @@ class PointingErrorMeter:
             "pointing_error_rms_deg": float(np.sqrt(np.mean(e * e))),
             "pointing_error_max_deg": float(e.max()),
             "pointing_error_p95_deg": float(np.percentile(e, 95)),
+            "vibration_range_deg": vibration_range(self.components),
             "pointing_samples": int(e.size),
             "heading_alignment_deg": math.degrees(self.align_yaw),
         }
+
+
+def _error_components(cam, cmd) -> tuple[float, float]:
+    """Signed pointing error of the camera axis vs the commanded one, deg: (azimuth error
+    times cos(elevation), elevation error)."""
+    az_c, el_c = math.atan2(cam[1], cam[0]), math.atan2(cam[2], math.hypot(cam[0], cam[1]))
+    az_d, el_d = math.atan2(cmd[1], cmd[0]), math.atan2(cmd[2], math.hypot(cmd[0], cmd[1]))
+    return (
+        math.degrees(math.remainder(az_c - az_d, 2 * math.pi) * math.cos(el_d)),
+        math.degrees(el_c - el_d),
+    )
+
+
+def vibration_range(components) -> float | None:
+    """Angular vibration range, deg: the ± half of the peak-to-peak signed residual
+    pointing error, the larger of its two axes (how gimbal makers quote stabilisation).
+
+    Parameters
+    ----------
+    components : sequence of (float, float)
+        Signed (cross-elevation, elevation) errors, deg.
+    """
+    if not len(components):
+        return None
+    c = np.asarray(components, dtype=np.float64)
+    return float(np.max((c.max(axis=0) - c.min(axis=0)) / 2.0))
 
 
 class MotionImuSource(Source):
@@ -443,6 +474,72 @@ class SimServoJoints(JointSink):
 
     def close(self) -> None:
         self.safe_state()
+
+
+class PayloadCoupling:
+    """The camera's reaction on the pan and tilt servos of a moving base, from truth.
+
+    The payload (mass ``m``, centre of mass ``r`` along the camera's forward axis from the
+    joints' intersection) feels gravity and the base's linear acceleration, a torque
+    ``(r × m (g − a))·axis`` about each joint axis, and resists the base's angular
+    acceleration ``α`` about that axis with its inertia (the servo sees ``−J α``). Both
+    come back in servo coordinates (the rig's servo directions applied), as
+    :attr:`gimbalsim.dynamixel_sim.SimServo.load` and the hobby servo models take them.
+
+    Parameters
+    ----------
+    truth : RigTruth
+    payload : gimbalsim.actuators.Payload
+    servo_angles : callable () -> (float, float)
+        The servos' horn angles, rad, read without advancing any model.
+    period : float
+        The torques are re-evaluated every ``period`` s (held in between); the base's
+        angular acceleration is the difference of its rate over one period.
+    """
+
+    def __init__(self, truth: RigTruth, payload, servo_angles, period: float = 2e-3):
+        self.truth, self.payload, self.servo_angles = truth, payload, servo_angles
+        self.period = float(period)
+        self._t: float | None = None
+        self._w: tuple | None = None
+        self._out = ((0.0, 0.0), (0.0, 0.0))
+
+    def _compute(self, t: float):
+        if self._t is not None and 0.0 <= t - self._t < self.period:
+            return self._out
+        rig, m = self.truth.rig, self.payload
+        tm = t - self.truth.t0
+        q_wb, w, a_w = self.truth.motion.state(tm)
+        if self._w is None or self._t is None or t <= self._t:
+            alpha = (0.0, 0.0, 0.0)
+        else:
+            alpha = tuple((b - a) / (t - self._t) for a, b in zip(self._w, w))
+        self._w = w
+        pan, tilt = rig.to_joints(*self.servo_angles())
+        f = quat.rotate_inv_s(q_wb, (-a_w[0], -a_w[1], -GRAVITY - a_w[2]))
+        f = (m.mass * f[0], m.mass * f[1], m.mass * f[2])
+        c = rig.forward_in_base(pan, tilt)
+        c = (m.offset * c[0], m.offset * c[1], m.offset * c[2])
+        tau = (c[1] * f[2] - c[2] * f[1], c[2] * f[0] - c[0] * f[2], c[0] * f[1] - c[1] * f[0])
+        # Pan about the base's z; tilt about the panned -y (kinematics.RigModel).
+        tilt_axis = (math.sin(pan), -math.cos(pan), 0.0)
+        out_pan = (tau[2], alpha[2])
+        out_tilt = (
+            sum(a * b for a, b in zip(tau, tilt_axis)),
+            sum(a * b for a, b in zip(alpha, tilt_axis)),
+        )
+        dp, dt = rig.pan_servo.direction, rig.tilt_servo.direction
+        self._t = t
+        self._out = ((dp * out_pan[0], dp * out_pan[1]), (dt * out_tilt[0], dt * out_tilt[1]))
+        return self._out
+
+    def pan(self, t: float) -> tuple[float, float]:
+        """(torque N·m, base angular acceleration rad/s²) about the pan servo at clock t."""
+        return self._compute(t)[0]
+
+    def tilt(self, t: float) -> tuple[float, float]:
+        """(torque N·m, base angular acceleration rad/s²) about the tilt servo at clock t."""
+        return self._compute(t)[1]
 
 
 class ZenithSweep:
@@ -943,6 +1040,7 @@ __all__ = [
     "GRAVITY",
     "HandheldMotion",
     "MotionImuSource",
+    "PayloadCoupling",
     "PointingErrorMeter",
     "RigTruth",
     "SCENARIOS",
@@ -953,6 +1051,7 @@ __all__ = [
     "ZenithSweep",
     "build_scenario",
     "joint_limits",
+    "vibration_range",
 ]
 
 

@@ -431,6 +431,8 @@ class ControlLoop:
         #: Extra fields observers may add to the status line (name -> text).
         self.status_fields: dict[str, str] = {}
         self.q = None
+        #: The latest sample's gyro rate minus the filter's bias estimate, sensor frame, rad/s.
+        self.rate: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self.last_output = None
         self.holding = True
         self._stop = threading.Event()
@@ -565,6 +567,13 @@ class ControlLoop:
             self.q = f.update(s.gyr, s.acc, s.mag, dt)
             if rec is not None:
                 rec.record_sample(s)
+        last = batch[-1]
+        bias = getattr(f, "gyro_bias", None)
+        g = last.gyr
+        if bias is not None:
+            self.rate = (float(g[0] - bias[0]), float(g[1] - bias[1]), float(g[2] - bias[2]))
+        else:
+            self.rate = (float(g[0]), float(g[1]), float(g[2]))
         self.stats.samples += len(batch)
         self._last_rx = now
 
@@ -583,6 +592,9 @@ class ControlLoop:
         if self.holding:
             self._imu_back(now)
         self.holding = False
+        feed = getattr(self.controller, "set_rate", None)
+        if feed is not None:  # rate feed-forward / latency compensation (control.compensation)
+            feed(self.rate)
         out = self.controller.step(now, dt, self.q)
         if out.ik.clamped:
             self.stats.clamped += 1
