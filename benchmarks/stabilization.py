@@ -2,7 +2,7 @@
 
 Per scenario (handheld walk = the demo's motion, vehicle vibration 5–30 Hz, fast target
 sweep), servo preset and controller (ours; ours without feed-forward and latency
-compensation; the naive Euler baseline):
+compensation; the naive Euler baseline; on Dynamixel X, ours on the factory gains):
 
 * RMS pointing error, **angular vibration range** (± half the peak-to-peak signed
   residual after the warm-up), worst error, deg;
@@ -59,12 +59,14 @@ def _cpu() -> str:
 
 def table(presets, controllers, scenarios, duration: float, seed: int) -> list[dict]:
     """RMS / vibration range / worst per scenario, preset and controller."""
-    from gimbalsim.stabilization import run
+    from gimbalsim.stabilization import FACTORY_LEAD, run
 
     rows = []
     for scen in scenarios:
         for preset in presets:
             for ctrl in controllers:
+                if ctrl == "ours-factory" and preset not in FACTORY_LEAD:
+                    continue  # no PID gains to tune: the same as ours
                 r = run(duration=duration, scenario=scen, preset=preset, controller=ctrl, seed=seed)
                 rows.append(
                     {
@@ -211,7 +213,7 @@ def main(argv=None) -> int:
         print("\nrejection (residual / 2° base circle) and -3 dB bandwidth")
         print(f"{'preset':11s} {'controller':13s} " + " ".join(f"{f:>6g}Hz" for f in FREQS) + "   bw Hz")
         for preset in presets:
-            for ctrl in CONTROLLERS:
+            for ctrl in CONTROLLERS[:3]:
                 r = rejection(preset, ctrl, FREQS, args.seed)
                 rejections[f"{preset} {ctrl}"] = r
                 bw = "> 15" if r["bandwidth_hz"] is None else f"{r['bandwidth_hz']:.1f}"
@@ -223,7 +225,7 @@ def main(argv=None) -> int:
             f"\nmax controllable speed (°/s; trailing error < {SPEED_ERROR_DEG:g}° RMS; tested {SPEEDS_DPS})"
         )
         for preset in presets:
-            for ctrl in CONTROLLERS:
+            for ctrl in CONTROLLERS[:3]:
                 pan = max_speed(preset, ctrl, "pan", SPEEDS_DPS, args.seed)
                 tilt = max_speed(preset, ctrl, "tilt", SPEEDS_DPS, args.seed)
                 speeds.append({"preset": preset, "controller": ctrl, "pan_dps": pan, "tilt_dps": tilt})

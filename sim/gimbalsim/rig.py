@@ -808,7 +808,9 @@ def _wait_for_eof() -> None:
 _SEQ = struct.Struct("<Q")
 
 
-def _serve_dynamixel(ids: str, model: str, baud: int, shm_name: str, period: float) -> int:
+def _serve_dynamixel(
+    ids: str, model: str, baud: int, shm_name: str, period: float, servo_model: str = "realistic"
+) -> int:
     """Child body of :class:`DynamixelSimProcess`: prints ``PORT``, serves the bus and
     publishes every servo's true horn angle (rad) to shared memory every ``period`` s."""
     import signal
@@ -823,7 +825,14 @@ def _serve_dynamixel(ids: str, model: str, baud: int, shm_name: str, period: flo
     # The parent owns the segment; keep this process's tracker from unlinking it.
     resource_tracker.unregister(shm._name, "shared_memory")  # type: ignore[attr-defined]  # the tracker knows it by its private name
     _device_priority()
-    bus = DynamixelBusSim(ids=id_list, model=model, baud=baud).start()
+    from gimbalsim.actuators import Payload
+
+    # The demo's camera: 120 g, its centre of mass 15 mm off the axis (its inertia; the
+    # base's reaction needs the motion, which the in-process bench couples).
+    payload = Payload(0.12, 0.015) if servo_model == "realistic" else None
+    bus = DynamixelBusSim(
+        ids=id_list, model=model, baud=baud, servo_model=servo_model, payload=payload
+    ).start()
     stop = threading.Event()
     fmt = struct.Struct(f"<{len(id_list)}d")
 
@@ -972,9 +981,19 @@ class DynamixelSimProcess(_ChildSim):
     period : float
         Truth publishing period, s (the horn moves at most ~0.3° in 1 ms at full speed,
         ~0.03° at the demo's typical rates).
+    servo_model : {"realistic", "ideal"}
+        The servos' motion model (:class:`gimbalsim.dynamixel_sim.SimServo`); realistic
+        horns carry a 120 g camera 15 mm off the axis.
     """
 
-    def __init__(self, ids=(1, 2), model: str = "xl430", baud: int = 1_000_000, period: float = 0.001):
+    def __init__(
+        self,
+        ids=(1, 2),
+        model: str = "xl430",
+        baud: int = 1_000_000,
+        period: float = 0.001,
+        servo_model: str = "realistic",
+    ):
         from multiprocessing import shared_memory
 
         self.ids = tuple(int(i) for i in ids)
@@ -995,6 +1014,7 @@ class DynamixelSimProcess(_ChildSim):
                 str(int(baud)),
                 self._shm.name,
                 repr(float(period)),
+                servo_model,
             ]
         )
         self.port = ""
@@ -1061,4 +1081,4 @@ if __name__ == "__main__":  # the children of SerialImuProcess and DynamixelSimP
     _kind, *_a = sys.argv[1:]
     if _kind == "imu":
         sys.exit(_serve_serial_imu(_a[0], int(_a[1]), int(_a[2]), _a[3] == "1"))
-    sys.exit(_serve_dynamixel(_a[0], _a[1], int(_a[2]), _a[3], float(_a[4])))
+    sys.exit(_serve_dynamixel(_a[0], _a[1], int(_a[2]), _a[3], float(_a[4]), _a[5]))

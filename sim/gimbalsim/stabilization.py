@@ -33,8 +33,13 @@ from gimbalsim.rig import HandheldMotion
 
 #: Servo presets: Dynamixel model keys and hobby part keys.
 PRESETS = (*DYNAMIXEL_PARTS, *HOBBY_PARTS)
-#: Controller variants.
-CONTROLLERS = ("ours", "ours-no-comp", "euler")
+#: Controller variants: ours (feed-forward, latency compensation, the part's recommended
+#: gains), the same without the compensation, the naive Euler baseline (both on the same
+#: servos), and ours on the factory gains (X series: what the tuning buys).
+CONTROLLERS = ("ours", "ours-no-comp", "euler", "ours-factory")
+#: Compensation on the factory gains (P 640 / 800, D 0 / 4000): the lead
+#: ``885 / (ω0 · KPP · ticks/rad)`` of :data:`gimbalkit.control.compensation.PART_DEFAULTS`.
+FACTORY_LEAD = {"xl430": 0.042, "xm430": 0.045}
 #: Scenarios of the table.
 SCENARIOS = ("handheld", "vibration", "sweep")
 #: The default payload: a 120 g camera, its centre of mass 15 mm off each axis.
@@ -419,10 +424,12 @@ def build(
     max_rate, max_accel : float
         Trajectory bounds, rad/s and rad/s².
     gains : dict, optional
-        Control-table items written to both Dynamixels before the run (name -> raw).
+        Control-table items written to both Dynamixels before the run (name -> raw);
+        default the part's :data:`~gimbalkit.control.compensation.PART_GAINS` (none with
+        ``ours-factory``).
     """
     from gimbalkit import filters
-    from gimbalkit.control.compensation import CompensatedController, Compensation
+    from gimbalkit.control.compensation import PART_GAINS, CompensatedController, Compensation
     from gimbalkit.control.loop import ControlLoop, LoopSettings
     from gimbalkit.control.modes import PointingController, Stabilise
     from gimbalkit.control.trajectory import SlerpTrajectory
@@ -463,6 +470,12 @@ def build(
             raise ValueError(f"unknown scenario {scenario!r}; known: {', '.join(SCENARIOS)}")
     if mode is None:
         mode = (lambda t0: TargetSweep(t0 + 2.0)) if scenario == "sweep" else (lambda t0: Stabilise())
+    if gains is None:
+        gains = {} if controller == "ours-factory" else PART_GAINS.get(preset, {})
+    if controller == "ours-factory" and compensation is None:
+        lead = FACTORY_LEAD.get(preset)
+        base = default_compensation(preset, rate)
+        compensation = Compensation(base.latency, (lead, lead)) if lead is not None else base
     clock = SubstepClock(0.0)
     limits = joint_limits(rig)
     servos: tuple[Any, ...]
@@ -506,7 +519,7 @@ def build(
     else:
         inner = PointingController(rig, m, SlerpTrajectory(max_rate, max_accel))
         comp = Compensation()
-        if controller == "ours":
+        if controller in ("ours", "ours-factory"):
             comp = compensation if compensation is not None else default_compensation(preset, rate)
         ctrl = CompensatedController(inner, comp)
     meter = PointingErrorMeter(truth, warmup=3.0, t_start=0.0)

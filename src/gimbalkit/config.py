@@ -36,7 +36,10 @@ _KNOWN = {
     "": {"source", "filter", "servos", "kinematics", "trajectory", "mode", "loop", "log", "ros2", "safety"},
     "source": {"uri", "stale_timeout_s", "calibration"},
     "filter": {"name", "params"},
-    "servos": {"uri", "safe_state", "names"},
+    "servos": {"uri", "safe_state", "names", "tuning"},
+    "servos.tuning": {"part", "latency_ms", "pan", "tilt"},
+    "servos.tuning.pan": {"lead_ms", *(f"{g}_gain" for g in ("p", "i", "d", "ff1", "ff2"))},
+    "servos.tuning.tilt": {"lead_ms", *(f"{g}_gain" for g in ("p", "i", "d", "ff1", "ff2"))},
     "kinematics": {"mount", "camera_forward", "singular_deg", "pan", "tilt"},
     "kinematics.pan": {"min_deg", "max_deg", "zero_offset_deg", "direction"},
     "kinematics.tilt": {"min_deg", "max_deg", "zero_offset_deg", "direction"},
@@ -131,6 +134,46 @@ class AxisConfig:
     direction: int = 1
 
 
+#: ``servos.tuning.<axis>.<key>_gain`` keys and the X-series control-table items they set.
+GAIN_KEYS = {
+    "p_gain": "position_p_gain",
+    "i_gain": "position_i_gain",
+    "d_gain": "position_d_gain",
+    "ff1_gain": "feedforward_1st_gain",
+    "ff2_gain": "feedforward_2nd_gain",
+}
+
+
+@dataclass(frozen=True)
+class ServoTuning:
+    """``[servos.tuning]``: per-servo tuning, in SI units.
+
+    Attributes
+    ----------
+    part : str or None
+        The servo part whose documented defaults fill what the file leaves out
+        (:data:`gimbalkit.control.compensation.PART_DEFAULTS`: ``xl430``, ``xm430``,
+        ``ax12``, ``sg90``, ``mg996r``, ``digital-hs``); None: no compensation by default.
+    latency : float
+        IMU→servo delay predicted over, s.
+    lead : tuple of 2 floats
+        Rate feed-forward lead (pan, tilt), s.
+    gains : tuple of 2 dicts
+        Control-table gains to write (pan, tilt): X-series item name -> raw value.
+    """
+
+    part: str | None = None
+    latency: float = 0.0
+    lead: tuple = (0.0, 0.0)
+    gains: tuple = ({}, {})
+
+    def compensation(self):
+        """The :class:`~gimbalkit.control.compensation.Compensation` of this tuning."""
+        from gimbalkit.control.compensation import Compensation
+
+        return Compensation(latency=self.latency, lead=tuple(self.lead))
+
+
 @dataclass(frozen=True)
 class RigConfig:
     """A validated rig config, in SI units (radians).
@@ -164,6 +207,8 @@ class RigConfig:
     ros2: Any = None
     safety: SafetyPolicy = field(default_factory=SafetyPolicy)
     park: tuple = (0.0, 0.0)  # park joint angles (pan, tilt), rad, for safety.imu_lost = "park"
+    #: ``[servos.tuning]``: latency compensation, rate feed-forward and servo gains.
+    tuning: ServoTuning = field(default_factory=ServoTuning)
 
     @property
     def source_uri(self) -> str:
@@ -329,6 +374,40 @@ class _Reader:
         return tuple(float(c) for c in v)
 
 
+def _tuning(r: _Reader, srv: dict) -> ServoTuning:
+    """``[servos.tuning]``: the part's documented defaults, overridden key by key."""
+    from gimbalkit.control.compensation import PART_DEFAULTS, PART_GAINS
+
+    if "tuning" not in srv:
+        return ServoTuning()
+    tb = r.table("servos.tuning")
+    part = r.attempt(lambda: r.choice(tb, "servos.tuning.part", (*PART_DEFAULTS, None), None))
+    base = PART_DEFAULTS.get(part) if part is not None else None
+    lat0 = 1000.0 * base.latency if base is not None else 0.0
+    latency = r.attempt(lambda: r.number(tb, "servos.tuning.latency_ms", lat0, 0.0, 500.0), lat0)
+    leads, gains = [], []
+    for i, axis in enumerate(("pan", "tilt")):
+        dotted = f"servos.tuning.{axis}"
+        at = r.table(dotted)
+        lead0 = 1000.0 * base.lead[i] if base is not None else 0.0
+        lead_ms = r.attempt(
+            lambda at=at, dotted=dotted, lead0=lead0: r.number(at, f"{dotted}.lead_ms", lead0, 0.0, 500.0),
+            lead0,
+        )
+        leads.append(lead_ms / 1000.0)
+        g = dict(PART_GAINS.get(part, {})) if part is not None else {}
+        for key, item in GAIN_KEYS.items():
+            if key not in at:
+                continue
+            v = at[key]
+            if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= 16383:
+                r.problems.append(str(r.err(f"{dotted}.{key}", v, "expected an integer 0-16383 (raw units)")))
+                continue
+            g[item] = v
+        gains.append(g)
+    return ServoTuning(part, latency / 1000.0, tuple(leads), tuple(gains))
+
+
 def _axis(r: _Reader, name: str, default_lo: float, default_hi: float) -> AxisConfig:
     dotted = f"kinematics.{name}"
     tbl = r.table(dotted)
@@ -418,6 +497,15 @@ def parse_config(data: dict, where: str = "rig.toml") -> RigConfig:
     if not isinstance(names, list) or len(names) != 2 or not all(isinstance(n, str) and n for n in names):
         r.problems.append(str(r.err("servos.names", names, 'expected two joint names, e.g. ["pan", "tilt"]')))
         names = ["pan", "tilt"]
+    tuning = a(lambda: _tuning(r, srv), ServoTuning())
+    if sink is not None and any(tuning.gains):
+        if sink.scheme != "dynamixel":
+            r.problems.append(
+                f"{where}: servos.tuning: gains (p_gain ...) are Dynamixel X control-table items; "
+                f"servos.uri is a {sink.scheme!r} sink"
+            )
+        else:
+            sink = SinkSpec(sink.scheme, {**sink.kwargs, "gains": tuning.gains}, sink.uri)
 
     kin = r.table("kinematics")
     mount = a(
@@ -488,6 +576,7 @@ def parse_config(data: dict, where: str = "rig.toml") -> RigConfig:
         ros2=ros2,
         safety=safety,
         park=park,
+        tuning=tuning,
     )
 
 

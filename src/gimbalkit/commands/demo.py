@@ -23,6 +23,7 @@ import json
 import math
 import os
 import sys
+from typing import Any
 
 #: Default run length, s.
 DEFAULT_DURATION = 20.0
@@ -104,6 +105,20 @@ def register(sub) -> None:
         help="pin the loop thread to CPU N (default: the last CPU when running real-time; -1: do not pin)",
     )
     p.add_argument("--seed", type=int, default=1, help="motion and noise seed (default 1)")
+    p.add_argument(
+        "--servos",
+        choices=("dynamixel", "hobby"),
+        default="dynamixel",
+        help="the rig's servos: two XL430s on the simulated Dynamixel bus (default), or two "
+        "MG996R hobby servos on the simulated PCA9685 (real driver, fake SMBus)",
+    )
+    p.add_argument(
+        "--servo-model",
+        choices=("realistic", "ideal"),
+        default="realistic",
+        help="realistic (default): the servos' position loop, motor, payload, backlash, "
+        "deadband and pulse frame (gimbalsim.actuators); ideal: the horns follow exactly",
+    )
     p.set_defaults(func=run)
 
 
@@ -175,16 +190,43 @@ def run_demo(args) -> dict:
     # interpreter lock while the loop wants it; the servo truth comes back through
     # shared memory.
     imu_sim, imu_port, t_imu = _start_imu(args, scen)
-    bus = rig_devices = None
+    bus: Any = None
+    rig_devices = None
     printer = StatusPrinter(live=not args.no_live)
+    servos = getattr(args, "servos", "dynamixel")
+    servo_model = getattr(args, "servo_model", "realistic")
+    i2c_bus = None
     try:
-        bus = DynamixelSimProcess(ids=(1, 2), model="xl430", baud=1_000_000).start()
+        if servos == "hobby":
+            from gimbalsim.hobby_sim import HOBBY_DEMO_PART, HobbyPCA9685Twin
+
+            rig = hobby_rig(rig)
+            bus = HobbyPCA9685Twin(HOBBY_DEMO_PART, servo_model=servo_model).start()
+            i2c_bus = bus.smbus
+            sink = SinkSpec("pca9685", {"bus_id": 1, "address": 0x40, "channels": (0, 1)})
+            part = HOBBY_DEMO_PART
+        else:
+            from gimbalkit.control.compensation import PART_GAINS
+
+            bus = DynamixelSimProcess(
+                ids=(1, 2), model="xl430", baud=1_000_000, servo_model=servo_model
+            ).start()
+            part = "xl430"
+            sink = SinkSpec(
+                "dynamixel",
+                {
+                    "port": bus.port,
+                    "ids": (1, 2),
+                    "baud": 1_000_000,
+                    "model": "xl430",
+                    "gains": (PART_GAINS["xl430"], PART_GAINS["xl430"]),
+                },
+            )
         truth = RigTruth(rig, scen.motion, bus.positions, t0=t_imu)
         cfg = RigConfig(
             source=SourceSpec("serial", {"port": imu_port, "baud": 1_000_000}),
-            sink=SinkSpec(
-                "dynamixel", {"port": bus.port, "ids": (1, 2), "baud": 1_000_000, "model": "xl430"}
-            ),
+            sink=sink,
+            tuning=demo_tuning(part, servo_model),
             safe_state=SafeState.TORQUE_OFF,
             mount=rig.mount,
             singular=rig.singular,
@@ -206,6 +248,7 @@ def run_demo(args) -> dict:
         # once (a real bus has the same failure after power-up): five attempts.
         rig_devices = Rig.from_config(
             cfg,
+            bus=i2c_bus,
             sink_open_attempts=5,
             metadata={
                 "rate_hz": args.imu_rate,
@@ -224,6 +267,29 @@ def run_demo(args) -> dict:
             bus.stop()
 
 
+def hobby_rig(rig):
+    """The scenario's rig with its joints inside a hobby servo's ±90° travel (±85°)."""
+    from dataclasses import replace
+
+    from gimbalkit.control.kinematics import JointRange
+
+    lim = math.radians(85.0)
+    return replace(rig, pan_range=JointRange(-lim, lim), tilt_range=JointRange(-lim, lim))
+
+
+def demo_tuning(part: str, servo_model: str):
+    """The demo's :class:`~gimbalkit.config.ServoTuning`: the part's documented defaults
+    (:data:`gimbalkit.control.compensation.PART_DEFAULTS`); with ideal servos only the
+    bus and frame latency is compensated (an exact servo has no lag to lead)."""
+    from gimbalkit.config import ServoTuning
+    from gimbalkit.control.compensation import PART_DEFAULTS, PART_GAINS
+
+    c = PART_DEFAULTS[part]
+    lead = c.lead if servo_model == "realistic" else (0.0, 0.0)
+    g = PART_GAINS.get(part, {})
+    return ServoTuning(part, c.latency, tuple(lead), (dict(g), dict(g)))
+
+
 def _ros2_on(args, rig_devices, meter):
     """The rig on the ROS 2 graph (namespace /gimbal), publishing the true pointing error too."""
     from gimbalkit.ros2.node import SessionSettings
@@ -236,6 +302,7 @@ def _ros2_on(args, rig_devices, meter):
 
 def _run_loop(args, scen, cfg, rig_devices, imu_sim, truth, printer) -> dict:
     """The demo's loop over the opened rig; returns the report."""
+    from gimbalkit.control.compensation import CompensatedController
     from gimbalkit.control.loop import LoopSettings, MonotonicClock
     from gimbalkit.control.modes import PointingController
     from gimbalsim.rig import EulerBaselineController, PointingErrorMeter
@@ -250,11 +317,13 @@ def _run_loop(args, scen, cfg, rig_devices, imu_sim, truth, printer) -> dict:
         truth.t0 = t_loop
     mode = scen.mode(t_loop)
     model = cfg.rig_model()
-    controller: EulerBaselineController | PointingController
+    controller: EulerBaselineController | PointingController | CompensatedController
     if args.baseline == "euler":
         controller = EulerBaselineController(model, mode)
     else:
         controller = PointingController(model, mode, cfg.build_trajectory())
+        if cfg.tuning.compensation().active:
+            controller = CompensatedController(controller, cfg.tuning.compensation())
     meter = PointingErrorMeter(truth, warmup=WARMUP, t_start=t_loop)
     settings = LoopSettings(
         rate_hz=args.rate,
@@ -286,6 +355,11 @@ def _run_loop(args, scen, cfg, rig_devices, imu_sim, truth, printer) -> dict:
         "imu": args.imu,
         "imu_rate_hz": source.info.rate_hz or args.imu_rate,
         "filter": cfg.filter_name,
+        "servos": getattr(args, "servos", "dynamixel"),
+        "servo_part": cfg.tuning.part,
+        "servo_model": getattr(args, "servo_model", "realistic"),
+        "latency_compensation_ms": round(1000.0 * cfg.tuning.latency, 3),
+        "rate_feedforward_lead_ms": [round(1000.0 * x, 3) for x in cfg.tuning.lead],
         "warmup_s": WARMUP,
     }
     report.update(loop.report())
@@ -348,6 +422,9 @@ _SHOWN = (
     "pointing_error_rms_deg",
     "pointing_error_max_deg",
     "pointing_error_p95_deg",
+    "vibration_range_deg",
+    "servos",
+    "servo_model",
     "servo_errors",
     "imu_dropped",
     "imu_crc_errors",

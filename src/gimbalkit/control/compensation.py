@@ -86,14 +86,16 @@ class Compensation:
 #: (~1.2 ms) and half its 1 ms firmware period; a hobby servo's wait for the next 20 ms
 #: pulse frame (mean 10 ms) and the pulse itself (~1.5 ms). Lead: a proportional position
 #: loop trails a ramp by ``1/Kv``; on a Dynamixel X, ``Kv = ω0 · KPP · ticks/rad / 885``
-#: (no-load speed ω0 at 12 V from the e-Manual, ``KPP = P/128`` with the factory P), on the
-#: AX-12A its Compliance Slope of 32 ticks, on a hobby servo ``full-drive error / ω0``
-#: (ω0 = 60° per the datasheet's s/60°).
+#: (no-load speed ω0 at 12 V from the e-Manual, ``KPP = P/128`` with the P of
+#: :data:`PART_GAINS`), on the AX-12A its Compliance Slope of 32 ticks, on a hobby servo
+#: ``full-drive error / ω0`` (ω0 = 60° per the datasheet's s/60°). The X series' latency
+#: is 2 ms above the sum (8 ms): the servo's second-order response adds phase that the
+#: first-order lead leaves; ``gimbalkit tune`` measured the best value there.
 PART_DEFAULTS: dict[str, Compensation] = {
-    # 885 / (6.39 rad/s · 640/128 · 651.9) = 42 ms
-    "xl430": Compensation(latency=0.006, lead=(0.042, 0.042)),
-    # 885 / (4.82 rad/s · 800/128 · 651.9) = 45 ms
-    "xm430": Compensation(latency=0.006, lead=(0.045, 0.045)),
+    # 885 / (6.39 rad/s · 1600/128 · 651.9) = 17 ms
+    "xl430": Compensation(latency=0.008, lead=(0.017, 0.017)),
+    # 885 / (4.82 rad/s · 1600/128 · 651.9) = 23 ms
+    "xm430": Compensation(latency=0.008, lead=(0.023, 0.023)),
     # 32 ticks / (6.18 rad/s · 195.6 ticks/rad) = 26 ms
     "ax12": Compensation(latency=0.006, lead=(0.026, 0.026)),
     # 8° / 600 °/s (0.10 s/60°) = 13 ms
@@ -102,6 +104,16 @@ PART_DEFAULTS: dict[str, Compensation] = {
     "mg996r": Compensation(latency=0.016, lead=(0.014, 0.014)),
     # 2° / 750 °/s (0.08 s/60°) = 3 ms
     "digital-hs": Compensation(latency=0.016, lead=(0.003, 0.003)),
+}
+
+
+#: Recommended position-loop gains on a gimbal (X series, raw control-table units), as
+#: ``gimbalkit tune`` proposes them on the simulated servo with a 120 g camera: P 1600
+#: and D 1600 roughly double the factory loop's bandwidth (P 640 / 800) with under 10 %
+#: step overshoot. The AX-12A and hobby servos have no PID gains to set.
+PART_GAINS: dict[str, dict[str, int]] = {
+    "xl430": {"position_p_gain": 1600, "position_d_gain": 1600},
+    "xm430": {"position_p_gain": 1600, "position_d_gain": 1600},
 }
 
 
@@ -168,4 +180,4 @@ class CompensatedController:
         return ControlOutput(pan, tilt, self.rig.to_servo(pan, tilt), out.target, out.commanded, out.ik)
 
 
-__all__ = ["CompensatedController", "Compensation", "PART_DEFAULTS", "predict_attitude"]
+__all__ = ["CompensatedController", "Compensation", "PART_DEFAULTS", "PART_GAINS", "predict_attitude"]

@@ -84,6 +84,11 @@ _X_REGISTERS = {
     "torque_enable": Register(64, 1),
     "led": Register(65, 1),
     "hardware_error_status": Register(70, 1),
+    "position_d_gain": Register(80, 2),  # KPD = D / 16 (e-manual, Position PID Gain)
+    "position_i_gain": Register(82, 2),  # KPI = I / 65536
+    "position_p_gain": Register(84, 2),  # KPP = P / 128
+    "feedforward_2nd_gain": Register(88, 2),  # KFF2nd = FF2 / 4
+    "feedforward_1st_gain": Register(90, 2),  # KFF1st = FF1 / 4
     "bus_watchdog": Register(98, 1, signed=True),  # x 20 ms, 0 off, -1 tripped (e-manual)
     "profile_acceleration": Register(108, 4),
     "profile_velocity": Register(112, 4),

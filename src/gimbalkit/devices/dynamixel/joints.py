@@ -144,6 +144,10 @@ class DynamixelJoints(JointSink):
         good position) before it raises.
     own_bus : bool
         Close the bus in :meth:`close`.
+    gains : sequence of dict, optional
+        Per joint, control-table gains to write at open (X series: ``position_p_gain``,
+        ``position_i_gain``, ``position_d_gain``, ``feedforward_1st_gain``,
+        ``feedforward_2nd_gain``; raw units, 0-16383); None leaves the servos' own.
     watchdog : float
         Bus Watchdog of every servo, s (X series only; 0 off): a servo stops by itself
         when no instruction reaches it for this long, e.g. the host hung or the cable
@@ -172,6 +176,7 @@ class DynamixelJoints(JointSink):
         max_consecutive_errors: int = 5,
         own_bus: bool = True,
         watchdog: float = 0.0,
+        gains: Sequence[dict] | None = None,
     ) -> None:
         joints = list(joints)
         if not joints:
@@ -216,6 +221,7 @@ class DynamixelJoints(JointSink):
         if watchdog and bus.protocol != 2.0:
             raise ValueError("the Bus Watchdog is an X series (Protocol 2.0) feature; use watchdog=0")
         self.watchdog = float(watchdog)
+        self.gains = _check_gains(gains, len(joints), bus.protocol)
         self.watchdog_trips = 0
         #: ``{joint name: DynamixelError}`` of the last :meth:`read`, also the failures it
         #: rode through (the loop counts them towards its servo failsafe).
@@ -269,6 +275,9 @@ class DynamixelJoints(JointSink):
             vel, acc = profile_units(self.model, self.profile_velocity, self.profile_acceleration)
             if vel is not None or acc is not None:
                 self.bus.set_profile(j.servo_id, vel, acc)
+        for j, g in zip(self.joints, self.gains or ()):
+            for item, value in g.items():
+                self.bus.write(j.servo_id, item, value)
         positions, failures = self.bus.read_positions(self.ids)
         if failures:
             raise next(iter(failures.values()))
@@ -413,6 +422,7 @@ def dynamixel_joints(
     max_consecutive_errors: int = 5,
     latency_ms: float | None = None,
     watchdog: float | None = None,
+    gains: Sequence[dict] | None = None,
 ) -> DynamixelJoints:
     """Build (unopened) :class:`DynamixelJoints`, one servo per joint, from values.
 
@@ -450,6 +460,8 @@ def dynamixel_joints(
     watchdog : float or None
         Bus Watchdog, s (0 off); default 0.5 s on Protocol 2.0 (the bridge firmware's
         own silence limit), off on 1.0 (the AX-12A has none).
+    gains : sequence of dict, optional
+        Per-joint control-table gains written at open (see :class:`DynamixelJoints`).
 
     Raises
     ------
@@ -496,7 +508,38 @@ def dynamixel_joints(
         profile_acceleration=profile_acceleration,
         max_consecutive_errors=max_consecutive_errors,
         watchdog=watchdog,
+        gains=gains,
     )
+
+
+#: Gain items a tuning may write (X series, ROBOTIS e-manual: 0-16383 each).
+GAIN_ITEMS = (
+    "position_p_gain",
+    "position_i_gain",
+    "position_d_gain",
+    "feedforward_1st_gain",
+    "feedforward_2nd_gain",
+)
+
+
+def _check_gains(gains, n: int, protocol: float) -> tuple[dict, ...] | None:
+    """Validate per-joint gain dicts; ValueError names the bad item."""
+    if gains is None:
+        return None
+    gains = list(gains)
+    if len(gains) != n:
+        raise ValueError(f"gains: {len(gains)} entries for {n} joints")
+    if protocol != 2.0 and any(gains):
+        raise ValueError("gains: position PID gains are an X series (Protocol 2.0) feature")
+    out = []
+    for g in gains:
+        for item, value in dict(g).items():
+            if item not in GAIN_ITEMS:
+                raise ValueError(f"gains: unknown item {item!r}; known: {', '.join(GAIN_ITEMS)}")
+            if not (isinstance(value, int) and 0 <= value <= 16383):
+                raise ValueError(f"gains: {item} = {value!r}: expected an integer 0-16383")
+        out.append(dict(g))
+    return tuple(out)
 
 
 def _port(target: str) -> dict:
@@ -545,4 +588,4 @@ register_scheme(
     )
 )
 
-__all__ = ["DynamixelJoints", "JointSpec", "dynamixel_joints"]
+__all__ = ["DynamixelJoints", "GAIN_ITEMS", "JointSpec", "dynamixel_joints"]
