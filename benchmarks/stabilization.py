@@ -91,7 +91,7 @@ def _row(r: dict) -> str:
 
 def rejection(preset: str, controller: str, freqs, seed: int, measure: float = 2.5) -> dict:
     """Residual / disturbance per base frequency, and the −3 dB bandwidth, Hz."""
-    from gimbalsim.stabilization import SineMotion, run
+    from gimbalsim.stabilization import SineMotion, bandwidth, run
 
     ratios = []
     for f in freqs:
@@ -106,19 +106,6 @@ def rejection(preset: str, controller: str, freqs, seed: int, measure: float = 2
         )
         ratios.append(r["pointing_error_rms_deg"] / SWEEP_AMPLITUDE_DEG)
     return {"freqs_hz": list(freqs), "ratio": ratios, "bandwidth_hz": bandwidth(freqs, ratios)}
-
-
-def bandwidth(freqs, ratios, level: float = 1.0 / math.sqrt(2.0)) -> float | None:
-    """Lowest frequency where the residual ratio reaches ``level`` (log-interpolated);
-    None when it never does over the sweep (bandwidth above its top)."""
-    for i, (f, r) in enumerate(zip(freqs, ratios)):
-        if r >= level:
-            if i == 0:
-                return float(f)
-            f0, r0 = freqs[i - 1], ratios[i - 1]
-            x = (math.log(level) - math.log(r0)) / (math.log(r) - math.log(r0))
-            return float(math.exp(math.log(f0) + x * (math.log(f) - math.log(f0))))
-    return None
 
 
 def max_speed(preset: str, controller: str, axis: str, speeds, seed: int) -> float | None:

@@ -535,6 +535,30 @@ def build(
     return BenchRig(clock, loop, meter, truth, servos, ctrl, preset)
 
 
+def bandwidth(freqs, ratios, level: float = 1.0 / math.sqrt(2.0)) -> float | None:
+    """The −3 dB bandwidth of the rejection: the lowest frequency (Hz) at which the
+    residual / disturbance ratio reaches ``level``, log-interpolated between the sweep's
+    points; None when it never does (the bandwidth is above the sweep's top).
+
+    Parameters
+    ----------
+    freqs : sequence of float
+        Hz, increasing.
+    ratios : sequence of float
+        Residual / disturbance at each frequency.
+    level : float
+        Default 1/√2 (−3 dB).
+    """
+    for i, (f, r) in enumerate(zip(freqs, ratios)):
+        if r >= level:
+            if i == 0:
+                return float(f)
+            f0, r0 = freqs[i - 1], ratios[i - 1]
+            x = (math.log(level) - math.log(r0)) / (math.log(r) - math.log(r0))
+            return float(math.exp(math.log(f0) + x * (math.log(f) - math.log(f0))))
+    return None
+
+
 def run(duration: float = 20.0, **kw) -> dict:
     """Build (keywords of :func:`build`) and run for ``duration`` s of simulated time;
     returns the meter's summary (RMS, max, vibration range, deg) and the loop's counts."""
@@ -560,6 +584,7 @@ __all__ = [
     "SubstepClock",
     "TargetSweep",
     "VibrationMotion",
+    "bandwidth",
     "build",
     "default_compensation",
     "run",
