@@ -37,9 +37,10 @@ PRESETS = (*DYNAMIXEL_PARTS, *HOBBY_PARTS)
 #: gains), the same without the compensation, the naive Euler baseline (both on the same
 #: servos), and ours on the factory gains (X series: what the tuning buys).
 CONTROLLERS = ("ours", "ours-no-comp", "euler", "ours-factory")
-#: Compensation on the factory gains (P 640 / 800, D 0 / 4000): the lead
-#: ``885 / (ω0 · KPP · ticks/rad)`` of :data:`gimbalkit.control.compensation.PART_DEFAULTS`.
-FACTORY_LEAD = {"xl430": 0.042, "xm430": 0.045}
+#: Rate feed-forward lead on the factory gains (XL430 P 640, D 0; XM430 P 800, D 4000),
+#: s: the XL430's as ``gimbalkit tune`` measures its ramp lag there, the XM430's
+#: ``885 / (ω0 · KPP · 651.9 ticks/rad)`` = 885 / (4.82 · 6.25 · 651.9).
+FACTORY_LEAD = {"xl430": 0.0428, "xm430": 0.0450}
 #: Scenarios of the table.
 SCENARIOS = ("handheld", "vibration", "sweep")
 #: The default payload: a 120 g camera, its centre of mass 15 mm off each axis.

@@ -19,6 +19,7 @@ from gimbalkit import __version__
 COMMAND_MODULES: tuple[str, ...] = (
     "gimbalkit.commands.replay",
     "gimbalkit.commands.demo",
+    "gimbalkit.commands.tune",
     "gimbalkit.commands.run",
     "gimbalkit.commands.record",
     "gimbalkit.commands.publish",

@@ -167,3 +167,23 @@ def test_gains_on_a_hobby_sink_are_refused():
     }
     with pytest.raises(ConfigProblems, match="servos.tuning: gains"):
         parse_config(data)
+
+
+def test_tune_measures_a_hobby_servo_and_proposes_a_tuning():
+    from gimbalkit.commands.tune import tune
+
+    lines: list[str] = []
+    res = tune("mg996r", 200.0, out=lines.append)
+    # MG996R: no gains to set; the lead and latency come out near the documented defaults
+    # (the frame wait dominates the latency: 10 ms of it).
+    assert res["gains"] == {}
+    assert res["lead_s"] == pytest.approx(PART_DEFAULTS["mg996r"].lead[0], abs=0.005)
+    assert 0.012 < res["latency_s"] < 0.025
+    assert any("ramp lag" in line for line in lines)
+
+
+def test_tune_refuses_an_unknown_part(capsys):
+    from gimbalkit.cli import main
+
+    assert main(["tune", "--part", "sg9000"]) == 2
+    assert "known parts" in capsys.readouterr().err

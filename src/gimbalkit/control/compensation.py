@@ -79,41 +79,33 @@ class Compensation:
         return self.latency > 0.0 or any(x > 0.0 for x in self.lead)
 
 
-#: Documented per-part defaults (``rig.toml`` ``[servos.*]`` may override; ``gimbalkit
-#: tune`` measures them). Latency: the IMU sample's mean age (1 ms at 500 Hz), the serial
-#: frame and the loop's compute (~1 ms), the command's hold over one 200 Hz period (mean
-#: 2.5 ms), then per part: a Dynamixel sync write behind a 1 ms USB latency timer
-#: (~1.2 ms) and half its 1 ms firmware period; a hobby servo's wait for the next 20 ms
-#: pulse frame (mean 10 ms) and the pulse itself (~1.5 ms). Lead: a proportional position
-#: loop trails a ramp by ``1/Kv``; on a Dynamixel X, ``Kv = ω0 · KPP · ticks/rad / 885``
-#: (no-load speed ω0 at 12 V from the e-Manual, ``KPP = P/128`` with the P of
-#: :data:`PART_GAINS`), on the AX-12A its Compliance Slope of 32 ticks, on a hobby servo
-#: ``full-drive error / ω0`` (ω0 = 60° per the datasheet's s/60°). The X series' latency
-#: is 2 ms above the sum (8 ms): the servo's second-order response adds phase that the
-#: first-order lead leaves; ``gimbalkit tune`` measured the best value there.
+#: Documented per-part defaults (``rig.toml`` ``[servos.tuning]`` may override), as
+#: ``gimbalkit tune --part KEY`` measures them at 200 Hz with a 120 g camera 15 mm off the
+#: axis and the gains of :data:`PART_GAINS`. Lead: the steady lag behind a ramp, less the
+#: loop's hold and the bus delay or mean pulse-frame wait. Its order of magnitude is the
+#: proportional loop's ``1/Kv``: on a Dynamixel X ``885 / (ω0 · KPP · 651.9 ticks/rad)``
+#: (no-load ω0 at 12 V from the e-Manual, KPP = P/128: 42 ms at the XL430's factory P
+#: 640, 11 ms at P 2400), on the AX-12A its Compliance Slope of 32 ticks (26 ms), on a
+#: hobby servo its full-drive error over the datasheet's no-load speed (s/60°). Latency:
+#: the host's delays (IMU sample age and compute, ~2 ms; the hold over one period,
+#: 2.5 ms), the bus (~1.2 ms) or the mean wait for the next 20 ms pulse frame (10 ms), and
+#: the servo's phase at 4 Hz beyond the lead (its second-order part).
 PART_DEFAULTS: dict[str, Compensation] = {
-    # 885 / (6.39 rad/s · 1600/128 · 651.9) = 17 ms
-    "xl430": Compensation(latency=0.008, lead=(0.017, 0.017)),
-    # 885 / (4.82 rad/s · 1600/128 · 651.9) = 23 ms
-    "xm430": Compensation(latency=0.008, lead=(0.023, 0.023)),
-    # 32 ticks / (6.18 rad/s · 195.6 ticks/rad) = 26 ms
-    "ax12": Compensation(latency=0.006, lead=(0.026, 0.026)),
-    # 8° / 600 °/s (0.10 s/60°) = 13 ms
-    "sg90": Compensation(latency=0.016, lead=(0.013, 0.013)),
-    # 6° / 429 °/s (0.14 s/60°) = 14 ms
-    "mg996r": Compensation(latency=0.016, lead=(0.014, 0.014)),
-    # 2° / 750 °/s (0.08 s/60°) = 3 ms
-    "digital-hs": Compensation(latency=0.016, lead=(0.003, 0.003)),
+    "xl430": Compensation(latency=0.0071, lead=(0.0117, 0.0117)),
+    "xm430": Compensation(latency=0.0072, lead=(0.0154, 0.0154)),
+    "ax12": Compensation(latency=0.0191, lead=(0.0266, 0.0266)),
+    "sg90": Compensation(latency=0.0145, lead=(0.0259, 0.0259)),
+    "mg996r": Compensation(latency=0.0145, lead=(0.0165, 0.0165)),
+    "digital-hs": Compensation(latency=0.0152, lead=(0.0004, 0.0004)),
 }
 
-
 #: Recommended position-loop gains on a gimbal (X series, raw control-table units), as
-#: ``gimbalkit tune`` proposes them on the simulated servo with a 120 g camera: P 1600
-#: and D 1600 roughly double the factory loop's bandwidth (P 640 / 800) with under 10 %
-#: step overshoot. The AX-12A and hobby servos have no PID gains to set.
+#: ``gimbalkit tune`` proposes them on the simulated servo with a 120 g camera: P 2400
+#: and D 3200 give a −3 dB bandwidth of ~13 Hz against ~5 Hz for the factory P 640 /
+#: D 0, with about 1 % step overshoot. The AX-12A and hobby servos have no PID gains.
 PART_GAINS: dict[str, dict[str, int]] = {
-    "xl430": {"position_p_gain": 1600, "position_d_gain": 1600},
-    "xm430": {"position_p_gain": 1600, "position_d_gain": 1600},
+    "xl430": {"position_p_gain": 2400, "position_d_gain": 3200},
+    "xm430": {"position_p_gain": 2400, "position_d_gain": 3200},
 }
 
 
