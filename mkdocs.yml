@@ -81,6 +81,7 @@ nav:
       - Simulators: guides/simulators.md
       - Test with gimbalsim: guides/testing-with-gimbalsim.md
       - Drive a rig: guides/rig.md
+      - Stabilization figures: guides/stabilization.md
       - Calibrate the sensors: guides/calibration.md
       - ROS 2: guides/ros2.md
       - Firmware: guides/firmware.md

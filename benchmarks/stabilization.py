@@ -9,7 +9,7 @@ compensation; the naive Euler baseline; on Dynamixel X, ours on the factory gain
 * rejection of base motion versus frequency: the base circles 2° at 0.5–15 Hz,
   residual RMS / 2°, and the −3 dB bandwidth (the lowest frequency at which the residual
   reaches 0.707 of the disturbance);
-* maximum controllable pan and tilt speed: the fastest constant-rate sweep (60–360 °/s)
+* maximum controllable pan and tilt speed: the fastest constant-rate sweep (90–360 °/s)
   the camera follows with a trailing error under 1° RMS over the middle of the sweep.
 
 Everything runs in simulated time in one process (:mod:`gimbalsim.stabilization`: the
@@ -41,8 +41,8 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
 DEFAULT_JSON = REPO / "benchmarks" / "results" / "stabilization.json"
-FREQS = (0.5, 1.0, 2.0, 4.0, 6.0, 10.0, 15.0)
-SPEEDS_DPS = (60.0, 120.0, 240.0, 360.0)
+FREQS = (0.5, 1.0, 2.0, 5.0, 10.0, 15.0)
+SPEEDS_DPS = (90.0, 180.0, 360.0)
 SWEEP_AMPLITUDE_DEG = 2.0
 SPEED_ERROR_DEG = 1.0
 
@@ -179,6 +179,7 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--quick", action="store_true", help="handheld table only, 8 s runs (the CI's version)")
     ap.add_argument("--no-sweeps", action="store_true", help="skip the rejection and max-speed sweeps")
+    ap.add_argument("--sweeps-only", action="store_true", help="only the rejection and max-speed sweeps")
     ap.add_argument("--plot", type=Path, default=None, metavar="FILE.png", help="rejection-vs-frequency plot")
     ap.add_argument("--json", type=Path, default=DEFAULT_JSON)
     args = ap.parse_args(argv)
@@ -193,7 +194,7 @@ def main(argv=None) -> int:
     duration = 8.0 if args.quick else args.duration
     t0 = time.perf_counter()
     print(f"{'scenario':10s} {'preset':11s} {'controller':13s} {'RMS°':>7s} {'vib°':>8s} {'worst°':>7s}")
-    rows = table(presets, CONTROLLERS, scenarios, duration, args.seed)
+    rows = [] if args.sweeps_only else table(presets, CONTROLLERS, scenarios, duration, args.seed)
     rejections: dict = {}
     speeds: list = []
     if not (args.quick or args.no_sweeps):

@@ -106,12 +106,17 @@ def test_no_module_imports_private_names_of_another(tree):
     assert not bad, "\n".join(bad)
 
 
-def test_the_library_never_imports_gimbalsim_but_in_the_demo_command():
+#: The CLI commands that run the simulator: the demo, and tune (it measures the simulated
+#: servos' response).
+SIM_COMMANDS = ("gimbalkit.commands.demo", "gimbalkit.commands.tune")
+
+
+def test_the_library_never_imports_gimbalsim_but_in_the_demo_and_tune_commands():
     bad = [
         f"{p}:{line}"
         for name, p in LIB.items()
         for target, _, line, _ in imports(name, p)
-        if target.split(".")[0] == "gimbalsim" and name != "gimbalkit.commands.demo"
+        if target.split(".")[0] == "gimbalsim" and name not in SIM_COMMANDS
     ]
     assert not bad, bad
 
