@@ -975,7 +975,14 @@ class SimServo:
         if positional:
             vmax, amax = self._limits()
             goal = float(self.get("goal_position"))
+        steps = 0
         while self._t < now - 1e-12:
+            steps += 1
+            if steps % 20 == 0 and self._settled(act, goal if positional else None):
+                # At rest with nothing pushing: the rest of the gap changes nothing, so a
+                # servo idle for seconds answers its next packet at once.
+                self._t = now
+                break
             t_next = min(now, self._t + self.STEP)
             h = t_next - self._t
             v0 = self._vel
@@ -995,6 +1002,16 @@ class SimServo:
                 torque_on=on,
             )
         self._publish()
+
+    def _settled(self, act, goal) -> bool:
+        """Whether the realistic servo is at rest for good: profile at its goal, horn and
+        train still, no external load, and no integral term left to wind up."""
+        if goal is None or self.load is not None or self._vel != 0.0 or self._pos != goal:
+            return False
+        # No drive and no motion (not just a turning point of an oscillation).
+        if abs(act.speed) > 1e-5 or abs(act.pwm) > 1e-9:
+            return False
+        return act.gains.i == 0 or round(goal) == act.encoder()
 
     def _integrate_profile(self, now: float, publish: bool = True) -> None:
         dt_total = now - self._t
