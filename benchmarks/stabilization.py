@@ -180,6 +180,8 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="handheld table only, 8 s runs (the CI's version)")
     ap.add_argument("--no-sweeps", action="store_true", help="skip the rejection and max-speed sweeps")
     ap.add_argument("--sweeps-only", action="store_true", help="only the rejection and max-speed sweeps")
+    ap.add_argument("--scenarios", default=None, help="comma list of table scenarios (default all)")
+    ap.add_argument("--no-rejection", action="store_true", help="skip the rejection sweep")
     ap.add_argument("--plot", type=Path, default=None, metavar="FILE.png", help="rejection-vs-frequency plot")
     ap.add_argument("--json", type=Path, default=DEFAULT_JSON)
     args = ap.parse_args(argv)
@@ -191,6 +193,8 @@ def main(argv=None) -> int:
         print(f"unknown preset(s) {bad}; known: {', '.join(PRESETS)}", file=sys.stderr)
         return 2
     scenarios = ("handheld",) if args.quick else SCENARIOS
+    if args.scenarios:
+        scenarios = tuple(x.strip() for x in args.scenarios.split(",") if x.strip())
     duration = 8.0 if args.quick else args.duration
     t0 = time.perf_counter()
     print(f"{'scenario':10s} {'preset':11s} {'controller':13s} {'RMS°':>7s} {'vib°':>8s} {'worst°':>7s}")
@@ -200,7 +204,7 @@ def main(argv=None) -> int:
     if not (args.quick or args.no_sweeps):
         print("\nrejection (residual / 2° base circle) and -3 dB bandwidth")
         print(f"{'preset':11s} {'controller':13s} " + " ".join(f"{f:>6g}Hz" for f in FREQS) + "   bw Hz")
-        for preset in presets:
+        for preset in presets if not args.no_rejection else ():
             for ctrl in CONTROLLERS[:3]:
                 r = rejection(preset, ctrl, FREQS, args.seed)
                 rejections[f"{preset} {ctrl}"] = r
@@ -218,7 +222,7 @@ def main(argv=None) -> int:
                 tilt = max_speed(preset, ctrl, "tilt", SPEEDS_DPS, args.seed)
                 speeds.append({"preset": preset, "controller": ctrl, "pan_dps": pan, "tilt_dps": tilt})
                 print(f"{preset:11s} {ctrl:13s} pan {pan!s:>6} tilt {tilt!s:>6}", flush=True)
-        if args.plot is not None:
+        if args.plot is not None and rejections:
             plot(args.plot, rejections)
             print(f"plot written to {args.plot}")
     elapsed = time.perf_counter() - t0

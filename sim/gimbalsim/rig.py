@@ -254,10 +254,16 @@ class PointingErrorMeter:
         Seconds after ``t_start`` before errors are accumulated.
     t_start : float
         Clock time of the run's start.
+    reference : callable (t) -> direction, optional
+        What to measure against (default: each cycle's commanded direction).
     """
 
-    def __init__(self, truth: RigTruth, warmup: float = 2.0, t_start: float = 0.0):
+    def __init__(self, truth: RigTruth, warmup: float = 2.0, t_start: float = 0.0, reference=None):
         self.truth = truth
+        #: Optional callable t -> world direction (estimated frame) to measure against
+        #: instead of the controller's commanded direction (e.g. a moving target's true
+        #: path: a latency-compensated command leads it by design).
+        self.reference = reference
         self.warmup = float(warmup)
         self.t_start = float(t_start)
         self.align: tuple[float, float, float, float] | None = None
@@ -284,7 +290,8 @@ class PointingErrorMeter:
         if self.align is None and t - self.t_start >= self.warmup:
             self.align = self._yaw_align(t, loop.q)
         align = self.align if self.align is not None else self._yaw_align(t, loop.q)
-        cmd = quat.rotate_s(align, tuple(out.commanded))
+        ref = out.commanded if self.reference is None else self.reference(t)
+        cmd = quat.rotate_s(align, tuple(ref))
         cam = self.truth.camera_forward(t)
         err = math.degrees(vector_angle(cam, cmd))
         self.last = err

@@ -523,7 +523,11 @@ def build(
         if controller in ("ours", "ours-factory"):
             comp = compensation if compensation is not None else default_compensation(preset, rate)
         ctrl = CompensatedController(inner, comp)
-    meter = PointingErrorMeter(truth, warmup=3.0, t_start=0.0)
+    # A moving target is measured against its own path at each instant (a latency-
+    # compensated command leads it by design, and each controller's trajectory differs).
+    moving = scenario == "sweep" or isinstance(m, RateSweep)
+    reference = (lambda t: m.target(t, None)) if moving else None
+    meter = PointingErrorMeter(truth, warmup=3.0, t_start=0.0, reference=reference)
     loop = ControlLoop(
         source,
         filt,

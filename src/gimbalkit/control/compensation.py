@@ -12,9 +12,10 @@ constant). Both errors grow with the base's angular rate, which the gyro measure
   controller runs on the prediction;
 - **rate feed-forward** counter-rotates the joints with the base's rate directly: the
   joint rates that keep the commanded pointing still while the base turns at ω (from the
-  inverse kinematics one small step along the predicted motion) lead the position goal by
-  ``lead`` seconds per joint, so the servo's lag is cancelled instead of showing up as
-  pointing error.
+  inverse kinematics one small step along the predicted motion), plus those of the
+  commanded pointing's own motion (a moving target: its change over the last cycle),
+  lead the position goal by ``lead`` seconds per joint, so the servo's lag is cancelled
+  instead of showing up as pointing error.
 
 :class:`CompensatedController` wraps a :class:`~gimbalkit.control.modes.PointingController`
 (same ``step`` / ``reset``); the loop feeds it the gyro through :meth:`set_rate`.
@@ -129,6 +130,7 @@ class CompensatedController:
         self.rate = (0.0, 0.0, 0.0)
         #: Last joint-rate feed-forward applied (pan, tilt), rad/s.
         self.joint_rate = (0.0, 0.0)
+        self._prev_commanded: tuple | None = None
 
     @property
     def joints(self):
@@ -144,6 +146,7 @@ class CompensatedController:
         self.inner.reset(joints)
         self.rate = (0.0, 0.0, 0.0)
         self.joint_rate = (0.0, 0.0)
+        self._prev_commanded = None
 
     def step(self, t: float, dt: float, q_world_sensor):
         """One cycle: the inner step on the predicted attitude, then the joint lead.
@@ -161,11 +164,19 @@ class CompensatedController:
         h = self.step_s
         q_next = predict_attitude(q_pred, self.rate, h)
         ik = self.rig.point_in_world(self.rig.base_in_world(q_next), out.commanded, (out.pan, out.tilt))
+        prev, self._prev_commanded = self._prev_commanded, out.commanded
         if ik.singular or ik.clamped:
             self.joint_rate = (0.0, 0.0)
             return out
         rp = math.remainder(ik.pan - out.pan, 2.0 * math.pi) / h
         rt = (ik.tilt - out.tilt) / h
+        if prev is not None and dt > 0.0:
+            # The commanded pointing's own motion (a moving target): the joints that held
+            # last cycle's command at this attitude, differenced over the cycle.
+            ik0 = self.rig.point_in_world(self.rig.base_in_world(q_pred), prev, (out.pan, out.tilt))
+            if not (ik0.singular or ik0.clamped):
+                rp += math.remainder(out.pan - ik0.pan, 2.0 * math.pi) / dt
+                rt += (out.tilt - ik0.tilt) / dt
         self.joint_rate = (rp, rt)
         pan = self.rig.pan_range.clamp(out.pan + lead_pan * rp)
         tilt = self.rig.tilt_range.clamp(out.tilt + lead_tilt * rt)
