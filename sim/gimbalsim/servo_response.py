@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -47,6 +48,8 @@ class ServoUnderTest:
         self.payload = payload if payload is not None else Payload(0.12, 0.015)
         self.bus_delay = float(bus_delay)
         self._pending: list[tuple[float, float]] = []
+        self.servo: Any = None
+        self.hobby: HobbyServo | None = None
         if part in DYNAMIXEL_PARTS:
             from gimbalsim.dynamixel_sim import SimServo
 
@@ -55,13 +58,11 @@ class ServoUnderTest:
             for k, v in (gains or {}).items():
                 self.servo.set(k, int(v))
             self.servo.set("torque_enable", 1)
-            self.hobby = None
             self._rpt = self.servo._rad_per_tick
             self._centre = (self.servo.model.position_range[1] + 1) / 2
         elif part in HOBBY_PARTS:
             self.hobby = HobbyServo(part, payload=self.payload, seed=seed)
             self.hobby.command(1500.0)
-            self.servo = None
         else:
             raise ValueError(
                 f"unknown servo part {part!r}; known: {', '.join([*DYNAMIXEL_PARTS, *HOBBY_PARTS])}"
