@@ -498,6 +498,9 @@ class HobbyServo:
         Initial horn angle, rad (0 = 1500 µs).
     seed : int
         Seeds the phase of the frame edges and where in the backlash the train starts.
+    framed : bool
+        Latch :meth:`command` at the servo's own 20 ms frame edges (True), or only act on
+        :meth:`receive_pulse` (a real pulse train drives it).
     """
 
     SUBSTEP = 0.0005
@@ -509,8 +512,10 @@ class HobbyServo:
         supply_voltage: float | None = None,
         position: float = 0.0,
         seed: int = 0,
+        framed: bool = True,
     ):
         self.part = HOBBY_PARTS[part] if isinstance(part, str) else part
+        self.framed = bool(framed)
         self.payload = payload or Payload()
         v = self.part.voltage if supply_voltage is None else float(supply_voltage)
         if not (math.isfinite(v) and v > 0):
@@ -544,6 +549,16 @@ class HobbyServo:
         if self.pulse_us is not None:
             self._target = self.angle_of(self.pulse_us)
 
+    def receive_pulse(self, pulse_us: float) -> None:
+        """A pulse of ``pulse_us`` µs arrives now: the amplifier acts on it from here on.
+
+        For twins that produce the real pulse train (the bridge firmware in simavr);
+        construct the servo with ``framed=False`` so its own 20 ms frame edges do not
+        also latch :meth:`command` values.
+        """
+        self._pending = float(pulse_us)
+        self._frame_edge()
+
     def step(self, dt: float, external_torque: float = 0.0, base_acceleration: float = 0.0) -> None:
         """Advance by ``dt`` s (torques N·m and base acceleration rad/s² as for
         :meth:`DynamixelActuator.step`)."""
@@ -569,7 +584,8 @@ class HobbyServo:
             self._frame_phase += h
             if self._frame_phase >= p.frame_s - 1e-12:
                 self._frame_phase = 0.0
-                self._frame_edge()
+                if self.framed:
+                    self._frame_edge()
 
     def place(self, position: float) -> None:
         """Put the horn at ``position`` rad, at rest, commanded there."""

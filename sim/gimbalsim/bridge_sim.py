@@ -337,6 +337,7 @@ class BridgeSimulator:
         self._tmp: tempfile.TemporaryDirectory | None = None
         self._lock = threading.Condition()
         self._pulses: tuple[list, list] = ([], [])
+        self._servos: list | None = None  # servo_angles(): hobby servos on the outputs
         self._events: list[tuple[str, float, tuple]] = []
         self._resets: list[float] = []
         self._errors: list[str] = []
@@ -629,6 +630,22 @@ class BridgeSimulator:
         """
         with self._lock:
             return list(self._pulses[channel])
+
+    def servo_angles(self, part: str = "mg996r", servo_model: str = "realistic") -> tuple[float, float]:
+        """True horn angles (output 0, output 1) of hobby servos on the two PWM outputs,
+        rad (0 = 1500 µs), at the simulator's current simulated time: each output's pulse
+        train drives a :class:`gimbalsim.hobby_sim.PulseTrainServo` (``realistic``: the
+        part's dead band, amplifier and backlash acting on each pulse as it arrives;
+        ``ideal``: the angle of the last pulse). The first call fixes part and model."""
+        from gimbalsim.hobby_sim import PulseTrainServo
+
+        if self._servos is None:
+            self._servos = [PulseTrainServo(part, servo_model, seed=ch + 1) for ch in range(2)]
+        with self._lock:
+            trains = [list(self._pulses[0]), list(self._pulses[1])]
+            now = self._sim_s
+        a, b = (s.advance(p, now) for s, p in zip(self._servos, trains))
+        return (a, b)
 
     @property
     def events(self) -> list[tuple[str, float, tuple]]:

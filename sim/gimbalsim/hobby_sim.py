@@ -97,4 +97,49 @@ class HobbyPCA9685Twin:
             return (self.servos[0].horn, self.servos[1].horn)
 
 
-__all__ = ["HOBBY_DEMO_PART", "HobbyPCA9685Twin"]
+class PulseTrainServo:
+    """A hobby servo driven by a recorded pulse train (rising-edge time, width).
+
+    The bridge firmware in simavr reports every pulse it outputs
+    (:meth:`gimbalsim.bridge_sim.BridgeSimulator.pulses`); fed those, the servo acts on
+    each pulse when it arrives (so the firmware's own frame timing is what the servo
+    sees), ``realistic``, or jumps to each pulse's angle, ``ideal``.
+
+    Parameters
+    ----------
+    part : str
+    servo_model : {"realistic", "ideal"}
+    payload : Payload, optional
+    seed : int
+    """
+
+    def __init__(self, part: str = HOBBY_DEMO_PART, servo_model: str = "realistic", payload=None, seed=1):
+        if servo_model not in ("realistic", "ideal"):
+            raise ValueError(f"servo_model must be realistic or ideal, got {servo_model!r}")
+        self.servo_model = servo_model
+        self.servo = HobbyServo(part, payload=payload, seed=seed, framed=False)
+        self.t = 0.0
+        self._seen = 0
+
+    def advance(self, pulses, t: float) -> float:
+        """Feed the pulses (the whole list so far, oldest first) and step to time ``t``
+        (s, the pulses' time base); returns the horn angle, rad (0 = 1500 µs)."""
+        s = self.servo
+        for rise, width in pulses[self._seen :]:
+            if rise > t:
+                break
+            if rise > self.t and self.servo_model == "realistic":
+                s.step(rise - self.t)
+            self.t = max(self.t, rise)
+            if self.servo_model == "ideal":
+                s.place(s.angle_of(width))
+            else:
+                s.receive_pulse(width)
+            self._seen += 1
+        if t > self.t and self.servo_model == "realistic":
+            s.step(t - self.t)
+        self.t = max(self.t, t)
+        return s.horn
+
+
+__all__ = ["HOBBY_DEMO_PART", "HobbyPCA9685Twin", "PulseTrainServo"]

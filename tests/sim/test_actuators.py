@@ -156,3 +156,29 @@ def test_bad_values_are_refused():
         Payload(-1.0, 0.0)
     with pytest.raises(ValueError, match="supply voltage"):
         DynamixelActuator("xl430", supply_voltage=0.0)
+
+
+def test_pulse_train_servo_follows_the_pulses_it_is_given():
+    from gimbalsim.hobby_sim import PulseTrainServo
+
+    # 50 Hz pulses: 1500 µs for 0.2 s, then 1833 µs (+60°).
+    pulses = [(0.02 * k, 1500.0 if k < 10 else 1833.3) for k in range(40)]
+    real, ideal = PulseTrainServo("mg996r"), PulseTrainServo("mg996r", servo_model="ideal")
+    assert real.advance(pulses, 0.19) == pytest.approx(0.0, abs=1e-6)
+    assert ideal.advance(pulses, 0.2) == pytest.approx(math.radians(60.0), rel=1e-3)
+    # The MG996R needs its rated 0.14 s/60° and then some: not there 0.1 s after the step.
+    assert real.advance(pulses, 0.3) < math.radians(55.0)
+    assert real.advance(pulses, 0.78) == pytest.approx(math.radians(60.0), abs=math.radians(1.0))
+
+
+def test_gimbalsim_dynamixel_cli_takes_the_servo_model():
+    import subprocess
+    import sys
+
+    r = subprocess.run(
+        [sys.executable, "-m", "gimbalsim", "dynamixel", "--servo-model", "ideal", "--payload", "heavy"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert r.returncode == 2 and "--payload" in r.stderr
