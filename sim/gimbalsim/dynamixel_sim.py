@@ -1182,27 +1182,12 @@ class SimServo:
 
 
 def _termios_speeds() -> dict[int, int]:
-    rates = (
-        9600,
-        19200,
-        38400,
-        57600,
-        115200,
-        230400,
-        460800,
-        500000,
-        576000,
-        921600,
-        1000000,
-        1152000,
-        1500000,
-        2000000,
-        2500000,
-        3000000,
-        3500000,
-        4000000,
-    )
-    return {getattr(termios, f"B{r}"): r for r in rates if hasattr(termios, f"B{r}")}
+    """termios speed constant -> bps, for the rates the dynamixel-sdk can set (the
+    library's one table, :data:`gimbalkit.devices.dynamixel.bus.SDK_BAUDS`); a line set
+    to any other speed is not checked against the servos' baud rate."""
+    from gimbalkit.devices.dynamixel.bus import SDK_BAUDS
+
+    return {getattr(termios, f"B{r}"): r for r in SDK_BAUDS if hasattr(termios, f"B{r}")}
 
 
 _SPEEDS = _termios_speeds()
