@@ -280,14 +280,19 @@ def hobby_rig(rig):
 def demo_tuning(part: str, servo_model: str):
     """The demo's :class:`~gimbalkit.config.ServoTuning`: the part's documented defaults
     (:data:`gimbalkit.control.compensation.PART_DEFAULTS`); with ideal servos only the
-    bus and frame latency is compensated (an exact servo has no lag to lead)."""
+    host's delays are compensated (an exact servo has no lag to lead and no pulse frame:
+    the IMU sample's age and the compute, ~2 ms, and the hold over one 200 Hz period,
+    2.5 ms)."""
     from gimbalkit.config import ServoTuning
     from gimbalkit.control.compensation import PART_DEFAULTS, PART_GAINS
 
     c = PART_DEFAULTS[part]
-    lead = c.lead if servo_model == "realistic" else (0.0, 0.0)
+    if servo_model == "realistic":
+        latency, lead = c.latency, c.lead
+    else:
+        latency, lead = 0.0045, (0.0, 0.0)
     g = PART_GAINS.get(part, {})
-    return ServoTuning(part, c.latency, tuple(lead), (dict(g), dict(g)))
+    return ServoTuning(part, latency, tuple(lead), (dict(g), dict(g)))
 
 
 def _ros2_on(args, rig_devices, meter):
