@@ -82,6 +82,7 @@ nav:
       - Test with gimbalsim: guides/testing-with-gimbalsim.md
       - Drive a rig: guides/rig.md
       - Manual control: guides/manual.md
+      - Stabilization figures: guides/stabilization.md
       - Calibrate the sensors: guides/calibration.md
       - ROS 2: guides/ros2.md
       - Live view (Foxglove): guides/view.md

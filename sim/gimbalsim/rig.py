@@ -254,10 +254,16 @@ class PointingErrorMeter:
         Seconds after ``t_start`` before errors are accumulated.
     t_start : float
         Clock time of the run's start.
+    reference : callable (t) -> direction, optional
+        What to measure against (default: each cycle's commanded direction).
     """
 
-    def __init__(self, truth: RigTruth, warmup: float = 2.0, t_start: float = 0.0):
+    def __init__(self, truth: RigTruth, warmup: float = 2.0, t_start: float = 0.0, reference=None):
         self.truth = truth
+        #: Optional callable t -> world direction (estimated frame) to measure against
+        #: instead of the controller's commanded direction (e.g. a moving target's true
+        #: path: a latency-compensated command leads it by design).
+        self.reference = reference
         self.warmup = float(warmup)
         self.t_start = float(t_start)
         self.align: tuple[float, float, float, float] | None = None
@@ -266,6 +272,8 @@ class PointingErrorMeter:
         self.times: list[float] = []
         self.all_times: list[float] = []
         self.all_errors: list[float] = []
+        #: Signed (azimuth·cos(elevation), elevation) error components, deg, after warm-up.
+        self.components: list[tuple[float, float]] = []
         self.last = math.nan
 
     def _yaw_align(self, t: float, q_est_ws) -> tuple:
@@ -282,7 +290,8 @@ class PointingErrorMeter:
         if self.align is None and t - self.t_start >= self.warmup:
             self.align = self._yaw_align(t, loop.q)
         align = self.align if self.align is not None else self._yaw_align(t, loop.q)
-        cmd = quat.rotate_s(align, tuple(out.commanded))
+        ref = out.commanded if self.reference is None else self.reference(t)
+        cmd = quat.rotate_s(align, tuple(ref))
         cam = self.truth.camera_forward(t)
         err = math.degrees(vector_angle(cam, cmd))
         self.last = err
@@ -291,6 +300,7 @@ class PointingErrorMeter:
         if self.align is not None:
             self.errors.append(err)
             self.times.append(t - self.t_start)
+            self.components.append(_error_components(cam, cmd))
         loop.status_fields["err"] = f"{err:5.2f}°"
 
     def summary(self) -> dict:
@@ -300,6 +310,7 @@ class PointingErrorMeter:
                 "pointing_error_rms_deg": None,
                 "pointing_error_max_deg": None,
                 "pointing_error_p95_deg": None,
+                "vibration_range_deg": None,
                 "pointing_samples": 0,
             }
         e = np.asarray(self.errors)
@@ -307,9 +318,36 @@ class PointingErrorMeter:
             "pointing_error_rms_deg": float(np.sqrt(np.mean(e * e))),
             "pointing_error_max_deg": float(e.max()),
             "pointing_error_p95_deg": float(np.percentile(e, 95)),
+            "vibration_range_deg": vibration_range(self.components),
             "pointing_samples": int(e.size),
             "heading_alignment_deg": math.degrees(self.align_yaw),
         }
+
+
+def _error_components(cam, cmd) -> tuple[float, float]:
+    """Signed pointing error of the camera axis vs the commanded one, deg: (azimuth error
+    times cos(elevation), elevation error)."""
+    az_c, el_c = math.atan2(cam[1], cam[0]), math.atan2(cam[2], math.hypot(cam[0], cam[1]))
+    az_d, el_d = math.atan2(cmd[1], cmd[0]), math.atan2(cmd[2], math.hypot(cmd[0], cmd[1]))
+    return (
+        math.degrees(math.remainder(az_c - az_d, 2 * math.pi) * math.cos(el_d)),
+        math.degrees(el_c - el_d),
+    )
+
+
+def vibration_range(components) -> float | None:
+    """Angular vibration range, deg: the ± half of the peak-to-peak signed residual
+    pointing error, the larger of its two axes (how gimbal makers quote stabilisation).
+
+    Parameters
+    ----------
+    components : sequence of (float, float)
+        Signed (cross-elevation, elevation) errors, deg.
+    """
+    if not len(components):
+        return None
+    c = np.asarray(components, dtype=np.float64)
+    return float(np.max((c.max(axis=0) - c.min(axis=0)) / 2.0))
 
 
 class MotionImuSource(Source):
@@ -443,6 +481,72 @@ class SimServoJoints(JointSink):
 
     def close(self) -> None:
         self.safe_state()
+
+
+class PayloadCoupling:
+    """The camera's reaction on the pan and tilt servos of a moving base, from truth.
+
+    The payload (mass ``m``, centre of mass ``r`` along the camera's forward axis from the
+    joints' intersection) feels gravity and the base's linear acceleration, a torque
+    ``(r × m (g − a))·axis`` about each joint axis, and resists the base's angular
+    acceleration ``α`` about that axis with its inertia (the servo sees ``−J α``). Both
+    come back in servo coordinates (the rig's servo directions applied), as
+    :attr:`gimbalsim.dynamixel_sim.SimServo.load` and the hobby servo models take them.
+
+    Parameters
+    ----------
+    truth : RigTruth
+    payload : gimbalsim.actuators.Payload
+    servo_angles : callable () -> (float, float)
+        The servos' horn angles, rad, read without advancing any model.
+    period : float
+        The torques are re-evaluated every ``period`` s (held in between); the base's
+        angular acceleration is the difference of its rate over one period.
+    """
+
+    def __init__(self, truth: RigTruth, payload, servo_angles, period: float = 2e-3):
+        self.truth, self.payload, self.servo_angles = truth, payload, servo_angles
+        self.period = float(period)
+        self._t: float | None = None
+        self._w: tuple | None = None
+        self._out = ((0.0, 0.0), (0.0, 0.0))
+
+    def _compute(self, t: float):
+        if self._t is not None and 0.0 <= t - self._t < self.period:
+            return self._out
+        rig, m = self.truth.rig, self.payload
+        tm = t - self.truth.t0
+        q_wb, w, a_w = self.truth.motion.state(tm)
+        if self._w is None or self._t is None or t <= self._t:
+            alpha = (0.0, 0.0, 0.0)
+        else:
+            alpha = tuple((b - a) / (t - self._t) for a, b in zip(self._w, w))
+        self._w = w
+        pan, tilt = rig.to_joints(*self.servo_angles())
+        f = quat.rotate_inv_s(q_wb, (-a_w[0], -a_w[1], -GRAVITY - a_w[2]))
+        f = (m.mass * f[0], m.mass * f[1], m.mass * f[2])
+        c = rig.forward_in_base(pan, tilt)
+        c = (m.offset * c[0], m.offset * c[1], m.offset * c[2])
+        tau = (c[1] * f[2] - c[2] * f[1], c[2] * f[0] - c[0] * f[2], c[0] * f[1] - c[1] * f[0])
+        # Pan about the base's z; tilt about the panned -y (kinematics.RigModel).
+        tilt_axis = (math.sin(pan), -math.cos(pan), 0.0)
+        out_pan = (tau[2], alpha[2])
+        out_tilt = (
+            sum(a * b for a, b in zip(tau, tilt_axis)),
+            sum(a * b for a, b in zip(alpha, tilt_axis)),
+        )
+        dp, dt = rig.pan_servo.direction, rig.tilt_servo.direction
+        self._t = t
+        self._out = ((dp * out_pan[0], dp * out_pan[1]), (dt * out_tilt[0], dt * out_tilt[1]))
+        return self._out
+
+    def pan(self, t: float) -> tuple[float, float]:
+        """(torque N·m, base angular acceleration rad/s²) about the pan servo at clock t."""
+        return self._compute(t)[0]
+
+    def tilt(self, t: float) -> tuple[float, float]:
+        """(torque N·m, base angular acceleration rad/s²) about the tilt servo at clock t."""
+        return self._compute(t)[1]
 
 
 class ZenithSweep:
@@ -711,7 +815,9 @@ def _wait_for_eof() -> None:
 _SEQ = struct.Struct("<Q")
 
 
-def _serve_dynamixel(ids: str, model: str, baud: int, shm_name: str, period: float) -> int:
+def _serve_dynamixel(
+    ids: str, model: str, baud: int, shm_name: str, period: float, servo_model: str = "realistic"
+) -> int:
     """Child body of :class:`DynamixelSimProcess`: prints ``PORT``, serves the bus and
     publishes every servo's true horn angle (rad) to shared memory every ``period`` s."""
     import signal
@@ -726,7 +832,14 @@ def _serve_dynamixel(ids: str, model: str, baud: int, shm_name: str, period: flo
     # The parent owns the segment; keep this process's tracker from unlinking it.
     resource_tracker.unregister(shm._name, "shared_memory")  # type: ignore[attr-defined]  # the tracker knows it by its private name
     _device_priority()
-    bus = DynamixelBusSim(ids=id_list, model=model, baud=baud).start()
+    from gimbalsim.actuators import Payload
+
+    # The demo's camera: 120 g, its centre of mass 15 mm off the axis (its inertia; the
+    # base's reaction needs the motion, which the in-process bench couples).
+    payload = Payload(0.12, 0.015) if servo_model == "realistic" else None
+    bus = DynamixelBusSim(
+        ids=id_list, model=model, baud=baud, servo_model=servo_model, payload=payload
+    ).start()
     stop = threading.Event()
     fmt = struct.Struct(f"<{len(id_list)}d")
 
@@ -875,9 +988,19 @@ class DynamixelSimProcess(_ChildSim):
     period : float
         Truth publishing period, s (the horn moves at most ~0.3° in 1 ms at full speed,
         ~0.03° at the demo's typical rates).
+    servo_model : {"realistic", "ideal"}
+        The servos' motion model (:class:`gimbalsim.dynamixel_sim.SimServo`); realistic
+        horns carry a 120 g camera 15 mm off the axis.
     """
 
-    def __init__(self, ids=(1, 2), model: str = "xl430", baud: int = 1_000_000, period: float = 0.001):
+    def __init__(
+        self,
+        ids=(1, 2),
+        model: str = "xl430",
+        baud: int = 1_000_000,
+        period: float = 0.001,
+        servo_model: str = "realistic",
+    ):
         from multiprocessing import shared_memory
 
         self.ids = tuple(int(i) for i in ids)
@@ -898,6 +1021,7 @@ class DynamixelSimProcess(_ChildSim):
                 str(int(baud)),
                 self._shm.name,
                 repr(float(period)),
+                servo_model,
             ]
         )
         self.port = ""
@@ -943,6 +1067,7 @@ __all__ = [
     "GRAVITY",
     "HandheldMotion",
     "MotionImuSource",
+    "PayloadCoupling",
     "PointingErrorMeter",
     "RigTruth",
     "SCENARIOS",
@@ -953,6 +1078,7 @@ __all__ = [
     "ZenithSweep",
     "build_scenario",
     "joint_limits",
+    "vibration_range",
 ]
 
 
@@ -962,4 +1088,4 @@ if __name__ == "__main__":  # the children of SerialImuProcess and DynamixelSimP
     _kind, *_a = sys.argv[1:]
     if _kind == "imu":
         sys.exit(_serve_serial_imu(_a[0], int(_a[1]), int(_a[2]), _a[3] == "1"))
-    sys.exit(_serve_dynamixel(_a[0], _a[1], int(_a[2]), _a[3], float(_a[4])))
+    sys.exit(_serve_dynamixel(_a[0], _a[1], int(_a[2]), _a[3], float(_a[4]), _a[5]))
