@@ -187,3 +187,17 @@ def test_tune_refuses_an_unknown_part(capsys):
 
     assert main(["tune", "--part", "sg9000"]) == 2
     assert "known parts" in capsys.readouterr().err
+
+
+def test_switching_the_mode_switches_the_inner_controller():
+    # The manual pilot and the ROS 2 mode topic set ``loop.controller.mode``: through the
+    # wrapper it must reach the controller that steps (it once kept a copy, and the demo's
+    # arrow keys moved nothing).
+    from gimbalkit.control.modes import Park
+
+    scen = build_scenario()
+    inner = PointingController(scen.rig, Stabilise(), SlerpTrajectory(math.radians(720), math.radians(1e5)))
+    ctrl = CompensatedController(inner, Compensation(latency=0.01, lead=(0.0, 0.0)))
+    park = Park(scen.rig)
+    ctrl.mode = park
+    assert inner.mode is park and ctrl.mode is park

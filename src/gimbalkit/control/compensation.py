@@ -124,7 +124,6 @@ class CompensatedController:
     def __init__(self, inner, compensation: Compensation, step: float = 0.005):
         self.inner = inner
         self.rig = inner.rig
-        self.mode = inner.mode
         self.compensation = compensation
         self.step_s = float(step)
         self.rate = (0.0, 0.0, 0.0)
@@ -136,6 +135,16 @@ class CompensatedController:
     def joints(self):
         """The inner controller's joints (rad)."""
         return self.inner.joints
+
+    @property
+    def mode(self):
+        """The inner controller's mode; setting it switches the inner controller (the manual
+        pilot and the ROS 2 mode topic switch modes through whichever controller the loop has)."""
+        return self.inner.mode
+
+    @mode.setter
+    def mode(self, mode) -> None:
+        self.inner.mode = mode
 
     def set_rate(self, rate) -> None:
         """The base's bias-corrected gyro rate, sensor frame, rad/s, shape (3,)."""
