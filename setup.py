@@ -21,6 +21,7 @@ CORE = [
     "csrc/gk_mahony.c",
     "csrc/gk_complementary.c",
     "csrc/gk_robust.c",
+    "csrc/gk_mag_online.c",
 ]
 
 

@@ -244,6 +244,16 @@ void gk_robust_reset(GkRobust *f)
     f->q9_delta = 0.0, f->q9_cos = 1.0, f->q9_sin = 0.0; /* cos, sin of 0 */
     /* no dip anchor yet: (0, 0) never passes dip_angle's test */
     f->dip_anchor = 0.0, f->dip_anchor_cos = 0.0, f->dip_anchor_sin = 0.0;
+    if (f->mag_online)
+        gk_mag_online_reset(&f->mag_cal);
+}
+
+void gk_robust_mag_online(GkRobust *f, bool enabled, const double *seed_hard, const double *seed_soft,
+                          double seed_field, double seed_residual)
+{
+    f->mag_online = enabled;
+    gk_mag_online_init(&f->mag_cal, seed_hard, seed_soft, seed_field, seed_residual);
+    gk_robust_reset(f);
 }
 
 GkQuaternion gk_robust_quaternion(const GkRobust *f)
@@ -408,11 +418,46 @@ static inline double dip_angle(GkRobust *f, double z, double h)
     return d;
 }
 
+/* Feed the online calibration; false to hold heading on the gyro (the calibration has
+ * not converged and the heading is set), else the field to use in cal. */
+static bool mag_online_step(GkRobust *f, double mx, double my, double mz, double gx, double gy, double gz,
+                            double adv, double cal[3])
+{
+    GkMagOnline *c = &f->mag_cal;
+    const bool was = c->converged;
+    const bool disturbed = f->mag_ref_valid && !f->mag_undisturbed;
+    gk_mag_online_step(c, mx, my, mz, gx, gy, gz, adv, disturbed);
+    if (!c->converged) {
+        if (f->mag_n > 0) {
+            f->has_mag = true;
+            return false;
+        }
+        cal[0] = mx, cal[1] = my, cal[2] = mz;
+        return true;
+    }
+    if (!was) { /* first convergence: heading and disturbance reference restart */
+        f->mag_n = 0;
+        f->mag_ref_valid = false;
+        f->mag_cand_norm = -1.0;
+        f->mag_was_disturbed = false;
+        f->hi_active = false;
+        f->magcur_lp.ready = false;
+    }
+    gk_mag_online_apply(c, mx, my, mz, cal);
+    return true;
+}
+
 /* dt: the step the gains are for; adv: the time the timers see (robust.py, class Notes). */
 static void mag_step(GkRobust *f, GkQuaternion q6, double mx, double my, double mz, double gx, double gy,
                      double gz, double dt, double adv)
 {
     const GkRobustSettings *p = &f->settings;
+    if (f->mag_online) { /* online hard/soft iron: robust.py _mag_online_step */
+        double cal[3];
+        if (!mag_online_step(f, mx, my, mz, gx, gy, gz, adv, cal))
+            return;
+        mx = cal[0], my = cal[1], mz = cal[2];
+    }
     GkVector e = gk_quat_rotate(q6, (GkVector){mx, my, mz});
     const double norm = sqrt(e.x * e.x + e.y * e.y + e.z * e.z);
     if (norm < 1e-9)

@@ -14,6 +14,7 @@
 
 #include <stdbool.h>
 
+#include "gk_mag_online.h"
 #include "gk_quat.h"
 
 /* Settings, in the order of the fields of RobustParams (units as documented there). */
@@ -112,6 +113,8 @@ typedef struct {
     GkGain k_mag_ref, k_tau_mag, k_hard_iron, k_hard_iron_spread, k_lead;
     double q9_delta, q9_cos, q9_sin; /* cos, sin of delta / 2 for that delta */
     double dip_anchor, dip_anchor_cos, dip_anchor_sin; /* rad; see dip_angle */
+    bool mag_online;       /* estimate hard/soft iron online (gk_mag_online.h) */
+    GkMagOnline mag_cal;   /* its state */
 } GkRobust;
 
 /* dt: the nominal step 1/rate, s; max_dt: longer steps are gaps, s (robust.py, class Notes). */
@@ -141,6 +144,10 @@ bool gk_robust_update_deferred(GkRobust *f, GkRobustDeferred *d, const double gy
                                const double *mag, double dt, GkQuaternion *q, GkQuaternion *q6);
 /* Completes the deferred sample (d->pending): its orientation in *q, 6D estimate in *q6. */
 void gk_robust_flush(GkRobust *f, GkRobustDeferred *d, GkQuaternion *q, GkQuaternion *q6);
+/* Switch the online magnetometer calibration on or off (off after gk_robust_init), with
+ * an optional seed (seed_hard NULL: none; see gk_mag_online_init), and reset the filter. */
+void gk_robust_mag_online(GkRobust *f, bool enabled, const double *seed_hard, const double *seed_soft,
+                          double seed_field, double seed_residual);
 /* 9D estimate once a field sample was used, else the 6D one. */
 GkQuaternion gk_robust_quaternion(const GkRobust *f);
 /* True while the field departs from the learned reference (false until one exists). */

@@ -822,6 +822,52 @@ static PyObject *filter_get_hard_iron(FilterObject *f, void *closure)
     return new_vector(r->hi_active ? r->hi : zero, 3);
 }
 
+/* _mag_online(enabled, seed): the flagship's online magnetometer calibration on or off,
+ * seed None or a tuple of 14 floats (hard 3 uT, soft 9 row-major, field uT, residual %);
+ * resets the filter. */
+static PyObject *filter_mag_online(FilterObject *f, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 2) {
+        PyErr_SetString(PyExc_TypeError, "_mag_online(enabled, seed) takes 2 arguments");
+        return NULL;
+    }
+    if (f->kind != KIND_ROBUST) {
+        PyErr_SetString(PyExc_TypeError, "_mag_online: only the flagship has an online calibration");
+        return NULL;
+    }
+    const int enabled = PyObject_IsTrue(args[0]);
+    if (enabled < 0)
+        return NULL;
+    double v[14] = {0.0};
+    const bool seeded = args[1] != Py_None;
+    if (seeded && read_settings(args[1], v, 14))
+        return NULL;
+    gk_robust_mag_online(&f->u.robust, enabled, seeded ? v : NULL, seeded ? v + 3 : NULL, v[12], v[13]);
+    Py_RETURN_NONE;
+}
+
+/* _mag_online_state(): None when off, else (hard (3,), soft (9,), field, residual %,
+ * sigma_hard, converged, fits, filled regions (100,) of 0/1). */
+static PyObject *filter_mag_online_state(FilterObject *f, PyObject *unused)
+{
+    (void)unused;
+    if (f->kind != KIND_ROBUST || !f->u.robust.mag_online)
+        Py_RETURN_NONE;
+    const GkMagOnline *c = &f->u.robust.mag_cal;
+    double filled[GK_MAG_REGIONS];
+    for (int k = 0; k < GK_MAG_REGIONS; k++)
+        filled[k] = c->filled[k] ? 1.0 : 0.0;
+    PyObject *hard = new_vector(c->hard, 3), *soft = new_vector(c->soft, 9), *fl = new_vector(filled, GK_MAG_REGIONS);
+    if (!hard || !soft || !fl) {
+        Py_XDECREF(hard);
+        Py_XDECREF(soft);
+        Py_XDECREF(fl);
+        return NULL;
+    }
+    return Py_BuildValue("(NNdddOlN)", hard, soft, c->field_uT, c->residual_pct, c->sigma_hard_uT,
+                         c->converged ? Py_True : Py_False, c->fits, fl);
+}
+
 static PyMethodDef filter_methods[] = {
     {"update", (PyCFunction)(void (*)(void))filter_update, METH_FASTCALL | METH_KEYWORDS,
      "update(gyr, acc, mag=None, dt=None) -> ndarray (4,): one sample (rad/s, m/s^2, uT, s)."},
@@ -831,6 +877,10 @@ static PyMethodDef filter_methods[] = {
      "default step or each row's own (dt, shape (N,))."},
     {"_configure", (PyCFunction)(void (*)(void))filter_configure, METH_FASTCALL,
      "_configure(kind, settings, dt, max_dt): choose the algorithm and settings, and reset."},
+    {"_mag_online", (PyCFunction)(void (*)(void))filter_mag_online, METH_FASTCALL,
+     "_mag_online(enabled, seed): the flagship's online magnetometer calibration; resets."},
+    {"_mag_online_state", (PyCFunction)filter_mag_online_state, METH_NOARGS,
+     "_mag_online_state() -> None or (hard, soft, field, residual, sigma_hard, converged, fits, filled)."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from gimbalkit import backend
+from gimbalkit.filters._mag_online import OnlineMagCalibration, state_from
 from gimbalkit.filters.base import OrientationFilter, check_batch_inputs, step_times
 
 #: Settings handed to the C core, in the order of its settings structs (csrc/gk_*.h).
@@ -94,6 +95,8 @@ def compiled_class(cls: type[OrientationFilter]) -> type[OrientationFilter]:
                 f"the reference has {sorted(known)}"
             )
         self._configure(kind, tuple(float(getattr(self.params, n)) for n in names), self.dt, self.max_dt)
+        if kind == "robust":  # the flagship's online magnetometer calibration (its options)
+            self._mag_online(self._mag_online_enabled, _seed_tuple(self._mag_seed))
 
     def run(self, gyr, acc, mag=None, *, t=None, t_prev=None):
         gyr, acc, mag = _arrays(gyr, acc, mag)
@@ -108,6 +111,14 @@ def compiled_class(cls: type[OrientationFilter]) -> type[OrientationFilter]:
         "__module__": __name__,
         "__doc__": f"{cls.__name__} on the compiled core (csrc/).\n\n{cls.__doc__ or ''}",
     }
+    if kind == "robust":
+
+        def mag_calibration(self):
+            state = self._mag_online_state()
+            return None if state is None else state_from(*state)
+
+        mag_calibration.__doc__ = cls.__dict__["mag_calibration"].__doc__
+        namespace["mag_calibration"] = property(mag_calibration)
     if hasattr(cls, "run_both"):
 
         def run_both(self, gyr, acc, mag, *, t=None, t_prev=None):
@@ -125,6 +136,11 @@ def compiled_class(cls: type[OrientationFilter]) -> type[OrientationFilter]:
     twin_cls: type[OrientationFilter] = metaclass(f"{cls.__name__}C", (backend.core().Filter, cls), namespace)
     _twins[cls] = twin_cls
     return twin_cls
+
+
+def _seed_tuple(seed):
+    """The flagship's calibration seed as the core takes it: None or 14 floats."""
+    return None if seed is None else OnlineMagCalibration(seed).seed_tuple()
 
 
 def _steps(f, t, n, t_prev):

@@ -129,6 +129,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from gimbalkit.filters._mag_online import MagCalibrationState, OnlineMagCalibration, seed_calibration
 from gimbalkit.filters.base import OrientationFilter, check_batch_inputs, check_dt, step_times
 from gimbalkit.quat import mul_unpacked_s, normalize_s, rotate_inv_s, rotate_s, to_matrix_s
 
@@ -352,6 +353,14 @@ class RobustFilter(OrientationFilter):
         the timers and the bias variance. A step longer than
         :data:`TRAPEZOID_PERIODS` nominal periods (samples missing) integrates the mean
         of the previous and the current rate.
+    mag_online : bool
+        Estimate the magnetometer's hard and soft iron online
+        (:mod:`gimbalkit.filters._mag_online`); heading is then held on the gyro until the
+        calibration has converged (:attr:`mag_calibration`). Default True; False uses
+        the field as given (a sensor calibrated before the filter).
+    mag_seed : MagCalibration or path, optional
+        A saved calibration (or a calibration file holding one) the online estimate
+        starts from, converged.
     **params
         Fields of :class:`RobustParams`, in its units.
 
@@ -375,8 +384,10 @@ class RobustFilter(OrientationFilter):
 
     name = "robust"
 
-    def __init__(self, rate: float, **params):
+    def __init__(self, rate: float, *, mag_online: bool = True, mag_seed=None, **params):
         super().__init__(rate)
+        self._mag_online_enabled = bool(mag_online)
+        self._mag_seed = seed_calibration(mag_seed)
         known = {f.name for f in fields(RobustParams)}
         unknown = sorted(set(params) - known)
         if unknown:
@@ -437,6 +448,7 @@ class RobustFilter(OrientationFilter):
         self._lead_x = 0.0
         self._lead_y = 0.0
         self._has_mag = False
+        self._mag_online = OnlineMagCalibration(self._mag_seed) if self._mag_online_enabled else None
 
     # ------------------------------------------------------------- properties
     @property
@@ -472,6 +484,12 @@ class RobustFilter(OrientationFilter):
         False until a first reference has been learned (``mag_new_first_time``).
         """
         return self._has_mag and self._mag_ref_valid and not self._mag_undisturbed
+
+    @property
+    def mag_calibration(self) -> MagCalibrationState | None:
+        """The online magnetometer calibration (hard/soft iron, coverage, converged); None
+        when built with ``mag_online=False``."""
+        return None if self._mag_online is None else self._mag_online.state()
 
     # ---------------------------------------------------------------- update
     def update(self, gyr, acc, mag=None, dt: float | None = None) -> np.ndarray:
@@ -787,6 +805,11 @@ class RobustFilter(OrientationFilter):
     def _mag_step(self, mx, my, mz, gx, gy, gz, dt, adv):
         # dt: the step the gains are for; adv: the time the timers see (class Notes).
         p = self.params
+        if self._mag_online is not None:
+            cal = self._mag_online_step(mx, my, mz, gx, gy, gz, adv)
+            if cal is None:
+                return
+            mx, my, mz = cal
         ex, ey, ez = rotate_s(self._q6, (mx, my, mz))
         norm = math.sqrt(ex * ex + ey * ey + ez * ez)
         if norm < 1e-9:
@@ -879,6 +902,32 @@ class RobustFilter(OrientationFilter):
         self._mag_n += 1
         k = max(k, 1.0 / self._mag_n)
         self._delta = _wrap(self._delta + k * _wrap(target - self._delta))
+
+    def _mag_online_step(self, mx, my, mz, gx, gy, gz, adv):
+        """Feed the online calibration; the calibrated field, or None to hold heading.
+
+        Until the calibration has converged, the heading is held on the gyro (the very
+        first sample still sets it, from the field as given). When the estimate first
+        converges, the heading restarts from the calibrated field (the next sample sets
+        it, then the running mean) and so does the disturbance reference.
+        """
+        cal = self._mag_online
+        was = cal.converged
+        disturbed = self._mag_ref_valid and not self._mag_undisturbed
+        cal.step(mx, my, mz, gx, gy, gz, adv, disturbed)
+        if not cal.converged:
+            if self._mag_n > 0:
+                self._has_mag = True
+                return None
+            return mx, my, mz
+        if not was:
+            self._mag_n = 0
+            self._mag_ref_valid = False
+            self._mag_cand_norm = -1.0
+            self._mag_was_disturbed = False
+            self._hi_active = False
+            self._magcur_lp.reset()
+        return cal.apply(mx, my, mz)
 
     def _hard_iron_step(self, mx, my, mz, ex, ey, ez, dt, adv):
         """Track a sensor-fixed field offset h while disturbed; return the compensated field.

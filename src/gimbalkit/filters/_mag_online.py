@@ -1,0 +1,542 @@
+"""Online magnetometer hard- and soft-iron calibration for the flagship filter.
+
+:class:`OnlineMagCalibration` estimates, strictly causally, the calibration
+``m_cal = soft_iron @ (m_raw − hard_iron)`` of :mod:`gimbalkit.calibration` from the
+stream the filter sees, from how the measured field turns against the gyro's rate.
+
+Kinematics. The Earth's field is fixed in the world, so in the sensor frame the true field
+``m_t`` obeys ``ṁ_t = −ω × m_t``. With ``m = S m_t + b`` and ``W = S⁻¹`` (symmetric, the
+convention of :mod:`gimbalkit.calibration`), ``m_t = W (m − b)`` and ::
+
+    W ṁ + ω × (W m) − ω × c = 0,        c = W b
+
+which is linear in the six entries of ``W`` and in ``c`` (MAGYC-LS, Rodríguez-Martínez
+and Troni, IEEE J. Oceanic Eng. 2025, doi:10.1109/JOE.2024.3523701). It is homogeneous:
+the scale of ``W`` is fixed by ``trace W = 3`` (8 unknowns), and ``soft_iron`` is then
+normalised to ``det = 1`` as :func:`gimbalkit.calibration.fit_magnetometer` does without a
+World Magnetic Model value. Integrated over an interval (no numerical derivative of the
+noisy field), with the trapezoidal rule on the mid-step rate ``ω̄`` and field ``m̄`` ::
+
+    W (m_end − m_start) + Σ Δt ω̄ × (W m̄) − (Σ Δt ω̄) × c = 0
+
+An interval closes each time the sensor has turned by :data:`SAMPLE_TURN` (the integral
+of the rate's magnitude); one that takes longer than
+:data:`MAX_INTERVAL` (the sensor nearly still: little information, much gyro drift) is
+dropped. Its three equations enter the normal equations ``H x = g`` of a least-squares
+fit over all intervals so far; the fit is solved (Cholesky) every :data:`FIT_INTERVAL`
+seconds of stream time. The parameters' standard errors come from ``H⁻¹`` and the
+residual variance. No coverage of the sphere is needed: rotation about two axes that are
+not parallel makes the hard iron observable (Troni and Whitcomb, RSS 2013), which a
+hand-held or gimbal motion gives in seconds.
+
+Binned buffer. The field at each interval's end also goes into one of the 100
+equal-area regions of :mod:`gimbalkit.calibration.coverage` (by its direction corrected
+with the current estimate; before convergence, relative to the mean of the samples
+taken). A region holds its newest sample: ``coverage`` is the share of regions filled,
+and the calibrated norms of the buffer give the plausibility check.
+
+Acceptance. A solution replaces the estimate when ``W`` is positive definite, the hard
+iron's standard error is at most :data:`CONVERGED_SIGMA` of the field, the soft iron's at
+most :data:`CONVERGED_SIGMA`, and the calibrated buffer is plausible by the thresholds
+of the calibration verdicts (:mod:`gimbalkit.calibration.quality`): norm residual at most
+``MAG_MAX_RESIDUAL_PCT``, field within ``MAG_FIELD_RANGE_UT``, hard iron below
+``MAG_MAX_HARD_IRON_UT``. The first accepted solution sets ``converged``. After it,
+intervals the caller flags as magnetically disturbed are dropped (a magnet near the
+sensor breaks the kinematic model). A seed calibration (a calibration file's) starts the
+estimate converged; the online fit then refines it.
+
+Everything is plain float arithmetic (the C twin, ``csrc/gk_mag_online.c``, follows it
+statement by statement); only the region lookup uses the calibration module's numpy
+function, once per interval.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from gimbalkit.calibration.coverage import REGIONS, region_index
+from gimbalkit.calibration.magnetometer import MagCalibration
+from gimbalkit.calibration.quality import MAG_FIELD_RANGE_UT, MAG_MAX_HARD_IRON_UT, MAG_MAX_RESIDUAL_PCT
+from gimbalkit.errors import ConfigError
+
+__all__ = [
+    "CONVERGED_SIGMA",
+    "FIT_INTERVAL",
+    "MAX_INTERVAL",
+    "SAMPLE_TURN",
+    "MagCalibrationState",
+    "OnlineMagCalibration",
+    "seed_calibration",
+    "state_from",
+]
+
+#: Turn of the sensor that closes an interval of the kinematic fit, rad (a quarter of a
+#: coverage region's ~20° width).
+SAMPLE_TURN = math.radians(5.0)
+#: Longest interval, s; a slower turn is dropped.
+MAX_INTERVAL = 1.0
+#: Stream time between two solutions of the fit, s.
+FIT_INTERVAL = 1.0
+#: Largest standard error, relative (hard iron: to the field; soft iron: absolute), of an
+#: accepted solution: 5 %, the order of the soft iron nobody calibrated.
+CONVERGED_SIGMA = 0.05
+#: Fewest intervals, and fewest buffer regions, a solution is tried with.
+_MIN_INTERVALS = 20
+_MIN_REGIONS = 10
+#: Unknowns: w11, w22, w12, w13, w23 (w33 = 3 − w11 − w22), c1, c2, c3.
+_N = 8
+
+
+@dataclass(frozen=True)
+class MagCalibrationState:
+    """What the flagship's online magnetometer calibration knows (``f.mag_calibration``).
+
+    Attributes
+    ----------
+    calibration : MagCalibration
+        The current estimate: ``hard_iron`` (3,) µT, ``soft_iron`` (3, 3) symmetric with
+        ``det = 1``, ``field_uT``, ``coverage`` (share of the 100 equal-area regions the
+        buffer holds a sample in), ``residual_pct`` (of the buffer's calibrated norms at
+        the last accepted solution), ``method = "online"``. The identity until the first
+        accepted solution (unless seeded).
+    converged : bool
+        Whether a solution has been accepted (or a seed given): only then does the filter use
+        the magnetometer for heading; before, heading is held on the gyro.
+    fits : int
+        Solutions accepted so far.
+    sigma_hard_uT : float
+        Standard error of the hard iron of the last accepted solution, µT (inf before).
+    """
+
+    calibration: MagCalibration
+    converged: bool
+    fits: int
+    sigma_hard_uT: float
+
+    @property
+    def hard_iron(self) -> np.ndarray:
+        """Hard iron, µT, sensor frame, shape (3,)."""
+        return self.calibration.hard_iron
+
+    @property
+    def soft_iron(self) -> np.ndarray:
+        """Soft-iron correction, shape (3, 3): ``m_cal = soft_iron @ (m_raw − hard_iron)``."""
+        return self.calibration.soft_iron
+
+    @property
+    def coverage(self) -> float:
+        """Share of the sphere of field directions in the buffer, [0, 1]."""
+        return self.calibration.coverage
+
+
+def seed_calibration(seed) -> MagCalibration | None:
+    """The seed of an online calibration from what a caller passes as ``mag_seed``.
+
+    Parameters
+    ----------
+    seed : MagCalibration, str, os.PathLike or None
+        A calibration, or the path of a calibration file (TOML, :func:`gimbalkit.calibration.load`)
+        holding a magnetometer part.
+
+    Returns
+    -------
+    MagCalibration or None
+
+    Raises
+    ------
+    gimbalkit.errors.ConfigError
+        The file cannot be read, holds no magnetometer calibration, or ``seed`` is of
+        another type.
+    """
+    if seed is None or isinstance(seed, MagCalibration):
+        return seed
+    if isinstance(seed, (str, os.PathLike)):
+        from gimbalkit.calibration.calfile import load
+
+        mag = load(seed).mag
+        if mag is None:
+            raise ConfigError(f"{os.fspath(seed)}: mag_seed: the calibration file holds no [mag] calibration")
+        return mag
+    raise ConfigError(
+        f"mag_seed must be a MagCalibration or a calibration file path, got {type(seed).__name__}"
+    )
+
+
+class OnlineMagCalibration:
+    """Causal hard/soft-iron estimator fed one raw magnetometer sample at a time.
+
+    Parameters
+    ----------
+    seed : MagCalibration, optional
+        A saved calibration to start from: the estimate starts at it, converged.
+    """
+
+    def __init__(self, seed: MagCalibration | None = None):
+        self._seed = seed
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the fit, the buffer and the estimate (back to the seed, or to none)."""
+        self._H = [0.0] * (_N * _N)
+        self._g = [0.0] * _N
+        self._r0 = 0.0
+        self._intervals = 0
+        self._interrupt()
+        self._t_fit = 0.0
+        self._points = [[0.0, 0.0, 0.0] for _ in range(REGIONS)]
+        self._filled = [False] * REGIONS
+        self._n_filled = 0
+        self._sum = [0.0, 0.0, 0.0]
+        self._count = 0
+        self.fits = 0
+        self.sigma_hard_uT = math.inf
+        if self._seed is not None:
+            self.hard = [float(v) for v in self._seed.hard_iron]
+            self.soft = [float(v) for v in np.asarray(self._seed.soft_iron, dtype=np.float64).ravel()]
+            self.field_uT = float(self._seed.field_uT)
+            self.residual_pct = float(self._seed.residual_pct)
+            self.converged = True
+        else:
+            self.hard = [0.0, 0.0, 0.0]
+            self.soft = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+            self.field_uT = 0.0
+            self.residual_pct = 0.0
+            self.converged = False
+
+    def _interrupt(self) -> None:
+        self._has_prev = False
+        self._prev = [0.0] * 6  # previous field (µT) and rate (rad/s)
+        self._start = [0.0, 0.0, 0.0]
+        self._G = [0.0] * 18  # Σ Δt [ω̄]× M(m̄), 3×6 row-major
+        self._om = [0.0, 0.0, 0.0]  # Σ Δt ω̄
+        self._turn = 0.0
+        self._t_int = 0.0
+
+    def apply(self, mx: float, my: float, mz: float) -> tuple[float, float, float]:
+        """The field corrected with the current estimate, µT (sensor frame)."""
+        h, s = self.hard, self.soft
+        x, y, z = mx - h[0], my - h[1], mz - h[2]
+        return (
+            s[0] * x + s[1] * y + s[2] * z,
+            s[3] * x + s[4] * y + s[5] * z,
+            s[6] * x + s[7] * y + s[8] * z,
+        )
+
+    def step(
+        self, mx: float, my: float, mz: float, wx: float, wy: float, wz: float, adv: float, disturbed: bool
+    ) -> bool:
+        """Take one raw sample; True when the estimate changed.
+
+        Parameters
+        ----------
+        mx, my, mz : float
+            Raw field, µT, sensor frame.
+        wx, wy, wz : float
+            Angular rate, rad/s, sensor frame (as measured: a gyro bias ``d`` adds
+            ``d × m_t`` to the equations, which averages out as the sensor turns).
+        adv : float
+            Stream time since the previous sample, s (0 for a duplicate time).
+        disturbed : bool
+            The caller sees a magnetic disturbance: once converged, the open interval
+            is dropped.
+        """
+        if disturbed and self.converged:
+            self._has_prev = True
+            self._prev = [mx, my, mz, wx, wy, wz]
+            self._restart(mx, my, mz)
+        elif not self._has_prev:
+            self._has_prev = True
+            self._prev = [mx, my, mz, wx, wy, wz]
+            self._start = [mx, my, mz]
+            self._take(mx, my, mz)
+        else:
+            p = self._prev
+            ax, ay, az = 0.5 * (mx + p[0]), 0.5 * (my + p[1]), 0.5 * (mz + p[2])
+            ox, oy, oz = 0.5 * (wx + p[3]) * adv, 0.5 * (wy + p[4]) * adv, 0.5 * (wz + p[5]) * adv
+            self._prev = [mx, my, mz, wx, wy, wz]
+            # Δt [ω̄]× M(m̄) with M(m) w = W m for w = (w11, w22, w33, w12, w13, w23):
+            # M = [[x, 0, 0, y, z, 0], [0, y, 0, x, 0, z], [0, 0, z, 0, x, y]].
+            G = self._G
+            G[1] += -oz * ay
+            G[2] += oy * az
+            G[3] += -oz * ax
+            G[4] += oy * ax
+            G[5] += -oz * az + oy * ay
+            G[6] += oz * ax
+            G[8] += -ox * az
+            G[9] += oz * ay
+            G[10] += -ox * ax + oz * az
+            G[11] += -ox * ay
+            G[12] += -oy * ax
+            G[13] += ox * ay
+            G[15] += -oy * ay + ox * ax
+            G[16] += -oy * az
+            G[17] += ox * az
+            om = self._om
+            om[0] += ox
+            om[1] += oy
+            om[2] += oz
+            self._turn += math.sqrt(ox * ox + oy * oy + oz * oz)
+            self._t_int += adv
+            if self._turn >= SAMPLE_TURN:
+                if self._t_int <= MAX_INTERVAL:
+                    self._accumulate(mx, my, mz)
+                    self._take(mx, my, mz)
+                self._restart(mx, my, mz)
+            elif self._t_int > MAX_INTERVAL:
+                self._restart(mx, my, mz)
+        self._t_fit += adv
+        if self._t_fit >= FIT_INTERVAL:
+            self._t_fit = 0.0
+            if self._intervals >= _MIN_INTERVALS and self._n_filled >= _MIN_REGIONS:
+                return self._solve()
+        return False
+
+    def _restart(self, mx: float, my: float, mz: float) -> None:
+        self._start = [mx, my, mz]
+        self._G = [0.0] * 18
+        self._om = [0.0, 0.0, 0.0]
+        self._turn = 0.0
+        self._t_int = 0.0
+
+    def _accumulate(self, mx: float, my: float, mz: float) -> None:
+        """Add the closed interval's three equations ``A x = 0`` to the normal equations."""
+        s, G, o = self._start, self._G, self._om
+        dx, dy, dz = mx - s[0], my - s[1], mz - s[2]
+        # Rows of A over (w11, w22, w33, w12, w13, w23, c1, c2, c3): M(Δm) + G, then
+        # −[Ω]× (so that −[Ω]× c = −Ω × c).
+        rows = (
+            (dx + G[0], G[1], G[2], dy + G[3], dz + G[4], G[5], 0.0, o[2], -o[1]),
+            (G[6], dy + G[7], G[8], dx + G[9], G[10], dz + G[11], -o[2], 0.0, o[0]),
+            (G[12], G[13], dz + G[14], G[15], dx + G[16], dy + G[17], o[1], -o[0], 0.0),
+        )
+        H, g = self._H, self._g
+        for a in rows:
+            # w33 = 3 − w11 − w22: columns w11 and w22 absorb −w33's, 3 w33 moves right.
+            r = (a[0] - a[2], a[1] - a[2], a[3], a[4], a[5], a[6], a[7], a[8])
+            y = -3.0 * a[2]
+            for i in range(_N):
+                ri = r[i]
+                g[i] += ri * y
+                for j in range(_N):
+                    H[i * _N + j] += ri * r[j]
+            self._r0 += y * y
+        self._intervals += 1
+
+    def _take(self, mx: float, my: float, mz: float) -> None:
+        """Put a field sample into its region of the binned buffer."""
+        self._sum[0] += mx
+        self._sum[1] += my
+        self._sum[2] += mz
+        self._count += 1
+        k = self._region(mx, my, mz)
+        if k >= 0:
+            if not self._filled[k]:
+                self._filled[k] = True
+                self._n_filled += 1
+            self._points[k] = [mx, my, mz]
+
+    def _region(self, mx: float, my: float, mz: float) -> int:
+        if self.converged:
+            x, y, z = self.apply(mx, my, mz)
+        else:
+            c = 1.0 / self._count
+            x, y, z = mx - self._sum[0] * c, my - self._sum[1] * c, mz - self._sum[2] * c
+        if x * x + y * y + z * z <= 1e-18:
+            return -1
+        return int(region_index(np.array([[x, y, z]]))[0])
+
+    def _solve(self) -> bool:
+        """Solve the fit; adopt the solution when it passes the acceptance tests."""
+        L = _cholesky(self._H, _N)
+        if L is None:
+            return False
+        x = _cholesky_solve(L, self._g, _N)
+        # Residual variance: Σ |A x|² = xᵀHx − 2 gᵀx + Σ y², over 3 n − 8 degrees of freedom.
+        H, g = self._H, self._g
+        rss = self._r0
+        for i in range(_N):
+            rss -= 2.0 * g[i] * x[i]
+            for j in range(_N):
+                rss += x[i] * H[i * _N + j] * x[j]
+        s2 = max(rss, 0.0) / (3 * self._intervals - _N)
+        var = []
+        for i in range(_N):
+            e = [0.0] * _N
+            e[i] = 1.0
+            var.append(_cholesky_solve(L, e, _N)[i] * s2)
+        w11, w22, w12, w13, w23, c1, c2, c3 = x
+        w33 = 3.0 - w11 - w22
+        # W positive definite: leading minors.
+        m2 = w11 * w22 - w12 * w12
+        det = w11 * (w22 * w33 - w23 * w23) - w12 * (w12 * w33 - w23 * w13) + w13 * (w12 * w23 - w22 * w13)
+        if not (w11 > 0.0 and m2 > 0.0 and det > 0.0):
+            return False
+        # b = W⁻¹ c (adjugate of the symmetric W).
+        i00 = (w22 * w33 - w23 * w23) / det
+        i01 = (w13 * w23 - w12 * w33) / det
+        i02 = (w12 * w23 - w13 * w22) / det
+        i11 = (w11 * w33 - w13 * w13) / det
+        i12 = (w12 * w13 - w11 * w23) / det
+        i22 = m2 / det
+        bx = i00 * c1 + i01 * c2 + i02 * c3
+        by = i01 * c1 + i11 * c2 + i12 * c3
+        bz = i02 * c1 + i12 * c2 + i22 * c3
+        k = det ** (-1.0 / 3.0)
+        soft = [k * w11, k * w12, k * w13, k * w12, k * w22, k * w23, k * w13, k * w23, k * w33]
+        # Calibrated norms of the buffer: the field strength and the residual.
+        total = total2 = 0.0
+        n = 0
+        for j in range(REGIONS):
+            if self._filled[j]:
+                px, py, pz = self._points[j]
+                ux, uy, uz = px - bx, py - by, pz - bz
+                vx = soft[0] * ux + soft[1] * uy + soft[2] * uz
+                vy = soft[3] * ux + soft[4] * uy + soft[5] * uz
+                vz = soft[6] * ux + soft[7] * uy + soft[8] * uz
+                r = math.sqrt(vx * vx + vy * vy + vz * vz)
+                total += r
+                total2 += r * r
+                n += 1
+        field = total / n
+        residual = (
+            100.0 * math.sqrt(max(total2 / n - field * field, 0.0)) / field if field > 0.0 else math.inf
+        )
+        # Standard errors: c ≈ W b with W ≈ I, so c's are the hard iron's (µT) at the
+        # fitted field's scale (k), W's the soft iron's.
+        sigma_c = k * math.sqrt(max(var[5], var[6], var[7], 0.0))
+        sigma_w = k * math.sqrt(max(var[0], var[1], var[2], var[3], var[4], 0.0))
+        if not (
+            sigma_c <= CONVERGED_SIGMA * field
+            and sigma_w <= CONVERGED_SIGMA
+            and residual <= MAG_MAX_RESIDUAL_PCT
+            and MAG_FIELD_RANGE_UT[0] <= field <= MAG_FIELD_RANGE_UT[1]
+            and bx * bx + by * by + bz * bz <= MAG_MAX_HARD_IRON_UT**2
+        ):
+            return False
+        first = not self.converged
+        self.hard = [bx, by, bz]
+        self.soft = soft
+        self.field_uT = field
+        self.residual_pct = residual
+        self.sigma_hard_uT = sigma_c
+        self.converged = True
+        self.fits += 1
+        if first:
+            self._rebin()
+        return True
+
+    def _rebin(self) -> None:
+        """Re-sort the buffer by the calibrated directions (of two samples that now share
+        a region, the one from the higher-numbered old region stays)."""
+        pts = [self._points[k] for k in range(REGIONS) if self._filled[k]]
+        self._filled = [False] * REGIONS
+        self._n_filled = 0
+        for p in pts:
+            k = self._region(*p)
+            if k >= 0:
+                if not self._filled[k]:
+                    self._filled[k] = True
+                    self._n_filled += 1
+                self._points[k] = p
+
+    @property
+    def coverage(self) -> float:
+        """Share of the 100 equal-area regions the buffer holds a sample in, [0, 1]."""
+        return self._n_filled / REGIONS
+
+    def state(self) -> MagCalibrationState:
+        """The current estimate, as :class:`MagCalibrationState` (``samples``: the regions
+        in the buffer; ``region_counts``: 1 per filled region)."""
+        return state_from(
+            self.hard,
+            self.soft,
+            self.field_uT,
+            self.residual_pct,
+            self.sigma_hard_uT,
+            self.converged,
+            self.fits,
+            [1.0 if f else 0.0 for f in self._filled],
+        )
+
+    def seed_tuple(self) -> tuple[float, ...] | None:
+        """The seed as the compiled core takes it (hard 3, soft 9, field, residual), or None."""
+        if self._seed is None:
+            return None
+        s = self._seed
+        return (
+            *(float(v) for v in s.hard_iron),
+            *(float(v) for v in np.asarray(s.soft_iron, dtype=np.float64).ravel()),
+            float(s.field_uT),
+            float(s.residual_pct),
+        )
+
+
+def state_from(
+    hard, soft, field_uT, residual_pct, sigma_hard_uT, converged, fits, filled
+) -> MagCalibrationState:
+    """A :class:`MagCalibrationState` from the estimator's numbers (also the compiled core's).
+
+    Parameters
+    ----------
+    hard : sequence of 3 float
+        Hard iron, µT.
+    soft : sequence of 9 float
+        Soft iron, row-major.
+    field_uT, residual_pct, sigma_hard_uT : float
+        Field strength µT, norm residual %, hard-iron standard error µT.
+    converged : bool
+    fits : int
+    filled : sequence of 100 float
+        1 for each region of the buffer holding a sample, else 0.
+    """
+    counts = np.asarray(filled, dtype=np.float64).astype(np.int64)
+    cal = MagCalibration(
+        hard_iron=np.array(hard, dtype=np.float64),
+        soft_iron=np.array(soft, dtype=np.float64).reshape(3, 3),
+        field_uT=float(field_uT),
+        coverage=float(np.count_nonzero(counts)) / REGIONS,
+        residual_pct=float(residual_pct),
+        samples=int(np.count_nonzero(counts)),
+        region_counts=counts,
+        method="online",
+    )
+    return MagCalibrationState(cal, bool(converged), int(fits), float(sigma_hard_uT))
+
+
+def _cholesky(a: list[float], n: int) -> list[float] | None:
+    """Lower Cholesky factor (row-major n×n) of SPD ``a``; None when not positive definite."""
+    L = [0.0] * (n * n)
+    for i in range(n):
+        for j in range(i + 1):
+            s = a[i * n + j]
+            for k in range(j):
+                s -= L[i * n + k] * L[j * n + k]
+            if i == j:
+                if not s > 0.0:
+                    return None
+                L[i * n + i] = math.sqrt(s)
+            else:
+                L[i * n + j] = s / L[j * n + j]
+    return L
+
+
+def _cholesky_solve(L: list[float], b: list[float], n: int) -> list[float]:
+    """Solve ``L Lᵀ x = b`` by forward and back substitution."""
+    y = [0.0] * n
+    for i in range(n):
+        s = b[i]
+        for k in range(i):
+            s -= L[i * n + k] * y[k]
+        y[i] = s / L[i * n + i]
+    x = [0.0] * n
+    for i in range(n - 1, -1, -1):
+        s = y[i]
+        for k in range(i + 1, n):
+            s -= L[k * n + i] * x[k]
+        x[i] = s / L[i * n + i]
+    return x
