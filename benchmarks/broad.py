@@ -37,6 +37,16 @@ by :func:`gimbalkit.calibration.fit_magnetometer` on that trial's distorted magn
 alone and the fit applied to every trial before any filter sees it (the real workflow: one
 calibration dance, then every run).
 
+``--online-calibration`` reports the flagship's online magnetometer calibration
+(:mod:`gimbalkit.filters._mag_online`, on by default): ``robust-nocal`` (the flagship with
+it off, the field used as given) runs beside ``robust``, the tables gain the mean over the
+eight rotation-rich trials (01 02 04 05 06 08 24 26), and a per-trial table gives when the
+calibration converged, whether it has at the end, its coverage and hard-iron standard
+error (JSON: ``broad-online.json``)::
+
+    .venv/bin/python benchmarks/broad.py --filters robust,vqf --jobs 2 --throughput-samples 0 \
+        --distort-mag 1 --online-calibration
+
 Our filters run on the active backend (``--backend`` or ``$GIMBALKIT_BACKEND``; the
 compiled twins equal the Python reference), and are timed on both when the compiled
 core is built.
@@ -267,19 +277,20 @@ PEERS: dict[str, Peer] = {
 
 
 class OursRunner:
-    """A gimbalkit filter by registry name, with its default parameters."""
+    """A gimbalkit filter by registry name, with its default parameters (or ``params``)."""
 
-    def __init__(self, name):
+    def __init__(self, name, **params):
         self.name = name
+        self.params = params
 
     def estimate(self, gyr, acc, mag, rate, t=None):
-        return filters.create(self.name, rate).run(gyr, acc, mag, t=t)
+        return filters.create(self.name, rate, **self.params).run(gyr, acc, mag, t=t)
 
     def batch(self, gyr, acc, mag, rate):
-        return filters.create(self.name, rate).run(gyr, acc, mag)
+        return filters.create(self.name, rate, **self.params).run(gyr, acc, mag)
 
     def loop(self, gyr, acc, mag, rate):
-        f = filters.create(self.name, rate)
+        f = filters.create(self.name, rate, **self.params)
         q = np.empty((gyr.shape[0], 4))
         if mag is None:
             for i in range(gyr.shape[0]):
@@ -290,10 +301,20 @@ class OursRunner:
         return q
 
 
+#: Variants of our filters by benchmark name: the flagship with its online magnetometer
+#: calibration off (the field used as given), beside it with ``--online-calibration``.
+VARIANTS = {"robust-nocal": ("robust", {"mag_online": False})}
+#: The rotation-rich trials: the motion covers the sphere of field directions (issue 14).
+ROTATION_RICH = ("01", "02", "04", "05", "06", "08", "24", "26")
+
+
 def runner(name):
-    """The runner for a filter name: ours first, then the peers."""
+    """The runner for a filter name: ours first, then their variants, then the peers."""
     if name in filters.names():
         return OursRunner(name)
+    if name in VARIANTS:
+        base, params = VARIANTS[name]
+        return OursRunner(base, **params)
     if name in PEERS:
         return PEERS[name]
     raise SystemExit(
@@ -376,9 +397,33 @@ def score_filters(names, rec, idx=None, t=None):
     return out
 
 
+def online_report(rec, mag):
+    """How the flagship's online magnetometer calibration went on one trial: when it
+    converged (s from the start; None: never), when the scored movement starts, and its
+    state at the end."""
+    f = filters.create("robust", rec.rate)
+    chunk = max(1, int(round(rec.rate)))
+    converged_at = None
+    for i in range(0, len(rec), chunk):
+        f.run(rec.gyr[i : i + chunk], rec.acc[i : i + chunk], mag[i : i + chunk])
+        if converged_at is None and f.mag_calibration.converged:
+            converged_at = min(i + chunk, len(rec)) / rec.rate
+    s = f.mag_calibration
+    moving = np.flatnonzero(rec.movement == 1)
+    return {
+        "converged_at_s": converged_at,
+        "movement_from_s": float(moving[0] / rec.rate) if moving.size else None,
+        "converged": s.converged,
+        "coverage": s.coverage,
+        "sigma_hard_uT": s.sigma_hard_uT if math.isfinite(s.sigma_hard_uT) else None,
+        "field_uT": s.calibration.field_uT,
+        "hard_iron_uT": s.hard_iron.tolist(),
+    }
+
+
 def run_trial(task):
     """Score every filter on one trial (runs in a worker process)."""
-    path, names, plot_dir, distort, timing = task
+    path, names, plot_dir, distort, timing, online = task
     rec = read_broad(path)
     if distort is not None:
         seed, cal = distort
@@ -413,6 +458,8 @@ def run_trial(task):
         result["scores"][name] = entry
     if plot_dir and curves:
         result["plot"] = plot_trial(rec, curves, Path(plot_dir))
+    if online:
+        result["online"] = online_report(rec, rec.mag)
     if timing:
         seed = 1000 + int(rec.name[:2]) if rec.name[:2].isdigit() else 1000
         result["timing"] = {}
@@ -540,11 +587,15 @@ def throughput(names, rec, samples):
 
 
 # --------------------------------------------------------------------------- report
-def group_means(results, names):
+def group_means(results, names, rotation_rich=False):
     groups = {"undisturbed": [], "disturbed": [], "all": []}
+    if rotation_rich:
+        groups["rotation-rich"] = []
     for r in results:
         groups[r["group"]].append(r)
         groups["all"].append(r)
+        if rotation_rich and r["trial"][:2] in ROTATION_RICH:
+            groups["rotation-rich"].append(r)
     table = {}
     for g, rs in groups.items():
         if not rs:
@@ -564,6 +615,30 @@ def group_means(results, names):
             vals["trials"] = len(rs)
             table[g][name] = vals
     return table
+
+
+def print_online_report(results, names, out=None):
+    """The ``--online-calibration`` per-trial table: the flagship's calibration and 9D
+    error beside the other filters' 9D errors."""
+    out = sys.stdout if out is None else out
+    others = [n for n in names if n != "robust"]
+    print("\n== online magnetometer calibration (flagship), per trial ==", file=out)
+    head = "trial  rot  moves s  conv s  conv end  coverage  σ hard µT  robust 9D"
+    print(head + "".join(f"  {n + ' 9D':>{max(9, len(n) + 3)}}" for n in others), file=out)
+    for r in results:
+        o = r["online"]
+        conv = "never" if o["converged_at_s"] is None else f"{o['converged_at_s']:.0f}"
+        sig = "n/a" if o["sigma_hard_uT"] is None else f"{o['sigma_hard_uT']:.2f}"
+        moves = "n/a" if o["movement_from_s"] is None else f"{o['movement_from_s']:.0f}"
+        line = (
+            f"{r['trial'][:2]:<5}  {'yes' if r['trial'][:2] in ROTATION_RICH else 'no':<3}  {moves:>7}  "
+            f"{conv:>6}  {'yes' if o['converged'] else 'NO':>8}  {o['coverage']:8.2f}  {sig:>9}  "
+            f"{_f(r['scores']['robust']['9d'].get('total_rmse_deg'), 9)}"
+        )
+        line += "".join(
+            f"  {_f(r['scores'][n]['9d'].get('total_rmse_deg'), max(9, len(n) + 3))}" for n in others
+        )
+        print(line, file=out)
 
 
 def _f(x, w=7, p=2):
@@ -729,6 +804,13 @@ def main(argv=None) -> int:
         help="with --distort-mag: one board for all trials, calibrated on this trial alone",
     )
     ap.add_argument(
+        "--online-calibration",
+        action="store_true",
+        help="report the flagship's online magnetometer calibration: the rotation-rich trials' "
+        "means, robust-nocal (the flagship with it off) beside robust, and per trial when it "
+        "converged (use with --distort-mag SEED for an uncalibrated board)",
+    )
+    ap.add_argument(
         "--timing",
         action="store_true",
         help="also score every trial with 30 %% of samples dropped, 10 %% of rows duplicated "
@@ -743,7 +825,9 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.json is None:
         stem = (
-            "broad-calibrated"
+            "broad-online"
+            if args.online_calibration
+            else "broad-calibrated"
             if args.calibrate_from
             else "broad-distorted"
             if args.distort_mag is not None
@@ -763,6 +847,11 @@ def main(argv=None) -> int:
         backend.use(args.backend)
         os.environ[backend.ENV] = args.backend  # the spawned workers read it at import
     names = [s.strip() for s in args.filters.split(",") if s.strip()] if args.filters else available_filters()
+    if args.online_calibration:
+        if "robust" not in names:
+            names.insert(0, "robust")
+        if "robust-nocal" not in names:
+            names.insert(names.index("robust") + 1, "robust-nocal")
     for n in names:
         r = runner(n)
         if isinstance(r, Peer) and not r.available():
@@ -797,7 +886,17 @@ def main(argv=None) -> int:
                 file=sys.stderr,
             )
         distort = (args.distort_mag, cal)
-    tasks = [(str(f), names, str(args.plots) if args.plots else None, distort, args.timing) for f in files]
+    tasks = [
+        (
+            str(f),
+            names,
+            str(args.plots) if args.plots else None,
+            distort,
+            args.timing,
+            args.online_calibration,
+        )
+        for f in files
+    ]
     print(
         f"BROAD: {len(files)} trials from {args.data}; filters: {', '.join(names)}; "
         f"jobs {args.jobs}; our filters on the {backend.name()} backend",
@@ -815,11 +914,13 @@ def main(argv=None) -> int:
             r = run_trial(task)
             print(f"  {r['trial']}  ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
             results.append(r)
-    table = group_means(results, names)
+    table = group_means(results, names, rotation_rich=args.online_calibration)
     speed = {}
     if args.throughput_samples > 0:
         speed = throughput(names, read_broad(files[0]), args.throughput_samples)
     print_report(table, results, names, speed)
+    if args.online_calibration:
+        print_online_report(results, names)
     timing = None
     if args.timing:
         timing = timing_table(results, names)
@@ -845,6 +946,7 @@ def main(argv=None) -> int:
         "cpu_count": os.cpu_count(),
         "distort_mag": args.distort_mag,
         "calibrate_from": calibration_report,
+        "online_calibration": args.online_calibration,
         "timing": timing,
     }
     args.json.write_text(json.dumps(doc, indent=1))

@@ -4,10 +4,11 @@
 #include <string.h>
 
 #define GK_PI 3.141592653589793
-/* _mag_online.py SAMPLE_TURN (5 degrees), MAX_INTERVAL, FIT_INTERVAL, CONVERGED_SIGMA,
- * _MIN_INTERVALS, _MIN_REGIONS. */
+/* _mag_online.py SAMPLE_TURN (5 degrees), MAX_INTERVAL, MIN_INTERVAL, FIT_INTERVAL,
+ * CONVERGED_SIGMA, _MIN_INTERVALS, _MIN_REGIONS. */
 #define SAMPLE_TURN (5.0 * (GK_PI / 180.0)) /* as math.radians */
 #define MAX_INTERVAL 1.0
+#define MIN_INTERVAL 0.02
 #define FIT_INTERVAL 1.0
 #define CONVERGED_SIGMA 0.05
 #define MIN_INTERVALS 20
@@ -352,7 +353,7 @@ bool gk_mag_online_step(GkMagOnline *c, double mx, double my, double mz, double 
         c->turn += sqrt(ox * ox + oy * oy + oz * oz);
         c->t_int += adv;
         if (c->turn >= SAMPLE_TURN) {
-            if (c->t_int <= MAX_INTERVAL) {
+            if (MIN_INTERVAL <= c->t_int && c->t_int <= MAX_INTERVAL) {
                 accumulate(c, mx, my, mz);
                 take(c, mx, my, mz);
             }

@@ -21,8 +21,9 @@ noisy field), with the trapezoidal rule on the mid-step rate ``ω̄`` and field 
 
 An interval closes each time the sensor has turned by :data:`SAMPLE_TURN` (the integral
 of the rate's magnitude); one that takes longer than
-:data:`MAX_INTERVAL` (the sensor nearly still: little information, much gyro drift) is
-dropped. Its three equations enter the normal equations ``H x = g`` of a least-squares
+:data:`MAX_INTERVAL` (the sensor nearly still: little information, much gyro drift) or
+less than :data:`MIN_INTERVAL` (a turn so fast that the magnetometer's own measurement
+time blurs it) is dropped. Its three equations enter the normal equations ``H x = g`` of a least-squares
 fit over all intervals so far; the fit is solved (Cholesky) every :data:`FIT_INTERVAL`
 seconds of stream time. The parameters' standard errors come from ``H⁻¹`` and the
 residual variance. No coverage of the sphere is needed: rotation about two axes that are
@@ -67,6 +68,7 @@ __all__ = [
     "CONVERGED_SIGMA",
     "FIT_INTERVAL",
     "MAX_INTERVAL",
+    "MIN_INTERVAL",
     "SAMPLE_TURN",
     "MagCalibrationState",
     "OnlineMagCalibration",
@@ -79,6 +81,11 @@ __all__ = [
 SAMPLE_TURN = math.radians(5.0)
 #: Longest interval, s; a slower turn is dropped.
 MAX_INTERVAL = 1.0
+#: Shortest interval, s; a faster turn (above 250 °/s) is dropped: within one
+#: magnetometer measurement (7.2–9 ms on an AK8963, AK8963 datasheet, MS1356-E-02) the
+#: field would turn by more than 2°, which the model, taking the sample as instantaneous,
+#: cannot tell from soft iron.
+MIN_INTERVAL = 0.02
 #: Stream time between two solutions of the fit, s.
 FIT_INTERVAL = 1.0
 #: Largest standard error, relative (hard iron: to the field; soft iron: absolute), of an
@@ -283,7 +290,7 @@ class OnlineMagCalibration:
             self._turn += math.sqrt(ox * ox + oy * oy + oz * oz)
             self._t_int += adv
             if self._turn >= SAMPLE_TURN:
-                if self._t_int <= MAX_INTERVAL:
+                if MIN_INTERVAL <= self._t_int <= MAX_INTERVAL:
                     self._accumulate(mx, my, mz)
                     self._take(mx, my, mz)
                 self._restart(mx, my, mz)
