@@ -38,8 +38,8 @@ alone and the fit applied to every trial before any filter sees it (the real wor
 calibration dance, then every run).
 
 ``--online-calibration`` reports the flagship's online magnetometer calibration
-(:mod:`gimbalkit.filters._mag_online`, on by default): ``robust-nocal`` (the flagship with
-it off, the field used as given) runs beside ``robust``, the tables gain the mean over the
+(:mod:`gimbalkit.filters._mag_online`, ``mag_online=True``; off by default):
+``robust-online`` (the flagship with it on) runs beside ``robust``, the tables gain the mean over the
 eight rotation-rich trials (01 02 04 05 06 08 24 26), and a per-trial table gives when the
 calibration converged, whether it has at the end, its coverage and hard-iron standard
 error (JSON: ``broad-online.json``)::
@@ -302,8 +302,8 @@ class OursRunner:
 
 
 #: Variants of our filters by benchmark name: the flagship with its online magnetometer
-#: calibration off (the field used as given), beside it with ``--online-calibration``.
-VARIANTS = {"robust-nocal": ("robust", {"mag_online": False})}
+#: calibration on (off by default: the field used as given), with ``--online-calibration``.
+VARIANTS = {"robust-online": ("robust", {"mag_online": True})}
 #: The rotation-rich trials: the motion covers the sphere of field directions (issue 14).
 ROTATION_RICH = ("01", "02", "04", "05", "06", "08", "24", "26")
 
@@ -401,7 +401,7 @@ def online_report(rec, mag):
     """How the flagship's online magnetometer calibration went on one trial: when it
     converged (s from the start; None: never), when the scored movement starts, and its
     state at the end."""
-    f = filters.create("robust", rec.rate)
+    f = filters.create("robust", rec.rate, mag_online=True)
     chunk = max(1, int(round(rec.rate)))
     converged_at = None
     for i in range(0, len(rec), chunk):
@@ -618,12 +618,12 @@ def group_means(results, names, rotation_rich=False):
 
 
 def print_online_report(results, names, out=None):
-    """The ``--online-calibration`` per-trial table: the flagship's calibration and 9D
-    error beside the other filters' 9D errors."""
+    """The ``--online-calibration`` per-trial table: the flagship's calibration and its
+    9D error with it (robust-online) beside the other filters' 9D errors."""
     out = sys.stdout if out is None else out
-    others = [n for n in names if n != "robust"]
-    print("\n== online magnetometer calibration (flagship), per trial ==", file=out)
-    head = "trial  rot  moves s  conv s  conv end  coverage  σ hard µT  robust 9D"
+    others = [n for n in names if n != "robust-online"]
+    print("\n== online magnetometer calibration (flagship, mag_online=True), per trial ==", file=out)
+    head = "trial  rot  moves s  conv s  conv end  coverage  σ hard µT  online 9D"
     print(head + "".join(f"  {n + ' 9D':>{max(9, len(n) + 3)}}" for n in others), file=out)
     for r in results:
         o = r["online"]
@@ -633,7 +633,7 @@ def print_online_report(results, names, out=None):
         line = (
             f"{r['trial'][:2]:<5}  {'yes' if r['trial'][:2] in ROTATION_RICH else 'no':<3}  {moves:>7}  "
             f"{conv:>6}  {'yes' if o['converged'] else 'NO':>8}  {o['coverage']:8.2f}  {sig:>9}  "
-            f"{_f(r['scores']['robust']['9d'].get('total_rmse_deg'), 9)}"
+            f"{_f(r['scores']['robust-online']['9d'].get('total_rmse_deg'), 9)}"
         )
         line += "".join(
             f"  {_f(r['scores'][n]['9d'].get('total_rmse_deg'), max(9, len(n) + 3))}" for n in others
@@ -806,9 +806,9 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--online-calibration",
         action="store_true",
-        help="report the flagship's online magnetometer calibration: the rotation-rich trials' "
-        "means, robust-nocal (the flagship with it off) beside robust, and per trial when it "
-        "converged (use with --distort-mag SEED for an uncalibrated board)",
+        help="report the flagship's online magnetometer calibration: robust-online (the "
+        "flagship with mag_online=True) beside robust, the rotation-rich trials' means, and "
+        "per trial when it converged (with --distort-mag SEED: an uncalibrated board)",
     )
     ap.add_argument(
         "--timing",
@@ -850,8 +850,8 @@ def main(argv=None) -> int:
     if args.online_calibration:
         if "robust" not in names:
             names.insert(0, "robust")
-        if "robust-nocal" not in names:
-            names.insert(names.index("robust") + 1, "robust-nocal")
+        if "robust-online" not in names:
+            names.insert(names.index("robust") + 1, "robust-online")
     for n in names:
         r = runner(n)
         if isinstance(r, Peer) and not r.available():

@@ -106,11 +106,7 @@ def test_update_loop_equals_reference(name, sim, reference_class, twin_class):
     n = 9000  # into the magnet's stretch, so the flagship's hard-iron path runs too
     rng = np.random.default_rng(1)
     dts = (1.0 / rate) * (1.0 + 0.2 * rng.standard_normal(n)).clip(0.5, 1.5)
-    # The hard-iron path needs the field trusted from the start: the online calibration
-    # (which holds heading until it converges) is off here and has its own per-sample
-    # equality test in tests/filters/test_mag_online.py.
-    params = {"mag_online": False} if name == "robust" else {}
-    ref, c = both(name, reference_class, twin_class, rate, **params)
+    ref, c = both(name, reference_class, twin_class, rate)
     names = ("gyro_bias", "gyro_bias_sigma", "at_rest", "mag_disturbed", "hard_iron", "quaternion_6d")
     props = [p for p in names if hasattr(ref, p)]
     assert props == [p for p in names if hasattr(c, p)]

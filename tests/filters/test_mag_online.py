@@ -59,7 +59,7 @@ def _run(f, meas, mag, every=None, chunk=1):
 
 def test_converges_to_the_board_and_then_gives_an_accurate_heading(board_run):
     truth, meas, board, raw = board_run
-    f = _reference()(truth.rate)
+    f = _reference()(truth.rate, mag_online=True)
     converged_at = []
     q = _run(f, meas, raw, lambda i, f: converged_at.append(i) if f.mag_calibration.converged else None, 50)
     state = f.mag_calibration
@@ -88,7 +88,7 @@ def test_converges_to_the_board_and_then_gives_an_accurate_heading(board_run):
 
 def test_heading_is_held_on_the_gyro_until_converged(board_run):
     truth, meas, _, raw = board_run
-    f = _reference()(truth.rate)
+    f = _reference()(truth.rate, mag_online=True)
     offsets, converged = [], []
 
     def record(i, f):
@@ -117,7 +117,7 @@ def test_not_fooled_by_a_magnetic_disturbance(board_run):
     )
     meas = ImuModel.typical_mems(seed=4).measure(dist)
     raw = board.distort(np.asarray(meas.mag, float))
-    f = _reference()(truth.rate)
+    f = _reference()(truth.rate, mag_online=True)
     hard = {}
 
     def record(i, f):
@@ -133,18 +133,19 @@ def test_not_fooled_by_a_magnetic_disturbance(board_run):
 def test_switched_off_and_seeded(board_run, tmp_path):
     truth, meas, board, raw = board_run
     cls = _reference()
+    assert cls(truth.rate).mag_calibration is None  # off by default
     assert cls(truth.rate, mag_online=False).mag_calibration is None
     # Seeded with the board's true calibration: converged from the first sample, and
     # the heading is right from the start.
     w = np.linalg.inv(board.soft)
     seed = MagCalibration(board.hard, w / np.cbrt(np.linalg.det(w)), 50.0)
-    f = cls(truth.rate, mag_seed=seed)
+    f = cls(truth.rate, mag_online=True, mag_seed=seed)
     assert f.mag_calibration.converged and f.mag_calibration.fits == 0
     head = _heading_deg(f.run(meas.gyr, meas.acc, raw), truth.quat)
     assert np.sqrt(np.mean(head[truth.t < 20.0] ** 2)) < 2.0
     # The same from a calibration file; reset returns to the seed.
     path = save(tmp_path / "cal.toml", CalibrationFile(chip="sim", mag=seed))
-    g = cls(truth.rate, mag_seed=path)
+    g = cls(truth.rate, mag_online=True, mag_seed=path)
     np.testing.assert_allclose(g.mag_calibration.hard_iron, board.hard, atol=1e-12)
     g.run(meas.gyr[:3000], meas.acc[:3000], raw[:3000])
     g.reset()
@@ -162,7 +163,7 @@ def test_switched_off_and_seeded(board_run, tmp_path):
 
 def test_reset_forgets_the_estimate(board_run):
     truth, meas, _, raw = board_run
-    f = _reference()(truth.rate)
+    f = _reference()(truth.rate, mag_online=True)
     f.run(meas.gyr, meas.acc, raw)
     assert f.mag_calibration.converged
     f.reset()
@@ -216,18 +217,19 @@ def _assert_same_state(a, b, where):
 @pytest.mark.slow
 def test_twin_equals_reference_on_a_distorted_run(core, board_run):
     truth, meas, _, raw = board_run
-    ref, c = _reference()(truth.rate), _twin(core)(truth.rate)
+    ref, c = _reference()(truth.rate, mag_online=True), _twin(core)(truth.rate, mag_online=True)
     qr, qc = ref.run(meas.gyr, meas.acc, raw), c.run(meas.gyr, meas.acc, raw)
     assert np.max(np.abs(qr - qc)) <= TOL
     _assert_same_state(ref, c, "whole run")
     assert c.mag_calibration.converged
     # run_both, off, and seeded, the same.
-    w9r, w6r = _reference()(truth.rate).run_both(meas.gyr, meas.acc, raw)
-    w9c, w6c = _twin(core)(truth.rate).run_both(meas.gyr, meas.acc, raw)
+    w9r, w6r = _reference()(truth.rate, mag_online=True).run_both(meas.gyr, meas.acc, raw)
+    w9c, w6c = _twin(core)(truth.rate, mag_online=True).run_both(meas.gyr, meas.acc, raw)
     assert max(np.max(np.abs(w9r - w9c)), np.max(np.abs(w6r - w6c))) <= TOL
     assert _twin(core)(truth.rate, mag_online=False).mag_calibration is None
     seed = ref.mag_calibration.calibration
-    a, b = _reference()(truth.rate, mag_seed=seed), _twin(core)(truth.rate, mag_seed=seed)
+    a = _reference()(truth.rate, mag_online=True, mag_seed=seed)
+    b = _twin(core)(truth.rate, mag_online=True, mag_seed=seed)
     assert np.max(np.abs(a.run(meas.gyr, meas.acc, raw) - b.run(meas.gyr, meas.acc, raw))) <= TOL
     _assert_same_state(a, b, "seeded")
 
@@ -235,7 +237,7 @@ def test_twin_equals_reference_on_a_distorted_run(core, board_run):
 def test_twin_equals_reference_sample_by_sample(core, board_run):
     """Per-sample updates with jittered, duplicate and gap steps and NaN samples."""
     truth, meas, _, raw = board_run
-    ref, c = _reference()(truth.rate), _twin(core)(truth.rate)
+    ref, c = _reference()(truth.rate, mag_online=True), _twin(core)(truth.rate, mag_online=True)
     rng = np.random.default_rng(3)
     n = len(meas.gyr)
     dts = (1.0 / truth.rate) * (1.0 + 0.2 * rng.standard_normal(n)).clip(0.5, 1.5)

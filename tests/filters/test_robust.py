@@ -224,9 +224,7 @@ def test_magnet_attached_to_the_sensor_is_compensated():
     offset = np.array([-3.0, 4.0, 30.0])
     dist = apply_magnetic_disturbances(truth, [MagneticDisturbance(20.0, 1e9, tuple(offset), frame="sensor")])
     imu = ImuModel.typical_mems(seed=3).measure(dist)
-    # The offset is compared in raw µT: the online calibration (whose corrected field the
-    # compensation would see, tests/filters/test_mag_online.py) is off.
-    f = RobustFilter(truth.rate, mag_online=False)
+    f = RobustFilter(truth.rate)
     q = np.empty((len(truth), 4))
     flags = np.zeros(len(truth), bool)
     for i in range(len(truth)):
@@ -238,7 +236,7 @@ def test_magnet_attached_to_the_sensor_is_compensated():
     assert np.linalg.norm(f.hard_iron - offset) < 2.0
     assert np.sqrt(np.mean(head[t > 20] ** 2)) < 3.0
     # Clearly better than holding the heading on the gyro alone (compensation off).
-    g = RobustFilter(truth.rate, mag_online=False, mag_max_rejection_time=1e9, mag_hard_iron_min_time=1e9)
+    g = RobustFilter(truth.rate, mag_max_rejection_time=1e9, mag_hard_iron_min_time=1e9)
     q_g = g.run(imu.gyr, imu.acc, imu.mag)
     _, head_g, _ = _errors(q_g, truth.quat)
     assert np.sqrt(np.mean(head[t > 60] ** 2)) < 0.6 * np.sqrt(np.mean(head_g[t > 60] ** 2))

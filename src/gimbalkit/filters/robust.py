@@ -353,14 +353,19 @@ class RobustFilter(OrientationFilter):
         the timers and the bias variance. A step longer than
         :data:`TRAPEZOID_PERIODS` nominal periods (samples missing) integrates the mean
         of the previous and the current rate.
-    mag_online : bool
+    mag_online : bool, optional
         Estimate the magnetometer's hard and soft iron online
-        (:mod:`gimbalkit.filters._mag_online`); heading is then held on the gyro until the
-        calibration has converged (:attr:`mag_calibration`). Default True; False uses
-        the field as given (a sensor calibrated before the filter).
+        (:mod:`gimbalkit.filters._mag_online`), for a sensor nobody calibrated; heading
+        is then held on the gyro until the calibration has converged
+        (:attr:`mag_calibration`). Default: on when ``mag_seed`` is given, else off (the
+        field is used as given (a sensor
+        calibrated before the filter, e.g. by ``[source] calibration``). On BROAD's
+        lab-calibrated trials, switching it on costs 9D accuracy (1.58° → 3.15° mean), on
+        uncalibrated boards it gains (44.1° → 21.6°).
     mag_seed : MagCalibration or path, optional
         A saved calibration (or a calibration file holding one) the online estimate
-        starts from, converged.
+        starts from, converged; switches the online calibration on unless
+        ``mag_online=False``.
     **params
         Fields of :class:`RobustParams`, in its units.
 
@@ -384,10 +389,10 @@ class RobustFilter(OrientationFilter):
 
     name = "robust"
 
-    def __init__(self, rate: float, *, mag_online: bool = True, mag_seed=None, **params):
+    def __init__(self, rate: float, *, mag_online: bool | None = None, mag_seed=None, **params):
         super().__init__(rate)
-        self._mag_online_enabled = bool(mag_online)
         self._mag_seed = seed_calibration(mag_seed)
+        self._mag_online_enabled = self._mag_seed is not None if mag_online is None else bool(mag_online)
         known = {f.name for f in fields(RobustParams)}
         unknown = sorted(set(params) - known)
         if unknown:
