@@ -22,6 +22,7 @@ CORE = [
     "csrc/gk_complementary.c",
     "csrc/gk_robust.c",
     "csrc/gk_covariance.c",
+    "csrc/gk_mag_online.c",
 ]
 
 

@@ -54,6 +54,16 @@ by :func:`gimbalkit.calibration.fit_magnetometer` on that trial's distorted magn
 alone and the fit applied to every trial before any filter sees it (the real workflow: one
 calibration dance, then every run).
 
+``--online-calibration`` reports the flagship's online magnetometer calibration
+(:mod:`gimbalkit.filters._mag_online`, ``mag_online=True``; off by default):
+``robust-online`` (the flagship with it on) runs beside ``robust``, the tables gain the mean over the
+eight rotation-rich trials (01 02 04 05 06 08 24 26), and a per-trial table gives when the
+calibration converged, whether it has at the end, its coverage and hard-iron standard
+error (JSON: ``broad-online.json``)::
+
+    .venv/bin/python benchmarks/broad.py --filters robust,vqf --jobs 2 --throughput-samples 0 \
+        --distort-mag 1 --online-calibration
+
 Our filters run on the active backend (``--backend`` or ``$GIMBALKIT_BACKEND``; the
 compiled twins equal the Python reference), and are timed on both when the compiled
 core is built.
@@ -284,16 +294,17 @@ PEERS: dict[str, Peer] = {
 
 
 class OursRunner:
-    """A gimbalkit filter by registry name, with its default parameters."""
+    """A gimbalkit filter by registry name, with its default parameters (or ``params``)."""
 
-    def __init__(self, name):
+    def __init__(self, name, **params):
         self.name = name
+        self.params = params
 
     def estimate(self, gyr, acc, mag, rate, t=None):
-        return filters.create(self.name, rate).run(gyr, acc, mag, t=t)
+        return filters.create(self.name, rate, **self.params).run(gyr, acc, mag, t=t)
 
     def batch(self, gyr, acc, mag, rate):
-        return filters.create(self.name, rate).run(gyr, acc, mag)
+        return filters.create(self.name, rate, **self.params).run(gyr, acc, mag)
 
     def batch_covariance(self, gyr, acc, mag, rate):
         """``run`` with the error covariance tracked; None for a filter without one."""
@@ -301,7 +312,7 @@ class OursRunner:
         return f.run(gyr, acc, mag, with_covariance=True)[0] if f.has_covariance else None
 
     def loop(self, gyr, acc, mag, rate):
-        f = filters.create(self.name, rate)
+        f = filters.create(self.name, rate, **self.params)
         q = np.empty((gyr.shape[0], 4))
         if mag is None:
             for i in range(gyr.shape[0]):
@@ -312,10 +323,20 @@ class OursRunner:
         return q
 
 
+#: Variants of our filters by benchmark name: the flagship with its online magnetometer
+#: calibration on (off by default: the field used as given), with ``--online-calibration``.
+VARIANTS = {"robust-online": ("robust", {"mag_online": True})}
+#: The rotation-rich trials: the motion covers the sphere of field directions (issue 14).
+ROTATION_RICH = ("01", "02", "04", "05", "06", "08", "24", "26")
+
+
 def runner(name):
-    """The runner for a filter name: ours first, then the peers."""
+    """The runner for a filter name: ours first, then their variants, then the peers."""
     if name in filters.names():
         return OursRunner(name)
+    if name in VARIANTS:
+        base, params = VARIANTS[name]
+        return OursRunner(base, **params)
     if name in PEERS:
         return PEERS[name]
     raise SystemExit(
@@ -428,9 +449,33 @@ def covariance_consistency(names, rec):
     return out
 
 
+def online_report(rec, mag):
+    """How the flagship's online magnetometer calibration went on one trial: when it
+    converged (s from the start; None: never), when the scored movement starts, and its
+    state at the end."""
+    f = filters.create("robust", rec.rate, mag_online=True)
+    chunk = max(1, int(round(rec.rate)))
+    converged_at = None
+    for i in range(0, len(rec), chunk):
+        f.run(rec.gyr[i : i + chunk], rec.acc[i : i + chunk], mag[i : i + chunk])
+        if converged_at is None and f.mag_calibration.converged:
+            converged_at = min(i + chunk, len(rec)) / rec.rate
+    s = f.mag_calibration
+    moving = np.flatnonzero(rec.movement == 1)
+    return {
+        "converged_at_s": converged_at,
+        "movement_from_s": float(moving[0] / rec.rate) if moving.size else None,
+        "converged": s.converged,
+        "coverage": s.coverage,
+        "sigma_hard_uT": s.sigma_hard_uT if math.isfinite(s.sigma_hard_uT) else None,
+        "field_uT": s.calibration.field_uT,
+        "hard_iron_uT": s.hard_iron.tolist(),
+    }
+
+
 def run_trial(task):
     """Score every filter on one trial (runs in a worker process)."""
-    path, names, plot_dir, distort, timing, covariance = task
+    path, names, plot_dir, distort, timing, covariance, online = task
     rec = read_broad(path)
     if distort is not None:
         seed, cal = distort
@@ -467,6 +512,8 @@ def run_trial(task):
         result["plot"] = plot_trial(rec, curves, Path(plot_dir))
     if covariance:
         result["covariance"] = covariance_consistency(names, rec)
+    if online:
+        result["online"] = online_report(rec, rec.mag)
     if timing:
         seed = 1000 + int(rec.name[:2]) if rec.name[:2].isdigit() else 1000
         result["timing"] = {}
@@ -598,11 +645,15 @@ def throughput(names, rec, samples, covariance=False):
 
 
 # --------------------------------------------------------------------------- report
-def group_means(results, names):
+def group_means(results, names, rotation_rich=False):
     groups = {"undisturbed": [], "disturbed": [], "all": []}
+    if rotation_rich:
+        groups["rotation-rich"] = []
     for r in results:
         groups[r["group"]].append(r)
         groups["all"].append(r)
+        if rotation_rich and r["trial"][:2] in ROTATION_RICH:
+            groups["rotation-rich"].append(r)
     table = {}
     for g, rs in groups.items():
         if not rs:
@@ -622,6 +673,30 @@ def group_means(results, names):
             vals["trials"] = len(rs)
             table[g][name] = vals
     return table
+
+
+def print_online_report(results, names, out=None):
+    """The ``--online-calibration`` per-trial table: the flagship's calibration and its
+    9D error with it (robust-online) beside the other filters' 9D errors."""
+    out = sys.stdout if out is None else out
+    others = [n for n in names if n != "robust-online"]
+    print("\n== online magnetometer calibration (flagship, mag_online=True), per trial ==", file=out)
+    head = "trial  rot  moves s  conv s  conv end  coverage  σ hard µT  online 9D"
+    print(head + "".join(f"  {n + ' 9D':>{max(9, len(n) + 3)}}" for n in others), file=out)
+    for r in results:
+        o = r["online"]
+        conv = "never" if o["converged_at_s"] is None else f"{o['converged_at_s']:.0f}"
+        sig = "n/a" if o["sigma_hard_uT"] is None else f"{o['sigma_hard_uT']:.2f}"
+        moves = "n/a" if o["movement_from_s"] is None else f"{o['movement_from_s']:.0f}"
+        line = (
+            f"{r['trial'][:2]:<5}  {'yes' if r['trial'][:2] in ROTATION_RICH else 'no':<3}  {moves:>7}  "
+            f"{conv:>6}  {'yes' if o['converged'] else 'NO':>8}  {o['coverage']:8.2f}  {sig:>9}  "
+            f"{_f(r['scores']['robust-online']['9d'].get('total_rmse_deg'), 9)}"
+        )
+        line += "".join(
+            f"  {_f(r['scores'][n]['9d'].get('total_rmse_deg'), max(9, len(n) + 3))}" for n in others
+        )
+        print(line, file=out)
 
 
 def _f(x, w=7, p=2):
@@ -835,6 +910,13 @@ def main(argv=None) -> int:
         help="with --distort-mag: one board for all trials, calibrated on this trial alone",
     )
     ap.add_argument(
+        "--online-calibration",
+        action="store_true",
+        help="report the flagship's online magnetometer calibration: robust-online (the "
+        "flagship with mag_online=True) beside robust, the rotation-rich trials' means, and "
+        "per trial when it converged (with --distort-mag SEED: an uncalibrated board)",
+    )
+    ap.add_argument(
         "--timing",
         action="store_true",
         help="also score every trial with 30 %% of samples dropped, 10 %% of rows duplicated "
@@ -854,7 +936,9 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.json is None:
         stem = (
-            "broad-calibrated"
+            "broad-online"
+            if args.online_calibration
+            else "broad-calibrated"
             if args.calibrate_from
             else "broad-distorted"
             if args.distort_mag is not None
@@ -876,6 +960,11 @@ def main(argv=None) -> int:
         backend.use(args.backend)
         os.environ[backend.ENV] = args.backend  # the spawned workers read it at import
     names = [s.strip() for s in args.filters.split(",") if s.strip()] if args.filters else available_filters()
+    if args.online_calibration:
+        if "robust" not in names:
+            names.insert(0, "robust")
+        if "robust-online" not in names:
+            names.insert(names.index("robust") + 1, "robust-online")
     for n in names:
         r = runner(n)
         if isinstance(r, Peer) and not r.available():
@@ -911,7 +1000,15 @@ def main(argv=None) -> int:
             )
         distort = (args.distort_mag, cal)
     tasks = [
-        (str(f), names, str(args.plots) if args.plots else None, distort, args.timing, args.covariance)
+        (
+            str(f),
+            names,
+            str(args.plots) if args.plots else None,
+            distort,
+            args.timing,
+            args.covariance,
+            args.online_calibration,
+        )
         for f in files
     ]
     print(
@@ -931,13 +1028,15 @@ def main(argv=None) -> int:
             r = run_trial(task)
             print(f"  {r['trial']}  ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
             results.append(r)
-    table = group_means(results, names)
+    table = group_means(results, names, rotation_rich=args.online_calibration)
     speed = {}
     if args.throughput_samples > 0:
         speed = throughput(names, read_broad(files[0]), args.throughput_samples, args.covariance)
     print_report(table, results, names, speed)
     if args.covariance:
         print_covariance_report(results)
+    if args.online_calibration:
+        print_online_report(results, names)
     timing = None
     if args.timing:
         timing = timing_table(results, names)
@@ -963,6 +1062,7 @@ def main(argv=None) -> int:
         "cpu_count": os.cpu_count(),
         "distort_mag": args.distort_mag,
         "calibrate_from": calibration_report,
+        "online_calibration": args.online_calibration,
         "timing": timing,
     }
     args.json.write_text(json.dumps(doc, indent=1))

@@ -130,6 +130,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from gimbalkit.filters._covariance import CovarianceParams, OrientationCovariance
+from gimbalkit.filters._mag_online import MagCalibrationState, OnlineMagCalibration, seed_calibration
 from gimbalkit.filters.base import OrientationFilter, check_batch_inputs, check_dt, step_times
 from gimbalkit.quat import mul_unpacked_s, normalize_s, rotate_inv_s, rotate_s, to_matrix_s
 
@@ -356,6 +357,19 @@ class RobustFilter(OrientationFilter):
     covariance : CovarianceParams, optional
         Noise model of the orientation error covariance (:attr:`covariance`); the
         defaults of :class:`~gimbalkit.filters._covariance.CovarianceParams` when omitted.
+    mag_online : bool, optional
+        Estimate the magnetometer's hard and soft iron online
+        (:mod:`gimbalkit.filters._mag_online`), for a sensor nobody calibrated; heading
+        is then held on the gyro until the calibration has converged
+        (:attr:`mag_calibration`). Default: on when ``mag_seed`` is given, else off: the
+        field is used as given (a sensor calibrated before the filter, e.g. by
+        ``[source] calibration``). On BROAD's
+        lab-calibrated trials, switching it on costs 9D accuracy (1.58° → 3.15° mean), on
+        uncalibrated boards it gains (44.1° → 21.6°).
+    mag_seed : MagCalibration or path, optional
+        A saved calibration (or a calibration file holding one) the online estimate
+        starts from, converged; switches the online calibration on unless
+        ``mag_online=False``.
     **params
         Fields of :class:`RobustParams`, in its units.
 
@@ -380,8 +394,18 @@ class RobustFilter(OrientationFilter):
     name = "robust"
     has_covariance = True
 
-    def __init__(self, rate: float, *, covariance: CovarianceParams | None = None, **params):
+    def __init__(
+        self,
+        rate: float,
+        *,
+        covariance: CovarianceParams | None = None,
+        mag_online: bool | None = None,
+        mag_seed=None,
+        **params,
+    ):
         super().__init__(rate)
+        self._mag_seed = seed_calibration(mag_seed)
+        self._mag_online_enabled = self._mag_seed is not None if mag_online is None else bool(mag_online)
         known = {f.name for f in fields(RobustParams)}
         unknown = sorted(set(params) - known)
         if unknown:
@@ -450,6 +474,7 @@ class RobustFilter(OrientationFilter):
         self._mag_k = 0.0
         self._mag_k_disturbed = False
         self._cov = OrientationCovariance(self.covariance_params, p.tau_acc, p.tau_mag)
+        self._mag_online = OnlineMagCalibration(self._mag_seed) if self._mag_online_enabled else None
 
     # ------------------------------------------------------------- properties
     @property
@@ -498,6 +523,12 @@ class RobustFilter(OrientationFilter):
         False until a first reference has been learned (``mag_new_first_time``).
         """
         return self._has_mag and self._mag_ref_valid and not self._mag_undisturbed
+
+    @property
+    def mag_calibration(self) -> MagCalibrationState | None:
+        """The online magnetometer calibration (hard/soft iron, coverage, converged); None
+        when built with ``mag_online=False``."""
+        return None if self._mag_online is None else self._mag_online.state()
 
     # ---------------------------------------------------------------- update
     def update(self, gyr, acc, mag=None, dt: float | None = None) -> np.ndarray:
@@ -868,6 +899,11 @@ class RobustFilter(OrientationFilter):
     def _mag_step(self, mx, my, mz, gx, gy, gz, dt, adv):
         # dt: the step the gains are for; adv: the time the timers see (class Notes).
         p = self.params
+        if self._mag_online is not None:
+            cal = self._mag_online_step(mx, my, mz, gx, gy, gz, adv)
+            if cal is None:
+                return
+            mx, my, mz = cal
         ex, ey, ez = rotate_s(self._q6, (mx, my, mz))
         norm = math.sqrt(ex * ex + ey * ey + ez * ez)
         if norm < 1e-9:
@@ -963,6 +999,32 @@ class RobustFilter(OrientationFilter):
         k = max(k, 1.0 / self._mag_n)
         self._delta = _wrap(self._delta + k * _wrap(target - self._delta))
         self._mag_k, self._mag_k_disturbed = k, not trusted  # covariance hooks
+
+    def _mag_online_step(self, mx, my, mz, gx, gy, gz, adv):
+        """Feed the online calibration; the calibrated field, or None to hold heading.
+
+        Until the calibration has converged, the heading is held on the gyro (the very
+        first sample still sets it, from the field as given). When the estimate first
+        converges, the heading restarts from the calibrated field (the next sample sets
+        it, then the running mean) and so does the disturbance reference.
+        """
+        cal = self._mag_online
+        was = cal.converged
+        disturbed = self._mag_ref_valid and not self._mag_undisturbed
+        cal.step(mx, my, mz, gx, gy, gz, adv, disturbed)
+        if not cal.converged:
+            if self._mag_n > 0:
+                self._has_mag = True
+                return None
+            return mx, my, mz
+        if not was:
+            self._mag_n = 0
+            self._mag_ref_valid = False
+            self._mag_cand_norm = -1.0
+            self._mag_was_disturbed = False
+            self._hi_active = False
+            self._magcur_lp.reset()
+        return cal.apply(mx, my, mz)
 
     def _hard_iron_step(self, mx, my, mz, ex, ey, ez, dt, adv):
         """Track a sensor-fixed field offset h while disturbed; return the compensated field.
