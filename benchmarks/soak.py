@@ -14,8 +14,12 @@ outside through ``/proc``):
     15 s and a failsafe event each time.
 
 Every ``--interval`` s (60 by default) the parent reads each child's VmRSS, open file
-descriptors, threads and CPU time (user + system), then prints one row per child and
-minute and writes ``benchmarks/results/soak.json``. Growth is judged from the RSS slope
+descriptors, threads and CPU time (user + system), and the child's recorder figures (the
+messages waiting in its queue, written, dropped: each child reports them to a status file
+every 5 s), then prints one row per child and minute and writes
+``benchmarks/results/soak.json``. A queue that grows means the writer thread gets less
+CPU than the stream needs (a loaded machine): RSS then grows with it, up to the queue's
+bound (``max_queue``), and is not a leak. Growth is judged from the RSS slope
 from the end of the second interval on (start-up allocations excluded).
 
 Usage (from the repository root)::
@@ -38,6 +42,26 @@ import time
 from pathlib import Path
 
 RESULTS = Path(__file__).resolve().parent / "results"
+
+
+def _report_recorder(recorder, path: Path, every: float = 5.0) -> None:
+    """Write the recorder's queue length and counters to ``path`` (JSON) every ``every`` s,
+    from a daemon thread, for the parent to read."""
+    import threading
+
+    def run() -> None:
+        while True:
+            figures = {
+                "queued": len(recorder._queue),
+                "written": recorder.written,
+                "dropped": recorder.dropped,
+            }
+            tmp = path.with_suffix(".tmp")
+            tmp.write_text(json.dumps(figures))
+            os.replace(tmp, path)
+            time.sleep(every)
+
+    threading.Thread(target=run, name="soak-status", daemon=True).start()
 
 
 def _child_loop(out_dir: Path) -> None:
@@ -63,6 +87,7 @@ def _child_loop(out_dir: Path) -> None:
     source = MotionImuSource(truth, clock, rate=1000.0, seed=5).open()
     sink = SimServoJoints(servos, joint_limits(rig), safe="torque-off").open()
     recorder = McapRecorder(out_dir / "soak-loop.mcap", rotate_s=600.0)
+    _report_recorder(recorder, out_dir / "loop.status.json")
     t0 = clock.now()
 
     def faults(loop, t, out):
@@ -91,6 +116,7 @@ def _child_record(out_dir: Path) -> None:
     from gimbalkit.logs.mcap_log import McapRecorder
 
     rec = McapRecorder(out_dir / "soak-record.mcap", rotate_s=600.0)
+    _report_recorder(rec, out_dir / "record.status.json")
     rng = np.random.default_rng(1)
     t0 = time.monotonic()
     k = 0
@@ -151,7 +177,10 @@ def main(argv=None) -> int:
         t0 = time.monotonic()
         rows = []
         prev = {name: _proc_figures(p.pid) for name, p in children.items()}
-        print(f"{'child':7s} {'min':>6s} {'RSS MB':>8s} {'fds':>4s} {'thr':>4s} {'CPU %':>6s}")
+        print(
+            f"{'child':7s} {'min':>6s} {'RSS MB':>8s} {'fds':>4s} {'thr':>4s} {'CPU %':>6s} "
+            f"{'queued':>7s} {'written':>9s} {'dropped':>7s}"
+        )
         n = max(1, int(round(args.minutes * 60.0 / args.interval)))
         for k in range(1, n + 1):
             time.sleep(max(0.0, t0 + k * args.interval - time.monotonic()))
@@ -161,16 +190,21 @@ def main(argv=None) -> int:
                 f = _proc_figures(p.pid)
                 cpu = 100.0 * (f["cpu_s"] - prev[name]["cpu_s"]) / args.interval
                 prev[name] = f
+                try:
+                    rec = json.loads((Path(tmp) / f"{name}.status.json").read_text())
+                except (OSError, ValueError):
+                    rec = {"queued": -1, "written": -1, "dropped": -1}
                 row = {
                     "child": name,
                     "minute": round(k * args.interval / 60.0, 2),
                     **f,
                     "cpu_pct": round(cpu, 1),
+                    **rec,
                 }
                 rows.append(row)
                 print(
                     f"{name:7s} {row['minute']:6.2f} {f['rss_mb']:8.1f} {f['fds']:4d} "
-                    f"{f['threads']:4d} {cpu:6.1f}"
+                    f"{f['threads']:4d} {cpu:6.1f} {rec['queued']:7d} {rec['written']:9d} {rec['dropped']:7d}"
                 )
         for p in children.values():
             p.terminate()
