@@ -121,18 +121,24 @@ def test_faults_are_all_counted_and_resync_is_immediate(make_sim, read_for, stop
     assert len(got) + len(more) > 1500
 
 
-def test_bursts_are_smoothed_by_the_clock_mapping(make_sim, read_for):
+def test_bursts_are_smoothed_by_the_clock_mapping(make_sim):
     # 2000 ppm (a ceramic resonator's order): the drift estimate from ~2.5 s of host
     # arrival times is off by a few hundred ppm when the machine is loaded (it read -604
     # for -400 once), small against this drift.
     sim = make_sim(rate_hz=1000, faults=Faults(burst_ms=16), drift_ppm=2000, record_truth=True)
     with BridgeSource(sim.port) as src:
-        samples = read_for(src, 3.5)
+        # Until the board has sent 200 bursts (3.2 s at its pace), however long a starved
+        # simulator thread takes for them (it sent 35 in 3.5 s once, under load).
+        samples = []
+        deadline = time.monotonic() + 120.0
+        while sim.tally.since(sim.boot_tally).bursts < 200:
+            assert time.monotonic() < deadline, sim.tally
+            samples += src.read(0.1)
         truth = dict(sim.truth)
         sim.pause()  # no sample comes due late between the STATUS and the tally
         src.request_status()
     since = sim.tally.since(sim.boot_tally)
-    assert src.counters.dropped == since.late and since.bursts > 150
+    assert src.counters.dropped == since.late and since.bursts >= 200
     late = [s for s in samples if s.t > samples[0].t + 2.0]  # the estimate has settled
     t = np.array([s.t for s in late])
     true_t = np.array([truth[s.seq] for s in late])
