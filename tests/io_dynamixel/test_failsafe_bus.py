@@ -145,6 +145,28 @@ def test_joints_arm_the_watchdog_and_rearm_it_after_a_silence(sim_x):
         joints.close()
 
 
+def test_a_trip_the_host_did_not_cause_is_found_by_the_read_back_and_rearmed(sim_x):
+    # The servo saw a silence the host never made (an adapter holding bytes back; in the
+    # demo, its twin's process not scheduled for 0.5 s on a loaded machine): sync writes
+    # get no status, so before, every later goal was refused for the rest of the run.
+    joints = DynamixelJoints(
+        DynamixelBus(sim_x.port, baud=BAUD, latency_ms=LATENCY), [JointSpec("pan", 1)], watchdog=0.5
+    )
+    joints.open()
+    try:
+        servo = sim_x.servo(1)
+        servo.set("bus_watchdog", -1)  # tripped, as the servo's own clock saw it
+        goal = joints.joints[0].to_ticks(0.3, joints.model)
+        joints.write([0.3])  # the host was never silent: no re-arm on the write side
+        joints.read()  # the read-back asks, re-arms (and is a round trip: the write was handled)
+        assert servo.get("goal_position") != goal  # that goal was refused while tripped
+        assert joints.watchdog_trips == 1 and servo.get("bus_watchdog") == 25
+        joints.write([0.3])
+        assert wait_for(lambda: servo.get("goal_position") == goal)
+    finally:
+        joints.close()
+
+
 def test_fault_commands_on_the_simulators_stdin(sim_proc):
     bus = DynamixelBus(sim_proc.port, baud=BAUD, latency_ms=LATENCY).open()
     try:

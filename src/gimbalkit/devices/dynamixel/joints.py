@@ -149,7 +149,8 @@ class DynamixelJoints(JointSink):
         when no instruction reaches it for this long, e.g. the host hung or the cable
         came off. A write after a silence of half this time or more checks each servo,
         counts a trip in :attr:`watchdog_trips`, and re-arms it (a tripped servo refuses
-        goals until then).
+        goals until then); so does every :meth:`read`, for a trip the host did not cause
+        (see there).
 
     Attributes
     ----------
@@ -304,7 +305,22 @@ class DynamixelJoints(JointSink):
         position is returned, up to ``max_consecutive_errors`` in a row; then the
         error is raised. A hardware alert raises :class:`DynamixelHardwareError` at once
         (the servo has shut its torque off: the loop must stop and report).
+
+        With the Bus Watchdog armed, each read also asks every servo whether its
+        watchdog fired and re-arms one that did (counted in :attr:`watchdog_trips`): a
+        servo can see a silence the host never made (an adapter or a driver holding the
+        bytes back longer than the watchdog), and a sync write of goals gets no status,
+        so without this check the servo would refuse every goal for the rest of the run
+        while the host kept sending them.
         """
+        if self.watchdog and self.bus.protocol == 2.0:
+            try:
+                tripped = [sid for sid in self.ids if self.bus.watchdog_tripped(sid)]
+                if tripped:
+                    self.watchdog_trips += len(tripped)
+                    self.bus.set_watchdog(tripped, self.watchdog)
+            except DynamixelError:
+                pass  # a servo that does not answer is counted by the position read below
         positions, failures = self.bus.read_positions(self.ids)
         by_id = {j.servo_id: j.name for j in self.joints}
         self.last_read_failures = {by_id[sid]: exc for sid, exc in failures.items()}
