@@ -111,7 +111,13 @@ def stop_faults_and_settle(sim: SerialIMUSimulator, src, settle_s: float = 0.4):
     """
     sim.faults.corrupt_rate = 0.0
     sim.faults.drop_rate = 0.0
-    time.sleep(0.05)  # the simulator thread is past any frame it was faulting
+    # The simulator thread is past any frame it was faulting once it has made two more
+    # (a count, not a sleep: a starved thread may take long for them).
+    f0 = sim.tally.frames
+    deadline = time.monotonic() + 60.0
+    while sim.tally.frames < f0 + 2:
+        assert time.monotonic() < deadline, "the simulator made no frame in 60 s"
+        time.sleep(0.005)
     injected = sim.tally.since(sim.boot_tally)
     samples = read_for(src, settle_s)
     return injected, samples

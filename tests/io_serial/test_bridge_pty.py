@@ -105,10 +105,16 @@ def test_magnetometer_frames(make_sim, read_for):
     np.testing.assert_allclose(s.mag, [0.0, 20.0, -44.0], atol=0.15)
 
 
-def test_faults_are_all_counted_and_resync_is_immediate(make_sim, read_for, stop_faults_and_settle):
+def test_faults_are_all_counted_and_resync_is_immediate(make_sim, stop_faults_and_settle):
     sim = make_sim(rate_hz=1000, seed=7, faults=Faults(corrupt_rate=0.02, drop_rate=0.02))
     with BridgeSource(sim.port) as src:
-        got = read_for(src, 2.0)
+        # Until the board has made 2000 frames (2 s at its pace), however long a starved
+        # simulator thread takes (it made 588 in 2 s once, under load).
+        got = []
+        deadline = time.monotonic() + 120.0
+        while sim.tally.since(sim.boot_tally).frames < 2000:
+            assert time.monotonic() < deadline, sim.tally
+            got += src.read(0.1)
         injected, more = stop_faults_and_settle(sim, src)
         sim.pause()  # no sample comes due late between the STATUS and the tally
         src.request_status()
@@ -338,7 +344,7 @@ def test_cli_prints_the_port_first_and_exits_cleanly_on_sigterm():
             proc.wait()
 
 
-def test_board_losing_samples_in_a_stall_reports_them(make_sim, read_for):
+def test_board_losing_samples_in_a_stall_reports_them(make_sim):
     """A board loop that falls behind by more than its FIFO loses the oldest samples;
     the next STATUS reports them and the source adds them to `dropped`."""
     from gimbalsim.serial_imu import FIFO_SAMPLES, motion_still
@@ -346,17 +352,23 @@ def test_board_losing_samples_in_a_stall_reports_them(make_sim, read_for):
     stalled = []
 
     def motion(t):
-        if t > 0.4 and not stalled:
+        # 400 samples into the connection (not 0.4 s after the start: on a loaded
+        # machine the open may take longer, and a stall before the open's reset is
+        # forgotten with the board's counters)
+        if not stalled and sim.client_connected and sim.tally.since(sim.boot_tally).samples > 400:
             stalled.append(t)
             time.sleep(0.3)  # 300 samples come due at 1 kHz
         return motion_still(t)
 
     sim = make_sim(rate_hz=1000, motion=motion)
     with BridgeSource(sim.port) as src:
-        read_for(src, 1.8)  # a STATUS follows the stall
+        deadline = time.monotonic() + 120.0
+        while not stalled or sim.tally.since(sim.boot_tally).samples < 1800:  # a STATUS follows
+            assert time.monotonic() < deadline, sim.tally
+            src.read(0.1)
         sim.pause()  # no more samples: none can come due late after the STATUS below
         src.request_status()
-        late = sim.tally.late
+        late = sim.tally.since(sim.boot_tally).late
     assert stalled and late > 300 - FIFO_SAMPLES - 50
     assert src.counters.dropped == late
     assert src.device_status.dropped_samples == late
