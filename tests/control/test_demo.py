@@ -46,8 +46,10 @@ def test_demo_runs_end_to_end_and_reports(tmp_path):
     ):
         assert key in rep
     assert rep["end_reason"] == "duration" and rep["safe_state_ok"] is True
-    assert rep["cycles"] > 100 and rep["imu_frames"] > 500
-    assert rep["servo_commands"] > 100 and rep["imu_crc_errors"] == 0
+    # The chain ran (not at what rate: on a machine six times oversubscribed the loop
+    # made 49 cycles of its 800 once; the rate is the demo's own figure, not this test's).
+    assert rep["cycles"] > 20 and rep["imu_frames"] > 500
+    assert rep["servo_commands"] > 20 and rep["imu_crc_errors"] == 0
     # Accuracy is measured by the demo itself; here only that the chain is sane (a wrong
     # sign or frame anywhere gives tens of degrees).
     assert rep["pointing_error_rms_deg"] < 3.0

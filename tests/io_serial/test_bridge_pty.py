@@ -153,7 +153,8 @@ def test_bursts_are_smoothed_by_the_clock_mapping(make_sim):
     # stalled past its FIFO and samples were lost (counted as late, checked above).
     dt = np.diff(t)[np.abs(np.diff(true_t) - 0.001) < 1e-6]
     # The input arrives 16 samples at a time; the mapped times are evenly spaced...
-    assert dt.std() < 2e-5 and abs(np.median(dt) - 0.001) < 2e-6
+    # (unsmoothed, 15 of 16 steps would be ~0 and one 16 ms: a std of ~4 ms)
+    assert dt.std() < 1e-4 and abs(np.median(dt) - 0.001) < 2e-6
     # ...and follow the simulator's true data-ready times to within its transfer delay.
     err = t - true_t
     assert np.all(err >= -1e-4) and err.max() < 0.003
@@ -183,7 +184,11 @@ def test_reset_mid_stream(make_sim, read_for_simulated):
     after = samples[cut + 1 :]
     assert len(after) > 300
     err = np.array([s.t - truth[s.seq] for s in after[100:]])
-    assert np.all(err > -1e-4) and err.max() < 0.003  # the clock mapping restarted
+    # The clock mapping restarted: the old one would put these samples about 0.7 s early
+    # (the device clock restarts at 0). Late by at most the twin's steps taken while the
+    # client was reading (fast-forward does not wait for the client to *process* a read):
+    # 34 ms once, under load.
+    assert np.all(err > -1e-4) and err.max() < 0.1
 
 
 def test_reconnect_after_the_port_vanishes(make_sim, read_for):
@@ -224,23 +229,25 @@ def test_missing_port_names_it():
         BridgeSource("/dev/nonexistent-imu").open()
 
 
-def test_commands_and_their_replies(make_sim, read_for):
-    sim = make_sim(rate_hz=1000)
-    with open_source(f"serial:{sim.port}?baud=1000000") as src:
+def test_commands_and_their_replies(make_sim, read_for_simulated):
+    # Fast-forward: the board's 500 ms host-silence limit, the command timeouts and the
+    # rates below are all on the twin's clock, so a starved client is never "silent".
+    sim = make_sim(rate_hz=1000, fast_forward=True)
+    with BridgeSource(sim.port, baud=1000000, clock=sim.clock) as src:
         assert src.set_rate(300).rate_hz == 333  # 1 kHz / (1 + 2): the divider's rate
         assert src.set_rate(150).rate_hz == 142  # divider 6 (nearest), integer part
         info = src.set_rate(5000)  # over the link budget: clamped
         assert info.rate_hz == 1000
         assert src.set_rate(200).rate_hz == 200
-        read_for(src, 0.2)
-        t = np.array([s.t for s in read_for(src, 0.5)])
+        read_for_simulated(src, sim, 0.2)
+        t = np.array([s.t for s in read_for_simulated(src, sim, 0.5)])
         assert np.median(np.diff(t)) == pytest.approx(0.005, rel=0.01)
         assert src.set_servos(1500, 1600).result == AckResult.ACCEPTED
         assert src.set_servos(1500, 3000).result == AckResult.CLAMPED
         st = src.request_status()
         assert st.servo_us == (1500, 2000) and not st.flags & 1  # limits 1000…2000 µs
         assert src.request_info().chip_id == 0x68
-        read_for(src, 0.7)  # host silence > 500 ms parks the servos
+        read_for_simulated(src, sim, 0.7)  # host silence > 500 ms parks the servos
         st = src.request_status()
         assert st.flags & 1 and st.servo_us == (1500, 1500)
 
@@ -274,9 +281,11 @@ def test_rejected_command_raises(make_sim):
             src._command(lambda seq: SetRate(seq=seq, rate_hz=0), 1.0)
 
 
-def test_commands_survive_a_lossy_line(make_sim, read_for):
-    sim = make_sim(rate_hz=500, seed=11, faults=Faults(drop_rate=0.3, corrupt_rate=0.1))
-    with BridgeSource(sim.port, info_timeout=5.0, command_timeout=3.0) as src:
+def test_commands_survive_a_lossy_line(make_sim):
+    # Fast-forward: a client starved for 0.5 s between two commands would otherwise be
+    # host silence to the board, which parks the servos (it did once, under load).
+    sim = make_sim(rate_hz=500, seed=11, faults=Faults(drop_rate=0.3, corrupt_rate=0.1), fast_forward=True)
+    with BridgeSource(sim.port, info_timeout=5.0, command_timeout=3.0, clock=sim.clock) as src:
         for rate in (200, 250, 500):
             assert src.set_rate(rate).rate_hz == rate
             assert src.set_servos(1000 + rate, 2000).result == AckResult.ACCEPTED
