@@ -57,9 +57,10 @@ def test_demo_runs_end_to_end_and_reports(tmp_path):
     n = len(rec.recording)
     # Samples whose mapped host time repeats one already logged are dropped on reading
     # (a Recording's times increase strictly), and said so.
-    assert n == rep["samples"] or (
-        rep["samples"] - n <= 3 and "repeated stamps" in " ".join(rec.recording.warnings)
-    )
+    # (how many depends on the load: a causality clamp holds a time, 117 once), counted:
+    repeated = [w for w in rec.recording.warnings if "repeated stamps" in w]
+    n_repeated = int(repeated[0].split(": ")[-1].split()[0]) if repeated else 0
+    assert n + n_repeated == rep["samples"], rec.recording.warnings
     assert rec.joint_command.shape[1] == 2
 
 

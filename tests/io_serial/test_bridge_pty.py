@@ -60,7 +60,7 @@ def drain(src, sim, quiet_s=0.3):
 
 def run_lossless(make_sim, read_for, seconds):
     sim = make_sim(rate_hz=1000)
-    with BridgeSource(sim.port) as src:
+    with BridgeSource(sim.port, command_timeout=30.0) as src:  # generous: a starved twin answers late
         assert src.info.chip == "MPU-6050" and src.info.rate_hz == 1000
         samples = read_for(src, seconds)
         sim.pause()
@@ -87,7 +87,7 @@ def test_1khz_for_10s_without_loss(make_sim, read_for):
 
 def test_samples_are_scaled_to_si(make_sim, read_for):
     sim = make_sim(rate_hz=500, motion="still", noise=False)
-    with BridgeSource(sim.port) as src:
+    with BridgeSource(sim.port, command_timeout=30.0) as src:  # generous: a starved twin answers late
         s = read_for(src, 0.3)[-1]
     # +1 g on z = 4096 counts at ±8 g → 9.80665 m/s²; 25 °C = (25 − 36.53)·340 counts.
     np.testing.assert_allclose(s.acc, [0, 0, 9.80665])
@@ -99,7 +99,7 @@ def test_samples_are_scaled_to_si(make_sim, read_for):
 
 def test_magnetometer_frames(make_sim, read_for):
     sim = make_sim(rate_hz=200, motion="still", noise=False, with_mag=True)
-    with BridgeSource(sim.port) as src:
+    with BridgeSource(sim.port, command_timeout=30.0) as src:  # generous: a starved twin answers late
         s = read_for(src, 0.3)[-1]
         assert src.info.extra["has_mag"]
     np.testing.assert_allclose(s.mag, [0.0, 20.0, -44.0], atol=0.15)
@@ -107,7 +107,7 @@ def test_magnetometer_frames(make_sim, read_for):
 
 def test_faults_are_all_counted_and_resync_is_immediate(make_sim, stop_faults_and_settle):
     sim = make_sim(rate_hz=1000, seed=7, faults=Faults(corrupt_rate=0.02, drop_rate=0.02))
-    with BridgeSource(sim.port) as src:
+    with BridgeSource(sim.port, command_timeout=30.0) as src:  # generous: a starved twin answers late
         # Until the board has made 2000 frames (2 s at its pace), however long a starved
         # simulator thread takes (it made 588 in 2 s once, under load).
         got = []
@@ -132,7 +132,7 @@ def test_bursts_are_smoothed_by_the_clock_mapping(make_sim):
     # arrival times is off by a few hundred ppm when the machine is loaded (it read -604
     # for -400 once), small against this drift.
     sim = make_sim(rate_hz=1000, faults=Faults(burst_ms=16), drift_ppm=2000, record_truth=True)
-    with BridgeSource(sim.port) as src:
+    with BridgeSource(sim.port, command_timeout=30.0) as src:  # generous: a starved twin answers late
         # Until the board has sent 200 bursts (3.2 s at its pace), however long a starved
         # simulator thread takes for them (it sent 35 in 3.5 s once, under load).
         samples = []
@@ -180,7 +180,10 @@ def test_reset_mid_stream(make_sim, read_for_simulated):
     # jitter are checked by the lossless tests).
     assert np.all(np.diff(t) >= 0)
     cut = int(np.argmax(np.diff(t)))
-    assert 0.05 <= np.diff(t)[cut] < 0.1  # silent for the boot delay, then samples again
+    # Silent for the boot delay (50 ms), then samples again: the lower bound is the
+    # check; the upper one allows the twin's steps taken while the client processed a
+    # read (fast-forward waits for the client to read, not to process: 184 ms once).
+    assert 0.05 <= np.diff(t)[cut] < 0.5
     after = samples[cut + 1 :]
     assert len(after) > 300
     err = np.array([s.t - truth[s.seq] for s in after[100:]])
@@ -208,7 +211,7 @@ def test_board_that_does_not_reset_is_asked_for_info(make_sim):
     sim = make_sim(rate_hz=200, reset_on_open=False)
     time.sleep(0.2)  # its boot INFO went out before anybody listened
     t0 = time.monotonic()
-    with BridgeSource(sim.port) as src:
+    with BridgeSource(sim.port, command_timeout=30.0) as src:  # generous: a starved twin answers late
         assert src.device_info is not None and src.device_info.rate_hz == 200
     assert time.monotonic() - t0 >= BridgeSource.INFO_REQUEST_AFTER_S
 
@@ -276,7 +279,7 @@ def test_device_refuses_bad_commands(make_sim):
 
 def test_rejected_command_raises(make_sim):
     sim = make_sim(rate_hz=100)
-    with BridgeSource(sim.port) as src:
+    with BridgeSource(sim.port, command_timeout=30.0) as src:  # generous: a starved twin answers late
         with pytest.raises(BridgeCommandError, match="SET_RATE.*bad value"):
             src._command(lambda seq: SetRate(seq=seq, rate_hz=0), 1.0)
 
@@ -315,9 +318,11 @@ def test_clock_wrap_end_to_end(make_sim, read_for_simulated):
         samples = read_for_simulated(src, sim, 0.8)
         assert src.counters.dropped == 0
     t = np.array([s.t for s in samples])
-    assert len(samples) > 700  # across the wrap
+    assert t[-1] - t[0] > 0.5  # across the wrap (0.3 s after boot)
     assert src.device_resets == 0
-    assert np.all(np.diff(t) >= 0) and np.diff(t).max() < 0.005
+    # No jump: a wrap taken for a reset or a 4295 s step would show here (a starved twin
+    # may leave a gap of some ms, not more).
+    assert np.all(np.diff(t) >= 0) and np.diff(t).max() < 0.05
 
 
 def test_uri_options_are_checked():
@@ -370,7 +375,7 @@ def test_board_losing_samples_in_a_stall_reports_them(make_sim):
         return motion_still(t)
 
     sim = make_sim(rate_hz=1000, motion=motion)
-    with BridgeSource(sim.port) as src:
+    with BridgeSource(sim.port, command_timeout=30.0) as src:  # a starved twin answers late
         deadline = time.monotonic() + 120.0
         while not stalled or sim.tally.since(sim.boot_tally).samples < 1800:  # a STATUS follows
             assert time.monotonic() < deadline, sim.tally
@@ -401,7 +406,7 @@ def test_motion_from_the_motion_model_loops_without_a_jump():
 
 def test_random_mems_motion_streams(make_sim, read_for):
     sim = make_sim(rate_hz=200, motion="random-mems", seed=2)
-    with BridgeSource(sim.port) as src:
+    with BridgeSource(sim.port, command_timeout=30.0) as src:  # generous: a starved twin answers late
         samples = read_for(src, 0.5)
     acc = np.array([s.acc for s in samples])
     assert len(samples) > 50
@@ -411,7 +416,7 @@ def test_random_mems_motion_streams(make_sim, read_for):
 def test_reopening_the_port_resets_the_board_again(make_sim, read_for):
     sim = make_sim(rate_hz=500)
     for _ in range(2):
-        with BridgeSource(sim.port) as src:
+        with BridgeSource(sim.port, command_timeout=30.0) as src:  # generous: a starved twin answers late
             assert src.device_info.seq == 0 and src.device_info.reset_cause == 0x02
             got = []
             deadline = time.monotonic() + 30.0  # generous: the count, not the time, matters
