@@ -60,7 +60,7 @@ def drain(src, sim, quiet_s=0.3):
 
 def run_lossless(make_sim, read_for, seconds):
     sim = make_sim(rate_hz=1000)
-    with BridgeSource(sim.port) as src:
+    with BridgeSource(sim.port, command_timeout=30.0) as src:  # generous: a starved twin answers late
         assert src.info.chip == "MPU-6050" and src.info.rate_hz == 1000
         samples = read_for(src, seconds)
         sim.pause()
@@ -87,7 +87,7 @@ def test_1khz_for_10s_without_loss(make_sim, read_for):
 
 def test_samples_are_scaled_to_si(make_sim, read_for):
     sim = make_sim(rate_hz=500, motion="still", noise=False)
-    with BridgeSource(sim.port) as src:
+    with BridgeSource(sim.port, command_timeout=30.0) as src:  # generous: a starved twin answers late
         s = read_for(src, 0.3)[-1]
     # +1 g on z = 4096 counts at ±8 g → 9.80665 m/s²; 25 °C = (25 − 36.53)·340 counts.
     np.testing.assert_allclose(s.acc, [0, 0, 9.80665])
@@ -99,16 +99,22 @@ def test_samples_are_scaled_to_si(make_sim, read_for):
 
 def test_magnetometer_frames(make_sim, read_for):
     sim = make_sim(rate_hz=200, motion="still", noise=False, with_mag=True)
-    with BridgeSource(sim.port) as src:
+    with BridgeSource(sim.port, command_timeout=30.0) as src:  # generous: a starved twin answers late
         s = read_for(src, 0.3)[-1]
         assert src.info.extra["has_mag"]
     np.testing.assert_allclose(s.mag, [0.0, 20.0, -44.0], atol=0.15)
 
 
-def test_faults_are_all_counted_and_resync_is_immediate(make_sim, read_for, stop_faults_and_settle):
+def test_faults_are_all_counted_and_resync_is_immediate(make_sim, stop_faults_and_settle):
     sim = make_sim(rate_hz=1000, seed=7, faults=Faults(corrupt_rate=0.02, drop_rate=0.02))
-    with BridgeSource(sim.port) as src:
-        got = read_for(src, 2.0)
+    with BridgeSource(sim.port, command_timeout=30.0) as src:  # generous: a starved twin answers late
+        # Until the board has made 2000 frames (2 s at its pace), however long a starved
+        # simulator thread takes (it made 588 in 2 s once, under load).
+        got = []
+        deadline = time.monotonic() + 120.0
+        while sim.tally.since(sim.boot_tally).frames < 2000:
+            assert time.monotonic() < deadline, sim.tally
+            got += src.read(0.1)
         injected, more = stop_faults_and_settle(sim, src)
         sim.pause()  # no sample comes due late between the STATUS and the tally
         src.request_status()
@@ -121,18 +127,24 @@ def test_faults_are_all_counted_and_resync_is_immediate(make_sim, read_for, stop
     assert len(got) + len(more) > 1500
 
 
-def test_bursts_are_smoothed_by_the_clock_mapping(make_sim, read_for):
+def test_bursts_are_smoothed_by_the_clock_mapping(make_sim):
     # 2000 ppm (a ceramic resonator's order): the drift estimate from ~2.5 s of host
     # arrival times is off by a few hundred ppm when the machine is loaded (it read -604
     # for -400 once), small against this drift.
     sim = make_sim(rate_hz=1000, faults=Faults(burst_ms=16), drift_ppm=2000, record_truth=True)
-    with BridgeSource(sim.port) as src:
-        samples = read_for(src, 3.5)
+    with BridgeSource(sim.port, command_timeout=30.0) as src:  # generous: a starved twin answers late
+        # Until the board has sent 200 bursts (3.2 s at its pace), however long a starved
+        # simulator thread takes for them (it sent 35 in 3.5 s once, under load).
+        samples = []
+        deadline = time.monotonic() + 120.0
+        while sim.tally.since(sim.boot_tally).bursts < 200:
+            assert time.monotonic() < deadline, sim.tally
+            samples += src.read(0.1)
         truth = dict(sim.truth)
         sim.pause()  # no sample comes due late between the STATUS and the tally
         src.request_status()
     since = sim.tally.since(sim.boot_tally)
-    assert src.counters.dropped == since.late and since.bursts > 150
+    assert src.counters.dropped == since.late and since.bursts >= 200
     late = [s for s in samples if s.t > samples[0].t + 2.0]  # the estimate has settled
     t = np.array([s.t for s in late])
     true_t = np.array([truth[s.seq] for s in late])
@@ -141,7 +153,8 @@ def test_bursts_are_smoothed_by_the_clock_mapping(make_sim, read_for):
     # stalled past its FIFO and samples were lost (counted as late, checked above).
     dt = np.diff(t)[np.abs(np.diff(true_t) - 0.001) < 1e-6]
     # The input arrives 16 samples at a time; the mapped times are evenly spaced...
-    assert dt.std() < 2e-5 and abs(np.median(dt) - 0.001) < 2e-6
+    # (unsmoothed, 15 of 16 steps would be ~0 and one 16 ms: a std of ~4 ms)
+    assert dt.std() < 1e-4 and abs(np.median(dt) - 0.001) < 2e-6
     # ...and follow the simulator's true data-ready times to within its transfer delay.
     err = t - true_t
     assert np.all(err >= -1e-4) and err.max() < 0.003
@@ -167,11 +180,18 @@ def test_reset_mid_stream(make_sim, read_for_simulated):
     # jitter are checked by the lossless tests).
     assert np.all(np.diff(t) >= 0)
     cut = int(np.argmax(np.diff(t)))
-    assert 0.05 <= np.diff(t)[cut] < 0.1  # silent for the boot delay, then samples again
+    # Silent for the boot delay (50 ms), then samples again: the lower bound is the
+    # check; the upper one allows the twin's steps taken while the client processed a
+    # read (fast-forward waits for the client to read, not to process: 184 ms once).
+    assert 0.05 <= np.diff(t)[cut] < 0.5
     after = samples[cut + 1 :]
     assert len(after) > 300
     err = np.array([s.t - truth[s.seq] for s in after[100:]])
-    assert np.all(err > -1e-4) and err.max() < 0.003  # the clock mapping restarted
+    # The clock mapping restarted: the old one would put these samples about 0.7 s early
+    # (the device clock restarts at 0). Late by at most the twin's steps taken while the
+    # client was reading (fast-forward does not wait for the client to *process* a read):
+    # 34 ms once, under load.
+    assert np.all(err > -1e-4) and err.max() < 0.1
 
 
 def test_reconnect_after_the_port_vanishes(make_sim, read_for):
@@ -191,7 +211,7 @@ def test_board_that_does_not_reset_is_asked_for_info(make_sim):
     sim = make_sim(rate_hz=200, reset_on_open=False)
     time.sleep(0.2)  # its boot INFO went out before anybody listened
     t0 = time.monotonic()
-    with BridgeSource(sim.port) as src:
+    with BridgeSource(sim.port, command_timeout=30.0) as src:  # generous: a starved twin answers late
         assert src.device_info is not None and src.device_info.rate_hz == 200
     assert time.monotonic() - t0 >= BridgeSource.INFO_REQUEST_AFTER_S
 
@@ -212,23 +232,25 @@ def test_missing_port_names_it():
         BridgeSource("/dev/nonexistent-imu").open()
 
 
-def test_commands_and_their_replies(make_sim, read_for):
-    sim = make_sim(rate_hz=1000)
-    with open_source(f"serial:{sim.port}?baud=1000000") as src:
+def test_commands_and_their_replies(make_sim, read_for_simulated):
+    # Fast-forward: the board's 500 ms host-silence limit, the command timeouts and the
+    # rates below are all on the twin's clock, so a starved client is never "silent".
+    sim = make_sim(rate_hz=1000, fast_forward=True)
+    with BridgeSource(sim.port, baud=1000000, clock=sim.clock) as src:
         assert src.set_rate(300).rate_hz == 333  # 1 kHz / (1 + 2): the divider's rate
         assert src.set_rate(150).rate_hz == 142  # divider 6 (nearest), integer part
         info = src.set_rate(5000)  # over the link budget: clamped
         assert info.rate_hz == 1000
         assert src.set_rate(200).rate_hz == 200
-        read_for(src, 0.2)
-        t = np.array([s.t for s in read_for(src, 0.5)])
+        read_for_simulated(src, sim, 0.2)
+        t = np.array([s.t for s in read_for_simulated(src, sim, 0.5)])
         assert np.median(np.diff(t)) == pytest.approx(0.005, rel=0.01)
         assert src.set_servos(1500, 1600).result == AckResult.ACCEPTED
         assert src.set_servos(1500, 3000).result == AckResult.CLAMPED
         st = src.request_status()
         assert st.servo_us == (1500, 2000) and not st.flags & 1  # limits 1000…2000 µs
         assert src.request_info().chip_id == 0x68
-        read_for(src, 0.7)  # host silence > 500 ms parks the servos
+        read_for_simulated(src, sim, 0.7)  # host silence > 500 ms parks the servos
         st = src.request_status()
         assert st.flags & 1 and st.servo_us == (1500, 1500)
 
@@ -257,14 +279,16 @@ def test_device_refuses_bad_commands(make_sim):
 
 def test_rejected_command_raises(make_sim):
     sim = make_sim(rate_hz=100)
-    with BridgeSource(sim.port) as src:
+    with BridgeSource(sim.port, command_timeout=30.0) as src:  # generous: a starved twin answers late
         with pytest.raises(BridgeCommandError, match="SET_RATE.*bad value"):
             src._command(lambda seq: SetRate(seq=seq, rate_hz=0), 1.0)
 
 
-def test_commands_survive_a_lossy_line(make_sim, read_for):
-    sim = make_sim(rate_hz=500, seed=11, faults=Faults(drop_rate=0.3, corrupt_rate=0.1))
-    with BridgeSource(sim.port, info_timeout=5.0, command_timeout=3.0) as src:
+def test_commands_survive_a_lossy_line(make_sim):
+    # Fast-forward: a client starved for 0.5 s between two commands would otherwise be
+    # host silence to the board, which parks the servos (it did once, under load).
+    sim = make_sim(rate_hz=500, seed=11, faults=Faults(drop_rate=0.3, corrupt_rate=0.1), fast_forward=True)
+    with BridgeSource(sim.port, info_timeout=5.0, command_timeout=3.0, clock=sim.clock) as src:
         for rate in (200, 250, 500):
             assert src.set_rate(rate).rate_hz == rate
             assert src.set_servos(1000 + rate, 2000).result == AckResult.ACCEPTED
@@ -294,9 +318,11 @@ def test_clock_wrap_end_to_end(make_sim, read_for_simulated):
         samples = read_for_simulated(src, sim, 0.8)
         assert src.counters.dropped == 0
     t = np.array([s.t for s in samples])
-    assert len(samples) > 700  # across the wrap
+    assert t[-1] - t[0] > 0.5  # across the wrap (0.3 s after boot)
     assert src.device_resets == 0
-    assert np.all(np.diff(t) >= 0) and np.diff(t).max() < 0.005
+    # No jump: a wrap taken for a reset or a 4295 s step would show here (a starved twin
+    # may leave a gap of some ms, not more).
+    assert np.all(np.diff(t) >= 0) and np.diff(t).max() < 0.05
 
 
 def test_uri_options_are_checked():
@@ -332,7 +358,7 @@ def test_cli_prints_the_port_first_and_exits_cleanly_on_sigterm():
             proc.wait()
 
 
-def test_board_losing_samples_in_a_stall_reports_them(make_sim, read_for):
+def test_board_losing_samples_in_a_stall_reports_them(make_sim):
     """A board loop that falls behind by more than its FIFO loses the oldest samples;
     the next STATUS reports them and the source adds them to `dropped`."""
     from gimbalsim.serial_imu import FIFO_SAMPLES, motion_still
@@ -340,17 +366,23 @@ def test_board_losing_samples_in_a_stall_reports_them(make_sim, read_for):
     stalled = []
 
     def motion(t):
-        if t > 0.4 and not stalled:
+        # 400 samples into the connection (not 0.4 s after the start: on a loaded
+        # machine the open may take longer, and a stall before the open's reset is
+        # forgotten with the board's counters)
+        if not stalled and sim.client_connected and sim.tally.since(sim.boot_tally).samples > 400:
             stalled.append(t)
             time.sleep(0.3)  # 300 samples come due at 1 kHz
         return motion_still(t)
 
     sim = make_sim(rate_hz=1000, motion=motion)
-    with BridgeSource(sim.port) as src:
-        read_for(src, 1.8)  # a STATUS follows the stall
+    with BridgeSource(sim.port, command_timeout=30.0) as src:  # a starved twin answers late
+        deadline = time.monotonic() + 120.0
+        while not stalled or sim.tally.since(sim.boot_tally).samples < 1800:  # a STATUS follows
+            assert time.monotonic() < deadline, sim.tally
+            src.read(0.1)
         sim.pause()  # no more samples: none can come due late after the STATUS below
         src.request_status()
-        late = sim.tally.late
+        late = sim.tally.since(sim.boot_tally).late
     assert stalled and late > 300 - FIFO_SAMPLES - 50
     assert src.counters.dropped == late
     assert src.device_status.dropped_samples == late
@@ -374,7 +406,7 @@ def test_motion_from_the_motion_model_loops_without_a_jump():
 
 def test_random_mems_motion_streams(make_sim, read_for):
     sim = make_sim(rate_hz=200, motion="random-mems", seed=2)
-    with BridgeSource(sim.port) as src:
+    with BridgeSource(sim.port, command_timeout=30.0) as src:  # generous: a starved twin answers late
         samples = read_for(src, 0.5)
     acc = np.array([s.acc for s in samples])
     assert len(samples) > 50
@@ -384,7 +416,7 @@ def test_random_mems_motion_streams(make_sim, read_for):
 def test_reopening_the_port_resets_the_board_again(make_sim, read_for):
     sim = make_sim(rate_hz=500)
     for _ in range(2):
-        with BridgeSource(sim.port) as src:
+        with BridgeSource(sim.port, command_timeout=30.0) as src:  # generous: a starved twin answers late
             assert src.device_info.seq == 0 and src.device_info.reset_cause == 0x02
             got = []
             deadline = time.monotonic() + 30.0  # generous: the count, not the time, matters
