@@ -1215,6 +1215,13 @@ class DynamixelBusSim:
         writing it, to make latencies comparable with a real bus (default False).
     clock : callable
         Monotonic clock in seconds, shared by the servos' motion models.
+    fast_forward : bool
+        Run on simulated time (:attr:`clock`, a :class:`gimbalsim.smbus.VirtualClock`)
+        instead of the host's: the time moves by each packet's wire time at the servos'
+        baud rate (10 bits a byte) plus the Return Delay Time, and by whatever the client
+        sleeps on ``bus.clock.sleep``; replies are written at once. A test of ten seconds
+        of servo motion then takes as long as its packets take to exchange over the pty.
+        Not with ``clock=``.
     servo_model : {"realistic", "ideal"}
         The servos' motion model (see :class:`SimServo`; default realistic).
     payload : gimbalsim.actuators.Payload, optional
@@ -1232,6 +1239,9 @@ class DynamixelBusSim:
         The last 256 packets received, raw bytes, oldest first.
     counters : dict
         ``packets``, ``bad_checksums``, ``garbage_bytes``, ``replies``.
+    clock : gimbalsim.smbus.VirtualClock or None
+        The simulated time in fast-forward (``clock.now()``, ``clock.sleep(s)``); None
+        when the twin runs on the host's clock.
     """
 
     def __init__(
@@ -1243,11 +1253,22 @@ class DynamixelBusSim:
         baud: int = 1_000_000,
         check_baud: bool = True,
         wire_time: bool = False,
-        clock=time.monotonic,
+        clock=None,
         servo_model: str = "realistic",
         payload=None,
         supply_voltage: float = 12.0,
+        fast_forward: bool = False,
     ) -> None:
+        from gimbalsim.smbus.clock import VirtualClock
+
+        if fast_forward and clock is not None:
+            raise ValueError(
+                "fast_forward runs on the twin's own simulated clock (bus.clock); do not pass clock="
+            )
+        self.fast_forward = bool(fast_forward)
+        self.clock = VirtualClock() if fast_forward else None
+        if clock is None:
+            clock = self.clock.now if self.clock is not None else time.monotonic
         models = dict(models or {})
         ids = [int(i) for i in ids]
         if not ids:
@@ -1406,17 +1427,27 @@ class DynamixelBusSim:
                 for pkt in self._reader.feed(data):
                     self.counters["packets"] += 1
                     self.rx_log.append(pkt.raw)
+                    if self.clock is not None:  # fast-forward: the request's time on the wire
+                        self.clock.advance(self._wire_seconds(len(pkt.raw)))
                     replies += self._handle(pkt)
                 self.counters["bad_checksums"] = self._reader.bad_checksums
                 self.counters["garbage_bytes"] = self._reader.garbage_bytes
             for delay, reply in replies:
-                if delay > 0:
+                if self.clock is not None:  # the return delay and the reply's wire time pass at once
+                    self.clock.advance(delay + (0.0 if self.wire_time else self._wire_seconds(len(reply))))
+                elif delay > 0:
                     time.sleep(delay)
                 try:
                     os.write(self._master, reply)
                 except OSError:
                     pass
                 self.counters["replies"] += 1
+
+    def _wire_seconds(self, n_bytes: int) -> float:
+        """Seconds ``n_bytes`` take on the bus at the servos' baud rate (8N1: 10 bits a byte)."""
+        servo = next(iter(self.servos.values()))
+        baud = baud_of(servo.model, servo.get("baud_rate"))
+        return n_bytes * 10.0 / baud if baud > 0 else 0.0
 
     def _line_baud(self) -> int | None:
         try:

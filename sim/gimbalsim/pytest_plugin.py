@@ -87,6 +87,8 @@ def dynamixel_bus(request):
     maps ids to other models; ``faults`` maps ids to
     :class:`~gimbalsim.dynamixel_sim.ServoFaults` (no reply, corrupt checksum,
     hardware error). Open ``bus.port`` with ``dynamixel-sdk`` or gimbalkit's driver.
+    With ``fast_forward=True`` the servos move on simulated time, ``bus.clock`` (packets'
+    wire time plus what the client sleeps on ``bus.clock.sleep``).
     """
     from gimbalsim.dynamixel_sim import DynamixelBusSim
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 import time
 
 
@@ -19,6 +20,9 @@ class VirtualClock:
 
     def __init__(self, start: float = 0.0) -> None:
         self.t = float(start)
+        # A bus twin's serving thread and its client both advance one clock (the Dynamixel
+        # twin in fast-forward): ``+=`` is a read and a write, so two threads could lose one.
+        self._lock = threading.Lock()
 
     def now(self) -> float:
         """Current simulated time, s."""
@@ -27,7 +31,8 @@ class VirtualClock:
     def sleep(self, seconds: float) -> None:
         """Advance simulated time by ``seconds`` (negative values are ignored)."""
         if seconds > 0:
-            self.t += float(seconds)
+            with self._lock:
+                self.t += float(seconds)
 
     advance = sleep
 
