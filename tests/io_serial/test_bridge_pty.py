@@ -285,14 +285,22 @@ def test_rejected_command_raises(make_sim):
 
 
 def test_commands_survive_a_lossy_line(make_sim):
-    # Fast-forward: a client starved for 0.5 s between two commands would otherwise be
-    # host silence to the board, which parks the servos (it did once, under load).
+    # Fast-forward time; still, while a starved client reads nothing the twin runs on
+    # until the pty's buffer is full (seconds at 500 Hz), which the board takes for host
+    # silence and parks its servos (flag 0x01). That is the board right, not a lost
+    # command: the command is sent again then, within a deadline.
     sim = make_sim(rate_hz=500, seed=11, faults=Faults(drop_rate=0.3, corrupt_rate=0.1), fast_forward=True)
     with BridgeSource(sim.port, info_timeout=5.0, command_timeout=3.0, clock=sim.clock) as src:
         for rate in (200, 250, 500):
             assert src.set_rate(rate).rate_hz == rate
-            assert src.set_servos(1000 + rate, 2000).result == AckResult.ACCEPTED
-            assert src.request_status().servo_us == (1000 + rate, 2000)
+            deadline = time.monotonic() + 60.0
+            while True:
+                assert src.set_servos(1000 + rate, 2000).result == AckResult.ACCEPTED
+                st = src.request_status()
+                if not st.flags & 0x01:
+                    break
+                assert time.monotonic() < deadline, "parked for host silence again and again"
+            assert st.servo_us == (1000 + rate, 2000)
         assert src.counters.dropped > 0
 
 
