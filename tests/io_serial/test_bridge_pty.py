@@ -425,7 +425,10 @@ def test_reopening_the_port_resets_the_board_again(make_sim, read_for):
     sim = make_sim(rate_hz=500)
     for _ in range(2):
         with BridgeSource(sim.port, command_timeout=30.0) as src:  # generous: a starved twin answers late
-            assert src.device_info.seq == 0 and src.device_info.reset_cause == 0x02
+            # A fresh boot by the open's DTR reset: its clock restarted (the INFO is the
+            # boot one, seq 0, or, when a slow open flushed that, the answer to the
+            # source's REQUEST_INFO half a second later: seq 228 once).
+            assert src.device_info.reset_cause == 0x02 and src.device_info.t_us < 2_000_000
             got = []
             deadline = time.monotonic() + 30.0  # generous: the count, not the time, matters
             while len(got) <= 100:
@@ -445,8 +448,10 @@ def test_reopening_the_port_resets_the_board_again(make_sim, read_for):
 
 
 def test_vanished_port_without_reconnect_raises(make_sim, read_for):
-    sim = make_sim(rate_hz=200, faults=Faults(vanish_at=[0.4], vanish_for=5.0))
+    # 2 s after the twin's start, so the open is done first however slow the machine
+    # (at 0.4 s, the port once vanished during the open); read until it goes, up to 60 s.
+    sim = make_sim(rate_hz=200, faults=Faults(vanish_at=[2.0], vanish_for=60.0))
     with BridgeSource(sim.port, reconnect=False) as src:
         with pytest.raises(BridgeError, match="serial port lost"):
-            read_for(src, 2.0)
+            read_for(src, 60.0)
         assert src.counters.bus_errors == 1
