@@ -45,3 +45,21 @@ def test_a_sink_that_fails_to_open_releases_the_source():
     assert rig.source is None and rig.sink is None
     with pytest.raises(RuntimeError, match="before open"):
         rig.loop()
+
+
+def test_a_sink_that_answers_late_is_opened_after_backing_off():
+    # A servo board that boots (or a twin's process that is off the CPU) after the first
+    # attempt: the retries wait 50, 100, 200 ms between attempts instead of giving up
+    # within a few ms. The pauses go through the rig's sleep, recorded here, not taken.
+    bus = gimbalsim_smbus.FakeSMBus(devices=[gimbalsim_smbus.MPU6050Model()])  # PCA9685 not up yet
+    pauses = []
+
+    def sleep(seconds):
+        pauses.append(seconds)
+        if len(pauses) == 2:
+            bus.attach(gimbalsim_smbus.PCA9685Model())  # up during the second pause
+
+    rig = Rig.from_config(_cfg(), bus=bus, sink_open_attempts=5, sleep=sleep)
+    with rig:
+        assert rig.sink is not None
+    assert pauses == pytest.approx([0.05, 0.1])

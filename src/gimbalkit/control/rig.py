@@ -27,6 +27,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import threading
+import time
 from typing import TYPE_CHECKING
 
 from gimbalkit.config import RigConfig
@@ -98,10 +99,13 @@ class Rig:
     metadata : dict, optional
         Extra recorder metadata (over the source, filter and rate the rig fills in).
     sink_open_attempts : int
-        Attempts to open the servo sink (a bus can miss its first ping after power-up).
+        Attempts to open the servo sink (a bus can miss its first ping after power-up),
+        50, 100, 200 ms ... apart.
     close_timeout : float or None
         s each device's close may take (default: the safety policy's safe-state timeout
         plus 3 s); past it the device is reported in :attr:`close_errors` and abandoned.
+    sleep : callable
+        ``sleep(seconds)`` between those attempts (default :func:`time.sleep`).
 
     Attributes
     ----------
@@ -120,8 +124,10 @@ class Rig:
         metadata: dict | None = None,
         sink_open_attempts: int = 1,
         close_timeout: float | None = None,
+        sleep=time.sleep,
     ) -> None:
         self.cfg = cfg
+        self._sleep = sleep
         self.close_timeout = (
             float(close_timeout) if close_timeout is not None else cfg.safety.safe_state_timeout + 3.0
         )
@@ -195,7 +201,12 @@ class Rig:
             except DEVICE_FAILURES as exc:
                 if attempt == self.sink_open_attempts - 1:
                     raise
-                log.warning("opening the servo sink failed (%s); retrying", exc)
+                # Back off 50, 100, 200, 400 ms: back-to-back pings (~34 ms each) spanned
+                # only 0.15 s, less than a busy host can keep a bus twin's process off the
+                # CPU, and less than a servo takes to boot after power-up.
+                pause = 0.05 * 2**attempt
+                log.warning("opening the servo sink failed (%s); retrying in %.2f s", exc, pause)
+                self._sleep(pause)
         return sink
 
     def close(self) -> None:
