@@ -372,4 +372,24 @@ class RigModel:
         return self.inverse(d_base, current)
 
 
-__all__ = ["IKResult", "JointRange", "RigModel", "ServoMap", "unit_vector", "vector_angle"]
+@dataclass(frozen=True)
+class Frames:
+    """The frame ids the rig's outputs carry (ROS 2 topics, the live view), REP-103/105 names.
+
+    ``world`` (ENU), ``base_link`` (the rig's base B: x forward, y left, z up),
+    ``imu_link`` (the IMU's sensor frame S), ``pan_link``, ``tilt_link``, ``camera_link``
+    (x along the camera's forward axis) and ``camera_true`` (a simulator's true camera
+    pose, in the same world frame). One definition, so a ROS 2 robot and a Foxglove view of
+    the same rig name its frames alike.
+    """
+
+    world: str = "world"
+    base: str = "base_link"
+    imu: str = "imu_link"
+    pan: str = "pan_link"
+    tilt: str = "tilt_link"
+    camera: str = "camera_link"
+    camera_true: str = "camera_true"
+
+
+__all__ = ["Frames", "IKResult", "JointRange", "RigModel", "ServoMap", "unit_vector", "vector_angle"]

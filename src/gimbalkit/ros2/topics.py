@@ -25,8 +25,8 @@ import logging
 import math
 import threading
 import time
-from dataclasses import dataclass
 
+from gimbalkit.control.kinematics import Frames
 from gimbalkit.devices.sample import Sample
 from gimbalkit.devices.source import Source
 from gimbalkit.ros2 import cdr
@@ -84,17 +84,6 @@ class Outbox:
         self._stop = True
         self._wake.set()
         self._thread.join(timeout)
-
-
-@dataclass(frozen=True)
-class Frames:
-    """The frame ids gimbalkit's messages carry (REP-103 / REP-105 names)."""
-
-    imu: str = "imu_link"
-    base: str = "base_link"
-    pan: str = "pan_link"
-    tilt: str = "tilt_link"
-    camera: str = "camera_link"
 
 
 def ros_quat(q) -> tuple:

@@ -22,7 +22,8 @@ cost the client. Events (``/events``) are never decimated.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+
+from gimbalkit.control.kinematics import Frames
 
 #: Topic names.
 TOPIC_TF = "/tf"
@@ -37,19 +38,6 @@ TOPIC_JOINTS = "/joints"
 TOPIC_LOOP = "/loop"
 TOPIC_POINTING_ERROR = "/pointing_error"
 TOPIC_EVENTS = "/events"
-
-
-@dataclass(frozen=True)
-class Frames:
-    """Frame ids of the transform tree (``world`` → ``base_link`` → ...)."""
-
-    world: str = "world"
-    base: str = "base_link"
-    imu: str = "imu_link"
-    pan: str = "pan_link"
-    tilt: str = "tilt_link"
-    camera: str = "camera_link"
-    camera_true: str = "camera_true"
 
 
 #: Maximum rate of each channel, Hz of message time (0: not decimated).
