@@ -185,7 +185,10 @@ def test_reset_mid_stream(make_sim, read_for_simulated):
     # read (fast-forward waits for the client to read, not to process: 184 ms once).
     assert 0.05 <= np.diff(t)[cut] < 0.5
     after = samples[cut + 1 :]
-    assert len(after) > 300
+    # About 0.8 s at 500 Hz after the reset: every sample the board made is either here or
+    # counted as dropped (a client starved while the twin runs ahead loses FIFO samples,
+    # 136 once under two CPU burners), and enough arrive for the clock check below.
+    assert len(after) + src.counters.dropped > 300 and len(after) > 120
     err = np.array([s.t - truth[s.seq] for s in after[100:]])
     # The clock mapping restarted: the old one would put these samples about 0.7 s early
     # (the device clock restarts at 0). Late by at most the twin's steps taken while the

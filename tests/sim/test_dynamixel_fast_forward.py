@@ -16,20 +16,39 @@ def _open(bus):
     return port, sdk.PacketHandler(2.0)
 
 
+def _retried(call, *args):
+    """``call(*args)`` again while it times out or gets a stale status: the SDK waits
+    ~34 ms of *host* time for a status, and the twin's thread can be kept off the CPU
+    longer than that on a busy machine (a stall, not a fault). The simulated time only
+    moves by the packets' wire time, so a repeat does not bend what the test measures."""
+    for _ in range(100):
+        try:
+            out = call(*args)
+        except IndexError:
+            # A status that came too late for the call before (after the SDK had given up
+            # and flushed) answered this one: the SDK's read4ByteTxRx indexes its missing
+            # bytes. Asked again, the servo answers this call.
+            continue
+        result = out[0] if len(out) == 2 else out[1]  # write: (result, error); read: (value, result, error)
+        if result != sdk.COMM_RX_TIMEOUT:
+            return out
+    raise AssertionError(f"{call.__name__}{args[1:]}: no status in 100 attempts")
+
+
 def test_ten_seconds_of_moves_on_simulated_time(dynamixel_bus):
     bus = dynamixel_bus(ids=(1,), fast_forward=True)
     port, ph = _open(bus)
     try:
         t0 = bus.clock.now()
-        assert ph.write1ByteTxRx(port, 1, TORQUE_ENABLE, 1) == (sdk.COMM_SUCCESS, 0)
+        assert _retried(ph.write1ByteTxRx, port, 1, TORQUE_ENABLE, 1) == (sdk.COMM_SUCCESS, 0)
         arrivals = []
         # Five half-turns, each given two simulated seconds: ten seconds of motion.
         for goal in (4095, 0, 3000, 1000, 2048):
-            assert ph.write4ByteTxRx(port, 1, GOAL, goal) == (sdk.COMM_SUCCESS, 0)
+            assert _retried(ph.write4ByteTxRx, port, 1, GOAL, goal) == (sdk.COMM_SUCCESS, 0)
             start = bus.clock.now()
             while bus.clock.now() - start < 2.0:
                 bus.clock.sleep(0.01)  # the client's 100 Hz poll, on the twin's clock
-                pos, result, _ = ph.read4ByteTxRx(port, 1, PRESENT)
+                pos, result, _ = _retried(ph.read4ByteTxRx, port, 1, PRESENT)
                 assert result == sdk.COMM_SUCCESS
             arrivals.append(pos)
         elapsed = bus.clock.now() - t0
@@ -49,15 +68,15 @@ def test_a_move_takes_the_servos_own_time(dynamixel_bus):
     bus = dynamixel_bus(ids=(1,), fast_forward=True)
     port, ph = _open(bus)
     try:
-        ph.write1ByteTxRx(port, 1, TORQUE_ENABLE, 1)
-        ph.write4ByteTxRx(port, 1, GOAL, 0)
+        _retried(ph.write1ByteTxRx, port, 1, TORQUE_ENABLE, 1)
+        _retried(ph.write4ByteTxRx, port, 1, GOAL, 0)
         bus.clock.sleep(2.0)
-        assert abs(ph.read4ByteTxRx(port, 1, PRESENT)[0] - 0) <= 20
-        ph.write4ByteTxRx(port, 1, GOAL, 2048)
+        assert abs(_retried(ph.read4ByteTxRx, port, 1, PRESENT)[0] - 0) <= 20
+        _retried(ph.write4ByteTxRx, port, 1, GOAL, 2048)
         start, pos = bus.clock.now(), 0
         while abs(pos - 2048) > 20 and bus.clock.now() - start < 5.0:
             bus.clock.sleep(0.001)
-            pos = ph.read4ByteTxRx(port, 1, PRESENT)[0]
+            pos = _retried(ph.read4ByteTxRx, port, 1, PRESENT)[0]
         took = bus.clock.now() - start
     finally:
         port.closePort()
