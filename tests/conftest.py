@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -32,3 +35,53 @@ def broad_dir() -> Path:
             "the BROAD dataset (Laidig et al., Data 6(7), 2021, doi:10.3390/data6070072)"
         )
     return BROAD_DIR
+
+
+class GimbalsimChildren:
+    """Simulators started as ``python -m gimbalsim ARGS`` children, as real devices are
+    separate from the process that uses them; each prints the port it serves on its first
+    line of standard output. Call it to start one; :meth:`stop` ends them all."""
+
+    def __init__(self) -> None:
+        self._running: list[tuple[subprocess.Popen, object]] = []
+
+    def __call__(self, *argv: str) -> str:
+        """Start ``python -m gimbalsim *argv`` and return the port (a path) it printed."""
+        err = tempfile.TemporaryFile(mode="w+")  # a file, not a pipe: a chatty child never blocks
+        p = subprocess.Popen(
+            [sys.executable, "-m", "gimbalsim", *argv], stdout=subprocess.PIPE, stderr=err, text=True
+        )
+        self._running.append((p, err))
+        port = p.stdout.readline().strip()
+        if not port.startswith("/"):
+            err.seek(0)
+            raise AssertionError(
+                f"python -m gimbalsim {' '.join(argv)} printed {port!r}, not its port; it said: {err.read()}"
+            )
+        return port
+
+    def stop(self) -> None:
+        """Terminate every child (kill one that does not end in 10 s) and close its files."""
+        for p, err in reversed(self._running):
+            if p.poll() is None:
+                p.terminate()
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+            p.stdout.close()
+            err.close()
+        self._running.clear()
+
+
+@pytest.fixture
+def gimbalsim_child():
+    """``gimbalsim_child(*argv) -> port``: a ``python -m gimbalsim`` simulator in a child
+    process (``"serial-imu", "--rate", "200"``, ``"dynamixel", "--ids", "1,2"``, ...);
+    every child the test started is stopped after it."""
+    children = GimbalsimChildren()
+    try:
+        yield children
+    finally:
+        children.stop()

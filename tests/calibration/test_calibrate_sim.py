@@ -31,26 +31,13 @@ GYRO_COEFF_DPS_C = np.array([0.02, 0.01, -0.01])
 
 
 @pytest.fixture
-def serial_imu():
+def serial_imu(gimbalsim_child):
     """``serial_imu(*args)``: start ``python -m gimbalsim serial-imu ARGS``, return its port."""
-    procs = []
 
     def start(*args):
-        p = subprocess.Popen(
-            [sys.executable, "-m", "gimbalsim", "serial-imu", "--rate", "100", *args],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-        )
-        procs.append(p)
-        port = p.stdout.readline().strip()
-        assert port, p.stderr.read()
-        return port
+        return gimbalsim_child("serial-imu", "--rate", "100", *args)
 
-    yield start
-    for p in procs:
-        p.terminate()
-        p.wait(timeout=30)
+    return start
 
 
 def _calibrate(kind, port, out, duration):

@@ -99,27 +99,14 @@ def start(*args: str) -> Running:
 
 
 @pytest.fixture
-def serial_twin():
+def serial_twin(gimbalsim_child):
     """Factory: ``serial_twin(protocol="bridge", *extra)`` starts ``python -m gimbalsim
     serial-imu`` and returns its pty path; every twin is stopped after the test."""
-    procs = []
 
     def make(protocol: str = "bridge", *extra: str) -> str:
-        p = subprocess.Popen(
-            [sys.executable, "-m", "gimbalsim", "serial-imu", "--protocol", protocol, *extra],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.DEVNULL,
-            text=True,
-        )
-        procs.append(p)
-        port = p.stdout.readline().strip()
-        assert port, "the serial twin did not print its port"
-        return port
+        return gimbalsim_child("serial-imu", "--protocol", protocol, *extra)
 
-    yield make
-    for p in procs:
-        p.terminate()
-        p.wait(timeout=10)
+    return make
 
 
 @pytest.fixture(name="gimbalkit")

@@ -249,17 +249,10 @@ def test_sigterm_still_restores_the_terminal(tmp_path):
         term.close()
 
 
-def _twin(*argv):
-    p = subprocess.Popen([sys.executable, "-m", "gimbalsim", *argv], stdout=subprocess.PIPE, text=True)
-    port = p.stdout.readline().strip()
-    assert port.startswith("/"), port
-    return p, port
-
-
 @pytest.mark.slow
-def test_run_keyboard_parks_and_quits_on_the_twins(tmp_path):
-    imu, imu_port = _twin("serial-imu", "--rate", "200")
-    dxl, dxl_port = _twin("dynamixel", "--ids", "1,2")
+def test_run_keyboard_parks_and_quits_on_the_twins(tmp_path, gimbalsim_child):
+    imu_port = gimbalsim_child("serial-imu", "--rate", "200")
+    dxl_port = gimbalsim_child("dynamixel", "--ids", "1,2")
     cfg = tmp_path / "rig.toml"
     cfg.write_text(
         f'[source]\nuri = "serial:{imu_port}"\n[servos]\nuri = "dynamixel:{dxl_port}?ids=1,2&baud=1000000"\n'
@@ -279,10 +272,6 @@ def test_run_keyboard_parks_and_quits_on_the_twins(tmp_path):
         assert termios.tcgetattr(term.slave) == term.settings_before
     finally:
         term.close()
-        for p in (imu, dxl):
-            p.terminate()
-            p.wait(timeout=10)
-            p.stdout.close()
     rep = json.loads(report.read_text())
     assert rep["end_reason"] == "stopped" and rep["safe_state_ok"]
     assert rep["manual"]["deadman_s"] == 0.5

@@ -11,22 +11,9 @@ import time
 import pytest
 
 
-def _start(*argv):
-    p = subprocess.Popen([sys.executable, "-m", "gimbalsim", *argv], stdout=subprocess.PIPE, text=True)
-    port = p.stdout.readline().strip()
-    assert port.startswith("/"), port
-    return p, port
-
-
 @pytest.fixture
-def twins():
-    imu, imu_port = _start("serial-imu", "--rate", "200")
-    dxl, dxl_port = _start("dynamixel", "--ids", "1,2")
-    yield imu_port, dxl_port
-    for p in (imu, dxl):
-        p.terminate()
-        p.wait(timeout=10)
-        p.stdout.close()
+def twins(gimbalsim_child):
+    return gimbalsim_child("serial-imu", "--rate", "200"), gimbalsim_child("dynamixel", "--ids", "1,2")
 
 
 def _config(tmp_path, imu_port, dxl_port, safe="torque-off"):

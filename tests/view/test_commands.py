@@ -135,21 +135,9 @@ def test_demo_view_streams_and_records_the_same_channels(tmp_path):
 
 
 @pytest.fixture
-def serial_twin():
-    """``python -m gimbalsim serial-imu`` on a pseudo-terminal; yields its path."""
-    p = subprocess.Popen(
-        [sys.executable, "-m", "gimbalsim", "serial-imu", "--protocol", "bridge", "--rate", "200"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.DEVNULL,
-        text=True,
-    )
-    try:
-        port = p.stdout.readline().strip()
-        assert port, "the serial twin did not print its port"
-        yield port
-    finally:
-        p.kill()
-        p.wait(10)
+def serial_twin(gimbalsim_child):
+    """``python -m gimbalsim serial-imu`` on a pseudo-terminal; its path."""
+    return gimbalsim_child("serial-imu", "--protocol", "bridge", "--rate", "200")
 
 
 @pytest.mark.slow
@@ -175,34 +163,21 @@ def test_record_view_writes_the_view_log_beside_the_output(serial_twin, tmp_path
     assert ch.TOPIC_JOINTS not in topics
 
 
-def _twin(*argv):
-    p = subprocess.Popen([sys.executable, "-m", "gimbalsim", *argv], stdout=subprocess.PIPE, text=True)
-    port = p.stdout.readline().strip()
-    assert port.startswith("/"), port
-    return p, port
-
-
 @pytest.mark.slow
-def test_run_view_records_commands_against_present_positions(tmp_path):
-    imu, imu_port = _twin("serial-imu", "--rate", "200")
-    dxl, dxl_port = _twin("dynamixel", "--ids", "1,2")
-    try:
-        cfg = tmp_path / "rig.toml"
-        cfg.write_text(
-            f'[source]\nuri = "serial:{imu_port}"\n'
-            f'[servos]\nuri = "dynamixel:{dxl_port}?ids=1,2&baud=1000000"\n'
-            '[mode]\nname = "look-at"\ndirection = [1.0, 1.0, 0.2]\n'
-        )
-        log = tmp_path / "run.mcap"
-        r = gimbalkit(
-            "run", "--config", str(cfg), "--duration", "2", "--no-live", "--log", str(log), "--view", ":0"
-        )
-        assert r.returncode == 0, r.stderr
-    finally:
-        for p in (imu, dxl):
-            p.terminate()
-            p.wait(timeout=10)
-            p.stdout.close()
+def test_run_view_records_commands_against_present_positions(tmp_path, gimbalsim_child):
+    imu_port = gimbalsim_child("serial-imu", "--rate", "200")
+    dxl_port = gimbalsim_child("dynamixel", "--ids", "1,2")
+    cfg = tmp_path / "rig.toml"
+    cfg.write_text(
+        f'[source]\nuri = "serial:{imu_port}"\n'
+        f'[servos]\nuri = "dynamixel:{dxl_port}?ids=1,2&baud=1000000"\n'
+        '[mode]\nname = "look-at"\ndirection = [1.0, 1.0, 0.2]\n'
+    )
+    log = tmp_path / "run.mcap"
+    r = gimbalkit(
+        "run", "--config", str(cfg), "--duration", "2", "--no-live", "--log", str(log), "--view", ":0"
+    )
+    assert r.returncode == 0, r.stderr
     joints, frames = [], set()
     with open(tmp_path / "run.view.mcap", "rb") as fh:
         for _, channel, message in make_reader(fh).iter_messages():
