@@ -605,12 +605,14 @@ def plot_trial(rec, curves, plot_dir: Path):
 
 
 # --------------------------------------------------------------------------- throughput
-def throughput(names, rec, samples, covariance=False):
+def throughput(names, rec, samples, covariance=False, repeats=5):
     """samples/s of ``run`` (batch) and of a per-sample ``update`` loop, 9D, per filter;
     with ``covariance`` also of ``run(..., with_covariance=True)`` (``batch_cov``).
 
     Our filters are timed on every available backend (``name [c]``, ``name [python]``;
-    see :mod:`gimbalkit.backend`), the peers once.
+    see :mod:`gimbalkit.backend`), the peers once. Each figure is the best of ``repeats``
+    runs (as ``timeit`` advises: on a shared machine the slower runs measure the other
+    processes, the fastest the code).
     """
     n = min(samples, len(rec))
     gyr, acc, mag = rec.gyr[:n], rec.acc[:n], rec.mag[:n]
@@ -622,10 +624,14 @@ def throughput(names, rec, samples, covariance=False):
             ("batch_covariance",) if covariance and isinstance(r, OursRunner) else ()
         )
         for kind in kinds:
-            t0 = time.perf_counter()
-            q = getattr(r, kind)(gyr, acc, mag, rec.rate)
-            dt = time.perf_counter() - t0
-            row[kind] = None if q is None else n / dt
+            best = math.inf
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                q = getattr(r, kind)(gyr, acc, mag, rec.rate)
+                best = min(best, time.perf_counter() - t0)
+                if q is None:
+                    break
+            row[kind] = None if q is None else n / best
         return row
 
     backends = ("c", "python") if backend.available() else ("python",)
@@ -933,6 +939,12 @@ def main(argv=None) -> int:
         default=20000,
         help="samples of the first trial used for the speed columns; 0 skips (default 20000)",
     )
+    ap.add_argument(
+        "--throughput-repeats",
+        type=int,
+        default=5,
+        help="each speed figure is the best of this many runs (default 5)",
+    )
     args = ap.parse_args(argv)
     if args.json is None:
         stem = (
@@ -1031,7 +1043,9 @@ def main(argv=None) -> int:
     table = group_means(results, names, rotation_rich=args.online_calibration)
     speed = {}
     if args.throughput_samples > 0:
-        speed = throughput(names, read_broad(files[0]), args.throughput_samples, args.covariance)
+        speed = throughput(
+            names, read_broad(files[0]), args.throughput_samples, args.covariance, args.throughput_repeats
+        )
     print_report(table, results, names, speed)
     if args.covariance:
         print_covariance_report(results)
