@@ -62,11 +62,12 @@ def test_rig_run_publishes_every_topic(router, client, collector):
             # the publishers are declared: wait until the router has the subscribers matched
             tokens.wait(5, pred=lambda it: sum("/MP/" in str(s.key_expr) for s in it) >= 5)
             tap = rig.source
-            samples = []
-            publish = tap.publisher.publish
-            tap.publisher.publish = lambda s: (samples.append(s), publish(s))
+            (publish,) = tap.listeners  # the bridge's one listener: its SamplePublisher
+            publisher = publish.__self__
+            samples: list = []
+            tap.listeners.append(samples.append)
             report = rig.run(duration=1.0, observers=observers)
-            raw_pub = tap.publisher.raw
+            raw_pub = publisher.raw
         assert report["samples"] > 50
         items = got["imu/data_raw"].wait(raw_pub.published)
         assert len(items) == raw_pub.published == report["samples"]
@@ -79,7 +80,7 @@ def test_rig_run_publishes_every_topic(router, client, collector):
             m = TS.deserialize_cdr(s.payload.to_bytes(), "sensor_msgs/msg/Imu")
             a, w = m.linear_acceleration, m.angular_velocity
             assert (a.x, a.y, a.z) == tuple(sample.acc) and (w.x, w.y, w.z) == tuple(sample.gyr)
-            assert m.header.stamp.sec * 10**9 + m.header.stamp.nanosec == tap.publisher.clock.ns(sample.t)
+            assert m.header.stamp.sec * 10**9 + m.header.stamp.nanosec == publisher.clock.ns(sample.t)
         js = got["joint_states"].wait(1)
         tf = got["tf"].wait(len(js))
         j = TS.deserialize_cdr(js[-1].payload.to_bytes(), "sensor_msgs/msg/JointState")

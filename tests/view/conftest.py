@@ -18,7 +18,8 @@ from gimbalkit.control.kinematics import JointRange, RigModel  # noqa: E402
 from gimbalkit.control.loop import ControlLoop, LoopSettings, SimulatedClock  # noqa: E402
 from gimbalkit.control.modes import PointingController, Stabilise  # noqa: E402
 from gimbalkit.control.trajectory import SlerpTrajectory  # noqa: E402
-from gimbalkit.view.loop_view import SampleTap, SinkTap  # noqa: E402
+from gimbalkit.devices.sample_tap import SampleTap  # noqa: E402
+from gimbalkit.view.loop_view import SinkTap  # noqa: E402
 from gimbalkit.view.messages import StampClock  # noqa: E402
 from gimbalkit.view.session import ViewSession  # noqa: E402
 from gimbalsim.dynamixel_sim import SimServo  # noqa: E402

@@ -5,7 +5,7 @@
 
 :func:`rig_on_graph` does nothing (yields no observers) unless ``[ros2] enabled = true``.
 Otherwise it opens a node named ``gimbalkit`` in the configured namespace, wraps the
-rig's source in a :class:`~gimbalkit.ros2.topics.SourceTap` (every sample published as
+rig's source in a :class:`~gimbalkit.devices.sample_tap.SampleTap` (every sample published as
 ``imu/data_raw`` and ``imu/mag``) and yields the loop observers that publish the rig's
 state (:class:`~gimbalkit.ros2.topics.RigObserver`) and, with ``[ros2] targets = true``,
 take targets and modes from the graph (:class:`~gimbalkit.ros2.targets.TargetCommands`).
@@ -17,9 +17,10 @@ import contextlib
 import logging
 from collections.abc import Callable, Iterator
 
+from gimbalkit.devices.sample_tap import SampleTap
 from gimbalkit.ros2.node import Node
 from gimbalkit.ros2.settings import Ros2Settings
-from gimbalkit.ros2.topics import EpochClock, Outbox, RigObserver, SamplePublisher, SourceTap
+from gimbalkit.ros2.topics import EpochClock, Outbox, RigObserver, SamplePublisher
 
 log = logging.getLogger(__name__)
 
@@ -58,7 +59,8 @@ def rig_on_graph(
     outbox = Outbox()  # encoding and puts off the loop's thread
     try:
         clock = EpochClock()
-        tap = SourceTap(inner, SamplePublisher(node, rates=settings.rates, clock=clock, outbox=outbox))
+        publisher = SamplePublisher(node, rates=settings.rates, clock=clock, outbox=outbox)
+        tap = SampleTap(inner, listeners=[publisher.publish])
         rig.source = tap
         observers: list = []
         if settings.targets:

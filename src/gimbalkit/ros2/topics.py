@@ -3,7 +3,8 @@
 :class:`SamplePublisher` publishes each :class:`~gimbalkit.devices.sample.Sample` as
 ``imu/data_raw`` (``sensor_msgs/Imu``, orientation not provided) and ``imu/mag``
 (``sensor_msgs/MagneticField``, tesla) — the "driver node" of an IMU;
-:class:`SourceTap` does it for every sample a source yields to the control loop.
+a :class:`~gimbalkit.devices.sample_tap.SampleTap` with the publisher as its listener does it
+for every sample a source yields to the control loop.
 :class:`RigObserver` is a control-loop observer (``ControlLoop(observers=[...])``) that
 publishes, per cycle, ``imu/data`` (the filter's orientation; its covariance when the
 filter provides one, else ``-1`` as REP-145 says), ``joint_states`` (pan, tilt, rad),
@@ -27,8 +28,7 @@ import threading
 import time
 
 from gimbalkit.control.kinematics import Frames
-from gimbalkit.devices.sample import Sample
-from gimbalkit.devices.source import Source
+from gimbalkit.devices.sample_tap import SampleTap
 from gimbalkit.ros2 import cdr
 from gimbalkit.ros2.graph import FLOAT64, IMU, JOINT_STATE, MAGNETIC_FIELD, SENSOR_QOS, TF_MESSAGE, Qos
 from gimbalkit.ros2.node import Node
@@ -188,45 +188,6 @@ class SamplePublisher:
             )
 
 
-class SourceTap(Source):
-    """A source that passes every sample on unchanged and publishes it on the way.
-
-    Parameters
-    ----------
-    source : Source
-        The (opened or not) source to wrap; ``info`` and ``counters`` are the wrapped one's.
-    publisher : SamplePublisher
-    """
-
-    def __init__(self, source: Source, publisher: SamplePublisher):
-        self.inner = source
-        self.publisher = publisher
-        self.last: Sample | None = None
-
-    @property
-    def info(self):
-        return self.inner.info
-
-    @property
-    def counters(self):
-        return self.inner.counters
-
-    def open(self) -> SourceTap:
-        self.inner.open()
-        return self
-
-    def close(self) -> None:
-        self.inner.close()
-
-    def read(self, timeout: float | None = None) -> list:
-        batch = self.inner.read(timeout)
-        for s in batch:
-            self.publisher.publish(s)
-        if batch:
-            self.last = batch[-1]
-        return batch
-
-
 class RigObserver:
     """A :class:`~gimbalkit.control.loop.ControlLoop` observer publishing the rig's state.
 
@@ -241,7 +202,7 @@ class RigObserver:
         ``orientation``, ``joint_states``, ``tf``, ``pointing_error`` maximum rates, Hz.
     clock : EpochClock, optional
         Loop times (monotonic s) to stamps.
-    tap : SourceTap, optional
+    tap : SampleTap, optional
         Where the latest sample comes from (its rates go into ``imu/data``).
     pointing_error : callable, optional
         ``() -> float`` the current true pointing error, rad (the demo's meter).
@@ -257,7 +218,7 @@ class RigObserver:
         frames: Frames | None = None,
         rates=None,
         clock=None,
-        tap: SourceTap | None = None,
+        tap: SampleTap | None = None,
         pointing_error=None,
         outbox: Outbox | None = None,
     ):
@@ -349,7 +310,6 @@ __all__ = [
     "Outbox",
     "RigObserver",
     "SamplePublisher",
-    "SourceTap",
     "UT_PER_T",
     "ros_quat",
 ]

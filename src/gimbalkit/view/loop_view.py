@@ -7,62 +7,23 @@ are (or an event happened) copies the loop's state into a
 :class:`~gimbalkit.view.snapshot.Snapshot` and offers it to the publisher thread: a few
 attribute reads and float compares per cycle on the loop's thread, no encoding, no I/O.
 
-The latest sample comes from a :class:`SampleTap` around the rig's source, the servos'
-present positions from a :class:`SinkTap` around its sink (whose ``read`` the loop's
-servo worker calls every ``read_every`` s: the tap keeps the reading, it never reads
-itself).
+The latest sample comes from a :class:`~gimbalkit.devices.sample_tap.SampleTap` around
+the rig's source, the servos' present positions from a :class:`SinkTap` around its sink
+(whose ``read`` the loop's servo worker calls every ``read_every`` s: the tap keeps the
+reading, it never reads itself).
 """
 
 from __future__ import annotations
 
 import math
 
-from gimbalkit.devices.sample import Sample
-from gimbalkit.devices.source import Source
+from gimbalkit.devices.sample_tap import SampleTap
 from gimbalkit.quat import from_axis_angle_s, mul_s
 from gimbalkit.view.publisher import Schedule, ViewPublisher
 from gimbalkit.view.snapshot import Event, Snapshot
 
 #: Loop time, s, between two events about the same kind of fault (servo, source errors).
 FAULT_EVENT_EVERY = 1.0
-
-
-class SampleTap(Source):
-    """A source passing every sample on unchanged and keeping the latest one.
-
-    Parameters
-    ----------
-    source : Source
-        The wrapped source; ``info``, ``counters`` and other attributes are its own.
-    """
-
-    def __init__(self, source: Source) -> None:
-        self.inner = source
-        self.last: Sample | None = None
-
-    @property
-    def info(self):
-        return self.inner.info
-
-    @property
-    def counters(self):
-        return self.inner.counters
-
-    def __getattr__(self, name):
-        return getattr(self.inner, name)
-
-    def open(self) -> SampleTap:
-        self.inner.open()
-        return self
-
-    def close(self) -> None:
-        self.inner.close()
-
-    def read(self, timeout: float | None = None) -> list:
-        batch = self.inner.read(timeout)
-        if batch:
-            self.last = batch[-1]
-        return batch
 
 
 class SinkTap:
@@ -220,4 +181,4 @@ class LoopView:
         self.publisher.offer(snap)
 
 
-__all__ = ["FAULT_EVENT_EVERY", "LoopView", "SampleTap", "SinkTap"]
+__all__ = ["FAULT_EVENT_EVERY", "LoopView", "SinkTap"]

@@ -20,10 +20,11 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
+from gimbalkit.devices.sample_tap import SampleTap
 from gimbalkit.errors import ConfigError
 from gimbalkit.view import channels as ch
 from gimbalkit.view.address import is_loopback
-from gimbalkit.view.loop_view import LoopView, SampleTap, SinkTap
+from gimbalkit.view.loop_view import LoopView, SinkTap
 from gimbalkit.view.messages import MessageBuilder, StampClock
 from gimbalkit.view.publisher import Schedule, ViewPublisher
 from gimbalkit.view.snapshot import Event, Snapshot
