@@ -22,9 +22,22 @@ from .conftest import random_rotations
 G = 9.80665
 
 
-def pose_stream(rng, n_poses, rate=100.0, hold_s=2.0, move_s=1.0, matrix=None, offset=None, noise=0.01):
-    """Raw acc/gyr of a sensor held still in ``n_poses`` random orientations, shaken between."""
-    up = np.einsum("nji,j->ni", random_rotations(rng, n_poses), np.array([0.0, 0.0, G]))
+def pose_stream(
+    rng, n_poses, rate=100.0, hold_s=2.0, move_s=1.0, matrix=None, offset=None, noise=0.01, spread=False
+):
+    """Raw acc/gyr of a sensor held still in ``n_poses`` random orientations, shaken between.
+
+    ``spread``: the 14 poses of the multi-position procedure instead (gravity towards the
+    six faces and the eight corners of a cube), the cube turned at random; uniformly
+    random poses may cluster and leave the offset ill-conditioned.
+    """
+    if spread:
+        faces = np.vstack([np.eye(3), -np.eye(3)])
+        corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) / math.sqrt(3)
+        dirs = np.vstack([faces, corners])[:n_poses] @ random_rotations(rng, 1)[0].T
+        up = G * dirs
+    else:
+        up = np.einsum("nji,j->ni", random_rotations(rng, n_poses), np.array([0.0, 0.0, G]))
     true_poses = up
     m = np.eye(3) if matrix is None else matrix
     o = np.zeros(3) if offset is None else offset
@@ -60,7 +73,7 @@ def test_recovers_offset_scale_and_misalignment(seed):
     rng = np.random.default_rng(seed)
     matrix = np.triu(rng.uniform(-0.02, 0.02, size=(3, 3))) + np.diag(rng.uniform(0.95, 1.05, size=3))
     offset = rng.uniform(-0.4, 0.4, size=3)
-    acc, gyr, _, _ = pose_stream(rng, 14, matrix=matrix, offset=offset)
+    acc, gyr, _, _ = pose_stream(rng, 14, matrix=matrix, offset=offset, spread=True)
     cal = fit_accelerometer(acc, rate=100.0, gyr=gyr)
     assert len(cal.poses) >= 9
     assert np.allclose(cal.offset, offset, atol=0.01)

@@ -28,7 +28,7 @@ from gimbalkit.calibration import CalibrationFile
 from gimbalkit.calibration import load as load_calibration
 from gimbalkit.calibration import loads as loads_calibration
 from gimbalkit.devices.sample import Sample
-from gimbalkit.devices.source import Source
+from gimbalkit.devices.source import Source, SourceWrapper
 
 __all__ = ["METADATA_KEY", "CalibratedSource", "recorded_calibration", "restore_bno055_offsets"]
 
@@ -53,7 +53,7 @@ def restore_bno055_offsets(source, offsets: bytes) -> bool:
     return True
 
 
-class CalibratedSource(Source):
+class CalibratedSource(SourceWrapper):
     """A source whose samples are calibrated by a calibration file.
 
     Parameters
@@ -80,27 +80,13 @@ class CalibratedSource(Source):
     """
 
     def __init__(self, inner: Source, calibration) -> None:
-        self.inner = inner
+        super().__init__(inner)
         if isinstance(calibration, CalibrationFile):
             self.calibration, self.path = calibration, ""
         else:
             self.path = str(calibration)
             self.calibration = load_calibration(Path(calibration))
         self.bno055_restored = False
-
-    # info and counters live on the wrapped source (Source.__init__ is not called).
-    @property
-    def info(self):
-        return self.inner.info
-
-    @property
-    def counters(self):
-        return self.inner.counters
-
-    def __getattr__(self, name):
-        if name == "inner":  # not yet set: do not recurse
-            raise AttributeError(name)
-        return getattr(self.inner, name)
 
     def open(self) -> CalibratedSource:
         """Open the wrapped source, then write a BNO055 profile when the file has one."""
@@ -113,10 +99,6 @@ class CalibratedSource(Source):
             "chip": self.calibration.chip,
         }
         return self
-
-    def close(self) -> None:
-        """Close the wrapped source."""
-        self.inner.close()
 
     def calibrate(self, s: Sample) -> Sample:
         """One sample with the file's corrections applied (parts it lacks unchanged)."""

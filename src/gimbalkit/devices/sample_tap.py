@@ -10,10 +10,10 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable
 
 from gimbalkit.devices.sample import Sample
-from gimbalkit.devices.source import Source
+from gimbalkit.devices.source import Source, SourceWrapper
 
 
-class SampleTap(Source):
+class SampleTap(SourceWrapper):
     """A source passing every sample on unchanged, keeping the latest one and handing each
     to its listeners on the way.
 
@@ -33,27 +33,13 @@ class SampleTap(Source):
     """
 
     def __init__(self, source: Source, listeners: Iterable[Callable[[Sample], object]] = ()) -> None:
-        self.inner = source
+        super().__init__(source)
         self.listeners = list(listeners)
         self.last: Sample | None = None
 
-    @property
-    def info(self):
-        return self.inner.info
-
-    @property
-    def counters(self):
-        return self.inner.counters
-
-    def __getattr__(self, name):
-        return getattr(self.inner, name)
-
     def open(self) -> SampleTap:
-        self.inner.open()
+        super().open()
         return self
-
-    def close(self) -> None:
-        self.inner.close()
 
     def read(self, timeout: float | None = None) -> list:
         """The wrapped source's ``read``; each sample goes to the listeners, the last is kept."""

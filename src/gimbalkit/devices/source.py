@@ -114,4 +114,44 @@ class Source(ABC):
             yield from batch
 
 
-__all__ = ["Source", "SourceCounters", "SourceInfo"]
+class SourceWrapper(Source):
+    """Base class of a source that wraps another (calibration, taps).
+
+    ``info``, ``counters`` and every attribute the wrapper does not define are the wrapped
+    source's (``Source.__init__`` is not called), so a wrapper is transparent to code that
+    reaches for a driver's own attributes (``driver``, ``set_servos``, ...). Subclasses
+    implement :meth:`read`; :meth:`open` and :meth:`close` pass through.
+
+    Parameters
+    ----------
+    inner : Source
+        The wrapped source (opened or not).
+    """
+
+    def __init__(self, inner: Source) -> None:
+        self.inner = inner
+
+    @property
+    def info(self) -> SourceInfo:  # type: ignore[override]
+        return self.inner.info
+
+    @property
+    def counters(self) -> SourceCounters:  # type: ignore[override]
+        return self.inner.counters
+
+    def __getattr__(self, name):
+        if name == "inner":  # not yet set (a half-built or unpickled wrapper): do not recurse
+            raise AttributeError(name)
+        return getattr(self.inner, name)
+
+    def open(self) -> SourceWrapper:
+        """Open the wrapped source; returns ``self``."""
+        self.inner.open()
+        return self
+
+    def close(self) -> None:
+        """Close the wrapped source."""
+        self.inner.close()
+
+
+__all__ = ["Source", "SourceCounters", "SourceInfo", "SourceWrapper"]
