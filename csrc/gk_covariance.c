@@ -19,6 +19,7 @@ void gk_covariance_settings_from_array(GkCovarianceSettings *s, const double *v)
     s->tilt_sigma_floor = v[10];
     s->heading_sigma_floor = v[11];
     s->lead_uncertainty = v[12];
+    s->mag_rate_sigma = v[13];
 }
 
 void gk_covariance_output(const GkCovariance *c, double out[9])
@@ -64,16 +65,18 @@ static void cap(GkCovariance *c)
     }
 }
 
-static void heading(GkCovariance *c, double k, bool disturbed, double ds)
+static void heading(GkCovariance *c, double k, bool disturbed, double ds, double w2)
 {
     const GkCovarianceSettings *p = &c->settings;
     double *P = c->P;
     const double s = p->mag_heading_sigma * (disturbed ? p->mag_disturbed_factor : 1.0);
+    /* The field's heading error grows with the rate (mag_rate_sigma, rad per rad/s). */
+    const double s2 = s * s + p->mag_rate_sigma * p->mag_rate_sigma * w2;
     const double a = 1.0 - k;
     P[2] *= a;
     P[5] *= a;
     P[6] = P[2], P[7] = P[5];
-    P[8] = a * a * P[8] + k * k * 2.0 * p->mag_correlation_time * s * s / ds;
+    P[8] = a * a * P[8] + k * k * 2.0 * p->mag_correlation_time * s2 / ds;
     c->t_z = 0.0;
     cap(c);
 }
@@ -134,7 +137,7 @@ static void step(GkCovariance *c, const double R[9], const double Pb[9], double 
     }
     /* 3. heading correction */
     if (k_mag > 0.0)
-        heading(c, k_mag, mag_disturbed, ds);
+        heading(c, k_mag, mag_disturbed, ds, wx * wx + wy * wy + wz * wz);
     else
         c->t_z += dt;
     cap(c);
@@ -149,7 +152,7 @@ void gk_covariance_track(GkCovariance *c, const GkRobust *f, const double gyr[3]
     if (!started) {
         gk_covariance_reset(c);
         if (f->mag_k > 0.0)
-            heading(c, f->mag_k, false, f->dt_c);
+            heading(c, f->mag_k, false, f->dt_c, 0.0);
         return;
     }
     /* Rotation matrix of q_a * q_g, as gimbalkit.quat.to_matrix_s writes it. */

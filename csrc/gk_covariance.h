@@ -25,9 +25,10 @@ typedef struct {
     double tilt_sigma_floor;     /* rad */
     double heading_sigma_floor;  /* rad */
     double lead_uncertainty;     /* 1 */
+    double mag_rate_sigma;       /* s */
 } GkCovarianceSettings;
 
-#define GK_COVARIANCE_SETTINGS_COUNT 13
+#define GK_COVARIANCE_SETTINGS_COUNT 14
 
 /* Largest heading variance, rad^2: a heading uniform on the circle (pi^2 / 3). */
 #define GK_HEADING_VARIANCE_CAP 3.289868133696453

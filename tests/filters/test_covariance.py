@@ -165,3 +165,38 @@ def test_bad_covariance_params():
         CovarianceParams(gyro_noise=-1.0)
     with pytest.raises(TypeError, match="CovarianceParams"):
         RobustFilter(RATE, covariance={"gyro_noise": 0.1})
+
+
+def _turning(rate_rad_s, seconds=60.0):
+    """Level, turning about the vertical at a constant rate, in a constant field (ENU, µT)."""
+    n = int(seconds * RATE)
+    th = rate_rad_s * np.arange(n) / RATE
+    m_w = np.array([0.0, 20.0, -40.0])
+    c, s = np.cos(th), np.sin(th)
+    # Sensor reading R_z(θ)ᵀ m_w of the world field.
+    mag = np.stack([c * m_w[0] + s * m_w[1], -s * m_w[0] + c * m_w[1], np.full(n, m_w[2])], axis=1)
+    gyr = np.tile([0.0, 0.0, rate_rad_s], (n, 1))
+    acc = np.tile([0.0, 0.0, 9.81], (n, 1))
+    return gyr, acc, mag
+
+
+@pytest.mark.parametrize("w", [0.0, 1.0, 3.0])
+def test_heading_variance_grows_with_the_rate_while_the_field_corrects(w):
+    # The heading noise of the field grows with the rate: r_m gains 2 T_m (mag_rate_sigma |ω|)².
+    # P_z's recursion is linear in its noise, so with a constant gain k (after the start-up
+    # running mean) the term adds its own steady state k 2 T_m (σ_r ω)² / (ds (2 − k)).
+    gyr, acc, mag = _turning(w)
+    base = CovarianceParams(mag_rate_sigma=0.0)
+    with_rate = CovarianceParams(mag_rate_sigma=0.01)
+    _, P0 = RobustFilter(RATE, covariance=base).run(gyr, acc, mag, with_covariance=True)
+    _, P1 = RobustFilter(RATE, covariance=with_rate).run(gyr, acc, mag, with_covariance=True)
+    ds = 1.0 / RATE
+    k = 1.0 - math.exp(-ds / RobustFilter(RATE).params.tau_mag)
+    expected = k * 2.0 * with_rate.mag_correlation_time * (0.01 * w) ** 2 / (ds * (2.0 - k))
+    got = P1[-1, 2, 2] - P0[-1, 2, 2]
+    if w == 0.0:
+        assert got == 0.0
+    else:
+        assert got == pytest.approx(expected, rel=0.02)
+        assert P1[-1, 2, 2] > P0[-1, 2, 2]
+    np.testing.assert_array_equal(P1[-1, :2, :2], P0[-1, :2, :2])  # the tilt is not affected

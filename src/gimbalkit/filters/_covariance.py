@@ -52,13 +52,23 @@ time since the previous sample:
 3. Heading correction, with the gain ``k_m`` the filter used on this sample (0 while the
    field is rejected or absent; ``1/n`` during its start-up running mean)::
 
-       P_z ← (1 − k_m) P_z (1 − k_m) + k_m² r_m / ds,      r_m = 2 T_m σ_m²
+       P_z ← (1 − k_m) P_z (1 − k_m) + k_m² r_m / ds,      r_m = 2 T_m (σ_m² + (σ_r |ω|)²)
 
    ``σ_m`` (``mag_heading_sigma``) is the residual heading error of an undisturbed field
    (soft disturbances, calibration), correlated over ``T_m`` (``mag_correlation_time``);
    a field used after the rejection timeout (still disturbed) has ``σ_m`` times
-   ``mag_disturbed_factor``. Rows and columns are scaled (``A P A`` with ``A`` diagonal):
-   ``P`` stays symmetric positive semi-definite.
+   ``mag_disturbed_factor``. ``σ_r`` (``mag_rate_sigma``, rad per rad/s = s) is the part
+   that grows with the rate ``|ω|``: the field's heading error under motion. On BROAD's
+   undisturbed trials the heading of the raw field, put in the earth frame with the
+   reference attitude, is off by 2.8–3.5° RMS at 34–98 °/s RMS rate and 5.7–9.3° at
+   298–406 °/s (trials 06, 08), about ``0.02 s · |ω|`` added in quadrature. Most of it
+   follows the rate the way a magnetometer sampled about 15 ms late would (a regression
+   of that heading error on the earth-frame rate gives −15 ms on the vertical and −40 ms,
+   tan of the field's 69° inclination times 15 ms, on North), so it decorrelates within
+   a fraction of a second: ``2 T_m σ_r²`` with ``σ_r`` = 0.003 s is the density of a
+   0.02 s · |ω| error correlated over 0.2 s. Without it ``P`` was twice too small in
+   heading on the fast-rotation trials (06, 08). Rows and columns are scaled (``A P A``
+   with ``A`` diagonal): ``P`` stays symmetric positive semi-definite.
 
 4. Floors: the reported covariance is ``P + diag(f_t² + u² |ℓ|², f_t² + u² |ℓ|², f_h²)``,
    the persistent errors no correction removes (``tilt_sigma_floor``,
@@ -66,7 +76,9 @@ time since the previous sample:
    output's lag compensation ``ℓ = tau_acc c̄``.
 
 The defaults were fitted to the 20 BROAD trials (the consistency figures of
-``benchmarks/broad.py --covariance``). The heading variance is capped at ``π²/3`` (a
+``benchmarks/broad.py --covariance``); ``benchmarks/covariance_split.py`` chooses
+``rate_noise``, ``acc_correlation_time`` and ``mag_rate_sigma`` on half the trials and
+scores them on the other half, both ways. The heading variance is capped at ``π²/3`` (a
 heading uniform on the circle) by the same congruence as the bias filter's cap. In 6D
 (no magnetometer) it starts there and stays there: the heading is unobservable, and that is what ``P`` says.
 
@@ -102,7 +114,7 @@ class CovarianceParams:
     acc_correlation_time : float
         Correlation time of the linear acceleration the tilt correction sees, s (turns
         its variance into a density). Short: the motions that return average out in
-        the low-pass. Default 0.00005.
+        the low-pass. Default 0.00002.
     mag_heading_sigma : float
         Residual heading error of an undisturbed field, rad. Default 1.5°.
     mag_correlation_time : float
@@ -132,12 +144,17 @@ class CovarianceParams:
         be wrong; its square times the lead's is added to the tilt variance, 1. The lead
         decays over ``tau_lead`` after motion stops, longer than the tilt error's own
         decay. Default 1.2.
+    mag_rate_sigma : float
+        Heading error of the field per unit angular rate, s (rad per rad/s): its
+        variance ``(mag_rate_sigma |ω|)²`` is added to ``mag_heading_sigma²``, correlated
+        over ``mag_correlation_time`` like it (the magnetometer's lag and dynamic errors
+        at speed; module docstring, section 3). Default 0.003.
     """
 
     gyro_noise: float = 0.01 * _DEG
     rate_noise: float = 0.0015
     acc_noise: float = 0.1
-    acc_correlation_time: float = 0.00005
+    acc_correlation_time: float = 0.00002
     mag_heading_sigma: float = 1.5 * _DEG
     mag_correlation_time: float = 10.0
     mag_disturbed_factor: float = 10.0
@@ -147,6 +164,7 @@ class CovarianceParams:
     tilt_sigma_floor: float = 0.2 * _DEG
     heading_sigma_floor: float = 0.4 * _DEG
     lead_uncertainty: float = 1.2
+    mag_rate_sigma: float = 0.003
 
     def __post_init__(self):
         for f in fields(self):
@@ -287,20 +305,22 @@ class OrientationCovariance:
             P[4] += n
         # ---- 3. heading correction
         if k_mag > 0.0:
-            self._heading(k_mag, mag_disturbed, ds)
+            self._heading(k_mag, mag_disturbed, ds, wx * wx + wy * wy + wz * wz)
         else:
             self.t_z += dt
         self._cap()
 
-    def _heading(self, k, disturbed, ds):
+    def _heading(self, k, disturbed, ds, w2=0.0):
         p = self.params
         P = self.P
         s = p.mag_heading_sigma * (p.mag_disturbed_factor if disturbed else 1.0)
+        # The field's heading error grows with the rate (section 3 of the module docstring).
+        s2 = s * s + p.mag_rate_sigma * p.mag_rate_sigma * w2
         a = 1.0 - k
         P[2] *= a
         P[5] *= a
         P[6], P[7] = P[2], P[5]
-        P[8] = a * a * P[8] + k * k * 2.0 * p.mag_correlation_time * s * s / ds
+        P[8] = a * a * P[8] + k * k * 2.0 * p.mag_correlation_time * s2 / ds
         self.t_z = 0.0
         self._cap()
 
