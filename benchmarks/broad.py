@@ -46,6 +46,10 @@ covariance tracked) and the ratio of each run to vqf's ``updateBatch``
 
     .venv/bin/python benchmarks/broad.py --filters robust,vqf --jobs 2 --covariance
 
+The covariance's noise model was fitted on these trials; its leave-trials-out figure
+(parameters chosen on half the trials, scored on the other half) is
+``benchmarks/covariance_split.py``.
+
 ``--distort-mag SEED`` applies the hard and soft iron of an uncalibrated board
 (:func:`gimbalsim.board_iron.random_board`: 25 µT hard iron, 12 % anisotropic soft iron) to
 every trial's magnetometer: a fresh board per trial (seed ``SEED + trial number``), or,
