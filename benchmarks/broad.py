@@ -451,19 +451,25 @@ def covariance_consistency(names, rec):
 
 def online_report(rec, mag):
     """How the flagship's online magnetometer calibration went on one trial: when it
-    converged (s from the start; None: never), when the scored movement starts, and its
-    state at the end."""
+    converged (s from the start, to the second; None: never), on hard iron alone (stage 1)
+    and with the soft iron (stage 2), when the scored movement starts, and its state at
+    the end."""
     f = filters.create("robust", rec.rate, mag_online=True)
     chunk = max(1, int(round(rec.rate)))
-    converged_at = None
+    converged_at = full_at = None
     for i in range(0, len(rec), chunk):
         f.run(rec.gyr[i : i + chunk], rec.acc[i : i + chunk], mag[i : i + chunk])
-        if converged_at is None and f.mag_calibration.converged:
+        s = f.mag_calibration
+        if converged_at is None and s.converged:
             converged_at = min(i + chunk, len(rec)) / rec.rate
+        if full_at is None and s.stage == 2:
+            full_at = min(i + chunk, len(rec)) / rec.rate
     s = f.mag_calibration
     moving = np.flatnonzero(rec.movement == 1)
     return {
         "converged_at_s": converged_at,
+        "full_at_s": full_at,
+        "stage": s.stage,
         "movement_from_s": float(moving[0] / rec.rate) if moving.size else None,
         "converged": s.converged,
         "coverage": s.coverage,
@@ -473,10 +479,99 @@ def online_report(rec, mag):
     }
 
 
+#: The reference row of ``--online-calibration`` with ``--distort-mag`` (see
+#: :func:`calibration_bound`): the offline fit is tried on the data up to each whole
+#: second, thinned to about this rate, Hz (the fit needs directions, not density) ...
+BOUND_FIT_RATE = 25.0
+#: ... and counts as accurate when the field it calibrates points within this RMS angle,
+#: degrees, of the lab-calibrated field over the whole trial (the flagship's own error
+#: model of an undisturbed field's heading, CovarianceParams.mag_heading_sigma, 1.5°), or
+#: within the angle of the fit on the whole trial when that is larger (the best the data
+#: ever allow).
+BOUND_ACCURATE_DEG = 1.5
+
+
+def calibration_bound(rec, raw, clean, converged_at_s=None):
+    """A reference for the online calibration, not a filter: the flagship's error if the
+    true calibration were known from the first second ``t*`` at which the data up to it
+    allow an accurate causal fit (:func:`gimbalkit.calibration.fit_magnetometer` on the
+    distorted field up to ``t*``, accurate by :data:`BOUND_ACCURATE_DEG` against the
+    lab-calibrated field; an oracle, it uses the truth and the whole trial to judge), and
+    re-acquired at once; before ``t*`` the heading is the first
+    raw sample's held on the gyro (what a filter that has no calibration yet must do
+    unless it guesses from partial data, as the online stage 1 does, so the online filter
+    can beat this row before ``t*``; after ``t*`` nothing causal can do better than the
+    flagship on the calibrated field).
+
+    Parameters
+    ----------
+    rec : BroadRecording
+        The trial (gyro, accelerometer, reference, movement).
+    raw, clean : numpy.ndarray, shape (N, 3)
+        Its distorted and its lab-calibrated field, µT.
+    converged_at_s : float, optional
+        When the online calibration first converged, s: also score the same construction
+        with the true calibration from then on (``score_9d_at_online``: what a perfect
+        calibration accepted as early as the online one would give; the rest of the
+        online error is its calibration's).
+
+    Returns
+    -------
+    dict
+        ``fit_at_s`` (``t*``, s; None when no prefix allows an accurate fit: the row is
+        then the held heading throughout), ``score_9d`` (the BROAD score dict), and
+        ``score_9d_at_online`` (None without ``converged_at_s``).
+    """
+    from gimbalkit.calibration import fit_magnetometer
+
+    n = len(rec)
+    per = max(1, int(round(rec.rate)))
+    thin = max(1, int(round(rec.rate / BOUND_FIT_RATE)))
+    ok = np.all(np.isfinite(raw), axis=1) & np.all(np.isfinite(clean), axis=1)
+
+    def error_deg(j):
+        """RMS direction error, degrees, of the fit on the first j samples (inf: no fit)."""
+        try:
+            fit = fit_magnetometer(raw[:j:thin])
+        except ValueError:  # InsufficientCoverage, too few samples
+            return math.inf
+        u, v = fit.apply(raw[ok]), clean[ok]
+        c = np.sum(u * v, axis=1) / (np.linalg.norm(u, axis=1) * np.linalg.norm(v, axis=1))
+        return float(np.degrees(np.sqrt(np.mean(np.arccos(np.clip(c, -1.0, 1.0)) ** 2))))
+
+    best = error_deg(n)
+    fit_at = None
+    if math.isfinite(best):
+        for j in range(per, n + per, per):
+            j = min(j, n)
+            if error_deg(j) <= max(BOUND_ACCURATE_DEG, best):
+                fit_at = j
+                break
+    held = np.full_like(raw, np.nan)
+    held[0] = raw[0]
+    q_held = filters.create("robust", rec.rate).run(rec.gyr, rec.acc, held)
+    q_cal = filters.create("robust", rec.rate).run(rec.gyr, rec.acc, clean)
+
+    def score_from(j):
+        q = q_held.copy()
+        if j is not None:
+            q[j:] = q_cal[j:]
+        return accuracy.score(q, rec.ref_quat, rec.movement).as_dict()
+
+    return {
+        "fit_at_s": None if fit_at is None else fit_at / rec.rate,
+        "score_9d": score_from(fit_at),
+        "score_9d_at_online": None
+        if converged_at_s is None
+        else score_from(min(n, int(round(converged_at_s * rec.rate)))),
+    }
+
+
 def run_trial(task):
     """Score every filter on one trial (runs in a worker process)."""
     path, names, plot_dir, distort, timing, covariance, online = task
     rec = read_broad(path)
+    clean = rec.mag
     if distort is not None:
         seed, cal = distort
         rec.mag = board_for(rec.name, seed, cal is not None).distort(rec.mag)
@@ -514,6 +609,8 @@ def run_trial(task):
         result["covariance"] = covariance_consistency(names, rec)
     if online:
         result["online"] = online_report(rec, rec.mag)
+        if distort is not None and distort[1] is None:
+            result["bound"] = calibration_bound(rec, rec.mag, clean, result["online"]["converged_at_s"])
     if timing:
         seed = 1000 + int(rec.name[:2]) if rec.name[:2].isdigit() else 1000
         result["timing"] = {}
@@ -681,22 +778,57 @@ def print_online_report(results, names, out=None):
     out = sys.stdout if out is None else out
     others = [n for n in names if n != "robust-online"]
     print("\n== online magnetometer calibration (flagship, mag_online=True), per trial ==", file=out)
-    head = "trial  rot  moves s  conv s  conv end  coverage  σ hard µT  online 9D"
+    bounded = all("bound" in r for r in results)
+    head = "trial  rot  moves s  conv s  full s  stage end  coverage  σ hard µT  online 9D"
+    if bounded:
+        head += "  fit s*  bound 9D  oracle@conv"
     print(head + "".join(f"  {n + ' 9D':>{max(9, len(n) + 3)}}" for n in others), file=out)
     for r in results:
         o = r["online"]
         conv = "never" if o["converged_at_s"] is None else f"{o['converged_at_s']:.0f}"
+        full = "never" if o.get("full_at_s") is None else f"{o['full_at_s']:.0f}"
         sig = "n/a" if o["sigma_hard_uT"] is None else f"{o['sigma_hard_uT']:.2f}"
         moves = "n/a" if o["movement_from_s"] is None else f"{o['movement_from_s']:.0f}"
         line = (
             f"{r['trial'][:2]:<5}  {'yes' if r['trial'][:2] in ROTATION_RICH else 'no':<3}  {moves:>7}  "
-            f"{conv:>6}  {'yes' if o['converged'] else 'NO':>8}  {o['coverage']:8.2f}  {sig:>9}  "
+            f"{conv:>6}  {full:>6}  {o.get('stage', 0):>9}  {o['coverage']:8.2f}  {sig:>9}  "
             f"{_f(r['scores']['robust-online']['9d'].get('total_rmse_deg'), 9)}"
         )
+        if bounded:
+            b = r["bound"]
+            fit = "never" if b["fit_at_s"] is None else f"{b['fit_at_s']:.0f}"
+            at = b.get("score_9d_at_online") or {}
+            line += f"  {fit:>6}  {_f(b['score_9d'].get('total_rmse_deg'), 8)}"
+            line += f"  {_f(at.get('total_rmse_deg'), 11)}"
         line += "".join(
             f"  {_f(r['scores'][n]['9d'].get('total_rmse_deg'), max(9, len(n) + 3))}" for n in others
         )
         print(line, file=out)
+    if bounded:
+        print(
+            "\nreferences, not filters (calibration_bound): the flagship with the true calibration, "
+            "the raw first heading\nheld on the gyro before. bound: from s*, the first second the "
+            "offline fit on the data up to it is\naccurate (RMS direction error ≤ "
+            f"max({BOUND_ACCURATE_DEG}°, the whole trial's fit's)); oracle@conv: from the second "
+            "the online\ncalibration first converged. 9D mean:",
+            file=out,
+        )
+        for label, rs in (
+            ("rotation-rich", [r for r in results if r["trial"][:2] in ROTATION_RICH]),
+            ("all", results),
+        ):
+            if rs:
+                xs = [r["bound"]["score_9d"].get("total_rmse_deg", float("nan")) for r in rs]
+                zs = [
+                    (r["bound"].get("score_9d_at_online") or {}).get("total_rmse_deg", float("nan"))
+                    for r in rs
+                ]
+                ys = [r["scores"]["robust-online"]["9d"].get("total_rmse_deg", float("nan")) for r in rs]
+                print(
+                    f"  {label} ({len(rs)} trials): bound {np.mean(xs):.2f}, oracle@conv {np.mean(zs):.2f}, "
+                    f"robust-online {np.mean(ys):.2f}",
+                    file=out,
+                )
 
 
 def _f(x, w=7, p=2):

@@ -80,7 +80,7 @@ static void heading(GkCovariance *c, double k, bool disturbed, double ds)
 
 static void step(GkCovariance *c, const double R[9], const double Pb[9], double wx, double wy, double wz,
                  double ax, double ay, double az, double g, double dt, double ds, double k_mag,
-                 bool mag_disturbed, double lead2)
+                 bool mag_disturbed, double lead2, bool heading_unknown)
 {
     const GkCovarianceSettings *p = &c->settings;
     double *P = c->P;
@@ -132,11 +132,17 @@ static void step(GkCovariance *c, const double R[9], const double Pb[9], double 
         P[0] += n;
         P[4] += n;
     }
-    /* 3. heading correction */
-    if (k_mag > 0.0)
+    /* 3. heading correction; heading unknown while the online calibration has not
+     * converged (_covariance.py step's heading_unknown) */
+    if (heading_unknown) {
+        P[2] = P[5] = P[6] = P[7] = 0.0;
+        P[8] = GK_HEADING_VARIANCE_CAP;
+        c->t_z = 0.0;
+    } else if (k_mag > 0.0) {
         heading(c, k_mag, mag_disturbed, ds);
-    else
+    } else {
         c->t_z += dt;
+    }
     cap(c);
 }
 
@@ -148,7 +154,7 @@ void gk_covariance_track(GkCovariance *c, const GkRobust *f, const double gyr[3]
         return;
     if (!started) {
         gk_covariance_reset(c);
-        if (f->mag_k > 0.0)
+        if (f->mag_k > 0.0 && !f->mag_k_unknown)
             heading(c, f->mag_k, false, f->dt_c);
         return;
     }
@@ -161,5 +167,6 @@ void gk_covariance_track(GkCovariance *c, const GkRobust *f, const double gyr[3]
     const double *af = f->acc_lp.y, *b = f->bias;
     step(c, R, f->bias_cov, gx - b[0], gy - b[1], gz - b[2], ax, ay, az,
          sqrt(af[0] * af[0] + af[1] * af[1] + af[2] * af[2]), dt, f->dt_c, f->mag_k, f->mag_k_disturbed,
-         (f->lead_x * f->lead_x + f->lead_y * f->lead_y) * (f->settings.tau_acc * f->settings.tau_acc));
+         (f->lead_x * f->lead_x + f->lead_y * f->lead_y) * (f->settings.tau_acc * f->settings.tau_acc),
+         f->mag_k_unknown);
 }

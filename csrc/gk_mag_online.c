@@ -13,6 +13,8 @@
 #define CONVERGED_SIGMA 0.05
 #define MIN_INTERVALS 20
 #define MIN_REGIONS 10
+#define MIN_HARD_INTERVALS 4
+#define MIN_HARD_REGIONS 4
 #define N GK_MAG_UNKNOWNS
 /* gimbalkit.calibration.quality: MAG_MAX_RESIDUAL_PCT, MAG_FIELD_RANGE_UT,
  * MAG_MAX_HARD_IRON_UT. */
@@ -20,6 +22,10 @@
 #define FIELD_MIN_UT 22.0
 #define FIELD_MAX_UT 67.0
 #define MAX_HARD_IRON_UT 180.0
+/* _mag_online.py FULL_MIN_COVERAGE: gimbalkit.calibration.magnetometer.MIN_COVERAGE. */
+#define FULL_MIN_COVERAGE 0.3
+/* _mag_online.py HARD_SIGMA */
+#define HARD_SIGMA 0.40
 /* gimbalkit.calibration.coverage: the equal-area layout (MotionCal's quality.c). */
 #define CAP_LAT (78.52 * (GK_PI / 180.0))
 #define MID_LAT (42.84 * (GK_PI / 180.0))
@@ -54,6 +60,9 @@ void gk_mag_online_reset(GkMagOnline *c)
     memset(c->H, 0, sizeof c->H);
     memset(c->g, 0, sizeof c->g);
     c->r0 = 0.0;
+    memset(c->Hh, 0, sizeof c->Hh);
+    memset(c->gh, 0, sizeof c->gh);
+    c->r0h = 0.0;
     c->intervals = 0;
     c->has_prev = false;
     memset(c->prev, 0, sizeof c->prev);
@@ -72,6 +81,7 @@ void gk_mag_online_reset(GkMagOnline *c)
         c->field_uT = c->seed_field;
         c->residual_pct = c->seed_residual;
         c->converged = true;
+        c->stage = 2;
     } else {
         static const double eye[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
         memset(c->hard, 0, sizeof c->hard);
@@ -79,6 +89,7 @@ void gk_mag_online_reset(GkMagOnline *c)
         c->field_uT = 0.0;
         c->residual_pct = 0.0;
         c->converged = false;
+        c->stage = 0;
     }
 }
 
@@ -120,7 +131,7 @@ static int region_of(double x, double y, double z)
 static int region(const GkMagOnline *c, double mx, double my, double mz)
 {
     double v[3];
-    if (c->converged) {
+    if (c->converged) { /* calibrated (also at stage 1); before, relative to the mean */
         gk_mag_online_apply(c, mx, my, mz, v);
     } else {
         const double k = 1.0 / (double)c->count;
@@ -158,6 +169,14 @@ static void accumulate(GkMagOnline *c, double mx, double my, double mz)
     };
     for (int q = 0; q < 3; q++) {
         const double *a = rows[q];
+        /* hard iron only, W = I: (a0 + a1 + a2) + (a6, a7, a8) . b = 0 */
+        const double yh = -(a[0] + a[1] + a[2]);
+        for (int i = 0; i < 3; i++) {
+            c->gh[i] += a[6 + i] * yh;
+            for (int j = 0; j < 3; j++)
+                c->Hh[i * 3 + j] += a[6 + i] * a[6 + j];
+        }
+        c->r0h += yh * yh;
         const double r[N] = {a[0] - a[2], a[1] - a[2], a[3], a[4], a[5], a[6], a[7], a[8]};
         const double y = -3.0 * a[2];
         for (int i = 0; i < N; i++) {
@@ -171,40 +190,40 @@ static void accumulate(GkMagOnline *c, double mx, double my, double mz)
     c->intervals += 1;
 }
 
-static bool cholesky(const double *a, double *L)
+static bool cholesky(const double *a, double *L, int n)
 {
-    memset(L, 0, sizeof(double) * N * N);
-    for (int i = 0; i < N; i++) {
+    memset(L, 0, sizeof(double) * n * n);
+    for (int i = 0; i < n; i++) {
         for (int j = 0; j <= i; j++) {
-            double s = a[i * N + j];
+            double s = a[i * n + j];
             for (int k = 0; k < j; k++)
-                s -= L[i * N + k] * L[j * N + k];
+                s -= L[i * n + k] * L[j * n + k];
             if (i == j) {
                 if (!(s > 0.0))
                     return false;
-                L[i * N + i] = sqrt(s);
+                L[i * n + i] = sqrt(s);
             } else {
-                L[i * N + j] = s / L[j * N + j];
+                L[i * n + j] = s / L[j * n + j];
             }
         }
     }
     return true;
 }
 
-static void cholesky_solve(const double *L, const double *b, double *x)
+static void cholesky_solve(const double *L, const double *b, double *x, int n)
 {
     double y[N];
-    for (int i = 0; i < N; i++) {
+    for (int i = 0; i < n; i++) {
         double s = b[i];
         for (int k = 0; k < i; k++)
-            s -= L[i * N + k] * y[k];
-        y[i] = s / L[i * N + i];
+            s -= L[i * n + k] * y[k];
+        y[i] = s / L[i * n + i];
     }
-    for (int i = N - 1; i >= 0; i--) {
+    for (int i = n - 1; i >= 0; i--) {
         double s = y[i];
-        for (int k = i + 1; k < N; k++)
-            s -= L[k * N + i] * x[k];
-        x[i] = s / L[i * N + i];
+        for (int k = i + 1; k < n; k++)
+            s -= L[k * n + i] * x[k];
+        x[i] = s / L[i * n + i];
     }
 }
 
@@ -236,12 +255,99 @@ static double py_max(double a, double b) /* Python max(a, b) */
     return b > a ? b : a;
 }
 
-static bool solve(GkMagOnline *c)
+/* Field strength (mean calibrated norm of the buffer), uT, and the norms' spread, %. */
+static void buffer_norms(const GkMagOnline *c, double bx, double by, double bz, const double *soft,
+                         double *field_out, double *residual_out)
+{
+    double total = 0.0, total2 = 0.0;
+    int n = 0;
+    for (int j = 0; j < GK_MAG_REGIONS; j++) {
+        if (c->filled[j]) {
+            const double ux = c->points[j][0] - bx, uy = c->points[j][1] - by, uz = c->points[j][2] - bz;
+            const double vx = soft[0] * ux + soft[1] * uy + soft[2] * uz;
+            const double vy = soft[3] * ux + soft[4] * uy + soft[5] * uz;
+            const double vz = soft[6] * ux + soft[7] * uy + soft[8] * uz;
+            const double r = sqrt(vx * vx + vy * vy + vz * vz);
+            total += r;
+            total2 += r * r;
+            n += 1;
+        }
+    }
+    const double field = total / n;
+    *field_out = field;
+    *residual_out = field > 0.0 ? 100.0 * sqrt(py_max(total2 / n - field * field, 0.0)) / field : INFINITY;
+}
+
+/* _mag_online.py _covered: regions the buffer fills calibrated with a candidate. */
+static int covered(const GkMagOnline *c, double bx, double by, double bz, const double *soft)
+{
+    bool seen[GK_MAG_REGIONS] = {false};
+    int n = 0;
+    for (int j = 0; j < GK_MAG_REGIONS; j++) {
+        if (c->filled[j]) {
+            const double ux = c->points[j][0] - bx, uy = c->points[j][1] - by, uz = c->points[j][2] - bz;
+            const double vx = soft[0] * ux + soft[1] * uy + soft[2] * uz;
+            const double vy = soft[3] * ux + soft[4] * uy + soft[5] * uz;
+            const double vz = soft[6] * ux + soft[7] * uy + soft[8] * uz;
+            if (vx * vx + vy * vy + vz * vz <= 1e-18)
+                continue;
+            const int k = region_of(vx, vy, vz);
+            if (!seen[k]) {
+                seen[k] = true;
+                n += 1;
+            }
+        }
+    }
+    return n;
+}
+
+/* _mag_online.py _solve_hard: the hard-iron-only fit (soft iron the identity). */
+static bool solve_hard(GkMagOnline *c)
+{
+    double L[9], x[3];
+    if (!cholesky(c->Hh, L, 3))
+        return false;
+    cholesky_solve(L, c->gh, x, 3);
+    double rss = c->r0h;
+    for (int i = 0; i < 3; i++) {
+        rss -= 2.0 * c->gh[i] * x[i];
+        for (int j = 0; j < 3; j++)
+            rss += x[i] * c->Hh[i * 3 + j] * x[j];
+    }
+    const double s2 = py_max(rss, 0.0) / (double)(3 * c->intervals - 3);
+    double var = 0.0;
+    for (int i = 0; i < 3; i++) {
+        double e[3] = {0}, v[3];
+        e[i] = 1.0;
+        cholesky_solve(L, e, v, 3);
+        var = py_max(var, v[i] * s2);
+    }
+    const double bx = x[0], by = x[1], bz = x[2];
+    static const double eye[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+    double field, residual;
+    buffer_norms(c, bx, by, bz, eye, &field, &residual);
+    const double sigma = sqrt(var);
+    if (!(sigma <= HARD_SIGMA * field && FIELD_MIN_UT <= field && field <= FIELD_MAX_UT
+          && bx * bx + by * by + bz * bz <= pow(MAX_HARD_IRON_UT, 2.0)))
+        return false;
+    c->hard[0] = bx, c->hard[1] = by, c->hard[2] = bz;
+    memcpy(c->soft, eye, sizeof eye);
+    c->field_uT = field;
+    c->residual_pct = residual;
+    c->sigma_hard_uT = sigma;
+    c->converged = true;
+    c->stage = 1;
+    c->fits += 1;
+    return true;
+}
+
+/* _mag_online.py _solve_full. */
+static bool solve_full(GkMagOnline *c)
 {
     double L[N * N], x[N];
-    if (!cholesky(c->H, L))
+    if (!cholesky(c->H, L, N))
         return false;
-    cholesky_solve(L, c->g, x);
+    cholesky_solve(L, c->g, x, N);
     double rss = c->r0;
     for (int i = 0; i < N; i++) {
         rss -= 2.0 * c->g[i] * x[i];
@@ -253,7 +359,7 @@ static bool solve(GkMagOnline *c)
     for (int i = 0; i < N; i++) {
         double e[N] = {0}, v[N];
         e[i] = 1.0;
-        cholesky_solve(L, e, v);
+        cholesky_solve(L, e, v, N);
         var[i] = v[i] * s2;
     }
     const double w11 = x[0], w22 = x[1], w12 = x[2], w13 = x[3], w23 = x[4];
@@ -275,22 +381,10 @@ static bool solve(GkMagOnline *c)
     const double bz = i02 * c1 + i12 * c2 + i22 * c3;
     const double k = pow(det, -1.0 / 3.0);
     const double soft[9] = {k * w11, k * w12, k * w13, k * w12, k * w22, k * w23, k * w13, k * w23, k * w33};
-    double total = 0.0, total2 = 0.0;
-    int n = 0;
-    for (int j = 0; j < GK_MAG_REGIONS; j++) {
-        if (c->filled[j]) {
-            const double ux = c->points[j][0] - bx, uy = c->points[j][1] - by, uz = c->points[j][2] - bz;
-            const double vx = soft[0] * ux + soft[1] * uy + soft[2] * uz;
-            const double vy = soft[3] * ux + soft[4] * uy + soft[5] * uz;
-            const double vz = soft[6] * ux + soft[7] * uy + soft[8] * uz;
-            const double r = sqrt(vx * vx + vy * vy + vz * vz);
-            total += r;
-            total2 += r * r;
-            n += 1;
-        }
-    }
-    const double field = total / n;
-    const double residual = field > 0.0 ? 100.0 * sqrt(py_max(total2 / n - field * field, 0.0)) / field : INFINITY;
+    double field, residual;
+    buffer_norms(c, bx, by, bz, soft, &field, &residual);
+    if (covered(c, bx, by, bz, soft) < FULL_MIN_COVERAGE * GK_MAG_REGIONS)
+        return false;
     const double sigma_c = k * sqrt(py_max(py_max(py_max(var[5], var[6]), var[7]), 0.0));
     const double sigma_w
         = k * sqrt(py_max(py_max(py_max(py_max(py_max(var[0], var[1]), var[2]), var[3]), var[4]), 0.0));
@@ -298,17 +392,30 @@ static bool solve(GkMagOnline *c)
           && FIELD_MIN_UT <= field && field <= FIELD_MAX_UT
           && bx * bx + by * by + bz * bz <= pow(MAX_HARD_IRON_UT, 2.0)))
         return false;
-    const bool first = !c->converged;
+    const bool first = c->stage < 2;
     c->hard[0] = bx, c->hard[1] = by, c->hard[2] = bz;
     memcpy(c->soft, soft, sizeof soft);
     c->field_uT = field;
     c->residual_pct = residual;
     c->sigma_hard_uT = sigma_c;
     c->converged = true;
+    c->stage = 2;
     c->fits += 1;
     if (first)
         rebin(c);
     return true;
+}
+
+/* _mag_online.py _solve: the full fit once the buffer covers enough, else (never at
+ * stage 2) the hard-iron-only one. */
+static bool solve(GkMagOnline *c)
+{
+    if (c->intervals >= MIN_INTERVALS && c->n_filled >= py_max(MIN_REGIONS, FULL_MIN_COVERAGE * GK_MAG_REGIONS)
+        && solve_full(c))
+        return true;
+    if (c->stage < 2 && c->intervals >= MIN_HARD_INTERVALS && c->n_filled >= MIN_HARD_REGIONS)
+        return solve_hard(c);
+    return false;
 }
 
 bool gk_mag_online_step(GkMagOnline *c, double mx, double my, double mz, double wx, double wy, double wz,
@@ -365,8 +472,7 @@ bool gk_mag_online_step(GkMagOnline *c, double mx, double my, double mz, double 
     c->t_fit += adv;
     if (c->t_fit >= FIT_INTERVAL) {
         c->t_fit = 0.0;
-        if (c->intervals >= MIN_INTERVALS && c->n_filled >= MIN_REGIONS)
-            return solve(c);
+        return solve(c);
     }
     return false;
 }

@@ -17,6 +17,8 @@ typedef struct {
     double seed_hard[3], seed_soft[9], seed_field, seed_residual;
     /* normal equations H x = g of the kinematic fit, and sum y^2 */
     double H[GK_MAG_UNKNOWNS * GK_MAG_UNKNOWNS], g[GK_MAG_UNKNOWNS], r0;
+    /* ... and of the hard-iron-only fit (W = I, 3 unknowns) */
+    double Hh[9], gh[3], r0h;
     long intervals;
     /* the open interval */
     bool has_prev;
@@ -34,6 +36,7 @@ typedef struct {
     /* the estimate: m_cal = soft (m - hard) */
     double hard[3], soft[9], field_uT, residual_pct, sigma_hard_uT;
     bool converged;
+    int stage; /* 0 none, 1 hard iron only, 2 hard and soft iron (or a seed) */
     long fits;
 } GkMagOnline;
 

@@ -240,6 +240,7 @@ void gk_robust_reset(GkRobust *f)
     f->q9 = GK_QUAT_IDENTITY;
     f->has_mag = false;
     f->mag_k = 0.0;
+    f->mag_k_unknown = false;
     f->mag_k_disturbed = false;
     const GkGain none = {-1.0, 0.0}; /* dt is never negative: forces the first computation */
     f->k_mag_ref = f->k_tau_mag = f->k_hard_iron = f->k_hard_iron_spread = f->k_lead = none;
@@ -426,10 +427,11 @@ static bool mag_online_step(GkRobust *f, double mx, double my, double mz, double
                             double adv, double cal[3])
 {
     GkMagOnline *c = &f->mag_cal;
-    const bool was = c->converged;
+    const int was = c->stage;
     const bool disturbed = f->mag_ref_valid && !f->mag_undisturbed;
     gk_mag_online_step(c, mx, my, mz, gx, gy, gz, adv, disturbed);
     if (!c->converged) {
+        f->mag_k_unknown = true; /* covariance hook */
         if (f->mag_n > 0) {
             f->has_mag = true;
             return false;
@@ -437,7 +439,7 @@ static bool mag_online_step(GkRobust *f, double mx, double my, double mz, double
         cal[0] = mx, cal[1] = my, cal[2] = mz;
         return true;
     }
-    if (!was) { /* first convergence: heading and disturbance reference restart */
+    if (c->stage != was) { /* a new stage: heading and disturbance reference restart */
         f->mag_n = 0;
         f->mag_ref_valid = false;
         f->mag_cand_norm = -1.0;
@@ -532,10 +534,12 @@ static void mag_step(GkRobust *f, GkQuaternion q6, double mx, double my, double 
     }
 
     /* Heading correction: delta* = atan2(m_E,x, m_E,y) puts the field on North (+y). */
+    /* a hard-iron-only online calibration: its heading error is that of a disturbed field */
+    const bool rough = f->mag_online && f->mag_cal.stage == 1;
     if (f->mag_n == 0) {
         f->delta = gk_atan2(e.x, e.y);
         f->mag_n = 1;
-        f->mag_k = 1.0, f->mag_k_disturbed = false; /* covariance hooks */
+        f->mag_k = 1.0, f->mag_k_disturbed = rough; /* covariance hooks */
         return;
     }
     double k;
@@ -550,7 +554,7 @@ static void mag_step(GkRobust *f, GkQuaternion q6, double mx, double my, double 
     f->mag_n += 1;
     k = py_max(k, 1.0 / (double)f->mag_n);
     f->delta = wrap(f->delta + k * heading_error(f, e.x, e.y));
-    f->mag_k = k, f->mag_k_disturbed = !trusted; /* covariance hooks */
+    f->mag_k = k, f->mag_k_disturbed = !trusted || rough; /* covariance hooks */
 }
 
 /* ---------------------------------------------------------------- the filter */
@@ -596,6 +600,7 @@ static void initialise(GkRobust *f, double ax, double ay, double az, const doubl
     lowpass_step(&f->rb_lp, r, 8);
     f->initialised = true;
     f->mag_k = 0.0;
+    f->mag_k_unknown = false;
     if (mag)
         mag_step(f, f->q6, mag[0], mag[1], mag[2], 0.0, 0.0, 0.0, f->dt_c, adv);
     set_q9(f, f->q6);
@@ -790,6 +795,7 @@ static GK_ALWAYS_INLINE void finish(GkRobust *f, GkQuaternion q6, const double *
                                     double dt, double adv)
 {
     f->mag_k = 0.0;
+    f->mag_k_unknown = false;
     if (mag)
         mag_step(f, q6, mag[0], mag[1], mag[2], gyr[0], gyr[1], gyr[2], dt, adv);
     set_q9(f, q6);

@@ -113,6 +113,7 @@ typedef struct {
      * sample, 0 when none, and whether its field was still disturbed */
     double mag_k;
     bool mag_k_disturbed;
+    bool mag_k_unknown; /* the online calibration has not converged: heading unknown */
     /* caches of values that change rarely (same values as computing them anew) */
     GkGain k_mag_ref, k_tau_mag, k_hard_iron, k_hard_iron_spread, k_lead;
     double q9_delta, q9_cos, q9_sin; /* cos, sin of delta / 2 for that delta */

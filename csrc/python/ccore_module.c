@@ -915,7 +915,7 @@ static PyObject *filter_mag_online(FilterObject *f, PyObject *const *args, Py_ss
 }
 
 /* _mag_online_state(): None when off, else (hard (3,), soft (9,), field, residual %,
- * sigma_hard, converged, fits, filled regions (100,) of 0/1). */
+ * sigma_hard, converged, fits, filled regions (100,) of 0/1, stage). */
 static PyObject *filter_mag_online_state(FilterObject *f, PyObject *unused)
 {
     (void)unused;
@@ -932,8 +932,8 @@ static PyObject *filter_mag_online_state(FilterObject *f, PyObject *unused)
         Py_XDECREF(fl);
         return NULL;
     }
-    return Py_BuildValue("(NNdddOlN)", hard, soft, c->field_uT, c->residual_pct, c->sigma_hard_uT,
-                         c->converged ? Py_True : Py_False, c->fits, fl);
+    return Py_BuildValue("(NNdddOlNi)", hard, soft, c->field_uT, c->residual_pct, c->sigma_hard_uT,
+                         c->converged ? Py_True : Py_False, c->fits, fl, c->stage);
 }
 
 static PyMethodDef filter_methods[] = {
@@ -950,7 +950,7 @@ static PyMethodDef filter_methods[] = {
     {"_mag_online", (PyCFunction)(void (*)(void))filter_mag_online, METH_FASTCALL,
      "_mag_online(enabled, seed): the flagship's online magnetometer calibration; resets."},
     {"_mag_online_state", (PyCFunction)filter_mag_online_state, METH_NOARGS,
-     "_mag_online_state() -> None or (hard, soft, field, residual, sigma_hard, converged, fits, filled)."},
+     "_mag_online_state() -> None or (hard, soft, field, residual, sigma_hard, converged, fits, filled, stage)."},
     {NULL, NULL, 0, NULL},
 };
 

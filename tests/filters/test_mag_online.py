@@ -106,6 +106,107 @@ def test_heading_is_held_on_the_gyro_until_converged(board_run):
     assert np.max(np.abs(offsets[first + 1 :] - before[0])) > 1e-3  # the field is used after
 
 
+def _stages(f, meas, raw, rate):
+    """Run ``f`` in 0.5 s chunks; the orientations and the first sample (index) of stage 1
+    and of stage 2 (None: never)."""
+    first = {}
+
+    def record(i, f):
+        s = f.mag_calibration
+        if s.stage == 1:
+            np.testing.assert_array_equal(s.soft_iron, np.eye(3))  # hard iron alone
+            first.setdefault(1, i)
+        if s.stage == 2 and 2 not in first:
+            first[2] = i
+
+    q = _run(f, meas, raw, record, int(rate / 2))
+    return q, first.get(1), first.get(2)
+
+
+def test_hard_iron_stage_first_gives_a_heading_within_seconds(board_run, monkeypatch):
+    """Stage 1 (hard iron alone) is accepted within seconds of rotation, long before the
+    full fit, and its heading is far better than the raw first sample's held on the gyro
+    (what the filter shows when stage 1 is never accepted)."""
+    from gimbalkit.filters import _mag_online
+
+    truth, meas, _, raw = board_run
+    q, one, two = _stages(_reference()(truth.rate, mag_online=True), meas, raw, truth.rate)
+    assert one is not None and two is not None and one < two
+    assert one / truth.rate < 5.0, f"stage 1 only at {one / truth.rate:.1f} s"
+    window = (truth.t > one / truth.rate + 1.0) & (truth.t < two / truth.rate)
+    assert window.sum() > 2 * truth.rate
+    head = _heading_deg(q, truth.quat)[window]
+    monkeypatch.setattr(_mag_online, "HARD_SIGMA", 0.0)  # stage 1 never accepted
+    q_held, one_held, _ = _stages(_reference()(truth.rate, mag_online=True), meas, raw, truth.rate)
+    assert one_held is None
+    held = _heading_deg(q_held, truth.quat)[window]
+    assert np.sqrt(np.mean(head**2)) < 0.5 * np.sqrt(np.mean(held**2))
+
+
+def _cone_run(rate=100.0, seconds=120.0, amplitude_deg=20.0, seed=3):
+    """Raw field and rate of a sensor rocking within a cone of ``amplitude_deg`` about two
+    axes (a translation trial's wrist motion): the field's directions cover a small cap."""
+    from gimbalsim.board_iron import random_board
+
+    rng = np.random.default_rng(seed)
+    n = int(seconds * rate)
+    t = np.arange(n) / rate
+    a = np.radians(amplitude_deg)
+    # Rotation vector (body = world at t = 0) and its rate; the small-angle body rate
+    # equals the rotation vector's derivative to first order, exact enough for the test:
+    # the field is computed from the same integrated rates.
+    w = np.stack([a * 2.1 * np.cos(2.1 * t), a * 1.3 * np.cos(1.3 * t + 1.0), 0.2 * np.cos(0.7 * t)], axis=1)
+    q = np.empty((n, 4))
+    q[0] = (1.0, 0.0, 0.0, 0.0)
+    for i in range(1, n):
+        q[i] = quat.normalize(quat.multiply(q[i - 1], quat.from_rotvec(0.5 * (w[i] + w[i - 1]) / rate)))
+    h = np.array([0.0, 19.0, -45.0])
+    m = quat.rotate(quat.conjugate(q), h) + 0.3 * rng.standard_normal((n, 3))
+    return random_board(7).distort(m), w
+
+
+def test_full_fit_needs_coverage(monkeypatch):
+    """Rocking within a cone: the kinematic fit alone would take a soft iron from ~0.1 of
+    the sphere; the coverage gate keeps the estimate at the hard iron."""
+    from gimbalkit.filters import _mag_online
+
+    raw, w = _cone_run()
+
+    def final(c):
+        for (mx, my, mz), (wx, wy, wz) in zip(raw.tolist(), w.tolist()):
+            c.step(mx, my, mz, wx, wy, wz, 0.01, False)
+        return c
+
+    c = final(OnlineMagCalibration())
+    assert c.stage < 2 and c.coverage < _mag_online.FULL_MIN_COVERAGE
+    monkeypatch.setattr(_mag_online, "FULL_MIN_COVERAGE", 0.0)
+    assert final(OnlineMagCalibration()).stage == 2  # what the gate stops
+
+
+def test_covariance_says_heading_unknown_until_converged(board_run):
+    """Before the calibration converges the heading variance is π²/3 (unknown, as in 6D)
+    and uncorrelated with the tilt; at stage 1 it shrinks to a disturbed field's; with
+    the full fit, to an undisturbed one's, and the heading error stays within it."""
+    from gimbalkit.filters._covariance import HEADING_VARIANCE_CAP, CovarianceParams
+
+    truth, meas, _, raw = board_run
+    _, one, two = _stages(_reference()(truth.rate, mag_online=True), meas, raw, truth.rate)
+    f = _reference()(truth.rate, mag_online=True)
+    q, P = f.run(meas.gyr, meas.acc, raw, with_covariance=True)
+    floor = CovarianceParams().heading_sigma_floor ** 2
+    before = slice(0, one - int(truth.rate))  # the stage is seen at 0.5 s chunks
+    np.testing.assert_allclose(P[before, 2, 2], HEADING_VARIANCE_CAP + floor, rtol=0, atol=1e-12)
+    assert np.all(P[before, 2, :2] == 0.0) and np.all(P[before, :2, 2] == 0.0)
+    sigma = np.degrees(np.sqrt(P[:, 2, 2]))
+    stage1 = slice(one + int(2 * truth.rate), two)
+    stage2 = slice(two + int(20 * truth.rate), None)
+    assert 3.0 < np.median(sigma[stage1]) < 40.0
+    assert np.median(sigma[stage2]) < 3.0
+    head = _heading_deg(q, truth.quat)
+    for part in (stage1, stage2):
+        assert np.mean(head[part] <= 3.0 * sigma[part]) > 0.95
+
+
 def test_not_fooled_by_a_magnetic_disturbance(board_run):
     """A magnet near the path after convergence: the calibration stays where it was."""
     from gimbalsim.imu_model import ImuModel
@@ -203,7 +304,7 @@ def _twin(core):
 
 def _assert_same_state(a, b, where):
     sa, sb = a.mag_calibration, b.mag_calibration
-    assert sa.converged == sb.converged and sa.fits == sb.fits, where
+    assert sa.converged == sb.converged and sa.fits == sb.fits and sa.stage == sb.stage, where
     np.testing.assert_array_equal(sa.calibration.region_counts, sb.calibration.region_counts, err_msg=where)
     for x, y in (
         (sa.hard_iron, sb.hard_iron),
@@ -254,3 +355,16 @@ def test_twin_equals_reference_sample_by_sample(core, board_run):
             _assert_same_state(ref, c, f"sample {i}")
     assert c.mag_calibration.converged
     _assert_same_state(ref, c, "end")
+
+
+def test_twin_equals_reference_with_the_covariance(core, board_run):
+    """The heading-unknown and stage-1 hooks of the covariance, C = Python."""
+    truth, meas, _, raw = board_run
+    n = int(40 * truth.rate)
+    ref, c = _reference()(truth.rate, mag_online=True), _twin(core)(truth.rate, mag_online=True)
+    qr, pr = ref.run(meas.gyr[:n], meas.acc[:n], raw[:n], with_covariance=True)
+    qc, pc = c.run(meas.gyr[:n], meas.acc[:n], raw[:n], with_covariance=True)
+    assert np.max(np.abs(qr - qc)) <= TOL
+    assert np.max(np.abs(pr - pc)) <= TOL
+    assert ref.mag_calibration.stage == 2
+    _assert_same_state(ref, c, "with the covariance")

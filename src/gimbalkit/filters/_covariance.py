@@ -204,13 +204,16 @@ class OrientationCovariance:
         m[2, 2] += fh
         return m
 
-    def start(self, k_mag: float, ds: float) -> None:
-        """The first sample: the prior, and the heading the first field sample set (``k_mag = 1``)."""
+    def start(self, k_mag: float, ds: float, heading_unknown: bool = False) -> None:
+        """The first sample: the prior, and the heading the first field sample set (``k_mag = 1``),
+        unless that field is not calibrated yet (``heading_unknown``)."""
         self.reset()
-        if k_mag > 0.0:
+        if k_mag > 0.0 and not heading_unknown:
             self._heading(k_mag, False, ds)
 
-    def step(self, R, Pb, wx, wy, wz, ax, ay, az, g, dt, ds, k_mag, mag_disturbed, lead2=0.0) -> None:
+    def step(
+        self, R, Pb, wx, wy, wz, ax, ay, az, g, dt, ds, k_mag, mag_disturbed, lead2=0.0, heading_unknown=False
+    ) -> None:
         """Propagate over one sample.
 
         Parameters
@@ -236,6 +239,10 @@ class OrientationCovariance:
             Whether that field was still disturbed (used after the rejection timeout).
         lead2 : float
             Square of the output's lag-compensation angle ``|tau_acc c̄|``, rad².
+        heading_unknown : bool
+            The magnetometer's calibration has not converged (the online calibration):
+            the heading is a guess from an uncalibrated field, held on the gyro, and its
+            variance is set to ``π²/3`` (unknown, as in 6D), uncorrelated with the tilt.
         """
         p = self.params
         P = self.P
@@ -286,7 +293,11 @@ class OrientationCovariance:
             P[0] += n
             P[4] += n
         # ---- 3. heading correction
-        if k_mag > 0.0:
+        if heading_unknown:
+            P[2] = P[5] = P[6] = P[7] = 0.0
+            P[8] = HEADING_VARIANCE_CAP
+            self.t_z = 0.0
+        elif k_mag > 0.0:
             self._heading(k_mag, mag_disturbed, ds)
         else:
             self.t_z += dt

@@ -36,12 +36,32 @@ with the current estimate; before convergence, relative to the mean of the sampl
 taken). A region holds its newest sample: ``coverage`` is the share of regions filled,
 and the calibrated norms of the buffer give the plausibility check.
 
-Acceptance. A solution replaces the estimate when ``W`` is positive definite, the hard
+Two stages. The same intervals also feed a hard-iron-only fit (``W = I``, three
+unknowns ``b``: ``Δm + Σ Δt ω̄ × m̄ − Ω × b = 0``), which two axes of rotation make
+observable within seconds (Troni and Whitcomb, RSS 2013; PX4's ``MagBiasEstimator`` does
+the same with an observer). Until the full fit is accepted, a hard-iron solution from at
+least 8 intervals (40° of turn) whose standard error (which carries the misfit of the
+soft iron it ignores) is within :data:`HARD_SIGMA` of the field is used (``stage`` 1,
+soft iron the identity). Its heading is off by the soft iron it ignores (7–25° RMS on
+BROAD with 12 % of it), but the alternative, the first raw sample's held on the gyro, is
+off by up to 180° with tens of µT of hard iron: an uninformed heading (π/√3 rad RMS) is
+worse than almost any hard-iron estimate, hence the loose :data:`HARD_SIGMA`. The full fit (``stage`` 2) is only tried once the
+binned buffer covers :data:`FULL_MIN_COVERAGE` of the sphere, the least
+:func:`gimbalkit.calibration.fit_magnetometer` fits an ellipsoid on: below it (a
+translation trial, 0.04–0.20) the soft iron is not seen well enough to trust, however
+small the kinematic fit's standard errors. Once at stage 2 the hard-iron-only fit is no
+longer used. Each change of stage (``stage`` rises) is for the filter a new calibration:
+it restarts its heading on it.
+
+Acceptance. A full solution replaces the estimate when ``W`` is positive definite, the hard
 iron's standard error is at most :data:`CONVERGED_SIGMA` of the field, the soft iron's at
-most :data:`CONVERGED_SIGMA`, and the calibrated buffer is plausible by the thresholds
-of the calibration verdicts (:mod:`gimbalkit.calibration.quality`): norm residual at most
-``MAG_MAX_RESIDUAL_PCT``, field within ``MAG_FIELD_RANGE_UT``, hard iron below
-``MAG_MAX_HARD_IRON_UT``. The first accepted solution sets ``converged``. After it,
+most :data:`CONVERGED_SIGMA`, the buffer calibrated by it covers
+:data:`FULL_MIN_COVERAGE` of the sphere (its fields' directions, not those of their noise
+about a mean, which a sensor barely turning spreads everywhere), and it is plausible by
+the thresholds of the calibration verdicts (:mod:`gimbalkit.calibration.quality`): norm
+residual at most ``MAG_MAX_RESIDUAL_PCT``, field within ``MAG_FIELD_RANGE_UT``, hard iron
+below ``MAG_MAX_HARD_IRON_UT``. The first accepted solution (of either stage) sets
+``converged``. After it,
 intervals the caller flags as magnetically disturbed are dropped (a magnet near the
 sensor breaks the kinematic model). A seed calibration (a calibration file's) starts the
 estimate converged; the online fit then refines it.
@@ -60,13 +80,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from gimbalkit.calibration.coverage import REGIONS, region_index
-from gimbalkit.calibration.magnetometer import MagCalibration
+from gimbalkit.calibration.magnetometer import MIN_COVERAGE, MagCalibration
 from gimbalkit.calibration.quality import MAG_FIELD_RANGE_UT, MAG_MAX_HARD_IRON_UT, MAG_MAX_RESIDUAL_PCT
 from gimbalkit.errors import ConfigError
 
 __all__ = [
     "CONVERGED_SIGMA",
     "FIT_INTERVAL",
+    "FULL_MIN_COVERAGE",
     "MAX_INTERVAL",
     "MIN_INTERVAL",
     "SAMPLE_TURN",
@@ -91,9 +112,21 @@ FIT_INTERVAL = 1.0
 #: Largest standard error, relative (hard iron: to the field; soft iron: absolute), of an
 #: accepted solution: 5 %, the order of the soft iron nobody calibrated.
 CONVERGED_SIGMA = 0.05
+#: Largest standard error of an accepted hard-iron-only solution, relative to the field
+#: (0.4 of ~45 µT: a heading error of ~45° at a 65° dip, still below an uninformed
+#: heading's 104° RMS). Chosen on BROAD among 0.10, 0.25, 0.40, 1.0 (see the calibration
+#: guide for the leave-trials-out figures).
+HARD_SIGMA = 0.40
+#: Least coverage of the binned buffer a full (soft-iron) solution is tried with: the
+#: least :func:`gimbalkit.calibration.fit_magnetometer` fits an ellipsoid on (0.3).
+FULL_MIN_COVERAGE = MIN_COVERAGE
 #: Fewest intervals, and fewest buffer regions, a solution is tried with.
 _MIN_INTERVALS = 20
 _MIN_REGIONS = 10
+#: ... for the hard-iron-only fit (3 unknowns: 8 intervals, 24 equations, 40° of turn;
+#: 4 regions for the field strength its plausibility test needs).
+_MIN_HARD_INTERVALS = 4
+_MIN_HARD_REGIONS = 4
 #: Unknowns: w11, w22, w12, w13, w23 (w33 = 3 − w11 − w22), c1, c2, c3.
 _N = 8
 
@@ -112,17 +145,22 @@ class MagCalibrationState:
         accepted solution (unless seeded).
     converged : bool
         Whether a solution has been accepted (or a seed given): only then does the filter use
-        the magnetometer for heading; before, heading is held on the gyro.
+        the magnetometer for heading; before, heading is held on the gyro (and its
+        covariance says heading is unknown).
     fits : int
         Solutions accepted so far.
     sigma_hard_uT : float
         Standard error of the hard iron of the last accepted solution, µT (inf before).
+    stage : int
+        0: nothing accepted; 1: hard iron only (soft iron the identity); 2: hard and soft
+        iron (also a seed).
     """
 
     calibration: MagCalibration
     converged: bool
     fits: int
     sigma_hard_uT: float
+    stage: int = 0
 
     @property
     def hard_iron(self) -> np.ndarray:
@@ -191,6 +229,9 @@ class OnlineMagCalibration:
         self._H = [0.0] * (_N * _N)
         self._g = [0.0] * _N
         self._r0 = 0.0
+        self._Hh = [0.0] * 9  # hard-iron-only fit, 3 unknowns b
+        self._gh = [0.0] * 3
+        self._r0h = 0.0
         self._intervals = 0
         self._interrupt()
         self._t_fit = 0.0
@@ -207,12 +248,14 @@ class OnlineMagCalibration:
             self.field_uT = float(self._seed.field_uT)
             self.residual_pct = float(self._seed.residual_pct)
             self.converged = True
+            self.stage = 2
         else:
             self.hard = [0.0, 0.0, 0.0]
             self.soft = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
             self.field_uT = 0.0
             self.residual_pct = 0.0
             self.converged = False
+            self.stage = 0
 
     def _interrupt(self) -> None:
         self._has_prev = False
@@ -299,8 +342,7 @@ class OnlineMagCalibration:
         self._t_fit += adv
         if self._t_fit >= FIT_INTERVAL:
             self._t_fit = 0.0
-            if self._intervals >= _MIN_INTERVALS and self._n_filled >= _MIN_REGIONS:
-                return self._solve()
+            return self._solve()
         return False
 
     def _restart(self, mx: float, my: float, mz: float) -> None:
@@ -321,8 +363,15 @@ class OnlineMagCalibration:
             (G[6], dy + G[7], G[8], dx + G[9], G[10], dz + G[11], -o[2], 0.0, o[0]),
             (G[12], G[13], dz + G[14], G[15], dx + G[16], dy + G[17], o[1], -o[0], 0.0),
         )
-        H, g = self._H, self._g
+        H, g, Hh, gh = self._H, self._g, self._Hh, self._gh
         for a in rows:
+            # Hard iron only, W = I: (a0 + a1 + a2) + (a6, a7, a8) · b = 0.
+            yh = -(a[0] + a[1] + a[2])
+            for i in range(3):
+                gh[i] += a[6 + i] * yh
+                for j in range(3):
+                    Hh[i * 3 + j] += a[6 + i] * a[6 + j]
+            self._r0h += yh * yh
             # w33 = 3 − w11 − w22: columns w11 and w22 absorb −w33's, 3 w33 moves right.
             r = (a[0] - a[2], a[1] - a[2], a[3], a[4], a[5], a[6], a[7], a[8])
             y = -3.0 * a[2]
@@ -348,6 +397,8 @@ class OnlineMagCalibration:
             self._points[k] = [mx, my, mz]
 
     def _region(self, mx: float, my: float, mz: float) -> int:
+        # By the calibrated direction once converged (also at stage 1: nearer the field's
+        # direction than the mean is); before, relative to the mean of the samples.
         if self.converged:
             x, y, z = self.apply(mx, my, mz)
         else:
@@ -358,7 +409,100 @@ class OnlineMagCalibration:
         return int(region_index(np.array([[x, y, z]]))[0])
 
     def _solve(self) -> bool:
-        """Solve the fit; adopt the solution when it passes the acceptance tests."""
+        """Try the full fit (once the buffer covers enough), else, before it was ever
+        accepted, the hard-iron-only one; True when the estimate changed."""
+        if (
+            self._intervals >= _MIN_INTERVALS
+            and self._n_filled >= max(_MIN_REGIONS, FULL_MIN_COVERAGE * REGIONS)
+            and self._solve_full()
+        ):
+            return True
+        if self.stage < 2 and self._intervals >= _MIN_HARD_INTERVALS and self._n_filled >= _MIN_HARD_REGIONS:
+            return self._solve_hard()
+        return False
+
+    def _buffer_norms(self, bx: float, by: float, bz: float, soft: list[float]) -> tuple[float, float]:
+        """Field strength (mean calibrated norm of the buffer), µT, and the norms' spread, %."""
+        total = total2 = 0.0
+        n = 0
+        for j in range(REGIONS):
+            if self._filled[j]:
+                px, py, pz = self._points[j]
+                ux, uy, uz = px - bx, py - by, pz - bz
+                vx = soft[0] * ux + soft[1] * uy + soft[2] * uz
+                vy = soft[3] * ux + soft[4] * uy + soft[5] * uz
+                vz = soft[6] * ux + soft[7] * uy + soft[8] * uz
+                r = math.sqrt(vx * vx + vy * vy + vz * vz)
+                total += r
+                total2 += r * r
+                n += 1
+        field = total / n
+        residual = (
+            100.0 * math.sqrt(max(total2 / n - field * field, 0.0)) / field if field > 0.0 else math.inf
+        )
+        return field, residual
+
+    def _covered(self, bx: float, by: float, bz: float, soft: list[float]) -> int:
+        """Regions of the sphere the buffer's fields fill once calibrated with a candidate
+        solution (the directions of the field, not of its noise about a mean)."""
+        seen = [False] * REGIONS
+        n = 0
+        for j in range(REGIONS):
+            if self._filled[j]:
+                px, py, pz = self._points[j]
+                ux, uy, uz = px - bx, py - by, pz - bz
+                vx = soft[0] * ux + soft[1] * uy + soft[2] * uz
+                vy = soft[3] * ux + soft[4] * uy + soft[5] * uz
+                vz = soft[6] * ux + soft[7] * uy + soft[8] * uz
+                if vx * vx + vy * vy + vz * vz <= 1e-18:
+                    continue
+                k = int(region_index(np.array([[vx, vy, vz]]))[0])
+                if not seen[k]:
+                    seen[k] = True
+                    n += 1
+        return n
+
+    def _solve_hard(self) -> bool:
+        """The hard-iron-only fit (soft iron the identity); adopt it when its standard
+        error is within :data:`CONVERGED_SIGMA` of the field it gives."""
+        L = _cholesky(self._Hh, 3)
+        if L is None:
+            return False
+        x = _cholesky_solve(L, self._gh, 3)
+        H, g = self._Hh, self._gh
+        rss = self._r0h
+        for i in range(3):
+            rss -= 2.0 * g[i] * x[i]
+            for j in range(3):
+                rss += x[i] * H[i * 3 + j] * x[j]
+        s2 = max(rss, 0.0) / (3 * self._intervals - 3)
+        var = 0.0
+        for i in range(3):
+            e = [0.0] * 3
+            e[i] = 1.0
+            var = max(var, _cholesky_solve(L, e, 3)[i] * s2)
+        bx, by, bz = x
+        soft = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+        field, residual = self._buffer_norms(bx, by, bz, soft)
+        sigma = math.sqrt(var)
+        if not (
+            sigma <= HARD_SIGMA * field
+            and MAG_FIELD_RANGE_UT[0] <= field <= MAG_FIELD_RANGE_UT[1]
+            and bx * bx + by * by + bz * bz <= MAG_MAX_HARD_IRON_UT**2
+        ):
+            return False
+        self.hard = [bx, by, bz]
+        self.soft = soft
+        self.field_uT = field
+        self.residual_pct = residual
+        self.sigma_hard_uT = sigma
+        self.converged = True
+        self.stage = 1
+        self.fits += 1
+        return True
+
+    def _solve_full(self) -> bool:
+        """Solve the full fit; adopt the solution when it passes the acceptance tests."""
         L = _cholesky(self._H, _N)
         if L is None:
             return False
@@ -396,23 +540,9 @@ class OnlineMagCalibration:
         k = det ** (-1.0 / 3.0)
         soft = [k * w11, k * w12, k * w13, k * w12, k * w22, k * w23, k * w13, k * w23, k * w33]
         # Calibrated norms of the buffer: the field strength and the residual.
-        total = total2 = 0.0
-        n = 0
-        for j in range(REGIONS):
-            if self._filled[j]:
-                px, py, pz = self._points[j]
-                ux, uy, uz = px - bx, py - by, pz - bz
-                vx = soft[0] * ux + soft[1] * uy + soft[2] * uz
-                vy = soft[3] * ux + soft[4] * uy + soft[5] * uz
-                vz = soft[6] * ux + soft[7] * uy + soft[8] * uz
-                r = math.sqrt(vx * vx + vy * vy + vz * vz)
-                total += r
-                total2 += r * r
-                n += 1
-        field = total / n
-        residual = (
-            100.0 * math.sqrt(max(total2 / n - field * field, 0.0)) / field if field > 0.0 else math.inf
-        )
+        field, residual = self._buffer_norms(bx, by, bz, soft)
+        if self._covered(bx, by, bz, soft) < FULL_MIN_COVERAGE * REGIONS:
+            return False
         # Standard errors: c ≈ W b with W ≈ I, so c's are the hard iron's (µT) at the
         # fitted field's scale (k), W's the soft iron's.
         sigma_c = k * math.sqrt(max(var[5], var[6], var[7], 0.0))
@@ -425,13 +555,14 @@ class OnlineMagCalibration:
             and bx * bx + by * by + bz * bz <= MAG_MAX_HARD_IRON_UT**2
         ):
             return False
-        first = not self.converged
+        first = self.stage < 2
         self.hard = [bx, by, bz]
         self.soft = soft
         self.field_uT = field
         self.residual_pct = residual
         self.sigma_hard_uT = sigma_c
         self.converged = True
+        self.stage = 2
         self.fits += 1
         if first:
             self._rebin()
@@ -468,6 +599,7 @@ class OnlineMagCalibration:
             self.converged,
             self.fits,
             [1.0 if f else 0.0 for f in self._filled],
+            self.stage,
         )
 
     def seed_tuple(self) -> tuple[float, ...] | None:
@@ -484,7 +616,7 @@ class OnlineMagCalibration:
 
 
 def state_from(
-    hard, soft, field_uT, residual_pct, sigma_hard_uT, converged, fits, filled
+    hard, soft, field_uT, residual_pct, sigma_hard_uT, converged, fits, filled, stage
 ) -> MagCalibrationState:
     """A :class:`MagCalibrationState` from the estimator's numbers (also the compiled core's).
 
@@ -500,6 +632,8 @@ def state_from(
     fits : int
     filled : sequence of 100 float
         1 for each region of the buffer holding a sample, else 0.
+    stage : int
+        0 nothing accepted, 1 hard iron only, 2 hard and soft iron.
     """
     counts = np.asarray(filled, dtype=np.float64).astype(np.int64)
     cal = MagCalibration(
@@ -512,7 +646,7 @@ def state_from(
         region_counts=counts,
         method="online",
     )
-    return MagCalibrationState(cal, bool(converged), int(fits), float(sigma_hard_uT))
+    return MagCalibrationState(cal, bool(converged), int(fits), float(sigma_hard_uT), int(stage))
 
 
 def _cholesky(a: list[float], n: int) -> list[float] | None:

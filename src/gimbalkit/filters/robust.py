@@ -473,6 +473,8 @@ class RobustFilter(OrientationFilter):
         # was still disturbed (the error model reads them, the filter does not).
         self._mag_k = 0.0
         self._mag_k_disturbed = False
+        # ... and whether the heading is unknown (the online calibration has not converged).
+        self._mag_k_unknown = False
         self._cov = OrientationCovariance(self.covariance_params, p.tau_acc, p.tau_mag)
         self._mag_online = OnlineMagCalibration(self._mag_seed) if self._mag_online_enabled else None
 
@@ -642,7 +644,7 @@ class RobustFilter(OrientationFilter):
         if gx != gx or gy != gy or gz != gz or ax != ax or ay != ay or az != az or not self._init:
             return
         if not started:
-            self._cov.start(self._mag_k, self._dt_c)
+            self._cov.start(self._mag_k, self._dt_c, self._mag_k_unknown)
             return
         qa, qg, b = self._qa, self._qg, self._b
         r0, r1, r2 = to_matrix_s(mul_unpacked_s(*qa, *qg))
@@ -662,6 +664,7 @@ class RobustFilter(OrientationFilter):
             self._mag_k,
             self._mag_k_disturbed,
             (self._lead_x * self._lead_x + self._lead_y * self._lead_y) * self.params.tau_acc**2,
+            self._mag_k_unknown,
         )
 
     def run_both(self, gyr, acc, mag, *, t=None, t_prev=None):
@@ -868,6 +871,7 @@ class RobustFilter(OrientationFilter):
 
         # ---- magnetometer: heading correction about the vertical
         self._mag_k = 0.0
+        self._mag_k_unknown = False
         if mag is not None:
             self._mag_step(mx, my, mz, gx, gy, gz, dc, adv)
         dw, dz = math.cos(0.5 * self._delta), math.sin(0.5 * self._delta)
@@ -891,6 +895,7 @@ class RobustFilter(OrientationFilter):
         self._rb_lp.step([*r0, *r1, 0.0, 0.0])
         self._init = True
         self._mag_k = 0.0
+        self._mag_k_unknown = False
         if mag is not None:
             self._mag_step(mag[0], mag[1], mag[2], 0.0, 0.0, 0.0, self._dt_c, adv)
         dw, dz = math.cos(0.5 * self._delta), math.sin(0.5 * self._delta)
@@ -982,10 +987,13 @@ class RobustFilter(OrientationFilter):
         # ---- heading correction, delta* = atan2(m_E,x, m_E,y) puts the field's
         # horizontal part on North (+y in ENU).
         target = math.atan2(ex, ey)
+        # A hard-iron-only online calibration (stage 1) ignores the soft iron: for the
+        # error model its field is as good as a disturbed one (mag_disturbed_factor).
+        rough = self._mag_online is not None and self._mag_online.stage == 1
         if self._mag_n == 0:
             self._delta = target
             self._mag_n = 1
-            self._mag_k, self._mag_k_disturbed = 1.0, False  # covariance hooks
+            self._mag_k, self._mag_k_disturbed = 1.0, rough  # covariance hooks
             return
         trusted = undisturbed or compensated or not self._mag_ref_valid
         if trusted:
@@ -998,26 +1006,28 @@ class RobustFilter(OrientationFilter):
         self._mag_n += 1
         k = max(k, 1.0 / self._mag_n)
         self._delta = _wrap(self._delta + k * _wrap(target - self._delta))
-        self._mag_k, self._mag_k_disturbed = k, not trusted  # covariance hooks
+        self._mag_k, self._mag_k_disturbed = k, not trusted or rough  # covariance hooks
 
     def _mag_online_step(self, mx, my, mz, gx, gy, gz, adv):
         """Feed the online calibration; the calibrated field, or None to hold heading.
 
         Until the calibration has converged, the heading is held on the gyro (the very
-        first sample still sets it, from the field as given). When the estimate first
-        converges, the heading restarts from the calibrated field (the next sample sets
-        it, then the running mean) and so does the disturbance reference.
+        first sample still sets it, from the field as given) and the covariance hook says
+        it is unknown. When the estimate changes stage (a first hard-iron solution, then
+        the first full one), the heading restarts from the newly calibrated field (the
+        next sample sets it, then the running mean) and so does the disturbance reference.
         """
         cal = self._mag_online
-        was = cal.converged
+        was = cal.stage
         disturbed = self._mag_ref_valid and not self._mag_undisturbed
         cal.step(mx, my, mz, gx, gy, gz, adv, disturbed)
         if not cal.converged:
+            self._mag_k_unknown = True  # covariance hook
             if self._mag_n > 0:
                 self._has_mag = True
                 return None
             return mx, my, mz
-        if not was:
+        if cal.stage != was:
             self._mag_n = 0
             self._mag_ref_valid = False
             self._mag_cand_norm = -1.0
