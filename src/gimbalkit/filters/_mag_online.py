@@ -45,8 +45,9 @@ soft iron it ignores) is within :data:`HARD_SIGMA` of the field is used (``stage
 soft iron the identity). Its heading is off by the soft iron it ignores (7–25° RMS on
 BROAD with 12 % of it), but the alternative, the first raw sample's held on the gyro, is
 off by up to 180° with tens of µT of hard iron: an uninformed heading (π/√3 rad RMS) is
-worse than almost any hard-iron estimate, hence the loose :data:`HARD_SIGMA`. The full fit (``stage`` 2) is only tried once the
-binned buffer covers :data:`FULL_MIN_COVERAGE` of the sphere, the least
+worse than almost any hard-iron estimate, hence the loose :data:`HARD_SIGMA`. The full
+fit (``stage`` 2) is only accepted once the binned buffer, calibrated by it, covers
+:data:`FULL_MIN_COVERAGE` of the sphere, the least
 :func:`gimbalkit.calibration.fit_magnetometer` fits an ellipsoid on: below it (a
 translation trial, 0.04–0.20) the soft iron is not seen well enough to trust, however
 small the kinematic fit's standard errors. Once at stage 2 the hard-iron-only fit is no
