@@ -24,6 +24,8 @@
 #define MAX_HARD_IRON_UT 180.0
 /* _mag_online.py FULL_MIN_COVERAGE: gimbalkit.calibration.magnetometer.MIN_COVERAGE. */
 #define FULL_MIN_COVERAGE 0.3
+/* _mag_online.py HARD_ZERO_SIGMAS */
+#define HARD_ZERO_SIGMAS 3.0
 /* _mag_online.py HARD_SIGMA */
 #define HARD_SIGMA 0.40
 /* gimbalkit.calibration.coverage: the equal-area layout (MotionCal's quality.c). */
@@ -322,11 +324,18 @@ static bool solve_hard(GkMagOnline *c)
         cholesky_solve(L, e, v, 3);
         var = py_max(var, v[i] * s2);
     }
-    const double bx = x[0], by = x[1], bz = x[2];
+    double bx = x[0], by = x[1], bz = x[2];
+    const double sigma = sqrt(var);
     static const double eye[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
     double field, residual;
     buffer_norms(c, bx, by, bz, eye, &field, &residual);
-    const double sigma = sqrt(var);
+    if (bx * bx + by * by + bz * bz <= pow(HARD_ZERO_SIGMAS * sigma, 2.0)) {
+        /* no evidence of a hard iron: wait for a confident fit, then the field as given */
+        if (sigma > CONVERGED_SIGMA * field)
+            return false;
+        bx = by = bz = 0.0;
+        buffer_norms(c, bx, by, bz, eye, &field, &residual);
+    }
     if (!(sigma <= HARD_SIGMA * field && FIELD_MIN_UT <= field && field <= FIELD_MAX_UT
           && bx * bx + by * by + bz * bz <= pow(MAX_HARD_IRON_UT, 2.0)))
         return false;

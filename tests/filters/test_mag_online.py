@@ -368,3 +368,32 @@ def test_twin_equals_reference_with_the_covariance(core, board_run):
     assert np.max(np.abs(pr - pc)) <= TOL
     assert ref.mag_calibration.stage == 2
     _assert_same_state(ref, c, "with the covariance")
+
+
+def test_a_calibrated_sensor_keeps_its_field(board_run, monkeypatch):
+    """No hard iron in the field: stage 1 takes zero, not a small hard iron made of noise
+    and the soft iron it ignores (which it does without the HARD_ZERO_SIGMAS test)."""
+    from gimbalkit.filters import _mag_online
+
+    truth, meas, _, _ = board_run
+    clean = np.asarray(meas.mag, float)
+
+    def stage1_hard():
+        hard = []
+        f = _reference()(truth.rate, mag_online=True)
+        _run(
+            f,
+            meas,
+            clean,
+            lambda i, f: (
+                hard.append(f.mag_calibration.hard_iron.copy()) if f.mag_calibration.stage == 1 else None
+            ),
+            50,
+        )
+        return np.array(hard)
+
+    hard = stage1_hard()
+    assert len(hard) and np.all(hard == 0.0)
+    monkeypatch.setattr(_mag_online, "HARD_ZERO_SIGMAS", 0.0)
+    hard = stage1_hard()
+    assert len(hard) and np.all(np.linalg.norm(hard, axis=1) > 0.0)

@@ -45,7 +45,10 @@ soft iron it ignores) is within :data:`HARD_SIGMA` of the field is used (``stage
 soft iron the identity). Its heading is off by the soft iron it ignores (7–25° RMS on
 BROAD with 12 % of it), but the alternative, the first raw sample's held on the gyro, is
 off by up to 180° with tens of µT of hard iron: an uninformed heading (π/√3 rad RMS) is
-worse than almost any hard-iron estimate, hence the loose :data:`HARD_SIGMA`. The full
+worse than almost any hard-iron estimate, hence the loose :data:`HARD_SIGMA`. A solution
+within :data:`HARD_ZERO_SIGMAS` standard errors of zero is no evidence of a hard iron:
+it waits for a fit within :data:`CONVERGED_SIGMA`, then takes zero (a calibrated sensor
+keeps its field, rather than a small hard iron made of the soft iron the fit ignores). The full
 fit (``stage`` 2) is only accepted once the binned buffer, calibrated by it, covers
 :data:`FULL_MIN_COVERAGE` of the sphere, the least
 :func:`gimbalkit.calibration.fit_magnetometer` fits an ellipsoid on: below it (a
@@ -115,9 +118,14 @@ FIT_INTERVAL = 1.0
 CONVERGED_SIGMA = 0.05
 #: Largest standard error of an accepted hard-iron-only solution, relative to the field
 #: (0.4 of ~45 µT: a heading error of ~45° at a 65° dip, still below an uninformed
-#: heading's 104° RMS). Chosen on BROAD among 0.10, 0.25, 0.40, 1.0 (see the calibration
-#: guide for the leave-trials-out figures).
+#: heading's 104° RMS). Chosen on BROAD among 0.10, 0.25, 0.40, 1.0 (the calibration
+#: guide has the leave-trials-out figures); from 0.25 up it does not bind there, the
+#: :data:`HARD_ZERO_SIGMAS` test does.
 HARD_SIGMA = 0.40
+#: A hard-iron-only solution with a standard error within :data:`CONVERGED_SIGMA` of the
+#: field and within this many standard errors of zero is taken as zero: no evidence of a
+#: hard iron, the field is used as given (3σ: 99.7 % of a normal error).
+HARD_ZERO_SIGMAS = 3.0
 #: Least coverage of the binned buffer a full (soft-iron) solution is tried with: the
 #: least :func:`gimbalkit.calibration.fit_magnetometer` fits an ellipsoid on (0.3).
 FULL_MIN_COVERAGE = MIN_COVERAGE
@@ -483,9 +491,17 @@ class OnlineMagCalibration:
             e[i] = 1.0
             var = max(var, _cholesky_solve(L, e, 3)[i] * s2)
         bx, by, bz = x
+        sigma = math.sqrt(var)
         soft = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
         field, residual = self._buffer_norms(bx, by, bz, soft)
-        sigma = math.sqrt(var)
+        if bx * bx + by * by + bz * bz <= (HARD_ZERO_SIGMAS * sigma) ** 2:
+            # No evidence of a hard iron: wait for a confident fit, then take the field as
+            # given (a calibrated sensor), not a small hard iron made of the soft iron
+            # the fit ignores.
+            if sigma > CONVERGED_SIGMA * field:
+                return False
+            bx = by = bz = 0.0
+            field, residual = self._buffer_norms(bx, by, bz, soft)
         if not (
             sigma <= HARD_SIGMA * field
             and MAG_FIELD_RANGE_UT[0] <= field <= MAG_FIELD_RANGE_UT[1]
