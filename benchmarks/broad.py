@@ -58,8 +58,12 @@ calibration dance, then every run).
 (:mod:`gimbalkit.filters._mag_online`, ``mag_online=True``; off by default):
 ``robust-online`` (the flagship with it on) runs beside ``robust``, the tables gain the mean over the
 eight rotation-rich trials (01 02 04 05 06 08 24 26), and a per-trial table gives when the
-calibration converged, whether it has at the end, its coverage and hard-iron standard
-error (JSON: ``broad-online.json``)::
+calibration converged (hard iron alone, then with the soft iron), its stage at the end,
+its coverage and hard-iron standard error (JSON: ``broad-online.json``). With
+``--distort-mag`` (a fresh board per trial) it also gives two references that are not
+filters (:func:`calibration_bound`): the flagship with the true calibration from the
+first second an offline fit on the data so far is accurate ("bound"), or from the second
+the online calibration converged ("oracle@conv"), the raw first heading held before::
 
     .venv/bin/python benchmarks/broad.py --filters robust,vqf --jobs 2 --throughput-samples 0 \
         --distort-mag 1 --online-calibration
