@@ -9,6 +9,10 @@
 /* robust.py DT_TOLERANCE and TRAPEZOID_PERIODS. */
 #define GK_DT_TOLERANCE 1e-6
 #define GK_TRAPEZOID_PERIODS 1.5
+/* Gap restart (robust.py: GAP_RESTART_TAUS, GAP_HOLD_TAUS, GAP_PRIOR_TIME). */
+#define GK_GAP_RESTART_TAUS 1.0
+#define GK_GAP_HOLD_TAUS 2.0
+#define GK_GAP_PRIOR_TIME 0.1
 
 #if defined(__GNUC__)
 #define GK_UNLIKELY(x) __builtin_expect(!!(x), 0)
@@ -206,6 +210,10 @@ void gk_robust_reset(GkRobust *f)
     f->qg = GK_QUAT_IDENTITY;
     f->qa = GK_QUAT_IDENTITY;
     lowpass_init(&f->acc_lp, p->tau_acc, dt);
+    f->gap_n = 0;
+    memset(f->gap_mean, 0, sizeof f->gap_mean);
+    f->gap_time = 0.0;
+    f->gap_hold = 0.0;
     f->lead_x = 0.0;
     f->lead_y = 0.0;
     f->delta = 0.0;
@@ -606,14 +614,55 @@ static void initialise(GkRobust *f, double ax, double ay, double az, const doubl
     set_q9(f, f->q6);
 }
 
+/* Heading updates the estimate's own heading counts for in the running mean after a gap. */
+static long gap_prior_count(const GkRobust *f)
+{
+    const long n0 = (long)(GK_GAP_PRIOR_TIME / f->dt + 0.5);
+    return n0 > 1 ? n0 : 1;
+}
+
+/* After a gap: the tilt's re-acquisition starts from the estimate's own gravity. */
+static void gap_restart(GkRobust *f)
+{
+    const double *af = f->acc_lp.y;
+    const double g = sqrt(af[0] * af[0] + af[1] * af[1] + af[2] * af[2]);
+    const GkQuaternion qa = f->qa;
+    const GkVector m = gk_quat_rotate((GkQuaternion){qa.w, -qa.x, -qa.y, -qa.z}, (GkVector){0.0, 0.0, g});
+    f->gap_mean[0] = m.x, f->gap_mean[1] = m.y, f->gap_mean[2] = m.z;
+    f->gap_n = gap_prior_count(f);
+    f->gap_time = 0.0;
+    f->gap_hold = (GK_GAP_RESTART_TAUS + GK_GAP_HOLD_TAUS) * f->settings.tau_acc;
+}
+
+/* One sample of the re-acquisition: the running mean of a_I, handed over to the
+ * Butterworth (started in steady state at the mean) after GK_GAP_RESTART_TAUS tau_acc. */
+static const double *gap_step(GkRobust *f, const double ai[3], double ds)
+{
+    double *m = f->gap_mean;
+    f->gap_n += 1;
+    const double k = 1.0 / (double)f->gap_n;
+    m[0] += k * (ai[0] - m[0]);
+    m[1] += k * (ai[1] - m[1]);
+    m[2] += k * (ai[2] - m[2]);
+    f->gap_time += ds;
+    if (f->gap_time >= GK_GAP_RESTART_TAUS * f->settings.tau_acc) {
+        f->gap_n = 0;
+        f->acc_lp.ready = false;
+        return lowpass_step(&f->acc_lp, m, 3);
+    }
+    return m;
+}
+
 /* A sample up to its 6D estimate f->q6. Returns whether the rest (finish: the
  * magnetometer step, with *mag, and q9) follows; *mag becomes NULL for a NaN field.
  * dt >= 0 (the caller refuses negative and NaN steps); the step the finish takes is
  * *dt_gain (the gains) with *advp (the timers), by the timing rules of the class Notes
  * in robust.py. */
 static GK_ALWAYS_INLINE bool update6(GkRobust *f, const double gyr[3], const double acc[3],
-                                     const double **magp, double dt, double *dt_gain, double *advp)
+                                     const double **magp, double dt, double *dt_gain, double *advp,
+                                     bool *gapp)
 {
+    *gapp = false;
     const double *mag = *magp;
     const double gx = gyr[0], gy = gyr[1], gz = gyr[2];
     const double ax = acc[0], ay = acc[1], az = acc[2];
@@ -633,6 +682,9 @@ static GK_ALWAYS_INLINE bool update6(GkRobust *f, const double gyr[3], const dou
         f->win_t = 0.0;
         f->win_w2 = 0.0;
         memset(f->win, 0, sizeof f->win);
+        if (f->initialised)
+            gap_restart(f);
+        *gapp = true;
     } else if (GK_UNLIKELY(dt == 0.0)) { /* a duplicate time: the corrections alone */
         ds = f->dt;
         adv = 0.0;
@@ -686,7 +738,7 @@ static GK_ALWAYS_INLINE bool update6(GkRobust *f, const double gyr[3], const dou
     /* Accelerometer: low-pass in the almost-inertial frame, then tilt correction. */
     const GkVector ai = gk_quat_rotate(qg, (GkVector){ax, ay, az});
     const double aiv[3] = {ai.x, ai.y, ai.z};
-    const double *af = lowpass_step(&f->acc_lp, aiv, 3);
+    const double *af = GK_UNLIKELY(f->gap_n) ? gap_step(f, aiv, ds) : lowpass_step(&f->acc_lp, aiv, 3);
     GkQuaternion qa = f->qa;
     GkVector e = gk_quat_rotate(qa, (GkVector){af[0], af[1], af[2]});
     const double en = sqrt(e.x * e.x + e.y * e.y + e.z * e.z);
@@ -718,9 +770,14 @@ static GK_ALWAYS_INLINE bool update6(GkRobust *f, const double gyr[3], const dou
      * steady drift q_a q_g lags by tau_acc times the correction rate c; its average over
      * tau_lead, times tau_acc, leads the output (not fed back into the filter state). */
     const GkQuaternion q6f = gk_quat_multiply(qa, qg);
-    const double kl = gain(&f->k_lead, dc, p->tau_lead);
-    f->lead_x += kl * (cx / ds - f->lead_x);
-    f->lead_y += kl * (cy / ds - f->lead_y);
+    const bool hold = f->gap_hold > 0.0; /* after a gap: the re-acquisition is no drift */
+    if (GK_UNLIKELY(hold)) {
+        f->gap_hold -= ds;
+    } else {
+        const double kl = gain(&f->k_lead, dc, p->tau_lead);
+        f->lead_x += kl * (cx / ds - f->lead_x);
+        f->lead_y += kl * (cy / ds - f->lead_y);
+    }
     const double lx = f->lead_x * p->tau_acc, ly = f->lead_y * p->tau_acc;
     const double ln2 = lx * lx + ly * ly;
     GkQuaternion q6 = q6f;
@@ -764,6 +821,10 @@ static GK_ALWAYS_INLINE bool update6(GkRobust *f, const double gyr[3], const dou
         f->win_t = 0.0;
         f->win_w2 = 0.0;
         memset(f->win, 0, sizeof f->win);
+    } else if (GK_UNLIKELY(hold)) {
+        f->win_t = 0.0;
+        f->win_w2 = 0.0;
+        memset(f->win, 0, sizeof f->win);
     } else {
         /* Window means of y = LP(R b) - c and of LP(R), one update per bias_window. */
         double *win = f->win;
@@ -792,8 +853,10 @@ static GK_ALWAYS_INLINE bool update6(GkRobust *f, const double gyr[3], const dou
  * q9, none of which update6 touches, and q6 only as given: so it may run after the next
  * sample's update6 with the same results (gk_robust_update_deferred). */
 static GK_ALWAYS_INLINE void finish(GkRobust *f, GkQuaternion q6, const double *mag, const double gyr[3],
-                                    double dt, double adv)
+                                    double dt, double adv, bool gap)
 {
+    if (GK_UNLIKELY(gap) && f->mag_n > gap_prior_count(f))
+        f->mag_n = gap_prior_count(f); /* the heading's running mean restarts */
     f->mag_k = 0.0;
     f->mag_k_unknown = false;
     if (mag)
@@ -806,15 +869,16 @@ void gk_robust_update(GkRobust *f, const double gyr[3], const double acc[3], con
                       double dt)
 {
     double dg, adv;
-    if (update6(f, gyr, acc, &mag, dt, &dg, &adv))
-        finish(f, f->q6, mag, gyr, dg, adv);
+    bool gap;
+    if (update6(f, gyr, acc, &mag, dt, &dg, &adv, &gap))
+        finish(f, f->q6, mag, gyr, dg, adv, gap);
 }
 
 /* Completes the deferred sample d: its orientation in *q, its 6D estimate in *q6. */
 static GK_ALWAYS_INLINE void finish_deferred(GkRobust *f, GkRobustDeferred *d, GkQuaternion *q,
                                              GkQuaternion *q6)
 {
-    finish(f, d->q6, d->has_mag ? d->mag : NULL, d->gyr, d->dt, d->adv);
+    finish(f, d->q6, d->has_mag ? d->mag : NULL, d->gyr, d->dt, d->adv, d->gap);
     *q = f->has_mag ? f->q9 : d->q6;
     *q6 = d->q6;
     d->pending = false;
@@ -825,7 +889,8 @@ bool gk_robust_update_deferred(GkRobust *f, GkRobustDeferred *d, const double gy
                                const double *mag, double dt, GkQuaternion *q, GkQuaternion *q6)
 {
     double dg = 0.0, adv = 0.0;
-    const bool more = update6(f, gyr, acc, &mag, dt, &dg, &adv);
+    bool gap = false;
+    const bool more = update6(f, gyr, acc, &mag, dt, &dg, &adv, &gap);
     const bool done = d->pending;
     if (done)
         finish_deferred(f, d, q, q6);
@@ -839,6 +904,7 @@ bool gk_robust_update_deferred(GkRobust *f, GkRobustDeferred *d, const double gy
         }
         d->dt = dg;
         d->adv = adv;
+        d->gap = gap;
     }
     return done;
 }

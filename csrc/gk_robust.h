@@ -86,6 +86,10 @@ typedef struct {
     GkQuaternion q6;  /* gyro + accelerometer estimate (with the output lag compensation) */
     GkQuaternion q9;  /* with the heading correction */
     GkLowPass acc_lp; /* accelerometer in the almost-inertial frame */
+    /* gap restart (robust.py, class Notes, Gap): running mean of a_I and its count (0: none),
+     * its time, s, and the time the lead and the motion bias stay held, s */
+    long gap_n;
+    double gap_mean[3], gap_time, gap_hold;
     double lead_x, lead_y; /* averaged tilt-correction rate for the lag compensation, rad/s */
     double delta;     /* heading correction about the vertical, rad */
     long mag_n;       /* heading updates so far */
@@ -144,6 +148,7 @@ typedef struct {
     bool has_mag;
     GkQuaternion q6;
     double gyr[3], mag[3], dt, adv; /* dt: the step of its gains, adv: of its timers */
+    bool gap; /* it followed a gap (its heading's running mean restarts) */
 } GkRobustDeferred;
 bool gk_robust_update_deferred(GkRobust *f, GkRobustDeferred *d, const double gyr[3], const double acc[3],
                                const double *mag, double dt, GkQuaternion *q, GkQuaternion *q6);

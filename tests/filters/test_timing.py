@@ -214,7 +214,13 @@ def test_a_gap_is_one_nominal_step(name, stream):
     g = [1.5, -0.5, 0.8]
     q_gap = f1.update(g, acc[400], mag[400], dt=10.0)
     q_nominal = f2.update(g, acc[400], mag[400], dt=1.0 / RATE)
-    np.testing.assert_array_equal(q_gap, q_nominal)
+    if name == "robust":
+        # The flagship also restarts its corrections' start-up (class Notes, Gap), from
+        # the estimate itself: the first sample after the gap moves it by a fraction of
+        # the sample's own disagreement only.
+        assert accuracy.error_angles(accuracy.error_quaternion(q_gap, q_nominal))[0] < math.radians(1.0)
+    else:
+        np.testing.assert_array_equal(q_gap, q_nominal)
     # Just below the limit the step is integrated in full.
     f3 = settled(name, stream)
     q_long = f3.update(g, acc[400], mag[400], dt=f3.max_dt)
@@ -266,9 +272,10 @@ def test_timing_faults_keep_the_estimate_bounded(name, kind, seed, size, stream)
     late = t >= t[0] + 10.0  # after the start-up
     if kind == "gaps":
         # The motion during a real gap is unknown: the estimate is propagated across it
-        # by one nominal step and re-acquired by the corrections, scored 12 s on.
-        late &= t >= t[int(np.argmax(np.diff(t))) + 1] + 12.0
-    bound = GAP_BOUND_DEG if kind == "gaps" else BOUND_DEG[name]
+        # by one nominal step and re-acquired by the corrections, scored from
+        # GAP_SCORED_AFTER on (the flagship: 3 tau_acc).
+        late &= t >= t[int(np.argmax(np.diff(t))) + 1] + GAP_SCORED_AFTER.get(name, 12.0)
+    bound = GAP_BOUND_DEG.get(name, 12.0) if kind == "gaps" else BOUND_DEG[name]
     assert float(np.sqrt(np.mean(incl[late] ** 2))) < bound, (kind, size)
 
 
@@ -276,7 +283,49 @@ def test_timing_faults_keep_the_estimate_bounded(name, kind, seed, size, stream)
 #: over drops, duplicates, bursts and jumps (clean figures on this stream: 0.4-1.4°).
 BOUND_DEG = {"robust": 2.5, "madgwick": 4.0, "mahony": 3.0, "complementary": 3.5}
 #: After a real gap of up to 1 s at ~1 rad/s the motion in it is unknown: the estimate is
-#: off by up to 60° when the samples resume and is re-acquired by the corrections. 12 s
-#: on, the worst seen is 6.5° (the flagship, whose bias estimator takes the
-#: re-acquisition for drift for a while), 3.6° (Mahony), under 1.5° (the others).
-GAP_BOUND_DEG = 12.0
+#: off by up to 70° when the samples resume and is re-acquired by the corrections. The
+#: flagship restarts its tilt and heading start-up and holds its motion bias updates
+#: (class Notes, Gap): from 3 tau_acc = 9 s on, its RMS inclination error is within the
+#: clean bound. The classic filters are scored 12 s on (worst seen 3.6°, Mahony).
+GAP_SCORED_AFTER = {"robust": 9.0}
+GAP_BOUND_DEG = {"robust": BOUND_DEG["robust"]}
+
+
+def test_flagship_recovers_from_a_gap_with_motion_within_a_tau_acc(stream):
+    """A 1 s gap while turning at ~1 rad/s: the tilt is back within 3° one tau_acc after
+    the samples resume (it was 10-65° before the restart), and the bias is not corrupted."""
+    gyr, acc, mag, q_true = stream
+    n = len(gyr)
+    t0 = np.arange(n) / RATE
+    ref = filters.create("robust", RATE)
+    ref.run(gyr, acc, mag)
+    for start_s in (15.0, 18.0, 21.0):
+        start, length = int(start_s * RATE), int(RATE)
+        idx = np.concatenate([np.arange(start), np.arange(start + length, n)])
+        f = filters.create("robust", RATE)
+        q = f.run(gyr[idx], acc[idx], mag[idx], t=t0[idx])
+        after = t0[idx] - t0[start + length]
+        incl = inclination_deg(q, q_true[idx])
+        assert incl[after >= 3.0].max() < 3.0, start_s
+        np.testing.assert_allclose(f.gyro_bias, ref.gyro_bias, atol=math.radians(0.05))
+
+
+@pytest.mark.parametrize("jump", [0.3, 10.0, 1000.0])
+def test_flagship_clock_jump_at_rest_keeps_the_estimate_continuous(jump):
+    """A forward clock jump while still is a gap (class Notes): the restart starts from the
+    estimate's own gravity and heading, so nothing jumps (compared with the same stream
+    without the jump)."""
+    rng = np.random.default_rng(3)
+    n = int(20 * RATE)
+    gyr = np.array([0.001, -0.002, 0.0005]) + 0.002 * rng.standard_normal((n, 3))
+    acc = np.array([0.5, -0.3, 9.79]) + 0.02 * rng.standard_normal((n, 3))
+    mag = np.array([20.0, 5.0, -40.0]) + 0.3 * rng.standard_normal((n, 3))
+    t = np.arange(n) / RATE
+    q_ref = filters.create("robust", RATE).run(gyr, acc, mag, t=t)
+    t[n // 2 :] += jump
+    q = filters.create("robust", RATE).run(gyr, acc, mag, t=t)
+    e = accuracy.error_angles(accuracy.error_quaternion(q, q_ref))
+    # No step: the restarted running means wander by the noise of their few samples only
+    # (here 0.19° of heading, 0.05° of inclination; the field's noise is 0.8° a sample).
+    assert np.degrees(e[0]).max() < 0.25
+    assert np.degrees(e[2]).max() < 0.1

@@ -141,6 +141,15 @@ DT_TOLERANCE = 1e-6
 #: Steps longer than this many nominal periods (samples missing) integrate the mean of
 #: the previous and the current rate (trapezoidal rule) instead of the current one.
 TRAPEZOID_PERIODS = 1.5
+#: After a gap, the tilt is re-acquired by a running mean of the specific force in I for
+#: this many ``tau_acc`` before the Butterworth low-pass takes over (class Notes, Gap).
+GAP_RESTART_TAUS = 1.0
+#: ... and the motion bias observation and the lead's average are held for this many
+#: ``tau_acc`` more (the re-acquisition's correction is no drift).
+GAP_HOLD_TAUS = 2.0
+#: The estimate's own gravity (and heading) enter the restart's running means with the
+#: weight of this much time of samples, s: where nothing moved, nothing jumps.
+GAP_PRIOR_TIME = 0.1
 
 
 #: Parameters for which 0 is meaningful (it switches the effect off).
@@ -430,6 +439,11 @@ class RobustFilter(OrientationFilter):
         # Tilt correction: rotation from I to the gravity-aligned frame E'.
         self._qa = (1.0, 0.0, 0.0, 0.0)
         self._acc_lp = _LowPass(p.tau_acc, dt, 3)
+        # Gap restart: running mean of a_I (count 0: none), its time, and the hold timer, s.
+        self._gap_n = 0
+        self._gap_mean = [0.0, 0.0, 0.0]
+        self._gap_time = 0.0
+        self._gap_hold = 0.0
         # Heading correction about the vertical, rad, and its update count.
         self._delta = 0.0
         self._mag_n = 0
@@ -717,12 +731,15 @@ class RobustFilter(OrientationFilter):
         # adv the time the timers see, dt itself grows the bias variance.
         ds = adv = dt
         predict = True
-        if dt > self.max_dt:  # a gap: one nominal period; rest and the bias window restart
+        gap = dt > self.max_dt
+        if gap:  # a gap: one nominal period; rest and the bias window restart
             ds = adv = self.dt
             self._rest_time = 0.0
             self._win_t = 0.0
             self._win_w2 = 0.0
             self._win = [0.0] * 8
+            if self._init:
+                self._gap_restart()
         elif dt == 0.0:  # a duplicate time: the corrections alone, no time passes
             ds = self.dt
             adv = 0.0
@@ -771,7 +788,10 @@ class RobustFilter(OrientationFilter):
 
         # ---- accelerometer: low-pass in the almost-inertial frame I, tilt correction
         aix, aiy, aiz = rotate_s((qw, qx, qy, qz), (ax, ay, az))
-        af = self._acc_lp.step([aix, aiy, aiz])
+        if self._gap_n:
+            af = self._gap_step(aix, aiy, aiz, ds)
+        else:
+            af = self._acc_lp.step([aix, aiy, aiz])
         aw, axq, ayq, azq = self._qa
         ex, ey, ez = rotate_s(self._qa, (af[0], af[1], af[2]))
         en = math.sqrt(ex * ex + ey * ey + ez * ez)
@@ -793,9 +813,13 @@ class RobustFilter(OrientationFilter):
         # Its average over tau_lead, times tau_acc, is applied to the output only (no
         # feedback into the filter state, so stability is unaffected).
         q6f = mul_unpacked_s(aw, axq, ayq, azq, qw, qx, qy, qz)
-        kl = 1.0 - math.exp(-dc / p.tau_lead)
-        self._lead_x += kl * (cx / ds - self._lead_x)
-        self._lead_y += kl * (cy / ds - self._lead_y)
+        hold = self._gap_hold > 0.0
+        if hold:
+            self._gap_hold -= ds
+        else:
+            kl = 1.0 - math.exp(-dc / p.tau_lead)
+            self._lead_x += kl * (cx / ds - self._lead_x)
+            self._lead_y += kl * (cy / ds - self._lead_y)
         lx, ly = self._lead_x * p.tau_acc, self._lead_y * p.tau_acc
         ln = math.sqrt(lx * lx + ly * ly)
         if ln > 1e-15:
@@ -828,6 +852,10 @@ class RobustFilter(OrientationFilter):
         if self._at_rest:
             # Observation y = low-passed gyro = b + v, v ~ N(0, sigma_rest²).
             self._kf_update3(glp[0], glp[1], glp[2], p.bias_sigma_rest**2)
+            self._win_t = 0.0
+            self._win_w2 = 0.0
+            self._win = [0.0] * 8
+        elif hold:
             self._win_t = 0.0
             self._win_w2 = 0.0
             self._win = [0.0] * 8
@@ -870,12 +898,41 @@ class RobustFilter(OrientationFilter):
         self._clip_bias()
 
         # ---- magnetometer: heading correction about the vertical
+        if gap:  # the heading's running mean restarts (class Notes, Gap)
+            self._mag_n = min(self._mag_n, self._gap_prior_count())
         self._mag_k = 0.0
         self._mag_k_unknown = False
         if mag is not None:
             self._mag_step(mx, my, mz, gx, gy, gz, dc, adv)
         dw, dz = math.cos(0.5 * self._delta), math.sin(0.5 * self._delta)
         self._q9 = mul_unpacked_s(dw, 0.0, 0.0, dz, *q6)
+
+    def _gap_prior_count(self) -> int:
+        """Samples the estimate's own gravity and heading count for after a gap."""
+        return max(1, int(GAP_PRIOR_TIME / self.dt + 0.5))
+
+    def _gap_restart(self):
+        """Start the tilt's re-acquisition after a gap from the estimate's own gravity."""
+        af = self._acc_lp.y
+        g = math.sqrt(af[0] * af[0] + af[1] * af[1] + af[2] * af[2])
+        self._gap_mean = list(rotate_inv_s(self._qa, (0.0, 0.0, g)))
+        self._gap_n = self._gap_prior_count()
+        self._gap_time = 0.0
+        self._gap_hold = (GAP_RESTART_TAUS + GAP_HOLD_TAUS) * self.params.tau_acc
+
+    def _gap_step(self, aix, aiy, aiz, ds):
+        m = self._gap_mean
+        self._gap_n += 1
+        k = 1.0 / self._gap_n
+        m[0] += k * (aix - m[0])
+        m[1] += k * (aiy - m[1])
+        m[2] += k * (aiz - m[2])
+        self._gap_time += ds
+        if self._gap_time >= GAP_RESTART_TAUS * self.params.tau_acc:
+            self._gap_n = 0
+            self._acc_lp.reset()
+            return self._acc_lp.step(m)
+        return m
 
     def _initialise(self, ax, ay, az, mag, adv):
         """Tilt from the first accelerometer sample, heading from the first magnetometer one."""
