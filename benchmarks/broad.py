@@ -365,12 +365,12 @@ def board_for(trial_name: str, seed: int, one_board: bool):
 
 
 #: The timing perturbations of ``--timing`` (see :func:`perturb_timing`).
-TIMING_PERTURBATIONS = ("drops", "duplicates", "jump")
-#: Their parameters: fraction dropped, fraction duplicated, clock jump in s.
-DROP_FRACTION, DUPLICATE_FRACTION, JUMP_S = 0.30, 0.10, 10.0
+TIMING_PERTURBATIONS = ("drops", "duplicates", "jump", "gap")
+#: Their parameters: fraction dropped, fraction duplicated, clock jump in s, gap in s.
+DROP_FRACTION, DUPLICATE_FRACTION, JUMP_S, GAP_S = 0.30, 0.10, 10.0, 1.0
 
 
-def perturb_timing(kind: str, n: int, rate: float, seed: int):
+def perturb_timing(kind: str, n: int, rate: float, seed: int, gyr=None):
     """Rows and times of a perturbed copy of an ``n``-sample recording at ``rate`` Hz.
 
     Parameters
@@ -379,11 +379,15 @@ def perturb_timing(kind: str, n: int, rate: float, seed: int):
         ``"drops"``: each sample dropped with probability 0.3, the rest keep their true
         times. ``"duplicates"``: 10 % of the rows (drawn without replacement) appear
         twice, the copy with the same time (``dt = 0``). ``"jump"``: every row kept, the
-        clock 10 s ahead from the middle row on.
+        clock 10 s ahead from the middle row on. ``"gap"``: 1 s of samples cut out
+        (true times kept) where the sensor turns fastest, by the mean gyro norm over the
+        cut, in the middle half of the recording (a USB hiccup while the robot moves).
     n, rate : int, float
         Length and rate of the clean recording (times ``i / rate``).
     seed : int
         Seed of the draw.
+    gyr : array_like of shape (n, 3), optional
+        The recording's gyro, rad/s (``"gap"`` only).
 
     Returns
     -------
@@ -405,6 +409,12 @@ def perturb_timing(kind: str, n: int, rate: float, seed: int):
         t = t0.copy()
         t[n // 2 :] += JUMP_S
         return np.arange(n), t
+    if kind == "gap":
+        length = int(round(GAP_S * rate))
+        w = np.convolve(np.linalg.norm(np.asarray(gyr, float), axis=1), np.ones(length), "valid")
+        start = n // 4 + int(np.argmax(w[n // 4 : 3 * n // 4 - length]))
+        idx = np.concatenate([np.arange(start), np.arange(start + length, n)])
+        return idx, t0[idx]
     raise ValueError(f"unknown timing perturbation {kind!r}; known: {', '.join(TIMING_PERTURBATIONS)}")
 
 
@@ -623,7 +633,7 @@ def run_trial(task):
         seed = 1000 + int(rec.name[:2]) if rec.name[:2].isdigit() else 1000
         result["timing"] = {}
         for kind in TIMING_PERTURBATIONS:
-            idx, t = perturb_timing(kind, len(rec), rec.rate, seed)
+            idx, t = perturb_timing(kind, len(rec), rec.rate, seed, rec.gyr)
             result["timing"][kind] = score_filters(names, rec, idx, t)
     return result
 
@@ -666,6 +676,7 @@ def print_timing_report(table, names, out=None):
         "drops": f"{DROP_FRACTION:.0%} of samples dropped, true t",
         "duplicates": f"{DUPLICATE_FRACTION:.0%} of rows duplicated, dt = 0",
         "jump": f"{JUMP_S:g} s clock jump mid-trial",
+        "gap": f"{GAP_S:g} s gap while turning fastest",
     }
     print("\nTiming faults, all trials (our filters get t, peers 1/rate); mean RMSE in degrees", file=out)
     print(f"{'perturbation':<34} {'filter':<{w}} {'9D':>7} {'6D':>7} {'incl':>7} {'9D/clean':>9}", file=out)

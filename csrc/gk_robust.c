@@ -12,7 +12,7 @@
 /* Gap restart (robust.py: GAP_RESTART_TAUS, GAP_HOLD_TAUS, GAP_PRIOR_TIME). */
 #define GK_GAP_RESTART_TAUS 1.0
 #define GK_GAP_HOLD_TAUS 2.0
-#define GK_GAP_PRIOR_TIME 0.1
+#define GK_GAP_PRIOR_TIME 1.0
 
 #if defined(__GNUC__)
 #define GK_UNLIKELY(x) __builtin_expect(!!(x), 0)

@@ -292,8 +292,8 @@ GAP_BOUND_DEG = {"robust": BOUND_DEG["robust"]}
 
 
 def test_flagship_recovers_from_a_gap_with_motion_within_a_tau_acc(stream):
-    """A 1 s gap while turning at ~1 rad/s: the tilt is back within 3° one tau_acc after
-    the samples resume (it was 10-65° before the restart), and the bias is not corrupted."""
+    """A 1 s gap while turning at ~1 rad/s: the tilt is back within 2° three tau_acc after
+    the samples resume (5-13° before the restart), and the bias is not corrupted."""
     gyr, acc, mag, q_true = stream
     n = len(gyr)
     t0 = np.arange(n) / RATE
@@ -306,7 +306,7 @@ def test_flagship_recovers_from_a_gap_with_motion_within_a_tau_acc(stream):
         q = f.run(gyr[idx], acc[idx], mag[idx], t=t0[idx])
         after = t0[idx] - t0[start + length]
         incl = inclination_deg(q, q_true[idx])
-        assert incl[after >= 3.0].max() < 3.0, start_s
+        assert incl[after >= 9.0].max() < 2.0, start_s
         np.testing.assert_allclose(f.gyro_bias, ref.gyro_bias, atol=math.radians(0.05))
 
 

@@ -148,8 +148,12 @@ GAP_RESTART_TAUS = 1.0
 #: ``tau_acc`` more (the re-acquisition's correction is no drift).
 GAP_HOLD_TAUS = 2.0
 #: The estimate's own gravity (and heading) enter the restart's running means with the
-#: weight of this much time of samples, s: where nothing moved, nothing jumps.
-GAP_PRIOR_TIME = 0.1
+#: weight of this much time of samples, s: where nothing moved, nothing jumps. A gap's
+#: dt cannot tell a clock jump (nothing missed) from samples lost while moving, so this
+#: weighs one against the other; on BROAD's --timing cases (benchmarks/broad.py), 9D
+#: over clean for the 10 s jump / the 1 s gap while turning: 0.1 s 2.12 / 10.0,
+#: 0.5 s 1.20 / 11.0, 1 s 1.10 / 12.4, no restart 1.00 / 16.9.
+GAP_PRIOR_TIME = 1.0
 
 
 #: Parameters for which 0 is meaningful (it switches the effect off).
