@@ -19,10 +19,11 @@ Usage (from the repository root)::
     .venv/bin/python benchmarks/broad.py --distort-mag 1                    # a fresh raw board per trial
     .venv/bin/python benchmarks/broad.py --distort-mag 1 --calibrate-from 02   # one board, one dance
 
-``--timing`` reruns the table on perturbed sample timing, every trial three ways
+``--timing`` reruns the table on perturbed sample timing, every trial four ways
 (:func:`perturb_timing`, seeded per trial): 30 % of the samples dropped at random, 10 %
-of the rows duplicated with the same time (``dt = 0``), and a 10 s forward clock jump in
-the middle of the trial. Our filters get the samples' times (``run(..., t=)``); the peers
+of the rows duplicated with the same time (``dt = 0``), a 10 s forward clock jump in
+the middle of the trial, and a real 1 s gap (samples cut out, true times kept) where the
+sensor turns fastest in the middle half. Our filters get the samples' times (``run(..., t=)``); the peers
 get the same rows at the nominal ``1/rate`` (VQF takes no per-sample time). The report
 gives, per perturbation, the 9D/6D/inclination means and the ratio of each 9D mean to
 the same filter's clean 9D mean (JSON: ``broad-timing.json``)::

@@ -401,7 +401,22 @@ class RobustFilter(OrientationFilter):
       only observed time counts). The rest timer restarts (rest must be seen again:
       the sensor may have moved unseen) and the motion-bias window is discarded (its
       integral was interrupted); the bias variance grows by the whole gap (the random
-      walk went on), up to its cap ``bias_sigma_init²``.
+      walk went on), up to its cap ``bias_sigma_init²``. The sensor may have turned
+      unseen, so the corrections restart their start-up, the bias itself is kept (a gap
+      does not change the gyro):
+
+      - tilt: for ``GAP_RESTART_TAUS · tau_acc`` the specific force in I is averaged by a
+        running mean instead of the Butterworth low-pass, started from the estimate's
+        own gravity with the weight of :data:`GAP_PRIOR_TIME` of samples; the
+        Butterworth then restarts in steady state at that mean (no jump);
+      - heading: the running mean of step 4 restarts with the same prior weight
+        (``k = max(k, 1/n)``, ``n`` from ``GAP_PRIOR_TIME · rate``);
+      - the motion bias observation and the lead's average are held for
+        ``(GAP_RESTART_TAUS + GAP_HOLD_TAUS) · tau_acc``: the re-acquisition's
+        correction is no drift (read as one, it had pushed the bias to its clip).
+
+      Where nothing moved (a clock jump at rest) the running means start at the estimate
+      and stay there, within the noise of their samples.
     """
 
     name = "robust"
@@ -792,7 +807,7 @@ class RobustFilter(OrientationFilter):
 
         # ---- accelerometer: low-pass in the almost-inertial frame I, tilt correction
         aix, aiy, aiz = rotate_s((qw, qx, qy, qz), (ax, ay, az))
-        if self._gap_n:
+        if self._gap_n:  # re-acquiring the tilt after a gap (class Notes)
             af = self._gap_step(aix, aiy, aiz, ds)
         else:
             af = self._acc_lp.step([aix, aiy, aiz])
@@ -925,6 +940,9 @@ class RobustFilter(OrientationFilter):
         self._gap_hold = (GAP_RESTART_TAUS + GAP_HOLD_TAUS) * self.params.tau_acc
 
     def _gap_step(self, aix, aiy, aiz, ds):
+        """One sample of the re-acquisition: the running mean of ``a_I`` (m/s², frame I),
+        handed over to the Butterworth, started in steady state at the mean, after
+        ``GAP_RESTART_TAUS · tau_acc``."""
         m = self._gap_mean
         self._gap_n += 1
         k = 1.0 / self._gap_n
