@@ -125,3 +125,27 @@ def test_run_refuses_bad_times_with_the_references_message(name, reference_class
                 f.run(g, a, t=t)
             messages.append(str(e.value))
         assert messages[0] == messages[1]
+
+
+@pytest.mark.parametrize("rate", [100.0, 285.7])
+def test_flagship_gap_restart_equals_reference(rate, reference_class, twin_class):
+    """A 1 s gap while turning, then the whole restart (tilt running mean, its hand-over
+    to the Butterworth, the heading's running mean, the bias and lead hold of 3 tau_acc):
+    C equals the reference in run (deferred magnetometer step) and in an update loop."""
+    from gimbalsim.imu_model import ImuModel
+    from gimbalsim.motion import random_motion
+
+    truth = random_motion(25.0, rate=rate, seed=11, rms_rate=1.0, max_frequency=0.8)
+    meas = ImuModel.typical_mems(seed=12).measure(truth)
+    gyr, acc, mag = (np.asarray(x, float) for x in (meas.gyr, meas.acc, meas.mag))
+    n, start = len(gyr), int(8.0 * rate)
+    idx = np.concatenate([np.arange(start), np.arange(start + int(rate), n)])
+    t = idx / rate
+    ref, c = both("robust", reference_class, twin_class, rate)
+    q_ref = ref.run(gyr[idx], acc[idx], mag[idx], t=t)
+    assert_close("robust", q_ref, c.run(gyr[idx], acc[idx], mag[idx], t=t), "run")
+    np.testing.assert_allclose(c.gyro_bias, ref.gyro_bias, rtol=0, atol=TOL)
+    c2 = twin_class("robust")(rate)
+    dts = np.diff(t, prepend=t[0] - 1.0 / rate)
+    q_loop = np.array([c2.update(gyr[i], acc[i], mag[i], dt=dt) for i, dt in zip(idx, dts)])
+    assert_close("robust", q_ref, q_loop, "update loop")
