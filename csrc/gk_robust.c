@@ -421,8 +421,9 @@ static inline double dip_angle(GkRobust *f, double z, double h)
     return d;
 }
 
-/* Feed the online calibration; false to hold heading on the gyro (the calibration has
- * not converged and the heading is set), else the field to use in cal. */
+/* Feed the online calibration; false to hold heading on the gyro (the sensor has turned,
+ * the calibration has not converged and the heading is set), else the field to use in
+ * cal (as given until the sensor has turned: every hard iron fits it alike). */
 static bool mag_online_step(GkRobust *f, double mx, double my, double mz, double gx, double gy, double gz,
                             double adv, double cal[3])
 {
@@ -432,7 +433,7 @@ static bool mag_online_step(GkRobust *f, double mx, double my, double mz, double
     gk_mag_online_step(c, mx, my, mz, gx, gy, gz, adv, disturbed);
     if (!c->converged) {
         f->mag_k_unknown = true; /* covariance hook */
-        if (f->mag_n > 0) {
+        if (c->intervals > 0 && f->mag_n > 0) { /* turned (robust.py: cal.turned): hold */
             f->has_mag = true;
             return false;
         }

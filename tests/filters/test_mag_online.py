@@ -89,21 +89,47 @@ def test_converges_to_the_board_and_then_gives_an_accurate_heading(board_run):
 def test_heading_is_held_on_the_gyro_until_converged(board_run):
     truth, meas, _, raw = board_run
     f = _reference()(truth.rate, mag_online=True)
-    offsets, converged = [], []
+    offsets, converged, turned = [], [], []
 
     def record(i, f):
         # q9 = q_delta ⊗ q6: the heading correction is q9 ⊗ q6⁻¹.
         d = quat.multiply(f.quaternion, quat.conjugate(f.quaternion_6d))
         offsets.append(d * np.sign(d[0]))
         converged.append(f.mag_calibration.converged)
+        turned.append(f._mag_online.turned)
 
     _run(f, meas, raw, record, 10)
-    offsets, converged = np.array(offsets), np.array(converged)
+    offsets, converged, turned = np.array(offsets), np.array(converged), np.array(turned)
     first = int(np.argmax(converged))
-    assert 10 < first, "converged within the first second: nothing was held"
-    before = offsets[1:first]
+    held = int(np.argmax(turned))  # the first chunk ending after the sensor turned
+    assert 0 < held and first - held > 3, "converged as the sensor turned: nothing was held"
+    before = offsets[held:first]
     assert np.max(np.abs(before - before[0])) < 1e-12  # frozen: the gyro alone turns q9
     assert np.max(np.abs(offsets[first + 1 :] - before[0])) > 1e-3  # the field is used after
+
+
+def test_field_is_used_as_given_until_the_sensor_turns():
+    """While the sensor has not turned, every hard iron fits its readings alike: the filter
+    follows the field as given, exactly as with the calibration off (so a calibrated
+    sensor's heading settles at rest instead of staying at its first sample's); once the
+    sensor turns, heading is held until the calibration converges."""
+    from gimbalsim.imu_model import ImuModel
+    from gimbalsim.motion import random_motion
+
+    still = random_motion(20.0, rate=100.0, seed=3, rms_rate=0.0, max_frequency=0.6)
+    moving = random_motion(20.0, rate=100.0, seed=3, rms_rate=1.0, max_frequency=0.6)
+    for truth, turns in ((still, False), (moving, True)):
+        meas = ImuModel.typical_mems(seed=4).measure(truth)
+        mag = np.asarray(meas.mag, float)
+        on = _reference()(truth.rate, mag_online=True)
+        q_on = on.run(meas.gyr, meas.acc, mag)
+        q_off = _reference()(truth.rate).run(meas.gyr, meas.acc, mag)
+        assert on._mag_online.turned is turns
+        if not turns:
+            np.testing.assert_array_equal(q_on, q_off)
+            assert not on.mag_calibration.converged
+        else:
+            assert np.max(np.abs(q_on - q_off)) > 1e-6
 
 
 def _stages(f, meas, raw, rate):

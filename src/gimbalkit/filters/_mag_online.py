@@ -600,6 +600,13 @@ class OnlineMagCalibration:
                 self._points[k] = p
 
     @property
+    def turned(self) -> bool:
+        """Whether the sensor has turned: an interval of the fit has closed (a turn of
+        :data:`SAMPLE_TURN` within :data:`MAX_INTERVAL`). Before, every hard iron fits the
+        readings alike, and the filter uses the field as given."""
+        return self._intervals > 0
+
+    @property
     def coverage(self) -> float:
         """Share of the 100 equal-area regions the buffer holds a sample in, [0, 1]."""
         return self._n_filled / REGIONS

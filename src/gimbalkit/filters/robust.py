@@ -1011,11 +1011,12 @@ class RobustFilter(OrientationFilter):
     def _mag_online_step(self, mx, my, mz, gx, gy, gz, adv):
         """Feed the online calibration; the calibrated field, or None to hold heading.
 
-        Until the calibration has converged, the heading is held on the gyro (the very
-        first sample still sets it, from the field as given) and the covariance hook says
-        it is unknown. When the estimate changes stage (a first hard-iron solution, then
-        the first full one), the heading restarts from the newly calibrated field (the
-        next sample sets it, then the running mean) and so does the disturbance reference.
+        Until the sensor has first turned (:attr:`OnlineMagCalibration.turned`), the field
+        is used as given; from then until the calibration has converged, the heading is
+        held on the gyro, and throughout the covariance hook says it is unknown. When the
+        estimate changes stage (a first hard-iron solution, then the first full one), the
+        heading restarts from the newly calibrated field (the next sample sets it, then the
+        running mean) and so does the disturbance reference.
         """
         cal = self._mag_online
         was = cal.stage
@@ -1023,6 +1024,12 @@ class RobustFilter(OrientationFilter):
         cal.step(mx, my, mz, gx, gy, gz, adv, disturbed)
         if not cal.converged:
             self._mag_k_unknown = True  # covariance hook
+            if not cal.turned:
+                # Until the sensor has turned, every hard iron fits its readings alike:
+                # the field as given is followed, as with the calibration off (on a
+                # calibrated sensor its heading; on a raw one no worse than the first
+                # sample's).
+                return mx, my, mz
             if self._mag_n > 0:
                 self._has_mag = True
                 return None
