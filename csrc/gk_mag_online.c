@@ -26,6 +26,8 @@
 #define FULL_MIN_COVERAGE 0.3
 /* _mag_online.py HARD_ZERO_SIGMAS */
 #define HARD_ZERO_SIGMAS 3.0
+/* _mag_online.py SOFT_IDENTITY_SIGMAS */
+#define SOFT_IDENTITY_SIGMAS 3.0
 /* _mag_online.py HARD_SIGMA */
 #define HARD_SIGMA 0.40
 /* gimbalkit.calibration.coverage: the equal-area layout (MotionCal's quality.c). */
@@ -402,6 +404,16 @@ static bool solve_full(GkMagOnline *c)
           && bx * bx + by * by + bz * bz <= pow(MAX_HARD_IRON_UT, 2.0)))
         return false;
     const bool first = c->stage < 2;
+    if (first) { /* significantly not the identity? (x: w11, w22, w12, w13, w23 first) */
+        bool seen = false;
+        for (int i = 0; i < 5; i++) {
+            const double d = x[i] - (i < 2 ? 1.0 : 0.0);
+            if (d * d > SOFT_IDENTITY_SIGMAS * SOFT_IDENTITY_SIGMAS * var[i])
+                seen = true;
+        }
+        if (!seen)
+            return false;
+    }
     c->hard[0] = bx, c->hard[1] = by, c->hard[2] = bz;
     memcpy(c->soft, soft, sizeof soft);
     c->field_uT = field;

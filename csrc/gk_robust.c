@@ -429,6 +429,9 @@ static bool mag_online_step(GkRobust *f, double mx, double my, double mz, double
 {
     GkMagOnline *c = &f->mag_cal;
     const int was = c->stage;
+    double hard[3], soft[9]; /* the calibration in use */
+    memcpy(hard, c->hard, sizeof hard);
+    memcpy(soft, c->soft, sizeof soft);
     const bool disturbed = f->mag_ref_valid && !f->mag_undisturbed;
     gk_mag_online_step(c, mx, my, mz, gx, gy, gz, adv, disturbed);
     if (!c->converged) {
@@ -440,7 +443,12 @@ static bool mag_online_step(GkRobust *f, double mx, double my, double mz, double
         cal[0] = mx, cal[1] = my, cal[2] = mz;
         return true;
     }
-    if (c->stage != was) { /* a new stage: heading and disturbance reference restart */
+    bool changed = false;
+    for (int i = 0; i < 9; i++)
+        changed = changed || (i < 3 && c->hard[i] != hard[i]) || c->soft[i] != soft[i];
+    /* a new stage and calibration (a first stage 1 of zero hard iron is the field as
+     * given): heading and disturbance reference restart */
+    if (c->stage != was && changed) {
         f->mag_n = 0;
         f->mag_ref_valid = false;
         f->mag_cand_norm = -1.0;

@@ -423,3 +423,35 @@ def test_a_calibrated_sensor_keeps_its_field(board_run, monkeypatch):
     monkeypatch.setattr(_mag_online, "HARD_ZERO_SIGMAS", 0.0)
     hard = stage1_hard()
     assert len(hard) and np.all(np.linalg.norm(hard, axis=1) > 0.0)
+
+
+def test_a_calibrated_sensor_keeps_its_field(board_run, monkeypatch):
+    """On a sensor with no hard or soft iron the full fit's soft iron is within 3 standard
+    errors of the identity: stage 2 is never entered, the estimate stays the field as
+    given (stage 1, zero hard iron), and its acceptance restarts nothing (the heading's
+    running mean goes on). Without the 3σ rule the fit's soft iron is taken."""
+    from gimbalkit.filters import _mag_online
+
+    truth, meas, _, _ = board_run
+    mag = np.asarray(meas.mag, float)
+    f = _reference()(truth.rate, mag_online=True)
+    counts = []
+
+    def record(i, f):
+        counts.append((i, f.mag_calibration.stage, f._mag_n))
+
+    _run(f, meas, mag, record, 10)
+    s = f.mag_calibration
+    assert s.stage == 1 and s.fits > 10
+    np.testing.assert_array_equal(s.hard_iron, np.zeros(3))
+    np.testing.assert_array_equal(s.soft_iron, np.eye(3))
+    # The first record at stage 1: the running mean counts samples from before it.
+    i1, _, n1 = next(c for c in counts if c[1] == 1)
+    i0 = max(c[0] for c in counts if c[1] == 0)
+    assert n1 > i1 - i0
+
+    monkeypatch.setattr(_mag_online, "SOFT_IDENTITY_SIGMAS", 0.0)
+    g = _reference()(truth.rate, mag_online=True)
+    g.run(meas.gyr, meas.acc, mag)
+    assert g.mag_calibration.stage == 2
+    assert np.max(np.abs(g.mag_calibration.soft_iron - np.eye(3))) > 0.0

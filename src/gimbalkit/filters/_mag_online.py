@@ -49,7 +49,9 @@ worse than almost any hard-iron estimate, hence the loose :data:`HARD_SIGMA`. A 
 within :data:`HARD_ZERO_SIGMAS` standard errors of zero is no evidence of a hard iron:
 it waits for a fit within :data:`CONVERGED_SIGMA`, then takes zero (a calibrated sensor
 keeps its field, rather than a small hard iron made of the soft iron the fit ignores). The full
-fit (``stage`` 2) is only accepted once the binned buffer, calibrated by it, covers
+fit (``stage`` 2) is only entered on a soft iron more than :data:`SOFT_IDENTITY_SIGMAS`
+standard errors from the identity (the same rule: a calibrated sensor keeps its field,
+not a soft iron made of the fit's noise), and only once the binned buffer, calibrated by it, covers
 :data:`FULL_MIN_COVERAGE` of the sphere, the least
 :func:`gimbalkit.calibration.fit_magnetometer` fits an ellipsoid on: below it (a
 translation trial, 0.04–0.20) the soft iron is not seen well enough to trust, however
@@ -95,6 +97,7 @@ __all__ = [
     "MAX_INTERVAL",
     "MIN_INTERVAL",
     "SAMPLE_TURN",
+    "SOFT_IDENTITY_SIGMAS",
     "MagCalibrationState",
     "OnlineMagCalibration",
     "seed_calibration",
@@ -126,6 +129,12 @@ HARD_SIGMA = 0.40
 #: field and within this many standard errors of zero is taken as zero: no evidence of a
 #: hard iron, the field is used as given (3σ: 99.7 % of a normal error).
 HARD_ZERO_SIGMAS = 3.0
+#: A full solution whose trace-normalised ``W`` is within this many standard errors of
+#: the identity in every free entry (``w11``, ``w22``, ``w12``, ``w13``, ``w23``) is no
+#: evidence of a soft iron: stage 2 is not entered on it (the stage-1 estimate stays),
+#: as a hard iron within :data:`HARD_ZERO_SIGMAS` of zero is taken as zero. Once at
+#: stage 2, every solution passing the other tests refines the estimate.
+SOFT_IDENTITY_SIGMAS = 3.0
 #: Least coverage of the binned buffer a full (soft-iron) solution is tried with: the
 #: least :func:`gimbalkit.calibration.fit_magnetometer` fits an ellipsoid on (0.3).
 FULL_MIN_COVERAGE = MIN_COVERAGE
@@ -573,6 +582,15 @@ class OnlineMagCalibration:
         ):
             return False
         first = self.stage < 2
+        if first:
+            # Significantly not the identity (x: w11, w22, w12, w13, w23 first)?
+            seen = False
+            for i in range(5):
+                d = x[i] - (1.0 if i < 2 else 0.0)
+                if d * d > SOFT_IDENTITY_SIGMAS * SOFT_IDENTITY_SIGMAS * var[i]:
+                    seen = True
+            if not seen:
+                return False
         self.hard = [bx, by, bz]
         self.soft = soft
         self.field_uT = field

@@ -1014,12 +1014,13 @@ class RobustFilter(OrientationFilter):
         Until the sensor has first turned (:attr:`OnlineMagCalibration.turned`), the field
         is used as given; from then until the calibration has converged, the heading is
         held on the gyro, and throughout the covariance hook says it is unknown. When the
-        estimate changes stage (a first hard-iron solution, then the first full one), the
-        heading restarts from the newly calibrated field (the next sample sets it, then the
-        running mean) and so does the disturbance reference.
+        estimate changes stage (a first hard-iron solution, then the first full one) and
+        with it the calibration (not a first stage 1 of zero hard iron: the field as given),
+        the heading restarts from the newly calibrated field (the next sample sets it, then
+        the running mean) and so does the disturbance reference.
         """
         cal = self._mag_online
-        was = cal.stage
+        was, hard, soft = cal.stage, cal.hard, cal.soft
         disturbed = self._mag_ref_valid and not self._mag_undisturbed
         cal.step(mx, my, mz, gx, gy, gz, adv, disturbed)
         if not cal.converged:
@@ -1034,7 +1035,8 @@ class RobustFilter(OrientationFilter):
                 self._has_mag = True
                 return None
             return mx, my, mz
-        if cal.stage != was:
+        if cal.stage != was and (cal.hard != hard or cal.soft != soft):
+            # (A first stage 1 of zero hard iron is the field as given: nothing restarts.)
             self._mag_n = 0
             self._mag_ref_valid = False
             self._mag_cand_norm = -1.0
