@@ -425,7 +425,7 @@ def test_a_calibrated_sensor_keeps_its_field(board_run, monkeypatch):
     assert len(hard) and np.all(np.linalg.norm(hard, axis=1) > 0.0)
 
 
-def test_a_calibrated_sensor_keeps_its_field(board_run, monkeypatch):
+def test_a_calibrated_sensor_keeps_its_soft_iron(board_run, monkeypatch):
     """On a sensor with no hard or soft iron the full fit's soft iron is within 3 standard
     errors of the identity: stage 2 is never entered, the estimate stays the field as
     given (stage 1, zero hard iron), and its acceptance restarts nothing (the heading's
