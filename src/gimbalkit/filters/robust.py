@@ -359,13 +359,13 @@ class RobustFilter(OrientationFilter):
         defaults of :class:`~gimbalkit.filters._covariance.CovarianceParams` when omitted.
     mag_online : bool, optional
         Estimate the magnetometer's hard and soft iron online
-        (:mod:`gimbalkit.filters._mag_online`), for a sensor nobody calibrated; heading
-        is then held on the gyro until the calibration has converged
-        (:attr:`mag_calibration`). Default: on when ``mag_seed`` is given, else off: the
+        (:mod:`gimbalkit.filters._mag_online`), for a sensor nobody calibrated; once the
+        sensor has turned, heading is then held on the gyro until the calibration has
+        converged (:attr:`mag_calibration`). Default: on when ``mag_seed`` is given, else off: the
         field is used as given (a sensor calibrated before the filter, e.g. by
         ``[source] calibration``). On BROAD's
-        lab-calibrated trials, switching it on costs 9D accuracy (1.58° → 3.15° mean), on
-        uncalibrated boards it gains (44.1° → 21.6°).
+        lab-calibrated trials, switching it on costs 9D accuracy (1.58° → 2.12° mean), on
+        uncalibrated boards it gains (44.1° → 10.5°).
     mag_seed : MagCalibration or path, optional
         A saved calibration (or a calibration file holding one) the online estimate
         starts from, converged; switches the online calibration on unless
