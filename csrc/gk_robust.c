@@ -429,25 +429,34 @@ static inline double dip_angle(GkRobust *f, double z, double h)
     return d;
 }
 
-/* Feed the online calibration; false to hold heading on the gyro (the calibration has
- * not converged and the heading is set), else the field to use in cal. */
+/* Feed the online calibration; false to hold heading on the gyro (the sensor has turned,
+ * the calibration has not converged and the heading is set), else the field to use in
+ * cal (as given until the sensor has turned: every hard iron fits it alike). */
 static bool mag_online_step(GkRobust *f, double mx, double my, double mz, double gx, double gy, double gz,
                             double adv, double cal[3])
 {
     GkMagOnline *c = &f->mag_cal;
     const int was = c->stage;
+    double hard[3], soft[9]; /* the calibration in use */
+    memcpy(hard, c->hard, sizeof hard);
+    memcpy(soft, c->soft, sizeof soft);
     const bool disturbed = f->mag_ref_valid && !f->mag_undisturbed;
     gk_mag_online_step(c, mx, my, mz, gx, gy, gz, adv, disturbed);
     if (!c->converged) {
         f->mag_k_unknown = true; /* covariance hook */
-        if (f->mag_n > 0) {
+        if (c->intervals > 0 && f->mag_n > 0) { /* turned (robust.py: cal.turned): hold */
             f->has_mag = true;
             return false;
         }
         cal[0] = mx, cal[1] = my, cal[2] = mz;
         return true;
     }
-    if (c->stage != was) { /* a new stage: heading and disturbance reference restart */
+    bool changed = false;
+    for (int i = 0; i < 9; i++)
+        changed = changed || (i < 3 && c->hard[i] != hard[i]) || c->soft[i] != soft[i];
+    /* a new stage and calibration (a first stage 1 of zero hard iron is the field as
+     * given): heading and disturbance reference restart */
+    if (c->stage != was && changed) {
         f->mag_n = 0;
         f->mag_ref_valid = false;
         f->mag_cand_norm = -1.0;

@@ -372,13 +372,13 @@ class RobustFilter(OrientationFilter):
         defaults of :class:`~gimbalkit.filters._covariance.CovarianceParams` when omitted.
     mag_online : bool, optional
         Estimate the magnetometer's hard and soft iron online
-        (:mod:`gimbalkit.filters._mag_online`), for a sensor nobody calibrated; heading
-        is then held on the gyro until the calibration has converged
-        (:attr:`mag_calibration`). Default: on when ``mag_seed`` is given, else off: the
+        (:mod:`gimbalkit.filters._mag_online`), for a sensor nobody calibrated; once the
+        sensor has turned, heading is then held on the gyro until the calibration has
+        converged (:attr:`mag_calibration`). Default: on when ``mag_seed`` is given, else off: the
         field is used as given (a sensor calibrated before the filter, e.g. by
         ``[source] calibration``). On BROAD's
-        lab-calibrated trials, switching it on costs 9D accuracy (1.58° → 3.15° mean), on
-        uncalibrated boards it gains (44.1° → 21.6°).
+        lab-calibrated trials, switching it on costs 9D accuracy (1.58° → 2.12° mean), on
+        uncalibrated boards it gains (44.1° → 10.5°).
     mag_seed : MagCalibration or path, optional
         A saved calibration (or a calibration file holding one) the online estimate
         starts from, converged; switches the online calibration on unless
@@ -1090,23 +1090,32 @@ class RobustFilter(OrientationFilter):
     def _mag_online_step(self, mx, my, mz, gx, gy, gz, adv):
         """Feed the online calibration; the calibrated field, or None to hold heading.
 
-        Until the calibration has converged, the heading is held on the gyro (the very
-        first sample still sets it, from the field as given) and the covariance hook says
-        it is unknown. When the estimate changes stage (a first hard-iron solution, then
-        the first full one), the heading restarts from the newly calibrated field (the
-        next sample sets it, then the running mean) and so does the disturbance reference.
+        Until the sensor has first turned (:attr:`OnlineMagCalibration.turned`), the field
+        is used as given; from then until the calibration has converged, the heading is
+        held on the gyro, and throughout the covariance hook says it is unknown. When the
+        estimate changes stage (a first hard-iron solution, then the first full one) and
+        with it the calibration (not a first stage 1 of zero hard iron: the field as given),
+        the heading restarts from the newly calibrated field (the next sample sets it, then
+        the running mean) and so does the disturbance reference.
         """
         cal = self._mag_online
-        was = cal.stage
+        was, hard, soft = cal.stage, cal.hard, cal.soft
         disturbed = self._mag_ref_valid and not self._mag_undisturbed
         cal.step(mx, my, mz, gx, gy, gz, adv, disturbed)
         if not cal.converged:
             self._mag_k_unknown = True  # covariance hook
+            if not cal.turned:
+                # Until the sensor has turned, every hard iron fits its readings alike:
+                # the field as given is followed, as with the calibration off (on a
+                # calibrated sensor its heading; on a raw one no worse than the first
+                # sample's).
+                return mx, my, mz
             if self._mag_n > 0:
                 self._has_mag = True
                 return None
             return mx, my, mz
-        if cal.stage != was:
+        if cal.stage != was and (cal.hard != hard or cal.soft != soft):
+            # (A first stage 1 of zero hard iron is the field as given: nothing restarts.)
             self._mag_n = 0
             self._mag_ref_valid = False
             self._mag_cand_norm = -1.0
