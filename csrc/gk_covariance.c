@@ -55,13 +55,20 @@ void gk_covariance_reset(GkCovariance *c)
 
 static void cap(GkCovariance *c)
 {
+    /* Each axis's variance at most that of an angle uniform on the circle (a gap can push
+     * the tilt there too), by scaling its row and column: P stays PSD (_covariance.py). */
     double *P = c->P;
-    if (P[8] > GK_HEADING_VARIANCE_CAP) {
-        const double d = sqrt(GK_HEADING_VARIANCE_CAP / P[8]);
-        P[2] *= d;
-        P[5] *= d;
-        P[6] = P[2], P[7] = P[5];
-        P[8] = GK_HEADING_VARIANCE_CAP;
+    for (int i = 0; i < 3; i++) {
+        const int ii = 4 * i;
+        if (P[ii] > GK_HEADING_VARIANCE_CAP) {
+            const double d = sqrt(GK_HEADING_VARIANCE_CAP / P[ii]);
+            for (int j = 0; j < 3; j++)
+                if (j != i) {
+                    P[3 * i + j] *= d;
+                    P[3 * j + i] = P[3 * i + j];
+                }
+            P[ii] = GK_HEADING_VARIANCE_CAP;
+        }
     }
 }
 
@@ -83,7 +90,7 @@ static void heading(GkCovariance *c, double k, bool disturbed, double ds, double
 
 static void step(GkCovariance *c, const double R[9], const double Pb[9], double wx, double wy, double wz,
                  double ax, double ay, double az, double g, double dt, double ds, double k_mag,
-                 bool mag_disturbed, double lead2, bool heading_unknown)
+                 bool mag_disturbed, double lead2, bool heading_unknown, double unseen)
 {
     const GkCovarianceSettings *p = &c->settings;
     double *P = c->P;
@@ -110,6 +117,14 @@ static void step(GkCovariance *c, const double R[9], const double Pb[9], double 
                 if (i != j)
                     P[3 * j + i] = P[3 * i + j];
             }
+        if (unseen > 0.0) {
+            /* A gap: the turn in the unseen time is unknown; one sigma is the turn at the
+             * rate the sensor has now (_covariance.py step's unseen). */
+            const double v = (wx * wx + wy * wy + wz * wz) * unseen * unseen;
+            P[0] += v;
+            P[4] += v;
+            P[8] += v;
+        }
     }
     /* 2. tilt correction */
     if (ds != c->ds) {
@@ -171,5 +186,5 @@ void gk_covariance_track(GkCovariance *c, const GkRobust *f, const double gyr[3]
     step(c, R, f->bias_cov, gx - b[0], gy - b[1], gz - b[2], ax, ay, az,
          sqrt(af[0] * af[0] + af[1] * af[1] + af[2] * af[2]), dt, f->dt_c, f->mag_k, f->mag_k_disturbed,
          (f->lead_x * f->lead_x + f->lead_y * f->lead_y) * (f->settings.tau_acc * f->settings.tau_acc),
-         f->mag_k_unknown);
+         f->mag_k_unknown, dt > f->max_dt ? dt - f->dt : 0.0);
 }

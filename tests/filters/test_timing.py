@@ -329,3 +329,26 @@ def test_flagship_clock_jump_at_rest_keeps_the_estimate_continuous(jump):
     # (here 0.19° of heading, 0.05° of inclination; the field's noise is 0.8° a sample).
     assert np.degrees(e[0]).max() < 0.25
     assert np.degrees(e[2]).max() < 0.1
+
+
+def test_flagship_covariance_after_a_gap_with_motion_covers_the_error(stream):
+    """A 1 s gap while turning: the turn in the unseen second is unknown, so P grows by the
+    turn at the current rate and the first 3 s after the gap stay consistent (most
+    normalized errors within the 95 % χ²(3) bound, where a P grown by gyro noise alone
+    put the 5-35° errors far outside it)."""
+    from gimbalkit.filters._covariance import CHI2_95_3, normalized_errors
+
+    gyr, acc, mag, q_true = stream
+    n = len(gyr)
+    t0 = np.arange(n) / RATE
+    for start_s in (15.0, 18.0, 21.0):
+        start, length = int(start_s * RATE), int(RATE)
+        idx = np.concatenate([np.arange(start), np.arange(start + length, n)])
+        f = filters.create("robust", RATE)
+        q, P = f.run(gyr[idx], acc[idx], mag[idx], t=t0[idx], with_covariance=True)
+        after = t0[idx] - t0[start + length]
+        window = (after >= 0.0) & (after < 3.0)
+        nees3, _ = normalized_errors(q[window], P[window], q_true[idx][window])
+        assert np.mean(nees3 <= CHI2_95_3) >= 0.9, start_s
+        # and P does say the tilt is uncertain right after the gap: more than 5° per axis
+        assert math.degrees(math.sqrt(P[window][0, 0, 0])) > 5.0, start_s

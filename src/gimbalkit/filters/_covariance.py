@@ -38,6 +38,11 @@ time since the previous sample:
    corrected the heading. While it corrects,
    ``t_z = 0``; while it is rejected or absent, ``∫ 2 t P_b dt = t² P_b``: the heading
    variance grows with the square of the time, as a constant bias error makes it.
+
+   A gap (``dt > max_dt``): the filter steps one nominal period of it and the rest,
+   ``u = dt − 1/rate``, goes unseen; what the sensor turned then is unknown, so each
+   axis's variance also grows by ``(|ω| u)²``, the turn at the rate it has now (nothing
+   at rest, where a clock jump leaves the estimate where it was).
 2. Tilt correction, gain ``k_a = 1 − exp(−ds / tau_acc)`` (``ds`` the step the filter's
    corrections took: one nominal period for a duplicate time or a gap)::
 
@@ -79,7 +84,8 @@ The defaults were fitted to the 20 BROAD trials (the consistency figures of
 ``benchmarks/broad.py --covariance``); ``benchmarks/covariance_split.py`` chooses
 ``rate_noise``, ``acc_correlation_time`` and ``mag_rate_sigma`` on half the trials and
 scores them on the other half, both ways. The heading variance is capped at ``π²/3`` (a
-heading uniform on the circle) by the same congruence as the bias filter's cap. In 6D
+heading uniform on the circle) by the same congruence as the bias filter's cap; after a
+long gap the tilt variances are capped there too. In 6D
 (no magnetometer) it starts there and stays there: the heading is unobservable, and that is what ``P`` says.
 
 All arithmetic is plain floats, in the order the C twin (``csrc/gk_covariance.c``)
@@ -230,7 +236,23 @@ class OrientationCovariance:
             self._heading(k_mag, False, ds)
 
     def step(
-        self, R, Pb, wx, wy, wz, ax, ay, az, g, dt, ds, k_mag, mag_disturbed, lead2=0.0, heading_unknown=False
+        self,
+        R,
+        Pb,
+        wx,
+        wy,
+        wz,
+        ax,
+        ay,
+        az,
+        g,
+        dt,
+        ds,
+        k_mag,
+        mag_disturbed,
+        lead2=0.0,
+        heading_unknown=False,
+        unseen=0.0,
     ) -> None:
         """Propagate over one sample.
 
@@ -261,6 +283,11 @@ class OrientationCovariance:
             The magnetometer's calibration has not converged (the online calibration):
             the heading is a guess from an uncalibrated field, held on the gyro, and its
             variance is set to ``π²/3`` (unknown, as in 6D), uncorrelated with the tilt.
+        unseen : float
+            Time the filter did not step through, s: ``dt`` minus the one nominal period
+            it took for a gap (``dt > max_dt``), else 0. Whatever the sensor turned then
+            is unknown: each axis's variance grows by ``(|ω| unseen)²``, the turn at the
+            rate it has now (capped, like the heading, at ``π²/3``).
         """
         p = self.params
         P = self.P
@@ -289,6 +316,13 @@ class OrientationCovariance:
                     P[3 * i + j] += dt * m
                     if i != j:
                         P[3 * j + i] = P[3 * i + j]
+            if unseen > 0.0:
+                # A gap: what the sensor turned in the unseen time is unknown; one sigma
+                # is the turn at the rate it has now.
+                v = (wx * wx + wy * wy + wz * wz) * unseen * unseen
+                P[0] += v
+                P[4] += v
+                P[8] += v
         # ---- 2. tilt correction
         if ds != self._ds:
             self._ds = ds
@@ -336,13 +370,18 @@ class OrientationCovariance:
         self._cap()
 
     def _cap(self):
+        # Each axis's variance at most that of an angle uniform on the circle (a gap can
+        # push the tilt there too), by scaling its row and column: P stays PSD.
         P = self.P
-        if P[8] > HEADING_VARIANCE_CAP:
-            d = math.sqrt(HEADING_VARIANCE_CAP / P[8])
-            P[2] *= d
-            P[5] *= d
-            P[6], P[7] = P[2], P[5]
-            P[8] = HEADING_VARIANCE_CAP
+        for i in range(3):
+            ii = 4 * i
+            if P[ii] > HEADING_VARIANCE_CAP:
+                d = math.sqrt(HEADING_VARIANCE_CAP / P[ii])
+                for j in range(3):
+                    if j != i:
+                        P[3 * i + j] *= d
+                        P[3 * j + i] = P[3 * i + j]
+                P[ii] = HEADING_VARIANCE_CAP
 
 
 #: 95 % quantiles of χ²(3) and χ²(2): the bounds of :func:`normalized_errors`' tests.

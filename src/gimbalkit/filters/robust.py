@@ -698,6 +698,7 @@ class RobustFilter(OrientationFilter):
             self._mag_k_disturbed,
             (self._lead_x * self._lead_x + self._lead_y * self._lead_y) * self.params.tau_acc**2,
             self._mag_k_unknown,
+            dt - self.dt if dt > self.max_dt else 0.0,  # a gap: one nominal period was stepped
         )
 
     def run_both(self, gyr, acc, mag, *, t=None, t_prev=None):
