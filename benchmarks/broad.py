@@ -315,6 +315,11 @@ class OursRunner:
     def batch(self, gyr, acc, mag, rate):
         return filters.create(self.name, rate, **self.params).run(gyr, acc, mag)
 
+    def batch_t(self, gyr, acc, mag, rate):
+        """``run`` given each sample's time (uniform here: the cost of per-sample ``dt``)."""
+        t = np.arange(gyr.shape[0]) / rate
+        return filters.create(self.name, rate, **self.params).run(gyr, acc, mag, t=t)
+
     def batch_covariance(self, gyr, acc, mag, rate):
         """``run`` with the error covariance tracked; None for a filter without one."""
         f = filters.create(self.name, rate)
@@ -737,9 +742,9 @@ def throughput(names, rec, samples, covariance=False, repeats=5):
 
     def measure(r):
         row = {}
-        kinds = ("batch", "loop") + (
-            ("batch_covariance",) if covariance and isinstance(r, OursRunner) else ()
-        )
+        ours = isinstance(r, OursRunner)
+        kinds = ("batch",) + (("batch_t",) if ours else ()) + ("loop",)
+        kinds += ("batch_covariance",) if covariance and ours else ()
         for kind in kinds:
             best = math.inf
             for _ in range(repeats):
@@ -913,18 +918,19 @@ def print_report(table, results, names, speed, out=None):
         ws = max([len(k) for k in speed] + [w])
         cov = any("batch_covariance" in s for s in speed.values())
         vqf = (speed.get("vqf") or {}).get("batch")
-        head = f"{'filter':<{ws}}       run  update loop" + (
-            "   run+cov  run/vqf  run+cov/vqf" if cov else ""
-        )
+        head = f"{'filter':<{ws}}       run    run(t)  update loop" + ("   run+cov" if cov else "")
+        if vqf:
+            head += "  run/vqf  run(t)/vqf" + ("  run+cov/vqf" if cov else "")
         print(head, file=out)
         for n, s in speed.items():
-            line = f"{n:<{ws}} {_rate(s.get('batch'))} {_rate(s.get('loop'))}"
+            line = f"{n:<{ws}} {_rate(s.get('batch'))} {_rate(s.get('batch_t'))} {_rate(s.get('loop'))}"
+            bc = s.get("batch_covariance")
             if cov:
-                bc = s.get("batch_covariance")
                 line += f" {_rate(bc)}"
-                if vqf:
-                    line += f" {_f(s['batch'] / vqf, 8, 2)}" if s.get("batch") else " " * 9
-                    line += f" {_f(bc / vqf, 12, 2)}" if bc else ""
+            if vqf:
+                for key, w in (("batch", 8), ("batch_t", 11)) + ((("batch_covariance", 12),) if cov else ()):
+                    x = s.get(key)
+                    line += f" {_f(x / vqf, w, 2)}" if x else " " * (w + 1)
             print(line, file=out)
 
 
