@@ -305,6 +305,20 @@ static int covered(const GkMagOnline *c, double bx, double by, double bz, const 
     return n;
 }
 
+/* _mag_online.py _adopt: a solution that passed its stage's tests becomes the calibration. */
+static void adopt(GkMagOnline *c, double bx, double by, double bz, const double soft[9], double field,
+                  double residual, double sigma, int stage)
+{
+    c->hard[0] = bx, c->hard[1] = by, c->hard[2] = bz;
+    memcpy(c->soft, soft, 9 * sizeof(double));
+    c->field_uT = field;
+    c->residual_pct = residual;
+    c->sigma_hard_uT = sigma;
+    c->converged = true;
+    c->stage = stage;
+    c->fits += 1;
+}
+
 /* _mag_online.py _solve_hard: the hard-iron-only fit (soft iron the identity). */
 static bool solve_hard(GkMagOnline *c)
 {
@@ -341,14 +355,7 @@ static bool solve_hard(GkMagOnline *c)
     if (!(sigma <= HARD_SIGMA * field && FIELD_MIN_UT <= field && field <= FIELD_MAX_UT
           && bx * bx + by * by + bz * bz <= pow(MAX_HARD_IRON_UT, 2.0)))
         return false;
-    c->hard[0] = bx, c->hard[1] = by, c->hard[2] = bz;
-    memcpy(c->soft, eye, sizeof eye);
-    c->field_uT = field;
-    c->residual_pct = residual;
-    c->sigma_hard_uT = sigma;
-    c->converged = true;
-    c->stage = 1;
-    c->fits += 1;
+    adopt(c, bx, by, bz, eye, field, residual, sigma, 1);
     return true;
 }
 
@@ -414,14 +421,7 @@ static bool solve_full(GkMagOnline *c)
         if (!seen)
             return false;
     }
-    c->hard[0] = bx, c->hard[1] = by, c->hard[2] = bz;
-    memcpy(c->soft, soft, sizeof soft);
-    c->field_uT = field;
-    c->residual_pct = residual;
-    c->sigma_hard_uT = sigma_c;
-    c->converged = true;
-    c->stage = 2;
-    c->fits += 1;
+    adopt(c, bx, by, bz, soft, field, residual, sigma_c, 2);
     if (first)
         rebin(c);
     return true;

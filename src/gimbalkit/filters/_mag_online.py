@@ -517,15 +517,19 @@ class OnlineMagCalibration:
             and bx * bx + by * by + bz * bz <= MAG_MAX_HARD_IRON_UT**2
         ):
             return False
+        self._adopt(bx, by, bz, soft, field, residual, sigma, 1)
+        return True
+
+    def _adopt(self, bx, by, bz, soft, field, residual, sigma, stage) -> None:
+        """A solution that passed its stage's tests becomes the calibration."""
         self.hard = [bx, by, bz]
         self.soft = soft
         self.field_uT = field
         self.residual_pct = residual
         self.sigma_hard_uT = sigma
         self.converged = True
-        self.stage = 1
+        self.stage = stage
         self.fits += 1
-        return True
 
     def _solve_full(self) -> bool:
         """Solve the full fit; adopt the solution when it passes the acceptance tests."""
@@ -591,14 +595,7 @@ class OnlineMagCalibration:
                     seen = True
             if not seen:
                 return False
-        self.hard = [bx, by, bz]
-        self.soft = soft
-        self.field_uT = field
-        self.residual_pct = residual
-        self.sigma_hard_uT = sigma_c
-        self.converged = True
-        self.stage = 2
-        self.fits += 1
+        self._adopt(bx, by, bz, soft, field, residual, sigma_c, 2)
         if first:
             self._rebin()
         return True
