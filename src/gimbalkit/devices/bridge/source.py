@@ -470,6 +470,12 @@ class BridgeSource(SerialStreamSource):
         while ack is None:
             now = self._clock()
             if now >= deadline:
+                # A host that stalled past the deadline reads what came meanwhile first:
+                # the ACK may be waiting in the port's buffer.
+                self._pump(0.0)
+                ack = self._ack_to(sent)
+                if ack is not None:
+                    break
                 f = sent[0]
                 raise BridgeTimeoutError(
                     f"{self.port}: no ACK to {FrameType(f.TYPE).name} (sent {len(sent)} "
@@ -480,11 +486,8 @@ class BridgeSource(SerialStreamSource):
                 self._send(frame)
                 sent.append(frame)
                 next_send = now + interval
-            for f in sent:
-                ack = self._acks.pop((f.TYPE, f.seq), None)
-                if ack is not None:
-                    break
-            else:
+            ack = self._ack_to(sent)
+            if ack is None:
                 self._pump(min(deadline, next_send) - now)
         name = FrameType(ack.cmd_type).name
         if ack.result not in (AckResult.ACCEPTED, AckResult.CLAMPED):
@@ -504,6 +507,9 @@ class BridgeSource(SerialStreamSource):
             while getattr(self, counter) == before:
                 now = self._clock()
                 if now >= deadline:
+                    self._pump(0.0)  # as above: what came while the host stalled first
+                    if getattr(self, counter) != before:
+                        break
                     raise BridgeTimeoutError(
                         f"{self.port}: {name} acknowledged but no {then} followed within {timeout:g} s"
                     )
@@ -512,6 +518,14 @@ class BridgeSource(SerialStreamSource):
                     next_send = now + interval
                 self._pump(min(deadline, next_send) - now)
         return ack
+
+    def _ack_to(self, sent: list) -> Ack | None:
+        """The ACK to any of the copies ``sent`` of a command, taken off the received ones."""
+        for f in sent:
+            ack = self._acks.pop((f.TYPE, f.seq), None)
+            if ack is not None:
+                return ack
+        return None
 
     def set_rate(self, rate_hz: int, timeout: float | None = None) -> Info:
         """Ask for a sample rate; returns the INFO that reports the rate actually set.
