@@ -12,7 +12,7 @@ import os
 
 import pytest
 
-from gimbalkit.devices.bridge.protocol import Ack, AckResult, FrameDecoder, encode_frame
+from gimbalkit.devices.bridge.protocol import Ack, AckResult, FrameDecoder, Info, RequestInfo, encode_frame
 from gimbalkit.devices.bridge.source import BridgeSource, BridgeTimeoutError
 
 
@@ -85,4 +85,39 @@ def test_no_ack_after_the_deadline_is_still_a_timeout_naming_the_command():
     src = source(port, clock)
     with pytest.raises(BridgeTimeoutError, match=r"no ACK to SET_SERVOS \(sent 1 times"):
         src.set_servos(1500, 1600)
+    port.close()
+
+
+class InfoStallingPort(StallingPort):
+    """A port whose device answers REQUEST_INFO with INFO while the host, just back from an
+    empty read, stalls past the open's deadline before it looks again."""
+
+    INFO = Info(seq=2, t_us=1_000, acc_lsb_per_g=4096, gyr_lsb_per_dps_x10=164, rate_hz=1000)
+
+    @property
+    def in_waiting(self) -> int:
+        self.clock[0] += 0.001
+        return len(self.buffer)
+
+    def read(self, n: int = 1) -> bytes:
+        out = super().read(n)
+        if not out and self.pending:  # nothing yet; the host is descheduled, INFO arrives
+            self.clock[0] += self.stall_s
+            self.buffer += self.pending
+            self.pending.clear()
+        return out
+
+    def write(self, data: bytes) -> int:
+        for f in self.decoder.feed(bytes(data)):
+            if f.TYPE == RequestInfo.TYPE:
+                self.pending += b"\x00" + encode_frame(self.INFO)
+        return len(data)
+
+
+def test_an_info_waiting_after_a_stall_past_the_open_deadline_is_taken():
+    clock = [100.0]
+    port = InfoStallingPort(clock, stall_s=5.0)
+    src = source(port, clock)
+    assert src._await_info(1.0).rate_hz == 1000
+    assert clock[0] > 101.0  # the deadline had passed
     port.close()

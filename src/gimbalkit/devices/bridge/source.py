@@ -334,6 +334,9 @@ class BridgeSource(SerialStreamSource):
                 raise BridgeError(self.last_bad_info)  # the board reports no usable sensor
             now = self._clock()
             if now >= deadline:
+                self._pump(0.0)  # a host that stalled past the deadline: what came meanwhile first
+                if self._info_count != count0:
+                    break
                 c = self.decoder.counters
                 raise BridgeTimeoutError(
                     f"{self.port}: no INFO frame from the bridge board within {timeout:g} s "
