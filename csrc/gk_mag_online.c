@@ -97,13 +97,19 @@ void gk_mag_online_reset(GkMagOnline *c)
     }
 }
 
-void gk_mag_online_apply(const GkMagOnline *c, double mx, double my, double mz, double out[3])
+/* _mag_online.py _calibrated: soft (m - b), the one calibration of a field sample. */
+static void calibrated(double mx, double my, double mz, double bx, double by, double bz, const double *s,
+                       double out[3])
 {
-    const double *h = c->hard, *s = c->soft;
-    const double x = mx - h[0], y = my - h[1], z = mz - h[2];
+    const double x = mx - bx, y = my - by, z = mz - bz;
     out[0] = s[0] * x + s[1] * y + s[2] * z;
     out[1] = s[3] * x + s[4] * y + s[5] * z;
     out[2] = s[6] * x + s[7] * y + s[8] * z;
+}
+
+void gk_mag_online_apply(const GkMagOnline *c, double mx, double my, double mz, double out[3])
+{
+    calibrated(mx, my, mz, c->hard[0], c->hard[1], c->hard[2], c->soft, out);
 }
 
 /* gimbalkit.calibration.coverage.region_index for one direction. */
@@ -267,10 +273,9 @@ static void buffer_norms(const GkMagOnline *c, double bx, double by, double bz, 
     int n = 0;
     for (int j = 0; j < GK_MAG_REGIONS; j++) {
         if (c->filled[j]) {
-            const double ux = c->points[j][0] - bx, uy = c->points[j][1] - by, uz = c->points[j][2] - bz;
-            const double vx = soft[0] * ux + soft[1] * uy + soft[2] * uz;
-            const double vy = soft[3] * ux + soft[4] * uy + soft[5] * uz;
-            const double vz = soft[6] * ux + soft[7] * uy + soft[8] * uz;
+            double v[3];
+            calibrated(c->points[j][0], c->points[j][1], c->points[j][2], bx, by, bz, soft, v);
+            const double vx = v[0], vy = v[1], vz = v[2];
             const double r = sqrt(vx * vx + vy * vy + vz * vz);
             total += r;
             total2 += r * r;
@@ -289,10 +294,9 @@ static int covered(const GkMagOnline *c, double bx, double by, double bz, const 
     int n = 0;
     for (int j = 0; j < GK_MAG_REGIONS; j++) {
         if (c->filled[j]) {
-            const double ux = c->points[j][0] - bx, uy = c->points[j][1] - by, uz = c->points[j][2] - bz;
-            const double vx = soft[0] * ux + soft[1] * uy + soft[2] * uz;
-            const double vy = soft[3] * ux + soft[4] * uy + soft[5] * uz;
-            const double vz = soft[6] * ux + soft[7] * uy + soft[8] * uz;
+            double v[3];
+            calibrated(c->points[j][0], c->points[j][1], c->points[j][2], bx, by, bz, soft, v);
+            const double vx = v[0], vy = v[1], vz = v[2];
             if (vx * vx + vy * vy + vz * vz <= 1e-18)
                 continue;
             const int k = region_of(vx, vy, vz);

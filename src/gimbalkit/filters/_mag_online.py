@@ -286,13 +286,8 @@ class OnlineMagCalibration:
 
     def apply(self, mx: float, my: float, mz: float) -> tuple[float, float, float]:
         """The field corrected with the current estimate, µT (sensor frame)."""
-        h, s = self.hard, self.soft
-        x, y, z = mx - h[0], my - h[1], mz - h[2]
-        return (
-            s[0] * x + s[1] * y + s[2] * z,
-            s[3] * x + s[4] * y + s[5] * z,
-            s[6] * x + s[7] * y + s[8] * z,
-        )
+        h = self.hard
+        return _calibrated(mx, my, mz, h[0], h[1], h[2], self.soft)
 
     def step(
         self, mx: float, my: float, mz: float, wx: float, wy: float, wz: float, adv: float, disturbed: bool
@@ -446,10 +441,7 @@ class OnlineMagCalibration:
         for j in range(REGIONS):
             if self._filled[j]:
                 px, py, pz = self._points[j]
-                ux, uy, uz = px - bx, py - by, pz - bz
-                vx = soft[0] * ux + soft[1] * uy + soft[2] * uz
-                vy = soft[3] * ux + soft[4] * uy + soft[5] * uz
-                vz = soft[6] * ux + soft[7] * uy + soft[8] * uz
+                vx, vy, vz = _calibrated(px, py, pz, bx, by, bz, soft)
                 r = math.sqrt(vx * vx + vy * vy + vz * vz)
                 total += r
                 total2 += r * r
@@ -468,10 +460,7 @@ class OnlineMagCalibration:
         for j in range(REGIONS):
             if self._filled[j]:
                 px, py, pz = self._points[j]
-                ux, uy, uz = px - bx, py - by, pz - bz
-                vx = soft[0] * ux + soft[1] * uy + soft[2] * uz
-                vy = soft[3] * ux + soft[4] * uy + soft[5] * uz
-                vz = soft[6] * ux + soft[7] * uy + soft[8] * uz
+                vx, vy, vz = _calibrated(px, py, pz, bx, by, bz, soft)
                 if vx * vx + vy * vy + vz * vz <= 1e-18:
                     continue
                 k = int(region_index(np.array([[vx, vy, vz]]))[0])
@@ -686,6 +675,17 @@ def state_from(
         method="online",
     )
     return MagCalibrationState(cal, bool(converged), int(fits), float(sigma_hard_uT), int(stage))
+
+
+def _calibrated(mx, my, mz, bx, by, bz, soft) -> tuple[float, float, float]:
+    """``soft @ (m − b)``: a field sample, µT, calibrated with hard iron ``b`` (µT) and the
+    row-major soft iron ``soft`` (9 floats); the arithmetic the C twin's ``calibrated`` repeats."""
+    x, y, z = mx - bx, my - by, mz - bz
+    return (
+        soft[0] * x + soft[1] * y + soft[2] * z,
+        soft[3] * x + soft[4] * y + soft[5] * z,
+        soft[6] * x + soft[7] * y + soft[8] * z,
+    )
 
 
 def _cholesky(a: list[float], n: int) -> list[float] | None:
