@@ -181,6 +181,14 @@ static void symmetrise(double P[9])
 
 /* ---------------------------------------------------------------- state */
 
+/* robust.py _restart_bias_window: discard the motion-bias window (sums and time). */
+static void restart_bias_window(GkRobust *f)
+{
+    memset(f->win, 0, sizeof f->win);
+    f->win_t = 0.0;
+    f->win_w2 = 0.0;
+}
+
 void gk_robust_init(GkRobust *f, const GkRobustSettings *settings, double dt, double max_dt)
 {
     memset(f, 0, sizeof(*f));
@@ -223,9 +231,7 @@ void gk_robust_reset(GkRobust *f)
     memset(f->bias, 0, sizeof f->bias);
     memcpy(f->bias_cov, P, sizeof P);
     lowpass_init(&f->rb_lp, p->tau_acc, dt);
-    memset(f->win, 0, sizeof f->win);
-    f->win_t = 0.0;
-    f->win_w2 = 0.0;
+    restart_bias_window(f);
     lowpass_init(&f->rest_lp, p->rest_tau, dt);
     f->rest_time = 0.0;
     f->at_rest = false;
@@ -688,9 +694,7 @@ static GK_ALWAYS_INLINE bool update6(GkRobust *f, const double gyr[3], const dou
     if (GK_UNLIKELY(dt > f->max_dt)) { /* a gap: one nominal period; rest and the window restart */
         ds = adv = f->dt;
         f->rest_time = 0.0;
-        f->win_t = 0.0;
-        f->win_w2 = 0.0;
-        memset(f->win, 0, sizeof f->win);
+        restart_bias_window(f);
         if (f->initialised)
             gap_restart(f);
         *gapp = true;
@@ -827,13 +831,9 @@ static GK_ALWAYS_INLINE bool update6(GkRobust *f, const double gyr[3], const dou
     if (f->at_rest) {
         /* Observation: the low-passed gyro = b + noise. */
         kf_update3(f, glp[0], glp[1], glp[2], f->bias_sigma_rest2);
-        f->win_t = 0.0;
-        f->win_w2 = 0.0;
-        memset(f->win, 0, sizeof f->win);
+        restart_bias_window(f);
     } else if (GK_UNLIKELY(hold)) {
-        f->win_t = 0.0;
-        f->win_w2 = 0.0;
-        memset(f->win, 0, sizeof f->win);
+        restart_bias_window(f);
     } else {
         /* Window means of y = LP(R b) - c and of LP(R), one update per bias_window. */
         double *win = f->win;
@@ -848,9 +848,7 @@ static GK_ALWAYS_INLINE bool update6(GkRobust *f, const double gyr[3], const dou
             const double r = f->bias_sigma_motion2 + f->bias_rate_noise2 * f->win_w2 * it;
             kf_update2(f, win[0] * it, win[1] * it, win[2] * it, win[3] * it, win[4] * it,
                        win[5] * it, win[6] * it, win[7] * it, r);
-            f->win_t = 0.0;
-            f->win_w2 = 0.0;
-            memset(f->win, 0, sizeof f->win);
+            restart_bias_window(f);
         }
     }
     clip_bias(f);

@@ -472,9 +472,7 @@ class RobustFilter(OrientationFilter):
         self._P = [s2, 0.0, 0.0, 0.0, s2, 0.0, 0.0, 0.0, s2]
         # Motion bias observation: low-passed first two rows of R(q6) and of R(q6) b.
         self._rb_lp = _LowPass(p.tau_acc, dt, 8)
-        self._win = [0.0] * 8
-        self._win_t = 0.0
-        self._win_w2 = 0.0
+        self._restart_bias_window()
         # Rest detection.
         self._rest_gyr_lp = _LowPass(p.rest_tau, dt, 3)
         self._rest_acc_lp = _LowPass(p.rest_tau, dt, 3)
@@ -755,9 +753,7 @@ class RobustFilter(OrientationFilter):
         if gap:  # a gap: one nominal period; rest and the bias window restart
             ds = adv = self.dt
             self._rest_time = 0.0
-            self._win_t = 0.0
-            self._win_w2 = 0.0
-            self._win = [0.0] * 8
+            self._restart_bias_window()
             if self._init:
                 self._gap_restart()
         elif dt == 0.0:  # a duplicate time: the corrections alone, no time passes
@@ -872,13 +868,9 @@ class RobustFilter(OrientationFilter):
         if self._at_rest:
             # Observation y = low-passed gyro = b + v, v ~ N(0, sigma_rest²).
             self._kf_update3(glp[0], glp[1], glp[2], p.bias_sigma_rest**2)
-            self._win_t = 0.0
-            self._win_w2 = 0.0
-            self._win = [0.0] * 8
+            self._restart_bias_window()
         elif hold:
-            self._win_t = 0.0
-            self._win_w2 = 0.0
-            self._win = [0.0] * 8
+            self._restart_bias_window()
         else:
             # The tilt correction rate c = cx/dt, cy/dt cancels the drift of the strapdown
             # integration, -R(b - b̂) (horizontal rows), seen through the accelerometer
@@ -912,9 +904,7 @@ class RobustFilter(OrientationFilter):
                     win[7] * it,
                     r,
                 )
-                self._win_t = 0.0
-                self._win_w2 = 0.0
-                self._win = [0.0] * 8
+                self._restart_bias_window()
         self._clip_bias()
 
         # ---- magnetometer: heading correction about the vertical
@@ -926,6 +916,13 @@ class RobustFilter(OrientationFilter):
             self._mag_step(mx, my, mz, gx, gy, gz, dc, adv)
         dw, dz = math.cos(0.5 * self._delta), math.sin(0.5 * self._delta)
         self._q9 = mul_unpacked_s(dw, 0.0, 0.0, dz, *q6)
+
+    def _restart_bias_window(self) -> None:
+        """Discard the motion-bias window: its sums of ``y``, ``LP(R_xy)`` and ``|ω|²``
+        and its time (at rest, after a gap or while held, and after each update)."""
+        self._win = [0.0] * 8
+        self._win_t = 0.0
+        self._win_w2 = 0.0
 
     def _gap_prior_count(self) -> int:
         """Samples the estimate's own gravity and heading count for after a gap."""
