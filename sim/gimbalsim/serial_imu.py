@@ -35,12 +35,15 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import errno
+import fcntl
 import math
 import os
 import select
 import signal
+import struct
 import sys
 import tempfile
+import termios
 import threading
 import time
 import tty
@@ -497,9 +500,10 @@ class SerialIMUSimulator:
         bias against a warming temperature) applied before noise and quantisation.
     fast_forward : bool
         Run on simulated time, as fast as the client reads: time moves on to the next
-        sample only once the pty has taken every byte queued (so the client's reading
-        paces the stream, bounded by the pty's buffer), and stands still while no client
-        has the port open. :attr:`clock` is that time; give it to the client
+        sample only once the client has read all but :attr:`FAST_FORWARD_LEAD_BYTES` of
+        what was sent (so the client's reading paces the stream, and a reply to its
+        command comes within a few frames), and stands still while no client has the
+        port open. :attr:`clock` is that time; give it to the client
         (``BridgeSource(port, clock=sim.clock)``) so both share one time line. Ten
         seconds of motion then take as long as the client needs to read them.
     """
@@ -1055,8 +1059,15 @@ class SerialIMUSimulator:
         else:
             self._stop.wait(min(timeout, 0.005))
 
+    #: Fast-forward: simulated time stands still while the client has more than this
+    #: many bytes unread (about ten SAMPLE6 frames). Without the bound the twin ran ahead
+    #: by what the pty holds (about 12 KB: 2.3 s of 200 Hz samples), and a client whose
+    #: timeouts run on the shared clock timed out waiting for a reply that was queued
+    #: behind seconds of samples it had not read yet.
+    FAST_FORWARD_LEAD_BYTES = 256
+
     def _fast_forward_to(self, wake: float, connected: bool) -> None:
-        """Fast-forward's sleep: jump to ``wake`` once the client took every byte."""
+        """Fast-forward's sleep: jump to ``wake`` once the client has read what was sent."""
         if not connected or self._master is None:
             self._stop.wait(0.001)  # nobody reads: simulated time stands still
             return
@@ -1064,8 +1075,36 @@ class SerialIMUSimulator:
             # The pty is full: wait (real time) until the client reads some of it.
             select.select([self._master], [self._master], [], 0.05)
             return
+        if self._unread_by_client() > self.FAST_FORWARD_LEAD_BYTES:
+            # Wait (real time) for the client to read; a command it sends wakes us at once.
+            select.select([self._master], [], [], 0.0005)
+            return
         assert isinstance(self.clock, FastForwardClock)
         self.clock.advance_to(wake)
+
+    def _unread_by_client(self) -> int:
+        """Bytes written into the pty that the client has not read yet.
+
+        The count is the slave's input queue (``FIONREAD``), read through a descriptor
+        opened for the query alone: the simulator holds no slave descriptor, since the
+        master's POLLHUP is how it sees a client open and close the port. That queue is
+        the line discipline's (at most 4095 bytes); bytes beyond it wait in the tty's
+        buffer, uncounted, which the caller avoids by never advancing past a full queue.
+        A port that cannot be opened for the query (gone, or opened exclusively) counts
+        as read, the behaviour without the bound.
+        """
+        if self._slave_path is None:
+            return 0
+        try:
+            fd = os.open(self._slave_path, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
+        except OSError:
+            return 0
+        try:
+            return struct.unpack("i", fcntl.ioctl(fd, termios.FIONREAD, b"\0" * 4))[0]
+        except OSError:
+            return 0
+        finally:
+            os.close(fd)
 
 
 class FastForwardClock:
