@@ -85,3 +85,24 @@ def gimbalsim_child():
         yield children
     finally:
         children.stop()
+
+
+@pytest.fixture
+def twin_rig(tmp_path, gimbalsim_child):
+    """``twin_rig(extra="", safe_state=None) -> Path``: a ``rig.toml`` in ``tmp_path`` for
+    the twins as child processes (a 200 Hz serial IMU and Dynamixel servos 1 and 2), in
+    look-at mode; ``extra`` is appended as more TOML tables (``[manual]`` ...)."""
+
+    def make(extra: str = "", safe_state: str | None = None) -> Path:
+        imu_port = gimbalsim_child("serial-imu", "--rate", "200")
+        dxl_port = gimbalsim_child("dynamixel", "--ids", "1,2")
+        safe = f'safe_state = "{safe_state}"\n' if safe_state else ""
+        cfg = tmp_path / "rig.toml"
+        cfg.write_text(
+            f'[source]\nuri = "serial:{imu_port}"\n'
+            f'[servos]\nuri = "dynamixel:{dxl_port}?ids=1,2&baud=1000000"\n{safe}'
+            '[mode]\nname = "look-at"\ndirection = [1.0, 1.0, 0.2]\n' + extra
+        )
+        return cfg
+
+    return make

@@ -250,15 +250,8 @@ def test_sigterm_still_restores_the_terminal(tmp_path):
 
 
 @pytest.mark.slow
-def test_run_keyboard_parks_and_quits_on_the_twins(tmp_path, gimbalsim_child):
-    imu_port = gimbalsim_child("serial-imu", "--rate", "200")
-    dxl_port = gimbalsim_child("dynamixel", "--ids", "1,2")
-    cfg = tmp_path / "rig.toml"
-    cfg.write_text(
-        f'[source]\nuri = "serial:{imu_port}"\n[servos]\nuri = "dynamixel:{dxl_port}?ids=1,2&baud=1000000"\n'
-        '[mode]\nname = "look-at"\ndirection = [1.0, 1.0, 0.2]\n'
-        '[manual]\ninput = "keyboard"\ndeadman_s = 0.5\n'
-    )
+def test_run_keyboard_parks_and_quits_on_the_twins(tmp_path, twin_rig):
+    cfg = twin_rig('[manual]\ninput = "keyboard"\ndeadman_s = 0.5\n')
     report = tmp_path / "rep.json"
     term = Terminal([sys.executable, "-m", "gimbalkit", "run", "--config", str(cfg), "--report", str(report)])
     try:

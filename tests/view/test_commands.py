@@ -164,15 +164,8 @@ def test_record_view_writes_the_view_log_beside_the_output(serial_twin, tmp_path
 
 
 @pytest.mark.slow
-def test_run_view_records_commands_against_present_positions(tmp_path, gimbalsim_child):
-    imu_port = gimbalsim_child("serial-imu", "--rate", "200")
-    dxl_port = gimbalsim_child("dynamixel", "--ids", "1,2")
-    cfg = tmp_path / "rig.toml"
-    cfg.write_text(
-        f'[source]\nuri = "serial:{imu_port}"\n'
-        f'[servos]\nuri = "dynamixel:{dxl_port}?ids=1,2&baud=1000000"\n'
-        '[mode]\nname = "look-at"\ndirection = [1.0, 1.0, 0.2]\n'
-    )
+def test_run_view_records_commands_against_present_positions(tmp_path, twin_rig):
+    cfg = twin_rig()
     log = tmp_path / "run.mcap"
     r = gimbalkit(
         "run", "--config", str(cfg), "--duration", "2", "--no-live", "--log", str(log), "--view", ":0"
