@@ -15,14 +15,21 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any, TypeVar
 
 import numpy as np
 
 from gimbalkit.devices.dynamixel.bus import DynamixelBus, ServoErrors
 from gimbalkit.devices.dynamixel.control_table import MODELS, ServoModel, profile_units
-from gimbalkit.devices.dynamixel.errors import DynamixelError, DynamixelHardwareError
+from gimbalkit.devices.dynamixel.errors import (
+    COMM_RX_CORRUPT,
+    COMM_RX_TIMEOUT,
+    DynamixelCommError,
+    DynamixelError,
+    DynamixelHardwareError,
+)
 from gimbalkit.devices.registry import Scheme, register_scheme
 from gimbalkit.devices.sink import JointLimits, JointSink, SafeState
 from gimbalkit.devices.uri import Param, degree_range, degrees, integer, listed, number, word
@@ -115,6 +122,9 @@ class JointSpec:
         a = self.to_rad(model.position_range[0], model)
         b = self.to_rad(model.position_range[1], model)
         return JointLimits(min(a, b), max(a, b))
+
+
+_T = TypeVar("_T")
 
 
 class DynamixelJoints(JointSink):
@@ -260,32 +270,53 @@ class DynamixelJoints(JointSink):
         self._opened = True
         return self
 
-    def _configure(self) -> None:
-        for j in self.joints:
-            self.bus.check_model(j.servo_id, self.expected_model)
-        self.bus.set_torque(self.ids, False)
-        for j, (lo, hi) in zip(self.joints, self._windows):
-            if self.bus.protocol == 2.0:
-                self.bus.set_operating_mode(j.servo_id, "position")
-                if self.write_servo_limits:
-                    self.bus.write(j.servo_id, "max_position_limit", hi)
-                    self.bus.write(j.servo_id, "min_position_limit", lo)
-            elif self.write_servo_limits:
-                self.bus.write(j.servo_id, "cw_angle_limit", lo)
-                self.bus.write(j.servo_id, "ccw_angle_limit", hi)
-            vel, acc = profile_units(self.model, self.profile_velocity, self.profile_acceleration)
-            if vel is not None or acc is not None:
-                self.bus.set_profile(j.servo_id, vel, acc)
-        for j, g in zip(self.joints, self.gains or ()):
-            for item, value in g.items():
-                self.bus.write(j.servo_id, item, value)
+    #: Tries of each exchange at open. A status packet lost on the line, or late (the
+    #: SDK waits 2 x LATENCY_TIMER + 2 ms for it, 34 ms by default, on the host's clock),
+    #: is asked for again: every exchange at open is a read or an idempotent write, and a
+    #: servo that does not answer fails every try (counted in :attr:`errors` each time).
+    OPEN_TRIES = 3
+
+    def _at_open(self, exchange: Callable[..., _T], *args: Any) -> _T:
+        """``exchange(*args)``, tried again on a lost or corrupt status packet."""
+        for _ in range(self.OPEN_TRIES - 1):
+            try:
+                return exchange(*args)
+            except DynamixelCommError as exc:
+                if exc.result not in (COMM_RX_TIMEOUT, COMM_RX_CORRUPT):
+                    raise
+        return exchange(*args)
+
+    def _read_all(self) -> dict[int, int]:
         positions, failures = self.bus.read_positions(self.ids)
         if failures:
             raise next(iter(failures.values()))
+        return positions
+
+    def _configure(self) -> None:
+        bus, at_open = self.bus, self._at_open
+        for j in self.joints:
+            at_open(bus.check_model, j.servo_id, self.expected_model)
+        at_open(bus.set_torque, self.ids, False)
+        for j, (lo, hi) in zip(self.joints, self._windows):
+            if bus.protocol == 2.0:
+                at_open(bus.set_operating_mode, j.servo_id, "position")
+                if self.write_servo_limits:
+                    at_open(bus.write, j.servo_id, "max_position_limit", hi)
+                    at_open(bus.write, j.servo_id, "min_position_limit", lo)
+            elif self.write_servo_limits:
+                at_open(bus.write, j.servo_id, "cw_angle_limit", lo)
+                at_open(bus.write, j.servo_id, "ccw_angle_limit", hi)
+            vel, acc = profile_units(self.model, self.profile_velocity, self.profile_acceleration)
+            if vel is not None or acc is not None:
+                at_open(bus.set_profile, j.servo_id, vel, acc)
+        for j, g in zip(self.joints, self.gains or ()):
+            for item, value in g.items():
+                at_open(bus.write, j.servo_id, item, value)
+        positions = at_open(self._read_all)
         self._last = np.array([j.to_rad(positions[j.servo_id], self.model) for j in self.joints])
-        self.bus.set_torque(self.ids, True)
-        if self.bus.protocol == 2.0:
-            self.bus.set_watchdog(self.ids, self.watchdog)  # 0 also clears a trip left by a last run
+        at_open(bus.set_torque, self.ids, True)
+        if bus.protocol == 2.0:
+            at_open(bus.set_watchdog, self.ids, self.watchdog)  # 0 also clears a trip left by a last run
 
     def _rearm_watchdog(self) -> None:
         """After a silence of half the watchdog or more: count trips and re-arm."""
