@@ -244,7 +244,7 @@ def test_failed_open_names_the_servo_and_releases_the_port(sim_x):
 
 
 @pytest.mark.parametrize("fault", ["no_reply", "corrupt"])
-def test_open_asks_again_for_a_status_lost_on_the_line(sim_x, fault):
+def test_open_and_close_ask_again_for_a_status_lost_on_the_line(sim_x, fault):
     # One lost (or late: the SDK's 34 ms status timeout runs on the host's clock) or
     # corrupt status packet at open is asked for again; the servo is then configured.
     sim_x.inject(2, **{fault: 1})
@@ -252,12 +252,14 @@ def test_open_asks_again_for_a_status_lost_on_the_line(sim_x, fault):
         c = j.errors["tilt"]
         assert (c.timeouts, c.corrupt) == ((1, 0) if fault == "no_reply" else (0, 1))
         assert sim_x.servo(2).torque
+        sim_x.inject(1, **{fault: 1})  # the safe state's torque off is asked for again too
+    assert not sim_x.servo(1).torque and not sim_x.servo(2).torque
     # A servo that never answers fails every try, and names itself.
     sim_x.inject(2, no_reply=True)
     j = open_sink(f"dynamixel:{sim_x.port}?ids=1,2")
     with pytest.raises(DynamixelCommError, match="servo 2"):
         j.open()
-    assert j.bus.errors[2].timeouts == DynamixelJoints.OPEN_TRIES
+    assert j.bus.errors[2].timeouts == DynamixelJoints.STATUS_TRIES
 
 
 @pytest.fixture(scope="module")

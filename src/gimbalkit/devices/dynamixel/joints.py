@@ -270,15 +270,16 @@ class DynamixelJoints(JointSink):
         self._opened = True
         return self
 
-    #: Tries of each exchange at open. A status packet lost on the line, or late (the
-    #: SDK waits 2 x LATENCY_TIMER + 2 ms for it, 34 ms by default, on the host's clock),
-    #: is asked for again: every exchange at open is a read or an idempotent write, and a
-    #: servo that does not answer fails every try (counted in :attr:`errors` each time).
-    OPEN_TRIES = 3
+    #: Tries of each exchange at open and of the safe state's torque off. A status packet
+    #: lost on the line, or late (the SDK waits 2 x LATENCY_TIMER + 2 ms for it, 34 ms by
+    #: default, on the host's clock), is asked for again: each of these exchanges is a
+    #: read or an idempotent write, and a servo that does not answer fails every try
+    #: (counted in :attr:`errors` each time).
+    STATUS_TRIES = 3
 
-    def _at_open(self, exchange: Callable[..., _T], *args: Any) -> _T:
+    def _until_answered(self, exchange: Callable[..., _T], *args: Any) -> _T:
         """``exchange(*args)``, tried again on a lost or corrupt status packet."""
-        for _ in range(self.OPEN_TRIES - 1):
+        for _ in range(self.STATUS_TRIES - 1):
             try:
                 return exchange(*args)
             except DynamixelCommError as exc:
@@ -293,30 +294,30 @@ class DynamixelJoints(JointSink):
         return positions
 
     def _configure(self) -> None:
-        bus, at_open = self.bus, self._at_open
+        bus, answered = self.bus, self._until_answered
         for j in self.joints:
-            at_open(bus.check_model, j.servo_id, self.expected_model)
-        at_open(bus.set_torque, self.ids, False)
+            answered(bus.check_model, j.servo_id, self.expected_model)
+        answered(bus.set_torque, self.ids, False)
         for j, (lo, hi) in zip(self.joints, self._windows):
             if bus.protocol == 2.0:
-                at_open(bus.set_operating_mode, j.servo_id, "position")
+                answered(bus.set_operating_mode, j.servo_id, "position")
                 if self.write_servo_limits:
-                    at_open(bus.write, j.servo_id, "max_position_limit", hi)
-                    at_open(bus.write, j.servo_id, "min_position_limit", lo)
+                    answered(bus.write, j.servo_id, "max_position_limit", hi)
+                    answered(bus.write, j.servo_id, "min_position_limit", lo)
             elif self.write_servo_limits:
-                at_open(bus.write, j.servo_id, "cw_angle_limit", lo)
-                at_open(bus.write, j.servo_id, "ccw_angle_limit", hi)
+                answered(bus.write, j.servo_id, "cw_angle_limit", lo)
+                answered(bus.write, j.servo_id, "ccw_angle_limit", hi)
             vel, acc = profile_units(self.model, self.profile_velocity, self.profile_acceleration)
             if vel is not None or acc is not None:
-                at_open(bus.set_profile, j.servo_id, vel, acc)
+                answered(bus.set_profile, j.servo_id, vel, acc)
         for j, g in zip(self.joints, self.gains or ()):
             for item, value in g.items():
-                at_open(bus.write, j.servo_id, item, value)
-        positions = at_open(self._read_all)
+                answered(bus.write, j.servo_id, item, value)
+        positions = answered(self._read_all)
         self._last = np.array([j.to_rad(positions[j.servo_id], self.model) for j in self.joints])
-        at_open(bus.set_torque, self.ids, True)
+        answered(bus.set_torque, self.ids, True)
         if bus.protocol == 2.0:
-            at_open(bus.set_watchdog, self.ids, self.watchdog)  # 0 also clears a trip left by a last run
+            answered(bus.set_watchdog, self.ids, self.watchdog)  # 0 also clears a trip left by a last run
 
     def _rearm_watchdog(self) -> None:
         """After a silence of half the watchdog or more: count trips and re-arm."""
@@ -412,7 +413,7 @@ class DynamixelJoints(JointSink):
         first: Exception | None = None
         for sid in self.ids:
             try:
-                self.bus.write(sid, "torque_enable", 0)
+                self._until_answered(self.bus.write, sid, "torque_enable", 0)
             except DynamixelHardwareError:
                 pass  # the write took effect; the alert is counted
             except DynamixelError as exc:
