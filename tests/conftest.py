@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 import tempfile
@@ -106,3 +107,50 @@ def twin_rig(tmp_path, gimbalsim_child):
         return cfg
 
     return make
+
+
+class DynamixelChild:
+    """``python -m gimbalsim dynamixel ARGS`` in a child process, which takes fault
+    commands on its stdin and answers each with a line on its stderr."""
+
+    def __init__(self, *args: str):
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "gimbalsim", "dynamixel", *args],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        self.port = self.proc.stdout.readline().strip()
+        assert self.port.startswith("/dev/"), self.proc.stderr.read()
+        self.proc.stderr.readline()  # the banner
+
+    def command(self, line: str) -> str:
+        """Send one fault command (``inject 2 no_reply=always``, ``clear``); its answer."""
+        self.proc.stdin.write(line + "\n")
+        self.proc.stdin.flush()
+        return self.proc.stderr.readline().strip()
+
+    def close(self) -> None:
+        """End the child (continued first, if a test stopped it) and close its pipes."""
+        if self.proc.poll() is None:
+            os.kill(self.proc.pid, signal.SIGCONT)
+            self.proc.terminate()
+            try:
+                self.proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        for f in (self.proc.stdin, self.proc.stdout, self.proc.stderr):
+            try:
+                f.close()
+            except OSError:
+                pass
+
+
+@pytest.fixture
+def dynamixel_child():
+    """A :class:`DynamixelChild` with servos 1 and 2, ended after the test."""
+    child = DynamixelChild("--ids", "1,2")
+    yield child
+    child.close()

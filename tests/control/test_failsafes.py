@@ -6,8 +6,6 @@ from __future__ import annotations
 import math
 import os
 import signal
-import subprocess
-import sys
 import threading
 import time
 
@@ -123,38 +121,6 @@ class StillImu(Source):
         return out
 
 
-class TwinProcess:
-    def __init__(self):
-        self.proc = subprocess.Popen(
-            [sys.executable, "-m", "gimbalsim", "dynamixel", "--ids", "1,2"],
-            stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-        )
-        self.port = self.proc.stdout.readline().strip()
-        self.proc.stderr.readline()
-
-    def command(self, line):
-        self.proc.stdin.write(line + "\n")
-        self.proc.stdin.flush()
-        return self.proc.stderr.readline()
-
-    def close(self):
-        os.kill(self.proc.pid, signal.SIGCONT)
-        self.proc.kill()
-        self.proc.wait()
-        for f in (self.proc.stdin, self.proc.stdout, self.proc.stderr):
-            f.close()
-
-
-@pytest.fixture
-def twin():
-    t = TwinProcess()
-    yield t
-    t.close()
-
-
 def _loop(port, *, max_servo_errors=3, safe_state_timeout=3.0):
     rig = RigModel(pan_range=JointRange(-2.0, 2.0), tilt_range=JointRange(-1.0, 1.0))
     bus = DynamixelBus(port, baud=1_000_000, latency_ms=20)
@@ -188,9 +154,9 @@ def _once_after(seconds, fn):
 
 
 @pytest.mark.slow
-def test_a_hardware_alert_ends_the_run_in_the_safe_state(twin):
-    loop, sink = _loop(twin.port)
-    loop.observers.append(_once_after(0.5, lambda: twin.command("inject 2 hardware_error=0x20")))
+def test_a_hardware_alert_ends_the_run_in_the_safe_state(dynamixel_child):
+    loop, sink = _loop(dynamixel_child.port)
+    loop.observers.append(_once_after(0.5, lambda: dynamixel_child.command("inject 2 hardware_error=0x20")))
     try:
         st = loop.run(duration=30.0)
     finally:
@@ -203,15 +169,15 @@ def test_a_hardware_alert_ends_the_run_in_the_safe_state(twin):
 
 
 @pytest.mark.slow
-def test_lost_read_backs_trip_max_servo_errors(twin):
+def test_lost_read_backs_trip_max_servo_errors(dynamixel_child):
     """Sync writes never fail; the loop trips on read-backs that keep timing out (before:
     ``max_servo_errors`` never tripped)."""
-    loop, sink = _loop(twin.port, max_servo_errors=3)
-    loop.observers.append(_once_after(0.5, lambda: twin.command("inject 2 no_reply=always")))
+    loop, sink = _loop(dynamixel_child.port, max_servo_errors=3)
+    loop.observers.append(_once_after(0.5, lambda: dynamixel_child.command("inject 2 no_reply=always")))
     try:
         st = loop.run(duration=30.0)
     finally:
-        twin.command("clear")
+        dynamixel_child.command("clear")
         sink.close()
     assert st.end_reason == END_SERVO
     reasons = [e.reason for e in st.failsafes]
@@ -222,11 +188,11 @@ def test_lost_read_backs_trip_max_servo_errors(twin):
 
 
 @pytest.mark.slow
-def test_shutdown_is_bounded_when_the_bus_stops(twin):
+def test_shutdown_is_bounded_when_the_bus_stops(dynamixel_child):
     """The twin is SIGSTOPped mid-run: the run still ends, says the safe state could not
     be confirmed, and closing the joints returns (before: it never did)."""
-    loop, sink = _loop(twin.port, safe_state_timeout=3.0)
-    loop.observers.append(_once_after(0.5, lambda: os.kill(twin.proc.pid, signal.SIGSTOP)))
+    loop, sink = _loop(dynamixel_child.port, safe_state_timeout=3.0)
+    loop.observers.append(_once_after(0.5, lambda: os.kill(dynamixel_child.proc.pid, signal.SIGSTOP)))
     t0 = time.monotonic()
     st = loop.run(duration=1.5)
     closed = threading.Event()

@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import os
 import signal
-import subprocess
-import sys
 import time
 
 import pytest
@@ -29,49 +27,6 @@ BAUD = 1_000_000
 LATENCY = 100
 
 
-class SimProcess:
-    """``python -m gimbalsim dynamixel`` in a child, fault commands on its stdin."""
-
-    def __init__(self, *args: str):
-        self.proc = subprocess.Popen(
-            [sys.executable, "-m", "gimbalsim", "dynamixel", *args],
-            stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-        )
-        self.port = self.proc.stdout.readline().strip()
-        assert self.port.startswith("/dev/"), self.proc.stderr.read()
-        self.proc.stderr.readline()  # the banner
-
-    def command(self, line: str) -> str:
-        self.proc.stdin.write(line + "\n")
-        self.proc.stdin.flush()
-        return self.proc.stderr.readline().strip()
-
-    def close(self):
-        if self.proc.poll() is None:
-            os.kill(self.proc.pid, signal.SIGCONT)
-            self.proc.terminate()
-            try:
-                self.proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-        for f in (self.proc.stdin, self.proc.stdout, self.proc.stderr):
-            try:
-                f.close()
-            except OSError:
-                pass
-
-
-@pytest.fixture
-def sim_proc():
-    p = SimProcess("--ids", "1,2")
-    yield p
-    p.close()
-
-
 def test_every_port_the_sdk_opens_has_a_write_timeout(sim_x):
     bus = DynamixelBus(sim_x.port, baud=BAUD, latency_ms=LATENCY, write_timeout=0.25).open()
     try:
@@ -83,14 +38,14 @@ def test_every_port_the_sdk_opens_has_a_write_timeout(sim_x):
         bus.close()
 
 
-def test_a_stopped_bus_fails_writes_instead_of_blocking(sim_proc):
+def test_a_stopped_bus_fails_writes_instead_of_blocking(dynamixel_child):
     """The far end stops draining (SIGSTOP): the pty fills, and a write fails after the
     write timeout (before: pyserial's write blocked for ever, holding the bus)."""
     joints = DynamixelJoints(
-        DynamixelBus(sim_proc.port, baud=BAUD, latency_ms=LATENCY), [JointSpec("pan", 1)]
+        DynamixelBus(dynamixel_child.port, baud=BAUD, latency_ms=LATENCY), [JointSpec("pan", 1)]
     )
     joints.open()
-    os.kill(sim_proc.proc.pid, signal.SIGSTOP)
+    os.kill(dynamixel_child.proc.pid, signal.SIGSTOP)
     try:
         t0 = time.monotonic()
         with pytest.raises(DynamixelCommError, match="port I/O error"):
@@ -100,7 +55,7 @@ def test_a_stopped_bus_fails_writes_instead_of_blocking(sim_proc):
         # Another thread's exchange cannot wait for ever either.
         assert joints.bus.errors[1].comm >= 1
     finally:
-        os.kill(sim_proc.proc.pid, signal.SIGCONT)
+        os.kill(dynamixel_child.proc.pid, signal.SIGCONT)
         joints.bus.close()
 
 
@@ -167,22 +122,22 @@ def test_a_trip_the_host_did_not_cause_is_found_by_the_read_back_and_rearmed(sim
         joints.close()
 
 
-def test_fault_commands_on_the_simulators_stdin(sim_proc):
-    bus = DynamixelBus(sim_proc.port, baud=BAUD, latency_ms=LATENCY).open()
+def test_fault_commands_on_the_simulators_stdin(dynamixel_child):
+    bus = DynamixelBus(dynamixel_child.port, baud=BAUD, latency_ms=LATENCY).open()
     try:
         assert bus.ping(1) == 1060
-        assert sim_proc.command("inject 2 no_reply=always") == "# ok: servo 2: no_reply=always"
+        assert dynamixel_child.command("inject 2 no_reply=always") == "# ok: servo 2: no_reply=always"
         positions, failures = bus.read_positions([1, 2])
         assert 1 in positions and isinstance(failures[2], DynamixelCommError) and failures[2].is_timeout
-        assert sim_proc.command("clear 2") == "# ok: cleared servo 2"
+        assert dynamixel_child.command("clear 2") == "# ok: cleared servo 2"
         assert set(bus.read_positions([1, 2])[0]) == {1, 2}
-        assert sim_proc.command("inject 2 hardware_error=0x20").startswith("# ok")
+        assert dynamixel_child.command("inject 2 hardware_error=0x20").startswith("# ok")
         _, failures = bus.read_positions([1, 2])
         assert isinstance(failures[2], DynamixelHardwareError) and "overload" in str(failures[2])
-        assert sim_proc.command("clear").startswith("# ok: cleared every servo")
-        assert sim_proc.command("inject 9 no_reply=1").startswith("# error")
-        assert sim_proc.command("inject 1 volume=11").startswith("# error")
-        assert sim_proc.command("explode").startswith("# error")
+        assert dynamixel_child.command("clear").startswith("# ok: cleared every servo")
+        assert dynamixel_child.command("inject 9 no_reply=1").startswith("# error")
+        assert dynamixel_child.command("inject 1 volume=11").startswith("# error")
+        assert dynamixel_child.command("explode").startswith("# error")
     finally:
         bus.close()
 
