@@ -93,7 +93,7 @@ def read_for_simulated(src, sim: SerialIMUSimulator, seconds: float) -> list:
     """Everything ``src`` yields in ``seconds`` of a fast-forward twin's simulated time.
 
     The source must run on the twin's clock (``BridgeSource(sim.port, clock=sim.clock)``):
-    the twin then moves time on only once the client has taken every byte, so what
+    the twin then moves time on only once the client has read what was sent, so what
     arrives, and when (on that clock), does not depend on how the machine schedules
     either thread.
     """

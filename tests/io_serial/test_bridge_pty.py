@@ -288,9 +288,9 @@ def test_rejected_command_raises(make_sim):
 
 
 def test_commands_survive_a_lossy_line(make_sim):
-    # Fast-forward time; still, while a starved client reads nothing the twin runs on
-    # until the pty's buffer is full (seconds at 500 Hz), which the board takes for host
-    # silence and parks its servos (flag 0x01). That is the board right, not a lost
+    # Fast-forward time: the twin waits for the client to read; still, a command lost on
+    # this line leaves the board without host bytes, which it takes for host silence after
+    # 500 ms and parks its servos (flag 0x01). That is the board right, not a lost
     # command: the command is sent again then, within a deadline.
     sim = make_sim(rate_hz=500, seed=11, faults=Faults(drop_rate=0.3, corrupt_rate=0.1), fast_forward=True)
     with BridgeSource(sim.port, info_timeout=5.0, command_timeout=3.0, clock=sim.clock) as src:
