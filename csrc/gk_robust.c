@@ -250,6 +250,9 @@ void gk_robust_reset(GkRobust *f)
     memset(f->hi, 0, sizeof f->hi);
     f->hi_var = 0.0;
     f->hi_time = 0.0;
+    f->mag_row_valid = false;
+    memset(f->mag_row, 0, sizeof f->mag_row);
+    f->mag_row_q6 = GK_QUAT_IDENTITY;
     f->q6 = GK_QUAT_IDENTITY;
     f->q9 = GK_QUAT_IDENTITY;
     f->has_mag = false;
@@ -479,6 +482,16 @@ static void mag_step(GkRobust *f, GkQuaternion q6, double mx, double my, double 
                      double gz, double dt, double adv)
 {
     const GkRobustSettings *p = &f->settings;
+    /* A magnetometer slower than the IMU is read out again unchanged until its next
+     * conversion (BROAD: 29 % of the rows): such a row was measured when it first came,
+     * so it goes into E' with the orientation of then (robust.py _mag_step). */
+    if (f->mag_row_valid && f->mag_row[0] == mx && f->mag_row[1] == my && f->mag_row[2] == mz) {
+        q6 = f->mag_row_q6;
+    } else {
+        f->mag_row_valid = true;
+        f->mag_row[0] = mx, f->mag_row[1] = my, f->mag_row[2] = mz;
+        f->mag_row_q6 = q6;
+    }
     if (f->mag_online) { /* online hard/soft iron: robust.py _mag_online_step */
         double cal[3];
         if (!mag_online_step(f, mx, my, mz, gx, gy, gz, adv, cal))

@@ -112,6 +112,11 @@ typedef struct {
     double hi[3];     /* that offset, uT, sensor frame */
     double hi_var;    /* mean square spread of its measurements, uT^2 */
     double hi_time;   /* time tracked, s */
+    /* the last new field row (mag_row_valid: one was seen) and the 6D estimate when it
+     * came: a repeated row goes into E' with that orientation (robust.py _mag_step) */
+    bool mag_row_valid;
+    double mag_row[3];
+    GkQuaternion mag_row_q6;
     bool has_mag;
     /* covariance hooks (gk_covariance.c reads them): the heading gain of the last
      * sample, 0 when none, and whether its field was still disturbed */

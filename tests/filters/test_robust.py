@@ -264,6 +264,36 @@ def test_rejection_times_out_and_the_field_is_used_again_at_reduced_gain():
 
 
 # ------------------------------------------------------------------- interface
+def _turning_with_a_held_magnetometer(rate_dps=180.0, seconds=30.0, every=2):
+    """A flat sensor turning about the vertical at ``rate_dps`` whose magnetometer converts
+    on every ``every``-th sample and repeats its last row in between: (truth, gyr, acc, mag)."""
+    n = int(seconds * RATE)
+    w = math.radians(rate_dps)
+    t = np.arange(n) / RATE
+    truth = quat.from_rotvec(np.outer(w * t, [0.0, 0.0, 1.0]))
+    gyr = np.tile([0.0, 0.0, w], (n, 1))
+    acc = np.tile([0.0, 0.0, G], (n, 1))
+    fresh = _sensor(truth, np.broadcast_to(FIELD, (n, 3)))
+    mag = fresh[(np.arange(n) // every) * every]
+    return truth, gyr, acc, mag
+
+
+def test_a_repeated_magnetometer_row_is_placed_with_the_orientation_it_was_measured_at():
+    # Half the rows repeat the one before (a magnetometer at half the IMU's rate). Taken
+    # as new, a repeated row is half a period late on average: at 180 °/s about the
+    # vertical that biases the heading by 180 °/s * 2.5 ms = 0.45°; placed with the
+    # orientation of when it came, the heading has no bias.
+    truth, gyr, acc, mag = _turning_with_a_held_magnetometer()
+    last = slice(-int(10 * RATE), None)
+    _, head, _ = _errors(RobustFilter(RATE).run(gyr, acc, mag)[last], truth[last])
+    assert np.max(head) < 0.02
+    # The same rows, each repeat moved by 1 pT (so no longer equal): the old bias shows.
+    nudged = mag.copy()
+    nudged[1::2] += 1e-6
+    _, head, _ = _errors(RobustFilter(RATE).run(gyr, acc, nudged)[last], truth[last])
+    assert 0.4 < np.mean(head) < 0.5
+
+
 def test_nan_sample_is_skipped_and_state_kept():
     gyr, acc, mag = _still([1, 0, 0, 0], 50, bias=(0.01, 0.0, 0.0))
     a = RobustFilter(RATE)

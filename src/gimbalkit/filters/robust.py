@@ -494,6 +494,10 @@ class RobustFilter(OrientationFilter):
         self._hi = [0.0, 0.0, 0.0]
         self._hi_var = 0.0
         self._hi_time = 0.0
+        # The last new magnetometer row and the 6D estimate when it came (a repeated row
+        # is put into E' with that orientation: _mag_step).
+        self._mag_row: tuple[float, float, float] | None = None
+        self._mag_row_q6 = (1.0, 0.0, 0.0, 0.0)
         self._q6 = (1.0, 0.0, 0.0, 0.0)
         self._q9 = (1.0, 0.0, 0.0, 0.0)
         # Averaged tilt-correction rate for lag compensation, rad/s (x, y of E').
@@ -981,12 +985,21 @@ class RobustFilter(OrientationFilter):
     def _mag_step(self, mx, my, mz, gx, gy, gz, dt, adv):
         # dt: the step the gains are for; adv: the time the timers see (class Notes).
         p = self.params
+        # A magnetometer slower than the IMU is read out again unchanged until its next
+        # conversion (on BROAD 29 % of the rows repeat the one before, a ~200 Hz field at
+        # 285.7 Hz; benchmarks/sensor_delay.py): such a row was measured when it first
+        # came, so it goes into E' with the orientation of then.
+        if self._mag_row == (mx, my, mz):
+            q6 = self._mag_row_q6
+        else:
+            self._mag_row = (mx, my, mz)
+            self._mag_row_q6 = q6 = self._q6
         if self._mag_online is not None:
             cal = self._mag_online_step(mx, my, mz, gx, gy, gz, adv)
             if cal is None:
                 return
             mx, my, mz = cal
-        ex, ey, ez = rotate_s(self._q6, (mx, my, mz))
+        ex, ey, ez = rotate_s(q6, (mx, my, mz))
         norm = math.sqrt(ex * ex + ey * ey + ez * ez)
         if norm < 1e-9:
             return
@@ -1057,7 +1070,7 @@ class RobustFilter(OrientationFilter):
         if undisturbed or not self._mag_ref_valid:
             self._hi_active = False
         else:
-            compensated, ex, ey, ez = self._hard_iron_step(mx, my, mz, ex, ey, ez, dt, adv)
+            compensated, ex, ey, ez = self._hard_iron_step(q6, mx, my, mz, ex, ey, ez, dt, adv)
             if compensated:
                 self._mag_reject_time = max(0.0, self._mag_reject_time - p.mag_rejection_factor * adv)
 
@@ -1122,7 +1135,7 @@ class RobustFilter(OrientationFilter):
             self._magcur_lp.reset()
         return cal.apply(mx, my, mz)
 
-    def _hard_iron_step(self, mx, my, mz, ex, ey, ez, dt, adv):
+    def _hard_iron_step(self, q6, mx, my, mz, ex, ey, ez, dt, adv):
         """Track a sensor-fixed field offset h while disturbed; return the compensated field.
 
         With the reference field ``m_ref = n (0, cos dip, sin dip)`` in ENU and the
@@ -1159,7 +1172,7 @@ class RobustFilter(OrientationFilter):
         self._hi_time += adv
         if self._hi_time < p.mag_hard_iron_min_time or self._hi_var > (p.mag_hard_iron_th * n) ** 2:
             return False, ex, ey, ez
-        cx, cy, cz = rotate_s(self._q6, (mx - h[0], my - h[1], mz - h[2]))
+        cx, cy, cz = rotate_s(q6, (mx - h[0], my - h[1], mz - h[2]))
         cn = math.sqrt(cx * cx + cy * cy + cz * cz)
         if cn < 1e-9:
             return False, ex, ey, ez
