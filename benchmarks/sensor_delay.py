@@ -31,7 +31,8 @@ Each delay is the minimum of a 1 ms grid refined by a parabola through its neigh
 RMSEs as in ``benchmarks/broad.py``) with each sample's field re-timed by ``D``: rotated by
 the inverse of the gyro's rotation over the last ``D`` seconds, ``m ← R(Δ)ᵀ m`` with
 ``Δ = q(t-D)⁻¹ ⊗ q(t)`` from the gyro increments (causal; what a filter would do with its
-own orientation history), beside the odd- and even-numbered trials' means. Run (about a
+own orientation history; a repeated row stays the copy of its first one, which the flagship
+places with the orientation of then), beside the odd- and even-numbered trials' means. Run (about a
 minute on 2 cores of an AMD EPYC)::
 
     nice -n 5 .venv/bin/python benchmarks/sensor_delay.py --jobs 2 --mag-compensation 0,5,8,11,15
@@ -176,8 +177,11 @@ def measure(task) -> dict:
         "mag_repeated": float(np.mean(np.all(np.diff(rec.mag, axis=0) == 0.0, axis=1))),
         "mag_compensation": {},
     }
+    repeated = np.flatnonzero(np.all(np.diff(rec.mag, axis=0) == 0.0, axis=1)) + 1
     for d in compensation:
-        m = retimed(rec.mag, rec.gyr, rec.rate, d * 1e-3) if d else rec.mag
+        m = retimed(rec.mag, rec.gyr, rec.rate, d * 1e-3)
+        for i in repeated:  # a repeat stays the copy of its first row (the flagship places it)
+            m[i] = m[i - 1]
         q = filters.create("robust", rec.rate).run(rec.gyr, rec.acc, m)
         out["mag_compensation"][f"{d:g}"] = accuracy.score(q, rec.ref_quat, rec.movement).total_rmse_deg
     return out
