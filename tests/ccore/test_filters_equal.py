@@ -98,6 +98,24 @@ def test_run_reads_any_layout(name, sim, reference_class, twin_class):
     )
 
 
+@pytest.mark.parametrize("mag_online", [False, True])
+def test_flagship_equal_with_a_held_magnetometer(mag_online, sim, reference_class, twin_class):
+    """A magnetometer slower than the IMU repeats its rows (robust.py _mag_step places a
+    repeat with the orientation of when it came), also through the magnet's stretch and
+    the online calibration; whole runs and a per-sample loop."""
+    rate, gyr, acc, mag = sim
+    rng = np.random.default_rng(3)
+    new = rng.random(mag.shape[0]) < 0.6  # ~40 % of the rows repeat the one before
+    new[0] = True
+    held = mag[np.maximum.accumulate(np.where(new, np.arange(mag.shape[0]), 0))]
+    ref, c = both("robust", reference_class, twin_class, rate, mag_online=mag_online)
+    assert_equal_runs(ref.run(gyr, acc, held), c.run(gyr, acc, held), f"held field, online {mag_online}")
+    ref, c = both("robust", reference_class, twin_class, rate, mag_online=mag_online)
+    for i in range(3000, 3600):  # per sample, into the magnet's stretch
+        qr, qc = ref.update(gyr[i], acc[i], held[i]), c.update(gyr[i], acc[i], held[i])
+        assert np.max(np.abs(qr - qc)) <= TOL, f"held field: sample {i} differs"
+
+
 @pytest.mark.parametrize("name", NAMES)
 def test_update_loop_equals_reference(name, sim, reference_class, twin_class):
     """Per-sample update with jittered dt, every input form, NaN and zero samples, and
