@@ -162,23 +162,6 @@ static void inv3(const double m[9], double out[9])
     out[6] = C * inv, out[7] = -(a * h - b * g) * inv, out[8] = (a * e - b * d) * inv;
 }
 
-static void mat3(const double m[9], const double n[9], double out[9])
-{
-    for (int i = 0; i < 3; i++)
-        for (int j = 0; j < 3; j++) /* sum() in the reference starts from 0 */
-            out[3 * i + j] = 0.0 + m[3 * i] * n[j] + m[3 * i + 1] * n[3 + j] + m[3 * i + 2] * n[6 + j];
-}
-
-static void symmetrise(double P[9])
-{
-    static const int pairs[3][2] = {{0, 1}, {0, 2}, {1, 2}};
-    for (int k = 0; k < 3; k++) {
-        const int i = pairs[k][0], j = pairs[k][1];
-        const double v = 0.5 * (P[3 * i + j] + P[3 * j + i]);
-        P[3 * i + j] = P[3 * j + i] = v;
-    }
-}
-
 /* ---------------------------------------------------------------- state */
 
 /* robust.py _restart_bias_window: discard the motion-bias window (sums and time). */
@@ -204,6 +187,7 @@ void gk_robust_init(GkRobust *f, const GkRobustSettings *settings, double dt, do
     f->bias_sigma_motion2 = pow(p->bias_sigma_motion, 2.0);
     f->bias_rate_noise2 = pow(p->bias_rate_noise, 2.0);
     f->mag_new_min_gyr2 = pow(p->mag_new_min_gyr, 2.0);
+    f->gyro_scale_sigma2 = pow(p->gyro_scale_sigma, 2.0);
     gk_robust_reset(f);
 }
 
@@ -226,10 +210,11 @@ void gk_robust_reset(GkRobust *f)
     f->lead_y = 0.0;
     f->delta = 0.0;
     f->mag_n = 0;
-    const double s2 = f->bias_sigma_init2;
-    const double P[9] = {s2, 0.0, 0.0, 0.0, s2, 0.0, 0.0, 0.0, s2};
     memset(f->bias, 0, sizeof f->bias);
-    memcpy(f->bias_cov, P, sizeof P);
+    memset(f->scale, 0, sizeof f->scale);
+    memset(f->err_cov, 0, sizeof f->err_cov);
+    f->err_cov[0] = f->err_cov[7] = f->err_cov[14] = f->bias_sigma_init2;
+    f->err_cov[21] = f->err_cov[28] = f->err_cov[35] = f->gyro_scale_sigma2;
     lowpass_init(&f->rb_lp, p->tau_acc, dt);
     restart_bias_window(f);
     lowpass_init(&f->rest_lp, p->rest_tau, dt);
@@ -288,79 +273,114 @@ bool gk_robust_mag_disturbed(const GkRobust *f)
 
 /* ---------------------------------------------------------------- bias Kalman filter */
 
-/* Direct observation y of all three bias components, noise variance r. */
+/* The gyro error state x = (b, s) (robust.py _kf_update3 and on, same operations in
+ * the same order). Direct observation y = b + v of the bias, v ~ N(0, r I). */
 static void kf_update3(GkRobust *f, double y0, double y1, double y2, double r)
 {
-    double *P = f->bias_cov, *b = f->bias;
-    const double s[9] = {P[0] + r, P[1], P[2], P[3], P[4] + r, P[5], P[6], P[7], P[8] + r};
-    double si[9], k[9], ikp[9];
+    double *P = f->err_cov, *b = f->bias, *sc = f->scale;
+    const double s[9] = {P[0] + r, P[1], P[2], P[6], P[7] + r, P[8], P[12], P[13], P[14] + r};
+    double si[9], k[18], top[18];
     inv3(s, si);
-    mat3(P, si, k);
     const double e0 = y0 - b[0], e1 = y1 - b[1], e2 = y2 - b[2];
-    b[0] += k[0] * e0 + k[1] * e1 + k[2] * e2;
-    b[1] += k[3] * e0 + k[4] * e1 + k[5] * e2;
-    b[2] += k[6] * e0 + k[7] * e1 + k[8] * e2;
-    mat3(k, P, ikp);
-    for (int i = 0; i < 9; i++)
-        P[i] -= ikp[i];
-    symmetrise(P);
+    for (int i = 0; i < 6; i++) {
+        const double p0 = P[6 * i], p1 = P[6 * i + 1], p2 = P[6 * i + 2];
+        const double k0 = p0 * si[0] + p1 * si[3] + p2 * si[6];
+        const double k1 = p0 * si[1] + p1 * si[4] + p2 * si[7];
+        const double k2 = p0 * si[2] + p1 * si[5] + p2 * si[8];
+        k[3 * i] = k0, k[3 * i + 1] = k1, k[3 * i + 2] = k2;
+        const double d = k0 * e0 + k1 * e1 + k2 * e2;
+        if (i < 3)
+            b[i] += d;
+        else
+            sc[i - 3] += d;
+    }
+    memcpy(top, P, sizeof top); /* P[:3, :] before the update */
+    for (int i = 0; i < 6; i++)
+        for (int j = i; j < 6; j++)
+            P[6 * i + j] -= k[3 * i] * top[j] + k[3 * i + 1] * top[6 + j] + k[3 * i + 2] * top[12 + j];
+    for (int i = 0; i < 6; i++)
+        for (int j = 0; j < i; j++)
+            P[6 * i + j] = P[6 * j + i];
 }
 
-/* Observation y = H b + v, H 2x3, v ~ N(0, r I). */
-static void kf_update2(GkRobust *f, double h00, double h01, double h02, double h10, double h11,
-                       double h12, double y0, double y1, double r)
+/* Observation y = H x + v, H 2x6 (rows h0, h1), v ~ N(0, r I). */
+static void kf_update2(GkRobust *f, const double h0[6], const double h1[6], double y0, double y1, double r)
 {
-    double *P = f->bias_cov, *b = f->bias;
-    const double a0 = P[0] * h00 + P[1] * h01 + P[2] * h02;
-    const double a1 = P[3] * h00 + P[4] * h01 + P[5] * h02;
-    const double a2 = P[6] * h00 + P[7] * h01 + P[8] * h02;
-    const double c0 = P[0] * h10 + P[1] * h11 + P[2] * h12;
-    const double c1 = P[3] * h10 + P[4] * h11 + P[5] * h12;
-    const double c2 = P[6] * h10 + P[7] * h11 + P[8] * h12;
-    const double s00 = h00 * a0 + h01 * a1 + h02 * a2 + r;
-    const double s01 = h00 * c0 + h01 * c1 + h02 * c2;
-    const double s11 = h10 * c0 + h11 * c1 + h12 * c2 + r;
+    double *P = f->err_cov, *b = f->bias, *sc = f->scale;
+    double a[6], c[6];
+    for (int i = 0; i < 6; i++) { /* sum() in the reference starts from 0 */
+        double ai = 0.0, ci = 0.0;
+        for (int j = 0; j < 6; j++) {
+            ai += P[6 * i + j] * h0[j];
+            ci += P[6 * i + j] * h1[j];
+        }
+        a[i] = ai, c[i] = ci;
+    }
+    double s00 = 0.0, s01 = 0.0, s11 = 0.0;
+    for (int j = 0; j < 6; j++) {
+        s00 += h0[j] * a[j];
+        s01 += h0[j] * c[j];
+        s11 += h1[j] * c[j];
+    }
+    s00 += r;
+    s11 += r;
     const double det = s00 * s11 - s01 * s01;
     if (det <= 0.0)
         return;
     const double i00 = s11 / det, i01 = -s01 / det, i11 = s00 / det;
-    const double k00 = a0 * i00 + c0 * i01, k01 = a0 * i01 + c0 * i11;
-    const double k10 = a1 * i00 + c1 * i01, k11 = a1 * i01 + c1 * i11;
-    const double k20 = a2 * i00 + c2 * i01, k21 = a2 * i01 + c2 * i11;
-    const double e0 = y0 - (h00 * b[0] + h01 * b[1] + h02 * b[2]);
-    const double e1 = y1 - (h10 * b[0] + h11 * b[1] + h12 * b[2]);
-    b[0] += k00 * e0 + k01 * e1;
-    b[1] += k10 * e0 + k11 * e1;
-    b[2] += k20 * e0 + k21 * e1;
-    P[0] -= k00 * a0 + k01 * c0;
-    P[1] -= k00 * a1 + k01 * c1;
-    P[2] -= k00 * a2 + k01 * c2;
-    P[4] -= k10 * a1 + k11 * c1;
-    P[5] -= k10 * a2 + k11 * c2;
-    P[8] -= k20 * a2 + k21 * c2;
-    P[3] = P[1], P[6] = P[2], P[7] = P[5];
+    const double x[6] = {b[0], b[1], b[2], sc[0], sc[1], sc[2]};
+    double hx0 = 0.0, hx1 = 0.0;
+    for (int j = 0; j < 6; j++) {
+        hx0 += h0[j] * x[j];
+        hx1 += h1[j] * x[j];
+    }
+    const double e0 = y0 - hx0, e1 = y1 - hx1;
+    for (int i = 0; i < 6; i++) {
+        const double k0 = a[i] * i00 + c[i] * i01, k1 = a[i] * i01 + c[i] * i11;
+        const double d = k0 * e0 + k1 * e1;
+        if (i < 3)
+            b[i] += d;
+        else
+            sc[i - 3] += d;
+        for (int j = i; j < 6; j++)
+            P[6 * i + j] -= k0 * a[j] + k1 * c[j];
+    }
+    for (int i = 0; i < 6; i++)
+        for (int j = 0; j < i; j++)
+            P[6 * i + j] = P[6 * j + i];
 }
 
-/* Bound the bias estimate and cap its variance at bias_sigma_init^2. */
+/* Bound the bias and scale estimates and cap their variances at bias_sigma_init^2 and
+ * gyro_scale_sigma^2. */
 static void clip_bias(GkRobust *f)
 {
-    double *b = f->bias, *P = f->bias_cov;
-    const double c = f->settings.bias_clip;
+    double *b = f->bias, *sc = f->scale, *P = f->err_cov;
+    const double c = f->settings.bias_clip, cs = f->settings.gyro_scale_clip;
     for (int i = 0; i < 3; i++) {
         if (b[i] > c)
             b[i] = c;
         else if (b[i] < -c)
             b[i] = -c;
+        if (sc[i] > cs)
+            sc[i] = cs;
+        else if (sc[i] < -cs)
+            sc[i] = -cs;
     }
-    const double cap = f->bias_sigma_init2;
-    if (P[0] > cap || P[4] > cap || P[8] > cap) {
-        /* Congruence D P D with a diagonal D keeps P symmetric positive definite. */
-        const double d[3] = {py_min(1.0, sqrt(cap / P[0])), py_min(1.0, sqrt(cap / P[4])),
-                             py_min(1.0, sqrt(cap / P[8]))};
-        for (int i = 0; i < 3; i++)
-            for (int j = 0; j < 3; j++)
-                P[3 * i + j] *= d[i] * d[j];
+    double d[6];
+    bool capped = false;
+    for (int i = 0; i < 6; i++) {
+        const double v = P[7 * i], m = i < 3 ? f->bias_sigma_init2 : f->gyro_scale_sigma2;
+        d[i] = 1.0;
+        if (v > m) {
+            /* Congruence D P D with a diagonal D keeps P symmetric positive definite. */
+            d[i] = sqrt(m / v);
+            capped = true;
+        }
     }
+    if (capped)
+        for (int i = 0; i < 6; i++)
+            for (int j = 0; j < 6; j++)
+                P[6 * i + j] *= d[i] * d[j];
 }
 
 /* ---------------------------------------------------------------- magnetometer */
@@ -490,6 +510,15 @@ static void mag_step(GkRobust *f, GkQuaternion q6, double mx, double my, double 
     } else {
         f->mag_row_valid = true;
         f->mag_row[0] = mx, f->mag_row[1] = my, f->mag_row[2] = mz;
+        /* a new row was measured mag_delay before its gyro sample: the orientation of
+         * then is q6 * exp(-omega mag_delay / 2), the rate of now held (not at a
+         * duplicate time, adv = 0: its rate is not used) */
+        const double gn = sqrt(gx * gx + gy * gy + gz * gz);
+        if (p->mag_delay > 0.0 && adv > 0.0 && gn > 1e-12) {
+            const double half = 0.5 * gn * p->mag_delay;
+            const double sd = -sin(half) / gn;
+            q6 = gk_quat_normalise(qmul(q6.w, q6.x, q6.y, q6.z, cos(half), sd * gx, sd * gy, sd * gz));
+        }
         f->mag_row_q6 = q6;
     }
     if (f->mag_online) { /* online hard/soft iron: robust.py _mag_online_step */
@@ -629,11 +658,11 @@ static void initialise(GkRobust *f, double ax, double ay, double az, const doubl
     f->qg = GK_QUAT_IDENTITY;
     f->q6 = f->qa;
     const double w6 = f->q6.w, x6 = f->q6.x, y6 = f->q6.y, z6 = f->q6.z;
-    const double r[8] = {1.0 - 2.0 * (y6 * y6 + z6 * z6), 2.0 * (x6 * y6 - w6 * z6),
-                         2.0 * (x6 * z6 + w6 * y6),       2.0 * (x6 * y6 + w6 * z6),
-                         1.0 - 2.0 * (x6 * x6 + z6 * z6), 2.0 * (y6 * z6 - w6 * x6),
-                         0.0,                             0.0};
-    lowpass_step(&f->rb_lp, r, 8);
+    const double r[14] = {1.0 - 2.0 * (y6 * y6 + z6 * z6), 2.0 * (x6 * y6 - w6 * z6),
+                          2.0 * (x6 * z6 + w6 * y6),       2.0 * (x6 * y6 + w6 * z6),
+                          1.0 - 2.0 * (x6 * x6 + z6 * z6), 2.0 * (y6 * z6 - w6 * x6),
+                          0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
+    lowpass_step(&f->rb_lp, r, 14);
     f->initialised = true;
     f->mag_k = 0.0;
     f->mag_k_unknown = false;
@@ -740,14 +769,16 @@ static GK_ALWAYS_INLINE bool update6(GkRobust *f, const double gyr[3], const dou
         return false;
     }
 
-    /* Strapdown integration: q_g <- q_g * exp((omega - b) dt / 2). */
-    double *b = f->bias;
-    double wx = gx - b[0], wy = gy - b[1], wz = gz - b[2];
+    /* Strapdown integration: q_g <- q_g * exp(omega dt / 2), omega = gyro - b - s gyro. */
+    double *b = f->bias, *sc = f->scale;
+    double wx = gx - b[0] - sc[0] * gx, wy = gy - b[1] - sc[1] * gy, wz = gz - b[2] - sc[2] * gz;
     if (GK_UNLIKELY(ds > GK_TRAPEZOID_PERIODS * f->dt) && f->has_g_prev) {
         /* Samples missing: the mean of the previous and the current rate (trapezoidal). */
-        wx = 0.5 * (gx + f->g_prev[0]) - b[0];
-        wy = 0.5 * (gy + f->g_prev[1]) - b[1];
-        wz = 0.5 * (gz + f->g_prev[2]) - b[2];
+        const double mx = 0.5 * (gx + f->g_prev[0]), my = 0.5 * (gy + f->g_prev[1]),
+                     mz = 0.5 * (gz + f->g_prev[2]);
+        wx = mx - b[0] - sc[0] * mx;
+        wy = my - b[1] - sc[1] * my;
+        wz = mz - b[2] - sc[2] * mz;
     }
     f->g_prev[0] = gx, f->g_prev[1] = gy, f->g_prev[2] = gz;
     f->has_g_prev = true;
@@ -823,24 +854,32 @@ static GK_ALWAYS_INLINE bool update6(GkRobust *f, const double gyr[3], const dou
     const double r10 = 2.0 * (x6 * y6 + w6 * z6);
     const double r11 = 1.0 - 2.0 * (x6 * x6 + z6 * z6);
     const double r12 = 2.0 * (y6 * z6 - w6 * x6);
-    const double rb0 = r00 * b[0] + r01 * b[1] + r02 * b[2];
-    const double rb1 = r10 * b[0] + r11 * b[1] + r12 * b[2];
-    const double rb[8] = {r00, r01, r02, r10, r11, r12, rb0, rb1};
-    const double *lp = lowpass_step(&f->rb_lp, rb, 8);
-    /* Random-walk prediction P += Q, isotropic horizontally, scaled along the vertical. */
-    double *P = f->bias_cov;
+    /* the estimated gyro error b + s gyro, rad/s */
+    const double e0 = b[0] + sc[0] * gx, e1 = b[1] + sc[1] * gy, e2 = b[2] + sc[2] * gz;
+    const double rb0 = r00 * e0 + r01 * e1 + r02 * e2;
+    const double rb1 = r10 * e0 + r11 * e1 + r12 * e2;
+    const double rb[14] = {r00,      r01,      r02,      r10,      r11,      r12,      r00 * gx,
+                           r01 * gy, r02 * gz, r10 * gx, r11 * gy, r12 * gz, rb0,      rb1};
+    const double *lp = lowpass_step(&f->rb_lp, rb, 14);
+    /* Random-walk prediction P += Q: the bias isotropic horizontally, scaled along the
+     * vertical; the scale errors forget over the same time to gyro_scale_sigma^2. */
+    double *P = f->err_cov;
     const double q = f->bias_sigma_init2 * dt / p->bias_forgetting_time;
     const double v0 = 2.0 * (x6 * z6 - w6 * y6);
     const double v1 = 2.0 * (y6 * z6 + w6 * x6);
     const double v2 = 1.0 - 2.0 * (x6 * x6 + y6 * y6);
     const double qv = q * (1.0 - p->bias_vertical_forgetting);
     P[0] += q - qv * v0 * v0;
-    P[4] += q - qv * v1 * v1;
-    P[8] += q - qv * v2 * v2;
+    P[7] += q - qv * v1 * v1;
+    P[14] += q - qv * v2 * v2;
     P[1] -= qv * v0 * v1;
     P[2] -= qv * v0 * v2;
-    P[5] -= qv * v1 * v2;
-    P[3] = P[1], P[6] = P[2], P[7] = P[5];
+    P[8] -= qv * v1 * v2;
+    P[6] = P[1], P[12] = P[2], P[13] = P[8];
+    const double qs = f->gyro_scale_sigma2 * dt / p->bias_forgetting_time;
+    P[21] += qs;
+    P[28] += qs;
+    P[35] += qs;
     if (f->at_rest) {
         /* Observation: the low-passed gyro = b + noise. */
         kf_update3(f, glp[0], glp[1], glp[2], f->bias_sigma_rest2);
@@ -848,19 +887,21 @@ static GK_ALWAYS_INLINE bool update6(GkRobust *f, const double gyr[3], const dou
     } else if (GK_UNLIKELY(hold)) {
         restart_bias_window(f);
     } else {
-        /* Window means of y = LP(R b) - c and of LP(R), one update per bias_window. */
+        /* Window means of y = LP(R e) - c, of LP(R) and LP(R diag(gyro)), one update per
+         * bias_window. */
         double *win = f->win;
-        for (int i = 0; i < 6; i++)
+        for (int i = 0; i < 12; i++)
             win[i] += lp[i] * adv;
-        win[6] += lp[6] * adv - cx;
-        win[7] += lp[7] * adv - cy;
+        win[12] += lp[12] * adv - cx;
+        win[13] += lp[13] * adv - cy;
         f->win_w2 += (gx * gx + gy * gy + gz * gz) * adv;
         f->win_t += adv;
         if (f->win_t >= p->bias_window) {
             const double it = 1.0 / f->win_t;
             const double r = f->bias_sigma_motion2 + f->bias_rate_noise2 * f->win_w2 * it;
-            kf_update2(f, win[0] * it, win[1] * it, win[2] * it, win[3] * it, win[4] * it,
-                       win[5] * it, win[6] * it, win[7] * it, r);
+            const double h0[6] = {win[0] * it, win[1] * it, win[2] * it, win[6] * it, win[7] * it, win[8] * it};
+            const double h1[6] = {win[3] * it, win[4] * it, win[5] * it, win[9] * it, win[10] * it, win[11] * it};
+            kf_update2(f, h0, h1, win[12] * it, win[13] * it, r);
             restart_bias_window(f);
         }
     }

@@ -30,6 +30,8 @@ typedef struct {
     double bias_vertical_forgetting; /* 1 */
     double bias_sigma_rest;          /* rad/s */
     double bias_clip;                /* rad/s */
+    double gyro_scale_sigma;         /* 1 */
+    double gyro_scale_clip;          /* 1 */
     double rest_tau;                 /* s */
     double rest_th_gyr;              /* rad/s */
     double rest_th_gyr_abs;          /* rad/s */
@@ -49,9 +51,10 @@ typedef struct {
     double mag_hard_iron_min_time;   /* s */
     double mag_max_rejection_time;   /* s */
     double mag_rejection_factor;     /* 1 */
+    double mag_delay;                /* s */
 } GkRobustSettings;
 
-#define GK_ROBUST_SETTINGS_COUNT 30
+#define GK_ROBUST_SETTINGS_COUNT 33
 
 /* Fill settings from GK_ROBUST_SETTINGS_COUNT values in field order. */
 void gk_robust_settings_from_array(GkRobustSettings *s, const double *v);
@@ -62,10 +65,10 @@ typedef struct {
     double dt, value;
 } GkGain;
 
-/* 2nd-order Butterworth low-pass on up to 8 channels (direct form II transposed). */
+/* 2nd-order Butterworth low-pass on up to 14 channels (direct form II transposed). */
 typedef struct {
     double b0, b1, b2, a1, a2;
-    double s1[8], s2[8], y[8];
+    double s1[14], s2[14], y[14];
     bool ready;
 } GkLowPass;
 
@@ -78,7 +81,7 @@ typedef struct {
     bool has_g_prev;
     /* squares of thresholds, computed once as the reference's `x ** 2` */
     double rest_th_gyr2, rest_th_acc2, rest_th_gyr_abs2, bias_sigma_init2, bias_sigma_rest2,
-        bias_sigma_motion2, bias_rate_noise2, mag_new_min_gyr2;
+        bias_sigma_motion2, bias_rate_noise2, mag_new_min_gyr2, gyro_scale_sigma2;
 
     bool initialised;
     GkQuaternion qg;  /* strapdown orientation in the almost-inertial frame */
@@ -94,9 +97,11 @@ typedef struct {
     double delta;     /* heading correction about the vertical, rad */
     long mag_n;       /* heading updates so far */
     double bias[3];   /* gyro bias, sensor frame, rad/s */
-    double bias_cov[9]; /* its covariance, (rad/s)^2, row-major */
-    GkLowPass rb_lp;  /* first two rows of R(q6) and of R(q6) b */
-    double win[8];
+    double scale[3];  /* gyro scale-factor error, 1: the gyro reads (1 + s) omega + b */
+    double err_cov[36]; /* covariance of (bias, scale), row-major 6x6 */
+    /* first two rows of R(q6), of R(q6) diag(gyro) and of R(q6) (b + s gyro) */
+    GkLowPass rb_lp;
+    double win[14];
     double win_t, win_w2;
     GkLowPass rest_lp; /* gyro and accelerometer (channels 0-2, 3-5) for rest detection */
     double rest_time;

@@ -846,6 +846,28 @@ static PyObject *filter_get_gyro_bias(FilterObject *f, void *closure)
     return NULL;
 }
 
+static PyObject *filter_get_gyro_scale(FilterObject *f, void *closure)
+{
+    (void)closure;
+    if (f->kind != KIND_ROBUST) {
+        PyErr_SetString(PyExc_AttributeError, "gyro_scale");
+        return NULL;
+    }
+    return new_vector(f->u.robust.scale, 3);
+}
+
+static PyObject *filter_get_gyro_scale_sigma(FilterObject *f, void *closure)
+{
+    (void)closure;
+    if (f->kind != KIND_ROBUST) {
+        PyErr_SetString(PyExc_AttributeError, "gyro_scale_sigma");
+        return NULL;
+    }
+    const double *P = f->u.robust.err_cov;
+    const double v[3] = {sqrt(P[21]), sqrt(P[28]), sqrt(P[35])};
+    return new_vector(v, 3);
+}
+
 static PyObject *filter_get_gyro_bias_sigma(FilterObject *f, void *closure)
 {
     (void)closure;
@@ -853,8 +875,8 @@ static PyObject *filter_get_gyro_bias_sigma(FilterObject *f, void *closure)
         PyErr_SetString(PyExc_AttributeError, "gyro_bias_sigma");
         return NULL;
     }
-    const double *P = f->u.robust.bias_cov;
-    const double v[3] = {sqrt(P[0]), sqrt(P[4]), sqrt(P[8])};
+    const double *P = f->u.robust.err_cov;
+    const double v[3] = {sqrt(P[0]), sqrt(P[7]), sqrt(P[14])};
     return new_vector(v, 3);
 }
 
@@ -958,6 +980,9 @@ static PyGetSetDef filter_getset[] = {
     {"quaternion", (getter)filter_get_quaternion, NULL, "Sensor-to-ENU orientation, (4,).", NULL},
     {"quaternion_6d", (getter)filter_get_quaternion_6d, NULL, "Gyro + accelerometer estimate, (4,).", NULL},
     {"gyro_bias", (getter)filter_get_gyro_bias, NULL, "Gyro bias estimate, rad/s, (3,).", NULL},
+    {"gyro_scale", (getter)filter_get_gyro_scale, NULL, "Gyro scale-factor error estimate, 1, (3,).", NULL},
+    {"gyro_scale_sigma", (getter)filter_get_gyro_scale_sigma, NULL,
+     "Standard deviation of the scale-factor error estimate, 1, (3,).", NULL},
     {"gyro_bias_sigma", (getter)filter_get_gyro_bias_sigma, NULL, "Bias standard deviation, rad/s, (3,).", NULL},
     {"_covariance", (getter)filter_get_covariance, NULL, "Orientation error covariance, rad^2, (3, 3).", NULL},
     {"at_rest", (getter)filter_get_at_rest, NULL, "True while at rest.", NULL},

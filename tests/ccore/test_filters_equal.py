@@ -74,7 +74,7 @@ def test_run_equals_reference_on_simulated_motion(name, sim, reference_class, tw
         q9, q6 = c2.run_both(gyr, acc, mag)
         assert_equal_runs(p9, q9, "robust run_both 9d")
         assert_equal_runs(p6, q6, "robust run_both 6d")
-        for attr in ("gyro_bias", "gyro_bias_sigma", "quaternion_6d"):
+        for attr in ("gyro_bias", "gyro_bias_sigma", "gyro_scale", "gyro_scale_sigma", "quaternion_6d"):
             np.testing.assert_allclose(getattr(c2, attr), getattr(ref2, attr), rtol=0, atol=TOL)
 
 

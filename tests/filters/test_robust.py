@@ -151,6 +151,53 @@ def test_bias_estimate_improves_while_moving_without_rest():
     assert not f.at_rest
 
 
+@settings(max_examples=8, deadline=None)
+@given(st.tuples(*[st.floats(-0.008, 0.008) for _ in range(3)]))
+def test_gyro_scale_factor_error_is_estimated_while_moving(scale):
+    # A gyro that reads (1 + s) ω (MEMS: a few tenths of a percent): turning tilts every
+    # sensor axis through the horizontal, where the tilt correction observes s ω.
+    truth = _tumbling()
+    s = np.array(scale)
+    f = RobustFilter(100.0, rest_min_time=1e9)
+    f.run(truth.gyr * (1.0 + s), truth.acc)
+    assert np.all(np.abs(f.gyro_scale - s) < 0.002 + 0.2 * np.abs(s)), (f.gyro_scale, s)
+    assert np.all(f.gyro_scale_sigma < 0.01)
+    # ... and switched off, the scale stays 1.
+    g = RobustFilter(100.0, rest_min_time=1e9, gyro_scale_sigma=0.0)
+    g.run(truth.gyr * (1.0 + s), truth.acc)
+    assert np.all(g.gyro_scale == 0.0)
+
+
+def _tumbling():
+    """150 s of tumbling at 100 Hz that never rests (shared by the scale tests)."""
+    from gimbalsim.motion import random_motion
+
+    global _TUMBLING
+    if _TUMBLING is None:
+        _TUMBLING = random_motion(
+            150.0, rate=100.0, seed=11, rms_rate=1.5, max_frequency=0.3, first_rest=0.0, rest_duration=0.0
+        )
+    return _TUMBLING
+
+
+_TUMBLING = None
+
+
+def test_half_a_percent_scale_error_no_longer_drifts_the_heading():
+    # 0.5 % on every axis: over 150 s of tumbling the 6D heading drifts by 1.1° with the
+    # scale held at 1 and by 0.15° with it estimated.
+    truth = _tumbling()
+    s = np.array([0.005, -0.005, 0.005])
+    drift = []
+    for sigma in (0.0, 0.01):
+        f = RobustFilter(100.0, rest_min_time=1e9, gyro_scale_sigma=sigma)
+        q6 = f.run(truth.gyr * (1.0 + s), truth.acc)
+        e = quat.multiply(q6, quat.conjugate(truth.quat))
+        h = np.unwrap(2.0 * np.arctan2(e[:, 3], e[:, 0]))  # signed heading error, rad
+        drift.append(abs(np.mean(h[-1000:]) - np.mean(h[:1000])))
+    assert drift[0] > math.radians(0.5) and drift[1] < 0.3 * drift[0], np.degrees(drift)
+
+
 def test_rest_detection_follows_motion():
     f = RobustFilter(RATE)
     gyr, acc, mag = _still([1, 0, 0, 0], int(3 * RATE))
@@ -283,15 +330,35 @@ def test_a_repeated_magnetometer_row_is_placed_with_the_orientation_it_was_measu
     # as new, a repeated row is half a period late on average: at 180 °/s about the
     # vertical that biases the heading by 180 °/s * 2.5 ms = 0.45°; placed with the
     # orientation of when it came, the heading has no bias.
+    # (This field is not late: mag_delay 0.)
     truth, gyr, acc, mag = _turning_with_a_held_magnetometer()
     last = slice(-int(10 * RATE), None)
-    _, head, _ = _errors(RobustFilter(RATE).run(gyr, acc, mag)[last], truth[last])
+    _, head, _ = _errors(RobustFilter(RATE, mag_delay=0.0).run(gyr, acc, mag)[last], truth[last])
     assert np.max(head) < 0.02
     # The same rows, each repeat moved by 1 pT (so no longer equal): the old bias shows.
     nudged = mag.copy()
     nudged[1::2] += 1e-6
-    _, head, _ = _errors(RobustFilter(RATE).run(gyr, acc, nudged)[last], truth[last])
+    _, head, _ = _errors(RobustFilter(RATE, mag_delay=0.0).run(gyr, acc, nudged)[last], truth[last])
     assert 0.4 < np.mean(head) < 0.5
+
+
+@pytest.mark.parametrize("delay", [0.004, 0.011])
+def test_a_late_magnetometer_is_placed_with_the_orientation_it_was_measured_at(delay):
+    # Every row measured `delay` before the gyro sample it comes with: at 180 °/s about
+    # the vertical the heading lags by 180 °/s * delay (0.72°, 1.98°) unless mag_delay
+    # says so; then it has no bias.
+    n, w = int(30 * RATE), math.radians(180.0)
+    t = np.arange(n) / RATE
+    truth = quat.from_rotvec(np.outer(w * t, [0.0, 0.0, 1.0]))
+    gyr = np.tile([0.0, 0.0, w], (n, 1))
+    acc = np.tile([0.0, 0.0, G], (n, 1))
+    then = quat.from_rotvec(np.outer(w * (t - delay), [0.0, 0.0, 1.0]))
+    late = _sensor(then, np.broadcast_to(FIELD, (n, 3)))
+    last = slice(-int(10 * RATE), None)
+    _, head, _ = _errors(RobustFilter(RATE, mag_delay=delay).run(gyr, acc, late)[last], truth[last])
+    assert np.max(head) < 0.02
+    _, head, _ = _errors(RobustFilter(RATE, mag_delay=0.0).run(gyr, acc, late)[last], truth[last])
+    assert abs(np.mean(head) - math.degrees(w * delay)) < 0.02
 
 
 def test_nan_sample_is_skipped_and_state_kept():

@@ -307,7 +307,9 @@ def test_flagship_recovers_from_a_gap_with_motion_within_a_tau_acc(stream):
         after = t0[idx] - t0[start + length]
         incl = inclination_deg(q, q_true[idx])
         assert incl[after >= 9.0].max() < 2.0, start_s
-        np.testing.assert_allclose(f.gyro_bias, ref.gyro_bias, atol=math.radians(0.05))
+        # 0.06 °/s: with the scale estimated alongside, the bias after the gap differs by
+        # up to 0.050 °/s (0.042 °/s with the bias alone, gyro_scale_sigma = 0).
+        np.testing.assert_allclose(f.gyro_bias, ref.gyro_bias, atol=math.radians(0.06))
 
 
 @pytest.mark.parametrize("jump", [0.3, 10.0, 1000.0])

@@ -114,13 +114,13 @@ class CovarianceParams:
         White noise of the gyroscope, rad/s/√Hz. Default 0.01 °/s/√Hz.
     rate_noise : float
         Rate-proportional drift (scale-factor and misalignment errors), √s: white noise
-        of density ``(rate_noise |ω|)²``. Default 0.0015.
+        of density ``(rate_noise |ω|)²``. Default 0.0013.
     acc_noise : float
         Accelerometer noise and vibration, m/s². Default 0.1.
     acc_correlation_time : float
         Correlation time of the linear acceleration the tilt correction sees, s (turns
         its variance into a density). Short: the motions that return average out in
-        the low-pass. Default 0.00002.
+        the low-pass. Default 0.00005.
     mag_heading_sigma : float
         Residual heading error of an undisturbed field, rad. Default 1.5°.
     mag_correlation_time : float
@@ -154,13 +154,13 @@ class CovarianceParams:
         Heading error of the field per unit angular rate, s (rad per rad/s): its
         variance ``(mag_rate_sigma |ω|)²`` is added to ``mag_heading_sigma²``, correlated
         over ``mag_correlation_time`` like it (the magnetometer's lag and dynamic errors
-        at speed; module docstring, section 3). Default 0.003.
+        at speed; module docstring, section 3). Default 0.006.
     """
 
     gyro_noise: float = 0.01 * _DEG
-    rate_noise: float = 0.0015
+    rate_noise: float = 0.0013
     acc_noise: float = 0.1
-    acc_correlation_time: float = 0.00002
+    acc_correlation_time: float = 0.00005
     mag_heading_sigma: float = 1.5 * _DEG
     mag_correlation_time: float = 10.0
     mag_disturbed_factor: float = 10.0
@@ -170,7 +170,7 @@ class CovarianceParams:
     tilt_sigma_floor: float = 0.2 * _DEG
     heading_sigma_floor: float = 0.4 * _DEG
     lead_uncertainty: float = 1.2
-    mag_rate_sigma: float = 0.003
+    mag_rate_sigma: float = 0.006
 
     def __post_init__(self):
         for f in fields(self):

@@ -46,6 +46,8 @@ SETTINGS = {
         "bias_vertical_forgetting",
         "bias_sigma_rest",
         "bias_clip",
+        "gyro_scale_sigma",
+        "gyro_scale_clip",
         "rest_tau",
         "rest_th_gyr",
         "rest_th_gyr_abs",
@@ -65,6 +67,7 @@ SETTINGS = {
         "mag_hard_iron_min_time",
         "mag_max_rejection_time",
         "mag_rejection_factor",
+        "mag_delay",
     ),
 }
 

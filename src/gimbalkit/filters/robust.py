@@ -58,35 +58,48 @@ decays to zero.
 ------------------------------------------
 Rest: gyro and accelerometer each within ``rest_th_gyr`` / ``rest_th_acc`` of their own
 2nd-order low-pass (``rest_tau``), the low-passed gyro below ``rest_th_gyr_abs``, for
-``rest_min_time``. The bias ``b`` (sensor frame) is the state of a 3-state Kalman
-filter with a random-walk model: ``P ← P + Q``, ``Q = σ₀² dt / T_f`` (``σ₀ =
-bias_sigma_init``, ``T_f = bias_forgetting_time``) in the earth horizontal, scaled by
-``bias_vertical_forgetting`` along the earth vertical ``v`` (third row of ``R(q6)``,
-which the accelerometer never observes); variances are capped at ``σ₀²`` by a diagonal
-congruence ``D P D`` (keeps P positive definite) and ``b`` is clipped to ``bias_clip``.
+``rest_min_time``. The gyro reads ``ω_meas = (1 + s) ω + b`` to first order: the bias
+``b`` and the per-axis scale-factor error ``s`` (sensor frame) are the state of a
+6-state Kalman filter, and the strapdown integration uses ``ω = ω_meas − b̂ − ŝ ω_meas``.
+A scale error drifts the estimate in proportion to the turn (on BROAD the 6D heading
+drifted by 0.14-0.55 % of the net turn about the vertical, and 90-98 % of the worst
+trials' inclination error came where ``|ω| > 100 °/s``). Random-walk model: ``P ← P +
+Q``, ``Q = σ₀² dt / T_f`` (``σ₀ = bias_sigma_init``, ``T_f = bias_forgetting_time``) on
+the bias in the earth horizontal, scaled by ``bias_vertical_forgetting`` along the earth
+vertical ``v`` (third row of ``R(q6)``, which the accelerometer never observes), and
+``σ_s² dt / T_f`` on each scale (``σ_s = gyro_scale_sigma``); variances are capped at
+``σ₀²`` and ``σ_s²`` by a diagonal congruence ``D P D`` (keeps P positive definite), ``b``
+is clipped to ``bias_clip`` and ``s`` to ``gyro_scale_clip``.
 
 * At rest: the low-passed gyro observes the bias directly, ``y = LP(ω_meas) = b + v``,
   ``v ~ N(0, bias_sigma_rest²)``.
-* Moving: an uncompensated bias error makes the strapdown estimate turn, relative to
-  the truth, at the earth-frame rate ``R(q6)(b − b̂)``; the tilt correction cancels its
-  horizontal part. The correction's rotation vector per step ``c dt`` (x, y in E') is
-  this drift seen through the accelerometer low-pass (which commutes with d/dt), so
-  for a slowly varying bias ``c = LP(−R_xy (b − b̂)) = −LP(R_xy) b + LP(R_xy b̂)``, i.e.
+* Moving: an uncompensated gyro error ``e = b + s ω_meas`` makes the strapdown estimate
+  turn, relative to the truth, at the earth-frame rate ``R(q6)(e − ê)``; the tilt
+  correction cancels its horizontal part. The correction's rotation vector per step
+  ``c dt`` (x, y in E') is this drift seen through the accelerometer low-pass (which
+  commutes with d/dt), so for slowly varying ``b`` and ``s``
+  ``c = LP(−R_xy (e − ê)) = −LP(R_xy) b − LP(R_xy diag(ω_meas)) s + LP(R_xy ê)``, i.e.
   ::
 
-      y = LP(R_xy b̂) − c = LP(R_xy) b + v,      R_xy = first two rows of R(q6)
+      y = LP(R_xy ê) − c = LP(R_xy) b + LP(R_xy diag(ω_meas)) s + v
 
-  with the same Butterworth as step 2 on ``R_xy`` and ``R_xy b̂``. Per sample ``c`` is
+  (``R_xy`` the first two rows of R(q6)) with the same Butterworth as step 2 on
+  ``R_xy``, ``R_xy diag(ω_meas)`` and ``R_xy ê``. Per sample ``c`` is
   dominated by the derivative of the filtered accelerometer noise; its mean over a
   window is a telescoping difference that shrinks as 1/T, so ``y`` and ``LP(R_xy)`` are
   averaged over ``bias_window`` and one update is made per window, with noise variance
-  ``bias_sigma_motion² + bias_rate_noise² · mean|ω|²`` (gyro scale-factor and
-  misalignment errors drift like a bias proportional to the rate). As the sensor turns,
-  every sensor axis passes through the horizontal and the whole bias vector is observed.
+  ``bias_sigma_motion² + bias_rate_noise² · mean|ω|²`` (misalignment, and what the
+  scale does not explain, drifts like a bias proportional to the rate). As the sensor
+  turns, every sensor axis passes through the horizontal, and the whole bias vector and,
+  where the axis turned, its scale are observed.
 
 4. Magnetometer: heading only
 -----------------------------
-The field in E' is ``m_E = R(q6) m``. The heading that puts its horizontal part on
+The field in E' is ``m_E = R(q6') m``, with ``q6'`` the 6D estimate of when the row
+was measured: ``mag_delay`` before the gyro sample it comes with (BROAD's field is
+~11 ms behind its gyro, benchmarks/sensor_delay.py), ``q6' = q6 ⊗ exp(−ω mag_delay / 2)``
+with the current rate held; a row repeated unchanged (a magnetometer slower than the
+IMU) keeps the ``q6'`` of when it first came. The heading that puts its horizontal part on
 North (+y) is ``δ* = atan2(m_E,x, m_E,y)``; δ follows it by a first-order low-pass,
 ``δ ← δ + k wrap(δ* − δ)``, ``k = 1 − exp(−dt / tau_mag)`` (a running mean,
 ``k = 1/n``, while that is larger, so the start converges fast). Because ``q_δ`` is a
@@ -157,7 +170,9 @@ GAP_PRIOR_TIME = 1.0
 
 
 #: Parameters for which 0 is meaningful (it switches the effect off).
-_MAY_BE_ZERO = frozenset({"bias_rate_noise", "bias_vertical_forgetting", "bias_sigma_rest"})
+_MAY_BE_ZERO = frozenset(
+    {"bias_rate_noise", "bias_vertical_forgetting", "bias_sigma_rest", "gyro_scale_sigma", "mag_delay"}
+)
 
 
 @dataclass
@@ -198,6 +213,13 @@ class RobustParams:
         rest, rad/s. Default 0.03 °/s.
     bias_clip : float
         Largest bias estimate magnitude per axis, rad/s. Default 2.0 °/s.
+    gyro_scale_sigma : float
+        Standard deviation of the per-axis gyro scale-factor error before any estimate,
+        1; also its cap (forgotten over ``bias_forgetting_time`` like the bias). 0 keeps
+        the scale at 1. Default 0.01 (MEMS gyros are specified to ±1-3 %; on BROAD
+        the heading drifts by 0.14-0.55 % of the net turn).
+    gyro_scale_clip : float
+        Largest scale-factor error estimate magnitude per axis, 1. Default 0.02.
     rest_tau : float
         Time constant of the low-pass filters used by rest detection, s. Default 0.5.
     rest_th_gyr : float
@@ -252,6 +274,11 @@ class RobustParams:
     mag_rejection_factor : float
         Factor by which the heading gain is reduced after ``mag_max_rejection_time``,
         and by which undisturbed time pays back rejection time, 1. Default 2.0.
+    mag_delay : float
+        How much earlier than the gyro sample it comes with a new magnetometer row was
+        measured, s: the field goes into E' with the orientation of then. Default
+        0.011 (BROAD's field is 14-18 ms late against the optical reference, the gyro
+        4.2 ms: benchmarks/sensor_delay.py). 0 takes the field as of now.
     """
 
     tau_acc: float = 3.0
@@ -265,6 +292,8 @@ class RobustParams:
     bias_vertical_forgetting: float = 1.0
     bias_sigma_rest: float = 0.03 * _DEG
     bias_clip: float = 2.0 * _DEG
+    gyro_scale_sigma: float = 0.02
+    gyro_scale_clip: float = 0.02
     rest_tau: float = 0.5
     rest_th_gyr: float = 2.0 * _DEG
     rest_th_gyr_abs: float = 4.0 * _DEG
@@ -284,6 +313,7 @@ class RobustParams:
     mag_hard_iron_min_time: float = 10.0
     mag_max_rejection_time: float = 60.0
     mag_rejection_factor: float = 2.0
+    mag_delay: float = 0.011
 
     def __post_init__(self):
         for f in fields(self):
@@ -466,12 +496,18 @@ class RobustFilter(OrientationFilter):
         # Heading correction about the vertical, rad, and its update count.
         self._delta = 0.0
         self._mag_n = 0
-        # Gyro bias (sensor frame, rad/s) and its covariance (rad/s)², row-major 3x3.
+        # Gyro error state x = (b, s): bias (sensor frame, rad/s) and per-axis scale-factor
+        # error (1), the gyro reading ω_meas = (1 + s) ω + b to first order; its
+        # covariance, row-major 6x6 (the bias block (rad/s)², the scale block 1).
         self._b = [0.0, 0.0, 0.0]
-        s2 = p.bias_sigma_init**2
-        self._P = [s2, 0.0, 0.0, 0.0, s2, 0.0, 0.0, 0.0, s2]
-        # Motion bias observation: low-passed first two rows of R(q6) and of R(q6) b.
-        self._rb_lp = _LowPass(p.tau_acc, dt, 8)
+        self._s = [0.0, 0.0, 0.0]
+        s2, ss = p.bias_sigma_init**2, p.gyro_scale_sigma**2
+        self._P = [0.0] * 36
+        self._P[0] = self._P[7] = self._P[14] = s2
+        self._P[21] = self._P[28] = self._P[35] = ss
+        # Motion observation: low-passed first two rows of R(q6), of R(q6) diag(ω_meas)
+        # and of R(q6) (b + s ω_meas).
+        self._rb_lp = _LowPass(p.tau_acc, dt, 14)
         self._restart_bias_window()
         # Rest detection.
         self._rest_gyr_lp = _LowPass(p.rest_tau, dt, 3)
@@ -533,7 +569,19 @@ class RobustFilter(OrientationFilter):
     def gyro_bias_sigma(self) -> np.ndarray:
         """Standard deviation of the bias estimate per sensor axis, rad/s, shape (3,)."""
         P = self._P
-        return np.sqrt(np.array([P[0], P[4], P[8]]))
+        return np.sqrt(np.array([P[0], P[7], P[14]]))
+
+    @property
+    def gyro_scale(self) -> np.ndarray:
+        """Current gyro scale-factor error estimate ``s`` per sensor axis, 1, shape (3,):
+        the gyro reads ``(1 + s) ω + b``."""
+        return np.array(self._s)
+
+    @property
+    def gyro_scale_sigma(self) -> np.ndarray:
+        """Standard deviation of the scale-factor error estimate per sensor axis, 1, shape (3,)."""
+        P = self._P
+        return np.sqrt(np.array([P[21], P[28], P[35]]))
 
     @property
     def covariance(self) -> np.ndarray:
@@ -681,15 +729,15 @@ class RobustFilter(OrientationFilter):
         if not started:
             self._cov.start(self._mag_k, self._dt_c, self._mag_k_unknown)
             return
-        qa, qg, b = self._qa, self._qg, self._b
+        qa, qg, b, sc, P = self._qa, self._qg, self._b, self._s, self._P
         r0, r1, r2 = to_matrix_s(mul_unpacked_s(*qa, *qg))
         af = self._acc_lp.y
         self._cov.step(
             (*r0, *r1, *r2),
-            self._P,
-            gx - b[0],
-            gy - b[1],
-            gz - b[2],
+            (P[0], P[1], P[2], P[6], P[7], P[8], P[12], P[13], P[14]),
+            gx - b[0] - sc[0] * gx,
+            gy - b[1] - sc[1] * gy,
+            gz - b[2] - sc[2] * gz,
             ax,
             ay,
             az,
@@ -787,15 +835,18 @@ class RobustFilter(OrientationFilter):
             self._initialise(ax, ay, az, mag, adv)
             return
 
-        # ---- strapdown integration: q_g <- q_g ⊗ exp((ω - b) dt / 2)
-        b = self._b
-        wx, wy, wz = gx - b[0], gy - b[1], gz - b[2]
+        # ---- strapdown integration: q_g <- q_g ⊗ exp(ω dt / 2), ω = ω_meas - b - s ω_meas
+        b, sc = self._b, self._s
+        wx, wy, wz = gx - b[0] - sc[0] * gx, gy - b[1] - sc[1] * gy, gz - b[2] - sc[2] * gz
         if ds > TRAPEZOID_PERIODS * self.dt and self._g_prev is not None:
             # Samples are missing: the rates between are unknown, the mean of the two
             # ends estimates the step's mean rate to second order (the current rate alone
             # to first order: a third more 9D error on BROAD's fast rotations).
             hx, hy, hz = self._g_prev
-            wx, wy, wz = 0.5 * (gx + hx) - b[0], 0.5 * (gy + hy) - b[1], 0.5 * (gz + hz) - b[2]
+            mx_, my_, mz_ = 0.5 * (gx + hx), 0.5 * (gy + hy), 0.5 * (gz + hz)
+            wx = mx_ - b[0] - sc[0] * mx_
+            wy = my_ - b[1] - sc[1] * my_
+            wz = mz_ - b[2] - sc[2] * mz_
         self._g_prev = (gx, gy, gz)
         wn = math.sqrt(wx * wx + wy * wy + wz * wz)
         qw, qx, qy, qz = self._qg
@@ -849,26 +900,50 @@ class RobustFilter(OrientationFilter):
             q6 = q6f
         self._q6 = q6
 
-        # ---- gyro bias Kalman filter (on the filter state, without the output lead)
+        # ---- gyro error Kalman filter (on the filter state, without the output lead)
         # Rows of R(q6) (sensor -> E'): the first two here, the third (v) below.
         (r00, r01, r02), (r10, r11, r12), (v0, v1, v2) = to_matrix_s(q6f)
-        rb0 = r00 * b[0] + r01 * b[1] + r02 * b[2]
-        rb1 = r10 * b[0] + r11 * b[1] + r12 * b[2]
-        lp = self._rb_lp.step([r00, r01, r02, r10, r11, r12, rb0, rb1])
+        # The estimated gyro error b + s ω_meas, sensor frame, rad/s.
+        e0, e1, e2 = b[0] + sc[0] * gx, b[1] + sc[1] * gy, b[2] + sc[2] * gz
+        rb0 = r00 * e0 + r01 * e1 + r02 * e2
+        rb1 = r10 * e0 + r11 * e1 + r12 * e2
+        lp = self._rb_lp.step(
+            [
+                r00,
+                r01,
+                r02,
+                r10,
+                r11,
+                r12,
+                r00 * gx,
+                r01 * gy,
+                r02 * gz,
+                r10 * gx,
+                r11 * gy,
+                r12 * gz,
+                rb0,
+                rb1,
+            ]
+        )
         # Random-walk prediction P += Q. Q is isotropic in the horizontal plane of the
         # earth frame and scaled by bias_vertical_forgetting along the vertical v (the
         # third row of R(q6), in sensor coordinates): the accelerometer never observes
-        # the vertical component, so its confidence from rest must not leak away.
+        # the vertical component, so its confidence from rest must not leak away. The
+        # scale errors forget over the same time, to gyro_scale_sigma².
         P = self._P
         q = p.bias_sigma_init**2 * dt / p.bias_forgetting_time
         qv = q * (1.0 - p.bias_vertical_forgetting)
         P[0] += q - qv * v0 * v0
-        P[4] += q - qv * v1 * v1
-        P[8] += q - qv * v2 * v2
+        P[7] += q - qv * v1 * v1
+        P[14] += q - qv * v2 * v2
         P[1] -= qv * v0 * v1
         P[2] -= qv * v0 * v2
-        P[5] -= qv * v1 * v2
-        P[3], P[6], P[7] = P[1], P[2], P[5]
+        P[8] -= qv * v1 * v2
+        P[6], P[12], P[13] = P[1], P[2], P[8]
+        qs = p.gyro_scale_sigma**2 * dt / p.bias_forgetting_time
+        P[21] += qs
+        P[28] += qs
+        P[35] += qs
         if self._at_rest:
             # Observation y = low-passed gyro = b + v, v ~ N(0, sigma_rest²).
             self._kf_update3(glp[0], glp[1], glp[2], p.bias_sigma_rest**2)
@@ -877,35 +952,29 @@ class RobustFilter(OrientationFilter):
             self._restart_bias_window()
         else:
             # The tilt correction rate c = cx/dt, cy/dt cancels the drift of the strapdown
-            # integration, -R(b - b̂) (horizontal rows), seen through the accelerometer
-            # low-pass. Hence y = LP(R b̂) - c = LP(R) b. Per sample, c is dominated by
-            # the derivative of the low-passed accelerometer noise; its window mean is a
-            # telescoping difference that shrinks as 1/T, so the filter is updated once
-            # per window of bias_window seconds with the window means of y and LP(R).
+            # integration, -R(e - ê) (horizontal rows, e = b + s ω_meas the gyro error),
+            # seen through the accelerometer low-pass. Hence
+            # y = LP(R ê) - c = LP(R) b + LP(R diag(ω_meas)) s. Per sample, c is dominated
+            # by the derivative of the low-passed accelerometer noise; its window mean is
+            # a telescoping difference that shrinks as 1/T, so the filter is updated once
+            # per window of bias_window seconds with the window means of y and the rows.
             win = self._win
-            win[0] += lp[0] * adv
-            win[1] += lp[1] * adv
-            win[2] += lp[2] * adv
-            win[3] += lp[3] * adv
-            win[4] += lp[4] * adv
-            win[5] += lp[5] * adv
-            win[6] += lp[6] * adv - cx
-            win[7] += lp[7] * adv - cy
-            # Rate-proportional errors (scale factor, misalignment) drift like a bias.
+            for i in range(12):
+                win[i] += lp[i] * adv
+            win[12] += lp[12] * adv - cx
+            win[13] += lp[13] * adv - cy
+            # Rate-proportional errors (misalignment, what the scale does not explain)
+            # drift like a bias.
             self._win_w2 += (gx * gx + gy * gy + gz * gz) * adv
             self._win_t += adv
             if self._win_t >= p.bias_window:
                 it = 1.0 / self._win_t
                 r = p.bias_sigma_motion**2 + p.bias_rate_noise**2 * self._win_w2 * it
                 self._kf_update2(
-                    win[0] * it,
-                    win[1] * it,
-                    win[2] * it,
-                    win[3] * it,
-                    win[4] * it,
-                    win[5] * it,
-                    win[6] * it,
-                    win[7] * it,
+                    (win[0] * it, win[1] * it, win[2] * it, win[6] * it, win[7] * it, win[8] * it),
+                    (win[3] * it, win[4] * it, win[5] * it, win[9] * it, win[10] * it, win[11] * it),
+                    win[12] * it,
+                    win[13] * it,
                     r,
                 )
                 self._restart_bias_window()
@@ -922,9 +991,10 @@ class RobustFilter(OrientationFilter):
         self._q9 = mul_unpacked_s(dw, 0.0, 0.0, dz, *q6)
 
     def _restart_bias_window(self) -> None:
-        """Discard the motion-bias window: its sums of ``y``, ``LP(R_xy)`` and ``|ω|²``
-        and its time (at rest, after a gap or while held, and after each update)."""
-        self._win = [0.0] * 8
+        """Discard the motion-bias window: its sums of ``LP(R_xy)``, ``LP(R_xy diag(ω))``,
+        ``y`` and ``|ω|²`` and its time (at rest, after a gap or while held, and after each
+        update)."""
+        self._win = [0.0] * 14
         self._win_t = 0.0
         self._win_w2 = 0.0
 
@@ -973,7 +1043,7 @@ class RobustFilter(OrientationFilter):
         self._qg = (1.0, 0.0, 0.0, 0.0)
         self._q6 = self._qa
         r0, r1, _ = to_matrix_s(self._q6)
-        self._rb_lp.step([*r0, *r1, 0.0, 0.0])
+        self._rb_lp.step([*r0, *r1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
         self._init = True
         self._mag_k = 0.0
         self._mag_k_unknown = False
@@ -989,11 +1059,20 @@ class RobustFilter(OrientationFilter):
         # conversion (on BROAD 29 % of the rows repeat the one before, a ~200 Hz field at
         # 285.7 Hz; benchmarks/sensor_delay.py): such a row was measured when it first
         # came, so it goes into E' with the orientation of then.
+        # A new row was measured mag_delay before the gyro sample it comes with: the
+        # orientation of then is q6 ⊗ exp(-ω mag_delay / 2) (the rate of now held; at a
+        # duplicate time, adv = 0, the rate read is not used, as by the integration).
         if self._mag_row == (mx, my, mz):
             q6 = self._mag_row_q6
         else:
             self._mag_row = (mx, my, mz)
-            self._mag_row_q6 = q6 = self._q6
+            q6 = self._q6
+            gn = math.sqrt(gx * gx + gy * gy + gz * gz)
+            if p.mag_delay > 0.0 and adv > 0.0 and gn > 1e-12:
+                half = 0.5 * gn * p.mag_delay
+                sd = -math.sin(half) / gn
+                q6 = normalize_s(mul_unpacked_s(*q6, math.cos(half), sd * gx, sd * gy, sd * gz))
+            self._mag_row_q6 = q6
         if self._mag_online is not None:
             cal = self._mag_online_step(mx, my, mz, gx, gy, gz, adv)
             if cal is None:
@@ -1186,78 +1265,91 @@ class RobustFilter(OrientationFilter):
         return np.array(self._hi if self._hi_active else [0.0, 0.0, 0.0])
 
     def _kf_update3(self, y0, y1, y2, r):
-        """Kalman update with a direct observation of all three bias components."""
-        P, b = self._P, self._b
-        # S = P + r I; K = P S^-1; b += K (y - b); P = (I - K) P
-        s = [P[0] + r, P[1], P[2], P[3], P[4] + r, P[5], P[6], P[7], P[8] + r]
-        si = _inv3(s)
-        k = _mat3(P, si)
+        """Kalman update with a direct observation of the bias, ``y = b + v``, ``v ~ N(0, r I)``."""
+        P, b, sc = self._P, self._b, self._s
+        # S = P_bb + r I; K = P[:, :3] S^-1 (6x3); x += K (y - b); P -= K P[:3, :]
+        si = _inv3([P[0] + r, P[1], P[2], P[6], P[7] + r, P[8], P[12], P[13], P[14] + r])
         e0, e1, e2 = y0 - b[0], y1 - b[1], y2 - b[2]
-        b[0] += k[0] * e0 + k[1] * e1 + k[2] * e2
-        b[1] += k[3] * e0 + k[4] * e1 + k[5] * e2
-        b[2] += k[6] * e0 + k[7] * e1 + k[8] * e2
-        ikp = _mat3(k, P)
-        for i in range(9):
-            P[i] -= ikp[i]
-        _symmetrise(P)
+        k = [0.0] * 18
+        for i in range(6):
+            p0, p1, p2 = P[6 * i], P[6 * i + 1], P[6 * i + 2]
+            k0 = p0 * si[0] + p1 * si[3] + p2 * si[6]
+            k1 = p0 * si[1] + p1 * si[4] + p2 * si[7]
+            k2 = p0 * si[2] + p1 * si[5] + p2 * si[8]
+            k[3 * i], k[3 * i + 1], k[3 * i + 2] = k0, k1, k2
+            d = k0 * e0 + k1 * e1 + k2 * e2
+            if i < 3:
+                b[i] += d
+            else:
+                sc[i - 3] += d
+        top = P[:18]  # P[:3, :] before the update
+        for i in range(6):
+            k0, k1, k2 = k[3 * i], k[3 * i + 1], k[3 * i + 2]
+            for j in range(i, 6):
+                P[6 * i + j] -= k0 * top[j] + k1 * top[6 + j] + k2 * top[12 + j]
+        for i in range(6):
+            for j in range(i):
+                P[6 * i + j] = P[6 * j + i]
 
-    def _kf_update2(self, h00, h01, h02, h10, h11, h12, y0, y1, r):
-        """Kalman update with y = H b + v, H 2x3, v ~ N(0, r I)."""
-        P, b = self._P, self._b
-        # PHt (3x2)
-        a0 = P[0] * h00 + P[1] * h01 + P[2] * h02
-        a1 = P[3] * h00 + P[4] * h01 + P[5] * h02
-        a2 = P[6] * h00 + P[7] * h01 + P[8] * h02
-        c0 = P[0] * h10 + P[1] * h11 + P[2] * h12
-        c1 = P[3] * h10 + P[4] * h11 + P[5] * h12
-        c2 = P[6] * h10 + P[7] * h11 + P[8] * h12
-        # S = H P H^T + r I (2x2)
-        s00 = h00 * a0 + h01 * a1 + h02 * a2 + r
-        s01 = h00 * c0 + h01 * c1 + h02 * c2
-        s11 = h10 * c0 + h11 * c1 + h12 * c2 + r
+    def _kf_update2(self, h0, h1, y0, y1, r):
+        """Kalman update with ``y = H x + v``, ``H`` 2x6 (rows ``h0``, ``h1``), ``v ~ N(0, r I)``."""
+        P, b, sc = self._P, self._b, self._s
+        # PHᵀ (6x2): columns a, c
+        a = [sum(P[6 * i + j] * h0[j] for j in range(6)) for i in range(6)]
+        c = [sum(P[6 * i + j] * h1[j] for j in range(6)) for i in range(6)]
+        # S = H P Hᵀ + r I (2x2)
+        s00 = sum(h0[j] * a[j] for j in range(6)) + r
+        s01 = sum(h0[j] * c[j] for j in range(6))
+        s11 = sum(h1[j] * c[j] for j in range(6)) + r
         det = s00 * s11 - s01 * s01
         if det <= 0.0:
             return
         i00, i01, i11 = s11 / det, -s01 / det, s00 / det
-        # K = PHt S^-1 (3x2)
-        k00, k01 = a0 * i00 + c0 * i01, a0 * i01 + c0 * i11
-        k10, k11 = a1 * i00 + c1 * i01, a1 * i01 + c1 * i11
-        k20, k21 = a2 * i00 + c2 * i01, a2 * i01 + c2 * i11
-        e0 = y0 - (h00 * b[0] + h01 * b[1] + h02 * b[2])
-        e1 = y1 - (h10 * b[0] + h11 * b[1] + h12 * b[2])
-        b[0] += k00 * e0 + k01 * e1
-        b[1] += k10 * e0 + k11 * e1
-        b[2] += k20 * e0 + k21 * e1
-        # P -= K (H P) = K PHt^T
-        P[0] -= k00 * a0 + k01 * c0
-        P[1] -= k00 * a1 + k01 * c1
-        P[2] -= k00 * a2 + k01 * c2
-        P[4] -= k10 * a1 + k11 * c1
-        P[5] -= k10 * a2 + k11 * c2
-        P[8] -= k20 * a2 + k21 * c2
-        P[3], P[6], P[7] = P[1], P[2], P[5]
+        x = (b[0], b[1], b[2], sc[0], sc[1], sc[2])
+        e0 = y0 - sum(h0[j] * x[j] for j in range(6))
+        e1 = y1 - sum(h1[j] * x[j] for j in range(6))
+        for i in range(6):
+            # K = PHᵀ S^-1 (6x2); x += K e; P -= K (H P) = K PHᵀᵀ (upper triangle, mirrored)
+            k0, k1 = a[i] * i00 + c[i] * i01, a[i] * i01 + c[i] * i11
+            d = k0 * e0 + k1 * e1
+            if i < 3:
+                b[i] += d
+            else:
+                sc[i - 3] += d
+            for j in range(i, 6):
+                P[6 * i + j] -= k0 * a[j] + k1 * c[j]
+        for i in range(6):
+            for j in range(i):
+                P[6 * i + j] = P[6 * j + i]
 
     def _clip_bias(self):
-        """Bound the bias estimate and cap its variance at ``bias_sigma_init**2``."""
+        """Bound the bias and scale estimates and cap their variances at
+        ``bias_sigma_init**2`` and ``gyro_scale_sigma**2``."""
         p = self.params
-        b, P = self._b, self._P
-        c = p.bias_clip
+        b, sc, P = self._b, self._s, self._P
+        c, cs = p.bias_clip, p.gyro_scale_clip
         for i in range(3):
             if b[i] > c:
                 b[i] = c
             elif b[i] < -c:
                 b[i] = -c
-        cap = p.bias_sigma_init**2
-        if P[0] > cap or P[4] > cap or P[8] > cap:
-            # Congruence D P D with a diagonal D keeps P symmetric positive definite.
-            d = [
-                min(1.0, math.sqrt(cap / P[0])),
-                min(1.0, math.sqrt(cap / P[4])),
-                min(1.0, math.sqrt(cap / P[8])),
-            ]
-            for i in range(3):
-                for j in range(3):
-                    P[3 * i + j] *= d[i] * d[j]
+            if sc[i] > cs:
+                sc[i] = cs
+            elif sc[i] < -cs:
+                sc[i] = -cs
+        cap, caps = p.bias_sigma_init**2, p.gyro_scale_sigma**2
+        d = [1.0] * 6
+        capped = False
+        for i in range(6):
+            v, m = P[7 * i], cap if i < 3 else caps
+            if v > m:
+                # Congruence D P D with a diagonal D keeps P symmetric positive definite.
+                d[i] = math.sqrt(m / v)
+                capped = True
+        if capped:
+            for i in range(6):
+                for j in range(6):
+                    P[6 * i + j] *= d[i] * d[j]
 
 
 def _inv3(m):
@@ -1276,16 +1368,6 @@ def _inv3(m):
         -(a * h - b * g) * inv,
         (a * e - b * d) * inv,
     ]
-
-
-def _mat3(m, n):
-    return [sum(m[3 * i + k] * n[3 * k + j] for k in range(3)) for i in range(3) for j in range(3)]
-
-
-def _symmetrise(P):
-    for i, j in ((0, 1), (0, 2), (1, 2)):
-        v = 0.5 * (P[3 * i + j] + P[3 * j + i])
-        P[3 * i + j] = P[3 * j + i] = v
 
 
 __all__ = ["RobustFilter", "RobustParams"]
