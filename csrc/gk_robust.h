@@ -7,7 +7,7 @@
  * algebraically equal form saves work on the serial chain of a sample (a short series
  * for sin/cos of small angles, a Newton renormalisation, the tilt correction with one
  * square root and one division, asin as atan2, merged low-pass channels); each such
- * place says so. Over all 20 BROAD trials the two agree to 1.1e-12 per quaternion
+ * place says so. Over all 20 BROAD trials the two agree to 1.4e-12 per quaternion
  * component (the bar is 1e-9; tests/ccore). */
 #ifndef GK_ROBUST_H
 #define GK_ROBUST_H
