@@ -407,8 +407,8 @@ class RobustFilter(OrientationFilter):
         converged (:attr:`mag_calibration`). Default: on when ``mag_seed`` is given, else off: the
         field is used as given (a sensor calibrated before the filter, e.g. by
         ``[source] calibration``). On BROAD's
-        lab-calibrated trials, switching it on costs 9D accuracy (1.55° → 1.97° mean), on
-        uncalibrated boards it gains (44.1° → 10.4°).
+        lab-calibrated trials, switching it on costs 9D accuracy (1.53° → 1.87° mean), on
+        uncalibrated boards it gains (44.5° → 10.3°).
     mag_seed : MagCalibration or path, optional
         A saved calibration (or a calibration file holding one) the online estimate
         starts from, converged; switches the online calibration on unless
