@@ -512,12 +512,12 @@ static void mag_step(GkRobust *f, GkQuaternion q6, double mx, double my, double 
         f->mag_row[0] = mx, f->mag_row[1] = my, f->mag_row[2] = mz;
         /* a new row was measured mag_delay before its gyro sample: the orientation of
          * then is q6 * exp(-omega mag_delay / 2), the rate of now held (not at a
-         * duplicate time, adv = 0: its rate is not used) */
-        const double gn = sqrt(gx * gx + gy * gy + gz * gz);
-        if (p->mag_delay > 0.0 && adv > 0.0 && gn > 1e-12) {
-            const double half = 0.5 * gn * p->mag_delay;
-            const double sd = -sin(half) / gn;
-            q6 = gk_quat_normalise(qmul(q6.w, q6.x, q6.y, q6.z, cos(half), sd * gx, sd * gy, sd * gz));
+         * duplicate time, adv = 0: its rate is not used); exp to first order,
+         * (1, -omega mag_delay / 2) normalised with the product (robust.py: 0.7 % short
+         * at 0.14 rad, BROAD's peak rate, and no sin, cos or sqrt per row) */
+        if (p->mag_delay > 0.0 && adv > 0.0) {
+            const double h = -0.5 * p->mag_delay;
+            q6 = gk_quat_normalise(qmul(q6.w, q6.x, q6.y, q6.z, 1.0, h * gx, h * gy, h * gz));
         }
         f->mag_row_q6 = q6;
     }

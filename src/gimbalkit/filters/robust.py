@@ -98,6 +98,7 @@ is clipped to ``bias_clip`` and ``s`` to ``gyro_scale_clip``.
 The field in E' is ``m_E = R(q6') m``, with ``q6'`` the 6D estimate of when the row
 was measured: ``mag_delay`` before the gyro sample it comes with (BROAD's field is
 ~11 ms behind its gyro, benchmarks/sensor_delay.py), ``q6' = q6 ⊗ exp(−ω mag_delay / 2)``
+(exp to first order)
 with the current rate held; a row repeated unchanged (a magnetometer slower than the
 IMU) keeps the ``q6'`` of when it first came. The heading that puts its horizontal part on
 North (+y) is ``δ* = atan2(m_E,x, m_E,y)``; δ follows it by a first-order low-pass,
@@ -1062,16 +1063,18 @@ class RobustFilter(OrientationFilter):
         # A new row was measured mag_delay before the gyro sample it comes with: the
         # orientation of then is q6 ⊗ exp(-ω mag_delay / 2) (the rate of now held; at a
         # duplicate time, adv = 0, the rate read is not used, as by the integration).
+        # exp is taken to first order, (1, -ω mag_delay / 2) normalised with the product:
+        # the half-angle is at most 0.14 rad (BROAD's peak 1450 °/s over 11 ms), where
+        # that turns 0.7 % short, and it spares a sin, a cos and a square root per row
+        # (the trig cost 17 % of the compiled run).
         if self._mag_row == (mx, my, mz):
             q6 = self._mag_row_q6
         else:
             self._mag_row = (mx, my, mz)
             q6 = self._q6
-            gn = math.sqrt(gx * gx + gy * gy + gz * gz)
-            if p.mag_delay > 0.0 and adv > 0.0 and gn > 1e-12:
-                half = 0.5 * gn * p.mag_delay
-                sd = -math.sin(half) / gn
-                q6 = normalize_s(mul_unpacked_s(*q6, math.cos(half), sd * gx, sd * gy, sd * gz))
+            if p.mag_delay > 0.0 and adv > 0.0:
+                h = -0.5 * p.mag_delay
+                q6 = normalize_s(mul_unpacked_s(*q6, 1.0, h * gx, h * gy, h * gz))
             self._mag_row_q6 = q6
         if self._mag_online is not None:
             cal = self._mag_online_step(mx, my, mz, gx, gy, gz, adv)
