@@ -182,9 +182,11 @@ void gk_covariance_track(GkCovariance *c, const GkRobust *f, const double gyr[3]
     const double R[9] = {1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z),       2.0 * (x * z + w * y),
                          2.0 * (x * y + w * z),       1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x),
                          2.0 * (x * z - w * y),       2.0 * (y * z + w * x),       1.0 - 2.0 * (x * x + y * y)};
-    const double *af = f->acc_lp.y, *b = f->bias, *sc = f->scale, *E = f->err_cov;
+    const double *af = f->acc_lp.y, *E = f->err_cov;
     const double Pb[9] = {E[0], E[1], E[2], E[6], E[7], E[8], E[12], E[13], E[14]}; /* the bias block */
-    step(c, R, Pb, gx - b[0] - sc[0] * gx, gy - b[1] - sc[1] * gy, gz - b[2] - sc[2] * gz, ax, ay, az,
+    double rate[3];
+    gk_robust_rate(f, gx, gy, gz, rate);
+    step(c, R, Pb, rate[0], rate[1], rate[2], ax, ay, az,
          sqrt(af[0] * af[0] + af[1] * af[1] + af[2] * af[2]), dt, f->dt_c, f->mag_k, f->mag_k_disturbed,
          (f->lead_x * f->lead_x + f->lead_y * f->lead_y) * (f->settings.tau_acc * f->settings.tau_acc),
          f->mag_k_unknown, dt > f->max_dt ? dt - f->dt : 0.0);

@@ -771,15 +771,13 @@ static GK_ALWAYS_INLINE bool update6(GkRobust *f, const double gyr[3], const dou
 
     /* Strapdown integration: q_g <- q_g * exp(omega dt / 2), omega = gyro - b - s gyro. */
     double *b = f->bias, *sc = f->scale;
-    double wx = gx - b[0] - sc[0] * gx, wy = gy - b[1] - sc[1] * gy, wz = gz - b[2] - sc[2] * gz;
-    if (GK_UNLIKELY(ds > GK_TRAPEZOID_PERIODS * f->dt) && f->has_g_prev) {
-        /* Samples missing: the mean of the previous and the current rate (trapezoidal). */
-        const double mx = 0.5 * (gx + f->g_prev[0]), my = 0.5 * (gy + f->g_prev[1]),
-                     mz = 0.5 * (gz + f->g_prev[2]);
-        wx = mx - b[0] - sc[0] * mx;
-        wy = my - b[1] - sc[1] * my;
-        wz = mz - b[2] - sc[2] * mz;
-    }
+    double w[3];
+    if (GK_UNLIKELY(ds > GK_TRAPEZOID_PERIODS * f->dt) && f->has_g_prev) /* samples missing: */
+        gk_robust_rate(f, 0.5 * (gx + f->g_prev[0]), 0.5 * (gy + f->g_prev[1]), /* the mean of */
+                       0.5 * (gz + f->g_prev[2]), w); /* the previous and current rate */
+    else
+        gk_robust_rate(f, gx, gy, gz, w);
+    const double wx = w[0], wy = w[1], wz = w[2];
     f->g_prev[0] = gx, f->g_prev[1] = gy, f->g_prev[2] = gz;
     f->has_g_prev = true;
     const double wn2 = wx * wx + wy * wy + wz * wz;

@@ -136,6 +136,16 @@ typedef struct {
     GkMagOnline mag_cal;   /* its state */
 } GkRobust;
 
+/* The gyro rate with the estimated errors taken out, rad/s: omega = g - b - s g (the gyro
+ * reads (1 + s) omega + b to first order; robust.py RobustFilter._rate). */
+static inline void gk_robust_rate(const GkRobust *f, double gx, double gy, double gz, double w[3])
+{
+    const double *b = f->bias, *sc = f->scale;
+    w[0] = gx - b[0] - sc[0] * gx;
+    w[1] = gy - b[1] - sc[1] * gy;
+    w[2] = gz - b[2] - sc[2] * gz;
+}
+
 /* dt: the nominal step 1/rate, s; max_dt: longer steps are gaps, s (robust.py, class Notes). */
 void gk_robust_init(GkRobust *f, const GkRobustSettings *settings, double dt, double max_dt);
 void gk_robust_reset(GkRobust *f);

@@ -856,28 +856,29 @@ static PyObject *filter_get_gyro_scale(FilterObject *f, void *closure)
     return new_vector(f->u.robust.scale, 3);
 }
 
-static PyObject *filter_get_gyro_scale_sigma(FilterObject *f, void *closure)
+/* Standard deviations of three consecutive states of the flagship's gyro error filter,
+ * from state `first` on (0: the bias, 3: the scale), read off the 6x6 covariance. */
+static PyObject *robust_error_sigmas(FilterObject *f, const char *name, int first)
 {
-    (void)closure;
     if (f->kind != KIND_ROBUST) {
-        PyErr_SetString(PyExc_AttributeError, "gyro_scale_sigma");
+        PyErr_SetString(PyExc_AttributeError, name);
         return NULL;
     }
     const double *P = f->u.robust.err_cov;
-    const double v[3] = {sqrt(P[21]), sqrt(P[28]), sqrt(P[35])};
+    const double v[3] = {sqrt(P[7 * first]), sqrt(P[7 * (first + 1)]), sqrt(P[7 * (first + 2)])};
     return new_vector(v, 3);
+}
+
+static PyObject *filter_get_gyro_scale_sigma(FilterObject *f, void *closure)
+{
+    (void)closure;
+    return robust_error_sigmas(f, "gyro_scale_sigma", 3);
 }
 
 static PyObject *filter_get_gyro_bias_sigma(FilterObject *f, void *closure)
 {
     (void)closure;
-    if (f->kind != KIND_ROBUST) {
-        PyErr_SetString(PyExc_AttributeError, "gyro_bias_sigma");
-        return NULL;
-    }
-    const double *P = f->u.robust.err_cov;
-    const double v[3] = {sqrt(P[0]), sqrt(P[7]), sqrt(P[14])};
-    return new_vector(v, 3);
+    return robust_error_sigmas(f, "gyro_bias_sigma", 0);
 }
 
 static PyObject *filter_get_at_rest(FilterObject *f, void *closure)

@@ -730,15 +730,13 @@ class RobustFilter(OrientationFilter):
         if not started:
             self._cov.start(self._mag_k, self._dt_c, self._mag_k_unknown)
             return
-        qa, qg, b, sc, P = self._qa, self._qg, self._b, self._s, self._P
+        qa, qg, P = self._qa, self._qg, self._P
         r0, r1, r2 = to_matrix_s(mul_unpacked_s(*qa, *qg))
         af = self._acc_lp.y
         self._cov.step(
             (*r0, *r1, *r2),
             (P[0], P[1], P[2], P[6], P[7], P[8], P[12], P[13], P[14]),
-            gx - b[0] - sc[0] * gx,
-            gy - b[1] - sc[1] * gy,
-            gz - b[2] - sc[2] * gz,
+            *self._rate(gx, gy, gz),
             ax,
             ay,
             az,
@@ -838,16 +836,14 @@ class RobustFilter(OrientationFilter):
 
         # ---- strapdown integration: q_g <- q_g ⊗ exp(ω dt / 2), ω = ω_meas - b - s ω_meas
         b, sc = self._b, self._s
-        wx, wy, wz = gx - b[0] - sc[0] * gx, gy - b[1] - sc[1] * gy, gz - b[2] - sc[2] * gz
         if ds > TRAPEZOID_PERIODS * self.dt and self._g_prev is not None:
             # Samples are missing: the rates between are unknown, the mean of the two
             # ends estimates the step's mean rate to second order (the current rate alone
             # to first order: a third more 9D error on BROAD's fast rotations).
             hx, hy, hz = self._g_prev
-            mx_, my_, mz_ = 0.5 * (gx + hx), 0.5 * (gy + hy), 0.5 * (gz + hz)
-            wx = mx_ - b[0] - sc[0] * mx_
-            wy = my_ - b[1] - sc[1] * my_
-            wz = mz_ - b[2] - sc[2] * mz_
+            wx, wy, wz = self._rate(0.5 * (gx + hx), 0.5 * (gy + hy), 0.5 * (gz + hz))
+        else:
+            wx, wy, wz = self._rate(gx, gy, gz)
         self._g_prev = (gx, gy, gz)
         wn = math.sqrt(wx * wx + wy * wy + wz * wz)
         qw, qx, qy, qz = self._qg
@@ -990,6 +986,12 @@ class RobustFilter(OrientationFilter):
             self._mag_step(mx, my, mz, gx, gy, gz, dc, adv)
         dw, dz = math.cos(0.5 * self._delta), math.sin(0.5 * self._delta)
         self._q9 = mul_unpacked_s(dw, 0.0, 0.0, dz, *q6)
+
+    def _rate(self, gx, gy, gz):
+        """The gyro rate with the estimated errors taken out, rad/s: ``ω = g − b − s g``
+        (the gyro reads ``(1 + s) ω + b`` to first order)."""
+        b, sc = self._b, self._s
+        return gx - b[0] - sc[0] * gx, gy - b[1] - sc[1] * gy, gz - b[2] - sc[2] * gz
 
     def _restart_bias_window(self) -> None:
         """Discard the motion-bias window: its sums of ``LP(R_xy)``, ``LP(R_xy diag(ω))``,
