@@ -98,8 +98,7 @@ is clipped to ``bias_clip`` and ``s`` to ``gyro_scale_clip``.
 The field in E' is ``m_E = R(q6') m``, with ``q6'`` the 6D estimate of when the row
 was measured: ``mag_delay`` before the gyro sample it comes with (BROAD's field is
 ~11 ms behind its gyro, benchmarks/sensor_delay.py), ``q6' = q6 ⊗ exp(−ω mag_delay / 2)``
-(exp to first order)
-with the current rate held; a row repeated unchanged (a magnetometer slower than the
+(exp to first order) with the current rate held; a row repeated unchanged (a magnetometer slower than the
 IMU) keeps the ``q6'`` of when it first came. The heading that puts its horizontal part on
 North (+y) is ``δ* = atan2(m_E,x, m_E,y)``; δ follows it by a first-order low-pass,
 ``δ ← δ + k wrap(δ* − δ)``, ``k = 1 − exp(−dt / tau_mag)`` (a running mean,
@@ -217,7 +216,7 @@ class RobustParams:
     gyro_scale_sigma : float
         Standard deviation of the per-axis gyro scale-factor error before any estimate,
         1; also its cap (forgotten over ``bias_forgetting_time`` like the bias). 0 keeps
-        the scale at 1. Default 0.01 (MEMS gyros are specified to ±1-3 %; on BROAD
+        the scale at 1. Default 0.02 (MEMS gyros are specified to ±1-3 %; on BROAD
         the heading drifts by 0.14-0.55 % of the net turn).
     gyro_scale_clip : float
         Largest scale-factor error estimate magnitude per axis, 1. Default 0.02.
