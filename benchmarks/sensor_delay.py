@@ -163,6 +163,7 @@ def measure(task) -> dict:
     path, compensation = task
     rec = read_broad(path)
     mask = (np.asarray(rec.movement).reshape(-1) != 0) & np.all(np.isfinite(rec.ref_quat), axis=1)
+    held = np.all(np.diff(rec.mag, axis=0) == 0.0, axis=1)  # row i + 1 repeats row i
     q6 = filters.create("robust", rec.rate).run(rec.gyr, rec.acc, None)
     lead, inc_lead, inc0 = output_lag(q6, rec.gyr, rec.ref_quat, rec.movement)
     out = {
@@ -174,10 +175,10 @@ def measure(task) -> dict:
         "out_ms": lead,
         "incl6d_deg": inc0,
         "incl6d_lead_deg": inc_lead,
-        "mag_repeated": float(np.mean(np.all(np.diff(rec.mag, axis=0) == 0.0, axis=1))),
+        "mag_repeated": float(np.mean(held)),
         "mag_compensation": {},
     }
-    repeated = np.flatnonzero(np.all(np.diff(rec.mag, axis=0) == 0.0, axis=1)) + 1
+    repeated = np.flatnonzero(held) + 1
     for d in compensation:
         m = retimed(rec.mag, rec.gyr, rec.rate, d * 1e-3)
         for i in repeated:  # a repeat stays the copy of its first row (the flagship places it)
