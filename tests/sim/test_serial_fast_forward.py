@@ -25,7 +25,12 @@ SAMPLE6_BYTES = 26
 def test_time_stands_still_while_the_client_does_not_read(serial_imu):
     twin = serial_imu(rate_hz=200, motion="spin", fast_forward=True)
     with serial.Serial(twin.port, 1_000_000, timeout=0) as port:
-        time.sleep(0.3)  # real time: the client holds the port open and reads nothing
+        # The twin streams (a deadline only a broken twin reaches), then the client holds
+        # the port open and reads nothing for a while: time must not run on meanwhile.
+        deadline = time.monotonic() + 30.0
+        while port.in_waiting == 0 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        time.sleep(0.3)
         unread = port.in_waiting
         t = twin.clock()
     assert unread > 0  # the twin did stream
