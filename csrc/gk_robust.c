@@ -28,26 +28,35 @@ void gk_robust_settings_from_array(GkRobustSettings *s, const double *v)
 
 /* ---------------------------------------------------------------- low-pass */
 
-/* Butterworth 2nd order with cutoff sqrt(2) / (2 pi tau): analogue poles (-1 +- j)/tau,
- * an exp(-t/tau) envelope; bilinear transform pre-warped at the cutoff. */
-static void lowpass_coefficients(GkLowPass *lp, double tau, double dt)
+/* Butterworth 2nd order with cutoff sqrt(2) / (2 pi tau): y'' = w^2 (u - y) - sqrt(2) w y',
+ * w = sqrt(2) / tau, analogue poles (-1 +- j)/tau, an exp(-t/tau) envelope. Discretised by
+ * the trapezoidal rule (bilinear transform) on the physical state (y, y'), w pre-warped
+ * at the cutoff, so the step may change between samples and tau stays a time (robust.py
+ * _LowPass, the same operations in the same order). The trapezoidal step solved for
+ * the new rate: v1 = kv (u0 + u1 - 2 y0) + cv v0, y1 = y0 + (h/2) (v0 + v1). */
+static void lowpass_set_step(GkLowPass *lp, double h)
 {
-    const double fc = sqrt(2.0) / (2.0 * GK_PI * tau);
-    const double k = tan(GK_PI * fc * dt);
-    const double norm = 1.0 / (1.0 + sqrt(2.0) * k + k * k);
-    lp->b0 = k * k * norm;
-    lp->b1 = 2.0 * lp->b0;
-    lp->b2 = lp->b0;
-    lp->a1 = 2.0 * (k * k - 1.0) * norm;
-    lp->a2 = (1.0 - sqrt(2.0) * k + k * k) * norm;
+    if (h == lp->h)
+        return;
+    lp->h = h;
+    const double w = 2.0 / h * tan(0.5 * sqrt(2.0) / lp->tau * h);
+    const double a = 0.5 * h;
+    const double zw = sqrt(2.0) * w;
+    const double aw2 = a * w * w;
+    const double d = 1.0 + a * zw + a * aw2;
+    lp->half = a;
+    lp->kv = aw2 / d;
+    lp->cv = (1.0 - a * zw - a * aw2) / d;
 }
 
 static void lowpass_init(GkLowPass *lp, double tau, double dt)
 {
-    lowpass_coefficients(lp, tau, dt);
-    memset(lp->s1, 0, sizeof lp->s1);
-    memset(lp->s2, 0, sizeof lp->s2);
+    lp->tau = tau;
+    lp->h = 0.0;
+    lowpass_set_step(lp, dt);
     memset(lp->y, 0, sizeof lp->y);
+    memset(lp->v, 0, sizeof lp->v);
+    memset(lp->u, 0, sizeof lp->u);
     lp->ready = false;
 }
 
@@ -58,21 +67,20 @@ static GK_ALWAYS_INLINE const double *lowpass_step(GkLowPass *restrict lp, const
 {
     if (!lp->ready) {
         for (int i = 0; i < n; i++) {
-            lp->s1[i] = x[i] * (1.0 - lp->b0);
-            lp->s2[i] = x[i] * (lp->b2 - lp->a2);
             lp->y[i] = x[i];
+            lp->v[i] = 0.0;
+            lp->u[i] = x[i];
         }
         lp->ready = true;
         return lp->y;
     }
-    const double b0 = lp->b0, a1 = lp->a1, a2 = lp->a2;
+    const double a = lp->half, kv = lp->kv, cv = lp->cv;
     for (int i = 0; i < n; i++) {
-        /* b1 = 2 b0 and b2 = b0 exactly (lowpass_init), so b0 x serves all three terms */
-        const double bx = b0 * x[i];
-        const double yi = bx + lp->s1[i];
-        lp->s1[i] = 2.0 * bx - a1 * yi + lp->s2[i];
-        lp->s2[i] = bx - a2 * yi;
-        lp->y[i] = yi;
+        const double yi = lp->y[i], vi = lp->v[i];
+        const double vn = kv * ((lp->u[i] + x[i]) - 2.0 * yi) + cv * vi;
+        lp->y[i] = yi + a * (vi + vn);
+        lp->v[i] = vn;
+        lp->u[i] = x[i];
     }
     return lp->y;
 }
@@ -535,6 +543,9 @@ static void mag_step(GkRobust *f, GkQuaternion q6, double mx, double my, double 
 
     const double dip = dip_angle(f, e.z, sqrt(e.x * e.x + e.y * e.y));
     const double x[2] = {norm, dip};
+    /* Its step set here, not in update6: a deferred run finishes this sample after the
+     * next one's update6 (gk_robust_update_deferred). */
+    lowpass_set_step(&f->magcur_lp, dt);
     const double *cur = lowpass_step(&f->magcur_lp, x, 2);
     const double cn = cur[0], cd = cur[1];
 
@@ -746,8 +757,13 @@ static GK_ALWAYS_INLINE bool update6(GkRobust *f, const double gyr[3], const dou
         predict = false;
     }
     double dc = f->dt_c;
-    if (GK_UNLIKELY(ds != dc) && fabs(ds - dc) > GK_DT_TOLERANCE * dc)
-        f->dt_c = dc = ds; /* the first-order gains follow the step; the low-passes keep 1/rate */
+    if (GK_UNLIKELY(ds != dc) && fabs(ds - dc) > GK_DT_TOLERANCE * dc) {
+        /* the first-order gains and the low-passes follow the step */
+        f->dt_c = dc = ds;
+        lowpass_set_step(&f->acc_lp, dc);
+        lowpass_set_step(&f->rb_lp, dc);
+        lowpass_set_step(&f->rest_lp, dc); /* magcur_lp: in mag_step */
+    }
     *dt_gain = dc;
     *advp = adv;
 

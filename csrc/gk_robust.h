@@ -65,10 +65,11 @@ typedef struct {
     double dt, value;
 } GkGain;
 
-/* 2nd-order Butterworth low-pass on up to 14 channels (direct form II transposed). */
+/* 2nd-order Butterworth low-pass on up to 14 channels, on the state (output, its rate)
+ * so that the step may vary: time constant tau, s; the step h, s, its coefficients are for. */
 typedef struct {
-    double b0, b1, b2, a1, a2;
-    double s1[14], s2[14], y[14];
+    double tau, h, half, kv, cv;
+    double y[14], v[14], u[14];
     bool ready;
 } GkLowPass;
 
@@ -76,7 +77,7 @@ typedef struct {
     GkRobustSettings settings;
     double dt;        /* nominal step, s (1 / rate) */
     double max_dt;    /* longer steps are gaps, s */
-    double dt_c;      /* step the first-order gains are derived for, s (the low-passes: dt) */
+    double dt_c;      /* step the first-order gains and the low-passes are derived for, s */
     double g_prev[3]; /* the previous sample's rate, rad/s (for a step over missing samples) */
     bool has_g_prev;
     /* squares of thresholds, computed once as the reference's `x ** 2` */

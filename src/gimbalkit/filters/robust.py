@@ -34,9 +34,10 @@ acceleration; the linear acceleration of any motion that returns (hand-held, gim
 averages to zero, while gravity is constant. ``a_I`` is therefore low-passed by a
 2nd-order Butterworth filter with time constant ``tau_acc`` (cut-off
 ``f_c = √2 / (2π tau_acc)``, poles ``(−1 ± j)/tau_acc``, envelope ``exp(−t/tau_acc)``;
-bilinear transform, pre-warped). Low-passing in the sensor frame would smear gravity
-over the rotation; in I it does not. The tilt correction then rotates the filtered
-vector ``â = R(q_a) LP(a_I) / |·|`` exactly onto Up with the smallest rotation ::
+bilinear transform, pre-warped, on the state ``(y, ẏ)`` so that the step may vary).
+Low-passing in the sensor frame would smear gravity over the rotation; in I it does not.
+The tilt correction then rotates the filtered vector ``â = R(q_a) LP(a_I) / |·|``
+exactly onto Up with the smallest rotation ::
 
     q_c = [√((1 + â_z)/2), â_y / √(2(1 + â_z)), −â_x / √(2(1 + â_z)), 0],
     q_a ← q_c ⊗ q_a
@@ -324,54 +325,71 @@ class RobustParams:
             setattr(self, f.name, v)
 
 
-def _butter2(tau: float, dt: float) -> tuple[float, float, float, float, float]:
-    """Coefficients (b0, b1, b2, a1, a2) of a 2nd-order Butterworth low-pass.
-
-    The cutoff is ``f_c = sqrt(2) / (2 pi tau)``: the analogue poles are then
-    ``(-1 ± j) / tau``, so the response decays with the envelope ``exp(-t / tau)`` of a
-    first-order filter with time constant ``tau``. Discretised with the bilinear
-    transform, frequency pre-warped at ``f_c``.
-    """
-    fc = math.sqrt(2.0) / (2.0 * math.pi * tau)
-    k = math.tan(math.pi * fc * dt)
-    norm = 1.0 / (1.0 + math.sqrt(2.0) * k + k * k)
-    b0 = k * k * norm
-    return b0, 2.0 * b0, b0, 2.0 * (k * k - 1.0) * norm, (1.0 - math.sqrt(2.0) * k + k * k) * norm
-
-
 class _LowPass:
-    """2nd-order Butterworth low-pass on a fixed number of float channels (DF-II transposed)."""
+    """2nd-order Butterworth low-pass on a fixed number of float channels, any step.
 
-    __slots__ = ("b0", "b1", "b2", "a1", "a2", "s1", "s2", "y", "ready")
+    The analogue filter ``ÿ = w²(u − y) − √2 w ẏ`` (poles ``(−1 ± j) w / √2``; with
+    ``w = √2 / tau`` they are ``(−1 ± j) / tau``, an ``exp(−t / tau)`` envelope and a DC
+    group delay of ``tau``) is discretised with the trapezoidal rule (the bilinear
+    transform) on its physical state ``(y, ẏ)``, ``w`` pre-warped so the step's response
+    matches the analogue one at the cutoff ``f_c = √2 / (2π tau)``. Because the state is
+    the output and its rate, not a difference-equation history, the step ``h`` may
+    change from one sample to the next (:meth:`set_step`) and ``tau`` stays a time in
+    seconds: samples missing from a stream no longer stretch the low-pass (and with it
+    the accelerometer's delay the output lead compensates). At a fixed step it is the
+    pre-warped bilinear Butterworth, to rounding.
+    """
+
+    __slots__ = ("tau", "h", "half", "kv", "cv", "y", "v", "u", "ready")
 
     def __init__(self, tau: float, dt: float, n: int):
-        self.b0, self.b1, self.b2, self.a1, self.a2 = _butter2(tau, dt)
-        self.s1 = [0.0] * n
-        self.s2 = [0.0] * n
+        self.tau = tau
+        self.h = 0.0
+        self.set_step(dt)
         self.y = [0.0] * n
+        self.v = [0.0] * n
+        self.u = [0.0] * n
         self.ready = False
+
+    def set_step(self, h: float) -> None:
+        """Derive the coefficients for steps of ``h`` s (the state is kept)."""
+        if h == self.h:
+            return
+        self.h = h
+        w = 2.0 / h * math.tan(0.5 * math.sqrt(2.0) / self.tau * h)
+        a = 0.5 * h
+        zw = math.sqrt(2.0) * w
+        aw2 = a * w * w
+        d = 1.0 + a * zw + a * aw2
+        # Trapezoidal step, solved for the new rate v1:
+        #   v1 = v0 + a (w² (u0 + u1 − y0 − y1) − √2 w (v0 + v1)),  y1 = y0 + a (v0 + v1)
+        #   => v1 = kv (u0 + u1 − 2 y0) + cv v0.
+        self.half = a
+        self.kv = aw2 / d
+        self.cv = (1.0 - a * zw - a * aw2) / d
 
     def reset(self) -> None:
         self.ready = False
 
     def step(self, x: list[float]) -> list[float]:
         """Filter one sample of every channel; the first sample sets a steady state."""
-        s1, s2, y = self.s1, self.s2, self.y
-        b0, b1, b2, a1, a2 = self.b0, self.b1, self.b2, self.a1, self.a2
+        y, v, u = self.y, self.v, self.u
         if not self.ready:
             # Steady state for a constant input equal to the first sample: no start-up
             # transient, the output equals the input.
             for i, xi in enumerate(x):
-                s1[i] = xi * (1.0 - b0)
-                s2[i] = xi * (b2 - a2)
                 y[i] = xi
+                v[i] = 0.0
+                u[i] = xi
             self.ready = True
             return y
+        a, kv, cv = self.half, self.kv, self.cv
         for i, xi in enumerate(x):
-            yi = b0 * xi + s1[i]
-            s1[i] = b1 * xi - a1 * yi + s2[i]
-            s2[i] = b2 * xi - a2 * yi
-            y[i] = yi
+            yi, vi = y[i], v[i]
+            vn = kv * ((u[i] + xi) - 2.0 * yi) + cv * vi
+            y[i] = yi + a * (vi + vn)
+            v[i] = vn
+            u[i] = xi
         return y
 
 
@@ -386,17 +404,13 @@ class RobustFilter(OrientationFilter):
     Parameters
     ----------
     rate : float
-        Nominal sample rate, Hz. The Butterworth low-passes are discretised for
-        ``1/rate`` and keep those coefficients whatever the step (re-deriving them per
-        step makes the transposed direct form's state, which is not a physical
-        quantity, jump; on BROAD with 30 % of the samples dropped that cost a third more
-        tilt error than it saved), so with samples missing their time constants stretch
-        by the ratio of nominal to actual rate. Everything else uses the sample's own
-        step: the strapdown integration, the first-order gains (exact for any step;
-        re-derived when the step changes by more than :data:`DT_TOLERANCE`, relative),
-        the timers and the bias variance. A step longer than
-        :data:`TRAPEZOID_PERIODS` nominal periods (samples missing) integrates the mean
-        of the previous and the current rate.
+        Nominal sample rate, Hz. Every part of the filter uses the sample's own step:
+        the strapdown integration, the Butterworth low-passes (on their physical state,
+        so their time constants stay times with samples missing; ``_LowPass``), the
+        first-order gains (exact for any step; both re-derived when the step changes by
+        more than :data:`DT_TOLERANCE`, relative), the timers and the bias variance. A
+        step longer than :data:`TRAPEZOID_PERIODS` nominal periods (samples missing)
+        integrates the mean of the previous and the current rate.
     covariance : CovarianceParams, optional
         Noise model of the orientation error covariance (:attr:`covariance`); the
         defaults of :class:`~gimbalkit.filters._covariance.CovarianceParams` when omitted.
@@ -516,6 +530,7 @@ class RobustFilter(OrientationFilter):
         self._at_rest = False
         # Magnetic disturbance detection.
         self._magcur_lp = _LowPass(p.mag_current_tau, dt, 2)
+        self._low_passes = (self._acc_lp, self._rb_lp, self._rest_gyr_lp, self._rest_acc_lp)
         self._mag_ref_norm = 0.0
         self._mag_ref_dip = 0.0
         self._mag_ref_valid = False
@@ -813,6 +828,9 @@ class RobustFilter(OrientationFilter):
         dc = self._dt_c
         if ds != dc and abs(ds - dc) > DT_TOLERANCE * dc:
             self._dt_c = dc = ds
+            # The low-passes' time constants are times: their step follows too.
+            for lp in self._low_passes:
+                lp.set_step(dc)
 
         # ---- rest detection and bias measurement at rest
         glp = self._rest_gyr_lp.step([gx, gy, gz])
@@ -1088,6 +1106,7 @@ class RobustFilter(OrientationFilter):
             return
         self._has_mag = True
         dip = math.asin(max(-1.0, min(1.0, ez / norm)))
+        self._magcur_lp.set_step(dt)
         cur = self._magcur_lp.step([norm, dip])
         cn, cd = cur[0], cur[1]
 
