@@ -86,6 +86,7 @@ Filter names: every ``gimbalkit.filters.names()`` entry, plus the peers
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import multiprocessing
@@ -94,7 +95,13 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
+# One thread for any BLAS that a peer, the scoring or scipy's loadmat pulls in (as in
+# core.py): idle BLAS threads spin for a while after their work and take the other of two
+# cores (on a shared VM, often the hyper-thread sibling) from whichever loop is timed next.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_DATA = REPO.parent / "shared" / "data" / "broad"
@@ -729,46 +736,49 @@ def plot_trial(rec, curves, plot_dir: Path):
 # --------------------------------------------------------------------------- throughput
 def throughput(names, rec, samples, covariance=False, repeats=5):
     """samples/s of ``run`` (batch) and of a per-sample ``update`` loop, 9D, per filter;
-    with ``covariance`` also of ``run(..., with_covariance=True)`` (``batch_cov``).
+    with ``covariance`` also of ``run(..., with_covariance=True)`` (``batch_covariance``).
 
     Our filters are timed on every available backend (``name [c]``, ``name [python]``;
     see :mod:`gimbalkit.backend`), the peers once. Each figure is the best of ``repeats``
     runs (as ``timeit`` advises: on a shared machine the slower runs measure the other
-    processes, the fastest the code).
+    processes, the fastest the code), and the runs are interleaved: each round times
+    every filter and kind once, so a ratio (ours over vqf) compares runs from the same
+    stretch of the machine's load, not ours from one minute with the peer's from the next.
     """
     n = min(samples, len(rec))
     gyr, acc, mag = rec.gyr[:n], rec.acc[:n], rec.mag[:n]
-    out = {}
-
-    def measure(r):
-        row = {}
-        ours = isinstance(r, OursRunner)
-        kinds = ("batch",) + (("batch_t",) if ours else ()) + ("loop",)
-        kinds += ("batch_covariance",) if covariance and ours else ()
-        for kind in kinds:
-            best = math.inf
-            for _ in range(repeats):
-                t0 = time.perf_counter()
-                q = getattr(r, kind)(gyr, acc, mag, rec.rate)
-                best = min(best, time.perf_counter() - t0)
-                if q is None:
-                    break
-            row[kind] = None if q is None else n / best
-        return row
-
+    tasks = []  # (row label, kind, backend or None, runner)
     backends = ("c", "python") if backend.available() else ("python",)
     for name in names:
         r = runner(name)
         if isinstance(r, OursRunner):
             with backend.using("python"):
                 reference = filters.filter_class(name)
+            kinds = ("batch", "batch_t", "loop") + (("batch_covariance",) if covariance else ())
             for b in backends:
                 with backend.using(b):
                     if b == "c" and filters.filter_class(name) is reference:
                         continue  # no current compiled port: it would time the reference again
-                    out[f"{name} [{b}]"] = measure(r)
+                tasks += [(f"{name} [{b}]", kind, b, r) for kind in kinds]
         else:
-            out[name] = measure(r)
+            tasks += [(name, kind, None, r) for kind in ("batch", "loop")]
+    best = {(label, kind): math.inf for label, kind, _, _ in tasks}
+    unsupported = set()
+    for _ in range(repeats):
+        for label, kind, b, r in tasks:
+            if (label, kind) in unsupported:
+                continue
+            with backend.using(b) if b else contextlib.nullcontext():
+                t0 = time.perf_counter()
+                q = getattr(r, kind)(gyr, acc, mag, rec.rate)
+                elapsed = time.perf_counter() - t0
+            if q is None:  # e.g. no covariance: nothing was timed
+                unsupported.add((label, kind))
+            else:
+                best[label, kind] = min(best[label, kind], elapsed)
+    out = {}
+    for label, kind, _, _ in tasks:
+        out.setdefault(label, {})[kind] = None if (label, kind) in unsupported else n / best[label, kind]
     return out
 
 
