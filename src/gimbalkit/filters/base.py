@@ -33,10 +33,15 @@ orientation error, the earth-frame rotation vector ``δθ`` with
 ``update``, and ``run(..., with_covariance=True)`` returning ``(Q, P)``, ``P`` (N, 3, 3).
 The flagship has one (:mod:`gimbalkit.filters._covariance`). The classic filters do not:
 Madgwick's correction is a gradient step of fixed rate ``β`` whatever the error's size,
-so it has no gain per sample to propagate a variance through; Mahony's PI loop and the
-complementary filter do have first-order gains, but no noise model of their own has been
-identified and checked against data, and a covariance that is not checked is not an
-honest one. Asking them for it is a :class:`~gimbalkit.errors.ConfigError`.
+so it has no gain per sample to propagate a variance through. Mahony's PI loop and the
+complementary filter have first-order gains, but fixed ones: they detect no linear
+acceleration or magnetic disturbance, so a variance propagated through them depends on
+the gains and the step only, the same on every stream, while their error is set by the
+disturbances they do not see. On BROAD their inclination RMSE spans 0.70–15.1°
+(complementary) and 0.49–19.1° (Mahony) across the 20 trials; a constant σ keeps a
+trial's 95 % χ²(2) fraction within 0.85–0.99 only for RMSEs within a factor 1.56 of
+each other, at most 7 and 6 of the 20 trials (docs, filters guide, Orientation
+uncertainty). Asking them for it is a :class:`~gimbalkit.errors.ConfigError`.
 """
 
 from __future__ import annotations
