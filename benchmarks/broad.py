@@ -110,6 +110,9 @@ DEFAULT_JSON = REPO / "benchmarks" / "results" / "broad.json"
 from gimbalkit import accuracy, backend, filters, quat  # noqa: E402
 from gimbalkit.logs.broad import read_broad, trial_group  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import machine  # noqa: E402
+
 #: Figures from the BROAD README's peer table (9D total, 6D total, inclination), degrees.
 #: Our classics are listed against the peer implementation with the same gains.
 PUBLISHED = {
@@ -884,7 +887,7 @@ def _rate(x):
     return f"{x / 1e3:8.1f}k" if x < 1e6 else f"{x / 1e6:8.2f}M"
 
 
-def print_report(table, results, names, speed, out=None):
+def print_report(table, results, names, speed, out=None, cpu=None):
     out = sys.stdout if out is None else out
     w = max([len(n) for n in names] + [6])
     for g, rows in table.items():
@@ -924,7 +927,8 @@ def print_report(table, results, names, speed, out=None):
     for trial, n, m, e in errors:
         print(f"ERROR {n} {m} on {trial}: {e}", file=out)
     if speed:
-        print("\n== throughput, 9D, samples/s (one process; machine shared) ==", file=out)
+        where = f"; {cpu}" if cpu else ""
+        print(f"\n== throughput, 9D, samples/s (one process; machine shared{where}) ==", file=out)
         ws = max([len(k) for k in speed] + [w])
         cov = any("batch_covariance" in s for s in speed.values())
         vqf = (speed.get("vqf") or {}).get("batch")
@@ -1132,7 +1136,13 @@ def main(argv=None) -> int:
 
     if args.from_json:
         doc = json.loads(args.from_json.read_text())
-        print_report(doc["groups"], doc["trials"], doc["filters"], doc["throughput_samples_per_s"])
+        print_report(
+            doc["groups"],
+            doc["trials"],
+            doc["filters"],
+            doc["throughput_samples_per_s"],
+            cpu=doc.get("machine", {}).get("cpu"),
+        )
         if args.markdown:
             print("\n" + markdown(doc["groups"], doc["throughput_samples_per_s"], doc["filters"]))
         return 0
@@ -1214,7 +1224,7 @@ def main(argv=None) -> int:
         speed = throughput(
             names, read_broad(files[0]), args.throughput_samples, args.covariance, args.throughput_repeats
         )
-    print_report(table, results, names, speed)
+    print_report(table, results, names, speed, cpu=machine.cpu())
     if args.covariance:
         print_covariance_report(results)
     if args.online_calibration:
@@ -1235,6 +1245,7 @@ def main(argv=None) -> int:
         "throughput_samples_per_s": speed,
         "throughput_samples": args.throughput_samples,
         "backend": backend.name(),
+        "machine": machine.describe(),
         "published": {
             k: dict(zip(("total_9d", "total_6d", "inclination"), v))
             for k, v in PUBLISHED.items()

@@ -33,7 +33,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import subprocess
 import sys
 import time
@@ -51,6 +50,9 @@ DATA = REPO.parent / "shared" / "data" / "broad"
 RESULTS = REPO / "benchmarks" / "results" / "core.json"
 
 from gimbalkit import backend, filters, quat  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import machine  # noqa: E402
 
 
 def _loop_size(fn, budget):
@@ -496,14 +498,7 @@ def main(argv=None):
     if not backend.available():
         raise SystemExit("the compiled core is not built: pip install -e . (with a C compiler)")
     only = set(args.only.split(","))
-    result = {
-        "machine": {
-            "python": sys.version.split()[0],
-            "numpy": np.__version__,
-            "platform": platform.platform(),
-            "cpus": os.cpu_count(),
-        }
-    }
+    result = {"machine": {**machine.describe(), "numpy": np.__version__}}
     if "quat" in only:
         result["quat"] = bench_quat(args.n, args.repeat)
     if "filters" in only:

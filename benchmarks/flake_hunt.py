@@ -26,13 +26,15 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import subprocess
 import sys
 import tempfile
 import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import machine  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
@@ -76,16 +78,6 @@ def outcomes(junit_xml: Path) -> dict[str, str]:
         else:
             out.setdefault(name, "passed")
     return out
-
-
-def _cpu_name() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if "model name" in line:
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -169,14 +161,14 @@ def main(argv: list[str] | None = None) -> int:
     total_fail = sum(r["failures"] for r in per_test.values())
     print(
         f"{len(per_test)} tests x {args.runs} runs: {total_fail} failures in {len(flaky)} tests "
-        f"(burner: {'on ' + str(len(burners)) + ' cores' if burners else 'off'}); CPU: {_cpu_name()}"
+        f"(burner: {'on ' + str(len(burners)) + ' cores' if burners else 'off'}); CPU: {machine.cpu()}"
     )
     result = {
         "suites": suites,
         "runs": args.runs,
         "burn_processes": len(burners),
         "slow": args.slow,
-        "cpu": _cpu_name(),
+        "cpu": machine.cpu(),
         "cores": os.cpu_count(),
         "tests": len(per_test),
         "failures": total_fail,
