@@ -312,6 +312,26 @@ def test_flagship_recovers_from_a_gap_with_motion_within_a_tau_acc(stream):
         np.testing.assert_allclose(f.gyro_bias, ref.gyro_bias, atol=math.radians(0.06))
 
 
+def test_flagship_with_samples_missing_stays_near_its_clean_run(stream):
+    """30 % of the samples dropped (true times given): at the rows kept, the flagship's
+    estimate stays within 0.19° RMS of its run on every sample (after the first 10 s),
+    as the mean over four draws. Its low-passes follow the step; when they kept the
+    difference equation of 1/rate, their time constants stretched by 1/0.7 and the
+    output lead no longer matched the tilt's delay: 0.22-0.27° per draw, 0.25° mean
+    (0.13-0.18°, 0.16° mean now)."""
+    gyr, acc, mag, _ = stream
+    n = len(gyr)
+    t0 = np.arange(n) / RATE
+    clean = filters.create("robust", RATE).run(gyr, acc, mag)
+    rms = []
+    for seed in range(4):
+        keep = np.flatnonzero(np.random.default_rng(seed).random(n) >= 0.3)
+        q = filters.create("robust", RATE).run(gyr[keep], acc[keep], mag[keep], t=t0[keep])
+        d = np.degrees(2.0 * np.arccos(np.clip(np.abs(np.sum(q * clean[keep], axis=1)), 0.0, 1.0)))
+        rms.append(np.sqrt(np.mean(d[t0[keep] >= 10.0] ** 2)))
+    assert np.mean(rms) < 0.19, rms
+
+
 @pytest.mark.parametrize("jump", [0.3, 10.0, 1000.0])
 def test_flagship_clock_jump_at_rest_keeps_the_estimate_continuous(jump):
     """A forward clock jump while still is a gap (class Notes): the restart starts from the
