@@ -49,6 +49,15 @@ static void lowpass_set_step(GkLowPass *lp, double h)
     lp->cv = (1.0 - a * zw - a * aw2) / d;
 }
 
+/* dst takes src's coefficients, for filters of the same tau (one tan instead of two). */
+static inline void lowpass_copy_step(GkLowPass *dst, const GkLowPass *src)
+{
+    dst->h = src->h;
+    dst->half = src->half;
+    dst->kv = src->kv;
+    dst->cv = src->cv;
+}
+
 static void lowpass_init(GkLowPass *lp, double tau, double dt)
 {
     lp->tau = tau;
@@ -761,7 +770,7 @@ static GK_ALWAYS_INLINE bool update6(GkRobust *f, const double gyr[3], const dou
         /* the first-order gains and the low-passes follow the step */
         f->dt_c = dc = ds;
         lowpass_set_step(&f->acc_lp, dc);
-        lowpass_set_step(&f->rb_lp, dc);
+        lowpass_copy_step(&f->rb_lp, &f->acc_lp); /* the same tau_acc: the same coefficients */
         lowpass_set_step(&f->rest_lp, dc); /* magcur_lp: in mag_step */
     }
     *dt_gain = dc;
