@@ -19,12 +19,14 @@ Usage (from the repository root)::
     .venv/bin/python benchmarks/broad.py --distort-mag 1                    # a fresh raw board per trial
     .venv/bin/python benchmarks/broad.py --distort-mag 1 --calibrate-from 02   # one board, one dance
 
-``--timing`` reruns the table on perturbed sample timing, every trial four ways
+``--timing`` reruns the table on perturbed sample timing, every trial five ways
 (:func:`perturb_timing`, seeded per trial): 30 % of the samples dropped at random, 10 %
 of the rows duplicated with the same time (``dt = 0``), a 10 s forward clock jump in
-the middle of the trial, and a real 1 s gap (samples cut out, true times kept) where the
-sensor turns fastest in the middle half. Our filters get the samples' times (``run(..., t=)``); the peers
-get the same rows at the nominal ``1/rate`` (VQF takes no per-sample time). The report
+the middle of the trial, a real 1 s gap (samples cut out, true times kept) where the
+sensor turns fastest in the middle half, and every filter told a rate 15 % above the true
+one (a board sampling at 86.7 Hz labelled 100 Hz; the times stay true). Our filters get
+the samples' times (``run(..., t=)``); the peers get the same rows at the nominal
+``1/rate`` (VQF takes no per-sample time). The report
 gives, per perturbation, the 9D/6D/inclination means and the ratio of each 9D mean to
 the same filter's clean 9D mean (JSON: ``broad-timing.json``)::
 
@@ -381,9 +383,12 @@ def board_for(trial_name: str, seed: int, one_board: bool):
 
 
 #: The timing perturbations of ``--timing`` (see :func:`perturb_timing`).
-TIMING_PERTURBATIONS = ("drops", "duplicates", "jump", "gap")
+TIMING_PERTURBATIONS = ("drops", "duplicates", "jump", "gap", "mislabelled")
 #: Their parameters: fraction dropped, fraction duplicated, clock jump in s, gap in s.
 DROP_FRACTION, DUPLICATE_FRACTION, JUMP_S, GAP_S = 0.30, 0.10, 10.0, 1.0
+#: ``"mislabelled"``: the rate every filter is told, over the true one: boards that sample
+#: at 86.7 Hz labelled 100 Hz (issue 15, from the consumer IMUs on a robot arm).
+RATE_LABEL_FACTOR = 100.0 / 86.7
 
 
 def perturb_timing(kind: str, n: int, rate: float, seed: int, gyr=None):
@@ -398,6 +403,8 @@ def perturb_timing(kind: str, n: int, rate: float, seed: int, gyr=None):
         clock 10 s ahead from the middle row on. ``"gap"``: 1 s of samples cut out
         (true times kept) where the sensor turns fastest, by the mean gyro norm over the
         cut, in the middle half of the recording (a USB hiccup while the robot moves).
+        ``"mislabelled"``: every row at its true time; the filters are told the rate
+        times :data:`RATE_LABEL_FACTOR` (``rate_for``).
     n, rate : int, float
         Length and rate of the clean recording (times ``i / rate``).
     seed : int
@@ -425,6 +432,8 @@ def perturb_timing(kind: str, n: int, rate: float, seed: int, gyr=None):
         t = t0.copy()
         t[n // 2 :] += JUMP_S
         return np.arange(n), t
+    if kind == "mislabelled":
+        return np.arange(n), t0
     if kind == "gap":
         length = int(round(GAP_S * rate))
         w = np.convolve(np.linalg.norm(np.asarray(gyr, float), axis=1), np.ones(length), "valid")
@@ -434,8 +443,15 @@ def perturb_timing(kind: str, n: int, rate: float, seed: int, gyr=None):
     raise ValueError(f"unknown timing perturbation {kind!r}; known: {', '.join(TIMING_PERTURBATIONS)}")
 
 
-def score_filters(names, rec, idx=None, t=None):
-    """``{name: {"9d": score, "6d": score}}`` of every filter on ``rec`` (rows ``idx`` at times ``t``)."""
+def rate_for(kind: str, rate: float) -> float:
+    """The nominal rate, Hz, the filters are told under a timing perturbation."""
+    return rate * RATE_LABEL_FACTOR if kind == "mislabelled" else rate
+
+
+def score_filters(names, rec, idx=None, t=None, rate=None):
+    """``{name: {"9d": score, "6d": score}}`` of every filter on ``rec`` (rows ``idx`` at
+    times ``t``, told ``rate`` Hz: the recording's own by default)."""
+    rate = rec.rate if rate is None else rate
     gyr, acc, mag, ref, mov = rec.gyr, rec.acc, rec.mag, rec.ref_quat, rec.movement
     if idx is not None:
         gyr, acc, mag, ref, mov = gyr[idx], acc[idx], mag[idx], ref[idx], mov[idx]
@@ -445,7 +461,7 @@ def score_filters(names, rec, idx=None, t=None):
         entry = {}
         for mode, m in (("9d", mag), ("6d", None)):
             try:
-                q = np.asarray(r.estimate(gyr, acc, m, rec.rate, t=t), dtype=np.float64)
+                q = np.asarray(r.estimate(gyr, acc, m, rate, t=t), dtype=np.float64)
                 entry[mode] = accuracy.score(q, ref, mov, remove_heading=(mode == "6d")).as_dict()
             except Exception as exc:  # one broken filter must not sink the whole run
                 entry[mode] = {"error": f"{type(exc).__name__}: {exc}"}
@@ -650,7 +666,7 @@ def run_trial(task):
         result["timing"] = {}
         for kind in TIMING_PERTURBATIONS:
             idx, t = perturb_timing(kind, len(rec), rec.rate, seed, rec.gyr)
-            result["timing"][kind] = score_filters(names, rec, idx, t)
+            result["timing"][kind] = score_filters(names, rec, idx, t, rate_for(kind, rec.rate))
     return result
 
 
@@ -693,6 +709,7 @@ def print_timing_report(table, names, out=None):
         "duplicates": f"{DUPLICATE_FRACTION:.0%} of rows duplicated, dt = 0",
         "jump": f"{JUMP_S:g} s clock jump mid-trial",
         "gap": f"{GAP_S:g} s gap while turning fastest",
+        "mislabelled": f"rate labelled {RATE_LABEL_FACTOR - 1:.0%} high, true t",
     }
     print("\nTiming faults, all trials (our filters get t, peers 1/rate); mean RMSE in degrees", file=out)
     print(f"{'perturbation':<34} {'filter':<{w}} {'9D':>7} {'6D':>7} {'incl':>7} {'9D/clean':>9}", file=out)

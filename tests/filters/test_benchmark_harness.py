@@ -94,3 +94,20 @@ def test_harness_reproduces_vqf_on_two_real_trials(bench, broad_dir, tmp_path):
         s = accuracy.score(q, rec.ref_quat, rec.movement)
         assert t["scores"]["vqf"]["9d"]["total_rmse_deg"] == pytest.approx(s.total_rmse_deg)
         assert np.isfinite(t["scores"]["madgwick"]["9d"]["total_rmse_deg"])
+
+
+def test_timing_perturbations_and_the_rate_they_tell(bench):
+    rate, n = 100.0, 1000
+    for kind in bench.TIMING_PERTURBATIONS:
+        gyr = np.zeros((n, 3))
+        gyr[600:700, 2] = 1.0  # the gap goes where the sensor turns fastest
+        idx, t = bench.perturb_timing(kind, n, rate, seed=3, gyr=gyr)
+        assert len(idx) == len(t) and np.all(np.diff(t) >= 0.0), kind
+        assert bench.rate_for(kind, rate) == pytest.approx(
+            rate * 100.0 / 86.7 if kind == "mislabelled" else rate
+        )
+    idx, t = bench.perturb_timing("mislabelled", n, rate, seed=3)
+    np.testing.assert_array_equal(idx, np.arange(n))
+    np.testing.assert_array_equal(t, np.arange(n) / rate)  # the times stay true
+    idx, t = bench.perturb_timing("gap", n, rate, seed=3, gyr=gyr)
+    assert len(idx) == n - 100 and 600 <= np.flatnonzero(np.diff(idx) > 1)[0] + 1 <= 700
