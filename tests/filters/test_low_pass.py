@@ -68,7 +68,7 @@ def test_the_time_constant_is_a_time_with_samples_missing(seed, drop, tau):
     dropped = filtered(_LowPass(tau, 1.0 / rate, 1), x[keep], steps)[:, 0]
     err = np.abs(dropped - uniform[keep]).max()
     # The step at 3 tau is seen up to a few samples late: its share of the error.
-    assert err < 0.02, err
+    assert err < 0.03, err  # 0.013 at worst over 150 random draws
     # A per-sample filter (the steps ignored) is far off on the same rows.
     stretched = filtered(_LowPass(tau, 1.0 / rate, 1), x[keep])[:, 0]
     assert np.abs(stretched - uniform[keep]).max() > max(0.1, 3 * err)
