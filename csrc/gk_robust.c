@@ -39,7 +39,10 @@ static void lowpass_set_step(GkLowPass *lp, double h)
     if (h == lp->h)
         return;
     lp->h = h;
-    const double w = 2.0 / h * tan(0.5 * sqrt(2.0) / lp->tau * h);
+    /* Pre-warp held at pi/4 (w = 2/h) for steps longer than pi tau / (2 sqrt 2): past
+     * pi/2 the tangent turns negative and would undamp the step (robust.py). */
+    const double x = 0.5 * sqrt(2.0) / lp->tau * h;
+    const double w = 2.0 / h * tan(x < 0.25 * GK_PI ? x : 0.25 * GK_PI);
     const double a = 0.5 * h;
     const double zw = sqrt(2.0) * w;
     const double aw2 = a * w * w;

@@ -72,3 +72,21 @@ def test_the_time_constant_is_a_time_with_samples_missing(seed, drop, tau):
     # A per-sample filter (the steps ignored) is far off on the same rows.
     stretched = filtered(_LowPass(tau, 1.0 / rate, 1), x[keep])[:, 0]
     assert np.abs(stretched - uniform[keep]).max() > max(0.1, 3 * err)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**16), tau=st.sampled_from([0.05, 0.5]))
+def test_steps_long_against_tau_stay_damped(seed, tau):
+    # Steps up to the gap limit (0.25 s at BROAD's rate) are several time constants of
+    # the field-norm low-pass (0.05 s). Pre-warped past Nyquist, the tangent would turn
+    # negative and undamp such a step; held, the output stays within the input's range
+    # but for the Butterworth's few-percent overshoot.
+    rng = np.random.default_rng(seed)
+    steps = np.where(rng.random(2000) < 0.05, rng.uniform(0.05, 0.25, 2000), 1.0 / 285.7)
+    t = np.cumsum(steps)
+    x = 50.0 + 5.0 * np.sin(2 * math.pi * 0.5 * t) + rng.normal(0.0, 1.0, 2000)
+    y = filtered(_LowPass(tau, 1.0 / 285.7, 1), x, steps)[:, 0]
+    assert np.all(np.isfinite(y))
+    lo, hi = x.min(), x.max()
+    margin = 0.1 * (hi - lo)
+    assert lo - margin <= y.min() and y.max() <= hi + margin, (y.min(), y.max(), lo, hi)

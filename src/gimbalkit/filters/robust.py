@@ -337,7 +337,9 @@ class _LowPass:
     change from one sample to the next (:meth:`set_step`) and ``tau`` stays a time in
     seconds: samples missing from a stream no longer stretch the low-pass (and with it
     the accelerometer's delay the output lead compensates). At a fixed step it is the
-    pre-warped bilinear Butterworth, to rounding.
+    pre-warped bilinear Butterworth, to rounding. A step longer than about 1.1 ``tau``
+    (the field-norm low-pass's 0.05 s against a 0.25 s hiccup) holds the pre-warp at
+    ``w = 2/h`` and stays damped (:meth:`set_step`).
     """
 
     __slots__ = ("tau", "h", "half", "kv", "cv", "y", "v", "u", "ready")
@@ -356,7 +358,11 @@ class _LowPass:
         if h == self.h:
             return
         self.h = h
-        w = 2.0 / h * math.tan(0.5 * math.sqrt(2.0) / self.tau * h)
+        # Pre-warp: tan of half the step's phase at w. Held at pi/4 (w = 2/h) for steps
+        # longer than pi tau / (2 sqrt 2), about 1.1 tau: past pi/2 the tangent turns
+        # negative (a cutoff beyond Nyquist), which would undamp the step. Held there, a
+        # step that long stays damped and the filter's next normal steps are unaffected.
+        w = 2.0 / h * math.tan(min(0.5 * math.sqrt(2.0) / self.tau * h, 0.25 * math.pi))
         a = 0.5 * h
         zw = math.sqrt(2.0) * w
         aw2 = a * w * w
