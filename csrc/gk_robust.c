@@ -293,6 +293,15 @@ bool gk_robust_mag_disturbed(const GkRobust *f)
 
 /* ---------------------------------------------------------------- bias Kalman filter */
 
+/* Copy the upper triangle of the row-major 6x6 P onto its lower one (robust.py
+ * _mirror_upper6: the Kalman updates compute the upper triangle only). */
+static void mirror_upper6(double P[36])
+{
+    for (int i = 0; i < 6; i++)
+        for (int j = 0; j < i; j++)
+            P[6 * i + j] = P[6 * j + i];
+}
+
 /* The gyro error state x = (b, s) (robust.py _kf_update3 and on, same operations in
  * the same order). Direct observation y = b + v of the bias, v ~ N(0, r I). */
 static void kf_update3(GkRobust *f, double y0, double y1, double y2, double r)
@@ -318,9 +327,7 @@ static void kf_update3(GkRobust *f, double y0, double y1, double y2, double r)
     for (int i = 0; i < 6; i++)
         for (int j = i; j < 6; j++)
             P[6 * i + j] -= k[3 * i] * top[j] + k[3 * i + 1] * top[6 + j] + k[3 * i + 2] * top[12 + j];
-    for (int i = 0; i < 6; i++)
-        for (int j = 0; j < i; j++)
-            P[6 * i + j] = P[6 * j + i];
+    mirror_upper6(P);
 }
 
 /* Observation y = H x + v, H 2x6 (rows h0, h1), v ~ N(0, r I). */
@@ -365,9 +372,7 @@ static void kf_update2(GkRobust *f, const double h0[6], const double h1[6], doub
         for (int j = i; j < 6; j++)
             P[6 * i + j] -= k0 * a[j] + k1 * c[j];
     }
-    for (int i = 0; i < 6; i++)
-        for (int j = 0; j < i; j++)
-            P[6 * i + j] = P[6 * j + i];
+    mirror_upper6(P);
 }
 
 /* Bound the bias and scale estimates and cap their variances at bias_sigma_init^2 and

@@ -536,6 +536,8 @@ class RobustFilter(OrientationFilter):
         self._at_rest = False
         # Magnetic disturbance detection.
         self._magcur_lp = _LowPass(p.mag_current_tau, dt, 2)
+        # The low-passes whose step follows the sample's in _step; the field's takes its
+        # step in _mag_step (the compiled twin may finish a field after the next sample).
         self._low_passes = (self._acc_lp, self._rb_lp, self._rest_gyr_lp, self._rest_acc_lp)
         self._mag_ref_norm = 0.0
         self._mag_ref_dip = 0.0
@@ -1316,9 +1318,7 @@ class RobustFilter(OrientationFilter):
             k0, k1, k2 = k[3 * i], k[3 * i + 1], k[3 * i + 2]
             for j in range(i, 6):
                 P[6 * i + j] -= k0 * top[j] + k1 * top[6 + j] + k2 * top[12 + j]
-        for i in range(6):
-            for j in range(i):
-                P[6 * i + j] = P[6 * j + i]
+        _mirror_upper6(P)
 
     def _kf_update2(self, h0, h1, y0, y1, r):
         """Kalman update with ``y = H x + v``, ``H`` 2x6 (rows ``h0``, ``h1``), ``v ~ N(0, r I)``."""
@@ -1347,9 +1347,7 @@ class RobustFilter(OrientationFilter):
                 sc[i - 3] += d
             for j in range(i, 6):
                 P[6 * i + j] -= k0 * a[j] + k1 * c[j]
-        for i in range(6):
-            for j in range(i):
-                P[6 * i + j] = P[6 * j + i]
+        _mirror_upper6(P)
 
     def _clip_bias(self):
         """Bound the bias and scale estimates and cap their variances at
@@ -1379,6 +1377,14 @@ class RobustFilter(OrientationFilter):
             for i in range(6):
                 for j in range(6):
                     P[6 * i + j] *= d[i] * d[j]
+
+
+def _mirror_upper6(P):
+    """Copy the upper triangle of the row-major 6x6 ``P`` onto its lower one (the Kalman
+    updates compute the upper triangle only)."""
+    for i in range(6):
+        for j in range(i):
+            P[6 * i + j] = P[6 * j + i]
 
 
 def _inv3(m):
